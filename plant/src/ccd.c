@@ -1,0 +1,105 @@
+/* The line on the floor and the TSL1401 linear CCD that looks at it.
+ *
+ * The track is a polyline. The CCD sits ccd_offset ahead of the front wheel, ccd_height above
+ * the floor, tilted ccd_tilt below the horizontal; its 128-pixel row sees a segment of floor
+ * across the heading, at distance ccd_height / tan(ccd_tilt) ahead, of width
+ * 2 (ccd_height / sin(ccd_tilt)) tan(ccd_fov / 2). Each pixel reports the floor's brightness
+ * darkened by the fraction of its footprint the line covers. Pixel 0 is the leftmost. */
+#include <math.h>
+#include "model.h"
+
+enum { TRACK_NONE = 0, TRACK_STRAIGHT = 1, TRACK_CIRCLE = 2, TRACK_FIGURE8 = 3 };
+
+void track_build(Model *m)
+{
+    const Variables *p = &m->v;
+    const double a = p->track_size;
+    int n = 0;
+    switch (p->track) {
+    case TRACK_STRAIGHT: /* the x axis */
+        m->track_x[0] = -1e4; m->track_y[0] = 0;
+        m->track_x[1] = 1e4;  m->track_y[1] = 0;
+        n = 2;
+        break;
+    case TRACK_CIRCLE: /* radius a through the origin, heading +x there, counter-clockwise */
+        n = 721;
+        for (int k = 0; k < n; k++) {
+            double t = 2 * M_PI * k / (n - 1);
+            m->track_x[k] = a * sin(t);
+            m->track_y[k] = a - a * cos(t);
+        }
+        break;
+    case TRACK_FIGURE8: /* lemniscate of Gerono: lobes of length a each side, crossing at 90 deg */
+        n = 1025;
+        for (int k = 0; k < n; k++) {
+            double t = 2 * M_PI * k / (n - 1);
+            m->track_x[k] = a * sin(t);
+            m->track_y[k] = a * sin(t) * cos(t);
+        }
+        break;
+    default:
+        n = 0;
+    }
+    m->n_track = n;
+}
+
+static double cross(double ax, double ay, double bx, double by) { return ax * by - ay * bx; }
+
+double track_signed_distance(const Model *m, double px, double py)
+{
+    double best = INFINITY, best_signed = 0.0;
+    for (int k = 0; k + 1 < m->n_track; k++) {
+        const double ax = m->track_x[k], ay = m->track_y[k];
+        const double dx = m->track_x[k + 1] - ax, dy = m->track_y[k + 1] - ay;
+        const double len2 = dx * dx + dy * dy;
+        double t = len2 > 0 ? ((px - ax) * dx + (py - ay) * dy) / len2 : 0.0;
+        t = t < 0 ? 0 : (t > 1 ? 1 : t);
+        const double ex = px - (ax + t * dx), ey = py - (ay + t * dy);
+        const double d = sqrt(ex * ex + ey * ey);
+        if (d < best) {
+            best = d;
+            best_signed = cross(dx, dy, px - ax, py - ay) >= 0 ? d : -d;
+        }
+    }
+    return best_signed;
+}
+
+void ccd_render(Model *m, double pixels[CCD_PIXELS])
+{
+    const Variables *p = &m->v;
+    const double hx = cos(p->psi), hy = sin(p->psi);   /* heading */
+    const double lx = -hy, ly = hx;                     /* to the left */
+    const double ahead = p->wheelbase + p->ccd_offset + p->ccd_height / tan(p->ccd_tilt);
+    const double width = 2.0 * (p->ccd_height / sin(p->ccd_tilt)) * tan(0.5 * p->ccd_fov);
+    const double pw = width / CCD_PIXELS;
+    const double cx = p->x + ahead * hx, cy = p->y + ahead * hy;
+    double cover[CCD_PIXELS] = {0};
+
+    for (int k = 0; k + 1 < m->n_track; k++) {
+        const double ax = m->track_x[k], ay = m->track_y[k];
+        const double dx = m->track_x[k + 1] - ax, dy = m->track_y[k + 1] - ay;
+        const double denom = cross(dx, dy, lx, ly);
+        if (fabs(denom) < 1e-12) continue; /* segment parallel to the pixel row */
+        const double t = cross(cx - ax, cy - ay, lx, ly) / denom;
+        if (t < 0.0 || t >= 1.0) continue;
+        const double s = cross(cx - ax, cy - ay, dx, dy) / denom; /* along the row, left positive */
+        /* the line's footprint on the row widens as it crosses the row at a slant */
+        const double apparent = fmin(p->line_width * sqrt(dx * dx + dy * dy) / fabs(denom), 4 * width);
+        const double lo = s - 0.5 * apparent, hi = s + 0.5 * apparent;
+        if (hi < -0.5 * width || lo > 0.5 * width) continue;
+        for (int j = 0; j < CCD_PIXELS; j++) {
+            const double centre = 0.5 * width - (j + 0.5) * pw;
+            const double overlap = fmin(hi, centre + 0.5 * pw) - fmax(lo, centre - 0.5 * pw);
+            if (overlap > 0) cover[j] += overlap / pw;
+        }
+    }
+    const int levels = p->ccd_levels;
+    for (int j = 0; j < CCD_PIXELS; j++) {
+        double c = cover[j] > 1.0 ? 1.0 : cover[j];
+        double value = p->floor_brightness - (p->floor_brightness - p->line_brightness) * c;
+        if (p->ccd_noise > 0) value += p->ccd_noise * model_gauss(m);
+        value = value < 0 ? 0 : (value > 1 ? 1 : value);
+        if (levels > 1) value = round(value * (levels - 1)) / (levels - 1);
+        pixels[j] = value;
+    }
+}

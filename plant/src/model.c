@@ -1,0 +1,256 @@
+/* FroBot on land: Section III of Yang et al., "Design, Modeling and Control of A Novel
+ * Amphibious Robot with Dual-swing-legs Propulsion Mechanism" (ICRA 2016).
+ *
+ * The paper's equations (2)-(11) give the platform's forward dynamics for symmetric legs.
+ * What the paper leaves open is ours, documented in docs/plant.md:
+ *  - each leg is driven by a DC motor (RE 35) through a gearbox; the leg's swing is a state;
+ *  - the legs may differ: eq. (4) is applied to each leg with its own phi and beta (the moment
+ *    balance (1) as if the other leg were in the same state), so symmetric legs give exactly
+ *    the paper's N, and the two legs' propulsion and resistance add up;
+ *  - the wheel's lateral force F also acts on its leg: torque L F cos(beta) about the hip;
+ *  - resistance is Coulomb-like (it holds the robot at rest), slope and brake are added;
+ *  - heading follows bicycle kinematics of the front rudder, plus a yaw term from the
+ *    difference of the legs' thrust;
+ *  - reversed wheels (wheel_direction = -1) mirror the model along the heading.
+ */
+#include <math.h>
+#include <string.h>
+#include "model.h"
+
+static double clamp(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+static double sign(double x) { return (x > 0) - (x < 0); }
+
+void model_set_defaults(Model *m)
+{
+    memset(m, 0, sizeof *m);
+    variables_set_defaults(&m->v);
+}
+
+const char *model_check_parameters(const Model *m)
+{
+    const Variables *p = &m->v;
+    for (int k = 0; k < N_VARIABLES; k++) {
+        const VarInfo *info = &VARIABLE_INFO[k];
+        if (info->causality != CAUSALITY_PARAMETER) continue;
+        double value = info->type == TYPE_INT32 ? *(const int32_t *)((const char *)p + info->offset)
+                                                : *(const double *)((const char *)p + info->offset);
+        if (!isfinite(value)) return info->name;
+        if (value < info->min || value > info->max) return info->name;
+    }
+    if (p->wheel_direction != 1.0 && p->wheel_direction != -1.0) return "wheel_direction";
+    if (p->phi_stop_min >= p->phi_stop_max) return "phi_stop_min";
+    return NULL;
+}
+
+/* Eq. (10): the wheel slides when tan(lambda) sin(beta) reaches mu_slide. */
+double beta_max(const Variables *p)
+{
+    double s = p->mu_slide / tan(p->lambda);
+    return s >= 1.0 ? M_PI / 2 : asin(s);
+}
+
+/* Eq. (11). In the leg's frame the wheel's contact point moves at V cos(phi) along the leg and
+ * at V sin(phi) + L dphi/dt across it; the passive wheel rolls along that velocity, so
+ *   beta = -arctan((V sin(phi) + L dphi/dt) / (V cos(phi))),
+ * which is the paper's beta_in for dphi/dt = -omega (inward) and beta_out for +omega (outward).
+ * Past beta_max the wheel slides and stays at +-beta_max (eq. 10). The rolling line is an
+ * undirected line, so V < 0 uses the same formula (the angle is taken modulo pi). */
+static double wheel_deflection(const Variables *p, double V, double phi, double phi_dot)
+{
+    double across = V * sin(phi) + p->L_2 * phi_dot;
+    double along = V * cos(phi);
+    if (along < 0) { across = -across; along = -along; }
+    double b = (across == 0.0 && along == 0.0) ? 0.0 : -atan2(across, along);
+    double bmax = beta_max(p);
+    return clamp(b, -bmax, bmax);
+}
+
+/* One leg's wheel in the platform's (possibly mirrored) frame, V forward speed in that frame. */
+LegContact leg_contact(const Variables *p, double V, double phi, double phi_dot)
+{
+    LegContact c;
+    const double tl = tan(p->lambda);
+    const double cos_slope = cos(p->slope);
+    c.beta = wheel_deflection(p, V, phi, phi_dot);
+    const double push = tl * sin(c.beta) * sin(phi + c.beta);
+    /* eq. (4), weights scaled by cos(slope) */
+    c.N = (p->G_p * p->L_G + 2 * p->G * p->L_1 * cos(p->psi_2) + 2 * p->G * p->L_2 * cos(phi)) * cos_slope
+        / (2 * p->L_1 * cos(p->psi_2) + 2 * p->L_2 * cos(phi) - 2 * push * p->h);
+    c.F = c.N * tl * sin(c.beta);                                   /* eq. (2) */
+    c.F_forward = c.F * sin(phi + c.beta);                          /* eq. (3), one leg */
+    c.f_roll = fmax(0.0, c.N * p->mu_roll * cos(phi + c.beta));     /* eq. (5), one leg */
+    c.tau = p->L_2 * c.F * cos(c.beta);                             /* reaction on the leg */
+    return c;
+}
+
+/* Net forces on the platform along the heading. */
+typedef struct {
+    LegContact left, right;
+    double F_drive;    /* propulsion, gravity along the slope and air drag, N */
+    double F_coulomb;  /* magnitude of rolling and brake resistance, opposes motion, N */
+    double N_front;    /* front wheel normal force, N */
+    double mass;       /* kg */
+} PlatformForces;
+
+static PlatformForces platform_forces(const Variables *p)
+{
+    PlatformForces f;
+    const double wd = p->wheel_direction;
+    const double W = p->G_p + 2 * p->G;
+    const double V_wheels = wd * p->v; /* speed in the wheels' frame: reversed wheels mirror it */
+    f.left = leg_contact(p, V_wheels, p->phi_l, p->omega_l);
+    f.right = leg_contact(p, V_wheels, p->phi_r, p->omega_r);
+    f.mass = W / p->g;
+    f.N_front = W * cos(p->slope) - f.left.N - f.right.N;
+    f.F_drive = wd * (f.left.F_forward + f.right.F_forward) - W * sin(p->slope) - p->K_air * p->v;
+    const double front = fmax(0.0, f.N_front);
+    f.F_coulomb = front * p->mu_roll + f.left.f_roll + f.right.f_roll
+                + clamp(p->brake, 0.0, 1.0) * p->mu_brake * front;
+    return f;
+}
+
+/* Acceleration of the platform; with V == 0 the robot stays put while friction can hold it. */
+static double platform_acceleration(const PlatformForces *f, double V)
+{
+    if (V != 0.0) return (f->F_drive - sign(V) * f->F_coulomb) / f->mass;
+    if (fabs(f->F_drive) <= f->F_coulomb) return 0.0;
+    return (f->F_drive - sign(f->F_drive) * f->F_coulomb) / f->mass;
+}
+
+static double stop_torque(const Variables *p, double phi, double phi_dot)
+{
+    if (phi > p->phi_stop_max) return -p->k_stop * (phi - p->phi_stop_max) - p->d_stop * fmax(phi_dot, 0.0);
+    if (phi < p->phi_stop_min) return p->k_stop * (p->phi_stop_min - phi) - p->d_stop * fmin(phi_dot, 0.0);
+    return 0.0;
+}
+
+/* Motor and leg over one substep dt: the current is integrated exactly for the frozen back-EMF
+ * (the electrical time constant L/R = 0.28 ms is far below any step), the leg by semi-implicit
+ * Euler. Returns the motor torque at the leg. */
+static double leg_substep(const Variables *p, double u, double tau_ground, double dt,
+                          double *i, double *phi, double *phi_dot)
+{
+    const double n = p->gear_ratio;
+    const double u_clamped = clamp(u, -p->U_max, p->U_max);
+    const double i_ss = (u_clamped - p->k_e * n * *phi_dot) / p->R_motor;
+    *i = i_ss + (*i - i_ss) * exp(-dt * p->R_motor / p->L_motor);
+    const double tau_motor = p->gear_efficiency * n * p->k_t * *i;
+    const double J = p->J_leg + n * n * p->J_rotor;
+    const double phi_ddot = (tau_motor - p->b_leg * *phi_dot + tau_ground + stop_torque(p, *phi, *phi_dot)) / J;
+    *phi_dot += dt * phi_ddot;
+    *phi += dt * *phi_dot;
+    return tau_motor;
+}
+
+static double yaw_rate(const Variables *p, const PlatformForces *f)
+{
+    const double rudder = clamp(p->rudder, -p->rudder_max, p->rudder_max);
+    return p->v * tan(rudder) / p->wheelbase
+         + p->yaw_diff_gain * p->wheel_direction * (f->right.F_forward - f->left.F_forward);
+}
+
+static void substep(Model *m, double dt)
+{
+    Variables *p = &m->v;
+    PlatformForces f = platform_forces(p);
+    const double a = platform_acceleration(&f, p->v);
+    const double r = yaw_rate(p, &f);
+
+    p->tau_l = leg_substep(p, p->u_motor_l, f.left.tau, dt, &p->i_l, &p->phi_l, &p->omega_l);
+    p->tau_r = leg_substep(p, p->u_motor_r, f.right.tau, dt, &p->i_r, &p->phi_r, &p->omega_r);
+
+    const double V_old = p->v;
+    double V = V_old + dt * a;
+    if (V_old != 0.0 && V * V_old < 0.0) V = 0.0; /* friction stops it, never reverses it */
+    p->v = V;
+    p->psi += dt * r;
+    p->x += dt * V * cos(p->psi);
+    p->y += dt * V * sin(p->psi);
+}
+
+void model_initialize(Model *m)
+{
+    Variables *p = &m->v;
+    p->x = p->x0; p->y = p->y0; p->z = 0.0; p->psi = p->psi0; p->v = p->v0;
+    p->phi_l = p->phi_l0; p->phi_r = p->phi_r0;
+    p->omega_l = p->omega_l0; p->omega_r = p->omega_r0;
+    p->i_l = p->i_r = 0.0;
+    m->rng = 0x9E3779B97F4A7C15ull ^ (uint64_t)(uint32_t)p->noise_seed;
+    track_build(m);
+    model_update_outputs(m);
+}
+
+void model_do_step(Model *m, double step_size)
+{
+    const int n = (int)ceil(step_size / m->v.max_substep - 1e-9);
+    const double dt = step_size / (n > 0 ? n : 1);
+    for (int k = 0; k < n; k++) substep(m, dt);
+    m->v.time += step_size;
+    model_update_outputs(m);
+}
+
+/* Sensor noise: splitmix64 and Box-Muller, seeded by noise_seed, so runs are reproducible. */
+static double uniform01(Model *m)
+{
+    uint64_t z = (m->rng += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    z ^= z >> 31;
+    return ((z >> 11) + 0.5) * (1.0 / 9007199254740992.0);
+}
+
+double model_gauss(Model *m)
+{
+    return sqrt(-2.0 * log(uniform01(m))) * cos(2.0 * M_PI * uniform01(m));
+}
+
+static double measure(Model *m, double truth, double noise, double resolution)
+{
+    double y = truth + (noise > 0 ? noise * model_gauss(m) : 0.0);
+    return resolution > 0 ? resolution * round(y / resolution) : y;
+}
+
+void model_update_outputs(Model *m)
+{
+    model_update_truth(m);
+    model_sample_sensors(m);
+}
+
+void model_update_truth(Model *m)
+{
+    Variables *p = &m->v;
+    PlatformForces f = platform_forces(p);
+    p->a = platform_acceleration(&f, p->v);
+    p->yaw_rate = yaw_rate(p, &f);
+    p->beta_l = f.left.beta;
+    p->beta_r = f.right.beta;
+    p->N_l = f.left.N;
+    p->N_r = f.right.N;
+    p->N = 0.5 * (f.left.N + f.right.N);
+    p->N_front = f.N_front;
+    p->F_forward = p->wheel_direction * (f.left.F_forward + f.right.F_forward);
+    /* eq. (6): what resists the propulsion, f = F_forward - m a (less gravity on a slope) */
+    p->F_resist = p->F_forward - (p->G_p + 2 * p->G) * sin(p->slope) - f.mass * p->a;
+    p->roll = 0.0;
+    p->pitch = p->slope;
+    p->z = 0.0;
+    const double lookahead = p->wheelbase;
+    p->track_error = m->n_track > 1 ? track_signed_distance(m, p->x + lookahead * cos(p->psi),
+                                                            p->y + lookahead * sin(p->psi)) : 0.0;
+}
+
+/* Sensors are sampled once per communication point: that draws the noise. */
+void model_sample_sensors(Model *m)
+{
+    Variables *p = &m->v;
+
+    p->hall_l = measure(m, p->phi_l, p->hall_noise, p->hall_resolution);
+    p->hall_r = measure(m, p->phi_r, p->hall_noise, p->hall_resolution);
+    p->encoder_v = measure(m, p->v, p->encoder_noise, p->encoder_resolution);
+    p->gyro_z = measure(m, p->yaw_rate, p->gyro_noise, 0.0);
+    p->depth = -p->z;
+    p->imu_roll = p->roll;
+    p->imu_pitch = p->pitch;
+    p->imu_yaw = p->psi;
+    ccd_render(m, p->ccd);
+}

@@ -1,0 +1,50 @@
+/* FroBot plant model: the state and the functions the FMI glue calls.
+ * Physics lives in model.c (land, Section III of the paper) and ccd.c (track and camera);
+ * nothing here knows about FMI. */
+#ifndef FROBOT_MODEL_H
+#define FROBOT_MODEL_H
+
+#include <stdint.h>
+#include "variables.h"
+
+#define TRACK_MAX_POINTS 1200
+
+typedef struct {
+    Variables v;          /* every FMU variable, by name (parameters, inputs, states, outputs) */
+    int stuck;            /* platform held at rest by Coulomb friction */
+    uint64_t rng;         /* sensor noise generator state */
+    int n_track;          /* track as a polyline (closed curves repeat the first point) */
+    double track_x[TRACK_MAX_POINTS], track_y[TRACK_MAX_POINTS];
+} Model;
+
+/* Forces and torques of one leg's anti-bias wheel in the current state. */
+typedef struct {
+    double beta;      /* wheel deflection, eq. (11), rad */
+    double N;         /* normal force, eq. (4), N */
+    double F;         /* anti-bias force, eq. (2), N */
+    double F_forward; /* this leg's share of the propulsion, eq. (3), N */
+    double f_roll;    /* this leg's wheel rolling friction along the heading, eq. (5), N */
+    double tau;       /* ground torque on the leg about the hip, N.m */
+} LegContact;
+
+void model_set_defaults(Model *m);
+/* NULL when the parameters are usable, otherwise a sentence naming the offending one. */
+const char *model_check_parameters(const Model *m);
+void model_initialize(Model *m);                 /* states from the *0 parameters, then outputs */
+void model_do_step(Model *m, double step_size);  /* integrate over one communication step */
+void model_update_outputs(Model *m);             /* truth outputs, then sample the sensors */
+void model_update_truth(Model *m);               /* forces and truth outputs (no noise drawn) */
+void model_sample_sensors(Model *m);             /* sensor outputs, drawing their noise */
+
+LegContact leg_contact(const Variables *p, double V, double phi, double phi_dot);
+double beta_max(const Variables *p);
+
+/* ccd.c */
+void track_build(Model *m);
+void ccd_render(Model *m, double pixels[CCD_PIXELS]);
+double track_signed_distance(const Model *m, double px, double py);
+
+/* noise, shared by sensors */
+double model_gauss(Model *m);
+
+#endif
