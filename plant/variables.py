@@ -61,7 +61,9 @@ VARIABLES: list[Var] = [
     P("psi_2", pi / 9, "rad", "Constant psi_2 (Table 1)"),
     P("lambda", 39 * pi / 360, "rad", "Angle between tilted wheel axis and ground", min=0.01, max=1.5),
     P("mu_roll", 0.02, "1", "Rolling friction coefficient (eq. 5)", min=0.0, max=1.0),
-    P("mu_slide", 0.25, "1", "Sliding friction coefficient; sets beta_max by eq. 10", min=0.0, max=2.0),
+    P("mu_slide", 0.25, "1", "Sliding friction coefficient (eq. 9); with lambda it gives beta_max (eq. 10)", min=0.0, max=2.0),
+    P("beta_max", pi / 4, "rad", "Sliding limit of the wheel deflection; the paper rounds asin(mu_slide / tan(lambda)) = 0.784 to pi/4", min=0.01, max=1.5),
+    P("v_contact_eps", 1e-3, "m/s", "Below this wheel contact speed the anti-bias force fades out (it needs motion to build up)", min=1e-9, max=0.1),
     P("K_air", 0.1, "N.s/m", "Air resistance coefficient, f_air = K_air V_p (eq. 5)", min=0.0),
     P("g", 9.8, "m/s2", "Gravitational acceleration (Table 1 masses are round at 9.8)", min=0.1),
     # --- environment -----------------------------------------------------------

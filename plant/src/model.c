@@ -42,12 +42,9 @@ const char *model_check_parameters(const Model *m)
     return NULL;
 }
 
-/* Eq. (10): the wheel slides when tan(lambda) sin(beta) reaches mu_slide. */
-double beta_max(const Variables *p)
-{
-    double s = p->mu_slide / tan(p->lambda);
-    return s >= 1.0 ? M_PI / 2 : asin(s);
-}
+/* Eq. (10): the wheel slides when tan(lambda) sin(beta) reaches mu_slide; with Table 1 values
+ * asin(mu_slide / tan(lambda)) = 0.784, which the paper rounds to pi/4, our default beta_max. */
+double beta_max(const Variables *p) { return p->beta_max; }
 
 /* Eq. (11). In the leg's frame the wheel's contact point moves at V cos(phi) along the leg and
  * at V sin(phi) + L dphi/dt across it; the passive wheel rolls along that velocity, so
@@ -72,11 +69,15 @@ LegContact leg_contact(const Variables *p, double V, double phi, double phi_dot)
     const double tl = tan(p->lambda);
     const double cos_slope = cos(p->slope);
     c.beta = wheel_deflection(p, V, phi, phi_dot);
-    const double push = tl * sin(c.beta) * sin(phi + c.beta);
+    /* The anti-bias force needs the wheel to move; fading it out below v_contact_eps keeps a
+     * robot at rest at rest instead of creeping on a force that has no motion behind it. */
+    const double across = V * sin(phi) + p->L_2 * phi_dot, along = V * cos(phi);
+    const double moving = fmin(1.0, sqrt(across * across + along * along) / p->v_contact_eps);
+    const double push = moving * tl * sin(c.beta) * sin(phi + c.beta);
     /* eq. (4), weights scaled by cos(slope) */
     c.N = (p->G_p * p->L_G + 2 * p->G * p->L_1 * cos(p->psi_2) + 2 * p->G * p->L_2 * cos(phi)) * cos_slope
         / (2 * p->L_1 * cos(p->psi_2) + 2 * p->L_2 * cos(phi) - 2 * push * p->h);
-    c.F = c.N * tl * sin(c.beta);                                   /* eq. (2) */
+    c.F = moving * c.N * tl * sin(c.beta);                          /* eq. (2) */
     c.F_forward = c.F * sin(phi + c.beta);                          /* eq. (3), one leg */
     c.f_roll = fmax(0.0, c.N * p->mu_roll * cos(phi + c.beta));     /* eq. (5), one leg */
     c.tau = p->L_2 * c.F * cos(c.beta);                             /* reaction on the leg */

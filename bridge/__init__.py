@@ -1,0 +1,1 @@
+"""The co-simulation master: steps the FroBot FMU with fmpy, moves messages, logs results."""

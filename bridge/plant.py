@@ -1,0 +1,221 @@
+"""The FroBot FMU stepped by fmpy, with value references resolved once and get/set batched.
+
+fmpy's `getFloat64` builds ctypes arrays on every call (about 7 us a step for a few
+variables); here the arrays are built once and the FMI functions fmpy loaded are called
+directly, so one tick costs a set, a doStep and a get.
+"""
+from __future__ import annotations
+
+import ctypes
+import shutil
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
+    fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
+
+
+class PlantError(RuntimeError):
+    """The FMU refused a call; the message carries what the FMU logged."""
+
+
+def column_names(names: Iterable[str], fmi_version: int = 3) -> list[str]:
+    """Scalar column names: the CCD array becomes ccd_0 .. ccd_127 (as in FMI 2)."""
+    from plant.variables import by_name
+
+    table = by_name()
+    out: list[str] = []
+    for name in names:
+        var = table.get(name)
+        if var is not None and var.count > 1:
+            out += [f"{name}_{i}" for i in range(var.count)]
+        else:
+            out.append(name)
+    return out
+
+
+class Plant:
+    """One FMU instance. Inputs and outputs are fixed at construction, in the order given.
+
+    fmu: path to FroBot.fmu (FMI 3) or FroBot-fmi2.fmu (FMI 2)
+    inputs: input variable names, set together by `set_inputs`
+    outputs: output names read together by `read` (`ccd` expands to 128 values)
+    parameters: name -> value, applied in initialization mode
+    step_size: communication step, s
+    """
+
+    def __init__(self, fmu: str | Path, *, inputs: Sequence[str], outputs: Sequence[str],
+                 parameters: dict[str, float] | None = None, step_size: float = 1e-3,
+                 start_time: float = 0.0, instance_name: str = "frobot"):
+        self.path = Path(fmu)
+        self.md = read_model_description(str(self.path))
+        self.fmi_version = int(self.md.fmiVersion[0])
+        self.unzip_dir = extract(str(self.path))
+        self.messages: list[str] = []
+        self.step_size = float(step_size)
+        self.start_time = float(start_time)
+        self.tick = 0
+        self._vars = {v.name: v for v in self.md.modelVariables}
+        self.input_names = list(inputs)
+        self.output_names = column_names(outputs, self.fmi_version)
+
+        if self.fmi_version == 3:
+            self.slave = FMU3Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
+                                   modelIdentifier=self.md.coSimulation.modelIdentifier,
+                                   instanceName=instance_name)
+            self._log_cb = fmi3LogMessageCallback(self._log3)
+            self.slave.instantiate(logMessage=self._log_cb)
+            f = self.slave._functions
+            self._get, self._set = f["fmi3GetFloat64"], f["fmi3SetFloat64"]
+            self._do_step = f["fmi3DoStep"]
+            self._flags = [ctypes.c_bool() for _ in range(3)]
+            self._last_time = ctypes.c_double()
+        else:
+            self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
+                                   modelIdentifier=self.md.coSimulation.modelIdentifier,
+                                   instanceName=instance_name)
+            self._callbacks = fmi2CallbackFunctions()
+            self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log2)
+            self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(ctypes.CDLL(None).calloc)
+            self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(ctypes.CDLL(None).free)
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(self._callbacks))
+            self.slave.instantiate(callbacks=self._callbacks)
+            f = self.slave._functions
+            self._get, self._set = f["fmi2GetReal"], f["fmi2SetReal"]
+            self._do_step = f["fmi2DoStep"]
+        self._component = self.slave.component
+
+        in_vrs = [self._vr(n, "input") for n in self.input_names]
+        out_vrs = self._output_vrs(outputs)
+        self._in_vr = (ctypes.c_uint32 * len(in_vrs))(*in_vrs)
+        self._in_values = (ctypes.c_double * len(in_vrs))()
+        self._in_view = np.frombuffer(self._in_values, dtype=np.float64)
+        self._out_vr = (ctypes.c_uint32 * len(out_vrs))(*out_vrs)
+        self._n_out_vr = len(out_vrs)
+        self._out_values = (ctypes.c_double * len(self.output_names))()
+        self.values = np.frombuffer(self._out_values, dtype=np.float64)  # updated by read()
+
+        self._initialize(parameters or {})
+
+    # --- logging -----------------------------------------------------------------------------
+    def _log3(self, env, status, category, message):
+        self.messages.append(message.decode(errors="replace"))
+
+    def _log2(self, env, instance, status, category, message):
+        self.messages.append(message.decode(errors="replace"))
+
+    def _fail(self, what: str) -> PlantError:
+        detail = "; ".join(self.messages[-3:]) or "no message from the FMU"
+        return PlantError(f"{self.path.name}: {what} failed: {detail}")
+
+    # --- variables ---------------------------------------------------------------------------
+    def _vr(self, name: str, causality: str | None = None) -> int:
+        var = self._vars.get(name)
+        if var is None:
+            raise KeyError(f"{self.path.name} has no variable {name!r}")
+        if causality and var.causality != causality:
+            raise KeyError(f"{name!r} is a {var.causality}, not an {causality}")
+        return var.valueReference
+
+    def _output_vrs(self, names: Sequence[str]) -> list[int]:
+        vrs: list[int] = []
+        for name in names:
+            if self.fmi_version == 2 and name not in self._vars and f"{name}_0" in self._vars:
+                i = 0
+                while f"{name}_{i}" in self._vars:
+                    vrs.append(self._vr(f"{name}_{i}"))
+                    i += 1
+            else:
+                vrs.append(self._vr(name))
+        return vrs
+
+    def _set_parameter(self, name: str, value: float) -> None:
+        var = self._vars.get(name)
+        if var is None or var.causality != "parameter":
+            raise KeyError(f"{self.path.name} has no parameter {name!r}")
+        try:
+            if var.type in ("Int32", "Integer"):
+                if float(value) != int(value):
+                    raise PlantError(f"parameter {name} expects a whole number, got {value!r}")
+                (self.slave.setInt32 if self.fmi_version == 3 else self.slave.setInteger)(
+                    [var.valueReference], [int(value)])
+            else:
+                (self.slave.setFloat64 if self.fmi_version == 3 else self.slave.setReal)(
+                    [var.valueReference], [float(value)])
+        except PlantError:
+            raise
+        except Exception:
+            raise self._fail(f"setting parameter {name} = {value!r}") from None
+
+    def _initialize(self, parameters: dict[str, float]) -> None:
+        try:
+            if self.fmi_version == 3:
+                self.slave.enterInitializationMode(startTime=self.start_time)
+            else:
+                self.slave.setupExperiment(startTime=self.start_time)
+                self.slave.enterInitializationMode()
+            for name, value in parameters.items():
+                self._set_parameter(name, value)
+            self.slave.exitInitializationMode()
+        except PlantError:
+            raise
+        except Exception:
+            raise self._fail("initialization") from None
+
+    # --- the hot path ------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self.start_time + self.tick * self.step_size
+
+    def set_inputs(self, values: Sequence[float] | np.ndarray) -> None:
+        self._in_view[:] = values
+        if self._set(self._component, self._in_vr, len(self._in_view), self._in_values,
+                     len(self._in_view)) if self.fmi_version == 3 else \
+                self._set(self._component, self._in_vr, len(self._in_view), self._in_values):
+            raise self._fail("setting inputs")
+
+    def step(self) -> None:
+        t = self.time
+        if self.fmi_version == 3:
+            f = self._flags
+            status = self._do_step(self._component, t, self.step_size, True, ctypes.byref(f[0]),
+                                   ctypes.byref(f[1]), ctypes.byref(f[2]), ctypes.byref(self._last_time))
+        else:
+            status = self._do_step(self._component, t, self.step_size, 1)
+        if status:
+            raise self._fail(f"doStep at t = {t:.6f} s")
+        self.tick += 1
+
+    def read(self) -> np.ndarray:
+        """Outputs in `output_names` order, in a buffer reused by the next read."""
+        if self.fmi_version == 3:
+            status = self._get(self._component, self._out_vr, self._n_out_vr, self._out_values,
+                               len(self.output_names))
+        else:
+            status = self._get(self._component, self._out_vr, self._n_out_vr, self._out_values)
+        if status:
+            raise self._fail("reading outputs")
+        return self.values
+
+    def get(self, name: str) -> float:
+        """One value by name (slow path, for tests and set-up)."""
+        vr = self._vr(name)
+        return (self.slave.getFloat64 if self.fmi_version == 3 else self.slave.getReal)([vr])[0]
+
+    def close(self) -> None:
+        try:
+            self.slave.terminate()
+        finally:
+            self.slave.freeInstance()
+            shutil.rmtree(self.unzip_dir, ignore_errors=True)
+
+    def __enter__(self) -> "Plant":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,1 @@
+"""Controller roles and their implementations."""

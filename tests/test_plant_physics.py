@@ -1,0 +1,175 @@
+"""The FMU against the paper's equations (Section III, Table 1), computed here independently."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bridge.plant import Plant
+from helpers import drive_gait
+
+# Table 1 and Section III values, typed in again on purpose
+G_p, G, L_1, L_2, L_G, h = 44.1, 7.35, 0.25, 0.30, 0.12, 0.1
+psi_2, lam, mu_roll, K_air, g = math.pi / 9, 39 * math.pi / 360, 0.02, 0.1, 9.8
+tl = math.tan(lam)
+
+
+def beta_paper(phi, omega, V, inward):
+    """Eq. (11) exactly as printed."""
+    L = L_2
+    if inward:
+        if omega * L > math.sqrt(2) * V * math.sin(phi + math.pi / 4):
+            return math.pi / 4
+        return math.atan((omega * L - V * math.sin(phi)) / (V * math.cos(phi)))
+    if omega * L > math.sqrt(2) * V * math.cos(phi + math.pi / 4):
+        return -math.pi / 4
+    return -math.atan((omega * L + V * math.sin(phi)) / (V * math.cos(phi)))
+
+
+def N_paper(phi, beta):  # eq. (4)
+    return (G_p * L_G + 2 * G * L_1 * math.cos(psi_2) + 2 * G * L_2 * math.cos(phi)) / (
+        2 * L_1 * math.cos(psi_2) + 2 * L_2 * math.cos(phi) - 2 * tl * math.sin(beta) * math.sin(phi + beta) * h)
+
+
+def F_forward_paper(phi, beta):  # eq. (3)
+    return 2 * N_paper(phi, beta) * tl * math.sin(beta) * math.sin(phi + beta)
+
+
+def a_paper(phi, beta, V):  # eq. (8)
+    num = (G_p * L_G + 2 * G * L_1 * math.cos(psi_2) + 2 * G * L_2 * math.cos(phi)) * (
+        2 * mu_roll - 2 * math.cos(phi + beta) * mu_roll + 2 * tl * math.sin(beta) * math.sin(phi + beta))
+    den = (2 * L_1 * math.cos(psi_2) + 2 * L_2 * math.cos(phi)
+           - 2 * tl * math.sin(beta) * math.sin(phi + beta) * h) * (G_p + 2 * G)
+    return (num / den - K_air * V / (G_p + 2 * G) - mu_roll) * g
+
+
+# (phi, omega, V, inward): saturated and unsaturated wheels, both swing directions
+POINTS = [
+    (0.50, 1.17, 0.30, True), (0.80, 2.00, 0.50, True), (0.47, 0.50, 0.80, True),
+    (0.86, 0.78, 0.45, True), (0.60, 0.78, 0.60, False), (0.70, 1.50, 0.20, False),
+    (0.55, 0.30, 1.00, False),
+]
+
+
+@pytest.mark.parametrize("phi,omega,V,inward", POINTS)
+def test_forces_and_acceleration_match_equations_3_4_8(fmu3, phi, omega, V, inward):
+    rate = -omega if inward else omega  # inward swing makes phi smaller
+    params = {"phi_l0": phi, "phi_r0": phi, "omega_l0": rate, "omega_r0": rate, "v0": V}
+    with Plant(fmu3, inputs=[], outputs=["beta_l", "beta_r", "N", "F_forward", "a"],
+               parameters=params) as p:
+        beta_l, beta_r, N, F, a = p.read()
+    beta = beta_paper(phi, omega, V, inward)
+    assert beta_l == pytest.approx(beta, abs=1e-12) and beta_r == beta_l
+    assert N == pytest.approx(N_paper(phi, beta), rel=1e-12)
+    assert F == pytest.approx(F_forward_paper(phi, beta), rel=1e-12, abs=1e-12)
+    assert a == pytest.approx(a_paper(phi, beta, V), rel=1e-12, abs=1e-12)
+
+
+def test_sliding_limit_is_pi_over_4_by_eq_10():
+    # tan(lambda) sin(beta_max) = mu_slide with lambda = 39 pi / 360, mu_slide = 0.25
+    assert math.asin(0.25 / tl) == pytest.approx(math.pi / 4, abs=2e-3)
+
+
+def test_beta_never_exceeds_pi_over_4(fmu3):
+    t, y = drive_gait(fmu3, w_in=2.34, w_out=1.755, duration=6.0)
+    beta = y[:, 3:5]
+    assert np.abs(beta).max() <= math.pi / 4 + 1e-12
+    assert np.abs(beta).max() > 0.7  # the limit is actually reached at this swing rate
+
+
+def test_coasts_to_rest_with_zero_voltage(fmu3):
+    with Plant(fmu3, inputs=["u_motor_l", "u_motor_r"], outputs=["v", "x"],
+               parameters={"v0": 0.5}) as p:
+        p.set_inputs([0.0, 0.0])
+        v = []
+        for _ in range(4000):
+            p.step()
+            v.append(p.read()[0])
+        x_end = p.read()[1]
+    v = np.array(v)
+    assert np.all(np.diff(v[:1500]) < 0)  # decelerates while moving
+    assert v[-1] == 0.0 and np.all(v[-500:] == 0.0)  # then stops and stays
+    assert 0.2 < x_end < 1.0
+
+
+def test_gait_propels_forward_and_speed_is_plausible(fmu3):
+    t, y = drive_gait(fmu3, w_in=1.17, w_out=0.975, duration=10.0)
+    v = y[:, 0]
+    steady = v[t > 5].mean()
+    paper = 0.4017 * 1.17 - 0.01561 * 1.17 ** 2 + 0.01339 * 0.975 + 0.004193 * 0.975 ** 2
+    assert 0.7 * paper < steady < 1.1 * paper  # issue 4 holds the +-10 % fidelity check
+
+
+def test_halving_the_substep_converges(fmu3):
+    """Semi-implicit Euler is first order: the change from h to h/2 must be about half the change
+    from 2h to h, and small in absolute terms (speed within 2 mm/s after 4 s)."""
+    results = []
+    for sub in (2e-4, 1e-4, 5e-5):
+        t, y = drive_gait(fmu3, duration=4.0, parameters={"max_substep": sub})
+        results.append(y[:, :2])
+    d1 = np.abs(results[0] - results[1]).max(axis=0)
+    d2 = np.abs(results[1] - results[2]).max(axis=0)
+    assert d2[0] < 2e-3 and d2[1] < 5e-3
+    assert np.all(d2 < 0.75 * d1)
+
+
+def test_stable_at_10ms_communication_step(fmu3):
+    """Same held inputs over 1 s: a 10 ms communication step gives the 1 ms result."""
+    finals = []
+    for step in (1e-3, 1e-2):
+        with Plant(fmu3, inputs=["u_motor_l", "u_motor_r", "rudder"],
+                   outputs=["x", "y", "v", "phi_l", "i_l"], parameters={"v0": 0.4}, step_size=step) as p:
+            p.set_inputs([4.0, 4.0, 0.2])
+            for _ in range(int(round(1.0 / step))):
+                p.step()
+                assert np.all(np.isfinite(p.read()))
+            finals.append(p.read().copy())
+    np.testing.assert_allclose(finals[0], finals[1], rtol=1e-9, atol=1e-12)
+
+
+def test_positive_slope_and_brake_slow_it(fmu3):
+    def mean_speed(**params):
+        brake = params.pop("brake", 0.0)
+        t, y = drive_gait(fmu3, duration=6.0, parameters=params, brake=brake)
+        return y[t > 3, 0].mean()
+
+    flat = mean_speed()
+    assert mean_speed(slope=math.radians(2)) < flat - 0.02
+    assert mean_speed(slope=math.radians(-2)) > flat + 0.02
+    assert mean_speed(brake=0.3) < flat - 0.02
+
+
+def test_reversed_wheels_move_backward(fmu3):
+    t, y = drive_gait(fmu3, duration=6.0, parameters={"wheel_direction": -1.0})
+    forward_t, forward_y = drive_gait(fmu3, duration=6.0)
+    assert y[-1, 1] < -0.5  # x went backward
+    assert y[t > 3, 0].mean() == pytest.approx(-forward_y[forward_t > 3, 0].mean(), rel=0.05)
+
+
+def test_rudder_turns_left_with_radius_near_half_metre(fmu3):
+    with Plant(fmu3, inputs=["rudder"], outputs=["yaw_rate", "v", "gyro_z"],
+               parameters={"v0": 0.5}) as p:
+        p.set_inputs([0.75])
+        p.step()
+        r, v, gyro = p.read()
+    assert r > 0 and gyro == r
+    assert v / r == pytest.approx(0.5, rel=0.05)
+
+
+def test_legs_stop_at_mechanical_limits(fmu3):
+    with Plant(fmu3, inputs=["u_motor_l"], outputs=["phi_l"]) as p:
+        p.set_inputs([12.0])
+        for _ in range(3000):
+            p.step()
+        assert p.read()[0] == pytest.approx(math.pi / 3, abs=0.05)
+
+
+def test_asymmetric_legs_turn_towards_the_weaker_side(fmu3):
+    """Only the right leg swings: the right pushes, so the robot yaws left (positive)."""
+    with Plant(fmu3, inputs=["u_motor_r"], outputs=["psi", "F_forward"], parameters={"v0": 0.3}) as p:
+        p.set_inputs([-6.0])  # inward swing of the right leg, the power stroke
+        for _ in range(150):
+            p.step()
+        psi, F = p.read()
+    assert F > 0 and psi > 0
