@@ -173,3 +173,38 @@ def test_asymmetric_legs_turn_towards_the_weaker_side(fmu3):
             p.step()
         psi, F = p.read()
     assert F > 0 and psi > 0
+
+
+def _ccd(fmu, **params):
+    with Plant(fmu, inputs=[], outputs=["ccd"], parameters={"track": 1, **params}) as p:
+        return p.read().copy()
+
+
+def _darkness_centroid(pixels, floor=0.9):
+    dark = floor - pixels
+    return float((np.arange(128) * dark).sum() / dark.sum())
+
+
+def test_ccd_sees_a_straight_line_where_geometry_puts_it(fmu3):
+    # hand computation with the defaults: row width 2 (0.12 / sin 0.5) tan 0.4, 128 pixels,
+    # pixel 0 on the left; a line d to the robot's left is at pixel (W/2 - d) / pw - 1/2
+    W = 2 * (0.12 / math.sin(0.5)) * math.tan(0.4)
+    pw = W / 128
+    centred = _ccd(fmu3)
+    assert _darkness_centroid(centred) == pytest.approx(63.5, abs=1e-9)
+    # the 25 mm line covers 25 / 1.65 = 15 pixels fully or partly, at line brightness 0.1
+    assert centred.min() == pytest.approx(0.1) and (centred < 0.5).sum() in (15, 16)
+    for d in (0.03, -0.05):
+        pixels = _ccd(fmu3, y0=-d)  # robot to the right of the line by d: line on its left
+        # the centroid of a box sampled by pixels is off its centre by < 1/(8 * 15) pixel
+        assert _darkness_centroid(pixels) == pytest.approx((W / 2 - d) / pw - 0.5, abs=0.01)
+    lost = _ccd(fmu3, y0=-0.2)
+    assert np.all(lost == 0.9)
+
+
+def test_ccd_noise_and_quantisation_are_seeded(fmu3):
+    a = _ccd(fmu3, ccd_noise=0.05, ccd_levels=256, noise_seed=7)
+    b = _ccd(fmu3, ccd_noise=0.05, ccd_levels=256, noise_seed=7)
+    c = _ccd(fmu3, ccd_noise=0.05, ccd_levels=256, noise_seed=8)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    assert np.allclose(a * 255, np.round(a * 255))
