@@ -1,37 +1,231 @@
-"""The `frobot` command."""
+"""The `frobot` command. Exit codes: 0 every check passed; 1 a check failed or a fault ended the
+run; 2 bad input (scenario, configuration, arguments), with the file, field and expectation."""
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+from pathlib import Path
+from typing import Any
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
-def _plant_build(args: argparse.Namespace) -> int:
+def _err(msg: str) -> None:
+    print(f"frobot: {msg}", file=sys.stderr, flush=True)
+
+
+def _zenoh_config(args: argparse.Namespace, *, mode: str = "peer", default_listen: list[str] = ()):
+    from bridge.net import config
+
+    return config(mode=mode, listen=args.listen or list(default_listen), connect=args.connect or [],
+                  config_file=args.zenoh_config)
+
+
+def _print_summary(summary: dict[str, Any], out: Path) -> None:
+    for c in summary["checks"]:
+        mark = "PASS" if c["passed"] else "FAIL"
+        print(f"  {mark}  {c['name']}: {c['value']} (limit {c['limit']})")
+    for f in summary["faults"]:
+        print(f"  FAULT {f['role']} {f['kind']} at t = {f['time']:.3f} s: {f['detail']}")
+    timing = summary["timing"]
+    rejected = summary.get("rejected_total", 0)
+    print(f"  {timing['sim_time_s']:g} s simulated in {timing['wall_time_s']:.2f} s "
+          f"({timing['real_time_factor']:.1f}x real time), {rejected} messages rejected; results in {out}")
+
+
+def _load(args: argparse.Namespace):
+    from bridge.scenario import load
+
+    return load(args.scenario, args.set or [])
+
+
+def _default_out(scenario) -> Path:
+    return Path("results") / scenario.name
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from bridge.run import run_inproc, run_local
+
+    scenario = _load(args)
+    out = Path(args.out) if args.out else _default_out(scenario)
+    if not args.quiet:
+        print(f"frobot run {scenario.name}: {scenario.duration:g} s, step {scenario.step:g} s, "
+              f"transport {args.transport}{', real time' if args.realtime else ''}", file=sys.stderr)
+    runner = run_inproc if args.transport == "inproc" else run_local
+    summary = runner(scenario, out, realtime=args.realtime, quiet=args.quiet, run_id=args.run_id)
+    if not args.quiet:
+        _print_summary(summary, out)
+    return EXIT_OK if summary["passed"] else EXIT_FAILED
+
+
+def cmd_bridge(args: argparse.Namespace) -> int:
+    from bridge.run import run_bridge
+
+    scenario = _load(args)
+    out = Path(args.out) if args.out else _default_out(scenario)
+    conf = _zenoh_config(args)
+    summary = run_bridge(scenario, out, zenoh_config=conf, run_id=args.run_id, realtime=args.realtime,
+                         quiet=args.quiet)
+    if not args.quiet:
+        _print_summary(summary, out)
+    return EXIT_OK if summary["passed"] else EXIT_FAILED
+
+
+def _params(assignments: list[str]) -> dict[str, Any]:
+    import yaml
+
+    out = {}
+    for a in assignments or []:
+        key, sep, value = a.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--param {a!r}: expected name=value")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
+def cmd_controller(args: argparse.Namespace) -> int:
+    from controllers.host import serve
+    from controllers.roles import role
+    from controllers.sdk import implementation
+
+    try:
+        role(args.role)
+        implementation(args.role, args.impl)
+        params = _params(args.param)
+    except (KeyError, ValueError) as e:
+        _err(str(e.args[0]))
+        return EXIT_BAD_INPUT
+    conf = _zenoh_config(args)
+    return serve(args.role, args.impl, run_id=args.run_id, zenoh_config=conf, params=params,
+                 wait=args.wait, quiet=args.quiet)
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    from bridge.run import run_router
+
+    conf = _zenoh_config(args, mode="router", default_listen=["tcp/0.0.0.0:7447"])
+    return run_router(conf, quiet=args.quiet)
+
+
+def cmd_plant_build(args: argparse.Namespace) -> int:
     from plant.build import DEFAULT_OUT, BuildError, build_fmus
 
     try:
         build_fmus(args.out or DEFAULT_OUT, quiet=False)
     except BuildError as e:
-        print(f"frobot plant build: {e}", file=sys.stderr)
-        return 1
-    return 0
+        _err(f"plant build: {e}")
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from bridge.bench import run_all
+
+    results = run_all(quick=args.quick)
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
+    return EXIT_OK
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from controllers.roles import ROLES
+    from controllers.sdk import available
+
+    for name, r in ROLES.items():
+        print(f"{name} (period {r.period * 1e3:g} ms): {', '.join(available(name)) or '-'}")
+        print(f"    in:  {', '.join(r.input_names)}")
+        print(f"    out: {', '.join(r.output_names)}")
+    return EXIT_OK
+
+
+def _network_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--connect", action="append", metavar="ENDPOINT", help="Zenoh endpoint to connect to, e.g. tcp/10.0.0.2:7447 (repeatable)")
+    p.add_argument("--listen", action="append", metavar="ENDPOINT", help="Zenoh endpoint to listen on (repeatable)")
+    p.add_argument("--zenoh-config", metavar="FILE", help="a standard Zenoh JSON5 configuration file")
+
+
+def _scenario_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--out", help="result folder (default: results/<scenario name>)")
+    p.add_argument("--set", action="append", metavar="PATH=VALUE",
+                   help="override a scenario field, e.g. --set plant.slope=0.05 (repeatable)")
+    p.add_argument("--realtime", action="store_true", help="pace ticks to the wall clock, hold the latest commands")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="frobot", description="FroBot co-simulation")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    plant = sub.add_parser("plant", help="the FroBot FMU")
-    plant_sub = plant.add_subparsers(dest="plant_command", required=True)
-    build = plant_sub.add_parser("build", help="build FroBot.fmu (FMI 3.0) and FroBot-fmi2.fmu (FMI 2.0)")
-    build.add_argument("--out", help="output folder (default: plant/build)")
-    build.set_defaults(func=_plant_build)
+    p = sub.add_parser("run", help="run a scenario on this machine (embedded Zenoh on loopback)")
+    _scenario_options(p)
+    p.add_argument("--transport", choices=["zenoh", "inproc"], default="zenoh",
+                   help="zenoh: one process per controller (default); inproc: controllers in this process")
+    p.add_argument("--run-id", help="run id (default: scenario name and a random suffix)")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("bridge", help="run only the plant side of a scenario; controllers join over Zenoh")
+    _scenario_options(p)
+    _network_options(p)
+    p.add_argument("--run-id", default="frobot", help="run id shared with the controllers (default: frobot)")
+    p.set_defaults(func=cmd_bridge)
+
+    p = sub.add_parser("controller", help="run one controller implementation as its own process")
+    p.add_argument("role", help="motor, speed, steering or fins")
+    p.add_argument("--impl", required=True, help="implementation name (see `frobot list`)")
+    p.add_argument("--run-id", default="frobot", help="run id of the bridge to join (default: frobot)")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter (repeatable)")
+    p.add_argument("--wait", type=float, default=60.0, help="seconds to wait for the bridge (default 60)")
+    p.add_argument("--quiet", action="store_true")
+    _network_options(p)
+    p.set_defaults(func=cmd_controller)
+
+    p = sub.add_parser("router", help="run a Zenoh router (default listen tcp/0.0.0.0:7447)")
+    p.add_argument("--quiet", action="store_true")
+    _network_options(p)
+    p.set_defaults(func=cmd_router)
+
+    p = sub.add_parser("plant", help="the FroBot FMU")
+    plant_sub = p.add_subparsers(dest="plant_command", required=True)
+    b = plant_sub.add_parser("build", help="build FroBot.fmu (FMI 3.0) and FroBot-fmi2.fmu (FMI 2.0)")
+    b.add_argument("--out", help="output folder (default: plant/build)")
+    b.set_defaults(func=cmd_plant_build)
+
+    p = sub.add_parser("bench", help="benchmarks, printed side by side")
+    p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions")
+    p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("list", help="roles and their implementations")
+    p.set_defaults(func=cmd_list)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    return args.func(args)
+    from bridge.net import ConfigError
+    from bridge.scenario import ScenarioError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ScenarioError as e:
+        _err(str(e))
+        return EXIT_BAD_INPUT
+    except ConfigError as e:
+        _err(str(e))
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        _err("interrupted")
+        return EXIT_FAILED
+    except Exception as e:  # a fault that ended the run: say what, exit 1
+        from bridge.links import StartError
+        from bridge.plant import PlantError
+
+        if isinstance(e, (StartError, PlantError, TimeoutError)):
+            _err(str(e))
+            return EXIT_FAILED
+        raise
 
 
 if __name__ == "__main__":

@@ -1,0 +1,226 @@
+"""The co-simulation master loop.
+
+Per tick k (time t = k * step):
+  1. read the plant's outputs at t into the bus, apply the setpoints due at t;
+  2. send each controller due at k its inputs (one put each, no extra round trip);
+  3. lockstep: wait for every due controller's command for tick k; real time: take whatever
+     has arrived (latest wins, zero-order hold);
+  4. log the row (plant outputs at t, commands applied from t);
+  5. set the FMU inputs and doStep to t + step.
+A controller's output is on the bus from the tick after it was computed, so signals between
+controllers (speed -> motor) pass with a one-tick delay.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bridge.links import ControllerFault
+from bridge.plant import Plant
+from bridge.results import TimeseriesWriter, evaluate, plot, write_json
+from bridge.scenario import Scenario
+from controllers.roles import FMU_INPUTS, ROLES, SAFE_STATE
+from plant.variables import by_name
+
+PLANT_VARS = by_name()
+
+
+class Bus:
+    """Every signal of the run in one float64 vector; names map to slices."""
+
+    def __init__(self, signals: list[tuple[str, int]]):
+        self.slices: dict[str, slice] = {}
+        k = 0
+        for name, size in signals:
+            if name not in self.slices:
+                self.slices[name] = slice(k, k + size)
+                k += size
+        self.values = np.zeros(k)
+
+    def index(self, names: list[str]) -> np.ndarray:
+        return np.concatenate([np.arange(self.slices[n].start, self.slices[n].stop) for n in names]) \
+            if names else np.zeros(0, dtype=int)
+
+
+def _sleep_until(target: float) -> None:
+    """Sleep most of the way, then spin the last 0.3 ms: time.sleep alone overshoots."""
+    while True:
+        remaining = target - time.perf_counter()
+        if remaining <= 0:
+            return
+        if remaining > 0.0006:
+            time.sleep(remaining - 0.0003)
+
+
+class Bridge:
+    def __init__(self, scenario: Scenario, fmu: Path, link, out_dir: Path, *, run_id: str,
+                 realtime: bool = False, quiet: bool = False):
+        self.sc, self.fmu, self.link, self.out = scenario, Path(fmu), link, Path(out_dir)
+        self.run_id, self.realtime, self.quiet = run_id, realtime, quiet
+        self.faults: list[dict[str, Any]] = []
+
+        roles = {name: ROLES[name] for name in scenario.controllers}
+        plant_out = [v for v in PLANT_VARS.values() if v.causality == "output"]
+        needed = set(scenario.log) | {p.name for r in roles.values() for p in r.inputs}
+        self.plant_outputs = [v.name for v in plant_out if v.name in needed]
+        signals = [(n, PLANT_VARS[n].count) for n in self.plant_outputs]
+        signals += [(n, 1) for n in FMU_INPUTS]
+        signals += [(n, 1) for n in scenario.setpoints]
+        for r in roles.values():
+            signals += [(p.name, p.size) for p in r.outputs]
+        self.bus = Bus(signals)
+        self.i_plant = self.bus.index(self.plant_outputs)
+        self.i_fmu_in = self.bus.index(list(FMU_INPUTS))
+        self.i_log = self.bus.index(scenario.log)
+        self.i_in = {n: self.bus.index(list(r.input_names)) for n, r in roles.items()}
+        self.i_out = {n: self.bus.index(list(r.output_names)) for n, r in roles.items()}
+        self.ticks = {n: s.period_ticks for n, s in scenario.controllers.items()}
+        # setpoint changes as (tick, bus index, value), in time order
+        changes = []
+        for name, schedule in scenario.setpoints.items():
+            i = self.bus.slices[name].start
+            changes += [(int(round(t / scenario.step)), i, v) for t, v in schedule]
+        self.changes = sorted(changes)
+
+    # --- helpers ---------------------------------------------------------------------------
+    def _progress(self, k: int, wall0: float, last: list[float]) -> None:
+        now = time.perf_counter()
+        if self.quiet or now - last[0] < 2.0:
+            return
+        last[0] = now
+        t = k * self.sc.step
+        print(f"  t = {t:7.2f} / {self.sc.duration:g} s   {t / max(now - wall0, 1e-9):6.1f}x real time",
+              file=sys.stderr, flush=True)
+
+    def _fault(self, fault: ControllerFault, k: int) -> None:
+        self.faults.append({"time": k * self.sc.step, "tick": k, "role": fault.role, "kind": fault.kind,
+                            "detail": fault.detail, "detected_after_s": round(fault.detected_after_s, 4),
+                            "action": f"safe state, policy {self.sc.faults.policy}"})
+        for name, value in SAFE_STATE.items():
+            self.bus.values[self.bus.slices[name]] = value
+
+    # --- the run ---------------------------------------------------------------------------
+    def run(self) -> dict[str, Any]:
+        sc, bus = self.sc, self.bus
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "plots").mkdir(exist_ok=True)
+        summary: dict[str, Any] = {"scenario": sc.name, "file": str(sc.path), "run_id": self.run_id,
+                                   "transport": self.link.transport, "realtime": self.realtime,
+                                   "fmi_version": sc.fmi_version, "passed": False, "incomplete": True,
+                                   "checks": [], "metrics": {}, "timing": {}, "faults": self.faults}
+        write_json(self.out / "summary.json", summary)  # replaced at the end; stays marked incomplete on a crash
+        hosts = self.link.start(sc.faults.start_timeout)
+        summary["hosts"] = hosts
+
+        columns = ["time"] + [c for n in sc.log for c in
+                              ([f"{n}_{i}" for i in range(bus.slices[n].stop - bus.slices[n].start)]
+                               if bus.slices[n].stop - bus.slices[n].start > 1 else [n])]
+        flush_rows = max(1, int(round(1.0 / sc.log_interval)))
+        writer = TimeseriesWriter(self.out / "timeseries.csv", columns, flush_rows)
+        row = np.empty(len(columns))
+        plant = Plant(self.fmu, inputs=list(FMU_INPUTS), outputs=self.plant_outputs, parameters=sc.plant,
+                      step_size=sc.step)
+        rt = {"lateness": np.zeros(sc.steps + 1), "misses": {n: 0 for n in self.ticks}}
+        outstanding: dict[str, int | None] = {n: None for n in self.ticks}
+        applied: dict[str, int] = {n: -1 for n in self.ticks}
+        exchange_time, exchanges = 0.0, 0
+        stopped_at = None
+        wall0 = time.perf_counter()
+        last_progress = [wall0]
+        c = 0
+        try:
+            for k in range(sc.steps + 1):
+                if self.realtime:
+                    target = wall0 + k * sc.step
+                    _sleep_until(target)
+                    rt["lateness"][k] = time.perf_counter() - target
+                t = k * sc.step
+                bus.values[self.i_plant] = plant.read()
+                while c < len(self.changes) and self.changes[c][0] <= k:
+                    bus.values[self.changes[c][1]] = self.changes[c][2]
+                    c += 1
+                if k < sc.steps and stopped_at is None:
+                    due = [n for n, m in self.ticks.items() if k % m == 0]
+                    if self.realtime:
+                        for rep in self.link.poll():
+                            if applied[rep.role] < rep.tick <= k:
+                                bus.values[self.i_out[rep.role]] = rep.values
+                                applied[rep.role] = rep.tick
+                                if outstanding[rep.role] == rep.tick:
+                                    outstanding[rep.role] = None
+                        for n in due:
+                            if outstanding[n] is not None:
+                                rt["misses"][n] += 1
+                            self.link.send(n, k, t, bus.values[self.i_in[n]])
+                            outstanding[n] = k
+                    elif due:
+                        t_ex = time.perf_counter()
+                        try:
+                            for n in due:
+                                self.link.send(n, k, t, bus.values[self.i_in[n]])
+                            replies = self.link.gather(due, k, sc.faults.reply_timeout)
+                            for n, values in replies.items():
+                                bus.values[self.i_out[n]] = values
+                        except ControllerFault as fault:
+                            self._fault(fault, k)
+                            stopped_at = k
+                        exchange_time += time.perf_counter() - t_ex
+                        exchanges += 1
+                if k % sc.log_every == 0 or k == sc.steps or stopped_at == k:
+                    row[0] = t
+                    row[1:] = bus.values[self.i_log]
+                    writer.add(row)
+                if k == sc.steps or (stopped_at is not None and k > stopped_at):
+                    break
+                plant.set_inputs(bus.values[self.i_fmu_in])
+                plant.step()
+                self._progress(k, wall0, last_progress)
+        finally:
+            wall = time.perf_counter() - wall0
+            writer.close()
+            plant.close()
+        steps_done = k
+        data = writer.data()
+        t_col = data[:, 0]
+        cols = {name: data[:, i] for i, name in enumerate(columns)}
+        checks = [evaluate(chk, t_col, cols[chk.signal]) for chk in sc.checks]
+        sim_time = steps_done * sc.step
+        summary.update({
+            "incomplete": False,
+            "checks": checks,
+            "passed": bool(all(c["passed"] for c in checks) and not self.faults),
+            "metrics": self._metrics(cols, t_col),
+            "timing": {"sim_time_s": sim_time, "wall_time_s": wall,
+                       "real_time_factor": sim_time / wall if wall > 0 else None, "steps": steps_done,
+                       "exchanges": exchanges,
+                       "exchange_us_mean": 1e6 * exchange_time / exchanges if exchanges else None},
+            "rejected": dict(self.link.rejected),
+            "rejected_total": int(sum(self.link.rejected.values())),
+            "rejections_sample": self.link.rejections[:20],
+        })
+        if self.realtime:
+            late = rt["lateness"][: steps_done + 1] * 1e3
+            summary["realtime_stats"] = {
+                "jitter_p50_ms": float(np.percentile(late, 50)), "jitter_p99_ms": float(np.percentile(late, 99)),
+                "jitter_max_ms": float(late.max()), "misses_over_5ms": int((late > 5.0).sum()),
+                "deadline_misses": rt["misses"], "drift_ms": (wall - sim_time) * 1e3}
+        for p in sc.plots:
+            safe = "".join(ch if ch.isalnum() else "_" for ch in p.title)
+            plot(self.out / "plots" / f"{safe}.png", p, t_col, cols, sc.name)
+        write_json(self.out / "summary.json", summary)
+        return summary
+
+    def _metrics(self, cols: dict[str, np.ndarray], t: np.ndarray) -> dict[str, Any]:
+        m: dict[str, Any] = {}
+        half = t >= t[-1] / 2 if len(t) else t
+        for name in ("v", "x", "y"):
+            if name in cols and len(t):
+                m[f"{name}_final"] = float(cols[name][-1])
+        if "v" in cols and len(t):
+            m["v_mean_second_half"] = float(cols["v"][half].mean())
+            m["v_std_second_half"] = float(cols["v"][half].std())
+        return m

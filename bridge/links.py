@@ -1,0 +1,265 @@
+"""How the bridge reaches its controllers: in the same process, or over Zenoh.
+
+Both give the same numbers bit for bit: values cross as float64 either way, and the controllers
+run the same code on the same inputs.
+"""
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from bridge import protocol
+from bridge.net import keys
+from bridge.scenario import ControllerSpec
+from controllers.roles import ROLES
+from controllers.sdk import implementation
+
+WAKE = "_wake"
+
+
+class ControllerFault(RuntimeError):
+    """A controller left or missed its deadline."""
+
+    def __init__(self, role: str, kind: str, detail: str, detected_after_s: float):
+        super().__init__(f"{role}: {kind}: {detail}")
+        self.role, self.kind, self.detail, self.detected_after_s = role, kind, detail, detected_after_s
+
+
+class StartError(RuntimeError):
+    pass
+
+
+@dataclass
+class Reply:
+    role: str
+    tick: int
+    values: np.ndarray
+
+
+class InprocLink:
+    """Controllers as objects in the bridge's process: no network, for tests and sweeps."""
+
+    transport = "inproc"
+
+    def __init__(self, controllers: dict[str, ControllerSpec]):
+        self.controllers = {}
+        for name, spec in controllers.items():
+            cls = implementation(name, spec.impl)
+            self.controllers[name] = cls(spec.period, **spec.params)
+        self.replies: dict[str, Reply] = {}
+        self.rejected: Counter[str] = Counter()
+        self.rejections: list[dict[str, Any]] = []
+
+    def start(self, timeout: float) -> dict[str, dict[str, Any]]:
+        for c in self.controllers.values():
+            c.reset()
+        host = socket.gethostname()
+        return {name: {"host": host, "impl": c.name, "transport": "inproc"} for name, c in self.controllers.items()}
+
+    def send(self, role: str, tick: int, t: float, values: np.ndarray) -> None:
+        r = ROLES[role]
+        out = self.controllers[role].step(t, r.unpack_inputs(values))
+        vec = r.pack_outputs(out)
+        try:
+            protocol.check_values(vec, r.output_names, r.output_min, r.output_max)
+        except protocol.Rejected as e:
+            self.rejected[e.category] += 1
+            self.rejections.append({"role": role, "tick": tick, "reason": str(e)})
+            raise ControllerFault(role, "rejected", str(e), 0.0) from None
+        self.replies[role] = Reply(role, tick, vec)
+
+    def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, np.ndarray]:
+        return {r: self.replies.pop(r).values for r in roles}
+
+    def poll(self) -> list[Reply]:
+        out = list(self.replies.values())
+        self.replies.clear()
+        return out
+
+    def close(self) -> None:
+        pass
+
+
+class ZenohLink:
+    """Controllers in other processes (or hosts), reached through a Zenoh session.
+
+    Per due controller one put of its inputs; the replies arrive on one FIFO subscriber. A
+    liveliness subscriber and a watchdog thread wake the waiting bridge (through a local sample
+    on the reply key) when a controller leaves or is late, so the bridge never blocks forever.
+    """
+
+    transport = "zenoh"
+
+    def __init__(self, session: zenoh.Session, run_id: str, controllers: dict[str, ControllerSpec],
+                 scenario_step: float, *, log=print):
+        self.session, self.run_id, self.specs = session, run_id, controllers
+        self.k = keys(run_id)
+        self.run_field = protocol.run_id_field(run_id)
+        self.log = log
+        self.rejected: Counter[str] = Counter()
+        self.rejections: list[dict[str, Any]] = []
+        self.alive: set[str] = set()
+        self.left: dict[str, float] = {}  # role -> wall time it left
+        self._lock = threading.Lock()
+        self.waiting_since: float | None = None
+        self.timeout = 5.0
+        self._closing = False
+
+        self.publishers = {r: session.declare_publisher(f"{self.k['in']}/{r}", express=True) for r in controllers}
+        self.replies = session.declare_subscriber(f"{self.k['cmd']}/*", zenoh.handlers.FifoChannel(4096))
+        self._waker = session.declare_publisher(f"{self.k['cmd']}/{WAKE}",
+                                                allowed_destination=zenoh.Locality.SESSION_LOCAL)
+        self._config = {r: json.dumps({"run_id": run_id, "role": r, "impl": s.impl, "period": s.period,
+                                       "params": s.params, "step": scenario_step})
+                        for r, s in controllers.items()}
+        self.queryable = session.declare_queryable(f"{self.k['config']}/*", self._answer_config)
+        self.liveliness = session.liveliness().declare_subscriber(f"{self.k['alive']}/*", self._on_liveliness,
+                                                                  history=True)
+        self._watchdog = threading.Thread(target=self._watch, name="frobot-watchdog", daemon=True)
+        self._watchdog.start()
+
+    # --- callbacks (zenoh threads: never block) ----------------------------------------------
+    def _answer_config(self, query: zenoh.Query) -> None:
+        role = str(query.key_expr).rsplit("/", 1)[-1]
+        if role in self._config:
+            query.reply(query.key_expr, self._config[role])
+
+    def _on_liveliness(self, sample: zenoh.Sample) -> None:
+        role = str(sample.key_expr).rsplit("/", 1)[-1]
+        with self._lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.alive.add(role)
+                self.left.pop(role, None)
+            else:
+                self.alive.discard(role)
+                self.left[role] = time.monotonic()
+        if not self._closing:
+            self._waker.put(b"")
+
+    def _watch(self) -> None:
+        while not self._closing:
+            time.sleep(0.05)
+            since = self.waiting_since
+            if since is not None and time.monotonic() - since > self.timeout:
+                self._waker.put(b"")
+
+    # --- start ----------------------------------------------------------------------------
+    def start(self, timeout: float) -> dict[str, dict[str, Any]]:
+        """Wait until every controller of the scenario is alive; returns where each runs."""
+        deadline = time.monotonic() + timeout
+        while True:
+            with self._lock:
+                missing = sorted(set(self.specs) - self.alive)
+            if not missing:
+                break
+            if time.monotonic() > deadline:
+                raise StartError(
+                    f"timed out after {timeout:g} s waiting for controller(s) {', '.join(missing)} "
+                    f"on run {self.run_id!r} (start them with: "
+                    + "; ".join(f"frobot controller {m} --impl {self.specs[m].impl} --run-id {self.run_id} "
+                                "--connect <bridge endpoint>" for m in missing) + ")")
+            time.sleep(0.01)
+        info = {}
+        for role in self.specs:
+            info[role] = {"host": "?", "impl": "?", "transport": "zenoh"}
+            for reply in self.session.get(f"{self.k['info']}/{role}", timeout=2.0):
+                if reply.ok is not None:
+                    info[role] = {**json.loads(reply.ok.payload.to_string()), "transport": "zenoh"}
+        # drop anything that arrived before the start (stale or foreign messages)
+        while self.replies.try_recv() is not None:
+            pass
+        return info
+
+    # --- the exchange ----------------------------------------------------------------------
+    def send(self, role: str, tick: int, t: float, values: np.ndarray) -> None:
+        self.publishers[role].put(protocol.encode(protocol.INPUTS, self.run_field, tick, t, values))
+
+    def _reject(self, role: str, tick: int, error: protocol.Rejected) -> None:
+        self.rejected[error.category] += 1
+        if len(self.rejections) < 1000:
+            self.rejections.append({"role": role, "tick": tick, "reason": str(error)})
+
+    def _check_lost(self, pending: set[str], started: float) -> None:
+        with self._lock:
+            lost = [(r, self.left[r]) for r in sorted(pending) if r in self.left]
+        if lost:
+            role, when = lost[0]
+            raise ControllerFault(role, "left", "liveliness token dropped", max(0.0, time.monotonic() - started))
+        if time.monotonic() - started > self.timeout:
+            role = sorted(pending)[0]
+            raise ControllerFault(role, "deadline", f"no valid reply within {self.timeout:g} s", self.timeout)
+
+    def _decode(self, role: str, payload: bytes, tick: int | None) -> Reply:
+        r = ROLES[role]
+        got_tick, _, values = protocol.decode(payload, kind=protocol.COMMAND, run_id=self.run_field,
+                                              count=len(r.outputs))
+        if tick is not None and got_tick != tick:
+            raise protocol.Rejected("tick", f"reply for tick {got_tick}, expected tick {tick}")
+        protocol.check_values(values, r.output_names, r.output_min, r.output_max)
+        return Reply(role, got_tick, values.copy())
+
+    def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, np.ndarray]:
+        """Block until every role in `roles` has replied validly for `tick`."""
+        self.timeout = timeout
+        pending = set(roles)
+        got: dict[str, np.ndarray] = {}
+        started = time.monotonic()
+        self.waiting_since = started
+        try:
+            while pending:
+                sample = self.replies.recv()
+                role = str(sample.key_expr).rsplit("/", 1)[-1]
+                if role == WAKE:
+                    self._check_lost(pending, started)
+                    continue
+                if role not in pending:
+                    err = protocol.Rejected("tick", f"unexpected reply from {role!r} at tick {tick}")
+                    self._reject(role, tick, err)
+                    continue
+                try:
+                    got[role] = self._decode(role, sample.payload.to_bytes(), tick).values
+                    pending.discard(role)
+                except protocol.Rejected as e:
+                    self._reject(role, tick, e)
+                if pending and self.left:
+                    self._check_lost(pending, started)
+        finally:
+            self.waiting_since = None
+        return got
+
+    def poll(self) -> list[Reply]:
+        """Real time: every valid reply that has arrived, without waiting."""
+        out = []
+        while (sample := self.replies.try_recv()) is not None:
+            role = str(sample.key_expr).rsplit("/", 1)[-1]
+            if role == WAKE:
+                continue
+            if role not in self.specs:
+                self._reject(role, -1, protocol.Rejected("tick", f"reply from unknown role {role!r}"))
+                continue
+            try:
+                out.append(self._decode(role, sample.payload.to_bytes(), None))
+            except protocol.Rejected as e:
+                self._reject(role, -1, e)
+        return out
+
+    def lost_roles(self) -> list[str]:
+        with self._lock:
+            return sorted(set(self.left) & set(self.specs))
+
+    def close(self) -> None:
+        """Tell the controllers the run is over (an empty input message), then undeclare."""
+        self._closing = True
+        for pub in self.publishers.values():
+            pub.put(b"")
+        self.liveliness.undeclare()
+        self.queryable.undeclare()
+        self.replies.undeclare()

@@ -1,0 +1,49 @@
+"""Zenoh sessions: short, explicit configuration (multicast scouting off, endpoints given)."""
+from __future__ import annotations
+
+import json
+import socket
+from pathlib import Path
+from typing import Sequence
+
+import zenoh
+
+
+class ConfigError(ValueError):
+    pass
+
+
+def config(*, mode: str = "peer", listen: Sequence[str] = (), connect: Sequence[str] = (),
+           config_file: str | Path | None = None) -> zenoh.Config:
+    """A Zenoh configuration. config_file: a standard Zenoh JSON5 file, taken as the base;
+    listen/connect endpoints (e.g. tcp/127.0.0.1:7447) are added to it."""
+    if config_file:
+        try:
+            conf = zenoh.Config.from_file(str(config_file))
+        except Exception as e:  # zenoh raises its own error type with the parser's message
+            raise ConfigError(f"{config_file}: not a valid Zenoh configuration ({e})") from None
+    else:
+        conf = zenoh.Config()
+        conf.insert_json5("mode", json.dumps(mode))
+        conf.insert_json5("scouting/multicast/enabled", "false")
+    try:
+        if listen:
+            conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+        if connect:
+            conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    except Exception as e:
+        raise ConfigError(f"bad endpoint in {list(listen) + list(connect)}: {e}") from None
+    return conf
+
+
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    with socket.socket() as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+def keys(run_id: str) -> dict[str, str]:
+    """The key space of one run: everything lives under frobot/<run-id>/."""
+    base = f"frobot/{run_id}"
+    return {"base": base, "in": f"{base}/in", "cmd": f"{base}/cmd", "alive": f"{base}/alive",
+            "config": f"{base}/config", "info": f"{base}/info"}

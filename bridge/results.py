@@ -1,0 +1,135 @@
+"""Result files: timeseries.csv written while the run goes, summary.json, checks and plots."""
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from bridge.scenario import Check, Plot
+
+
+class TimeseriesWriter:
+    """Rows go to `timeseries.csv` in blocks: a block is written and flushed to the OS once it
+    holds `flush_rows` rows (one simulated second by default), so a crash of the bridge loses at
+    most that. Numbers are written with 17 significant digits: they read back bit for bit."""
+
+    def __init__(self, path: Path, columns: Sequence[str], flush_rows: int):
+        self.path = path
+        self.columns = list(columns)
+        self.block = np.empty((max(1, flush_rows), len(columns)))
+        self.n = 0
+        self.blocks: list[np.ndarray] = []
+        self.file = open(path, "w", newline="")
+        self.file.write(",".join(self.columns) + "\n")
+        self.file.flush()
+
+    def add(self, row: np.ndarray) -> None:
+        self.block[self.n] = row
+        self.n += 1
+        if self.n == len(self.block):
+            self.flush()
+
+    def flush(self) -> None:
+        if self.n:
+            part = self.block[: self.n].copy()
+            np.savetxt(self.file, part, fmt="%.17g", delimiter=",")
+            self.file.flush()
+            self.blocks.append(part)
+            self.n = 0
+
+    def data(self) -> np.ndarray:
+        self.flush()
+        if not self.blocks:
+            return np.empty((0, len(self.columns)))
+        return np.concatenate(self.blocks)
+
+    def close(self) -> None:
+        self.flush()
+        self.file.close()
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    """Atomic: a reader sees the old file or the new one, never half of one."""
+    tmp = path.with_suffix(".json.part")
+    tmp.write_text(json.dumps(data, indent=2, default=_plain) + "\n")
+    os.replace(tmp, path)
+
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def settling_time(t: np.ndarray, y: np.ndarray, average: float, tolerance: float) -> float:
+    """When the signal's moving average over `average` seconds enters, and stays in, the band
+    of +-tolerance (relative) around its final value; returned as the start of that averaging
+    window, relative to t[0]. inf when it never settles."""
+    dt = t[1] - t[0] if len(t) > 1 else 1.0
+    n = max(1, int(round(average / dt)))
+    if len(y) <= n:
+        return float("inf")
+    c = np.cumsum(np.insert(y, 0, 0.0))
+    ma = (c[n:] - c[:-n]) / n  # ma[i] averages y[i : i + n], ending at t[i + n - 1]
+    final = ma[-1]
+    outside = np.abs(ma - final) > tolerance * abs(final)
+    if not outside.any():
+        return 0.0
+    last_out = int(np.flatnonzero(outside)[-1])
+    if last_out == len(ma) - 1:
+        return float("inf")
+    return float(t[last_out + 1] - t[0])
+
+
+def evaluate(check: Check, t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
+    mask = (t >= check.window[0] - 1e-12) & (t <= check.window[1] + 1e-12)
+    tw, yw = t[mask], y[mask]
+    limit = [_finite(check.min), _finite(check.max)]
+    if len(yw) == 0:
+        return {"name": check.name, "passed": False, "value": None, "limit": limit, "kind": check.kind,
+                "signal": check.signal, "window": list(check.window), "note": "no samples in the window"}
+    if check.kind == "mean":
+        value = float(yw.mean())
+        ok = check.min <= value <= check.max
+    elif check.kind == "final":
+        value = float(yw[-1])
+        ok = check.min <= value <= check.max
+    elif check.kind == "std":
+        value = float(yw.std())
+        ok = check.min <= value <= check.max
+    elif check.kind == "band":
+        value = [float(yw.min()), float(yw.max())]
+        ok = check.min <= value[0] and value[1] <= check.max
+    else:  # settling
+        value = settling_time(tw, yw, check.average, check.tolerance)
+        ok = check.min <= value <= check.max
+        value = _finite(value)
+    return {"name": check.name, "passed": bool(ok), "value": value, "limit": limit, "kind": check.kind,
+            "signal": check.signal, "window": list(check.window)}
+
+
+def plot(path: Path, plot_spec: Plot, t: np.ndarray, columns: dict[str, np.ndarray], scenario: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 3.5), dpi=110)
+    for s in plot_spec.signals:
+        ax.plot(t, columns[s], label=s, linewidth=1.0)
+    ax.set_xlabel("time (s)")
+    ax.set_title(f"{scenario}: {plot_spec.title}")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)

@@ -1,0 +1,361 @@
+"""Scenario files: loading, `--set` overrides and validation.
+
+Every error is a ScenarioError naming the file, the field (as a dotted path) and what was
+expected; `frobot` turns it into exit code 2 before anything runs. The schema is documented
+in docs/scenarios.md.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from controllers import roles as roles_mod
+from controllers.sdk import implementation
+from plant.variables import VARIABLES
+
+CHECK_KINDS = ("mean", "band", "final", "std", "settling")
+FAULT_POLICIES = ("stop", "wait")
+PLANT_PARAMETERS = {v.name: v for v in VARIABLES if v.causality == "parameter"}
+PLANT_SIGNALS = {v.name for v in VARIABLES if v.causality in ("output", "input")}
+DEFAULT_LOG = ["v", "x", "y", "psi", "phi_l", "phi_r", "omega_l", "omega_r", "u_motor_l", "u_motor_r"]
+
+
+class ScenarioError(ValueError):
+    def __init__(self, path: Path | str, field_name: str, expected: str):
+        super().__init__(f"{path}: {field_name}: {expected}")
+        self.path, self.field, self.expected = str(path), field_name, expected
+
+
+@dataclass
+class ControllerSpec:
+    role: str
+    impl: str
+    period: float
+    params: dict[str, Any]
+    period_ticks: int
+
+
+@dataclass
+class Check:
+    name: str
+    kind: str
+    signal: str
+    window: tuple[float, float]
+    min: float = -math.inf
+    max: float = math.inf
+    tolerance: float = 0.05
+    average: float = 0.0
+
+
+@dataclass
+class Faults:
+    policy: str = "stop"
+    reply_timeout: float = 5.0   # lockstep: a controller silent this long (wall s) is a fault
+    start_timeout: float = 60.0  # wall s to wait for every controller before tick 0
+
+
+@dataclass
+class Plot:
+    title: str
+    signals: list[str]
+
+
+@dataclass
+class Scenario:
+    path: Path
+    name: str
+    description: str
+    duration: float
+    step: float
+    fmi_version: int
+    plant: dict[str, float]
+    controllers: dict[str, ControllerSpec]
+    setpoints: dict[str, list[tuple[float, float]]]
+    log: list[str]
+    log_interval: float
+    checks: list[Check]
+    faults: Faults
+    plots: list[Plot]
+    raw: dict[str, Any] = field(repr=False, default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.step))
+
+    @property
+    def log_every(self) -> int:
+        return max(1, int(round(self.log_interval / self.step)))
+
+
+# --- overrides --------------------------------------------------------------------------------
+
+def apply_override(data: dict[str, Any], assignment: str, path: Path | str) -> None:
+    """`dotted.path=value` (value parsed as YAML) into the raw scenario dict."""
+    if "=" not in assignment:
+        raise ScenarioError(path, f"--set {assignment}", "expected dotted.path=value")
+    dotted, _, text = assignment.partition("=")
+    keys = dotted.strip().split(".")
+    if not all(keys):
+        raise ScenarioError(path, f"--set {assignment}", "expected dotted.path=value")
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ScenarioError(path, dotted, f"a YAML value, got {text!r} ({e.problem})") from None
+    node: Any = data
+    for i, key in enumerate(keys[:-1]):
+        where = ".".join(keys[: i + 1])
+        if isinstance(node, list):
+            if not key.isdigit() or int(key) >= len(node):
+                raise ScenarioError(path, where, f"an index below {len(node)}")
+            node = node[int(key)]
+        elif isinstance(node, dict):
+            node = node.setdefault(key, {})
+        else:
+            raise ScenarioError(path, where, "a mapping to set a field in")
+    last = keys[-1]
+    if isinstance(node, list):
+        if not last.isdigit() or int(last) >= len(node):
+            raise ScenarioError(path, dotted, f"an index below {len(node)}")
+        node[int(last)] = value
+    elif isinstance(node, dict):
+        node[last] = value
+    else:
+        raise ScenarioError(path, dotted, "a mapping to set a field in")
+
+
+# --- field readers ------------------------------------------------------------------------------
+
+class _Reader:
+    def __init__(self, path: Path):
+        self.path = path
+
+    def fail(self, field_name: str, expected: str) -> ScenarioError:
+        return ScenarioError(self.path, field_name, expected)
+
+    def number(self, value: Any, name: str, *, positive: bool = False, lo: float | None = None,
+               hi: float | None = None) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise self.fail(name, f"a finite number, got {value!r}")
+        if positive and value <= 0:
+            raise self.fail(name, f"a positive number, got {value!r}")
+        if lo is not None and value < lo or hi is not None and value > hi:
+            raise self.fail(name, f"a number in [{lo}, {hi}], got {value!r}")
+        return float(value)
+
+    def mapping(self, value: Any, name: str) -> dict[str, Any]:
+        if value is None:
+            return {}
+        if not isinstance(value, dict):
+            raise self.fail(name, f"a mapping, got {type(value).__name__}")
+        return value
+
+    def names(self, value: Any, name: str) -> list[str]:
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise self.fail(name, f"a list of signal names, got {value!r}")
+        return value
+
+    def unknown(self, data: dict[str, Any], allowed: set[str], where: str) -> None:
+        extra = sorted(set(data) - allowed)
+        if extra:
+            prefix = f"{where}." if where else ""
+            raise self.fail(f"{prefix}{extra[0]}", f"a known field ({', '.join(sorted(allowed))})")
+
+
+def _schedule(r: _Reader, value: Any, name: str) -> list[tuple[float, float]]:
+    """A constant, or [[t0, v0], [t1, v1], ...] held piecewise constant from each time on."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return [(0.0, r.number(value, name))]
+    if not isinstance(value, list) or not value:
+        raise r.fail(name, f"a number or a list of [time, value] pairs, got {value!r}")
+    out = []
+    for i, pair in enumerate(value):
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise r.fail(f"{name}.{i}", f"a [time, value] pair, got {pair!r}")
+        t = r.number(pair[0], f"{name}.{i}", lo=0.0)
+        if out and t <= out[-1][0]:
+            raise r.fail(f"{name}.{i}", f"times in increasing order, got {t} after {out[-1][0]}")
+        out.append((t, r.number(pair[1], f"{name}.{i}")))
+    if out[0][0] != 0.0:
+        out.insert(0, (0.0, out[0][1]))
+    return out
+
+
+def _controllers(r: _Reader, data: dict[str, Any], step: float) -> dict[str, ControllerSpec]:
+    out = {}
+    for role_name, spec in r.mapping(data, "controllers").items():
+        where = f"controllers.{role_name}"
+        if role_name not in roles_mod.ROLES:
+            raise r.fail(where, f"a role ({', '.join(roles_mod.ROLES)})")
+        role = roles_mod.ROLES[role_name]
+        spec = r.mapping(spec, where)
+        r.unknown(spec, {"impl", "period", "params"}, where)
+        impl = spec.get("impl")
+        if not isinstance(impl, str):
+            raise r.fail(f"{where}.impl", f"an implementation name, got {impl!r}")
+        try:
+            cls = implementation(role_name, impl)
+        except KeyError as e:
+            raise r.fail(f"{where}.impl", str(e.args[0])) from None
+        period = r.number(spec.get("period", role.period), f"{where}.period", positive=True)
+        ticks = period / step
+        if abs(ticks - round(ticks)) > 1e-9 * max(1.0, ticks) or round(ticks) < 1:
+            raise r.fail(f"{where}.period", f"a whole multiple of the base step {step} s, got {period}")
+        params = r.mapping(spec.get("params"), f"{where}.params")
+        try:
+            cls(period, **params)
+        except (ValueError, TypeError) as e:
+            raise r.fail(f"{where}.params", str(e)) from None
+        out[role_name] = ControllerSpec(role_name, impl, period, params, int(round(ticks)))
+    return out
+
+
+def _checks(r: _Reader, value: Any, duration: float) -> list[Check]:
+    if value is None:
+        return []
+    if not isinstance(value, list):
+        raise r.fail("checks", "a list of checks")
+    out = []
+    for i, c in enumerate(value):
+        where = f"checks.{i}"
+        c = r.mapping(c, where)
+        r.unknown(c, {"name", "kind", "signal", "window", "min", "max", "tolerance", "average"}, where)
+        kind = c.get("kind")
+        if kind not in CHECK_KINDS:
+            raise r.fail(f"{where}.kind", f"one of {', '.join(CHECK_KINDS)}, got {kind!r}")
+        signal = c.get("signal")
+        if not isinstance(signal, str):
+            raise r.fail(f"{where}.signal", f"a signal name, got {signal!r}")
+        window = c.get("window", [0.0, duration])
+        if (not isinstance(window, list) or len(window) != 2):
+            raise r.fail(f"{where}.window", f"[start, end] in seconds, got {window!r}")
+        t0 = r.number(window[0], f"{where}.window", lo=0.0, hi=duration)
+        t1 = r.number(window[1], f"{where}.window", lo=0.0, hi=duration)
+        if t1 <= t0:
+            raise r.fail(f"{where}.window", f"start before end, got {window!r}")
+        check = Check(name=str(c.get("name", f"{kind} {signal}")), kind=kind, signal=signal, window=(t0, t1))
+        for key in ("min", "max"):
+            if key in c:
+                setattr(check, key, r.number(c[key], f"{where}.{key}"))
+        if "min" not in c and "max" not in c:
+            raise r.fail(where, "a limit: min, max or both")
+        if "tolerance" in c:
+            check.tolerance = r.number(c["tolerance"], f"{where}.tolerance", positive=True)
+        if kind == "settling":
+            check.average = r.number(c.get("average"), f"{where}.average", positive=True)
+        out.append(check)
+    return out
+
+
+def parse(data: Any, path: Path | str) -> Scenario:
+    path = Path(path)
+    r = _Reader(path)
+    data = r.mapping(data, "(top level)")
+    r.unknown(data, {"name", "description", "duration", "step", "fmi_version", "plant", "controllers",
+                     "setpoints", "log", "log_interval", "checks", "faults", "plots"}, "")
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not name:
+        raise r.fail("name", "a non-empty string")
+    duration = r.number(data.get("duration"), "duration", positive=True)
+    step = r.number(data.get("step", 0.001), "step", positive=True, hi=0.1)
+    fmi_version = data.get("fmi_version", 3)
+    if fmi_version not in (2, 3):
+        raise r.fail("fmi_version", f"2 or 3, got {fmi_version!r}")
+
+    plant = {}
+    for key, value in r.mapping(data.get("plant"), "plant").items():
+        var = PLANT_PARAMETERS.get(key)
+        if var is None:
+            raise r.fail(f"plant.{key}", "a parameter of the FroBot FMU (see docs/plant.md)")
+        value = r.number(value, f"plant.{key}")
+        if var.min is not None and value < var.min or var.max is not None and value > var.max:
+            raise r.fail(f"plant.{key}", f"a value in [{var.min}, {var.max}], got {value}")
+        if var.type == "Int32" and value != int(value):
+            raise r.fail(f"plant.{key}", f"a whole number, got {value}")
+        plant[key] = value
+
+    controllers = _controllers(r, data.get("controllers"), step)
+    setpoints = {k: _schedule(r, v, f"setpoints.{k}")
+                 for k, v in r.mapping(data.get("setpoints"), "setpoints").items()}
+    for k in setpoints:
+        if k in PLANT_SIGNALS and k not in roles_mod.FMU_INPUTS:
+            raise r.fail(f"setpoints.{k}", "a setpoint or FMU input, not an FMU output")
+
+    # every input of every controller must come from somewhere
+    produced = set(PLANT_SIGNALS) | set(setpoints)
+    for spec in controllers.values():
+        produced |= set(roles_mod.ROLES[spec.role].output_names)
+    for spec in controllers.values():
+        for port in roles_mod.ROLES[spec.role].input_names:
+            if port not in produced:
+                raise r.fail(f"controllers.{spec.role}",
+                             f"a source for its input {port!r}: a setpoint or a controller that writes it")
+
+    known = produced
+    log = r.names(data.get("log", DEFAULT_LOG), "log")
+    for i, s in enumerate(log):
+        if s not in known:
+            raise r.fail(f"log.{i}", f"a plant variable, setpoint or controller output, got {s!r}")
+    log_interval = r.number(data.get("log_interval", 0.01), "log_interval", positive=True)
+    if abs(log_interval / step - round(log_interval / step)) > 1e-9 * max(1.0, log_interval / step):
+        raise r.fail("log_interval", f"a whole multiple of the base step {step} s, got {log_interval}")
+    checks = _checks(r, data.get("checks"), duration)
+    for i, c in enumerate(checks):
+        if c.signal not in known:
+            raise r.fail(f"checks.{i}.signal", f"a logged signal, got {c.signal!r}")
+        if c.signal not in log:
+            log.append(c.signal)
+
+    f = r.mapping(data.get("faults"), "faults")
+    r.unknown(f, {"policy", "reply_timeout", "start_timeout"}, "faults")
+    faults = Faults()
+    if "policy" in f:
+        if f["policy"] not in FAULT_POLICIES:
+            raise r.fail("faults.policy", f"one of {', '.join(FAULT_POLICIES)}, got {f['policy']!r}")
+        faults.policy = f["policy"]
+    for key in ("reply_timeout", "start_timeout"):
+        if key in f:
+            setattr(faults, key, r.number(f[key], f"faults.{key}", positive=True))
+
+    plots = []
+    raw_plots = data.get("plots", [{"title": "speed", "signals": ["v"]}])
+    if not isinstance(raw_plots, list):
+        raise r.fail("plots", "a list of {title, signals}")
+    for i, p in enumerate(raw_plots):
+        p = r.mapping(p, f"plots.{i}")
+        r.unknown(p, {"title", "signals"}, f"plots.{i}")
+        signals = r.names(p.get("signals"), f"plots.{i}.signals")
+        for s in signals:
+            if s not in known:
+                raise r.fail(f"plots.{i}.signals", f"a plant variable, setpoint or controller output, got {s!r}")
+            if s not in log:
+                log.append(s)
+        plots.append(Plot(str(p.get("title", ", ".join(signals))), signals))
+
+    return Scenario(path=path, name=name, description=str(data.get("description", "")), duration=duration,
+                    step=step, fmi_version=int(fmi_version), plant=plant, controllers=controllers,
+                    setpoints=setpoints, log=log, log_interval=log_interval, checks=checks, faults=faults,
+                    plots=plots, raw=data)
+
+
+def load(path: Path | str, overrides: list[str] = ()) -> Scenario:
+    """Read, override and validate a scenario file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise ScenarioError(path, "(file)", f"a readable scenario file ({e.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark else "(file)"
+        raise ScenarioError(path, where, f"valid YAML ({getattr(e, 'problem', e)})") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(path, "(top level)", "a mapping of scenario fields")
+    for assignment in overrides:
+        apply_override(data, assignment, path)
+    return parse(data, path)

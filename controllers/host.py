@@ -1,0 +1,79 @@
+"""Run one controller implementation as its own process, talking to the bridge over Zenoh.
+
+    frobot controller motor --impl pid --run-id R --connect tcp/127.0.0.1:7447
+
+The process asks the bridge for its role's configuration (period and parameters from the
+scenario), declares its liveliness token, then answers each input message with a command for
+the same tick. An empty input message ends it.
+"""
+from __future__ import annotations
+
+import json
+import os
+import socket
+import sys
+import time
+from typing import Any
+
+import zenoh
+
+from bridge import protocol
+from bridge.net import keys
+from controllers.roles import role as get_role
+from controllers.sdk import implementation
+
+
+def fetch_config(session: zenoh.Session, run_id: str, role: str, timeout: float) -> dict[str, Any]:
+    key = f"{keys(run_id)['config']}/{role}"
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for reply in session.get(key, timeout=1.0):
+            if reply.ok is not None:
+                return json.loads(reply.ok.payload.to_string())
+        time.sleep(0.1)
+    raise TimeoutError(f"no bridge answered {key} within {timeout:g} s (is `frobot bridge` or "
+                       f"`frobot run` running with run id {run_id!r}, and reachable?)")
+
+
+def serve(role_name: str, impl: str, *, run_id: str, zenoh_config: zenoh.Config,
+          params: dict[str, Any] | None = None, wait: float = 60.0, quiet: bool = False) -> int:
+    role = get_role(role_name)
+    cls = implementation(role_name, impl)
+    k = keys(run_id)
+    run_field = protocol.run_id_field(run_id)
+    say = (lambda *a: None) if quiet else (lambda *a: print(f"[{role_name}]", *a, file=sys.stderr, flush=True))
+    with zenoh.open(zenoh_config) as session:
+        cfg = fetch_config(session, run_id, role_name, wait)
+        own = dict(params or {})
+        if cfg["impl"] == impl:
+            merged = {**cfg["params"], **own}
+        else:  # a swapped-in implementation keeps its own defaults
+            say(f"scenario names impl {cfg['impl']!r}, running {impl!r} with its own parameters")
+            merged = own
+        controller = cls(cfg["period"], **merged)
+        controller.reset()
+        n_in = role.input_size
+        info = json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "impl": impl})
+        info_q = session.declare_queryable(f"{k['info']}/{role_name}",
+                                           lambda q: q.reply(q.key_expr, info))
+        inputs = session.declare_subscriber(f"{k['in']}/{role_name}", zenoh.handlers.FifoChannel(4096))
+        publisher = session.declare_publisher(f"{k['cmd']}/{role_name}", express=True)
+        token = session.liveliness().declare_token(f"{k['alive']}/{role_name}")
+        say(f"{impl} ready on run {run_id!r}, period {cfg['period']} s")
+        rejected = 0
+        while True:
+            payload = inputs.recv().payload.to_bytes()
+            if not payload:
+                break  # the bridge ended the run
+            try:
+                tick, t, values = protocol.decode(payload, kind=protocol.INPUTS, run_id=run_field, count=n_in)
+            except protocol.Rejected as e:
+                rejected += 1
+                say(f"rejected input message: {e}")
+                continue
+            out = role.pack_outputs(controller.step(t, role.unpack_inputs(values)))
+            publisher.put(protocol.encode(protocol.COMMAND, run_field, tick, t, out))
+        token.undeclare()
+        info_q.undeclare()
+        say(f"done ({rejected} input messages rejected)")
+    return 0

@@ -1,0 +1,117 @@
+"""Motor role: the gait generator and the leg angle loop.
+
+The gait (Section IV of the paper): inward swing at omega_in from phi_max down to phi_min, outward
+at omega_out back to phi_max, then a pause (~150 ms) before the next kick; the range is
+[3 pi/20, 11 pi/40]. Both legs follow the same reference, so they swing symmetrically.
+
+Implementations:
+- `pid`: the paper's inner loop, a PID per leg on the hall angle (derivative on the error rate,
+  with the reference rate known), output clamped to the supply, conditional integration as
+  anti-windup. Gains from `controllers.motor_design` (python-control).
+- `ff_pd`: feed-forward of the back-EMF and inertia the reference needs, plus a PD on the error.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from controllers.sdk import Controller, register
+
+PHI_MIN, PHI_MAX = 3 * math.pi / 20, 11 * math.pi / 40
+
+GAIT_PARAMS = {"phi_min": PHI_MIN, "phi_max": PHI_MAX, "pause": 0.15}
+
+
+class Gait:
+    """Reference leg angle and rate. Phases: 'in' (power stroke), 'out', 'pause'."""
+
+    def __init__(self, phi_min: float, phi_max: float, pause: float):
+        self.phi_min, self.phi_max, self.pause = phi_min, phi_max, pause
+        self.ref: float | None = None
+        self.phase = "in"
+        self.pause_left = 0.0
+
+    def step(self, dt: float, omega_in: float, omega_out: float, measured: float) -> tuple[float, float]:
+        """Advance by dt (s); returns (reference angle rad, reference rate rad/s)."""
+        if self.ref is None:  # start from where the legs are, without a jump
+            self.ref = min(max(measured, self.phi_min), self.phi_max)
+        if self.phase == "in":
+            self.ref -= omega_in * dt
+            rate = -omega_in
+            if self.ref <= self.phi_min:
+                self.ref, self.phase = self.phi_min, "out"
+        elif self.phase == "out":
+            self.ref += omega_out * dt
+            rate = omega_out
+            if self.ref >= self.phi_max:
+                self.ref, self.phase, self.pause_left = self.phi_max, "pause", self.pause
+        else:
+            rate = 0.0
+            self.pause_left -= dt
+            if self.pause_left <= 1e-12:
+                self.phase = "in"
+        return self.ref, rate
+
+
+@register("motor", "pid")
+class PidMotor(Controller):
+    params: dict[str, Any] = {**GAIT_PARAMS, "kp": 400.0, "ki": 4000.0, "kd": 4.0, "u_max": 30.0}
+
+    def __init__(self, period: float, **params: Any):
+        super().__init__(period, **params)
+        self.reset()
+
+    def reset(self) -> None:
+        p = self.p
+        self.gait = Gait(p["phi_min"], p["phi_max"], p["pause"])
+        self.integral = [0.0, 0.0]
+        self.last = [None, None]
+
+    def _leg(self, k: int, ref: float, rate: float, y: float) -> float:
+        p, dt = self.p, self.period
+        e = ref - y
+        measured_rate = 0.0 if self.last[k] is None else (y - self.last[k]) / dt
+        self.last[k] = y
+        u = p["kp"] * e + self.integral[k] + p["kd"] * (rate - measured_rate)
+        saturated = abs(u) >= p["u_max"]
+        if not saturated or (u > 0) != (e > 0):  # integrate only when it does not wind up
+            self.integral[k] += p["ki"] * e * dt
+        return min(max(u, -p["u_max"]), p["u_max"])
+
+    def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
+        y_l, y_r = inputs["hall_l"], inputs["hall_r"]
+        ref, rate = self.gait.step(self.period, inputs["omega_in"], inputs["omega_out"], 0.5 * (y_l + y_r))
+        return {"u_motor_l": self._leg(0, ref, rate, y_l), "u_motor_r": self._leg(1, ref, rate, y_r)}
+
+
+@register("motor", "ff_pd")
+class FeedforwardPdMotor(Controller):
+    """u = k_emf * rate_ref + J_R * accel_ref + kp * e + kd * de/dt. k_emf = k_e * gear (V.s/rad)
+    covers the back-EMF; J_R = J R / (eta gear k_t) (V.s2/rad) the inertia of a reversal."""
+
+    params: dict[str, Any] = {**GAIT_PARAMS, "kp": 300.0, "kd": 3.0, "k_emf": 0.0388 * 150 / 0.8,
+                              "J_R": 0.047, "u_max": 30.0}
+
+    def __init__(self, period: float, **params: Any):
+        super().__init__(period, **params)
+        self.reset()
+
+    def reset(self) -> None:
+        p = self.p
+        self.gait = Gait(p["phi_min"], p["phi_max"], p["pause"])
+        self.last = [None, None]
+        self.last_rate = 0.0
+
+    def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
+        p, dt = self.p, self.period
+        y = (inputs["hall_l"], inputs["hall_r"])
+        ref, rate = self.gait.step(dt, inputs["omega_in"], inputs["omega_out"], 0.5 * (y[0] + y[1]))
+        accel = (rate - self.last_rate) / dt
+        self.last_rate = rate
+        out = []
+        for k in (0, 1):
+            measured_rate = 0.0 if self.last[k] is None else (y[k] - self.last[k]) / dt
+            self.last[k] = y[k]
+            u = p["k_emf"] * rate + p["J_R"] * accel + p["kp"] * (ref - y[k]) + p["kd"] * (rate - measured_rate)
+            out.append(min(max(u, -p["u_max"]), p["u_max"]))
+        return {"u_motor_l": out[0], "u_motor_r": out[1]}

@@ -1,0 +1,34 @@
+# The paper's Fig. 13: legs swing at constant rates, omega_in = 1.17 rad/s and
+# omega_out = 0.975 rad/s, with the ~150 ms pause before each kick. The speed should
+# be steady after two swing periods.
+#   one swing period T = (11pi/40 - 3pi/20) / 1.17 + (11pi/40 - 3pi/20) / 0.975 + 0.15 = 0.889 s
+name: constant_swing
+description: Fig. 13, velocity response with given swing angular velocity
+duration: 20.0
+step: 0.001
+controllers:
+  motor:
+    impl: pid
+setpoints:
+  omega_in: 1.17
+  omega_out: 0.975
+log: [v, x, phi_l, phi_r, omega_l, omega_r, beta_l, u_motor_l, u_motor_r, i_l, F_forward, N]
+log_interval: 0.005
+checks:
+  - name: speed settles within two swing periods
+    kind: settling
+    signal: v
+    average: 0.889      # one swing period: the speed oscillates within each period
+    tolerance: 0.05     # cycle-averaged speed within 5 % of its final value
+    max: 1.778          # two swing periods
+  - name: steady speed plausible for this swing (paper's fit, eq. 12, gives 0.466 m/s)
+    kind: mean
+    signal: v
+    window: [10, 20]
+    min: 0.35
+    max: 0.52
+plots:
+  - title: speed
+    signals: [v]
+  - title: leg angles
+    signals: [phi_l, phi_r]
