@@ -201,9 +201,9 @@ class ZenohLink:
         r = ROLES[role]
         got_tick, _, values = protocol.decode(payload, kind=protocol.COMMAND, run_id=self.run_field,
                                               count=len(r.outputs))
+        protocol.check_values(values, r.output_names, r.output_min, r.output_max)
         if tick is not None and got_tick != tick:
             raise protocol.Rejected("tick", f"reply for tick {got_tick}, expected tick {tick}")
-        protocol.check_values(values, r.output_names, r.output_min, r.output_max)
         return Reply(role, got_tick, values.copy())
 
     def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, np.ndarray]:

@@ -1,0 +1,36 @@
+"""A hostile Zenoh client for the tests: it publishes malformed commands to
+frobot/<run>/cmd/<role>, one of each kind, and prints how many it sent as JSON."""
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import zenoh
+
+from bridge import protocol as p
+from bridge.net import config
+
+endpoint, run_id, role, repeat = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+run = p.run_id_field(run_id)
+good = p.encode(p.COMMAND, run, 10**9, 0.0, [1.0, 1.0])
+kinds = {
+    "malformed": [b"\x00\x01garbage", b"FB"],
+    "version": [good[:2] + bytes([7]) + good[3:]],
+    "run_id": [p.encode(p.COMMAND, p.run_id_field("someone-else"), 5, 0.005, [1.0, 1.0])],
+    "count": [p.encode(p.COMMAND, run, 5, 0.005, [1.0, 1.0, 1.0])],
+    "non_finite": [p.encode(p.COMMAND, run, 10**9, 0.0, [float("nan"), 1.0])],
+    "range": [p.encode(p.COMMAND, run, 10**9, 0.0, [1e6, 1.0])],
+    "tick": [p.encode(p.COMMAND, run, 0, 0.0, [1.0, 1.0]), good],  # replayed and future ticks
+}
+with zenoh.open(config(connect=[endpoint])) as s:
+    pub = s.declare_publisher(f"frobot/{run_id}/cmd/{role}")
+    sent = {k: 0 for k in kinds}
+    for _ in range(repeat):
+        for kind, messages in kinds.items():
+            for m in messages:
+                pub.put(m)
+                sent[kind] += 1
+        time.sleep(0.01)
+    time.sleep(0.2)
+print(json.dumps(sent))

@@ -1,0 +1,147 @@
+"""The co-simulation over real Zenoh sessions in real separate processes, on loopback."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from bridge.net import free_tcp_port
+
+ROOT = Path(__file__).resolve().parents[1]
+FROBOT = [sys.executable, "-m", "bridge.cli"]
+
+
+def short_scenario(tmp_path: Path, duration: float, **extra) -> Path:
+    data = yaml.safe_load((ROOT / "scenarios/land/constant_swing.yaml").read_text())
+    data.update({"duration": duration, "checks": [], **extra})
+    path = tmp_path / f"swing_{duration:g}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def frobot(*args, timeout=120, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run(FROBOT + [str(a) for a in args], capture_output=True, text=True, cwd=ROOT,
+                          timeout=timeout, **kw)
+
+
+def start(*args) -> subprocess.Popen:
+    return subprocess.Popen(FROBOT + [str(a) for a in args], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def test_runs_are_bit_identical_over_zenoh_twice_and_inproc(tmp_path):
+    scen = short_scenario(tmp_path, 2.0)
+    outs = []
+    for i, transport in enumerate(["zenoh", "zenoh", "inproc"]):
+        out = tmp_path / f"run{i}"
+        r = frobot("run", scen, "--out", out, "--transport", transport, "--quiet")
+        assert r.returncode == 0, r.stderr
+        outs.append((out / "timeseries.csv").read_bytes())
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["transport"] == transport and summary["timing"]["steps"] == 2000
+    assert outs[0] == outs[1] == outs[2]
+    assert len(outs[0].splitlines()) == 1 + 401  # header, then every 5 ms from 0 to 2 s
+
+
+def test_missing_controller_gives_a_clear_timeout_error(tmp_path):
+    scen = short_scenario(tmp_path, 1.0)
+    port = free_tcp_port()
+    t0 = time.monotonic()
+    r = frobot("bridge", scen, "--out", tmp_path / "out", "--run-id", "lonely", "--listen",
+               f"tcp/127.0.0.1:{port}", "--set", "faults.start_timeout=1.5", "--quiet")
+    assert r.returncode == 1
+    assert "timed out after 1.5 s waiting for controller(s) motor on run 'lonely'" in r.stderr
+    assert "frobot controller motor --impl pid --run-id lonely" in r.stderr
+    assert time.monotonic() - t0 < 30
+
+
+def test_malformed_messages_are_rejected_counted_and_never_applied(tmp_path):
+    scen = short_scenario(tmp_path, 12.0)
+    reference = tmp_path / "reference"
+    assert frobot("run", scen, "--out", reference, "--transport", "inproc", "--quiet").returncode == 0
+
+    port = free_tcp_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    out = tmp_path / "attacked"
+    bridge = start("bridge", scen, "--out", out, "--run-id", "attacked", "--listen", endpoint, "--quiet")
+    motor = start("controller", "motor", "--impl", "pid", "--run-id", "attacked", "--connect", endpoint, "--quiet")
+    csv = out / "timeseries.csv"
+    while not (csv.exists() and len(csv.read_text().splitlines()) > 100):  # the run is under way
+        assert bridge.poll() is None, bridge.stderr.read()
+        time.sleep(0.05)
+    client = subprocess.run([sys.executable, str(ROOT / "tests/clients/garbage_client.py"), endpoint,
+                             "attacked", "motor", "5"], capture_output=True, text=True, cwd=ROOT, timeout=120,
+                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert client.returncode == 0, client.stderr
+    sent = json.loads(client.stdout)
+    assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
+    motor.wait(timeout=30)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["rejected"] == sent  # every one counted, by category
+    assert summary["rejected_total"] == sum(sent.values()) == 45
+    assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
+
+
+def test_killed_controller_is_noticed_and_the_run_ends_in_the_safe_state(tmp_path):
+    scen = short_scenario(tmp_path, 60.0)
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out = tmp_path / "out"
+    bridge = start("bridge", scen, "--out", out, "--run-id", "victim", "--listen", endpoint, "--quiet")
+    motor = start("controller", "motor", "--impl", "pid", "--run-id", "victim", "--connect", endpoint)
+    # wait until it is serving, let the run go a little, then kill it hard
+    while "ready" not in motor.stderr.readline():
+        pass
+    time.sleep(1.0)
+    motor.send_signal(signal.SIGKILL)
+    assert bridge.wait(timeout=60) == 1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["passed"] is False and summary["incomplete"] is False
+    (fault,) = summary["faults"]
+    assert fault["role"] == "motor" and fault["kind"] == "left"
+    assert fault["detected_after_s"] < 1.0
+    assert 0.1 < fault["time"] < 60.0
+    lines = (out / "timeseries.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    last = dict(zip(header, map(float, lines[-1].split(","))))
+    assert last["u_motor_l"] == 0.0 and last["u_motor_r"] == 0.0  # safe state applied
+
+
+def test_frobot_run_writes_the_contract_files(tmp_path):
+    scen = short_scenario(tmp_path, 2.0, checks=[{"name": "moves", "kind": "mean", "signal": "v",
+                                                   "window": [1.0, 2.0], "min": 0.1}])
+    out = tmp_path / "out"
+    r = frobot("run", scen, "--out", out)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("scenario", "passed", "checks", "metrics", "timing", "faults"):
+        assert key in summary
+    assert set(summary["timing"]) >= {"sim_time_s", "wall_time_s", "real_time_factor", "steps"}
+    assert summary["checks"][0]["name"] == "moves" and summary["checks"][0]["passed"] is True
+    assert summary["hosts"]["motor"]["impl"] == "pid" and summary["hosts"]["motor"]["pid"] > 0
+    assert {p.name for p in (out / "plots").iterdir()} == {"speed.png", "leg_angles.png"}
+    assert "PASS  moves" in r.stdout
+
+
+def test_failed_check_exits_1(tmp_path):
+    scen = short_scenario(tmp_path, 1.0, checks=[{"kind": "mean", "signal": "v", "min": 5.0}])
+    r = frobot("run", scen, "--out", tmp_path / "out", "--transport", "inproc", "--quiet")
+    assert r.returncode == 1
+
+
+def test_realtime_mode_reports_jitter_and_drift(tmp_path):
+    scen = short_scenario(tmp_path, 1.5)
+    out = tmp_path / "rt"
+    r = frobot("run", scen, "--out", out, "--realtime", "--quiet")
+    assert r.returncode == 0, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    stats = s["realtime_stats"]
+    assert set(stats) >= {"jitter_p50_ms", "jitter_p99_ms", "drift_ms", "misses_over_5ms", "deadline_misses"}
+    assert s["timing"]["wall_time_s"] >= 1.5  # paced to the clock, never ahead of it
+    assert s["metrics"]["v_final"] > 0.1  # the held commands drove the robot

@@ -1,0 +1,59 @@
+"""The wire format: round trip, and every way a message is rejected (unit tests, no network)."""
+from __future__ import annotations
+
+import math
+import struct
+
+import numpy as np
+import pytest
+
+from bridge import protocol as p
+
+RUN = p.run_id_field("run-1")
+
+
+def test_round_trip_is_exact():
+    values = np.array([0.1, -2.5e-300, 1e308, math.pi, 0.0])
+    data = p.encode(p.COMMAND, RUN, 12345, 12.345, values)
+    tick, t, got = p.decode(data, kind=p.COMMAND, run_id=RUN, count=5)
+    assert tick == 12345 and t == 12.345 and np.array_equal(got, values)
+
+
+@pytest.mark.parametrize("mutate,category", [
+    (lambda d: d[:10], "malformed"),
+    (lambda d: b"XX" + d[2:], "malformed"),
+    (lambda d: d[:2] + bytes([9]) + d[3:], "version"),
+    (lambda d: d[:3] + bytes([p.INPUTS]) + d[4:], "kind"),
+    (lambda d: d[:4] + p.run_id_field("other-run") + d[36:], "run_id"),
+    (lambda d: d + b"\0" * 8, "count"),
+    (lambda d: d[:-8], "count"),
+])
+def test_bad_headers_are_rejected_by_category(mutate, category):
+    data = p.encode(p.COMMAND, RUN, 1, 0.001, [1.0, 2.0])
+    with pytest.raises(p.Rejected) as e:
+        p.decode(mutate(data), kind=p.COMMAND, run_id=RUN, count=2)
+    assert e.value.category == category
+
+
+def test_non_finite_time_is_rejected():
+    data = p.HEADER.pack(p.MAGIC, p.VERSION, p.COMMAND, RUN, 1, float("nan"), 0)
+    with pytest.raises(p.Rejected, match="non_finite"):
+        p.decode(data, kind=p.COMMAND, run_id=RUN, count=0)
+
+
+def test_values_checked_for_finite_and_range_naming_the_port():
+    names, lo, hi = ["u_motor_l", "u_motor_r"], np.array([-30.0, -30.0]), np.array([30.0, 30.0])
+    p.check_values(np.array([1.0, -30.0]), names, lo, hi)
+    with pytest.raises(p.Rejected, match="non_finite: u_motor_r is not finite"):
+        p.check_values(np.array([1.0, np.inf]), names, lo, hi)
+    with pytest.raises(p.Rejected, match=r"range: u_motor_l = 31 outside \[-30, 30\]"):
+        p.check_values(np.array([31.0, 0.0]), names, lo, hi)
+
+
+def test_run_id_too_long_is_refused():
+    with pytest.raises(ValueError, match="longer than 32 bytes"):
+        p.run_id_field("x" * 33)
+
+
+def test_header_layout_is_stable():
+    assert p.HEADER.size == struct.calcsize("<2sBB32sQdH") == 54
