@@ -88,3 +88,149 @@ def print_plant_costs(r: dict[str, float]) -> None:
           f"  ({r['plant_step_us'] / r['bare_do_step_us']:.1f}x bare)")
     print(f"  bridge Plant set + step + read (no CCD)    {r['plant_step_no_ccd_us']:8.2f} us"
           f"  ({r['plant_step_no_ccd_us'] / r['bare_do_step_us']:.1f}x bare)")
+
+
+# --- Zenoh floor: raw ping-pong between two processes -------------------------------------------
+
+def _echo(endpoint: str) -> None:
+    """Echo process: every payload on bench/ping comes back on bench/pong."""
+    import zenoh
+
+    from bridge.net import config
+
+    with zenoh.open(config(connect=[endpoint])) as s:
+        pub = s.declare_publisher("bench/pong", express=True)
+        sub = s.declare_subscriber("bench/ping", zenoh.handlers.FifoChannel(64))
+        token = s.liveliness().declare_token("bench/echo")
+        while True:
+            payload = sub.recv().payload.to_bytes()
+            if payload == b"quit":
+                break
+            pub.put(payload)
+        token.undeclare()
+
+
+def zenoh_round_trip(n: int = 5000, payload_bytes: int = 86) -> dict[str, float]:
+    """Round trip of one small message (a motor command's size) to another process and back,
+    microseconds: median and p99 after a warm-up."""
+    import subprocess
+    import sys
+
+    import zenoh
+
+    from bridge.net import config, free_tcp_port
+
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with zenoh.open(config(listen=[endpoint])) as s:
+        alive = s.liveliness().declare_subscriber("bench/echo", zenoh.handlers.FifoChannel(4), history=True)
+        proc = subprocess.Popen([sys.executable, "-m", "bridge.bench", "echo", endpoint])
+        try:
+            alive.recv()
+            pub = s.declare_publisher("bench/ping", express=True)
+            sub = s.declare_subscriber("bench/pong", zenoh.handlers.FifoChannel(64))
+            payload = bytes(payload_bytes)
+            rtts = np.empty(n)
+            for i in range(n + 500):
+                t0 = time.perf_counter()
+                pub.put(payload)
+                sub.recv()
+                if i >= 500:
+                    rtts[i - 500] = time.perf_counter() - t0
+            pub.put(b"quit")
+            proc.wait(timeout=10)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    return {"median_us": float(np.median(rtts) * 1e6), "p99_us": float(np.percentile(rtts, 99) * 1e6)}
+
+
+# --- the closed loop ---------------------------------------------------------------------------
+
+SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "land" / "constant_swing.yaml"
+
+
+def closed_loop(duration: float = 10.0) -> dict[str, dict]:
+    """constant_swing over Zenoh (one controller process) and in-process: RTF and exchange cost."""
+    import tempfile
+
+    from bridge.run import run_inproc, run_local
+    from bridge.scenario import load
+
+    sc = load(SCENARIO, [f"duration={duration}", "checks=[]"])
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, runner in (("zenoh", run_local), ("inproc", run_inproc)):
+            s = runner(sc, Path(tmp) / name, quiet=True)
+            out[name] = {"rtf": s["timing"]["real_time_factor"], "exchange_us": s["timing"]["exchange_us_mean"],
+                         "wall_s": s["timing"]["wall_time_s"]}
+    return out
+
+
+def bare_loop(fmu: str | Path, duration: float = 10.0) -> float:
+    """Real-time factor of a bare fmpy loop: the same FMU, held inputs, no controllers."""
+    from bridge.plant import Plant
+
+    with Plant(fmu, inputs=INPUTS, outputs=OUTPUTS) as plant:
+        u = np.array([5.0, 5.0, 0.0, 0.0])
+        n = int(round(duration / 1e-3))
+        t0 = time.perf_counter()
+        for _ in range(n):
+            plant.read()
+            plant.set_inputs(u)
+            plant.step()
+        return duration / (time.perf_counter() - t0)
+
+
+def run_all(quick: bool = False) -> dict:
+    """Everything, side by side in one run; prints the figures and returns them."""
+    import platform
+
+    import fmpy
+    import zenoh
+
+    from plant.build import ensure_fmus
+
+    fmu3, _ = ensure_fmus()
+    steps = 5000 if quick else 20000
+    plant = plant_step_costs(fmu3, steps=steps)
+    print_plant_costs(plant)
+    rtt = zenoh_round_trip(n=1000 if quick else 5000)
+    loop = closed_loop(duration=3.0 if quick else 10.0)
+    bare = bare_loop(fmu3, duration=3.0 if quick else 10.0)
+    print("\nZenoh and the lockstep loop (constant_swing, motor PID at 1 kHz)")
+    print(f"  raw zenoh ping-pong, 2 processes, loopback   median {rtt['median_us']:7.1f} us   p99 {rtt['p99_us']:7.1f} us")
+    print(f"  bridge lockstep exchange, 1 controller       mean   {loop['zenoh']['exchange_us']:7.1f} us"
+          f"   ({loop['zenoh']['exchange_us'] / rtt['median_us']:.2f}x the raw round trip)")
+    print(f"  real-time factor over Zenoh                  {loop['zenoh']['rtf']:7.1f}x")
+    print(f"  real-time factor inproc                      {loop['inproc']['rtf']:7.1f}x")
+    print(f"  real-time factor bare fmpy loop (ceiling)    {bare:7.1f}x"
+          f"   (inproc reaches {loop['inproc']['rtf'] / bare:.2f} of it)")
+    return {
+        "zenoh_rtt_us": rtt["median_us"], "zenoh_rtt_p99_us": rtt["p99_us"],
+        "exchange_us": {"1": loop["zenoh"]["exchange_us"]},
+        "rtf_zenoh": loop["zenoh"]["rtf"], "rtf_inproc": loop["inproc"]["rtf"], "bare_fmpy_rtf": bare,
+        "plant": plant,
+        "machine": {"cores": __import__("os").cpu_count(), "cpu": _cpu_model(), "python": platform.python_version(),
+                    "fmpy": fmpy.__version__, "zenoh": getattr(zenoh, "__version__", "?")},
+    }
+
+
+def _cpu_model() -> str:
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    import platform
+
+    return platform.processor() or "?"
+
+
+if __name__ == "__main__":
+    import sys
+
+    if len(sys.argv) == 3 and sys.argv[1] == "echo":
+        _echo(sys.argv[2])
+    else:
+        run_all()
