@@ -99,9 +99,42 @@ class Bridge:
     def _fault(self, fault: ControllerFault, k: int) -> None:
         self.faults.append({"time": k * self.sc.step, "tick": k, "role": fault.role, "kind": fault.kind,
                             "detail": fault.detail, "detected_after_s": round(fault.detected_after_s, 4),
-                            "action": f"safe state, policy {self.sc.faults.policy}"})
+                            "action": f"safe state, policy {self.sc.faults.policy}", "recovered": False})
         for name, value in SAFE_STATE.items():
             self.bus.values[self.bus.slices[name]] = value
+
+    def _gather(self, due: list[str], k: int, t: float) -> dict[str, np.ndarray] | None:
+        """The due controllers' commands for tick k; None when a fault ends the run.
+
+        Policy `wait` in lockstep holds simulated time: the safe state is noted but no step is
+        taken while waiting, and the bus is restored when the controller is back, so waiting
+        changes nothing but the wall time. A controller that left gets tick k's inputs again
+        once its token is back; one that was only late is waited for without a resend (it
+        would compute the tick twice)."""
+        got: dict[str, np.ndarray] = {}
+        pending = list(due)
+        while True:
+            try:
+                got.update(self.link.gather(pending, k, self.sc.faults.reply_timeout))
+                return got
+            except ControllerFault as fault:
+                got.update(fault.partial)
+                snapshot = self.bus.values.copy()
+                self._fault(fault, k)
+                if self.sc.faults.policy != "wait":
+                    return None
+                pending = [n for n in due if n not in got]
+                if fault.kind == "left":
+                    wall0 = time.monotonic()
+                    if not self.link.wait_alive(fault.role, self.sc.faults.start_timeout):
+                        self.faults[-1]["action"] += f"; not back within {self.sc.faults.start_timeout:g} s"
+                        return None
+                    self.faults[-1]["back_after_s"] = round(time.monotonic() - wall0, 3)
+                    self.faults[-1]["recovered"] = True
+                    self.link.send(fault.role, k, t, snapshot[self.i_in[fault.role]])
+                else:
+                    self.faults[-1]["recovered"] = True  # late, not gone: the reply may still come
+                self.bus.values[:] = snapshot
 
     # --- the run ---------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
@@ -159,15 +192,14 @@ class Bridge:
                             outstanding[n] = k
                     elif due:
                         t_ex = time.perf_counter()
-                        try:
-                            for n in due:
-                                self.link.send(n, k, t, bus.values[self.i_in[n]])
-                            replies = self.link.gather(due, k, sc.faults.reply_timeout)
+                        for n in due:
+                            self.link.send(n, k, t, bus.values[self.i_in[n]])
+                        replies = self._gather(due, k, t)
+                        if replies is None:
+                            stopped_at = k
+                        else:
                             for n, values in replies.items():
                                 bus.values[self.i_out[n]] = values
-                        except ControllerFault as fault:
-                            self._fault(fault, k)
-                            stopped_at = k
                         exchange_time += time.perf_counter() - t_ex
                         exchanges += 1
                 if k % sc.log_every == 0 or k == sc.steps or stopped_at == k:
@@ -192,7 +224,7 @@ class Bridge:
         summary.update({
             "incomplete": False,
             "checks": checks,
-            "passed": bool(all(c["passed"] for c in checks) and not self.faults),
+            "passed": bool(all(c["passed"] for c in checks) and all(f["recovered"] for f in self.faults)),
             "metrics": self._metrics(cols, t_col),
             "timing": {"sim_time_s": sim_time, "wall_time_s": wall,
                        "real_time_factor": sim_time / wall if wall > 0 else None, "steps": steps_done,

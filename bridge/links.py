@@ -31,6 +31,7 @@ class ControllerFault(RuntimeError):
     def __init__(self, role: str, kind: str, detail: str, detected_after_s: float):
         super().__init__(f"{role}: {kind}: {detail}")
         self.role, self.kind, self.detail, self.detected_after_s = role, kind, detail, detected_after_s
+        self.partial: dict[str, np.ndarray] = {}  # valid replies of this tick gathered before the fault
 
 
 class StartError(RuntimeError):
@@ -83,6 +84,9 @@ class InprocLink:
         out = list(self.replies.values())
         self.replies.clear()
         return out
+
+    def wait_alive(self, role: str, timeout: float) -> bool:
+        return False  # an object in this process that failed does not come back
 
     def close(self) -> None:
         pass
@@ -231,9 +235,22 @@ class ZenohLink:
                     self._reject(role, tick, e)
                 if pending and self.left:
                     self._check_lost(pending, started)
+        except ControllerFault as fault:
+            fault.partial = got
+            raise
         finally:
             self.waiting_since = None
         return got
+
+    def wait_alive(self, role: str, timeout: float) -> bool:
+        """Block until `role` has a liveliness token again (a restarted controller)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self._lock:
+                if role in self.alive:
+                    return True
+            time.sleep(0.01)
+        return False
 
     def poll(self) -> list[Reply]:
         """Real time: every valid reply that has arrived, without waiting."""

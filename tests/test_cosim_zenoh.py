@@ -145,3 +145,45 @@ def test_realtime_mode_reports_jitter_and_drift(tmp_path):
     assert set(stats) >= {"jitter_p50_ms", "jitter_p99_ms", "drift_ms", "misses_over_5ms", "deadline_misses"}
     assert s["timing"]["wall_time_s"] >= 1.5  # paced to the clock, never ahead of it
     assert s["metrics"]["v_final"] > 0.1  # the held commands drove the robot
+
+
+def test_wait_policy_holds_time_until_a_restarted_controller_is_back(tmp_path):
+    scen = short_scenario(tmp_path, 8.0, faults={"policy": "wait", "start_timeout": 60})
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out = tmp_path / "out"
+    bridge = start("bridge", scen, "--out", out, "--run-id", "phoenix", "--listen", endpoint, "--quiet")
+    args = ("controller", "motor", "--impl", "pid", "--run-id", "phoenix", "--connect", endpoint)
+    motor = start(*args)
+    while "ready" not in motor.stderr.readline():
+        pass
+    time.sleep(0.5)
+    motor.send_signal(signal.SIGKILL)
+    motor.wait()
+    time.sleep(1.0)  # simulated time is held meanwhile
+    assert bridge.poll() is None
+    second = start(*args, "--quiet")
+    assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
+    second.wait(timeout=30)
+    summary = json.loads((out / "summary.json").read_text())
+    (fault,) = summary["faults"]
+    assert fault["kind"] == "left" and fault["recovered"] is True and fault["back_after_s"] >= 0.9
+    assert summary["timing"]["steps"] == 8000  # the whole run, no tick skipped
+    assert summary["metrics"]["v_mean_second_half"] > 0.3
+
+
+def test_run_through_a_router_between_bridge_and_controller(tmp_path):
+    scen = short_scenario(tmp_path, 2.0)
+    reference = tmp_path / "reference"
+    assert frobot("run", scen, "--out", reference, "--transport", "inproc", "--quiet").returncode == 0
+    router_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+    router = start("router", "--listen", router_ep, "--quiet")
+    try:
+        out = tmp_path / "routed"
+        bridge = start("bridge", scen, "--out", out, "--run-id", "routed", "--connect", router_ep, "--quiet")
+        motor = start("controller", "motor", "--impl", "pid", "--run-id", "routed", "--connect", router_ep, "--quiet")
+        assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
+        assert motor.wait(timeout=30) == 0
+        assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
+    finally:
+        router.terminate()
+        router.wait(timeout=10)
