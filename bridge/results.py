@@ -90,6 +90,13 @@ def settling_time(t: np.ndarray, y: np.ndarray, average: float, tolerance: float
     return float(t[last_out + 1] - t[0])
 
 
+def reach_time(t: np.ndarray, y: np.ndarray, level: float) -> float:
+    """First time, from t[0], the signal gets to `level` (from below if it starts below, from
+    above if it starts above); inf when it never does."""
+    hit = y >= level if y[0] < level else y <= level
+    return float(t[np.argmax(hit)] - t[0]) if hit.any() else float("inf")
+
+
 def evaluate(check: Check, t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
     mask = (t >= check.window[0] - 1e-12) & (t <= check.window[1] + 1e-12)
     tw, yw = t[mask], y[mask]
@@ -109,6 +116,10 @@ def evaluate(check: Check, t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
     elif check.kind == "band":
         value = [float(yw.min()), float(yw.max())]
         ok = check.min <= value[0] and value[1] <= check.max
+    elif check.kind == "reach":
+        value = reach_time(tw, yw, check.level)
+        ok = check.min <= value <= check.max
+        value = _finite(value)
     else:  # settling
         value = settling_time(tw, yw, check.average, check.tolerance)
         ok = check.min <= value <= check.max

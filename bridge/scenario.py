@@ -17,7 +17,7 @@ from controllers import roles as roles_mod
 from controllers.sdk import implementation
 from plant.variables import VARIABLES
 
-CHECK_KINDS = ("mean", "band", "final", "std", "settling")
+CHECK_KINDS = ("mean", "band", "final", "std", "settling", "reach")
 FAULT_POLICIES = ("stop", "wait")
 PLANT_PARAMETERS = {v.name: v for v in VARIABLES if v.causality == "parameter"}
 PLANT_SIGNALS = {v.name for v in VARIABLES if v.causality in ("output", "input")}
@@ -49,6 +49,7 @@ class Check:
     max: float = math.inf
     tolerance: float = 0.05
     average: float = 0.0
+    level: float = 0.0
 
 
 @dataclass
@@ -222,7 +223,7 @@ def _checks(r: _Reader, value: Any, duration: float) -> list[Check]:
     for i, c in enumerate(value):
         where = f"checks.{i}"
         c = r.mapping(c, where)
-        r.unknown(c, {"name", "kind", "signal", "window", "min", "max", "tolerance", "average"}, where)
+        r.unknown(c, {"name", "kind", "signal", "window", "min", "max", "tolerance", "average", "level"}, where)
         kind = c.get("kind")
         if kind not in CHECK_KINDS:
             raise r.fail(f"{where}.kind", f"one of {', '.join(CHECK_KINDS)}, got {kind!r}")
@@ -246,6 +247,8 @@ def _checks(r: _Reader, value: Any, duration: float) -> list[Check]:
             check.tolerance = r.number(c["tolerance"], f"{where}.tolerance", positive=True)
         if kind == "settling":
             check.average = r.number(c.get("average"), f"{where}.average", positive=True)
+        if kind == "reach":
+            check.level = r.number(c.get("level"), f"{where}.level")
         out.append(check)
     return out
 

@@ -19,20 +19,23 @@ from controllers.sdk import Controller, register
 
 PHI_MIN, PHI_MAX = 3 * math.pi / 20, 11 * math.pi / 40
 
-GAIT_PARAMS = {"phi_min": PHI_MIN, "phi_max": PHI_MAX, "pause": 0.15}
+# hold_angle: a number holds both legs at that angle (rad) instead of swinging (Fig. 17's descent)
+GAIT_PARAMS = {"phi_min": PHI_MIN, "phi_max": PHI_MAX, "pause": 0.15, "hold_angle": None}
 
 
 class Gait:
     """Reference leg angle and rate. Phases: 'in' (power stroke), 'out', 'pause'."""
 
-    def __init__(self, phi_min: float, phi_max: float, pause: float):
-        self.phi_min, self.phi_max, self.pause = phi_min, phi_max, pause
+    def __init__(self, phi_min: float, phi_max: float, pause: float, hold_angle: float | None = None):
+        self.phi_min, self.phi_max, self.pause, self.hold = phi_min, phi_max, pause, hold_angle
         self.ref: float | None = None
         self.phase = "in"
         self.pause_left = 0.0
 
     def step(self, dt: float, omega_in: float, omega_out: float, measured: float) -> tuple[float, float]:
         """Advance by dt (s); returns (reference angle rad, reference rate rad/s)."""
+        if self.hold is not None:
+            return self.hold, 0.0
         if self.ref is None:  # start from where the legs are, without a jump
             self.ref = min(max(measured, self.phi_min), self.phi_max)
         if self.phase == "in":
@@ -63,7 +66,7 @@ class PidMotor(Controller):
 
     def reset(self) -> None:
         p = self.p
-        self.gait = Gait(p["phi_min"], p["phi_max"], p["pause"])
+        self.gait = Gait(p["phi_min"], p["phi_max"], p["pause"], p["hold_angle"])
         self.integral = [0.0, 0.0]
         self.last = [None, None]
 
@@ -98,7 +101,7 @@ class FeedforwardPdMotor(Controller):
 
     def reset(self) -> None:
         p = self.p
-        self.gait = Gait(p["phi_min"], p["phi_max"], p["pause"])
+        self.gait = Gait(p["phi_min"], p["phi_max"], p["pause"], p["hold_angle"])
         self.last = [None, None]
         self.last_rate = 0.0
 

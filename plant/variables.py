@@ -68,7 +68,10 @@ VARIABLES: list[Var] = [
     P("g", 9.8, "m/s2", "Gravitational acceleration (Table 1 masses are round at 9.8)", min=0.1),
     # --- environment -----------------------------------------------------------
     P("slope", 0.0, "rad", "Ground slope along the heading, uphill positive", variability="tunable", min=-0.6, max=0.6),
+    P("slope_start", 0.0, "m", "The slope begins at this x (with slope_length > 0)"),
+    P("slope_length", 0.0, "m", "Length of the slope along x from slope_start; 0: the slope is everywhere", min=0.0),
     P("wheel_direction", 1.0, "1", "+1 normal anti-bias wheel mounting, -1 reversed (backward locomotion)", min=-1.0, max=1.0),
+    P("mu_reverse", 0.11, "1", "Friction of the leg wheels pushed backward (trailing casters partly slide); calibrated to Fig. 16", min=0.0, max=2.0),
     P("mu_brake", 0.5, "1", "Brake friction coefficient on the front wheel at brake = 1", variability="tunable", min=0.0, max=2.0),
     # --- legs, gearbox and motors (RE 35, our choice where the paper is silent) -----
     P("phi_stop_min", pi / 36, "rad", "Mechanical stop, smallest leg angle (paper: unbalanced below pi/36)"),
@@ -132,7 +135,7 @@ VARIABLES: list[Var] = [
     O("z", "m", "Height (0 on land)"),
     O("psi", "rad", "Heading"),
     O("roll", "rad", "Roll angle"),
-    O("pitch", "rad", "Pitch angle (the slope on land)"),
+    O("pitch", "rad", "Pitch angle, nose up positive (the ground slope on land)"),
     O("v", "m/s", "Forward speed V_p"),
     O("a", "m/s2", "Forward acceleration a_o (eq. 8)"),
     O("yaw_rate", "rad/s", "Yaw rate d(psi)/dt"),

@@ -20,6 +20,14 @@
 static double clamp(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
 static double sign(double x) { return (x > 0) - (x < 0); }
 
+/* The ground's slope where the robot is: `slope` everywhere, or on [slope_start,
+ * slope_start + slope_length) along x and flat elsewhere. */
+static double ground_slope(const Variables *p)
+{
+    if (p->slope_length <= 0.0) return p->slope;
+    return (p->x >= p->slope_start && p->x < p->slope_start + p->slope_length) ? p->slope : 0.0;
+}
+
 void model_set_defaults(Model *m)
 {
     memset(m, 0, sizeof *m);
@@ -67,7 +75,7 @@ LegContact leg_contact(const Variables *p, double V, double phi, double phi_dot)
 {
     LegContact c;
     const double tl = tan(p->lambda);
-    const double cos_slope = cos(p->slope);
+    const double cos_slope = cos(ground_slope(p));
     c.beta = wheel_deflection(p, V, phi, phi_dot);
     /* The anti-bias force needs the wheel to move; fading it out below v_contact_eps keeps a
      * robot at rest at rest instead of creeping on a force that has no motion behind it. */
@@ -87,10 +95,11 @@ LegContact leg_contact(const Variables *p, double V, double phi, double phi_dot)
 /* Net forces on the platform along the heading. */
 typedef struct {
     LegContact left, right;
-    double F_drive;    /* propulsion, gravity along the slope and air drag, N */
-    double F_coulomb;  /* magnitude of rolling and brake resistance, opposes motion, N */
-    double N_front;    /* front wheel normal force, N */
-    double mass;       /* kg */
+    double F_drive;      /* propulsion, gravity along the slope and air drag, N */
+    double F_resist_fwd; /* Coulomb resistance when moving forward in the wheels' frame, N */
+    double F_resist_back;/* ... when moving backward in the wheels' frame, N */
+    double N_front;      /* front wheel normal force, N */
+    double mass;         /* kg */
 } PlatformForces;
 
 static PlatformForces platform_forces(const Variables *p)
@@ -102,20 +111,25 @@ static PlatformForces platform_forces(const Variables *p)
     f.left = leg_contact(p, V_wheels, p->phi_l, p->omega_l);
     f.right = leg_contact(p, V_wheels, p->phi_r, p->omega_r);
     f.mass = W / p->g;
-    f.N_front = W * cos(p->slope) - f.left.N - f.right.N;
-    f.F_drive = wd * (f.left.F_forward + f.right.F_forward) - W * sin(p->slope) - p->K_air * p->v;
+    const double slope = ground_slope(p);
+    f.N_front = W * cos(slope) - f.left.N - f.right.N;
+    f.F_drive = wd * (f.left.F_forward + f.right.F_forward) - W * sin(slope) - p->K_air * p->v;
     const double front = fmax(0.0, f.N_front);
-    f.F_coulomb = front * p->mu_roll + f.left.f_roll + f.right.f_roll
-                + clamp(p->brake, 0.0, 1.0) * p->mu_brake * front;
+    const double front_resist = front * p->mu_roll + clamp(p->brake, 0.0, 1.0) * p->mu_brake * front;
+    /* eq. (5) forward; pushed backward, the trailing anti-bias wheels slide (mu_reverse) */
+    f.F_resist_fwd = front_resist + f.left.f_roll + f.right.f_roll;
+    f.F_resist_back = front_resist + p->mu_reverse * (f.left.N + f.right.N);
     return f;
 }
 
-/* Acceleration of the platform; with V == 0 the robot stays put while friction can hold it. */
-static double platform_acceleration(const PlatformForces *f, double V)
+/* Acceleration of the platform; at V == 0 it stays put while friction can hold it. The
+ * resistance depends on the direction of motion in the wheels' frame (wheel_direction). */
+static double platform_acceleration(const PlatformForces *f, double V, double wd)
 {
-    if (V != 0.0) return (f->F_drive - sign(V) * f->F_coulomb) / f->mass;
-    if (fabs(f->F_drive) <= f->F_coulomb) return 0.0;
-    return (f->F_drive - sign(f->F_drive) * f->F_coulomb) / f->mass;
+    const double s = V != 0.0 ? sign(V) : sign(f->F_drive);
+    const double resist = s * wd >= 0 ? f->F_resist_fwd : f->F_resist_back;
+    if (V == 0.0 && fabs(f->F_drive) <= resist) return 0.0;
+    return (f->F_drive - s * resist) / f->mass;
 }
 
 static double stop_torque(const Variables *p, double phi, double phi_dot)
@@ -154,7 +168,7 @@ static void substep(Model *m, double dt)
 {
     Variables *p = &m->v;
     PlatformForces f = platform_forces(p);
-    const double a = platform_acceleration(&f, p->v);
+    const double a = platform_acceleration(&f, p->v, p->wheel_direction);
     const double r = yaw_rate(p, &f);
 
     p->tau_l = leg_substep(p, p->u_motor_l, f.left.tau, dt, &p->i_l, &p->phi_l, &p->omega_l);
@@ -221,7 +235,7 @@ void model_update_truth(Model *m)
 {
     Variables *p = &m->v;
     PlatformForces f = platform_forces(p);
-    p->a = platform_acceleration(&f, p->v);
+    p->a = platform_acceleration(&f, p->v, p->wheel_direction);
     p->yaw_rate = yaw_rate(p, &f);
     p->beta_l = f.left.beta;
     p->beta_r = f.right.beta;
@@ -231,9 +245,9 @@ void model_update_truth(Model *m)
     p->N_front = f.N_front;
     p->F_forward = p->wheel_direction * (f.left.F_forward + f.right.F_forward);
     /* eq. (6): what resists the propulsion, f = F_forward - m a (less gravity on a slope) */
-    p->F_resist = p->F_forward - (p->G_p + 2 * p->G) * sin(p->slope) - f.mass * p->a;
+    p->F_resist = p->F_forward - (p->G_p + 2 * p->G) * sin(ground_slope(p)) - f.mass * p->a;
     p->roll = 0.0;
-    p->pitch = p->slope;
+    p->pitch = ground_slope(p); /* nose up positive: uphill pitches up */
     p->z = 0.0;
     const double lookahead = p->wheelbase;
     p->track_error = m->n_track > 1 ? track_signed_distance(m, p->x + lookahead * cos(p->psi),

@@ -1,0 +1,187 @@
+"""Speed role: forward speed from the encoder -> swing rates (omega_in, omega_out) and brake.
+
+Implementations:
+- `fuzzy_pid`: the paper's outer loop, a fuzzy self-tuning PID (Section V-C, its ref. [24]).
+  Speed error e and its rate ec, scaled to the universe [-3, 3], each with 7 triangular terms
+  NB NM NS ZO PS PM PB; three 7x7 rule tables give dKp, dKi, dKd (Mamdani: min for AND, max
+  aggregation, centroid over a 121-point output universe). Only 2 x 2 rules fire for any input,
+  so one call costs a few tens of microseconds.
+- `pid`: the same loop with fixed gains, for the paper's comparison.
+
+Both: the encoder speed swings within each stroke, so it is averaged over the last swing period
+(computed from the commanded rates, the stroke and the pause; `averaging: lowpass` uses a
+first-order filter instead), omega_in = feed-forward
+from the inverse of the paper's fit (12) + PID, clamped to [omega_min, omega_max] with
+conditional integration; omega_out is held (0.78 rad/s by default); the brake is a PI on
+overspeed, for descents. `direction = -1` drives a robot with reversed wheels backward
+(targets and speeds negative).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from controllers.sdk import Controller, register
+
+# term index: 0 NB, 1 NM, 2 NS, 3 ZO, 4 PS, 5 PM, 6 PB; rows e (NB..PB), columns ec (NB..PB)
+NB, NM, NS, ZO, PS, PM, PB = range(7)
+RULES_KP = np.array([
+    [PB, PB, PM, PM, PS, ZO, ZO],
+    [PB, PB, PM, PS, PS, ZO, NS],
+    [PM, PM, PM, PS, ZO, NS, NS],
+    [PM, PM, PS, ZO, NS, NM, NM],
+    [PS, PS, ZO, NS, NS, NM, NM],
+    [PS, ZO, NS, NM, NM, NM, NB],
+    [ZO, ZO, NM, NM, NM, NB, NB]])
+RULES_KI = np.array([
+    [NB, NB, NM, NM, NS, ZO, ZO],
+    [NB, NB, NM, NS, NS, ZO, ZO],
+    [NB, NM, NS, NS, ZO, PS, PS],
+    [NM, NM, NS, ZO, PS, PM, PM],
+    [NM, NS, ZO, PS, PS, PM, PB],
+    [ZO, ZO, PS, PS, PM, PB, PB],
+    [ZO, ZO, PS, PM, PM, PB, PB]])
+RULES_KD = np.array([
+    [PS, NS, NB, NB, NB, NM, PS],
+    [PS, NS, NB, NM, NM, NS, ZO],
+    [ZO, NS, NM, NM, NS, NS, ZO],
+    [ZO, NS, NS, NS, NS, NS, ZO],
+    [ZO, ZO, ZO, ZO, ZO, ZO, ZO],
+    [PB, NS, PS, PS, PS, PS, PB],
+    [PB, PM, PM, PM, PS, PS, PB]])
+RULES = np.stack([RULES_KP, RULES_KI, RULES_KD])  # (3, 7, 7)
+
+UNIVERSE = np.linspace(-3.0, 3.0, 121)
+# output terms: triangles of half-width 1 centred on -3..3, cut by the universe at the ends
+OUTPUT_MF = np.maximum(0.0, 1.0 - np.abs(UNIVERSE[None, :] - np.arange(-3, 4)[:, None]))  # (7, 121)
+
+
+def _fuzzify(x: float) -> tuple[tuple[int, int], tuple[float, float]]:
+    """The two terms a value in [-3, 3] belongs to, with their membership degrees."""
+    x = min(max(x, -3.0), 3.0)
+    i = min(int(math.floor(x + 3.0)), 5)
+    w = x + 3.0 - i
+    return (i, i + 1), (1.0 - w, w)
+
+
+def fuzzy_gains(e_n: float, ec_n: float) -> np.ndarray:
+    """(dKp, dKi, dKd) in [-3, 3] for normalised error and error rate (Mamdani, centroid)."""
+    (e0, e1), (we0, we1) = _fuzzify(e_n)
+    (c0, c1), (wc0, wc1) = _fuzzify(ec_n)
+    strength = np.array([min(we0, wc0), min(we0, wc1), min(we1, wc0), min(we1, wc1)])
+    terms = RULES[:, [e0, e0, e1, e1], [c0, c1, c0, c1]]  # (3 outputs, 4 rules)
+    clipped = np.minimum(OUTPUT_MF[terms], strength[None, :, None])  # (3, 4, 121)
+    agg = clipped.max(axis=1)  # (3, 121)
+    area = agg.sum(axis=1)
+    return (agg @ UNIVERSE) / np.where(area > 0, area, 1.0)
+
+
+def feedforward_omega_in(v_target: float, omega_out: float) -> float:
+    """omega_in that the paper's simulation fit (12) says gives v_target (rad/s)."""
+    a, b = -0.01561, 0.4017
+    c = 0.01339 * omega_out + 0.004193 * omega_out ** 2 - v_target
+    disc = b * b - 4 * a * c
+    return (-b + math.sqrt(disc)) / (2 * a) if disc >= 0 else 2 * b / (-2 * a)
+
+
+BASE_PARAMS: dict[str, Any] = {
+    "kp": 2.5, "ki": 3.0, "kd": 0.1,         # rad/s per m/s, per m, per m/s2
+    "omega_out": 0.78, "omega_min": 0.78, "omega_max": 2.34,  # rad/s: the paper's range; the speed peaks there
+    "averaging": "period",                   # "period": mean over the last swing period; "lowpass"
+    "stroke": 11 * math.pi / 40 - 3 * math.pi / 20, "pause": 0.15,  # rad, s: the gait's, for the period
+    "filter_tau": 0.25,                      # s, time constant with averaging "lowpass"
+    "feedforward": True,
+    "integral_band": 0.1,                    # m/s: integrate only when |e| is below (integral separation)
+    "brake_kp": 4.0, "brake_ki": 8.0, "brake_enable": True,  # per m/s, per m
+    "direction": 1.0,
+}
+
+
+class _SpeedLoop(Controller):
+    """Shared structure of both speed controllers; subclasses choose the gains each step."""
+
+    def __init__(self, period: float, **params: Any):
+        super().__init__(period, **params)
+        if self.p["direction"] not in (1, -1, 1.0, -1.0):
+            raise ValueError(f"direction must be +1 or -1, got {self.p['direction']!r}")
+        if self.p["averaging"] not in ("period", "lowpass"):
+            raise ValueError(f"averaging must be 'period' or 'lowpass', got {self.p['averaging']!r}")
+        self.reset()
+
+    def reset(self) -> None:
+        p = self.p
+        longest = p["stroke"] / max(p["omega_min"], 1e-3) * 2 + p["pause"]
+        self.history = np.zeros(int(math.ceil(longest / self.period)) + 1)
+        self.n_seen = 0
+        self.omega_in = p["omega_min"]
+        self.v_f: float | None = None
+        self.e_last: float | None = None
+        self.integral = 0.0
+        self.brake_integral = 0.0
+
+    def gains(self, e: float, ec: float) -> tuple[float, float, float]:
+        return self.p["kp"], self.p["ki"], self.p["kd"]
+
+    def _average(self, v: float) -> float:
+        p, dt = self.p, self.period
+        if p["averaging"] == "lowpass":
+            alpha = dt / (p["filter_tau"] + dt)
+            self.v_f = v if self.v_f is None else self.v_f + alpha * (v - self.v_f)
+            return self.v_f
+        # mean over one swing period at the rates last commanded
+        self.history[self.n_seen % len(self.history)] = v
+        self.n_seen += 1
+        period = p["stroke"] / self.omega_in + p["stroke"] / p["omega_out"] + p["pause"]
+        n = min(self.n_seen, len(self.history), max(1, int(round(period / dt))))
+        idx = (self.n_seen - 1 - np.arange(n)) % len(self.history)
+        return float(self.history[idx].mean())
+
+    def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
+        p, dt = self.p, self.period
+        d = p["direction"]
+        v = d * inputs["encoder_v"]
+        target = d * inputs["v_target"]
+        e = target - self._average(v)
+        ec = 0.0 if self.e_last is None else (e - self.e_last) / dt
+        self.e_last = e
+        kp, ki, kd = self.gains(e, ec)
+        ff = feedforward_omega_in(max(target, 0.0), p["omega_out"]) if p["feedforward"] else 0.0
+        u = ff + kp * e + self.integral + kd * ec
+        lo, hi = p["omega_min"], p["omega_max"]
+        # conditional integration: not at a limit it pushes further into, not far from the target
+        if (lo < u < hi or (u >= hi and e < 0) or (u <= lo and e > 0)) and abs(e) < p["integral_band"]:
+            self.integral += ki * e * dt
+        omega_in = min(max(u, lo), hi)
+        self.omega_in = omega_in
+
+        # The brake only helps once swinging slower cannot: it engages when the swing rate is
+        # at its minimum and the robot is still too fast (a descent), else it is released.
+        brake = 0.0
+        if p["brake_enable"] and u <= lo and e < 0:
+            over = -e  # overspeed, m/s
+            self.brake_integral = min(self.brake_integral + p["brake_ki"] * over * dt, 1.0)
+            brake = min(p["brake_kp"] * over + self.brake_integral, 1.0)
+        else:
+            self.brake_integral = max(0.0, self.brake_integral - p["brake_ki"] * abs(e) * dt)
+        return {"omega_in": omega_in, "omega_out": p["omega_out"], "brake": brake}
+
+
+@register("speed", "pid")
+class PidSpeed(_SpeedLoop):
+    params = dict(BASE_PARAMS)
+
+
+@register("speed", "fuzzy_pid")
+class FuzzyPidSpeed(_SpeedLoop):
+    """Gains K = K0 + scale * dK(e, ec), e scaled by 3 / e_max and ec by 3 / ec_max."""
+
+    params = {**BASE_PARAMS, "e_max": 0.3, "ec_max": 1.0,  # m/s, m/s2 mapped to the universe's edge
+              "kp_scale": 0.5, "ki_scale": 0.8, "kd_scale": 0.02}
+
+    def gains(self, e: float, ec: float) -> tuple[float, float, float]:
+        p = self.p
+        dkp, dki, dkd = fuzzy_gains(3.0 * e / p["e_max"], 3.0 * ec / p["ec_max"])
+        return (max(0.0, p["kp"] + p["kp_scale"] * dkp), max(0.0, p["ki"] + p["ki_scale"] * dki),
+                max(0.0, p["kd"] + p["kd_scale"] * dkd))
