@@ -59,6 +59,21 @@ def cmd_run(args: argparse.Namespace) -> int:
     return EXIT_OK if summary["passed"] else EXIT_FAILED
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from bridge.scenario import load
+    from bridge.sweep import run_sweep
+
+    name = load(args.scenario).name
+    out = Path(args.out) if args.out else Path("results") / f"{name}_sweep"
+    summary = run_sweep(args.scenario, args.set or [], out, jobs=args.jobs, quiet=args.quiet)
+    if not args.quiet:
+        t = summary["timing"]
+        print(f"  {len(summary['points'])} points, {t['sim_time_s']:g} s simulated in {t['wall_time_s']:.1f} s "
+              f"with {t['jobs']} jobs ({t['sim_s_per_wall_s']:.1f} simulated s per wall s); "
+              f"table {out / 'sweep.csv'}, plot {out / 'sweep.png'}")
+    return EXIT_OK if summary["passed"] else EXIT_FAILED
+
+
 def cmd_bridge(args: argparse.Namespace) -> int:
     from bridge.run import run_bridge
 
@@ -164,6 +179,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="zenoh: one process per controller (default); inproc: controllers in this process")
     p.add_argument("--run-id", help="run id (default: scenario name and a random suffix)")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("sweep", help="run a scenario at many points in parallel (in-process controllers)")
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--set", action="append", metavar="PATH=V1,V2,...",
+                   help="an axis of the sweep (several values) or an override (one value); repeatable")
+    p.add_argument("--jobs", type=int, default=2, help="parallel runs (default 2)")
+    p.add_argument("--out", help="result folder (default: results/<scenario name>_sweep)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("bridge", help="run only the plant side of a scenario; controllers join over Zenoh")
     _scenario_options(p)

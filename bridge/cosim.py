@@ -219,7 +219,7 @@ class Bridge:
         data = writer.data()
         t_col = data[:, 0]
         cols = {name: data[:, i] for i, name in enumerate(columns)}
-        checks = [evaluate(chk, t_col, cols[chk.signal]) for chk in sc.checks]
+        checks = [evaluate(chk, t_col, cols[chk.signal], sc.setpoints) for chk in sc.checks]
         sim_time = steps_done * sc.step
         summary.update({
             "incomplete": False,

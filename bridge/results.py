@@ -97,7 +97,46 @@ def reach_time(t: np.ndarray, y: np.ndarray, level: float) -> float:
     return float(t[np.argmax(hit)] - t[0]) if hit.any() else float("inf")
 
 
-def evaluate(check: Check, t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
+def eq12(fit: str, omega_in: float, omega_out: float) -> float:
+    """The paper's fitted steady speed, eq. (12), m/s."""
+    if fit == "eq12_sim":
+        return 0.4017 * omega_in - 0.01561 * omega_in ** 2 + 0.01339 * omega_out + 0.004193 * omega_out ** 2
+    return 0.3645 * omega_in - 0.01908 * omega_in ** 2 + 0.06387 * omega_out - 0.016930 * omega_out ** 2
+
+
+def step_responses(t: np.ndarray, y: np.ndarray, schedule: list[tuple[float, float]], average: float,
+                   threshold: float = 0.05) -> list[dict[str, Any]]:
+    """python-control's step-response metrics for every change of the setpoint, each on the
+    segment up to the next change. The signal is first averaged over the trailing `average`
+    seconds (one swing period) so that the stroke's ripple is not taken for overshoot; each
+    segment is normalised to a unit step, so metrics read the same for steps up and down.
+    Times in s from the change; overshoot in % of the step; settling within `threshold`."""
+    import control as ct
+
+    dt = t[1] - t[0]
+    n = max(1, int(round(average / dt)))
+    c = np.cumsum(np.insert(y, 0, 0.0))
+    end = np.arange(1, len(y) + 1)
+    begin = np.maximum(0, end - n)
+    smooth = (c[end] - c[begin]) / (end - begin)
+    ends = [a for a, _ in schedule[1:]] + [t[-1] + dt]
+    out = []
+    for (t0, target), t1 in zip(schedule, ends):
+        seg = (t >= t0 - 1e-12) & (t < t1 - 1e-12)
+        if seg.sum() < 3:
+            continue
+        ts, ys = t[seg] - t0, smooth[seg]
+        start = float(ys[0])
+        if abs(target - start) < 1e-6:
+            continue
+        unit = (ys - start) / (target - start)
+        info = ct.step_info(unit, T=ts, yfinal=1.0, SettlingTimeThreshold=threshold)
+        out.append({"time": float(t0), "from": start, "to": float(target), "rise_time": float(info["RiseTime"]),
+                    "overshoot": float(info["Overshoot"]), "settling_time": float(info["SettlingTime"])})
+    return out
+
+
+def evaluate(check: Check, t: np.ndarray, y: np.ndarray, setpoints: dict | None = None) -> dict[str, Any]:
     mask = (t >= check.window[0] - 1e-12) & (t <= check.window[1] + 1e-12)
     tw, yw = t[mask], y[mask]
     limit = [_finite(check.min), _finite(check.max)]
@@ -116,6 +155,23 @@ def evaluate(check: Check, t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
     elif check.kind == "band":
         value = [float(yw.min()), float(yw.max())]
         ok = check.min <= value[0] and value[1] <= check.max
+    elif check.kind == "steps":
+        steps = step_responses(tw, yw, [(a, b) for a, b in setpoints[check.setpoint]
+                                        if check.window[0] <= a < check.window[1]], check.average,
+                               check.tolerance)
+        value = max((st[check.metric] for st in steps), default=float("inf"))
+        ok = bool(steps) and check.min <= value <= check.max
+        return {"name": check.name, "passed": bool(ok), "value": _finite(value), "limit": limit,
+                "kind": check.kind, "signal": check.signal, "window": list(check.window), "steps": steps}
+    elif check.kind == "paper_fit":
+        at = lambda name: [v for a, v in setpoints[name] if a <= check.window[0]][-1]
+        reference = eq12(check.fit, at("omega_in"), at("omega_out"))
+        mean = float(yw.mean())
+        value = mean / reference - 1.0
+        ok = check.min <= value <= check.max
+        return {"name": check.name, "passed": bool(ok), "value": value, "limit": limit, "kind": check.kind,
+                "signal": check.signal, "window": list(check.window), "mean": mean, "reference": reference,
+                "omega_in": at("omega_in"), "omega_out": at("omega_out")}
     elif check.kind == "reach":
         value = reach_time(tw, yw, check.level)
         ok = check.min <= value <= check.max

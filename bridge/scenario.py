@@ -17,7 +17,9 @@ from controllers import roles as roles_mod
 from controllers.sdk import implementation
 from plant.variables import VARIABLES
 
-CHECK_KINDS = ("mean", "band", "final", "std", "settling", "reach")
+CHECK_KINDS = ("mean", "band", "final", "std", "settling", "reach", "steps", "paper_fit")
+STEP_METRICS = ("settling_time", "overshoot", "rise_time")
+PAPER_FITS = ("eq12_sim", "eq12_exp")
 FAULT_POLICIES = ("stop", "wait")
 PLANT_PARAMETERS = {v.name: v for v in VARIABLES if v.causality == "parameter"}
 PLANT_SIGNALS = {v.name for v in VARIABLES if v.causality in ("output", "input")}
@@ -50,6 +52,9 @@ class Check:
     tolerance: float = 0.05
     average: float = 0.0
     level: float = 0.0
+    setpoint: str = ""          # steps: the setpoint whose changes are the steps
+    metric: str = "settling_time"  # steps: which step-response metric is checked (worst step)
+    fit: str = "eq12_sim"       # paper_fit: which of the paper's fits
 
 
 @dataclass
@@ -81,6 +86,7 @@ class Scenario:
     checks: list[Check]
     faults: Faults
     plots: list[Plot]
+    sweep: dict[str, list[Any]] = field(default_factory=dict)  # dotted path -> values, zipped
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
 
     @property
@@ -138,9 +144,10 @@ class _Reader:
         return ScenarioError(self.path, field_name, expected)
 
     def number(self, value: Any, name: str, *, positive: bool = False, lo: float | None = None,
-               hi: float | None = None) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise self.fail(name, f"a finite number, got {value!r}")
+               hi: float | None = None, infinite: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value) \
+                or (not infinite and math.isinf(value)):
+            raise self.fail(name, f"a {'' if infinite else 'finite '}number, got {value!r}")
         if positive and value <= 0:
             raise self.fail(name, f"a positive number, got {value!r}")
         if lo is not None and value < lo or hi is not None and value > hi:
@@ -223,7 +230,8 @@ def _checks(r: _Reader, value: Any, duration: float) -> list[Check]:
     for i, c in enumerate(value):
         where = f"checks.{i}"
         c = r.mapping(c, where)
-        r.unknown(c, {"name", "kind", "signal", "window", "min", "max", "tolerance", "average", "level"}, where)
+        r.unknown(c, {"name", "kind", "signal", "window", "min", "max", "tolerance", "average", "level",
+                      "setpoint", "metric", "fit"}, where)
         kind = c.get("kind")
         if kind not in CHECK_KINDS:
             raise r.fail(f"{where}.kind", f"one of {', '.join(CHECK_KINDS)}, got {kind!r}")
@@ -240,7 +248,7 @@ def _checks(r: _Reader, value: Any, duration: float) -> list[Check]:
         check = Check(name=str(c.get("name", f"{kind} {signal}")), kind=kind, signal=signal, window=(t0, t1))
         for key in ("min", "max"):
             if key in c:
-                setattr(check, key, r.number(c[key], f"{where}.{key}"))
+                setattr(check, key, r.number(c[key], f"{where}.{key}", infinite=True))
         if "min" not in c and "max" not in c:
             raise r.fail(where, "a limit: min, max or both")
         if "tolerance" in c:
@@ -249,6 +257,18 @@ def _checks(r: _Reader, value: Any, duration: float) -> list[Check]:
             check.average = r.number(c.get("average"), f"{where}.average", positive=True)
         if kind == "reach":
             check.level = r.number(c.get("level"), f"{where}.level")
+        if kind == "steps":
+            check.setpoint = c.get("setpoint")
+            if not isinstance(check.setpoint, str):
+                raise r.fail(f"{where}.setpoint", f"the name of a setpoint, got {check.setpoint!r}")
+            check.metric = c.get("metric", "settling_time")
+            if check.metric not in STEP_METRICS:
+                raise r.fail(f"{where}.metric", f"one of {', '.join(STEP_METRICS)}, got {check.metric!r}")
+            check.average = r.number(c.get("average", 0.0), f"{where}.average", lo=0.0)
+        if kind == "paper_fit":
+            check.fit = c.get("fit", "eq12_sim")
+            if check.fit not in PAPER_FITS:
+                raise r.fail(f"{where}.fit", f"one of {', '.join(PAPER_FITS)}, got {check.fit!r}")
         out.append(check)
     return out
 
@@ -258,7 +278,7 @@ def parse(data: Any, path: Path | str) -> Scenario:
     r = _Reader(path)
     data = r.mapping(data, "(top level)")
     r.unknown(data, {"name", "description", "duration", "step", "fmi_version", "plant", "controllers",
-                     "setpoints", "log", "log_interval", "checks", "faults", "plots"}, "")
+                     "setpoints", "log", "log_interval", "checks", "faults", "plots", "sweep"}, "")
     name = data.get("name", path.stem)
     if not isinstance(name, str) or not name:
         raise r.fail("name", "a non-empty string")
@@ -309,6 +329,10 @@ def parse(data: Any, path: Path | str) -> Scenario:
     for i, c in enumerate(checks):
         if c.signal not in known:
             raise r.fail(f"checks.{i}.signal", f"a logged signal, got {c.signal!r}")
+        if c.kind == "steps" and c.setpoint not in setpoints:
+            raise r.fail(f"checks.{i}.setpoint", f"a setpoint of this scenario, got {c.setpoint!r}")
+        if c.kind == "paper_fit" and not {"omega_in", "omega_out"} <= set(setpoints):
+            raise r.fail(f"checks.{i}", "setpoints omega_in and omega_out (eq. 12 is a function of them)")
         if c.signal not in log:
             log.append(c.signal)
 
@@ -338,7 +362,16 @@ def parse(data: Any, path: Path | str) -> Scenario:
                 log.append(s)
         plots.append(Plot(str(p.get("title", ", ".join(signals))), signals))
 
-    return Scenario(path=path, name=name, description=str(data.get("description", "")), duration=duration,
+    sweep = r.mapping(data.get("sweep"), "sweep")
+    lengths = set()
+    for key, values in sweep.items():
+        if not isinstance(values, list) or not values:
+            raise r.fail(f"sweep.{key}", f"a non-empty list of values, got {values!r}")
+        lengths.add(len(values))
+    if len(lengths) > 1:
+        raise r.fail("sweep", f"lists of one length (they are zipped into points), got lengths {sorted(lengths)}")
+
+    return Scenario(path=path, name=name, sweep=sweep, description=str(data.get("description", "")), duration=duration,
                     step=step, fmi_version=int(fmi_version), plant=plant, controllers=controllers,
                     setpoints=setpoints, log=log, log_interval=log_interval, checks=checks, faults=faults,
                     plots=plots, raw=data)

@@ -117,7 +117,7 @@ class _SpeedLoop(Controller):
         self.n_seen = 0
         self.omega_in = p["omega_min"]
         self.v_f: float | None = None
-        self.e_last: float | None = None
+        self.v_last: float | None = None
         self.integral = 0.0
         self.brake_integral = 0.0
 
@@ -143,9 +143,11 @@ class _SpeedLoop(Controller):
         d = p["direction"]
         v = d * inputs["encoder_v"]
         target = d * inputs["v_target"]
-        e = target - self._average(v)
-        ec = 0.0 if self.e_last is None else (e - self.e_last) / dt
-        self.e_last = e
+        v_avg = self._average(v)
+        e = target - v_avg
+        # the error's rate from the speed alone: a step of the target gives no derivative kick
+        ec = 0.0 if self.v_last is None else -(v_avg - self.v_last) / dt
+        self.v_last = v_avg
         kp, ki, kd = self.gains(e, ec)
         ff = feedforward_omega_in(max(target, 0.0), p["omega_out"]) if p["feedforward"] else 0.0
         u = ff + kp * e + self.integral + kd * ec
