@@ -56,8 +56,13 @@ def sweep_points(path: Path, sets: list[str], base_overrides: list[str]) -> tupl
     return points, fixed
 
 
+def _yaml_value(v: Any) -> str:
+    text = yaml.safe_dump(v, default_flow_style=True, width=10**6).strip()
+    return text[:-3].strip() if text.endswith("...") else text
+
+
 def _assignments(point: dict[str, Any]) -> list[str]:
-    return [f"{k}={json.dumps(v)}" for k, v in point.items()]
+    return [f"{k}={_yaml_value(v)}" for k, v in point.items()]
 
 
 def point_name(i: int, point: dict[str, Any]) -> str:
@@ -93,8 +98,10 @@ def run_sweep(path: Path | str, sets: list[str], out: Path | str, *, jobs: int =
     rows = []
     for n, p, r in zip(names, points, results):
         row: dict[str, Any] = {"point": n, **p, "passed": r["passed"]}
-        for c in r["checks"]:
-            row[c["name"]] = c["value"]
+        for i, c in enumerate(r["checks"]):  # by position: a sweep may rename a check per point
+            row[f"check_{i}"] = c["value"]
+            row[f"check_{i}_passed"] = c["passed"]
+            row[f"check_{i}_name"] = c["name"]
         row.update(r["metrics"])
         rows.append(row)
     columns = list(dict.fromkeys(k for row in rows for k in row))
@@ -135,10 +142,10 @@ def _plot(out: Path, points: list[dict[str, Any]], results: list[dict[str, Any]]
         ax.fill_between(x, [0.9 * r for r in ref], [1.1 * r for r in ref], alpha=0.15, label="simulation fit +-10 %")
         ax.set_ylabel("speed (m/s)")
     else:
-        for name in dict.fromkeys(c["name"] for r in results for c in r["checks"]):
-            ys = [next((c["value"] for c in r["checks"] if c["name"] == name), None) for r in results]
+        for i in range(min(len(r["checks"]) for r in results)):
+            ys = [r["checks"][i]["value"] for r in results]
             if all(isinstance(y, (int, float)) for y in ys):
-                ax.plot(x, ys, "o-", label=name)
+                ax.plot(x, ys, "o-", label=f"check {i}: {results[0]['checks'][i]['kind']} {results[0]['checks'][i]['signal']}")
         if all("v_mean_second_half" in r["metrics"] for r in results):
             ax.plot(x, [r["metrics"]["v_mean_second_half"] for r in results], "s--", label="mean speed, 2nd half")
     ax.set_xlabel(key)

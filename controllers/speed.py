@@ -94,7 +94,8 @@ BASE_PARAMS: dict[str, Any] = {
     "filter_tau": 0.25,                      # s, time constant with averaging "lowpass"
     "feedforward": True,
     "integral_band": 0.1,                    # m/s: integrate only when |e| is below (integral separation)
-    "brake_kp": 4.0, "brake_ki": 8.0, "brake_enable": True,  # per m/s, per m
+    "brake_kp": 1.5, "brake_ki": 3.0, "brake_tau": 0.1, "brake_enable": True,  # per m/s, per m, s
+    "brake_on": 0.08, "brake_release": 0.5,  # m/s over the target to engage; s at zero to let go
     "direction": 1.0,
 }
 
@@ -118,6 +119,9 @@ class _SpeedLoop(Controller):
         self.omega_in = p["omega_min"]
         self.v_f: float | None = None
         self.v_last: float | None = None
+        self.v_brake: float | None = None
+        self.braking = False
+        self.brake_idle = 0.0
         self.integral = 0.0
         self.brake_integral = 0.0
 
@@ -158,15 +162,21 @@ class _SpeedLoop(Controller):
         omega_in = min(max(u, lo), hi)
         self.omega_in = omega_in
 
-        # The brake only helps once swinging slower cannot: it engages when the swing rate is
-        # at its minimum and the robot is still too fast (a descent), else it is released.
+        # The brake engages when the robot is clearly too fast (more than the stroke's own
+        # ripple, brake_on, above the target: a descent, or a step down), then a PI on the
+        # overspeed holds it; it lets go after brake_release s at zero. It acts on the speed
+        # low-passed over brake_tau, not the period mean: braking cannot wait a period.
+        a = dt / (p["brake_tau"] + dt)
+        self.v_brake = v if self.v_brake is None else self.v_brake + a * (v - self.v_brake)
+        over = self.v_brake - target  # overspeed, m/s
         brake = 0.0
-        if p["brake_enable"] and u <= lo and e < 0:
-            over = -e  # overspeed, m/s
-            self.brake_integral = min(self.brake_integral + p["brake_ki"] * over * dt, 1.0)
-            brake = min(p["brake_kp"] * over + self.brake_integral, 1.0)
-        else:
-            self.brake_integral = max(0.0, self.brake_integral - p["brake_ki"] * abs(e) * dt)
+        if p["brake_enable"] and (self.braking or over > p["brake_on"]):
+            self.braking = True
+            self.brake_integral = min(max(self.brake_integral + p["brake_ki"] * over * dt, 0.0), 1.0)
+            brake = min(max(p["brake_kp"] * over + self.brake_integral, 0.0), 1.0)
+            self.brake_idle = self.brake_idle + dt if brake == 0.0 else 0.0
+            if self.brake_idle >= p["brake_release"]:
+                self.braking, self.brake_integral, self.brake_idle = False, 0.0, 0.0
         return {"omega_in": omega_in, "omega_out": p["omega_out"], "brake": brake}
 
 

@@ -1,0 +1,40 @@
+# The paper's claim for its outer loop: "Conventional PID controller is not able to yield
+# satisfactory stable velocity control", hence the fuzzy PID. Both speed controllers on the
+# same target (0.5 m/s), same base gains; smoothness = standard deviation of the speed in the
+# steady state, and the worst excursion. Compare with
+#     frobot sweep scenarios/land/pid_vs_fuzzy.yaml
+name: pid_vs_fuzzy
+description: plain PID against fuzzy PID speed control, same target and base gains
+duration: 30.0
+controllers:
+  motor: {impl: pid}
+  speed: {impl: fuzzy_pid}
+setpoints:
+  v_target: [[0, 0.4], [10, 0.55]]
+log: [v, v_target, omega_in, x]
+log_interval: 0.005
+checks:
+  - {name: speed std in steady state (smoothness), kind: std, signal: v, window: [18, 30], max: 0.05}
+  - {name: mean speed 0.55 +- 0.02 m/s, kind: mean, signal: v, window: [18, 30], min: 0.53, max: 0.57}
+  - name: settling after the step to 0.55 m/s (20 % of the step, period-averaged)
+    kind: steps
+    signal: v
+    setpoint: v_target
+    window: [9.9, 30]
+    average: 0.8
+    tolerance: 0.2
+    max: 8.0
+  - name: overshoot after the step to 0.55 m/s
+    kind: steps
+    signal: v
+    setpoint: v_target
+    window: [9.9, 30]
+    average: 0.8
+    tolerance: 0.2
+    metric: overshoot
+    max: 60.0
+sweep:
+  controllers.speed.impl: [pid, fuzzy_pid]
+plots:
+  - title: speed
+    signals: [v, v_target]
