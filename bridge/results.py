@@ -104,6 +104,17 @@ def eq12(fit: str, omega_in: float, omega_out: float) -> float:
     return 0.3645 * omega_in - 0.01908 * omega_in ** 2 + 0.06387 * omega_out - 0.016930 * omega_out ** 2
 
 
+def trailing_mean(t: np.ndarray, y: np.ndarray, average: float) -> np.ndarray:
+    """Each sample replaced by the mean of the last `average` seconds (fewer at the start)."""
+    if average <= 0 or len(y) < 2:
+        return y
+    n = max(1, int(round(average / (t[1] - t[0]))))
+    c = np.cumsum(np.insert(y, 0, 0.0))
+    end = np.arange(1, len(y) + 1)
+    begin = np.maximum(0, end - n)
+    return (c[end] - c[begin]) / (end - begin)
+
+
 def step_responses(t: np.ndarray, y: np.ndarray, schedule: list[tuple[float, float]], average: float,
                    threshold: float = 0.05) -> list[dict[str, Any]]:
     """python-control's step-response metrics for every change of the setpoint, each on the
@@ -114,11 +125,7 @@ def step_responses(t: np.ndarray, y: np.ndarray, schedule: list[tuple[float, flo
     import control as ct
 
     dt = t[1] - t[0]
-    n = max(1, int(round(average / dt)))
-    c = np.cumsum(np.insert(y, 0, 0.0))
-    end = np.arange(1, len(y) + 1)
-    begin = np.maximum(0, end - n)
-    smooth = (c[end] - c[begin]) / (end - begin)
+    smooth = trailing_mean(t, y, average)
     ends = [a for a, _ in schedule[1:]] + [t[-1] + dt]
     out = []
     for (t0, target), t1 in zip(schedule, ends):
@@ -137,6 +144,8 @@ def step_responses(t: np.ndarray, y: np.ndarray, schedule: list[tuple[float, flo
 
 
 def evaluate(check: Check, t: np.ndarray, y: np.ndarray, setpoints: dict | None = None) -> dict[str, Any]:
+    if check.kind in ("mean", "band", "final", "std", "reach"):
+        y = trailing_mean(t, y, check.average)  # optional: the statistic of the period mean
     mask = (t >= check.window[0] - 1e-12) & (t <= check.window[1] + 1e-12)
     tw, yw = t[mask], y[mask]
     limit = [_finite(check.min), _finite(check.max)]

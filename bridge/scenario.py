@@ -255,6 +255,8 @@ def _checks(r: _Reader, value: Any, duration: float) -> list[Check]:
             check.tolerance = r.number(c["tolerance"], f"{where}.tolerance", positive=True)
         if kind == "settling":
             check.average = r.number(c.get("average"), f"{where}.average", positive=True)
+        elif "average" in c:
+            check.average = r.number(c["average"], f"{where}.average", lo=0.0)
         if kind == "reach":
             check.level = r.number(c.get("level"), f"{where}.level")
         if kind == "steps":

@@ -22,9 +22,27 @@ from bridge.results import eq12
 from bridge.scenario import ScenarioError, load
 
 
+def _split_top_level(text: str) -> list[str]:
+    """Split on commas outside brackets and quotes: `1,[5, 10],x` -> `1`, `[5, 10]`, `x`."""
+    parts, depth, quote, start = [], 0, "", 0
+    for i, ch in enumerate(text):
+        if quote:
+            quote = "" if ch == quote else quote
+        elif ch in "'\"":
+            quote = ch
+        elif ch in "[{":
+            depth += 1
+        elif ch in "]}":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    return parts + [text[start:]]
+
+
 def _values(text: str, path: Path, assignment: str) -> list[Any]:
     try:
-        return [yaml.safe_load(v) for v in text.split(",")]
+        return [yaml.safe_load(v) for v in _split_top_level(text)]
     except yaml.YAMLError:
         raise ScenarioError(path, f"--set {assignment}", "comma-separated YAML values") from None
 
@@ -121,7 +139,7 @@ def run_sweep(path: Path | str, sets: list[str], out: Path | str, *, jobs: int =
 def _plot(out: Path, points: list[dict[str, Any]], results: list[dict[str, Any]]) -> None:
     """One numeric swept value against the checks' values; the paper's eq. (12) fits beside a
     paper_fit check's measured means."""
-    axes = [k for k in points[0] if not k.startswith("checks.") and all(isinstance(p[k], (int, float)) for p in points)]
+    axes = [k for k in points[0] if not k.startswith("checks.")]
     if not axes:
         return
     import matplotlib
@@ -130,7 +148,8 @@ def _plot(out: Path, points: list[dict[str, Any]], results: list[dict[str, Any]]
     import matplotlib.pyplot as plt
 
     key = axes[0]
-    x = [p[key] for p in points]
+    numeric = all(isinstance(p[key], (int, float)) and not isinstance(p[key], bool) for p in points)
+    x = [p[key] for p in points] if numeric else list(range(len(points)))
     fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
     fits = [[c for c in r["checks"] if c["kind"] == "paper_fit"] for r in results]
     if all(fits):
@@ -149,6 +168,8 @@ def _plot(out: Path, points: list[dict[str, Any]], results: list[dict[str, Any]]
         if all("v_mean_second_half" in r["metrics"] for r in results):
             ax.plot(x, [r["metrics"]["v_mean_second_half"] for r in results], "s--", label="mean speed, 2nd half")
     ax.set_xlabel(key)
+    if not numeric:
+        ax.set_xticks(x, [str(p[key]) for p in points])
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

@@ -4,7 +4,7 @@ Implementations:
 - `fuzzy_pid`: the paper's outer loop, a fuzzy self-tuning PID (Section V-C, its ref. [24]).
   Speed error e and its rate ec, scaled to the universe [-3, 3], each with 7 triangular terms
   NB NM NS ZO PS PM PB; three 7x7 rule tables give dKp, dKi, dKd (Mamdani: min for AND, max
-  aggregation, centroid over a 121-point output universe). Only 2 x 2 rules fire for any input,
+  aggregation, centroid over a 601-point output universe). Only 2 x 2 rules fire for any input,
   so one call costs a few tens of microseconds.
 - `pid`: the same loop with fixed gains, for the paper's comparison.
 
@@ -53,7 +53,7 @@ RULES_KD = np.array([
     [PB, PM, PM, PM, PS, PS, PB]])
 RULES = np.stack([RULES_KP, RULES_KI, RULES_KD])  # (3, 7, 7)
 
-UNIVERSE = np.linspace(-3.0, 3.0, 121)
+UNIVERSE = np.linspace(-3.0, 3.0, 601)
 # output terms: triangles of half-width 1 centred on -3..3, cut by the universe at the ends
 OUTPUT_MF = np.maximum(0.0, 1.0 - np.abs(UNIVERSE[None, :] - np.arange(-3, 4)[:, None]))  # (7, 121)
 
@@ -164,12 +164,15 @@ class _SpeedLoop(Controller):
 
         # The brake engages when the robot is clearly too fast (more than the stroke's own
         # ripple, brake_on, above the target: a descent, or a step down), then a PI on the
-        # overspeed holds it; it lets go after brake_release s at zero. It acts on the speed
+        # overspeed holds it; it lets go after brake_release s at zero, or at once when the
+        # robot is clearly too slow. It acts on the speed
         # low-passed over brake_tau, not the period mean: braking cannot wait a period.
         a = dt / (p["brake_tau"] + dt)
         self.v_brake = v if self.v_brake is None else self.v_brake + a * (v - self.v_brake)
         over = self.v_brake - target  # overspeed, m/s
         brake = 0.0
+        if self.braking and over < -p["brake_on"]:  # clearly too slow now: let go at once
+            self.braking, self.brake_integral, self.brake_idle = False, 0.0, 0.0
         if p["brake_enable"] and (self.braking or over > p["brake_on"]):
             self.braking = True
             self.brake_integral = min(max(self.brake_integral + p["brake_ki"] * over * dt, 0.0), 1.0)

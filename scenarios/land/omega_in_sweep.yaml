@@ -8,7 +8,7 @@
 # the robot, the FMU is 6-22 % below the fit (see docs/fidelity.md).
 name: omega_in_sweep
 description: Fig. 14, steady speed against omega_in (omega_out = 0.78 rad/s)
-duration: 16.0
+duration: 24.0
 controllers:
   motor: {impl: pid, params: {pause: 0.0}}
 setpoints:
@@ -21,7 +21,7 @@ checks:
     kind: paper_fit
     fit: eq12_sim
     signal: v
-    window: [8, 16]
+    window: [12, 24]
     min: -0.10
     max: 0.10
 sweep:

@@ -4,7 +4,7 @@
 # Gait without the pause, as the paper's equations assume (see omega_in_sweep.yaml).
 name: omega_out_sweep
 description: Fig. 15, steady speed against omega_out (omega_in = 0.78 rad/s)
-duration: 16.0
+duration: 24.0
 controllers:
   motor: {impl: pid, params: {pause: 0.0}}
 setpoints:
@@ -17,7 +17,7 @@ checks:
     kind: paper_fit
     fit: eq12_sim
     signal: v
-    window: [8, 16]
+    window: [12, 24]
     min: -0.10
     max: 0.10
 sweep:

@@ -1,7 +1,7 @@
 # The paper's claim for its outer loop: "Conventional PID controller is not able to yield
 # satisfactory stable velocity control", hence the fuzzy PID. Both speed controllers on the
-# same target (0.5 m/s), same base gains; smoothness = standard deviation of the speed in the
-# steady state, and the worst excursion. Compare with
+# same targets, same base gains; smoothness = standard deviations in the steady state of the
+# speed, of its period mean, and of the swing rate commanded. Compare with
 #     frobot sweep scenarios/land/pid_vs_fuzzy.yaml
 name: pid_vs_fuzzy
 description: plain PID against fuzzy PID speed control, same target and base gains
@@ -14,7 +14,14 @@ setpoints:
 log: [v, v_target, omega_in, x]
 log_interval: 0.005
 checks:
-  - {name: speed std in steady state (smoothness), kind: std, signal: v, window: [18, 30], max: 0.05}
+  - {name: speed std in steady state, kind: std, signal: v, window: [18, 30], max: 0.05}
+  - name: period-mean speed std in steady state (what the controller adds to the stroke's ripple)
+    kind: std
+    signal: v
+    average: 0.8
+    window: [18, 30]
+    max: 0.01
+  - {name: swing rate std in steady state (actuator activity), kind: std, signal: omega_in, window: [18, 30], max: 0.2}
   - {name: mean speed 0.55 +- 0.02 m/s, kind: mean, signal: v, window: [18, 30], min: 0.53, max: 0.57}
   - name: settling after the step to 0.55 m/s (20 % of the step, period-averaged)
     kind: steps

@@ -1,0 +1,86 @@
+"""Speed role units: the fuzzy inference against scikit-fuzzy, the feed-forward, the brake."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controllers.speed import (OUTPUT_MF, RULES, UNIVERSE, FuzzyPidSpeed, PidSpeed, feedforward_omega_in,
+                               fuzzy_gains)
+
+TERMS = ["NB", "NM", "NS", "ZO", "PS", "PM", "PB"]
+
+
+@pytest.fixture(scope="module")
+def oracle():
+    """The same Mamdani system built with scikit-fuzzy (slow, but an independent implementation)."""
+    import skfuzzy as fuzz
+    from skfuzzy import control as ctrl
+
+    def terms(var):
+        for k, name in enumerate(TERMS):
+            var[name] = fuzz.trimf(var.universe, [k - 4, k - 3, k - 2])
+
+    e = ctrl.Antecedent(UNIVERSE, "e")
+    ec = ctrl.Antecedent(UNIVERSE, "ec")
+    outs = [ctrl.Consequent(UNIVERSE, n, defuzzify_method="centroid") for n in ("dkp", "dki", "dkd")]
+    for v in (e, ec, *outs):
+        terms(v)
+    rules = [ctrl.Rule(e[TERMS[i]] & ec[TERMS[j]], tuple(o[TERMS[RULES[k, i, j]]] for k, o in enumerate(outs)))
+             for i in range(7) for j in range(7)]
+    return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # inside scikit-fuzzy
+def test_fuzzy_inference_matches_scikit_fuzzy(oracle):
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for e_n, ec_n in rng.uniform(-3, 3, size=(60, 2)):
+        oracle.input["e"], oracle.input["ec"] = e_n, ec_n
+        oracle.compute()
+        ref = np.array([oracle.output["dkp"], oracle.output["dki"], oracle.output["dkd"]])
+        worst = max(worst, float(np.abs(fuzzy_gains(e_n, ec_n) - ref).max()))
+    # scikit-fuzzy integrates the piecewise-linear set between samples, we sum 601 samples:
+    # on the universe [-3, 3] the two centroids agree to 0.01
+    assert worst < 0.01
+
+
+def test_fuzzy_rules_at_the_corners():
+    # large positive error, error not changing: raise Kp (PM), lower Ki (NM)... per the table
+    dkp, dki, dkd = fuzzy_gains(3.0, 0.0)
+    assert dkp < -1.5 and dki > 0.0  # row PB, column ZO: dKp NM, dKi PM
+    dkp, dki, dkd = fuzzy_gains(0.0, 0.0)
+    assert abs(dkp) < 1e-9 and abs(dki) < 1e-9  # ZO, ZO
+    assert OUTPUT_MF.shape == (7, len(UNIVERSE)) and OUTPUT_MF.max() == 1.0
+
+
+def test_feedforward_inverts_eq_12():
+    for v in (0.3, 0.5, 0.8):
+        w = feedforward_omega_in(v, 0.78)
+        assert 0.4017 * w - 0.01561 * w ** 2 + 0.01339 * 0.78 + 0.004193 * 0.78 ** 2 == pytest.approx(v)
+
+
+def _run(ctrl, speeds, target):
+    return [ctrl.step(0.02 * k, {"encoder_v": v, "v_target": target}) for k, v in enumerate(speeds)]
+
+
+def test_brake_only_when_clearly_too_fast_and_released_after():
+    c = FuzzyPidSpeed(0.02)
+    ripple = 0.5 + 0.05 * np.sin(np.arange(200) * 2 * np.pi * 0.02 / 0.9)  # the stroke's own ripple
+    assert max(o["brake"] for o in _run(c, ripple, 0.5)) == 0.0
+    fast = _run(c, [0.8] * 50, 0.5)
+    assert fast[-1]["brake"] > 0.5 and fast[-1]["omega_in"] == c.p["omega_min"]
+    slow = _run(c, [0.4] * 100, 0.5)
+    assert slow[-1]["brake"] == 0.0 and c.braking is False
+
+
+def test_reversed_direction_mirrors_the_loop():
+    fwd, back = PidSpeed(0.02), PidSpeed(0.02, direction=-1)
+    speeds = np.linspace(0.0, 0.45, 100)
+    a = _run(fwd, speeds, 0.4)
+    b = _run(back, -speeds, -0.4)
+    assert a == b
+
+
+def test_unknown_averaging_is_refused():
+    with pytest.raises(ValueError, match="averaging"):
+        PidSpeed(0.02, averaging="median")
