@@ -181,6 +181,46 @@ def bare_loop(fmu: str | Path, duration: float = 10.0) -> float:
         return duration / (time.perf_counter() - t0)
 
 
+def controller_costs(n: int = 5000) -> dict[str, float]:
+    """Cost of one call of each built-in controller's step, microseconds."""
+    from controllers.motor import PidMotor
+    from controllers.speed import FuzzyPidSpeed, PidSpeed, fuzzy_gains
+
+    cases = {
+        "motor_pid_us": (PidMotor(0.001), {"hall_l": 0.7, "hall_r": 0.7, "omega_in": 1.17, "omega_out": 0.975}),
+        "speed_pid_us": (PidSpeed(0.02), {"encoder_v": 0.45, "v_target": 0.5}),
+        "speed_fuzzy_pid_us": (FuzzyPidSpeed(0.02), {"encoder_v": 0.45, "v_target": 0.5}),
+    }
+    out = {}
+    for key, (ctrl, inputs) in cases.items():
+        t0 = time.perf_counter()
+        for k in range(n):
+            ctrl.step(k * ctrl.period, inputs)
+        out[key] = (time.perf_counter() - t0) / n * 1e6
+    t0 = time.perf_counter()
+    for k in range(n):
+        fuzzy_gains(1.3, -0.7)
+    out["fuzzy_inference_us"] = (time.perf_counter() - t0) / n * 1e6
+    return out
+
+
+def sweep_throughput(duration: float = 6.0) -> dict[str, float]:
+    """Simulated seconds per wall second of a 4-point sweep, 1 job against 2 jobs."""
+    import tempfile
+
+    from bridge.sweep import run_sweep
+
+    scenario = SCENARIO.parent / "omega_in_sweep.yaml"
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for jobs in (1, 2):
+            s = run_sweep(scenario, ["setpoints.omega_in=0.78,1.17,1.56,1.95", f"duration={duration}",
+                                     f"checks.0.window=[{duration / 2}, {duration}]"],
+                          Path(tmp) / f"j{jobs}", jobs=jobs, quiet=True)
+            out[f"jobs_{jobs}_sim_s_per_wall_s"] = s["timing"]["sim_s_per_wall_s"]
+    return out
+
+
 def run_all(quick: bool = False) -> dict:
     """Everything, side by side in one run; prints the figures and returns them."""
     import platform
@@ -205,7 +245,18 @@ def run_all(quick: bool = False) -> dict:
     print(f"  real-time factor inproc                      {loop['inproc']['rtf']:7.1f}x")
     print(f"  real-time factor bare fmpy loop (ceiling)    {bare:7.1f}x"
           f"   (inproc reaches {loop['inproc']['rtf'] / bare:.2f} of it)")
+    ctrl = controller_costs(1000 if quick else 5000)
+    sweep = sweep_throughput(3.0 if quick else 6.0)
+    print("\nControllers and sweeps")
+    print(f"  motor pid step                               {ctrl['motor_pid_us']:7.1f} us")
+    print(f"  speed pid step                               {ctrl['speed_pid_us']:7.1f} us")
+    print(f"  speed fuzzy_pid step                         {ctrl['speed_fuzzy_pid_us']:7.1f} us"
+          f"   (fuzzy inference {ctrl['fuzzy_inference_us']:.1f} us; scikit-fuzzy: tens of ms)")
+    print(f"  sweep throughput, 1 job                      {sweep['jobs_1_sim_s_per_wall_s']:7.1f} simulated s / wall s")
+    print(f"  sweep throughput, 2 jobs                     {sweep['jobs_2_sim_s_per_wall_s']:7.1f} simulated s / wall s"
+          f"   ({sweep['jobs_2_sim_s_per_wall_s'] / sweep['jobs_1_sim_s_per_wall_s']:.2f}x)")
     return {
+        "controllers": ctrl, "sweep": sweep,
         "zenoh_rtt_us": rtt["median_us"], "zenoh_rtt_p99_us": rtt["p99_us"],
         "exchange_us": {"1": loop["zenoh"]["exchange_us"]},
         "rtf_zenoh": loop["zenoh"]["rtf"], "rtf_inproc": loop["inproc"]["rtf"], "bare_fmpy_rtf": bare,
