@@ -219,7 +219,7 @@ class Bridge:
         data = writer.data()
         t_col = data[:, 0]
         cols = {name: data[:, i] for i, name in enumerate(columns)}
-        checks = [evaluate(chk, t_col, cols[chk.signal], sc.setpoints) for chk in sc.checks]
+        checks = [evaluate(chk, t_col, cols[chk.signal], sc.setpoints, cols) for chk in sc.checks]
         sim_time = steps_done * sc.step
         summary.update({
             "incomplete": False,
@@ -242,7 +242,7 @@ class Bridge:
                 "deadline_misses": rt["misses"], "drift_ms": (wall - sim_time) * 1e3}
         for p in sc.plots:
             safe = "".join(ch if ch.isalnum() else "_" for ch in p.title)
-            plot(self.out / "plots" / f"{safe}.png", p, t_col, cols, sc.name)
+            plot(self.out / "plots" / f"{safe}.png", p, t_col, cols, sc.name, sc.plant)
         write_json(self.out / "summary.json", summary)
         return summary
 
@@ -255,4 +255,8 @@ class Bridge:
         if "v" in cols and len(t):
             m["v_mean_second_half"] = float(cols["v"][half].mean())
             m["v_std_second_half"] = float(cols["v"][half].std())
+        if "track_error" in cols and len(t):  # lateral error of the front wheel from the line
+            e = cols["track_error"]
+            m["lateral_error_rms"] = float(np.sqrt(np.mean(e * e)))
+            m["lateral_error_max"] = float(np.abs(e).max())
         return m

@@ -143,7 +143,17 @@ def step_responses(t: np.ndarray, y: np.ndarray, schedule: list[tuple[float, flo
     return out
 
 
-def evaluate(check: Check, t: np.ndarray, y: np.ndarray, setpoints: dict | None = None) -> dict[str, Any]:
+def circle_radius(x: np.ndarray, y: np.ndarray) -> float:
+    """Radius of the least-squares circle through the points (Kasa's algebraic fit), m."""
+    A = np.column_stack([x, y, np.ones_like(x)])
+    b = x * x + y * y
+    (cx2, cy2, c), *_ = np.linalg.lstsq(A, b, rcond=None)
+    cx, cy = cx2 / 2, cy2 / 2
+    return float(np.sqrt(c + cx * cx + cy * cy))
+
+
+def evaluate(check: Check, t: np.ndarray, y: np.ndarray, setpoints: dict | None = None,
+             columns: dict | None = None) -> dict[str, Any]:
     if check.kind in ("mean", "band", "final", "std", "reach"):
         y = trailing_mean(t, y, check.average)  # optional: the statistic of the period mean
     mask = (t >= check.window[0] - 1e-12) & (t <= check.window[1] + 1e-12)
@@ -181,6 +191,10 @@ def evaluate(check: Check, t: np.ndarray, y: np.ndarray, setpoints: dict | None 
         return {"name": check.name, "passed": bool(ok), "value": value, "limit": limit, "kind": check.kind,
                 "signal": check.signal, "window": list(check.window), "mean": mean, "reference": reference,
                 "omega_in": at("omega_in"), "omega_out": at("omega_out")}
+    elif check.kind == "turn_radius":  # the path's x, y in the window, whatever `signal` is
+        xs, ys = columns["x"][mask], columns["y"][mask]
+        value = circle_radius(xs, ys)
+        ok = check.min <= value <= check.max
     elif check.kind == "reach":
         value = reach_time(tw, yw, check.level)
         ok = check.min <= value <= check.max
@@ -193,12 +207,46 @@ def evaluate(check: Check, t: np.ndarray, y: np.ndarray, setpoints: dict | None 
             "signal": check.signal, "window": list(check.window)}
 
 
-def plot(path: Path, plot_spec: Plot, t: np.ndarray, columns: dict[str, np.ndarray], scenario: str) -> None:
+def track_polyline(shape: int, size: float) -> np.ndarray:
+    """The line on the floor as the plant draws it (plant/src/ccd.c), for plots: (n, 2)."""
+    if shape == 1:
+        return np.array([[-1e4, 0.0], [1e4, 0.0]])
+    t = np.linspace(0, 2 * np.pi, 1025)
+    if shape == 2:
+        return np.column_stack([size * np.sin(t), size - size * np.cos(t)])
+    if shape == 3:
+        return np.column_stack([size * np.sin(t), size * np.sin(t) * np.cos(t)])
+    return np.empty((0, 2))
+
+
+def plot(path: Path, plot_spec: Plot, t: np.ndarray, columns: dict[str, np.ndarray], scenario: str,
+         plant: dict | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    if plot_spec.kind == "xy":
+        fig, ax = plt.subplots(figsize=(7, 5), dpi=110)
+        plant = plant or {}
+        track = track_polyline(int(plant.get("track", 0)), float(plant.get("track_size", 1.5)))
+        xs, ys = columns[plot_spec.signals[0]], columns[plot_spec.signals[1]]
+        if len(track):
+            if int(plant.get("track", 0)) == 1:
+                track = track.clip(min(xs.min(), 0) - 1, max(xs.max(), 0) + 1)
+            ax.plot(track[:, 0], track[:, 1], color="0.2", linewidth=4, alpha=0.25, label="line on the floor")
+        ax.plot(xs, ys, linewidth=1.0, label="path of the leg wheels' midpoint")
+        ax.plot(xs[:1], ys[:1], "go", label="start")
+        ax.set_aspect("equal")
+        ax.set_xlabel(f"{plot_spec.signals[0]} (m)")
+        ax.set_ylabel(f"{plot_spec.signals[1]} (m)")
+        ax.set_title(f"{scenario}: {plot_spec.title}")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+        fig.tight_layout()
+        fig.savefig(path)
+        plt.close(fig)
+        return
     fig, ax = plt.subplots(figsize=(8, 3.5), dpi=110)
     for s in plot_spec.signals:
         ax.plot(t, columns[s], label=s, linewidth=1.0)

@@ -17,7 +17,7 @@ from controllers import roles as roles_mod
 from controllers.sdk import implementation
 from plant.variables import VARIABLES
 
-CHECK_KINDS = ("mean", "band", "final", "std", "settling", "reach", "steps", "paper_fit")
+CHECK_KINDS = ("mean", "band", "final", "std", "settling", "reach", "steps", "paper_fit", "turn_radius")
 STEP_METRICS = ("settling_time", "overshoot", "rise_time")
 PAPER_FITS = ("eq12_sim", "eq12_exp")
 FAULT_POLICIES = ("stop", "wait")
@@ -68,6 +68,7 @@ class Faults:
 class Plot:
     title: str
     signals: list[str]
+    kind: str = "time"  # "time": signals against time; "xy": the path (x, y) over the track
 
 
 @dataclass
@@ -333,6 +334,10 @@ def parse(data: Any, path: Path | str) -> Scenario:
             raise r.fail(f"checks.{i}.signal", f"a logged signal, got {c.signal!r}")
         if c.kind == "steps" and c.setpoint not in setpoints:
             raise r.fail(f"checks.{i}.setpoint", f"a setpoint of this scenario, got {c.setpoint!r}")
+        if c.kind == "turn_radius":
+            for s in ("x", "y"):
+                if s not in log:
+                    log.append(s)
         if c.kind == "paper_fit" and not {"omega_in", "omega_out"} <= set(setpoints):
             raise r.fail(f"checks.{i}", "setpoints omega_in and omega_out (eq. 12 is a function of them)")
         if c.signal not in log:
@@ -355,14 +360,19 @@ def parse(data: Any, path: Path | str) -> Scenario:
         raise r.fail("plots", "a list of {title, signals}")
     for i, p in enumerate(raw_plots):
         p = r.mapping(p, f"plots.{i}")
-        r.unknown(p, {"title", "signals"}, f"plots.{i}")
-        signals = r.names(p.get("signals"), f"plots.{i}.signals")
+        r.unknown(p, {"title", "signals", "kind"}, f"plots.{i}")
+        kind = p.get("kind", "time")
+        if kind not in ("time", "xy"):
+            raise r.fail(f"plots.{i}.kind", f"time or xy, got {kind!r}")
+        signals = r.names(p.get("signals", ["x", "y"] if kind == "xy" else None), f"plots.{i}.signals")
+        if kind == "xy" and len(signals) != 2:
+            raise r.fail(f"plots.{i}.signals", "two signals (x and y) for an xy plot")
         for s in signals:
             if s not in known:
                 raise r.fail(f"plots.{i}.signals", f"a plant variable, setpoint or controller output, got {s!r}")
             if s not in log:
                 log.append(s)
-        plots.append(Plot(str(p.get("title", ", ".join(signals))), signals))
+        plots.append(Plot(str(p.get("title", ", ".join(signals))), signals, kind))
 
     sweep = r.mapping(data.get("sweep"), "sweep")
     lengths = set()

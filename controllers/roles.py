@@ -43,7 +43,8 @@ SPEED = Role(
 STEERING = Role(
     "steering",
     inputs=(Port("ccd", "1", size=128), Port("encoder_v", "m/s")),
-    outputs=(Port("rudder", "rad", -RUDDER_MAX, RUDDER_MAX),),
+    outputs=(Port("rudder", "rad", -RUDDER_MAX, RUDDER_MAX),
+             Port("line_lost", "1", 0.0, 1.0, description="1 while no line is in view")),
     period=0.01,
     description="line following: CCD pixels -> front rudder angle",
 )

@@ -114,7 +114,7 @@ VARIABLES: list[Var] = [
     P("noise_seed", 1, "1", "Seed of the sensor noise generator", type="Int32"),
     P("ccd_height", 0.12, "m", "CCD lens height above the floor", min=0.01),
     P("ccd_tilt", 0.5, "rad", "CCD view angle below horizontal", min=0.05, max=1.5707),
-    P("ccd_fov", 0.8, "rad", "CCD field of view along the pixel row", min=0.01, max=2.5),
+    P("ccd_fov", 1.6, "rad", "CCD field of view along the pixel row", min=0.01, max=2.5),
     P("ccd_offset", 0.05, "m", "CCD mount ahead of the front wheel", min=0.0),
     # --- track on the floor --------------------------------------------------------
     P("track", 0, "1", "Line on the floor: 0 none, 1 straight (x axis), 2 circle, 3 figure-8", type="Int32", min=0, max=3),
@@ -155,6 +155,7 @@ VARIABLES: list[Var] = [
     O("i_r", "A", "Right motor current"),
     O("tau_l", "N.m", "Left motor torque at the leg"),
     O("tau_r", "N.m", "Right motor torque at the leg"),
+    O("distance", "m", "Path length travelled, the integral of |v|"),
     O("track_error", "m", "Signed distance of the front wheel from the line, left positive"),
     # --- sensor outputs ------------------------------------------------------------
     O("hall_l", "rad", "Left hall angle sensor"),

@@ -188,17 +188,17 @@ def _darkness_centroid(pixels, floor=0.9):
 def test_ccd_sees_a_straight_line_where_geometry_puts_it(fmu3):
     # hand computation with the defaults: row width 2 (0.12 / sin 0.5) tan 0.4, 128 pixels,
     # pixel 0 on the left; a line d to the robot's left is at pixel (W/2 - d) / pw - 1/2
-    W = 2 * (0.12 / math.sin(0.5)) * math.tan(0.4)
+    W = 2 * (0.12 / math.sin(0.5)) * math.tan(0.8)
     pw = W / 128
     centred = _ccd(fmu3)
     assert _darkness_centroid(centred) == pytest.approx(63.5, abs=1e-9)
-    # the 25 mm line covers 25 / 1.65 = 15 pixels fully or partly, at line brightness 0.1
-    assert centred.min() == pytest.approx(0.1) and (centred < 0.5).sum() in (15, 16)
+    # the 25 mm line covers 25 / 4.03 = 6.2 pixels, fully or partly, at line brightness 0.1
+    assert centred.min() == pytest.approx(0.1) and (centred < 0.5).sum() in (6, 7)
     for d in (0.03, -0.05):
         pixels = _ccd(fmu3, y0=-d)  # robot to the right of the line by d: line on its left
-        # the centroid of a box sampled by pixels is off its centre by < 1/(8 * 15) pixel
-        assert _darkness_centroid(pixels) == pytest.approx((W / 2 - d) / pw - 0.5, abs=0.01)
-    lost = _ccd(fmu3, y0=-0.2)
+        # the centroid of a box sampled by pixels is off its centre by < 1/(8 * 6) pixel
+        assert _darkness_centroid(pixels) == pytest.approx((W / 2 - d) / pw - 0.5, abs=0.025)
+    lost = _ccd(fmu3, y0=-0.4)
     assert np.all(lost == 0.9)
 
 

@@ -181,6 +181,7 @@ static void substep(Model *m, double dt)
     p->psi += dt * r;
     p->x += dt * V * cos(p->psi);
     p->y += dt * V * sin(p->psi);
+    p->distance += dt * fabs(V);
 }
 
 void model_initialize(Model *m)
@@ -190,6 +191,7 @@ void model_initialize(Model *m)
     p->phi_l = p->phi_l0; p->phi_r = p->phi_r0;
     p->omega_l = p->omega_l0; p->omega_r = p->omega_r0;
     p->i_l = p->i_r = 0.0;
+    p->distance = 0.0;
     m->rng = 0x9E3779B97F4A7C15ull ^ (uint64_t)(uint32_t)p->noise_seed;
     track_build(m);
     model_update_outputs(m);

@@ -1,0 +1,134 @@
+"""Steering role: the linear CCD (TSL1401) -> front rudder angle, following a line on the floor.
+
+Line position: the pixels are a dark line on a bright floor. A frame whose contrast (max - min)
+is below `min_contrast` shows no line. Otherwise pixels darker than the midpoint between the
+floor (max) and the darkest pixel form runs; the run nearest the line's last position is taken
+(at the figure-8's crossing two lines are in view: keep following the one we were on), and the
+line's position is the darkness-weighted centroid of that run, as a lateral offset in metres
+(left positive) at the CCD's look-ahead.
+
+A frame that is dark all along (a line lying along the row: at the figure-8's crossing the other
+branch runs across the view) is not a lost line: the rudder is held until the line is single
+again. Line lost (a bright frame): hold the last rudder for `lost_hold` s, then turn at
+`search_rudder` toward the side the line was last seen on until it is back. The `line_lost`
+output (0 or 1) says which.
+
+Implementations:
+- `ccd_pd`: PD on the lateral offset -> rudder, with angle and rate limits (the servo).
+- `pure_pursuit`: steer so that the *front wheel's* circle passes through the line point seen
+  at the look-ahead (D from the leg wheels, offset y): with wheelbase L the rear turns about
+  (0, R), R = (D^2 + y^2 - L^2) / (2 y), so rudder = atan(2 y L / (D^2 - L^2 + y^2)). The usual
+  pure pursuit puts the leg wheels on that circle; the front wheel then runs wide of tight
+  curves and, with a CCD 0.74 m ahead, the line leaves the view.
+"""
+from __future__ import annotations
+
+import math
+from abc import abstractmethod
+from typing import Any
+
+import numpy as np
+
+from controllers.sdk import Controller, register
+
+# CCD geometry at the plant's defaults (docs/plant.md): height 0.12 m, tilt 0.5 rad, field of
+# view 1.6 rad (a wide-angle lens): a row 0.515 m wide over 128 pixels, 0.2197 m ahead of the lens, which is 0.05 m
+# ahead of the front wheel, 0.47 m ahead of the legs. A plant with other values needs these too.
+PIXEL_WIDTH = 2 * (0.12 / math.sin(0.5)) * math.tan(0.8) / 128
+LOOKAHEAD_FROM_FRONT = 0.05 + 0.12 / math.tan(0.5)
+WHEELBASE = 0.47
+
+COMMON: dict[str, Any] = {
+    "pixel_width": PIXEL_WIDTH,         # m per pixel at the look-ahead
+    "min_contrast": 0.2,                # intensity: below this there is no line in view
+    "rudder_max": 0.75, "rudder_rate": 6.0,   # rad, rad/s (servo limits)
+    "lost_hold": 0.3, "search_rudder": 0.5,   # s, rad
+}
+
+
+def line_offset(pixels: np.ndarray, previous: float | None, pixel_width: float,
+                min_contrast: float) -> float | None:
+    """Lateral offset of the line at the look-ahead, m (left positive), or None when none is seen."""
+    hi, lo = float(pixels.max()), float(pixels.min())
+    if hi - lo < min_contrast:
+        return None
+    darkness = np.clip(hi - pixels, 0.0, None)
+    dark = pixels < 0.5 * (hi + lo)
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], dark.astype(np.int8), [0]))))
+    best, best_distance = None, math.inf
+    centre = 0.5 * (len(pixels) - 1)
+    for start, stop in zip(edges[::2], edges[1::2]):
+        # widen the run by a pixel each side: its partly covered edge pixels carry position too
+        a, b = max(0, start - 1), min(len(pixels), stop + 1)
+        w = darkness[a:b]
+        j = float((np.arange(a, b) * w).sum() / w.sum())
+        offset = (centre - j) * pixel_width
+        distance = 0.0 if previous is None else abs(offset - previous)
+        if previous is None:
+            distance = abs(offset)  # first sight: the line nearest the middle
+        if distance < best_distance:
+            best, best_distance = offset, distance
+    return best
+
+
+class _LineFollower(Controller):
+    def __init__(self, period: float, **params: Any):
+        super().__init__(period, **params)
+        self.reset()
+
+    def reset(self) -> None:
+        self.floor: float | None = None    # the floor's brightness, from frames with a line
+        self.offset: float | None = None   # last seen
+        self.last_offset: float | None = None
+        self.rudder = 0.0
+        self.lost_for = 0.0
+
+    @abstractmethod
+    def law(self, offset: float, rate: float, speed: float) -> float:
+        """Rudder angle (rad) for the line's offset (m, left positive), its rate (m/s), the speed."""
+
+    def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
+        p, dt = self.p, self.period
+        pixels = np.asarray(inputs["ccd"])
+        seen = line_offset(pixels, self.offset, p["pixel_width"], p["min_contrast"])
+        if seen is None and self.floor is not None and pixels.max() < self.floor - p["min_contrast"]:
+            # dark all along: a crossing line fills the view; hold the rudder, the line is there
+            self.last_offset = None
+            return {"rudder": self.rudder, "line_lost": 0.0}
+        if seen is not None:
+            self.floor = float(pixels.max())
+        if seen is None:
+            self.lost_for += dt
+            if self.lost_for <= p["lost_hold"] or self.offset is None:
+                target = self.rudder
+            else:  # search toward where the line was last seen
+                target = math.copysign(p["search_rudder"], self.offset)
+            lost = 1.0
+        else:
+            rate = 0.0 if self.last_offset is None or self.lost_for > 0 else (seen - self.last_offset) / dt
+            self.lost_for = 0.0
+            self.offset = self.last_offset = seen
+            target = self.law(seen, rate, inputs["encoder_v"])
+            lost = 0.0
+        step = p["rudder_rate"] * dt
+        self.rudder = min(max(target, self.rudder - step, -p["rudder_max"]), self.rudder + step, p["rudder_max"])
+        return {"rudder": self.rudder, "line_lost": lost}
+
+
+@register("steering", "ccd_pd")
+class CcdPd(_LineFollower):
+    # kp: with the look-ahead 0.74 m ahead of the leg wheels, a stiffer loop keeps the view point
+    # on the line and makes the front wheel cut inside the curves; 3 rad/m keeps it within 6 cm
+    params = {**COMMON, "kp": 3.0, "kd": 0.4}  # rad per m, rad per m/s
+
+    def law(self, offset: float, rate: float, speed: float) -> float:
+        return self.p["kp"] * offset + self.p["kd"] * rate
+
+
+@register("steering", "pure_pursuit")
+class PurePursuit(_LineFollower):
+    params = {**COMMON, "lookahead": WHEELBASE + LOOKAHEAD_FROM_FRONT, "wheelbase": WHEELBASE}
+
+    def law(self, offset: float, rate: float, speed: float) -> float:
+        D, L = self.p["lookahead"], self.p["wheelbase"]
+        return math.atan2(2.0 * offset * L, D * D - L * L + offset * offset)

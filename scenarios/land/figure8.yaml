@@ -1,0 +1,38 @@
+# The paper's trajectory experiment (Fig. 23): an 8-shaped line on the floor, seen by the
+# linear CCD and followed with the front rudder while the fuzzy PID holds 0.47 m/s. "The
+# velocity is controlled within 0.40-0.55 m/s, and the average velocity is about 0.47 m/s."
+# Track: lemniscate of Gerono x = a sin t, y = a sin t cos t with a = 3 m: 6 m by 3 m, about
+# 17.8 m a lap, tightest radius a/4 = 0.75 m at the top and bottom of each lobe (the robot turns
+# no tighter than 0.5 m). Start: the front wheel on the top of the right lobe, heading +x.
+name: figure8
+description: Fig. 23, 8-shaped line following at 0.47 m/s, CCD steering and fuzzy PID speed
+duration: 85.0
+plant:
+  track: 3
+  track_size: 3.0
+  x0: 1.65132        # leg wheels 0.47 m behind the front wheel at (2.12132, 1.5)
+  y0: 1.5
+  psi0: 0.0
+controllers:
+  motor: {impl: pid}
+  speed: {impl: fuzzy_pid}
+  steering: {impl: ccd_pd}
+setpoints:
+  v_target: 0.47
+log: [v, x, y, psi, distance, rudder, line_lost, track_error, omega_in, v_target]
+log_interval: 0.01
+checks:
+  - {name: speed within 0.40-0.55 m/s after the start-up, kind: band, signal: v, window: [6, 85], min: 0.40, max: 0.55}
+  - {name: mean speed 0.47 +- 0.02 m/s after the start-up, kind: mean, signal: v, window: [6, 85], min: 0.45, max: 0.49}
+  - {name: never loses the line, kind: band, signal: line_lost, min: 0.0, max: 0.0}
+  - {name: front wheel within 8 cm of the line, kind: band, signal: track_error, min: -0.08, max: 0.08}
+  - {name: lateral error std, kind: std, signal: track_error, window: [6, 85], max: 0.03}
+  - {name: at least two laps (35.6 m), kind: final, signal: distance, min: 35.6}
+plots:
+  - title: path
+    kind: xy
+    signals: [x, y]
+  - title: speed
+    signals: [v, v_target]
+  - title: rudder and lateral error
+    signals: [rudder, track_error]

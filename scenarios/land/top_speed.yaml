@@ -1,0 +1,18 @@
+# "The maximal velocity can reach 1 m/s on land" (Section V-D). The paper's ranges end at
+# omega_in 2.34 and omega_out 1.755 rad/s; at those rates the FMU reaches 0.90 m/s (no pause).
+# The motors allow more (5.2 rad/s without load): omega_in 3.0 rad/s with omega_out 1.755 and
+# no pause gives about 1 m/s.
+name: top_speed
+description: the highest swing rates; top speed against the paper's 1 m/s
+duration: 20.0
+controllers:
+  motor: {impl: pid, params: {pause: 0.0}}
+setpoints:
+  omega_in: 3.0
+  omega_out: 1.755
+log: [v, x, phi_l, u_motor_l, i_l]
+checks:
+  - {name: top speed about 1 m/s (0.9-1.1), kind: mean, signal: v, window: [12, 20], min: 0.9, max: 1.1}
+  - {name: motor within its supply, kind: band, signal: u_motor_l, min: -30, max: 30}
+plots:
+  - {title: speed, signals: [v]}

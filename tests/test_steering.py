@@ -1,0 +1,71 @@
+"""Steering: the line estimator on the FMU's own CCD frames, and the trajectory experiments."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bridge.plant import Plant
+from bridge.run import run_inproc
+from bridge.scenario import load
+from controllers.steering import PIXEL_WIDTH, CcdPd, line_offset
+
+LAND = Path(__file__).resolve().parents[1] / "scenarios" / "land"
+
+
+def frame(fmu, d, **params):
+    """The CCD frame of the robot d metres to the right of the straight line (line on its left)."""
+    with Plant(fmu, inputs=[], outputs=["ccd"], parameters={"track": 1, "y0": -d, **params}) as p:
+        return p.read().copy()
+
+
+@pytest.mark.parametrize("d", [0.0, 0.02, -0.05, 0.12, -0.2])
+def test_offset_estimate_on_clean_frames(fmu3, d):
+    assert line_offset(frame(fmu3, d), None, PIXEL_WIDTH, 0.2) == pytest.approx(d, abs=0.5e-3)
+
+
+def test_offset_estimate_on_noisy_quantised_frames(fmu3):
+    errors = []
+    for seed, d in enumerate(np.linspace(-0.2, 0.2, 21)):
+        pixels = frame(fmu3, d, ccd_noise=0.05, ccd_levels=256, noise_seed=seed + 1)
+        errors.append(line_offset(pixels, None, PIXEL_WIDTH, 0.2) - d)
+    # 5 % noise on a 0.8 contrast and 8-bit levels: within 3 mm (under one pixel, 4 mm)
+    assert np.abs(errors).max() < 3e-3
+
+
+def test_no_line_in_view_is_none_and_two_lines_pick_the_nearer(fmu3):
+    assert line_offset(frame(fmu3, 0.4), None, PIXEL_WIDTH, 0.2) is None
+    a, b = frame(fmu3, 0.1), frame(fmu3, -0.1)
+    two = np.minimum(a, b)
+    assert line_offset(two, 0.09, PIXEL_WIDTH, 0.2) == pytest.approx(0.1, abs=1e-3)
+    assert line_offset(two, -0.08, PIXEL_WIDTH, 0.2) == pytest.approx(-0.1, abs=1e-3)
+
+
+def test_lost_line_holds_then_searches_toward_where_it_was(fmu3):
+    c = CcdPd(0.01)
+    seen = c.step(0.0, {"ccd": frame(fmu3, 0.05), "encoder_v": 0.4})
+    assert seen["line_lost"] == 0.0 and seen["rudder"] > 0
+    bright = np.full(128, 0.9)
+    outs = [c.step(0.01 * k, {"ccd": bright, "encoder_v": 0.4}) for k in range(1, 80)]
+    assert all(o["line_lost"] == 1.0 for o in outs)
+    assert outs[10]["rudder"] == pytest.approx(seen["rudder"])  # held for lost_hold = 0.3 s
+    assert outs[-1]["rudder"] == pytest.approx(c.p["search_rudder"])  # then turns left, where it was
+    dark = np.full(128, 0.1)  # a crossing line fills the view: not lost
+    assert c.step(1.0, {"ccd": dark, "encoder_v": 0.4})["line_lost"] == 0.0
+
+
+@pytest.mark.parametrize("impl", ["ccd_pd", "pure_pursuit"])
+def test_figure8_two_laps(tmp_path, impl):
+    sc = load(LAND / "figure8.yaml", [f"controllers.steering.impl={impl}"])
+    s = run_inproc(sc, tmp_path, quiet=True)
+    assert s["passed"], [(c["name"], c["value"]) for c in s["checks"] if not c["passed"]]
+    assert (tmp_path / "plots" / "path.png").exists()
+
+
+def test_turning_radius_and_top_speed(tmp_path):
+    for name, expected in (("turning_radius", 0.5), ("top_speed", 1.0)):
+        s = run_inproc(load(LAND / f"{name}.yaml"), tmp_path / name, quiet=True)
+        assert s["passed"]
+        assert s["checks"][0]["value"] == pytest.approx(expected, rel=0.1)
