@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -147,16 +148,49 @@ def zenoh_round_trip(n: int = 5000, payload_bytes: int = 86) -> dict[str, float]
 # --- the closed loop ---------------------------------------------------------------------------
 
 SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "land" / "constant_swing.yaml"
+FIGURE8 = SCENARIO.parent / "figure8.yaml"
 
 
-def closed_loop(duration: float = 10.0) -> dict[str, dict]:
-    """constant_swing over Zenoh (one controller process) and in-process: RTF and exchange cost."""
+def _exchange_scenario(n_controllers: int, duration: float):
+    """constant_swing with 1, 2 or 4 controller processes, all due every 1 ms tick: the motor
+    PID and `constant` stand-ins for the other roles (their step costs next to nothing)."""
+    from bridge.scenario import parse
+
+    controllers: dict[str, Any] = {"motor": {"impl": "pid"}}
+    setpoints: dict[str, Any] = {"omega_in": 1.17, "omega_out": 0.975}
+    extra = [("speed", {"omega_in": 1.17, "omega_out": 0.975, "brake": 0.0}), ("steering", {}), ("fins", {})]
+    for role, params in extra[: n_controllers - 1]:
+        controllers[role] = {"impl": "constant", "period": 0.001, "params": params}
+    if n_controllers >= 2:
+        setpoints["v_target"] = 0.5
+    if n_controllers >= 4:
+        setpoints.update(depth_target=0.0, roll_target=0.0, pitch_target=0.0)
+    return parse({"name": f"exchange_{n_controllers}", "duration": duration, "controllers": controllers,
+                  "setpoints": setpoints, "log": ["v"]}, f"<bench: {n_controllers} controllers>")
+
+
+def exchanges(duration: float = 3.0) -> dict[str, float]:
+    """The bridge's wall time per lockstep exchange with 1, 2 and 4 controller processes, us."""
+    import tempfile
+
+    from bridge.run import run_local
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in (1, 2, 4):
+            s = run_local(_exchange_scenario(n, duration), Path(tmp) / str(n), quiet=True)
+            out[str(n)] = s["timing"]["exchange_us_mean"]
+    return out
+
+
+def closed_loop(duration: float = 10.0, scenario: Path = SCENARIO) -> dict[str, dict]:
+    """A scenario over Zenoh (one process per controller) and in-process: RTF and exchange cost."""
     import tempfile
 
     from bridge.run import run_inproc, run_local
     from bridge.scenario import load
 
-    sc = load(SCENARIO, [f"duration={duration}", "checks=[]"])
+    sc = load(scenario, [f"duration={duration}", "checks=[]"])
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, runner in (("zenoh", run_local), ("inproc", run_inproc)):
@@ -167,7 +201,8 @@ def closed_loop(duration: float = 10.0) -> dict[str, dict]:
 
 
 def bare_loop(fmu: str | Path, duration: float = 10.0) -> float:
-    """Real-time factor of a bare fmpy loop: the same FMU, held inputs, no controllers."""
+    """Real-time factor of the ceiling: the same FMU stepped with held inputs, no controllers,
+    through fmpy with prebuilt value-reference arrays (our Plant)."""
     from bridge.plant import Plant
 
     with Plant(fmu, inputs=INPUTS, outputs=OUTPUTS) as plant:
@@ -179,6 +214,60 @@ def bare_loop(fmu: str | Path, duration: float = 10.0) -> float:
             plant.set_inputs(u)
             plant.step()
         return duration / (time.perf_counter() - t0)
+
+
+def fmpy_api_loop(fmu: str | Path, duration: float = 5.0) -> float:
+    """Real-time factor of the loop most users write: fmpy's getFloat64 / setFloat64 / doStep."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi3 import FMU3Slave
+
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier="FroBot", instanceName="api")
+    slave.instantiate()
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    ins, outs = [vr[n] for n in INPUTS], [vr[n] for n in OUTPUTS]
+    n = int(round(duration / 1e-3))
+    t0 = time.perf_counter()
+    for k in range(n):
+        slave.getFloat64(outs)
+        slave.setFloat64(ins, [5.0, 5.0, 0.0, 0.0])
+        slave.doStep(k * 1e-3, 1e-3)
+    rtf = duration / (time.perf_counter() - t0)
+    slave.terminate()
+    slave.freeInstance()
+    return rtf
+
+
+def libcosim_step(fmu2: str | Path, steps: int = 20000) -> float:
+    """OSP libcosim (libcosimpy) stepping FroBot-fmi2.fmu open loop: microseconds per 1 ms step."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_step_size(step_size=int(1e6))  # 1 ms in ns
+    index = execution.add_local_slave(local_slave=CosimLocalSlave(fmu_path=str(fmu2), instance_name="frobot"))
+    refs = {v.name.decode(): v.reference for v in execution.slave_variables(index)}
+    execution.real_initial_value(index, refs["u_motor_l"], 5.0)
+    execution.step(step_count=100)
+    t0 = time.perf_counter()
+    execution.step(step_count=steps)
+    return (time.perf_counter() - t0) / steps * 1e6
+
+
+def realtime_run(duration: float = 30.0) -> dict[str, Any]:
+    """constant_swing in real time at 1 kHz over Zenoh: jitter, deadline misses, drift."""
+    import tempfile
+
+    from bridge.run import run_local
+    from bridge.scenario import load
+
+    sc = load(SCENARIO, [f"duration={duration}", "checks=[]"])
+    with tempfile.TemporaryDirectory() as tmp:
+        s = run_local(sc, Path(tmp), realtime=True, quiet=True)
+    return s["realtime_stats"]
 
 
 def controller_costs(n: int = 5000) -> dict[str, float]:
@@ -223,6 +312,7 @@ def sweep_throughput(duration: float = 6.0) -> dict[str, float]:
 
 def run_all(quick: bool = False) -> dict:
     """Everything, side by side in one run; prints the figures and returns them."""
+    import os
     import platform
 
     import fmpy
@@ -230,21 +320,32 @@ def run_all(quick: bool = False) -> dict:
 
     from plant.build import ensure_fmus
 
-    fmu3, _ = ensure_fmus()
-    steps = 5000 if quick else 20000
-    plant = plant_step_costs(fmu3, steps=steps)
+    fmu3, fmu2 = ensure_fmus()
+    dur = 3.0 if quick else 10.0
+    plant = plant_step_costs(fmu3, steps=5000 if quick else 20000)
     print_plant_costs(plant)
     rtt = zenoh_round_trip(n=1000 if quick else 5000)
-    loop = closed_loop(duration=3.0 if quick else 10.0)
-    bare = bare_loop(fmu3, duration=3.0 if quick else 10.0)
-    print("\nZenoh and the lockstep loop (constant_swing, motor PID at 1 kHz)")
-    print(f"  raw zenoh ping-pong, 2 processes, loopback   median {rtt['median_us']:7.1f} us   p99 {rtt['p99_us']:7.1f} us")
-    print(f"  bridge lockstep exchange, 1 controller       mean   {loop['zenoh']['exchange_us']:7.1f} us"
-          f"   ({loop['zenoh']['exchange_us'] / rtt['median_us']:.2f}x the raw round trip)")
-    print(f"  real-time factor over Zenoh                  {loop['zenoh']['rtf']:7.1f}x")
-    print(f"  real-time factor inproc                      {loop['inproc']['rtf']:7.1f}x")
-    print(f"  real-time factor bare fmpy loop (ceiling)    {bare:7.1f}x"
-          f"   (inproc reaches {loop['inproc']['rtf'] / bare:.2f} of it)")
+    ex = exchanges(duration=1.0 if quick else 3.0)
+    loop = closed_loop(duration=dur, scenario=FIGURE8)
+    swing = closed_loop(duration=dur, scenario=SCENARIO)
+    bare = bare_loop(fmu3, duration=dur)
+    api = fmpy_api_loop(fmu3, duration=dur / 2)
+    cosim_us = libcosim_step(fmu2, steps=5000 if quick else 20000)
+    print("\nZenoh and the lockstep exchange (every controller due every 1 ms tick)")
+    print(f"  raw zenoh ping-pong, 2 processes, loopback    median {rtt['median_us']:7.1f} us   p99 {rtt['p99_us']:7.1f} us")
+    for n, us in ex.items():
+        print(f"  lockstep exchange, {n} controller process(es)  mean   {us:7.1f} us   "
+              f"({us / rtt['median_us']:.2f}x the round trip)")
+    print("\nReal-time factors (1 ms step)")
+    print(f"  figure8, full land loop over Zenoh (motor, speed, steering)  {loop['zenoh']['rtf']:6.1f}x")
+    print(f"  figure8, full land loop in-process                           {loop['inproc']['rtf']:6.1f}x")
+    print(f"  constant_swing (motor only), Zenoh / in-process              {swing['zenoh']['rtf']:6.1f}x / "
+          f"{swing['inproc']['rtf']:.1f}x")
+    print(f"  bare loop, prebuilt arrays, no controllers (the ceiling)     {bare:6.1f}x"
+          f"   (figure8 in-process: {loop['inproc']['rtf'] / bare:.2f} of it)")
+    print(f"  bare loop through fmpy's get/set/doStep API                  {api:6.1f}x")
+    print(f"  OSP libcosim stepping FroBot-fmi2.fmu open loop              {cosim_us:6.1f} us per step "
+          f"({1e3 / cosim_us:.0f}x)")
     ctrl = controller_costs(1000 if quick else 5000)
     sweep = sweep_throughput(3.0 if quick else 6.0)
     print("\nControllers and sweeps")
@@ -255,13 +356,23 @@ def run_all(quick: bool = False) -> dict:
     print(f"  sweep throughput, 1 job                      {sweep['jobs_1_sim_s_per_wall_s']:7.1f} simulated s / wall s")
     print(f"  sweep throughput, 2 jobs                     {sweep['jobs_2_sim_s_per_wall_s']:7.1f} simulated s / wall s"
           f"   ({sweep['jobs_2_sim_s_per_wall_s'] / sweep['jobs_1_sim_s_per_wall_s']:.2f}x)")
+    rt_s = 5.0 if quick else 30.0
+    rt = realtime_run(rt_s)
+    print(f"\nReal time at 1 kHz over Zenoh, {rt_s:g} s (constant_swing)")
+    print(f"  jitter p50 {rt['jitter_p50_ms']:.3f} ms   p99 {rt['jitter_p99_ms']:.3f} ms   max {rt['jitter_max_ms']:.3f} ms"
+          f"   misses over 5 ms {rt['misses_over_5ms']}   drift {rt['drift_ms']:.3f} ms"
+          f"   deadline misses {rt['deadline_misses']}")
     return {
-        "controllers": ctrl, "sweep": sweep,
         "zenoh_rtt_us": rtt["median_us"], "zenoh_rtt_p99_us": rtt["p99_us"],
-        "exchange_us": {"1": loop["zenoh"]["exchange_us"]},
+        "exchange_us": ex,
+        "exchange_over_rtt": {n: us / rtt["median_us"] for n, us in ex.items()},
         "rtf_zenoh": loop["zenoh"]["rtf"], "rtf_inproc": loop["inproc"]["rtf"], "bare_fmpy_rtf": bare,
-        "plant": plant,
-        "machine": {"cores": __import__("os").cpu_count(), "cpu": _cpu_model(), "python": platform.python_version(),
+        "inproc_over_bare": loop["inproc"]["rtf"] / bare,
+        "fmpy_api_rtf": api, "constant_swing": swing,
+        "libcosim_us_per_step": cosim_us,
+        "realtime": rt, "realtime_duration_s": rt_s,
+        "plant": plant, "controllers": ctrl, "sweep": sweep,
+        "machine": {"cores": os.cpu_count(), "cpu": _cpu_model(), "python": platform.python_version(),
                     "fmpy": fmpy.__version__, "zenoh": getattr(zenoh, "__version__", "?")},
     }
 

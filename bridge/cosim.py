@@ -12,6 +12,7 @@ controllers (speed -> motor) pass with a one-tick delay.
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -154,63 +155,17 @@ class Bridge:
                                if bus.slices[n].stop - bus.slices[n].start > 1 else [n])]
         flush_rows = max(1, int(round(1.0 / sc.log_interval)))
         writer = TimeseriesWriter(self.out / "timeseries.csv", columns, flush_rows)
-        row = np.empty(len(columns))
+        # the FMU reads and writes the bus itself: plant outputs and FMU inputs are contiguous in it
+        n_out = len(self.i_plant)
+        assert np.array_equal(self.i_plant, np.arange(n_out)) and np.array_equal(
+            self.i_fmu_in, np.arange(n_out, n_out + len(FMU_INPUTS)))
         plant = Plant(self.fmu, inputs=list(FMU_INPUTS), outputs=self.plant_outputs, parameters=sc.plant,
-                      step_size=sc.step)
-        rt = {"lateness": np.zeros(sc.steps + 1), "misses": {n: 0 for n in self.ticks}}
-        outstanding: dict[str, int | None] = {n: None for n in self.ticks}
-        applied: dict[str, int] = {n: -1 for n in self.ticks}
-        exchange_time, exchanges = 0.0, 0
-        stopped_at = None
+                      step_size=sc.step, output_buffer=bus.values[:n_out],
+                      input_buffer=bus.values[n_out:n_out + len(FMU_INPUTS)])
         wall0 = time.perf_counter()
-        last_progress = [wall0]
-        c = 0
         try:
-            for k in range(sc.steps + 1):
-                if self.realtime:
-                    target = wall0 + k * sc.step
-                    _sleep_until(target)
-                    rt["lateness"][k] = time.perf_counter() - target
-                t = k * sc.step
-                bus.values[self.i_plant] = plant.read()
-                while c < len(self.changes) and self.changes[c][0] <= k:
-                    bus.values[self.changes[c][1]] = self.changes[c][2]
-                    c += 1
-                if k < sc.steps and stopped_at is None:
-                    due = [n for n, m in self.ticks.items() if k % m == 0]
-                    if self.realtime:
-                        for rep in self.link.poll():
-                            if applied[rep.role] < rep.tick <= k:
-                                bus.values[self.i_out[rep.role]] = rep.values
-                                applied[rep.role] = rep.tick
-                                if outstanding[rep.role] == rep.tick:
-                                    outstanding[rep.role] = None
-                        for n in due:
-                            if outstanding[n] is not None:
-                                rt["misses"][n] += 1
-                            self.link.send(n, k, t, bus.values[self.i_in[n]])
-                            outstanding[n] = k
-                    elif due:
-                        t_ex = time.perf_counter()
-                        for n in due:
-                            self.link.send(n, k, t, bus.values[self.i_in[n]])
-                        replies = self._gather(due, k, t)
-                        if replies is None:
-                            stopped_at = k
-                        else:
-                            for n, values in replies.items():
-                                bus.values[self.i_out[n]] = values
-                        exchange_time += time.perf_counter() - t_ex
-                        exchanges += 1
-                if k % sc.log_every == 0 or k == sc.steps or stopped_at == k:
-                    row[0] = t
-                    row[1:] = bus.values[self.i_log]
-                    writer.add(row)
-                if k == sc.steps or (stopped_at is not None and k > stopped_at):
-                    break
-                plant.set_inputs(bus.values[self.i_fmu_in])
-                plant.step()
-                self._progress(k, wall0, last_progress)
+            loop = self._loop_realtime if self.realtime else self._loop_lockstep
+            k, timing = loop(plant, writer, wall0)
         finally:
             wall = time.perf_counter() - wall0
             writer.close()
@@ -228,23 +183,135 @@ class Bridge:
             "metrics": self._metrics(cols, t_col),
             "timing": {"sim_time_s": sim_time, "wall_time_s": wall,
                        "real_time_factor": sim_time / wall if wall > 0 else None, "steps": steps_done,
-                       "exchanges": exchanges,
-                       "exchange_us_mean": 1e6 * exchange_time / exchanges if exchanges else None},
+                       **{key: v for key, v in timing.items() if key != "realtime"}},
             "rejected": dict(self.link.rejected),
             "rejected_total": int(sum(self.link.rejected.values())),
             "rejections_sample": self.link.rejections[:20],
         })
         if self.realtime:
-            late = rt["lateness"][: steps_done + 1] * 1e3
-            summary["realtime_stats"] = {
-                "jitter_p50_ms": float(np.percentile(late, 50)), "jitter_p99_ms": float(np.percentile(late, 99)),
-                "jitter_max_ms": float(late.max()), "misses_over_5ms": int((late > 5.0).sum()),
-                "deadline_misses": rt["misses"], "drift_ms": (wall - sim_time) * 1e3}
+            summary["realtime_stats"] = timing["realtime"]
         for p in sc.plots:
             safe = "".join(ch if ch.isalnum() else "_" for ch in p.title)
             plot(self.out / "plots" / f"{safe}.png", p, t_col, cols, sc.name, sc.plant)
         write_json(self.out / "summary.json", summary)
         return summary
+
+    # --- the loops ------------------------------------------------------------------------------
+    def _due_lists(self) -> list[list[str]]:
+        """Which controllers are due at tick k: entry k % len, over one hyperperiod."""
+        cycle = math.lcm(*self.ticks.values()) if self.ticks else 1
+        return [[n for n, m in self.ticks.items() if k % m == 0] for k in range(cycle)]
+
+    def _setpoints_until(self, k: int, c: int) -> int:
+        changes, values = self.changes, self.bus.values
+        while c < len(changes) and changes[c][0] <= k:
+            values[changes[c][1]] = changes[c][2]
+            c += 1
+        return c
+
+    def _log(self, writer: TimeseriesWriter, row: np.ndarray, t: float) -> None:
+        row[0] = t
+        row[1:] = self.bus.values[self.i_log]
+        writer.add(row)
+
+    def _loop_lockstep(self, plant: Plant, writer: TimeseriesWriter, wall0: float) -> tuple[int, dict]:
+        sc, link, values = self.sc, self.link, self.bus.values
+        steps, step, log_every = sc.steps, sc.step, sc.log_every
+        i_in, i_out = self.i_in, self.i_out
+        direct = hasattr(link, "exchange")  # in-process controllers: one call per tick
+        due_at = self._due_lists()
+        cycle = len(due_at)
+        row = np.empty(1 + len(self.i_log))
+        exchange_time, exchanges, c = 0.0, 0, 0
+        last_progress = [wall0]
+        k = 0
+        for k in range(steps + 1):
+            t = k * step
+            plant.read()  # into the bus
+            c = self._setpoints_until(k, c)
+            stopped = False
+            due = due_at[k % cycle] if k < steps else ()
+            if due:
+                t_ex = time.perf_counter()
+                if direct:
+                    try:
+                        link.exchange(due, k, t, values, i_in, i_out)
+                    except ControllerFault as fault:
+                        self._fault(fault, k)
+                        stopped = True
+                else:
+                    for n in due:
+                        link.send(n, k, t, values[i_in[n]])
+                    replies = self._gather(due, k, t)
+                    if replies is None:
+                        stopped = True
+                    else:
+                        for n, v in replies.items():
+                            values[i_out[n]] = v
+                exchange_time += time.perf_counter() - t_ex
+                exchanges += 1
+            if k % log_every == 0 or k == steps or stopped:
+                self._log(writer, row, t)
+            if k == steps:
+                break
+            plant.set_inputs()  # from the bus
+            plant.step()
+            if stopped:  # the safe state goes in for one step, then the run ends
+                k += 1
+                plant.read()
+                self._log(writer, row, k * step)
+                break
+            if not self.quiet and k % 1000 == 0:
+                self._progress(k, wall0, last_progress)
+        return k, {"exchanges": exchanges,
+                   "exchange_us_mean": 1e6 * exchange_time / exchanges if exchanges else None}
+
+    def _loop_realtime(self, plant: Plant, writer: TimeseriesWriter, wall0: float) -> tuple[int, dict]:
+        """Ticks paced to the wall clock from the start (never sleep-per-step), latest command held."""
+        sc, link, values = self.sc, self.link, self.bus.values
+        steps, step, log_every = sc.steps, sc.step, sc.log_every
+        due_at = self._due_lists()
+        cycle = len(due_at)
+        row = np.empty(1 + len(self.i_log))
+        lateness = np.zeros(steps + 1)
+        misses = {n: 0 for n in self.ticks}
+        outstanding: dict[str, int | None] = {n: None for n in self.ticks}
+        applied = {n: -1 for n in self.ticks}
+        last_progress = [wall0]
+        c = 0
+        for k in range(steps + 1):
+            target = wall0 + k * step
+            _sleep_until(target)
+            lateness[k] = time.perf_counter() - target
+            t = k * step
+            plant.read()
+            c = self._setpoints_until(k, c)
+            for rep in link.poll():
+                if applied[rep.role] < rep.tick <= k:
+                    values[self.i_out[rep.role]] = rep.values
+                    applied[rep.role] = rep.tick
+                    if outstanding[rep.role] == rep.tick:
+                        outstanding[rep.role] = None
+            if k < steps:
+                for n in due_at[k % cycle]:
+                    if outstanding[n] is not None:
+                        misses[n] += 1
+                    link.send(n, k, t, values[self.i_in[n]])
+                    outstanding[n] = k
+            if k % log_every == 0 or k == steps:
+                self._log(writer, row, t)
+            if k == steps:
+                break
+            plant.set_inputs()
+            plant.step()
+            if not self.quiet and k % 1000 == 0:
+                self._progress(k, wall0, last_progress)
+        wall = time.perf_counter() - wall0
+        late = lateness * 1e3
+        stats = {"jitter_p50_ms": float(np.percentile(late, 50)), "jitter_p99_ms": float(np.percentile(late, 99)),
+                 "jitter_max_ms": float(late.max()), "misses_over_5ms": int((late > 5.0).sum()),
+                 "deadline_misses": misses, "drift_ms": (wall - steps * step) * 1e3}
+        return k, {"realtime": stats}
 
     def _metrics(self, cols: dict[str, np.ndarray], t: np.ndarray) -> dict[str, Any]:
         m: dict[str, Any] = {}

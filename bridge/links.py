@@ -42,7 +42,7 @@ class StartError(RuntimeError):
 class Reply:
     role: str
     tick: int
-    values: np.ndarray
+    values: list[float] | tuple[float, ...]
 
 
 class InprocLink:
@@ -67,18 +67,31 @@ class InprocLink:
 
     def send(self, role: str, tick: int, t: float, values: np.ndarray) -> None:
         r = ROLES[role]
-        out = self.controllers[role].step(t, r.unpack_inputs(values))
-        vec = r.pack_outputs(out)
+        out = r.pack_outputs(self.controllers[role].step(t, r.unpack_inputs(values.tolist())))
         try:
-            protocol.check_values(vec, r.output_names, r.output_min, r.output_max)
+            protocol.check_values(out, r.output_names, r.output_min, r.output_max)
         except protocol.Rejected as e:
             self.rejected[e.category] += 1
             self.rejections.append({"role": role, "tick": tick, "reason": str(e)})
             raise ControllerFault(role, "rejected", str(e), 0.0) from None
-        self.replies[role] = Reply(role, tick, vec)
+        self.replies[role] = Reply(role, tick, out)
 
-    def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, np.ndarray]:
+    def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, list[float]]:
         return {r: self.replies.pop(r).values for r in roles}
+
+    def exchange(self, due: list[str], tick: int, t: float, bus: np.ndarray, i_in: dict, i_out: dict) -> None:
+        """The lockstep exchange of one tick in one go (the hot path of sweeps): each due
+        controller steps on its inputs from the bus and its checked outputs go back into it."""
+        for role in due:
+            r = ROLES[role]
+            out = r.pack_outputs(self.controllers[role].step(t, r.unpack_inputs(bus[i_in[role]].tolist())))
+            try:
+                protocol.check_values(out, r.output_names, r.output_min, r.output_max)
+            except protocol.Rejected as e:
+                self.rejected[e.category] += 1
+                self.rejections.append({"role": role, "tick": tick, "reason": str(e)})
+                raise ControllerFault(role, "rejected", str(e), 0.0) from None
+            bus[i_out[role]] = out
 
     def poll(self) -> list[Reply]:
         out = list(self.replies.values())
@@ -208,7 +221,7 @@ class ZenohLink:
         protocol.check_values(values, r.output_names, r.output_min, r.output_max)
         if tick is not None and got_tick != tick:
             raise protocol.Rejected("tick", f"reply for tick {got_tick}, expected tick {tick}")
-        return Reply(role, got_tick, values.copy())
+        return Reply(role, got_tick, values)
 
     def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, np.ndarray]:
         """Block until every role in `roles` has replied validly for `tick`."""

@@ -45,11 +45,14 @@ class Plant:
     outputs: output names read together by `read` (`ccd` expands to 128 values)
     parameters: name -> value, applied in initialization mode
     step_size: communication step, s
+    input_buffer, output_buffer: optional float64 arrays (e.g. views into the bridge's bus) that
+        the FMU reads its inputs from and writes its outputs into, with no copy
     """
 
     def __init__(self, fmu: str | Path, *, inputs: Sequence[str], outputs: Sequence[str],
                  parameters: dict[str, float] | None = None, step_size: float = 1e-3,
-                 start_time: float = 0.0, instance_name: str = "frobot"):
+                 start_time: float = 0.0, instance_name: str = "frobot",
+                 input_buffer: np.ndarray | None = None, output_buffer: np.ndarray | None = None):
         self.path = Path(fmu)
         self.md = read_model_description(str(self.path))
         self.fmi_version = int(self.md.fmiVersion[0])
@@ -73,6 +76,7 @@ class Plant:
             self._do_step = f["fmi3DoStep"]
             self._flags = [ctypes.c_bool() for _ in range(3)]
             self._last_time = ctypes.c_double()
+            self._step_refs = tuple(ctypes.byref(x) for x in (*self._flags, self._last_time))
         else:
             self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
                                    modelIdentifier=self.md.coSimulation.modelIdentifier,
@@ -93,14 +97,24 @@ class Plant:
         in_vrs = [self._vr(n, "input") for n in self.input_names]
         out_vrs = self._output_vrs(outputs)
         self._in_vr = (ctypes.c_uint32 * len(in_vrs))(*in_vrs)
-        self._in_values = (ctypes.c_double * len(in_vrs))()
-        self._in_view = np.frombuffer(self._in_values, dtype=np.float64)
+        self._n_in = len(in_vrs)
+        self._in_view = self._buffer(input_buffer, self._n_in, "input_buffer")
+        self._in_values = self._in_view.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         self._out_vr = (ctypes.c_uint32 * len(out_vrs))(*out_vrs)
         self._n_out_vr = len(out_vrs)
-        self._out_values = (ctypes.c_double * len(self.output_names))()
-        self.values = np.frombuffer(self._out_values, dtype=np.float64)  # updated by read()
+        self._n_out = len(self.output_names)
+        self.values = self._buffer(output_buffer, self._n_out, "output_buffer")  # updated by read()
+        self._out_values = self.values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
         self._initialize(parameters or {})
+
+    @staticmethod
+    def _buffer(given: np.ndarray | None, n: int, what: str) -> np.ndarray:
+        if given is None:
+            return np.zeros(n)
+        if given.dtype != np.float64 or given.shape != (n,) or not given.flags.c_contiguous:
+            raise ValueError(f"{what} must be a contiguous float64 array of {n} values")
+        return given
 
     # --- logging -----------------------------------------------------------------------------
     def _log3(self, env, status, category, message):
@@ -172,19 +186,20 @@ class Plant:
     def time(self) -> float:
         return self.start_time + self.tick * self.step_size
 
-    def set_inputs(self, values: Sequence[float] | np.ndarray) -> None:
-        self._in_view[:] = values
-        if self._set(self._component, self._in_vr, len(self._in_view), self._in_values,
-                     len(self._in_view)) if self.fmi_version == 3 else \
-                self._set(self._component, self._in_vr, len(self._in_view), self._in_values):
+    def set_inputs(self, values: Sequence[float] | np.ndarray | None = None) -> None:
+        """Send the inputs to the FMU: `values`, or what is in the input buffer already."""
+        if values is not None:
+            self._in_view[:] = values
+        n = self._n_in
+        status = (self._set(self._component, self._in_vr, n, self._in_values, n) if self.fmi_version == 3
+                  else self._set(self._component, self._in_vr, n, self._in_values))
+        if status:
             raise self._fail("setting inputs")
 
     def step(self) -> None:
         t = self.time
         if self.fmi_version == 3:
-            f = self._flags
-            status = self._do_step(self._component, t, self.step_size, True, ctypes.byref(f[0]),
-                                   ctypes.byref(f[1]), ctypes.byref(f[2]), ctypes.byref(self._last_time))
+            status = self._do_step(self._component, t, self.step_size, True, *self._step_refs)
         else:
             status = self._do_step(self._component, t, self.step_size, 1)
         if status:
@@ -194,8 +209,7 @@ class Plant:
     def read(self) -> np.ndarray:
         """Outputs in `output_names` order, in a buffer reused by the next read."""
         if self.fmi_version == 3:
-            status = self._get(self._component, self._out_vr, self._n_out_vr, self._out_values,
-                               len(self.output_names))
+            status = self._get(self._component, self._out_vr, self._n_out_vr, self._out_values, self._n_out)
         else:
             status = self._get(self._component, self._out_vr, self._n_out_vr, self._out_values)
         if status:

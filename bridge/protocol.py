@@ -41,13 +41,25 @@ def run_id_field(run_id: str) -> bytes:
     return raw.ljust(RUN_ID_BYTES, b"\0")
 
 
-def encode(kind: int, run_id: bytes, tick: int, time: float, values: Sequence[float] | np.ndarray) -> bytes:
+_BODIES: dict[int, struct.Struct] = {}
+
+
+def _body(count: int) -> struct.Struct:
+    """Header and `count` values in one precompiled struct: one pack or unpack per message."""
+    st = _BODIES.get(count)
+    if st is None:
+        st = _BODIES[count] = struct.Struct(HEADER.format + f"{count}d")
+    return st
+
+
+def encode(kind: int, run_id: bytes, tick: int, time: float, values: Sequence[float]) -> bytes:
     """run_id: the padded field from `run_id_field` (computed once per run)."""
-    arr = np.asarray(values, dtype="<f8")
-    return HEADER.pack(MAGIC, VERSION, kind, run_id, tick, time, arr.size) + arr.tobytes()
+    if isinstance(values, np.ndarray):
+        values = values.tolist()
+    return _body(len(values)).pack(MAGIC, VERSION, kind, run_id, tick, time, len(values), *values)
 
 
-def decode(data: bytes, *, kind: int, run_id: bytes, count: int) -> tuple[int, float, np.ndarray]:
+def decode(data: bytes, *, kind: int, run_id: bytes, count: int) -> tuple[int, float, tuple[float, ...]]:
     """Check the header against what the receiver expects; returns (tick, time, values)."""
     if len(data) < HEADER.size:
         raise Rejected("malformed", f"{len(data)} bytes, shorter than the {HEADER.size}-byte header")
@@ -64,16 +76,14 @@ def decode(data: bytes, *, kind: int, run_id: bytes, count: int) -> tuple[int, f
         raise Rejected("count", f"{n} values in {len(data)} bytes, expected {count} values")
     if not math.isfinite(time):
         raise Rejected("non_finite", "simulated time is not finite")
-    values = np.frombuffer(data, dtype="<f8", count=n, offset=HEADER.size)
-    return tick, time, values
+    return tick, time, _body(n).unpack(data)[7:]
 
 
-def check_values(values: np.ndarray, names: Sequence[str], lo: np.ndarray, hi: np.ndarray) -> None:
-    """Every value finite and within [lo, hi] of its port, else Rejected naming the port."""
-    if not np.all(np.isfinite(values)):
-        bad = names[int(np.flatnonzero(~np.isfinite(values))[0])]
-        raise Rejected("non_finite", f"{bad} is not finite")
-    out = (values < lo) | (values > hi)
-    if out.any():
-        i = int(np.flatnonzero(out)[0])
-        raise Rejected("range", f"{names[i]} = {values[i]:g} outside [{lo[i]:g}, {hi[i]:g}]")
+def check_values(values: Sequence[float], names: Sequence[str], lo: Sequence[float], hi: Sequence[float]) -> None:
+    """Every value finite and within [lo, hi] of its port, else Rejected naming the port.
+    (A NaN fails every comparison, so `lo <= v <= hi` is False for it too.)"""
+    for v, name, a, b in zip(values, names, lo, hi):
+        if not a <= v <= b:
+            if not math.isfinite(v):
+                raise Rejected("non_finite", f"{name} is not finite")
+            raise Rejected("range", f"{name} = {v:g} outside [{a:g}, {b:g}]")

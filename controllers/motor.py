@@ -69,17 +69,20 @@ class PidMotor(Controller):
         self.gait = Gait(p["phi_min"], p["phi_max"], p["pause"], p["hold_angle"])
         self.integral = [0.0, 0.0]
         self.last = [None, None]
+        # the gains as plain attributes: this runs at 1 kHz
+        self.kp, self.ki, self.kd, self.u_max = p["kp"], p["ki"], p["kd"], p["u_max"]
 
     def _leg(self, k: int, ref: float, rate: float, y: float) -> float:
-        p, dt = self.p, self.period
+        dt = self.period
         e = ref - y
-        measured_rate = 0.0 if self.last[k] is None else (y - self.last[k]) / dt
+        last = self.last[k]
+        measured_rate = 0.0 if last is None else (y - last) / dt
         self.last[k] = y
-        u = p["kp"] * e + self.integral[k] + p["kd"] * (rate - measured_rate)
-        saturated = abs(u) >= p["u_max"]
-        if not saturated or (u > 0) != (e > 0):  # integrate only when it does not wind up
-            self.integral[k] += p["ki"] * e * dt
-        return min(max(u, -p["u_max"]), p["u_max"])
+        u = self.kp * e + self.integral[k] + self.kd * (rate - measured_rate)
+        u_max = self.u_max
+        if not (u >= u_max or u <= -u_max) or (u > 0) != (e > 0):  # integrate unless it winds up
+            self.integral[k] += self.ki * e * dt
+        return u_max if u > u_max else (-u_max if u < -u_max else u)
 
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
         y_l, y_r = inputs["hall_l"], inputs["hall_r"]

@@ -23,7 +23,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Sequence
 
 import numpy as np
 
@@ -50,8 +50,8 @@ class Role:
     # precomputed for the hot path
     input_slices: dict[str, slice] = field(init=False, repr=False, compare=False)
     output_names: tuple[str, ...] = field(init=False, repr=False, compare=False)
-    output_min: np.ndarray = field(init=False, repr=False, compare=False)
-    output_max: np.ndarray = field(init=False, repr=False, compare=False)
+    output_min: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    output_max: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         slices, k = {}, 0
@@ -60,8 +60,8 @@ class Role:
             k += p.size
         object.__setattr__(self, "input_slices", slices)
         object.__setattr__(self, "output_names", tuple(p.name for p in self.outputs))
-        object.__setattr__(self, "output_min", np.array([p.min for p in self.outputs], dtype=float))
-        object.__setattr__(self, "output_max", np.array([p.max for p in self.outputs], dtype=float))
+        object.__setattr__(self, "output_min", tuple(float(p.min) for p in self.outputs))
+        object.__setattr__(self, "output_max", tuple(float(p.max) for p in self.outputs))
 
     @property
     def input_names(self) -> tuple[str, ...]:
@@ -71,18 +71,18 @@ class Role:
     def input_size(self) -> int:
         return sum(p.size for p in self.inputs)
 
-    def unpack_inputs(self, values: np.ndarray) -> dict[str, Any]:
-        """Input vector -> {port: float, or array for an array port}."""
+    def unpack_inputs(self, values: Sequence[float]) -> dict[str, Any]:
+        """Input vector -> {port: float, or a numpy array for an array port}."""
         out: dict[str, Any] = {}
         for p in self.inputs:
             s = self.input_slices[p.name]
-            out[p.name] = float(values[s.start]) if p.size == 1 else values[s]
+            out[p.name] = float(values[s.start]) if p.size == 1 else np.asarray(values[s], dtype=float)
         return out
 
-    def pack_outputs(self, outputs: dict[str, float]) -> np.ndarray:
+    def pack_outputs(self, outputs: dict[str, float]) -> list[float]:
         """{port: value} -> output vector; every output port must be given."""
         try:
-            return np.array([float(outputs[n]) for n in self.output_names], dtype=float)
+            return [float(outputs[n]) for n in self.output_names]
         except KeyError as e:
             raise ValueError(f"role {self.name}: step() returned no value for output {e.args[0]!r}") from None
 

@@ -1,0 +1,32 @@
+"""`constant`: every role's simplest implementation, outputs held at fixed values.
+
+Useful as a stand-in (fins neutral on land, a fixed rudder, fixed swing rates), and for
+measuring the exchange itself: its step costs next to nothing. Parameters are the role's
+output names; unset outputs are 0 (the safe value of every FMU input but the brake).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from controllers.roles import ROLES
+from controllers.sdk import Controller
+
+
+def _constant(role: str) -> type[Controller]:
+    outputs = ROLES[role].output_names
+
+    class Constant(Controller):
+        params = {name: 0.0 for name in outputs}
+
+        def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
+            return self.p
+
+    Constant.__name__ = Constant.__qualname__ = f"Constant{role.capitalize()}"
+    Constant.__doc__ = f"{role}: outputs {', '.join(outputs)} held at their parameters' values."
+    return Constant
+
+
+ConstantMotor = _constant("motor")
+ConstantSpeed = _constant("speed")
+ConstantSteering = _constant("steering")
+ConstantFins = _constant("fins")
