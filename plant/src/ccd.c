@@ -41,6 +41,32 @@ void track_build(Model *m)
         n = 0;
     }
     m->n_track = n;
+    m->n_chunks = 0;
+    for (int first = 0; first + 1 < n; first += TRACK_CHUNK) {
+        double *box = m->chunk_box[m->n_chunks++];
+        const int last = first + TRACK_CHUNK < n - 1 ? first + TRACK_CHUNK : n - 1;
+        box[0] = box[1] = m->track_x[first];
+        box[2] = box[3] = m->track_y[first];
+        for (int k = first + 1; k <= last; k++) {
+            box[0] = fmin(box[0], m->track_x[k]); box[1] = fmax(box[1], m->track_x[k]);
+            box[2] = fmin(box[2], m->track_y[k]); box[3] = fmax(box[3], m->track_y[k]);
+        }
+    }
+}
+
+/* Segments [first, last) of chunk c. */
+static void chunk_segments(const Model *m, int c, int *first, int *last)
+{
+    *first = c * TRACK_CHUNK;
+    *last = *first + TRACK_CHUNK < m->n_track - 1 ? *first + TRACK_CHUNK : m->n_track - 1;
+}
+
+/* Distance from a point to a box, 0 inside it: no segment in the box is nearer. */
+static double box_distance(const double box[4], double px, double py)
+{
+    const double dx = fmax(fmax(box[0] - px, 0.0), px - box[1]);
+    const double dy = fmax(fmax(box[2] - py, 0.0), py - box[3]);
+    return sqrt(dx * dx + dy * dy);
 }
 
 static double cross(double ax, double ay, double bx, double by) { return ax * by - ay * bx; }
@@ -48,20 +74,48 @@ static double cross(double ax, double ay, double bx, double by) { return ax * by
 double track_signed_distance(const Model *m, double px, double py)
 {
     double best = INFINITY, best_signed = 0.0;
-    for (int k = 0; k + 1 < m->n_track; k++) {
-        const double ax = m->track_x[k], ay = m->track_y[k];
-        const double dx = m->track_x[k + 1] - ax, dy = m->track_y[k + 1] - ay;
-        const double len2 = dx * dx + dy * dy;
-        double t = len2 > 0 ? ((px - ax) * dx + (py - ay) * dy) / len2 : 0.0;
-        t = t < 0 ? 0 : (t > 1 ? 1 : t);
-        const double ex = px - (ax + t * dx), ey = py - (ay + t * dy);
-        const double d = sqrt(ex * ex + ey * ey);
-        if (d < best) {
-            best = d;
-            best_signed = cross(dx, dy, px - ax, py - ay) >= 0 ? d : -d;
+    for (int c = 0; c < m->n_chunks; c++) {
+        if (box_distance(m->chunk_box[c], px, py) >= best) continue;
+        int first, last;
+        chunk_segments(m, c, &first, &last);
+        for (int k = first; k < last; k++) {
+            const double ax = m->track_x[k], ay = m->track_y[k];
+            const double dx = m->track_x[k + 1] - ax, dy = m->track_y[k + 1] - ay;
+            const double len2 = dx * dx + dy * dy;
+            double t = len2 > 0 ? ((px - ax) * dx + (py - ay) * dy) / len2 : 0.0;
+            t = t < 0 ? 0 : (t > 1 ? 1 : t);
+            const double ex = px - (ax + t * dx), ey = py - (ay + t * dy);
+            const double d = sqrt(ex * ex + ey * ey);
+            if (d < best) {
+                best = d;
+                best_signed = cross(dx, dy, px - ax, py - ay) >= 0 ? d : -d;
+            }
         }
     }
     return best_signed;
+}
+
+/* Darken the pixels that segment k of the track covers where it crosses the pixel row. */
+static void cover_by_segment(const Model *m, int k, double cx, double cy, double lx, double ly,
+                             double width, double cover[CCD_PIXELS])
+{
+    const double pw = width / CCD_PIXELS;
+    const double ax = m->track_x[k], ay = m->track_y[k];
+    const double dx = m->track_x[k + 1] - ax, dy = m->track_y[k + 1] - ay;
+    const double denom = cross(dx, dy, lx, ly);
+    if (fabs(denom) < 1e-12) return; /* segment parallel to the pixel row */
+    const double t = cross(cx - ax, cy - ay, lx, ly) / denom;
+    if (t < 0.0 || t >= 1.0) return;
+    const double s = cross(cx - ax, cy - ay, dx, dy) / denom; /* along the row, left positive */
+    /* the line's footprint on the row widens as it crosses the row at a slant */
+    const double apparent = fmin(m->v.line_width * sqrt(dx * dx + dy * dy) / fabs(denom), 4 * width);
+    const double lo = s - 0.5 * apparent, hi = s + 0.5 * apparent;
+    if (hi < -0.5 * width || lo > 0.5 * width) return;
+    for (int j = 0; j < CCD_PIXELS; j++) {
+        const double centre = 0.5 * width - (j + 0.5) * pw;
+        const double overlap = fmin(hi, centre + 0.5 * pw) - fmax(lo, centre - 0.5 * pw);
+        if (overlap > 0) cover[j] += overlap / pw;
+    }
 }
 
 void ccd_render(Model *m, double pixels[CCD_PIXELS])
@@ -71,27 +125,16 @@ void ccd_render(Model *m, double pixels[CCD_PIXELS])
     const double lx = -hy, ly = hx;                     /* to the left */
     const double ahead = p->wheelbase + p->ccd_offset + p->ccd_height / tan(p->ccd_tilt);
     const double width = 2.0 * (p->ccd_height / sin(p->ccd_tilt)) * tan(0.5 * p->ccd_fov);
-    const double pw = width / CCD_PIXELS;
     const double cx = p->x + ahead * hx, cy = p->y + ahead * hy;
     double cover[CCD_PIXELS] = {0};
 
-    for (int k = 0; k + 1 < m->n_track; k++) {
-        const double ax = m->track_x[k], ay = m->track_y[k];
-        const double dx = m->track_x[k + 1] - ax, dy = m->track_y[k + 1] - ay;
-        const double denom = cross(dx, dy, lx, ly);
-        if (fabs(denom) < 1e-12) continue; /* segment parallel to the pixel row */
-        const double t = cross(cx - ax, cy - ay, lx, ly) / denom;
-        if (t < 0.0 || t >= 1.0) continue;
-        const double s = cross(cx - ax, cy - ay, dx, dy) / denom; /* along the row, left positive */
-        /* the line's footprint on the row widens as it crosses the row at a slant */
-        const double apparent = fmin(p->line_width * sqrt(dx * dx + dy * dy) / fabs(denom), 4 * width);
-        const double lo = s - 0.5 * apparent, hi = s + 0.5 * apparent;
-        if (hi < -0.5 * width || lo > 0.5 * width) continue;
-        for (int j = 0; j < CCD_PIXELS; j++) {
-            const double centre = 0.5 * width - (j + 0.5) * pw;
-            const double overlap = fmin(hi, centre + 0.5 * pw) - fmax(lo, centre - 0.5 * pw);
-            if (overlap > 0) cover[j] += overlap / pw;
-        }
+    /* a segment can darken the row only if it crosses the row's line within 2.5 widths of its
+     * centre (half the row plus half the widest footprint, 4 widths): skip farther chunks */
+    for (int c = 0; c < m->n_chunks; c++) {
+        if (box_distance(m->chunk_box[c], cx, cy) > 2.5 * width) continue;
+        int first, last;
+        chunk_segments(m, c, &first, &last);
+        for (int k = first; k < last; k++) cover_by_segment(m, k, cx, cy, lx, ly, width, cover);
     }
     const int levels = p->ccd_levels;
     for (int j = 0; j < CCD_PIXELS; j++) {

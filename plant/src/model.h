@@ -8,6 +8,8 @@
 #include "variables.h"
 
 #define TRACK_MAX_POINTS 1200
+#define TRACK_CHUNK 32  /* segments per bounding box: the CCD and the distance skip far chunks */
+#define TRACK_MAX_CHUNKS (TRACK_MAX_POINTS / TRACK_CHUNK + 1)
 
 typedef struct {
     Variables v;          /* every FMU variable, by name (parameters, inputs, states, outputs) */
@@ -15,6 +17,8 @@ typedef struct {
     uint64_t rng;         /* sensor noise generator state */
     int n_track;          /* track as a polyline (closed curves repeat the first point) */
     double track_x[TRACK_MAX_POINTS], track_y[TRACK_MAX_POINTS];
+    int n_chunks;         /* bounding boxes of TRACK_CHUNK segments: xmin, xmax, ymin, ymax */
+    double chunk_box[TRACK_MAX_CHUNKS][4];
 } Model;
 
 /* Forces and torques of one leg's anti-bias wheel in the current state. */
