@@ -200,12 +200,15 @@ def closed_loop(duration: float = 10.0, scenario: Path = SCENARIO) -> dict[str, 
     return out
 
 
-def bare_loop(fmu: str | Path, duration: float = 10.0) -> float:
-    """Real-time factor of the ceiling: the same FMU stepped with held inputs, no controllers,
-    through fmpy with prebuilt value-reference arrays (our Plant)."""
+def bare_loop(fmu: str | Path, duration: float = 10.0, scenario: Path | None = None) -> float:
+    """Real-time factor of the ceiling: the same FMU (with the scenario's plant parameters: its
+    track, so the CCD renders it) stepped with held inputs, no controllers, through fmpy with
+    prebuilt value-reference arrays (our Plant), reading the CCD too."""
     from bridge.plant import Plant
+    from bridge.scenario import load
 
-    with Plant(fmu, inputs=INPUTS, outputs=OUTPUTS) as plant:
+    parameters = load(scenario).plant if scenario else {}
+    with Plant(fmu, inputs=INPUTS, outputs=OUTPUTS + ["ccd"], parameters=parameters) as plant:
         u = np.array([5.0, 5.0, 0.0, 0.0])
         n = int(round(duration / 1e-3))
         t0 = time.perf_counter()
@@ -328,7 +331,7 @@ def run_all(quick: bool = False) -> dict:
     ex = exchanges(duration=1.0 if quick else 3.0)
     loop = closed_loop(duration=dur, scenario=FIGURE8)
     swing = closed_loop(duration=dur, scenario=SCENARIO)
-    bare = bare_loop(fmu3, duration=dur)
+    bare = bare_loop(fmu3, duration=dur, scenario=FIGURE8)
     api = fmpy_api_loop(fmu3, duration=dur / 2)
     cosim_us = libcosim_step(fmu2, steps=5000 if quick else 20000)
     print("\nZenoh and the lockstep exchange (every controller due every 1 ms tick)")
