@@ -59,8 +59,10 @@ def _sleep_until(target: float) -> None:
 
 class Bridge:
     def __init__(self, scenario: Scenario, fmu: Path, link, out_dir: Path, *, run_id: str,
-                 realtime: bool = False, quiet: bool = False):
+                 realtime: bool = False, quiet: bool = False, events: list[tuple[int, Any]] = ()):
+        """events: (tick, function) pairs called at the start of that tick (injected faults)."""
         self.sc, self.fmu, self.link, self.out = scenario, Path(fmu), link, Path(out_dir)
+        self.events = sorted(events, key=lambda e: e[0])
         self.run_id, self.realtime, self.quiet = run_id, realtime, quiet
         self.faults: list[dict[str, Any]] = []
 
@@ -104,15 +106,15 @@ class Bridge:
         for name, value in SAFE_STATE.items():
             self.bus.values[self.bus.slices[name]] = value
 
-    def _gather(self, due: list[str], k: int, t: float) -> dict[str, np.ndarray] | None:
+    def _gather(self, due: list[str], k: int, t: float) -> dict[str, list[float]] | None:
         """The due controllers' commands for tick k; None when a fault ends the run.
 
         Policy `wait` in lockstep holds simulated time: the safe state is noted but no step is
-        taken while waiting, and the bus is restored when the controller is back, so waiting
-        changes nothing but the wall time. A controller that left gets tick k's inputs again
-        once its token is back; one that was only late is waited for without a resend (it
-        would compute the tick twice)."""
-        got: dict[str, np.ndarray] = {}
+        taken while waiting, and the bus is restored afterwards, so waiting changes nothing but
+        the wall time. A controller that left is waited for (a restarted one), replayed every
+        input its predecessor answered, then sent tick k; one that was late, or whose reply was
+        lost, is asked again for tick k (it answers a repeated tick from its cache)."""
+        got: dict[str, list[float]] = {}
         pending = list(due)
         while True:
             try:
@@ -124,17 +126,20 @@ class Bridge:
                 self._fault(fault, k)
                 if self.sc.faults.policy != "wait":
                     return None
+                entry = self.faults[-1]
                 pending = [n for n in due if n not in got]
                 if fault.kind == "left":
                     wall0 = time.monotonic()
                     if not self.link.wait_alive(fault.role, self.sc.faults.start_timeout):
-                        self.faults[-1]["action"] += f"; not back within {self.sc.faults.start_timeout:g} s"
+                        entry["action"] += f"; not back within {self.sc.faults.start_timeout:g} s"
                         return None
-                    self.faults[-1]["back_after_s"] = round(time.monotonic() - wall0, 3)
-                    self.faults[-1]["recovered"] = True
+                    entry["back_after_s"] = round(time.monotonic() - wall0, 3)
+                    entry["replayed_ticks"] = self.link.replay(fault.role)
                     self.link.send(fault.role, k, t, snapshot[self.i_in[fault.role]])
                 else:
-                    self.faults[-1]["recovered"] = True  # late, not gone: the reply may still come
+                    for n in pending:
+                        self.link.send(n, k, t, snapshot[self.i_in[n]])
+                entry["recovered"] = True
                 self.bus.values[:] = snapshot
 
     # --- the run ---------------------------------------------------------------------------
@@ -185,6 +190,9 @@ class Bridge:
                        "real_time_factor": sim_time / wall if wall > 0 else None, "steps": steps_done,
                        **{key: v for key, v in timing.items() if key != "realtime"}},
             "rejected": dict(self.link.rejected),
+            "injected": dict(getattr(self.link, "injected", {})),
+            "resends": getattr(self.link, "resends", 0),
+            "duplicates": getattr(self.link, "duplicates", 0),
             "rejected_total": int(sum(self.link.rejected.values())),
             "rejections_sample": self.link.rejections[:20],
         })
@@ -224,9 +232,13 @@ class Bridge:
         row = np.empty(1 + len(self.i_log))
         exchange_time, exchanges, c = 0.0, 0, 0
         last_progress = [wall0]
+        events, ev = self.events, 0
         k = 0
         for k in range(steps + 1):
             t = k * step
+            while ev < len(events) and events[ev][0] <= k:
+                events[ev][1]()
+                ev += 1
             plant.read()  # into the bus
             c = self._setpoints_until(k, c)
             stopped = False
@@ -278,8 +290,12 @@ class Bridge:
         outstanding: dict[str, int | None] = {n: None for n in self.ticks}
         applied = {n: -1 for n in self.ticks}
         last_progress = [wall0]
+        events, ev = self.events, 0
         c = 0
         for k in range(steps + 1):
+            while ev < len(events) and events[ev][0] <= k:
+                events[ev][1]()
+                ev += 1
             target = wall0 + k * step
             _sleep_until(target)
             lateness[k] = time.perf_counter() - target

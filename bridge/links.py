@@ -129,6 +129,16 @@ class ZenohLink:
         self.waiting_since: float | None = None
         self.timeout = 5.0
         self._closing = False
+        # every input row each controller answered, for a restarted one to replay
+        self.history: dict[str, list[tuple]] = {r: [] for r in controllers}
+        self._sent: dict[str, tuple] = {}
+        self._sent_at: dict[str, float] = {}
+        self._answered: dict[str, int] = {}
+        self.resends = 0
+        self.duplicates = 0
+        # injected faults on the commands: role -> list of [action, first tick, remaining, delay]
+        self.injections: dict[str, list[list]] = {r: [] for r in controllers}
+        self.injected: Counter[str] = Counter()
 
         self.publishers = {r: session.declare_publisher(f"{self.k['in']}/{r}", express=True) for r in controllers}
         self.replies = session.declare_subscriber(f"{self.k['cmd']}/*", zenoh.handlers.FifoChannel(4096))
@@ -161,11 +171,13 @@ class ZenohLink:
         if not self._closing:
             self._waker.put(b"")
 
+    RESEND_AFTER = 0.1  # s without a reply before the inputs of the tick are sent again
+
     def _watch(self) -> None:
         while not self._closing:
-            time.sleep(0.05)
+            time.sleep(0.02)
             since = self.waiting_since
-            if since is not None and time.monotonic() - since > self.timeout:
+            if since is not None and time.monotonic() - since > self.RESEND_AFTER:
                 self._waker.put(b"")
 
     # --- start ----------------------------------------------------------------------------
@@ -197,7 +209,46 @@ class ZenohLink:
 
     # --- the exchange ----------------------------------------------------------------------
     def send(self, role: str, tick: int, t: float, values: np.ndarray) -> None:
+        values = values.tolist()
+        self._sent[role] = (tick, t, *values)
+        self._sent_at[role] = time.monotonic()
         self.publishers[role].put(protocol.encode(protocol.INPUTS, self.run_field, tick, t, values))
+
+    def replay(self, role: str) -> int:
+        """Send a restarted controller every input its predecessor answered; returns how many."""
+        rows = np.array(self.history[role], dtype=float).reshape(len(self.history[role]), -1) \
+            if self.history[role] else np.zeros((0, 2 + ROLES[role].input_size))
+        self.publishers[role].put(protocol.encode_replay(self.run_field, rows))
+        return len(rows)
+
+    def inject(self, role: str, action: str, tick: int, count: int = 1, delay: float = 0.0,
+               until_tick: int = 0) -> None:
+        """From `tick` on, drop or corrupt the next `count` commands of `role`, or delay each by
+        `delay` s until `until_tick`: the bridge's receiving side plays the faulty network."""
+        self.injections[role].append([action, tick, count if action != "delay" else until_tick, delay])
+
+    def _injected(self, role: str, tick: int, payload: bytes) -> bytes | None:
+        """The command as the faulty network delivers it (None: lost)."""
+        for inj in self.injections[role]:
+            action, first, remaining, delay = inj
+            if tick < first:
+                continue
+            if action == "delay":
+                if tick < remaining:
+                    time.sleep(delay)
+                    self.injected["delay"] += 1
+                continue
+            if remaining <= 0:
+                continue
+            inj[2] -= 1
+            self.injected[action] += 1
+            if action == "drop":
+                return None
+            corrupted = bytearray(payload)
+            corrupted[len(corrupted) // 2] ^= 0xFF  # a flipped byte in the values
+            corrupted[0] ^= 0xFF                    # and in the header: it cannot decode
+            return bytes(corrupted)
+        return payload
 
     def _reject(self, role: str, tick: int, error: protocol.Rejected) -> None:
         self.rejected[error.category] += 1
@@ -223,6 +274,34 @@ class ZenohLink:
             raise protocol.Rejected("tick", f"reply for tick {got_tick}, expected tick {tick}")
         return Reply(role, got_tick, values)
 
+    def _unexpected(self, role: str, tick: int, payload: bytes) -> None:
+        """A reply nobody waits for: the echo of a resend for a tick already answered is a
+        duplicate (counted apart); anything else is rejected (a stale, replayed or foreign one)."""
+        if role not in self.specs:
+            self._reject(role, tick, protocol.Rejected("tick", f"reply from unknown role {role!r}"))
+            return
+        try:
+            reply = self._decode(role, payload, None)
+        except protocol.Rejected as e:
+            self._reject(role, tick, e)
+            return
+        if reply.tick == self._answered.get(role):
+            self.duplicates += 1
+        else:
+            self._reject(role, tick, protocol.Rejected("tick", f"reply for tick {reply.tick} from {role!r} "
+                                                              f"at tick {tick}"))
+
+    def _resend(self, pending: set[str], tick: int) -> None:
+        """Ask again for the tick: a message lost on a reconnecting link costs 0.1 s, not a fault.
+        Controllers answer a repeated tick from their cache, so nothing is computed twice."""
+        now = time.monotonic()
+        for role in pending:
+            sent = self._sent.get(role)
+            if sent is not None and sent[0] == tick and now - self._sent_at.get(role, now) >= self.RESEND_AFTER:
+                self.publishers[role].put(protocol.encode(protocol.INPUTS, self.run_field, tick, sent[1], sent[2:]))
+                self._sent_at[role] = now
+                self.resends += 1
+
     def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, np.ndarray]:
         """Block until every role in `roles` has replied validly for `tick`."""
         self.timeout = timeout
@@ -236,14 +315,19 @@ class ZenohLink:
                 role = str(sample.key_expr).rsplit("/", 1)[-1]
                 if role == WAKE:
                     self._check_lost(pending, started)
+                    self._resend(pending, tick)
                     continue
                 if role not in pending:
-                    err = protocol.Rejected("tick", f"unexpected reply from {role!r} at tick {tick}")
-                    self._reject(role, tick, err)
+                    self._unexpected(role, tick, sample.payload.to_bytes())
+                    continue
+                payload = self._injected(role, tick, sample.payload.to_bytes())
+                if payload is None:
                     continue
                 try:
-                    got[role] = self._decode(role, sample.payload.to_bytes(), tick).values
+                    got[role] = self._decode(role, payload, tick).values
                     pending.discard(role)
+                    self.history[role].append(self._sent[role])
+                    self._answered[role] = tick
                 except protocol.Rejected as e:
                     self._reject(role, tick, e)
                 if pending and self.left:
@@ -260,9 +344,11 @@ class ZenohLink:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             with self._lock:
-                if role in self.alive:
-                    return True
-            time.sleep(0.01)
+                back = role in self.alive
+            # and its subscriber known here: a put before that would be dropped
+            if back and self.publishers[role].matching_status:
+                return True
+            time.sleep(0.001)
         return False
 
     def poll(self) -> list[Reply]:

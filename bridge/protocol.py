@@ -6,7 +6,9 @@ Every message is a fixed header plus float64 values in the order of the role's p
     simulated time f64 | value count u16 | count x f64       (little endian)
 
 `INPUTS` go from the bridge to one role (`frobot/<run>/in/<role>`), `COMMAND` from the role back
-(`frobot/<run>/cmd/<role>`). Binary, not JSON: encoding is one struct call, about 1 us, which
+(`frobot/<run>/cmd/<role>`). `REPLAY` (same key as INPUTS) brings a restarted controller to the
+state it had: the same header with tick = number of rows and count = values per row, then the
+rows (tick, time, inputs...) of every input message it was sent. Binary, not JSON: encoding is one struct call, about 1 us, which
 matters at 1 kHz. A receiver checks everything and raises `Rejected` with a category, so bad
 messages are counted by kind and never applied.
 """
@@ -20,7 +22,7 @@ import numpy as np
 
 MAGIC = b"FB"
 VERSION = 1
-INPUTS, COMMAND = 1, 2
+INPUTS, COMMAND, REPLAY = 1, 2, 3
 HEADER = struct.Struct("<2sBB32sQdH")
 RUN_ID_BYTES = 32
 
@@ -87,3 +89,29 @@ def check_values(values: Sequence[float], names: Sequence[str], lo: Sequence[flo
             if not math.isfinite(v):
                 raise Rejected("non_finite", f"{name} is not finite")
             raise Rejected("range", f"{name} = {v:g} outside [{a:g}, {b:g}]")
+
+
+def encode_replay(run_id: bytes, rows: np.ndarray) -> bytes:
+    """rows: (n, 2 + inputs) float64, each (tick, time, inputs...)."""
+    rows = np.ascontiguousarray(rows, dtype="<f8")
+    return HEADER.pack(MAGIC, VERSION, REPLAY, run_id, rows.shape[0], 0.0, rows.shape[1]) + rows.tobytes()
+
+
+def decode_replay(data: bytes, *, run_id: bytes, width: int) -> np.ndarray:
+    if len(data) < HEADER.size:
+        raise Rejected("malformed", "replay shorter than the header")
+    magic, version, kind, got_run, rows, _, cols = HEADER.unpack_from(data)
+    if magic != MAGIC or kind != REPLAY:
+        raise Rejected("malformed", "not a replay message")
+    if version != VERSION:
+        raise Rejected("version", f"schema version {version}, expected {VERSION}")
+    if got_run != run_id:
+        raise Rejected("run_id", "replay for another run")
+    if cols != width or len(data) != HEADER.size + 8 * rows * cols:
+        raise Rejected("count", f"replay of {rows} x {cols} values in {len(data)} bytes, expected width {width}")
+    return np.frombuffer(data, dtype="<f8", offset=HEADER.size).reshape(rows, cols)
+
+
+def kind_of(data: bytes) -> int | None:
+    """The message kind, without checking anything else (None when too short)."""
+    return data[3] if len(data) >= HEADER.size else None

@@ -6,6 +6,7 @@ import secrets
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any, Sequence
@@ -15,7 +16,7 @@ import zenoh
 from bridge import net
 from bridge.cosim import Bridge
 from bridge.links import InprocLink, ZenohLink
-from bridge.scenario import Scenario
+from bridge.scenario import Scenario, ScenarioError
 from plant.build import ensure_fmus
 
 
@@ -31,21 +32,42 @@ def _fmu_for(scenario: Scenario) -> Path:
 def run_inproc(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: bool = False,
                run_id: str | None = None) -> dict[str, Any]:
     """The whole run in this process: controllers as objects, no network."""
+    if scenario.faults.inject:
+        raise ScenarioError(scenario.path, "faults.inject", "the zenoh transport: faults are injected into "
+                            "controller processes and their messages")
     run_id = run_id or new_run_id(scenario)
     link = InprocLink(scenario.controllers)
     return Bridge(scenario, _fmu_for(scenario), link, out, run_id=run_id, realtime=realtime, quiet=quiet).run()
 
 
-def spawn_controllers(scenario: Scenario, run_id: str, endpoint: str, quiet: bool) -> list[subprocess.Popen]:
-    """One process per controller (a fresh interpreter: zenoh sessions do not survive fork)."""
-    procs = []
-    for role, spec in scenario.controllers.items():
-        cmd = [sys.executable, "-m", "bridge.cli", "controller", role, "--impl", spec.impl,
-               "--run-id", run_id, "--connect", endpoint]
-        if quiet:
-            cmd.append("--quiet")
-        procs.append(subprocess.Popen(cmd, stdin=subprocess.DEVNULL))
-    return procs
+def spawn_controller(scenario: Scenario, role: str, run_id: str, endpoint: str, quiet: bool) -> subprocess.Popen:
+    """One controller in its own process (a fresh interpreter: zenoh sessions do not survive fork)."""
+    cmd = [sys.executable, "-m", "bridge.cli", "controller", role, "--impl", scenario.controllers[role].impl,
+           "--run-id", run_id, "--connect", endpoint]
+    if quiet:
+        cmd.append("--quiet")
+    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
+
+
+def injected_faults(scenario: Scenario, link: ZenohLink, procs: dict[str, subprocess.Popen],
+                    respawn) -> list[tuple[int, Any]]:
+    """The scenario's `faults.inject` as bridge events (kill) and link injections (the rest)."""
+    events = []
+    for inj in scenario.faults.inject:
+        tick = int(round(inj.at / scenario.step))
+        if inj.action == "kill":
+            def kill(role=inj.role, after=inj.restart_after):
+                procs[role].kill()
+                procs[role].wait()  # gone before the bridge sends it this tick
+                if after is not None:
+                    threading.Timer(after, lambda: procs.__setitem__(role, respawn(role))).start()
+            events.append((tick, kill))
+        elif inj.action == "delay":
+            link.inject(inj.role, "delay", tick, delay=inj.delay,
+                        until_tick=tick + int(round(inj.duration / scenario.step)))
+        else:
+            link.inject(inj.role, inj.action, tick, count=inj.count)
+    return events
 
 
 def stop_processes(procs: Sequence[subprocess.Popen], grace: float = 3.0) -> None:
@@ -73,20 +95,23 @@ def run_local(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: b
     run_id = run_id or new_run_id(scenario)
     fmu = _fmu_for(scenario)
     endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
-    procs: list[subprocess.Popen] = []
+    procs: dict[str, subprocess.Popen] = {}
     previous = signal.getsignal(signal.SIGTERM)
     signal.signal(signal.SIGTERM, _interrupt)  # clean up the controllers on SIGTERM too
     try:
         with zenoh.open(net.config(listen=[endpoint])) as session:
             link = ZenohLink(session, run_id, scenario.controllers, scenario.step)
             try:
-                procs = spawn_controllers(scenario, run_id, endpoint, quiet)
-                return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet).run()
+                spawn = lambda role: spawn_controller(scenario, role, run_id, endpoint, quiet)  # noqa: E731
+                procs.update({role: spawn(role) for role in scenario.controllers})
+                events = injected_faults(scenario, link, procs, spawn)
+                return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet,
+                              events=events).run()
             finally:
                 link.close()
-                stop_processes(procs)
+                stop_processes(list(procs.values()))
     finally:
-        for p in procs:
+        for p in procs.values():
             if p.poll() is None:
                 p.kill()
         signal.signal(signal.SIGTERM, previous)
@@ -96,8 +121,12 @@ def run_bridge(scenario: Scenario, out: Path, *, zenoh_config: zenoh.Config, run
                realtime: bool = False, quiet: bool = False) -> dict[str, Any]:
     """`frobot bridge`: only the plant side; controllers are started elsewhere."""
     fmu = _fmu_for(scenario)
+    if any(inj.action == "kill" for inj in scenario.faults.inject):
+        raise ScenarioError(scenario.path, "faults.inject", "no kill: `frobot bridge` does not own the "
+                            "controller processes (run it with `frobot run`)")
     with zenoh.open(zenoh_config) as session:
         link = ZenohLink(session, run_id, scenario.controllers, scenario.step)
+        injected_faults(scenario, link, {}, None)
         try:
             return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet).run()
         finally:

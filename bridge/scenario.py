@@ -57,11 +57,29 @@ class Check:
     fit: str = "eq12_sim"       # paper_fit: which of the paper's fits
 
 
+INJECTIONS = ("kill", "drop", "corrupt", "delay")
+
+
+@dataclass
+class Injection:
+    """A fault the run injects at simulated time `at` into `role`'s process or its commands:
+    kill (SIGKILL; restarted `restart_after` wall seconds later if given), drop or corrupt the
+    next `count` commands, delay every command by `delay` s for `duration` simulated seconds."""
+    action: str
+    role: str
+    at: float
+    count: int = 1
+    duration: float = 0.0
+    delay: float = 0.0
+    restart_after: float | None = None
+
+
 @dataclass
 class Faults:
     policy: str = "stop"
     reply_timeout: float = 5.0   # lockstep: a controller silent this long (wall s) is a fault
     start_timeout: float = 60.0  # wall s to wait for every controller before tick 0
+    inject: list[Injection] = field(default_factory=list)
 
 
 @dataclass
@@ -344,7 +362,7 @@ def parse(data: Any, path: Path | str) -> Scenario:
             log.append(c.signal)
 
     f = r.mapping(data.get("faults"), "faults")
-    r.unknown(f, {"policy", "reply_timeout", "start_timeout"}, "faults")
+    r.unknown(f, {"policy", "reply_timeout", "start_timeout", "inject"}, "faults")
     faults = Faults()
     if "policy" in f:
         if f["policy"] not in FAULT_POLICIES:
@@ -353,6 +371,34 @@ def parse(data: Any, path: Path | str) -> Scenario:
     for key in ("reply_timeout", "start_timeout"):
         if key in f:
             setattr(faults, key, r.number(f[key], f"faults.{key}", positive=True))
+    inject = f.get("inject", [])
+    if not isinstance(inject, list):
+        raise r.fail("faults.inject", "a list of injected faults")
+    for i, item in enumerate(inject):
+        where = f"faults.inject.{i}"
+        item = r.mapping(item, where)
+        r.unknown(item, {"action", "role", "at", "count", "duration", "delay", "restart_after"}, where)
+        action = item.get("action")
+        if action not in INJECTIONS:
+            raise r.fail(f"{where}.action", f"one of {', '.join(INJECTIONS)}, got {action!r}")
+        role_name = item.get("role")
+        if role_name not in controllers:
+            raise r.fail(f"{where}.role", f"a controller of this scenario ({', '.join(controllers)}), got {role_name!r}")
+        inj = Injection(action, role_name, r.number(item.get("at"), f"{where}.at", lo=0.0, hi=duration))
+        if "count" in item:
+            count = item["count"]
+            if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+                raise r.fail(f"{where}.count", f"a whole number of commands, at least 1, got {count!r}")
+            inj.count = count
+        if "duration" in item:
+            inj.duration = r.number(item["duration"], f"{where}.duration", positive=True)
+        if "delay" in item:
+            inj.delay = r.number(item["delay"], f"{where}.delay", positive=True, hi=10.0)
+        if "restart_after" in item:
+            inj.restart_after = r.number(item["restart_after"], f"{where}.restart_after", lo=0.0)
+        if action == "delay" and not (inj.delay and inj.duration):
+            raise r.fail(where, "delay and duration for a delay injection")
+        faults.inject.append(inj)
 
     plots = []
     raw_plots = data.get("plots", [{"title": "speed", "signals": ["v"]}])

@@ -5,6 +5,12 @@
 The process asks the bridge for its role's configuration (period and parameters from the
 scenario), declares its liveliness token, then answers each input message with a command for
 the same tick. An empty input message ends it.
+
+Recovery (docs/faults.md): inputs for the tick it last answered get the same reply again without
+stepping (a lost reply is asked for again, and the controller's state does not move twice); a
+REPLAY message resets the controller and steps it through every input the bridge had sent its
+predecessor, so a restarted controller continues exactly where the killed one was. This rests on
+the SDK's contract: a controller's outputs depend only on its parameters and its inputs so far.
 """
 from __future__ import annotations
 
@@ -58,21 +64,38 @@ def serve(role_name: str, impl: str, *, run_id: str, zenoh_config: zenoh.Config,
                                            lambda q: q.reply(q.key_expr, info))
         inputs = session.declare_subscriber(f"{k['in']}/{role_name}", zenoh.handlers.FifoChannel(4096))
         publisher = session.declare_publisher(f"{k['cmd']}/{role_name}", express=True)
+        # a put before the bridge's subscriber is known here is dropped: be sure it is, then say so
+        deadline = time.monotonic() + wait
+        while not publisher.matching_status and time.monotonic() < deadline:
+            time.sleep(0.001)
         token = session.liveliness().declare_token(f"{k['alive']}/{role_name}")
         say(f"{impl} ready on run {run_id!r}, period {cfg['period']} s")
         rejected = 0
+        last_tick, last_reply = None, b""
         while True:
             payload = inputs.recv().payload.to_bytes()
             if not payload:
                 break  # the bridge ended the run
             try:
+                if protocol.kind_of(payload) == protocol.REPLAY:
+                    rows = protocol.decode_replay(payload, run_id=run_field, width=2 + n_in)
+                    controller.reset()
+                    for row in rows:
+                        controller.step(float(row[1]), role.unpack_inputs(row[2:].tolist()))
+                    last_tick = int(rows[-1, 0]) if len(rows) else None
+                    say(f"replayed {len(rows)} ticks")
+                    continue
                 tick, t, values = protocol.decode(payload, kind=protocol.INPUTS, run_id=run_field, count=n_in)
             except protocol.Rejected as e:
                 rejected += 1
                 say(f"rejected input message: {e}")
                 continue
+            if tick == last_tick and last_reply:  # asked again: the reply was lost, do not step twice
+                publisher.put(last_reply)
+                continue
             out = role.pack_outputs(controller.step(t, role.unpack_inputs(values)))
-            publisher.put(protocol.encode(protocol.COMMAND, run_field, tick, t, out))
+            last_tick, last_reply = tick, protocol.encode(protocol.COMMAND, run_field, tick, t, out)
+            publisher.put(last_reply)
         token.undeclare()
         info_q.undeclare()
         say(f"done ({rejected} input messages rejected)")

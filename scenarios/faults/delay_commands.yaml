@@ -1,0 +1,15 @@
+# Every motor command held 2 ms on the way for 0.5 s of simulated time. Lockstep waits for it:
+# the run takes longer, the numbers do not change. Under --realtime the same delay makes
+# deadline misses (the command of a 1 ms controller arrives after its next tick).
+name: delay_commands
+description: motor commands delayed 2 ms each for 0.5 s at 1 s
+duration: 6.0
+controllers:
+  motor: {impl: pid}
+setpoints: {omega_in: 1.17, omega_out: 0.975}
+log: [v, x, phi_l, u_motor_l, u_motor_r, brake]
+log_interval: 0.005
+faults:
+  policy: wait
+  inject:
+    - {action: delay, role: motor, at: 1.0, duration: 0.5, delay: 0.002}
