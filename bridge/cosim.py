@@ -302,7 +302,7 @@ class Bridge:
             t = k * step
             plant.read()
             c = self._setpoints_until(k, c)
-            for rep in link.poll():
+            for rep in link.poll(k):
                 if applied[rep.role] < rep.tick <= k:
                     values[self.i_out[rep.role]] = rep.values
                     applied[rep.role] = rep.tick

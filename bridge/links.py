@@ -93,7 +93,7 @@ class InprocLink:
                 raise ControllerFault(role, "rejected", str(e), 0.0) from None
             bus[i_out[role]] = out
 
-    def poll(self) -> list[Reply]:
+    def poll(self, tick: int = 0) -> list[Reply]:
         out = list(self.replies.values())
         self.replies.clear()
         return out
@@ -139,6 +139,7 @@ class ZenohLink:
         # injected faults on the commands: role -> list of [action, first tick, remaining, delay]
         self.injections: dict[str, list[list]] = {r: [] for r in controllers}
         self.injected: Counter[str] = Counter()
+        self._held: list[tuple[float, str, bytes]] = []  # delayed replies (real time)
 
         self.publishers = {r: session.declare_publisher(f"{self.k['in']}/{r}", express=True) for r in controllers}
         self.replies = session.declare_subscriber(f"{self.k['cmd']}/*", zenoh.handlers.FifoChannel(4096))
@@ -351,9 +352,11 @@ class ZenohLink:
             time.sleep(0.001)
         return False
 
-    def poll(self) -> list[Reply]:
-        """Real time: every valid reply that has arrived, without waiting."""
-        out = []
+    def poll(self, tick: int = 0) -> list[Reply]:
+        """Real time: every valid reply that has arrived, without waiting. An injected delay
+        holds a reply back until its time has come (the bridge does not stop for it)."""
+        now = time.monotonic()
+        arrived = []
         while (sample := self.replies.try_recv()) is not None:
             role = str(sample.key_expr).rsplit("/", 1)[-1]
             if role == WAKE:
@@ -361,11 +364,32 @@ class ZenohLink:
             if role not in self.specs:
                 self._reject(role, -1, protocol.Rejected("tick", f"reply from unknown role {role!r}"))
                 continue
+            delay = self._delay(role, tick)
+            payload = sample.payload.to_bytes()
+            if delay:
+                self._held.append((now + delay, role, payload))
+                continue
+            payload = self._injected(role, tick, payload)
+            if payload is not None:
+                arrived.append((role, payload))
+        if self._held:
+            due = [h for h in self._held if h[0] <= now]
+            self._held = [h for h in self._held if h[0] > now]
+            arrived = [(role, payload) for _, role, payload in due] + arrived
+        out = []
+        for role, payload in arrived:
             try:
-                out.append(self._decode(role, sample.payload.to_bytes(), None))
+                out.append(self._decode(role, payload, None))
             except protocol.Rejected as e:
                 self._reject(role, -1, e)
         return out
+
+    def _delay(self, role: str, tick: int) -> float:
+        for action, first, until, delay in self.injections[role]:
+            if action == "delay" and first <= tick < until:
+                self.injected["delay"] += 1
+                return delay
+        return 0.0
 
     def lost_roles(self) -> list[str]:
         with self._lock:

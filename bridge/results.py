@@ -1,6 +1,7 @@
 """Result files: timeseries.csv written while the run goes, summary.json, checks and plots."""
 from __future__ import annotations
 
+import io
 import json
 import os
 from pathlib import Path
@@ -22,9 +23,8 @@ class TimeseriesWriter:
         self.block = np.empty((max(1, flush_rows), len(columns)))
         self.n = 0
         self.blocks: list[np.ndarray] = []
-        self.file = open(path, "w", newline="")
-        self.file.write(",".join(self.columns) + "\n")
-        self.file.flush()
+        self.file = open(path, "wb", buffering=0)
+        self.file.write((",".join(self.columns) + "\n").encode())
 
     def add(self, row: np.ndarray) -> None:
         self.block[self.n] = row
@@ -35,8 +35,10 @@ class TimeseriesWriter:
     def flush(self) -> None:
         if self.n:
             part = self.block[: self.n].copy()
-            np.savetxt(self.file, part, fmt="%.17g", delimiter=",")
-            self.file.flush()
+            text = io.StringIO()
+            np.savetxt(text, part, fmt="%.17g", delimiter=",")
+            # one write call for the whole block: a crash leaves whole rows, not half a line
+            os.write(self.file.fileno(), text.getvalue().encode())
             self.blocks.append(part)
             self.n = 0
 

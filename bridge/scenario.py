@@ -382,7 +382,7 @@ def parse(data: Any, path: Path | str) -> Scenario:
         if action not in INJECTIONS:
             raise r.fail(f"{where}.action", f"one of {', '.join(INJECTIONS)}, got {action!r}")
         role_name = item.get("role")
-        if role_name not in controllers:
+        if not isinstance(role_name, str) or role_name not in controllers:
             raise r.fail(f"{where}.role", f"a controller of this scenario ({', '.join(controllers)}), got {role_name!r}")
         inj = Injection(action, role_name, r.number(item.get("at"), f"{where}.at", lo=0.0, hi=duration))
         if "count" in item:

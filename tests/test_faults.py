@@ -1,0 +1,107 @@
+"""Faults injected into real controller processes and their messages, over real Zenoh.
+
+Each scenario in scenarios/faults/ is run over Zenoh and compared with the same scenario run
+without the fault (in-process): docs/faults.md tabulates what these tests assert.
+"""
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FAULTS = ROOT / "scenarios" / "faults"
+FROBOT = [sys.executable, "-m", "bridge.cli"]
+
+
+def frobot(*args, timeout=300):
+    return subprocess.run(FROBOT + [str(a) for a in args], capture_output=True, text=True, cwd=ROOT, timeout=timeout)
+
+
+def faulty_and_clean(name: str, tmp_path: Path) -> tuple[int, dict, bool]:
+    faulty, clean = tmp_path / "faulty", tmp_path / "clean"
+    r = frobot("run", FAULTS / f"{name}.yaml", "--out", faulty, "--quiet")
+    c = frobot("run", FAULTS / f"{name}.yaml", "--out", clean, "--quiet", "--transport", "inproc",
+               "--set", "faults.inject=[]")
+    assert c.returncode == 0, c.stderr
+    summary = json.loads((faulty / "summary.json").read_text())
+    same = (faulty / "timeseries.csv").read_bytes() == (clean / "timeseries.csv").read_bytes()
+    return r.returncode, summary, same
+
+
+def test_kill_with_policy_stop_ends_in_the_safe_state(tmp_path):
+    rc, s, _ = faulty_and_clean("kill_stop", tmp_path)
+    assert rc == 1 and s["passed"] is False and s["incomplete"] is False
+    (f,) = s["faults"]
+    assert f["kind"] == "left" and f["time"] == 2.0 and f["detected_after_s"] < 0.5
+    lines = (tmp_path / "faulty" / "timeseries.csv").read_text().splitlines()
+    last = dict(zip(lines[0].split(","), map(float, lines[-1].split(","))))
+    assert last["u_motor_l"] == last["u_motor_r"] == 0.0 and last["brake"] == 1.0
+
+
+@pytest.mark.parametrize("name,role", [("kill_restart_wait", "motor"), ("kill_restart_speed", "speed")])
+def test_kill_and_restart_with_policy_wait_gives_identical_results(tmp_path, name, role):
+    rc, s, same = faulty_and_clean(name, tmp_path)
+    assert rc == 0 and same
+    left = [f for f in s["faults"] if f["kind"] == "left"]
+    assert len(left) == 1 and left[0]["role"] == role and left[0]["recovered"]
+    assert left[0]["detected_after_s"] < 0.5 and left[0]["replayed_ticks"] > 0
+
+
+@pytest.mark.parametrize("name,injected,rejected", [
+    ("drop_commands", {"drop": 5}, {}),
+    ("corrupt_commands", {"corrupt": 10}, {"malformed": 10}),
+])
+def test_lost_and_corrupted_commands_are_recovered_identically(tmp_path, name, injected, rejected):
+    rc, s, same = faulty_and_clean(name, tmp_path)
+    assert rc == 0 and same
+    assert s["injected"] == injected and s["rejected"] == rejected
+    assert s["resends"] >= 1  # asked again for the lost ticks
+
+
+def test_delayed_commands_slow_lockstep_but_change_nothing(tmp_path):
+    rc, s, same = faulty_and_clean("delay_commands", tmp_path)
+    assert rc == 0 and same and s["injected"] == {"delay": 500}
+    assert s["timing"]["wall_time_s"] > 1.0  # 500 commands held 2 ms each
+
+
+def test_delayed_commands_make_deadline_misses_in_real_time(tmp_path):
+    r = frobot("run", FAULTS / "delay_commands.yaml", "--out", tmp_path, "--quiet", "--realtime",
+               "--set", "duration=2.0")
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert r.returncode == 0, r.stderr
+    assert s["realtime_stats"]["deadline_misses"]["motor"] >= 100
+
+
+def test_fault_injection_is_refused_in_process(tmp_path):
+    r = frobot("run", FAULTS / "kill_stop.yaml", "--out", tmp_path / "x", "--transport", "inproc")
+    assert r.returncode == 2 and "faults.inject: the zenoh transport" in r.stderr
+
+
+def test_bridge_killed_leaves_readable_results_marked_incomplete(tmp_path):
+    out = tmp_path / "crash"
+    scenario = ROOT / "scenarios" / "land" / "constant_swing.yaml"
+    proc = subprocess.Popen(FROBOT + ["run", str(scenario), "--out", str(out), "--quiet", "--transport", "inproc",
+                                      "--set", "duration=600", "--set", "checks=[]"], cwd=ROOT)
+    csv = out / "timeseries.csv"
+    while not (csv.exists() and len(csv.read_bytes().splitlines()) > 600):  # 3 s simulated
+        assert proc.poll() is None
+        time.sleep(0.05)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    lines = csv.read_text().splitlines()
+    header = lines[0].split(",")
+    rows = [list(map(float, line.split(","))) for line in lines[1:]]
+    assert all(len(r) == len(header) for r in rows)  # whole rows only
+    times = [r[0] for r in rows]
+    assert times == sorted(times) and times[0] == 0.0
+    # written at least once a simulated second: at most one second lost
+    assert len(rows) % 200 == 0  # 200 rows (1 s at 5 ms) per flush
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["incomplete"] is True and summary["passed"] is False

@@ -1,0 +1,134 @@
+"""Property-based tests (hypothesis): the message decoder and the scenario loader take anything
+and either accept it or reject it with a clear error, never crash."""
+from __future__ import annotations
+
+import copy
+import math
+import struct
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from bridge import protocol as p
+from bridge.scenario import ScenarioError, parse
+from controllers.roles import MOTOR
+
+RUN = p.run_id_field("fuzz-run")
+TRIED = {"messages": 0, "scenarios": 0}
+N_MESSAGES, N_SCENARIOS = 3000, 1500
+
+floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@settings(max_examples=N_MESSAGES // 3, deadline=None)
+@given(st.binary(max_size=400))
+def test_random_bytes_are_rejected(data):
+    TRIED["messages"] += 1
+    with pytest.raises(p.Rejected):
+        p.decode(data, kind=p.COMMAND, run_id=RUN, count=2)
+
+
+@settings(max_examples=N_MESSAGES // 3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(version=st.integers(0, 255), kind=st.integers(0, 255), run=st.sampled_from([b"fuzz-run", b"other", b""]),
+       tick=st.integers(0, 2**64 - 1), time=floats, values=st.lists(floats, max_size=300),
+       truncate=st.integers(0, 16))
+def test_structured_messages_accepted_only_when_valid(version, kind, run, tick, time, values, truncate):
+    """Wrong version, kind, run id, huge arrays, NaN and inf, truncation: each gets its category;
+    what passes the decoder then passes the range check only if every value is in range."""
+    TRIED["messages"] += 1
+    data = struct.pack(f"<2sBB32sQdH{len(values)}d", p.MAGIC, version, kind, run.ljust(32, b"\0"), tick, time,
+                       len(values), *values)
+    if truncate:
+        data = data[:-truncate]
+    try:
+        got_tick, got_time, got = p.decode(data, kind=p.COMMAND, run_id=RUN, count=2)
+    except p.Rejected as e:
+        expected = {"malformed", "version", "kind", "run_id", "count", "non_finite"}
+        assert e.category in expected
+        return
+    assert version == p.VERSION and kind == p.COMMAND and run == b"fuzz-run" and len(values) == 2
+    assert not truncate and math.isfinite(time) and got_tick == tick
+    try:
+        p.check_values(got, MOTOR.output_names, MOTOR.output_min, MOTOR.output_max)
+    except p.Rejected as e:
+        assert e.category in ("non_finite", "range")
+        assert not all(-30 <= v <= 30 for v in values)
+        return
+    assert all(-30.0 <= v <= 30.0 for v in values)
+
+
+@settings(max_examples=N_MESSAGES // 3, deadline=None)
+@given(rows=st.integers(0, 50), cols=st.integers(0, 10), junk=st.binary(max_size=64))
+def test_replay_messages_checked(rows, cols, junk):
+    TRIED["messages"] += 1
+    good = p.encode_replay(RUN, np.zeros((rows, cols)))
+    if cols == 6:
+        assert p.decode_replay(good, run_id=RUN, width=6).shape == (rows, 6)
+    else:
+        with pytest.raises(p.Rejected):
+            p.decode_replay(good, run_id=RUN, width=6)
+    with pytest.raises(p.Rejected):
+        p.decode_replay(good + junk + b"x", run_id=RUN, width=cols)
+
+
+BASE = {
+    "name": "fuzz", "duration": 2.0, "step": 0.001, "fmi_version": 3,
+    "plant": {"slope": 0.01, "track": 1},
+    "controllers": {"motor": {"impl": "pid", "period": 0.001, "params": {"kp": 400}},
+                    "speed": {"impl": "fuzzy_pid", "period": 0.02}},
+    "setpoints": {"v_target": [[0, 0.3], [1, 0.5]]},
+    "log": ["v", "x"], "log_interval": 0.01,
+    "checks": [{"name": "c", "kind": "mean", "signal": "v", "window": [0, 2], "min": 0, "max": 1}],
+    "faults": {"policy": "stop", "reply_timeout": 1.0,
+               "inject": [{"action": "drop", "role": "motor", "at": 1.0, "count": 2}]},
+    "plots": [{"title": "v", "signals": ["v"]}],
+    "sweep": {"plant.slope": [0.0, 0.01]},
+}
+
+
+def _paths(node, prefix=()):
+    """Every field of the base scenario, as a key path."""
+    if isinstance(node, dict):
+        for k, v in node.items():
+            yield prefix + (k,)
+            yield from _paths(v, prefix + (k,))
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            yield prefix + (i,)
+            yield from _paths(v, prefix + (i,))
+
+
+PATHS = list(_paths(BASE))
+anything = st.recursive(st.none() | st.booleans() | st.integers() | floats | st.text(max_size=8),
+                        lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3),
+                        max_leaves=6)
+
+
+def test_base_scenario_is_valid():
+    assert parse(copy.deepcopy(BASE), "fuzz.yaml").duration == 2.0
+
+
+@settings(max_examples=N_SCENARIOS, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(path=st.sampled_from(PATHS), value=anything, delete=st.booleans())
+def test_every_field_wrong_in_turn_gives_a_clear_error(path, value, delete):
+    TRIED["scenarios"] += 1
+    data = copy.deepcopy(BASE)
+    node = data
+    for key in path[:-1]:
+        node = node[key]
+    if delete and isinstance(node, dict):
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    try:
+        parse(data, "fuzz.yaml")
+    except ScenarioError as e:
+        assert str(e).startswith("fuzz.yaml: ") and e.field and e.expected
+
+
+def test_counts():
+    """How much was tried (docs/faults.md reports these numbers)."""
+    assert TRIED["messages"] >= N_MESSAGES - 3 and TRIED["scenarios"] >= N_SCENARIOS
+    print(f"\nfuzzed {TRIED['messages']} messages and {TRIED['scenarios']} scenario variants")
