@@ -12,7 +12,7 @@ if(NOT CMAKE_C_FLAGS)
   set(CMAKE_C_FLAGS "-Wall -Wextra -Wno-unused-parameter")
 endif()
 
-set(MODEL_SOURCES model.c ccd.c instance.c)
+set(MODEL_SOURCES model.c ccd.c water.c instance.c)
 
 foreach(version 3 2)
   add_library(frobot_fmi${version} SHARED ${MODEL_SOURCES} fmi${version}.c)

@@ -168,20 +168,34 @@ static void substep(Model *m, double dt)
 {
     Variables *p = &m->v;
     PlatformForces f = platform_forces(p);
-    const double a = platform_acceleration(&f, p->v, p->wheel_direction);
-    const double r = yaw_rate(p, &f);
+    double a = platform_acceleration(&f, p->v, p->wheel_direction);
+    double r = yaw_rate(p, &f);
+    double tau_l = f.left.tau, tau_r = f.right.tau;
+    const double wf = water_fraction(p);
+    WaterForces w = {0};
+    if (p->medium != 0) { /* water, or the shoreline: land and water forces weighted by wf */
+        w = water_forces(m);
+        a = (1.0 - wf) * a + wf * w.surge / w.mass_surge;
+        r = (1.0 - wf) * r + wf * m->r_w;
+        tau_l = (1.0 - wf) * tau_l + wf * w.tau_l;
+        tau_r = (1.0 - wf) * tau_r + wf * w.tau_r;
+    }
 
-    p->tau_l = leg_substep(p, p->u_motor_l, f.left.tau, dt, &p->i_l, &p->phi_l, &p->omega_l);
-    p->tau_r = leg_substep(p, p->u_motor_r, f.right.tau, dt, &p->i_r, &p->phi_r, &p->omega_r);
+    p->tau_l = leg_substep(p, p->u_motor_l, tau_l, dt, &p->i_l, &p->phi_l, &p->omega_l);
+    p->tau_r = leg_substep(p, p->u_motor_r, tau_r, dt, &p->i_r, &p->phi_r, &p->omega_r);
 
     const double V_old = p->v;
     double V = V_old + dt * a;
-    if (V_old != 0.0 && V * V_old < 0.0) V = 0.0; /* friction stops it, never reverses it */
+    if (wf < 0.5 && V_old != 0.0 && V * V_old < 0.0) V = 0.0; /* friction stops it, never reverses it */
     p->v = V;
     p->psi += dt * r;
+    if (p->medium != 0) {
+        water_substep(m, &w, wf, dt);
+        V *= cos(m->pitch_w);
+    }
     p->x += dt * V * cos(p->psi);
     p->y += dt * V * sin(p->psi);
-    p->distance += dt * fabs(V);
+    p->distance += dt * fabs(p->v);
 }
 
 void model_initialize(Model *m)
@@ -192,6 +206,8 @@ void model_initialize(Model *m)
     p->omega_l = p->omega_l0; p->omega_r = p->omega_r0;
     p->i_l = p->i_r = 0.0;
     p->distance = 0.0;
+    m->z_w = p->medium != 0 ? p->z0 : 0.0;
+    m->w_w = m->roll_w = m->p_w = m->pitch_w = m->q_w = m->r_w = 0.0;
     m->rng = 0x9E3779B97F4A7C15ull ^ (uint64_t)(uint32_t)p->noise_seed;
     track_build(m);
     model_update_outputs(m);
@@ -239,6 +255,14 @@ void model_update_truth(Model *m)
     PlatformForces f = platform_forces(p);
     p->a = platform_acceleration(&f, p->v, p->wheel_direction);
     p->yaw_rate = yaw_rate(p, &f);
+    const double wf = water_fraction(p);
+    p->water = wf;
+    if (p->medium != 0) {
+        const WaterForces w = water_forces(m);
+        p->a = (1.0 - wf) * p->a + wf * w.surge / w.mass_surge;
+        p->yaw_rate = (1.0 - wf) * p->yaw_rate + wf * m->r_w;
+        p->thrust = w.thrust_l + w.thrust_r;
+    }
     p->beta_l = f.left.beta;
     p->beta_r = f.right.beta;
     p->N_l = f.left.N;
@@ -248,9 +272,12 @@ void model_update_truth(Model *m)
     p->F_forward = p->wheel_direction * (f.left.F_forward + f.right.F_forward);
     /* eq. (6): what resists the propulsion, f = F_forward - m a (less gravity on a slope) */
     p->F_resist = p->F_forward - (p->G_p + 2 * p->G) * sin(ground_slope(p)) - f.mass * p->a;
-    p->roll = 0.0;
-    p->pitch = ground_slope(p); /* nose up positive: uphill pitches up */
-    p->z = 0.0;
+    p->roll = m->roll_w;
+    p->pitch = (1.0 - wf) * ground_slope(p) + m->pitch_w; /* nose up positive: uphill pitches up */
+    p->z = m->z_w;
+    p->heave_rate = m->w_w;
+    p->roll_rate = m->p_w;
+    p->pitch_rate = m->q_w;
     const double lookahead = p->wheelbase;
     p->track_error = m->n_track > 1 ? track_signed_distance(m, p->x + lookahead * cos(p->psi),
                                                             p->y + lookahead * sin(p->psi)) : 0.0;

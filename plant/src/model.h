@@ -19,7 +19,18 @@ typedef struct {
     double track_x[TRACK_MAX_POINTS], track_y[TRACK_MAX_POINTS];
     int n_chunks;         /* bounding boxes of TRACK_CHUNK segments: xmin, xmax, ymin, ymax */
     double chunk_box[TRACK_MAX_CHUNKS][4];
+    /* water states (water.c): height and heave rate, roll, pitch and their rates, yaw rate */
+    double z_w, w_w, roll_w, p_w, pitch_w, q_w, r_w;
 } Model;
+
+/* Forces and moments in water, body frame. */
+typedef struct {
+    double thrust_l, thrust_r;  /* caudal fins along the heading, N */
+    double tau_l, tau_r;        /* the water's moment on each leg, N.m */
+    double surge, heave;        /* N */
+    double roll, pitch, yaw;    /* N.m */
+    double mass_surge, mass_heave; /* with added mass, kg */
+} WaterForces;
 
 /* Forces and torques of one leg's anti-bias wheel in the current state. */
 typedef struct {
@@ -47,6 +58,11 @@ double beta_max(const Variables *p);
 void track_build(Model *m);
 void ccd_render(Model *m, double pixels[CCD_PIXELS]);
 double track_signed_distance(const Model *m, double px, double py);
+
+/* water.c */
+double water_fraction(const Variables *p);
+WaterForces water_forces(const Model *m);
+void water_substep(Model *m, const WaterForces *f, double wf, double dt);
 
 /* noise, shared by sensors */
 double model_gauss(Model *m);

@@ -1,0 +1,96 @@
+"""Under water and the shoreline (Section VI): signs of every effect, trim, the transition, and
+the water scenarios with both fin controllers."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bridge.plant import Plant
+from bridge.run import run_inproc
+from bridge.scenario import load
+from controllers.fins import design_lqr, linear_models
+
+ROOT = Path(__file__).resolve().parents[1]
+WATER = {"medium": 1, "G_p": 112.7, "displaced_mass": 13.0, "z0": -0.5, "v0": 0.4}
+OUT = ["z", "roll", "pitch", "psi", "v", "yaw_rate", "depth", "imu_roll", "imu_pitch"]
+
+
+def glide(fmu, seconds=2.0, **inputs):
+    """Coast at 0.4 m/s, legs still, with the given fin and rudder angles held."""
+    names = ["fin_l", "fin_r", "rudder"]
+    with Plant(fmu, inputs=names, outputs=OUT, parameters=WATER) as p:
+        p.set_inputs([inputs.get(n, 0.0) for n in names])
+        for _ in range(int(seconds / 1e-3)):
+            p.step()
+        return dict(zip(OUT, p.read()))
+
+
+def test_equal_fin_angles_pitch_and_lift(fmu3):
+    up, down = glide(fmu3, fin_l=0.2, fin_r=0.2), glide(fmu3, fin_l=-0.2, fin_r=-0.2)
+    assert up["pitch"] > 0.02 and up["z"] > -0.5 and abs(up["roll"]) < 1e-12
+    assert down["pitch"] < -0.02 and down["z"] < -0.5
+    assert up["depth"] == -up["z"] and up["imu_pitch"] == up["pitch"]
+
+
+def test_opposite_fin_angles_roll(fmu3):
+    right_down = glide(fmu3, fin_l=0.2, fin_r=-0.2)
+    left_down = glide(fmu3, fin_l=-0.2, fin_r=0.2)
+    assert right_down["roll"] > 0.02 and left_down["roll"] < -0.02
+    assert abs(right_down["pitch"]) < 1e-9  # equal and opposite lift: no net pitch
+
+
+def test_rudder_yaws_the_right_way(fmu3):
+    assert glide(fmu3, rudder=0.3)["yaw_rate"] > 0.02 and glide(fmu3, rudder=-0.3)["yaw_rate"] < -0.02
+
+
+def test_neutral_fins_and_no_thrust_stay_near_trim(fmu3):
+    g = glide(fmu3, seconds=10.0)
+    assert abs(g["z"] + 0.5) < 1e-6 and abs(g["roll"]) < 1e-9 and abs(g["pitch"]) < 1e-9
+    assert 0.0 < g["v"] < 0.2  # quadratic drag slows it, nothing pushes
+
+
+def test_stall_limits_the_lift(fmu3):
+    pitch = [glide(fmu3, fin_l=a, fin_r=a)["pitch"] for a in (0.2, 0.35, 0.6)]
+    assert pitch[1] > pitch[0] and pitch[2] < pitch[1]  # past the stall angle (0.35 rad) lift falls
+
+
+def test_shoreline_is_continuous(fmu3):
+    """Across the band the forward acceleration changes smoothly (no jump) at a steady gait."""
+    accel = []
+    for x in np.linspace(1.9, 2.6, 36):
+        with Plant(fmu3, inputs=[], outputs=["a", "water"],
+                   parameters={"medium": 2, "shore_x": 2.0, "shore_band": 0.5, "x0": x, "v0": 0.4,
+                               "G_p": 112.7, "displaced_mass": 13.2, "omega_l0": -1.17, "omega_r0": -1.17,
+                               "phi_l0": 0.7, "phi_r0": 0.7}) as p:
+            accel.append(p.read().copy())
+    accel = np.array(accel)
+    assert accel[0, 1] == 0.0 and accel[-1, 1] == 1.0
+    assert np.abs(np.diff(accel[:, 0])).max() < 0.25 * np.ptp(accel[:, 0]) + 1e-9
+
+
+def test_lqr_design_is_stable():
+    """Closed loop of each linear model with its LQR gains: every eigenvalue in the left half-plane."""
+    models = linear_models()
+    for (A, B), K in zip(models.values(), design_lqr()):
+        eig = np.linalg.eigvals(A - B @ K[None, :])
+        assert np.all(eig.real < 0), eig
+
+
+@pytest.mark.parametrize("name", ["straight", "descend", "s_route", "roll", "pitch"])
+@pytest.mark.parametrize("impl", ["pid", "lqr"])
+def test_water_scenarios(tmp_path, name, impl):
+    sc = load(ROOT / "scenarios" / "water" / f"{name}.yaml", [f"controllers.fins.impl={impl}"])
+    s = run_inproc(sc, tmp_path, quiet=True)
+    assert s["passed"], [(c["name"], c["value"]) for c in s["checks"] if not c["passed"]]
+
+
+def test_water_speed_against_the_paper(tmp_path):
+    s = run_inproc(load(ROOT / "scenarios" / "water" / "straight.yaml"), tmp_path, quiet=True)
+    assert s["checks"][0]["value"] == pytest.approx(0.4, abs=0.05)
+
+
+def test_shore_entry(tmp_path):
+    s = run_inproc(load(ROOT / "scenarios" / "amphibious" / "shore_entry.yaml"), tmp_path, quiet=True)
+    assert s["passed"], [(c["name"], c["value"]) for c in s["checks"] if not c["passed"]]
