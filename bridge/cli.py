@@ -113,7 +113,7 @@ def cmd_controller(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     conf = _zenoh_config(args)
     return serve(args.role, args.impl, run_id=args.run_id, zenoh_config=conf, params=params,
-                 wait=args.wait, quiet=args.quiet)
+                 wait=args.wait, quiet=args.quiet, connect=args.connect)
 
 
 def cmd_router(args: argparse.Namespace) -> int:

@@ -13,6 +13,8 @@ controllers (speed -> motor) pass with a one-tick delay.
 from __future__ import annotations
 
 import math
+import os
+import socket
 import sys
 import time
 from pathlib import Path
@@ -153,6 +155,8 @@ class Bridge:
                                    "checks": [], "metrics": {}, "timing": {}, "faults": self.faults}
         write_json(self.out / "summary.json", summary)  # replaced at the end; stays marked incomplete on a crash
         hosts = self.link.start(sc.faults.start_timeout)
+        hosts["plant"] = {"host": os.environ.get("FROBOT_HOST") or socket.gethostname(), "pid": os.getpid(),
+                          "transport": self.link.transport}
         summary["hosts"] = hosts
 
         columns = ["time"] + [c for n in sc.log for c in

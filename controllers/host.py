@@ -41,8 +41,24 @@ def fetch_config(session: zenoh.Session, run_id: str, role: str, timeout: float)
                        f"`frobot run` running with run id {run_id!r}, and reachable?)")
 
 
+def local_address(endpoints: list[str]) -> str | None:
+    """This host's address toward the first tcp/udp endpoint it connects to (no packet is sent)."""
+    for ep in endpoints or []:
+        proto, _, rest = ep.partition("/")
+        host, _, port = rest.rpartition(":")
+        if proto in ("tcp", "udp", "tls", "quic") and host and port.isdigit():
+            try:
+                with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+                    s.connect((host.strip("[]"), int(port)))
+                    return s.getsockname()[0]
+            except OSError:
+                return None
+    return None
+
+
 def serve(role_name: str, impl: str, *, run_id: str, zenoh_config: zenoh.Config,
-          params: dict[str, Any] | None = None, wait: float = 60.0, quiet: bool = False) -> int:
+          params: dict[str, Any] | None = None, wait: float = 60.0, quiet: bool = False,
+          connect: list[str] | None = None) -> int:
     role = get_role(role_name)
     cls = implementation(role_name, impl)
     k = keys(run_id)
@@ -59,7 +75,8 @@ def serve(role_name: str, impl: str, *, run_id: str, zenoh_config: zenoh.Config,
         controller = cls(cfg["period"], **merged)
         controller.reset()
         n_in = role.input_size
-        info = json.dumps({"host": socket.gethostname(), "pid": os.getpid(), "impl": impl})
+        info = json.dumps({"host": os.environ.get("FROBOT_HOST") or socket.gethostname(),
+                           "address": local_address(connect or []), "pid": os.getpid(), "impl": impl})
         info_q = session.declare_queryable(f"{k['info']}/{role_name}",
                                            lambda q: q.reply(q.key_expr, info))
         inputs = session.declare_subscriber(f"{k['in']}/{role_name}", zenoh.handlers.FifoChannel(4096))

@@ -1,0 +1,55 @@
+# One service per process: a Zenoh router, the plant (the bridge) and one service per
+# controller role, all from the one image (Dockerfile). Choose the scenario and the
+# implementations with variables; results land in ./results/<RUN_ID>.
+#
+#   SCENARIO=scenarios/land/figure8.yaml docker compose --profile land up --abort-on-container-exit
+#   MOTOR_IMPL=ff_pd SCENARIO=scenarios/land/constant_swing.yaml docker compose up --abort-on-container-exit
+#   SCENARIO=scenarios/water/straight.yaml docker compose --profile water up --abort-on-container-exit
+#
+# Profiles: the motor controller always runs; `land` adds speed and steering, `water` adds fins
+# (start the roles your scenario names; the plant waits for exactly those).
+x-frobot: &frobot
+  image: frobot:latest
+  build: .
+  environment:
+    FROBOT_HOST: ${FROBOT_HOST:-compose}
+  restart: "no"
+
+services:
+  router:
+    <<: *frobot
+    command: ["router", "--listen", "tcp/0.0.0.0:7447"]
+
+  plant:
+    <<: *frobot
+    depends_on: [router]
+    volumes: ["./results:/results"]
+    command: ["bridge", "${SCENARIO:-scenarios/land/constant_swing.yaml}", "--run-id", "${RUN_ID:-compose}",
+              "--connect", "tcp/router:7447", "--out", "/results/${RUN_ID:-compose}"]
+
+  motor:
+    <<: *frobot
+    depends_on: [router]
+    command: ["controller", "motor", "--impl", "${MOTOR_IMPL:-pid}", "--run-id", "${RUN_ID:-compose}",
+              "--connect", "tcp/router:7447"]
+
+  speed:
+    <<: *frobot
+    profiles: [land]
+    depends_on: [router]
+    command: ["controller", "speed", "--impl", "${SPEED_IMPL:-fuzzy_pid}", "--run-id", "${RUN_ID:-compose}",
+              "--connect", "tcp/router:7447"]
+
+  steering:
+    <<: *frobot
+    profiles: [land]
+    depends_on: [router]
+    command: ["controller", "steering", "--impl", "${STEERING_IMPL:-ccd_pd}", "--run-id", "${RUN_ID:-compose}",
+              "--connect", "tcp/router:7447"]
+
+  fins:
+    <<: *frobot
+    profiles: [water]
+    depends_on: [router]
+    command: ["controller", "fins", "--impl", "${FINS_IMPL:-pid}", "--run-id", "${RUN_ID:-compose}",
+              "--connect", "tcp/router:7447"]

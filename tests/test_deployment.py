@@ -1,0 +1,73 @@
+"""Deployment: the compose file, and runs spread over hosts (network namespaces) that give the
+same bytes as one machine."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+import netns
+
+ROOT = Path(__file__).resolve().parents[1]
+FROBOT = [sys.executable, "-m", "bridge.cli"]
+
+
+def test_compose_file_is_valid_and_has_every_service():
+    if shutil.which("docker-compose") is None:
+        pytest.fail("docker-compose is needed (Debian's package; .ci/run installs it)")
+    r = subprocess.run(["docker-compose", "-f", str(ROOT / "docker-compose.yml"), "--profile", "land",
+                        "--profile", "water", "config"], capture_output=True, text=True, cwd=ROOT,
+                       env={**os.environ, "SCENARIO": "scenarios/land/figure8.yaml", "MOTOR_IMPL": "ff_pd"})
+    assert r.returncode == 0, r.stderr
+    config = yaml.safe_load(r.stdout)
+    assert set(config["services"]) == {"router", "plant", "motor", "speed", "steering", "fins"}
+    assert "scenarios/land/figure8.yaml" in config["services"]["plant"]["command"]
+    assert "ff_pd" in config["services"]["motor"]["command"]  # swapping an implementation is one variable
+    for name, service in config["services"].items():
+        if name != "router":
+            assert "tcp/router:7447" in service["command"]
+
+
+def test_run_across_three_hosts_is_byte_identical_to_one_machine(tmp_path):
+    why = netns.available()
+    if why:
+        pytest.fail(f"network namespace hosts: {why}")
+    scenario = tmp_path / "swing.yaml"
+    data = yaml.safe_load((ROOT / "scenarios/land/figure8.yaml").read_text())
+    data.update(duration=3.0, checks=[])
+    scenario.write_text(yaml.safe_dump(data))
+    local = tmp_path / "local"
+    assert subprocess.run(FROBOT + ["run", str(scenario), "--out", str(local), "--quiet"], cwd=ROOT).returncode == 0
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    with netns.hosts(["router", "plant", "robot"], prefix=f"fb{os.getpid() % 10000}") as ip:
+        prefix = f"fb{os.getpid() % 10000}"
+        endpoint = f"tcp/{ip['router']}:7447"
+        procs = [subprocess.Popen(netns.cmd("router", FROBOT + ["router", "--listen", endpoint, "--quiet"], prefix),
+                                  cwd=ROOT, env=env)]
+        try:
+            out = tmp_path / "spread"
+            bridge = subprocess.Popen(netns.cmd("plant", FROBOT + [
+                "bridge", str(scenario), "--run-id", "lab", "--connect", endpoint, "--out", str(out), "--quiet"], prefix),
+                cwd=ROOT, env={**env, "FROBOT_HOST": "plant-host"}, stderr=subprocess.PIPE, text=True)
+            for role, impl in (("motor", "pid"), ("speed", "fuzzy_pid"), ("steering", "ccd_pd")):
+                procs.append(subprocess.Popen(netns.cmd("robot", FROBOT + [
+                    "controller", role, "--impl", impl, "--run-id", "lab", "--connect", endpoint, "--quiet"], prefix),
+                    cwd=ROOT, env={**env, "FROBOT_HOST": "robot-host"}))
+            assert bridge.wait(timeout=300) == 0, bridge.stderr.read()
+        finally:
+            for p in procs:
+                p.terminate()
+            for p in procs:
+                p.wait(timeout=10)
+        assert (out / "timeseries.csv").read_bytes() == (local / "timeseries.csv").read_bytes()
+        hosts = json.loads((out / "summary.json").read_text())["hosts"]
+        assert hosts["plant"]["host"] == "plant-host"
+        for role in ("motor", "speed", "steering"):
+            assert hosts[role]["host"] == "robot-host" and hosts[role]["address"] == ip["robot"]
