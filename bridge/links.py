@@ -65,7 +65,8 @@ class InprocLink:
         host = socket.gethostname()
         return {name: {"host": host, "impl": c.name, "transport": "inproc"} for name, c in self.controllers.items()}
 
-    def send(self, role: str, tick: int, t: float, values: np.ndarray) -> None:
+    def _step(self, role: str, tick: int, t: float, values: np.ndarray) -> list[float]:
+        """One controller step on its inputs; its outputs checked as a remote reply would be."""
         r = ROLES[role]
         out = r.pack_outputs(self.controllers[role].step(t, r.unpack_inputs(values.tolist())))
         try:
@@ -74,7 +75,10 @@ class InprocLink:
             self.rejected[e.category] += 1
             self.rejections.append({"role": role, "tick": tick, "reason": str(e)})
             raise ControllerFault(role, "rejected", str(e), 0.0) from None
-        self.replies[role] = Reply(role, tick, out)
+        return out
+
+    def send(self, role: str, tick: int, t: float, values: np.ndarray) -> None:
+        self.replies[role] = Reply(role, tick, self._step(role, tick, t, values))
 
     def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, list[float]]:
         return {r: self.replies.pop(r).values for r in roles}
@@ -83,14 +87,7 @@ class InprocLink:
         """The lockstep exchange of one tick in one go (the hot path of sweeps): each due
         controller steps on its inputs from the bus and its checked outputs go back into it."""
         for role in due:
-            r = ROLES[role]
-            out = r.pack_outputs(self.controllers[role].step(t, r.unpack_inputs(bus[i_in[role]].tolist())))
-            try:
-                protocol.check_values(out, r.output_names, r.output_min, r.output_max)
-            except protocol.Rejected as e:
-                self.rejected[e.category] += 1
-                self.rejections.append({"role": role, "tick": tick, "reason": str(e)})
-                raise ControllerFault(role, "rejected", str(e), 0.0) from None
+            out = self._step(role, tick, t, bus[i_in[role]])
             bus[i_out[role]] = out
 
     def poll(self, tick: int = 0) -> list[Reply]:

@@ -242,17 +242,11 @@ def plot(path: Path, plot_spec: Plot, t: np.ndarray, columns: dict[str, np.ndarr
         ax.set_aspect("equal")
         ax.set_xlabel(f"{plot_spec.signals[0]} (m)")
         ax.set_ylabel(f"{plot_spec.signals[1]} (m)")
-        ax.set_title(f"{scenario}: {plot_spec.title}")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
-        fig.tight_layout()
-        fig.savefig(path)
-        plt.close(fig)
-        return
-    fig, ax = plt.subplots(figsize=(8, 3.5), dpi=110)
-    for s in plot_spec.signals:
-        ax.plot(t, columns[s], label=s, linewidth=1.0)
-    ax.set_xlabel("time (s)")
+    else:
+        fig, ax = plt.subplots(figsize=(8, 3.5), dpi=110)
+        for s in plot_spec.signals:
+            ax.plot(t, columns[s], label=s, linewidth=1.0)
+        ax.set_xlabel("time (s)")
     ax.set_title(f"{scenario}: {plot_spec.title}")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)

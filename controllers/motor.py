@@ -56,9 +56,8 @@ class Gait:
         return self.ref, rate
 
 
-@register("motor", "pid")
-class PidMotor(Controller):
-    params: dict[str, Any] = {**GAIT_PARAMS, "kp": 400.0, "ki": 4000.0, "kd": 4.0, "u_max": 30.0}
+class _GaitMotor(Controller):
+    """A motor controller: the gait's reference for both legs, a law per leg."""
 
     def __init__(self, period: float, **params: Any):
         super().__init__(period, **params)
@@ -67,8 +66,17 @@ class PidMotor(Controller):
     def reset(self) -> None:
         p = self.p
         self.gait = Gait(p["phi_min"], p["phi_max"], p["pause"], p["hold_angle"])
+        self.last: list[float | None] = [None, None]
+
+
+@register("motor", "pid")
+class PidMotor(_GaitMotor):
+    params: dict[str, Any] = {**GAIT_PARAMS, "kp": 400.0, "ki": 4000.0, "kd": 4.0, "u_max": 30.0}
+
+    def reset(self) -> None:
+        super().reset()
+        p = self.p
         self.integral = [0.0, 0.0]
-        self.last = [None, None]
         # the gains as plain attributes: this runs at 1 kHz
         self.kp, self.ki, self.kd, self.u_max = p["kp"], p["ki"], p["kd"], p["u_max"]
 
@@ -91,21 +99,15 @@ class PidMotor(Controller):
 
 
 @register("motor", "ff_pd")
-class FeedforwardPdMotor(Controller):
+class FeedforwardPdMotor(_GaitMotor):
     """u = k_emf * rate_ref + J_R * accel_ref + kp * e + kd * de/dt. k_emf = k_e * gear (V.s/rad)
     covers the back-EMF; J_R = J R / (eta gear k_t) (V.s2/rad) the inertia of a reversal."""
 
     params: dict[str, Any] = {**GAIT_PARAMS, "kp": 300.0, "kd": 3.0, "k_emf": 0.0388 * 150 / 0.8,
                               "J_R": 0.047, "u_max": 30.0}
 
-    def __init__(self, period: float, **params: Any):
-        super().__init__(period, **params)
-        self.reset()
-
     def reset(self) -> None:
-        p = self.p
-        self.gait = Gait(p["phi_min"], p["phi_max"], p["pause"], p["hold_angle"])
-        self.last = [None, None]
+        super().reset()
         self.last_rate = 0.0
 
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:

@@ -111,20 +111,27 @@ def test_non_finite_input_is_rejected(fmu3):
         assert np.isfinite(p.read()).all()
 
 
-def test_fmu_state_roundtrip_continues_identically(fmu3):
-    with Plant(fmu3, inputs=["u_motor_l", "u_motor_r"], outputs=["x", "v", "phi_l"],
+@pytest.mark.parametrize("which", ["fmu3", "fmu2"])
+def test_fmu_state_roundtrip_continues_identically(request, which):
+    """Get, set and serialize the FMU state: stepping on from a restored state gives the same bits."""
+    fmu = request.getfixturevalue(which)
+    with Plant(fmu, inputs=["u_motor_l", "u_motor_r"], outputs=["x", "v", "phi_l"],
                parameters={"v0": 0.3}) as p:
         p.set_inputs([2.0, 2.0])
         for _ in range(100):
             p.step()
-        state = p.slave.getFMUState()
+        state = p.slave.getFMUState() if which == "fmu3" else p.slave.getFMUstate()
+        if which == "fmu3":
+            state = p.slave.deserializeFMUState(p.slave.serializeFMUState(state))
+        else:
+            state = p.slave.deSerializeFMUstate(p.slave.serializeFMUstate(state))
         tick = p.tick
         for _ in range(200):
             p.step()
         first = p.read().copy()
-        p.slave.setFMUState(state)
+        (p.slave.setFMUState if which == "fmu3" else p.slave.setFMUstate)(state)
         p.tick = tick
         for _ in range(200):
             p.step()
         assert np.array_equal(first, p.read())
-        p.slave.freeFMUState(state)
+        (p.slave.freeFMUState if which == "fmu3" else p.slave.freeFMUstate)(state)

@@ -96,51 +96,17 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 { return n == 0 ? fmi2OK : unsupported(c, "fmi2SetString (no such variables)"); }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
-{
-    void *copy = instance_get_state(INST(c));
-    if (!copy) return fmi2Error;
-    if (*state) { /* reuse the caller's earlier state buffer */
-        memcpy(*state, copy, instance_state_size());
-        free(copy);
-    } else {
-        *state = copy;
-    }
-    return fmi2OK;
-}
+{ return status(instance_get_state(INST(c), state)); }
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
-{
-    if (!state) return fmi2Error;
-    instance_set_state(INST(c), state);
-    return fmi2OK;
-}
+{ return status(instance_set_state(INST(c), state)); }
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
-{
-    free(*state);
-    *state = NULL;
-    return fmi2OK;
-}
+{ instance_free_state(state); return fmi2OK; }
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
-{
-    *size = instance_state_size();
-    return fmi2OK;
-}
+{ *size = instance_state_size(); return fmi2OK; }
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
-{
-    if (size < instance_state_size()) return fmi2Error;
-    memcpy(bytes, state, instance_state_size());
-    return fmi2OK;
-}
+{ return status(instance_serialize_state(INST(c), state, (unsigned char *)bytes, size)); }
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
-{
-    if (size != instance_state_size()) {
-        instance_logf(INST(c), 1, "serialized state has %zu bytes, expected %zu", size, instance_state_size());
-        return fmi2Error;
-    }
-    if (!*state) *state = malloc(size);
-    if (!*state) return fmi2Error;
-    memcpy(*state, bytes, size);
-    return fmi2OK;
-}
+{ return status(instance_deserialize_state(INST(c), (const unsigned char *)bytes, size, state)); }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
                                         const fmi2ValueReference z[], size_t nz, const fmi2Real dv[], fmi2Real dz[])

@@ -143,51 +143,17 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference depend
 { return unsupported(c, "variable dependencies"); }
 
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state)
-{
-    void *copy = instance_get_state(INST(c));
-    if (!copy) return fmi3Error;
-    if (*state) { /* reuse the caller's earlier state buffer */
-        memcpy(*state, copy, instance_state_size());
-        free(copy);
-    } else {
-        *state = copy;
-    }
-    return fmi3OK;
-}
+{ return status(instance_get_state(INST(c), state)); }
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state)
-{
-    if (!state) return fmi3Error;
-    instance_set_state(INST(c), state);
-    return fmi3OK;
-}
+{ return status(instance_set_state(INST(c), state)); }
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state)
-{
-    free(*state);
-    *state = NULL;
-    return fmi3OK;
-}
+{ instance_free_state(state); return fmi3OK; }
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState state, size_t *size)
-{
-    *size = instance_state_size();
-    return fmi3OK;
-}
+{ *size = instance_state_size(); return fmi3OK; }
 fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, fmi3Byte bytes[], size_t size)
-{
-    if (size < instance_state_size()) return fmi3Error;
-    memcpy(bytes, state, instance_state_size());
-    return fmi3OK;
-}
+{ return status(instance_serialize_state(INST(c), state, (unsigned char *)bytes, size)); }
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte bytes[], size_t size, fmi3FMUState *state)
-{
-    if (size != instance_state_size()) {
-        instance_logf(INST(c), 1, "serialized state has %zu bytes, expected %zu", size, instance_state_size());
-        return fmi3Error;
-    }
-    if (!*state) *state = malloc(size);
-    if (!*state) return fmi3Error;
-    memcpy(*state, bytes, size);
-    return fmi3OK;
-}
+{ return status(instance_deserialize_state(INST(c), (const unsigned char *)bytes, size, state)); }
 
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference u[], size_t nu,
                                         const fmi3ValueReference k[], size_t nk, const fmi3Float64 seed[],

@@ -217,18 +217,49 @@ Status instance_set_##SUFFIX(Instance *inst, const unsigned vr[], size_t nvr, co
 DEFINE_ACCESS(float64, double, double, TYPE_FLOAT64)
 DEFINE_ACCESS(int32, int, int32_t, TYPE_INT32)
 
-void *instance_get_state(Instance *inst)
+Status instance_get_state(Instance *inst, void **state)
 {
     refresh(inst);
-    Model *copy = malloc(sizeof *copy);
-    if (copy) memcpy(copy, &inst->model, sizeof *copy);
-    return copy;
+    if (!*state) *state = malloc(sizeof(Model));
+    if (!*state) return STATUS_ERROR;
+    memcpy(*state, &inst->model, sizeof(Model));
+    return STATUS_OK;
 }
 
-void instance_set_state(Instance *inst, const void *state)
+Status instance_set_state(Instance *inst, const void *state)
 {
+    if (!state) return STATUS_ERROR;
     memcpy(&inst->model, state, sizeof inst->model);
     inst->dirty = 0;
+    return STATUS_OK;
+}
+
+void instance_free_state(void **state)
+{
+    free(*state);
+    *state = NULL;
 }
 
 size_t instance_state_size(void) { return sizeof(Model); }
+
+Status instance_serialize_state(Instance *inst, const void *state, unsigned char bytes[], size_t size)
+{
+    if (!state || size < sizeof(Model)) {
+        instance_logf(inst, 1, "serialize state: %zu bytes given, %zu needed", size, sizeof(Model));
+        return STATUS_ERROR;
+    }
+    memcpy(bytes, state, sizeof(Model));
+    return STATUS_OK;
+}
+
+Status instance_deserialize_state(Instance *inst, const unsigned char bytes[], size_t size, void **state)
+{
+    if (size != sizeof(Model)) {
+        instance_logf(inst, 1, "serialized state has %zu bytes, expected %zu", size, sizeof(Model));
+        return STATUS_ERROR;
+    }
+    if (!*state) *state = malloc(size);
+    if (!*state) return STATUS_ERROR;
+    memcpy(*state, bytes, size);
+    return STATUS_OK;
+}

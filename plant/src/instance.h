@@ -38,9 +38,12 @@ Status instance_set_float64(Instance *inst, const unsigned vr[], size_t nvr, con
 Status instance_get_int32(Instance *inst, const unsigned vr[], size_t nvr, int values[], size_t nvalues);
 Status instance_set_int32(Instance *inst, const unsigned vr[], size_t nvr, const int values[], size_t nvalues);
 
-/* FMU state: a copy of the whole model. */
-void *instance_get_state(Instance *inst);
-void instance_set_state(Instance *inst, const void *state);
+/* FMU state: a copy of the whole model. `*state` NULL: a new copy, else overwritten. */
+Status instance_get_state(Instance *inst, void **state);
+Status instance_set_state(Instance *inst, const void *state);
+void instance_free_state(void **state);
 size_t instance_state_size(void);
+Status instance_serialize_state(Instance *inst, const void *state, unsigned char bytes[], size_t size);
+Status instance_deserialize_state(Instance *inst, const unsigned char bytes[], size_t size, void **state);
 
 #endif
