@@ -18,8 +18,9 @@ def _err(msg: str) -> None:
 def _zenoh_config(args: argparse.Namespace, *, mode: str = "peer", default_listen: list[str] = ()):
     from bridge.net import config
 
-    return config(mode=mode, listen=args.listen or list(default_listen), connect=args.connect or [],
-                  config_file=args.zenoh_config)
+    # a configuration file keeps its own endpoints unless --listen / --connect add to them
+    listen = args.listen or ([] if args.zenoh_config else list(default_listen))
+    return config(mode=mode, listen=listen, connect=args.connect or [], config_file=args.zenoh_config)
 
 
 def _print_summary(summary: dict[str, Any], out: Path) -> None:
@@ -143,6 +144,21 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_certs(args: argparse.Namespace) -> int:
+    from bridge.certs import make_set
+
+    try:
+        written = make_set(args.out, router_listen=args.router_listen, router_connect=args.router_connect,
+                           hosts=args.host or [])
+    except RuntimeError as e:
+        _err(str(e))
+        return EXIT_FAILED
+    print(f"certificates and Zenoh configurations in {args.out}:")
+    for p in written:
+        print(f"  {p}")
+    return EXIT_OK
+
+
 def cmd_list(args: argparse.Namespace) -> int:
     from controllers.roles import ROLES
     from controllers.sdk import available
@@ -221,6 +237,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.set_defaults(func=cmd_bench)
 
+    p = sub.add_parser("certs", help="make a development certificate set (mutual TLS, access control)")
+    p.add_argument("--out", required=True, help="folder for the CA, the certificates and the .json5 files")
+    p.add_argument("--router-listen", default="tls/0.0.0.0:7448", help="the router's endpoint (default tls/0.0.0.0:7448)")
+    p.add_argument("--router-connect", default="tls/localhost:7448",
+                   help="how the others reach the router (default tls/localhost:7448)")
+    p.add_argument("--host", action="append", help="a host name or address the certificates are valid for (repeatable)")
+    p.set_defaults(func=cmd_certs)
+
     p = sub.add_parser("list", help="roles and their implementations")
     p.set_defaults(func=cmd_list)
     return parser
@@ -246,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
         from bridge.links import StartError
         from bridge.plant import PlantError
 
-        if isinstance(e, (StartError, PlantError, TimeoutError)):
+        if isinstance(e, (StartError, PlantError, TimeoutError, ConnectionError)):
             _err(str(e))
             return EXIT_FAILED
         raise

@@ -36,6 +36,15 @@ def config(*, mode: str = "peer", listen: Sequence[str] = (), connect: Sequence[
     return conf
 
 
+def open_session(conf: zenoh.Config) -> zenoh.Session:
+    """zenoh.open, with a plain error when no endpoint can be reached (a client that cannot
+    connect, a TLS handshake refused)."""
+    try:
+        return zenoh.open(conf)
+    except Exception as e:  # zenoh raises its own ZError with the orchestrator's message
+        raise ConnectionError(f"cannot open a Zenoh session: {str(e).splitlines()[0]}") from None
+
+
 def free_tcp_port(host: str = "127.0.0.1") -> int:
     with socket.socket() as s:
         s.bind((host, 0))

@@ -124,7 +124,7 @@ def run_bridge(scenario: Scenario, out: Path, *, zenoh_config: zenoh.Config, run
     if any(inj.action == "kill" for inj in scenario.faults.inject):
         raise ScenarioError(scenario.path, "faults.inject", "no kill: `frobot bridge` does not own the "
                             "controller processes (run it with `frobot run`)")
-    with zenoh.open(zenoh_config) as session:
+    with net.open_session(zenoh_config) as session:
         link = ZenohLink(session, run_id, scenario.controllers, scenario.step)
         injected_faults(scenario, link, {}, None)
         try:
@@ -137,7 +137,7 @@ def run_router(zenoh_config: zenoh.Config, quiet: bool = False) -> int:
     """`frobot router`: a Zenoh router until Ctrl-C or SIGTERM."""
     stop = {"now": False}
     signal.signal(signal.SIGTERM, lambda *a: stop.update(now=True))
-    with zenoh.open(zenoh_config):
+    with net.open_session(zenoh_config):
         if not quiet:
             print(f"frobot router running (pid {os.getpid()})", file=sys.stderr, flush=True)
         try:

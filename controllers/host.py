@@ -24,7 +24,7 @@ from typing import Any
 import zenoh
 
 from bridge import protocol
-from bridge.net import keys
+from bridge.net import keys, open_session
 from controllers.roles import role as get_role
 from controllers.sdk import implementation
 
@@ -64,7 +64,7 @@ def serve(role_name: str, impl: str, *, run_id: str, zenoh_config: zenoh.Config,
     k = keys(run_id)
     run_field = protocol.run_id_field(run_id)
     say = (lambda *a: None) if quiet else (lambda *a: print(f"[{role_name}]", *a, file=sys.stderr, flush=True))
-    with zenoh.open(zenoh_config) as session:
+    with open_session(zenoh_config) as session:
         cfg = fetch_config(session, run_id, role_name, wait)
         own = dict(params or {})
         if cfg["impl"] == impl:

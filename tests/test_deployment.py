@@ -7,6 +7,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -71,3 +72,68 @@ def test_run_across_three_hosts_is_byte_identical_to_one_machine(tmp_path):
         assert hosts["plant"]["host"] == "plant-host"
         for role in ("motor", "speed", "steering"):
             assert hosts[role]["host"] == "robot-host" and hosts[role]["address"] == ip["robot"]
+
+
+def test_secured_run_across_hosts_mutual_tls_and_access_control(tmp_path):
+    """Router, plant and robot hosts linked by mutual TLS with the router's access control: the
+    run is byte-identical to one machine; a client whose certificate is not from our CA cannot
+    join; a client with a valid certificate of another role cannot publish motor commands."""
+    why = netns.available()
+    if why:
+        pytest.fail(f"network namespace hosts: {why}")
+    scenario = tmp_path / "swing.yaml"
+    data = yaml.safe_load((ROOT / "scenarios/land/constant_swing.yaml").read_text())
+    data.update(duration=4.0, checks=[])
+    scenario.write_text(yaml.safe_dump(data))
+    local = tmp_path / "local"
+    assert subprocess.run(FROBOT + ["run", str(scenario), "--out", str(local), "--quiet", "--transport", "inproc"],
+                          cwd=ROOT).returncode == 0
+
+    prefix = f"fs{os.getpid() % 10000}"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    with netns.hosts(["router", "plant", "robot"], prefix=prefix) as ip:
+        certs = tmp_path / "certs"
+        r = subprocess.run(FROBOT + ["certs", "--out", str(certs), "--router-listen", f"tls/{ip['router']}:7448",
+                                     "--router-connect", f"tls/{ip['router']}:7448", "--host", ip["router"]],
+                           cwd=ROOT, capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        # an outsider: a certificate that our CA did not sign
+        outsider = tmp_path / "outsider"
+        from bridge.certs import make_certificates
+        make_certificates(outsider, ["motor"], [ip["router"]])
+        (outsider / "motor.json5").write_text((certs / "motor.json5").read_text().replace(str(certs), str(outsider)))
+
+        def start(host, args, **kw):
+            return subprocess.Popen(netns.cmd(host, FROBOT + args, prefix), cwd=ROOT, env=env, **kw)
+
+        procs = [start("router", ["router", "--zenoh-config", str(certs / "router.json5"), "--quiet"])]
+        try:
+            out = tmp_path / "secured"
+            bridge = start("plant", ["bridge", str(scenario), "--run-id", "sec", "--zenoh-config",
+                                     str(certs / "plant.json5"), "--out", str(out), "--quiet"],
+                           stderr=subprocess.PIPE, text=True)
+            intruder = start("robot", ["controller", "motor", "--impl", "pid", "--run-id", "sec", "--wait", "5",
+                                       "--zenoh-config", str(outsider / "motor.json5"), "--quiet"],
+                             stderr=subprocess.PIPE, text=True)
+            assert intruder.wait(timeout=60) == 1  # its TLS handshake fails: it never reaches the bridge
+            assert "cannot open a Zenoh session" in intruder.stderr.read()
+            procs.append(start("robot", ["controller", "motor", "--impl", "pid", "--run-id", "sec",
+                                         "--zenoh-config", str(certs / "motor.json5"), "--quiet"]))
+            csv = out / "timeseries.csv"
+            while not (csv.exists() and len(csv.read_text().splitlines()) > 100):
+                assert bridge.poll() is None, bridge.stderr.read()
+                time.sleep(0.05)
+            # valid certificate, wrong role: the router drops its motor commands
+            rogue = subprocess.run(netns.cmd("robot", [sys.executable, str(ROOT / "tests/clients/garbage_client.py"),
+                                                       "-", "sec", "motor", "3", str(certs / "steering.json5")], prefix),
+                                   cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
+            assert rogue.returncode == 0, rogue.stderr
+            assert bridge.wait(timeout=300) == 0, bridge.stderr.read()
+        finally:
+            for p in procs:
+                p.terminate()
+            for p in procs:
+                p.wait(timeout=10)
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["rejected_total"] == 0  # none of the 27 rogue commands got through
+        assert (out / "timeseries.csv").read_bytes() == (local / "timeseries.csv").read_bytes()

@@ -12,6 +12,7 @@ from bridge import protocol as p
 from bridge.net import config
 
 endpoint, run_id, role, repeat = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+config_file = sys.argv[5] if len(sys.argv) > 5 else None  # a Zenoh JSON5 file (TLS), else plain
 run = p.run_id_field(run_id)
 good = p.encode(p.COMMAND, run, 10**9, 0.0, [1.0, 1.0])
 kinds = {
@@ -23,7 +24,7 @@ kinds = {
     "range": [p.encode(p.COMMAND, run, 10**9, 0.0, [1e6, 1.0])],
     "tick": [p.encode(p.COMMAND, run, 0, 0.0, [1.0, 1.0]), good],  # replayed and future ticks
 }
-with zenoh.open(config(connect=[endpoint])) as s:
+with zenoh.open(config(connect=[] if config_file else [endpoint], config_file=config_file)) as s:
     pub = s.declare_publisher(f"frobot/{run_id}/cmd/{role}")
     sent = {k: 0 for k in kinds}
     for _ in range(repeat):
