@@ -137,3 +137,45 @@ def test_secured_run_across_hosts_mutual_tls_and_access_control(tmp_path):
         summary = json.loads((out / "summary.json").read_text())
         assert summary["rejected_total"] == 0  # none of the 27 rogue commands got through
         assert (out / "timeseries.csv").read_bytes() == (local / "timeseries.csv").read_bytes()
+
+
+def test_link_cut_between_hosts_is_survived_with_identical_results(tmp_path):
+    """The robot host's link goes down for 1.5 s mid-run (policy wait, reply_timeout 0.5 s): the
+    bridge notices by the deadline, keeps asking, and goes on when the link is back; TCP
+    delivers what was held, so the numbers are those of the run without the cut."""
+    why = netns.available()
+    if why:
+        pytest.fail(f"network namespace hosts: {why}")
+    scenario = tmp_path / "swing.yaml"
+    data = yaml.safe_load((ROOT / "scenarios/land/constant_swing.yaml").read_text())
+    data.update(duration=6.0, checks=[], faults={"policy": "wait", "reply_timeout": 0.5})
+    scenario.write_text(yaml.safe_dump(data))
+    local = tmp_path / "local"
+    assert subprocess.run(FROBOT + ["run", str(scenario), "--out", str(local), "--quiet", "--transport", "inproc"],
+                          cwd=ROOT).returncode == 0
+    prefix = f"fc{os.getpid() % 10000}"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    with netns.hosts(["plant", "robot"], prefix=prefix) as ip:
+        endpoint = f"tcp/{ip['plant']}:7447"
+        out = tmp_path / "cut"
+        bridge = subprocess.Popen(netns.cmd("plant", FROBOT + ["bridge", str(scenario), "--run-id", "cut", "--listen",
+                                                               endpoint, "--out", str(out), "--quiet"], prefix),
+                                  cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
+        motor = subprocess.Popen(netns.cmd("robot", FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "cut",
+                                                              "--connect", endpoint, "--quiet"], prefix), cwd=ROOT, env=env)
+        try:
+            csv = out / "timeseries.csv"
+            while not (csv.exists() and len(csv.read_text().splitlines()) > 200):
+                assert bridge.poll() is None, bridge.stderr.read()
+                time.sleep(0.05)
+            subprocess.run(["ip", "-n", f"{prefix}-robot", "link", "set", "eth0", "down"], check=True)
+            time.sleep(1.5)
+            subprocess.run(["ip", "-n", f"{prefix}-robot", "link", "set", "eth0", "up"], check=True)
+            assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
+        finally:
+            motor.terminate()
+            motor.wait(timeout=10)
+    summary = json.loads((out / "summary.json").read_text())
+    deadlines = [f for f in summary["faults"] if f["kind"] == "deadline"]
+    assert deadlines and all(f["recovered"] for f in deadlines)
+    assert (out / "timeseries.csv").read_bytes() == (local / "timeseries.csv").read_bytes()
