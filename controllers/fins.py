@@ -14,7 +14,6 @@ The plant's numbers the design uses are the water scenarios' (13 kg, 0.4 m/s); s
 """
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np

@@ -1,7 +1,6 @@
 """The controller SDK and the motor role (gains by python-control, gait on the real FMU)."""
 from __future__ import annotations
 
-import math
 import warnings
 
 import numpy as np

@@ -1,7 +1,6 @@
 """Steering: the line estimator on the FMU's own CCD frames, and the trajectory experiments."""
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
