@@ -19,6 +19,23 @@ ROOT = Path(__file__).resolve().parents[1]
 FROBOT = [sys.executable, "-m", "bridge.cli"]
 
 
+def one_machine_reference(tmp_path: Path, base: str, transport: str = "inproc", **changes) -> tuple[Path, Path]:
+    """A short variant of a shipped scenario and its single-machine results: (scenario, results).
+    Fails (never skips) where namespace hosts cannot be made: CI runs these as root."""
+    why = netns.available()
+    if why:
+        pytest.fail(f"network namespace hosts: {why}")
+    scenario = tmp_path / "short.yaml"
+    data = yaml.safe_load((ROOT / "scenarios" / base).read_text())
+    data.update(checks=[], **changes)
+    scenario.write_text(yaml.safe_dump(data))
+    local = tmp_path / "local"
+    r = subprocess.run(FROBOT + ["run", str(scenario), "--out", str(local), "--quiet", "--transport", transport],
+                       cwd=ROOT)
+    assert r.returncode == 0
+    return scenario, local
+
+
 def test_compose_file_is_valid_and_has_every_service():
     if shutil.which("docker-compose") is None:
         pytest.fail("docker-compose is needed (Debian's package; .ci/run installs it)")
@@ -36,15 +53,7 @@ def test_compose_file_is_valid_and_has_every_service():
 
 
 def test_run_across_three_hosts_is_byte_identical_to_one_machine(tmp_path):
-    why = netns.available()
-    if why:
-        pytest.fail(f"network namespace hosts: {why}")
-    scenario = tmp_path / "swing.yaml"
-    data = yaml.safe_load((ROOT / "scenarios/land/figure8.yaml").read_text())
-    data.update(duration=3.0, checks=[])
-    scenario.write_text(yaml.safe_dump(data))
-    local = tmp_path / "local"
-    assert subprocess.run(FROBOT + ["run", str(scenario), "--out", str(local), "--quiet"], cwd=ROOT).returncode == 0
+    scenario, local = one_machine_reference(tmp_path, "land/figure8.yaml", transport="zenoh", duration=3.0)
 
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     with netns.hosts(["router", "plant", "robot"], prefix=f"fb{os.getpid() % 10000}") as ip:
@@ -78,16 +87,7 @@ def test_secured_run_across_hosts_mutual_tls_and_access_control(tmp_path):
     """Router, plant and robot hosts linked by mutual TLS with the router's access control: the
     run is byte-identical to one machine; a client whose certificate is not from our CA cannot
     join; a client with a valid certificate of another role cannot publish motor commands."""
-    why = netns.available()
-    if why:
-        pytest.fail(f"network namespace hosts: {why}")
-    scenario = tmp_path / "swing.yaml"
-    data = yaml.safe_load((ROOT / "scenarios/land/constant_swing.yaml").read_text())
-    data.update(duration=4.0, checks=[])
-    scenario.write_text(yaml.safe_dump(data))
-    local = tmp_path / "local"
-    assert subprocess.run(FROBOT + ["run", str(scenario), "--out", str(local), "--quiet", "--transport", "inproc"],
-                          cwd=ROOT).returncode == 0
+    scenario, local = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=4.0)
 
     prefix = f"fs{os.getpid() % 10000}"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -143,16 +143,8 @@ def test_link_cut_between_hosts_is_survived_with_identical_results(tmp_path):
     """The robot host's link goes down for 1.5 s mid-run (policy wait, reply_timeout 0.5 s): the
     bridge notices by the deadline, keeps asking, and goes on when the link is back; TCP
     delivers what was held, so the numbers are those of the run without the cut."""
-    why = netns.available()
-    if why:
-        pytest.fail(f"network namespace hosts: {why}")
-    scenario = tmp_path / "swing.yaml"
-    data = yaml.safe_load((ROOT / "scenarios/land/constant_swing.yaml").read_text())
-    data.update(duration=6.0, checks=[], faults={"policy": "wait", "reply_timeout": 0.5})
-    scenario.write_text(yaml.safe_dump(data))
-    local = tmp_path / "local"
-    assert subprocess.run(FROBOT + ["run", str(scenario), "--out", str(local), "--quiet", "--transport", "inproc"],
-                          cwd=ROOT).returncode == 0
+    scenario, local = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=6.0,
+                                            faults={"policy": "wait", "reply_timeout": 0.5})
     prefix = f"fc{os.getpid() % 10000}"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     with netns.hosts(["plant", "robot"], prefix=prefix) as ip:
