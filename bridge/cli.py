@@ -53,8 +53,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(f"frobot run {scenario.name}: {scenario.duration:g} s, step {scenario.step:g} s, "
               f"transport {args.transport}{', real time' if args.realtime else ''}", file=sys.stderr)
-    runner = run_inproc if args.transport == "inproc" else run_local
-    summary = runner(scenario, out, realtime=args.realtime, quiet=args.quiet, run_id=args.run_id)
+    if args.netns:
+        from bridge.run import run_netns
+
+        summary = run_netns(Path(args.scenario), args.set or [], scenario, out, realtime=args.realtime,
+                            quiet=args.quiet, run_id=args.run_id)
+    else:
+        runner = run_inproc if args.transport == "inproc" else run_local
+        summary = runner(scenario, out, realtime=args.realtime, quiet=args.quiet, run_id=args.run_id)
     if not args.quiet:
         _print_summary(summary, out)
     return EXIT_OK if summary["passed"] else EXIT_FAILED
@@ -194,6 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--transport", choices=["zenoh", "inproc"], default="zenoh",
                    help="zenoh: one process per controller (default); inproc: controllers in this process")
     p.add_argument("--run-id", help="run id (default: scenario name and a random suffix)")
+    p.add_argument("--netns", action="store_true",
+                   help="each process on a host of its own (Linux network namespaces; root): link faults are real")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("sweep", help="run a scenario at many points in parallel (in-process controllers)")

@@ -1,6 +1,7 @@
 """`frobot run` and `frobot bridge`: start a run, locally or joining a Zenoh network."""
 from __future__ import annotations
 
+import json
 import os
 import secrets
 import signal
@@ -13,9 +14,9 @@ from typing import Any, Sequence
 
 import zenoh
 
-from bridge import net
+from bridge import net, netns
 from bridge.cosim import Bridge
-from bridge.links import InprocLink, ZenohLink
+from bridge.links import InprocLink, StartError, ZenohLink
 from bridge.scenario import Scenario, ScenarioError
 from plant.build import ensure_fmus
 
@@ -51,10 +52,19 @@ def spawn_controller(scenario: Scenario, role: str, run_id: str, endpoint: str, 
 
 def injected_faults(scenario: Scenario, link: ZenohLink, procs: dict[str, subprocess.Popen],
                     respawn) -> list[tuple[int, Any]]:
-    """The scenario's `faults.inject` as bridge events (kill) and link injections (the rest)."""
+    """The scenario's `faults.inject` as bridge events (kill, cut) and link injections (the rest)."""
     events = []
+    hosts = os.environ.get(NETNS_ENV)  # set by `frobot run --netns` for the bridge it starts
     for inj in scenario.faults.inject:
         tick = int(round(inj.at / scenario.step))
+        if inj.action == "cut":
+            if not hosts:
+                raise ScenarioError(scenario.path, "faults.inject", "a cut needs hosts to cut: `frobot run --netns`")
+            def cut(ns=f"{hosts}-{inj.role}", seconds=inj.duration):
+                netns.set_link(ns, False)
+                threading.Timer(seconds, netns.set_link, (ns, True)).start()
+            events.append((tick, cut))
+            continue
         if inj.action == "kill":
             def kill(role=inj.role, after=inj.restart_after):
                 procs[role].kill()
@@ -126,11 +136,47 @@ def run_bridge(scenario: Scenario, out: Path, *, zenoh_config: zenoh.Config, run
                             "controller processes (run it with `frobot run`)")
     with net.open_session(zenoh_config) as session:
         link = ZenohLink(session, run_id, scenario.controllers, scenario.step)
-        injected_faults(scenario, link, {}, None)
+        events = injected_faults(scenario, link, {}, None)
         try:
-            return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet).run()
+            return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet,
+                          events=events).run()
         finally:
             link.close()
+
+
+NETNS_ENV = "FROBOT_NETNS"
+
+
+def run_netns(scenario_path: Path, overrides: list[str], scenario: Scenario, out: Path, *,
+              realtime: bool = False, quiet: bool = False, run_id: str | None = None) -> dict[str, Any]:
+    """`frobot run --netns`: the bridge and every controller each on a host of its own (network
+    namespaces on this machine, joined by a switch), so link faults can be injected for real."""
+    why = netns.available()
+    if why:
+        raise StartError(f"--netns {why}")
+    run_id = run_id or new_run_id(scenario)
+    _fmu_for(scenario)  # build before the processes start
+    prefix = f"fr{os.getpid() % 100000}"
+    cli = [sys.executable, "-m", "bridge.cli"]
+    env = {**os.environ, NETNS_ENV: prefix}
+    with netns.hosts(["plant", *scenario.controllers], prefix=prefix) as ip:
+        endpoint = f"tcp/{ip['plant']}:7447"
+        sets = [a for o in overrides for a in ("--set", o)]
+        bridge = [*cli, "bridge", str(scenario_path), "--run-id", run_id, "--listen", endpoint, "--out", str(out),
+                  *sets, *(["--realtime"] if realtime else []), *(["--quiet"] if quiet else [])]
+        procs = [subprocess.Popen(netns.cmd(role, [*cli, "controller", role, "--impl", spec.impl, "--run-id", run_id,
+                                                   "--connect", endpoint, "--quiet"], prefix),
+                                  env={**env, "FROBOT_HOST": f"{role}-host"}, stdin=subprocess.DEVNULL)
+                 for role, spec in scenario.controllers.items()]
+        try:
+            r = subprocess.run(netns.cmd("plant", bridge, prefix), env={**env, "FROBOT_HOST": "plant-host"},
+                               stdin=subprocess.DEVNULL)
+        finally:
+            stop_processes(procs)
+    summary_path = Path(out) / "summary.json"
+    if r.returncode == 2 or not summary_path.exists():
+        raise StartError(f"the bridge on its host ended with exit code {r.returncode}")
+    return json.loads(summary_path.read_text())
 
 
 def run_router(zenoh_config: zenoh.Config, quiet: bool = False) -> int:

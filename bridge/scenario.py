@@ -57,14 +57,15 @@ class Check:
     fit: str = "eq12_sim"       # paper_fit: which of the paper's fits
 
 
-INJECTIONS = ("kill", "drop", "corrupt", "delay")
+INJECTIONS = ("kill", "drop", "corrupt", "delay", "cut")
 
 
 @dataclass
 class Injection:
     """A fault the run injects at simulated time `at` into `role`'s process or its commands:
     kill (SIGKILL; restarted `restart_after` wall seconds later if given), drop or corrupt the
-    next `count` commands, delay every command by `delay` s for `duration` simulated seconds."""
+    next `count` commands, delay every command by `delay` s for `duration` simulated seconds,
+    cut the link of the role's host for `duration` wall seconds (`frobot run --netns`)."""
     action: str
     role: str
     at: float
@@ -398,6 +399,8 @@ def parse(data: Any, path: Path | str) -> Scenario:
             inj.restart_after = r.number(item["restart_after"], f"{where}.restart_after", lo=0.0)
         if action == "delay" and not (inj.delay and inj.duration):
             raise r.fail(where, "delay and duration for a delay injection")
+        if action == "cut" and not inj.duration:
+            raise r.fail(where, "duration (wall seconds the link stays down) for a cut")
         faults.inject.append(inj)
 
     plots = []

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-import netns
+from bridge import netns
 
 ROOT = Path(__file__).resolve().parents[1]
 FROBOT = [sys.executable, "-m", "bridge.cli"]
@@ -139,35 +139,29 @@ def test_secured_run_across_hosts_mutual_tls_and_access_control(tmp_path):
         assert (out / "timeseries.csv").read_bytes() == (local / "timeseries.csv").read_bytes()
 
 
-def test_link_cut_between_hosts_is_survived_with_identical_results(tmp_path):
-    """The robot host's link goes down for 1.5 s mid-run (policy wait, reply_timeout 0.5 s): the
-    bridge notices by the deadline, keeps asking, and goes on when the link is back; TCP
-    delivers what was held, so the numbers are those of the run without the cut."""
-    scenario, local = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=6.0,
-                                            faults={"policy": "wait", "reply_timeout": 0.5})
-    prefix = f"fc{os.getpid() % 10000}"
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    with netns.hosts(["plant", "robot"], prefix=prefix) as ip:
-        endpoint = f"tcp/{ip['plant']}:7447"
-        out = tmp_path / "cut"
-        bridge = subprocess.Popen(netns.cmd("plant", FROBOT + ["bridge", str(scenario), "--run-id", "cut", "--listen",
-                                                               endpoint, "--out", str(out), "--quiet"], prefix),
-                                  cwd=ROOT, env=env, stderr=subprocess.PIPE, text=True)
-        motor = subprocess.Popen(netns.cmd("robot", FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "cut",
-                                                              "--connect", endpoint, "--quiet"], prefix), cwd=ROOT, env=env)
-        try:
-            csv = out / "timeseries.csv"
-            while not (csv.exists() and len(csv.read_text().splitlines()) > 200):
-                assert bridge.poll() is None, bridge.stderr.read()
-                time.sleep(0.05)
-            subprocess.run(["ip", "-n", f"{prefix}-robot", "link", "set", "eth0", "down"], check=True)
-            time.sleep(1.5)
-            subprocess.run(["ip", "-n", f"{prefix}-robot", "link", "set", "eth0", "up"], check=True)
-            assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
-        finally:
-            motor.terminate()
-            motor.wait(timeout=10)
+def test_link_cut_declared_in_the_scenario_is_survived_with_identical_results(tmp_path):
+    """scenarios/faults/link_cut.yaml under `frobot run --netns`: the motor host's link goes down
+    for 1.5 s mid-run (policy wait, reply_timeout 0.5 s); the bridge notices by the deadline,
+    keeps asking, and goes on when the link is back: the numbers of the run without the cut."""
+    why = netns.available()
+    if why:
+        pytest.fail(f"network namespace hosts: {why}")
+    scenario = ROOT / "scenarios" / "faults" / "link_cut.yaml"
+    out, clean = tmp_path / "cut", tmp_path / "clean"
+    r = subprocess.run(FROBOT + ["run", str(scenario), "--netns", "--out", str(out), "--quiet"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert subprocess.run(FROBOT + ["run", str(scenario), "--transport", "inproc", "--set", "faults.inject=[]",
+                                    "--out", str(clean), "--quiet"], cwd=ROOT).returncode == 0
     summary = json.loads((out / "summary.json").read_text())
     deadlines = [f for f in summary["faults"] if f["kind"] == "deadline"]
-    assert deadlines and all(f["recovered"] for f in deadlines)
-    assert (out / "timeseries.csv").read_bytes() == (local / "timeseries.csv").read_bytes()
+    assert len(deadlines) >= 2 and all(f["recovered"] for f in deadlines)  # 1.5 s cut, 0.5 s deadline
+    assert summary["hosts"]["motor"]["host"] == "motor-host" and summary["hosts"]["plant"]["host"] == "plant-host"
+    assert (out / "timeseries.csv").read_bytes() == (clean / "timeseries.csv").read_bytes()
+    assert "fr" not in subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout  # cleaned up
+
+
+def test_cut_without_hosts_is_refused(tmp_path):
+    r = subprocess.run(FROBOT + ["run", str(ROOT / "scenarios/faults/link_cut.yaml"), "--out", str(tmp_path / "x")],
+                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "a cut needs hosts to cut: `frobot run --netns`" in r.stderr

@@ -1,6 +1,6 @@
-"""Hosts for the multi-host tests: Linux network namespaces joined by veth pairs to a bridge
-in a switch namespace of their own, addresses of our own choosing (10.77.0.0/24). Created and
-removed by the tests; nothing touches the machine's own network."""
+"""Hosts on one machine: Linux network namespaces joined by veth pairs to a bridge in a switch
+namespace of their own, addresses of our own choosing (10.77.0.0/24). Made and removed by
+`frobot run --netns` and the tests; nothing touches the machine's own network."""
 from __future__ import annotations
 
 import os
@@ -52,3 +52,8 @@ def hosts(names: list[str], prefix: str = "fb"):
 
 def cmd(host: str, argv: list[str], prefix: str = "fb") -> list[str]:
     return ["ip", "netns", "exec", f"{prefix}-{host}", *argv]
+
+
+def set_link(namespace: str, up: bool) -> None:
+    """Cut (or restore) a host's only link."""
+    _ip("-n", namespace, "link", "set", "eth0", "up" if up else "down")
