@@ -89,7 +89,9 @@ def make_set(out: Path | str, *, router_listen: str, router_connect: str, hosts:
     for name in ["plant", *roles]:
         # clients: every message goes through the router, where the access control is; peers
         # would find each other and talk directly, around it
-        conf = {"mode": "client", "connect": {"endpoints": [router_connect]},
+        # a client gives up at once when the router is not there yet: keep trying for 10 s
+        conf = {"mode": "client",
+                "connect": {"endpoints": [router_connect], "timeout_ms": 10000, "exit_on_failure": True},
                 "scouting": {"multicast": {"enabled": False}}, "transport": {"link": {"tls": _tls(out, name)}}}
         (out / f"{name}.json5").write_text(json.dumps(conf, indent=2) + "\n")
         written.append(out / f"{name}.json5")
