@@ -80,9 +80,6 @@ class InprocLink:
     def send(self, role: str, tick: int, t: float, values: np.ndarray) -> None:
         self.replies[role] = Reply(role, tick, self._step(role, tick, t, values))
 
-    def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, list[float]]:
-        return {r: self.replies.pop(r).values for r in roles}
-
     def exchange(self, due: list[str], tick: int, t: float, bus: np.ndarray, i_in: dict, i_out: dict) -> None:
         """The lockstep exchange of one tick in one go (the hot path of sweeps): each due
         controller steps on its inputs from the bus and its checked outputs go back into it."""
@@ -94,9 +91,6 @@ class InprocLink:
         out = list(self.replies.values())
         self.replies.clear()
         return out
-
-    def wait_alive(self, role: str, timeout: float) -> bool:
-        return False  # an object in this process that failed does not come back
 
     def close(self) -> None:
         pass
@@ -387,10 +381,6 @@ class ZenohLink:
                 self.injected["delay"] += 1
                 return delay
         return 0.0
-
-    def lost_roles(self) -> list[str]:
-        with self._lock:
-            return sorted(set(self.left) & set(self.specs))
 
     def close(self) -> None:
         """Tell the controllers the run is over (an empty input message), then undeclare."""

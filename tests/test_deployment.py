@@ -14,6 +14,7 @@ import pytest
 import yaml
 
 from bridge import netns
+from bridge.run import stop_processes
 
 ROOT = Path(__file__).resolve().parents[1]
 FROBOT = [sys.executable, "-m", "bridge.cli"]
@@ -72,10 +73,7 @@ def test_run_across_three_hosts_is_byte_identical_to_one_machine(tmp_path):
                     cwd=ROOT, env={**env, "FROBOT_HOST": "robot-host"}))
             assert bridge.wait(timeout=300) == 0, bridge.stderr.read()
         finally:
-            for p in procs:
-                p.terminate()
-            for p in procs:
-                p.wait(timeout=10)
+            stop_processes(procs, grace=0)
         assert (out / "timeseries.csv").read_bytes() == (local / "timeseries.csv").read_bytes()
         hosts = json.loads((out / "summary.json").read_text())["hosts"]
         assert hosts["plant"]["host"] == "plant-host"
@@ -130,10 +128,7 @@ def test_secured_run_across_hosts_mutual_tls_and_access_control(tmp_path):
             assert rogue.returncode == 0, rogue.stderr
             assert bridge.wait(timeout=300) == 0, bridge.stderr.read()
         finally:
-            for p in procs:
-                p.terminate()
-            for p in procs:
-                p.wait(timeout=10)
+            stop_processes(procs, grace=0)
         summary = json.loads((out / "summary.json").read_text())
         assert summary["rejected_total"] == 0  # none of the 27 rogue commands got through
         assert (out / "timeseries.csv").read_bytes() == (local / "timeseries.csv").read_bytes()
