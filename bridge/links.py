@@ -107,11 +107,10 @@ class ZenohLink:
     transport = "zenoh"
 
     def __init__(self, session: zenoh.Session, run_id: str, controllers: dict[str, ControllerSpec],
-                 scenario_step: float, *, log=print):
+                 scenario_step: float):
         self.session, self.run_id, self.specs = session, run_id, controllers
         self.k = keys(run_id)
         self.run_field = protocol.run_id_field(run_id)
-        self.log = log
         self.rejected: Counter[str] = Counter()
         self.rejections: list[dict[str, Any]] = []
         self.alive: set[str] = set()
