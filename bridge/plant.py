@@ -2,7 +2,9 @@
 
 fmpy's `getFloat64` builds ctypes arrays on every call (about 7 us a step for a few
 variables); here the arrays are built once and the FMI functions fmpy loaded are called
-directly, so one tick costs a set, a doStep and a get.
+directly, so one tick costs a set, a doStep and a get. The hot path calls them through
+prototypes without `argtypes` and passes ready ctypes objects: ctypes' per-argument conversion
+cost more than the FMU's get and set themselves.
 """
 from __future__ import annotations
 
@@ -16,6 +18,12 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
     fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
+
+
+def _unchecked(function) -> ctypes._CFuncPtr:
+    """The same C function with no argument conversion: every argument must be a ctypes object
+    of the exact C type (c_size_t, c_double, c_bool, pointers)."""
+    return ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(function, ctypes.c_void_p).value)
 
 
 class PlantError(RuntimeError):
@@ -97,14 +105,26 @@ class Plant:
         in_vrs = [self._vr(n, "input") for n in self.input_names]
         out_vrs = self._output_vrs(outputs)
         self._in_vr = (ctypes.c_uint32 * len(in_vrs))(*in_vrs)
-        self._n_in = len(in_vrs)
-        self._in_view = self._buffer(input_buffer, self._n_in, "input_buffer")
-        self._in_values = self._in_view.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self._in_view = self._buffer(input_buffer, len(in_vrs), "input_buffer")
         self._out_vr = (ctypes.c_uint32 * len(out_vrs))(*out_vrs)
-        self._n_out_vr = len(out_vrs)
-        self._n_out = len(self.output_names)
-        self.values = self._buffer(output_buffer, self._n_out, "output_buffer")  # updated by read()
-        self._out_values = self.values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self.values = self._buffer(output_buffer, len(self.output_names), "output_buffer")  # updated by read()
+        # the hot path's calls, arguments prepared once (FMI 3 passes the values' count too)
+        c_in = ctypes.c_void_p(self._component)
+        in_ptr = self._in_view.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        out_ptr = self.values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        n_in, n_out_vr, n_out = (ctypes.c_size_t(len(in_vrs)), ctypes.c_size_t(len(out_vrs)),
+                                 ctypes.c_size_t(len(self.output_names)))
+        self._h = ctypes.c_double(self.step_size)
+        if self.fmi_version == 3:
+            self._set_args = (c_in, self._in_vr, n_in, in_ptr, n_in)
+            self._get_args = (c_in, self._out_vr, n_out_vr, out_ptr, n_out)
+            self._step_tail = (ctypes.c_bool(True), *self._step_refs)
+        else:
+            self._set_args = (c_in, self._in_vr, n_in, in_ptr)
+            self._get_args = (c_in, self._out_vr, n_out_vr, out_ptr)
+            self._step_tail = (ctypes.c_int(1),)
+        self._c_component = c_in
+        self._set, self._get, self._do_step = _unchecked(self._set), _unchecked(self._get), _unchecked(self._do_step)
 
         self._initialize(parameters or {})
 
@@ -190,29 +210,18 @@ class Plant:
         """Send the inputs to the FMU: `values`, or what is in the input buffer already."""
         if values is not None:
             self._in_view[:] = values
-        n = self._n_in
-        status = (self._set(self._component, self._in_vr, n, self._in_values, n) if self.fmi_version == 3
-                  else self._set(self._component, self._in_vr, n, self._in_values))
-        if status:
+        if self._set(*self._set_args):
             raise self._fail("setting inputs")
 
     def step(self) -> None:
-        t = self.time
-        if self.fmi_version == 3:
-            status = self._do_step(self._component, t, self.step_size, True, *self._step_refs)
-        else:
-            status = self._do_step(self._component, t, self.step_size, 1)
-        if status:
+        t = self.start_time + self.tick * self.step_size
+        if self._do_step(self._c_component, ctypes.c_double(t), self._h, *self._step_tail):
             raise self._fail(f"doStep at t = {t:.6f} s")
         self.tick += 1
 
     def read(self) -> np.ndarray:
         """Outputs in `output_names` order, in a buffer reused by the next read."""
-        if self.fmi_version == 3:
-            status = self._get(self._component, self._out_vr, self._n_out_vr, self._out_values, self._n_out)
-        else:
-            status = self._get(self._component, self._out_vr, self._n_out_vr, self._out_values)
-        if status:
+        if self._get(*self._get_args):
             raise self._fail("reading outputs")
         return self.values
 

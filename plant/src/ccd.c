@@ -61,34 +61,54 @@ static void chunk_segments(const Model *m, int c, int *first, int *last)
     *last = *first + TRACK_CHUNK < m->n_track - 1 ? *first + TRACK_CHUNK : m->n_track - 1;
 }
 
+/* max and min without fmax's NaN handling, which the compiler will not inline: the hot loops
+ * below run on finite coordinates */
+static inline double max2(double a, double b) { return a > b ? a : b; }
+static inline double min2(double a, double b) { return a < b ? a : b; }
+
 /* Distance from a point to a box, 0 inside it: no segment in the box is nearer. */
 static double box_distance(const double box[4], double px, double py)
 {
-    const double dx = fmax(fmax(box[0] - px, 0.0), px - box[1]);
-    const double dy = fmax(fmax(box[2] - py, 0.0), py - box[3]);
+    const double dx = max2(max2(box[0] - px, 0.0), px - box[1]);
+    const double dy = max2(max2(box[2] - py, 0.0), py - box[3]);
     return sqrt(dx * dx + dy * dy);
 }
 
 static double cross(double ax, double ay, double bx, double by) { return ax * by - ay * bx; }
 
-double track_signed_distance(const Model *m, double px, double py)
+/* Distance from the point to segment k of the track; *side_left says which side it is on. */
+static double segment_distance(const Model *m, int k, double px, double py, int *side_left)
 {
+    const double ax = m->track_x[k], ay = m->track_y[k];
+    const double dx = m->track_x[k + 1] - ax, dy = m->track_y[k + 1] - ay;
+    const double len2 = dx * dx + dy * dy;
+    double t = len2 > 0 ? ((px - ax) * dx + (py - ay) * dy) / len2 : 0.0;
+    t = t < 0 ? 0 : (t > 1 ? 1 : t);
+    const double ex = px - (ax + t * dx), ey = py - (ay + t * dy);
+    *side_left = cross(dx, dy, px - ax, py - ay) >= 0;
+    return sqrt(ex * ex + ey * ey);
+}
+
+/* Signed distance to the nearest segment (the first of equals), left of the track positive.
+ * The segment nearest last time (track_hint) bounds the answer, so only chunks that may hold
+ * one as near are searched; that changes the work, never the result. */
+double track_signed_distance(Model *m, double px, double py)
+{
+    int side;
+    const int hint = m->track_hint < m->n_track - 1 ? m->track_hint : 0;
+    const double bound = segment_distance(m, hint, px, py, &side) * (1 + 1e-9) + 1e-12;
     double best = INFINITY, best_signed = 0.0;
     for (int c = 0; c < m->n_chunks; c++) {
-        if (box_distance(m->chunk_box[c], px, py) >= best) continue;
+        const double reach = box_distance(m->chunk_box[c], px, py);
+        if (reach >= best || reach > bound) continue;
         int first, last;
         chunk_segments(m, c, &first, &last);
         for (int k = first; k < last; k++) {
-            const double ax = m->track_x[k], ay = m->track_y[k];
-            const double dx = m->track_x[k + 1] - ax, dy = m->track_y[k + 1] - ay;
-            const double len2 = dx * dx + dy * dy;
-            double t = len2 > 0 ? ((px - ax) * dx + (py - ay) * dy) / len2 : 0.0;
-            t = t < 0 ? 0 : (t > 1 ? 1 : t);
-            const double ex = px - (ax + t * dx), ey = py - (ay + t * dy);
-            const double d = sqrt(ex * ex + ey * ey);
+            const double d = segment_distance(m, k, px, py, &side);
             if (d < best) {
                 best = d;
-                best_signed = cross(dx, dy, px - ax, py - ay) >= 0 ? d : -d;
+                best_signed = side ? d : -d;
+                m->track_hint = k;
             }
         }
     }
@@ -108,12 +128,16 @@ static void cover_by_segment(const Model *m, int k, double cx, double cy, double
     if (t < 0.0 || t >= 1.0) return;
     const double s = cross(cx - ax, cy - ay, dx, dy) / denom; /* along the row, left positive */
     /* the line's footprint on the row widens as it crosses the row at a slant */
-    const double apparent = fmin(m->v.line_width * sqrt(dx * dx + dy * dy) / fabs(denom), 4 * width);
+    const double apparent = min2(m->v.line_width * sqrt(dx * dx + dy * dy) / fabs(denom), 4 * width);
     const double lo = s - 0.5 * apparent, hi = s + 0.5 * apparent;
     if (hi < -0.5 * width || lo > 0.5 * width) return;
-    for (int j = 0; j < CCD_PIXELS; j++) {
+    /* pixel j spans [w/2 - (j+1) pw, w/2 - j pw]: only those from j_lo to j_hi can overlap
+     * [lo, hi] (one pixel of margin each side for rounding) */
+    const int j_lo = (int)max2(0.0, floor((0.5 * width - hi) / pw) - 1);
+    const int j_hi = (int)min2(CCD_PIXELS - 1, ceil((0.5 * width - lo) / pw) + 1);
+    for (int j = j_lo; j <= j_hi; j++) {
         const double centre = 0.5 * width - (j + 0.5) * pw;
-        const double overlap = fmin(hi, centre + 0.5 * pw) - fmax(lo, centre - 0.5 * pw);
+        const double overlap = min2(hi, centre + 0.5 * pw) - max2(lo, centre - 0.5 * pw);
         if (overlap > 0) cover[j] += overlap / pw;
     }
 }
@@ -134,7 +158,15 @@ void ccd_render(Model *m, double pixels[CCD_PIXELS])
         if (box_distance(m->chunk_box[c], cx, cy) > 2.5 * width) continue;
         int first, last;
         chunk_segments(m, c, &first, &last);
-        for (int k = first; k < last; k++) cover_by_segment(m, k, cx, cy, lx, ly, width, cover);
+        /* a segment whose ends lie on one side of the row's line (beyond rounding) cannot
+         * cross it: skip it without the exact test */
+        double side_a = (m->track_x[first] - cx) * ly - (m->track_y[first] - cy) * lx;
+        for (int k = first; k < last; k++) {
+            const double side_b = (m->track_x[k + 1] - cx) * ly - (m->track_y[k + 1] - cy) * lx;
+            const int apart = (side_a > 1e-9 && side_b > 1e-9) || (side_a < -1e-9 && side_b < -1e-9);
+            side_a = side_b;
+            if (!apart) cover_by_segment(m, k, cx, cy, lx, ly, width, cover);
+        }
     }
     const int levels = p->ccd_levels;
     for (int j = 0; j < CCD_PIXELS; j++) {

@@ -141,14 +141,15 @@ static double stop_torque(const Variables *p, double phi, double phi_dot)
 
 /* Motor and leg over one substep dt: the current is integrated exactly for the frozen back-EMF
  * (the electrical time constant L/R = 0.28 ms is far below any step), the leg by semi-implicit
- * Euler. Returns the motor torque at the leg. */
-static double leg_substep(const Variables *p, double u, double tau_ground, double dt,
+ * Euler. decay = exp(-dt R / L), the same for every substep of a step. Returns the motor torque
+ * at the leg. */
+static double leg_substep(const Variables *p, double u, double tau_ground, double dt, double decay,
                           double *i, double *phi, double *phi_dot)
 {
     const double n = p->gear_ratio;
     const double u_clamped = clamp(u, -p->U_max, p->U_max);
     const double i_ss = (u_clamped - p->k_e * n * *phi_dot) / p->R_motor;
-    *i = i_ss + (*i - i_ss) * exp(-dt * p->R_motor / p->L_motor);
+    *i = i_ss + (*i - i_ss) * decay;
     const double tau_motor = p->gear_efficiency * n * p->k_t * *i;
     const double J = p->J_leg + n * n * p->J_rotor;
     const double phi_ddot = (tau_motor - p->b_leg * *phi_dot + tau_ground + stop_torque(p, *phi, *phi_dot)) / J;
@@ -164,7 +165,7 @@ static double yaw_rate(const Variables *p, const PlatformForces *f)
          + p->yaw_diff_gain * p->wheel_direction * (f->right.F_forward - f->left.F_forward);
 }
 
-static void substep(Model *m, double dt)
+static void substep(Model *m, double dt, double decay)
 {
     Variables *p = &m->v;
     PlatformForces f = platform_forces(p);
@@ -181,8 +182,8 @@ static void substep(Model *m, double dt)
         tau_r = (1.0 - wf) * tau_r + wf * w.tau_r;
     }
 
-    p->tau_l = leg_substep(p, p->u_motor_l, tau_l, dt, &p->i_l, &p->phi_l, &p->omega_l);
-    p->tau_r = leg_substep(p, p->u_motor_r, tau_r, dt, &p->i_r, &p->phi_r, &p->omega_r);
+    p->tau_l = leg_substep(p, p->u_motor_l, tau_l, dt, decay, &p->i_l, &p->phi_l, &p->omega_l);
+    p->tau_r = leg_substep(p, p->u_motor_r, tau_r, dt, decay, &p->i_r, &p->phi_r, &p->omega_r);
 
     const double V_old = p->v;
     double V = V_old + dt * a;
@@ -217,7 +218,8 @@ void model_do_step(Model *m, double step_size)
 {
     const int n = (int)ceil(step_size / m->v.max_substep - 1e-9);
     const double dt = step_size / (n > 0 ? n : 1);
-    for (int k = 0; k < n; k++) substep(m, dt);
+    const double decay = exp(-dt * m->v.R_motor / m->v.L_motor);
+    for (int k = 0; k < n; k++) substep(m, dt, decay);
     m->v.time += step_size;
     model_update_outputs(m);
 }

@@ -19,6 +19,7 @@ typedef struct {
     double track_x[TRACK_MAX_POINTS], track_y[TRACK_MAX_POINTS];
     int n_chunks;         /* bounding boxes of TRACK_CHUNK segments: xmin, xmax, ymin, ymax */
     double chunk_box[TRACK_MAX_CHUNKS][4];
+    int track_hint;       /* segment nearest at the last distance query: a search bound only */
     /* water states (water.c): height and heave rate, roll, pitch and their rates, yaw rate */
     double z_w, w_w, roll_w, p_w, pitch_w, q_w, r_w;
 } Model;
@@ -57,7 +58,7 @@ double beta_max(const Variables *p);
 /* ccd.c */
 void track_build(Model *m);
 void ccd_render(Model *m, double pixels[CCD_PIXELS]);
-double track_signed_distance(const Model *m, double px, double py);
+double track_signed_distance(Model *m, double px, double py);
 
 /* water.c */
 double water_fraction(const Variables *p);
