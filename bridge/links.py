@@ -58,6 +58,7 @@ class InprocLink:
         self.replies: dict[str, Reply] = {}
         self.rejected: Counter[str] = Counter()
         self.rejections: list[dict[str, Any]] = []
+        self._wiring: dict[str, tuple] = {}
 
     def start(self, timeout: float) -> dict[str, dict[str, Any]]:
         for c in self.controllers.values():
@@ -69,12 +70,7 @@ class InprocLink:
         """One controller step on its inputs; its outputs checked as a remote reply would be."""
         r = ROLES[role]
         out = r.pack_outputs(self.controllers[role].step(t, r.unpack_inputs(values.tolist())))
-        try:
-            protocol.check_values(out, r.output_names, r.output_min, r.output_max)
-        except protocol.Rejected as e:
-            self.rejected[e.category] += 1
-            self.rejections.append({"role": role, "tick": tick, "reason": str(e)})
-            raise ControllerFault(role, "rejected", str(e), 0.0) from None
+        self._check(role, tick, out)
         return out
 
     def send(self, role: str, tick: int, t: float, values: np.ndarray) -> None:
@@ -82,10 +78,50 @@ class InprocLink:
 
     def exchange(self, due: list[str], tick: int, t: float, bus: np.ndarray, i_in: dict, i_out: dict) -> None:
         """The lockstep exchange of one tick in one go (the hot path of sweeps): each due
-        controller steps on its inputs from the bus and its checked outputs go back into it."""
+        controller steps on its inputs read straight from the bus, and its outputs, checked as
+        a remote reply would be, go straight back into it."""
         for role in due:
-            out = self._step(role, tick, t, bus[i_in[role]])
-            bus[i_out[role]] = out
+            wiring = self._wiring.get(role) or self._wire(role, i_in[role], i_out[role])
+            scalars, arrays, outputs, names, lo, hi = wiring
+            inputs = {name: bus.item(i) for name, i in scalars}
+            for name, where in arrays:
+                inputs[name] = bus[where].copy()  # the controller may keep it; the bus changes
+            result = self.controllers[role].step(t, inputs)
+            try:
+                values = [float(result[n]) for n in names]
+            except KeyError as e:
+                raise ValueError(f"role {role}: step() returned no value for output {e.args[0]!r}") from None
+            for v, name, a, b in zip(values, names, lo, hi):
+                if not a <= v <= b:
+                    self._check(role, tick, values)
+            for i, v in zip(outputs, values):
+                bus[i] = v
+
+    def _wire(self, role: str, i_in: np.ndarray, i_out: np.ndarray) -> tuple:
+        """Where a role's ports are on the bus: scalar inputs by index, array inputs as slices."""
+        r = ROLES[role]
+        scalars, arrays, k = [], [], 0
+        for port in r.inputs:
+            idx = [int(i) for i in i_in[k:k + port.size]]
+            k += port.size
+            if port.size == 1:
+                scalars.append((port.name, idx[0]))
+            elif idx == list(range(idx[0], idx[0] + port.size)):
+                arrays.append((port.name, slice(idx[0], idx[0] + port.size)))
+            else:
+                arrays.append((port.name, np.array(idx)))
+        wiring = (scalars, arrays, [int(i) for i in i_out], r.output_names, r.output_min, r.output_max)
+        self._wiring[role] = wiring
+        return wiring
+
+    def _check(self, role: str, tick: int, values: list[float]) -> None:
+        r = ROLES[role]
+        try:
+            protocol.check_values(values, r.output_names, r.output_min, r.output_max)
+        except protocol.Rejected as e:
+            self.rejected[e.category] += 1
+            self.rejections.append({"role": role, "tick": tick, "reason": str(e)})
+            raise ControllerFault(role, "rejected", str(e), 0.0) from None
 
     def poll(self, tick: int = 0) -> list[Reply]:
         out = list(self.replies.values())

@@ -4,8 +4,8 @@ Implementations:
 - `fuzzy_pid`: the paper's outer loop, a fuzzy self-tuning PID (Section V-C, its ref. [24]).
   Speed error e and its rate ec, scaled to the universe [-3, 3], each with 7 triangular terms
   NB NM NS ZO PS PM PB; three 7x7 rule tables give dKp, dKi, dKd (Mamdani: min for AND, max
-  aggregation, centroid over a 601-point output universe). Only 2 x 2 rules fire for any input,
-  so one call costs a few tens of microseconds.
+  aggregation, centroid). Only 2 x 2 rules fire for any input, and the aggregated set is
+  piecewise linear, so its centroid is integrated exactly, in closed form (no sampled universe).
 - `pid`: the same loop with fixed gains, for the paper's comparison.
 
 Both: the encoder speed swings within each stroke, so it is averaged over the last swing period
@@ -53,9 +53,7 @@ RULES_KD = np.array([
     [PB, PM, PM, PM, PS, PS, PB]])
 RULES = np.stack([RULES_KP, RULES_KI, RULES_KD])  # (3, 7, 7)
 
-UNIVERSE = np.linspace(-3.0, 3.0, 601)
-# output terms: triangles of half-width 1 centred on -3..3, cut by the universe at the ends
-OUTPUT_MF = np.maximum(0.0, 1.0 - np.abs(UNIVERSE[None, :] - np.arange(-3, 4)[:, None]))  # (7, 121)
+RULE_TABLES = RULES.tolist()  # nested lists: indexing them is cheaper than numpy's
 
 
 def _fuzzify(x: float) -> tuple[tuple[int, int], tuple[float, float]]:
@@ -66,16 +64,45 @@ def _fuzzify(x: float) -> tuple[tuple[int, int], tuple[float, float]]:
     return (i, i + 1), (1.0 - w, w)
 
 
-def fuzzy_gains(e_n: float, ec_n: float) -> np.ndarray:
+def centroid(strength: list[float]) -> float:
+    """Centroid of the set max_t min(strength[t], triangle_t) on [-3, 3], exactly; triangle_t has
+    its peak at t - 3 and half-width 1. On the unit interval between peaks j - 3 and j - 2 only
+    two triangles are non-zero, the falling one clipped at a = strength[j] and the rising one at
+    b = strength[j + 1]; in u = x - (j - 3) the set is min(a, 1 - u) left of where they cross,
+    u*, and min(b, u) right of it, each a line with one kink: integrated in closed form."""
+    area = moment = 0.0
+    for j in range(6):
+        a, b = strength[j], strength[j + 1]
+        if a == 0.0 and b == 0.0:
+            continue
+        u = a if a <= b and a <= 0.5 else (1.0 - b if b <= a and b <= 0.5 else 0.5)
+        k = 1.0 - a  # left of u*: min(a, 1 - u), kink at k
+        if u <= k:
+            area_l, moment_l = a * u, 0.5 * a * u * u
+        else:
+            area_l = a * k + (u - 0.5 * u * u) - (k - 0.5 * k * k)
+            moment_l = 0.5 * a * k * k + (0.5 * u * u - u * u * u / 3) - (0.5 * k * k - k * k * k / 3)
+        m = u if u > b else b  # right of u*: min(b, u), kink at b
+        area_r = 0.5 * (m * m - u * u) + b * (1.0 - m)
+        moment_r = (m * m * m - u * u * u) / 3 + 0.5 * b * (1.0 - m * m)
+        area += area_l + area_r
+        moment += (j - 3) * (area_l + area_r) + moment_l + moment_r
+    return moment / area if area > 0.0 else 0.0
+
+
+def fuzzy_gains(e_n: float, ec_n: float) -> tuple[float, float, float]:
     """(dKp, dKi, dKd) in [-3, 3] for normalised error and error rate (Mamdani, centroid)."""
     (e0, e1), (we0, we1) = _fuzzify(e_n)
     (c0, c1), (wc0, wc1) = _fuzzify(ec_n)
-    strength = np.array([min(we0, wc0), min(we0, wc1), min(we1, wc0), min(we1, wc1)])
-    terms = RULES[:, [e0, e0, e1, e1], [c0, c1, c0, c1]]  # (3 outputs, 4 rules)
-    clipped = np.minimum(OUTPUT_MF[terms], strength[None, :, None])  # (3, 4, 121)
-    agg = clipped.max(axis=1)  # (3, 121)
-    area = agg.sum(axis=1)
-    return (agg @ UNIVERSE) / np.where(area > 0, area, 1.0)
+    rules = ((e0, c0, min(we0, wc0)), (e0, c1, min(we0, wc1)), (e1, c0, min(we1, wc0)), (e1, c1, min(we1, wc1)))
+    gains = []
+    for table in RULE_TABLES:
+        strength = [0.0] * 7  # per output term: the strongest rule that concludes it (max)
+        for i, j, w in rules:
+            if w > strength[table[i][j]]:
+                strength[table[i][j]] = w
+        gains.append(centroid(strength))
+    return gains[0], gains[1], gains[2]
 
 
 def feedforward_omega_in(v_target: float, omega_out: float) -> float:
@@ -114,7 +141,7 @@ class _SpeedLoop(Controller):
     def reset(self) -> None:
         p = self.p
         longest = p["stroke"] / max(p["omega_min"], 1e-3) * 2 + p["pause"]
-        self.history = np.zeros(int(math.ceil(longest / self.period)) + 1)
+        self.history = [0.0] * (int(math.ceil(longest / self.period)) + 1)  # a ring of speeds
         self.n_seen = 0
         self.omega_in = p["omega_min"]
         self.v_f: float | None = None
@@ -135,12 +162,15 @@ class _SpeedLoop(Controller):
             self.v_f = v if self.v_f is None else self.v_f + alpha * (v - self.v_f)
             return self.v_f
         # mean over one swing period at the rates last commanded
-        self.history[self.n_seen % len(self.history)] = v
+        ring, size = self.history, len(self.history)
+        end = self.n_seen % size
+        ring[end] = v
         self.n_seen += 1
+        end += 1
         period = p["stroke"] / self.omega_in + p["stroke"] / p["omega_out"] + p["pause"]
-        n = min(self.n_seen, len(self.history), max(1, int(round(period / dt))))
-        idx = (self.n_seen - 1 - np.arange(n)) % len(self.history)
-        return float(self.history[idx].mean())
+        n = min(self.n_seen, size, max(1, int(round(period / dt))))
+        total = sum(ring[end - n:end]) if n <= end else sum(ring[end - n:]) + sum(ring[:end])
+        return total / n
 
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
         p, dt = self.p, self.period

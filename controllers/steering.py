@@ -25,9 +25,7 @@ from __future__ import annotations
 
 import math
 from abc import abstractmethod
-from typing import Any
-
-import numpy as np
+from typing import Any, Sequence
 
 from controllers.sdk import Controller, register
 
@@ -46,29 +44,48 @@ COMMON: dict[str, Any] = {
 }
 
 
-def line_offset(pixels: np.ndarray, previous: float | None, pixel_width: float,
+def line_offset(pixels: Sequence[float], previous: float | None, pixel_width: float,
                 min_contrast: float) -> float | None:
     """Lateral offset of the line at the look-ahead, m (left positive), or None when none is seen."""
-    hi, lo = float(pixels.max()), float(pixels.min())
+    return _find_line(_floats(pixels), previous, pixel_width, min_contrast)[0]
+
+
+def _floats(pixels: Sequence[float]) -> list[float]:
+    return pixels.tolist() if hasattr(pixels, "tolist") else [float(v) for v in pixels]
+
+
+def _find_line(px: list[float], previous: float | None, pixel_width: float,
+               min_contrast: float) -> tuple[float | None, float]:
+    """(line_offset, the brightest pixel). Plain Python: for 128 pixels numpy's per-call cost is
+    more than the work (this runs 100 times a simulated second)."""
+    hi, lo = max(px), min(px)
     if hi - lo < min_contrast:
-        return None
-    darkness = np.clip(hi - pixels, 0.0, None)
-    dark = pixels < 0.5 * (hi + lo)
-    edges = np.flatnonzero(np.diff(np.concatenate(([0], dark.astype(np.int8), [0]))))
+        return None, hi
+    mid = 0.5 * (hi + lo)
+    dark = [j for j, v in enumerate(px) if v < mid]
+    n, end = len(px), len(dark)
+    centre = 0.5 * (n - 1)
     best, best_distance = None, math.inf
-    centre = 0.5 * (len(pixels) - 1)
-    for start, stop in zip(edges[::2], edges[1::2]):
-        # widen the run by a pixel each side: its partly covered edge pixels carry position too
-        a, b = max(0, start - 1), min(len(pixels), stop + 1)
-        w = darkness[a:b]
-        j = float((np.arange(a, b) * w).sum() / w.sum())
-        offset = (centre - j) * pixel_width
-        distance = 0.0 if previous is None else abs(offset - previous)
-        if previous is None:
-            distance = abs(offset)  # first sight: the line nearest the middle
+    k = 0
+    while k < end:  # each run of consecutive dark pixels
+        start = dark[k]
+        while k + 1 < end and dark[k + 1] == dark[k] + 1:
+            k += 1
+        stop = dark[k] + 1
+        k += 1
+        # widen the run by a pixel each side: its partly covered edge pixels carry position too;
+        # the weight is the darkness below the brightest pixel
+        w_sum = wj_sum = 0.0
+        for j in range(max(0, start - 1), min(n, stop + 1)):
+            w = hi - px[j]
+            w_sum += w
+            wj_sum += j * w
+        offset = (centre - wj_sum / w_sum) * pixel_width
+        # first sight: the line nearest the middle; then the one nearest where it was
+        distance = abs(offset) if previous is None else abs(offset - previous)
         if distance < best_distance:
             best, best_distance = offset, distance
-    return best
+    return best, hi
 
 
 class _LineFollower(Controller):
@@ -89,14 +106,13 @@ class _LineFollower(Controller):
 
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
         p, dt = self.p, self.period
-        pixels = np.asarray(inputs["ccd"])
-        seen = line_offset(pixels, self.offset, p["pixel_width"], p["min_contrast"])
-        if seen is None and self.floor is not None and pixels.max() < self.floor - p["min_contrast"]:
+        seen, brightest = _find_line(_floats(inputs["ccd"]), self.offset, p["pixel_width"], p["min_contrast"])
+        if seen is None and self.floor is not None and brightest < self.floor - p["min_contrast"]:
             # dark all along: a crossing line fills the view; hold the rudder, the line is there
             self.last_offset = None
             return {"rudder": self.rudder, "line_lost": 0.0}
         if seen is not None:
-            self.floor = float(pixels.max())
+            self.floor = brightest
         if seen is None:
             self.lost_for += dt
             if self.lost_for <= p["lost_hold"] or self.offset is None:

@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.speed import (OUTPUT_MF, RULES, UNIVERSE, FuzzyPidSpeed, PidSpeed, feedforward_omega_in,
-                               fuzzy_gains)
+from controllers.speed import RULES, FuzzyPidSpeed, PidSpeed, centroid, feedforward_omega_in, fuzzy_gains
 
 TERMS = ["NB", "NM", "NS", "ZO", "PS", "PM", "PB"]
+UNIVERSE = np.linspace(-3.0, 3.0, 601)
 
 
 @pytest.fixture(scope="module")
@@ -38,10 +38,25 @@ def test_fuzzy_inference_matches_scikit_fuzzy(oracle):
         oracle.input["e"], oracle.input["ec"] = e_n, ec_n
         oracle.compute()
         ref = np.array([oracle.output["dkp"], oracle.output["dki"], oracle.output["dkd"]])
-        worst = max(worst, float(np.abs(fuzzy_gains(e_n, ec_n) - ref).max()))
-    # scikit-fuzzy integrates the piecewise-linear set between samples, we sum 601 samples:
-    # on the universe [-3, 3] the two centroids agree to 0.01
-    assert worst < 0.01
+        worst = max(worst, float(np.abs(np.array(fuzzy_gains(e_n, ec_n)) - ref).max()))
+    # scikit-fuzzy integrates the set sampled at 601 points (its kinks fall between samples),
+    # we integrate it exactly: they agree to 1e-4 (measured 2.7e-5; the old 601-point sum: 7e-3)
+    assert worst < 1e-4
+
+
+def test_centroid_is_exact():
+    """Against the trapezoid rule on 600001 points, for random strengths of random terms."""
+    x = np.linspace(-3.0, 3.0, 600001)
+    triangles = np.maximum(0.0, 1.0 - np.abs(x[None, :] - np.arange(-3, 4)[:, None]))
+    rng = np.random.default_rng(2)
+    for _ in range(40):
+        strength = np.where(rng.random(7) < 0.5, rng.random(7), 0.0)
+        strength[rng.integers(7)] = rng.random()  # at least one term fires
+        agg = np.minimum(triangles, strength[:, None]).max(axis=0)
+        reference = np.trapezoid(agg * x, x) / np.trapezoid(agg, x)
+        assert centroid(strength.tolist()) == pytest.approx(reference, abs=1e-9)
+    assert centroid([0.0] * 7) == 0.0
+    assert centroid([0, 0, 0, 0, 0, 0, 1.0]) == pytest.approx(3.0 - 1.0 / 3.0)  # the half triangle at 3
 
 
 def test_fuzzy_rules_at_the_corners():
@@ -50,7 +65,6 @@ def test_fuzzy_rules_at_the_corners():
     assert dkp < -1.5 and dki > 0.0  # row PB, column ZO: dKp NM, dKi PM
     dkp, dki, dkd = fuzzy_gains(0.0, 0.0)
     assert abs(dkp) < 1e-9 and abs(dki) < 1e-9  # ZO, ZO
-    assert OUTPUT_MF.shape == (7, len(UNIVERSE)) and OUTPUT_MF.max() == 1.0
 
 
 def test_feedforward_inverts_eq_12():
