@@ -231,27 +231,36 @@ class Bridge:
         steps, step, log_every = sc.steps, sc.step, sc.log_every
         i_in, i_out = self.i_in, self.i_out
         direct = hasattr(link, "exchange")  # in-process controllers: one call per tick
+        if direct:
+            link.wire(values, i_in, i_out)
         due_at = self._due_lists()
         cycle = len(due_at)
         row = np.empty(1 + len(self.i_log))
-        exchange_time, exchanges, c = 0.0, 0, 0
+        exchange_time, exchanges = 0.0, 0
+        read, set_inputs, do_step, clock = plant.read, plant.set_inputs, plant.step, time.perf_counter
         last_progress = [wall0]
         events, ev = self.events, 0
+        next_event = events[0][0] if events else steps + 1
+        changes, c = self.changes, 0
+        next_change = changes[0][0] if changes else steps + 1
         k = 0
         for k in range(steps + 1):
             t = k * step
-            while ev < len(events) and events[ev][0] <= k:
+            while k >= next_event:
                 events[ev][1]()
                 ev += 1
-            plant.read()  # into the bus
-            c = self._setpoints_until(k, c)
+                next_event = events[ev][0] if ev < len(events) else steps + 1
+            read()  # into the bus
+            if k >= next_change:
+                c = self._setpoints_until(k, c)
+                next_change = changes[c][0] if c < len(changes) else steps + 1
             stopped = False
             due = due_at[k % cycle] if k < steps else ()
             if due:
-                t_ex = time.perf_counter()
+                t_ex = clock()
                 if direct:
                     try:
-                        link.exchange(due, k, t, values, i_in, i_out)
+                        link.exchange(due, k, t)
                     except ControllerFault as fault:
                         self._fault(fault, k)
                         stopped = True
@@ -264,20 +273,20 @@ class Bridge:
                     else:
                         for n, v in replies.items():
                             values[i_out[n]] = v
-                exchange_time += time.perf_counter() - t_ex
+                exchange_time += clock() - t_ex
                 exchanges += 1
             if k % log_every == 0 or k == steps or stopped:
                 self._log(writer, row, t)
             if k == steps:
                 break
-            plant.set_inputs()  # from the bus
-            plant.step()
+            set_inputs()  # from the bus
+            do_step()
             if stopped:  # the safe state goes in for one step, then the run ends
                 k += 1
-                plant.read()
+                read()
                 self._log(writer, row, k * step)
                 break
-            if not self.quiet and k % 1000 == 0:
+            if k % 1000 == 0 and not self.quiet:
                 self._progress(k, wall0, last_progress)
         return k, {"exchanges": exchanges,
                    "exchange_us_mean": 1e6 * exchange_time / exchanges if exchanges else None}

@@ -58,7 +58,6 @@ class InprocLink:
         self.replies: dict[str, Reply] = {}
         self.rejected: Counter[str] = Counter()
         self.rejections: list[dict[str, Any]] = []
-        self._wiring: dict[str, tuple] = {}
 
     def start(self, timeout: float) -> dict[str, dict[str, Any]]:
         for c in self.controllers.values():
@@ -76,43 +75,47 @@ class InprocLink:
     def send(self, role: str, tick: int, t: float, values: np.ndarray) -> None:
         self.replies[role] = Reply(role, tick, self._step(role, tick, t, values))
 
-    def exchange(self, due: list[str], tick: int, t: float, bus: np.ndarray, i_in: dict, i_out: dict) -> None:
+    def wire(self, bus: np.ndarray, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None:
+        """Where each role's ports are on the bus (indices from the bridge), for `exchange`: scalar
+        inputs by index, array inputs as slices, read and written through a memoryview, whose
+        items are Python floats (numpy's item access costs twice as much)."""
+        self._bus, self._view = bus, memoryview(bus)
+        self._wiring = {}
+        for role, controller in self.controllers.items():
+            r = ROLES[role]
+            scalars, arrays, k = [], [], 0
+            for port in r.inputs:
+                idx = [int(i) for i in i_in[role][k:k + port.size]]
+                k += port.size
+                if port.size == 1:
+                    scalars.append((port.name, idx[0]))
+                elif idx == list(range(idx[0], idx[0] + port.size)):
+                    arrays.append((port.name, slice(idx[0], idx[0] + port.size)))
+                else:
+                    arrays.append((port.name, np.array(idx)))
+            self._wiring[role] = (controller.step, scalars, arrays, r.output_names,
+                                  tuple(zip(r.output_min, r.output_max)), [int(i) for i in i_out[role]])
+
+    def exchange(self, due: list[str], tick: int, t: float) -> None:
         """The lockstep exchange of one tick in one go (the hot path of sweeps): each due
         controller steps on its inputs read straight from the bus, and its outputs, checked as
         a remote reply would be, go straight back into it."""
+        bus, view = self._bus, self._view
         for role in due:
-            wiring = self._wiring.get(role) or self._wire(role, i_in[role], i_out[role])
-            scalars, arrays, outputs, names, lo, hi = wiring
-            inputs = {name: bus.item(i) for name, i in scalars}
+            step, scalars, arrays, names, bounds, outputs = self._wiring[role]
+            inputs = {name: view[i] for name, i in scalars}
             for name, where in arrays:
                 inputs[name] = bus[where].copy()  # the controller may keep it; the bus changes
-            result = self.controllers[role].step(t, inputs)
+            result = step(t, inputs)
             try:
                 values = [float(result[n]) for n in names]
             except KeyError as e:
                 raise ValueError(f"role {role}: step() returned no value for output {e.args[0]!r}") from None
-            for v, name, a, b in zip(values, names, lo, hi):
-                if not a <= v <= b:
+            for v, (lo, hi) in zip(values, bounds):
+                if not lo <= v <= hi:
                     self._check(role, tick, values)
             for i, v in zip(outputs, values):
-                bus[i] = v
-
-    def _wire(self, role: str, i_in: np.ndarray, i_out: np.ndarray) -> tuple:
-        """Where a role's ports are on the bus: scalar inputs by index, array inputs as slices."""
-        r = ROLES[role]
-        scalars, arrays, k = [], [], 0
-        for port in r.inputs:
-            idx = [int(i) for i in i_in[k:k + port.size]]
-            k += port.size
-            if port.size == 1:
-                scalars.append((port.name, idx[0]))
-            elif idx == list(range(idx[0], idx[0] + port.size)):
-                arrays.append((port.name, slice(idx[0], idx[0] + port.size)))
-            else:
-                arrays.append((port.name, np.array(idx)))
-        wiring = (scalars, arrays, [int(i) for i in i_out], r.output_names, r.output_min, r.output_max)
-        self._wiring[role] = wiring
-        return wiring
+                view[i] = v
 
     def _check(self, role: str, tick: int, values: list[float]) -> None:
         r = ROLES[role]

@@ -9,7 +9,9 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 # Only the FMI functions are exported (the FMI headers mark them visible).
 set(CMAKE_C_VISIBILITY_PRESET hidden)
 if(NOT CMAKE_C_FLAGS)
-  set(CMAKE_C_FLAGS "-Wall -Wextra -Wno-unused-parameter")
+  # -fno-math-errno: the model never reads errno, and without it sqrt and friends cannot be
+  # inlined or shared between calls (same results, ~5 % faster steps)
+  set(CMAKE_C_FLAGS "-Wall -Wextra -Wno-unused-parameter -fno-math-errno")
 endif()
 
 set(MODEL_SOURCES model.c ccd.c water.c instance.c)
