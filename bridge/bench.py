@@ -1,6 +1,7 @@
 """Benchmarks that print figures measured side by side in one run (`frobot bench`)."""
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -113,7 +114,8 @@ def _echo(endpoint: str) -> None:
 
 def zenoh_round_trip(n: int = 5000, payload_bytes: int = 86) -> dict[str, float]:
     """Round trip of one small message (a motor command's size) to another process and back,
-    microseconds: median and p99 after a warm-up."""
+    microseconds: median and p99 after a warm-up, and the CPU each process spends per round trip
+    (zenoh-python's threads included)."""
     import subprocess
     import sys
 
@@ -132,17 +134,21 @@ def zenoh_round_trip(n: int = 5000, payload_bytes: int = 86) -> dict[str, float]
             payload = bytes(payload_bytes)
             rtts = np.empty(n)
             for i in range(n + 500):
+                if i == 500:
+                    cpu0 = process_cpu_s(os.getpid()), process_cpu_s(proc.pid)
                 t0 = time.perf_counter()
                 pub.put(payload)
                 sub.recv()
                 if i >= 500:
                     rtts[i - 500] = time.perf_counter() - t0
+            cpu = process_cpu_s(os.getpid()) - cpu0[0], process_cpu_s(proc.pid) - cpu0[1]
             pub.put(b"quit")
             proc.wait(timeout=10)
         finally:
             if proc.poll() is None:
                 proc.kill()
-    return {"median_us": float(np.median(rtts) * 1e6), "p99_us": float(np.percentile(rtts, 99) * 1e6)}
+    return {"median_us": float(np.median(rtts) * 1e6), "p99_us": float(np.percentile(rtts, 99) * 1e6),
+            "cpu_us": {"pinger": cpu[0] / n * 1e6, "echo": cpu[1] / n * 1e6}}
 
 
 # --- the closed loop ---------------------------------------------------------------------------
@@ -181,6 +187,52 @@ def exchanges(duration: float = 3.0) -> dict[str, float]:
             s = run_local(_exchange_scenario(n, duration), Path(tmp) / str(n), quiet=True)
             out[str(n)] = s["timing"]["exchange_us_mean"]
     return out
+
+
+def process_cpu_s(pid: int) -> float:
+    """CPU time (user + system, all threads) a process has used so far, s (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def exchange_cpu(n_controllers: int, exchanges: int = 3000) -> dict[str, Any]:
+    """Where the time of a lockstep exchange goes: the bridge's link (send + gather) against the
+    same controller processes as `exchanges`, with the CPU each process spends per exchange
+    (its Zenoh threads included), us. More CPU than cores x wall time cannot be: on 2 cores the
+    processes then wait for each other."""
+    import zenoh
+
+    from bridge import net
+    from bridge.links import ZenohLink
+    from bridge.run import spawn_controller, stop_processes
+    from controllers.roles import ROLES
+
+    sc = _exchange_scenario(n_controllers, 1.0)
+    roles = list(sc.controllers)
+    inputs = [np.full(ROLES[r].input_size, 0.5) for r in roles]
+    endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
+    with zenoh.open(net.config(listen=[endpoint])) as session:
+        link = ZenohLink(session, "bench-cpu", sc.controllers, 1e-3)
+        procs = [spawn_controller(sc, r, "bench-cpu", endpoint, True) for r in roles]
+        try:
+            link.start(30.0)
+            for k in range(300):  # warm up
+                link.send(roles, k, k * 1e-3, inputs)
+                link.gather(roles, k, 5.0)
+            c0, b0, w0 = [process_cpu_s(p.pid) for p in procs], process_cpu_s(os.getpid()), time.perf_counter()
+            for k in range(300, 300 + exchanges):
+                link.send(roles, k, k * 1e-3, inputs)
+                link.gather(roles, k, 5.0)
+            wall = time.perf_counter() - w0
+            bridge = process_cpu_s(os.getpid()) - b0
+            ctrl = [process_cpu_s(p.pid) - c for p, c in zip(procs, c0)]
+        finally:
+            link.close()
+            stop_processes(procs)
+    per = 1e6 / exchanges
+    return {"wall_us": wall * per, "bridge_cpu_us": bridge * per,
+            "controller_cpu_us": {r: c * per for r, c in zip(roles, ctrl)},
+            "total_cpu_us": (bridge + sum(ctrl)) * per}
 
 
 def closed_loop(duration: float = 10.0, scenario: Path = SCENARIO) -> dict[str, dict]:
@@ -315,7 +367,6 @@ def sweep_throughput(duration: float = 6.0) -> dict[str, float]:
 
 def run_all(quick: bool = False) -> dict:
     """Everything, side by side in one run; prints the figures and returns them."""
-    import os
     import platform
 
     import fmpy
@@ -334,11 +385,19 @@ def run_all(quick: bool = False) -> dict:
     bare = bare_loop(fmu3, duration=dur, scenario=FIGURE8)
     api = fmpy_api_loop(fmu3, duration=dur / 2)
     cosim_us = libcosim_step(fmu2, steps=5000 if quick else 20000)
+    cores = os.cpu_count() or 1
+    cpu = {n: exchange_cpu(int(n), 1000 if quick else 3000) for n in ex}
     print("\nZenoh and the lockstep exchange (every controller due every 1 ms tick)")
-    print(f"  raw zenoh ping-pong, 2 processes, loopback    median {rtt['median_us']:7.1f} us   p99 {rtt['p99_us']:7.1f} us")
+    print(f"  raw zenoh ping-pong, 2 processes, loopback    median {rtt['median_us']:7.1f} us   p99 {rtt['p99_us']:7.1f} us"
+          f"   CPU per round trip: {rtt['cpu_us']['pinger']:.0f} + {rtt['cpu_us']['echo']:.0f} us")
     for n, us in ex.items():
+        c = cpu[n]
         print(f"  lockstep exchange, {n} controller process(es)  mean   {us:7.1f} us   "
               f"({us / rtt['median_us']:.2f}x the round trip)")
+        print(f"      CPU per exchange: bridge {c['bridge_cpu_us']:.0f} us, controllers "
+              + " + ".join(f"{v:.0f}" for v in c["controller_cpu_us"].values())
+              + f" us; {c['total_cpu_us']:.0f} us of CPU in {c['wall_us']:.0f} us on {cores} cores "
+              f"(floor {c['total_cpu_us'] / cores:.0f} us = {c['total_cpu_us'] / cores / rtt['median_us']:.2f}x the round trip)")
     print("\nReal-time factors (1 ms step)")
     print(f"  figure8, full land loop over Zenoh (motor, speed, steering)  {loop['zenoh']['rtf']:6.1f}x")
     print(f"  figure8, full land loop in-process                           {loop['inproc']['rtf']:6.1f}x")
@@ -346,7 +405,8 @@ def run_all(quick: bool = False) -> dict:
           f"{swing['inproc']['rtf']:.1f}x")
     print(f"  bare loop, prebuilt arrays, no controllers (the ceiling)     {bare:6.1f}x"
           f"   (figure8 in-process: {loop['inproc']['rtf'] / bare:.2f} of it)")
-    print(f"  bare loop through fmpy's get/set/doStep API                  {api:6.1f}x")
+    print(f"  bare loop through fmpy's get/set/doStep API                  {api:6.1f}x"
+          f"   (figure8 in-process: {loop['inproc']['rtf'] / api:.2f} of it)")
     print(f"  OSP libcosim stepping FroBot-fmi2.fmu open loop              {cosim_us:6.1f} us per step "
           f"({1e3 / cosim_us:.0f}x)")
     ctrl = controller_costs(1000 if quick else 5000)
@@ -367,11 +427,11 @@ def run_all(quick: bool = False) -> dict:
           f"   deadline misses {rt['deadline_misses']}")
     return {
         "zenoh_rtt_us": rtt["median_us"], "zenoh_rtt_p99_us": rtt["p99_us"],
-        "exchange_us": ex,
+        "exchange_us": ex, "exchange_cpu": cpu, "zenoh_rtt_cpu_us": rtt["cpu_us"],
         "exchange_over_rtt": {n: us / rtt["median_us"] for n, us in ex.items()},
         "rtf_zenoh": loop["zenoh"]["rtf"], "rtf_inproc": loop["inproc"]["rtf"], "bare_fmpy_rtf": bare,
         "inproc_over_bare": loop["inproc"]["rtf"] / bare,
-        "fmpy_api_rtf": api, "constant_swing": swing,
+        "fmpy_api_rtf": api, "inproc_over_fmpy_api": loop["inproc"]["rtf"] / api, "constant_swing": swing,
         "libcosim_us_per_step": cosim_us,
         "realtime": rt, "realtime_duration_s": rt_s,
         "plant": plant, "controllers": ctrl, "sweep": sweep,

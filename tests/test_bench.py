@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -23,3 +25,7 @@ def test_bench_quick_writes_every_key(tmp_path):
     assert set(b["realtime"]) >= {"jitter_p50_ms", "jitter_p99_ms", "drift_ms", "misses_over_5ms"}
     assert b["machine"]["cores"] >= 1 and b["rtf_inproc"] > 0 and b["zenoh_rtt_us"] > 0
     assert "lockstep exchange, 4 controller" in r.stdout
+    cpu = b["exchange_cpu"]["4"]  # the profile behind the exchange figures: every process measured
+    assert set(cpu["controller_cpu_us"]) == {"motor", "speed", "steering", "fins"}
+    assert cpu["total_cpu_us"] == pytest.approx(sum(cpu["controller_cpu_us"].values()) + cpu["bridge_cpu_us"])
+    assert cpu["total_cpu_us"] > 0
