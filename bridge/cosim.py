@@ -2,7 +2,7 @@
 
 Per tick k (time t = k * step):
   1. read the plant's outputs at t into the bus, apply the setpoints due at t;
-  2. send the controllers due at k their inputs (one put for all of them, no extra round trip);
+  2. send each controller due at k its inputs (one put each, no extra round trip);
   3. lockstep: wait for every due controller's command for tick k; real time: take whatever
      has arrived (latest wins, zero-order hold);
   4. log the row (plant outputs at t, commands applied from t);

@@ -139,9 +139,9 @@ class InprocLink:
 class ZenohLink:
     """Controllers in other processes (or hosts), reached through a Zenoh session.
 
-    One put a tick carries the inputs of every due controller; the replies arrive on one FIFO
-    subscriber. A liveliness subscriber and a watchdog thread wake the waiting bridge (through a
-    local sample on the reply key) when a controller leaves or is late, so it never blocks forever.
+    Per due controller one put of its inputs; the replies arrive on one FIFO subscriber. A
+    liveliness subscriber and a watchdog thread wake the waiting bridge (through a local sample
+    on the reply key) when a controller leaves or is late, so the bridge never blocks forever.
     """
 
     transport = "zenoh"
