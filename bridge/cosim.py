@@ -137,9 +137,10 @@ class Bridge:
                         return None
                     entry["back_after_s"] = round(time.monotonic() - wall0, 3)
                     entry["replayed_ticks"] = self.link.replay(fault.role)
-                    self.link.send([fault.role], k, t, [snapshot[self.i_in[fault.role]]])
+                    self.link.send(fault.role, k, t, snapshot[self.i_in[fault.role]])
                 else:
-                    self.link.send(pending, k, t, [snapshot[self.i_in[n]] for n in pending])
+                    for n in pending:
+                        self.link.send(n, k, t, snapshot[self.i_in[n]])
                 entry["recovered"] = True
                 self.bus.values[:] = snapshot
 
@@ -264,7 +265,8 @@ class Bridge:
                         self._fault(fault, k)
                         stopped = True
                 else:
-                    link.send(due, k, t, [values[i_in[n]] for n in due])
+                    for n in due:
+                        link.send(n, k, t, values[i_in[n]])
                     replies = self._gather(due, k, t)
                     if replies is None:
                         stopped = True
@@ -319,13 +321,12 @@ class Bridge:
                     applied[rep.role] = rep.tick
                     if outstanding[rep.role] == rep.tick:
                         outstanding[rep.role] = None
-            due = due_at[k % cycle] if k < steps else ()
-            if due:
-                for n in due:
+            if k < steps:
+                for n in due_at[k % cycle]:
                     if outstanding[n] is not None:
                         misses[n] += 1
+                    link.send(n, k, t, values[self.i_in[n]])
                     outstanding[n] = k
-                link.send(due, k, t, [values[self.i_in[n]] for n in due])
             if k % log_every == 0 or k == steps:
                 self._log(writer, row, t)
             if k == steps:

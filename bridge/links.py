@@ -11,7 +11,7 @@ import threading
 import time
 from collections import Counter
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import zenoh
@@ -19,7 +19,7 @@ import zenoh
 from bridge import protocol
 from bridge.net import keys
 from bridge.scenario import ControllerSpec
-from controllers.roles import ROLE_BIT, ROLES
+from controllers.roles import ROLES
 from controllers.sdk import implementation
 
 WAKE = "_wake"
@@ -72,9 +72,8 @@ class InprocLink:
         self._check(role, tick, out)
         return out
 
-    def send(self, roles: Sequence[str], tick: int, t: float, inputs: Sequence[np.ndarray]) -> None:
-        for role, values in zip(roles, inputs):
-            self.replies[role] = Reply(role, tick, self._step(role, tick, t, values))
+    def send(self, role: str, tick: int, t: float, values: np.ndarray) -> None:
+        self.replies[role] = Reply(role, tick, self._step(role, tick, t, values))
 
     def wire(self, bus: np.ndarray, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None:
         """Where each role's ports are on the bus (indices from the bridge), for `exchange`: scalar
@@ -171,10 +170,7 @@ class ZenohLink:
         self.injected: Counter[str] = Counter()
         self._held: list[tuple[float, str, bytes]] = []  # delayed replies (real time)
 
-        # one publisher per set of roles due together (declared when first used): in/<role>/<role>...
-        self.publishers: dict[tuple[str, ...], zenoh.Publisher] = {}
-        for r in controllers:
-            self._publisher((r,))
+        self.publishers = {r: session.declare_publisher(f"{self.k['in']}/{r}", express=True) for r in controllers}
         self.replies = session.declare_subscriber(f"{self.k['cmd']}/*", zenoh.handlers.FifoChannel(4096))
         self._waker = session.declare_publisher(f"{self.k['cmd']}/{WAKE}",
                                                 allowed_destination=zenoh.Locality.SESSION_LOCAL)
@@ -242,32 +238,17 @@ class ZenohLink:
         return info
 
     # --- the exchange ----------------------------------------------------------------------
-    def _publisher(self, roles: tuple[str, ...]) -> zenoh.Publisher:
-        pub = self.publishers.get(roles)
-        if pub is None:
-            pub = self.publishers[roles] = self.session.declare_publisher(
-                "/".join([self.k["in"], *roles]), express=True)
-        return pub
-
-    def send(self, roles: Sequence[str], tick: int, t: float, inputs: Sequence[np.ndarray]) -> None:
-        """The inputs of every role due at the tick, in one message (one put, fanned out by Zenoh)."""
-        now = time.monotonic()
-        order = sorted(range(len(roles)), key=lambda i: ROLE_BIT[roles[i]]) if len(roles) > 1 else (0,)
-        names, values, bits = [], [], 0
-        for i in order:
-            role, v = roles[i], inputs[i].tolist()
-            self._sent[role] = (tick, t, *v)
-            self._sent_at[role] = now
-            names.append(role)
-            values += v
-            bits |= ROLE_BIT[role]
-        self._publisher(tuple(names)).put(protocol.encode(protocol.INPUTS, self.run_field, tick, t, values, bits))
+    def send(self, role: str, tick: int, t: float, values: np.ndarray) -> None:
+        values = values.tolist()
+        self._sent[role] = (tick, t, *values)
+        self._sent_at[role] = time.monotonic()
+        self.publishers[role].put(protocol.encode(protocol.INPUTS, self.run_field, tick, t, values))
 
     def replay(self, role: str) -> int:
         """Send a restarted controller every input its predecessor answered; returns how many."""
         rows = np.array(self.history[role], dtype=float).reshape(len(self.history[role]), -1) \
             if self.history[role] else np.zeros((0, 2 + ROLES[role].input_size))
-        self._publisher((role,)).put(protocol.encode_replay(self.run_field, rows, ROLE_BIT[role]))
+        self.publishers[role].put(protocol.encode_replay(self.run_field, rows))
         return len(rows)
 
     def inject(self, role: str, action: str, tick: int, count: int = 1, delay: float = 0.0,
@@ -317,7 +298,7 @@ class ZenohLink:
     def _decode(self, role: str, payload: bytes, tick: int | None) -> Reply:
         r = ROLES[role]
         got_tick, _, values = protocol.decode(payload, kind=protocol.COMMAND, run_id=self.run_field,
-                                              count=len(r.outputs), roles=ROLE_BIT[role])
+                                              count=len(r.outputs))
         protocol.check_values(values, r.output_names, r.output_min, r.output_max)
         if tick is not None and got_tick != tick:
             raise protocol.Rejected("tick", f"reply for tick {got_tick}, expected tick {tick}")
@@ -347,8 +328,7 @@ class ZenohLink:
         for role in pending:
             sent = self._sent.get(role)
             if sent is not None and sent[0] == tick and now - self._sent_at.get(role, now) >= self.RESEND_AFTER:
-                self._publisher((role,)).put(protocol.encode(protocol.INPUTS, self.run_field, tick, sent[1], sent[2:],
-                                                             ROLE_BIT[role]))
+                self.publishers[role].put(protocol.encode(protocol.INPUTS, self.run_field, tick, sent[1], sent[2:]))
                 self._sent_at[role] = now
                 self.resends += 1
 
@@ -396,7 +376,7 @@ class ZenohLink:
             with self._lock:
                 back = role in self.alive
             # and its subscriber known here: a put before that would be dropped
-            if back and self._publisher((role,)).matching_status:
+            if back and self.publishers[role].matching_status:
                 return True
             time.sleep(0.001)
         return False
@@ -443,8 +423,8 @@ class ZenohLink:
     def close(self) -> None:
         """Tell the controllers the run is over (an empty input message), then undeclare."""
         self._closing = True
-        for role in self.specs:
-            self._publisher((role,)).put(b"")
+        for pub in self.publishers.values():
+            pub.put(b"")
         self.liveliness.undeclare()
         self.queryable.undeclare()
         self.replies.undeclare()

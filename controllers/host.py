@@ -25,7 +25,6 @@ import zenoh
 
 from bridge import protocol
 from bridge.net import keys, open_session
-from controllers.roles import ROLE_BIT, ROLES
 from controllers.roles import role as get_role
 from controllers.sdk import implementation
 
@@ -80,10 +79,7 @@ def serve(role_name: str, impl: str, *, run_id: str, zenoh_config: zenoh.Config,
                            "address": local_address(connect or []), "pid": os.getpid(), "impl": impl})
         info_q = session.declare_queryable(f"{k['info']}/{role_name}",
                                            lambda q: q.reply(q.key_expr, info))
-        # every input message that holds this role's part: in/<role>, in/motor/<role>, ...
-        inputs = session.declare_subscriber(f"{k['in']}/**/{role_name}/**", zenoh.handlers.FifoChannel(4096))
-        layout = protocol.fanout_layout([r.input_size for r in ROLES.values()], list(ROLES).index(role_name))
-        bit = ROLE_BIT[role_name]
+        inputs = session.declare_subscriber(f"{k['in']}/{role_name}", zenoh.handlers.FifoChannel(4096))
         publisher = session.declare_publisher(f"{k['cmd']}/{role_name}", express=True)
         # a put before the bridge's subscriber is known here is dropped: be sure it is, then say so
         deadline = time.monotonic() + wait
@@ -106,7 +102,7 @@ def serve(role_name: str, impl: str, *, run_id: str, zenoh_config: zenoh.Config,
                     last_tick = int(rows[-1, 0]) if len(rows) else None
                     say(f"replayed {len(rows)} ticks")
                     continue
-                tick, t, values = protocol.decode_inputs(payload, run_id=run_field, layout=layout, count=n_in)
+                tick, t, values = protocol.decode(payload, kind=protocol.INPUTS, run_id=run_field, count=n_in)
             except protocol.Rejected as e:
                 rejected += 1
                 say(f"rejected input message: {e}")
@@ -115,7 +111,7 @@ def serve(role_name: str, impl: str, *, run_id: str, zenoh_config: zenoh.Config,
                 publisher.put(last_reply)
                 continue
             out = role.pack_outputs(controller.step(t, role.unpack_inputs(values)))
-            last_tick, last_reply = tick, protocol.encode(protocol.COMMAND, run_field, tick, t, out, bit)
+            last_tick, last_reply = tick, protocol.encode(protocol.COMMAND, run_field, tick, t, out)
             publisher.put(last_reply)
         token.undeclare()
         info_q.undeclare()

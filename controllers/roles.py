@@ -61,8 +61,6 @@ FINS = Role(
 )
 
 ROLES: dict[str, Role] = {r.name: r for r in (MOTOR, SPEED, STEERING, FINS)}
-# each role's bit in the messages' role sets (bridge.protocol), in this order
-ROLE_BIT: dict[str, int] = {name: 1 << i for i, name in enumerate(ROLES)}
 
 # FMU inputs a role may drive, and the safe state applied when a controller is lost
 FMU_INPUTS = ("u_motor_l", "u_motor_r", "rudder", "fin_l", "fin_r", "brake")

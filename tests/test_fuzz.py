@@ -13,10 +13,9 @@ from hypothesis import strategies as st
 
 from bridge import protocol as p
 from bridge.scenario import ScenarioError, parse
-from controllers.roles import MOTOR, ROLES
+from controllers.roles import MOTOR
 
 RUN = p.run_id_field("fuzz-run")
-LAYOUT = p.fanout_layout([r.input_size for r in ROLES.values()], 0)  # the motor's part
 TRIED = {"messages": 0, "scenarios": 0}
 N_MESSAGES, N_SCENARIOS = 3000, 1500
 
@@ -28,31 +27,28 @@ floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 def test_random_bytes_are_rejected(data):
     TRIED["messages"] += 1
     with pytest.raises(p.Rejected):
-        p.decode(data, kind=p.COMMAND, run_id=RUN, count=2, roles=1)
-    with pytest.raises(p.Rejected):
-        p.decode_inputs(data, run_id=RUN, layout=LAYOUT, count=4)
+        p.decode(data, kind=p.COMMAND, run_id=RUN, count=2)
 
 
 @settings(max_examples=N_MESSAGES // 3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(version=st.integers(0, 255), kind=st.integers(0, 255), roles=st.integers(0, 255),
-       run=st.sampled_from([b"fuzz-run", b"other", b""]),
+@given(version=st.integers(0, 255), kind=st.integers(0, 255), run=st.sampled_from([b"fuzz-run", b"other", b""]),
        tick=st.integers(0, 2**64 - 1), time=floats, values=st.lists(floats, max_size=300),
        truncate=st.integers(0, 16))
-def test_structured_messages_accepted_only_when_valid(version, kind, roles, run, tick, time, values, truncate):
+def test_structured_messages_accepted_only_when_valid(version, kind, run, tick, time, values, truncate):
     """Wrong version, kind, run id, huge arrays, NaN and inf, truncation: each gets its category;
     what passes the decoder then passes the range check only if every value is in range."""
     TRIED["messages"] += 1
-    data = struct.pack(f"<2sBBB32sQdH{len(values)}d", p.MAGIC, version, kind, roles, run.ljust(32, b"\0"), tick,
-                       time, len(values), *values)
+    data = struct.pack(f"<2sBB32sQdH{len(values)}d", p.MAGIC, version, kind, run.ljust(32, b"\0"), tick, time,
+                       len(values), *values)
     if truncate:
         data = data[:-truncate]
     try:
-        got_tick, got_time, got = p.decode(data, kind=p.COMMAND, run_id=RUN, count=2, roles=1)
+        got_tick, got_time, got = p.decode(data, kind=p.COMMAND, run_id=RUN, count=2)
     except p.Rejected as e:
-        expected = {"malformed", "version", "kind", "roles", "run_id", "count", "non_finite"}
+        expected = {"malformed", "version", "kind", "run_id", "count", "non_finite"}
         assert e.category in expected
         return
-    assert version == p.VERSION and kind == p.COMMAND and roles == 1 and run == b"fuzz-run" and len(values) == 2
+    assert version == p.VERSION and kind == p.COMMAND and run == b"fuzz-run" and len(values) == 2
     assert not truncate and math.isfinite(time) and got_tick == tick
     try:
         p.check_values(got, MOTOR.output_names, MOTOR.output_min, MOTOR.output_max)

@@ -10,23 +10,19 @@ import zenoh
 
 from bridge import protocol as p
 from bridge.net import config
-from controllers.roles import ROLE_BIT
 
 endpoint, run_id, role, repeat = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 config_file = sys.argv[5] if len(sys.argv) > 5 else None  # a Zenoh JSON5 file (TLS), else plain
 run = p.run_id_field(run_id)
-bit = ROLE_BIT[role]
-other = next(b for b in ROLE_BIT.values() if b != bit)
-good = p.encode(p.COMMAND, run, 10**9, 0.0, [1.0, 1.0], bit)
+good = p.encode(p.COMMAND, run, 10**9, 0.0, [1.0, 1.0])
 kinds = {
     "malformed": [b"\x00\x01garbage", b"FB"],
     "version": [good[:2] + bytes([7]) + good[3:]],
-    "run_id": [p.encode(p.COMMAND, p.run_id_field("someone-else"), 5, 0.005, [1.0, 1.0], bit)],
-    "count": [p.encode(p.COMMAND, run, 5, 0.005, [1.0, 1.0, 1.0], bit)],
-    "roles": [p.encode(p.COMMAND, run, 5, 0.005, [1.0, 1.0], other)],  # claims to be another role
-    "non_finite": [p.encode(p.COMMAND, run, 10**9, 0.0, [float("nan"), 1.0], bit)],
-    "range": [p.encode(p.COMMAND, run, 10**9, 0.0, [1e6, 1.0], bit)],
-    "tick": [p.encode(p.COMMAND, run, 0, 0.0, [1.0, 1.0], bit), good],  # replayed and future ticks
+    "run_id": [p.encode(p.COMMAND, p.run_id_field("someone-else"), 5, 0.005, [1.0, 1.0])],
+    "count": [p.encode(p.COMMAND, run, 5, 0.005, [1.0, 1.0, 1.0])],
+    "non_finite": [p.encode(p.COMMAND, run, 10**9, 0.0, [float("nan"), 1.0])],
+    "range": [p.encode(p.COMMAND, run, 10**9, 0.0, [1e6, 1.0])],
+    "tick": [p.encode(p.COMMAND, run, 0, 0.0, [1.0, 1.0]), good],  # replayed and future ticks
 }
 with zenoh.open(config(connect=[] if config_file else [endpoint], config_file=config_file)) as s:
     pub = s.declare_publisher(f"frobot/{run_id}/cmd/{role}")
