@@ -216,13 +216,16 @@ def exchange_cpu(n_controllers: int, exchanges: int = 3000) -> dict[str, Any]:
         procs = [spawn_controller(sc, r, "bench-cpu", endpoint, True) for r in roles]
         try:
             link.start(30.0)
-            for k in range(300):  # warm up
-                link.send(roles, k, k * 1e-3, inputs)
+            def exchange(k: int) -> None:
+                for role, values in zip(roles, inputs):
+                    link.send(role, k, k * 1e-3, values)
                 link.gather(roles, k, 5.0)
+
+            for k in range(300):  # warm up
+                exchange(k)
             c0, b0, w0 = [process_cpu_s(p.pid) for p in procs], process_cpu_s(os.getpid()), time.perf_counter()
             for k in range(300, 300 + exchanges):
-                link.send(roles, k, k * 1e-3, inputs)
-                link.gather(roles, k, 5.0)
+                exchange(k)
             wall = time.perf_counter() - w0
             bridge = process_cpu_s(os.getpid()) - b0
             ctrl = [process_cpu_s(p.pid) - c for p, c in zip(procs, c0)]
@@ -370,7 +373,7 @@ def run_all(quick: bool = False) -> dict:
     import platform
 
     import fmpy
-    import zenoh
+    from importlib.metadata import version
 
     from plant.build import ensure_fmus
 
@@ -396,8 +399,8 @@ def run_all(quick: bool = False) -> dict:
               f"({us / rtt['median_us']:.2f}x the round trip)")
         print(f"      CPU per exchange: bridge {c['bridge_cpu_us']:.0f} us, controllers "
               + " + ".join(f"{v:.0f}" for v in c["controller_cpu_us"].values())
-              + f" us; {c['total_cpu_us']:.0f} us of CPU in {c['wall_us']:.0f} us on {cores} cores "
-              f"(floor {c['total_cpu_us'] / cores:.0f} us = {c['total_cpu_us'] / cores / rtt['median_us']:.2f}x the round trip)")
+              + f" us: {c['total_cpu_us']:.0f} us of CPU, on {cores} cores no less than "
+              f"{c['total_cpu_us'] / cores:.0f} us = {c['total_cpu_us'] / cores / rtt['median_us']:.2f}x the round trip")
     print("\nReal-time factors (1 ms step)")
     print(f"  figure8, full land loop over Zenoh (motor, speed, steering)  {loop['zenoh']['rtf']:6.1f}x")
     print(f"  figure8, full land loop in-process                           {loop['inproc']['rtf']:6.1f}x")
@@ -436,7 +439,7 @@ def run_all(quick: bool = False) -> dict:
         "realtime": rt, "realtime_duration_s": rt_s,
         "plant": plant, "controllers": ctrl, "sweep": sweep,
         "machine": {"cores": os.cpu_count(), "cpu": _cpu_model(), "python": platform.python_version(),
-                    "fmpy": fmpy.__version__, "zenoh": getattr(zenoh, "__version__", "?")},
+                    "fmpy": fmpy.__version__, "zenoh": version("eclipse-zenoh")},
     }
 
 
