@@ -6,6 +6,7 @@ run the same code on the same inputs.
 from __future__ import annotations
 
 import json
+import os
 import socket
 import threading
 import time
@@ -21,9 +22,6 @@ from bridge.net import keys
 from bridge.scenario import ControllerSpec
 from controllers.roles import ROLES
 from controllers.sdk import implementation
-
-WAKE = "_wake"
-
 
 class ControllerFault(RuntimeError):
     """A controller left or missed its deadline."""
@@ -171,9 +169,13 @@ class ZenohLink:
         self._held: list[tuple[float, str, bytes]] = []  # delayed replies (real time)
 
         self.publishers = {r: session.declare_publisher(f"{self.k['in']}/{r}", express=True) for r in controllers}
-        self.replies = session.declare_subscriber(f"{self.k['cmd']}/*", zenoh.handlers.FifoChannel(4096))
-        self._waker = session.declare_publisher(f"{self.k['cmd']}/{WAKE}",
-                                                allowed_destination=zenoh.Locality.SESSION_LOCAL)
+        self.replies = {r: session.declare_subscriber(f"{self.k['cmd']}/{r}", zenoh.handlers.FifoChannel(4096))
+                        for r in controllers}
+        self._wakers = {r: session.declare_publisher(f"{self.k['cmd']}/{r}",
+                                                     allowed_destination=zenoh.Locality.SESSION_LOCAL)
+                        for r in controllers}
+        self._waiting_for: str | None = None  # the role whose reply channel gather blocks on
+        self._wake_token = os.urandom(16)  # a wake's payload: no remote sender can pass for one
         self._config = {r: json.dumps({"run_id": run_id, "role": r, "impl": s.impl, "period": s.period,
                                        "params": s.params, "step": scenario_step})
                         for r, s in controllers.items()}
@@ -198,8 +200,12 @@ class ZenohLink:
             else:
                 self.alive.discard(role)
                 self.left[role] = time.monotonic()
-        if not self._closing:
-            self._waker.put(b"")
+        self._wake()
+
+    def _wake(self) -> None:
+        role = self._waiting_for
+        if role is not None and not self._closing:
+            self._wakers[role].put(self._wake_token)
 
     RESEND_AFTER = 0.1  # s without a reply before the inputs of the tick are sent again
 
@@ -208,7 +214,7 @@ class ZenohLink:
             time.sleep(0.02)
             since = self.waiting_since
             if since is not None and time.monotonic() - since > self.RESEND_AFTER:
-                self._waker.put(b"")
+                self._wake()
 
     # --- start ----------------------------------------------------------------------------
     def start(self, timeout: float) -> dict[str, dict[str, Any]]:
@@ -233,8 +239,9 @@ class ZenohLink:
                 if reply.ok is not None:
                     info[role] = {**json.loads(reply.ok.payload.to_string()), "transport": "zenoh"}
         # drop anything that arrived before the start (stale or foreign messages)
-        while self.replies.try_recv() is not None:
-            pass
+        for channel in self.replies.values():
+            while channel.try_recv() is not None:
+                pass
         return info
 
     # --- the exchange ----------------------------------------------------------------------
@@ -295,31 +302,12 @@ class ZenohLink:
             role = sorted(pending)[0]
             raise ControllerFault(role, "deadline", f"no valid reply within {self.timeout:g} s", self.timeout)
 
-    def _decode(self, role: str, payload: bytes, tick: int | None) -> Reply:
+    def _decode(self, role: str, payload: bytes) -> tuple[int, tuple[float, ...]]:
         r = ROLES[role]
-        got_tick, _, values = protocol.decode(payload, kind=protocol.COMMAND, run_id=self.run_field,
-                                              count=len(r.outputs))
+        tick, _, values = protocol.decode(payload, kind=protocol.COMMAND, run_id=self.run_field,
+                                          count=len(r.outputs))
         protocol.check_values(values, r.output_names, r.output_min, r.output_max)
-        if tick is not None and got_tick != tick:
-            raise protocol.Rejected("tick", f"reply for tick {got_tick}, expected tick {tick}")
-        return Reply(role, got_tick, values)
-
-    def _unexpected(self, role: str, tick: int, payload: bytes) -> None:
-        """A reply nobody waits for: the echo of a resend for a tick already answered is a
-        duplicate (counted apart); anything else is rejected (a stale, replayed or foreign one)."""
-        if role not in self.specs:
-            self._reject(role, tick, protocol.Rejected("tick", f"reply from unknown role {role!r}"))
-            return
-        try:
-            reply = self._decode(role, payload, None)
-        except protocol.Rejected as e:
-            self._reject(role, tick, e)
-            return
-        if reply.tick == self._answered.get(role):
-            self.duplicates += 1
-        else:
-            self._reject(role, tick, protocol.Rejected("tick", f"reply for tick {reply.tick} from {role!r} "
-                                                              f"at tick {tick}"))
+        return tick, values
 
     def _resend(self, pending: set[str], tick: int) -> None:
         """Ask again for the tick: a message lost on a reconnecting link costs 0.1 s, not a fault.
@@ -332,41 +320,53 @@ class ZenohLink:
                 self._sent_at[role] = now
                 self.resends += 1
 
-    def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, np.ndarray]:
-        """Block until every role in `roles` has replied validly for `tick`."""
+    def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, tuple[float, ...]]:
+        """Block until every role in `roles` has replied validly for `tick`, reading each role's
+        channel in turn (all are needed, so the order does not matter). The echo of a resend for
+        a tick already answered is a duplicate (counted apart); any other reply for another tick
+        is rejected (a stale, replayed or foreign one)."""
         self.timeout = timeout
         pending = set(roles)
-        got: dict[str, np.ndarray] = {}
+        got: dict[str, tuple[float, ...]] = {}
         started = time.monotonic()
         self.waiting_since = started
         try:
-            while pending:
-                sample = self.replies.recv()
-                role = str(sample.key_expr).rsplit("/", 1)[-1]
-                if role == WAKE:
-                    self._check_lost(pending, started)
-                    self._resend(pending, tick)
-                    continue
-                if role not in pending:
-                    self._unexpected(role, tick, sample.payload.to_bytes())
-                    continue
-                payload = self._injected(role, tick, sample.payload.to_bytes())
-                if payload is None:
-                    continue
-                try:
-                    got[role] = self._decode(role, payload, tick).values
-                    pending.discard(role)
-                    self.history[role].append(self._sent[role])
-                    self._answered[role] = tick
-                except protocol.Rejected as e:
-                    self._reject(role, tick, e)
-                if pending and self.left:
-                    self._check_lost(pending, started)
+            for role in roles:
+                channel, injections = self.replies[role], self.injections[role]
+                self._waiting_for = role
+                while role in pending:
+                    if self.left:
+                        self._check_lost(pending, started)
+                    payload = channel.recv().payload.to_bytes()
+                    if payload == self._wake_token:  # a controller left, or the reply is late
+                        self._check_lost(pending, started)
+                        self._resend(pending, tick)
+                        continue
+                    if injections:
+                        payload = self._injected(role, tick, payload)
+                        if payload is None:
+                            continue
+                    try:
+                        reply_tick, values = self._decode(role, payload)
+                    except protocol.Rejected as e:
+                        self._reject(role, tick, e)
+                        continue
+                    if reply_tick == tick:
+                        got[role] = values
+                        pending.discard(role)
+                        self.history[role].append(self._sent[role])
+                        self._answered[role] = tick
+                    elif reply_tick == self._answered.get(role):
+                        self.duplicates += 1
+                    else:
+                        self._reject(role, tick, protocol.Rejected(
+                            "tick", f"reply for tick {reply_tick}, expected tick {tick}"))
         except ControllerFault as fault:
             fault.partial = got
             raise
         finally:
             self.waiting_since = None
+            self._waiting_for = None
         return got
 
     def wait_alive(self, role: str, timeout: float) -> bool:
@@ -386,21 +386,18 @@ class ZenohLink:
         holds a reply back until its time has come (the bridge does not stop for it)."""
         now = time.monotonic()
         arrived = []
-        while (sample := self.replies.try_recv()) is not None:
-            role = str(sample.key_expr).rsplit("/", 1)[-1]
-            if role == WAKE:
-                continue
-            if role not in self.specs:
-                self._reject(role, -1, protocol.Rejected("tick", f"reply from unknown role {role!r}"))
-                continue
-            delay = self._delay(role, tick)
-            payload = sample.payload.to_bytes()
-            if delay:
-                self._held.append((now + delay, role, payload))
-                continue
-            payload = self._injected(role, tick, payload)
-            if payload is not None:
-                arrived.append((role, payload))
+        for role, channel in self.replies.items():
+            while (sample := channel.try_recv()) is not None:
+                payload = sample.payload.to_bytes()
+                if payload == self._wake_token:
+                    continue
+                delay = self._delay(role, tick)
+                if delay:
+                    self._held.append((now + delay, role, payload))
+                    continue
+                payload = self._injected(role, tick, payload)
+                if payload is not None:
+                    arrived.append((role, payload))
         if self._held:
             due = [h for h in self._held if h[0] <= now]
             self._held = [h for h in self._held if h[0] > now]
@@ -408,7 +405,7 @@ class ZenohLink:
         out = []
         for role, payload in arrived:
             try:
-                out.append(self._decode(role, payload, None))
+                out.append(Reply(role, *self._decode(role, payload)))
             except protocol.Rejected as e:
                 self._reject(role, -1, e)
         return out
@@ -427,4 +424,5 @@ class ZenohLink:
             pub.put(b"")
         self.liveliness.undeclare()
         self.queryable.undeclare()
-        self.replies.undeclare()
+        for channel in self.replies.values():
+            channel.undeclare()

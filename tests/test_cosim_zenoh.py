@@ -84,7 +84,7 @@ def test_malformed_messages_are_rejected_counted_and_never_applied(tmp_path):
     motor.wait(timeout=30)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["rejected"] == sent  # every one counted, by category
-    assert summary["rejected_total"] == sum(sent.values()) == 45
+    assert summary["rejected_total"] == sum(sent.values()) == 50
     assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
 
 

@@ -130,7 +130,7 @@ def test_secured_run_across_hosts_mutual_tls_and_access_control(tmp_path):
         finally:
             stop_processes(procs, grace=0)
         summary = json.loads((out / "summary.json").read_text())
-        assert summary["rejected_total"] == 0  # none of the 27 rogue commands got through
+        assert summary["rejected_total"] == 0  # none of the 30 rogue commands got through
         assert (out / "timeseries.csv").read_bytes() == (local / "timeseries.csv").read_bytes()
 
 

@@ -16,7 +16,7 @@ config_file = sys.argv[5] if len(sys.argv) > 5 else None  # a Zenoh JSON5 file (
 run = p.run_id_field(run_id)
 good = p.encode(p.COMMAND, run, 10**9, 0.0, [1.0, 1.0])
 kinds = {
-    "malformed": [b"\x00\x01garbage", b"FB"],
+    "malformed": [b"\x00\x01garbage", b"FB", b""],
     "version": [good[:2] + bytes([7]) + good[3:]],
     "run_id": [p.encode(p.COMMAND, p.run_id_field("someone-else"), 5, 0.005, [1.0, 1.0])],
     "count": [p.encode(p.COMMAND, run, 5, 0.005, [1.0, 1.0, 1.0])],
