@@ -72,7 +72,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     name = load(args.scenario).name
     out = Path(args.out) if args.out else Path("results") / f"{name}_sweep"
-    summary = run_sweep(args.scenario, args.set or [], out, jobs=args.jobs, quiet=args.quiet)
+    summary = run_sweep(args.scenario, args.set or [], out, jobs=args.jobs, quiet=args.quiet,
+                        point_plots=args.point_plots)
     if not args.quiet:
         t = summary["timing"]
         print(f"  {len(summary['points'])} points, {t['sim_time_s']:g} s simulated in {t['wall_time_s']:.1f} s "
@@ -210,6 +211,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="an axis of the sweep (several values) or an override (one value); repeatable")
     p.add_argument("--jobs", type=int, default=2, help="parallel runs (default 2)")
     p.add_argument("--out", help="result folder (default: results/<scenario name>_sweep)")
+    p.add_argument("--point-plots", action="store_true",
+                   help="also draw every point's own plots (slower: plotting a short point costs more than running it)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_sweep)
 

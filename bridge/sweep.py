@@ -3,7 +3,8 @@
 Points come from `--set PATH=V1,V2,...` (several of them: every combination), or else from the
 scenario's own `sweep:` field (lists of one length, zipped: point i takes the i-th value of each).
 Every point is validated before any runs; each runs in-process (controllers as objects) in its
-own worker process and writes its own result folder.
+own worker process and writes its own result folder (time series and summary; its plots too
+with `point_plots`, off by default: drawing them costs more than simulating a short point).
 """
 from __future__ import annotations
 
@@ -97,9 +98,11 @@ def _run_point(path: str, overrides: list[str], out: str) -> dict[str, Any]:
 
 
 def run_sweep(path: Path | str, sets: list[str], out: Path | str, *, jobs: int = 2,
-              overrides: list[str] = (), quiet: bool = False) -> dict[str, Any]:
+              overrides: list[str] = (), quiet: bool = False, point_plots: bool = False) -> dict[str, Any]:
     path, out = Path(path), Path(out)
     points, overrides = sweep_points(path, list(sets), list(overrides))
+    if not point_plots:
+        overrides.append("plots=[]")
     out.mkdir(parents=True, exist_ok=True)
     names = [point_name(i, p) for i, p in enumerate(points)]
     t0 = time.perf_counter()
