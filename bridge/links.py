@@ -255,7 +255,8 @@ class ZenohLink:
         """Send a restarted controller every input its predecessor answered; returns how many."""
         rows = np.array(self.history[role], dtype=float).reshape(len(self.history[role]), -1) \
             if self.history[role] else np.zeros((0, 2 + ROLES[role].input_size))
-        self.publishers[role].put(protocol.encode_replay(self.run_field, rows))
+        for part in protocol.encode_replay(self.run_field, rows):  # blocking, not dropped when queues fill
+            self.session.put(f"{self.k['in']}/{role}", part, congestion_control=zenoh.CongestionControl.BLOCK)
         return len(rows)
 
     def inject(self, role: str, action: str, tick: int, count: int = 1, delay: float = 0.0,

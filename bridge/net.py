@@ -15,8 +15,15 @@ class ConfigError(ValueError):
 
 def config(*, mode: str = "peer", listen: Sequence[str] = (), connect: Sequence[str] = (),
            config_file: str | Path | None = None) -> zenoh.Config:
-    """A Zenoh configuration. config_file: a standard Zenoh JSON5 file, taken as the base;
-    listen/connect endpoints (e.g. tcp/127.0.0.1:7447) are added to it."""
+    """A Zenoh configuration. config_file: a standard Zenoh JSON5 file, taken as the base (and as
+    it is: its transport settings are its own); listen/connect endpoints (e.g.
+    tcp/127.0.0.1:7447) are added to it.
+
+    Without a file: Zenoh's low-latency transport (QoS priorities off, which it needs). Measured
+    on our 2-core machine: the round trip 150 -> 140 us and a lockstep exchange 222 -> 185 us,
+    with a fifth less CPU per message. It does not fragment: a message over about 40 kB closes
+    the link, so ours stay under protocol.MAX_MESSAGE_BYTES (replays come in parts). A peer
+    configured otherwise still connects, over the normal transport."""
     if config_file:
         try:
             conf = zenoh.Config.from_file(str(config_file))
@@ -26,6 +33,8 @@ def config(*, mode: str = "peer", listen: Sequence[str] = (), connect: Sequence[
         conf = zenoh.Config()
         conf.insert_json5("mode", json.dumps(mode))
         conf.insert_json5("scouting/multicast/enabled", "false")
+        conf.insert_json5("transport/unicast/lowlatency", "true")
+        conf.insert_json5("transport/unicast/qos/enabled", "false")
     try:
         if listen:
             conf.insert_json5("listen/endpoints", json.dumps(list(listen)))

@@ -8,7 +8,9 @@ Every message is a fixed header plus float64 values in the order of the role's p
 `INPUTS` go from the bridge to one role (`frobot/<run>/in/<role>`), `COMMAND` from the role back
 (`frobot/<run>/cmd/<role>`). `REPLAY` (same key as INPUTS) brings a restarted controller to the
 state it had: the same header with tick = number of rows and count = values per row, then the
-rows (tick, time, inputs...) of every input message it was sent. Binary, not JSON: encoding is one struct call, about 1 us, which
+rows (tick, time, inputs...) of every input message it was sent; it comes in parts of at most
+`MAX_MESSAGE_BYTES` (Zenoh's low-latency transport does not fragment), the first `REPLAY` (the
+controller resets), the others `REPLAY_MORE`. Binary, not JSON: encoding is one struct call, about 1 us, which
 matters at 1 kHz. A receiver checks everything and raises `Rejected` with a category, so bad
 messages are counted by kind and never applied.
 """
@@ -22,7 +24,8 @@ import numpy as np
 
 MAGIC = b"FB"
 VERSION = 1
-INPUTS, COMMAND, REPLAY = 1, 2, 3
+INPUTS, COMMAND, REPLAY, REPLAY_MORE = 1, 2, 3, 4
+MAX_MESSAGE_BYTES = 32768  # every message stays below this (see bridge.net: no fragmentation)
 HEADER = struct.Struct("<2sBB32sQdH")
 RUN_ID_BYTES = 32
 
@@ -91,17 +94,22 @@ def check_values(values: Sequence[float], names: Sequence[str], lo: Sequence[flo
             raise Rejected("range", f"{name} = {v:g} outside [{a:g}, {b:g}]")
 
 
-def encode_replay(run_id: bytes, rows: np.ndarray) -> bytes:
-    """rows: (n, 2 + inputs) float64, each (tick, time, inputs...)."""
+def encode_replay(run_id: bytes, rows: np.ndarray) -> list[bytes]:
+    """rows: (n, 2 + inputs) float64, each (tick, time, inputs...). Returns the messages: a
+    REPLAY, then as many REPLAY_MORE as it takes to keep each under MAX_MESSAGE_BYTES."""
     rows = np.ascontiguousarray(rows, dtype="<f8")
-    return HEADER.pack(MAGIC, VERSION, REPLAY, run_id, rows.shape[0], 0.0, rows.shape[1]) + rows.tobytes()
+    per_part = max(1, (MAX_MESSAGE_BYTES - HEADER.size) // (8 * max(1, rows.shape[1])))
+    parts = [rows[i:i + per_part] for i in range(0, len(rows), per_part)] or [rows]
+    return [HEADER.pack(MAGIC, VERSION, REPLAY if i == 0 else REPLAY_MORE, run_id, len(part), 0.0, rows.shape[1])
+            + part.tobytes() for i, part in enumerate(parts)]
 
 
 def decode_replay(data: bytes, *, run_id: bytes, width: int) -> np.ndarray:
+    """The rows of a REPLAY or REPLAY_MORE message."""
     if len(data) < HEADER.size:
         raise Rejected("malformed", "replay shorter than the header")
     magic, version, kind, got_run, rows, _, cols = HEADER.unpack_from(data)
-    if magic != MAGIC or kind != REPLAY:
+    if magic != MAGIC or kind not in (REPLAY, REPLAY_MORE):
         raise Rejected("malformed", "not a replay message")
     if version != VERSION:
         raise Rejected("version", f"schema version {version}, expected {VERSION}")

@@ -6,6 +6,7 @@ in docs/scenarios.md.
 """
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +17,8 @@ import yaml
 from controllers import roles as roles_mod
 from controllers.sdk import implementation
 from plant.variables import VARIABLES
+
+PARAMS_MAX_BYTES = 30000  # a controller's parameters travel as one Zenoh message (bridge.protocol)
 
 CHECK_KINDS = ("mean", "band", "final", "std", "settling", "reach", "steps", "paper_fit", "turn_radius")
 STEP_METRICS = ("settling_time", "overshoot", "rise_time")
@@ -237,6 +240,8 @@ def _controllers(r: _Reader, data: dict[str, Any], step: float) -> dict[str, Con
             cls(period, **params)
         except (ValueError, TypeError) as e:
             raise r.fail(f"{where}.params", str(e)) from None
+        if len(json.dumps(params, default=str)) > PARAMS_MAX_BYTES:  # they reach the controller in one message
+            raise r.fail(f"{where}.params", f"parameters under {PARAMS_MAX_BYTES // 1000} kB as JSON")
         out[role_name] = ControllerSpec(role_name, impl, period, params, int(round(ticks)))
     return out
 

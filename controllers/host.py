@@ -88,25 +88,33 @@ def serve(role_name: str, impl: str, *, run_id: str, zenoh_config: zenoh.Config,
         token = session.liveliness().declare_token(f"{k['alive']}/{role_name}")
         say(f"{impl} ready on run {run_id!r}, period {cfg['period']} s")
         rejected = 0
+        replayed: int | None = None  # ticks replayed so far, while a replay is coming in
         last_tick, last_reply = None, b""
         while True:
             payload = inputs.recv().payload.to_bytes()
             if not payload:
                 break  # the bridge ended the run
             try:
-                if protocol.kind_of(payload) == protocol.REPLAY:
+                kind = protocol.kind_of(payload)
+                if kind in (protocol.REPLAY, protocol.REPLAY_MORE):  # the first part resets, the rest go on
                     rows = protocol.decode_replay(payload, run_id=run_field, width=2 + n_in)
-                    controller.reset()
+                    if kind == protocol.REPLAY:
+                        controller.reset()
+                        replayed, last_tick = 0, None
                     for row in rows:
                         controller.step(float(row[1]), role.unpack_inputs(row[2:].tolist()))
-                    last_tick = int(rows[-1, 0]) if len(rows) else None
-                    say(f"replayed {len(rows)} ticks")
+                    if len(rows):
+                        last_tick = int(rows[-1, 0])
+                    replayed = (replayed or 0) + len(rows)
                     continue
                 tick, t, values = protocol.decode(payload, kind=protocol.INPUTS, run_id=run_field, count=n_in)
             except protocol.Rejected as e:
                 rejected += 1
                 say(f"rejected input message: {e}")
                 continue
+            if replayed is not None:
+                say(f"replayed {replayed} ticks")
+                replayed = None
             if tick == last_tick and last_reply:  # asked again: the reply was lost, do not step twice
                 publisher.put(last_reply)
                 continue

@@ -60,17 +60,22 @@ def test_structured_messages_accepted_only_when_valid(version, kind, run, tick, 
 
 
 @settings(max_examples=N_MESSAGES // 3, deadline=None)
-@given(rows=st.integers(0, 50), cols=st.integers(0, 10), junk=st.binary(max_size=64))
+@given(rows=st.integers(0, 2000), cols=st.integers(0, 10), junk=st.binary(max_size=64))
 def test_replay_messages_checked(rows, cols, junk):
+    """Split into parts under MAX_MESSAGE_BYTES, the first a REPLAY, that give back every row."""
     TRIED["messages"] += 1
-    good = p.encode_replay(RUN, np.zeros((rows, cols)))
+    table = np.arange(rows * cols, dtype=float).reshape(rows, cols)
+    parts = p.encode_replay(RUN, table)
+    assert all(len(m) <= p.MAX_MESSAGE_BYTES for m in parts)
+    assert [p.kind_of(m) for m in parts] == [p.REPLAY] + [p.REPLAY_MORE] * (len(parts) - 1)
     if cols == 6:
-        assert p.decode_replay(good, run_id=RUN, width=6).shape == (rows, 6)
+        back = np.concatenate([p.decode_replay(m, run_id=RUN, width=6) for m in parts])
+        assert np.array_equal(back, table)
     else:
         with pytest.raises(p.Rejected):
-            p.decode_replay(good, run_id=RUN, width=6)
+            p.decode_replay(parts[0], run_id=RUN, width=6)
     with pytest.raises(p.Rejected):
-        p.decode_replay(good + junk + b"x", run_id=RUN, width=cols)
+        p.decode_replay(parts[-1] + junk + b"x", run_id=RUN, width=cols)
 
 
 BASE = {
