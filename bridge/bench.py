@@ -238,27 +238,35 @@ def exchange_cpu(n_controllers: int, exchanges: int = 3000) -> dict[str, Any]:
             "total_cpu_us": (bridge + sum(ctrl)) * per}
 
 
-def closed_loop(duration: float = 10.0, scenario: Path = SCENARIO) -> dict[str, dict]:
-    """A scenario over Zenoh (one process per controller) and in-process: RTF and exchange cost."""
+def closed_loop(duration: float = 10.0, scenario: Path = SCENARIO, repeats: int = 3) -> dict[str, dict]:
+    """A scenario over Zenoh (one process per controller) and in-process: RTF and exchange cost.
+    In-process, the best of `repeats` runs (a run is a fraction of a second: the machine's
+    hiccups show otherwise)."""
     import tempfile
 
     from bridge.run import run_inproc, run_local
     from bridge.scenario import load
 
-    sc = load(scenario, [f"duration={duration}", "checks=[]"])
+    sc = load(scenario, [f"duration={duration}", "checks=[]", "plots=[]"])
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, runner in (("zenoh", run_local), ("inproc", run_inproc)):
-            s = runner(sc, Path(tmp) / name, quiet=True)
-            out[name] = {"rtf": s["timing"]["real_time_factor"], "exchange_us": s["timing"]["exchange_us_mean"],
-                         "wall_s": s["timing"]["wall_time_s"]}
+        for name, runner, n in (("zenoh", run_local, 1), ("inproc", run_inproc, repeats)):
+            for i in range(n):
+                t = runner(sc, Path(tmp) / f"{name}{i}", quiet=True)["timing"]
+                if name not in out or t["real_time_factor"] > out[name]["rtf"]:
+                    out[name] = {"rtf": t["real_time_factor"], "exchange_us": t["exchange_us_mean"],
+                                 "wall_s": t["wall_time_s"]}
     return out
 
 
-def bare_loop(fmu: str | Path, duration: float = 10.0, scenario: Path | None = None) -> float:
+def bare_loop(fmu: str | Path, duration: float = 10.0, scenario: Path | None = None, repeats: int = 3) -> float:
     """Real-time factor of the ceiling: the same FMU (with the scenario's plant parameters: its
     track, so the CCD renders it) stepped with held inputs, no controllers, through fmpy with
-    prebuilt value-reference arrays (our Plant), reading the CCD too."""
+    prebuilt value-reference arrays (our Plant), reading the CCD too. Best of `repeats`."""
+    return max(_bare_loop_once(fmu, duration, scenario) for _ in range(repeats))
+
+
+def _bare_loop_once(fmu: str | Path, duration: float, scenario: Path | None) -> float:
     from bridge.plant import Plant
     from bridge.scenario import load
 
@@ -274,8 +282,13 @@ def bare_loop(fmu: str | Path, duration: float = 10.0, scenario: Path | None = N
         return duration / (time.perf_counter() - t0)
 
 
-def fmpy_api_loop(fmu: str | Path, duration: float = 5.0) -> float:
-    """Real-time factor of the loop most users write: fmpy's getFloat64 / setFloat64 / doStep."""
+def fmpy_api_loop(fmu: str | Path, duration: float = 5.0, repeats: int = 3) -> float:
+    """Real-time factor of the loop most users write: fmpy's getFloat64 / setFloat64 / doStep.
+    Best of `repeats`."""
+    return max(_fmpy_api_loop_once(fmu, duration) for _ in range(repeats))
+
+
+def _fmpy_api_loop_once(fmu: str | Path, duration: float) -> float:
     from fmpy import extract, read_model_description
     from fmpy.fmi3 import FMU3Slave
 
