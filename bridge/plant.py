@@ -115,6 +115,7 @@ class Plant:
         n_in, n_out_vr, n_out = (ctypes.c_size_t(len(in_vrs)), ctypes.c_size_t(len(out_vrs)),
                                  ctypes.c_size_t(len(self.output_names)))
         self._h = ctypes.c_double(self.step_size)
+        self._t = ctypes.c_double()  # the step's start time, updated in place: no allocation a step
         if self.fmi_version == 3:
             self._set_args = (c_in, self._in_vr, n_in, in_ptr, n_in)
             self._get_args = (c_in, self._out_vr, n_out_vr, out_ptr, n_out)
@@ -214,8 +215,8 @@ class Plant:
             raise self._fail("setting inputs")
 
     def step(self) -> None:
-        t = self.start_time + self.tick * self.step_size
-        if self._do_step(self._c_component, ctypes.c_double(t), self._h, *self._step_tail):
+        t = self._t.value = self.start_time + self.tick * self.step_size
+        if self._do_step(self._c_component, self._t, self._h, *self._step_tail):
             raise self._fail(f"doStep at t = {t:.6f} s")
         self.tick += 1
 
