@@ -100,7 +100,7 @@ def _echo(endpoint: str) -> None:
 
     from bridge.net import config
 
-    with zenoh.open(config(connect=[endpoint])) as s:
+    with zenoh.open(config(connect=[endpoint], low_latency=True)) as s:
         pub = s.declare_publisher("bench/pong", express=True)
         sub = s.declare_subscriber("bench/ping", zenoh.handlers.FifoChannel(64))
         token = s.liveliness().declare_token("bench/echo")
@@ -124,7 +124,7 @@ def zenoh_round_trip(n: int = 5000, payload_bytes: int = 86) -> dict[str, float]
     from bridge.net import config, free_tcp_port
 
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    with zenoh.open(config(listen=[endpoint])) as s:
+    with zenoh.open(config(listen=[endpoint], low_latency=True)) as s:
         alive = s.liveliness().declare_subscriber("bench/echo", zenoh.handlers.FifoChannel(4), history=True)
         proc = subprocess.Popen([sys.executable, "-m", "bridge.bench", "echo", endpoint])
         try:
@@ -211,7 +211,7 @@ def exchange_cpu(n_controllers: int, exchanges: int = 3000) -> dict[str, Any]:
     roles = list(sc.controllers)
     inputs = [np.full(ROLES[r].input_size, 0.5) for r in roles]
     endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
-    with zenoh.open(net.config(listen=[endpoint])) as session:
+    with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
         link = ZenohLink(session, "bench-cpu", sc.controllers, 1e-3)
         procs = [spawn_controller(sc, r, "bench-cpu", endpoint, True) for r in roles]
         try:

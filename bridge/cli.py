@@ -20,7 +20,8 @@ def _zenoh_config(args: argparse.Namespace, *, mode: str = "peer", default_liste
 
     # a configuration file keeps its own endpoints unless --listen / --connect add to them
     listen = args.listen or ([] if args.zenoh_config else list(default_listen))
-    return config(mode=mode, listen=listen, connect=args.connect or [], config_file=args.zenoh_config)
+    return config(mode=mode, listen=listen, connect=args.connect or [], config_file=args.zenoh_config,
+                  low_latency=args.low_latency)
 
 
 def _print_summary(summary: dict[str, Any], out: Path) -> None:
@@ -181,6 +182,9 @@ def _network_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", action="append", metavar="ENDPOINT", help="Zenoh endpoint to connect to, e.g. tcp/10.0.0.2:7447 (repeatable)")
     p.add_argument("--listen", action="append", metavar="ENDPOINT", help="Zenoh endpoint to listen on (repeatable)")
     p.add_argument("--zenoh-config", metavar="FILE", help="a standard Zenoh JSON5 configuration file")
+    p.add_argument("--low-latency", action="store_true",
+                   help="Zenoh's low-latency transport: a fifth faster per exchange, messages under 32 kB "
+                        "(ours are); `frobot run` uses it. Not for peers that may start before their router")
 
 
 def _scenario_options(p: argparse.ArgumentParser) -> None:

@@ -14,16 +14,18 @@ class ConfigError(ValueError):
 
 
 def config(*, mode: str = "peer", listen: Sequence[str] = (), connect: Sequence[str] = (),
-           config_file: str | Path | None = None) -> zenoh.Config:
+           config_file: str | Path | None = None, low_latency: bool = False) -> zenoh.Config:
     """A Zenoh configuration. config_file: a standard Zenoh JSON5 file, taken as the base (and as
     it is: its transport settings are its own); listen/connect endpoints (e.g.
     tcp/127.0.0.1:7447) are added to it.
 
-    Without a file: Zenoh's low-latency transport (QoS priorities off, which it needs). Measured
-    on our 2-core machine: the round trip 150 -> 140 us and a lockstep exchange 222 -> 185 us,
-    with a fifth less CPU per message. It does not fragment: a message over about 40 kB closes
-    the link, so ours stay under protocol.MAX_MESSAGE_BYTES (replays come in parts). A peer
-    configured otherwise still connects, over the normal transport."""
+    low_latency: Zenoh's low-latency transport (QoS priorities off, which it needs); `frobot run`
+    uses it for its loopback network. Measured on our 2-core machine: the round trip 150 -> 133
+    us and a lockstep exchange 241 -> 199 us, with a fifth less CPU per message. It does not
+    fragment: a message over about 40 kB closes the link, so ours stay under
+    protocol.MAX_MESSAGE_BYTES (replays come in parts). Off by default: peers that started
+    before the router they connect to were seen never to connect with it. A peer configured
+    otherwise still connects, over the normal transport."""
     if config_file:
         try:
             conf = zenoh.Config.from_file(str(config_file))
@@ -33,6 +35,7 @@ def config(*, mode: str = "peer", listen: Sequence[str] = (), connect: Sequence[
         conf = zenoh.Config()
         conf.insert_json5("mode", json.dumps(mode))
         conf.insert_json5("scouting/multicast/enabled", "false")
+    if low_latency:
         conf.insert_json5("transport/unicast/lowlatency", "true")
         conf.insert_json5("transport/unicast/qos/enabled", "false")
     try:

@@ -44,7 +44,7 @@ def run_inproc(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: 
 def spawn_controller(scenario: Scenario, role: str, run_id: str, endpoint: str, quiet: bool) -> subprocess.Popen:
     """One controller in its own process (a fresh interpreter: zenoh sessions do not survive fork)."""
     cmd = [sys.executable, "-m", "bridge.cli", "controller", role, "--impl", scenario.controllers[role].impl,
-           "--run-id", run_id, "--connect", endpoint]
+           "--run-id", run_id, "--connect", endpoint, "--low-latency"]
     if quiet:
         cmd.append("--quiet")
     return subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
@@ -109,7 +109,7 @@ def run_local(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: b
     previous = signal.getsignal(signal.SIGTERM)
     signal.signal(signal.SIGTERM, _interrupt)  # clean up the controllers on SIGTERM too
     try:
-        with zenoh.open(net.config(listen=[endpoint])) as session:
+        with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
             link = ZenohLink(session, run_id, scenario.controllers, scenario.step)
             try:
                 spawn = lambda role: spawn_controller(scenario, role, run_id, endpoint, quiet)  # noqa: E731

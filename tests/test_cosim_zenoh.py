@@ -171,15 +171,18 @@ def test_wait_policy_holds_time_until_a_restarted_controller_is_back(tmp_path):
 
 
 def test_run_through_a_router_between_bridge_and_controller(tmp_path):
+    """The bridge and the controller start first and keep trying until the router is up (3 s
+    later: with Zenoh's low-latency transport such peers were seen never to connect)."""
     scen = short_scenario(tmp_path, 2.0)
     reference = tmp_path / "reference"
     assert frobot("run", scen, "--out", reference, "--transport", "inproc", "--quiet").returncode == 0
     router_ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out = tmp_path / "routed"
+    bridge = start("bridge", scen, "--out", out, "--run-id", "routed", "--connect", router_ep, "--quiet")
+    motor = start("controller", "motor", "--impl", "pid", "--run-id", "routed", "--connect", router_ep, "--quiet")
+    time.sleep(3.0)
     router = start("router", "--listen", router_ep, "--quiet")
     try:
-        out = tmp_path / "routed"
-        bridge = start("bridge", scen, "--out", out, "--run-id", "routed", "--connect", router_ep, "--quiet")
-        motor = start("controller", "motor", "--impl", "pid", "--run-id", "routed", "--connect", router_ep, "--quiet")
         assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
         assert motor.wait(timeout=30) == 0
         assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
