@@ -358,7 +358,7 @@ def controller_costs(n: int = 5000) -> dict[str, float]:
             ctrl.step(k * ctrl.period, inputs)
         out[key] = (time.perf_counter() - t0) / n * 1e6
     t0 = time.perf_counter()
-    for k in range(n):
+    for _ in range(n):
         fuzzy_gains(1.3, -0.7)
     out["fuzzy_inference_us"] = (time.perf_counter() - t0) / n * 1e6
     return out
