@@ -70,12 +70,11 @@ static double wheel_deflection(const Variables *p, double V, double phi, double 
     return clamp(b, -bmax, bmax);
 }
 
-/* One leg's wheel in the platform's (possibly mirrored) frame, V forward speed in that frame. */
-LegContact leg_contact(const Variables *p, double V, double phi, double phi_dot)
+/* One leg's wheel in the platform's (possibly mirrored) frame, V forward speed in that frame;
+ * tl = tan(lambda) and cos_slope = cos(slope), the same for both legs. */
+LegContact leg_contact(const Variables *p, double V, double phi, double phi_dot, double tl, double cos_slope)
 {
     LegContact c;
-    const double tl = tan(p->lambda);
-    const double cos_slope = cos(ground_slope(p));
     c.beta = wheel_deflection(p, V, phi, phi_dot);
     /* The anti-bias force needs the wheel to move; fading it out below v_contact_eps keeps a
      * robot at rest at rest instead of creeping on a force that has no motion behind it. */
@@ -108,11 +107,12 @@ static PlatformForces platform_forces(const Variables *p)
     const double wd = p->wheel_direction;
     const double W = p->G_p + 2 * p->G;
     const double V_wheels = wd * p->v; /* speed in the wheels' frame: reversed wheels mirror it */
-    f.left = leg_contact(p, V_wheels, p->phi_l, p->omega_l);
-    f.right = leg_contact(p, V_wheels, p->phi_r, p->omega_r);
-    f.mass = W / p->g;
     const double slope = ground_slope(p);
-    f.N_front = W * cos(slope) - f.left.N - f.right.N;
+    const double tl = tan(p->lambda), cos_slope = cos(slope);
+    f.left = leg_contact(p, V_wheels, p->phi_l, p->omega_l, tl, cos_slope);
+    f.right = leg_contact(p, V_wheels, p->phi_r, p->omega_r, tl, cos_slope);
+    f.mass = W / p->g;
+    f.N_front = W * cos_slope - f.left.N - f.right.N;
     f.F_drive = wd * (f.left.F_forward + f.right.F_forward) - W * sin(slope) - p->K_air * p->v;
     const double front = fmax(0.0, f.N_front);
     const double front_resist = front * p->mu_roll + clamp(p->brake, 0.0, 1.0) * p->mu_brake * front;

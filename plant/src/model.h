@@ -52,7 +52,7 @@ void model_update_outputs(Model *m);             /* truth outputs, then sample t
 void model_update_truth(Model *m);               /* forces and truth outputs (no noise drawn) */
 void model_sample_sensors(Model *m);             /* sensor outputs, drawing their noise */
 
-LegContact leg_contact(const Variables *p, double V, double phi, double phi_dot);
+LegContact leg_contact(const Variables *p, double V, double phi, double phi_dot, double tl, double cos_slope);
 double beta_max(const Variables *p);
 
 /* ccd.c */
