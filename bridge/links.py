@@ -23,6 +23,7 @@ from bridge.scenario import ControllerSpec
 from controllers.roles import ROLES
 from controllers.sdk import implementation
 
+
 class ControllerFault(RuntimeError):
     """A controller left or missed its deadline."""
 
@@ -91,7 +92,7 @@ class InprocLink:
                     arrays.append((port.name, slice(idx[0], idx[0] + port.size)))
                 else:
                     arrays.append((port.name, np.array(idx)))
-            self._wiring[role] = (controller.step, scalars, arrays, r.output_names,
+            self._wiring[role] = (controller.step, scalars, arrays, r.pack_outputs,
                                   tuple(zip(r.output_min, r.output_max)), [int(i) for i in i_out[role]])
 
     def exchange(self, due: list[str], tick: int, t: float) -> None:
@@ -100,15 +101,11 @@ class InprocLink:
         a remote reply would be, go straight back into it."""
         bus, view = self._bus, self._view
         for role in due:
-            step, scalars, arrays, names, bounds, outputs = self._wiring[role]
+            step, scalars, arrays, pack, bounds, outputs = self._wiring[role]
             inputs = {name: view[i] for name, i in scalars}
             for name, where in arrays:
                 inputs[name] = bus[where].copy()  # the controller may keep it; the bus changes
-            result = step(t, inputs)
-            try:
-                values = [float(result[n]) for n in names]
-            except KeyError as e:
-                raise ValueError(f"role {role}: step() returned no value for output {e.args[0]!r}") from None
+            values = pack(step(t, inputs))
             for v, (lo, hi) in zip(values, bounds):
                 if not lo <= v <= hi:
                     self._check(role, tick, values)
@@ -136,9 +133,11 @@ class InprocLink:
 class ZenohLink:
     """Controllers in other processes (or hosts), reached through a Zenoh session.
 
-    Per due controller one put of its inputs; the replies arrive on one FIFO subscriber. A
-    liveliness subscriber and a watchdog thread wake the waiting bridge (through a local sample
-    on the reply key) when a controller leaves or is late, so the bridge never blocks forever.
+    Per due controller one put of its inputs; each role's replies arrive on a FIFO subscriber of
+    its own, on the exact key (a wildcard subscription costs zenoh-python some 10-20 us a
+    message). A liveliness subscriber and a watchdog thread wake the waiting bridge (a sample
+    local to this session, on the key of the role it waits for, carrying a random token) when a
+    controller leaves or is late, so it never blocks forever.
     """
 
     transport = "zenoh"

@@ -215,7 +215,7 @@ class Plant:
             raise self._fail("setting inputs")
 
     def step(self) -> None:
-        t = self._t.value = self.start_time + self.tick * self.step_size
+        t = self._t.value = self.time
         if self._do_step(self._c_component, self._t, self._h, *self._step_tail):
             raise self._fail(f"doStep at t = {t:.6f} s")
         self.tick += 1

@@ -42,7 +42,8 @@ def run_inproc(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: 
 
 
 def spawn_controller(scenario: Scenario, role: str, run_id: str, endpoint: str, quiet: bool) -> subprocess.Popen:
-    """One controller in its own process (a fresh interpreter: zenoh sessions do not survive fork)."""
+    """One controller in its own process (a fresh interpreter: zenoh sessions do not survive fork),
+    on the low-latency transport like run_local's own session."""
     cmd = [sys.executable, "-m", "bridge.cli", "controller", role, "--impl", scenario.controllers[role].impl,
            "--run-id", run_id, "--connect", endpoint, "--low-latency"]
     if quiet:

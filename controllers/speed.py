@@ -85,8 +85,9 @@ def centroid(strength: list[float]) -> float:
         m = u if u > b else b  # right of u*: min(b, u), kink at b
         area_r = 0.5 * (m * m - u * u) + b * (1.0 - m)
         moment_r = (m * m * m - u * u * u) / 3 + 0.5 * b * (1.0 - m * m)
-        area += area_l + area_r
-        moment += (j - 3) * (area_l + area_r) + moment_l + moment_r
+        area_j = area_l + area_r
+        area += area_j
+        moment += (j - 3) * area_j + moment_l + moment_r
     return moment / area if area > 0.0 else 0.0
 
 
