@@ -195,11 +195,11 @@ def process_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def exchange_cpu(n_controllers: int, exchanges: int = 3000) -> dict[str, Any]:
-    """Where the time of a lockstep exchange goes: the bridge's link (send + gather) against the
-    same controller processes as `exchanges`, with the CPU each process spends per exchange
-    (its Zenoh threads included), us. More CPU than cores x wall time cannot be: on 2 cores the
-    processes then wait for each other."""
+def exchange_cpu(n_controllers: int, count: int = 3000) -> dict[str, Any]:
+    """Where the time of a lockstep exchange goes: `count` exchanges of the bridge's link (send +
+    gather) with the same controller processes as `exchanges`, and the CPU each process spends
+    per exchange (its Zenoh threads included), us. More CPU than cores x wall time cannot be:
+    on 2 cores the processes then wait for each other."""
     import zenoh
 
     from bridge import net
@@ -224,7 +224,7 @@ def exchange_cpu(n_controllers: int, exchanges: int = 3000) -> dict[str, Any]:
             for k in range(300):  # warm up
                 exchange(k)
             c0, b0, w0 = [process_cpu_s(p.pid) for p in procs], process_cpu_s(os.getpid()), time.perf_counter()
-            for k in range(300, 300 + exchanges):
+            for k in range(300, 300 + count):
                 exchange(k)
             wall = time.perf_counter() - w0
             bridge = process_cpu_s(os.getpid()) - b0
@@ -232,7 +232,7 @@ def exchange_cpu(n_controllers: int, exchanges: int = 3000) -> dict[str, Any]:
         finally:
             link.close()
             stop_processes(procs)
-    per = 1e6 / exchanges
+    per = 1e6 / count
     return {"wall_us": wall * per, "bridge_cpu_us": bridge * per,
             "controller_cpu_us": {r: c * per for r, c in zip(roles, ctrl)},
             "total_cpu_us": (bridge + sum(ctrl)) * per}
