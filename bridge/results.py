@@ -10,6 +10,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from bridge.scenario import Check, Plot
+from controllers.speed import EQ12_FITS
 
 
 class TimeseriesWriter:
@@ -101,9 +102,8 @@ def reach_time(t: np.ndarray, y: np.ndarray, level: float) -> float:
 
 def eq12(fit: str, omega_in: float, omega_out: float) -> float:
     """The paper's fitted steady speed, eq. (12), m/s."""
-    if fit == "eq12_sim":
-        return 0.4017 * omega_in - 0.01561 * omega_in ** 2 + 0.01339 * omega_out + 0.004193 * omega_out ** 2
-    return 0.3645 * omega_in - 0.01908 * omega_in ** 2 + 0.06387 * omega_out - 0.016930 * omega_out ** 2
+    k1, k2, k3, k4 = EQ12_FITS[fit]
+    return k1 * omega_in + k2 * omega_in ** 2 + k3 * omega_out + k4 * omega_out ** 2
 
 
 def trailing_mean(t: np.ndarray, y: np.ndarray, average: float) -> np.ndarray:

@@ -16,13 +16,14 @@ import yaml
 
 from controllers import roles as roles_mod
 from controllers.sdk import implementation
+from controllers.speed import EQ12_FITS
 from plant.variables import VARIABLES
 
 PARAMS_MAX_BYTES = 30000  # a controller's parameters travel as one Zenoh message (bridge.protocol)
 
 CHECK_KINDS = ("mean", "band", "final", "std", "settling", "reach", "steps", "paper_fit", "turn_radius")
 STEP_METRICS = ("settling_time", "overshoot", "rise_time")
-PAPER_FITS = ("eq12_sim", "eq12_exp")
+PAPER_FITS = tuple(EQ12_FITS)  # ("eq12_sim", "eq12_exp")
 FAULT_POLICIES = ("stop", "wait")
 PLANT_PARAMETERS = {v.name: v for v in VARIABLES if v.causality == "parameter"}
 PLANT_SIGNALS = {v.name for v in VARIABLES if v.causality in ("output", "input")}

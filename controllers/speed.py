@@ -106,10 +106,18 @@ def fuzzy_gains(e_n: float, ec_n: float) -> tuple[float, float, float]:
     return gains[0], gains[1], gains[2]
 
 
+# The paper's fits (12) of steady speed, m/s = k1 w_in + k2 w_in^2 + k3 w_out + k4 w_out^2 (rad/s):
+# its simulation and its experiment
+EQ12_FITS: dict[str, tuple[float, float, float, float]] = {
+    "eq12_sim": (0.4017, -0.01561, 0.01339, 0.004193),
+    "eq12_exp": (0.3645, -0.01908, 0.06387, -0.016930),
+}
+
+
 def feedforward_omega_in(v_target: float, omega_out: float) -> float:
     """omega_in that the paper's simulation fit (12) says gives v_target (rad/s)."""
-    a, b = -0.01561, 0.4017
-    c = 0.01339 * omega_out + 0.004193 * omega_out ** 2 - v_target
+    b, a, k3, k4 = EQ12_FITS["eq12_sim"]
+    c = k3 * omega_out + k4 * omega_out ** 2 - v_target
     disc = b * b - 4 * a * c
     return (-b + math.sqrt(disc)) / (2 * a) if disc >= 0 else 2 * b / (-2 * a)
 
