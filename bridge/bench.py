@@ -32,7 +32,7 @@ def plant_step_costs(fmu: str | Path, steps: int = 20000) -> dict[str, float]:
     from fmpy import extract, read_model_description
     from fmpy.fmi3 import FMU3Slave
 
-    from bridge.plant import Plant
+    from frobot.bridge.plant import Plant
 
     md = read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -98,7 +98,7 @@ def _echo(endpoint: str) -> None:
     """Echo process: every payload on bench/ping comes back on bench/pong."""
     import zenoh
 
-    from bridge.net import config
+    from frobot.bridge.net import config
 
     with zenoh.open(config(connect=[endpoint], low_latency=True)) as s:
         pub = s.declare_publisher("bench/pong", express=True)
@@ -121,12 +121,12 @@ def zenoh_round_trip(n: int = 5000, payload_bytes: int = 86) -> dict[str, float]
 
     import zenoh
 
-    from bridge.net import config, free_tcp_port
+    from frobot.bridge.net import config, free_tcp_port
 
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     with zenoh.open(config(listen=[endpoint], low_latency=True)) as s:
         alive = s.liveliness().declare_subscriber("bench/echo", zenoh.handlers.FifoChannel(4), history=True)
-        proc = subprocess.Popen([sys.executable, "-m", "bridge.bench", "echo", endpoint])
+        proc = subprocess.Popen([sys.executable, "-m", "frobot.bridge.bench", "echo", endpoint])
         try:
             alive.recv()
             pub = s.declare_publisher("bench/ping", express=True)
@@ -160,7 +160,7 @@ FIGURE8 = SCENARIO.parent / "figure8.yaml"
 def _exchange_scenario(n_controllers: int, duration: float):
     """constant_swing with 1, 2 or 4 controller processes, all due every 1 ms tick: the motor
     PID and `constant` stand-ins for the other roles (their step costs next to nothing)."""
-    from bridge.scenario import parse
+    from frobot.bridge.scenario import parse
 
     controllers: dict[str, Any] = {"motor": {"impl": "pid"}}
     setpoints: dict[str, Any] = {"omega_in": 1.17, "omega_out": 0.975}
@@ -179,7 +179,7 @@ def exchanges(duration: float = 3.0) -> dict[str, float]:
     """The bridge's wall time per lockstep exchange with 1, 2 and 4 controller processes, us."""
     import tempfile
 
-    from bridge.run import run_local
+    from frobot.bridge.run import run_local
 
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -202,10 +202,10 @@ def exchange_cpu(n_controllers: int, count: int = 3000) -> dict[str, Any]:
     on 2 cores the processes then wait for each other."""
     import zenoh
 
-    from bridge import net
-    from bridge.links import ZenohLink
-    from bridge.run import spawn_controller, stop_processes
-    from controllers.roles import ROLES
+    from frobot.bridge import net
+    from frobot.bridge.links import ZenohLink
+    from frobot.bridge.run import spawn_controller, stop_processes
+    from frobot.controllers.roles import ROLES
 
     sc = _exchange_scenario(n_controllers, 1.0)
     roles = list(sc.controllers)
@@ -244,8 +244,8 @@ def closed_loop(duration: float = 10.0, scenario: Path = SCENARIO, repeats: int 
     hiccups show otherwise)."""
     import tempfile
 
-    from bridge.run import run_inproc, run_local
-    from bridge.scenario import load
+    from frobot.bridge.run import run_inproc, run_local
+    from frobot.bridge.scenario import load
 
     sc = load(scenario, [f"duration={duration}", "checks=[]", "plots=[]"])
     out = {}
@@ -267,8 +267,8 @@ def bare_loop(fmu: str | Path, duration: float = 10.0, scenario: Path | None = N
 
 
 def _bare_loop_once(fmu: str | Path, duration: float, scenario: Path | None) -> float:
-    from bridge.plant import Plant
-    from bridge.scenario import load
+    from frobot.bridge.plant import Plant
+    from frobot.bridge.scenario import load
 
     parameters = load(scenario).plant if scenario else {}
     with Plant(fmu, inputs=INPUTS, outputs=OUTPUTS + ["ccd"], parameters=parameters) as plant:
@@ -332,8 +332,8 @@ def realtime_run(duration: float = 30.0) -> dict[str, Any]:
     """constant_swing in real time at 1 kHz over Zenoh: jitter, deadline misses, drift."""
     import tempfile
 
-    from bridge.run import run_local
-    from bridge.scenario import load
+    from frobot.bridge.run import run_local
+    from frobot.bridge.scenario import load
 
     sc = load(SCENARIO, [f"duration={duration}", "checks=[]"])
     with tempfile.TemporaryDirectory() as tmp:
@@ -343,8 +343,8 @@ def realtime_run(duration: float = 30.0) -> dict[str, Any]:
 
 def controller_costs(n: int = 5000) -> dict[str, float]:
     """Cost of one call of each built-in controller's step, microseconds."""
-    from controllers.motor import PidMotor
-    from controllers.speed import FuzzyPidSpeed, PidSpeed, fuzzy_gains
+    from frobot.controllers.motor import PidMotor
+    from frobot.controllers.speed import FuzzyPidSpeed, PidSpeed, fuzzy_gains
 
     cases = {
         "motor_pid_us": (PidMotor(0.001), {"hall_l": 0.7, "hall_r": 0.7, "omega_in": 1.17, "omega_out": 0.975}),
@@ -368,7 +368,7 @@ def sweep_throughput(duration: float = 6.0) -> dict[str, float]:
     """Simulated seconds per wall second of a 4-point sweep, 1 job against 2 jobs."""
     import tempfile
 
-    from bridge.sweep import run_sweep
+    from frobot.bridge.sweep import run_sweep
 
     scenario = SCENARIO.parent / "omega_in_sweep.yaml"
     out = {}
@@ -388,7 +388,7 @@ def run_all(quick: bool = False) -> dict:
     import fmpy
     from importlib.metadata import version
 
-    from plant.build import ensure_fmus
+    from frobot.plant.build import ensure_fmus
 
     fmu3, fmu2 = ensure_fmus()
     dur = 3.0 if quick else 10.0

@@ -14,7 +14,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from controllers.roles import ROLES
+from frobot.controllers.roles import ROLES
 
 DECLARE = ["declare_subscriber", "declare_queryable", "liveliness_token", "declare_liveliness_subscriber",
            "liveliness_query", "query", "reply"]

@@ -16,7 +16,7 @@ def _err(msg: str) -> None:
 
 
 def _zenoh_config(args: argparse.Namespace, *, mode: str = "peer", default_listen: list[str] = ()):
-    from bridge.net import config
+    from frobot.bridge.net import config
 
     # a configuration file keeps its own endpoints unless --listen / --connect add to them
     listen = args.listen or ([] if args.zenoh_config else list(default_listen))
@@ -37,7 +37,7 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
 
 
 def _load(args: argparse.Namespace):
-    from bridge.scenario import load
+    from frobot.bridge.scenario import load
 
     return load(args.scenario, args.set or [])
 
@@ -47,7 +47,7 @@ def _default_out(scenario) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from bridge.run import run_inproc, run_local
+    from frobot.bridge.run import run_inproc, run_local
 
     scenario = _load(args)
     out = Path(args.out) if args.out else _default_out(scenario)
@@ -55,7 +55,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"frobot run {scenario.name}: {scenario.duration:g} s, step {scenario.step:g} s, "
               f"transport {args.transport}{', real time' if args.realtime else ''}", file=sys.stderr)
     if args.netns:
-        from bridge.run import run_netns
+        from frobot.bridge.run import run_netns
 
         summary = run_netns(Path(args.scenario), args.set or [], scenario, out, realtime=args.realtime,
                             quiet=args.quiet, run_id=args.run_id)
@@ -68,8 +68,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from bridge.scenario import load
-    from bridge.sweep import run_sweep
+    from frobot.bridge.scenario import load
+    from frobot.bridge.sweep import run_sweep
 
     name = load(args.scenario).name
     out = Path(args.out) if args.out else Path("results") / f"{name}_sweep"
@@ -84,7 +84,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_bridge(args: argparse.Namespace) -> int:
-    from bridge.run import run_bridge
+    from frobot.bridge.run import run_bridge
 
     scenario = _load(args)
     out = Path(args.out) if args.out else _default_out(scenario)
@@ -109,9 +109,9 @@ def _params(assignments: list[str]) -> dict[str, Any]:
 
 
 def cmd_controller(args: argparse.Namespace) -> int:
-    from controllers.host import serve
-    from controllers.roles import role
-    from controllers.sdk import implementation
+    from frobot.controllers.host import serve
+    from frobot.controllers.roles import role
+    from frobot.controllers.sdk import implementation
 
     try:
         role(args.role)
@@ -126,14 +126,14 @@ def cmd_controller(args: argparse.Namespace) -> int:
 
 
 def cmd_router(args: argparse.Namespace) -> int:
-    from bridge.run import run_router
+    from frobot.bridge.run import run_router
 
     conf = _zenoh_config(args, mode="router", default_listen=["tcp/0.0.0.0:7447"])
     return run_router(conf, quiet=args.quiet)
 
 
 def cmd_plant_build(args: argparse.Namespace) -> int:
-    from plant.build import DEFAULT_OUT, BuildError, build_fmus
+    from frobot.plant.build import DEFAULT_OUT, BuildError, build_fmus
 
     try:
         build_fmus(args.out or DEFAULT_OUT, quiet=False)
@@ -144,7 +144,7 @@ def cmd_plant_build(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from bridge.bench import run_all
+    from frobot.bridge.bench import run_all
 
     results = run_all(quick=args.quick)
     if args.json:
@@ -153,7 +153,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def cmd_certs(args: argparse.Namespace) -> int:
-    from bridge.certs import make_set
+    from frobot.bridge.certs import make_set
 
     try:
         written = make_set(args.out, router_listen=args.router_listen, router_connect=args.router_connect,
@@ -168,8 +168,8 @@ def cmd_certs(args: argparse.Namespace) -> int:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    from controllers.roles import ROLES
-    from controllers.sdk import available
+    from frobot.controllers.roles import ROLES
+    from frobot.controllers.sdk import available
 
     for name, r in ROLES.items():
         print(f"{name} (period {r.period * 1e3:g} ms): {', '.join(available(name)) or '-'}")
@@ -266,8 +266,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from bridge.net import ConfigError
-    from bridge.scenario import ScenarioError
+    from frobot.bridge.net import ConfigError
+    from frobot.bridge.scenario import ScenarioError
 
     args = build_parser().parse_args(argv)
     try:
@@ -282,8 +282,8 @@ def main(argv: list[str] | None = None) -> int:
         _err("interrupted")
         return EXIT_FAILED
     except Exception as e:  # a fault that ended the run: say what, exit 1
-        from bridge.links import StartError
-        from bridge.plant import PlantError
+        from frobot.bridge.links import StartError
+        from frobot.bridge.plant import PlantError
 
         if isinstance(e, (StartError, PlantError, TimeoutError, ConnectionError)):
             _err(str(e))

@@ -22,12 +22,12 @@ from typing import Any
 
 import numpy as np
 
-from bridge.links import ControllerFault
-from bridge.plant import Plant
-from bridge.results import TimeseriesWriter, evaluate, plot, write_json
-from bridge.scenario import Scenario
-from controllers.roles import FMU_INPUTS, ROLES, SAFE_STATE
-from plant.variables import by_name
+from frobot.bridge.links import ControllerFault
+from frobot.bridge.plant import Plant
+from frobot.bridge.results import TimeseriesWriter, evaluate, plot, write_json
+from frobot.bridge.scenario import Scenario
+from frobot.controllers.roles import FMU_INPUTS, ROLES, SAFE_STATE
+from frobot.plant.variables import by_name
 
 PLANT_VARS = by_name()
 

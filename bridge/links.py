@@ -17,11 +17,11 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from bridge import protocol
-from bridge.net import keys
-from bridge.scenario import ControllerSpec
-from controllers.roles import ROLES
-from controllers.sdk import implementation
+from frobot.bridge import protocol
+from frobot.bridge.net import keys
+from frobot.bridge.scenario import ControllerSpec
+from frobot.controllers.roles import ROLES
+from frobot.controllers.sdk import implementation
 
 
 class ControllerFault(RuntimeError):

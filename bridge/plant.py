@@ -32,7 +32,7 @@ class PlantError(RuntimeError):
 
 def column_names(names: Iterable[str], fmi_version: int = 3) -> list[str]:
     """Scalar column names: the CCD array becomes ccd_0 .. ccd_127 (as in FMI 2)."""
-    from plant.variables import by_name
+    from frobot.plant.variables import by_name
 
     table = by_name()
     out: list[str] = []

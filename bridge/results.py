@@ -9,8 +9,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from bridge.scenario import Check, Plot
-from controllers.speed import EQ12_FITS
+from frobot.bridge.scenario import Check, Plot
+from frobot.controllers.speed import EQ12_FITS
 
 
 class TimeseriesWriter:

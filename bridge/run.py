@@ -14,11 +14,11 @@ from typing import Any, Sequence
 
 import zenoh
 
-from bridge import net, netns
-from bridge.cosim import Bridge
-from bridge.links import InprocLink, StartError, ZenohLink
-from bridge.scenario import Scenario, ScenarioError
-from plant.build import ensure_fmus
+from frobot.bridge import net, netns
+from frobot.bridge.cosim import Bridge
+from frobot.bridge.links import InprocLink, StartError, ZenohLink
+from frobot.bridge.scenario import Scenario, ScenarioError
+from frobot.plant.build import ensure_fmus
 
 
 def new_run_id(scenario: Scenario) -> str:
@@ -44,7 +44,7 @@ def run_inproc(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: 
 def spawn_controller(scenario: Scenario, role: str, run_id: str, endpoint: str, quiet: bool) -> subprocess.Popen:
     """One controller in its own process (a fresh interpreter: zenoh sessions do not survive fork),
     on the low-latency transport like run_local's own session."""
-    cmd = [sys.executable, "-m", "bridge.cli", "controller", role, "--impl", scenario.controllers[role].impl,
+    cmd = [sys.executable, "-m", "frobot.bridge.cli", "controller", role, "--impl", scenario.controllers[role].impl,
            "--run-id", run_id, "--connect", endpoint, "--low-latency"]
     if quiet:
         cmd.append("--quiet")
@@ -158,7 +158,7 @@ def run_netns(scenario_path: Path, overrides: list[str], scenario: Scenario, out
     run_id = run_id or new_run_id(scenario)
     _fmu_for(scenario)  # build before the processes start
     prefix = f"fr{os.getpid() % 100000}"
-    cli = [sys.executable, "-m", "bridge.cli"]
+    cli = [sys.executable, "-m", "frobot.bridge.cli"]
     env = {**os.environ, NETNS_ENV: prefix}
     with netns.hosts(["plant", *scenario.controllers], prefix=prefix) as ip:
         endpoint = f"tcp/{ip['plant']}:7447"

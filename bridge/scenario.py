@@ -14,10 +14,10 @@ from typing import Any
 
 import yaml
 
-from controllers import roles as roles_mod
-from controllers.sdk import implementation
-from controllers.speed import EQ12_FITS
-from plant.variables import VARIABLES
+from frobot.controllers import roles as roles_mod
+from frobot.controllers.sdk import implementation
+from frobot.controllers.speed import EQ12_FITS
+from frobot.plant.variables import VARIABLES
 
 PARAMS_MAX_BYTES = 30000  # a controller's parameters travel as one Zenoh message (bridge.protocol)
 

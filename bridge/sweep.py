@@ -19,8 +19,8 @@ from typing import Any
 
 import yaml
 
-from bridge.results import eq12
-from bridge.scenario import ScenarioError, load
+from frobot.bridge.results import eq12
+from frobot.bridge.scenario import ScenarioError, load
 
 
 def _split_top_level(text: str) -> list[str]:
@@ -90,7 +90,7 @@ def point_name(i: int, point: dict[str, Any]) -> str:
 
 
 def _run_point(path: str, overrides: list[str], out: str) -> dict[str, Any]:
-    from bridge.run import run_inproc
+    from frobot.bridge.run import run_inproc
 
     sc = load(path, overrides)
     s = run_inproc(sc, Path(out), quiet=True)

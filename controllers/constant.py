@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from controllers.roles import ROLES
-from controllers.sdk import Controller
+from frobot.controllers.roles import ROLES
+from frobot.controllers.sdk import Controller
 
 
 def _constant(role: str) -> type[Controller]:

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.sdk import Controller, register
+from frobot.controllers.sdk import Controller, register
 
 FIN_MAX = 0.6  # rad: beyond the stall angle (0.35) lift only falls
 

@@ -23,10 +23,10 @@ from typing import Any
 
 import zenoh
 
-from bridge import protocol
-from bridge.net import keys, open_session
-from controllers.roles import role as get_role
-from controllers.sdk import implementation
+from frobot.bridge import protocol
+from frobot.bridge.net import keys, open_session
+from frobot.controllers.roles import role as get_role
+from frobot.controllers.sdk import implementation
 
 
 def fetch_config(session: zenoh.Session, run_id: str, role: str, timeout: float) -> dict[str, Any]:

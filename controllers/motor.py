@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from controllers.sdk import Controller, register
+from frobot.controllers.sdk import Controller, register
 
 PHI_MIN, PHI_MAX = 3 * math.pi / 20, 11 * math.pi / 40
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 
-from controllers.sdk import Port, Role
+from frobot.controllers.sdk import Port, Role
 
 RUDDER_MAX = 0.75
 U_MAX = 30.0

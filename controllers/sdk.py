@@ -3,7 +3,7 @@ a `step` method, registered by name.
 
 A whole controller, mosaik-sized:
 
-    from controllers.sdk import Controller, register
+    from frobot.controllers import Controller, register
 
     @register("speed", "bang_bang")
     class BangBang(Controller):

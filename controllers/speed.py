@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.sdk import Controller, register
+from frobot.controllers.sdk import Controller, register
 
 # term index: 0 NB, 1 NM, 2 NS, 3 ZO, 4 PS, 5 PM, 6 PB; rows e (NB..PB), columns ec (NB..PB)
 NB, NM, NS, ZO, PS, PM, PB = range(7)

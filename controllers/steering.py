@@ -27,7 +27,7 @@ import math
 from abc import abstractmethod
 from typing import Any, Sequence
 
-from controllers.sdk import Controller, register
+from frobot.controllers.sdk import Controller, register
 
 # CCD geometry at the plant's defaults (docs/plant.md): height 0.12 m, tilt 0.5 rad, field of
 # view 1.6 rad (a wide-angle lens): a row 0.515 m wide over 128 pixels, 0.2197 m ahead of the lens, which is 0.05 m

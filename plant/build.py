@@ -18,7 +18,7 @@ import zipfile
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from plant.variables import CCD_PIXELS, FMI2_CCD_VR_BASE, VARIABLES, Var
+from frobot.plant.variables import CCD_PIXELS, FMI2_CCD_VR_BASE, VARIABLES, Var
 
 PLANT_DIR = Path(__file__).resolve().parent
 SRC_DIR = PLANT_DIR / "src"

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from plant.build import ensure_fmus
+from frobot.plant.build import ensure_fmus
 
 @pytest.fixture(scope="session")
 def fmus():

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from bridge.plant import Plant
+from frobot.bridge.plant import Plant
 
 PHI_MIN, PHI_MAX = 3 * math.pi / 20, 11 * math.pi / 40  # the paper's swing range
 K_E, GEAR = 0.0388, 150.0

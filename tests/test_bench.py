@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_bench_quick_writes_every_key(tmp_path):
     out = tmp_path / "bench.json"
-    r = subprocess.run([sys.executable, "-m", "bridge.cli", "bench", "--quick", "--json", str(out)],
+    r = subprocess.run([sys.executable, "-m", "frobot.bridge.cli", "bench", "--quick", "--json", str(out)],
                        capture_output=True, text=True, cwd=ROOT, timeout=600)
     assert r.returncode == 0, r.stderr
     b = json.loads(out.read_text())

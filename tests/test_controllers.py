@@ -6,12 +6,12 @@ import warnings
 import numpy as np
 import pytest
 
-from bridge.run import run_inproc
-from bridge.scenario import parse
-from controllers import motor_design
-from controllers.motor import PHI_MAX, PHI_MIN, Gait, PidMotor
-from controllers.roles import MOTOR
-from controllers.sdk import Controller, available, implementation, register
+from frobot.bridge.run import run_inproc
+from frobot.bridge.scenario import parse
+from frobot.controllers import motor_design
+from frobot.controllers.motor import PHI_MAX, PHI_MIN, Gait, PidMotor
+from frobot.controllers.roles import MOTOR
+from frobot.controllers.sdk import Controller, available, implementation, register
 
 
 def test_builtin_implementations_come_through_entry_points():

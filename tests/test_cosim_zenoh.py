@@ -11,10 +11,10 @@ from pathlib import Path
 
 import yaml
 
-from bridge.net import free_tcp_port
+from frobot.bridge.net import free_tcp_port
 
 ROOT = Path(__file__).resolve().parents[1]
-FROBOT = [sys.executable, "-m", "bridge.cli"]
+FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
 
 
 def short_scenario(tmp_path: Path, duration: float, **extra) -> Path:

@@ -13,11 +13,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from bridge import netns
-from bridge.run import stop_processes
+from frobot.bridge import netns
+from frobot.bridge.run import stop_processes
 
 ROOT = Path(__file__).resolve().parents[1]
-FROBOT = [sys.executable, "-m", "bridge.cli"]
+FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
 
 
 def one_machine_reference(tmp_path: Path, base: str, transport: str = "inproc", **changes) -> tuple[Path, Path]:
@@ -97,7 +97,7 @@ def test_secured_run_across_hosts_mutual_tls_and_access_control(tmp_path):
         assert r.returncode == 0, r.stderr
         # an outsider: a certificate that our CA did not sign
         outsider = tmp_path / "outsider"
-        from bridge.certs import make_certificates
+        from frobot.bridge.certs import make_certificates
         make_certificates(outsider, ["motor"], [ip["router"]])
         (outsider / "motor.json5").write_text((certs / "motor.json5").read_text().replace(str(certs), str(outsider)))
 

@@ -16,7 +16,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 FAULTS = ROOT / "scenarios" / "faults"
-FROBOT = [sys.executable, "-m", "bridge.cli"]
+FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
 
 
 def frobot(*args, timeout=300):

@@ -11,9 +11,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from bridge import protocol as p
-from bridge.scenario import ScenarioError, parse
-from controllers.roles import MOTOR
+from frobot.bridge import protocol as p
+from frobot.bridge.scenario import ScenarioError, parse
+from frobot.controllers.roles import MOTOR
 
 RUN = p.run_id_field("fuzz-run")
 TRIED = {"messages": 0, "scenarios": 0}

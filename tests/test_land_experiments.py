@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from bridge.run import run_inproc
-from bridge.scenario import load
+from frobot.bridge.run import run_inproc
+from frobot.bridge.scenario import load
 
 ROOT = Path(__file__).resolve().parents[1]
 LAND = ROOT / "scenarios" / "land"
@@ -28,7 +28,7 @@ def run(name: str, tmp_path: Path, *overrides: str) -> dict:
 
 def sweep(name: str, tmp_path: Path, *sets: str) -> dict:
     out = tmp_path / f"{name}_sweep"
-    args = [sys.executable, "-m", "bridge.cli", "sweep", str(LAND / f"{name}.yaml"), "--out", str(out), "--quiet"]
+    args = [sys.executable, "-m", "frobot.bridge.cli", "sweep", str(LAND / f"{name}.yaml"), "--out", str(out), "--quiet"]
     for s in sets:
         args += ["--set", s]
     r = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=900)

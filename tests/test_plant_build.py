@@ -8,9 +8,9 @@ import pytest
 from fmpy import simulate_fmu
 from fmpy.validation import validate_fmu
 
-from bridge.plant import Plant, PlantError
-from plant.build import source_hash
-from plant.variables import VARIABLES
+from frobot.bridge.plant import Plant, PlantError
+from frobot.plant.build import source_hash
+from frobot.plant.variables import VARIABLES
 
 CONTRACT = ["u_motor_l", "u_motor_r", "rudder", "fin_l", "fin_r", "brake", "x", "y", "z", "psi",
             "roll", "pitch", "v", "phi_l", "phi_r", "omega_l", "omega_r", "beta_l", "beta_r", "N",

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from bridge.plant import Plant
+from frobot.bridge.plant import Plant
 from helpers import drive_gait
 
 # Table 1 and Section III values, typed in again on purpose

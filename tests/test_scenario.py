@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from bridge.scenario import ScenarioError, load, parse
+from frobot.bridge.scenario import ScenarioError, load, parse
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").rglob("*.yaml"))
@@ -85,7 +85,7 @@ def test_cli_exits_2_before_anything_runs(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump({**BASE, "duration": "forever"}))
     out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "bridge.cli", "run", str(path), "--out", str(out)],
+    r = subprocess.run([sys.executable, "-m", "frobot.bridge.cli", "run", str(path), "--out", str(out)],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2
     assert f"{path}: duration: a finite number, got 'forever'" in r.stderr

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from controllers.speed import RULES, FuzzyPidSpeed, PidSpeed, centroid, feedforward_omega_in, fuzzy_gains
+from frobot.controllers.speed import RULES, FuzzyPidSpeed, PidSpeed, centroid, feedforward_omega_in, fuzzy_gains
 
 TERMS = ["NB", "NM", "NS", "ZO", "PS", "PM", "PB"]
 UNIVERSE = np.linspace(-3.0, 3.0, 601)

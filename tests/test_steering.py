@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bridge.plant import Plant
-from bridge.run import run_inproc
-from bridge.scenario import load
-from controllers.steering import PIXEL_WIDTH, CcdPd, line_offset
+from frobot.bridge.plant import Plant
+from frobot.bridge.run import run_inproc
+from frobot.bridge.scenario import load
+from frobot.controllers.steering import PIXEL_WIDTH, CcdPd, line_offset
 
 LAND = Path(__file__).resolve().parents[1] / "scenarios" / "land"
 

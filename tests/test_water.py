@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bridge.plant import Plant
-from bridge.run import run_inproc
-from bridge.scenario import load
-from controllers.fins import design_lqr, linear_models
+from frobot.bridge.plant import Plant
+from frobot.bridge.run import run_inproc
+from frobot.bridge.scenario import load
+from frobot.controllers.fins import design_lqr, linear_models
 
 ROOT = Path(__file__).resolve().parents[1]
 WATER = {"medium": 1, "G_p": 112.7, "displaced_mass": 13.0, "z0": -0.5, "v0": 0.4}
