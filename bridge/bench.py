@@ -98,7 +98,7 @@ def _echo(endpoint: str) -> None:
     """Echo process: every payload on bench/ping comes back on bench/pong."""
     import zenoh
 
-    from frobot.bridge.net import config
+    from frobot.controllers.net import config
 
     with zenoh.open(config(connect=[endpoint], low_latency=True)) as s:
         pub = s.declare_publisher("bench/pong", express=True)
@@ -121,7 +121,7 @@ def zenoh_round_trip(n: int = 5000, payload_bytes: int = 86) -> dict[str, float]
 
     import zenoh
 
-    from frobot.bridge.net import config, free_tcp_port
+    from frobot.controllers.net import config, free_tcp_port
 
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     with zenoh.open(config(listen=[endpoint], low_latency=True)) as s:
@@ -202,7 +202,7 @@ def exchange_cpu(n_controllers: int, count: int = 3000) -> dict[str, Any]:
     on 2 cores the processes then wait for each other."""
     import zenoh
 
-    from frobot.bridge import net
+    from frobot.controllers import net
     from frobot.bridge.links import ZenohLink
     from frobot.bridge.run import spawn_controller, stop_processes
     from frobot.controllers.roles import ROLES

@@ -16,7 +16,7 @@ def _err(msg: str) -> None:
 
 
 def _zenoh_config(args: argparse.Namespace, *, mode: str = "peer", default_listen: list[str] = ()):
-    from frobot.bridge.net import config
+    from frobot.controllers.net import config
 
     # a configuration file keeps its own endpoints unless --listen / --connect add to them
     listen = args.listen or ([] if args.zenoh_config else list(default_listen))
@@ -266,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from frobot.bridge.net import ConfigError
+    from frobot.controllers.net import ConfigError
     from frobot.bridge.scenario import ScenarioError
 
     args = build_parser().parse_args(argv)

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from frobot.bridge import protocol
-from frobot.bridge.net import keys
+from frobot.controllers import protocol
+from frobot.controllers.protocol import keys
 from frobot.bridge.scenario import ControllerSpec
 from frobot.controllers.roles import ROLES
 from frobot.controllers.sdk import implementation

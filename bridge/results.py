@@ -10,7 +10,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from frobot.bridge.scenario import Check, Plot
-from frobot.controllers.speed import EQ12_FITS
+from frobot.plant.paper import eq12
 
 
 class TimeseriesWriter:
@@ -98,12 +98,6 @@ def reach_time(t: np.ndarray, y: np.ndarray, level: float) -> float:
     above if it starts above); inf when it never does."""
     hit = y >= level if y[0] < level else y <= level
     return float(t[np.argmax(hit)] - t[0]) if hit.any() else float("inf")
-
-
-def eq12(fit: str, omega_in: float, omega_out: float) -> float:
-    """The paper's fitted steady speed, eq. (12), m/s."""
-    k1, k2, k3, k4 = EQ12_FITS[fit]
-    return k1 * omega_in + k2 * omega_in ** 2 + k3 * omega_out + k4 * omega_out ** 2
 
 
 def trailing_mean(t: np.ndarray, y: np.ndarray, average: float) -> np.ndarray:

@@ -14,7 +14,8 @@ from typing import Any, Sequence
 
 import zenoh
 
-from frobot.bridge import net, netns
+from frobot.bridge import netns
+from frobot.controllers import net
 from frobot.bridge.cosim import Bridge
 from frobot.bridge.links import InprocLink, StartError, ZenohLink
 from frobot.bridge.scenario import Scenario, ScenarioError

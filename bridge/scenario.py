@@ -16,7 +16,7 @@ import yaml
 
 from frobot.controllers import roles as roles_mod
 from frobot.controllers.sdk import implementation
-from frobot.controllers.speed import EQ12_FITS
+from frobot.plant.paper import EQ12_FITS
 from frobot.plant.variables import VARIABLES
 
 PARAMS_MAX_BYTES = 30000  # a controller's parameters travel as one Zenoh message (bridge.protocol)

@@ -23,8 +23,9 @@ from typing import Any
 
 import zenoh
 
-from frobot.bridge import protocol
-from frobot.bridge.net import keys, open_session
+from frobot.controllers import protocol
+from frobot.controllers.net import open_session
+from frobot.controllers.protocol import keys
 from frobot.controllers.roles import role as get_role
 from frobot.controllers.sdk import implementation
 

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from frobot.controllers.sdk import Controller, register
+from frobot.plant.paper import EQ12_FITS
 
 # term index: 0 NB, 1 NM, 2 NS, 3 ZO, 4 PS, 5 PM, 6 PB; rows e (NB..PB), columns ec (NB..PB)
 NB, NM, NS, ZO, PS, PM, PB = range(7)
@@ -104,14 +105,6 @@ def fuzzy_gains(e_n: float, ec_n: float) -> tuple[float, float, float]:
                 strength[table[i][j]] = w
         gains.append(centroid(strength))
     return gains[0], gains[1], gains[2]
-
-
-# The paper's fits (12) of steady speed, m/s = k1 w_in + k2 w_in^2 + k3 w_out + k4 w_out^2 (rad/s):
-# its simulation and its experiment
-EQ12_FITS: dict[str, tuple[float, float, float, float]] = {
-    "eq12_sim": (0.4017, -0.01561, 0.01339, 0.004193),
-    "eq12_exp": (0.3645, -0.01908, 0.06387, -0.016930),
-}
 
 
 def feedforward_omega_in(v_target: float, omega_out: float) -> float:

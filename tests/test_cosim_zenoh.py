@@ -11,7 +11,7 @@ from pathlib import Path
 
 import yaml
 
-from frobot.bridge.net import free_tcp_port
+from frobot.controllers.net import free_tcp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from frobot.bridge import protocol as p
+from frobot.controllers import protocol as p
 from frobot.bridge.scenario import ScenarioError, parse
 from frobot.controllers.roles import MOTOR
 

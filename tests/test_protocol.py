@@ -7,7 +7,7 @@ import struct
 import numpy as np
 import pytest
 
-from frobot.bridge import protocol as p
+from frobot.controllers import protocol as p
 
 RUN = p.run_id_field("run-1")
 

@@ -8,8 +8,8 @@ import time
 
 import zenoh
 
-from frobot.bridge import protocol as p
-from frobot.bridge.net import config
+from frobot.controllers import protocol as p
+from frobot.controllers.net import config
 
 endpoint, run_id, role, repeat = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 config_file = sys.argv[5] if len(sys.argv) > 5 else None  # a Zenoh JSON5 file (TLS), else plain

@@ -1,4 +1,4 @@
-"""The wire format between the bridge and the controllers.
+"""The wire format and key space between the bridge and the controllers (both sides import it).
 
 Every message is a fixed header plus float64 values in the order of the role's ports:
 
@@ -25,7 +25,7 @@ import numpy as np
 MAGIC = b"FB"
 VERSION = 1
 INPUTS, COMMAND, REPLAY, REPLAY_MORE = 1, 2, 3, 4
-MAX_MESSAGE_BYTES = 32768  # every message stays below this (see bridge.net: no fragmentation)
+MAX_MESSAGE_BYTES = 32768  # every message stays below this (see frobot.controllers.net: no fragmentation)
 HEADER = struct.Struct("<2sBB32sQdH")
 RUN_ID_BYTES = 32
 
@@ -123,3 +123,10 @@ def decode_replay(data: bytes, *, run_id: bytes, width: int) -> np.ndarray:
 def kind_of(data: bytes) -> int | None:
     """The message kind, without checking anything else (None when too short)."""
     return data[3] if len(data) >= HEADER.size else None
+
+
+def keys(run_id: str) -> dict[str, str]:
+    """The key space of one run: everything lives under frobot/<run-id>/."""
+    base = f"frobot/{run_id}"
+    return {"base": base, "in": f"{base}/in", "cmd": f"{base}/cmd", "alive": f"{base}/alive",
+            "config": f"{base}/config", "info": f"{base}/info"}

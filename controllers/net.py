@@ -23,7 +23,7 @@ def config(*, mode: str = "peer", listen: Sequence[str] = (), connect: Sequence[
     uses it for its loopback network. Measured on our 2-core machine: the round trip 150 -> 133
     us and a lockstep exchange 241 -> 199 us, with a fifth less CPU per message. It does not
     fragment: a message over about 40 kB closes the link, so ours stay under
-    protocol.MAX_MESSAGE_BYTES (replays come in parts). Off by default: peers that started
+    frobot.controllers.protocol.MAX_MESSAGE_BYTES (replays come in parts). Off by default: peers that started
     before the router they connect to were seen never to connect with it. A peer configured
     otherwise still connects, over the normal transport."""
     if config_file:
@@ -61,10 +61,3 @@ def free_tcp_port(host: str = "127.0.0.1") -> int:
     with socket.socket() as s:
         s.bind((host, 0))
         return s.getsockname()[1]
-
-
-def keys(run_id: str) -> dict[str, str]:
-    """The key space of one run: everything lives under frobot/<run-id>/."""
-    base = f"frobot/{run_id}"
-    return {"base": base, "in": f"{base}/in", "cmd": f"{base}/cmd", "alive": f"{base}/alive",
-            "config": f"{base}/config", "info": f"{base}/info"}
