@@ -4,11 +4,33 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
+import threading
+import time
 from pathlib import Path
 from typing import Any
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+PARENT_ENV = "FROBOT_PARENT_PID"
+
+
+def exit_with_parent() -> None:
+    """In a process `frobot run` started: exit when that parent is gone, even by SIGKILL, so no
+    controller outlives its run. (Not prctl's PDEATHSIG: it follows the thread that forked, and
+    a restarted controller is started from a timer thread.)"""
+    parent = os.environ.get(PARENT_ENV)
+    if not parent:
+        return
+
+    def watch() -> None:
+        while os.getppid() == int(parent):
+            time.sleep(0.2)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="frobot-parent-watch", daemon=True).start()
 
 
 def _err(msg: str) -> None:
@@ -30,6 +52,14 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
         print(f"  {mark}  {c['name']}: {c['value']} (limit {c['limit']})")
     for f in summary["faults"]:
         print(f"  FAULT {f['role']} {f['kind']} at t = {f['time']:.3f} s: {f['detail']}")
+    rt = summary.get("realtime_stats")
+    if rt:
+        misses = ", ".join(f"{role} {n}" for role, n in rt["deadline_misses"].items())
+        print(f"  real time: jitter p50 {rt['jitter_p50_ms']:.3f} ms, p99 {rt['jitter_p99_ms']:.3f} ms, "
+              f"max {rt['jitter_max_ms']:.1f} ms, {rt['misses_over_5ms']} ticks over 5 ms late; "
+              f"deadline misses: {misses or 'none'}")
+    if summary.get("interrupted"):
+        print("  INTERRUPTED: the run was stopped before its end; no verdict")
     timing = summary["timing"]
     rejected = summary.get("rejected_total", 0)
     print(f"  {timing['sim_time_s']:g} s simulated in {timing['wall_time_s']:.2f} s "
@@ -270,6 +300,7 @@ def main(argv: list[str] | None = None) -> int:
     from frobot.bridge.scenario import ScenarioError
 
     args = build_parser().parse_args(argv)
+    exit_with_parent()
     try:
         return args.func(args)
     except ScenarioError as e:

@@ -1,14 +1,15 @@
-"""The co-simulation master loop.
+"""The co-simulation master: one tick function, two pacings.
 
 Per tick k (time t = k * step):
-  1. read the plant's outputs at t into the bus, apply the setpoints due at t;
-  2. send each controller due at k its inputs (one put each, no extra round trip);
-  3. lockstep: wait for every due controller's command for tick k; real time: take whatever
-     has arrived (latest wins, zero-order hold);
+  1. fire the events due at k (injected faults), wait for the tick's turn (real time only);
+  2. read the plant's outputs at t into the bus, apply the setpoints due at t;
+  3. exchange with the controllers due at k (the pacing: lockstep waits for every reply,
+     real time takes what has arrived), watching for controllers that leave or are late;
   4. log the row (plant outputs at t, commands applied from t);
   5. set the FMU inputs and doStep to t + step.
 A controller's output is on the bus from the tick after it was computed, so signals between
-controllers (speed -> motor) pass with a one-tick delay.
+controllers (speed -> motor) pass with a one-tick delay. A fault puts the safe state on the bus
+(motors 0 V, brake on, fins and rudder neutral) for the next step; the policy says what follows.
 """
 from __future__ import annotations
 
@@ -22,10 +23,11 @@ from typing import Any
 
 import numpy as np
 
-from frobot.bridge.links import ControllerFault
-from frobot.bridge.plant import Plant
-from frobot.bridge.results import TimeseriesWriter, evaluate, plot, write_json
+from frobot.bridge.links import ControllerFault, Link, _check_reply
+from frobot.bridge.plant import Plant, PlantError
+from frobot.bridge.results import TimeseriesWriter, plot, write_json
 from frobot.bridge.scenario import Scenario
+from frobot.bridge.summary import finish_summary, start_summary
 from frobot.controllers.roles import FMU_INPUTS, ROLES, SAFE_STATE
 from frobot.plant.variables import by_name
 
@@ -60,7 +62,7 @@ def _sleep_until(target: float) -> None:
 
 
 class Bridge:
-    def __init__(self, scenario: Scenario, fmu: Path, link, out_dir: Path, *, run_id: str,
+    def __init__(self, scenario: Scenario, fmu: Path, link: Link, out_dir: Path, *, run_id: str,
                  realtime: bool = False, quiet: bool = False, events: list[tuple[int, Any]] = ()):
         """events: (tick, function) pairs called at the start of that tick (injected faults)."""
         self.sc, self.fmu, self.link, self.out = scenario, Path(fmu), link, Path(out_dir)
@@ -83,6 +85,7 @@ class Bridge:
         self.i_log = self.bus.index(scenario.log)
         self.i_in = {n: self.bus.index(list(r.input_names)) for n, r in roles.items()}
         self.i_out = {n: self.bus.index(list(r.output_names)) for n, r in roles.items()}
+        self.i_safe = [(self.bus.slices[n], v) for n, v in SAFE_STATE.items()]
         self.ticks = {n: s.period_ticks for n, s in scenario.controllers.items()}
         # setpoint changes as (tick, bus index, value), in time order
         changes = []
@@ -91,68 +94,29 @@ class Bridge:
             changes += [(int(round(t / scenario.step)), i, v) for t, v in schedule]
         self.changes = sorted(changes)
 
-    # --- helpers ---------------------------------------------------------------------------
-    def _progress(self, k: int, wall0: float, last: list[float]) -> None:
-        now = time.perf_counter()
-        if self.quiet or now - last[0] < 2.0:
-            return
-        last[0] = now
-        t = k * self.sc.step
-        print(f"  t = {t:7.2f} / {self.sc.duration:g} s   {t / max(now - wall0, 1e-9):6.1f}x real time",
-              file=sys.stderr, flush=True)
+    # --- faults ----------------------------------------------------------------------------
+    def safe_state(self) -> None:
+        values = self.bus.values
+        for where, value in self.i_safe:
+            values[where] = value
 
-    def _fault(self, fault: ControllerFault, k: int) -> None:
-        self.faults.append({"time": k * self.sc.step, "tick": k, "role": fault.role, "kind": fault.kind,
-                            "detail": fault.detail, "detected_after_s": round(fault.detected_after_s, 4),
-                            "action": f"safe state, policy {self.sc.faults.policy}", "recovered": False})
-        for name, value in SAFE_STATE.items():
-            self.bus.values[self.bus.slices[name]] = value
-
-    def _gather(self, due: list[str], k: int, t: float) -> dict[str, list[float]] | None:
-        """The due controllers' commands for tick k; None when a fault ends the run.
-
-        Policy `wait` in lockstep holds simulated time: the safe state is noted but no step is
-        taken while waiting, and the bus is restored afterwards, so waiting changes nothing but
-        the wall time. A controller that left is waited for (a restarted one), replayed every
-        input its predecessor answered, then sent tick k; one that was late, or whose reply was
-        lost, is asked again for tick k (it answers a repeated tick from its cache)."""
-        got: dict[str, list[float]] = {}
-        pending = list(due)
-        while True:
-            try:
-                got.update(self.link.gather(pending, k, self.sc.faults.reply_timeout))
-                return got
-            except ControllerFault as fault:
-                got.update(fault.partial)
-                snapshot = self.bus.values.copy()
-                self._fault(fault, k)
-                if self.sc.faults.policy != "wait":
-                    return None
-                entry = self.faults[-1]
-                pending = [n for n in due if n not in got]
-                if fault.kind == "left":
-                    wall0 = time.monotonic()
-                    if not self.link.wait_alive(fault.role, self.sc.faults.start_timeout):
-                        entry["action"] += f"; not back within {self.sc.faults.start_timeout:g} s"
-                        return None
-                    entry["back_after_s"] = round(time.monotonic() - wall0, 3)
-                    entry["replayed_ticks"] = self.link.replay(fault.role)
-                    self.link.send(fault.role, k, t, snapshot[self.i_in[fault.role]])
-                else:
-                    for n in pending:
-                        self.link.send(n, k, t, snapshot[self.i_in[n]])
-                entry["recovered"] = True
-                self.bus.values[:] = snapshot
+    def record_fault(self, role: str, kind: str, detail: str, k: int, detected_after_s: float) -> dict[str, Any]:
+        entry = {"time": k * self.sc.step, "tick": k, "role": role, "kind": kind, "detail": detail,
+                 "detected_after_s": round(detected_after_s, 4),
+                 "action": f"safe state, policy {self.sc.faults.policy}", "recovered": False}
+        self.faults.append(entry)
+        if not self.quiet:
+            print(f"  fault: {role} {kind} at t = {k * self.sc.step:.3f} s ({detail}); policy {self.sc.faults.policy}",
+                  file=sys.stderr, flush=True)
+        return entry
 
     # --- the run ---------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
         sc, bus = self.sc, self.bus
         self.out.mkdir(parents=True, exist_ok=True)
         (self.out / "plots").mkdir(exist_ok=True)
-        summary: dict[str, Any] = {"scenario": sc.name, "file": str(sc.path), "run_id": self.run_id,
-                                   "transport": self.link.transport, "realtime": self.realtime,
-                                   "fmi_version": sc.fmi_version, "passed": False, "incomplete": True,
-                                   "checks": [], "metrics": {}, "timing": {}, "faults": self.faults}
+        summary = start_summary(sc, run_id=self.run_id, transport=self.link.transport, realtime=self.realtime,
+                                faults=self.faults)
         write_json(self.out / "summary.json", summary)  # replaced at the end; stays marked incomplete on a crash
         hosts = self.link.start(sc.faults.start_timeout)
         hosts["plant"] = {"host": os.environ.get("FROBOT_HOST") or socket.gethostname(), "pid": os.getpid(),
@@ -171,188 +135,303 @@ class Bridge:
         plant = Plant(self.fmu, inputs=list(FMU_INPUTS), outputs=self.plant_outputs, parameters=sc.plant,
                       step_size=sc.step, output_buffer=bus.values[:n_out],
                       input_buffer=bus.values[n_out:n_out + len(FMU_INPUTS)])
+        self.link.wire(bus.values, self.i_in, self.i_out)
+        pacing = RealTime(self) if self.realtime else Lockstep(self)
         wall0 = time.perf_counter()
+        interrupted = False
         try:
-            loop = self._loop_realtime if self.realtime else self._loop_lockstep
-            k, timing = loop(plant, writer, wall0)
+            k = self._loop(plant, writer, pacing, wall0)
+        except KeyboardInterrupt:  # SIGINT, or SIGTERM turned into it by the command
+            k, interrupted = self.tick, True
+            self.record_fault("bridge", "interrupted", "stopped by a signal before the end", k, 0.0)
         finally:
             wall = time.perf_counter() - wall0
             writer.close()
             plant.close()
-        steps_done = k
         data = writer.data()
-        t_col = data[:, 0]
+        summary = finish_summary(summary, sc, data, columns, steps_done=k, wall_time=wall,
+                                 faults=self.faults, link_stats=self.link.stats, timing=pacing.report(wall),
+                                 interrupted=interrupted)
+        summary["timing"]["exchanges"] = pacing.exchanges
         cols = {name: data[:, i] for i, name in enumerate(columns)}
-        checks = [evaluate(chk, t_col, cols[chk.signal], sc.setpoints, cols) for chk in sc.checks]
-        sim_time = steps_done * sc.step
-        summary.update({
-            "incomplete": False,
-            "checks": checks,
-            "passed": bool(all(c["passed"] for c in checks) and all(f["recovered"] for f in self.faults)),
-            "metrics": self._metrics(cols, t_col),
-            "timing": {"sim_time_s": sim_time, "wall_time_s": wall,
-                       "real_time_factor": sim_time / wall if wall > 0 else None, "steps": steps_done,
-                       **{key: v for key, v in timing.items() if key != "realtime"}},
-            "rejected": dict(self.link.rejected),
-            "injected": dict(getattr(self.link, "injected", {})),
-            "resends": getattr(self.link, "resends", 0),
-            "duplicates": getattr(self.link, "duplicates", 0),
-            "rejected_total": int(sum(self.link.rejected.values())),
-            "rejections_sample": self.link.rejections[:20],
-        })
-        if self.realtime:
-            summary["realtime_stats"] = timing["realtime"]
         for p in sc.plots:
             safe = "".join(ch if ch.isalnum() else "_" for ch in p.title)
-            plot(self.out / "plots" / f"{safe}.png", p, t_col, cols, sc.name, sc.plant)
+            plot(self.out / "plots" / f"{safe}.png", p, cols["time"], cols, sc.name, sc.plant)
         write_json(self.out / "summary.json", summary)
         return summary
 
-    # --- the loops ------------------------------------------------------------------------------
+    # --- the tick -----------------------------------------------------------------------------
     def _due_lists(self) -> list[list[str]]:
         """Which controllers are due at tick k: entry k % len, over one hyperperiod."""
         cycle = math.lcm(*self.ticks.values()) if self.ticks else 1
         return [[n for n, m in self.ticks.items() if k % m == 0] for k in range(cycle)]
 
-    def _setpoints_until(self, k: int, c: int) -> int:
-        changes, values = self.changes, self.bus.values
-        while c < len(changes) and changes[c][0] <= k:
-            values[changes[c][1]] = changes[c][2]
-            c += 1
-        return c
-
-    def _log(self, writer: TimeseriesWriter, row: np.ndarray, t: float) -> None:
-        row[0] = t
-        row[1:] = self.bus.values[self.i_log]
-        writer.add(row)
-
-    def _loop_lockstep(self, plant: Plant, writer: TimeseriesWriter, wall0: float) -> tuple[int, dict]:
-        sc, link, values = self.sc, self.link, self.bus.values
+    def _loop(self, plant: Plant, writer: TimeseriesWriter, pacing: "Lockstep | RealTime", wall0: float) -> int:
+        """Ticks 0 .. steps; returns the last tick whose row was logged. A fault that ends the
+        run lets the safe state go in for one step, then logs that step's row and stops."""
+        sc, values = self.sc, self.bus.values
         steps, step, log_every = sc.steps, sc.step, sc.log_every
-        i_in, i_out = self.i_in, self.i_out
-        direct = hasattr(link, "exchange")  # in-process controllers: one call per tick
-        if direct:
-            link.wire(values, i_in, i_out)
         due_at = self._due_lists()
         cycle = len(due_at)
         row = np.empty(1 + len(self.i_log))
-        exchange_time, exchanges = 0.0, 0
-        read, set_inputs, do_step, clock = plant.read, plant.set_inputs, plant.step, time.perf_counter
-        last_progress = [wall0]
+        i_log = self.i_log
+        read, set_inputs, do_step = plant.read, plant.set_inputs, plant.step
+        begin_tick, exchange = pacing.begin_tick, pacing.exchange
         events, ev = self.events, 0
         next_event = events[0][0] if events else steps + 1
         changes, c = self.changes, 0
         next_change = changes[0][0] if changes else steps + 1
+        last_progress = wall0
         k = 0
-        for k in range(steps + 1):
-            t = k * step
-            while k >= next_event:
-                events[ev][1]()
-                ev += 1
-                next_event = events[ev][0] if ev < len(events) else steps + 1
-            read()  # into the bus
-            if k >= next_change:
-                c = self._setpoints_until(k, c)
-                next_change = changes[c][0] if c < len(changes) else steps + 1
-            stopped = False
-            due = due_at[k % cycle] if k < steps else ()
-            if due:
-                t_ex = clock()
-                if direct:
-                    try:
-                        link.exchange(due, k, t)
-                    except ControllerFault as fault:
-                        self._fault(fault, k)
-                        stopped = True
-                else:
-                    for n in due:
-                        link.send(n, k, t, values[i_in[n]])
-                    replies = self._gather(due, k, t)
-                    if replies is None:
-                        stopped = True
-                    else:
-                        for n, v in replies.items():
-                            values[i_out[n]] = v
-                exchange_time += clock() - t_ex
-                exchanges += 1
-            if k % log_every == 0 or k == steps or stopped:
-                self._log(writer, row, t)
-            if k == steps:
-                break
-            set_inputs()  # from the bus
-            do_step()
-            if stopped:  # the safe state goes in for one step, then the run ends
-                k += 1
-                read()
-                self._log(writer, row, k * step)
-                break
-            if k % 1000 == 0 and not self.quiet:
-                self._progress(k, wall0, last_progress)
-        return k, {"exchanges": exchanges,
-                   "exchange_us_mean": 1e6 * exchange_time / exchanges if exchanges else None}
+        try:
+            for k in range(steps + 1):
+                self.tick = k
+                t = k * step
+                while k >= next_event:
+                    events[ev][1]()
+                    ev += 1
+                    next_event = events[ev][0] if ev < len(events) else steps + 1
+                begin_tick(k)
+                read()  # into the bus
+                while k >= next_change:
+                    values[changes[c][1]] = changes[c][2]
+                    c += 1
+                    next_change = changes[c][0] if c < len(changes) else steps + 1
+                stop = exchange(due_at[k % cycle] if k < steps else (), k, t)
+                if k % log_every == 0 or k == steps or stop:
+                    row[0] = t
+                    row[1:] = values[i_log]
+                    writer.add(row)
+                if k == steps:
+                    break
+                set_inputs()  # from the bus
+                do_step()
+                if stop:  # the safe state went in for one step; log where it led, then end
+                    k += 1
+                    self.tick = k
+                    read()
+                    row[0] = k * step
+                    row[1:] = values[i_log]
+                    writer.add(row)
+                    break
+                if k % 1000 == 0 and not self.quiet:
+                    now = time.perf_counter()
+                    if now - last_progress >= 2.0:
+                        last_progress = now
+                        print(f"  t = {t:7.2f} / {sc.duration:g} s   {t / max(now - wall0, 1e-9):6.1f}x real time",
+                              file=sys.stderr, flush=True)
+        except PlantError as e:  # the FMU refused a step or its state is no longer finite
+            self.record_fault("plant", "plant", str(e), k, 0.0)["action"] = "run ended"
+        return k
 
-    def _loop_realtime(self, plant: Plant, writer: TimeseriesWriter, wall0: float) -> tuple[int, dict]:
-        """Ticks paced to the wall clock from the start (never sleep-per-step), latest command held."""
-        sc, link, values = self.sc, self.link, self.bus.values
-        steps, step, log_every = sc.steps, sc.step, sc.log_every
-        due_at = self._due_lists()
-        cycle = len(due_at)
-        row = np.empty(1 + len(self.i_log))
-        lateness = np.zeros(steps + 1)
-        misses = {n: 0 for n in self.ticks}
-        outstanding: dict[str, int | None] = {n: None for n in self.ticks}
-        applied = {n: -1 for n in self.ticks}
-        last_progress = [wall0]
-        events, ev = self.events, 0
-        c = 0
-        for k in range(steps + 1):
-            while ev < len(events) and events[ev][0] <= k:
-                events[ev][1]()
-                ev += 1
-            target = wall0 + k * step
-            _sleep_until(target)
-            lateness[k] = time.perf_counter() - target
-            t = k * step
-            plant.read()
-            c = self._setpoints_until(k, c)
+
+class Lockstep:
+    """Wait for every due controller's reply before stepping: results are a function of the
+    scenario alone. Policy `wait` holds simulated time while a controller is away: the safe state
+    is noted but no step is taken, and the bus is restored afterwards, so waiting changes nothing
+    but the wall time. It waits at most `faults.max_wait` wall seconds per fault."""
+
+    def __init__(self, bridge: Bridge):
+        self.b, self.link, self.sc = bridge, bridge.link, bridge.sc
+        self.exchanges, self.exchange_time = 0, 0.0
+        self.timeout = self.sc.faults.reply_timeout
+
+    def begin_tick(self, k: int) -> None:
+        pass
+
+    def exchange(self, due, k: int, t: float) -> bool:
+        """True when a fault ends the run."""
+        if not due:
+            return False
+        t0 = time.perf_counter()
+        stop = False
+        try:
+            self.link.exchange(due, k, t, self.timeout)
+        except ControllerFault as fault:
+            stop = not self._recover(fault, due, k, t)
+        self.exchange_time += time.perf_counter() - t0
+        self.exchanges += 1
+        return stop
+
+    def _recover(self, fault: ControllerFault, due, k: int, t: float) -> bool:
+        """After a fault in tick k: True when every due controller has answered in the end (the
+        replies are then on the bus), False when the run ends (the safe state is on the bus).
+        A controller that left is waited for (a restarted one), replayed every input its
+        predecessor answered, then sent tick k; one that was late, or whose reply was lost, is
+        asked again for tick k (it answers a repeated tick from its cache)."""
+        b, link, faults = self.b, self.link, self.sc.faults
+        bus = b.bus.values
+        got = dict(fault.partial)
+        waited_since = time.monotonic()
+        while True:
+            snapshot = bus.copy()
+            b.safe_state()
+            entry = b.record_fault(fault.role, fault.kind, fault.detail, k, fault.detected_after_s)
+            if faults.policy != "wait" or fault.kind in ("rejected", "integrity"):
+                if fault.kind in ("rejected", "integrity"):
+                    entry["action"] = f"safe state; the run ends (a {fault.kind} fault is not waited out)"
+                return False
+            left = max(0.0, faults.max_wait - (time.monotonic() - waited_since))
+            pending = [n for n in due if n not in got]
+            if fault.kind == "left":
+                back0 = time.monotonic()
+                if not link.wait_alive(fault.role, left):
+                    entry["action"] += f"; not back within max_wait {faults.max_wait:g} s, the run ends"
+                    return False
+                entry["back_after_s"] = round(time.monotonic() - back0, 3)
+                entry["replayed_ticks"] = link.replay(fault.role)
+                link.send(fault.role, k, t, snapshot[b.i_in[fault.role]])
+            else:
+                if left <= 0:
+                    entry["action"] += f"; no reply within max_wait {faults.max_wait:g} s, the run ends"
+                    return False
+                for n in pending:
+                    link.send(n, k, t, snapshot[b.i_in[n]])
+            entry["recovered"] = True
+            bus[:] = snapshot
+            try:
+                got.update(link.gather(pending, k, min(self.timeout, max(left, 0.001))))
+            except ControllerFault as again:
+                got.update(again.partial)
+                fault = again
+                continue
+            for n, v in got.items():
+                bus[b.i_out[n]] = v
+            return True
+
+    def report(self, wall: float) -> dict[str, Any]:
+        return {"exchange_us_mean": 1e6 * self.exchange_time / self.exchanges if self.exchanges else None}
+
+
+class RealTime:
+    """Ticks paced to the wall clock from the start (never sleep-per-step, which drifts); each
+    controller's latest valid command is held (zero-order hold). Faults as in lockstep, detected
+    while the clock runs on: a controller whose liveliness token goes (`left`), or that owes a
+    reply for longer than `faults.reply_timeout` s or for `faults.late_limit` of its periods in
+    a row (`deadline`), or whose values are out of range (`rejected`). The safe state goes on the
+    bus at once; `stop` ends the run after that step; `wait` holds the safe state while the clock
+    runs on and the other controllers go on, until the controller is back (a restarted one is
+    replayed its predecessor's inputs first), at most `faults.max_wait` wall seconds."""
+
+    LATENESS_BIN_S = 1e-6  # jitter histogram: 1 us bins up to 100 ms, so memory stays flat
+    LATENESS_BINS = 100_000
+
+    def __init__(self, bridge: Bridge):
+        self.b, self.link, self.sc = bridge, bridge.link, bridge.sc
+        roles = list(bridge.ticks)
+        self.newest: dict[str, int | None] = {n: None for n in roles}  # the newest tick sent, until answered
+        self.owed_since: dict[str, float | None] = {n: None for n in roles}  # a reply owed, none come since
+        self.applied = {n: -1 for n in roles}
+        self.late_run = {n: 0 for n in roles}  # due again with the last request unanswered, in a row
+        self.misses = {n: 0 for n in roles}
+        self.away: dict[str, tuple[dict[str, Any], float, int]] = {}  # role -> (fault entry, since wall, since tick)
+        self.safe_ticks = 0
+        self.exchanges = 0
+        self.hist = np.zeros(self.LATENESS_BINS + 1, dtype=np.int64)
+        self.late_max = 0.0
+        self.wall0: float | None = None
+
+    def begin_tick(self, k: int) -> None:
+        if self.wall0 is None:
+            self.wall0 = time.perf_counter()
+        target = self.wall0 + k * self.sc.step
+        _sleep_until(target)
+        late = time.perf_counter() - target
+        self.hist[min(int(late / self.LATENESS_BIN_S), self.LATENESS_BINS)] += 1
+        if late > self.late_max:
+            self.late_max = late
+
+    def _fault(self, role: str, kind: str, detail: str, k: int, after: float) -> bool:
+        """Record it; True when the run ends."""
+        entry = self.b.record_fault(role, kind, detail, k, after)
+        if self.sc.faults.policy != "wait" or kind == "rejected":
+            return True
+        self.away[role] = (entry, time.monotonic(), k)
+        self.newest[role] = self.owed_since[role] = None
+        return False
+
+    def exchange(self, due, k: int, t: float) -> bool:
+        """Apply what has arrived, look for faults, send to the due controllers; True when a
+        fault ends the run."""
+        b, link, faults = self.b, self.link, self.sc.faults
+        values = b.bus.values
+        now = time.monotonic()
+        stop = False
+        try:
             for rep in link.poll(k):
-                if applied[rep.role] < rep.tick <= k:
-                    values[self.i_out[rep.role]] = rep.values
-                    applied[rep.role] = rep.tick
-                    if outstanding[rep.role] == rep.tick:
-                        outstanding[rep.role] = None
-            if k < steps:
-                for n in due_at[k % cycle]:
-                    if outstanding[n] is not None:
-                        misses[n] += 1
-                    link.send(n, k, t, values[self.i_in[n]])
-                    outstanding[n] = k
-            if k % log_every == 0 or k == steps:
-                self._log(writer, row, t)
-            if k == steps:
-                break
-            plant.set_inputs()
-            plant.step()
-            if not self.quiet and k % 1000 == 0:
-                self._progress(k, wall0, last_progress)
-        wall = time.perf_counter() - wall0
-        late = lateness * 1e3
-        stats = {"jitter_p50_ms": float(np.percentile(late, 50)), "jitter_p99_ms": float(np.percentile(late, 99)),
-                 "jitter_max_ms": float(late.max()), "misses_over_5ms": int((late > 5.0).sum()),
-                 "deadline_misses": misses, "drift_ms": (wall - steps * step) * 1e3}
-        return k, {"realtime": stats}
+                role = rep.role
+                if role not in self.applied or not self.applied[role] < rep.tick <= k:
+                    continue  # stale, or not for us
+                _check_reply(link.stats, role, rep.tick, rep.values)
+                values[b.i_out[role]] = rep.values
+                self.applied[role] = rep.tick
+                if self.newest[role] == rep.tick:
+                    self.newest[role] = self.owed_since[role] = None
+                    self.late_run[role] = 0
+                elif self.owed_since[role] is not None:
+                    self.owed_since[role] = now  # it answers, behind
+                if role in self.away and self.away[role][0]["kind"] == "deadline":
+                    self._back(role, k)
+        except ControllerFault as fault:
+            stop = self._fault(fault.role, fault.kind, fault.detail, k, 0.0) or stop
+        for role, when in link.lost().items():
+            if role in self.applied and role not in self.away:
+                stop = self._fault(role, "left", "liveliness token dropped", k, now - when) or stop
+        for role, since in self.owed_since.items():
+            if since is not None and role not in self.away and now - since > faults.reply_timeout:
+                stop = self._fault(role, "deadline", f"no reply within {faults.reply_timeout:g} s", k,
+                                   now - since) or stop
+        for role, (entry, since, _) in list(self.away.items()):
+            if entry["kind"] == "left" and link.is_back(role):
+                entry["back_after_s"] = round(time.monotonic() - since, 3)
+                entry["replayed_ticks"] = link.replay(role)
+                self._back(role, k)
+            elif time.monotonic() - since > faults.max_wait:
+                entry["action"] += f"; not back within max_wait {faults.max_wait:g} s, the run ends"
+                stop = True
+        try:
+            for role in due:
+                away = self.away.get(role)
+                if away is not None and away[0]["kind"] == "left":
+                    continue  # nobody there to send to
+                if self.newest[role] is not None:
+                    self.misses[role] += 1
+                    self.late_run[role] += 1
+                    if faults.late_limit and self.late_run[role] >= faults.late_limit and away is None:
+                        stop = self._fault(role, "deadline", f"{self.late_run[role]} replies late in a row", k,
+                                           now - (self.owed_since[role] or now)) or stop
+                link.send(role, k, t, values[b.i_in[role]], record=True)
+                self.newest[role] = k
+                if self.owed_since[role] is None:
+                    self.owed_since[role] = now
+        except ControllerFault as fault:  # an in-process controller computed values out of range
+            stop = self._fault(fault.role, fault.kind, fault.detail, k, 0.0) or stop
+        if due:
+            self.exchanges += 1
+        if self.away or stop:
+            b.safe_state()
+            self.safe_ticks += 1
+        return stop
 
-    def _metrics(self, cols: dict[str, np.ndarray], t: np.ndarray) -> dict[str, Any]:
-        m: dict[str, Any] = {}
-        half = t >= t[-1] / 2 if len(t) else t
-        for name in ("v", "x", "y"):
-            if name in cols and len(t):
-                m[f"{name}_final"] = float(cols[name][-1])
-        if "v" in cols and len(t):
-            m["v_mean_second_half"] = float(cols["v"][half].mean())
-            m["v_std_second_half"] = float(cols["v"][half].std())
-        if "track_error" in cols and len(t):  # lateral error of the front wheel from the line
-            e = cols["track_error"]
-            m["lateral_error_rms"] = float(np.sqrt(np.mean(e * e)))
-            m["lateral_error_max"] = float(np.abs(e).max())
-        return m
+    def _back(self, role: str, k: int) -> None:
+        entry, _, since_tick = self.away.pop(role)
+        entry["recovered"] = True
+        entry["safe_state_s"] = round((k - since_tick) * self.sc.step, 6)
+        self.late_run[role] = 0
+        if not self.b.quiet:
+            print(f"  {role} back at t = {k * self.sc.step:.3f} s after {entry['safe_state_s']:g} s in the safe state",
+                  file=sys.stderr, flush=True)
+
+    def _percentile(self, q: float) -> float:
+        counts = np.cumsum(self.hist)
+        i = int(np.searchsorted(counts, q / 100 * counts[-1]))
+        return i * self.LATENESS_BIN_S * 1e3
+
+    def report(self, wall: float) -> dict[str, Any]:
+        steps = self.b.tick
+        return {"realtime": {
+            "jitter_p50_ms": self._percentile(50), "jitter_p99_ms": self._percentile(99),
+            "jitter_max_ms": self.late_max * 1e3,
+            "misses_over_5ms": int(self.hist[int(0.005 / self.LATENESS_BIN_S) + 1:].sum()),
+            "deadline_misses": dict(self.misses), "drift_ms": (wall - steps * self.sc.step) * 1e3,
+            "safe_state_s": self.safe_ticks * self.sc.step}}

@@ -1,36 +1,40 @@
 """How the bridge reaches its controllers: in the same process, or over Zenoh.
 
-Both give the same numbers bit for bit: values cross as float64 either way, and the controllers
-run the same code on the same inputs.
+Both implement `Link`, and both give the same numbers bit for bit: values cross as float64
+either way, and the controllers run the same code on the same inputs. The loop (bridge/cosim.py)
+knows links only through that protocol. Faults on the network are played by `inject_faults`,
+which wraps a Zenoh link's receiving side.
 """
 from __future__ import annotations
 
 import json
 import os
 import socket
+import struct
+import tempfile
 import threading
 import time
 from collections import Counter
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, Callable, Protocol
 
 import numpy as np
 import zenoh
 
+from frobot.bridge.scenario import ControllerSpec
 from frobot.controllers import protocol
 from frobot.controllers.protocol import keys
-from frobot.bridge.scenario import ControllerSpec
 from frobot.controllers.roles import ROLES
 from frobot.controllers.sdk import implementation
 
 
 class ControllerFault(RuntimeError):
-    """A controller left or missed its deadline."""
+    """A controller left, missed its deadline, or sent values that were rejected."""
 
     def __init__(self, role: str, kind: str, detail: str, detected_after_s: float):
         super().__init__(f"{role}: {kind}: {detail}")
         self.role, self.kind, self.detail, self.detected_after_s = role, kind, detail, detected_after_s
-        self.partial: dict[str, np.ndarray] = {}  # valid replies of this tick gathered before the fault
+        self.partial: dict[str, tuple[float, ...]] = {}  # valid replies of this tick gathered before the fault
 
 
 class StartError(RuntimeError):
@@ -44,6 +48,56 @@ class Reply:
     values: list[float] | tuple[float, ...]
 
 
+@dataclass
+class LinkStats:
+    """What a link counted during a run (summary.json reports it)."""
+    rejected: Counter[str] = field(default_factory=Counter)      # category -> count
+    rejections: list[dict[str, Any]] = field(default_factory=list)  # the first 1000, with reasons
+    injected: Counter[str] = field(default_factory=Counter)      # injected faults that took effect
+    resends: int = 0     # inputs sent again for a tick whose reply did not come
+    duplicates: int = 0  # replies to a resend for a tick already answered
+
+    def reject(self, role: str, tick: int, error: protocol.Rejected) -> None:
+        self.rejected[error.category] += 1
+        if len(self.rejections) < 1000:
+            self.rejections.append({"role": role, "tick": tick, "reason": str(error)})
+
+
+class Link(Protocol):
+    """What the loop needs of a transport. Values are float64 vectors in the role's port order.
+
+    Lockstep uses `exchange` (the whole tick: inputs read from and outputs written to the bus
+    given to `wire`), and `send` / `gather` / `wait_alive` / `replay` to recover from a fault.
+    Real time uses `send` and `poll`, and `lost` / `is_back` to see controllers leave and come
+    back. Every call that waits takes a timeout: nothing blocks for ever."""
+
+    transport: str
+    stats: LinkStats
+
+    def start(self, timeout: float) -> dict[str, dict[str, Any]]: ...
+    def wire(self, bus: np.ndarray, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None: ...
+    def exchange(self, due: list[str], tick: int, t: float, timeout: float) -> None: ...
+    def send(self, role: str, tick: int, t: float, values: np.ndarray, *, record: bool = False) -> None: ...
+    def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, tuple[float, ...]]: ...
+    def poll(self, tick: int) -> list[Reply]: ...
+    def lost(self) -> dict[str, float]: ...
+    def is_back(self, role: str) -> bool: ...
+    def wait_alive(self, role: str, timeout: float) -> bool: ...
+    def replay(self, role: str) -> int: ...
+    def close(self) -> None: ...
+
+
+def _check_reply(stats: LinkStats, role: str, tick: int, values) -> None:
+    """A reply's values within its ports' ranges, else a `rejected` fault: the controller itself
+    computed them (a message the network garbled does not decode and is only counted)."""
+    r = ROLES[role]
+    try:
+        protocol.check_values(values, r.output_names, r.output_min, r.output_max)
+    except protocol.Rejected as e:
+        stats.reject(role, tick, e)
+        raise ControllerFault(role, "rejected", str(e), 0.0) from None
+
+
 class InprocLink:
     """Controllers as objects in the bridge's process: no network, for tests and sweeps."""
 
@@ -55,8 +109,7 @@ class InprocLink:
             cls = implementation(name, spec.impl)
             self.controllers[name] = cls(spec.period, **spec.params)
         self.replies: dict[str, Reply] = {}
-        self.rejected: Counter[str] = Counter()
-        self.rejections: list[dict[str, Any]] = []
+        self.stats = LinkStats()
 
     def start(self, timeout: float) -> dict[str, dict[str, Any]]:
         for c in self.controllers.values():
@@ -64,15 +117,14 @@ class InprocLink:
         host = socket.gethostname()
         return {name: {"host": host, "impl": c.name, "transport": "inproc"} for name, c in self.controllers.items()}
 
-    def _step(self, role: str, tick: int, t: float, values: np.ndarray) -> list[float]:
-        """One controller step on its inputs; its outputs checked as a remote reply would be."""
+    def send(self, role: str, tick: int, t: float, values: np.ndarray, *, record: bool = False) -> None:
         r = ROLES[role]
         out = r.pack_outputs(self.controllers[role].step(t, r.unpack_inputs(values.tolist())))
-        self._check(role, tick, out)
-        return out
+        _check_reply(self.stats, role, tick, out)
+        self.replies[role] = Reply(role, tick, out)
 
-    def send(self, role: str, tick: int, t: float, values: np.ndarray) -> None:
-        self.replies[role] = Reply(role, tick, self._step(role, tick, t, values))
+    def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, tuple[float, ...]]:
+        return {r: tuple(self.replies.pop(r).values) for r in roles if r in self.replies}
 
     def wire(self, bus: np.ndarray, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None:
         """Where each role's ports are on the bus (indices from the bridge), for `exchange`: scalar
@@ -95,7 +147,7 @@ class InprocLink:
             self._wiring[role] = (controller.step, scalars, arrays, r.pack_outputs,
                                   tuple(zip(r.output_min, r.output_max)), [int(i) for i in i_out[role]])
 
-    def exchange(self, due: list[str], tick: int, t: float) -> None:
+    def exchange(self, due: list[str], tick: int, t: float, timeout: float) -> None:
         """The lockstep exchange of one tick in one go (the hot path of sweeps): each due
         controller steps on its inputs read straight from the bus, and its outputs, checked as
         a remote reply would be, go straight back into it."""
@@ -108,26 +160,72 @@ class InprocLink:
             values = pack(step(t, inputs))
             for v, (lo, hi) in zip(values, bounds):
                 if not lo <= v <= hi:
-                    self._check(role, tick, values)
+                    _check_reply(self.stats, role, tick, values)
             for i, v in zip(outputs, values):
                 view[i] = v
 
-    def _check(self, role: str, tick: int, values: list[float]) -> None:
-        r = ROLES[role]
-        try:
-            protocol.check_values(values, r.output_names, r.output_min, r.output_max)
-        except protocol.Rejected as e:
-            self.rejected[e.category] += 1
-            self.rejections.append({"role": role, "tick": tick, "reason": str(e)})
-            raise ControllerFault(role, "rejected", str(e), 0.0) from None
-
-    def poll(self, tick: int = 0) -> list[Reply]:
+    def poll(self, tick: int) -> list[Reply]:
         out = list(self.replies.values())
         self.replies.clear()
         return out
 
+    def lost(self) -> dict[str, float]:
+        return {}
+
+    def is_back(self, role: str) -> bool:
+        return True
+
+    def wait_alive(self, role: str, timeout: float) -> bool:
+        return True
+
+    def replay(self, role: str) -> int:
+        return 0
+
     def close(self) -> None:
         pass
+
+
+class InputHistory:
+    """Every input row (tick, time, inputs...) a controller answered, for a restarted one to
+    replay. Kept in an unlinked temporary file, not in memory: a figure-8 run sends about 100 kB
+    of inputs per simulated second, which would otherwise grow the bridge by 0.4 GB an hour."""
+
+    def __init__(self, width: int):
+        self.width = width
+        self.rows = 0
+        self._row = struct.Struct(f"<{width}d")
+        self._file = tempfile.TemporaryFile(prefix="frobot-history-")
+
+    def append(self, row: tuple) -> None:
+        self._file.write(self._row.pack(*row))
+        self.rows += 1
+
+    def read(self) -> np.ndarray:
+        self._file.flush()
+        self._file.seek(0)
+        data = np.frombuffer(self._file.read(), dtype="<f8").reshape(self.rows, self.width)
+        self._file.seek(0, os.SEEK_END)
+        return data
+
+    def close(self) -> None:
+        self._file.close()
+
+
+class _Channel:
+    """A role's reply subscriber, as bytes."""
+
+    def __init__(self, handler):
+        self.handler = handler
+
+    def recv(self) -> bytes:
+        return self.handler.recv().payload.to_bytes()
+
+    def try_recv(self) -> bytes | None:
+        sample = self.handler.try_recv()
+        return None if sample is None else sample.payload.to_bytes()
+
+    def undeclare(self) -> None:
+        self.handler.undeclare()
 
 
 class ZenohLink:
@@ -141,34 +239,27 @@ class ZenohLink:
     """
 
     transport = "zenoh"
+    RESEND_AFTER = 0.1  # s without a reply before the inputs of the tick are sent again
 
     def __init__(self, session: zenoh.Session, run_id: str, controllers: dict[str, ControllerSpec],
                  scenario_step: float):
         self.session, self.run_id, self.specs = session, run_id, controllers
         self.k = keys(run_id)
         self.run_field = protocol.run_id_field(run_id)
-        self.rejected: Counter[str] = Counter()
-        self.rejections: list[dict[str, Any]] = []
+        self.stats = LinkStats()
         self.alive: set[str] = set()
-        self.left: dict[str, float] = {}  # role -> wall time it left
+        self.left: dict[str, float] = {}  # role -> monotonic time its token went
         self._lock = threading.Lock()
         self.waiting_since: float | None = None
         self.timeout = 5.0
         self._closing = False
-        # every input row each controller answered, for a restarted one to replay
-        self.history: dict[str, list[tuple]] = {r: [] for r in controllers}
+        self.history = {r: InputHistory(2 + ROLES[r].input_size) for r in controllers}
         self._sent: dict[str, tuple] = {}
         self._sent_at: dict[str, float] = {}
-        self._answered: dict[str, int] = {}
-        self.resends = 0
-        self.duplicates = 0
-        # injected faults on the commands: role -> list of [action, first tick, remaining, delay]
-        self.injections: dict[str, list[list]] = {r: [] for r in controllers}
-        self.injected: Counter[str] = Counter()
-        self._held: list[tuple[float, str, bytes]] = []  # delayed replies (real time)
+        self._answered: dict[str, tuple[int, bytes]] = {}  # role -> the tick it last answered, and how
 
         self.publishers = {r: session.declare_publisher(f"{self.k['in']}/{r}", express=True) for r in controllers}
-        self.replies = {r: session.declare_subscriber(f"{self.k['cmd']}/{r}", zenoh.handlers.FifoChannel(4096))
+        self.replies = {r: _Channel(session.declare_subscriber(f"{self.k['cmd']}/{r}", zenoh.handlers.FifoChannel(4096)))
                         for r in controllers}
         self._wakers = {r: session.declare_publisher(f"{self.k['cmd']}/{r}",
                                                      allowed_destination=zenoh.Locality.SESSION_LOCAL)
@@ -206,8 +297,6 @@ class ZenohLink:
         if role is not None and not self._closing:
             self._wakers[role].put(self._wake_token)
 
-    RESEND_AFTER = 0.1  # s without a reply before the inputs of the tick are sent again
-
     def _watch(self) -> None:
         while not self._closing:
             time.sleep(0.02)
@@ -244,53 +333,32 @@ class ZenohLink:
         return info
 
     # --- the exchange ----------------------------------------------------------------------
-    def send(self, role: str, tick: int, t: float, values: np.ndarray) -> None:
+    def wire(self, bus: np.ndarray, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None:
+        self._bus, self._i_in, self._i_out = bus, i_in, i_out
+
+    def exchange(self, due: list[str], tick: int, t: float, timeout: float) -> None:
+        bus = self._bus
+        for role in due:
+            self.send(role, tick, t, bus[self._i_in[role]])
+        for role, values in self.gather(due, tick, timeout).items():
+            bus[self._i_out[role]] = values
+
+    def send(self, role: str, tick: int, t: float, values: np.ndarray, *, record: bool = False) -> None:
+        """record: keep the row for a replay now (real time, where no reply is waited for);
+        in lockstep a row is kept when its reply comes."""
         values = values.tolist()
-        self._sent[role] = (tick, t, *values)
+        self._sent[role] = sent = (tick, t, *values)
         self._sent_at[role] = time.monotonic()
+        if record:
+            self.history[role].append(sent)
         self.publishers[role].put(protocol.encode(protocol.INPUTS, self.run_field, tick, t, values))
 
     def replay(self, role: str) -> int:
         """Send a restarted controller every input its predecessor answered; returns how many."""
-        rows = np.array(self.history[role], dtype=float).reshape(len(self.history[role]), -1) \
-            if self.history[role] else np.zeros((0, 2 + ROLES[role].input_size))
+        rows = self.history[role].read()
         for part in protocol.encode_replay(self.run_field, rows):  # blocking, not dropped when queues fill
             self.session.put(f"{self.k['in']}/{role}", part, congestion_control=zenoh.CongestionControl.BLOCK)
         return len(rows)
-
-    def inject(self, role: str, action: str, tick: int, count: int = 1, delay: float = 0.0,
-               until_tick: int = 0) -> None:
-        """From `tick` on, drop or corrupt the next `count` commands of `role`, or delay each by
-        `delay` s until `until_tick`: the bridge's receiving side plays the faulty network."""
-        self.injections[role].append([action, tick, count if action != "delay" else until_tick, delay])
-
-    def _injected(self, role: str, tick: int, payload: bytes) -> bytes | None:
-        """The command as the faulty network delivers it (None: lost)."""
-        for inj in self.injections[role]:
-            action, first, remaining, delay = inj
-            if tick < first:
-                continue
-            if action == "delay":
-                if tick < remaining:
-                    time.sleep(delay)
-                    self.injected["delay"] += 1
-                continue
-            if remaining <= 0:
-                continue
-            inj[2] -= 1
-            self.injected[action] += 1
-            if action == "drop":
-                return None
-            corrupted = bytearray(payload)
-            corrupted[len(corrupted) // 2] ^= 0xFF  # a flipped byte in the values
-            corrupted[0] ^= 0xFF                    # and in the header: it cannot decode
-            return bytes(corrupted)
-        return payload
-
-    def _reject(self, role: str, tick: int, error: protocol.Rejected) -> None:
-        self.rejected[error.category] += 1
-        if len(self.rejections) < 1000:
-            self.rejections.append({"role": role, "tick": tick, "reason": str(error)})
 
     def _check_lost(self, pending: set[str], started: float) -> None:
         with self._lock:
@@ -303,10 +371,9 @@ class ZenohLink:
             raise ControllerFault(role, "deadline", f"no valid reply within {self.timeout:g} s", self.timeout)
 
     def _decode(self, role: str, payload: bytes) -> tuple[int, tuple[float, ...]]:
-        r = ROLES[role]
+        """A reply's tick and values; Rejected for a message that is not a command of this run."""
         tick, _, values = protocol.decode(payload, kind=protocol.COMMAND, run_id=self.run_field,
-                                          count=len(r.outputs))
-        protocol.check_values(values, r.output_names, r.output_min, r.output_max)
+                                          count=len(ROLES[role].outputs))
         return tick, values
 
     def _resend(self, pending: set[str], tick: int) -> None:
@@ -318,49 +385,59 @@ class ZenohLink:
             if sent is not None and sent[0] == tick and now - self._sent_at.get(role, now) >= self.RESEND_AFTER:
                 self.publishers[role].put(protocol.encode(protocol.INPUTS, self.run_field, tick, sent[1], sent[2:]))
                 self._sent_at[role] = now
-                self.resends += 1
+                self.stats.resends += 1
 
     def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, tuple[float, ...]]:
         """Block until every role in `roles` has replied validly for `tick`, reading each role's
         channel in turn (all are needed, so the order does not matter). The echo of a resend for
-        a tick already answered is a duplicate (counted apart); any other reply for another tick
-        is rejected (a stale, replayed or foreign one)."""
+        a tick already answered is a duplicate (counted apart), but a different command for that
+        tick is an `integrity` fault: someone else speaks for the role (on a plain network anyone
+        can; docs/security.md). Any other reply for another tick is rejected (a stale, replayed
+        or foreign one). A reply for the tick whose values are out of range is a `rejected`
+        fault: the controller computed it, asking again gives the same."""
         self.timeout = timeout
         pending = set(roles)
         got: dict[str, tuple[float, ...]] = {}
         started = time.monotonic()
         self.waiting_since = started
+        stats = self.stats
         try:
             for role in roles:
-                channel, injections = self.replies[role], self.injections[role]
+                channel = self.replies[role]
                 self._waiting_for = role
                 while role in pending:
                     if self.left:
                         self._check_lost(pending, started)
-                    payload = channel.recv().payload.to_bytes()
+                    payload = channel.recv()
                     if payload == self._wake_token:  # a controller left, or the reply is late
                         self._check_lost(pending, started)
                         self._resend(pending, tick)
                         continue
-                    if injections:
-                        payload = self._injected(role, tick, payload)
-                        if payload is None:
-                            continue
+                    if payload is None:  # lost on the way (an injected drop)
+                        continue
                     try:
                         reply_tick, values = self._decode(role, payload)
                     except protocol.Rejected as e:
-                        self._reject(role, tick, e)
+                        stats.reject(role, tick, e)
                         continue
                     if reply_tick == tick:
+                        _check_reply(stats, role, tick, values)  # bad values for this tick: a fault
                         got[role] = values
                         pending.discard(role)
                         self.history[role].append(self._sent[role])
-                        self._answered[role] = tick
-                    elif reply_tick == self._answered.get(role):
-                        self.duplicates += 1
+                        self._answered[role] = (tick, payload)
+                    elif reply_tick == self._answered.get(role, (None,))[0]:
+                        if payload != self._answered[role][1]:
+                            raise ControllerFault(role, "integrity", f"two different commands for tick {reply_tick}: "
+                                                  "another sender speaks for this role", 0.0)
+                        stats.duplicates += 1  # the echo of a resend
                     else:
-                        self._reject(role, tick, protocol.Rejected(
-                            "tick", f"reply for tick {reply_tick}, expected tick {tick}"))
+                        try:  # another tick's: counted as what is wrong with it first
+                            protocol.check_values(values, ROLES[role].output_names, ROLES[role].output_min,
+                                                  ROLES[role].output_max)
+                            raise protocol.Rejected("tick", f"reply for tick {reply_tick}, expected tick {tick}")
+                        except protocol.Rejected as e:
+                            stats.reject(role, tick, e)
         except ControllerFault as fault:
             fault.partial = got
             raise
@@ -369,53 +446,39 @@ class ZenohLink:
             self._waiting_for = None
         return got
 
+    def lost(self) -> dict[str, float]:
+        with self._lock:
+            return dict(self.left)
+
+    def is_back(self, role: str) -> bool:
+        """`role` has a liveliness token again and its input subscriber is known here (a put
+        before that would be dropped)."""
+        with self._lock:
+            back = role in self.alive
+        return back and bool(self.publishers[role].matching_status)
+
     def wait_alive(self, role: str, timeout: float) -> bool:
-        """Block until `role` has a liveliness token again (a restarted controller)."""
+        """Block until `role` is back (a restarted controller), at most `timeout` s."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            with self._lock:
-                back = role in self.alive
-            # and its subscriber known here: a put before that would be dropped
-            if back and self.publishers[role].matching_status:
+            if self.is_back(role):
                 return True
             time.sleep(0.001)
         return False
 
-    def poll(self, tick: int = 0) -> list[Reply]:
-        """Real time: every valid reply that has arrived, without waiting. An injected delay
-        holds a reply back until its time has come (the bridge does not stop for it)."""
-        now = time.monotonic()
-        arrived = []
+    def poll(self, tick: int) -> list[Reply]:
+        """Real time: every reply that has arrived, decoded, without waiting. Values are not
+        range-checked here: the loop does it for the replies it applies."""
+        out = []
         for role, channel in self.replies.items():
-            while (sample := channel.try_recv()) is not None:
-                payload = sample.payload.to_bytes()
+            while (payload := channel.try_recv()) is not None:
                 if payload == self._wake_token:
                     continue
-                delay = self._delay(role, tick)
-                if delay:
-                    self._held.append((now + delay, role, payload))
-                    continue
-                payload = self._injected(role, tick, payload)
-                if payload is not None:
-                    arrived.append((role, payload))
-        if self._held:
-            due = [h for h in self._held if h[0] <= now]
-            self._held = [h for h in self._held if h[0] > now]
-            arrived = [(role, payload) for _, role, payload in due] + arrived
-        out = []
-        for role, payload in arrived:
-            try:
-                out.append(Reply(role, *self._decode(role, payload)))
-            except protocol.Rejected as e:
-                self._reject(role, -1, e)
+                try:
+                    out.append(Reply(role, *self._decode(role, payload)))
+                except protocol.Rejected as e:
+                    self.stats.reject(role, tick, e)
         return out
-
-    def _delay(self, role: str, tick: int) -> float:
-        for action, first, until, delay in self.injections[role]:
-            if action == "delay" and first <= tick < until:
-                self.injected["delay"] += 1
-                return delay
-        return 0.0
 
     def close(self) -> None:
         """Tell the controllers the run is over (an empty input message), then undeclare."""
@@ -426,3 +489,100 @@ class ZenohLink:
         self.queryable.undeclare()
         for channel in self.replies.values():
             channel.undeclare()
+        for history in self.history.values():
+            history.close()
+
+
+# --- injected network faults -------------------------------------------------------------------
+
+@dataclass
+class Drop:
+    """The next `count` commands from tick `first` on are lost."""
+    first: int
+    count: int = 1
+
+
+@dataclass
+class Corrupt:
+    """The next `count` commands from tick `first` on arrive with a flipped byte in the header
+    and one in the values (they cannot decode)."""
+    first: int
+    count: int = 1
+
+
+@dataclass
+class Delay:
+    """Every command for ticks in [first, until) arrives `seconds` late."""
+    first: int
+    until: int
+    seconds: float
+
+
+Injection = Drop | Corrupt | Delay
+
+
+class FaultyChannel:
+    """A reply channel as a faulty network delivers it. Which command a fault hits is decided by
+    the tick the command carries, so it does not depend on timing. `recv` (lockstep) returns None
+    for a lost command and sleeps for a delayed one; `try_recv` (real time) holds a delayed one
+    back until its time has come, and the bridge does not stop for it."""
+
+    def __init__(self, inner: _Channel, injections: list[Injection], stats: LinkStats,
+                 clock: Callable[[], float] = time.monotonic):
+        self.inner, self.injections, self.stats, self.clock = inner, injections, stats, clock
+        self._held: list[tuple[float, bytes]] = []
+
+    def _deliver(self, payload: bytes) -> tuple[bytes | None, float]:
+        """(the payload as delivered or None when lost, the delay it takes)."""
+        tick = protocol.tick_of(payload)
+        if tick is None:  # not a command (a wake, garbage): passes as it is
+            return payload, 0.0
+        for inj in self.injections:
+            if tick < inj.first:
+                continue
+            if isinstance(inj, Delay):
+                if tick < inj.until:
+                    self.stats.injected["delay"] += 1
+                    return payload, inj.seconds
+                continue
+            if inj.count <= 0:
+                continue
+            inj.count -= 1
+            if isinstance(inj, Drop):
+                self.stats.injected["drop"] += 1
+                return None, 0.0
+            self.stats.injected["corrupt"] += 1
+            corrupted = bytearray(payload)
+            corrupted[len(corrupted) // 2] ^= 0xFF  # a flipped byte in the values
+            corrupted[0] ^= 0xFF                    # and in the header: it cannot decode
+            return bytes(corrupted), 0.0
+        return payload, 0.0
+
+    def recv(self) -> bytes | None:
+        payload, delay = self._deliver(self.inner.recv())
+        if delay:
+            time.sleep(delay)
+        return payload
+
+    def try_recv(self) -> bytes | None:
+        now = self.clock()
+        while (raw := self.inner.try_recv()) is not None:
+            payload, delay = self._deliver(raw)
+            if payload is not None:
+                self._held.append((now + delay, payload))
+        for i, (due, payload) in enumerate(self._held):
+            if due <= now:
+                del self._held[i]
+                return payload
+        return None
+
+    def undeclare(self) -> None:
+        self.inner.undeclare()
+
+
+def inject_faults(link: ZenohLink, injections: dict[str, list[Injection]]) -> None:
+    """Play a faulty network on the commands of each role in `injections` (on the bridge's
+    receiving side: the controller computes and sends as usual)."""
+    for role, plan in injections.items():
+        if plan:
+            link.replies[role] = FaultyChannel(link.replies[role], plan, link.stats)

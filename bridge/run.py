@@ -9,15 +9,17 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Sequence
 
 import zenoh
 
 from frobot.bridge import netns
+from frobot.bridge.cli import PARENT_ENV
 from frobot.controllers import net
 from frobot.bridge.cosim import Bridge
-from frobot.bridge.links import InprocLink, StartError, ZenohLink
+from frobot.bridge.links import Corrupt, Delay, Drop, InprocLink, Injection, StartError, ZenohLink, inject_faults
 from frobot.bridge.scenario import Scenario, ScenarioError
 from frobot.plant.build import ensure_fmus
 
@@ -42,6 +44,11 @@ def run_inproc(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: 
     return Bridge(scenario, _fmu_for(scenario), link, out, run_id=run_id, realtime=realtime, quiet=quiet).run()
 
 
+def child(cmd: list[str], env: dict[str, str] | None = None) -> subprocess.Popen:
+    """A process of this run: no standard input, and gone when this process goes."""
+    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, env={**(env or os.environ), PARENT_ENV: str(os.getpid())})
+
+
 def spawn_controller(scenario: Scenario, role: str, run_id: str, endpoint: str, quiet: bool) -> subprocess.Popen:
     """One controller in its own process (a fresh interpreter: zenoh sessions do not survive fork),
     on the low-latency transport like run_local's own session."""
@@ -49,13 +56,15 @@ def spawn_controller(scenario: Scenario, role: str, run_id: str, endpoint: str, 
            "--run-id", run_id, "--connect", endpoint, "--low-latency"]
     if quiet:
         cmd.append("--quiet")
-    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
+    return child(cmd)
 
 
 def injected_faults(scenario: Scenario, link: ZenohLink, procs: dict[str, subprocess.Popen],
                     respawn) -> list[tuple[int, Any]]:
-    """The scenario's `faults.inject` as bridge events (kill, cut) and link injections (the rest)."""
+    """The scenario's `faults.inject` as bridge events (kill, cut) and network faults on the
+    link's receiving side (drop, corrupt, delay)."""
     events = []
+    network: dict[str, list[Injection]] = {role: [] for role in scenario.controllers}
     hosts = os.environ.get(NETNS_ENV)  # set by `frobot run --netns` for the bridge it starts
     for inj in scenario.faults.inject:
         tick = int(round(inj.at / scenario.step))
@@ -75,10 +84,12 @@ def injected_faults(scenario: Scenario, link: ZenohLink, procs: dict[str, subpro
                     threading.Timer(after, lambda: procs.__setitem__(role, respawn(role))).start()
             events.append((tick, kill))
         elif inj.action == "delay":
-            link.inject(inj.role, "delay", tick, delay=inj.delay,
-                        until_tick=tick + int(round(inj.duration / scenario.step)))
+            network[inj.role].append(Delay(tick, tick + int(round(inj.duration / scenario.step)), inj.delay))
+        elif inj.action == "drop":
+            network[inj.role].append(Drop(tick, inj.count))
         else:
-            link.inject(inj.role, inj.action, tick, count=inj.count)
+            network[inj.role].append(Corrupt(tick, inj.count))
+    inject_faults(link, network)
     return events
 
 
@@ -101,6 +112,18 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+@contextmanager
+def stop_on_sigterm():
+    """SIGTERM as Ctrl-C: the bridge ends the run where it is and writes its summary, marked
+    interrupted, and the controllers are stopped."""
+    previous = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def run_local(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: bool = False,
               run_id: str | None = None) -> dict[str, Any]:
     """`frobot run`: an embedded Zenoh network on loopback, one process per controller."""
@@ -108,10 +131,8 @@ def run_local(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: b
     fmu = _fmu_for(scenario)
     endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
     procs: dict[str, subprocess.Popen] = {}
-    previous = signal.getsignal(signal.SIGTERM)
-    signal.signal(signal.SIGTERM, _interrupt)  # clean up the controllers on SIGTERM too
     try:
-        with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
+        with stop_on_sigterm(), zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
             link = ZenohLink(session, run_id, scenario.controllers, scenario.step)
             try:
                 spawn = lambda role: spawn_controller(scenario, role, run_id, endpoint, quiet)  # noqa: E731
@@ -126,7 +147,6 @@ def run_local(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: b
         for p in procs.values():
             if p.poll() is None:
                 p.kill()
-        signal.signal(signal.SIGTERM, previous)
 
 
 def run_bridge(scenario: Scenario, out: Path, *, zenoh_config: zenoh.Config, run_id: str,
@@ -136,7 +156,7 @@ def run_bridge(scenario: Scenario, out: Path, *, zenoh_config: zenoh.Config, run
     if any(inj.action == "kill" for inj in scenario.faults.inject):
         raise ScenarioError(scenario.path, "faults.inject", "no kill: `frobot bridge` does not own the "
                             "controller processes (run it with `frobot run`)")
-    with net.open_session(zenoh_config) as session:
+    with stop_on_sigterm(), net.open_session(zenoh_config) as session:
         link = ZenohLink(session, run_id, scenario.controllers, scenario.step)
         events = injected_faults(scenario, link, {}, None)
         try:
@@ -166,18 +186,22 @@ def run_netns(scenario_path: Path, overrides: list[str], scenario: Scenario, out
         sets = [a for o in overrides for a in ("--set", o)]
         bridge = [*cli, "bridge", str(scenario_path), "--run-id", run_id, "--listen", endpoint, "--out", str(out),
                   *sets, *(["--realtime"] if realtime else []), *(["--quiet"] if quiet else [])]
-        procs = [subprocess.Popen(netns.cmd(role, [*cli, "controller", role, "--impl", spec.impl, "--run-id", run_id,
-                                                   "--connect", endpoint, "--quiet"], prefix),
-                                  env={**env, "FROBOT_HOST": f"{role}-host"}, stdin=subprocess.DEVNULL)
+        procs = [child(netns.cmd(role, [*cli, "controller", role, "--impl", spec.impl, "--run-id", run_id,
+                                        "--connect", endpoint, "--quiet"], prefix),
+                       env={**env, "FROBOT_HOST": f"{role}-host"})
                  for role, spec in scenario.controllers.items()]
+        plant = child(netns.cmd("plant", bridge, prefix), env={**env, "FROBOT_HOST": "plant-host"})
         try:
-            r = subprocess.run(netns.cmd("plant", bridge, prefix), env={**env, "FROBOT_HOST": "plant-host"},
-                               stdin=subprocess.DEVNULL)
+            with stop_on_sigterm():
+                returncode = plant.wait()
+        except KeyboardInterrupt:  # the bridge ends its run and writes the summary, marked interrupted
+            plant.terminate()
+            returncode = plant.wait(timeout=30)
         finally:
             stop_processes(procs)
     summary_path = Path(out) / "summary.json"
-    if r.returncode == 2 or not summary_path.exists():
-        raise StartError(f"the bridge on its host ended with exit code {r.returncode}")
+    if returncode == 2 or not summary_path.exists():
+        raise StartError(f"the bridge on its host ended with exit code {returncode}")
     return json.loads(summary_path.read_text())
 
 

@@ -84,6 +84,8 @@ class Faults:
     policy: str = "stop"
     reply_timeout: float = 5.0   # lockstep: a controller silent this long (wall s) is a fault
     start_timeout: float = 60.0  # wall s to wait for every controller before tick 0
+    max_wait: float = 60.0       # policy wait: wall s to wait for a controller to be back, then the run ends
+    late_limit: int = 0          # real time: this many replies late in a row is a deadline fault (0: off)
     inject: list[Injection] = field(default_factory=list)
 
 
@@ -369,15 +371,20 @@ def parse(data: Any, path: Path | str) -> Scenario:
             log.append(c.signal)
 
     f = r.mapping(data.get("faults"), "faults")
-    r.unknown(f, {"policy", "reply_timeout", "start_timeout", "inject"}, "faults")
+    r.unknown(f, {"policy", "reply_timeout", "start_timeout", "max_wait", "late_limit", "inject"}, "faults")
     faults = Faults()
     if "policy" in f:
         if f["policy"] not in FAULT_POLICIES:
             raise r.fail("faults.policy", f"one of {', '.join(FAULT_POLICIES)}, got {f['policy']!r}")
         faults.policy = f["policy"]
-    for key in ("reply_timeout", "start_timeout"):
+    for key in ("reply_timeout", "start_timeout", "max_wait"):
         if key in f:
             setattr(faults, key, r.number(f[key], f"faults.{key}", positive=True))
+    if "late_limit" in f:
+        late = f["late_limit"]
+        if isinstance(late, bool) or not isinstance(late, int) or late < 0:
+            raise r.fail("faults.late_limit", f"a whole number of replies, 0 (off) or more, got {late!r}")
+        faults.late_limit = late
     inject = f.get("inject", [])
     if not isinstance(inject, list):
         raise r.fail("faults.inject", "a list of injected faults")

@@ -125,6 +125,13 @@ def kind_of(data: bytes) -> int | None:
     return data[3] if len(data) >= HEADER.size else None
 
 
+def tick_of(data: bytes) -> int | None:
+    """The tick a message carries, without checking anything else (None when not one of ours)."""
+    if len(data) < HEADER.size or data[:2] != MAGIC:
+        return None
+    return HEADER.unpack_from(data)[4]
+
+
 def keys(run_id: str) -> dict[str, str]:
     """The key space of one run: everything lives under frobot/<run-id>/."""
     base = f"frobot/{run_id}"

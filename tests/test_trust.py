@@ -1,0 +1,182 @@
+"""The run's verdict can be trusted: faults in real time, stale processes, waits that end.
+
+Every probe runs real `frobot` processes over real Zenoh on loopback; each ends in the right
+result or a clear fault (exit 1, the reason in summary.json), never exit 0 with other numbers,
+a traceback or a hang. Each negative probe has its positive control beside it.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from frobot.controllers.net import free_tcp_port
+
+ROOT = Path(__file__).resolve().parents[1]
+FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
+FAULTS = ROOT / "scenarios" / "faults"
+SWING = ROOT / "scenarios" / "land" / "constant_swing.yaml"
+
+
+def frobot(*args, timeout=180) -> subprocess.CompletedProcess:
+    return subprocess.run(FROBOT + [str(a) for a in args], capture_output=True, text=True, cwd=ROOT, timeout=timeout)
+
+
+def start(*args) -> subprocess.Popen:
+    return subprocess.Popen(FROBOT + [str(a) for a in args], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def summary(out: Path) -> dict:
+    return json.loads((out / "summary.json").read_text())
+
+
+def last_row(out: Path) -> dict[str, float]:
+    lines = (out / "timeseries.csv").read_text().splitlines()
+    return dict(zip(lines[0].split(","), map(float, lines[-1].split(","))))
+
+
+def rows(out: Path) -> list[dict[str, float]]:
+    lines = (out / "timeseries.csv").read_text().splitlines()
+    names = lines[0].split(",")
+    return [dict(zip(names, map(float, line.split(",")))) for line in lines[1:]]
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return Path(f"/proc/{pid}/status").read_text().find("State:\tZ") < 0  # a zombie is gone
+
+
+def children(pid: int) -> list[int]:
+    out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True).stdout
+    return [int(p) for p in out.split()]
+
+
+# --- 1. real time sees a dead or stalled controller ----------------------------------------------
+
+def test_realtime_kill_is_detected_within_10_ms_and_the_safe_state_follows(tmp_path):
+    out = tmp_path / "rt"
+    r = frobot("run", FAULTS / "kill_stop.yaml", "--realtime", "--out", out, "--quiet")
+    assert r.returncode == 1, r.stderr
+    s = summary(out)
+    assert s["incomplete"] is False and s["passed"] is False
+    (f,) = s["faults"]
+    assert f["role"] == "motor" and f["kind"] == "left"
+    assert 2.0 <= f["time"] < 2.0 + 0.010  # killed at 2.0 s simulated, which runs with the wall clock
+    last = last_row(out)  # the row after the safe-state step: the run ended one tick after detection
+    assert last["time"] == round(f["time"] + 0.001, 6)
+    assert last["u_motor_l"] == last["u_motor_r"] == 0.0 and last["brake"] == 1.0
+
+
+def test_realtime_kill_and_restart_with_policy_wait_holds_the_safe_state_until_it_is_back(tmp_path):
+    out = tmp_path / "rt"
+    r = frobot("run", FAULTS / "kill_restart_wait.yaml", "--realtime", "--out", out)
+    s = summary(out)
+    assert s["incomplete"] is False, r.stderr
+    (f,) = s["faults"]
+    assert f["kind"] == "left" and f["recovered"] is True and f["replayed_ticks"] > 1000
+    assert 1.0 <= f["safe_state_s"] < 4.0  # restarted 1 s after the kill, plus its start-up
+    assert s["timing"]["sim_time_s"] == 6.0  # the clock ran on
+    during = [row for row in rows(out) if f["time"] + 0.01 < row["time"] < f["time"] + f["safe_state_s"] - 0.01]
+    after = [row for row in rows(out) if row["time"] > f["time"] + f["safe_state_s"] + 0.1]
+    assert during and all(row["brake"] == 1.0 and row["u_motor_l"] == 0.0 for row in during)
+    assert after and any(abs(row["u_motor_l"]) > 1.0 for row in after)  # the motor drives again
+    assert "deadline misses" in r.stdout  # printed on the console, not only in summary.json
+
+
+def test_realtime_stalled_controller_is_a_deadline_fault(tmp_path):
+    port = free_tcp_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    out = tmp_path / "stall"
+    bridge = start("bridge", SWING, "--realtime", "--out", out, "--run-id", "stall", "--listen", endpoint,
+                   "--set", "duration=30", "--set", "checks=[]", "--set", "faults.late_limit=20", "--quiet")
+    motor = start("controller", "motor", "--impl", "pid", "--run-id", "stall", "--connect", endpoint)
+    try:
+        while "ready" not in motor.stderr.readline():
+            assert motor.poll() is None
+        time.sleep(2.0)
+        motor.send_signal(signal.SIGSTOP)
+        stopped_at = time.monotonic()
+        assert bridge.wait(timeout=30) == 1, bridge.stderr.read()
+        ended_after = time.monotonic() - stopped_at
+    finally:
+        motor.send_signal(signal.SIGCONT)
+        motor.kill()
+        motor.wait()
+    s = summary(out)
+    (f,) = s["faults"]
+    assert f["kind"] == "deadline" and "late in a row" in f["detail"]
+    assert f["detected_after_s"] < 0.05  # 20 periods of 1 ms, and Zenoh's jitter
+    assert ended_after < 2.0 and s["timing"]["sim_time_s"] < 10.0
+    assert s["realtime_stats"]["deadline_misses"]["motor"] >= 20
+
+
+# --- 5. waits that end --------------------------------------------------------------------------
+
+def test_a_controller_whose_values_are_always_rejected_ends_the_run(tmp_path):
+    base = ["--set", "controllers.motor.impl=constant", "--set", "faults.policy=wait",
+            "--set", "faults.reply_timeout=0.5", "--set", "checks=[]", "--set", "duration=1"]
+    bad = frobot("run", SWING, "--out", tmp_path / "bad", "--quiet", *base,
+                 "--set", "controllers.motor.params.u_motor_l=100", timeout=60)
+    assert bad.returncode == 1, bad.stderr
+    (f,) = summary(tmp_path / "bad")["faults"]
+    assert f["kind"] == "rejected" and "u_motor_l = 100 outside [-30, 30]" in f["detail"]
+    assert summary(tmp_path / "bad")["rejected"] == {"range": 1}
+    good = frobot("run", SWING, "--out", tmp_path / "good", "--quiet", *base,
+                  "--set", "controllers.motor.params.u_motor_l=10", timeout=60)
+    assert good.returncode == 0, good.stderr  # the positive control: in range, it runs to the end
+
+
+def test_policy_wait_for_a_controller_that_never_comes_back_ends_at_max_wait(tmp_path):
+    t0 = time.monotonic()
+    r = frobot("run", FAULTS / "kill_stop.yaml", "--out", tmp_path / "gone", "--quiet",
+               "--set", "faults.policy=wait", "--set", "faults.max_wait=1.5", timeout=60)
+    assert r.returncode == 1, r.stderr
+    assert time.monotonic() - t0 < 30
+    (f,) = summary(tmp_path / "gone")["faults"]
+    assert f["kind"] == "left" and f["recovered"] is False and "max_wait 1.5 s" in f["action"]
+
+
+# --- 2. stale processes -------------------------------------------------------------------------
+
+def test_sigterm_of_the_bridge_writes_the_summary_marked_interrupted_and_ends_the_controller(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out = tmp_path / "term"
+    bridge = start("bridge", SWING, "--out", out, "--run-id", "term", "--listen", endpoint,
+                   "--set", "duration=600", "--set", "checks=[]")
+    motor = start("controller", "motor", "--impl", "pid", "--run-id", "term", "--connect", endpoint)
+    csv = out / "timeseries.csv"
+    while not (csv.exists() and len(csv.read_bytes().splitlines()) > 400):
+        assert bridge.poll() is None and motor.poll() is None
+        time.sleep(0.05)
+    bridge.send_signal(signal.SIGTERM)
+    assert bridge.wait(timeout=30) == 1
+    assert motor.wait(timeout=30) == 0  # told the run is over
+    s = summary(out)
+    assert s["incomplete"] is False and s["interrupted"] is True and s["passed"] is False
+    assert s["faults"][-1]["kind"] == "interrupted"
+    assert s["timing"]["sim_time_s"] > 1.0 and len(rows(out)) > 400
+
+
+def test_children_of_frobot_run_die_with_it_even_on_sigkill(tmp_path):
+    run = subprocess.Popen(FROBOT + ["run", str(FAULTS / "kill_stop.yaml"), "--out", str(tmp_path / "k"), "--quiet",
+                                     "--set", "duration=600", "--set", "faults.inject=[]"], cwd=ROOT)
+    csv = tmp_path / "k" / "timeseries.csv"
+    while not (csv.exists() and csv.stat().st_size > 1000):
+        assert run.poll() is None
+        time.sleep(0.05)
+    kids = children(run.pid)
+    assert kids and all(alive(p) for p in kids)  # the positive control: the controller runs
+    run.send_signal(signal.SIGKILL)
+    run.wait()
+    deadline = time.monotonic() + 5.0
+    while any(alive(p) for p in kids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(alive(p) for p in kids)
