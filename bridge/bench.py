@@ -341,6 +341,33 @@ def realtime_run(duration: float = 30.0) -> dict[str, Any]:
     return s["realtime_stats"]
 
 
+def memory_growth(durations: tuple[float, float] = (30.0, 120.0), scenario: Path = FIGURE8) -> dict[str, Any]:
+    """The bridge's peak memory (MB) in a fresh `frobot run` of `scenario` at two durations, over
+    Zenoh and in-process, and its growth per simulated second between them (MB/s). For
+    comparison, the logged data's own growth: the timeseries' bytes in memory per second."""
+    import json
+    import subprocess
+    import sys
+    import tempfile
+
+    out: dict[str, Any] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for transport in ("zenoh", "inproc"):
+            peaks = []
+            for d in durations:
+                folder = Path(tmp) / f"{transport}{d:g}"
+                subprocess.run([sys.executable, "-m", "frobot.bridge.cli", "run", str(scenario), "--quiet",
+                                "--transport", transport, "--out", str(folder), "--set", f"duration={d}",
+                                "--set", "checks=[]", "--set", "plots=[]"], check=True)
+                peaks.append(json.loads((folder / "summary.json").read_text())["timing"]["peak_rss_mb"])
+                columns = (folder / "timeseries.csv").read_text().splitlines()[0].count(",") + 1
+                rows_per_s = (len((folder / "timeseries.csv").read_text().splitlines()) - 1) / d
+            out[transport] = {"peak_mb": dict(zip((f"{d:g}" for d in durations), peaks)),
+                              "growth_mb_per_s": (peaks[1] - peaks[0]) / (durations[1] - durations[0])}
+        out["logged_mb_per_s"] = rows_per_s * columns * 8 / 1e6
+    return out
+
+
 def controller_costs(n: int = 5000) -> dict[str, float]:
     """Cost of one call of each built-in controller's step, microseconds."""
     from frobot.controllers.motor import PidMotor
@@ -441,7 +468,15 @@ def run_all(quick: bool = False) -> dict:
     print(f"  jitter p50 {rt['jitter_p50_ms']:.3f} ms   p99 {rt['jitter_p99_ms']:.3f} ms   max {rt['jitter_max_ms']:.3f} ms"
           f"   misses over 5 ms {rt['misses_over_5ms']}   drift {rt['drift_ms']:.3f} ms"
           f"   deadline misses {rt['deadline_misses']}")
+    mem = memory_growth((5.0, 15.0) if quick else (30.0, 120.0))
+    print(f"\nMemory of the bridge (figure8, peak RSS at {' s / '.join(mem['zenoh']['peak_mb'])} s simulated)")
+    for transport in ("zenoh", "inproc"):
+        m = mem[transport]
+        print(f"  {transport:7s} " + " / ".join(f"{v:.0f}" for v in m["peak_mb"].values())
+              + f" MB: {m['growth_mb_per_s']:.3f} MB per simulated second")
+    print(f"  the logged data itself: {mem['logged_mb_per_s']:.3f} MB per simulated second")
     return {
+        "memory": mem,
         "zenoh_rtt_us": rtt["median_us"], "zenoh_rtt_p99_us": rtt["p99_us"],
         "exchange_us": ex, "exchange_cpu": cpu, "zenoh_rtt_cpu_us": rtt["cpu_us"],
         "exchange_over_rtt": {n: us / rtt["median_us"] for n, us in ex.items()},

@@ -180,3 +180,24 @@ def test_children_of_frobot_run_die_with_it_even_on_sigkill(tmp_path):
     while any(alive(p) for p in kids) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not any(alive(p) for p in kids)
+
+
+# --- commands forged on a plain network ---------------------------------------------------------
+
+def test_forged_commands_on_the_default_network_are_an_integrity_fault(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out = tmp_path / "forged"
+    bridge = start("bridge", SWING, "--out", out, "--run-id", "forged", "--listen", endpoint,
+                   "--set", "duration=30", "--set", "checks=[]", "--quiet")
+    motor = start("controller", "motor", "--impl", "pid", "--run-id", "forged", "--connect", endpoint, "--quiet")
+    forger = subprocess.run([sys.executable, str(ROOT / "tests/clients/forger_client.py"), endpoint, "forged",
+                             "motor", "200"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert forger.returncode == 0, forger.stderr
+    assert bridge.wait(timeout=60) == 1, bridge.stderr.read()
+    motor.wait(timeout=30)
+    s = summary(out)
+    (f,) = s["faults"]
+    assert f["role"] == "motor" and f["kind"] == "integrity" and s["passed"] is False
+    assert json.loads(forger.stdout)["from_tick"] <= f["tick"] < s["timing"]["steps"] + 1
+    # the positive control, the same run without the forger, passes (tests/test_cosim_zenoh.py
+    # runs it with a client sending malformed commands: rejected, counted, results identical)
