@@ -174,7 +174,7 @@ def cmd_plant_build(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from frobot.bridge.bench import run_all
+    from frobot.bench.figures import run_all
 
     results = run_all(quick=args.quick)
     if args.json:

@@ -126,7 +126,7 @@ def zenoh_round_trip(n: int = 5000, payload_bytes: int = 86) -> dict[str, float]
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     with zenoh.open(config(listen=[endpoint], low_latency=True)) as s:
         alive = s.liveliness().declare_subscriber("bench/echo", zenoh.handlers.FifoChannel(4), history=True)
-        proc = subprocess.Popen([sys.executable, "-m", "frobot.bridge.bench", "echo", endpoint])
+        proc = subprocess.Popen([sys.executable, "-m", "frobot.bench", "echo", endpoint])
         try:
             alive.recv()
             pub = s.declare_publisher("bench/ping", express=True)
@@ -501,12 +501,3 @@ def _cpu_model() -> str:
     import platform
 
     return platform.processor() or "?"
-
-
-if __name__ == "__main__":
-    import sys
-
-    if len(sys.argv) == 3 and sys.argv[1] == "echo":
-        _echo(sys.argv[2])
-    else:
-        run_all()

@@ -1,0 +1,1 @@
+"""Benchmarks (`frobot bench`): tooling beside the co-simulation, not part of the master."""
