@@ -11,6 +11,7 @@ import json
 import os
 import socket
 import struct
+import sys
 import tempfile
 import threading
 import time
@@ -242,8 +243,11 @@ class ZenohLink:
     RESEND_AFTER = 0.1  # s without a reply before the inputs of the tick are sent again
 
     def __init__(self, session: zenoh.Session, run_id: str, controllers: dict[str, ControllerSpec],
-                 scenario_step: float):
+                 scenario_step: float, *, endpoints: list[str] = (), announce: bool = False):
+        """endpoints: where controllers reach this bridge (for the commands it prints while it
+        waits for them); announce: print them at once and every few seconds until all are there."""
         self.session, self.run_id, self.specs = session, run_id, controllers
+        self.endpoints, self.announce = list(endpoints), announce
         self.k = keys(run_id)
         self.run_field = protocol.run_id_field(run_id)
         self.stats = LinkStats()
@@ -305,20 +309,29 @@ class ZenohLink:
                 self._wake()
 
     # --- start ----------------------------------------------------------------------------
+    def _start_commands(self, missing: list[str]) -> str:
+        connect = " ".join(f"--connect {e}" for e in self.endpoints) or "--connect <bridge endpoint>"
+        return "; ".join(f"frobot controller {m} --impl {self.specs[m].impl} --run-id {self.run_id} {connect}"
+                         for m in missing)
+
     def start(self, timeout: float) -> dict[str, dict[str, Any]]:
         """Wait until every controller of the scenario is alive; returns where each runs."""
-        deadline = time.monotonic() + timeout
+        started = time.monotonic()
+        deadline, said = started + timeout, None
         while True:
             with self._lock:
                 missing = sorted(set(self.specs) - self.alive)
             if not missing:
                 break
-            if time.monotonic() > deadline:
-                raise StartError(
-                    f"timed out after {timeout:g} s waiting for controller(s) {', '.join(missing)} "
-                    f"on run {self.run_id!r} (start them with: "
-                    + "; ".join(f"frobot controller {m} --impl {self.specs[m].impl} --run-id {self.run_id} "
-                                "--connect <bridge endpoint>" for m in missing) + ")")
+            now = time.monotonic()
+            if now > deadline:
+                raise StartError(f"timed out after {timeout:g} s waiting for controller(s) {', '.join(missing)} "
+                                 f"on run {self.run_id!r} (start them with: {self._start_commands(missing)})")
+            if self.announce and (said is None or now - said >= 5.0):
+                said = now
+                print(f"  waiting for {', '.join(missing)} ({now - started:.0f} of {timeout:g} s); start "
+                      f"{'each' if len(missing) > 1 else 'it'} with: {self._start_commands(missing)}",
+                      file=sys.stderr, flush=True)
             time.sleep(0.01)
         info = {}
         for role in self.specs:

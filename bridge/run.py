@@ -5,6 +5,7 @@ import json
 import os
 import secrets
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -149,6 +150,28 @@ def run_local(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: b
                 p.kill()
 
 
+def reachable_endpoints(conf: zenoh.Config) -> list[str]:
+    """Where a controller on another host reaches this bridge: the router it connects to, else
+    its own listeners, with a wildcard address named by this host's name."""
+    mode = json.loads(conf.get_json("mode") or '"peer"')
+
+    def endpoints(key: str) -> list[str]:
+        value = json.loads(conf.get_json(key) or "[]")
+        return value.get(mode, []) if isinstance(value, dict) else value  # Zenoh's defaults are per mode
+
+    connect = endpoints("connect/endpoints")
+    if connect:
+        return connect
+    out = []
+    for ep in endpoints("listen/endpoints"):
+        if ep.endswith(":0"):  # a random port: nothing a user can type
+            continue
+        for wildcard in ("0.0.0.0", "[::]"):
+            ep = ep.replace(f"/{wildcard}:", f"/{socket.gethostname()}:")
+        out.append(ep)
+    return out
+
+
 def run_bridge(scenario: Scenario, out: Path, *, zenoh_config: zenoh.Config, run_id: str,
                realtime: bool = False, quiet: bool = False) -> dict[str, Any]:
     """`frobot bridge`: only the plant side; controllers are started elsewhere."""
@@ -157,7 +180,8 @@ def run_bridge(scenario: Scenario, out: Path, *, zenoh_config: zenoh.Config, run
         raise ScenarioError(scenario.path, "faults.inject", "no kill: `frobot bridge` does not own the "
                             "controller processes (run it with `frobot run`)")
     with stop_on_sigterm(), net.open_session(zenoh_config) as session:
-        link = ZenohLink(session, run_id, scenario.controllers, scenario.step)
+        link = ZenohLink(session, run_id, scenario.controllers, scenario.step,
+                         endpoints=reachable_endpoints(zenoh_config), announce=not quiet)
         events = injected_faults(scenario, link, {}, None)
         try:
             return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet,

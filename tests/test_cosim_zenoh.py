@@ -54,10 +54,12 @@ def test_missing_controller_gives_a_clear_timeout_error(tmp_path):
     port = free_tcp_port()
     t0 = time.monotonic()
     r = frobot("bridge", scen, "--out", tmp_path / "out", "--run-id", "lonely", "--listen",
-               f"tcp/127.0.0.1:{port}", "--set", "faults.start_timeout=1.5", "--quiet")
+               f"tcp/127.0.0.1:{port}", "--set", "faults.start_timeout=1.5")
     assert r.returncode == 1
-    assert "timed out after 1.5 s waiting for controller(s) motor on run 'lonely'" in r.stderr
-    assert "frobot controller motor --impl pid --run-id lonely" in r.stderr
+    command = f"frobot controller motor --impl pid --run-id lonely --connect tcp/127.0.0.1:{port}"
+    assert f"waiting for motor (0 of 1.5 s); start it with: {command}" in r.stderr  # said at once
+    assert f"timed out after 1.5 s waiting for controller(s) motor on run 'lonely' (start them with: {command})" \
+        in r.stderr
     assert time.monotonic() - t0 < 30
 
 
