@@ -263,10 +263,15 @@ class Lockstep:
         bus = b.bus.values
         got = dict(fault.partial)
         waited_since = time.monotonic()
+        entry: dict[str, Any] = {}
         while True:
             snapshot = bus.copy()
             b.safe_state()
-            entry = b.record_fault(fault.role, fault.kind, fault.detail, k, fault.detected_after_s)
+            if entry.get("role") == fault.role and entry.get("kind") == fault.kind:
+                entry["retries"] = entry.get("retries", 0) + 1  # the same fault again while waiting it out
+                entry["recovered"] = False
+            else:
+                entry = b.record_fault(fault.role, fault.kind, fault.detail, k, fault.detected_after_s)
             if faults.policy != "wait" or fault.kind in ("rejected", "integrity"):
                 if fault.kind in ("rejected", "integrity"):
                     entry["action"] = f"safe state; the run ends (a {fault.kind} fault is not waited out)"

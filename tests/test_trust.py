@@ -201,3 +201,25 @@ def test_forged_commands_on_the_default_network_are_an_integrity_fault(tmp_path)
     assert json.loads(forger.stdout)["from_tick"] <= f["tick"] < s["timing"]["steps"] + 1
     # the positive control, the same run without the forger, passes (tests/test_cosim_zenoh.py
     # runs it with a client sending malformed commands: rejected, counted, results identical)
+
+
+def test_lockstep_stalled_controller_under_wait_is_waited_out_with_identical_results(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out, clean = tmp_path / "stall", tmp_path / "clean"
+    args = ["--set", "duration=6", "--set", "checks=[]", "--set", "faults.policy=wait",
+            "--set", "faults.reply_timeout=0.3", "--quiet"]
+    bridge = start("bridge", SWING, "--out", out, "--run-id", "lstall", "--listen", endpoint, *args)
+    motor = start("controller", "motor", "--impl", "pid", "--run-id", "lstall", "--connect", endpoint)
+    while "ready" not in motor.stderr.readline():
+        assert motor.poll() is None
+    time.sleep(0.5)
+    motor.send_signal(signal.SIGSTOP)
+    time.sleep(1.5)  # several reply timeouts
+    motor.send_signal(signal.SIGCONT)
+    assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
+    motor.wait(timeout=30)
+    (f,) = summary(out)["faults"]  # one fault, retried while it lasted
+    assert f["kind"] == "deadline" and f["recovered"] is True and f["retries"] >= 2
+    r = frobot("run", SWING, "--out", clean, "--transport", "inproc", *args)
+    assert r.returncode == 0, r.stderr
+    assert (out / "timeseries.csv").read_bytes() == (clean / "timeseries.csv").read_bytes()
