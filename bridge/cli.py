@@ -167,14 +167,48 @@ def cmd_certs(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def cmd_list(args: argparse.Namespace) -> int:
-    from frobot.controllers.roles import ROLES
-    from frobot.controllers.sdk import available
+def _shown(value: Any) -> str:
+    """A parameter's value as a scenario writes it."""
+    import json
 
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return json.dumps(value) if isinstance(value, (bool, dict, list, type(None))) else str(value)
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    """Every role's ports (unit, range, meaning) and every implementation's parameters (default,
+    range with unit, meaning); defaults from the plant model are shown at the plant's defaults."""
+    from frobot.controllers.roles import ROLES
+    from frobot.controllers.sdk import Controller, available, implementation
+
+    if args.role and args.role not in ROLES:
+        _err(f"unknown role {args.role!r} (roles: {', '.join(ROLES)})")
+        return EXIT_BAD_INPUT
     for name, r in ROLES.items():
-        print(f"{name} (period {r.period * 1e3:g} ms): {', '.join(available(name)) or '-'}")
-        print(f"    in:  {', '.join(r.input_names)}")
-        print(f"    out: {', '.join(r.output_names)}")
+        if args.role and name != args.role:
+            continue
+        print(f"{name} (period {r.period * 1e3:g} ms): {r.description}")
+        for title, ports in (("inputs", r.inputs), ("outputs", r.outputs)):
+            print(f"  {title}:")
+            for port in ports:
+                span = f"[{port.min:g}, {port.max:g}]" if port.max < float("inf") else ""
+                size = f" x{port.size}" if port.size > 1 else ""
+                print(f"    {port.name + size:<14} {port.unit:<6} {span:<22} {port.description}")
+        for impl in available(name):
+            try:
+                cls = implementation(name, impl)
+                defaults = cls.check_params({})
+            except Exception as e:  # a broken plugin must not hide the others
+                print(f"  {impl}: cannot be loaded: {e}")
+                continue
+            doc = (cls.__doc__ or "").strip().splitlines()
+            print(f"  {impl}" + (f": {doc[0]}" if doc and cls.__doc__ is not Controller.__doc__ else ""))
+            for pname, d in cls.declarations().items():
+                value = _shown(defaults[pname]) + (" (plant)" if d.model else "")
+                print(f"      {pname:<14} {value:<18} {d.expected():<36} {d.doc}")
+        print()
+    print("A default marked (plant) comes from the controller's `plant` parameter over the plant's defaults.")
     return EXIT_OK
 
 
@@ -260,7 +294,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--host", action="append", help="a host name or address the certificates are valid for (repeatable)")
     p.set_defaults(func=cmd_certs)
 
-    p = sub.add_parser("list", help="roles and their implementations")
+    p = sub.add_parser("list", help="roles, their ports and implementations, with every parameter")
+    p.add_argument("role", nargs="?", help="only this role")
     p.set_defaults(func=cmd_list)
     return parser
 

@@ -2,21 +2,28 @@
 
 Useful as a stand-in (fins neutral on land, a fixed rudder, fixed swing rates), and for
 measuring the exchange itself: its step costs next to nothing. Parameters are the role's
-output names; unset outputs are 0 (the safe value of every FMU input but the brake).
+output names, each within its port's range; unset outputs are 0 (the safe value of every FMU
+input but the brake).
 """
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from frobot.controllers.roles import ROLES
-from frobot.controllers.sdk import Controller
+from frobot.controllers.sdk import Controller, Param
 
 
 def _constant(role: str) -> type[Controller]:
-    outputs = ROLES[role].output_names
+    ports = ROLES[role].outputs
+    outputs = [p.name for p in ports]
+
+    def bound(x: float) -> float | None:
+        return x if math.isfinite(x) else None
 
     class Constant(Controller):
-        params = {name: 0.0 for name in outputs}
+        params = {p.name: Param(0.0, min=bound(p.min), max=bound(p.max), unit=p.unit, doc=p.description)
+                  for p in ports}
 
         def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
             return self.p

@@ -10,7 +10,10 @@ Implementations:
   common angle tracks pitch_target alone.
 - `lqr`: state feedback designed with python-control's lqr on the plant linearised at the
   cruise speed (heave-pitch with integral of the depth error; roll), rates from differences.
-The plant's numbers the design uses are the water scenarios' (13 kg, 0.4 m/s); see PLANT.
+  The design's plant is its `plant` parameter over plant/variables.py's defaults (mass from G_p
+  and G, the pectoral fins, inertias, damping): a scenario whose robot differs says whether the
+  controller knows it by giving the same values, e.g. the water scenarios' second-generation
+  robot `plant: {G_p: 112.7}` (13 kg); without them it is designed for the defaults (6 kg).
 """
 from __future__ import annotations
 
@@ -18,14 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from frobot.controllers.sdk import Controller, register
+from frobot.controllers.sdk import PLANT_PARAM, Controller, Param, nominal_plant, register
 
 FIN_MAX = 0.6  # rad: beyond the stall angle (0.35) lift only falls
-
-# the second-generation robot in water (scenarios/water/*.yaml) and the plant's fin data
-PLANT = {"mass": 13.0, "speed": 0.4, "rho": 1000.0, "fin_area": 0.03, "lift_slope": 3.0, "arm_x": 0.25,
-         "arm_y": 0.14, "metacentric_height": 0.02, "inertia_roll": 0.08, "inertia_pitch": 0.6,
-         "damping_roll": 0.4, "damping_pitch": 1.5, "added_mass_heave": 1.0, "drag_heave": 1.2, "area_plan": 0.16}
 
 
 def _clip(x: float, lim: float) -> float:
@@ -59,8 +57,20 @@ class _Fins(Controller):
 
 @register("fins", "pid")
 class PidFins(_Fins):
-    params: dict[str, Any] = {"kp_depth": 1.5, "ki_depth": 0.3, "kd_depth": 1.5, "kp_pitch": 1.0, "ki_pitch": 1.0,
-                              "kd_pitch": 0.3, "kp_roll": 2.0, "ki_roll": 1.0, "kd_roll": 0.3, "depth_control": True}
+    """Depth and pitch PID to the common fin angle, roll PID to the differential one."""
+
+    params: dict[str, Any] = {
+        "kp_depth": Param(1.5, min=0.0, unit="rad/m", doc="common fin angle per metre of depth error"),
+        "ki_depth": Param(0.3, min=0.0, unit="rad/(m.s)", doc="integral gain on the depth error"),
+        "kd_depth": Param(1.5, min=0.0, unit="rad.s/m", doc="gain on the depth rate"),
+        "kp_pitch": Param(1.0, min=0.0, unit="rad/rad", doc="common fin angle per radian of pitch error"),
+        "ki_pitch": Param(1.0, min=0.0, unit="1/s", doc="integral gain on the pitch error (without depth_control)"),
+        "kd_pitch": Param(0.3, min=0.0, unit="s", doc="gain on the pitch rate"),
+        "kp_roll": Param(2.0, min=0.0, unit="rad/rad", doc="differential fin angle per radian of roll error"),
+        "ki_roll": Param(1.0, min=0.0, unit="1/s", doc="integral gain on the roll error"),
+        "kd_roll": Param(0.3, min=0.0, unit="s", doc="gain on the roll rate"),
+        "depth_control": Param(True, doc="hold depth_target; false: the common angle tracks pitch_target alone"),
+    }
 
     def reset(self) -> None:
         super().reset()
@@ -85,39 +95,43 @@ class PidFins(_Fins):
         return self.out(common, diff)
 
 
-def linear_models(plant: dict[str, float] = PLANT) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """(A, B) linearised at the cruise speed, for: heave-pitch [depth, depth rate, pitch, pitch
-    rate, integral of the depth error] by the common angle; roll [roll, roll rate, integral] by
-    the differential angle; pitch alone [pitch, pitch rate, integral] by the common angle."""
-    P = plant
-    g, m = 9.8, P["mass"]
-    q0 = 0.5 * P["rho"] * P["speed"] ** 2
-    dL = q0 * P["fin_area"] * P["lift_slope"]  # lift per radian of one fin, N/rad
+def linear_models(plant: dict[str, float] | None = None,
+                  speed: float = 0.4) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """(A, B) linearised at the cruise `speed` (m/s), for: heave-pitch [depth, depth rate, pitch,
+    pitch rate, integral of the depth error] by the common angle; roll [roll, roll rate, integral]
+    by the differential angle; pitch alone [pitch, pitch rate, integral] by the common angle.
+    `plant`: FMU parameter values over the plant's defaults (the model is plant/src/water.c's)."""
+    P = nominal_plant(plant)
+    g = P["g"]
+    m = (P["G_p"] + 2 * P["G"]) / g
+    q0 = 0.5 * P["rho_water"] * speed ** 2
+    dL = q0 * P["pectoral_area"] * P["lift_slope"]  # lift per radian of one fin, N/rad
     m_h = m * (1 + P["added_mass_heave"])
     righting = m * g * P["metacentric_height"]
-    c_w = P["rho"] * P["drag_heave"] * P["area_plan"] * 0.1 / m_h  # heave drag about 0.1 m/s
+    c_w = P["rho_water"] * P["drag_heave"] * P["area_plan"] * 0.1 / m_h  # heave drag about 0.1 m/s
     # depth = -z: lift up (positive common angle) makes depth smaller; pitch up climbs at speed u
-    A_hp = np.array([[0, 1, -P["speed"], 0, 0],
+    A_hp = np.array([[0, 1, -speed, 0, 0],
                      [0, -c_w, 0, 0, 0],
                      [0, 0, 0, 1, 0],
                      [0, 0, -righting / P["inertia_pitch"], -P["damping_pitch"] / P["inertia_pitch"], 0],
                      [1, 0, 0, 0, 0]], dtype=float)
-    B_hp = np.array([[0], [-2 * dL / m_h], [0], [2 * dL * P["arm_x"] / P["inertia_pitch"]], [0]])
+    B_hp = np.array([[0], [-2 * dL / m_h], [0], [2 * dL * P["pectoral_arm_x"] / P["inertia_pitch"]], [0]])
 
     def rotation(inertia: float, damping: float, arm: float) -> tuple[np.ndarray, np.ndarray]:
         A = np.array([[0, 1, 0], [-righting / inertia, -damping / inertia, 0], [1, 0, 0]], dtype=float)
         return A, np.array([[0], [2 * dL * arm / inertia], [0]])
 
     return {"heave_pitch": (A_hp, B_hp),
-            "roll": rotation(P["inertia_roll"], P["damping_roll"], P["arm_y"]),
-            "pitch": rotation(P["inertia_pitch"], P["damping_pitch"], P["arm_x"])}
+            "roll": rotation(P["inertia_roll"], P["damping_roll"], P["pectoral_arm_y"]),
+            "pitch": rotation(P["inertia_pitch"], P["damping_pitch"], P["pectoral_arm_x"])}
 
 
-def design_lqr(plant: dict[str, float] = PLANT) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def design_lqr(plant: dict[str, float] | None = None,
+               speed: float = 0.4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """LQR gains (python-control) for the three models of `linear_models`."""
     import control as ct
 
-    models = linear_models(plant)
+    models = linear_models(plant, speed)
     weights = {"heave_pitch": np.diag([20.0, 1.0, 5.0, 0.5, 4.0]), "roll": np.diag([20.0, 0.5, 5.0]),
                "pitch": np.diag([20.0, 0.5, 5.0])}
     gains = {}
@@ -129,11 +143,17 @@ def design_lqr(plant: dict[str, float] = PLANT) -> tuple[np.ndarray, np.ndarray,
 
 @register("fins", "lqr")
 class LqrFins(_Fins):
-    params: dict[str, Any] = {"depth_control": True}
+    """State feedback by LQR (python-control) on the plant linearised at the cruise speed."""
+
+    params: dict[str, Any] = {
+        "depth_control": Param(True, doc="hold depth_target; false: pitch_target alone"),
+        "cruise_speed": Param(0.4, positive=True, max=5.0, unit="m/s", doc="forward speed the design linearises at"),
+        "plant": PLANT_PARAM,
+    }
 
     def __init__(self, period: float, **params: Any):
-        self.K_hp, self.K_r, self.K_p = design_lqr()
         super().__init__(period, **params)
+        self.K_hp, self.K_r, self.K_p = design_lqr(self.p["plant"], self.p["cruise_speed"])
 
     def reset(self) -> None:
         super().reset()

@@ -9,18 +9,31 @@ Implementations:
   with the reference rate known), output clamped to the supply, conditional integration as
   anti-windup. Gains from `controllers.motor_design` (python-control).
 - `ff_pd`: feed-forward of the back-EMF and inertia the reference needs, plus a PD on the error.
+
+What they know of the plant (the supply limit; ff_pd's back-EMF and inertia) is their `plant`
+parameter over plant/variables.py's defaults: a scenario that changes the motor or gear tells
+the controller by giving it the same values (`params: {plant: {gear_ratio: 100}}`), or not.
 """
 from __future__ import annotations
 
 import math
 from typing import Any
 
-from frobot.controllers.sdk import Controller, register
+from frobot.controllers.sdk import PLANT_PARAM, Controller, Param, register
+from frobot.plant.paper import SWING_RANGE
 
-PHI_MIN, PHI_MAX = 3 * math.pi / 20, 11 * math.pi / 40
+PHI_MIN, PHI_MAX = SWING_RANGE
 
-# hold_angle: a number holds both legs at that angle (rad) instead of swinging (Fig. 17's descent)
-GAIT_PARAMS = {"phi_min": PHI_MIN, "phi_max": PHI_MAX, "pause": 0.15, "hold_angle": None}
+GAIT_PARAMS: dict[str, Any] = {
+    "phi_min": Param(PHI_MIN, min=0.0, max=math.pi / 2, unit="rad", doc="inner swing limit (the paper's 3 pi/20)"),
+    "phi_max": Param(PHI_MAX, min=0.0, max=math.pi / 2, unit="rad", doc="outer swing limit (the paper's 11 pi/40)"),
+    "pause": Param(0.15, min=0.0, max=10.0, unit="s", doc="pause at the outer limit before each kick"),
+    "hold_angle": Param(None, type=float, optional=True, min=0.0, max=math.pi / 2, unit="rad",
+                        doc="hold both legs at this angle instead of swinging (Fig. 17's descent); null: swing"),
+    "plant": PLANT_PARAM,
+    "u_max": Param(model=lambda m: m["U_max"], positive=True, unit="V",
+                   doc="output limit; default the plant's supply U_max"),
+}
 
 
 class Gait:
@@ -63,6 +76,11 @@ class _GaitMotor(Controller):
         super().__init__(period, **params)
         self.reset()
 
+    @classmethod
+    def check_together(cls, p: dict[str, Any]) -> None:
+        if not p["phi_min"] < p["phi_max"]:
+            raise ValueError(f"phi_min ({p['phi_min']}) must be below phi_max ({p['phi_max']})")
+
     def reset(self) -> None:
         p = self.p
         self.gait = Gait(p["phi_min"], p["phi_max"], p["pause"], p["hold_angle"])
@@ -71,7 +89,16 @@ class _GaitMotor(Controller):
 
 @register("motor", "pid")
 class PidMotor(_GaitMotor):
-    params: dict[str, Any] = {**GAIT_PARAMS, "kp": 400.0, "ki": 4000.0, "kd": 4.0, "u_max": 30.0}
+    """The paper's inner loop: a PID per leg on the hall angle, clamped, with anti-windup."""
+
+    # the gains: motor_design.design_pid at a 60 rad/s crossover on the plant's defaults (386, 3863,
+    # 3.86), rounded; for another plant, design them with design_pid(crossover, **plant)
+    params: dict[str, Any] = {
+        **GAIT_PARAMS,
+        "kp": Param(400.0, min=0.0, unit="V/rad", doc="proportional gain on the leg angle error"),
+        "ki": Param(4000.0, min=0.0, unit="V/(rad.s)", doc="integral gain"),
+        "kd": Param(4.0, min=0.0, unit="V.s/rad", doc="derivative gain on the error rate"),
+    }
 
     def reset(self) -> None:
         super().reset()
@@ -100,11 +127,25 @@ class PidMotor(_GaitMotor):
 
 @register("motor", "ff_pd")
 class FeedforwardPdMotor(_GaitMotor):
-    """u = k_emf * rate_ref + J_R * accel_ref + kp * e + kd * de/dt. k_emf = k_e * gear (V.s/rad)
-    covers the back-EMF; J_R = J R / (eta gear k_t) (V.s2/rad) the inertia of a reversal."""
+    """Feed-forward of the back-EMF and the reversals' inertia, plus a PD per leg.
 
-    params: dict[str, Any] = {**GAIT_PARAMS, "kp": 300.0, "kd": 3.0, "k_emf": 0.0388 * 150 / 0.8,
-                              "J_R": 0.047, "u_max": 30.0}
+    u = emf_gain * k_emf * rate_ref + J_R * accel_ref + kp * e + kd * de/dt, from the nominal
+    plant: k_emf = k_e * gear_ratio (V.s/rad) the back-EMF at the leg, J_R = J R / (eta gear k_t)
+    (V.s2/rad) the volts a reversal's acceleration takes, J = J_leg + gear_ratio^2 J_rotor."""
+
+    params: dict[str, Any] = {
+        **GAIT_PARAMS,
+        "kp": Param(300.0, min=0.0, unit="V/rad", doc="proportional gain on the leg angle error"),
+        "kd": Param(3.0, min=0.0, unit="V.s/rad", doc="derivative gain on the error rate"),
+        "k_emf": Param(model=lambda m: m["k_e"] * m["gear_ratio"], min=0.0, unit="V.s/rad",
+                       doc="back-EMF at the leg; default k_e * gear_ratio of the plant"),
+        # 1.25 (first written as a division by the gear efficiency 0.8, which the back-EMF does not
+        # have): the surplus drives the current the ground's load and the joint's friction take
+        "emf_gain": Param(1.25, min=0.0, max=5.0, doc="feed-forward per volt of back-EMF (tuned)"),
+        "J_R": Param(model=lambda m: ((m["J_leg"] + m["gear_ratio"] ** 2 * m["J_rotor"]) * m["R_motor"]
+                                      / (m["gear_efficiency"] * m["gear_ratio"] * m["k_t"])),
+                     min=0.0, unit="V.s2/rad", doc="volts per leg acceleration; default from the plant's inertias and motor"),
+    }
 
     def reset(self) -> None:
         super().reset()
@@ -116,10 +157,11 @@ class FeedforwardPdMotor(_GaitMotor):
         ref, rate = self.gait.step(dt, inputs["omega_in"], inputs["omega_out"], 0.5 * (y[0] + y[1]))
         accel = (rate - self.last_rate) / dt
         self.last_rate = rate
+        emf = p["emf_gain"] * p["k_emf"]
         out = []
         for k in (0, 1):
             measured_rate = 0.0 if self.last[k] is None else (y[k] - self.last[k]) / dt
             self.last[k] = y[k]
-            u = p["k_emf"] * rate + p["J_R"] * accel + p["kp"] * (ref - y[k]) + p["kd"] * (rate - measured_rate)
+            u = emf * rate + p["J_R"] * accel + p["kp"] * (ref - y[k]) + p["kd"] * (rate - measured_rate)
             out.append(min(max(u, -p["u_max"]), p["u_max"]))
         return {"u_motor_l": out[0], "u_motor_r": out[1]}

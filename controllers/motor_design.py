@@ -5,20 +5,20 @@
 
 The ground's torque on the leg (about 1 N.m) is a disturbance the integrator removes. The loop
 is checked in discrete time at the motor period (ZOH plant, backward-Euler PID), as it runs.
+The numbers are the plant's (plant/variables.py's defaults); keyword arguments override them by
+their FMU names, e.g. `design_pid(60.0, gear_ratio=100.0)`.
 """
 from __future__ import annotations
 
 import control as ct
 import numpy as np
 
-# plant defaults (plant/variables.py)
-PLANT = {"gear_ratio": 150.0, "gear_efficiency": 0.8, "k_t": 0.0389, "k_e": 0.0388,
-         "R_motor": 1.2, "L_motor": 0.34e-3, "J_leg": 0.03, "J_rotor": 6.81e-6, "b_leg": 0.05}
+from frobot.controllers.sdk import nominal_plant
 
 
 def leg_model(**plant: float) -> ct.TransferFunction:
-    """Leg angle per motor volt, rad/V, continuous time."""
-    p = {**PLANT, **plant}
+    """Leg angle per motor volt, rad/V, continuous time, for the plant's defaults with `plant` over them."""
+    p = nominal_plant(plant)
     n, eta = p["gear_ratio"], p["gear_efficiency"]
     J = p["J_leg"] + n * n * p["J_rotor"]
     s = ct.tf("s")
@@ -46,7 +46,8 @@ def margins(kp: float, ki: float, kd: float, period: float = 1e-3, **plant: floa
 def design_pid(crossover: float = 60.0, period: float = 1e-3, **plant: float) -> dict[str, float]:
     """Loop shaping: kp puts |C G| = 1 near `crossover` rad/s, the integral corner at a sixth of
     it, kd = kp / 100 (phase lead near crossover). The defaults of PidMotor (400, 4000, 4) are
-    this design for 60 rad/s, rounded; the tests check them and their margins."""
+    this design for 60 rad/s on the plant's defaults (386, 3863, 3.86), rounded; the tests check
+    them and their margins."""
     G = leg_model(**plant)
     mag = float(np.abs(G(1j * crossover)))
     kp = 1.0 / mag

@@ -7,22 +7,26 @@ from __future__ import annotations
 
 import math
 
-from frobot.controllers.sdk import Port, Role
+from frobot.controllers.sdk import Port, Role, nominal_plant
 
-RUDDER_MAX = 0.75
-U_MAX = 30.0
+# the ports' limits are the plant's defaults (plant/variables.py): the bridge refuses commands
+# beyond them; a plant with a lower U_max or rudder_max clamps its inputs further itself
+_PLANT = nominal_plant()
+U_MAX = _PLANT["U_max"]
+RUDDER_MAX = _PLANT["rudder_max"]
+FIN_LIMIT = math.pi / 4  # rad: the pectoral fins' travel
 
 MOTOR = Role(
     "motor",
     inputs=(
-        Port("hall_l", "rad", description="left leg angle"),
-        Port("hall_r", "rad", description="right leg angle"),
-        Port("omega_in", "rad/s", description="inward swing rate"),
-        Port("omega_out", "rad/s", description="outward swing rate"),
+        Port("hall_l", "rad", description="left leg angle to the heading (hall sensor)"),
+        Port("hall_r", "rad", description="right leg angle to the heading (hall sensor)"),
+        Port("omega_in", "rad/s", description="inward (power) swing rate to follow, from speed or a setpoint"),
+        Port("omega_out", "rad/s", description="outward (recovery) swing rate to follow"),
     ),
     outputs=(
-        Port("u_motor_l", "V", -U_MAX, U_MAX),
-        Port("u_motor_r", "V", -U_MAX, U_MAX),
+        Port("u_motor_l", "V", -U_MAX, U_MAX, description="left motor voltage; positive swings the leg outward"),
+        Port("u_motor_r", "V", -U_MAX, U_MAX, description="right motor voltage; positive swings the leg outward"),
     ),
     period=0.001,
     description="gait generator and leg angle control: swing rates and hall angles -> motor volts",
@@ -30,11 +34,12 @@ MOTOR = Role(
 
 SPEED = Role(
     "speed",
-    inputs=(Port("encoder_v", "m/s"), Port("v_target", "m/s")),
+    inputs=(Port("encoder_v", "m/s", description="forward speed (encoder)"),
+            Port("v_target", "m/s", description="target speed, from a setpoint")),
     outputs=(
-        Port("omega_in", "rad/s", 0.0, 6.0),
-        Port("omega_out", "rad/s", 0.0, 6.0),
-        Port("brake", "1", 0.0, 1.0),
+        Port("omega_in", "rad/s", 0.0, 6.0, description="inward (power) swing rate for the motor role"),
+        Port("omega_out", "rad/s", 0.0, 6.0, description="outward (recovery) swing rate for the motor role"),
+        Port("brake", "1", 0.0, 1.0, description="front wheel brake, 0 off .. 1 full"),
     ),
     period=0.02,
     description="forward speed: encoder speed and target -> swing rates and brake",
@@ -42,8 +47,9 @@ SPEED = Role(
 
 STEERING = Role(
     "steering",
-    inputs=(Port("ccd", "1", size=128), Port("encoder_v", "m/s")),
-    outputs=(Port("rudder", "rad", -RUDDER_MAX, RUDDER_MAX),
+    inputs=(Port("ccd", "1", size=128, description="linear CCD pixel intensities 0..1, pixel 0 leftmost"),
+            Port("encoder_v", "m/s", description="forward speed (encoder)")),
+    outputs=(Port("rudder", "rad", -RUDDER_MAX, RUDDER_MAX, description="front rudder angle; positive turns left"),
              Port("line_lost", "1", 0.0, 1.0, description="1 while no line is in view")),
     period=0.01,
     description="line following: CCD pixels -> front rudder angle",
@@ -52,10 +58,15 @@ STEERING = Role(
 FINS = Role(
     "fins",
     inputs=(
-        Port("depth", "m"), Port("imu_roll", "rad"), Port("imu_pitch", "rad"),
-        Port("depth_target", "m"), Port("roll_target", "rad"), Port("pitch_target", "rad"),
+        Port("depth", "m", description="depth below the surface (0 on land)"),
+        Port("imu_roll", "rad", description="roll angle, right side down positive"),
+        Port("imu_pitch", "rad", description="pitch angle, nose up positive"),
+        Port("depth_target", "m", description="target depth, from a setpoint"),
+        Port("roll_target", "rad", description="target roll, from a setpoint"),
+        Port("pitch_target", "rad", description="target pitch, from a setpoint"),
     ),
-    outputs=(Port("fin_l", "rad", -math.pi / 4, math.pi / 4), Port("fin_r", "rad", -math.pi / 4, math.pi / 4)),
+    outputs=(Port("fin_l", "rad", -FIN_LIMIT, FIN_LIMIT, description="left pectoral fin angle"),
+             Port("fin_r", "rad", -FIN_LIMIT, FIN_LIMIT, description="right pectoral fin angle")),
     period=0.02,
     description="attitude under water: depth, roll, pitch -> pectoral fin angles",
 )

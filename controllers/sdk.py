@@ -20,12 +20,16 @@ Another package adds one without touching ours through the entry-point group
 """
 from __future__ import annotations
 
+import copy
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
-from typing import Any, ClassVar, Sequence
+from typing import Any, Callable, ClassVar, Sequence
 
 import numpy as np
+
+from frobot.plant.variables import VARIABLES
 
 ENTRY_POINT_GROUP = "frobot.controllers"
 
@@ -87,11 +91,151 @@ class Role:
             raise ValueError(f"role {self.name}: step() returned no value for output {e.args[0]!r}") from None
 
 
+_TYPE_NAMES = {float: "a number", bool: "true or false", str: "a string", dict: "a mapping", list: "a list"}
+
+
+def _short(value: Any) -> str:
+    """repr, cut short: an error message never prints a huge value whole."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int past Python's digit limit
+        text = f"<an int of {value.bit_length()} bits>"
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _finite(x: float) -> bool:
+    try:
+        return math.isfinite(x)
+    except OverflowError:  # an int too large for a float
+        return False
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def _range(lo: float | None, hi: float | None, open_low: bool = False) -> str:
+    """' in [0, 30]', ' >= 0', ' > 0', ' <= 1' or ''."""
+    if lo is not None and hi is not None:
+        return f" in {'(' if open_low else '['}{_fmt(lo)}, {_fmt(hi)}]"
+    if lo is not None:
+        return f" {'>' if open_low else '>='} {_fmt(lo)}"
+    return f" <= {_fmt(hi)}" if hi is not None else ""
+
+
+@dataclass(frozen=True)
+class Param:
+    """A parameter's declaration: default, type, range, unit and meaning.
+
+    type: taken from the default unless given (an int default declares a number, so 300 and
+    300.0 are both accepted; True/False declare a bool); with a None default and no type anything
+    goes. optional: None is accepted as well. min, max: inclusive bounds; positive: greater than 0.
+    choices: the allowed values. check: a further test of the value, returning what is wrong
+    with it (else None). model: the default is computed from the controller's
+    nominal plant (`nominal_plant`: plant/variables.py's defaults with the controller's `plant`
+    parameter over them), e.g. the supply limit from `U_max`.
+    """
+
+    default: Any = None
+    min: float | None = None
+    max: float | None = None
+    unit: str = ""
+    doc: str = ""
+    positive: bool = False
+    choices: tuple[Any, ...] | None = None
+    optional: bool = False
+    type: type | None = None
+    check: Callable[[Any], str | None] | None = None
+    model: Callable[[dict[str, float]], Any] | None = None
+
+    @property
+    def kind(self) -> type | None:
+        if self.type is not None:
+            return self.type
+        if self.model is not None or self.min is not None or self.max is not None or self.positive:
+            return float
+        d = self.default
+        if isinstance(d, bool):
+            return bool
+        if isinstance(d, (int, float)):
+            return float
+        for t in (str, dict, list, tuple):
+            if isinstance(d, t):
+                return list if t is tuple else t
+        return None
+
+    def expected(self) -> str:
+        """What a value must be, in words, with the unit: 'a number in [0, 30] V'."""
+        kind = self.kind
+        if self.choices is not None:
+            text = "one of " + ", ".join(_short(c) for c in self.choices)
+        else:
+            text = _TYPE_NAMES.get(kind, "any value") if kind is not None else "any value"
+            if kind is float:
+                text += _range(0.0 if self.positive else self.min, self.max, open_low=self.positive)
+                if self.unit and self.unit != "1":
+                    text += f" {self.unit}"
+        if self.optional:
+            text += ", or null"
+        return text
+
+    def validate(self, value: Any) -> Any:
+        """The value as the controller gets it (an int as a float), or ValueError saying what was expected."""
+        if value is None and self.optional:
+            return None
+        given, kind, ok = value, self.kind, True
+        if kind is float:
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and _finite(value)
+            if ok:
+                value = float(value)
+                ok = ((self.min is None or value >= self.min) and (self.max is None or value <= self.max)
+                      and (not self.positive or value > 0))
+        elif kind is list:
+            ok = isinstance(value, (list, tuple))
+        elif kind is not None:
+            ok = isinstance(value, kind)
+        if ok and self.choices is not None:
+            ok = value in self.choices
+        if not ok:
+            raise ValueError(f"expected {self.expected()}, got {_short(given)}")
+        if self.check is not None:
+            problem = self.check(value)
+            if problem:
+                raise ValueError(problem)
+        return value
+
+
+def nominal_plant(overrides: dict[str, float] | None = None) -> dict[str, float]:
+    """A controller's nominal plant: plant/variables.py's parameter defaults, with `overrides`
+    (FMU parameter names) over them. What the controller knows of the plant, no more."""
+    return {**_PLANT_DEFAULTS, **(overrides or {})}
+
+
+def _check_plant(values: dict[str, Any]) -> str | None:
+    for name, value in values.items():
+        var = _PLANT_VARS.get(name)
+        if var is None:
+            return f"{_short(name)} is not a FroBot plant parameter (plant/variables.py)"
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and _finite(value)
+        if not ok or (var.min is not None and value < var.min) or (var.max is not None and value > var.max):
+            return f"{name}: expected a number{_range(var.min, var.max)} {var.unit}, got {_short(value)}"
+    return None
+
+
+_PLANT_VARS = {v.name: v for v in VARIABLES if v.causality == "parameter"}
+_PLANT_DEFAULTS: dict[str, float] = {v.name: v.start for v in _PLANT_VARS.values()}
+
+PLANT_PARAM = Param({}, doc="the plant this controller's model assumes: FMU parameter names and values (e.g. "
+                      "the scenario's `plant`); the rest at the plant's defaults", check=_check_plant)
+
+
 class Controller(ABC):
     """Base class of every implementation.
 
-    params: default parameters (name -> value); the scenario's `params` override them and an
-    unknown name is an error. `self.period` is the period in seconds.
+    params: the parameters' declarations, name -> Param, or a plain default value (typed by it:
+    `{"volts": 8.0}` declares a number). The scenario's `params` override the defaults; an unknown
+    name, a wrong type or a value out of range is an error (`check_params`). `self.p` holds the
+    values, `self.period` the period in seconds.
     """
 
     role: ClassVar[str] = ""
@@ -99,12 +243,49 @@ class Controller(ABC):
     params: ClassVar[dict[str, Any]] = {}
 
     def __init__(self, period: float, **params: Any):
-        unknown = sorted(set(params) - set(self.params))
-        if unknown:
-            raise ValueError(f"unknown parameter(s) {', '.join(unknown)}; "
-                             f"{type(self).__name__} takes {', '.join(sorted(self.params)) or 'none'}")
         self.period = float(period)
-        self.p = {**self.params, **params}
+        self.p = self.check_params(params)
+
+    @classmethod
+    def declarations(cls) -> dict[str, Param]:
+        """Every parameter as a Param (plain defaults wrapped)."""
+        return {k: v if isinstance(v, Param) else Param(v) for k, v in cls.params.items()}
+
+    @classmethod
+    def check_params(cls, params: dict[str, Any]) -> dict[str, Any]:
+        """The parameters merged over the defaults, checked (names, types, ranges) without
+        constructing a controller; ValueError names the parameter, what was expected and what
+        was given. Defaults declared with `model` come from the nominal plant (the `plant` parameter)."""
+        decls = cls.declarations()
+        unknown = sorted(set(params) - set(decls))
+        if unknown:
+            raise ValueError(f"unknown parameter(s) {', '.join(map(str, unknown))}; "
+                             f"{cls.__name__} takes {', '.join(decls) or 'none'}")
+        who = f"{cls.role}/{cls.name}" if cls.name else cls.__name__
+        merged: dict[str, Any] = {}
+        for name, d in decls.items():
+            if name in params:
+                try:
+                    merged[name] = d.validate(params[name])
+                except ValueError as e:
+                    raise ValueError(f"parameter {name!r} of {who}: {e}") from None
+            elif d.model is None:
+                merged[name] = copy.deepcopy(d.default)
+        missing = [name for name, d in decls.items() if name not in merged]
+        if missing:
+            plant = nominal_plant(merged.get("plant"))
+            for name in missing:
+                merged[name] = decls[name].model(plant)
+            merged = {name: merged[name] for name in decls}  # declaration order
+        try:
+            cls.check_together(merged)
+        except ValueError as e:
+            raise ValueError(f"parameters of {who}: {e}") from None
+        return merged
+
+    @classmethod
+    def check_together(cls, p: dict[str, Any]) -> None:
+        """Constraints between parameters (e.g. a lower limit below the upper): ValueError if not met."""
 
     def reset(self) -> None:
         """Back to the initial state (called before tick 0)."""

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from frobot.controllers.sdk import Controller, register
+from frobot.controllers.sdk import Controller, Param, register
 from frobot.plant.paper import EQ12_FITS
 
 # term index: 0 NB, 1 NM, 2 NS, 3 ZO, 4 PS, 5 PM, 6 PB; rows e (NB..PB), columns ec (NB..PB)
@@ -116,16 +116,28 @@ def feedforward_omega_in(v_target: float, omega_out: float) -> float:
 
 
 BASE_PARAMS: dict[str, Any] = {
-    "kp": 2.5, "ki": 3.0, "kd": 0.1,         # rad/s per m/s, per m, per m/s2
-    "omega_out": 0.78, "omega_min": 0.78, "omega_max": 2.34,  # rad/s: the paper's range; the speed peaks there
-    "averaging": "period",                   # "period": mean over the last swing period; "lowpass"
-    "stroke": 11 * math.pi / 40 - 3 * math.pi / 20, "pause": 0.15,  # rad, s: the gait's, for the period
-    "filter_tau": 0.25,                      # s, time constant with averaging "lowpass"
-    "feedforward": True,
-    "integral_band": 0.1,                    # m/s: integrate only when |e| is below (integral separation)
-    "brake_kp": 1.5, "brake_ki": 3.0, "brake_tau": 0.1, "brake_enable": True,  # per m/s, per m, s
-    "brake_on": 0.08, "brake_release": 0.5,  # m/s over the target to engage; s at zero to let go
-    "direction": 1.0,
+    "kp": Param(2.5, min=0.0, unit="(rad/s)/(m/s)", doc="proportional gain on the speed error"),
+    "ki": Param(3.0, min=0.0, unit="(rad/s)/m", doc="integral gain"),
+    "kd": Param(0.1, min=0.0, unit="(rad/s)/(m/s2)", doc="gain on the error's rate"),
+    # the paper's range of swing rates; the speed peaks at omega_max
+    "omega_out": Param(0.78, positive=True, max=6.0, unit="rad/s", doc="outward swing rate, held"),
+    "omega_min": Param(0.78, positive=True, max=6.0, unit="rad/s", doc="lowest inward swing rate commanded"),
+    "omega_max": Param(2.34, positive=True, max=6.0, unit="rad/s", doc="highest inward swing rate commanded"),
+    "averaging": Param("period", choices=("period", "lowpass"),
+                       doc="speed averaging: the mean over the last swing period, or a first-order filter"),
+    "stroke": Param(11 * math.pi / 40 - 3 * math.pi / 20, positive=True, max=math.pi / 2, unit="rad",
+                    doc="the gait's swing (phi_max - phi_min), for the swing period"),
+    "pause": Param(0.15, min=0.0, max=10.0, unit="s", doc="the gait's pause, for the swing period"),
+    "filter_tau": Param(0.25, min=0.0, unit="s", doc="time constant with averaging lowpass"),
+    "feedforward": Param(True, doc="feed omega_in forward from the inverse of the paper's fit (12)"),
+    "integral_band": Param(0.1, min=0.0, unit="m/s", doc="integrate only while |error| is below (integral separation)"),
+    "brake_kp": Param(1.5, min=0.0, unit="1/(m/s)", doc="brake per m/s of overspeed"),
+    "brake_ki": Param(3.0, min=0.0, unit="1/m", doc="brake integral gain"),
+    "brake_tau": Param(0.1, min=0.0, unit="s", doc="low-pass of the speed the brake acts on"),
+    "brake_enable": Param(True, doc="brake on overspeed (descents, steps down)"),
+    "brake_on": Param(0.08, min=0.0, unit="m/s", doc="engage at this overspeed over the target"),
+    "brake_release": Param(0.5, min=0.0, unit="s", doc="let go after this long at zero"),
+    "direction": Param(1.0, choices=(1.0, -1.0), doc="+1 forward; -1 a robot with reversed wheels, driven backward"),
 }
 
 
@@ -224,8 +236,12 @@ class PidSpeed(_SpeedLoop):
 class FuzzyPidSpeed(_SpeedLoop):
     """Gains K = K0 + scale * dK(e, ec), e scaled by 3 / e_max and ec by 3 / ec_max."""
 
-    params = {**BASE_PARAMS, "e_max": 0.3, "ec_max": 1.0,  # m/s, m/s2 mapped to the universe's edge
-              "kp_scale": 0.5, "ki_scale": 0.8, "kd_scale": 0.02}
+    params = {**BASE_PARAMS,
+              "e_max": Param(0.3, positive=True, unit="m/s", doc="speed error mapped to the universe's edge (3)"),
+              "ec_max": Param(1.0, positive=True, unit="m/s2", doc="error rate mapped to the universe's edge"),
+              "kp_scale": Param(0.5, min=0.0, unit="(rad/s)/(m/s)", doc="kp change per unit of dKp"),
+              "ki_scale": Param(0.8, min=0.0, unit="(rad/s)/m", doc="ki change per unit of dKi"),
+              "kd_scale": Param(0.02, min=0.0, unit="(rad/s)/(m/s2)", doc="kd change per unit of dKd")}
 
     def gains(self, e: float, ec: float) -> tuple[float, float, float]:
         p = self.p

@@ -27,20 +27,35 @@ import math
 from abc import abstractmethod
 from typing import Any, Sequence
 
-from frobot.controllers.sdk import Controller, register
+from frobot.controllers.sdk import PLANT_PARAM, Controller, Param, register
+from frobot.plant.variables import CCD_PIXELS
 
-# CCD geometry at the plant's defaults (docs/plant.md): height 0.12 m, tilt 0.5 rad, field of
-# view 1.6 rad (a wide-angle lens): a row 0.515 m wide over 128 pixels, 0.2197 m ahead of the lens, which is 0.05 m
-# ahead of the front wheel, 0.47 m ahead of the legs. A plant with other values needs these too.
-PIXEL_WIDTH = 2 * (0.12 / math.sin(0.5)) * math.tan(0.8) / 128
-LOOKAHEAD_FROM_FRONT = 0.05 + 0.12 / math.tan(0.5)
-WHEELBASE = 0.47
 
+def pixel_width(plant: dict[str, float]) -> float:
+    """Floor width one pixel sees at the look-ahead, m: the row is 2 (h / sin tilt) tan(fov / 2)
+    wide (plant/src/ccd.c); 4.0 mm at the plant's defaults (a wide-angle lens)."""
+    return 2 * (plant["ccd_height"] / math.sin(plant["ccd_tilt"])) * math.tan(0.5 * plant["ccd_fov"]) / CCD_PIXELS
+
+
+def lookahead(plant: dict[str, float]) -> float:
+    """The CCD's view point ahead of the leg wheels, m: wheelbase, the mount ahead of the front
+    wheel, and h / tan(tilt) ahead of the lens (0.74 m at the plant's defaults)."""
+    return plant["wheelbase"] + (plant["ccd_offset"] + plant["ccd_height"] / math.tan(plant["ccd_tilt"]))
+
+
+# What the line follower knows of the robot (the CCD's geometry, the wheelbase, the rudder's
+# lock) comes from its `plant` parameter over plant/variables.py's defaults: a scenario that moves
+# the CCD says whether the controller knows it by giving it the same values, or not.
 COMMON: dict[str, Any] = {
-    "pixel_width": PIXEL_WIDTH,         # m per pixel at the look-ahead
-    "min_contrast": 0.2,                # intensity: below this there is no line in view
-    "rudder_max": 0.75, "rudder_rate": 6.0,   # rad, rad/s (servo limits)
-    "lost_hold": 0.3, "search_rudder": 0.5,   # s, rad
+    "plant": PLANT_PARAM,
+    "pixel_width": Param(model=pixel_width, positive=True, unit="m",
+                         doc="floor width per pixel at the look-ahead; default from the plant's CCD geometry"),
+    "min_contrast": Param(0.2, min=0.0, max=1.0, doc="intensity: below this there is no line in view"),
+    "rudder_max": Param(model=lambda m: m["rudder_max"], positive=True, max=1.5, unit="rad",
+                        doc="servo angle limit; default the plant's full lock rudder_max"),
+    "rudder_rate": Param(6.0, positive=True, unit="rad/s", doc="servo rate limit"),
+    "lost_hold": Param(0.3, min=0.0, unit="s", doc="hold the rudder this long after the line is lost"),
+    "search_rudder": Param(0.5, min=0.0, max=1.5, unit="rad", doc="then turn at this angle toward where it was"),
 }
 
 
@@ -133,9 +148,12 @@ class _LineFollower(Controller):
 
 @register("steering", "ccd_pd")
 class CcdPd(_LineFollower):
+    """PD on the line's lateral offset at the look-ahead."""
+
     # kp: with the look-ahead 0.74 m ahead of the leg wheels, a stiffer loop keeps the view point
     # on the line and makes the front wheel cut inside the curves; 3 rad/m keeps it within 6 cm
-    params = {**COMMON, "kp": 3.0, "kd": 0.4}  # rad per m, rad per m/s
+    params = {**COMMON, "kp": Param(3.0, min=0.0, unit="rad/m", doc="rudder per metre of line offset"),
+              "kd": Param(0.4, min=0.0, unit="rad.s/m", doc="rudder per m/s of the offset's rate")}
 
     def law(self, offset: float, rate: float, speed: float) -> float:
         return self.p["kp"] * offset + self.p["kd"] * rate
@@ -143,7 +161,14 @@ class CcdPd(_LineFollower):
 
 @register("steering", "pure_pursuit")
 class PurePursuit(_LineFollower):
-    params = {**COMMON, "lookahead": WHEELBASE + LOOKAHEAD_FROM_FRONT, "wheelbase": WHEELBASE}
+    """Steers the front wheel's circle through the line point at the look-ahead."""
+
+    params = {**COMMON,
+              "lookahead": Param(model=lookahead, positive=True, unit="m",
+                                 doc="the view point ahead of the leg wheels; default from the plant's geometry"),
+              "wheelbase": Param(model=lambda m: m["wheelbase"], positive=True, unit="m",
+                                 doc="front wheel to the leg wheels; default the plant's"),
+              }
 
     def law(self, offset: float, rate: float, speed: float) -> float:
         D, L = self.p["lookahead"], self.p["wheelbase"]

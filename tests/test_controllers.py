@@ -79,9 +79,10 @@ def test_pid_gains_are_the_python_control_design_with_margins():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # python-control's numerical-method notice
         design = motor_design.design_pid(crossover=60.0)
-        m = motor_design.margins(PidMotor.params["kp"], PidMotor.params["ki"], PidMotor.params["kd"])
+        gains = PidMotor.check_params({})
+        m = motor_design.margins(gains["kp"], gains["ki"], gains["kd"])
     for k in ("kp", "ki", "kd"):
-        assert PidMotor.params[k] == pytest.approx(design[k], rel=0.05)
+        assert gains[k] == pytest.approx(design[k], rel=0.05)
     assert m["phase_margin_deg"] >= 60 and m["gain_margin_db"] >= 12
     assert 40 <= m["crossover_rad_s"] <= 120 and m["overshoot_pct"] < 15
 

@@ -47,7 +47,7 @@ def test_each_field_wrong_in_turn():
     _bad(lambda d: d["controllers"]["motor"].update(period=0.0015), "controllers.motor.period", "whole multiple")
     _bad(lambda d: d["controllers"]["motor"].update(params={"kq": 1}), "controllers.motor.params", "unknown parameter")
     _bad(lambda d: d["controllers"]["motor"].update(params={"hold_angle": [0.5] * 10000}), "controllers.motor.params",
-         "under 30 kB")
+         "expected a number in [0, 1.5708] rad, or null, got [0.5, 0.5")
     _bad(lambda d: d.update(setpoints={"omega_in": 1.0}), "controllers.motor", "a source for its input 'omega_out'")
     _bad(lambda d: d["setpoints"].update(omega_in=[[1, 2], [0.5, 1]]), "setpoints.omega_in.1", "increasing order")
     _bad(lambda d: d["setpoints"].update(v=0.5), "setpoints.v", "not an FMU output")

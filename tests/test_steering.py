@@ -9,9 +9,11 @@ import pytest
 from frobot.bridge.plant import Plant
 from frobot.bridge.run import run_inproc
 from frobot.bridge.scenario import load
-from frobot.controllers.steering import PIXEL_WIDTH, CcdPd, line_offset
+from frobot.controllers.sdk import nominal_plant
+from frobot.controllers.steering import CcdPd, line_offset, pixel_width
 
 LAND = Path(__file__).resolve().parents[1] / "scenarios" / "land"
+PIXEL_WIDTH = pixel_width(nominal_plant())
 
 
 def frame(fmu, d, **params):
