@@ -101,3 +101,110 @@ def test_motor_tracks_the_gait_on_the_real_fmu(tmp_path, impl):
     assert np.median(d["omega_l"][steady][inward]) == pytest.approx(-1.56, rel=0.05)
     assert np.abs(d["u_motor_l"]).max() <= 30.0
     assert d["v"][steady].mean() > 0.3
+
+
+def test_check_params_refuses_nan_negative_and_wrong_types_naming_what_was_expected():
+    assert PidMotor.check_params({"kp": 300})["kp"] == 300.0  # positive control: an int is a number
+    for params, expected in (
+            ({"kp": float("nan")}, "parameter 'kp' of motor/pid: expected a number >= 0 V/rad, got nan"),
+            ({"u_max": -5}, "parameter 'u_max' of motor/pid: expected a number > 0 V, got -5"),
+            ({"kd": "4"}, "parameter 'kd' of motor/pid: expected a number >= 0 V.s/rad, got '4'"),
+            ({"ki": True}, "got True"),
+            ({"hold_angle": 2.0}, "expected a number in [0, 1.5708] rad, or null, got 2.0"),
+            ({"phi_min": 0.9}, "phi_min (0.9) must be below phi_max"),
+            ({"plant": {"U_max": -1}}, "parameter 'plant' of motor/pid: U_max: expected a number >= 0.1 V, got -1"),
+            ({"plant": {"warp": 1}}, "'warp' is not a FroBot plant parameter")):
+        with pytest.raises(ValueError) as e:
+            PidMotor.check_params(params)
+        assert expected in str(e.value)
+        with pytest.raises(ValueError):  # the constructor checks the same way
+            PidMotor(0.001, **params)
+    assert PidMotor.check_params({"hold_angle": None})["hold_angle"] is None
+
+
+def test_check_params_of_other_roles():
+    from frobot.controllers.constant import ConstantMotor
+    from frobot.controllers.speed import FuzzyPidSpeed
+
+    with pytest.raises(ValueError, match=r"'averaging' of speed/fuzzy_pid: expected one of 'period', 'lowpass', got 'mean'"):
+        FuzzyPidSpeed.check_params({"averaging": "mean"})
+    with pytest.raises(ValueError, match=r"'omega_min' .* expected a number in \(0, 6\] rad/s, got 0"):
+        FuzzyPidSpeed.check_params({"omega_min": 0})
+    assert FuzzyPidSpeed.check_params({"direction": -1})["direction"] == -1.0
+    with pytest.raises(ValueError, match=r"'u_motor_l' of .*: expected a number in \[-30, 30\] V, got 100"):
+        ConstantMotor.check_params({"u_motor_l": 100})
+    assert ConstantMotor.check_params({"u_motor_l": 12})["u_motor_l"] == 12.0
+
+
+def test_plain_defaults_are_typed_by_their_value():
+    class Plain(Controller):
+        params = {"volts": 8.0, "on": True, "mode": "a", "anything": None}
+
+        def step(self, t, inputs):
+            return {}
+
+    assert Plain.check_params({"volts": 6, "anything": [1]}) == {"volts": 6.0, "on": True, "mode": "a", "anything": [1]}
+    for bad in ({"volts": float("inf")}, {"volts": "8"}, {"on": 1}, {"mode": 2}):
+        with pytest.raises(ValueError, match=f"parameter '{next(iter(bad))}' of Plain: expected"):
+            Plain.check_params(bad)
+
+
+def test_every_builtin_implementation_declares_its_parameters():
+    """A Param each, with a meaning, a unit or a range for every number; the defaults pass their own checks."""
+    from frobot.controllers.roles import ROLES
+    from frobot.controllers.sdk import Param
+
+    for role in ROLES:
+        for impl in available(role):
+            cls = implementation(role, impl)
+            if not cls.__module__.startswith("frobot."):
+                continue  # a test's own
+            defaults = cls.check_params({})
+            for name, decl in cls.params.items():
+                assert isinstance(decl, Param), (role, impl, name)
+                assert decl.doc, (role, impl, name)
+                if decl.kind is float:
+                    assert decl.unit or decl.min is not None or decl.choices, (role, impl, name)
+                    assert decl.validate(defaults[name]) == defaults[name]
+
+
+def test_nominal_models_follow_the_plant_parameter():
+    """The controllers' plant numbers are plant/variables.py's defaults, and their `plant` parameter
+    moves the model and the designs."""
+    from frobot.controllers.fins import LqrFins
+    from frobot.controllers.motor import FeedforwardPdMotor
+    from frobot.controllers.steering import PurePursuit
+
+    ff = FeedforwardPdMotor.check_params({})
+    assert ff["k_emf"] * ff["emf_gain"] == pytest.approx(0.0388 * 150 / 0.8)  # the value it had as a copy
+    assert FeedforwardPdMotor.check_params({"plant": {"gear_ratio": 100}})["k_emf"] == pytest.approx(0.0388 * 100)
+    assert PidMotor.check_params({"plant": {"U_max": 24}})["u_max"] == 24.0
+    assert PidMotor.check_params({"plant": {"U_max": 24}, "u_max": 12})["u_max"] == 12.0  # given wins
+    pp = PurePursuit.check_params({})
+    assert pp["wheelbase"] == 0.47 and pp["rudder_max"] == 0.75 and pp["pixel_width"] == pytest.approx(0.00402, abs=1e-5)
+    steeper = PurePursuit.check_params({"plant": {"ccd_tilt": 0.7}})
+    assert steeper["pixel_width"] < pp["pixel_width"] and steeper["lookahead"] < pp["lookahead"]
+    light, heavy = LqrFins(0.02), LqrFins(0.02, plant={"G_p": 112.7})  # 6 kg, the water scenarios' 13 kg
+    assert not np.allclose(light.K_hp, heavy.K_hp)
+    assert np.allclose(LqrFins(0.02, plant={"G_p": 44.1}).K_hp, light.K_hp)  # the default, given
+
+
+def test_frobot_list_prints_ports_and_parameters(capsys):
+    import re
+
+    from frobot.bridge.cli import main
+
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for line in (r"motor \(period 1 ms\): gait generator",
+                 r"    u_motor_l +V +\[-30, 30\] +left motor voltage; positive swings the leg outward",
+                 r"    hall_l +rad +left leg angle to the heading",
+                 r"    ccd x128 +1 +linear CCD pixel intensities",
+                 r"  pid: The paper's inner loop",
+                 r"      kp +400 +a number >= 0 V/rad +proportional gain",
+                 r"      u_max +30 \(plant\) +a number > 0 V +output limit",
+                 r"      averaging +period +one of 'period', 'lowpass'",
+                 r"      depth_control +true +true or false"):
+        assert re.search("^" + line, out, flags=re.M), line
+    assert main(["list", "wheels"]) == 2
+    assert "unknown role 'wheels'" in capsys.readouterr().err
