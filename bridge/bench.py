@@ -113,9 +113,9 @@ def _echo(endpoint: str) -> None:
 
 
 def zenoh_round_trip(n: int = 5000, payload_bytes: int = 86) -> dict[str, float]:
-    """Round trip of one small message (a motor command's size) to another process and back,
-    microseconds: median and p99 after a warm-up, and the CPU each process spends per round trip
-    (zenoh-python's threads included)."""
+    """Round trip of one small message (86 bytes: the motor role's input message, header and 4
+    values) to another process and back, microseconds: median and p99 after a warm-up, and the
+    CPU each process spends per round trip (zenoh-python's threads included)."""
     import subprocess
     import sys
 

@@ -143,7 +143,7 @@ def model_description_fmi3(token: str) -> str:
     out = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         f'<fmiModelDescription fmiVersion="3.0" modelName="FroBot" instantiationToken="{token}"',
-        '  description="FroBot amphibious robot, land model of Yang et al. (ICRA 2016)"',
+        '  description="FroBot amphibious robot of Yang et al. (ICRA 2016): land and water"',
         '  generationTool="frobot plant build" variableNamingConvention="structured">',
         f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"',
         '    canGetAndSetFMUState="true" canSerializeFMUState="true" providesIntermediateUpdate="false"/>',
@@ -182,7 +182,7 @@ def model_description_fmi2(token: str) -> str:
     out = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         f'<fmiModelDescription fmiVersion="2.0" modelName="FroBot" guid="{token}"',
-        '  description="FroBot amphibious robot, land model of Yang et al. (ICRA 2016)"',
+        '  description="FroBot amphibious robot of Yang et al. (ICRA 2016): land and water"',
         '  generationTool="frobot plant build" variableNamingConvention="flat" numberOfEventIndicators="0">',
         f'  <CoSimulation modelIdentifier="{MODEL_IDENTIFIER}" canHandleVariableCommunicationStepSize="true"',
         '    canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>',

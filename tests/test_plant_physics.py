@@ -98,7 +98,7 @@ def test_gait_propels_forward_and_speed_is_plausible(fmu3):
     v = y[:, 0]
     steady = v[t > 5].mean()
     paper = 0.4017 * 1.17 - 0.01561 * 1.17 ** 2 + 0.01339 * 0.975 + 0.004193 * 0.975 ** 2
-    assert 0.7 * paper < steady < 1.1 * paper  # issue 4 holds the +-10 % fidelity check
+    assert 0.7 * paper < steady < 1.1 * paper  # the +-10 % check against eq. (12) is tests/test_land_experiments.py's
 
 
 def test_halving_the_substep_converges(fmu3):

@@ -1,6 +1,6 @@
 /* FroBot plant model: the state and the functions the FMI glue calls.
- * Physics lives in model.c (land, Section III of the paper) and ccd.c (track and camera);
- * nothing here knows about FMI. */
+ * Physics lives in model.c (land, Section III of the paper), water.c (water, Section VI) and
+ * ccd.c (track and camera); nothing here knows about FMI. */
 #ifndef FROBOT_MODEL_H
 #define FROBOT_MODEL_H
 
