@@ -3,14 +3,18 @@ a `step` method, registered by name.
 
 A whole controller, mosaik-sized:
 
-    from frobot.controllers import Controller, register
+    from frobot.controllers import Controller, Param, register
 
     @register("speed", "bang_bang")
     class BangBang(Controller):
-        params = {"gain": 1.0}                      # defaults; the scenario may override
+        params = {"fast": Param(2.0, min=0, max=6, unit="rad/s", doc="inward swing rate when too slow"),
+                  "slow": 0.78}                     # a plain default: a number, any finite value
         def step(self, t, inputs):                  # t: simulated time, s
             error = inputs["v_target"] - inputs["encoder_v"]
-            return {"omega_in": 2.0 if error > 0 else 0.78, "omega_out": 0.78, "brake": 0.0}
+            return {"omega_in": self.p["fast"] if error > 0 else self.p["slow"], "omega_out": 0.78, "brake": 0.0}
+
+The scenario's params are checked against the declarations before anything runs
+(`BangBang.check_params({"fast": 9})` raises ValueError: expected a number in [0, 6] rad/s).
 
 Another package adds one without touching ours through the entry-point group
 `frobot.controllers`, e.g. in its pyproject.toml:
@@ -217,8 +221,11 @@ def _check_plant(values: dict[str, Any]) -> str | None:
         if var is None:
             return f"{_short(name)} is not a FroBot plant parameter (plant/variables.py)"
         ok = isinstance(value, (int, float)) and not isinstance(value, bool) and _finite(value)
-        if not ok or (var.min is not None and value < var.min) or (var.max is not None and value > var.max):
-            return f"{name}: expected a number{_range(var.min, var.max)} {var.unit}, got {_short(value)}"
+        whole = var.type != "Int32" or (ok and float(value).is_integer())
+        if not ok or not whole or (var.min is not None and value < var.min) or (var.max is not None and value > var.max):
+            kind = "a whole number" if var.type == "Int32" else "a number"
+            unit = f" {var.unit}" if var.unit != "1" else ""
+            return f"{name}: expected {kind}{_range(var.min, var.max)}{unit}, got {_short(value)}"
     return None
 
 
@@ -257,9 +264,9 @@ class Controller(ABC):
         constructing a controller; ValueError names the parameter, what was expected and what
         was given. Defaults declared with `model` come from the nominal plant (the `plant` parameter)."""
         decls = cls.declarations()
-        unknown = sorted(set(params) - set(decls))
+        unknown = sorted(map(str, set(params) - set(decls)))
         if unknown:
-            raise ValueError(f"unknown parameter(s) {', '.join(map(str, unknown))}; "
+            raise ValueError(f"unknown parameter(s) {', '.join(unknown)}; "
                              f"{cls.__name__} takes {', '.join(decls) or 'none'}")
         who = f"{cls.role}/{cls.name}" if cls.name else cls.__name__
         merged: dict[str, Any] = {}
