@@ -145,8 +145,8 @@ def cmd_controller(args: argparse.Namespace) -> int:
 
     try:
         role(args.role)
-        implementation(args.role, args.impl)
         params = _params(args.param)
+        implementation(args.role, args.impl).check_params(params)  # --param values, before joining
     except (KeyError, ValueError) as e:
         _err(str(e.args[0]))
         return EXIT_BAD_INPUT

@@ -120,18 +120,30 @@ def test_realtime_stalled_controller_is_a_deadline_fault(tmp_path):
 
 # --- 5. waits that end --------------------------------------------------------------------------
 
+def _run_with_fixed_volts(tmp_path: Path, volts: float) -> tuple[int, dict]:
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out = tmp_path / f"v{volts:g}"
+    bridge = start("bridge", SWING, "--out", out, "--run-id", "weak", "--listen", endpoint, "--quiet",
+                   "--set", "faults.policy=wait", "--set", "faults.reply_timeout=0.5", "--set", "checks=[]",
+                   "--set", "duration=1")
+    motor = subprocess.Popen([sys.executable, str(ROOT / "tests/clients/bad_motor.py"), "weak", endpoint, str(volts)],
+                             cwd=ROOT)
+    try:
+        rc = bridge.wait(timeout=60)
+    finally:
+        motor.kill()
+        motor.wait()
+    return rc, summary(out)
+
+
 def test_a_controller_whose_values_are_always_rejected_ends_the_run(tmp_path):
-    base = ["--set", "controllers.motor.impl=constant", "--set", "faults.policy=wait",
-            "--set", "faults.reply_timeout=0.5", "--set", "checks=[]", "--set", "duration=1"]
-    bad = frobot("run", SWING, "--out", tmp_path / "bad", "--quiet", *base,
-                 "--set", "controllers.motor.params.u_motor_l=100", timeout=60)
-    assert bad.returncode == 1, bad.stderr
-    (f,) = summary(tmp_path / "bad")["faults"]
-    assert f["kind"] == "rejected" and "u_motor_l = 100 outside [-30, 30]" in f["detail"]
-    assert summary(tmp_path / "bad")["rejected"] == {"range": 1}
-    good = frobot("run", SWING, "--out", tmp_path / "good", "--quiet", *base,
-                  "--set", "controllers.motor.params.u_motor_l=10", timeout=60)
-    assert good.returncode == 0, good.stderr  # the positive control: in range, it runs to the end
+    rc, s = _run_with_fixed_volts(tmp_path, 100.0)  # the motor ports take -30..30 V
+    assert rc == 1
+    (f,) = s["faults"]
+    assert f["kind"] == "rejected" and f["tick"] == 0 and "u_motor_l = 100 outside [-30, 30]" in f["detail"]
+    assert s["rejected"] == {"range": 1}
+    rc, s = _run_with_fixed_volts(tmp_path, 10.0)  # the positive control: in range, it runs to the end
+    assert rc == 0 and s["faults"] == [] and s["timing"]["steps"] == 1000
 
 
 def test_policy_wait_for_a_controller_that_never_comes_back_ends_at_max_wait(tmp_path):
