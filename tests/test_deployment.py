@@ -149,8 +149,8 @@ def test_link_cut_declared_in_the_scenario_is_survived_with_identical_results(tm
     assert subprocess.run(FROBOT + ["run", str(scenario), "--transport", "inproc", "--set", "faults.inject=[]",
                                     "--out", str(clean), "--quiet"], cwd=ROOT).returncode == 0
     summary = json.loads((out / "summary.json").read_text())
-    deadlines = [f for f in summary["faults"] if f["kind"] == "deadline"]
-    assert len(deadlines) >= 2 and all(f["recovered"] for f in deadlines)  # 1.5 s cut, 0.5 s deadline
+    (cut,) = summary["faults"]  # one fault, asked again while the link was down
+    assert cut["kind"] == "deadline" and cut["recovered"] and cut["retries"] >= 2  # 1.5 s cut, 0.5 s deadline
     assert summary["hosts"]["motor"]["host"] == "motor-host" and summary["hosts"]["plant"]["host"] == "plant-host"
     assert (out / "timeseries.csv").read_bytes() == (clean / "timeseries.csv").read_bytes()
     assert "fr" not in subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout  # cleaned up
