@@ -53,8 +53,11 @@ WaterForces water_forces(const Model *m)
     const double Fn_r = fin_normal_force(p, u, p->phi_r, p->omega_r);
     f.thrust_l = Fn_l * sin(p->phi_l);
     f.thrust_r = Fn_r * sin(p->phi_r);
-    f.tau_l = -p->fin_radius * Fn_l; /* the water's moment on the leg opposes its swing */
-    f.tau_r = -p->fin_radius * Fn_r;
+    /* Fn acts along +phi at r_fin from the hip, so its moment there is +r_fin Fn: it opposes
+     * the swing. (With the sign flipped the water pushed the leg along its swing, a positive
+     * feedback that blew up within 30 ms at fast swings or high motor volts.) */
+    f.tau_l = p->fin_radius * Fn_l;
+    f.tau_r = p->fin_radius * Fn_r;
 
     /* buoyancy grows from nothing at z = +h/2 (resting on the surface) to full at z = -h/2 */
     const double submerged = clampd(0.5 - m->z_w / p->body_height, 0.0, 1.0);
