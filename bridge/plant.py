@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import shutil
+import warnings
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -20,6 +21,10 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, 
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 
 
+# step()'s finiteness test multiplies an inf by 0 on purpose: that is the fault it reports
+warnings.filterwarnings("ignore", "invalid value encountered in dot", RuntimeWarning, __name__)
+
+
 def _unchecked(function) -> ctypes._CFuncPtr:
     """The same C function with no argument conversion: every argument must be a ctypes object
     of the exact C type (c_size_t, c_double, c_bool, pointers)."""
@@ -28,6 +33,18 @@ def _unchecked(function) -> ctypes._CFuncPtr:
 
 class PlantError(RuntimeError):
     """The FMU refused a call; the message carries what the FMU logged."""
+
+
+class PlantFault(PlantError):
+    """The plant failed during the run, not a controller: its doStep returned an error (the
+    model diverged, or refused the step) or an output it gave is not finite.
+
+    time: start of the failed step, s; kind: "step_failed" or "non_finite_output"; detail: what
+    the FMU logged, or which outputs are not finite. str(fault) is one plain sentence."""
+
+    def __init__(self, time: float, kind: str, detail: str):
+        super().__init__(f"plant fault at t = {time:.6f} s: {detail}")
+        self.time, self.kind, self.detail = time, kind, detail
 
 
 def column_names(names: Iterable[str], fmi_version: int = 3) -> list[str]:
@@ -66,6 +83,7 @@ class Plant:
         self.fmi_version = int(self.md.fmiVersion[0])
         self.unzip_dir = extract(str(self.path))
         self.messages: list[str] = []
+        self._reported = 0  # messages up to here are in an exception already
         self.step_size = float(step_size)
         self.start_time = float(start_time)
         self.tick = 0
@@ -108,6 +126,7 @@ class Plant:
         self._in_view = self._buffer(input_buffer, len(in_vrs), "input_buffer")
         self._out_vr = (ctypes.c_uint32 * len(out_vrs))(*out_vrs)
         self.values = self._buffer(output_buffer, len(self.output_names), "output_buffer")  # updated by read()
+        self._zeros, self._dot = np.zeros(len(self.output_names)), np.dot  # step()'s finiteness test
         # the hot path's calls, arguments prepared once (FMI 3 passes the values' count too)
         c_in = ctypes.c_void_p(self._component)
         in_ptr = self._in_view.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
@@ -144,9 +163,13 @@ class Plant:
     def _log2(self, env, instance, status, category, message):
         self.messages.append(message.decode(errors="replace"))
 
+    def _logged(self) -> str:
+        """What the FMU logged since the last failure (it logs nothing else unless debugging)."""
+        new, self._reported = self.messages[self._reported:], len(self.messages)
+        return "; ".join(new[-3:]) or "no message from the FMU"
+
     def _fail(self, what: str) -> PlantError:
-        detail = "; ".join(self.messages[-3:]) or "no message from the FMU"
-        return PlantError(f"{self.path.name}: {what} failed: {detail}")
+        return PlantError(f"{self.path.name}: {what} failed: {self._logged()}")
 
     # --- variables ---------------------------------------------------------------------------
     def _vr(self, name: str, causality: str | None = None) -> int:
@@ -208,20 +231,35 @@ class Plant:
         return self.start_time + self.tick * self.step_size
 
     def set_inputs(self, values: Sequence[float] | np.ndarray | None = None) -> None:
-        """Send the inputs to the FMU: `values`, or what is in the input buffer already."""
+        """Send the inputs to the FMU: `values`, or what is in the input buffer already. The
+        FMU refuses a value outside the input's range in the model description (PlantError)."""
         if values is not None:
             self._in_view[:] = values
         if self._set(*self._set_args):
             raise self._fail("setting inputs")
 
     def step(self) -> None:
+        """doStep to the next communication point, then read the outputs there into `values`
+        (a read() before the next set_inputs gives the same numbers) and check them.
+
+        Raises PlantFault when the FMU returns an error status (our FMU checks its whole state
+        after every step, and refuses a step it cannot take), or when an output just read is
+        not finite. The check is one dot product of the outputs with zeros: any finite values
+        give 0, a NaN or an inf makes it NaN; about 0.5 us a step for 139 outputs."""
         t = self._t.value = self.time
         if self._do_step(self._c_component, self._t, self._h, *self._step_tail):
-            raise self._fail(f"doStep at t = {t:.6f} s")
+            raise PlantFault(t, "step_failed", self._logged())
         self.tick += 1
+        if self._get(*self._get_args):
+            raise self._fail("reading outputs")
+        if self._dot(self.values, self._zeros) != 0.0:
+            bad = [f"{name} = {v}" for name, v in zip(self.output_names, self.values) if not np.isfinite(v)]
+            more = f" and {len(bad) - 5} more" if len(bad) > 5 else ""
+            raise PlantFault(t, "non_finite_output", f"output not finite after the step: {', '.join(bad[:5])}{more}")
 
     def read(self) -> np.ndarray:
-        """Outputs in `output_names` order, in a buffer reused by the next read."""
+        """Outputs in `output_names` order, in a buffer reused by the next read. Not checked
+        for finiteness (step() checks what it reads)."""
         if self._get(*self._get_args):
             raise self._fail("reading outputs")
         return self.values

@@ -12,6 +12,9 @@ from math import pi
 
 CCD_PIXELS = 128
 FMI2_CCD_VR_BASE = 10000  # FMI 2 has no arrays: ccd_<i> gets value reference base + i
+U_IN_MAX = 30.0  # V: the motor voltage input's range, +-; within it the model clamps to +-U_max
+RUDDER_IN_MAX = 0.75  # rad: the rudder input's range, +-; the model clamps to +-rudder_max
+FIN_IN_MAX = pi / 4  # rad: the pectoral fins' range, +-
 
 
 @dataclass(frozen=True)
@@ -155,12 +158,13 @@ VARIABLES: list[Var] = [
     P("damping_yaw", 1.5, "N.m.s/rad", "Yaw damping", min=0.0),
     P("z0", 0.0, "m", "Initial height (negative: under water)"),
     # --- inputs ------------------------------------------------------------------
-    I("u_motor_l", 0.0, "V", "Left motor voltage (positive swings the leg outward)"),
-    I("u_motor_r", 0.0, "V", "Right motor voltage (positive swings the leg outward)"),
-    I("rudder", 0.0, "rad", "Front rudder angle (positive turns left)"),
-    I("fin_l", 0.0, "rad", "Left pectoral fin angle (water only)"),
-    I("fin_r", 0.0, "rad", "Right pectoral fin angle (water only)"),
-    I("brake", 0.0, "1", "Brake command 0..1"),
+    # --- inputs: the FMU refuses a value outside its range (the roles' port limits) --------------
+    I("u_motor_l", 0.0, "V", "Left motor voltage (positive swings the leg outward)", min=-U_IN_MAX, max=U_IN_MAX),
+    I("u_motor_r", 0.0, "V", "Right motor voltage (positive swings the leg outward)", min=-U_IN_MAX, max=U_IN_MAX),
+    I("rudder", 0.0, "rad", "Front rudder angle (positive turns left)", min=-RUDDER_IN_MAX, max=RUDDER_IN_MAX),
+    I("fin_l", 0.0, "rad", "Left pectoral fin angle (water only)", min=-FIN_IN_MAX, max=FIN_IN_MAX),
+    I("fin_r", 0.0, "rad", "Right pectoral fin angle (water only)", min=-FIN_IN_MAX, max=FIN_IN_MAX),
+    I("brake", 0.0, "1", "Brake command 0..1", min=0.0, max=1.0),
     # --- truth outputs -------------------------------------------------------------
     O("x", "m", "Position x of the leg wheels' midpoint"),
     O("y", "m", "Position y of the leg wheels' midpoint"),

@@ -9,6 +9,7 @@ from frobot.bridge.plant import Plant
 
 PHI_MIN, PHI_MAX = 3 * math.pi / 20, 11 * math.pi / 40  # the paper's swing range
 K_E, GEAR = 0.0388, 150.0
+U_MAX = 30.0  # V, the motor inputs' range
 
 
 def drive_gait(fmu, *, w_in=1.17, w_out=0.975, pause=0.15, duration=10.0, step=1e-3,
@@ -39,7 +40,7 @@ def drive_gait(fmu, *, w_in=1.17, w_out=0.975, pause=0.15, duration=10.0, step=1
             ff = K_E * GEAR * w_ref
             u_l = ff + 400 * (ref - y[0]) + 20 * (w_ref - y[1])
             u_r = ff + 400 * (ref - y[2]) + 20 * (w_ref - y[3])
-            p.set_inputs([u_l, u_r, brake])
+            p.set_inputs(np.clip([u_l, u_r, brake], [-U_MAX, -U_MAX, 0.0], [U_MAX, U_MAX, 1.0]))  # the FMU's input range
             p.step()
             rows.append(p.read()[4:].copy())
     return np.arange(1, n + 1) * step, np.array(rows)

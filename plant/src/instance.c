@@ -75,6 +75,11 @@ Status instance_exit_initialization(Instance *inst)
 
 Status instance_do_step(Instance *inst, double current_time, double step_size)
 {
+    if (inst->mode == MODE_ERROR) {
+        instance_logf(inst, 1, "doStep: refused, the state went non-finite in an earlier step "
+                      "(reset the instance or restore an FMU state)");
+        return STATUS_ERROR;
+    }
     if (inst->mode != MODE_STEP) {
         instance_logf(inst, 1, "doStep: not in step mode (initialize first)");
         return STATUS_ERROR;
@@ -88,9 +93,28 @@ Status instance_do_step(Instance *inst, double current_time, double step_size)
                       current_time, inst->model.v.time);
         return STATUS_ERROR;
     }
+    const double substeps = model_substeps(&inst->model, step_size);
+    if (substeps > MODEL_MAX_SUBSTEPS) { /* refused before anything moves: the state is as it was */
+        instance_logf(inst, 1, "doStep: a step of %g s needs %.3g substeps of max_substep = %g s, more "
+                      "than the %.0e one doStep takes: use a smaller communication step",
+                      step_size, substeps, inst->model.v.max_substep, MODEL_MAX_SUBSTEPS);
+        return STATUS_ERROR;
+    }
     inst->model.v.time = current_time;
     model_do_step(&inst->model, step_size);
     inst->dirty = 0;
+    char names[256];
+    const int bad = model_check_state(&inst->model, names, sizeof names);
+    if (bad) {
+        const Variables *p = &inst->model.v;
+        inst->mode = MODE_ERROR;
+        inst->model.v.time = current_time; /* the last time the state was good */
+        instance_logf(inst, 1, "doStep from t = %.9g s to %.9g s: the model diverged, %d outputs not finite: "
+                      "%s; inputs u_motor_l %g V, u_motor_r %g V, rudder %g rad, fin_l %g rad, fin_r %g rad, "
+                      "brake %g", current_time, current_time + step_size, bad, names,
+                      p->u_motor_l, p->u_motor_r, p->rudder, p->fin_l, p->fin_r, p->brake);
+        return STATUS_ERROR;
+    }
     return STATUS_OK;
 }
 
@@ -171,6 +195,12 @@ static Status check_value(Instance *inst, const VarInfo *info, double value)
         instance_logf(inst, 1, "%s: value %g is not finite", info->name, value);
         return STATUS_ERROR;
     }
+    /* inputs must be in the range the model description declares: the model is not meant for
+     * others, and clamping them would hide a controller's fault */
+    if (info->causality == CAUSALITY_INPUT && (value < info->min || value > info->max)) {
+        instance_logf(inst, 1, "%s: value %g outside [%g, %g]", info->name, value, info->min, info->max);
+        return STATUS_ERROR;
+    }
     /* parameters are range-checked as a whole at exit of initialization; tunables here too */
     if (info->causality == CAUSALITY_PARAMETER && inst->mode == MODE_STEP &&
         (value < info->min || value > info->max)) {
@@ -231,6 +261,7 @@ Status instance_set_state(Instance *inst, const void *state)
     if (!state) return STATUS_ERROR;
     memcpy(&inst->model, state, sizeof inst->model);
     inst->dirty = 0;
+    if (inst->mode == MODE_ERROR) inst->mode = MODE_STEP; /* back to a state that was good */
     return STATUS_OK;
 }
 

@@ -6,7 +6,8 @@
 #include <stddef.h>
 #include "model.h"
 
-typedef enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_TERMINATED } Mode;
+/* MODE_ERROR: a step diverged; no further step until a reset or a restored FMU state. */
+typedef enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_TERMINATED, MODE_ERROR } Mode;
 typedef enum { STATUS_OK = 0, STATUS_ERROR = 1 } Status;
 typedef enum { NUMBERING_FMI3, NUMBERING_FMI2 } Numbering;
 

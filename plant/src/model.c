@@ -14,6 +14,7 @@
  *  - reversed wheels (wheel_direction = -1) mirror the model along the heading.
  */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 #include "model.h"
 
@@ -214,14 +215,41 @@ void model_initialize(Model *m)
     model_update_outputs(m);
 }
 
+/* A double, so that no step size can overflow the count; at least one substep. */
+double model_substeps(const Model *m, double step_size)
+{
+    return fmax(1.0, ceil(step_size / m->v.max_substep - 1e-9));
+}
+
 void model_do_step(Model *m, double step_size)
 {
-    const int n = (int)ceil(step_size / m->v.max_substep - 1e-9);
-    const double dt = step_size / (n > 0 ? n : 1);
+    const long n = (long)model_substeps(m, step_size);
+    const double dt = step_size / n;
     const double decay = exp(-dt * m->v.R_motor / m->v.L_motor);
-    for (int k = 0; k < n; k++) substep(m, dt, decay);
+    for (long k = 0; k < n; k++) substep(m, dt, decay);
     m->v.time += step_size;
     model_update_outputs(m);
+}
+
+/* Every state is an output (the water states through z, roll, pitch and their rates), so one
+ * pass over the outputs finds a diverged state. The names of the non-finite ones go into
+ * `names` (comma separated, as many as fit); returns how many there are. */
+int model_check_state(const Model *m, char *names, size_t size)
+{
+    int bad = 0;
+    size_t used = 0;
+    if (size) names[0] = '\0';
+    for (int k = 0; k < N_VARIABLES; k++) {
+        const VarInfo *info = &VARIABLE_INFO[k];
+        if (info->causality != CAUSALITY_OUTPUT || info->type != TYPE_FLOAT64) continue;
+        const double *value = (const double *)((const char *)&m->v + info->offset);
+        int finite = 1;
+        for (int j = 0; j < info->count; j++) finite &= isfinite(value[j]) != 0;
+        if (finite) continue;
+        if (used < size) used += (size_t)snprintf(names + used, size - used, "%s%s", bad ? ", " : "", info->name);
+        bad++;
+    }
+    return bad;
 }
 
 /* Sensor noise: splitmix64 and Box-Muller, seeded by noise_seed, so runs are reproducible. */

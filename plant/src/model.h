@@ -1,9 +1,10 @@
 /* FroBot plant model: the state and the functions the FMI glue calls.
- * Physics lives in model.c (land, Section III of the paper) and ccd.c (track and camera);
- * nothing here knows about FMI. */
+ * Physics lives in model.c (land, Section III of the paper), water.c (water and the shoreline,
+ * Section VI) and ccd.c (track and camera); nothing here knows about FMI. */
 #ifndef FROBOT_MODEL_H
 #define FROBOT_MODEL_H
 
+#include <stddef.h>
 #include <stdint.h>
 #include "variables.h"
 
@@ -47,7 +48,13 @@ void model_set_defaults(Model *m);
 /* NULL when the parameters are usable, otherwise a sentence naming the offending one. */
 const char *model_check_parameters(const Model *m);
 void model_initialize(Model *m);                 /* states from the *0 parameters, then outputs */
+/* Most substeps one doStep may take: 10^8 is about 20 s of CPU; more is a step the
+ * caller did not mean (an hour at max_substep = 1e-4 s), or one that would not end. */
+#define MODEL_MAX_SUBSTEPS 1e8
+double model_substeps(const Model *m, double step_size); /* substeps a step of step_size takes */
 void model_do_step(Model *m, double step_size);  /* integrate over one communication step */
+/* How many outputs are not finite (0: the state is good), their names into `names`. */
+int model_check_state(const Model *m, char *names, size_t size);
 void model_update_outputs(Model *m);             /* truth outputs, then sample the sensors */
 void model_update_truth(Model *m);               /* forces and truth outputs (no noise drawn) */
 void model_sample_sensors(Model *m);             /* sensor outputs, drawing their noise */
