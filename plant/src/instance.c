@@ -189,6 +189,16 @@ static Status check_access(Instance *inst, unsigned vr, Ref *ref, VarType type, 
     return STATUS_OK;
 }
 
+/* A value just outside [min, max] prints like the bound with %g: then with all its digits. */
+static void log_outside(Instance *inst, const VarInfo *info, double value)
+{
+    char shown[32];
+    snprintf(shown, sizeof shown, "%g", value);
+    const double read = strtod(shown, NULL);
+    if (read >= info->min && read <= info->max) snprintf(shown, sizeof shown, "%.17g", value);
+    instance_logf(inst, 1, "%s: value %s outside [%g, %g]", info->name, shown, info->min, info->max);
+}
+
 static Status check_value(Instance *inst, const VarInfo *info, double value)
 {
     if (!isfinite(value)) {
@@ -198,13 +208,13 @@ static Status check_value(Instance *inst, const VarInfo *info, double value)
     /* inputs must be in the range the model description declares: the model is not meant for
      * others, and clamping them would hide a controller's fault */
     if (info->causality == CAUSALITY_INPUT && (value < info->min || value > info->max)) {
-        instance_logf(inst, 1, "%s: value %g outside [%g, %g]", info->name, value, info->min, info->max);
+        log_outside(inst, info, value);
         return STATUS_ERROR;
     }
     /* parameters are range-checked as a whole at exit of initialization; tunables here too */
     if (info->causality == CAUSALITY_PARAMETER && inst->mode == MODE_STEP &&
         (value < info->min || value > info->max)) {
-        instance_logf(inst, 1, "%s: value %g outside [%g, %g]", info->name, value, info->min, info->max);
+        log_outside(inst, info, value);
         return STATUS_ERROR;
     }
     return STATUS_OK;
