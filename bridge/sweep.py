@@ -19,8 +19,8 @@ from typing import Any
 
 import yaml
 
-from frobot.bridge.results import eq12
 from frobot.bridge.scenario import ScenarioError, load
+from frobot.plant.paper import eq12
 
 
 def _split_top_level(text: str) -> list[str]:
