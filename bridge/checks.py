@@ -1,7 +1,15 @@
 """The scenario's checks: each kind measures one number (or a [min, max] band) on a logged signal
-in its time window and compares it with the check's limits."""
+in its time window and compares it with the check's limits.
+
+Every check gives a verdict, whatever the signal: `{name, passed, value, limit, kind, signal,
+window, ...}` with `value` a finite number, or None and a `note` saying why there is none (no
+samples in the window, a signal that is not finite, a step never reaching 90 % of its target,
+a signal that never settles or never reaches its level, a path that fits no circle). A check
+without a value fails. Everything in the result is plain JSON (no NaN, no inf).
+"""
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -9,136 +17,230 @@ import numpy as np
 from frobot.bridge.scenario import Check
 from frobot.plant.paper import eq12
 
-
-def _finite(x: float) -> float | None:
-    return float(x) if np.isfinite(x) else None
-
-
-def settling_time(t: np.ndarray, y: np.ndarray, average: float, tolerance: float) -> float:
-    """When the signal's moving average over `average` seconds enters, and stays in, the band
-    of +-tolerance (relative) around its final value; returned as the start of that averaging
-    window, relative to t[0]. inf when it never settles."""
-    dt = t[1] - t[0] if len(t) > 1 else 1.0
-    n = max(1, int(round(average / dt)))
-    if len(y) <= n:
-        return float("inf")
-    c = np.cumsum(np.insert(y, 0, 0.0))
-    ma = (c[n:] - c[:-n]) / n  # ma[i] averages y[i : i + n], ending at t[i + n - 1]
-    final = ma[-1]
-    outside = np.abs(ma - final) > tolerance * abs(final)
-    if not outside.any():
-        return 0.0
-    last_out = int(np.flatnonzero(outside)[-1])
-    if last_out == len(ma) - 1:
-        return float("inf")
-    return float(t[last_out + 1] - t[0])
+EPS = 1e-12  # s: window and segment bounds take the sample at the bound itself
+AVERAGED = ("mean", "band", "final", "std", "reach")  # `average` > 0: the statistic of the period mean
+RISE_LIMITS = (0.1, 0.9)  # rise time: from 10 % to 90 % of the step (python-control's default)
+# A sample beyond this is no physical value (and sums of squares of it would overflow): a check
+# on it has no value, like one on a NaN.
+LARGEST = 1e150
 
 
-def reach_time(t: np.ndarray, y: np.ndarray, level: float) -> float:
-    """First time, from t[0], the signal gets to `level` (from below if it starts below, from
-    above if it starts above); inf when it never does."""
-    hit = y >= level if y[0] < level else y <= level
-    return float(t[np.argmax(hit)] - t[0]) if hit.any() else float("inf")
+def _samples(seconds: float, dt: float, most: int) -> int:
+    """How many samples of spacing dt span `seconds`: at least 1, at most `most`."""
+    return max(1, int(round(min(seconds / dt, most))))
 
+
+# --- the metrics ----------------------------------------------------------------------------------
 
 def trailing_mean(t: np.ndarray, y: np.ndarray, average: float) -> np.ndarray:
     """Each sample replaced by the mean of the last `average` seconds (fewer at the start)."""
     if average <= 0 or len(y) < 2:
         return y
-    n = max(1, int(round(average / (t[1] - t[0]))))
+    n = _samples(average, t[1] - t[0], len(y))
     c = np.cumsum(np.insert(y, 0, 0.0))
     end = np.arange(1, len(y) + 1)
     begin = np.maximum(0, end - n)
     return (c[end] - c[begin]) / (end - begin)
 
 
+def settling_time(t: np.ndarray, y: np.ndarray, average: float, tolerance: float) -> float:
+    """When the signal's moving average over `average` seconds enters, and stays in, the band
+    of +-tolerance (relative) around its final value; returned as the start of that averaging
+    window, relative to t[0]. The last average is the final value, so every signal settles by
+    the end at the latest; inf when the signal is no longer than one averaging window."""
+    n = _samples(average, t[1] - t[0], len(y)) if len(t) > 1 else 1
+    if len(y) <= n:
+        return math.inf
+    c = np.cumsum(np.insert(y, 0, 0.0))
+    ma = (c[n:] - c[:-n]) / n  # ma[i] averages y[i : i + n], ending at t[i + n - 1]
+    final = ma[-1]
+    outside = np.abs(ma - final) > tolerance * abs(final)
+    if not outside.any():
+        return 0.0
+    return float(t[int(np.flatnonzero(outside)[-1]) + 1] - t[0])
+
+
+def reach_time(t: np.ndarray, y: np.ndarray, level: float) -> float:
+    """First time, from t[0], the signal gets to `level` (from below if it starts below, from
+    above if it starts above); inf when it never does."""
+    hit = y >= level if y[0] < level else y <= level
+    return float(t[np.argmax(hit)] - t[0]) if hit.any() else math.inf
+
+
+def step_metrics(t: np.ndarray, unit: np.ndarray, threshold: float) -> dict[str, Any]:
+    """Rise time, overshoot and settling time of a unit step response (0 at the change, target
+    1), by python-control's `step_info` definitions: rise from 10 % to 90 % of the step;
+    overshoot in % above the target (0 if never above); settling when it enters and stays in
+    +-threshold of the target. t in s from the change. A metric the response does not reach is
+    None, with a note: step_info itself raises an IndexError there."""
+    out: dict[str, Any] = {"rise_time": None, "overshoot": float(max(0.0, unit.max() - 1.0) * 100.0),
+                           "settling_time": None}
+    notes = []
+    above_lo, above_hi = np.flatnonzero(unit >= RISE_LIMITS[0]), np.flatnonzero(unit >= RISE_LIMITS[1])
+    if len(above_hi):
+        out["rise_time"] = float(t[above_hi[0]] - t[above_lo[0]])
+    else:
+        notes.append(f"never reached {RISE_LIMITS[1] * 100:g} % of the step")
+    outside = np.flatnonzero(np.abs(unit - 1.0) >= threshold)
+    settled = 0 if len(outside) == 0 else int(outside[-1]) + 1
+    if settled < len(t):
+        out["settling_time"] = float(t[settled])
+    else:
+        notes.append(f"not within {threshold * 100:g} % of the target at the end")
+    if notes:
+        out["note"] = "; ".join(notes)
+    return out
+
+
 def step_responses(t: np.ndarray, y: np.ndarray, schedule: list[tuple[float, float]], average: float,
                    threshold: float = 0.05) -> list[dict[str, Any]]:
-    """python-control's step-response metrics for every change of the setpoint, each on the
+    """The step-response metrics (step_metrics) of every change of the setpoint, each on the
     segment up to the next change. The signal is first averaged over the trailing `average`
     seconds (one swing period) so that the stroke's ripple is not taken for overshoot; each
-    segment is normalised to a unit step, so metrics read the same for steps up and down.
-    Times in s from the change; overshoot in % of the step; settling within `threshold`."""
-    import control as ct
-
-    dt = t[1] - t[0]
+    segment is normalised to a unit step, so metrics read the same for steps up and down. A
+    change to where the signal already is (within 1e-6) is no step and is left out."""
     smooth = trailing_mean(t, y, average)
-    ends = [a for a, _ in schedule[1:]] + [t[-1] + dt]
+    ends = [a for a, _ in schedule[1:]] + [math.inf]
     out = []
     for (t0, target), t1 in zip(schedule, ends):
-        seg = (t >= t0 - 1e-12) & (t < t1 - 1e-12)
-        if seg.sum() < 3:
+        seg = (t >= t0 - EPS) & (t < t1 - EPS)
+        step: dict[str, Any] = {"time": float(t0), "from": None, "to": float(target)}
+        if not seg.any():
+            out.append({**step, "rise_time": None, "overshoot": None, "settling_time": None,
+                        "note": "no samples after the change"})
             continue
         ts, ys = t[seg] - t0, smooth[seg]
-        start = float(ys[0])
+        step["from"] = start = float(ys[0])
         if abs(target - start) < 1e-6:
             continue
-        unit = (ys - start) / (target - start)
-        info = ct.step_info(unit, T=ts, yfinal=1.0, SettlingTimeThreshold=threshold)
-        out.append({"time": float(t0), "from": start, "to": float(target), "rise_time": float(info["RiseTime"]),
-                    "overshoot": float(info["Overshoot"]), "settling_time": float(info["SettlingTime"])})
+        out.append({**step, **step_metrics(ts, (ys - start) / (target - start), threshold)})
     return out
 
 
 def circle_radius(x: np.ndarray, y: np.ndarray) -> float:
-    """Radius of the least-squares circle through the points (Kasa's algebraic fit), m."""
+    """Radius of the least-squares circle through the points (Kasa's algebraic fit), m; inf when
+    the points fit no circle (fewer than three distinct, or all on a line)."""
     A = np.column_stack([x, y, np.ones_like(x)])
+    if len(x) < 3 or np.linalg.matrix_rank(A) < 3:
+        return math.inf
     b = x * x + y * y
     (cx2, cy2, c), *_ = np.linalg.lstsq(A, b, rcond=None)
     cx, cy = cx2 / 2, cy2 / 2
-    return float(np.sqrt(c + cx * cx + cy * cy))
+    r2 = c + cx * cx + cy * cy
+    return float(np.sqrt(r2)) if r2 > 0 else math.inf
+
+
+# --- one function a kind: (value, note, extra fields) from the samples in the window ----------------
+
+Measured = tuple[Any, str, dict[str, Any]]
+
+
+def _mean(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
+    return float(y.mean()), "", {}
+
+
+def _final(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
+    return float(y[-1]), "", {}
+
+
+def _std(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
+    return float(y.std()), "", {}
+
+
+def _band(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
+    return [float(y.min()), float(y.max())], "", {}
+
+
+def _settling(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
+    value = settling_time(t, y, check.average, check.tolerance)
+    if math.isfinite(value):
+        return value, "", {}
+    return None, f"the window ({len(y)} samples) is no longer than the averaging ({check.average:g} s)", {}
+
+
+def _reach(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
+    value = reach_time(t, y, check.level)
+    return (value, "", {}) if math.isfinite(value) else (None, f"never reached {check.level:g}", {})
+
+
+def _steps(check: Check, t: np.ndarray, y: np.ndarray, *, setpoints: dict, **_) -> Measured:
+    schedule = [(a, b) for a, b in setpoints[check.setpoint] if check.window[0] <= a < check.window[1]]
+    steps = step_responses(t, y, schedule, check.average, check.tolerance)
+    extra = {"steps": steps}
+    if not steps:
+        return None, f"no step of {check.setpoint} in the window", extra
+    missing = [s for s in steps if s[check.metric] is None]
+    if missing:
+        return None, "; ".join(f"the step at t = {s['time']:g} s: {s['note']}" for s in missing), extra
+    return max(s[check.metric] for s in steps), "", extra
+
+
+def _paper_fit(check: Check, t: np.ndarray, y: np.ndarray, *, setpoints: dict, **_) -> Measured:
+    # the rates in force at the window's start (a setpoint not yet set is 0 on the bus)
+    at = {name: ([v for a, v in setpoints[name] if a <= check.window[0]] or [0.0])[-1]
+          for name in ("omega_in", "omega_out")}
+    reference = eq12(check.fit, at["omega_in"], at["omega_out"])
+    mean = float(y.mean())
+    extra = {"mean": mean, "reference": reference, **at}
+    if reference == 0.0:
+        return None, "eq. (12) gives 0 m/s at these rates: no relative deviation", extra
+    return mean / reference - 1.0, "", extra
+
+
+def _turn_radius(check: Check, t: np.ndarray, y: np.ndarray, *, path: tuple[np.ndarray, np.ndarray], **_) -> Measured:
+    value = circle_radius(*path)
+    if math.isfinite(value):
+        return value, "", {}
+    return None, f"the path in the window ({len(t)} points) fits no circle (fewer than 3 distinct points, or a line)", {}
+
+
+KINDS = {"mean": _mean, "final": _final, "std": _std, "band": _band, "settling": _settling, "reach": _reach,
+         "steps": _steps, "paper_fit": _paper_fit, "turn_radius": _turn_radius}
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def _unusable(t: np.ndarray, y: np.ndarray, span: np.ndarray, what: str) -> str:
+    """A note when a sample in `span` is not finite or beyond LARGEST, else ''."""
+    with np.errstate(invalid="ignore"):
+        bad = span & ~(np.abs(y) <= LARGEST)
+    if not bad.any():
+        return ""
+    return f"{what} is not finite (or beyond {LARGEST:g}) at {int(bad.sum())} samples from t = {t[np.argmax(bad)]:g} s"
 
 
 def evaluate(check: Check, t: np.ndarray, y: np.ndarray, setpoints: dict | None = None,
              columns: dict | None = None) -> dict[str, Any]:
-    if check.kind in ("mean", "band", "final", "std", "reach"):
-        y = trailing_mean(t, y, check.average)  # optional: the statistic of the period mean
-    mask = (t >= check.window[0] - 1e-12) & (t <= check.window[1] + 1e-12)
-    tw, yw = t[mask], y[mask]
-    limit = [_finite(check.min), _finite(check.max)]
-    if len(yw) == 0:
-        return {"name": check.name, "passed": False, "value": None, "limit": limit, "kind": check.kind,
-                "signal": check.signal, "window": list(check.window), "note": "no samples in the window"}
-    if check.kind == "mean":
-        value = float(yw.mean())
-        ok = check.min <= value <= check.max
-    elif check.kind == "final":
-        value = float(yw[-1])
-        ok = check.min <= value <= check.max
-    elif check.kind == "std":
-        value = float(yw.std())
-        ok = check.min <= value <= check.max
+    """The verdict of one check on the logged time `t` and signal `y` (the columns of the run's
+    timeseries; `columns` gives x and y for turn_radius, `setpoints` the schedules)."""
+    w0, w1 = check.window
+    result: dict[str, Any] = {"name": check.name, "passed": False, "value": None,
+                              "limit": [_finite(check.min), _finite(check.max)], "kind": check.kind,
+                              "signal": check.signal, "window": list(check.window)}
+    mask = (t >= w0 - EPS) & (t <= w1 + EPS)
+    if not mask.any():
+        return {**result, "note": "no samples in the window"}
+    averaged = check.kind in AVERAGED and check.average > 0
+    # the samples the value depends on: the window's, and with a period mean (a running sum
+    # from the start) every one before it
+    span = (t <= w1 + EPS) if averaged else mask
+    if check.kind == "turn_radius":
+        note = _unusable(t, columns["x"], span, "x") or _unusable(t, columns["y"], span, "y")
+    else:
+        note = _unusable(t, y, span, check.signal)
+    if note:
+        return {**result, "note": note}
+    if averaged:
+        y = trailing_mean(t, y, check.average)
+    path = (columns["x"][mask], columns["y"][mask]) if check.kind == "turn_radius" else None
+    value, note, extra = KINDS[check.kind](check, t[mask], y[mask], setpoints=setpoints or {}, path=path)
+    if value is None:
+        passed = False
     elif check.kind == "band":
-        value = [float(yw.min()), float(yw.max())]
-        ok = check.min <= value[0] and value[1] <= check.max
-    elif check.kind == "steps":
-        steps = step_responses(tw, yw, [(a, b) for a, b in setpoints[check.setpoint]
-                                        if check.window[0] <= a < check.window[1]], check.average,
-                               check.tolerance)
-        value = max((st[check.metric] for st in steps), default=float("inf"))
-        ok = bool(steps) and check.min <= value <= check.max
-        return {"name": check.name, "passed": bool(ok), "value": _finite(value), "limit": limit,
-                "kind": check.kind, "signal": check.signal, "window": list(check.window), "steps": steps}
-    elif check.kind == "paper_fit":
-        at = lambda name: [v for a, v in setpoints[name] if a <= check.window[0]][-1]
-        reference = eq12(check.fit, at("omega_in"), at("omega_out"))
-        mean = float(yw.mean())
-        value = mean / reference - 1.0
-        ok = check.min <= value <= check.max
-        return {"name": check.name, "passed": bool(ok), "value": value, "limit": limit, "kind": check.kind,
-                "signal": check.signal, "window": list(check.window), "mean": mean, "reference": reference,
-                "omega_in": at("omega_in"), "omega_out": at("omega_out")}
-    elif check.kind == "turn_radius":  # the path's x, y in the window, whatever `signal` is
-        xs, ys = columns["x"][mask], columns["y"][mask]
-        value = circle_radius(xs, ys)
-        ok = check.min <= value <= check.max
-    elif check.kind == "reach":
-        value = reach_time(tw, yw, check.level)
-        ok = check.min <= value <= check.max
-        value = _finite(value)
-    else:  # settling
-        value = settling_time(tw, yw, check.average, check.tolerance)
-        ok = check.min <= value <= check.max
-        value = _finite(value)
-    return {"name": check.name, "passed": bool(ok), "value": value, "limit": limit, "kind": check.kind,
-            "signal": check.signal, "window": list(check.window)}
+        passed = check.min <= value[0] and value[1] <= check.max
+    else:
+        passed = check.min <= value <= check.max
+    result.update(passed=bool(passed), value=value, **extra)
+    return {**result, "note": note} if note else result

@@ -27,7 +27,8 @@ def _zenoh_config(args: argparse.Namespace, *, mode: str = "peer", default_liste
 def _print_summary(summary: dict[str, Any], out: Path) -> None:
     for c in summary["checks"]:
         mark = "PASS" if c["passed"] else "FAIL"
-        print(f"  {mark}  {c['name']}: {c['value']} (limit {c['limit']})")
+        note = f" - {c['note']}" if c.get("note") else ""
+        print(f"  {mark}  {c['name']}: {c['value']} (limit {c['limit']}){note}")
     for f in summary["faults"]:
         print(f"  FAULT {f['role']} {f['kind']} at t = {f['time']:.3f} s: {f['detail']}")
     timing = summary["timing"]

@@ -1,0 +1,284 @@
+"""The pass/fail engine (bridge/checks.py): every check kind gives a verdict with its value, or
+value None and a note, for any signal (hypothesis); known answers for each kind; the step
+metrics agree with python-control's step_info wherever step_info answers; and the runs that
+crashed in step_info (a step never reaching 90 % of its target) now end with every check."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from frobot.bridge import cli
+from frobot.bridge.checks import LARGEST, circle_radius, evaluate, step_metrics
+from frobot.bridge.run import run_inproc
+from frobot.bridge.scenario import CHECK_KINDS, PAPER_FITS, STEP_METRICS, Check, load
+from frobot.plant.paper import eq12
+
+ROOT = Path(__file__).resolve().parents[1]
+KEYS = {"name", "passed", "value", "limit", "kind", "signal", "window"}
+
+
+def check(kind: str, window=(0.0, 10.0), **kw) -> Check:
+    return Check(name=f"{kind} test", kind=kind, signal="y", window=window, **kw)
+
+
+def run(c: Check, t, y, setpoints=None, columns=None) -> dict:
+    """evaluate, plus what every result must be: plain JSON, and a value or a note."""
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    r = evaluate(c, t, y, setpoints or {}, columns or {"x": y, "y": y})
+    assert KEYS <= set(r) and isinstance(r["passed"], bool)
+    json.dumps(r, allow_nan=False)
+    if r["value"] is None:
+        assert not r["passed"] and r["note"]
+    return r
+
+
+def first_order(t, t0, start, target, tau):
+    return np.where(t < t0, start, start + (target - start) * (1 - np.exp(-(t - t0) / tau)))
+
+
+T = np.round(np.arange(0, 10001) * 1e-3, 12)  # 10 s at 1 ms
+
+
+# --- known answers -----------------------------------------------------------------------------------
+
+def test_mean_std_final_band_of_a_sine():
+    y = 2.0 + np.sin(2 * np.pi * T)  # ten whole periods
+    assert run(check("mean", min=1.99, max=2.01), T, y)["value"] == pytest.approx(2.0, abs=1e-12)
+    assert run(check("std", max=1.0), T, y)["value"] == pytest.approx(1 / math.sqrt(2), rel=1e-4)
+    assert run(check("final", window=(0.0, 2.25), min=0), T, y)["value"] == pytest.approx(3.0)
+    band = run(check("band", min=0.99, max=3.01), T, y)
+    assert band["value"] == pytest.approx([1.0, 3.0]) and band["passed"]
+    assert not run(check("band", min=1.5, max=3.01), T, y)["passed"]  # the same signal, a tighter band
+    assert not run(check("mean", min=2.1), T, y)["passed"]
+
+
+def test_period_mean_removes_the_ripple():
+    y = 0.5 + 0.2 * np.sin(2 * np.pi * T / 0.8)
+    assert run(check("std", window=(2.0, 10.0), average=0.8), T, y)["value"] < 1e-12
+    assert run(check("std", window=(2.0, 10.0)), T, y)["value"] == pytest.approx(0.2 / math.sqrt(2), rel=1e-3)
+
+
+def test_settling_of_a_first_order_response():
+    """1 - exp(-t / tau) is within 5 % of its final value from tau ln 20 on."""
+    y = first_order(T, 0.0, 0.0, 1.0, 0.5)
+    r = run(check("settling", average=1e-3, tolerance=0.05, max=2.0), T, y)
+    assert r["value"] == pytest.approx(0.5 * math.log(20), abs=2e-3) and r["passed"]
+    # a sine about a constant is settled from the start when averaged over its period
+    assert run(check("settling", average=0.8, tolerance=0.01, max=1), T, 1 + 0.3 * np.sin(2 * np.pi * T / 0.8))["value"] == 0.0
+
+
+def test_settling_in_a_window_shorter_than_the_averaging():
+    r = run(check("settling", window=(5.0, 5.5), average=1.0, max=10), T, np.ones_like(T))
+    assert r["value"] is None and "no longer than the averaging" in r["note"]
+
+
+def test_reach():
+    r = run(check("reach", window=(2.0, 10.0), level=4.5, max=3.0), T, T)
+    assert r["value"] == pytest.approx(2.5, abs=1e-9) and r["passed"]
+    assert run(check("reach", window=(0.0, 10.0), level=-1.0, max=3.0), T, 5 - T)["value"] == pytest.approx(6.0)
+    never = run(check("reach", window=(0.0, 2.0), level=4.5, max=3.0), T, T)
+    assert never["value"] is None and never["note"] == "never reached 4.5"
+
+
+def test_turn_radius_of_an_arc():
+    a = np.linspace(0, np.pi / 2, len(T))
+    cols = {"x": 1 + 0.5 * np.cos(a), "y": 2 + 0.5 * np.sin(a)}
+    r = run(check("turn_radius", min=0.45, max=0.55), T, cols["x"], columns=cols)
+    assert r["value"] == pytest.approx(0.5, abs=1e-9) and r["passed"]
+    line = run(check("turn_radius", max=1.0), T, T, columns={"x": T, "y": 2 * T})
+    assert line["value"] is None and "fits no circle" in line["note"]
+    assert circle_radius(np.array([1.0, 1.0, 1.0]), np.array([2.0, 2.0, 2.0])) == math.inf  # standing still
+
+
+def test_paper_fit():
+    ref = eq12("eq12_sim", 1.17, 0.975)
+    sp = {"omega_in": [(0.0, 1.17)], "omega_out": [(0.0, 0.975)]}
+    r = run(check("paper_fit", window=(5.0, 10.0), min=-0.15, max=0.15), T, np.full(len(T), 1.1 * ref), sp)
+    assert r["value"] == pytest.approx(0.1, abs=1e-12) and r["passed"]
+    assert r["reference"] == ref and r["omega_in"] == 1.17 and r["omega_out"] == 0.975
+    late = {"omega_in": [(6.0, 1.17)], "omega_out": [(6.0, 0.975)]}  # nothing set at the window's start
+    r = run(check("paper_fit", window=(5.0, 10.0), min=-0.15, max=0.15), T, np.ones(len(T)), late)
+    assert r["value"] is None and "gives 0 m/s" in r["note"]
+
+
+def test_steps_of_first_order_responses():
+    """Rise (10 to 90 %) tau ln 9, settling (5 %) tau ln 20, no overshoot, for steps up and down."""
+    tau = 0.4
+    y = first_order(T, 2.0, 0.2, 0.6, tau)
+    y = np.where(T >= 6.0, first_order(T, 6.0, y[6000], 0.3, tau), y)
+    sp = {"v_target": [(0.0, 0.2), (2.0, 0.6), (6.0, 0.3)]}
+    for metric, expected in (("rise_time", tau * math.log(9)), ("settling_time", tau * math.log(20)), ("overshoot", 0.0)):
+        r = run(check("steps", window=(1.0, 10.0), setpoint="v_target", tolerance=0.05, metric=metric, max=5), T, y, sp)
+        assert [s["to"] for s in r["steps"]] == [0.6, 0.3]
+        assert r["value"] == pytest.approx(expected, abs=2e-3) and r["passed"]
+        for s in r["steps"]:
+            assert s[metric] == pytest.approx(expected, abs=2e-3)
+
+
+def test_steps_overshoot_of_an_underdamped_response():
+    """A second-order step response, zeta 0.3: overshoot 100 exp(-zeta pi / sqrt(1 - zeta^2)) = 37.2 %."""
+    zeta, wn = 0.3, 4.0
+    wd, s = wn * math.sqrt(1 - zeta ** 2), T - 1.0
+    y = np.where(s < 0, 0.0, 1 - np.exp(-zeta * wn * s) * (np.cos(wd * s) + zeta / math.sqrt(1 - zeta ** 2) * np.sin(wd * s)))
+    r = run(check("steps", window=(0.5, 10.0), setpoint="u", metric="overshoot", max=40), T, y, {"u": [(1.0, 1.0)]})
+    assert r["value"] == pytest.approx(100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta ** 2)), abs=0.01)
+    assert r["passed"]
+
+
+def test_a_step_that_never_reaches_90_percent_gives_a_verdict():
+    """It raised IndexError inside step_info: traceback, `checks: []`."""
+    y = first_order(T, 2.0, 0.0, 0.8, 0.3)  # gets to 80 % of the step to 1.0
+    sp = {"v": [(2.0, 1.0)]}
+    settling = run(check("steps", window=(1.0, 10.0), setpoint="v", tolerance=0.1, max=6), T, y, sp)
+    assert settling["value"] is None and not settling["passed"]
+    assert settling["note"] == ("the step at t = 2 s: never reached 90 % of the step; "
+                                "not within 10 % of the target at the end")
+    assert settling["steps"][0]["rise_time"] is None and settling["steps"][0]["settling_time"] is None
+    overshoot = run(check("steps", window=(1.0, 10.0), setpoint="v", metric="overshoot", max=10), T, y, sp)
+    assert overshoot["value"] == 0.0 and overshoot["passed"]  # it never went over: a true 0
+    # within a 25 % band it does settle, though it never rises to 90 %
+    wide = run(check("steps", window=(1.0, 10.0), setpoint="v", tolerance=0.25, max=6), T, y, sp)
+    assert wide["value"] == pytest.approx(0.3 * math.log(0.8 / 0.05), abs=2e-3)
+
+
+def test_steps_without_a_step_in_the_window():
+    r = run(check("steps", window=(3.0, 10.0), setpoint="v", max=6), T, T, {"v": [(1.0, 1.0)]})
+    assert r["value"] is None and r["note"] == "no step of v in the window" and r["steps"] == []
+
+
+def test_no_samples_and_non_finite_samples():
+    y = np.ones(len(T))
+    assert run(check("mean", window=(20.0, 30.0), max=2), T, y)["note"] == "no samples in the window"
+    y[3000] = math.nan
+    r = run(check("mean", window=(2.0, 4.0), max=2), T, y)
+    assert r["value"] is None and r["note"] == "y is not finite (or beyond 1e+150) at 1 samples from t = 3 s"
+    assert run(check("mean", window=(4.0, 6.0), max=2), T, y)["value"] == 1.0  # positive control
+    # a period mean sums from the start: a NaN before the window is in it
+    assert run(check("mean", window=(4.0, 6.0), average=0.5, max=2), T, y)["value"] is None
+    y[3000] = 2 * LARGEST
+    assert run(check("final", window=(2.0, 4.0), max=2), T, y)["value"] is None
+
+
+# --- step metrics against python-control -------------------------------------------------------
+
+@settings(max_examples=200, deadline=None)
+@given(y=st.lists(st.floats(-3, 3), min_size=2, max_size=200), threshold=st.floats(0.01, 0.5),
+       dt=st.sampled_from([1e-3, 0.005, 0.1]))
+def test_step_metrics_equal_step_info_where_it_answers(y, threshold, dt):
+    import control as ct
+
+    unit = np.array([0.0] + y)  # a unit step response starts at 0
+    t = np.arange(len(unit)) * dt
+    ours = step_metrics(t, unit, threshold)
+    if not (unit >= 0.9).any():  # step_info raises IndexError here; we give None and a note
+        with pytest.raises(IndexError):
+            ct.step_info(unit, T=t, yfinal=1.0, SettlingTimeThreshold=threshold)
+        assert ours["rise_time"] is None and "never reached 90 %" in ours["note"]
+        return
+    info = ct.step_info(unit, T=t, yfinal=1.0, SettlingTimeThreshold=threshold)
+    assert ours["rise_time"] == info["RiseTime"] and ours["overshoot"] == info["Overshoot"]
+    if math.isnan(info["SettlingTime"]):
+        assert ours["settling_time"] is None and "not within" in ours["note"]
+    else:
+        assert ours["settling_time"] == info["SettlingTime"]
+
+
+# --- every kind, any signal -------------------------------------------------------------------------
+
+any_float = st.floats(allow_nan=True, allow_infinity=True)
+signals = st.one_of(
+    st.lists(any_float, max_size=120),                                           # anything
+    st.tuples(any_float, st.integers(0, 120)).map(lambda c: [c[0]] * c[1]),      # constant
+    st.tuples(st.floats(-2, 2), st.floats(0.01, 3), st.integers(0, 400)).map(    # a step response
+        lambda c: list(first_order(np.arange(c[2]) * 0.01, 0.5, 0.0, c[0], c[1]))),
+)
+limit = st.one_of(st.floats(-10, 10), st.just(-math.inf), st.just(math.inf))
+
+
+@st.composite
+def cases(draw):
+    y = np.array(draw(signals), dtype=float)
+    n = len(y)
+    dt = draw(st.sampled_from([1e-3, 0.01, 0.5]))
+    t = draw(st.floats(0, 5)) + np.arange(n) * dt
+    span = (t[-1] if n else 1.0) + 1.0
+    w0 = draw(st.floats(-1.0, span))
+    w1 = w0 + draw(st.floats(1e-3, span + 1.0))
+    kind = draw(st.sampled_from(CHECK_KINDS))
+    lo, hi = sorted([draw(limit), draw(limit)])
+    c = Check(name="any", kind=kind, signal="y", window=(w0, w1), min=lo, max=hi,
+              tolerance=draw(st.floats(1e-3, 1.0)), average=draw(st.sampled_from([0.0, dt, 0.3, 2.0])),
+              level=draw(st.floats(-3, 3)), setpoint="sp", metric=draw(st.sampled_from(STEP_METRICS)),
+              fit=draw(st.sampled_from(PAPER_FITS)))
+    times = sorted(draw(st.lists(st.floats(-1.0, span), max_size=4)))
+    sp = [(a, draw(st.floats(-3, 3))) for a in times]
+    setpoints = {"sp": sp, "omega_in": sp, "omega_out": [(0.0, draw(st.floats(0, 6)))]}
+    columns = {"x": y, "y": np.array(draw(st.lists(any_float, min_size=n, max_size=n)) if n else [], dtype=float)}
+    if n and draw(st.booleans()):  # x, y on a circle of radius 2 where x allows
+        with np.errstate(all="ignore"):
+            columns["y"] = np.sqrt(np.clip(4 - columns["x"] ** 2, 0, None))
+    return c, t, y, setpoints, columns
+
+
+@settings(max_examples=800, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=cases())
+def test_every_kind_gives_a_verdict_for_any_signal(case):
+    c, t, y, setpoints, columns = case
+    with np.errstate(all="ignore"):
+        r = run(c, t, y, setpoints, columns)
+    assert r["kind"] == c.kind and r["window"] == list(c.window)
+    v = r["value"]
+    if v is None:
+        return
+    if c.kind == "band":
+        assert len(v) == 2 and v[0] <= v[1] and r["passed"] == (c.min <= v[0] and v[1] <= c.max)
+    else:
+        assert math.isfinite(v) and r["passed"] == (c.min <= v <= c.max)
+    for s in r.get("steps", []):
+        assert {"time", "from", "to", "rise_time", "overshoot", "settling_time"} <= set(s)
+        assert all(s[m] is not None for m in STEP_METRICS) or s["note"]
+
+
+def test_every_kind_is_exercised():
+    assert set(CHECK_KINDS) == {"mean", "band", "final", "std", "settling", "reach", "steps", "paper_fit",
+                                "turn_radius"}
+
+
+# --- the runs that crashed ------------------------------------------------------------------------------
+
+def _strict_json(path: Path) -> dict:
+    def refuse(name):
+        raise ValueError(f"{path} holds {name}")
+    return json.loads(path.read_text(), parse_constant=refuse)
+
+
+def test_speed_steps_with_an_under_performing_controller(tmp_path, capsys):
+    """Fixed swing rates instead of the fuzzy PID: no step reaches 90 % of its target. The run ends
+    with every check and exit 1; the console says why the settling check has no value."""
+    code = cli.main(["run", str(ROOT / "scenarios" / "land" / "speed_steps.yaml"), "--transport", "inproc",
+                     "--out", str(tmp_path), "--set", "controllers.speed.impl=constant",
+                     "--set", "controllers.speed.params.omega_in=1.0", "--set", "controllers.speed.params.omega_out=0.975"])
+    assert code == 1
+    s = _strict_json(tmp_path / "summary.json")
+    assert not s["incomplete"] and len(s["checks"]) == 6 and not s["passed"]
+    settle, overshoot = s["checks"][0], s["checks"][1]
+    assert settle["value"] is None and settle["note"].startswith("the step at t = 12 s: never reached 90 % of the step")
+    assert [st["time"] for st in settle["steps"]] == [12.0, 24.0, 36.0]
+    assert overshoot["value"] == 0.0 and overshoot["passed"]
+    assert "never reached 90 % of the step" in capsys.readouterr().out
+
+
+def test_pid_vs_fuzzy_without_feedforward(tmp_path):
+    sc = load(ROOT / "scenarios" / "land" / "pid_vs_fuzzy.yaml",
+              ["controllers.speed.params.feedforward=false", "controllers.speed.params.averaging=period"])
+    s = run_inproc(sc, tmp_path, quiet=True)
+    assert not s["incomplete"] and len(s["checks"]) == len(sc.checks) == 6
+    steps = [c for c in s["checks"] if c["kind"] == "steps"]
+    assert steps[0]["value"] is None and "never reached 90 % of the step" in steps[0]["note"]
+    assert _strict_json(tmp_path / "summary.json")["checks"] == s["checks"]
