@@ -4,8 +4,8 @@ in its time window and compares it with the check's limits.
 Every check gives a verdict, whatever the signal: `{name, passed, value, limit, kind, signal,
 window, ...}` with `value` a finite number, or None and a `note` saying why there is none (no
 samples in the window, a signal that is not finite, a step never reaching 90 % of its target,
-a signal that never settles or never reaches its level, a path that fits no circle). A check
-without a value fails. Everything in the result is plain JSON (no NaN, no inf).
+a level never reached, a window shorter than its averaging, a path that fits no circle). A
+check without a value fails. Everything in the result is plain JSON (no NaN, no inf).
 """
 from __future__ import annotations
 

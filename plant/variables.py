@@ -157,7 +157,6 @@ VARIABLES: list[Var] = [
     P("damping_pitch", 1.5, "N.m.s/rad", "Pitch damping", min=0.0),
     P("damping_yaw", 1.5, "N.m.s/rad", "Yaw damping", min=0.0),
     P("z0", 0.0, "m", "Initial height (negative: under water)"),
-    # --- inputs ------------------------------------------------------------------
     # --- inputs: the FMU refuses a value outside its range (the roles' port limits) --------------
     I("u_motor_l", 0.0, "V", "Left motor voltage (positive swings the leg outward)", min=-U_IN_MAX, max=U_IN_MAX),
     I("u_motor_r", 0.0, "V", "Right motor voltage (positive swings the leg outward)", min=-U_IN_MAX, max=U_IN_MAX),

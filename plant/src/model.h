@@ -48,8 +48,9 @@ void model_set_defaults(Model *m);
 /* NULL when the parameters are usable, otherwise a sentence naming the offending one. */
 const char *model_check_parameters(const Model *m);
 void model_initialize(Model *m);                 /* states from the *0 parameters, then outputs */
-/* Most substeps one doStep may take: 10^8 is about 20 s of CPU; more is a step the
- * caller did not mean (an hour at max_substep = 1e-4 s), or one that would not end. */
+/* Most substeps one doStep may take: 10^8 is about 20 s of CPU; more is a step the caller
+ * hardly meant (over 2.7 hours in one doStep at max_substep = 1e-4 s), or one that would not
+ * end, or whose count would overflow. */
 #define MODEL_MAX_SUBSTEPS 1e8
 double model_substeps(const Model *m, double step_size); /* substeps a step of step_size takes */
 void model_do_step(Model *m, double step_size);  /* integrate over one communication step */
