@@ -200,6 +200,7 @@ def test_a_tiny_step_still_integrates(fmu3):
 
 # --- the bridge's check of the outputs --------------------------------------------------------------
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered in dot")  # plant.py's filter, which pytest resets
 def test_plant_step_faults_on_a_non_finite_output(fmu3):
     """Our FMU checks its own state; Plant.step checks the outputs it reads as well, for any FMU.
     Here a NaN is written into what the real FMU returned, standing in for an FMU that does not
