@@ -25,7 +25,8 @@ import numpy as np
 
 from frobot.bridge.links import ControllerFault, Link, _check_reply
 from frobot.bridge.plant import Plant, PlantError
-from frobot.bridge.results import TimeseriesWriter, plot, write_json
+from frobot.bridge.plots import plot
+from frobot.bridge.results import TimeseriesWriter, write_json
 from frobot.bridge.scenario import Scenario
 from frobot.bridge.summary import finish_summary, start_summary
 from frobot.controllers.roles import FMU_INPUTS, ROLES, SAFE_STATE
@@ -106,8 +107,8 @@ class Bridge:
                  "action": f"safe state, policy {self.sc.faults.policy}", "recovered": False}
         self.faults.append(entry)
         if not self.quiet:
-            print(f"  fault: {role} {kind} at t = {k * self.sc.step:.3f} s ({detail}); policy {self.sc.faults.policy}",
-                  file=sys.stderr, flush=True)
+            policy = "" if role in ("plant", "bridge") else f"; policy {self.sc.faults.policy}"
+            print(f"  fault: {role} {kind} at t = {k * self.sc.step:.3f} s ({detail}){policy}", file=sys.stderr, flush=True)
         return entry
 
     # --- the run ---------------------------------------------------------------------------
@@ -175,7 +176,7 @@ class Bridge:
         cycle = len(due_at)
         row = np.empty(1 + len(self.i_log))
         i_log = self.i_log
-        read, set_inputs, do_step = plant.read, plant.set_inputs, plant.step
+        read, set_inputs, do_step = plant.read, plant.set_inputs, plant.step  # step() reads the outputs
         begin_tick, exchange = pacing.begin_tick, pacing.exchange
         events, ev = self.events, 0
         next_event = events[0][0] if events else steps + 1
@@ -184,6 +185,7 @@ class Bridge:
         last_progress = wall0
         k = 0
         try:
+            read()  # the outputs at t = 0 into the bus; every step reads those at its end
             for k in range(steps + 1):
                 self.tick = k
                 t = k * step
@@ -192,7 +194,6 @@ class Bridge:
                     ev += 1
                     next_event = events[ev][0] if ev < len(events) else steps + 1
                 begin_tick(k)
-                read()  # into the bus
                 while k >= next_change:
                     values[changes[c][1]] = changes[c][2]
                     c += 1
@@ -209,7 +210,6 @@ class Bridge:
                 if stop:  # the safe state went in for one step; log where it led, then end
                     k += 1
                     self.tick = k
-                    read()
                     row[0] = k * step
                     row[1:] = values[i_log]
                     writer.add(row)
@@ -221,7 +221,7 @@ class Bridge:
                         print(f"  t = {t:7.2f} / {sc.duration:g} s   {t / max(now - wall0, 1e-9):6.1f}x real time",
                               file=sys.stderr, flush=True)
         except PlantError as e:  # the FMU refused a step or its state is no longer finite
-            self.record_fault("plant", "plant", str(e), k, 0.0)["action"] = "run ended"
+            self.record_fault("plant", "plant", str(e), k, 0.0)["action"] = "the run ends: a fault of the plant, not of a controller"
         return k
 
 

@@ -10,11 +10,6 @@ from typing import Any, Sequence
 
 import numpy as np
 
-# cosim.py still imports these two from here: drop the re-export once it imports them from
-# checks.py and plots.py
-from frobot.bridge.checks import evaluate  # noqa: F401
-from frobot.bridge.plots import plot  # noqa: F401
-
 
 class TimeseriesWriter:
     """Rows go to `timeseries.csv` in blocks: a block is written and flushed to the OS once it

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from frobot.bridge.results import evaluate
+from frobot.bridge.checks import evaluate
 from frobot.bridge.scenario import Scenario
 
 

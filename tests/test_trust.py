@@ -235,3 +235,21 @@ def test_lockstep_stalled_controller_under_wait_is_waited_out_with_identical_res
     r = frobot("run", SWING, "--out", clean, "--transport", "inproc", *args)
     assert r.returncode == 0, r.stderr
     assert (out / "timeseries.csv").read_bytes() == (clean / "timeseries.csv").read_bytes()
+
+
+# --- 3. the plant is faulted as the plant -----------------------------------------------------
+
+def test_a_plant_that_fails_is_a_plant_fault_not_a_controller_one(tmp_path):
+    """A plant that diverges (a stiff leg damping the 10 ms substep cannot integrate) ends the run
+    with a fault of the plant, not of the motor controller whose inputs it was given, a complete
+    summary and exit 1; the same run with the plant's default leg passes."""
+    base = ["--transport", "inproc", "--quiet", "--set", "checks=[]", "--set", "duration=2"]
+    r = frobot("run", SWING, "--out", tmp_path / "bad", *base, "--set", "plant.b_leg=1000000.0",
+               "--set", "plant.J_leg=0.000001", "--set", "plant.max_substep=0.01")
+    s = summary(tmp_path / "bad")
+    assert r.returncode == 1 and s["incomplete"] is False and s["passed"] is False, r.stderr
+    (f,) = s["faults"]
+    assert f["role"] == "plant" and f["kind"] == "plant" and "the model diverged" in f["detail"]
+    assert s["rejected"] == {}  # nothing blamed on the motor
+    good = frobot("run", SWING, "--out", tmp_path / "good", *base)
+    assert good.returncode == 0 and summary(tmp_path / "good")["faults"] == [], good.stderr
