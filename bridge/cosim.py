@@ -77,7 +77,11 @@ class Bridge:
         signals += [(n, 1) for n in scenario.setpoints]
         for r in roles.values():
             signals += [(p.name, p.size) for p in r.outputs]
-        self.bus = Bus(signals)
+        defaults = {p.name: p.default for r in roles.values() for p in r.inputs
+                    if p.default is not None and p.name not in {n for n, _ in signals}}
+        self.bus = Bus(signals + [(n, 1) for n in defaults])
+        for n, value in defaults.items():  # an input nothing writes holds its default
+            self.bus.values[self.bus.slices[n]] = value
         self.i_plant = self.bus.index(self.plant_outputs)
         self.i_fmu_in = self.bus.index(list(FMU_INPUTS))
         self.i_log = self.bus.index(scenario.log)

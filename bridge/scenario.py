@@ -340,7 +340,7 @@ def parse(data: Any, path: Path | str) -> Scenario:
     for spec in controllers.values():
         produced |= set(roles_mod.ROLES[spec.role].output_names)
     for spec in controllers.values():
-        for port in roles_mod.ROLES[spec.role].input_names:
+        for port in (p.name for p in roles_mod.ROLES[spec.role].inputs if p.default is None):
             if port not in produced:
                 raise r.fail(f"controllers.{spec.role}",
                              f"a source for its input {port!r}: a setpoint or a controller that writes it")

@@ -2,7 +2,8 @@
 
 Useful as a stand-in (fins neutral on land, a fixed rudder, fixed swing rates), and for
 measuring the exchange itself: its step costs next to nothing. Parameters are the role's
-output names; unset outputs are 0 (the safe value of every FMU input but the brake).
+output names; unset outputs are 0 (the safe value of every FMU input but the brake), or
+the port's default where it has one (the speed role's `pause`: not commanded).
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ def _constant(role: str) -> type[Controller]:
     outputs = ROLES[role].output_names
 
     class Constant(Controller):
-        params = {name: 0.0 for name in outputs}
+        params = {p.name: 0.0 if p.default is None else p.default for p in ROLES[role].outputs}
 
         def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
             return self.p

@@ -2,7 +2,9 @@
 
 The gait (Section IV of the paper): inward swing at omega_in from phi_max down to phi_min, outward
 at omega_out back to phi_max, then a pause (~150 ms) before the next kick; the range is
-[3 pi/20, 11 pi/40]. Both legs follow the same reference, so they swing symmetrically.
+[3 pi/20, 11 pi/40]. The pause is the `pause` parameter unless the speed role commands one
+(its `pause` output, read at each reversal at phi_max). Both legs follow the same reference,
+so they swing symmetrically.
 
 Implementations:
 - `pid`: the paper's inner loop, a PID per leg on the hall angle (derivative on the error rate,
@@ -32,8 +34,10 @@ class Gait:
         self.phase = "in"
         self.pause_left = 0.0
 
-    def step(self, dt: float, omega_in: float, omega_out: float, measured: float) -> tuple[float, float]:
-        """Advance by dt (s); returns (reference angle rad, reference rate rad/s)."""
+    def step(self, dt: float, omega_in: float, omega_out: float, measured: float,
+             pause: float = -1.0) -> tuple[float, float]:
+        """Advance by dt (s); returns (reference angle rad, reference rate rad/s). pause (s): the
+        pause taken at the next reversal at phi_max; negative: the gait's own."""
         if self.hold is not None:
             return self.hold, 0.0
         if self.ref is None:  # start from where the legs are, without a jump
@@ -47,7 +51,8 @@ class Gait:
             self.ref += omega_out * dt
             rate = omega_out
             if self.ref >= self.phi_max:
-                self.ref, self.phase, self.pause_left = self.phi_max, "pause", self.pause
+                self.ref, self.phase = self.phi_max, "pause"
+                self.pause_left = self.pause if pause < 0 else pause
         else:
             rate = 0.0
             self.pause_left -= dt
@@ -94,7 +99,8 @@ class PidMotor(_GaitMotor):
 
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
         y_l, y_r = inputs["hall_l"], inputs["hall_r"]
-        ref, rate = self.gait.step(self.period, inputs["omega_in"], inputs["omega_out"], 0.5 * (y_l + y_r))
+        ref, rate = self.gait.step(self.period, inputs["omega_in"], inputs["omega_out"], 0.5 * (y_l + y_r),
+                                   inputs["pause"])
         return {"u_motor_l": self._leg(0, ref, rate, y_l), "u_motor_r": self._leg(1, ref, rate, y_r)}
 
 
@@ -113,7 +119,7 @@ class FeedforwardPdMotor(_GaitMotor):
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
         p, dt = self.p, self.period
         y = (inputs["hall_l"], inputs["hall_r"])
-        ref, rate = self.gait.step(dt, inputs["omega_in"], inputs["omega_out"], 0.5 * (y[0] + y[1]))
+        ref, rate = self.gait.step(dt, inputs["omega_in"], inputs["omega_out"], 0.5 * (y[0] + y[1]), inputs["pause"])
         accel = (rate - self.last_rate) / dt
         self.last_rate = rate
         out = []

@@ -11,6 +11,7 @@ from frobot.controllers.sdk import Port, Role
 
 RUDDER_MAX = 0.75
 U_MAX = 30.0
+NO_PAUSE_COMMAND = -1.0  # s: a pause input below 0 leaves the motor's gait its own `pause`
 
 MOTOR = Role(
     "motor",
@@ -19,6 +20,8 @@ MOTOR = Role(
         Port("hall_r", "rad", description="right leg angle"),
         Port("omega_in", "rad/s", description="inward swing rate"),
         Port("omega_out", "rad/s", description="outward swing rate"),
+        Port("pause", "s", default=NO_PAUSE_COMMAND,
+             description="pause before the next kick; negative (the default): the gait's own"),
     ),
     outputs=(
         Port("u_motor_l", "V", -U_MAX, U_MAX),
@@ -30,14 +33,18 @@ MOTOR = Role(
 
 SPEED = Role(
     "speed",
-    inputs=(Port("encoder_v", "m/s"), Port("v_target", "m/s")),
+    inputs=(Port("encoder_v", "m/s"), Port("v_target", "m/s"),
+            Port("hall_l", "rad", description="left leg angle: marks the strokes"),
+            Port("hall_r", "rad", description="right leg angle")),
     outputs=(
         Port("omega_in", "rad/s", 0.0, 6.0),
         Port("omega_out", "rad/s", 0.0, 6.0),
         Port("brake", "1", 0.0, 1.0),
+        Port("pause", "s", NO_PAUSE_COMMAND, 1.0, default=NO_PAUSE_COMMAND,
+             description="pause before the next kick; negative (the default): not commanded"),
     ),
     period=0.02,
-    description="forward speed: encoder speed and target -> swing rates and brake",
+    description="forward speed: encoder speed and target -> swing rates, pause and brake",
 )
 
 STEERING = Role(

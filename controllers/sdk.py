@@ -38,6 +38,7 @@ class Port:
     max: float = np.inf
     size: int = 1  # > 1: an array (the CCD's 128 pixels)
     description: str = ""
+    default: float | None = None  # an input with a default needs no source: the bus holds it
 
 
 @dataclass(frozen=True)
@@ -80,11 +81,13 @@ class Role:
         return out
 
     def pack_outputs(self, outputs: dict[str, float]) -> list[float]:
-        """{port: value} -> output vector; every output port must be given."""
+        """{port: value} -> output vector; every output port without a default must be given."""
         try:
             return [float(outputs[n]) for n in self.output_names]
         except KeyError as e:
-            raise ValueError(f"role {self.name}: step() returned no value for output {e.args[0]!r}") from None
+            if any(p.name not in outputs and p.default is None for p in self.outputs):
+                raise ValueError(f"role {self.name}: step() returned no value for output {e.args[0]!r}") from None
+            return [float(outputs.get(p.name, p.default)) for p in self.outputs]
 
 
 class Controller(ABC):
