@@ -204,6 +204,10 @@ VARIABLES: list[Var] = [
     O("imu_pitch", "rad", "IMU pitch"),
     O("imu_yaw", "rad", "IMU yaw"),
     O("ccd", "1", "Linear CCD (TSL1401) pixel intensities 0..1, pixel 0 leftmost", count=CCD_PIXELS),
+    # --- appended, so that the value references above stay ------------------------
+    P("eq11_reverse", 0, "1", "Reading of eq. (11) at V < 0: 0 kinematic (the wheel rolls along its contact "
+      "velocity, the line taken modulo pi), 1 literal (the printed conditions: a kick gives +pi/4)",
+      type="Int32", min=0, max=1),
 ]
 
 

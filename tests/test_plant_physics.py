@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from frobot.bridge.plant import Plant
+from frobot.bridge.plant import Plant, PlantError
 from helpers import drive_gait
 
 # Table 1 and Section III values, typed in again on purpose
@@ -66,9 +66,20 @@ def test_forces_and_acceleration_match_equations_3_4_8(fmu3, phi, omega, V, inwa
     assert a == pytest.approx(a_paper(phi, beta, V), rel=1e-12, abs=1e-12)
 
 
-def test_sliding_limit_is_pi_over_4_by_eq_10():
-    # tan(lambda) sin(beta_max) = mu_slide with lambda = 39 pi / 360, mu_slide = 0.25
-    assert math.asin(0.25 / tl) == pytest.approx(math.pi / 4, abs=2e-3)
+def test_sliding_limit_of_the_fmu_is_eq_10(fmu3):
+    """The FMU's declared beta_max solves eq. (10), tan(lambda) sin(beta_max) = mu_slide, with its
+    own lambda and mu_slide (to the paper's rounding, 2e-3 rad), and a wheel pushed far past it
+    (slow robot, fast kick) sits at beta_max exactly, while a milder one is below it."""
+    from fmpy import read_model_description
+
+    start = {v.name: float(v.start) for v in read_model_description(str(fmu3)).modelVariables
+             if v.name in ("beta_max", "lambda", "mu_slide")}
+    assert math.asin(start["mu_slide"] / math.tan(start["lambda"])) == pytest.approx(start["beta_max"], abs=2e-3)
+    for V, rate, saturated in ((0.05, -2.0, True), (0.8, -0.5, False)):
+        with Plant(fmu3, inputs=[], outputs=["beta_l"],
+                   parameters={"phi_l0": 0.6, "phi_r0": 0.6, "omega_l0": rate, "omega_r0": rate, "v0": V}) as p:
+            beta = p.read()[0]
+        assert bool(beta == start["beta_max"]) is saturated and abs(beta) <= start["beta_max"]
 
 
 def test_beta_never_exceeds_pi_over_4(fmu3):
@@ -93,14 +104,6 @@ def test_coasts_to_rest_with_zero_voltage(fmu3):
     assert 0.2 < x_end < 1.0
 
 
-def test_gait_propels_forward_and_speed_is_plausible(fmu3):
-    t, y = drive_gait(fmu3, w_in=1.17, w_out=0.975, duration=10.0)
-    v = y[:, 0]
-    steady = v[t > 5].mean()
-    paper = 0.4017 * 1.17 - 0.01561 * 1.17 ** 2 + 0.01339 * 0.975 + 0.004193 * 0.975 ** 2
-    assert 0.7 * paper < steady < 1.1 * paper  # issue 4 holds the +-10 % fidelity check
-
-
 def test_halving_the_substep_converges(fmu3):
     """Semi-implicit Euler is first order: the change from h to h/2 must be about half the change
     from 2h to h, and small in absolute terms (speed within 2 mm/s after 4 s)."""
@@ -114,8 +117,9 @@ def test_halving_the_substep_converges(fmu3):
     assert np.all(d2 < 0.75 * d1)
 
 
-def test_stable_at_10ms_communication_step(fmu3):
-    """Same held inputs over 1 s: a 10 ms communication step gives the 1 ms result."""
+def test_communication_step_does_not_change_the_integration(fmu3):
+    """The substeps (max_substep) set the integration, not the communication step: held inputs
+    over 1 s give the same result at 1 ms and 10 ms steps (the same substeps, so to 1e-9)."""
     finals = []
     for step in (1e-3, 1e-2):
         with Plant(fmu3, inputs=["u_motor_l", "u_motor_r", "rudder"],
@@ -123,9 +127,31 @@ def test_stable_at_10ms_communication_step(fmu3):
             p.set_inputs([4.0, 4.0, 0.2])
             for _ in range(int(round(1.0 / step))):
                 p.step()
-                assert np.all(np.isfinite(p.read()))
             finals.append(p.read().copy())
     np.testing.assert_allclose(finals[0], finals[1], rtol=1e-9, atol=1e-12)
+
+
+def test_stable_with_a_ten_times_coarser_substep(fmu3):
+    """Stability margin of the integrator: the gait driven into the mechanical stops (the
+    stiffest part, k_stop = 2000 N.m/rad on J = 0.18 kg.m2: omega = 105 rad/s) stays bounded and
+    close to the fine result with max_substep 1 ms, ten times the default. Positive control,
+    that the test sees instability: stops 2000 times stiffer (omega = 4700 rad/s, past
+    semi-implicit Euler's limit 2 / dt at 1 ms) blow up at 1 ms and hold at 0.1 ms."""
+    def run(sub: float, k_stop: float = 2000.0) -> np.ndarray | None:
+        """The speed and leg angle, or None if they left all bounds (the FMU refuses the
+        driver's non-finite volts then)."""
+        try:
+            t, y = drive_gait(fmu3, w_in=2.34, w_out=1.755, pause=0.0, duration=3.0, outputs=("v", "phi_l"),
+                              parameters={"max_substep": sub, "k_stop": k_stop, "phi_stop_max": 0.85,
+                                          "phi_stop_min": 0.48})
+        except PlantError:
+            return None
+        return y if np.all(np.isfinite(y)) and np.abs(y[:, 1]).max() < 1.2 else None
+
+    fine, coarse = run(1e-4), run(1e-3)
+    assert fine is not None and coarse is not None
+    assert abs(coarse[1000:, 0].mean() - fine[1000:, 0].mean()) < 0.02 * fine[1000:, 0].mean()
+    assert run(1e-4, k_stop=4e6) is not None and run(1e-3, k_stop=4e6) is None
 
 
 def test_positive_slope_and_brake_slow_it(fmu3):

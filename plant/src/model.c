@@ -58,15 +58,24 @@ double beta_max(const Variables *p) { return p->beta_max; }
  * at V sin(phi) + L dphi/dt across it; the passive wheel rolls along that velocity, so
  *   beta = -arctan((V sin(phi) + L dphi/dt) / (V cos(phi))),
  * which is the paper's beta_in for dphi/dt = -omega (inward) and beta_out for +omega (outward).
- * Past beta_max the wheel slides and stays at +-beta_max (eq. 10). The rolling line is an
- * undirected line, so V < 0 uses the same formula (the angle is taken modulo pi). */
+ * Past beta_max the wheel slides and stays at +-beta_max (eq. 10).
+ * At V < 0 the paper says nothing; two readings (eq11_reverse, docs/plant.md):
+ *  0 kinematic: the rolling line is undirected, the same formula modulo pi (a kick: beta < 0);
+ *  1 literal: the printed conditions, which at V <= 0 always hold (a kick: beta_in = +pi/4). */
 static double wheel_deflection(const Variables *p, double V, double phi, double phi_dot)
 {
+    const double bmax = beta_max(p);
+    if (V < 0.0 && p->eq11_reverse == 1 && phi_dot != 0.0) {
+        const double wL = fabs(phi_dot) * p->L_2;
+        const double b = phi_dot < 0.0
+            ? (wL > sqrt(2.0) * V * sin(phi + M_PI / 4) ? bmax : atan((wL - V * sin(phi)) / (V * cos(phi))))
+            : (wL > sqrt(2.0) * V * cos(phi + M_PI / 4) ? -bmax : -atan((wL + V * sin(phi)) / (V * cos(phi))));
+        return clamp(b, -bmax, bmax);
+    }
     double across = V * sin(phi) + p->L_2 * phi_dot;
     double along = V * cos(phi);
     if (along < 0) { across = -across; along = -along; }
     double b = (across == 0.0 && along == 0.0) ? 0.0 : -atan2(across, along);
-    double bmax = beta_max(p);
     return clamp(b, -bmax, bmax);
 }
 
