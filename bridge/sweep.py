@@ -141,7 +141,7 @@ def run_sweep(path: Path | str, sets: list[str], out: Path | str, *, jobs: int =
 
 def _plot(out: Path, points: list[dict[str, Any]], results: list[dict[str, Any]]) -> None:
     """One numeric swept value against the checks' values; the paper's eq. (12) fits beside a
-    paper_fit check's measured means."""
+    paper_fit check's measured means, and below them the deviation from each fit in %."""
     axes = [k for k in points[0] if not k.startswith("checks.")]
     if not axes:
         return
@@ -153,17 +153,26 @@ def _plot(out: Path, points: list[dict[str, Any]], results: list[dict[str, Any]]
     key = axes[0]
     numeric = all(isinstance(p[key], (int, float)) and not isinstance(p[key], bool) for p in points)
     x = [p[key] for p in points] if numeric else list(range(len(points)))
-    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
     fits = [[c for c in r["checks"] if c["kind"] == "paper_fit"] for r in results]
     if all(fits):
-        ax.plot(x, [f[0]["mean"] for f in fits], "o-", label="FroBot FMU, steady mean speed")
+        fig, (ax, dev) = plt.subplots(2, 1, figsize=(7, 6), dpi=110, sharex=True, height_ratios=(2, 1))
+        means = [f[0]["mean"] for f in fits]
+        ax.plot(x, means, "o-", label="FroBot FMU, steady mean speed")
+        names = {"eq12_sim": "simulation fit (12)", "eq12_exp": "experiment fit (12)"}
         for fit, style in (("eq12_sim", "--"), ("eq12_exp", ":")):
-            ax.plot(x, [eq12(fit, f[0]["omega_in"], f[0]["omega_out"]) for f in fits], style,
-                    label={"eq12_sim": "paper, simulation fit (12)", "eq12_exp": "paper, experiment fit (12)"}[fit])
+            ref = [eq12(fit, f[0]["omega_in"], f[0]["omega_out"]) for f in fits]
+            ax.plot(x, ref, style, label=f"paper, {names[fit]}")
+            dev.plot(x, [100 * (m / r - 1) for m, r in zip(means, ref)], "o" + style, label=f"against the {names[fit]}")
         ref = [eq12("eq12_sim", f[0]["omega_in"], f[0]["omega_out"]) for f in fits]
         ax.fill_between(x, [0.9 * r for r in ref], [1.1 * r for r in ref], alpha=0.15, label="simulation fit +-10 %")
         ax.set_ylabel("speed (m/s)")
+        dev.axhline(0.0, color="k", lw=0.5)
+        dev.set_ylabel("FMU deviation (%)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        ax = dev  # what follows labels the lower panel, whose x axis it is
     else:
+        fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
         for i in range(min(len(r["checks"]) for r in results)):
             ys = [r["checks"][i]["value"] for r in results]
             if all(isinstance(y, (int, float)) for y in ys):
