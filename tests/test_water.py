@@ -86,9 +86,26 @@ def test_water_scenarios(tmp_path, name, impl):
     assert s["passed"], [(c["name"], c["value"]) for c in s["checks"] if not c["passed"]]
 
 
-def test_water_speed_against_the_paper(tmp_path):
+def test_regression_calibrated_surge_drag_gives_the_papers_0_4_m_s(tmp_path):
+    """A regression test of a calibration, not a fidelity check: drag_surge was chosen so that
+    the nominal swing gives the paper's 0.4 m/s (docs/plant.md)."""
     s = run_inproc(load(ROOT / "scenarios" / "water" / "straight.yaml"), tmp_path, quiet=True)
     assert s["checks"][0]["value"] == pytest.approx(0.4, abs=0.05)
+
+
+def test_swimming_speed_follows_thrust_and_drag(tmp_path):
+    """Physics, whatever the calibration: with quadratic drag and a thrust that grows with the
+    fin's speed through the water, a faster swing swims faster, and four times the drag
+    coefficient slows it, by less than the half a fixed thrust would give (the thrust grows as
+    the robot slows)."""
+    def speed(*sets: str) -> float:
+        sc = load(ROOT / "scenarios" / "water" / "straight.yaml", ["plots=[]", *sets])
+        return run_inproc(sc, tmp_path / "_".join(sets).replace("=", "-"), quiet=True)["checks"][0]["value"]
+
+    nominal = speed()
+    assert speed("setpoints.omega_in=1.56") > nominal + 0.03
+    slow = speed("plant.drag_surge=1.0")
+    assert 0.5 * nominal < slow < 0.9 * nominal
 
 
 def test_shore_entry(tmp_path):
