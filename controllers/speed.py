@@ -1,20 +1,29 @@
-"""Speed role: forward speed from the encoder -> swing rates (omega_in, omega_out) and brake.
+"""Speed role: forward speed from the encoder -> swing rates (omega_in, omega_out), the pause
+before each kick, and the brake.
 
 Implementations:
-- `fuzzy_pid`: the paper's outer loop, a fuzzy self-tuning PID (Section V-C, its ref. [24]).
-  Speed error e and its rate ec, scaled to the universe [-3, 3], each with 7 triangular terms
-  NB NM NS ZO PS PM PB; three 7x7 rule tables give dKp, dKi, dKd (Mamdani: min for AND, max
-  aggregation, centroid). Only 2 x 2 rules fire for any input, and the aggregated set is
+- `fuzzy_pid`: the paper's outer loop (Fig. 18), a fuzzy self-tuning PID (Section V-C, its ref.
+  [24]). Speed error e and its rate ec, scaled to the universe [-3, 3], each with 7 triangular
+  terms NB NM NS ZO PS PM PB; three 7x7 rule tables give dKp, dKi, dKd (Mamdani: min for AND,
+  max aggregation, centroid). Only 2 x 2 rules fire for any input, and the aggregated set is
   piecewise linear, so its centroid is integrated exactly, in closed form (no sampled universe).
 - `pid`: the same loop with fixed gains, for the paper's comparison.
 
-Both: the encoder speed swings within each stroke, so it is averaged over the last swing period
-(computed from the commanded rates, the stroke and the pause; `averaging: lowpass` uses a
-first-order filter instead), omega_in = feed-forward
-from the inverse of the paper's fit (12) + PID, clamped to [omega_min, omega_max] with
-conditional integration; omega_out is held (0.78 rad/s by default); the brake is a PI on
-overspeed, for descents. `direction = -1` drives a robot with reversed wheels backward
-(targets and speeds negative).
+Both act once per stroke. The legs' hall angles mark the end of each kick; the feedback is the
+mean speed over the stroke just completed (one kick, the return and the pause: the speed's own
+ripple averages out, and the loop sees each stroke as soon as it ends). From the error the loop
+commands, for the next stroke and within the paper's ranges:
+- omega_in = feed-forward (the inverse of the simulation fit (12), for the target raised by the
+  pause's share of the period) + PID, in [omega_min, omega_max], and at most the rate at which
+  the wheels reach the sliding limit (eqs. 10, 11: omega L = sqrt(2) V sin(phi + pi/4), i.e.
+  `slide_gain` V at mid-stroke; a faster kick only slides), but never below `omega_start`;
+- omega_out and the pause by how far below the target the robot is: at an error of
+  `accel_full` or more the fastest return (`omega_out_max`, the paper's 1.755 rad/s) and no
+  pause, below `accel_from` the paper's nominal gait (`omega_out`, 0.78 rad/s, and `pause`,
+  0.15 s), linearly between. Near the target the loop acts on omega_in alone: the gait's other
+  two levers would add gain there and make the per-stroke loop hunt.
+The brake is a PI on overspeed, every period, for descents. `direction = -1` drives a robot
+with reversed wheels backward (targets and speeds negative).
 """
 from __future__ import annotations
 
@@ -116,116 +125,144 @@ def feedforward_omega_in(v_target: float, omega_out: float) -> float:
 
 
 BASE_PARAMS: dict[str, Any] = {
-    "kp": 2.5, "ki": 3.0, "kd": 0.1,         # rad/s per m/s, per m, per m/s2
-    "omega_out": 0.78, "omega_min": 0.78, "omega_max": 2.34,  # rad/s: the paper's range; the speed peaks there
-    "averaging": "period",                   # "period": mean over the last swing period; "lowpass"
-    "stroke": 11 * math.pi / 40 - 3 * math.pi / 20, "pause": 0.15,  # rad, s: the gait's, for the period
-    "filter_tau": 0.25,                      # s, time constant with averaging "lowpass"
+    "kp": 2.5, "ki": 1.5, "kd": 0.05,        # rad/s per m/s, per m, per m/s2 (tuned per implementation)
+    "omega_min": 0.78, "omega_max": 2.34,    # rad/s: the paper's range of omega_in
+    "omega_start": 1.17,                     # rad/s: the slowest kick the sliding cap allows
+    "slide_gain": 4.7,                       # rad/s per m/s: sqrt(2) sin(phi_mid + pi/4) / L_2
+    "omega_out": 0.78, "omega_out_max": 1.755,  # rad/s: the nominal return, the fastest tested
+    "pause": 0.15,                           # s: the nominal pause before each kick
+    "accel_from": 0.1, "accel_full": 0.25,   # m/s below the target: the return speeds up and
+                                             # the pause shortens from accel_from, fully at accel_full
+    "stroke": 11 * math.pi / 40 - 3 * math.pi / 20,  # rad: the gait's swing
+    "phi_min": 3 * math.pi / 20,             # rad: the kick ends here (the hall angles tell)
+    "stroke_timeout": 2.5,                   # s: act anyway when no stroke ends (legs held)
     "feedforward": True,
-    "integral_band": 0.1,                    # m/s: integrate only when |e| is below (integral separation)
     "brake_kp": 1.5, "brake_ki": 3.0, "brake_tau": 0.1, "brake_enable": True,  # per m/s, per m, s
-    "brake_on": 0.08, "brake_release": 0.5,  # m/s over the target to engage; s at zero to let go
+    "brake_on": 0.08, "brake_hard": 0.1,     # m/s over the target to engage at the slowest gait, at any
+    "brake_release": 0.5,                    # s at zero to let go
     "direction": 1.0,
 }
 
 
 class _SpeedLoop(Controller):
-    """Shared structure of both speed controllers; subclasses choose the gains each step."""
+    """Shared structure of both speed controllers; subclasses choose the gains each stroke."""
 
     def __init__(self, period: float, **params: Any):
         super().__init__(period, **params)
         if self.p["direction"] not in (1, -1, 1.0, -1.0):
             raise ValueError(f"direction must be +1 or -1, got {self.p['direction']!r}")
-        if self.p["averaging"] not in ("period", "lowpass"):
-            raise ValueError(f"averaging must be 'period' or 'lowpass', got {self.p['averaging']!r}")
         self.reset()
 
     def reset(self) -> None:
-        p = self.p
-        longest = p["stroke"] / max(p["omega_min"], 1e-3) * 2 + p["pause"]
-        self.history = [0.0] * (int(math.ceil(longest / self.period)) + 1)  # a ring of speeds
-        self.n_seen = 0
-        self.omega_in = p["omega_min"]
-        self.v_f: float | None = None
-        self.v_last: float | None = None
+        self.cmd: dict[str, float] | None = None
+        self.target = 0.0
+        self.v_sum, self.n_sum, self.since = 0.0, 0, 0.0  # this stroke's speeds, its duration
+        self.kick_low = False
+        self.v_stroke: float | None = None
+        self.integral = 0.0
         self.v_brake: float | None = None
         self.braking = False
         self.brake_idle = 0.0
-        self.integral = 0.0
         self.brake_integral = 0.0
 
     def gains(self, e: float, ec: float) -> tuple[float, float, float]:
         return self.p["kp"], self.p["ki"], self.p["kd"]
 
-    def _average(self, v: float) -> float:
-        p, dt = self.p, self.period
-        if p["averaging"] == "lowpass":
-            alpha = dt / (p["filter_tau"] + dt)
-            self.v_f = v if self.v_f is None else self.v_f + alpha * (v - self.v_f)
-            return self.v_f
-        # mean over one swing period at the rates last commanded
-        ring, size = self.history, len(self.history)
-        end = self.n_seen % size
-        ring[end] = v
-        self.n_seen += 1
-        end += 1
-        period = p["stroke"] / self.omega_in + p["stroke"] / p["omega_out"] + p["pause"]
-        n = min(self.n_seen, size, max(1, int(round(period / dt))))
-        total = sum(ring[end - n:end]) if n <= end else sum(ring[end - n:]) + sum(ring[:end])
-        return total / n
+    def _stroke_ended(self, phi: float) -> bool:
+        """True once per stroke, when the legs leave phi_min after a kick."""
+        lo = self.p["phi_min"]
+        if phi < lo + 0.02:
+            self.kick_low = True
+        elif self.kick_low and phi > lo + 0.04:
+            self.kick_low = False
+            return True
+        return self.since >= self.p["stroke_timeout"]
+
+    def _feedforward(self, target: float, gait: dict[str, float]) -> float:
+        """omega_in by the inverse of fit (12) for the target, raised by the pause's share."""
+        p = self.p
+        if not p["feedforward"] or target <= 0:
+            return 0.0
+        omega_out, pause = gait["omega_out"], gait["pause"]
+        swing = p["stroke"] / feedforward_omega_in(target, omega_out) + p["stroke"] / omega_out
+        return feedforward_omega_in(target * (1.0 + pause / swing), omega_out)
+
+    def _command(self, v_now: float, target: float) -> dict[str, float]:
+        """The next stroke's gait from the last stroke's mean speed (v_now at the start)."""
+        p = self.p
+        duration = max(self.since, self.period)
+        v = self.v_sum / self.n_sum if self.n_sum else v_now
+        e = target - v
+        ec = 0.0 if self.v_stroke is None else -(v - self.v_stroke) / duration
+        self.v_stroke = v
+        kp, ki, kd = self.gains(e, ec)
+        # 1: accelerating; 0 near the target (no extra loop gain there: the nominal gait)
+        s = min(max((e - p["accel_from"]) / (p["accel_full"] - p["accel_from"]), 0.0), 1.0)
+        omega_out = p["omega_out"] + s * (p["omega_out_max"] - p["omega_out"])
+        pause = (1.0 - s) * p["pause"]
+        u = self._feedforward(target, {"omega_out": omega_out, "pause": pause}) + kp * e + self.integral + kd * ec
+        hi = min(p["omega_max"], max(p["omega_start"], p["slide_gain"] * v_now))
+        lo = min(p["omega_min"], hi)
+        # conditional integration: not at a limit it pushes further into
+        if lo < u < hi or (u >= hi and e < 0) or (u <= lo and e > 0):
+            self.integral += ki * e * duration
+        omega_in = min(max(u, lo), hi)
+        self.v_sum, self.n_sum, self.since = 0.0, 0, 0.0
+        return {"omega_in": omega_in, "omega_out": omega_out, "pause": pause}
 
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
         p, dt = self.p, self.period
         d = p["direction"]
         v = d * inputs["encoder_v"]
         target = d * inputs["v_target"]
-        v_avg = self._average(v)
-        e = target - v_avg
-        # the error's rate from the speed alone: a step of the target gives no derivative kick
-        ec = 0.0 if self.v_last is None else -(v_avg - self.v_last) / dt
-        self.v_last = v_avg
-        kp, ki, kd = self.gains(e, ec)
-        ff = feedforward_omega_in(max(target, 0.0), p["omega_out"]) if p["feedforward"] else 0.0
-        u = ff + kp * e + self.integral + kd * ec
-        lo, hi = p["omega_min"], p["omega_max"]
-        # conditional integration: not at a limit it pushes further into, not far from the target
-        if (lo < u < hi or (u >= hi and e < 0) or (u <= lo and e > 0)) and abs(e) < p["integral_band"]:
-            self.integral += ki * e * dt
-        omega_in = min(max(u, lo), hi)
-        self.omega_in = omega_in
+        if self.cmd is None or self._stroke_ended(0.5 * (inputs["hall_l"] + inputs["hall_r"])):
+            self.cmd = self._command(v, target)
+        elif target != self.target:  # a new target moves the feed-forward at once, not a stroke late
+            step = self._feedforward(target, self.cmd) - self._feedforward(self.target, self.cmd)
+            self.cmd = {**self.cmd, "omega_in": min(max(self.cmd["omega_in"] + step, p["omega_min"]), p["omega_max"])}
+        self.target = target
+        self.v_sum += v
+        self.n_sum += 1
+        self.since += dt
 
         # The brake engages when the robot is clearly too fast (more than the stroke's own
-        # ripple, brake_on, above the target: a descent, or a step down), then a PI on the
-        # overspeed holds it; it lets go after brake_release s at zero, or at once when the
-        # robot is clearly too slow. It acts on the speed
-        # low-passed over brake_tau, not the period mean: braking cannot wait a period.
+        # ripple, brake_on, above the target: a descent, or a step down) and the gait is
+        # already at its slowest (braking while the legs drive harder only fights them), or
+        # at once when it is far too fast (brake_hard: the legs held on a descent),
+        # then a PI on the overspeed holds it; it lets go after brake_release s at zero, or at
+        # once when the robot is clearly too slow. It acts every period on the speed low-passed
+        # over brake_tau: braking cannot wait a stroke.
         a = dt / (p["brake_tau"] + dt)
         self.v_brake = v if self.v_brake is None else self.v_brake + a * (v - self.v_brake)
         over = self.v_brake - target  # overspeed, m/s
         brake = 0.0
         if self.braking and over < -p["brake_on"]:  # clearly too slow now: let go at once
             self.braking, self.brake_integral, self.brake_idle = False, 0.0, 0.0
-        if p["brake_enable"] and (self.braking or over > p["brake_on"]):
+        slowest = self.cmd["omega_in"] <= p["omega_min"]
+        if p["brake_enable"] and (self.braking or over > p["brake_hard"] or (over > p["brake_on"] and slowest)):
             self.braking = True
             self.brake_integral = min(max(self.brake_integral + p["brake_ki"] * over * dt, 0.0), 1.0)
             brake = min(max(p["brake_kp"] * over + self.brake_integral, 0.0), 1.0)
             self.brake_idle = self.brake_idle + dt if brake == 0.0 else 0.0
             if self.brake_idle >= p["brake_release"]:
                 self.braking, self.brake_integral, self.brake_idle = False, 0.0, 0.0
-        return {"omega_in": omega_in, "omega_out": p["omega_out"], "brake": brake}
+        return {**self.cmd, "brake": brake}
 
 
 @register("speed", "pid")
 class PidSpeed(_SpeedLoop):
-    params = dict(BASE_PARAMS)
+    # gains tuned for the ITAE of speed_steps (controllers/speed_design.py, 32 evaluations)
+    params = {**BASE_PARAMS, "kp": 2.206, "ki": 0.5666, "kd": 0.04533}
 
 
 @register("speed", "fuzzy_pid")
 class FuzzyPidSpeed(_SpeedLoop):
     """Gains K = K0 + scale * dK(e, ec), e scaled by 3 / e_max and ec by 3 / ec_max."""
 
-    params = {**BASE_PARAMS, "e_max": 0.3, "ec_max": 1.0,  # m/s, m/s2 mapped to the universe's edge
-              "kp_scale": 0.5, "ki_scale": 0.8, "kd_scale": 0.02}
+    # gains and scales tuned for the ITAE of speed_steps (controllers/speed_design.py, 32 evaluations)
+    params = {**BASE_PARAMS, "kp": 3.288, "ki": 1.048, "kd": 0.0475,
+              "e_max": 0.3, "ec_max": 0.5,  # m/s, m/s2 mapped to the universe's edge
+              "kp_scale": 0.3446, "ki_scale": 0.1098, "kd_scale": 0.004978}
 
     def gains(self, e: float, ec: float) -> tuple[float, float, float]:
         p = self.p

@@ -55,6 +55,28 @@ def test_role_packing_checks_every_output():
         MOTOR.pack_outputs({"u_motor_l": 1.0})
 
 
+def test_an_output_with_a_default_may_be_left_out():
+    """The speed role's `pause` has a default (not commanded): a controller that returns no
+    pause still packs; one that leaves out an output without a default does not (above)."""
+    from frobot.controllers.roles import NO_PAUSE_COMMAND, SPEED
+
+    packed = SPEED.pack_outputs({"omega_in": 1.2, "omega_out": 0.8, "brake": 0.0})
+    assert packed[SPEED.output_names.index("pause")] == NO_PAUSE_COMMAND
+    with pytest.raises(ValueError, match="no value for output 'brake'"):
+        SPEED.pack_outputs({"omega_in": 1.2, "omega_out": 0.8})
+
+
+def test_gait_takes_the_commanded_pause_and_its_own_by_default():
+    def pauses(commanded: float) -> set[int]:
+        g = Gait(PHI_MIN, PHI_MAX, 0.15)
+        rates = np.array([g.step(0.001, 1.17, 0.975, PHI_MAX, commanded)[1] for _ in range(4000)])
+        paused = np.concatenate([[0], (rates == 0).astype(int), [0]])
+        edges = np.flatnonzero(np.diff(paused))
+        return set(edges[1::2] - edges[::2])
+    assert pauses(-1.0) == {150} and pauses(0.05) == {50}
+    assert pauses(0.0) == {1}  # no pause: the one tick of the reversal, as with the pause parameter 0
+
+
 def test_gait_reverses_at_the_limits_and_pauses():
     g = Gait(PHI_MIN, PHI_MAX, 0.15)
     refs, rates = [], []

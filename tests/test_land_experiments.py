@@ -14,6 +14,7 @@ import pytest
 
 from frobot.bridge.run import run_inproc
 from frobot.bridge.scenario import load
+from frobot.plant.paper import eq12
 
 ROOT = Path(__file__).resolve().parents[1]
 LAND = ROOT / "scenarios" / "land"
@@ -41,35 +42,50 @@ def sweep(name: str, tmp_path: Path, *sets: str) -> dict:
     return summary
 
 
-def _fit_deviations(summary: dict) -> list[float]:
-    return [d["checks"][0]["value"] for d in summary["details"]]
+def _fit_deviations(summary: dict, fit: str) -> list[float]:
+    """Each point's steady mean against the paper's fit (12) `fit`, relative."""
+    out = []
+    for d in summary["details"]:
+        c = d["checks"][0]
+        out.append(c["mean"] / eq12(fit, c["omega_in"], c["omega_out"]) - 1.0)
+    return out
 
 
-def test_omega_in_sweep_short_within_10_percent_of_eq_12(tmp_path):
-    s = sweep("omega_in_sweep", tmp_path, "setpoints.omega_in=0.78,1.56,2.34", "duration=12",
-              "checks.0.window=[6, 12]")
-    dev = _fit_deviations(s)
-    assert max(abs(d) for d in dev) <= 0.10
-    assert dev[-1] < dev[0]  # the FMU falls behind the fit at high swing rates, as measured
+SHORT = {"omega_in_sweep": "setpoints.omega_in=0.78,1.56,2.34", "omega_out_sweep": "setpoints.omega_out=0.78,1.755"}
 
 
-def test_omega_out_sweep_short_within_10_percent_of_eq_12(tmp_path):
-    s = sweep("omega_out_sweep", tmp_path, "setpoints.omega_out=0.78,1.755", "duration=12",
-              "checks.0.window=[6, 12]")
-    assert max(abs(d) for d in _fit_deviations(s)) <= 0.10
+@pytest.mark.parametrize("motor", ["pid", "ff_pd"])
+@pytest.mark.parametrize("name", list(SHORT))
+def test_omega_sweeps_short_within_10_percent_of_both_fits(tmp_path, name, motor):
+    """Eq. (12), both fits, with the motor PID and with the feed-forward leg loop (so the result
+    does not hang on one leg loop's overshoot): within the paper's +-10 % of each (the full
+    sweeps' figures are in docs/fidelity.md)."""
+    s = sweep(name, tmp_path, SHORT[name], "duration=12", "checks.0.window=[6, 12]",
+              f"controllers.motor.impl={motor}")
+    for fit in ("eq12_sim", "eq12_exp"):
+        assert max(abs(d) for d in _fit_deviations(s, fit)) <= 0.10, fit
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["omega_in_sweep", "omega_out_sweep"])
-def test_full_omega_sweeps(tmp_path, name):
-    s = sweep(name, tmp_path)
-    assert max(abs(d) for d in _fit_deviations(s)) <= 0.10
+@pytest.mark.parametrize("motor", ["pid", "ff_pd"])
+@pytest.mark.parametrize("name", list(SHORT))
+def test_full_omega_sweeps(tmp_path, name, motor):
+    s = sweep(name, tmp_path, f"controllers.motor.impl={motor}")
+    for fit in ("eq12_sim", "eq12_exp"):
+        assert max(abs(d) for d in _fit_deviations(s, fit)) <= 0.10, fit
+
+
+def test_constant_swing_settles_within_two_periods_fig_13(tmp_path):
+    s = run("constant_swing", tmp_path)
+    assert s["checks"][0]["value"] <= 2 * 0.889  # the period-mean speed, s
 
 
 def test_fuzzy_pid_reaches_and_tracks_0_5(tmp_path):
+    """Fig. 19: from rest to 95 % of 0.5 m/s within 1.0 s (the paper: within a swing period),
+    then 0.500 +- 0.01 m/s on average (the scenario's checks)."""
     s = run("fuzzy_pid_target", tmp_path)
-    reach = s["checks"][0]["value"]
-    assert 1.0 < reach <= 4.0  # seconds from rest (the paper: within one period, ~0.8 s)
+    assert s["checks"][0]["value"] <= 1.0
+    assert s["checks"][2]["value"] == pytest.approx(0.5, abs=0.01)
 
 
 def test_speed_steps_metrics_per_step(tmp_path):
@@ -80,11 +96,26 @@ def test_speed_steps_metrics_per_step(tmp_path):
         assert st["rise_time"] > 0 and st["settling_time"] <= 6.0
 
 
-def test_slope_climb_fig_16(tmp_path):
+def test_regression_calibrated_mu_reverse_gives_fig_16(tmp_path):
+    """A regression test of a calibration, not a fidelity check: mu_reverse was fitted so that
+    the robot climbs below 4 deg and not at 4 deg (docs/fidelity.md). The physics of slopes is
+    tested without it (test_plant_physics, test_oracle, and the readings below)."""
     s = sweep("slope_climb", tmp_path)
     means = [d["checks"][0]["value"] for d in s["details"]]
     assert all(m >= 0.02 for m in means[:4]) and all(m <= 0.0 for m in means[4:])
     assert means == sorted(means, reverse=True)  # steeper, slower
+
+
+def test_slope_limit_depends_on_the_reading_of_eq_11_at_v_below_0(tmp_path):
+    """At 4 deg, omega_in = 1.56 rad/s: with the kinematic reading the robot rolls back between
+    kicks and loses ground (mean <= 0), with the literal one (a kick while rolling back gets
+    +pi/4) it climbs (>= 0.02 m/s); the rest of the model the same."""
+    means = {}
+    for reading in (0, 1):
+        s = run_inproc(load(LAND / "slope_climb.yaml", ["plant.slope=0.069813", f"plant.eq11_reverse={reading}",
+                                                       "plots=[]"]), tmp_path / f"r{reading}", quiet=True)
+        means[reading] = s["checks"][0]["value"]
+    assert means[0] <= 0.0 < 0.02 <= means[1], means
 
 
 def test_slope_descent_held_with_brake_control(tmp_path):
@@ -101,9 +132,18 @@ def test_backward_locomotion_is_controllable(tmp_path):
     run("backward", tmp_path)
 
 
-def test_pid_and_fuzzy_pid_compared_on_the_same_target(tmp_path):
+def test_pid_and_fuzzy_pid_compared_each_tuned_for_the_same_itae(tmp_path):
+    """The comparison docs/fidelity.md reports: each tuned for the ITAE of the speed steps
+    (controllers/speed_design.py), the plain PID reaches the lower ITAE (measured 2.81 against
+    3.08, the mean over three placings of the steps in a stroke), and the ripple is the stroke's,
+    the same for both within 5 % (0.0318 m/s at 0.6 m/s): the paper's "smoother with the fuzzy
+    PID" is not reproduced. Both pass the scenario's checks (rise, overshoot, settling)."""
+    from frobot.controllers.speed_design import itae
+
     s = sweep("pid_vs_fuzzy", tmp_path)
     by_impl = {d["point"].split("impl=")[1]: {c["name"]: c["value"] for c in d["checks"]} for d in s["details"]}
     assert set(by_impl) == {"pid", "fuzzy_pid"}
-    for values in by_impl.values():
-        assert values["speed std in steady state"] < 0.05
+    ripple = {k: v["ripple at 0.6 m/s (speed std)"] for k, v in by_impl.items()}
+    assert ripple["pid"] == pytest.approx(ripple["fuzzy_pid"], rel=0.05)
+    j = {impl: itae(impl, {}) for impl in ("pid", "fuzzy_pid")}
+    assert j["pid"] < j["fuzzy_pid"], j

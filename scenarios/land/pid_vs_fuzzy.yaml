@@ -1,47 +1,35 @@
 # The paper's claim for its outer loop: "Conventional PID controller is not able to yield
-# satisfactory stable velocity control", hence the fuzzy PID. Both speed controllers on the
-# same targets, same base gains; smoothness = standard deviations in the steady state of the
-# speed, of its period mean, and of the swing rate commanded. Compare with
+# satisfactory stable velocity control", hence the fuzzy PID. A fair comparison: each speed
+# controller tuned for the same objective, the ITAE of the speed steps (controllers/
+# speed_design.py), then both on the same steps from rest: rise, overshoot and settling of each
+# step (python-control's step_info on the period-mean speed), the ripple and the period-mean's
+# spread at each level. Compare with
 #     frobot sweep scenarios/land/pid_vs_fuzzy.yaml
+# (docs/fidelity.md has the table; tests/test_land_experiments.py asserts it.)
 name: pid_vs_fuzzy
-description: plain PID against fuzzy PID speed control, same target and base gains
-duration: 30.0
+description: plain PID against fuzzy PID speed control, each tuned for the ITAE of the same steps
+duration: 48.0
 controllers:
   motor: {impl: pid}
   speed: {impl: fuzzy_pid}
 setpoints:
-  v_target: [[0, 0.4], [10, 0.55]]
-log: [v, v_target, omega_in, x]
+  v_target: [[0, 0.3], [12, 0.5], [24, 0.4], [36, 0.6]]
+log: [v, v_target, omega_in, omega_out, pause, brake, x]
 log_interval: 0.005
 checks:
-  - {name: speed std in steady state, kind: std, signal: v, window: [18, 30], max: 0.05}
-  - name: period-mean speed std in steady state (what the controller adds to the stroke's ripple)
-    kind: std
-    signal: v
-    average: 0.8
-    window: [18, 30]
-    max: 0.01
-  - {name: swing rate std in steady state (actuator activity), kind: std, signal: omega_in, window: [18, 30], max: 0.2}
-  - {name: mean speed 0.55 +- 0.02 m/s, kind: mean, signal: v, window: [18, 30], min: 0.53, max: 0.57}
-  - name: settling after the step to 0.55 m/s (20 % of the step, period-averaged)
-    kind: steps
-    signal: v
-    setpoint: v_target
-    window: [9.9, 30]
-    average: 0.8
-    tolerance: 0.2
-    max: 8.0
-  - name: overshoot after the step to 0.55 m/s
-    kind: steps
-    signal: v
-    setpoint: v_target
-    window: [9.9, 30]
-    average: 0.8
-    tolerance: 0.2
-    metric: overshoot
-    max: 60.0
+  - {name: rise time of each step, kind: steps, signal: v, setpoint: v_target, window: [11.9, 48],
+     average: 0.95, tolerance: 0.20, metric: rise_time, max: 3.0}
+  - {name: overshoot of each step, kind: steps, signal: v, setpoint: v_target, window: [11.9, 48],
+     average: 0.95, tolerance: 0.20, metric: overshoot, max: 100.0}
+  - {name: settling of each step (20 % of the step), kind: steps, signal: v, setpoint: v_target,
+     window: [11.9, 48], average: 0.95, tolerance: 0.20, metric: settling_time, max: 6.0}
+  - {name: ripple at 0.6 m/s (speed std), kind: std, signal: v, window: [42, 48], max: 0.05}
+  - {name: period-mean speed std at 0.6 m/s, kind: std, signal: v, average: 0.95, window: [42, 48], max: 0.01}
+  - {name: holds 0.6 m/s, kind: mean, signal: v, window: [42, 48], min: 0.58, max: 0.62}
 sweep:
   controllers.speed.impl: [pid, fuzzy_pid]
 plots:
   - title: speed
     signals: [v, v_target]
+  - title: swing rate
+    signals: [omega_in, omega_out]

@@ -1,6 +1,8 @@
 # The paper's Fig. 20: step changes of the target speed, each held to see the step response
 # and the steady state. Rise, overshoot and settling per step by python-control's step_info
 # on the speed averaged over one swing period (the stroke's own ripple is not overshoot).
+# The gains are tuned for the ITAE of this scenario (controllers/speed_design.py). The loop
+# acts once a stroke, so where a step falls in a stroke moves its response (pid_vs_fuzzy).
 name: speed_steps
 description: Fig. 20, fuzzy PID response to step changes of the target speed
 duration: 48.0
