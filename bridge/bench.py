@@ -347,9 +347,12 @@ def controller_costs(n: int = 5000) -> dict[str, float]:
     from frobot.controllers.speed import FuzzyPidSpeed, PidSpeed, fuzzy_gains
 
     cases = {
-        "motor_pid_us": (PidMotor(0.001), {"hall_l": 0.7, "hall_r": 0.7, "omega_in": 1.17, "omega_out": 0.975}),
-        "speed_pid_us": (PidSpeed(0.02), {"encoder_v": 0.45, "v_target": 0.5}),
-        "speed_fuzzy_pid_us": (FuzzyPidSpeed(0.02), {"encoder_v": 0.45, "v_target": 0.5}),
+        "motor_pid_us": (PidMotor(0.001), {"hall_l": 0.7, "hall_r": 0.7, "omega_in": 1.17, "omega_out": 0.975,
+                                           "pause": -1.0}),
+        # the speed loops infer once a stroke (the fuzzy gains): most calls cost the brake alone
+        "speed_pid_us": (PidSpeed(0.02), {"encoder_v": 0.45, "v_target": 0.5, "hall_l": 0.7, "hall_r": 0.7}),
+        "speed_fuzzy_pid_us": (FuzzyPidSpeed(0.02), {"encoder_v": 0.45, "v_target": 0.5, "hall_l": 0.7,
+                                                     "hall_r": 0.7}),
     }
     out = {}
     for key, (ctrl, inputs) in cases.items():

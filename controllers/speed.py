@@ -16,7 +16,8 @@ commands, for the next stroke and within the paper's ranges:
 - omega_in = feed-forward (the inverse of the simulation fit (12), for the target raised by the
   pause's share of the period) + PID, in [omega_min, omega_max], and at most the rate at which
   the wheels reach the sliding limit (eqs. 10, 11: omega L = sqrt(2) V sin(phi + pi/4), i.e.
-  `slide_gain` V at mid-stroke; a faster kick only slides), but never below `omega_start`;
+  `slide_gain` V at mid-stroke; a faster kick only slides), a cap never below `omega_start`
+  (from rest every rate slides: the slower kick lasts longer and gains more);
 - omega_out and the pause by how far below the target the robot is: at an error of
   `accel_full` or more the fastest return (`omega_out_max`, the paper's 1.755 rad/s) and no
   pause, below `accel_from` the paper's nominal gait (`omega_out`, 0.78 rad/s, and `pause`,

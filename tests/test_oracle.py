@@ -95,3 +95,21 @@ def test_ideal_gait_oracle_against_the_simulation_fit(w_in, w_out):
     ts, vs = np.array(ts), np.array(vs)
     steady = vs[ts > 6].mean()
     assert steady == pytest.approx(eq12("eq12_sim", w_in, w_out), rel=0.105)
+
+
+SWEEPS = [(w, 0.78) for w in (0.78, 1.17, 1.56, 1.95, 2.34)] + [(0.78, w) for w in (1.0, 1.17, 1.4, 1.56, 1.755)]
+
+
+@pytest.mark.parametrize("w_in,w_out", SWEEPS)
+def test_steady_speed_matches_the_oracle_across_both_sweeps(fmu3, w_in, w_out):
+    """Every point of Figs. 14 and 15 (no pause): the FMU's steady speed over 4-8 s within 1 %
+    of the oracle's, given the same leg motion (measured: within 0.02 %, every sample within
+    0.2 mm/s)."""
+    t, y = drive_gait(fmu3, w_in=w_in, w_out=w_out, pause=0.0, duration=8.0, outputs=("v", "phi_l", "omega_l"))
+    v, phi, phi_dot = y.T
+    gait = oracle.replayed_gait(np.concatenate([[0.0], t]), np.concatenate([[oracle.PHI_MAX], phi]),
+                                np.concatenate([[0.0], phi_dot]))
+    ts, vs = oracle.integrate(gait, duration=t[-1])
+    vo = np.interp(t, ts, vs)
+    late = t > 4
+    assert v[late].mean() == pytest.approx(vo[late].mean(), rel=0.01)
