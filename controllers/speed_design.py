@@ -8,7 +8,7 @@ outer loop), and the ITAE the mean over three runs with the later steps shifted 
 stroke. Each evaluation is three in-process runs of the scenario (no network), about 8 s of
 one core; `tune` is bounded by `max_evals` (a 4 x 4 grid of kp, ki, then Nelder-Mead):
 
-    python -m frobot.controllers.speed_design pid fuzzy_pid --max-evals 32   # ~4 min each
+    python -m frobot.controllers.speed_design pid fuzzy_pid --max-evals 32   # about 5 min each
 """
 from __future__ import annotations
 
