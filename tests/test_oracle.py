@@ -83,21 +83,19 @@ def test_literal_and_kinematic_readings_differ_only_backward(fmu3):
     assert not np.array_equal(runs[5.0, 0], runs[5.0, 1])
 
 
-IDEAL = [(0.78, 0.78), (1.56, 0.78), (2.34, 0.78), (0.78, 1.755)]
+SWEEPS = [(w, 0.78) for w in (0.78, 1.17, 1.56, 1.95, 2.34)] + [(0.78, w) for w in (1.0, 1.17, 1.4, 1.56, 1.755)]
 
 
-@pytest.mark.parametrize("w_in,w_out", IDEAL)
+@pytest.mark.parametrize("w_in,w_out", SWEEPS)
 def test_ideal_gait_oracle_against_the_simulation_fit(w_in, w_out):
     """The paper's equations with its ideal gait (no pause) against its own simulation fit (12):
-    within 10.5 % (measured: -2.0 % at 0.78 / 0.78 to -10.1 % at 2.34 / 0.78; against the
-    experimental fit -6.2 .. +2.2 %). A check of the paper against itself, and of the oracle."""
+    every point of both sweeps within 10.5 % (measured: omega_in -2.0, -3.2, -4.5, -7.1, -10.1 %;
+    omega_out -3.4 .. -8.3 %; against the experiment fit -6.2 .. +2.2 %). A check of the paper
+    against itself, and of the oracle."""
     ts, vs = oracle.integrate(oracle.ideal_gait(w_in, w_out), duration=12.0, dt=2e-4)
     ts, vs = np.array(ts), np.array(vs)
     steady = vs[ts > 6].mean()
     assert steady == pytest.approx(eq12("eq12_sim", w_in, w_out), rel=0.105)
-
-
-SWEEPS = [(w, 0.78) for w in (0.78, 1.17, 1.56, 1.95, 2.34)] + [(0.78, w) for w in (1.0, 1.17, 1.4, 1.56, 1.755)]
 
 
 @pytest.mark.parametrize("w_in,w_out", SWEEPS)
