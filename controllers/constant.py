@@ -3,7 +3,8 @@
 Useful as a stand-in (fins neutral on land, a fixed rudder, fixed swing rates), and for
 measuring the exchange itself: its step costs next to nothing. Parameters are the role's
 output names, each within its port's range; unset outputs are 0 (the safe value of every FMU
-input but the brake).
+input but the brake), or the port's default where it has one (the speed role's `pause`: not
+commanded).
 """
 from __future__ import annotations
 
@@ -22,7 +23,8 @@ def _constant(role: str) -> type[Controller]:
         return x if math.isfinite(x) else None
 
     class Constant(Controller):
-        params = {p.name: Param(0.0, min=bound(p.min), max=bound(p.max), unit=p.unit, doc=p.description)
+        params = {p.name: Param(0.0 if p.default is None else p.default, min=bound(p.min), max=bound(p.max),
+                                unit=p.unit, doc=p.description)
                   for p in ports}
 
         def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:

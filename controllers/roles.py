@@ -15,6 +15,7 @@ _PLANT = nominal_plant()
 U_MAX = _PLANT["U_max"]
 RUDDER_MAX = _PLANT["rudder_max"]
 FIN_LIMIT = math.pi / 4  # rad: the pectoral fins' travel
+NO_PAUSE_COMMAND = -1.0  # s: a pause input below 0 leaves the motor's gait its own `pause`
 
 MOTOR = Role(
     "motor",
@@ -23,6 +24,8 @@ MOTOR = Role(
         Port("hall_r", "rad", description="right leg angle to the heading (hall sensor)"),
         Port("omega_in", "rad/s", description="inward (power) swing rate to follow, from speed or a setpoint"),
         Port("omega_out", "rad/s", description="outward (recovery) swing rate to follow"),
+        Port("pause", "s", default=NO_PAUSE_COMMAND,
+             description="pause before the next kick; negative (the default): the gait's own"),
     ),
     outputs=(
         Port("u_motor_l", "V", -U_MAX, U_MAX, description="left motor voltage; positive swings the leg outward"),
@@ -35,14 +38,18 @@ MOTOR = Role(
 SPEED = Role(
     "speed",
     inputs=(Port("encoder_v", "m/s", description="forward speed (encoder)"),
-            Port("v_target", "m/s", description="target speed, from a setpoint")),
+            Port("v_target", "m/s", description="target speed, from a setpoint"),
+            Port("hall_l", "rad", description="left leg angle: marks the strokes"),
+            Port("hall_r", "rad", description="right leg angle")),
     outputs=(
         Port("omega_in", "rad/s", 0.0, 6.0, description="inward (power) swing rate for the motor role"),
         Port("omega_out", "rad/s", 0.0, 6.0, description="outward (recovery) swing rate for the motor role"),
         Port("brake", "1", 0.0, 1.0, description="front wheel brake, 0 off .. 1 full"),
+        Port("pause", "s", NO_PAUSE_COMMAND, 1.0, default=NO_PAUSE_COMMAND,
+             description="pause before the next kick; negative (the default): not commanded"),
     ),
     period=0.02,
-    description="forward speed: encoder speed and target -> swing rates and brake",
+    description="forward speed: encoder speed and target -> swing rates, pause and brake",
 )
 
 STEERING = Role(

@@ -1,24 +1,35 @@
-"""Speed role: forward speed from the encoder -> swing rates (omega_in, omega_out) and brake.
+"""Speed role: forward speed from the encoder -> swing rates (omega_in, omega_out), the pause
+before each kick, and the brake.
 
 Implementations:
-- `fuzzy_pid`: the paper's outer loop, a fuzzy self-tuning PID (Section V-C, its ref. [24]).
-  Speed error e and its rate ec, scaled to the universe [-3, 3], each with 7 triangular terms
-  NB NM NS ZO PS PM PB; three 7x7 rule tables give dKp, dKi, dKd (Mamdani: min for AND, max
-  aggregation, centroid). Only 2 x 2 rules fire for any input, and the aggregated set is
+- `fuzzy_pid`: the paper's outer loop (Fig. 18), a fuzzy self-tuning PID (Section V-C, its ref.
+  [24]). Speed error e and its rate ec, scaled to the universe [-3, 3], each with 7 triangular
+  terms NB NM NS ZO PS PM PB; three 7x7 rule tables give dKp, dKi, dKd (Mamdani: min for AND,
+  max aggregation, centroid). Only 2 x 2 rules fire for any input, and the aggregated set is
   piecewise linear, so its centroid is integrated exactly, in closed form (no sampled universe).
 - `pid`: the same loop with fixed gains, for the paper's comparison.
 
-Both: the encoder speed swings within each stroke, so it is averaged over the last swing period
-(computed from the commanded rates, the stroke and the pause; `averaging: lowpass` uses a
-first-order filter instead), omega_in = feed-forward
-from the inverse of the paper's fit (12) + PID, clamped to [omega_min, omega_max] with
-conditional integration; omega_out is held (0.78 rad/s by default); the brake is a PI on
-overspeed, for descents. `direction = -1` drives a robot with reversed wheels backward
-(targets and speeds negative).
+Both act once per stroke. The legs' hall angles mark the end of each kick; the feedback is the
+mean speed over the stroke just completed (one kick, the return and the pause: the speed's own
+ripple averages out, and the loop sees each stroke as soon as it ends). From the error the loop
+commands, for the next stroke and within the paper's ranges:
+- omega_in = feed-forward (the inverse of the simulation fit (12), for the target raised by the
+  pause's share of the period) + PID, in [omega_min, omega_max], and at most the rate at which
+  the wheels reach the sliding limit (eqs. 10, 11: omega L = sqrt(2) V sin(phi + pi/4), i.e.
+  `slide_gain` V at mid-stroke; a faster kick only slides), a cap never below `omega_start`
+  (from rest every rate slides: the slower kick lasts longer and gains more);
+- omega_out and the pause by how far below the target the robot is: at an error of
+  `accel_full` or more the fastest return (`omega_out_max`, the paper's 1.755 rad/s) and no
+  pause, below `accel_from` the paper's nominal gait (`omega_out`, 0.78 rad/s, and `pause`,
+  0.15 s), linearly between. Near the target the loop acts on omega_in alone: the gait's other
+  two levers would add gain there and make the per-stroke loop hunt.
+The brake is a PI on overspeed, every period, for descents. `direction = -1` drives a robot
+with reversed wheels backward (targets and speeds negative).
 """
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -116,132 +127,159 @@ def feedforward_omega_in(v_target: float, omega_out: float) -> float:
 
 
 BASE_PARAMS: dict[str, Any] = {
-    "kp": Param(2.5, min=0.0, unit="(rad/s)/(m/s)", doc="proportional gain on the speed error"),
-    "ki": Param(3.0, min=0.0, unit="(rad/s)/m", doc="integral gain"),
-    "kd": Param(0.1, min=0.0, unit="(rad/s)/(m/s2)", doc="gain on the error's rate"),
-    # the paper's range of swing rates; the speed peaks at omega_max
-    "omega_out": Param(0.78, positive=True, max=6.0, unit="rad/s", doc="outward swing rate, held"),
-    "omega_min": Param(0.78, positive=True, max=6.0, unit="rad/s", doc="lowest inward swing rate commanded"),
-    "omega_max": Param(2.34, positive=True, max=6.0, unit="rad/s", doc="highest inward swing rate commanded"),
-    "averaging": Param("period", choices=("period", "lowpass"),
-                       doc="speed averaging: the mean over the last swing period, or a first-order filter"),
+    "kp": Param(2.5, min=0.0, unit="(rad/s)/(m/s)", doc="proportional gain on the stroke's speed error (tuned per implementation)"),
+    "ki": Param(1.5, min=0.0, unit="(rad/s)/m", doc="integral gain"),
+    "kd": Param(0.05, min=0.0, unit="(rad/s)/(m/s2)", doc="gain on the error's rate from stroke to stroke"),
+    "omega_min": Param(0.78, positive=True, max=6.0, unit="rad/s", doc="lowest inward swing rate (the paper's range)"),
+    "omega_max": Param(2.34, positive=True, max=6.0, unit="rad/s", doc="highest inward swing rate (the paper's range)"),
+    "omega_start": Param(1.17, positive=True, max=6.0, unit="rad/s", doc="the slowest kick the sliding cap allows"),
+    "slide_gain": Param(4.7, min=0.0, unit="(rad/s)/(m/s)", doc="kick rate cap per m/s of speed: sqrt(2) sin(phi_mid + pi/4) / L_2"),
+    "omega_out": Param(0.78, positive=True, max=6.0, unit="rad/s", doc="the nominal outward (return) swing rate"),
+    "omega_out_max": Param(1.755, positive=True, max=6.0, unit="rad/s", doc="the fastest return, the paper's highest tested"),
+    "pause": Param(0.15, min=0.0, max=1.0, unit="s", doc="the nominal pause before each kick"),
+    "accel_from": Param(0.1, min=0.0, unit="m/s", doc="below the target by this much the return speeds up and the pause shortens"),
+    "accel_full": Param(0.25, positive=True, unit="m/s", doc="... fully at this much below"),
     "stroke": Param(11 * math.pi / 40 - 3 * math.pi / 20, positive=True, max=math.pi / 2, unit="rad",
-                    doc="the gait's swing (phi_max - phi_min), for the swing period"),
-    "pause": Param(0.15, min=0.0, max=10.0, unit="s", doc="the gait's pause, for the swing period"),
-    "filter_tau": Param(0.25, min=0.0, unit="s", doc="time constant with averaging lowpass"),
+                    doc="the gait's swing (phi_max - phi_min)"),
+    "phi_min": Param(3 * math.pi / 20, min=0.0, max=math.pi / 2, unit="rad", doc="the kick ends here (the hall angles tell)"),
+    "stroke_timeout": Param(2.5, positive=True, unit="s", doc="act anyway when no stroke ends (legs held)"),
     "feedforward": Param(True, doc="feed omega_in forward from the inverse of the paper's fit (12)"),
-    "integral_band": Param(0.1, min=0.0, unit="m/s", doc="integrate only while |error| is below (integral separation)"),
     "brake_kp": Param(1.5, min=0.0, unit="1/(m/s)", doc="brake per m/s of overspeed"),
     "brake_ki": Param(3.0, min=0.0, unit="1/m", doc="brake integral gain"),
     "brake_tau": Param(0.1, min=0.0, unit="s", doc="low-pass of the speed the brake acts on"),
     "brake_enable": Param(True, doc="brake on overspeed (descents, steps down)"),
-    "brake_on": Param(0.08, min=0.0, unit="m/s", doc="engage at this overspeed over the target"),
+    "brake_on": Param(0.08, min=0.0, unit="m/s", doc="engage at this overspeed with the gait at its slowest"),
+    "brake_hard": Param(0.1, min=0.0, unit="m/s", doc="engage at this overspeed at any gait"),
     "brake_release": Param(0.5, min=0.0, unit="s", doc="let go after this long at zero"),
     "direction": Param(1.0, choices=(1.0, -1.0), doc="+1 forward; -1 a robot with reversed wheels, driven backward"),
 }
 
 
+def _tuned(**defaults: float) -> dict[str, Any]:
+    """BASE_PARAMS with other defaults for some (an implementation's tuned gains)."""
+    return {**BASE_PARAMS, **{name: replace(BASE_PARAMS[name], default=v) for name, v in defaults.items()}}
+
+
 class _SpeedLoop(Controller):
-    """Shared structure of both speed controllers; subclasses choose the gains each step."""
+    """Shared structure of both speed controllers; subclasses choose the gains each stroke."""
 
     def __init__(self, period: float, **params: Any):
         super().__init__(period, **params)
-        if self.p["direction"] not in (1, -1, 1.0, -1.0):
-            raise ValueError(f"direction must be +1 or -1, got {self.p['direction']!r}")
-        if self.p["averaging"] not in ("period", "lowpass"):
-            raise ValueError(f"averaging must be 'period' or 'lowpass', got {self.p['averaging']!r}")
         self.reset()
 
     def reset(self) -> None:
-        p = self.p
-        longest = p["stroke"] / max(p["omega_min"], 1e-3) * 2 + p["pause"]
-        self.history = [0.0] * (int(math.ceil(longest / self.period)) + 1)  # a ring of speeds
-        self.n_seen = 0
-        self.omega_in = p["omega_min"]
-        self.v_f: float | None = None
-        self.v_last: float | None = None
+        self.cmd: dict[str, float] | None = None
+        self.target = 0.0
+        self.v_sum, self.n_sum, self.since = 0.0, 0, 0.0  # this stroke's speeds, its duration
+        self.kick_low = False
+        self.v_stroke: float | None = None
+        self.integral = 0.0
         self.v_brake: float | None = None
         self.braking = False
         self.brake_idle = 0.0
-        self.integral = 0.0
         self.brake_integral = 0.0
 
     def gains(self, e: float, ec: float) -> tuple[float, float, float]:
         return self.p["kp"], self.p["ki"], self.p["kd"]
 
-    def _average(self, v: float) -> float:
-        p, dt = self.p, self.period
-        if p["averaging"] == "lowpass":
-            alpha = dt / (p["filter_tau"] + dt)
-            self.v_f = v if self.v_f is None else self.v_f + alpha * (v - self.v_f)
-            return self.v_f
-        # mean over one swing period at the rates last commanded
-        ring, size = self.history, len(self.history)
-        end = self.n_seen % size
-        ring[end] = v
-        self.n_seen += 1
-        end += 1
-        period = p["stroke"] / self.omega_in + p["stroke"] / p["omega_out"] + p["pause"]
-        n = min(self.n_seen, size, max(1, int(round(period / dt))))
-        total = sum(ring[end - n:end]) if n <= end else sum(ring[end - n:]) + sum(ring[:end])
-        return total / n
+    def _stroke_ended(self, phi: float) -> bool:
+        """True once per stroke, when the legs leave phi_min after a kick."""
+        lo = self.p["phi_min"]
+        if phi < lo + 0.02:
+            self.kick_low = True
+        elif self.kick_low and phi > lo + 0.04:
+            self.kick_low = False
+            return True
+        return self.since >= self.p["stroke_timeout"]
+
+    def _feedforward(self, target: float, gait: dict[str, float]) -> float:
+        """omega_in by the inverse of fit (12) for the target, raised by the pause's share."""
+        p = self.p
+        if not p["feedforward"] or target <= 0:
+            return 0.0
+        omega_out, pause = gait["omega_out"], gait["pause"]
+        swing = p["stroke"] / feedforward_omega_in(target, omega_out) + p["stroke"] / omega_out
+        return feedforward_omega_in(target * (1.0 + pause / swing), omega_out)
+
+    def _command(self, v_now: float, target: float) -> dict[str, float]:
+        """The next stroke's gait from the last stroke's mean speed (v_now at the start)."""
+        p = self.p
+        duration = max(self.since, self.period)
+        v = self.v_sum / self.n_sum if self.n_sum else v_now
+        e = target - v
+        ec = 0.0 if self.v_stroke is None else -(v - self.v_stroke) / duration
+        self.v_stroke = v
+        kp, ki, kd = self.gains(e, ec)
+        # 1: accelerating; 0 near the target (no extra loop gain there: the nominal gait)
+        s = min(max((e - p["accel_from"]) / (p["accel_full"] - p["accel_from"]), 0.0), 1.0)
+        omega_out = p["omega_out"] + s * (p["omega_out_max"] - p["omega_out"])
+        pause = (1.0 - s) * p["pause"]
+        u = self._feedforward(target, {"omega_out": omega_out, "pause": pause}) + kp * e + self.integral + kd * ec
+        hi = min(p["omega_max"], max(p["omega_start"], p["slide_gain"] * v_now))
+        lo = min(p["omega_min"], hi)
+        # conditional integration: not at a limit it pushes further into
+        if lo < u < hi or (u >= hi and e < 0) or (u <= lo and e > 0):
+            self.integral += ki * e * duration
+        omega_in = min(max(u, lo), hi)
+        self.v_sum, self.n_sum, self.since = 0.0, 0, 0.0
+        return {"omega_in": omega_in, "omega_out": omega_out, "pause": pause}
 
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
         p, dt = self.p, self.period
         d = p["direction"]
         v = d * inputs["encoder_v"]
         target = d * inputs["v_target"]
-        v_avg = self._average(v)
-        e = target - v_avg
-        # the error's rate from the speed alone: a step of the target gives no derivative kick
-        ec = 0.0 if self.v_last is None else -(v_avg - self.v_last) / dt
-        self.v_last = v_avg
-        kp, ki, kd = self.gains(e, ec)
-        ff = feedforward_omega_in(max(target, 0.0), p["omega_out"]) if p["feedforward"] else 0.0
-        u = ff + kp * e + self.integral + kd * ec
-        lo, hi = p["omega_min"], p["omega_max"]
-        # conditional integration: not at a limit it pushes further into, not far from the target
-        if (lo < u < hi or (u >= hi and e < 0) or (u <= lo and e > 0)) and abs(e) < p["integral_band"]:
-            self.integral += ki * e * dt
-        omega_in = min(max(u, lo), hi)
-        self.omega_in = omega_in
+        if self.cmd is None or self._stroke_ended(0.5 * (inputs["hall_l"] + inputs["hall_r"])):
+            self.cmd = self._command(v, target)
+        elif target != self.target:  # a new target moves the feed-forward at once, not a stroke late
+            step = self._feedforward(target, self.cmd) - self._feedforward(self.target, self.cmd)
+            self.cmd = {**self.cmd, "omega_in": min(max(self.cmd["omega_in"] + step, p["omega_min"]), p["omega_max"])}
+        self.target = target
+        self.v_sum += v
+        self.n_sum += 1
+        self.since += dt
 
         # The brake engages when the robot is clearly too fast (more than the stroke's own
-        # ripple, brake_on, above the target: a descent, or a step down), then a PI on the
-        # overspeed holds it; it lets go after brake_release s at zero, or at once when the
-        # robot is clearly too slow. It acts on the speed
-        # low-passed over brake_tau, not the period mean: braking cannot wait a period.
+        # ripple, brake_on, above the target: a descent, or a step down) and the gait is
+        # already at its slowest (braking while the legs drive harder only fights them), or
+        # at once when it is far too fast (brake_hard: the legs held on a descent),
+        # then a PI on the overspeed holds it; it lets go after brake_release s at zero, or at
+        # once when the robot is clearly too slow. It acts every period on the speed low-passed
+        # over brake_tau: braking cannot wait a stroke.
         a = dt / (p["brake_tau"] + dt)
         self.v_brake = v if self.v_brake is None else self.v_brake + a * (v - self.v_brake)
         over = self.v_brake - target  # overspeed, m/s
         brake = 0.0
         if self.braking and over < -p["brake_on"]:  # clearly too slow now: let go at once
             self.braking, self.brake_integral, self.brake_idle = False, 0.0, 0.0
-        if p["brake_enable"] and (self.braking or over > p["brake_on"]):
+        slowest = self.cmd["omega_in"] <= p["omega_min"]
+        if p["brake_enable"] and (self.braking or over > p["brake_hard"] or (over > p["brake_on"] and slowest)):
             self.braking = True
             self.brake_integral = min(max(self.brake_integral + p["brake_ki"] * over * dt, 0.0), 1.0)
             brake = min(max(p["brake_kp"] * over + self.brake_integral, 0.0), 1.0)
             self.brake_idle = self.brake_idle + dt if brake == 0.0 else 0.0
             if self.brake_idle >= p["brake_release"]:
                 self.braking, self.brake_integral, self.brake_idle = False, 0.0, 0.0
-        return {"omega_in": omega_in, "omega_out": p["omega_out"], "brake": brake}
+        return {**self.cmd, "brake": brake}
 
 
 @register("speed", "pid")
 class PidSpeed(_SpeedLoop):
-    params = dict(BASE_PARAMS)
+    # gains tuned for the ITAE of speed_steps (controllers/speed_design.py, 32 evaluations)
+    params = _tuned(kp=2.206, ki=0.5666, kd=0.04533)
 
 
 @register("speed", "fuzzy_pid")
 class FuzzyPidSpeed(_SpeedLoop):
     """Gains K = K0 + scale * dK(e, ec), e scaled by 3 / e_max and ec by 3 / ec_max."""
 
-    params = {**BASE_PARAMS,
+    # gains and scales tuned for the ITAE of speed_steps (controllers/speed_design.py, 32 evaluations)
+    params = {**_tuned(kp=3.288, ki=1.048, kd=0.0475),
               "e_max": Param(0.3, positive=True, unit="m/s", doc="speed error mapped to the universe's edge (3)"),
-              "ec_max": Param(1.0, positive=True, unit="m/s2", doc="error rate mapped to the universe's edge"),
-              "kp_scale": Param(0.5, min=0.0, unit="(rad/s)/(m/s)", doc="kp change per unit of dKp"),
-              "ki_scale": Param(0.8, min=0.0, unit="(rad/s)/m", doc="ki change per unit of dKi"),
-              "kd_scale": Param(0.02, min=0.0, unit="(rad/s)/(m/s2)", doc="kd change per unit of dKd")}
+              "ec_max": Param(0.5, positive=True, unit="m/s2", doc="error rate mapped to the universe's edge"),
+              "kp_scale": Param(0.3446, min=0.0, unit="(rad/s)/(m/s)", doc="kp change per unit of dKp"),
+              "ki_scale": Param(0.1098, min=0.0, unit="(rad/s)/m", doc="ki change per unit of dKi"),
+              "kd_scale": Param(0.004978, min=0.0, unit="(rad/s)/(m/s2)", doc="kd change per unit of dKd")}
 
     def gains(self, e: float, ec: float) -> tuple[float, float, float]:
         p = self.p
