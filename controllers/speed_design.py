@@ -41,7 +41,7 @@ def _params(impl: str, x: dict[str, float]) -> dict[str, float]:
 def itae_of(t: np.ndarray, v: np.ndarray, v_target: np.ndarray, *, average: float = 0.95) -> float:
     """The objective from a run's time series (s, m/s, m/s): a step wherever v_target changes,
     the first at the start; s^2 m/s."""
-    from frobot.bridge.results import trailing_mean
+    from frobot.bridge.checks import trailing_mean
 
     e = np.abs(v_target - trailing_mean(t, v, average))
     starts = [t[0]] + [t[i] for i in np.nonzero(np.diff(v_target))[0] + 1] + [t[-1] + (t[1] - t[0])]

@@ -148,8 +148,8 @@ def test_check_params_of_other_roles():
     from frobot.controllers.constant import ConstantMotor
     from frobot.controllers.speed import FuzzyPidSpeed
 
-    with pytest.raises(ValueError, match=r"'averaging' of speed/fuzzy_pid: expected one of 'period', 'lowpass', got 'mean'"):
-        FuzzyPidSpeed.check_params({"averaging": "mean"})
+    with pytest.raises(ValueError, match=r"'direction' of speed/fuzzy_pid: expected one of 1.0, -1.0, got 2"):
+        FuzzyPidSpeed.check_params({"direction": 2})
     with pytest.raises(ValueError, match=r"'omega_min' .* expected a number in \(0, 6\] rad/s, got 0"):
         FuzzyPidSpeed.check_params({"omega_min": 0})
     assert FuzzyPidSpeed.check_params({"direction": -1})["direction"] == -1.0
@@ -225,7 +225,7 @@ def test_frobot_list_prints_ports_and_parameters(capsys):
                  r"  pid: The paper's inner loop",
                  r"      kp +400 +a number >= 0 V/rad +proportional gain",
                  r"      u_max +30 \(plant\) +a number > 0 V +output limit",
-                 r"      averaging +period +one of 'period', 'lowpass'",
+                 r"      direction +1 +one of 1.0, -1.0",
                  r"      depth_control +true +true or false"):
         assert re.search("^" + line, out, flags=re.M), line
     assert main(["list", "wheels"]) == 2
