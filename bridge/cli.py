@@ -42,6 +42,20 @@ def _load(args: argparse.Namespace):
     return load(args.scenario, args.set or [])
 
 
+def _run_id(text: str) -> str:
+    """--run-id: one chunk of the Zenoh key space (frobot/<run-id>/...) that fits the wire's
+    32-byte run id field."""
+    import re
+
+    from frobot.bridge.scenario_yaml import short_repr
+    from frobot.controllers.protocol import RUN_ID_BYTES
+
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", text, re.ASCII) or len(text) > RUN_ID_BYTES:
+        raise argparse.ArgumentTypeError(f"an identifier of at most {RUN_ID_BYTES} characters (ASCII letters, "
+                                         f"digits, _ and -, starting with a letter or digit), got {short_repr(text)}")
+    return text
+
+
 def _default_out(scenario) -> Path:
     return Path("results") / scenario.name
 
@@ -167,6 +181,17 @@ def cmd_certs(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_schema(args: argparse.Namespace) -> int:
+    from frobot.bridge.scenario_schema import json_schema
+
+    text = json.dumps(json_schema(), indent=2) + "\n"
+    if args.out:
+        Path(args.out).write_text(text)
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
 def cmd_list(args: argparse.Namespace) -> int:
     from frobot.controllers.roles import ROLES
     from frobot.controllers.sdk import available
@@ -204,7 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     _scenario_options(p)
     p.add_argument("--transport", choices=["zenoh", "inproc"], default="zenoh",
                    help="zenoh: one process per controller (default); inproc: controllers in this process")
-    p.add_argument("--run-id", help="run id (default: scenario name and a random suffix)")
+    p.add_argument("--run-id", type=_run_id, help="run id (default: scenario name and a random suffix)")
     p.add_argument("--netns", action="store_true",
                    help="each process on a host of its own (Linux network namespaces; root): link faults are real")
     p.set_defaults(func=cmd_run)
@@ -223,13 +248,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bridge", help="run only the plant side of a scenario; controllers join over Zenoh")
     _scenario_options(p)
     _network_options(p)
-    p.add_argument("--run-id", default="frobot", help="run id shared with the controllers (default: frobot)")
+    p.add_argument("--run-id", type=_run_id, default="frobot", help="run id shared with the controllers (default: frobot)")
     p.set_defaults(func=cmd_bridge)
 
     p = sub.add_parser("controller", help="run one controller implementation as its own process")
     p.add_argument("role", help="motor, speed, steering or fins")
     p.add_argument("--impl", required=True, help="implementation name (see `frobot list`)")
-    p.add_argument("--run-id", default="frobot", help="run id of the bridge to join (default: frobot)")
+    p.add_argument("--run-id", type=_run_id, default="frobot", help="run id of the bridge to join (default: frobot)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter (repeatable)")
     p.add_argument("--wait", type=float, default=60.0, help="seconds to wait for the bridge (default 60)")
     p.add_argument("--quiet", action="store_true")
@@ -259,6 +284,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how the others reach the router (default tls/localhost:7448)")
     p.add_argument("--host", action="append", help="a host name or address the certificates are valid for (repeatable)")
     p.set_defaults(func=cmd_certs)
+
+    p = sub.add_parser("schema", help="the JSON Schema of scenario files (for editors: docs/scenarios.md)")
+    p.add_argument("--out", metavar="FILE", help="write it to FILE instead of printing it")
+    p.set_defaults(func=cmd_schema)
 
     p = sub.add_parser("list", help="roles and their implementations")
     p.set_defaults(func=cmd_list)

@@ -106,6 +106,16 @@ class Controller(ABC):
         self.period = float(period)
         self.p = {**self.params, **params}
 
+    @classmethod
+    def check_params(cls, params: dict[str, Any]) -> dict[str, Any]:
+        """A scenario's parameters checked without constructing the controller (the loader calls
+        this once per load; some designs are costly). ValueError naming the parameter."""
+        unknown = sorted(set(params) - set(cls.params))
+        if unknown:
+            raise ValueError(f"unknown parameter(s) {', '.join(unknown)}; "
+                             f"{cls.__name__} takes {', '.join(sorted(cls.params)) or 'none'}")
+        return params
+
     def reset(self) -> None:
         """Back to the initial state (called before tick 0)."""
 

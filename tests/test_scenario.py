@@ -34,13 +34,13 @@ def _bad(mutate, field, expected):
 
 
 def test_each_field_wrong_in_turn():
-    _bad(lambda d: d.update(duration=-1), "duration", "positive")
+    _bad(lambda d: d.update(duration=-1), "duration", "a number in (0, 86400], got -1")
     _bad(lambda d: d.update(duration="long"), "duration", "finite number")
     _bad(lambda d: d.update(step=0.5), "step", "in [")
     _bad(lambda d: d.update(durration=3), "durration", "a known field")
     _bad(lambda d: d.update(fmi_version=4), "fmi_version", "2 or 3")
     _bad(lambda d: d.update(plant={"G_q": 1}), "plant.G_q", "a parameter of the FroBot FMU")
-    _bad(lambda d: d.update(plant={"G_p": -4}), "plant.G_p", "a value in")
+    _bad(lambda d: d.update(plant={"G_p": -4}), "plant.G_p", "a number at least 0.1, got -4")
     _bad(lambda d: d.update(plant={"track": 1.5}), "plant.track", "a whole number")
     _bad(lambda d: d["controllers"].update(wheels={"impl": "x"}), "controllers.wheels", "a role")
     _bad(lambda d: d["controllers"]["motor"].update(impl="nope"), "controllers.motor.impl", "available: ")
@@ -57,7 +57,7 @@ def test_each_field_wrong_in_turn():
     _bad(lambda d: d.update(checks=[{"kind": "mean", "signal": "v"}]), "checks.0", "a limit")
     _bad(lambda d: d.update(checks=[{"kind": "mean", "signal": "v", "max": 1, "window": [1, 9]}]),
          "checks.0.window", "in [0.0, 2.0]")
-    _bad(lambda d: d.update(checks=[{"kind": "settling", "signal": "v", "max": 1}]), "checks.0.average", "finite")
+    _bad(lambda d: d.update(checks=[{"kind": "settling", "signal": "v", "max": 1}]), "checks.0.average", "a positive number (required)")
     _bad(lambda d: d.update(faults={"policy": "pray"}), "faults.policy", "stop, wait")
     _bad(lambda d: d.update(plots=[{"signals": ["nope"]}]), "plots.0.signals", "got 'nope'")
 
@@ -68,7 +68,7 @@ def test_overrides_use_the_same_validation(tmp_path):
     sc = load(path, ["plant.slope=0.05", "controllers.motor.params.kp=300", "setpoints.omega_in=[[0, 1], [1, 2]]"])
     assert sc.plant["slope"] == 0.05 and sc.controllers["motor"].params["kp"] == 300
     assert sc.setpoints["omega_in"] == [(0.0, 1.0), (1.0, 2.0)]
-    with pytest.raises(ScenarioError, match=r"s.yaml: plant.slope: a value in"):
+    with pytest.raises(ScenarioError, match=r"s.yaml: plant.slope: a number in \[-0.6, 0.6\], got 3"):
         load(path, ["plant.slope=3"])
     with pytest.raises(ScenarioError, match=r"--set slope: expected dotted.path=value"):
         load(path, ["slope"])

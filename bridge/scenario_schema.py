@@ -1,0 +1,472 @@
+"""The scenario file's shape as pydantic models: types, ranges, choices, a model per check kind
+and per injected fault (discriminated on `kind` / `action`), unknown fields refused. From these
+`frobot schema` publishes the JSON Schema editors use (docs/scenarios.md).
+
+Rules between fields (a signal exists, a window lies inside the run, a period is a whole
+multiple of the step, one writer per signal) and building the objects the bridge uses are in
+scenario.py. Every message here is written for a user ("a positive number, got -1"); `to_error`
+turns pydantic's first error into (dotted field path, expected).
+"""
+import math
+import re
+from typing import Annotated, Any, ClassVar, Literal, Union
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, ValidationError, WithJsonSchema, \
+    create_model, model_validator
+from pydantic_core import PydanticCustomError
+
+from frobot.bridge.scenario_yaml import short_repr
+from frobot.controllers.roles import ROLES
+from frobot.plant.paper import EQ12_FITS
+from frobot.plant.variables import VARIABLES
+
+MAX_DURATION = 86400.0    # s: one simulated day (memory and wall time grow with it)
+MIN_STEP, MAX_STEP = 1e-6, 0.1  # s
+MAX_STEPS = 100_000_000   # base steps in one run (a day at 1 ms is 86.4 million)
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$"
+NAME_RULE = "an identifier: ASCII letters, digits, _ and -, starting with a letter or digit, at most 64"
+END_PATTERN = r"^end(\s*-\s*([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?)?$"
+CHECK_KINDS = ("mean", "band", "final", "std", "settling", "reach", "steps", "paper_fit", "turn_radius")
+STEP_METRICS = ("settling_time", "overshoot", "rise_time")
+PAPER_FITS = tuple(EQ12_FITS)  # ("eq12_sim", "eq12_exp")
+FAULT_POLICIES = ("stop", "wait")
+INJECTIONS = ("kill", "drop", "corrupt", "delay", "cut")
+PLANT_PARAMETERS = {v.name: v for v in VARIABLES if v.causality == "parameter"}
+
+_NUMBER = re.compile(r"^[-+]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?$")
+
+
+def fail(expected: str, at: str | int | None = None) -> PydanticCustomError:
+    """An error whose text is ours; `at` a sub-field below the one being validated."""
+    return PydanticCustomError("scenario", "{expected}", {"expected": expected, "at": at})
+
+
+# --- value types ----------------------------------------------------------------------------------
+
+def as_number(value: Any, *, infinite: bool = False) -> float:
+    """A YAML number, or a string that is one (YAML 1.1 reads 1e12, without a dot, as a string)."""
+    finite = "" if infinite else "finite "
+    if isinstance(value, str) and _NUMBER.match(value.strip()):
+        value = float(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise fail(f"a {finite}number, got {short_repr(value)}")
+    try:
+        x = float(value)
+    except OverflowError:  # an int beyond a float's range
+        x = math.inf if value > 0 else -math.inf
+    if math.isnan(x) or (not infinite and math.isinf(x)):
+        raise fail(f"a {finite}number, got {short_repr(value)}")
+    return x
+
+
+def range_text(gt: float | None, ge: float | None, le: float | None) -> str:
+    gt, ge, le = (None if x is None else f"{x:g}" for x in (gt, ge, le))
+    lo = f"({gt}" if gt is not None else f"[{ge}" if ge is not None else None
+    if lo and le is not None:
+        return f"a number in {lo}, {le}]"
+    if gt == "0":
+        return "a positive number"
+    if lo:
+        return f"a number {'above' if gt is not None else 'at least'} {lo[1:]}"
+    return f"a number at most {le}"
+
+
+def number(*, gt: float | None = None, ge: float | None = None, le: float | None = None, infinite: bool = False,
+           whole: bool = False) -> Any:
+    """A float field with its range (in the JSON Schema too) and our messages."""
+
+    def check(value: Any) -> float:
+        x = as_number(value, infinite=infinite)
+        if (gt is not None and not x > gt) or (ge is not None and x < ge) or (le is not None and x > le):
+            raise fail(f"{range_text(gt, ge, le)}, got {short_repr(value)}")
+        if whole and x != int(x):
+            raise fail(f"a whole number, got {short_repr(value)}")
+        return x
+
+    bounds = {"exclusiveMinimum": gt, "minimum": ge, "maximum": le}
+    schema = {"type": "integer" if whole else "number", **{k: v for k, v in bounds.items() if v is not None}}
+    return Annotated[float, BeforeValidator(check), WithJsonSchema(schema)]
+
+
+def whole_number(*, ge: int) -> Any:
+    def check(value: Any) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or value < ge:
+            raise fail(f"a whole number, at least {ge}, got {short_repr(value)}")
+        return value
+
+    return Annotated[int, BeforeValidator(check), WithJsonSchema({"type": "integer", "minimum": ge})]
+
+
+def choice(values: tuple, what: str = "") -> Any:
+    """One of `values` (same type: 2.0 is not the fmi_version 2, True not 1)."""
+    text = what or f"one of {', '.join(map(str, values))}"
+
+    def check(value: Any) -> Any:
+        if not any(type(value) is type(v) and value == v for v in values):
+            raise fail(f"{text}, got {short_repr(value)}")
+        return value
+
+    return Annotated[Literal[values], BeforeValidator(check)]
+
+
+def is_identifier(value: Any) -> bool:
+    return isinstance(value, str) and re.fullmatch(NAME_PATTERN[1:-1], value, re.ASCII) is not None
+
+
+def _identifier(value: Any) -> str:
+    if not is_identifier(value):
+        raise fail(f"{NAME_RULE}, got {short_repr(value)}")
+    return value
+
+
+Identifier = Annotated[str, BeforeValidator(_identifier), WithJsonSchema({"type": "string", "pattern": NAME_PATTERN})]
+
+
+def _time(value: Any) -> float | str:
+    """Seconds from the start (>= 0), or `end` / `end-N`: N seconds before the end of the run."""
+    if isinstance(value, str) and re.match(END_PATTERN, value.strip()):
+        offset = value.strip()[3:].strip().lstrip("-").strip()
+        return f"end-{float(offset)!r}" if offset else "end"
+    try:
+        x = as_number(value)
+    except PydanticCustomError:
+        x = -1.0
+    if x < 0:
+        raise fail(f"a time: seconds from the start (>= 0), end or end-N (N s before the end), got {short_repr(value)}")
+    return x
+
+
+Time = Annotated[Union[float, str], BeforeValidator(_time), WithJsonSchema(
+    {"anyOf": [{"type": "number", "minimum": 0}, {"type": "string", "pattern": END_PATTERN}],
+     "description": "seconds from the start, or end / end-N: N seconds before the end of the run"})]
+
+
+def resolve_time(t: float | str, duration: float) -> float:
+    """A Time in seconds from the start of a run of `duration` s."""
+    if isinstance(t, str):
+        return duration - float(t[4:]) if t.startswith("end-") else duration
+    return t
+
+
+def _window(value: Any) -> Any:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise fail(f"[start, end] in seconds (or end, end-N), got {short_repr(value)}")
+    return value
+
+
+Window = Annotated[tuple[Time, Time], BeforeValidator(_window)]
+
+
+def _schedule(value: Any) -> list[tuple[float, float]]:
+    """A constant, or [[t0, v0], [t1, v1], ...] held piecewise constant from each time on."""
+    if not isinstance(value, list):
+        try:
+            return [(0.0, as_number(value))]
+        except Exception:
+            raise fail(f"a number or a list of [time, value] pairs, got {short_repr(value)}") from None
+    if not value:
+        raise fail("a number or a list of [time, value] pairs, got []")
+    out: list[tuple[float, float]] = []
+    for i, pair in enumerate(value):
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise fail(f"a [time, value] pair, got {short_repr(pair)}", at=i)
+        try:
+            t, v = as_number(pair[0]), as_number(pair[1])
+        except PydanticCustomError as e:
+            raise fail(e.context["expected"], at=i) from None
+        if t < 0:
+            raise fail(f"a time >= 0, got {short_repr(pair[0])}", at=i)
+        if out and t <= out[-1][0]:
+            raise fail(f"times in increasing order, got {t} after {out[-1][0]}", at=i)
+        out.append((t, v))
+    if out[0][0] != 0.0:
+        out.insert(0, (0.0, out[0][1]))
+    return out
+
+
+Schedule = Annotated[list[tuple[float, float]], BeforeValidator(_schedule), WithJsonSchema(
+    {"anyOf": [{"type": "number"},
+               {"type": "array", "minItems": 1,
+                "items": {"type": "array", "prefixItems": [{"type": "number", "minimum": 0}, {"type": "number"}],
+                          "minItems": 2, "maxItems": 2}}],
+     "description": "a constant, or [time, value] pairs held from each time on"})]
+
+
+def _none_is(empty: Any):
+    return BeforeValidator(lambda v: type(empty)() if v is None else v)
+
+
+Positive = number(gt=0)
+Signals = list[str]
+
+
+# --- sections ------------------------------------------------------------------------------------
+
+class Section(BaseModel):
+    """A mapping of known fields: an unknown or missing one is named in the message."""
+
+    model_config = ConfigDict(extra="forbid")
+    unknown_is: ClassVar[str] = "a known field"
+
+    @model_validator(mode="before")
+    @classmethod
+    def _known_fields(cls, data: Any) -> Any:
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            raise fail(f"a mapping, got {type(data).__name__}")
+        for key in data:
+            if key not in cls.model_fields:
+                known = f" ({', '.join(cls.model_fields)})" if len(cls.model_fields) <= 20 else ""
+                raise fail(f"{cls.unknown_is}{known}", at=str(key))
+        for name, f in cls.model_fields.items():
+            if f.is_required() and name not in data:
+                raise fail(f"{f.description or 'a value'} (required)", at=name)
+        return data
+
+
+def _plant_model() -> type[Section]:
+    fields: dict[str, Any] = {}
+    for v in PLANT_PARAMETERS.values():
+        kind = number(ge=v.min, le=v.max, whole=v.type == "Int32") if v.min is not None or v.max is not None \
+            else number(whole=v.type == "Int32")
+        fields[v.name] = (kind | None, Field(None, description=f"{v.description}, {v.unit} (default {v.start})"))
+    model = create_model("Plant", __base__=Section, **fields)
+    model.unknown_is = "a parameter of the FroBot FMU (see docs/plant.md)"
+    model.__doc__ = "FMU parameters by name (docs/plant.md), range-checked"
+    return model
+
+
+Plant = _plant_model()
+
+
+class ControllerModel(Section):
+    """One role's implementation, its period and its parameters."""
+
+    impl: str = Field(description="an implementation registered for the role (frobot list)")
+    period: Positive | None = Field(None, description="s, a whole multiple of step (default: the role's)")
+    params: Annotated[dict[str, Any], _none_is({})] = Field(
+        default_factory=dict, description="the implementation's parameters; unknown names are errors")
+
+
+class Controllers(Section):
+    """role -> implementation"""
+
+    unknown_is: ClassVar[str] = "a role"
+    motor: ControllerModel | None = Field(None, description=ROLES["motor"].description)
+    speed: ControllerModel | None = Field(None, description=ROLES["speed"].description)
+    steering: ControllerModel | None = Field(None, description=ROLES["steering"].description)
+    fins: ControllerModel | None = Field(None, description=ROLES["fins"].description)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_empty_role(cls, data: Any) -> Any:
+        for role, spec in (data or {}).items() if isinstance(data, dict) else ():
+            if spec is None:
+                raise fail("a mapping with impl (and period, params), got nothing", at=role)
+        return data
+
+
+Average = number(ge=0)
+
+
+class CheckBase(Section):
+    name: str | None = Field(None, description="what summary.json calls it (default: kind and signal)")
+    signal: str = Field(description="the signal checked, a signal name")
+    window: Window | None = Field(None, description="[start, end]: seconds from the start, or end / end-N "
+                                                    "(N s before the end); default the whole run")
+    min: number(infinite=True) | None = Field(None, description="lower limit of the value")
+    max: number(infinite=True) | None = Field(None, description="upper limit of the value")
+
+    @model_validator(mode="after")
+    def _a_limit(self):
+        if self.min is None and self.max is None:
+            raise fail("a limit: min, max or both")
+        return self
+
+
+class Averaged(CheckBase):
+    average: Average = Field(0.0, description="s: take the statistic of the signal's trailing mean over this long")
+
+
+class Statistic(Averaged):
+    """mean, std, final: the statistic in the window within [min, max]; band: every sample."""
+
+    kind: Literal["mean", "band", "final", "std"]
+
+
+class Reach(Averaged):
+    """The time from the window's start the signal first gets to `level`."""
+
+    kind: Literal["reach"]
+    level: number() = Field(description="the level to get to, a finite number")
+
+
+class Settling(CheckBase):
+    """The time from which the moving average stays within `tolerance` of its final value."""
+
+    kind: Literal["settling"]
+    average: Positive = Field(description="moving-average window, s, a positive number")
+    tolerance: Positive = Field(0.05, description="relative band around the final value")
+
+
+class Steps(Averaged):
+    """python-control's step_info for every change of `setpoint`; `metric` of the worst step."""
+
+    kind: Literal["steps"]
+    setpoint: str = Field(description="the name of the setpoint whose changes are the steps")
+    metric: choice(STEP_METRICS) = Field("settling_time", description="the metric checked (worst step)")
+    tolerance: Positive = Field(0.05, description="settling band, relative")
+
+
+class PaperFit(CheckBase):
+    """The mean in the window relative to the paper's eq. (12): value = mean / fit - 1."""
+
+    kind: Literal["paper_fit"]
+    fit: choice(PAPER_FITS) = Field("eq12_sim", description="which of the paper's fits")
+
+
+class TurnRadius(CheckBase):
+    """The radius of the least-squares circle through the path (x, y) in the window."""
+
+    kind: Literal["turn_radius"]
+
+
+CheckModel = Annotated[
+    Union[Statistic, Reach, Settling, Steps, PaperFit, TurnRadius],
+    Discriminator("kind"),
+]
+
+
+class InjectBase(Section):
+    role: choice(tuple(ROLES), "a role") = Field(description="a controller of this scenario")
+    at: Time = Field(description="when, simulated s from the start (or end-N)")
+
+
+class Kill(InjectBase):
+    """SIGKILL the role's process; restarted `restart_after` wall seconds later if given."""
+
+    action: Literal["kill"]
+    restart_after: number(ge=0) | None = Field(None, description="wall s until a new process starts")
+
+
+class Lose(InjectBase):
+    """Drop or corrupt the next `count` commands."""
+
+    action: Literal["drop", "corrupt"]
+    count: whole_number(ge=1) = Field(1, description="commands, at least 1")
+
+
+class Delay(InjectBase):
+    """Every command `delay` s late for `duration` simulated seconds."""
+
+    action: Literal["delay"]
+    delay: number(gt=0, le=10.0) = Field(description="s each command is late, in (0, 10]")
+    duration: Positive = Field(description="simulated s")
+
+
+class Cut(InjectBase):
+    """The role's host link down for `duration` wall seconds (frobot run --netns)."""
+
+    action: Literal["cut"]
+    duration: Positive = Field(description="wall s the link stays down")
+
+
+InjectionModel = Annotated[
+    Union[Kill, Lose, Delay, Cut],
+    Discriminator("action"),
+]
+
+
+class FaultsModel(Section):
+    policy: choice(FAULT_POLICIES) = Field("stop", description="stop: the run ends; wait: until the controller is back")
+    reply_timeout: Positive = Field(5.0, description="lockstep: wall s a due controller may stay silent")
+    start_timeout: Positive = Field(60.0, description="wall s to wait for every controller before tick 0")
+    inject: Annotated[list[InjectionModel], _none_is([])] = Field(
+        default_factory=list, description="faults injected into the run (docs/faults.md)")
+
+
+class PlotModel(Section):
+    title: str | None = Field(None, description="default: the signals")
+    signals: Signals | None = Field(None, description="signals against time; xy: [x, y] (the default)")
+    kind: choice(("time", "xy")) = Field("time", description="time: against time; xy: the path over the track")
+
+    @model_validator(mode="after")
+    def _signals(self):
+        if self.kind == "time" and self.signals is None:
+            raise fail("a list of signal names (required for a time plot)", at="signals")
+        if self.kind == "xy" and self.signals is not None and len(self.signals) != 2:
+            raise fail("two signals (x and y) for an xy plot", at="signals")
+        return self
+
+
+def _sweep_lists(value: Any) -> Any:
+    if isinstance(value, dict):
+        for key, values in value.items():
+            if not isinstance(values, list) or not values:
+                raise fail(f"a non-empty list of values, got {short_repr(values)}", at=str(key))
+        if len({len(v) for v in value.values()}) > 1:
+            raise fail(f"lists of one length (they are zipped into points), got lengths "
+                       f"{sorted({len(v) for v in value.values()})}")
+    return value
+
+
+class ScenarioFile(Section):
+    """A FroBot co-simulation scenario (docs/scenarios.md)."""
+
+    model_config = ConfigDict(extra="forbid", title="FroBot scenario")
+
+    name: Identifier | None = Field(None, description=f"default: the file name; {NAME_RULE}")
+    description: str = Field("", description="free text")
+    duration: number(gt=0, le=MAX_DURATION) = Field(
+        description=f"simulated seconds, a number in (0, {MAX_DURATION:g}]")
+    step: number(ge=MIN_STEP, le=MAX_STEP) = Field(0.001, description="base step, s")
+    fmi_version: choice((2, 3), "2 or 3") = Field(3, description="3: FroBot.fmu, 2: FroBot-fmi2.fmu")
+    plant: Plant = Field(default_factory=Plant, description=Plant.__doc__)
+    controllers: Controllers = Field(default_factory=Controllers, description=Controllers.__doc__)
+    setpoints: Annotated[dict[str, Schedule], _none_is({})] = Field(
+        default_factory=dict, description="signals given by the scenario")
+    log: Signals | None = Field(None, description="columns of timeseries.csv (check and plot signals are added)")
+    log_interval: Positive = Field(0.01, description="s, a whole multiple of step")
+    checks: Annotated[list[CheckModel], _none_is([])] = Field(default_factory=list)
+    faults: FaultsModel = Field(default_factory=FaultsModel)
+    plots: list[PlotModel] | None = Field(None, description="one PNG each in plots/ (default: speed)")
+    sweep: Annotated[dict[str, list[Any]], BeforeValidator(_sweep_lists), _none_is({})] = Field(
+        default_factory=dict, description="dotted path -> values, zipped into points (frobot sweep)")
+
+
+# --- errors --------------------------------------------------------------------------------------
+
+_TAGS = {"kind": CHECK_KINDS, "action": INJECTIONS}
+_PHRASES = {"string_type": "a string", "list_type": "a list", "dict_type": "a mapping", "tuple_type": "a list",
+            "model_type": "a mapping", "model_attributes_type": "a mapping"}
+
+
+def to_error(e: ValidationError, data: Any) -> tuple[str, str]:
+    """(dotted field path as written in the file, expected ... got ...) of the first error."""
+    err = e.errors(include_url=False)[0]
+    parts, node = [], data
+    for item in err["loc"]:  # keep what is in the file; skip union tags, '[key]' and the like
+        if isinstance(node, dict) and not isinstance(item, int) and item in node or \
+                isinstance(node, list) and isinstance(item, int) and 0 <= item < len(node):
+            parts.append(str(item))
+            node = node[item]
+    ctx = err.get("ctx") or {}
+    if err["type"] == "scenario":
+        if ctx.get("at") is not None:
+            parts.append(str(ctx["at"]))
+        expected = ctx["expected"]
+    elif err["type"] in ("union_tag_invalid", "union_tag_not_found"):
+        tag = ctx["discriminator"].strip("'")
+        parts.append(tag)
+        got = short_repr(node[tag]) if isinstance(node, dict) and tag in node else "nothing"
+        expected = f"one of {', '.join(_TAGS[tag])}, got {got}"
+    else:
+        expected = f"{_PHRASES.get(err['type'], err['msg'])}, got {short_repr(err.get('input'))}"
+    return ".".join(parts) or "(top level)", expected
+
+
+def json_schema() -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of a scenario file."""
+    schema = ScenarioFile.model_json_schema()
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema}

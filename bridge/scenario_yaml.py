@@ -1,0 +1,113 @@
+"""Reading a scenario's YAML without trusting it: UTF-8 text of bounded size, bounded nesting,
+aliases (`*name`) only as long as the document they expand to stays small.
+
+PyYAML shares an aliased node instead of copying it, so a "billion laughs" file loads in
+kilobytes; it is everything after (a repr in a message, json.dumps, str()) that expands it.
+So the budget is on the expanded size: the number of nodes the document would have with every
+alias written out.
+"""
+from __future__ import annotations
+
+import reprlib
+from typing import Any
+
+import yaml
+
+MAX_FILE_BYTES = 1_000_000
+MAX_DEPTH = 64              # nesting of mappings and lists (the deepest shipped scenario: 5)
+MAX_EXPANDED_NODES = 100_000  # nodes with every alias expanded (the largest shipped scenario: ~500)
+
+
+class UnsafeYaml(ValueError):
+    """The document is valid YAML but over a budget; `where` is a line or '(file)'."""
+
+    def __init__(self, where: str, expected: str):
+        super().__init__(expected)
+        self.where, self.expected = where, expected
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader with a nesting limit while composing (PyYAML composes recursively: a
+    50 000-deep document would end in RecursionError) and an expanded-size budget."""
+
+    def __init__(self, stream: str):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                mark = self.peek_event().start_mark
+                raise UnsafeYaml(f"line {mark.line + 1}", f"nesting at most {MAX_DEPTH} levels deep")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def get_single_node(self):
+        node = super().get_single_node()
+        if node is not None:
+            _check_expanded_size(node)
+        return node
+
+
+def _check_expanded_size(root: yaml.Node) -> None:
+    """Post-order over the node graph with every node's expanded size memoised (iterative:
+    aliases can make the expanded depth far exceed the written one)."""
+    sizes: dict[int, int] = {}
+    active: set[int] = set()
+    stack: list[tuple[yaml.Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        if done:
+            active.discard(key)
+            n = 1 + sum(sizes[id(c)] for c in _children(node))
+            if n > MAX_EXPANDED_NODES:
+                raise UnsafeYaml(f"line {node.start_mark.line + 1}",
+                                 f"aliases that expand to at most {MAX_EXPANDED_NODES} values, got more")
+            sizes[key] = n
+        elif key not in sizes:
+            if key in active:
+                raise UnsafeYaml(f"line {node.start_mark.line + 1}", "no alias to a node it is inside of (a cycle)")
+            active.add(key)
+            stack.append((node, True))
+            stack.extend((c, False) for c in _children(node) if id(c) not in sizes)
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    return []
+
+
+def safe_load(text: str) -> Any:
+    """yaml.safe_load with the budgets above. Raises yaml.YAMLError or UnsafeYaml."""
+    loader = _Loader(text)
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
+
+
+def decode(data: bytes) -> str:
+    """The file's bytes as text; UnsafeYaml when too large or not UTF-8."""
+    if len(data) > MAX_FILE_BYTES:
+        raise UnsafeYaml("(file)", f"a scenario file under {MAX_FILE_BYTES // 1000} kB, got {len(data)} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data[: e.start].count(b"\n") + 1
+        raise UnsafeYaml(f"line {line}", f"UTF-8 text, got byte {data[e.start]:#04x} at offset {e.start}") from None
+
+
+_short = reprlib.Repr()
+_short.maxlevel, _short.maxlist, _short.maxdict, _short.maxtuple = 2, 4, 4, 4
+_short.maxstring, _short.maxother, _short.maxlong = 60, 60, 40
+
+
+def short_repr(value: Any) -> str:
+    """repr for messages, cut short: never expands a huge or deeply shared value."""
+    return _short.repr(value)
