@@ -220,9 +220,8 @@ def _window(fail, where: str, window: tuple | None, duration: float) -> tuple[fl
     t0, t1 = (schema.resolve_time(t, duration) for t in window)
     for t in (t0, t1):
         if not 0.0 <= t <= duration:
-            resolved = "" if list(window) == [t0, t1] else f" (from {list(window)})"
-            raise fail(where, f"times in [0.0, {duration}] (the run; end-N counts back from its end), "
-                              f"got {[t0, t1]}{resolved}")
+            raise fail(where, f"times in [0.0, {duration}] (the run), got {list(window)}; "
+                              f"for the last N seconds of a run of any length write [end-N, end]")
     if t1 <= t0:
         raise fail(where, f"start before end, got {list(window)}")
     return (t0, t1)

@@ -138,13 +138,14 @@ def _time(value: Any) -> float | str:
 
 Time = Annotated[Union[float, str], BeforeValidator(_time), WithJsonSchema(
     {"anyOf": [{"type": "number", "minimum": 0}, {"type": "string", "pattern": END_PATTERN}],
-     "description": "seconds from the start, or end / end-N: N seconds before the end of the run"})]
+     "description": "seconds from the start, or end / end-N: N seconds before the end of the run (its start if shorter)"})]
 
 
 def resolve_time(t: float | str, duration: float) -> float:
-    """A Time in seconds from the start of a run of `duration` s."""
+    """A Time in seconds from the start of a run of `duration` s; end-N in a run shorter than N
+    s is its start (like a slice [-N:] of a shorter list)."""
     if isinstance(t, str):
-        return duration - float(t[4:]) if t.startswith("end-") else duration
+        return max(0.0, duration - float(t[4:])) if t.startswith("end-") else duration
     return t
 
 

@@ -15,7 +15,7 @@ checks:
   - {name: in the water by the end, kind: final, signal: water, min: 1.0}
   - {name: 'no blow-up: speed within 0-1 m/s', kind: band, signal: v, min: -0.05, max: 1.0}
   - {name: 'speed continuous: acceleration within 3 m/s2', kind: band, signal: a, min: -3.0, max: 3.0}
-  - {name: swims on at 0.4 +- 0.05 m/s, kind: mean, signal: v, window: [22, 30], min: 0.35, max: 0.45}
+  - {name: swims on at 0.4 +- 0.05 m/s, kind: mean, signal: v, window: [end-8, end], min: 0.35, max: 0.45}
   - {name: height stays sane, kind: band, signal: z, min: -0.5, max: 0.05}
 plots:
   - {title: speed and water fraction, signals: [v, water]}

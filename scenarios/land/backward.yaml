@@ -16,7 +16,7 @@ log_interval: 0.005
 checks:
   - {name: holds -0.3 m/s, kind: mean, signal: v, window: [8, 15], min: -0.32, max: -0.28}
   - {name: holds -0.45 m/s, kind: mean, signal: v, window: [23, 30], min: -0.47, max: -0.43}
-  - {name: moves backward all along, kind: band, signal: v, window: [1, 30], min: -0.6, max: 0.0}
+  - {name: moves backward all along, kind: band, signal: v, window: [1, end], min: -0.6, max: 0.0}
   - {name: ends well behind the start, kind: final, signal: x, max: -8.0}
 plots:
   - title: speed

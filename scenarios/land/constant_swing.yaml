@@ -24,7 +24,7 @@ checks:
   - name: steady speed plausible for this swing (paper's fit, eq. 12, gives 0.466 m/s)
     kind: mean
     signal: v
-    window: [10, 20]
+    window: [end-10, end]
     min: 0.35
     max: 0.52
 plots:

@@ -22,11 +22,11 @@ setpoints:
 log: [v, x, y, psi, distance, rudder, line_lost, track_error, omega_in, v_target]
 log_interval: 0.01
 checks:
-  - {name: speed within 0.40-0.55 m/s after the start-up, kind: band, signal: v, window: [6, 85], min: 0.40, max: 0.55}
-  - {name: mean speed 0.47 +- 0.02 m/s after the start-up, kind: mean, signal: v, window: [6, 85], min: 0.45, max: 0.49}
+  - {name: speed within 0.40-0.55 m/s after the start-up, kind: band, signal: v, window: [6, end], min: 0.40, max: 0.55}
+  - {name: mean speed 0.47 +- 0.02 m/s after the start-up, kind: mean, signal: v, window: [6, end], min: 0.45, max: 0.49}
   - {name: never loses the line, kind: band, signal: line_lost, min: 0.0, max: 0.0}
   - {name: front wheel within 8 cm of the line, kind: band, signal: track_error, min: -0.08, max: 0.08}
-  - {name: lateral error std, kind: std, signal: track_error, window: [6, 85], max: 0.03}
+  - {name: lateral error std, kind: std, signal: track_error, window: [6, end], max: 0.03}
   - {name: at least two laps (35.6 m), kind: final, signal: distance, min: 35.6}
 plots:
   - title: path

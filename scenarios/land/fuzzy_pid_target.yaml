@@ -29,13 +29,13 @@ checks:
   - name: tracks the target, mean speed 0.5 +- 0.02 m/s
     kind: mean
     signal: v
-    window: [8, 20]
+    window: [8, end]
     min: 0.48
     max: 0.52
   - name: tracks the target, speed within 0.40-0.60 m/s (the stroke's own ripple)
     kind: band
     signal: v
-    window: [8, 20]
+    window: [8, end]
     min: 0.40
     max: 0.60
 plots:

@@ -21,7 +21,7 @@ checks:
     kind: paper_fit
     fit: eq12_sim
     signal: v
-    window: [12, 24]
+    window: [end-12, end]
     min: -0.10
     max: 0.10
 sweep:

@@ -14,20 +14,20 @@ setpoints:
 log: [v, v_target, omega_in, x]
 log_interval: 0.005
 checks:
-  - {name: speed std in steady state, kind: std, signal: v, window: [18, 30], max: 0.05}
+  - {name: speed std in steady state, kind: std, signal: v, window: [end-12, end], max: 0.05}
   - name: period-mean speed std in steady state (what the controller adds to the stroke's ripple)
     kind: std
     signal: v
     average: 0.8
-    window: [18, 30]
+    window: [end-12, end]
     max: 0.01
-  - {name: swing rate std in steady state (actuator activity), kind: std, signal: omega_in, window: [18, 30], max: 0.2}
-  - {name: mean speed 0.55 +- 0.02 m/s, kind: mean, signal: v, window: [18, 30], min: 0.53, max: 0.57}
+  - {name: swing rate std in steady state (actuator activity), kind: std, signal: omega_in, window: [end-12, end], max: 0.2}
+  - {name: mean speed 0.55 +- 0.02 m/s, kind: mean, signal: v, window: [end-12, end], min: 0.53, max: 0.57}
   - name: settling after the step to 0.55 m/s (20 % of the step, period-averaged)
     kind: steps
     signal: v
     setpoint: v_target
-    window: [9.9, 30]
+    window: [9.9, end]
     average: 0.8
     tolerance: 0.2
     max: 8.0
@@ -35,7 +35,7 @@ checks:
     kind: steps
     signal: v
     setpoint: v_target
-    window: [9.9, 30]
+    window: [9.9, end]
     average: 0.8
     tolerance: 0.2
     metric: overshoot

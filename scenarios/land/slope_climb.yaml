@@ -19,7 +19,7 @@ checks:
   - name: climbs (mean speed 10-20 s at least 0.02 m/s)
     kind: mean
     signal: v
-    window: [10, 20]
+    window: [end-10, end]
     min: 0.02
 sweep:                    # 0, 1, 2, 3 deg climb; 4 and 5 deg do not
   plant.slope: [0.0, 0.017453, 0.034907, 0.05236, 0.069813, 0.087266]

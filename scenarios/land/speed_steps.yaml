@@ -16,7 +16,7 @@ checks:
     kind: steps
     signal: v
     setpoint: v_target
-    window: [11.9, 48]
+    window: [11.9, end]
     average: 0.95
     tolerance: 0.20
     metric: settling_time
@@ -25,7 +25,7 @@ checks:
     kind: steps
     signal: v
     setpoint: v_target
-    window: [11.9, 48]
+    window: [11.9, end]
     average: 0.95
     tolerance: 0.20
     metric: overshoot

@@ -12,7 +12,7 @@ setpoints:
   omega_out: 1.755
 log: [v, x, phi_l, u_motor_l, i_l]
 checks:
-  - {name: top speed about 1 m/s (0.9-1.1), kind: mean, signal: v, window: [12, 20], min: 0.9, max: 1.1}
+  - {name: top speed about 1 m/s (0.9-1.1), kind: mean, signal: v, window: [end-8, end], min: 0.9, max: 1.1}
   - {name: motor within its supply, kind: band, signal: u_motor_l, min: -30, max: 30}
 plots:
   - {title: speed, signals: [v]}

@@ -11,6 +11,6 @@ setpoints:
   rudder: 0.75
 log: [v, x, y, psi, yaw_rate, rudder]
 checks:
-  - {name: turning radius about 0.5 m (+-10 %), kind: turn_radius, signal: x, window: [5, 20], min: 0.45, max: 0.55}
+  - {name: turning radius about 0.5 m (+-10 %), kind: turn_radius, signal: x, window: [5, end], min: 0.45, max: 0.55}
 plots:
   - {title: path, kind: xy, signals: [x, y]}

@@ -11,7 +11,7 @@ setpoints: {omega_in: 1.17, omega_out: 0.975, depth_target: 0.8, roll_target: 0.
 log: [v, depth, imu_pitch, fin_l, fin_r, depth_target]
 checks:
   - {name: reaches 0.75 m, kind: reach, signal: depth, level: 0.75, max: 15.0}
-  - {name: holds 0.8 m within 5 cm, kind: band, signal: depth, window: [18, 30], min: 0.75, max: 0.85}
+  - {name: holds 0.8 m within 5 cm, kind: band, signal: depth, window: [18, end], min: 0.75, max: 0.85}
 plots:
   - {title: depth, signals: [depth, depth_target]}
   - {title: pitch and fins, signals: [imu_pitch, fin_l]}

@@ -17,7 +17,7 @@ log: [v, x, y, psi, yaw_rate, rudder, depth]
 checks:
   - {name: turns left with the rudder left, kind: mean, signal: yaw_rate, window: [7, 15], min: 0.05}
   - {name: turns right with the rudder right, kind: mean, signal: yaw_rate, window: [17, 25], max: -0.05}
-  - {name: depth held while turning, kind: band, signal: depth, window: [5, 30], min: 0.3, max: 0.5}
+  - {name: depth held while turning, kind: band, signal: depth, window: [5, end], min: 0.3, max: 0.5}
 plots:
   - {title: path, kind: xy, signals: [x, y]}
   - {title: heading and rudder, signals: [psi, rudder]}

@@ -11,8 +11,8 @@ controllers:
 setpoints: {omega_in: 1.17, omega_out: 0.975, depth_target: 0.5, roll_target: 0.0, pitch_target: 0.0}
 log: [v, x, y, depth, imu_pitch, imu_roll, fin_l, fin_r, thrust]
 checks:
-  - {name: steady speed 0.4 +- 0.05 m/s, kind: mean, signal: v, window: [15, 30], min: 0.35, max: 0.45}
-  - {name: depth held within 5 cm, kind: band, signal: depth, window: [5, 30], min: 0.45, max: 0.55}
+  - {name: steady speed 0.4 +- 0.05 m/s, kind: mean, signal: v, window: [end-15, end], min: 0.35, max: 0.45}
+  - {name: depth held within 5 cm, kind: band, signal: depth, window: [5, end], min: 0.45, max: 0.55}
 plots:
   - {title: speed, signals: [v]}
   - {title: depth and attitude, signals: [depth, imu_pitch, imu_roll]}
