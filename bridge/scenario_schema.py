@@ -188,7 +188,7 @@ def _schedule(value: Any) -> list[tuple[float, float]]:
 Schedule = Annotated[list[tuple[float, float]], BeforeValidator(_schedule), WithJsonSchema(
     {"anyOf": [{"type": "number"},
                {"type": "array", "minItems": 1,
-                "items": {"type": "array", "prefixItems": [{"type": "number", "minimum": 0}, {"type": "number"}],
+                "items": {"type": "array", "items": [{"type": "number", "minimum": 0}, {"type": "number"}],
                           "minItems": 2, "maxItems": 2}}],
      "description": "a constant, or [time, value] pairs held from each time on"})]
 
@@ -468,6 +468,16 @@ def to_error(e: ValidationError, data: Any) -> tuple[str, str]:
 
 
 def json_schema() -> dict[str, Any]:
-    """The JSON Schema (draft 2020-12) of a scenario file."""
-    schema = ScenarioFile.model_json_schema()
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema}
+    """The JSON Schema of a scenario file, in draft 7: what the YAML language server (and VS
+    Code's JSON service under it) support fully. Pydantic writes 2020-12; the one keyword of it
+    we use, prefixItems (a [start, end] pair), is draft 7's array form of items."""
+
+    def draft7(node: Any) -> Any:
+        if isinstance(node, dict):
+            node = {k: draft7(v) for k, v in node.items()}
+            if "prefixItems" in node:
+                node["items"] = node.pop("prefixItems")
+            return node
+        return [draft7(v) for v in node] if isinstance(node, list) else node
+
+    return {"$schema": "http://json-schema.org/draft-07/schema#", **draft7(ScenarioFile.model_json_schema())}

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # Land to water: the robot (13 kg, the second generation) walks down the beach at the nominal
 # swing; from x = 2 m a 0.5 m band where the wheels lose the ground as buoyancy takes over, water
 # beyond. The same legs swing on; the caudal fins take over the propulsion. Slightly buoyant

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # Ten motor commands corrupted on the way (bytes flipped): each is rejected and counted, never
 # applied; the deadline then asks for the tick again. Results as without the fault.
 name: corrupt_commands

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # Every motor command held 2 ms on the way for 0.5 s of simulated time. Lockstep waits for it:
 # the run takes longer, the numbers do not change. Under --realtime the same delay makes
 # deadline misses (the command of a 1 ms controller arrives after its next tick).

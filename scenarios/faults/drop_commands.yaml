@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # Five motor commands lost on the way to the bridge: each is noticed by the deadline
 # (reply_timeout) and asked for again; the controller answers a repeated tick from its cache,
 # so nothing is computed twice and the numbers are those of the run without the fault.

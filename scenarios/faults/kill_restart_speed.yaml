@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The fuzzy PID speed controller (20 ms, stateful: integral, speed history, brake latch) killed
 # and restarted while the motor controller runs on: after the replay it goes on exactly where
 # it was.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # A controller killed at 2 s and restarted 1 s (wall) later, policy wait: simulated time is held
 # while it is gone; the new process is replayed every input its predecessor answered, so the
 # run's numbers are those of the run without the fault, bit for bit.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # A controller killed (SIGKILL) mid-run with policy stop: the bridge notices by liveliness,
 # applies the safe state (motors 0 V, brake on, fins and rudder neutral) and ends with exit 1.
 name: kill_stop

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The link of the motor controller's host cut for 1.5 s (wall) at 2 s. Needs hosts to cut:
 #     frobot run scenarios/faults/link_cut.yaml --netns        (as root)
 # Lockstep with policy wait: the bridge notices by the deadline (0.5 s), keeps asking, and goes

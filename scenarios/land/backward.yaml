@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # Backward locomotion (Section V-B): with the anti-bias wheels mounted reversed the directions
 # of beta and the friction are opposite, and the robot moves backward, controllably: the fuzzy
 # PID (direction -1) holds backward speeds of 0.3 and then 0.45 m/s.

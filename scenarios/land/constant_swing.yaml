@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The paper's Fig. 13: legs swing at constant rates, omega_in = 1.17 rad/s and
 # omega_out = 0.975 rad/s, with the ~150 ms pause before each kick. The speed should
 # be steady after two swing periods.

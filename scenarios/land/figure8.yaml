@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The paper's trajectory experiment (Fig. 23): an 8-shaped line on the floor, seen by the
 # linear CCD and followed with the front rudder while the fuzzy PID holds 0.47 m/s. "The
 # velocity is controlled within 0.40-0.55 m/s, and the average velocity is about 0.47 m/s."

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The paper's Fig. 19: the fuzzy PID speed controller with a target of 0.5 m/s. "The robot
 # reaches the target velocity within a swing period, and the actual velocity of the robot is
 # able to track the target velocity."

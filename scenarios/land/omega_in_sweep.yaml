@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The paper's Fig. 14: omega_out = 0.78 rad/s, omega_in from 0.78 to 2.34 rad/s; steady speed
 # against the paper's fits, eq. (12). Run the sweep with
 #     frobot sweep scenarios/land/omega_in_sweep.yaml

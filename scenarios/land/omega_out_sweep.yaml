@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The paper's Fig. 15: omega_in = 0.78 rad/s, omega_out from 0.78 to 1.755 rad/s; steady speed
 # against the paper's fits, eq. (12). Run the sweep with
 #     frobot sweep scenarios/land/omega_out_sweep.yaml

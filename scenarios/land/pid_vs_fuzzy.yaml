@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The paper's claim for its outer loop: "Conventional PID controller is not able to yield
 # satisfactory stable velocity control", hence the fuzzy PID. Both speed controllers on the
 # same targets, same base gains; smoothness = standard deviations in the steady state of the

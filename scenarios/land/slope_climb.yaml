@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The paper's Fig. 16: omega_in = 1.56 rad/s on slopes of 0-5 deg; the robot "can't climb up the
 # slope if alpha >= 4 deg". `frobot run` runs the 3 deg point (it climbs); the whole figure:
 #     frobot sweep scenarios/land/slope_climb.yaml

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The paper's Fig. 17: getting down a 9 m slope with the legs kept at phi = pi/5, with the brake
 # controlled (this file) and without (slope_descent_free.yaml). The paper does not give the
 # slope's angle; we take 5 deg. The fuzzy PID holds 0.5 m/s by the brake alone: with the legs

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # Fig. 17 without the brake control: the same 9 m, 5 deg descent with the legs held at pi/5.
 # The anti-bias wheels cannot be stopped from rolling, so the speed grows down the slope.
 name: slope_descent_free

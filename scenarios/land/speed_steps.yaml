@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The paper's Fig. 20: step changes of the target speed, each held to see the step response
 # and the steady state. Rise, overshoot and settling per step by python-control's step_info
 # on the speed averaged over one swing period (the stroke's own ripple is not overshoot).

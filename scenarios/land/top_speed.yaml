@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # "The maximal velocity can reach 1 m/s on land" (Section V-D). The paper's ranges end at
 # omega_in 2.34 and omega_out 1.755 rad/s; at those rates the FMU reaches 0.90 m/s (no pause).
 # The motors allow more (5.2 rad/s without load): omega_in 3.0 rad/s with omega_out 1.755 and

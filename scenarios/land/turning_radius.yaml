@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # "The turning radius is about 0.5 m" (Section V-D): full rudder (0.75 rad) at a steady swing.
 # The radius is the least-squares circle through the path once the turn is steady.
 name: turning_radius

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # Fig. 24 (b): descending. From just under the surface to 0.8 m (the pool is 1.0 m deep) with
 # the pectoral fins pressing down, then held.
 name: water_descend

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # Fig. 8 (a), (b): equal pectoral fin angles pitch the robot. Commanded pitch 0.15 rad nose up,
 # then level; depth is left free (it climbs while pitched up).
 name: water_pitch

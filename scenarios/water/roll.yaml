@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # Fig. 8 (c) of the paper: opposite pectoral fin angles roll the robot. Commanded roll 0.2 rad,
 # then back to level, while swimming at the nominal swing.
 name: water_roll

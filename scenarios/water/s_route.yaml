@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # Fig. 24 (c): swimming an S route with the front rudder: left for 10 s, right for 10 s.
 name: water_s_route
 description: S route with the front rudder at 0.4 m depth

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # Section VI: swimming straight with the legs' caudal fins at the nominal swing (the Fig. 13
 # rates). The paper: "the robot can reach a stable speed of 0.4 m/s". Second generation in water:
 # 13 kg (G_p 112.7 N with the legs' 2 x 7.35 N), displacing 13 kg; the fin PID holds 0.5 m depth.
