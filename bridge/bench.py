@@ -167,8 +167,8 @@ def _exchange_scenario(n_controllers: int, duration: float):
     extra = [("speed", {"omega_in": 1.17, "omega_out": 0.975, "brake": 0.0}), ("steering", {}), ("fins", {})]
     for role, params in extra[: n_controllers - 1]:
         controllers[role] = {"impl": "constant", "period": 0.001, "params": params}
-    if n_controllers >= 2:
-        setpoints["v_target"] = 0.5
+    if n_controllers >= 2:  # the constant speed stand-in writes the swing rates: one writer per signal
+        setpoints = {"v_target": 0.5}
     if n_controllers >= 4:
         setpoints.update(depth_target=0.0, roll_target=0.0, pitch_target=0.0)
     return parse({"name": f"exchange_{n_controllers}", "duration": duration, "controllers": controllers,

@@ -90,3 +90,148 @@ def test_cli_exits_2_before_anything_runs(tmp_path):
     assert r.returncode == 2
     assert f"{path}: duration: a finite number, got 'forever'" in r.stderr
     assert not out.exists()
+
+
+# --- the schema, relative times, one writer, parameters checked without constructing ------------
+
+SCHEMA_FILE = ROOT / "scenarios" / "scenario.schema.json"
+
+
+def test_published_schema_is_current(tmp_path):
+    """scenarios/scenario.schema.json is `frobot schema` (regenerate it with --out after a change)."""
+    r = subprocess.run([sys.executable, "-m", "frobot.bridge.cli", "schema"], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0
+    assert r.stdout == SCHEMA_FILE.read_text(), "run: frobot schema --out scenarios/scenario.schema.json"
+    out = tmp_path / "s.json"
+    assert subprocess.run([sys.executable, "-m", "frobot.bridge.cli", "schema", "--out", str(out)]).returncode == 0
+    assert out.read_text() == r.stdout
+
+
+def _validator():
+    import json
+
+    import jsonschema
+
+    schema = json.loads(SCHEMA_FILE.read_text())
+    jsonschema.Draft7Validator.check_schema(schema)
+    return jsonschema.Draft7Validator(schema)
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: str(p.relative_to(ROOT)))
+def test_shipped_scenarios_match_the_json_schema(path):
+    """An independent validator (jsonschema) accepts every shipped file, and its modeline points
+    editors at the schema."""
+    assert path.read_text().startswith("# yaml-language-server: $schema=../scenario.schema.json\n")
+    assert (path.parent / "../scenario.schema.json").resolve() == SCHEMA_FILE
+    errors = [e.message for e in _validator().iter_errors(yaml.safe_load(path.read_text()))]
+    assert not errors
+
+
+@pytest.mark.parametrize("mutate", [
+    lambda d: d.update(duration=-1), lambda d: d.update(duration=1e6), lambda d: d.update(step=0.5),
+    lambda d: d.update(durration=3), lambda d: d.update(fmi_version=4), lambda d: d.update(name="../x"),
+    lambda d: d.update(plant={"G_q": 1}), lambda d: d.update(plant={"G_p": -4}), lambda d: d.update(plant={"track": 1.5}),
+    lambda d: d["controllers"].update(wheels={"impl": "x"}),
+    lambda d: d.update(checks=[{"kind": "median", "signal": "v", "max": 1}]),
+    lambda d: d.update(checks=[{"kind": "mean", "signal": "v", "max": 1, "level": 2}]),
+    lambda d: d.update(checks=[{"kind": "settling", "signal": "v", "max": 1}]),
+    lambda d: d.update(checks=[{"kind": "mean", "signal": "v", "max": 1, "window": ["end+2", "end"]}]),
+    lambda d: d.update(faults={"policy": "pray"}),
+    lambda d: d.update(faults={"inject": [{"action": "delay", "role": "motor", "at": 1}]}),
+    lambda d: d.update(faults={"inject": [{"action": "drop", "role": "motor", "at": 1, "count": 0}]}),
+], ids=lambda m: "")
+def test_editor_and_loader_agree_on_bad_fields(mutate):
+    """What the published schema flags in an editor, the loader refuses too (and the base passes both)."""
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    assert not list(_validator().iter_errors(data)) and parse(data, "x.yaml")
+    mutate(data)
+    assert list(_validator().iter_errors(data))
+    with pytest.raises(ScenarioError):
+        parse(data, "x.yaml")
+
+
+def _with_check(window, duration=20.0, **extra):
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["duration"] = duration
+    data["checks"] = [{"kind": "mean", "signal": "v", "max": 1, "window": window}]
+    data.update(extra)
+    return parse(data, "x.yaml")
+
+
+def test_windows_relative_to_the_end():
+    assert _with_check(["end-10", "end"]).checks[0].window == (10.0, 20.0)
+    assert _with_check(["end - 2.5", "end-0.5"]).checks[0].window == (17.5, 19.5)
+    assert _with_check([6, "end"], duration=85).checks[0].window == (6.0, 85.0)
+    assert _with_check(["end-10", "end"], duration=5).checks[0].window == (0.0, 5.0)  # the last 10 s of 5 s
+    assert _with_check(None).checks[0].window == (0.0, 20.0)
+    with pytest.raises(ScenarioError, match=r"checks.0.window: times in \[0.0, 5.0\] \(the run\), got \[10.0, 20.0\]; "
+                                            r"for the last N seconds of a run of any length write \[end-N, end\]"):
+        _with_check([10, 20], duration=5)
+    for bad in (["end+1", "end"], ["start", "end"], ["end-x", "end"], [-1, "end"]):
+        with pytest.raises(ScenarioError, match=r"checks.0.window.0: a time: seconds from the start"):
+            _with_check(bad)
+    with pytest.raises(ScenarioError, match=r"checks.0.window: start before end"):
+        _with_check(["end", "end-1"])
+    sc = _with_check(None, faults={"inject": [{"action": "drop", "role": "motor", "at": "end-1"}]})
+    assert sc.faults.inject[0].at == 19.0
+
+
+def test_the_readme_example_is_no_longer_bad_input():
+    """`--set setpoints.omega_in=2.0 --set duration=5` on constant_swing used to fail on checks.1.window."""
+    sc = load(ROOT / "scenarios/land/constant_swing.yaml", ["setpoints.omega_in=2.0", "duration=5"])
+    assert sc.checks[1].window == (0.0, 5.0)
+    assert load(ROOT / "scenarios/land/constant_swing.yaml").checks[1].window == (10.0, 20.0)
+
+
+@pytest.mark.parametrize("signal, role, setpoints", [
+    ("brake", "speed", {"v_target": 0.3, "brake": 1.0}), ("omega_in", "speed", {"v_target": 0.3, "omega_in": 1.0}),
+    ("rudder", "steering", {"omega_in": 1.0, "omega_out": 1.0, "rudder": 0.1}),
+])
+def test_one_writer_per_signal(signal, role, setpoints):
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["controllers"][role] = {"impl": "pid" if role == "speed" else "ccd_pd"}
+    data["setpoints"] = setpoints
+    with pytest.raises(ScenarioError) as e:
+        parse(data, "x.yaml")
+    assert e.value.field == f"setpoints.{signal}"
+    assert f"the {role} controller writes {signal}" in e.value.expected
+    del data["setpoints"][signal]  # positive control: the controller alone writes it
+    parse(data, "x.yaml")
+    # a setpoint on an FMU input no controller writes is that input's one writer
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["setpoints"]["brake"] = 0.5
+    assert "brake" in parse(data, "x.yaml").setpoints
+
+
+def test_parameters_checked_by_the_class_without_constructing_it(monkeypatch):
+    """The loader asks the implementation's check_params and never constructs it (the LQR fins
+    design ran on every load, once per sweep point)."""
+    from frobot.controllers.fins import LqrFins
+    from frobot.controllers.sdk import Controller, register
+
+    def no(*a, **k):
+        raise AssertionError("constructed at load")
+
+    monkeypatch.setattr(LqrFins, "__init__", no)
+    assert load(ROOT / "scenarios/water/straight.yaml", ["controllers.fins.impl=lqr"]).controllers["fins"].impl == "lqr"
+
+    @register("motor", "test_ranged")
+    class Ranged(Controller):
+        params = {"gain": 1.0}
+
+        @classmethod
+        def check_params(cls, params):
+            super().check_params(params)
+            if not params.get("gain", 1.0) > 0:
+                raise ValueError(f"gain: a positive number, got {params['gain']!r}")
+            return params
+
+        def step(self, t, inputs):
+            return {"u_motor_l": 0.0, "u_motor_r": 0.0}
+
+    data = yaml.safe_load(yaml.safe_dump(BASE))
+    data["controllers"]["motor"] = {"impl": "test_ranged", "params": {"gain": -5}}
+    with pytest.raises(ScenarioError, match=r"controllers.motor.params: gain: a positive number, got -5"):
+        parse(data, "x.yaml")
+    data["controllers"]["motor"]["params"]["gain"] = 5
+    assert parse(data, "x.yaml").controllers["motor"].params == {"gain": 5}
