@@ -1,5 +1,6 @@
 """Reading a scenario's YAML without trusting it: UTF-8 text of bounded size, bounded nesting,
-aliases (`*name`) only as long as the document they expand to stays small.
+each key once in a mapping, aliases (`*name`) only as long as the document they expand to
+stays small.
 
 PyYAML shares an aliased node instead of copying it, so a "billion laughs" file loads in
 kilobytes; it is everything after (a repr in a message, json.dumps, str()) that expands it.
@@ -43,6 +44,18 @@ class _Loader(yaml.SafeLoader):
             return super().compose_node(parent, index)
         finally:
             self._depth -= 1
+
+    def construct_mapping(self, node, deep=False):
+        # PyYAML keeps the last of two equal keys: a second `duration:` would win silently
+        seen = set()
+        for key_node, _ in node.value:
+            if isinstance(key_node, yaml.ScalarNode) and key_node.tag != "tag:yaml.org,2002:merge":
+                key = (key_node.tag, key_node.value)
+                if key in seen:
+                    raise UnsafeYaml(f"line {key_node.start_mark.line + 1}",
+                                     f"each key once in a mapping, got {short_repr(key_node.value)} again")
+                seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
     def get_single_node(self):
         node = super().get_single_node()

@@ -75,6 +75,8 @@ CASES = [
      scenario_text(description="caf\u00e9").encode("utf-8")),
     ("50 000-deep nesting", scenario_text() + "sweep:\n  x: " + "[" * 50000 + "]" * 50000 + "\n", [],
      ["nesting at most 64 levels deep"], scenario_text() + "sweep:\n  x: [[[1]]]\n"),
+    ("a key twice", scenario_text() + "duration: 9\n", [], ["line ", "each key once in a mapping, got 'duration' again"],
+     scenario_text()),
     ("step 1e-320", scenario_text().replace("step: 0.001", "step: 1e-320"), [], ["step: a number in [1e-06, 0.1]"],
      scenario_text().replace("step: 0.001", "step: 1e-3")),
     ("log_interval 1e-13", scenario_text(log_interval=1e-13), [], ["log_interval: a whole multiple of the base step"],

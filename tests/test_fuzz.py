@@ -5,6 +5,8 @@ from __future__ import annotations
 import copy
 import math
 import struct
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,12 +14,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from frobot.controllers import protocol as p
-from frobot.bridge.scenario import ScenarioError, parse
+from frobot.bridge.scenario import ScenarioError, load, parse
 from frobot.controllers.roles import MOTOR
 
 RUN = p.run_id_field("fuzz-run")
-TRIED = {"messages": 0, "scenarios": 0}
-N_MESSAGES, N_SCENARIOS = 3000, 1500
+TRIED = {"messages": 0, "scenarios": 0, "files": 0}
+N_MESSAGES, N_SCENARIOS, N_FILES = 3000, 1500, 1000
 
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 
@@ -133,7 +135,44 @@ def test_every_field_wrong_in_turn_gives_a_clear_error(path, value, delete):
         assert str(e).startswith("fuzz.yaml: ") and e.field and e.expected
 
 
+SHIPPED = sorted((Path(__file__).resolve().parents[1] / "scenarios").rglob("*.yaml"))
+TMP = Path(tempfile.mkdtemp(prefix="frobot-fuzz-"))
+YAML_BITS = ["*a", "&a ", "[", "]", "{", "}", ":", "- ", "'", '"', "!!python/object:os.system ", "\t", "\x00",
+             "\u00e9", "1e400", ".nan", "<<: *a", "? ", "%YAML 1.1\n", "---\n", "\n  ", "#"]
+
+
+def _load_bytes(data: bytes) -> None:
+    TRIED["files"] += 1
+    path = TMP / "fuzz.yaml"
+    path.write_bytes(data)
+    try:
+        load(path)
+    except ScenarioError as e:
+        assert str(e).startswith(f"{path}: ") and e.field and e.expected
+        assert len(str(e)) < 2000
+
+
+@settings(max_examples=N_FILES // 2, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.binary(max_size=300) | st.text(max_size=300).map(str.encode))
+def test_any_file_gives_a_scenario_or_a_clear_error(data):
+    _load_bytes(data)
+
+
+@settings(max_examples=N_FILES // 2, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(path=st.sampled_from(SHIPPED), edits=st.lists(st.tuples(st.floats(0, 1), st.sampled_from(YAML_BITS),
+                                                              st.integers(0, 3)), min_size=1, max_size=4))
+def test_shipped_files_edited_at_random_give_a_clear_error(path, edits):
+    """A real scenario with YAML syntax put in, or characters cut out, at random places."""
+    text = path.read_text()
+    for where, bit, cut in edits:
+        i = int(where * len(text))
+        text = text[:i] + bit + text[i + cut:]
+    _load_bytes(text.encode("utf-8", "surrogatepass"))
+
+
 def test_counts():
     """How much was tried (docs/faults.md reports these numbers)."""
     assert TRIED["messages"] >= N_MESSAGES - 3 and TRIED["scenarios"] >= N_SCENARIOS
-    print(f"\nfuzzed {TRIED['messages']} messages and {TRIED['scenarios']} scenario variants")
+    assert TRIED["files"] >= N_FILES
+    print(f"\nfuzzed {TRIED['messages']} messages, {TRIED['scenarios']} scenario variants and "
+          f"{TRIED['files']} scenario files")
