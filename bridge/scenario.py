@@ -20,7 +20,6 @@ import yaml
 from pydantic import ValidationError
 
 from frobot.bridge import scenario_schema as schema
-from frobot.bridge.scenario_schema import CHECK_KINDS, FAULT_POLICIES, INJECTIONS, PAPER_FITS, STEP_METRICS  # noqa: F401
 from frobot.bridge.scenario_yaml import UnsafeYaml, decode, safe_load, short_repr
 from frobot.controllers import roles as roles_mod
 from frobot.controllers.sdk import implementation
@@ -166,12 +165,11 @@ def _whole_multiple(value: float, step: float) -> bool:
     return round(ticks) >= 1 and abs(ticks - round(ticks)) <= 1e-9 * max(1.0, ticks)
 
 
-def _controllers(fail, m: schema.ScenarioFile) -> dict[str, ControllerSpec]:
+def _controllers(fail, m: schema.ScenarioFile, order: list[str]) -> dict[str, ControllerSpec]:
+    """In the file's order (`order`: its role names)."""
     out = {}
-    for role_name in roles_mod.ROLES:
+    for role_name in order:
         spec = getattr(m.controllers, role_name)
-        if spec is None:
-            continue
         where = f"controllers.{role_name}"
         try:
             cls = implementation(role_name, spec.impl)
@@ -183,7 +181,7 @@ def _controllers(fail, m: schema.ScenarioFile) -> dict[str, ControllerSpec]:
         try:  # names, types and ranges, without constructing (an LQR design, say)
             cls.check_params(spec.params)
         except (ValueError, TypeError) as e:
-            raise fail(f"{where}.params", short_repr(str(e)) if len(str(e)) > 300 else str(e)) from None
+            raise fail(f"{where}.params", str(e)[:300]) from None
         if len(json.dumps(spec.params, default=str)) > PARAMS_MAX_BYTES:  # they reach the controller in one message
             raise fail(f"{where}.params", f"parameters under {PARAMS_MAX_BYTES // 1000} kB as JSON")
         out[role_name] = ControllerSpec(role_name, spec.impl, period, spec.params, int(round(period / m.step)))
@@ -300,7 +298,7 @@ def parse(data: Any, path: Path | str) -> Scenario:
         raise fail("duration", f"at most {schema.MAX_STEPS:.0e} base steps of {m.step} s, got {m.duration / m.step:.3g}")
     if not _whole_multiple(m.log_interval, m.step):
         raise fail("log_interval", f"a whole multiple of the base step {m.step} s, got {m.log_interval}")
-    controllers = _controllers(fail, m)
+    controllers = _controllers(fail, m, list(data.get("controllers") or {}))
     known = _signals(fail, controllers, m.setpoints)
     log = list(m.log if m.log is not None else DEFAULT_LOG)
     for i, s in enumerate(log):

@@ -4,7 +4,6 @@ a traceback and without writing anything. Each has its positive control: the sam
 field put right loads, and one of them runs end to end."""
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import time
@@ -22,9 +21,8 @@ BASE = {"name": "probe", "duration": 0.05, "step": 0.001, "controllers": {"motor
 
 
 def frobot(*args: str, cwd: Path, timeout: float = 60) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": ""}
     return subprocess.run([sys.executable, "-m", "frobot.bridge.cli", *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd, timeout=timeout, env=env)
+                          text=True, cwd=cwd, timeout=timeout)
 
 
 def files_under(folder: Path) -> set[Path]:
@@ -53,9 +51,9 @@ def _bomb(field: str) -> str:
 
 # (id, file text, --set overrides, expected in stderr, the text or overrides put right)
 CASES = [
-    ("alias bomb in description", _bomb("description"), [], ["aliases that expand to at most 100000 values"],
+    ("alias bomb in description", _bomb("description"), [], ["line 1: aliases that expand to at most 100000 values"],
      scenario_text(description="lol")),
-    ("alias bomb in duration", _bomb("duration"), [], ["aliases that expand to at most 100000 values"],
+    ("alias bomb in duration", _bomb("duration"), [], ["line 1: aliases that expand to at most 100000 values"],
      scenario_text()),
     ("name escapes results/", scenario_text(name="../../../../tmp/frobot-escaped"), [], ["name: an identifier"],
      scenario_text(name="escaped")),

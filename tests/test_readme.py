@@ -229,10 +229,13 @@ def test_readme_command_runs_as_printed(name, tmp_path, request):
             running.append((step, proc))
             if step.port:
                 _wait_port(prefix, step.port, proc)
-        for step, proc in running:
-            if step.mode == "join":
-                out, err = proc.communicate(timeout=600)
-                _assert_ran(step, proc.returncode, out, err)
+        joins = [(step, proc) for step, proc in running if step.mode == "join"]
+        for i, (step, proc) in enumerate(joins):  # the first is the bridge; its controllers end with its run
+            try:
+                out, err = proc.communicate(timeout=600 if i == 0 else 60)
+            except subprocess.TimeoutExpired:
+                raise AssertionError(f"{_argv(step)}: still running {'' if i == 0 else '60 s after its bridge ended'}")
+            _assert_ran(step, proc.returncode, out, err)
         for step, proc in running:
             if step.mode == "service":
                 assert proc.poll() is None, f"{step.command}: a service that ended by itself"
