@@ -113,12 +113,18 @@ def cmd_bridge(args: argparse.Namespace) -> int:
 def _params(assignments: list[str]) -> dict[str, Any]:
     import yaml
 
+    from frobot.bridge.scenario_yaml import UnsafeYaml, safe_load, short_repr
+
     out = {}
     for a in assignments or []:
         key, sep, value = a.partition("=")
         if not sep or not key:
-            raise ValueError(f"--param {a!r}: expected name=value")
-        out[key] = yaml.safe_load(value)
+            raise ValueError(f"--param {short_repr(a)}: expected name=value")
+        try:
+            out[key] = safe_load(value)
+        except (yaml.YAMLError, UnsafeYaml) as e:
+            problem = getattr(e, "problem", None) or e
+            raise ValueError(f"--param {short_repr(a)}: expected name=value, the value in YAML ({problem})") from None
     return out
 
 
@@ -129,10 +135,15 @@ def cmd_controller(args: argparse.Namespace) -> int:
 
     try:
         role(args.role)
-        implementation(args.role, args.impl)
+        cls = implementation(args.role, args.impl)
         params = _params(args.param)
     except (KeyError, ValueError) as e:
         _err(str(e.args[0]))
+        return EXIT_BAD_INPUT
+    try:
+        cls.check_params(params)
+    except (ValueError, TypeError) as e:
+        _err(f"--param: {e}")
         return EXIT_BAD_INPUT
     conf = _zenoh_config(args)
     return serve(args.role, args.impl, run_id=args.run_id, zenoh_config=conf, params=params,

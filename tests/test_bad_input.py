@@ -185,3 +185,14 @@ def test_bad_controller_parameters_exit_2(param, tmp_path):
                cwd=tmp_path)
     assert_refused(r, str(path), "controllers.motor.params", param.split("=")[0])
     assert not (tmp_path / "results").exists()
+
+
+def test_controller_parameters_checked_before_joining(tmp_path):
+    """`frobot controller --param` goes through the implementation's check_params and a YAML
+    reader within budgets: exit 2 before any network."""
+    for bad, expected in [("kq=3", "--param: unknown parameter(s) kq"), ("kq", "expected name=value"),
+                          ("kp=[", "the value in YAML")]:
+        r = frobot("controller", "motor", "--impl", "pid", "--param", bad, "--wait", "0.5", cwd=tmp_path)
+        assert_refused(r, expected)
+    r = frobot("controller", "motor", "--impl", "pid", "--param", "kp=500", "--wait", "0.5", "--quiet", cwd=tmp_path)
+    assert r.returncode == 1 and "no bridge answered" in r.stderr, r.stderr  # positive control: it waited
