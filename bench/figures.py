@@ -155,6 +155,7 @@ def zenoh_round_trip(n: int = 5000, payload_bytes: int = 86) -> dict[str, float]
 
 SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "land" / "constant_swing.yaml"
 FIGURE8 = SCENARIO.parent / "figure8.yaml"
+FAULTS = SCENARIO.parents[1] / "faults"
 
 
 def _exchange_scenario(n_controllers: int, duration: float):
@@ -167,8 +168,8 @@ def _exchange_scenario(n_controllers: int, duration: float):
     extra = [("speed", {"omega_in": 1.17, "omega_out": 0.975, "brake": 0.0}), ("steering", {}), ("fins", {})]
     for role, params in extra[: n_controllers - 1]:
         controllers[role] = {"impl": "constant", "period": 0.001, "params": params}
-    if n_controllers >= 2:
-        setpoints["v_target"] = 0.5
+    if n_controllers >= 2:  # the constant speed stand-in writes the swing rates: one writer per signal
+        setpoints = {"v_target": 0.5}
     if n_controllers >= 4:
         setpoints.update(depth_target=0.0, roll_target=0.0, pitch_target=0.0)
     return parse({"name": f"exchange_{n_controllers}", "duration": duration, "controllers": controllers,
@@ -341,6 +342,25 @@ def realtime_run(duration: float = 30.0) -> dict[str, Any]:
     return s["realtime_stats"]
 
 
+def realtime_fault_detection(repeats: int = 3) -> dict[str, Any]:
+    """scenarios/faults/kill_stop.yaml in real time: the motor controller SIGKILLed at 2.0 s; how
+    long (ms, simulated = wall) until the bridge has the fault and the safe state is on."""
+    import json
+    import subprocess
+    import sys
+    import tempfile
+
+    late = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeats):
+            out = Path(tmp) / str(i)
+            subprocess.run([sys.executable, "-m", "frobot.bridge.cli", "run", str(FAULTS / "kill_stop.yaml"),
+                            "--realtime", "--quiet", "--out", str(out)])
+            (fault,) = json.loads((out / "summary.json").read_text())["faults"]
+            late.append((fault["time"] - 2.0) * 1e3)
+    return {"kill_detected_ms": late, "max_ms": max(late)}
+
+
 def memory_growth(durations: tuple[float, float] = (30.0, 120.0), scenario: Path = FIGURE8) -> dict[str, Any]:
     """The bridge's peak memory (MB) in a fresh `frobot run` of `scenario` at two durations, over
     Zenoh and in-process, and its growth per simulated second between them (MB/s). For
@@ -471,6 +491,9 @@ def run_all(quick: bool = False) -> dict:
     print(f"  jitter p50 {rt['jitter_p50_ms']:.3f} ms   p99 {rt['jitter_p99_ms']:.3f} ms   max {rt['jitter_max_ms']:.3f} ms"
           f"   misses over 5 ms {rt['misses_over_5ms']}   drift {rt['drift_ms']:.3f} ms"
           f"   deadline misses {rt['deadline_misses']}")
+    det = realtime_fault_detection(2 if quick else 5)
+    print(f"  a killed controller seen in real time after {' / '.join(f'{v:.0f}' for v in det['kill_detected_ms'])} ms"
+          f" (target 10 ms), the safe state on the next tick")
     mem = memory_growth((5.0, 15.0) if quick else (30.0, 120.0))
     print(f"\nMemory of the bridge (figure8, peak RSS at {' s / '.join(mem['zenoh']['peak_mb'])} s simulated)")
     for transport in ("zenoh", "inproc"):
@@ -479,7 +502,7 @@ def run_all(quick: bool = False) -> dict:
               + f" MB: {m['growth_mb_per_s']:.3f} MB per simulated second")
     print(f"  the logged data itself: {mem['logged_mb_per_s']:.3f} MB per simulated second")
     return {
-        "memory": mem,
+        "memory": mem, "realtime_fault_detection": det,
         "zenoh_rtt_us": rtt["median_us"], "zenoh_rtt_p99_us": rtt["p99_us"],
         "exchange_us": ex, "exchange_cpu": cpu, "zenoh_rtt_cpu_us": rtt["cpu_us"],
         "exchange_over_rtt": {n: us / rtt["median_us"] for n, us in ex.items()},

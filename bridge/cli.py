@@ -73,6 +73,20 @@ def _load(args: argparse.Namespace):
     return load(args.scenario, args.set or [])
 
 
+def _run_id(text: str) -> str:
+    """--run-id: one chunk of the Zenoh key space (frobot/<run-id>/...) that fits the wire's
+    32-byte run id field."""
+    import re
+
+    from frobot.bridge.scenario_yaml import short_repr
+    from frobot.controllers.protocol import RUN_ID_BYTES
+
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", text, re.ASCII) or len(text) > RUN_ID_BYTES:
+        raise argparse.ArgumentTypeError(f"an identifier of at most {RUN_ID_BYTES} characters (ASCII letters, "
+                                         f"digits, _ and -, starting with a letter or digit), got {short_repr(text)}")
+    return text
+
+
 def _default_out(scenario) -> Path:
     return Path("results") / scenario.name
 
@@ -130,12 +144,18 @@ def cmd_bridge(args: argparse.Namespace) -> int:
 def _params(assignments: list[str]) -> dict[str, Any]:
     import yaml
 
+    from frobot.bridge.scenario_yaml import UnsafeYaml, safe_load, short_repr
+
     out = {}
     for a in assignments or []:
         key, sep, value = a.partition("=")
         if not sep or not key:
-            raise ValueError(f"--param {a!r}: expected name=value")
-        out[key] = yaml.safe_load(value)
+            raise ValueError(f"--param {short_repr(a)}: expected name=value")
+        try:
+            out[key] = safe_load(value)
+        except (yaml.YAMLError, UnsafeYaml) as e:
+            problem = getattr(e, "problem", None) or e
+            raise ValueError(f"--param {short_repr(a)}: expected name=value, the value in YAML ({problem})") from None
     return out
 
 
@@ -146,10 +166,15 @@ def cmd_controller(args: argparse.Namespace) -> int:
 
     try:
         role(args.role)
+        cls = implementation(args.role, args.impl)
         params = _params(args.param)
-        implementation(args.role, args.impl).check_params(params)  # --param values, before joining
     except (KeyError, ValueError) as e:
         _err(str(e.args[0]))
+        return EXIT_BAD_INPUT
+    try:
+        cls.check_params(params)  # --param values, before joining
+    except (ValueError, TypeError) as e:
+        _err(f"--param: {e}")
         return EXIT_BAD_INPUT
     conf = _zenoh_config(args)
     return serve(args.role, args.impl, run_id=args.run_id, zenoh_config=conf, params=params,
@@ -195,6 +220,17 @@ def cmd_certs(args: argparse.Namespace) -> int:
     print(f"certificates and Zenoh configurations in {args.out}:")
     for p in written:
         print(f"  {p}")
+    return EXIT_OK
+
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    from frobot.bridge.scenario_schema import json_schema
+
+    text = json.dumps(json_schema(), indent=2) + "\n"
+    if args.out:
+        Path(args.out).write_text(text)
+    else:
+        sys.stdout.write(text)
     return EXIT_OK
 
 
@@ -269,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     _scenario_options(p)
     p.add_argument("--transport", choices=["zenoh", "inproc"], default="zenoh",
                    help="zenoh: one process per controller (default); inproc: controllers in this process")
-    p.add_argument("--run-id", help="run id (default: scenario name and a random suffix)")
+    p.add_argument("--run-id", type=_run_id, help="run id (default: scenario name and a random suffix)")
     p.add_argument("--netns", action="store_true",
                    help="each process on a host of its own (Linux network namespaces; root): link faults are real")
     p.set_defaults(func=cmd_run)
@@ -288,13 +324,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bridge", help="run only the plant side of a scenario; controllers join over Zenoh")
     _scenario_options(p)
     _network_options(p)
-    p.add_argument("--run-id", default="frobot", help="run id shared with the controllers (default: frobot)")
+    p.add_argument("--run-id", type=_run_id, default="frobot", help="run id shared with the controllers (default: frobot)")
     p.set_defaults(func=cmd_bridge)
 
     p = sub.add_parser("controller", help="run one controller implementation as its own process")
     p.add_argument("role", help="motor, speed, steering or fins")
     p.add_argument("--impl", required=True, help="implementation name (see `frobot list`)")
-    p.add_argument("--run-id", default="frobot", help="run id of the bridge to join (default: frobot)")
+    p.add_argument("--run-id", type=_run_id, default="frobot", help="run id of the bridge to join (default: frobot)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter (repeatable)")
     p.add_argument("--wait", type=float, default=60.0, help="seconds to wait for the bridge (default 60)")
     p.add_argument("--quiet", action="store_true")
@@ -324,6 +360,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how the others reach the router (default tls/localhost:7448)")
     p.add_argument("--host", action="append", help="a host name or address the certificates are valid for (repeatable)")
     p.set_defaults(func=cmd_certs)
+
+    p = sub.add_parser("schema", help="the JSON Schema of scenario files (for editors: docs/scenarios.md)")
+    p.add_argument("--out", metavar="FILE", help="write it to FILE instead of printing it")
+    p.set_defaults(func=cmd_schema)
 
     p = sub.add_parser("list", help="roles, their ports and implementations, with every parameter")
     p.add_argument("role", nargs="?", help="only this role")

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The paper's Fig. 13: legs swing at constant rates, omega_in = 1.17 rad/s and
 # omega_out = 0.975 rad/s, with the ~150 ms pause before each kick. The speed should
 # be steady after two swing periods.
@@ -24,7 +25,7 @@ checks:
   - name: steady speed plausible for this swing (paper's fit, eq. 12, gives 0.466 m/s)
     kind: mean
     signal: v
-    window: [10, 20]
+    window: [end-10, end]
     min: 0.35
     max: 0.52
 plots:

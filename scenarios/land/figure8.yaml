@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The paper's trajectory experiment (Fig. 23): an 8-shaped line on the floor, seen by the
 # linear CCD and followed with the front rudder while the fuzzy PID holds 0.47 m/s. "The
 # velocity is controlled within 0.40-0.55 m/s, and the average velocity is about 0.47 m/s."
@@ -22,11 +23,11 @@ setpoints:
 log: [v, x, y, psi, distance, rudder, line_lost, track_error, omega_in, v_target]
 log_interval: 0.01
 checks:
-  - {name: speed within 0.40-0.55 m/s after the start-up, kind: band, signal: v, window: [6, 85], min: 0.40, max: 0.55}
-  - {name: mean speed 0.47 +- 0.02 m/s after the start-up, kind: mean, signal: v, window: [6, 85], min: 0.45, max: 0.49}
+  - {name: speed within 0.40-0.55 m/s after the start-up, kind: band, signal: v, window: [6, end], min: 0.40, max: 0.55}
+  - {name: mean speed 0.47 +- 0.02 m/s after the start-up, kind: mean, signal: v, window: [6, end], min: 0.45, max: 0.49}
   - {name: never loses the line, kind: band, signal: line_lost, min: 0.0, max: 0.0}
   - {name: front wheel within 8 cm of the line, kind: band, signal: track_error, min: -0.08, max: 0.08}
-  - {name: lateral error std, kind: std, signal: track_error, window: [6, 85], max: 0.03}
+  - {name: lateral error std, kind: std, signal: track_error, window: [6, end], max: 0.03}
   - {name: at least two laps (35.6 m), kind: final, signal: distance, min: 35.6}
 plots:
   - title: path

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The paper's Fig. 19: the fuzzy PID speed controller with a target of 0.5 m/s. "The robot
 # reaches the target velocity within a swing period, and the actual velocity of the robot is
 # able to track the target velocity."
@@ -30,13 +31,13 @@ checks:
   - name: tracks the target, mean speed 0.500 +- 0.01 m/s
     kind: mean
     signal: v
-    window: [8, 20]
+    window: [8, end]
     min: 0.49
     max: 0.51
   - name: tracks the target, speed within 0.40-0.60 m/s (the stroke's own ripple)
     kind: band
     signal: v
-    window: [8, 20]
+    window: [8, end]
     min: 0.40
     max: 0.60
 plots:

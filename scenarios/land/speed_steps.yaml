@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # The paper's Fig. 20: step changes of the target speed, each held to see the step response
 # and the steady state. Rise, overshoot and settling per step by python-control's step_info
 # on the speed averaged over one swing period (the stroke's own ripple is not overshoot).
@@ -18,7 +19,7 @@ checks:
     kind: steps
     signal: v
     setpoint: v_target
-    window: [11.9, 48]
+    window: [11.9, end]
     average: 0.95
     tolerance: 0.20
     metric: settling_time
@@ -27,7 +28,7 @@ checks:
     kind: steps
     signal: v
     setpoint: v_target
-    window: [11.9, 48]
+    window: [11.9, end]
     average: 0.95
     tolerance: 0.20
     metric: overshoot

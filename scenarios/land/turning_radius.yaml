@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # "The turning radius is about 0.5 m" (Section V-D): full rudder (0.75 rad) at a steady swing.
 # The radius is the least-squares circle through the path once the turn is steady.
 name: turning_radius
@@ -11,6 +12,6 @@ setpoints:
   rudder: 0.75
 log: [v, x, y, psi, yaw_rate, rudder]
 checks:
-  - {name: turning radius about 0.5 m (+-10 %), kind: turn_radius, signal: x, window: [5, 20], min: 0.45, max: 0.55}
+  - {name: turning radius about 0.5 m (+-10 %), kind: turn_radius, signal: x, window: [5, end], min: 0.45, max: 0.55}
 plots:
   - {title: path, kind: xy, signals: [x, y]}

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../scenario.schema.json
 # Fig. 24 (c): swimming an S route with the front rudder: left for 10 s, right for 10 s.
 name: water_s_route
 description: S route with the front rudder at 0.4 m depth
@@ -17,7 +18,7 @@ log: [v, x, y, psi, yaw_rate, rudder, depth]
 checks:
   - {name: turns left with the rudder left, kind: mean, signal: yaw_rate, window: [7, 15], min: 0.05}
   - {name: turns right with the rudder right, kind: mean, signal: yaw_rate, window: [17, 25], max: -0.05}
-  - {name: depth held while turning, kind: band, signal: depth, window: [5, 30], min: 0.3, max: 0.5}
+  - {name: depth held while turning, kind: band, signal: depth, window: [5, end], min: 0.3, max: 0.5}
 plots:
   - {title: path, kind: xy, signals: [x, y]}
   - {title: heading and rudder, signals: [psi, rudder]}
