@@ -98,18 +98,36 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    from frobot.bridge.cluster import ClusterError, check_address
     from frobot.bridge.scenario import load
-    from frobot.bridge.sweep import run_sweep
+    from frobot.bridge.sweep import run_sweep, sweep_folder
 
-    name = load(args.scenario).name
-    out = Path(args.out) if args.out else Path("results") / f"{name}_sweep"
-    summary = run_sweep(args.scenario, args.set or [], out, jobs=args.jobs, quiet=args.quiet,
-                        point_plots=args.point_plots)
+    if args.cluster is not None and args.jobs is not None:
+        _err("sweep: --jobs (local processes) or --cluster (a Dask cluster), not both")
+        return EXIT_BAD_INPUT
+    if args.cluster is not None and check_address(args.cluster):
+        _err(f"sweep: --cluster {args.cluster}: expected {check_address(args.cluster)}")
+        return EXIT_BAD_INPUT
+    if args.jobs is not None and args.jobs < 1:
+        _err(f"sweep: --jobs {args.jobs}: expected a number of processes, 1 or more")
+        return EXIT_BAD_INPUT
+    out = Path(args.out) if args.out else sweep_folder(load(args.scenario).name)
+    try:
+        summary = run_sweep(args.scenario, args.set or [], out, jobs=args.jobs or 2, cluster=args.cluster,
+                            quiet=args.quiet, point_plots=args.point_plots, plot=args.plot)
+    except ClusterError as e:
+        _err(str(e))
+        return EXIT_FAILED
     if not args.quiet:
         t = summary["timing"]
         print(f"  {len(summary['points'])} points, {t['sim_time_s']:g} s simulated in {t['wall_time_s']:.1f} s "
-              f"with {t['jobs']} jobs ({t['sim_s_per_wall_s']:.1f} simulated s per wall s); "
-              f"table {out / 'sweep.csv'}, plot {out / 'sweep.png'}")
+              f"on {t['backend']} ({t['sim_s_per_wall_s']:.1f} simulated s per wall s)")
+        for name, s in summary["spread"].items():
+            if name.startswith("check_") or name in summary.get("report", []):
+                print(f"  {name:28s} mean {s['mean']:<10.4g} std {s['std']:<10.3g} "
+                      f"range [{s['min']:.4g}, {s['max']:.4g}]  p5-p95 [{s['p5']:.4g}, {s['p95']:.4g}]")
+        tables = "sweep.csv" + (", sweep.parquet" if summary["parquet"] else "")
+        print(f"  table {out}/{{{tables}}}, plot {out / 'sweep.png'}")
     return EXIT_OK if summary["passed"] else EXIT_FAILED
 
 
@@ -243,8 +261,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help="scenario YAML file")
     p.add_argument("--set", action="append", metavar="PATH=V1,V2,...",
                    help="an axis of the sweep (several values) or an override (one value); repeatable")
-    p.add_argument("--jobs", type=int, default=2, help="parallel runs (default 2)")
-    p.add_argument("--out", help="result folder (default: results/<scenario name>_sweep)")
+    p.add_argument("--jobs", type=int, help="parallel runs in local processes (default 2)")
+    p.add_argument("--cluster", metavar="ADDRESS",
+                   help="run the points on a Dask cluster: a scheduler's address (tcp://HOST:8786) or local:N "
+                        "(a LocalCluster of N worker processes); same results as --jobs")
+    p.add_argument("--plot", metavar="COLUMN",
+                   help="draw this column of the table (e.g. check_0, or a sweep metric) against the parameters")
+    p.add_argument("--out", help="result folder (default: results/<scenario name>, plus _sweep unless it ends in sweep)")
     p.add_argument("--point-plots", action="store_true",
                    help="also draw every point's own plots (slower: plotting a short point costs more than running it)")
     p.add_argument("--quiet", action="store_true")

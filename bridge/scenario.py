@@ -112,7 +112,7 @@ class Scenario:
     checks: list[Check]
     faults: Faults
     plots: list[Plot]
-    sweep: dict[str, list[Any]] = field(default_factory=dict)  # dotted path -> values, zipped
+    sweep: dict[str, Any] = field(default_factory=dict)  # the points of `frobot sweep` (bridge/sampling.py)
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
 
     @property
@@ -436,14 +436,9 @@ def parse(data: Any, path: Path | str) -> Scenario:
                 log.append(s)
         plots.append(Plot(str(p.get("title", ", ".join(signals))), signals, kind))
 
-    sweep = r.mapping(data.get("sweep"), "sweep")
-    lengths = set()
-    for key, values in sweep.items():
-        if not isinstance(values, list) or not values:
-            raise r.fail(f"sweep.{key}", f"a non-empty list of values, got {values!r}")
-        lengths.add(len(values))
-    if len(lengths) > 1:
-        raise r.fail("sweep", f"lists of one length (they are zipped into points), got lengths {sorted(lengths)}")
+    from frobot.bridge.sampling import check_spec  # the sweep's own module owns its spec
+
+    sweep = check_spec(data.get("sweep"), path)
 
     return Scenario(path=path, name=name, sweep=sweep, description=str(data.get("description", "")), duration=duration,
                     step=step, fmi_version=int(fmi_version), plant=plant, controllers=controllers,

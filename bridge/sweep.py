@@ -1,26 +1,41 @@
 """`frobot sweep`: one scenario at many points, in parallel, with a combined table and plot.
 
 Points come from `--set PATH=V1,V2,...` (several of them: every combination), or else from the
-scenario's own `sweep:` field (lists of one length, zipped: point i takes the i-th value of each).
-Every point is validated before any runs; each runs in-process (controllers as objects) in its
-own worker process and writes its own result folder (time series and summary; its plots too
-with `point_plots`, off by default: drawing them costs more than simulating a short point).
+scenario's own `sweep:` field (grid, zip, Latin hypercube or random samples: bridge/sampling.py).
+Every point is validated before any runs. Each runs in-process (controllers as objects), in a
+local worker process (`--jobs N`) or on a Dask cluster (`--cluster`, bridge/cluster.py), in a
+temporary folder whose files come back to this process, which writes them: the results are the
+same files whichever runs the points, and nothing assumes a shared filesystem. A point draws its
+own plots only with `point_plots` (off by default: drawing costs more than simulating a short point).
+
+In the sweep folder: one folder per point, `sweep.csv` (and `sweep.parquet` where pyarrow is
+installed: a row per point, its parameters, checks and metrics), `sweep.json` (the rows, the
+spread of every numeric column, the timing) and `sweep.png`.
 """
 from __future__ import annotations
 
 import csv
 import itertools
 import json
+import math
 import multiprocessing as mp
+import os
+import shutil
+import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import nullcontext
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Iterator, TextIO
 
+import numpy as np
 import yaml
 
+from frobot.bridge import sampling
 from frobot.bridge.results import eq12
-from frobot.bridge.scenario import ScenarioError, load
+from frobot.bridge.scenario import Scenario, ScenarioError, apply_override, load, parse
+from frobot.bridge.summary import metrics as summary_metrics
 
 
 def _split_top_level(text: str) -> list[str]:
@@ -48,10 +63,26 @@ def _values(text: str, path: Path, assignment: str) -> list[Any]:
         raise ScenarioError(path, f"--set {assignment}", "comma-separated YAML values") from None
 
 
-def sweep_points(path: Path, sets: list[str], base_overrides: list[str]) -> tuple[list[dict[str, Any]], list[str]]:
-    """The points as {dotted path: value}, and the overrides common to all of them. A `--set`
-    with one value is such a common override; with several it is an axis. Validates every point
-    (ScenarioError on the first bad one) before anything runs."""
+@dataclass
+class Plan:
+    """What a sweep runs: the points (each {dotted path: value}), their folder names, the
+    overrides common to all, and the sweep spec's report (metrics, plot) to apply."""
+    path: Path
+    text: str
+    points: list[dict[str, Any]]
+    names: list[str]
+    fixed: list[str]
+    spec: dict[str, Any]
+    base: Scenario
+    durations: list[float]
+    setpoints: list[dict[str, list[tuple[float, float]]]]
+
+
+def plan(path: Path | str, sets: list[str], base_overrides: list[str] = (), *, plot: str | None = None) -> Plan:
+    """The sweep of `path`. A `--set` with one value is an override common to every point; with
+    several it is an axis (axes from --set replace the scenario's `sweep:` points). Validates
+    every point (ScenarioError on the first bad one) before anything runs."""
+    path = Path(path)
     axes, fixed = [], list(base_overrides)
     for a in sets:
         key, sep, text = a.partition("=")
@@ -62,17 +93,33 @@ def sweep_points(path: Path, sets: list[str], base_overrides: list[str]) -> tupl
             fixed.append(a)
         else:
             axes.append([(key, v) for v in values])
+    base = load(path, fixed)
+    spec = dict(base.sweep)
     if axes:
         points = [dict(combo) for combo in itertools.product(*axes)]
+        spec = {k: v for k, v in spec.items() if k in sampling.REPORT}
+    elif not spec:
+        raise ScenarioError(path, "sweep", "a sweep: field in the scenario or --set PATH=V1,V2,...")
     else:
-        sc = load(path, fixed)
-        if not sc.sweep:
-            raise ScenarioError(path, "sweep", "a sweep: field in the scenario or --set PATH=V1,V2,...")
-        n = len(next(iter(sc.sweep.values())))
-        points = [{k: v[i] for k, v in sc.sweep.items()} for i in range(n)]
+        points = sampling.points(spec, base.raw, path)
+    if plot:
+        spec = {**spec, "plot": plot}
+    durations, setpoints = [], []
     for p in points:
-        load(path, fixed + _assignments(p))
-    return points, fixed
+        sc = load(path, fixed + _assignments(p))
+        durations.append(sc.duration)
+        setpoints.append(sc.setpoints)
+        columns = [*p, "passed", *(f"check_{i}" for i in range(len(sc.checks))),
+                   *summary_metrics({s: np.zeros(1) for s in sc.log}, np.zeros(1))]
+        sampling.check_report(spec, checks=len(sc.checks), setpoints=list(sc.setpoints), columns=columns, path=path)
+    return Plan(path, path.read_text(), points, [point_name(i, p) for i, p in enumerate(points)], fixed, spec,
+                base, durations, setpoints)
+
+
+def sweep_points(path: Path, sets: list[str], base_overrides: list[str]) -> tuple[list[dict[str, Any]], list[str]]:
+    """The points as {dotted path: value}, and the overrides common to all of them."""
+    p = plan(path, sets, base_overrides)
+    return p.points, p.fixed
 
 
 def _yaml_value(v: Any) -> str:
@@ -84,59 +131,245 @@ def _assignments(point: dict[str, Any]) -> list[str]:
     return [f"{k}={_yaml_value(v)}" for k, v in point.items()]
 
 
+def _short(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+
 def point_name(i: int, point: dict[str, Any]) -> str:
-    parts = [f"{k.rsplit('.', 1)[-1]}={v}" for k, v in point.items() if not k.startswith("checks.")]
+    parts = [f"{k.rsplit('.', 1)[-1]}={_short(v)}" for k, v in point.items() if not k.startswith("checks.")]
     return f"{i:02d}_" + "_".join(parts).replace("/", "-")
 
 
-def _run_point(path: str, overrides: list[str], out: str) -> dict[str, Any]:
+def sweep_folder(scenario_name: str) -> Path:
+    """results/<name>, the scenario's name saying `sweep` once: omega_in_sweep, slope_climb_sweep."""
+    return Path("results") / (scenario_name if scenario_name.endswith("sweep") else f"{scenario_name}_sweep")
+
+
+def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: str) -> dict[str, Any]:
+    """One point, wherever it runs (a local process, a Dask worker on another host): the
+    scenario from its text, the run in a temporary folder, and that folder's files returned as
+    bytes with the summary's checks, metrics and timing."""
+    import socket
+    import tempfile
+
     from frobot.bridge.run import run_inproc
 
-    sc = load(path, overrides)
-    s = run_inproc(sc, Path(out), quiet=True)
-    return {"passed": s["passed"], "checks": s["checks"], "metrics": s["metrics"], "timing": s["timing"]}
+    data = yaml.safe_load(text)
+    for a in overrides:
+        apply_override(data, a, path)
+    sc = parse(data, path)
+    with tempfile.TemporaryDirectory(prefix="frobot-point-") as tmp:
+        s = run_inproc(sc, Path(tmp), quiet=True, run_id=run_id)
+        files = {p.relative_to(tmp).as_posix(): p.read_bytes() for p in sorted(Path(tmp).rglob("*")) if p.is_file()}
+    return {"passed": s["passed"], "checks": s["checks"], "metrics": s["metrics"], "timing": s["timing"],
+            "worker": f"{socket.gethostname()}:{os.getpid()}", "files": files}
 
 
-def run_sweep(path: Path | str, sets: list[str], out: Path | str, *, jobs: int = 2,
-              overrides: list[str] = (), quiet: bool = False, point_plots: bool = False) -> dict[str, Any]:
-    path, out = Path(path), Path(out)
-    points, overrides = sweep_points(path, list(sets), list(overrides))
-    if not point_plots:
-        overrides.append("plots=[]")
+def write_point(folder: Path, files: dict[str, bytes]) -> None:
+    """A point's folder as the run left it (no empty `plots/`), replacing an older one whole."""
+    part = folder.with_name(f".{folder.name}.part")
+    shutil.rmtree(part, ignore_errors=True)
+    for rel, data in files.items():
+        target = part / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(data)
+    part.mkdir(parents=True, exist_ok=True)
+    shutil.rmtree(folder, ignore_errors=True)
+    os.replace(part, folder)
+
+
+class LocalRunner:
+    """`--jobs N`: the points in N local processes (spawned: a fresh interpreter each)."""
+
+    def __init__(self, jobs: int):
+        self.jobs = jobs
+        self.label = f"{jobs} local process{'es' if jobs > 1 else ''}"
+
+    def __enter__(self) -> "LocalRunner":
+        self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("spawn"))
+        return self
+
+    @property
+    def workers(self) -> int:
+        return self.jobs
+
+    def map(self, fn: Callable[..., dict[str, Any]], calls: list[dict[str, Any]]) -> Iterator[tuple[int, dict[str, Any]]]:
+        futures = {self.pool.submit(fn, **kw): i for i, kw in enumerate(calls)}
+        try:
+            for f in as_completed(futures):
+                yield futures[f], f.result()
+        finally:
+            for f in futures:
+                f.cancel()
+
+    def __exit__(self, *exc) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class Progress:
+    """Points done / total and the rate in simulated s per wall s: a bar redrawn in place on a
+    terminal, a line per point elsewhere; PASS / FAIL per point on stdout."""
+
+    def __init__(self, total: int, sim_total: float, *, quiet: bool, stream: TextIO = sys.stderr):
+        self.total, self.sim_total, self.quiet, self.stream = total, sim_total, quiet, stream
+        self.done, self.sim, self.t0 = 0, 0.0, time.perf_counter()
+        self.tty = stream.isatty()
+
+    def line(self) -> str:
+        wall = time.perf_counter() - self.t0
+        rate = self.sim / wall if wall > 0 else 0.0
+        width = 24
+        filled = int(width * self.done / self.total) if self.total else width
+        eta = (self.sim_total - self.sim) / rate if rate > 0 else math.inf
+        eta_text = f", {eta:.0f} s to go" if math.isfinite(eta) and self.done < self.total else ""
+        return (f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} points, "
+                f"{rate:.1f} simulated s per wall s{eta_text}")
+
+    def update(self, name: str, result: dict[str, Any]) -> None:
+        self.done += 1
+        self.sim += result["timing"]["sim_time_s"]
+        if self.quiet:
+            return
+        if self.tty:
+            self.stream.write("\r\x1b[K")
+            self.stream.flush()
+        print(f"  {'PASS' if result['passed'] else 'FAIL'}  {name}", flush=True)
+        self.stream.write(("\r" if self.tty else "") + self.line() + ("" if self.tty else "\n"))
+        self.stream.flush()
+
+    def close(self) -> None:
+        if not self.quiet and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def run_sweep(path: Path | str, sets: list[str], out: Path | str, *, jobs: int = 2, cluster: str | None = None,
+              runner=None, overrides: list[str] = (), quiet: bool = False, point_plots: bool = False,
+              plot: str | None = None) -> dict[str, Any]:
+    """Run every point of the sweep and write the sweep folder `out`. The points run on
+    `runner` if given (an open LocalRunner or DaskRunner, reused: the benchmarks), else on a
+    Dask cluster (`cluster`: local:N or a scheduler address), else in `jobs` local processes."""
+    from frobot.bridge.cluster import DaskRunner
+
+    out = Path(out)
+    p = plan(path, list(sets), list(overrides), plot=plot)
+    fixed = p.fixed + ([] if point_plots else ["plots=[]"])
+    calls = [{"name": n, "path": str(p.path), "text": p.text, "overrides": fixed + _assignments(pt),
+              "run_id": f"{p.base.name[:20]}-{n[:40]}"} for pt, n in zip(p.points, p.names)]
     out.mkdir(parents=True, exist_ok=True)
-    names = [point_name(i, p) for i, p in enumerate(points)]
+    context = nullcontext(runner) if runner is not None else DaskRunner(cluster) if cluster else LocalRunner(jobs)
+    results: dict[int, dict[str, Any]] = {}
+    progress = Progress(len(calls), sum(p.durations), quiet=quiet)
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-        futures = [pool.submit(_run_point, str(path), list(overrides) + _assignments(p), str(out / n))
-                   for p, n in zip(points, names)]
-        results = []
-        for n, f in zip(names, futures):
-            results.append(f.result())
-            if not quiet:
-                r = results[-1]
-                print(f"  {'PASS' if r['passed'] else 'FAIL'}  {n}", flush=True)
+    with context as r:
+        label, workers = r.label, r.workers
+        for i, res in r.map(run_point, calls):
+            if i in results:  # a point is taken once, whatever the engine did to get it
+                continue
+            write_point(out / p.names[i], res.pop("files"))
+            results[i] = res
+            progress.update(p.names[i], res)
     wall = time.perf_counter() - t0
-    rows = []
-    for n, p, r in zip(names, points, results):
-        row: dict[str, Any] = {"point": n, **p, "passed": r["passed"]}
-        for i, c in enumerate(r["checks"]):  # by position: a sweep may rename a check per point
-            row[f"check_{i}"] = c["value"]
-            row[f"check_{i}_passed"] = c["passed"]
-            row[f"check_{i}_name"] = c["name"]
-        row.update(r["metrics"])
-        rows.append(row)
+    progress.close()
+    ordered = [results[i] for i in range(len(calls))]
+    return write_tables(out, p, ordered, wall=wall, backend=label, workers=workers)
+
+
+def _row(plan_: Plan, i: int, r: dict[str, Any]) -> dict[str, Any]:
+    row: dict[str, Any] = {"point": plan_.names[i], **plan_.points[i], "passed": r["passed"]}
+    for k, c in enumerate(r["checks"]):  # by position: a sweep may rename a check per point
+        row[f"check_{k}"] = c["value"]
+        row[f"check_{k}_passed"] = c["passed"]
+        row[f"check_{k}_name"] = c["name"]
+    row.update(r["metrics"])
+    row.update(sampling.metric_columns(plan_.spec, r["checks"], plan_.setpoints[i]))
+    return row
+
+
+def spread(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """Every numeric column over the points: n, mean, std, min, 5 / 50 / 95th percentile, max."""
+    out = {}
+    for key in dict.fromkeys(k for row in rows for k in row):
+        values = [row.get(key) for row in rows]
+        nums = [float(v) for v in values if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)]
+        if not nums or len(nums) < sum(v is not None for v in values):
+            continue  # not a numeric column (or a mixed one)
+        a = np.array(nums)
+        p5, p50, p95 = np.percentile(a, [5, 50, 95])
+        out[key] = {"n": len(a), "mean": float(a.mean()), "std": float(a.std()), "min": float(a.min()),
+                    "p5": float(p5), "p50": float(p50), "p95": float(p95), "max": float(a.max())}
+    return out
+
+
+def _write_parquet(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> bool:
+    """The table as Parquet where pyarrow is installed (values that are not scalars as JSON text)."""
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        return False
+    plain = lambda v: v if v is None or isinstance(v, (str, bool, int, float)) else json.dumps(v)
+    table = pa.table({c: [plain(row.get(c)) for row in rows] for c in columns})
+    pq.write_table(table, path)
+    return True
+
+
+def write_tables(out: Path, plan_: Plan, results: list[dict[str, Any]], *, wall: float, backend: str,
+                 workers: int) -> dict[str, Any]:
+    rows = [_row(plan_, i, r) for i, r in enumerate(results)]
     columns = list(dict.fromkeys(k for row in rows for k in row))
     with open(out / "sweep.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=columns)
         w.writeheader()
         w.writerows(rows)
+    parquet = _write_parquet(out / "sweep.parquet", rows, columns)
     sim = sum(r["timing"]["sim_time_s"] for r in results)
-    summary = {"scenario": str(path), "points": rows, "passed": all(r["passed"] for r in results),
-               "timing": {"wall_time_s": wall, "sim_time_s": sim, "sim_s_per_wall_s": sim / wall, "jobs": jobs},
-               "details": [{"point": n, **r} for n, r in zip(names, results)]}
+    summary = {"scenario": str(plan_.path), "points": rows, "passed": all(r["passed"] for r in results),
+               "spread": spread(rows), "report": list(plan_.spec.get("metrics", {})), "parquet": parquet,
+               "timing": {"wall_time_s": wall, "sim_time_s": sim, "sim_s_per_wall_s": sim / wall if wall else None,
+                          "backend": backend, "workers": workers, "jobs": workers},
+               "details": [{"point": n, **r} for n, r in zip(plan_.names, results)]}
     (out / "sweep.json").write_text(json.dumps(summary, indent=2) + "\n")
-    _plot(out, points, results)
+    if plan_.spec.get("plot"):
+        _plot_column(out, plan_, rows, plan_.spec["plot"])
+    else:
+        _plot(out, plan_.points, results)
     return summary
+
+
+def _plot_column(out: Path, plan_: Plan, rows: list[dict[str, Any]], column: str) -> None:
+    """The chosen column against each parameter, a panel each; its spread in the title."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    params = [k for k in plan_.points[0] if not k.startswith("checks.")]
+    fig, axes = plt.subplots(1, len(params), figsize=(4.2 * len(params), 3.8), dpi=110, squeeze=False)
+    ys = [row.get(column) for row in rows]
+    ok = [i for i, y in enumerate(ys) if isinstance(y, (int, float)) and not isinstance(y, bool) and math.isfinite(y)]
+    for ax, key in zip(axes[0], params):
+        xs = [rows[i][key] for i in ok]
+        numeric = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in xs)
+        if not numeric:
+            labels = list(dict.fromkeys(str(x) for x in xs))
+            xs = [labels.index(str(x)) for x in xs]
+            ax.set_xticks(range(len(labels)), labels)
+        colors = ["tab:blue" if rows[i]["passed"] else "tab:red" for i in ok]
+        ax.scatter(xs, [ys[i] for i in ok], c=colors, s=22)
+        ax.set_xlabel(key)
+        ax.grid(True, alpha=0.3)
+    axes[0][0].set_ylabel(column)
+    s = spread([{column: ys[i]} for i in ok]).get(column)
+    title = f"{column} over {len(rows)} points"
+    if s:
+        title += f": mean {s['mean']:.4g}, std {s['std']:.3g}, range [{s['min']:.4g}, {s['max']:.4g}]"
+    if len(ok) < len(rows):
+        title += f" ({len(rows) - len(ok)} without a value)"
+    fig.suptitle(title + "  (red: a check failed)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "sweep.png")
+    plt.close(fig)
 
 
 def _plot(out: Path, points: list[dict[str, Any]], results: list[dict[str, Any]]) -> None:
@@ -152,6 +385,9 @@ def _plot(out: Path, points: list[dict[str, Any]], results: list[dict[str, Any]]
 
     key = axes[0]
     numeric = all(isinstance(p[key], (int, float)) and not isinstance(p[key], bool) for p in points)
+    if numeric:  # in order along the axis, whatever the order of the points
+        order = sorted(range(len(points)), key=lambda i: points[i][key])
+        points, results = [points[i] for i in order], [results[i] for i in order]
     x = [p[key] for p in points] if numeric else list(range(len(points)))
     fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
     fits = [[c for c in r["checks"] if c["kind"] == "paper_fit"] for r in results]

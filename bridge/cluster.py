@@ -1,0 +1,92 @@
+"""`frobot sweep --cluster`: the points as tasks of a Dask distributed cluster.
+
+`local:N` starts a LocalCluster on this machine (N worker processes, one thread each: the FMU is
+C behind ctypes, and a point is one sequential loop); anything else is a Dask scheduler's address
+(`tcp://HOST:8786`, `tls://...`). The workers need the frobot package installed (the same image
+or `pip install`), nothing else: each point's scenario travels as text and its result folder
+comes back as bytes, so no shared filesystem is assumed.
+
+Worker loss is Dask's: a point whose worker dies is run again on another worker (up to the
+scheduler's `distributed.scheduler.allowed-failures`, 3 by default); the client takes each
+point's result once, from its future.
+"""
+from __future__ import annotations
+
+import re
+import secrets
+from typing import Any, Callable, Iterator
+
+LOCAL = re.compile(r"local:(\d+)")
+
+
+class ClusterError(RuntimeError):
+    """The cluster could not be reached or a point could not be run on it."""
+
+
+def check_address(address: str) -> str | None:
+    """None when `--cluster` names a cluster, else what was expected."""
+    m = LOCAL.fullmatch(address)
+    if m:
+        return None if int(m.group(1)) >= 1 else "local:N with N >= 1 workers"
+    if re.fullmatch(r"(tcp|tls|inproc|ucx|ws|wss)://\S+", address):
+        return None
+    return "local:N (a LocalCluster of N worker processes) or a scheduler address, e.g. tcp://HOST:8786"
+
+
+class DaskRunner:
+    """Runs calls of one function on a Dask cluster; results in completion order."""
+
+    def __init__(self, address: str, *, connect_timeout: float = 10.0):
+        self.address, self.timeout = address, connect_timeout
+        self.cluster = self.client = None
+
+    def __enter__(self) -> "DaskRunner":
+        import logging
+
+        from distributed import Client, LocalCluster
+
+        m = LOCAL.fullmatch(self.address)
+        try:
+            if m:
+                self.cluster = LocalCluster(n_workers=int(m.group(1)), threads_per_worker=1, processes=True,
+                                            dashboard_address=None, silence_logs=logging.ERROR)
+                self.client = Client(self.cluster)
+            else:
+                self.client = Client(self.address, timeout=self.timeout)
+        except OSError as e:
+            self.__exit__(None, None, None)
+            raise ClusterError(f"--cluster {self.address}: no Dask scheduler answered ({e})") from None
+        return self
+
+    @property
+    def workers(self) -> int:
+        return len(self.client.nthreads())
+
+    @property
+    def label(self) -> str:
+        return f"dask {self.address} ({self.workers} workers)"
+
+    def map(self, fn: Callable[..., dict[str, Any]], calls: list[dict[str, Any]]) -> Iterator[tuple[int, dict[str, Any]]]:
+        """(index of the call, its result) as each finishes. A failed call raises ClusterError."""
+        from distributed import as_completed
+
+        token = secrets.token_hex(4)  # several sweeps may share one scheduler
+        futures = {self.client.submit(fn, key=f"frobot-point-{token}-{i:05d}", pure=False, **kw): i
+                   for i, kw in enumerate(calls)}
+        try:
+            for f in as_completed(futures):
+                i = futures[f]
+                try:
+                    result = f.result()
+                except Exception as e:  # KilledWorker after too many worker losses, or the point's own error
+                    raise ClusterError(f"point {calls[i].get('name', i)}: {type(e).__name__}: {e}") from e
+                f.release()
+                yield i, result
+        finally:
+            self.client.cancel(list(futures))
+
+    def __exit__(self, *exc) -> None:
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
