@@ -122,8 +122,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         t = summary["timing"]
         print(f"  {len(summary['points'])} points, {t['sim_time_s']:g} s simulated in {t['wall_time_s']:.1f} s "
               f"on {t['backend']} ({t['sim_s_per_wall_s']:.1f} simulated s per wall s)")
+        shown = summary["report"] or [k for k in summary["spread"] if k.startswith("check_")]
         for name, s in summary["spread"].items():
-            if name.startswith("check_") or name in summary.get("report", []):
+            if name in shown:
                 print(f"  {name:28s} mean {s['mean']:<10.4g} std {s['std']:<10.3g} "
                       f"range [{s['min']:.4g}, {s['max']:.4g}]  p5-p95 [{s['p5']:.4g}, {s['p95']:.4g}]")
         tables = "sweep.csv" + (", sweep.parquet" if summary["parquet"] else "")
@@ -265,8 +266,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cluster", metavar="ADDRESS",
                    help="run the points on a Dask cluster: a scheduler's address (tcp://HOST:8786) or local:N "
                         "(a LocalCluster of N worker processes); same results as --jobs")
-    p.add_argument("--plot", metavar="COLUMN",
-                   help="draw this column of the table (e.g. check_0, or a sweep metric) against the parameters")
+    p.add_argument("--plot", metavar="COLUMN", action="append",
+                   help="draw this column of the table (check_0, a sweep metric, ...) against the parameters (repeatable)")
     p.add_argument("--out", help="result folder (default: results/<scenario name>, plus _sweep unless it ends in sweep)")
     p.add_argument("--point-plots", action="store_true",
                    help="also draw every point's own plots (slower: plotting a short point costs more than running it)")

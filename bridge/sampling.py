@@ -20,7 +20,7 @@ The block form, whose blocks combine as a product, in the order written:
       random: {n: 16, seed: 1, ranges: {...}}                 # independent uniform samples
       metrics:                            # extra table columns, from the checks' values
         steady_error: {check: 3, minus: v_target}  # minus a setpoint (at the window's end) or a number
-      plot: steady_error                  # the column `sweep.png` draws against the parameters
+      plot: [steady_error]                # the columns `sweep.png` draws against the parameters
 
 Samples are uniform over their ranges and reproducible from the seed. `check_spec` validates the
 shape (scenario loading calls it); `points` turns a valid spec into the points.
@@ -116,8 +116,9 @@ def check_spec(spec: Any, path: Path | str) -> dict[str, Any]:
             raise ScenarioError(path, f"{w}.check", f"the index of a check (0 for the first), got {m['check']!r}")
         if "minus" in m and not (isinstance(m["minus"], str) or _is_number(m["minus"])):
             raise ScenarioError(path, f"{w}.minus", f"a setpoint name or a number, got {m['minus']!r}")
-    if "plot" in spec and not isinstance(spec["plot"], str):
-        raise ScenarioError(path, "sweep.plot", f"the name of a table column, got {spec['plot']!r}")
+    plot = spec.get("plot", [])
+    if not (isinstance(plot, str) or isinstance(plot, list) and plot and all(isinstance(c, str) for c in plot)):
+        raise ScenarioError(path, "sweep.plot", f"a column of the table, or a list of them, got {plot!r}")
     if not set(spec) & set(BLOCKS):
         raise ScenarioError(path, "sweep", f"at least one block of points ({', '.join(BLOCKS)})")
     return spec
@@ -203,9 +204,15 @@ def check_report(spec: dict[str, Any], *, checks: int, setpoints: list[str], col
             raise ScenarioError(path, f"sweep.metrics.{name}.minus", f"a setpoint ({', '.join(setpoints)}), got {m['minus']!r}")
         if name in columns:
             raise ScenarioError(path, f"sweep.metrics.{name}", "a name that is not already a column of the table")
-    plot = spec.get("plot")
-    if plot is not None and plot not in list(columns) + list(metrics):
-        raise ScenarioError(path, "sweep.plot", f"a column of the table ({', '.join(list(columns) + list(metrics))}), got {plot!r}")
+    for column in plot_columns(spec):
+        if column not in list(columns) + list(metrics):
+            raise ScenarioError(path, "sweep.plot", f"a column of the table ({', '.join(list(columns) + list(metrics))}), got {column!r}")
+
+
+def plot_columns(spec: dict[str, Any]) -> list[str]:
+    """The columns `sweep.png` draws against the parameters ([]: the default plot)."""
+    plot = spec.get("plot", [])
+    return [plot] if isinstance(plot, str) else list(plot)
 
 
 def metric_columns(spec: dict[str, Any], checks: list[dict[str, Any]],

@@ -78,7 +78,7 @@ class Plan:
     setpoints: list[dict[str, list[tuple[float, float]]]]
 
 
-def plan(path: Path | str, sets: list[str], base_overrides: list[str] = (), *, plot: str | None = None) -> Plan:
+def plan(path: Path | str, sets: list[str], base_overrides: list[str] = (), *, plot: list[str] | None = None) -> Plan:
     """The sweep of `path`. A `--set` with one value is an override common to every point; with
     several it is an axis (axes from --set replace the scenario's `sweep:` points). Validates
     every point (ScenarioError on the first bad one) before anything runs."""
@@ -245,7 +245,7 @@ class Progress:
 
 def run_sweep(path: Path | str, sets: list[str], out: Path | str, *, jobs: int = 2, cluster: str | None = None,
               runner=None, overrides: list[str] = (), quiet: bool = False, point_plots: bool = False,
-              plot: str | None = None) -> dict[str, Any]:
+              plot: list[str] | None = None) -> dict[str, Any]:
     """Run every point of the sweep and write the sweep folder `out`. The points run on
     `runner` if given (an open LocalRunner or DaskRunner, reused: the benchmarks), else on a
     Dask cluster (`cluster`: local:N or a scheduler address), else in `jobs` local processes."""
@@ -330,43 +330,43 @@ def write_tables(out: Path, plan_: Plan, results: list[dict[str, Any]], *, wall:
                           "backend": backend, "workers": workers, "jobs": workers},
                "details": [{"point": n, **r} for n, r in zip(plan_.names, results)]}
     (out / "sweep.json").write_text(json.dumps(summary, indent=2) + "\n")
-    if plan_.spec.get("plot"):
-        _plot_column(out, plan_, rows, plan_.spec["plot"])
+    if sampling.plot_columns(plan_.spec):
+        _plot_columns(out, plan_, rows, sampling.plot_columns(plan_.spec))
     else:
         _plot(out, plan_.points, results)
     return summary
 
 
-def _plot_column(out: Path, plan_: Plan, rows: list[dict[str, Any]], column: str) -> None:
-    """The chosen column against each parameter, a panel each; its spread in the title."""
+def _plot_columns(out: Path, plan_: Plan, rows: list[dict[str, Any]], columns: list[str]) -> None:
+    """Each chosen column (a row of panels) against each parameter (a panel); its spread above."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     params = [k for k in plan_.points[0] if not k.startswith("checks.")]
-    fig, axes = plt.subplots(1, len(params), figsize=(4.2 * len(params), 3.8), dpi=110, squeeze=False)
-    ys = [row.get(column) for row in rows]
-    ok = [i for i, y in enumerate(ys) if isinstance(y, (int, float)) and not isinstance(y, bool) and math.isfinite(y)]
-    for ax, key in zip(axes[0], params):
-        xs = [rows[i][key] for i in ok]
-        numeric = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in xs)
-        if not numeric:
-            labels = list(dict.fromkeys(str(x) for x in xs))
-            xs = [labels.index(str(x)) for x in xs]
-            ax.set_xticks(range(len(labels)), labels)
-        colors = ["tab:blue" if rows[i]["passed"] else "tab:red" for i in ok]
-        ax.scatter(xs, [ys[i] for i in ok], c=colors, s=22)
-        ax.set_xlabel(key)
-        ax.grid(True, alpha=0.3)
-    axes[0][0].set_ylabel(column)
-    s = spread([{column: ys[i]} for i in ok]).get(column)
-    title = f"{column} over {len(rows)} points"
-    if s:
-        title += f": mean {s['mean']:.4g}, std {s['std']:.3g}, range [{s['min']:.4g}, {s['max']:.4g}]"
-    if len(ok) < len(rows):
-        title += f" ({len(rows) - len(ok)} without a value)"
-    fig.suptitle(title + "  (red: a check failed)", fontsize=9)
+    fig, axes = plt.subplots(len(columns), len(params), figsize=(4.2 * len(params), 3.4 * len(columns)), dpi=110,
+                             squeeze=False)
+    for row_axes, column in zip(axes, columns):
+        ys = [row.get(column) for row in rows]
+        ok = [i for i, y in enumerate(ys) if isinstance(y, (int, float)) and not isinstance(y, bool) and math.isfinite(y)]
+        for ax, key in zip(row_axes, params):
+            xs = [rows[i][key] for i in ok]
+            if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in xs):
+                labels = list(dict.fromkeys(str(x) for x in xs))
+                xs = [labels.index(str(x)) for x in xs]
+                ax.set_xticks(range(len(labels)), labels)
+            ax.scatter(xs, [ys[i] for i in ok], c=["tab:blue" if rows[i]["passed"] else "tab:red" for i in ok], s=22)
+            ax.set_xlabel(key)
+            ax.grid(True, alpha=0.3)
+        row_axes[0].set_ylabel(column)
+        s = spread([{column: ys[i]} for i in ok]).get(column)
+        title = f"{column}: mean {s['mean']:.4g}, std {s['std']:.3g}, range [{s['min']:.4g}, {s['max']:.4g}]" if s \
+            else f"{column}: no values"
+        if len(ok) < len(rows):
+            title += f" ({len(rows) - len(ok)} of {len(rows)} points without a value)"
+        row_axes[len(params) // 2].set_title(title, fontsize=9)
+    fig.suptitle(f"{plan_.base.name}, {len(rows)} points (red: a check failed)", fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "sweep.png")
     plt.close(fig)
