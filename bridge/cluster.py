@@ -64,7 +64,8 @@ class DaskRunner:
 
     @property
     def label(self) -> str:
-        return f"dask {self.address} ({self.workers} workers)"
+        n = self.workers
+        return f"dask {self.address} ({n} worker{'s' if n != 1 else ''})"
 
     def map(self, fn: Callable[..., dict[str, Any]], calls: list[dict[str, Any]]) -> Iterator[tuple[int, dict[str, Any]]]:
         """(index of the call, its result) as each finishes. A failed call raises ClusterError."""

@@ -256,13 +256,13 @@ def run_sweep(path: Path | str, sets: list[str], out: Path | str, *, jobs: int =
     fixed = p.fixed + ([] if point_plots else ["plots=[]"])
     calls = [{"name": n, "path": str(p.path), "text": p.text, "overrides": fixed + _assignments(pt),
               "run_id": f"{p.base.name[:20]}-{n[:40]}"} for pt, n in zip(p.points, p.names)]
-    out.mkdir(parents=True, exist_ok=True)
     context = nullcontext(runner) if runner is not None else DaskRunner(cluster) if cluster else LocalRunner(jobs)
     results: dict[int, dict[str, Any]] = {}
     progress = Progress(len(calls), sum(p.durations), quiet=quiet)
     t0 = time.perf_counter()
     with context as r:
         label, workers = r.label, r.workers
+        out.mkdir(parents=True, exist_ok=True)  # once the runner is there: a cluster that is not leaves no folder
         for i, res in r.map(run_point, calls):
             if i in results:  # a point is taken once, whatever the engine did to get it
                 continue

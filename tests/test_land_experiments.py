@@ -36,8 +36,8 @@ def sweep(name: str, tmp_path: Path, *sets: str) -> dict:
     assert r.returncode == 0, [(d["point"], [(c["name"], c["value"]) for c in d["checks"] if not c["passed"]])
                                for d in summary["details"]]
     assert (out / "sweep.png").exists() and (out / "sweep.csv").exists()
-    for d in summary["details"]:  # every point's own results, without its plots (not asked for)
-        assert (out / d["point"] / "timeseries.csv").exists() and not any((out / d["point"] / "plots").iterdir())
+    for d in summary["details"]:  # every point's own results, without its plots (not asked for) nor an empty plots/
+        assert (out / d["point"] / "timeseries.csv").exists() and not (out / d["point"] / "plots").exists()
     return summary
 
 
