@@ -391,21 +391,61 @@ def controller_costs(n: int = 5000) -> dict[str, float]:
     return out
 
 
-def sweep_throughput(duration: float = 6.0) -> dict[str, float]:
-    """Simulated seconds per wall second of a 4-point sweep, 1 job against 2 jobs."""
+def sweep_engines(points: int = 8, duration: float = 10.0, tiny_points: int = 16, repeats: int = 2) -> dict[str, Any]:
+    """`frobot sweep` throughput, local processes (--jobs) against a Dask LocalCluster
+    (--cluster local:N), with 1 and 2 workers: simulated s per wall s of a sweep of `points`
+    fuzzy PID points (robust_speed_steps, `duration` s each), and the wall time per point of
+    `tiny_points` points of 0.05 s simulated (what a point costs besides its simulation). Each
+    engine is started and warmed up (a point run on every worker) before it is timed; each figure
+    is the best of `repeats` sweeps; the load average is read before and after (the machine may
+    be shared: then the figures are low and noisy)."""
     import tempfile
 
-    from frobot.bridge.sweep import run_sweep
+    from frobot.bridge.cluster import DaskRunner
+    from frobot.bridge.sweep import LocalRunner, plan, point_calls, run_sweep
 
-    scenario = SCENARIO.parent / "omega_in_sweep.yaml"
-    out = {}
+    scenario = SCENARIO.parent / "robust_speed_steps.yaml"
+    step_at = min(8.0, duration / 2)  # at least 3 s after the step: the step's rise is measured
+    base = [f"duration={duration}", f"setpoints.v_target=[[0, 0.3], [{step_at}, 0.5]]",
+            f"checks.0.window=[{step_at - 0.1}, {duration}]", f"checks.1.window=[{step_at - 0.1}, {duration}]",
+            f"checks.2.window=[{duration * 0.7}, {duration}]"]
+    tiny = ["duration=0.05", "checks=[]", "sweep.metrics={}", "sweep.plot=[]"]
+    out: dict[str, Any] = {"points": points, "duration_s": duration, "tiny_points": tiny_points,
+                           "repeats": repeats, "load_before": os.getloadavg()}
+    first = point_calls(plan(scenario, [*tiny, "sweep.lhs.n=1"]))[0]
     with tempfile.TemporaryDirectory() as tmp:
-        for jobs in (1, 2):
-            s = run_sweep(scenario, ["setpoints.omega_in=0.78,1.17,1.56,1.95", f"duration={duration}",
-                                     f"checks.0.window=[{duration / 2}, {duration}]"],
-                          Path(tmp) / f"j{jobs}", jobs=jobs, quiet=True)
-            out[f"jobs_{jobs}_sim_s_per_wall_s"] = s["timing"]["sim_s_per_wall_s"]
+        for workers in (1, 2):
+            for engine, runner in (("jobs", lambda: LocalRunner(workers)), ("cluster", lambda: DaskRunner(f"local:{workers}"))):
+                with runner() as r:
+                    r.warm_up(first)  # imports, FMU, controllers' tables: on every worker, before timing
+                    best = lambda sets, n: max((run_sweep(scenario, [*sets, f"sweep.lhs.n={n}"], Path(tmp) / "s",
+                                                          runner=r, quiet=True)["timing"] for _ in range(repeats)),
+                                               key=lambda t: t["sim_s_per_wall_s"])
+                    s, t = best(base, points), best(tiny, tiny_points)
+                out[f"{engine}_{workers}"] = {"sim_s_per_wall_s": s["sim_s_per_wall_s"], "wall_s": s["wall_time_s"],
+                                              "tiny_point_ms": t["wall_time_s"] / tiny_points * 1e3}
+    out["load_after"] = os.getloadavg()
+    for engine in ("jobs", "cluster"):
+        out[f"{engine}_speedup"] = out[f"{engine}_2"]["sim_s_per_wall_s"] / out[f"{engine}_1"]["sim_s_per_wall_s"]
     return out
+
+
+def print_sweep_engines(r: dict[str, Any]) -> None:
+    print(f"\nSweeps: {r['points']} points of {r['duration_s']:g} s (fuzzy PID), --jobs N against --cluster local:N, "
+          f"best of {r['repeats']}")
+    print("                                          --jobs      --cluster   cluster / jobs")
+    for w in (1, 2):
+        j, c = r[f"jobs_{w}"]["sim_s_per_wall_s"], r[f"cluster_{w}"]["sim_s_per_wall_s"]
+        print(f"  {w} worker{'s' if w > 1 else ' '}, simulated s per wall s   {j:8.1f}    {c:8.1f}      {c / j:6.2f}")
+    print(f"  2 workers / 1 worker                  {r['jobs_speedup']:8.2f}x   {r['cluster_speedup']:8.2f}x"
+          f"     (goal >= 1.8x)")
+    for w in (1, 2):
+        j, c = r[f"jobs_{w}"]["tiny_point_ms"], r[f"cluster_{w}"]["tiny_point_ms"]
+        print(f"  wall per 0.05 s point, {w} worker{'s' if w > 1 else ' '}       {j:7.0f} ms  {c:7.0f} ms"
+              f"    cluster overhead {c - j:+.0f} ms per point")
+    la = lambda v: " ".join(f"{x:.2f}" for x in v)
+    print(f"  load average (1, 5, 15 min) before {la(r['load_before'])}, after {la(r['load_after'])}; "
+          f"{os.cpu_count()} cores")
 
 
 def run_all(quick: bool = False) -> dict:
@@ -453,15 +493,13 @@ def run_all(quick: bool = False) -> dict:
     print(f"  OSP libcosim stepping FroBot-fmi2.fmu open loop              {cosim_us:6.1f} us per step "
           f"({1e3 / cosim_us:.0f}x)")
     ctrl = controller_costs(1000 if quick else 5000)
-    sweep = sweep_throughput(3.0 if quick else 6.0)
     print("\nControllers and sweeps")
     print(f"  motor pid step                               {ctrl['motor_pid_us']:7.1f} us")
     print(f"  speed pid step                               {ctrl['speed_pid_us']:7.1f} us")
     print(f"  speed fuzzy_pid step                         {ctrl['speed_fuzzy_pid_us']:7.1f} us"
           f"   (fuzzy inference {ctrl['fuzzy_inference_us']:.1f} us; scikit-fuzzy: tens of ms)")
-    print(f"  sweep throughput, 1 job                      {sweep['jobs_1_sim_s_per_wall_s']:7.1f} simulated s / wall s")
-    print(f"  sweep throughput, 2 jobs                     {sweep['jobs_2_sim_s_per_wall_s']:7.1f} simulated s / wall s"
-          f"   ({sweep['jobs_2_sim_s_per_wall_s'] / sweep['jobs_1_sim_s_per_wall_s']:.2f}x)")
+    sweep = sweep_engines(points=4 if quick else 8, duration=6.0 if quick else 10.0, tiny_points=4 if quick else 16)
+    print_sweep_engines(sweep)
     rt_s = 5.0 if quick else 30.0
     rt = realtime_run(rt_s)
     print(f"\nReal time at 1 kHz over Zenoh, {rt_s:g} s (constant_swing)")

@@ -100,7 +100,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from frobot.bridge.cluster import ClusterError, check_address
     from frobot.bridge.scenario import load
-    from frobot.bridge.sweep import run_sweep, sweep_folder
+    from frobot.bridge.sweep import PointError, run_sweep, sweep_folder
 
     if args.cluster is not None and args.jobs is not None:
         _err("sweep: --jobs (local processes) or --cluster (a Dask cluster), not both")
@@ -115,8 +115,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     try:
         summary = run_sweep(args.scenario, args.set or [], out, jobs=args.jobs or 2, cluster=args.cluster,
                             quiet=args.quiet, point_plots=args.point_plots, plot=args.plot)
-    except ClusterError as e:
-        _err(str(e))
+    except (ClusterError, PointError) as e:
+        _err(f"sweep: {e}")
         return EXIT_FAILED
     if not args.quiet:
         t = summary["timing"]

@@ -20,7 +20,7 @@ LOCAL = re.compile(r"local:(\d+)")
 
 
 class ClusterError(RuntimeError):
-    """The cluster could not be reached or a point could not be run on it."""
+    """The cluster could not be reached."""
 
 
 def check_address(address: str) -> str | None:
@@ -67,9 +67,16 @@ class DaskRunner:
         n = self.workers
         return f"dask {self.address} ({n} worker{'s' if n != 1 else ''})"
 
+    def warm_up(self, call: dict[str, Any]) -> None:
+        from frobot.bridge.sweep import warm
+
+        self.client.run(warm, call)  # on every worker
+
     def map(self, fn: Callable[..., dict[str, Any]], calls: list[dict[str, Any]]) -> Iterator[tuple[int, dict[str, Any]]]:
-        """(index of the call, its result) as each finishes. A failed call raises ClusterError."""
+        """(index of the call, its result) as each finishes. A failed call raises PointError."""
         from distributed import as_completed
+
+        from frobot.bridge.sweep import PointError
 
         token = secrets.token_hex(4)  # several sweeps may share one scheduler
         futures = {self.client.submit(fn, key=f"frobot-point-{token}-{i:05d}", pure=False, **kw): i
@@ -80,7 +87,7 @@ class DaskRunner:
                 try:
                     result = f.result()
                 except Exception as e:  # KilledWorker after too many worker losses, or the point's own error
-                    raise ClusterError(f"point {calls[i].get('name', i)}: {type(e).__name__}: {e}") from e
+                    raise PointError(calls[i]["name"], e) from e
                 f.release()
                 yield i, result
         finally:

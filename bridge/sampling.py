@@ -116,9 +116,9 @@ def check_spec(spec: Any, path: Path | str) -> dict[str, Any]:
             raise ScenarioError(path, f"{w}.check", f"the index of a check (0 for the first), got {m['check']!r}")
         if "minus" in m and not (isinstance(m["minus"], str) or _is_number(m["minus"])):
             raise ScenarioError(path, f"{w}.minus", f"a setpoint name or a number, got {m['minus']!r}")
-    plot = spec.get("plot", "-")
-    if not (isinstance(plot, str) or isinstance(plot, list) and plot and all(isinstance(c, str) for c in plot)):
-        raise ScenarioError(path, "sweep.plot", f"a column of the table, or a list of them, got {plot!r}")
+    plot = spec.get("plot", [])
+    if not (isinstance(plot, str) or isinstance(plot, list) and all(isinstance(c, str) for c in plot)):
+        raise ScenarioError(path, "sweep.plot", f"a column of the table, or a list of them ([]: the default plot), got {plot!r}")
     if not set(spec) & set(BLOCKS):
         raise ScenarioError(path, "sweep", f"at least one block of points ({', '.join(BLOCKS)})")
     return spec

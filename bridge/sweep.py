@@ -63,6 +63,13 @@ def _values(text: str, path: Path, assignment: str) -> list[Any]:
         raise ScenarioError(path, f"--set {assignment}", "comma-separated YAML values") from None
 
 
+class PointError(RuntimeError):
+    """A point raised instead of giving a result: the sweep stops, the points done stay written."""
+
+    def __init__(self, name: str, error: BaseException):
+        super().__init__(f"point {name}: {type(error).__name__}: {error}")
+
+
 @dataclass
 class Plan:
     """What a sweep runs: the points (each {dotted path: value}), their folder names, the
@@ -178,6 +185,13 @@ def write_point(folder: Path, files: dict[str, bytes]) -> None:
     os.replace(part, folder)
 
 
+def warm(call: dict[str, Any], hold_s: float = 0.0) -> None:
+    """A point run ahead, for what it imports and builds on first use (the benchmarks time
+    points, not start-up); held `hold_s` so that each worker of a pool takes one."""
+    run_point(**call)
+    time.sleep(hold_s)
+
+
 class LocalRunner:
     """`--jobs N`: the points in N local processes (spawned: a fresh interpreter each)."""
 
@@ -193,11 +207,20 @@ class LocalRunner:
     def workers(self) -> int:
         return self.jobs
 
+    def warm_up(self, call: dict[str, Any]) -> None:
+        for f in [self.pool.submit(warm, call, 1.0) for _ in range(self.jobs)]:
+            f.result()
+
     def map(self, fn: Callable[..., dict[str, Any]], calls: list[dict[str, Any]]) -> Iterator[tuple[int, dict[str, Any]]]:
         futures = {self.pool.submit(fn, **kw): i for i, kw in enumerate(calls)}
         try:
             for f in as_completed(futures):
-                yield futures[f], f.result()
+                i = futures[f]
+                try:
+                    result = f.result()
+                except Exception as e:
+                    raise PointError(calls[i]["name"], e) from e
+                yield i, result
         finally:
             for f in futures:
                 f.cancel()
@@ -243,6 +266,13 @@ class Progress:
             self.stream.flush()
 
 
+def point_calls(p: Plan, *, point_plots: bool = False) -> list[dict[str, Any]]:
+    """The keyword arguments of run_point for every point of the plan."""
+    fixed = p.fixed + ([] if point_plots else ["plots=[]"])
+    return [{"name": n, "path": str(p.path), "text": p.text, "overrides": fixed + _assignments(pt),
+             "run_id": f"{p.base.name[:20]}-{n[:40]}"} for pt, n in zip(p.points, p.names)]
+
+
 def run_sweep(path: Path | str, sets: list[str], out: Path | str, *, jobs: int = 2, cluster: str | None = None,
               runner=None, overrides: list[str] = (), quiet: bool = False, point_plots: bool = False,
               plot: list[str] | None = None) -> dict[str, Any]:
@@ -253,9 +283,7 @@ def run_sweep(path: Path | str, sets: list[str], out: Path | str, *, jobs: int =
 
     out = Path(out)
     p = plan(path, list(sets), list(overrides), plot=plot)
-    fixed = p.fixed + ([] if point_plots else ["plots=[]"])
-    calls = [{"name": n, "path": str(p.path), "text": p.text, "overrides": fixed + _assignments(pt),
-              "run_id": f"{p.base.name[:20]}-{n[:40]}"} for pt, n in zip(p.points, p.names)]
+    calls = point_calls(p, point_plots=point_plots)
     context = nullcontext(runner) if runner is not None else DaskRunner(cluster) if cluster else LocalRunner(jobs)
     results: dict[int, dict[str, Any]] = {}
     progress = Progress(len(calls), sum(p.durations), quiet=quiet)
