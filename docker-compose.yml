@@ -53,3 +53,21 @@ services:
     depends_on: [router]
     command: ["controller", "fins", "--impl", "${FINS_IMPL:-pid}", "--run-id", "${RUN_ID:-compose}",
               "--connect", "tcp/router:7447"]
+
+  # Profile `sweep`: a Dask cluster for `frobot sweep --cluster tcp://localhost:8786` (README,
+  # "Sweeps on a cluster"). The workers need no shared folder: each point's files come back to
+  # the client. DASK_WORKERS processes per worker container, one thread each.
+  dask-scheduler:
+    <<: *frobot
+    profiles: [sweep]
+    entrypoint: ["dask"]
+    command: ["scheduler", "--host", "0.0.0.0", "--port", "8786", "--no-dashboard"]
+    ports: ["${DASK_SCHEDULER_PORT:-8786}:8786"]
+
+  dask-worker:
+    <<: *frobot
+    profiles: [sweep]
+    depends_on: [dask-scheduler]
+    entrypoint: ["dask"]
+    command: ["worker", "${DASK_SCHEDULER:-tcp://dask-scheduler:8786}", "--nthreads", "1",
+              "--nworkers", "${DASK_WORKERS:-2}", "--no-dashboard"]

@@ -33,6 +33,15 @@ def check_address(address: str) -> str | None:
     return "local:N (a LocalCluster of N worker processes) or a scheduler address, e.g. tcp://HOST:8786"
 
 
+def fingerprint() -> tuple[str, str]:
+    """What makes a worker's numbers the client's: the frobot version and the FMU's source hash."""
+    from importlib.metadata import version
+
+    from frobot.plant.build import source_hash
+
+    return version("frobot"), source_hash()
+
+
 class DaskRunner:
     """Runs calls of one function on a Dask cluster; results in completion order."""
 
@@ -56,6 +65,17 @@ class DaskRunner:
         except OSError as e:
             self.__exit__(None, None, None)
             raise ClusterError(f"--cluster {self.address}: no Dask scheduler answered ({e})") from None
+        try:
+            theirs = self.client.run(fingerprint)
+        except Exception as e:  # a worker without frobot cannot even unpickle the call
+            self.__exit__(None, None, None)
+            raise ClusterError(f"--cluster {self.address}: a worker cannot run frobot ({type(e).__name__}: {e})") from None
+        ours = fingerprint()
+        differ = sorted(w for w, f in theirs.items() if tuple(f) != ours)
+        if differ:
+            self.__exit__(None, None, None)
+            raise ClusterError(f"--cluster {self.address}: workers {', '.join(differ)} have another frobot or FMU "
+                               f"source than this client (version {ours[0]}, source {ours[1][:12]}); install the same")
         return self
 
     @property

@@ -45,7 +45,8 @@ def test_compose_file_is_valid_and_has_every_service():
                        env={**os.environ, "SCENARIO": "scenarios/land/figure8.yaml", "MOTOR_IMPL": "ff_pd"})
     assert r.returncode == 0, r.stderr
     config = yaml.safe_load(r.stdout)
-    assert set(config["services"]) == {"router", "plant", "motor", "speed", "steering", "fins"}
+    assert set(config["services"]) == {"router", "plant", "motor", "speed", "steering", "fins",
+                                       "dask-scheduler", "dask-worker"}  # the last two: profile sweep
     assert "scenarios/land/figure8.yaml" in config["services"]["plant"]["command"]
     assert "ff_pd" in config["services"]["motor"]["command"]  # swapping an implementation is one variable
     for name, service in config["services"].items():

@@ -171,3 +171,24 @@ def test_bad_cluster_options_exit_2_and_an_absent_scheduler_exit_1(tmp_path):
     r = frobot("sweep", str(OMEGA), *SETS, "--cluster", "local:1", "--out", str(tmp_path / "d"))  # positive control
     assert r.returncode in (0, 1) and (tmp_path / "d" / "sweep.csv").exists(), r.stderr
     assert "on dask local:1 (1 worker)" in r.stdout
+
+
+def test_compose_sweep_profile_has_a_scheduler_and_workers_on_the_one_image():
+    import shutil
+
+    import yaml
+
+    if shutil.which("docker-compose") is None:
+        pytest.fail("docker-compose is needed (Debian's package; .ci/run installs it)")
+    r = subprocess.run(["docker-compose", "-f", str(ROOT / "docker-compose.yml"), "--profile", "sweep", "config"],
+                       capture_output=True, text=True, cwd=ROOT, env={**os.environ, "DASK_WORKERS": "3"})
+    assert r.returncode == 0, r.stderr
+    services = yaml.safe_load(r.stdout)["services"]
+    scheduler, worker = services["dask-scheduler"], services["dask-worker"]
+    assert scheduler["image"] == worker["image"] == services["plant"]["image"]
+    assert scheduler["entrypoint"] == worker["entrypoint"] == ["dask"]
+    assert scheduler["command"][0] == "scheduler" and any(p["target"] == 8786 for p in scheduler["ports"])
+    assert worker["command"][:2] == ["worker", "tcp://dask-scheduler:8786"]
+    assert worker["command"][worker["command"].index("--nthreads") + 1] == "1"
+    assert worker["command"][worker["command"].index("--nworkers") + 1] == "3"
+    assert scheduler["profiles"] == worker["profiles"] == ["sweep"]  # started only with --profile sweep
