@@ -50,7 +50,7 @@ def test_compose_file_is_valid_and_has_every_service():
     assert "scenarios/land/figure8.yaml" in config["services"]["plant"]["command"]
     assert "ff_pd" in config["services"]["motor"]["command"]  # swapping an implementation is one variable
     for name, service in config["services"].items():
-        if name != "router":
+        if name not in ("router", "dask-scheduler", "dask-worker"):
             assert "tcp/router:7447" in service["command"]
 
 
