@@ -123,12 +123,6 @@ def plan(path: Path | str, sets: list[str], base_overrides: list[str] = (), *, p
                 base, durations, setpoints)
 
 
-def sweep_points(path: Path, sets: list[str], base_overrides: list[str]) -> tuple[list[dict[str, Any]], list[str]]:
-    """The points as {dotted path: value}, and the overrides common to all of them."""
-    p = plan(path, sets, base_overrides)
-    return p.points, p.fixed
-
-
 def _yaml_value(v: Any) -> str:
     text = yaml.safe_dump(v, default_flow_style=True, width=10**6).strip()
     return text[:-3].strip() if text.endswith("...") else text
@@ -373,6 +367,8 @@ def _plot_columns(out: Path, plan_: Plan, rows: list[dict[str, Any]], columns: l
     import matplotlib.pyplot as plt
 
     params = [k for k in plan_.points[0] if not k.startswith("checks.")]
+    if not params:
+        return
     fig, axes = plt.subplots(len(columns), len(params), figsize=(4.2 * len(params), 3.4 * len(columns)), dpi=110,
                              squeeze=False)
     for row_axes, column in zip(axes, columns):
