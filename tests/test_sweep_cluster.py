@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -32,7 +33,7 @@ class Cluster:
     """A scheduler and workers, each a process, on 127.0.0.1; workers without a nanny, so that
     SIGKILL of a worker's process is the loss of that worker."""
 
-    def __init__(self, tmp: Path, workers: int = 2):
+    def __init__(self, tmp: Path, workers: int = 2, preload: list[str] = ()):
         self.file = tmp / "scheduler.json"
         self.logs = tmp
         self.scheduler = self._start("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
@@ -42,7 +43,9 @@ class Cluster:
             time.sleep(0.2)
         self.address = json.loads(self.file.read_text())["address"]
         self.workers = [self._start("worker", "--scheduler-file", str(self.file), "--nthreads", "1", "--no-nanny",
-                                    "--no-dashboard", "--host", "127.0.0.1", "--name", f"w{i}", log=f"worker{i}")
+                                    "--no-dashboard", "--host", "127.0.0.1", "--name", f"w{i}",
+                                    *(["--preload", preload[i]] if i < len(preload) and preload[i] else []),
+                                    log=f"worker{i}")
                         for i in range(workers)]
         from distributed import Client
 
@@ -117,12 +120,16 @@ def test_cluster_writes_the_files_jobs_writes(cluster, tmp_path):
     lines = [ln for ln in r.stderr.splitlines() if "points," in ln]  # the progress, a line per point off a terminal
     assert [ln.split("] ")[1].split(" points")[0] for ln in lines] == ["1/3", "2/3", "3/3"]
     assert all("simulated s per wall s" in ln for ln in lines)
-    # positive control of the comparison: a different sweep is not the same files
-    other = frobot("sweep", str(OMEGA), *SETS[:2], "--set", "duration=3.01", "--set", "checks.0.window=[1.5, 3]",
-                   "--cluster", cluster.address, "--point-plots", "--out", str(tmp_path / "other"))
-    assert other.returncode in (0, 1), other.stderr
-    with pytest.raises(AssertionError):
-        assert_same_results(tmp_path / "jobs", tmp_path / "other")
+    # positive controls of the comparison: one number of one point, or one JSON field that is not a measurement
+    for rel, old, new in (("01_omega_in=1.56/timeseries.csv", b"\n0.5", b"\n0.6"),
+                          ("02_omega_in=2.34/summary.json", b'"interrupted": false', b'"interrupted": true')):
+        shutil.rmtree(tmp_path / "other", ignore_errors=True)
+        shutil.copytree(tmp_path / "dask", tmp_path / "other")
+        data = (tmp_path / "other" / rel).read_bytes()
+        assert old in data
+        (tmp_path / "other" / rel).write_bytes(data.replace(old, new, 1))
+        with pytest.raises(AssertionError):
+            assert_same_results(tmp_path / "jobs", tmp_path / "other")
 
 
 def test_a_worker_killed_mid_sweep_loses_nothing_and_counts_nothing_twice(cluster, tmp_path):
@@ -171,6 +178,23 @@ def test_bad_cluster_options_exit_2_and_an_absent_scheduler_exit_1(tmp_path):
     r = frobot("sweep", str(OMEGA), *SETS, "--cluster", "local:1", "--out", str(tmp_path / "d"))  # positive control
     assert r.returncode in (0, 1) and (tmp_path / "d" / "sweep.csv").exists(), r.stderr
     assert "on dask local:1 (1 worker)" in r.stdout
+
+
+def test_a_worker_with_another_fmu_source_is_refused_before_anything_runs(tmp_path, fmus):
+    """The second worker's frobot reports another FMU source hash (as a worker with an older
+    checkout would): the sweep stops with exit 1 naming it, and writes nothing."""
+    other = tmp_path / "other_source.py"
+    other.write_text("import frobot.plant.build as b\nb.source_hash = lambda: 'an older model.c'\n")
+    logs = tmp_path / "processes"
+    logs.mkdir()
+    c = Cluster(logs, preload=["", str(other)])
+    try:
+        r = frobot("sweep", str(OMEGA), *SETS, "--cluster", c.address, "--out", str(tmp_path / "out"))
+        assert r.returncode == 1 and "have another frobot or FMU source" in r.stderr, r.stderr
+        assert c.worker_address(1) in r.stderr and c.worker_address(0) not in r.stderr
+        assert not (tmp_path / "out").exists()
+    finally:
+        c.close()
 
 
 def test_compose_sweep_profile_has_a_scheduler_and_workers_on_the_one_image():
