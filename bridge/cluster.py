@@ -20,7 +20,7 @@ LOCAL = re.compile(r"local:(\d+)")
 
 
 class ClusterError(RuntimeError):
-    """The cluster could not be reached."""
+    """The cluster could not be reached, or its workers cannot run these points as this client would."""
 
 
 def check_address(address: str) -> str | None:
