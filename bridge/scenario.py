@@ -110,7 +110,7 @@ class Scenario:
     checks: list[Check]
     faults: Faults
     plots: list[Plot]
-    sweep: dict[str, list[Any]] = field(default_factory=dict)  # dotted path -> values, zipped
+    sweep: dict[str, Any] = field(default_factory=dict)  # the points of `frobot sweep` (bridge/sampling.py)
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
 
     @property
@@ -310,10 +310,12 @@ def parse(data: Any, path: Path | str) -> Scenario:
     checks = _checks(fail, m, known, m.setpoints, log)
     faults = _faults(fail, m, controllers)
     plots = _plots(fail, m, known, log)
+    from frobot.bridge.sampling import check_spec  # the sweep's own module owns its spec (it imports this one)
+
     return Scenario(path=path, name=name, description=m.description, duration=m.duration, step=m.step,
                     fmi_version=m.fmi_version, plant={k: v for k, v in m.plant if v is not None},
                     controllers=controllers, setpoints=m.setpoints, log=log, log_interval=m.log_interval,
-                    checks=checks, faults=faults, plots=plots, sweep=m.sweep, raw=data)
+                    checks=checks, faults=faults, plots=plots, sweep=check_spec(m.sweep, path), raw=data)
 
 
 def read(path: Path | str) -> dict[str, Any]:

@@ -405,17 +405,6 @@ class PlotModel(Section):
         return self
 
 
-def _sweep_lists(value: Any) -> Any:
-    if isinstance(value, dict):
-        for key, values in value.items():
-            if not isinstance(values, list) or not values:
-                raise fail(f"a non-empty list of values, got {short_repr(values)}", at=str(key))
-        if len({len(v) for v in value.values()}) > 1:
-            raise fail(f"lists of one length (they are zipped into points), got lengths "
-                       f"{sorted({len(v) for v in value.values()})}")
-    return value
-
-
 class ScenarioFile(Section):
     """A FroBot co-simulation scenario (docs/scenarios.md)."""
 
@@ -436,8 +425,10 @@ class ScenarioFile(Section):
     checks: Annotated[list[CheckModel], _none_is([])] = Field(default_factory=list)
     faults: FaultsModel = Field(default_factory=FaultsModel)
     plots: list[PlotModel] | None = Field(None, description="one PNG each in plots/ (default: speed)")
-    sweep: Annotated[dict[str, list[Any]], BeforeValidator(_sweep_lists), _none_is({})] = Field(
-        default_factory=dict, description="dotted path -> values, zipped into points (frobot sweep)")
+    sweep: Annotated[dict[str, Any], _none_is({})] = Field(
+        default_factory=dict, description="the points of frobot sweep: dotted paths to lists of values (zipped), "
+                                          "or the blocks grid, zip, lhs, random, metrics, plot (docs/scenarios.md); "
+                                          "checked by bridge/sampling.py")
 
 
 # --- errors --------------------------------------------------------------------------------------
