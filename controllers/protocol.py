@@ -2,8 +2,12 @@
 
 Every message is a fixed header plus float64 values in the order of the role's ports:
 
-    magic b"FB" | version u8 | kind u8 | run id (32 bytes, UTF-8, NUL padded) | tick u64 |
-    simulated time f64 | value count u16 | count x f64       (little endian)
+    magic b"FB" | version u8 | kind u8 | run id (32 bytes, UTF-8, NUL padded) | session u64 |
+    tick u64 | simulated time f64 | value count u16 | count x f64       (little endian)
+
+The session is a random 64-bit nonce that each bridge run picks (and gives each controller in
+its config reply): a message of another bridge run on the same run id is told apart
+(`Rejected("session")`), and a controller that sees a new one knows a new bridge took over.
 
 `INPUTS` go from the bridge to one role (`frobot/<run>/in/<role>`), `COMMAND` from the role back
 (`frobot/<run>/cmd/<role>`). `REPLAY` (same key as INPUTS) brings a restarted controller to the
@@ -17,22 +21,24 @@ messages are counted by kind and never applied.
 from __future__ import annotations
 
 import math
+import secrets
 import struct
 from typing import Sequence
 
 import numpy as np
 
 MAGIC = b"FB"
-VERSION = 1
+VERSION = 2
 INPUTS, COMMAND, REPLAY, REPLAY_MORE = 1, 2, 3, 4
 MAX_MESSAGE_BYTES = 32768  # every message stays below this (see frobot.controllers.net: no fragmentation)
-HEADER = struct.Struct("<2sBB32sQdH")
+HEADER = struct.Struct("<2sBB32sQQdH")
 RUN_ID_BYTES = 32
 
 
 class Rejected(ValueError):
     """A message that must not be applied. `category` is one of: malformed, version, kind,
-    run_id, tick, count, non_finite, range."""
+    run_id, session, tick, count, non_finite, range (and, in a controller, empty, oversize,
+    replay)."""
 
     def __init__(self, category: str, detail: str):
         super().__init__(f"{category}: {detail}")
@@ -57,18 +63,29 @@ def _body(count: int) -> struct.Struct:
     return st
 
 
-def encode(kind: int, run_id: bytes, tick: int, time: float, values: Sequence[float]) -> bytes:
-    """run_id: the padded field from `run_id_field` (computed once per run)."""
+def new_session() -> int:
+    """A bridge run's session nonce: random, never 0 (0 is no session)."""
+    return secrets.randbits(64) or 1
+
+
+def encode(kind: int, run_id: bytes, session: int, tick: int, time: float, values: Sequence[float]) -> bytes:
+    """run_id: the padded field from `run_id_field` (computed once per run); session: the
+    bridge run's nonce."""
     if isinstance(values, np.ndarray):
         values = values.tolist()
-    return _body(len(values)).pack(MAGIC, VERSION, kind, run_id, tick, time, len(values), *values)
+    return _body(len(values)).pack(MAGIC, VERSION, kind, run_id, session, tick, time, len(values), *values)
 
 
-def decode(data: bytes, *, kind: int, run_id: bytes, count: int) -> tuple[int, float, tuple[float, ...]]:
-    """Check the header against what the receiver expects; returns (tick, time, values)."""
+def _header(data: bytes) -> tuple:
     if len(data) < HEADER.size:
         raise Rejected("malformed", f"{len(data)} bytes, shorter than the {HEADER.size}-byte header")
-    magic, version, got_kind, got_run, tick, time, n = HEADER.unpack_from(data)
+    return HEADER.unpack_from(data)
+
+
+def decode(data: bytes, *, kind: int, run_id: bytes, session: int,
+           count: int) -> tuple[int, float, tuple[float, ...]]:
+    """Check the header against what the receiver expects; returns (tick, time, values)."""
+    magic, version, got_kind, got_run, got_session, tick, time, n = _header(data)
     if magic != MAGIC:
         raise Rejected("malformed", "not a FroBot message (bad magic)")
     if version != VERSION:
@@ -77,11 +94,13 @@ def decode(data: bytes, *, kind: int, run_id: bytes, count: int) -> tuple[int, f
         raise Rejected("kind", f"message kind {got_kind}, expected {kind}")
     if got_run != run_id:
         raise Rejected("run_id", f"run id {got_run.rstrip(bytes(1))!r} is not this run")
+    if got_session != session:
+        raise Rejected("session", f"session {got_session:#x}, this run's is {session:#x}")
     if n != count or len(data) != HEADER.size + 8 * n:
         raise Rejected("count", f"{n} values in {len(data)} bytes, expected {count} values")
     if not math.isfinite(time):
         raise Rejected("non_finite", "simulated time is not finite")
-    return tick, time, _body(n).unpack(data)[7:]
+    return tick, time, _body(n).unpack(data)[8:]
 
 
 def check_values(values: Sequence[float], names: Sequence[str], lo: Sequence[float], hi: Sequence[float]) -> None:
@@ -94,27 +113,27 @@ def check_values(values: Sequence[float], names: Sequence[str], lo: Sequence[flo
             raise Rejected("range", f"{name} = {v:g} outside [{a:g}, {b:g}]")
 
 
-def encode_replay(run_id: bytes, rows: np.ndarray) -> list[bytes]:
+def encode_replay(run_id: bytes, session: int, rows: np.ndarray) -> list[bytes]:
     """rows: (n, 2 + inputs) float64, each (tick, time, inputs...). Returns the messages: a
     REPLAY, then as many REPLAY_MORE as it takes to keep each under MAX_MESSAGE_BYTES."""
     rows = np.ascontiguousarray(rows, dtype="<f8")
     per_part = max(1, (MAX_MESSAGE_BYTES - HEADER.size) // (8 * max(1, rows.shape[1])))
     parts = [rows[i:i + per_part] for i in range(0, len(rows), per_part)] or [rows]
-    return [HEADER.pack(MAGIC, VERSION, REPLAY if i == 0 else REPLAY_MORE, run_id, len(part), 0.0, rows.shape[1])
-            + part.tobytes() for i, part in enumerate(parts)]
+    return [HEADER.pack(MAGIC, VERSION, REPLAY if i == 0 else REPLAY_MORE, run_id, session, len(part), 0.0,
+                        rows.shape[1]) + part.tobytes() for i, part in enumerate(parts)]
 
 
-def decode_replay(data: bytes, *, run_id: bytes, width: int) -> np.ndarray:
-    """The rows of a REPLAY or REPLAY_MORE message."""
-    if len(data) < HEADER.size:
-        raise Rejected("malformed", "replay shorter than the header")
-    magic, version, kind, got_run, rows, _, cols = HEADER.unpack_from(data)
+def decode_replay(data: bytes, *, run_id: bytes, session: int, width: int) -> np.ndarray:
+    """The rows of a REPLAY or REPLAY_MORE message (tick field = number of rows, count = width)."""
+    magic, version, kind, got_run, got_session, rows, _, cols = _header(data)
     if magic != MAGIC or kind not in (REPLAY, REPLAY_MORE):
         raise Rejected("malformed", "not a replay message")
     if version != VERSION:
         raise Rejected("version", f"schema version {version}, expected {VERSION}")
     if got_run != run_id:
         raise Rejected("run_id", "replay for another run")
+    if got_session != session:
+        raise Rejected("session", f"replay of session {got_session:#x}, this run's is {session:#x}")
     if cols != width or len(data) != HEADER.size + 8 * rows * cols:
         raise Rejected("count", f"replay of {rows} x {cols} values in {len(data)} bytes, expected width {width}")
     return np.frombuffer(data, dtype="<f8", offset=HEADER.size).reshape(rows, cols)
@@ -125,8 +144,14 @@ def kind_of(data: bytes) -> int | None:
     return data[3] if len(data) >= HEADER.size else None
 
 
+def session_of(data: bytes) -> int | None:
+    """The session field of a message (None when shorter than the header): what a controller
+    looks at, after `decode` said `Rejected("session")`, to tell a new bridge run from an old one."""
+    return HEADER.unpack_from(data)[4] if len(data) >= HEADER.size else None
+
+
 def keys(run_id: str) -> dict[str, str]:
     """The key space of one run: everything lives under frobot/<run-id>/."""
     base = f"frobot/{run_id}"
     return {"base": base, "in": f"{base}/in", "cmd": f"{base}/cmd", "alive": f"{base}/alive",
-            "config": f"{base}/config", "info": f"{base}/info"}
+            "config": f"{base}/config", "info": f"{base}/info", "bridge": f"{base}/bridge"}

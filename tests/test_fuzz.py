@@ -16,6 +16,7 @@ from frobot.bridge.scenario import ScenarioError, parse
 from frobot.controllers.roles import MOTOR
 
 RUN = p.run_id_field("fuzz-run")
+SESSION = 0x1234_5678_9ABC_DEF0
 TRIED = {"messages": 0, "scenarios": 0}
 N_MESSAGES, N_SCENARIOS = 3000, 1500
 
@@ -27,28 +28,29 @@ floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 def test_random_bytes_are_rejected(data):
     TRIED["messages"] += 1
     with pytest.raises(p.Rejected):
-        p.decode(data, kind=p.COMMAND, run_id=RUN, count=2)
+        p.decode(data, kind=p.COMMAND, run_id=RUN, session=SESSION, count=2)
 
 
 @settings(max_examples=N_MESSAGES // 3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(version=st.integers(0, 255), kind=st.integers(0, 255), run=st.sampled_from([b"fuzz-run", b"other", b""]),
-       tick=st.integers(0, 2**64 - 1), time=floats, values=st.lists(floats, max_size=300),
-       truncate=st.integers(0, 16))
-def test_structured_messages_accepted_only_when_valid(version, kind, run, tick, time, values, truncate):
+       session=st.sampled_from([SESSION, SESSION + 1, 0]), tick=st.integers(0, 2**64 - 1), time=floats,
+       values=st.lists(floats, max_size=300), truncate=st.integers(0, 16))
+def test_structured_messages_accepted_only_when_valid(version, kind, run, session, tick, time, values, truncate):
     """Wrong version, kind, run id, huge arrays, NaN and inf, truncation: each gets its category;
     what passes the decoder then passes the range check only if every value is in range."""
     TRIED["messages"] += 1
-    data = struct.pack(f"<2sBB32sQdH{len(values)}d", p.MAGIC, version, kind, run.ljust(32, b"\0"), tick, time,
-                       len(values), *values)
+    data = struct.pack(f"<2sBB32sQQdH{len(values)}d", p.MAGIC, version, kind, run.ljust(32, b"\0"), session,
+                       tick, time, len(values), *values)
     if truncate:
         data = data[:-truncate]
     try:
-        got_tick, got_time, got = p.decode(data, kind=p.COMMAND, run_id=RUN, count=2)
+        got_tick, got_time, got = p.decode(data, kind=p.COMMAND, run_id=RUN, session=SESSION, count=2)
     except p.Rejected as e:
-        expected = {"malformed", "version", "kind", "run_id", "count", "non_finite"}
+        expected = {"malformed", "version", "kind", "run_id", "session", "count", "non_finite"}
         assert e.category in expected
         return
-    assert version == p.VERSION and kind == p.COMMAND and run == b"fuzz-run" and len(values) == 2
+    assert version == p.VERSION and kind == p.COMMAND and run == b"fuzz-run" and session == SESSION
+    assert len(values) == 2
     assert not truncate and math.isfinite(time) and got_tick == tick
     try:
         p.check_values(got, MOTOR.output_names, MOTOR.output_min, MOTOR.output_max)
@@ -65,17 +67,17 @@ def test_replay_messages_checked(rows, cols, junk):
     """Split into parts under MAX_MESSAGE_BYTES, the first a REPLAY, that give back every row."""
     TRIED["messages"] += 1
     table = np.arange(rows * cols, dtype=float).reshape(rows, cols)
-    parts = p.encode_replay(RUN, table)
+    parts = p.encode_replay(RUN, SESSION, table)
     assert all(len(m) <= p.MAX_MESSAGE_BYTES for m in parts)
     assert [p.kind_of(m) for m in parts] == [p.REPLAY] + [p.REPLAY_MORE] * (len(parts) - 1)
     if cols == 6:
-        back = np.concatenate([p.decode_replay(m, run_id=RUN, width=6) for m in parts])
+        back = np.concatenate([p.decode_replay(m, run_id=RUN, session=SESSION, width=6) for m in parts])
         assert np.array_equal(back, table)
     else:
         with pytest.raises(p.Rejected):
-            p.decode_replay(parts[0], run_id=RUN, width=6)
+            p.decode_replay(parts[0], run_id=RUN, session=SESSION, width=6)
     with pytest.raises(p.Rejected):
-        p.decode_replay(parts[-1] + junk + b"x", run_id=RUN, width=cols)
+        p.decode_replay(parts[-1] + junk + b"x", run_id=RUN, session=SESSION, width=cols)
 
 
 BASE = {

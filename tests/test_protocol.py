@@ -10,35 +10,54 @@ import pytest
 from frobot.controllers import protocol as p
 
 RUN = p.run_id_field("run-1")
+SESSION = 0xDEAD_BEEF_0123_4567
 
 
 def test_round_trip_is_exact():
     values = np.array([0.1, -2.5e-300, 1e308, math.pi, 0.0])
-    data = p.encode(p.COMMAND, RUN, 12345, 12.345, values)
-    tick, t, got = p.decode(data, kind=p.COMMAND, run_id=RUN, count=5)
+    data = p.encode(p.COMMAND, RUN, SESSION, 12345, 12.345, values)
+    tick, t, got = p.decode(data, kind=p.COMMAND, run_id=RUN, session=SESSION, count=5)
     assert tick == 12345 and t == 12.345 and np.array_equal(got, values)
+    assert p.session_of(data) == SESSION and p.kind_of(data) == p.COMMAND
 
 
 @pytest.mark.parametrize("mutate,category", [
     (lambda d: d[:10], "malformed"),
     (lambda d: b"XX" + d[2:], "malformed"),
     (lambda d: d[:2] + bytes([9]) + d[3:], "version"),
+    (lambda d: d[:2] + bytes([1]) + d[3:], "version"),  # the previous schema, without a session
     (lambda d: d[:3] + bytes([p.INPUTS]) + d[4:], "kind"),
     (lambda d: d[:4] + p.run_id_field("other-run") + d[36:], "run_id"),
+    (lambda d: d[:36] + struct.pack("<Q", SESSION ^ 1) + d[44:], "session"),
     (lambda d: d + b"\0" * 8, "count"),
     (lambda d: d[:-8], "count"),
 ])
 def test_bad_headers_are_rejected_by_category(mutate, category):
-    data = p.encode(p.COMMAND, RUN, 1, 0.001, [1.0, 2.0])
+    data = p.encode(p.COMMAND, RUN, SESSION, 1, 0.001, [1.0, 2.0])
+    p.decode(data, kind=p.COMMAND, run_id=RUN, session=SESSION, count=2)  # the unmutated one passes
     with pytest.raises(p.Rejected) as e:
-        p.decode(mutate(data), kind=p.COMMAND, run_id=RUN, count=2)
+        p.decode(mutate(data), kind=p.COMMAND, run_id=RUN, session=SESSION, count=2)
     assert e.value.category == category
 
 
 def test_non_finite_time_is_rejected():
-    data = p.HEADER.pack(p.MAGIC, p.VERSION, p.COMMAND, RUN, 1, float("nan"), 0)
+    data = p.HEADER.pack(p.MAGIC, p.VERSION, p.COMMAND, RUN, SESSION, 1, float("nan"), 0)
     with pytest.raises(p.Rejected, match="non_finite"):
-        p.decode(data, kind=p.COMMAND, run_id=RUN, count=0)
+        p.decode(data, kind=p.COMMAND, run_id=RUN, session=SESSION, count=0)
+
+
+def test_replay_carries_the_session():
+    rows = np.arange(12.0).reshape(2, 6)
+    (part,) = p.encode_replay(RUN, SESSION, rows)
+    assert np.array_equal(p.decode_replay(part, run_id=RUN, session=SESSION, width=6), rows)
+    with pytest.raises(p.Rejected) as e:
+        p.decode_replay(part, run_id=RUN, session=SESSION + 1, width=6)
+    assert e.value.category == "session"
+
+
+def test_sessions_are_random_and_never_zero():
+    sessions = {p.new_session() for _ in range(1000)}
+    assert len(sessions) == 1000 and 0 not in sessions and max(sessions) < 2**64
 
 
 def test_values_checked_for_finite_and_range_naming_the_port():
@@ -56,4 +75,6 @@ def test_run_id_too_long_is_refused():
 
 
 def test_header_layout_is_stable():
-    assert p.HEADER.size == struct.calcsize("<2sBB32sQdH") == 54
+    assert p.HEADER.size == struct.calcsize("<2sBB32sQQdH") == 62
+    assert p.VERSION == 2
+    assert p.keys("r")["bridge"] == "frobot/r/bridge"
