@@ -122,7 +122,7 @@ def cmd_controller(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     conf = _zenoh_config(args)
     return serve(args.role, args.impl, run_id=args.run_id, zenoh_config=conf, params=params,
-                 wait=args.wait, quiet=args.quiet, connect=args.connect)
+                 wait=args.wait, quiet=args.quiet, connect=args.connect, stay=args.stay)
 
 
 def cmd_router(args: argparse.Namespace) -> int:
@@ -232,6 +232,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--run-id", default="frobot", help="run id of the bridge to join (default: frobot)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter (repeatable)")
     p.add_argument("--wait", type=float, default=60.0, help="seconds to wait for the bridge (default 60)")
+    p.add_argument("--stay", action="store_true",
+                   help="when the bridge's run ends, wait for the next bridge on the run id instead of exiting")
     p.add_argument("--quiet", action="store_true")
     _network_options(p)
     p.set_defaults(func=cmd_controller)
