@@ -9,19 +9,23 @@ from pathlib import Path
 from typing import Any
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+DEFAULT_LISTEN = "tcp/127.0.0.1:7447"  # loopback only: beyond it with --listen
 
 
 def _err(msg: str) -> None:
     print(f"frobot: {msg}", file=sys.stderr, flush=True)
 
 
-def _zenoh_config(args: argparse.Namespace, *, mode: str = "peer", default_listen: list[str] = ()):
+def _zenoh_config(args: argparse.Namespace, *, mode: str | None = None, default_listen: list[str] = (),
+                  connect_timeout: float = 60.0):
+    """Nothing listens beyond loopback unless asked: without --listen a process that connects
+    has no listener, one that does not connect listens on `default_listen` (loopback)."""
     from frobot.controllers.net import config
 
     # a configuration file keeps its own endpoints unless --listen / --connect add to them
-    listen = args.listen or ([] if args.zenoh_config else list(default_listen))
+    listen = args.listen or ([] if args.zenoh_config or args.connect else list(default_listen))
     return config(mode=mode, listen=listen, connect=args.connect or [], config_file=args.zenoh_config,
-                  low_latency=args.low_latency)
+                  low_latency=args.low_latency, connect_timeout=connect_timeout)
 
 
 def _print_summary(summary: dict[str, Any], out: Path) -> None:
@@ -88,7 +92,7 @@ def cmd_bridge(args: argparse.Namespace) -> int:
 
     scenario = _load(args)
     out = Path(args.out) if args.out else _default_out(scenario)
-    conf = _zenoh_config(args)
+    conf = _zenoh_config(args, default_listen=[DEFAULT_LISTEN])
     summary = run_bridge(scenario, out, zenoh_config=conf, run_id=args.run_id, realtime=args.realtime,
                          quiet=args.quiet)
     if not args.quiet:
@@ -120,7 +124,7 @@ def cmd_controller(args: argparse.Namespace) -> int:
     except (KeyError, ValueError) as e:
         _err(str(e.args[0]))
         return EXIT_BAD_INPUT
-    conf = _zenoh_config(args)
+    conf = _zenoh_config(args, connect_timeout=args.wait)
     return serve(args.role, args.impl, run_id=args.run_id, zenoh_config=conf, params=params,
                  wait=args.wait, quiet=args.quiet, connect=args.connect, stay=args.stay)
 
@@ -128,7 +132,7 @@ def cmd_controller(args: argparse.Namespace) -> int:
 def cmd_router(args: argparse.Namespace) -> int:
     from frobot.bridge.run import run_router
 
-    conf = _zenoh_config(args, mode="router", default_listen=["tcp/0.0.0.0:7447"])
+    conf = _zenoh_config(args, mode="router", default_listen=[DEFAULT_LISTEN])
     return run_router(conf, quiet=args.quiet)
 
 
@@ -180,7 +184,9 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 def _network_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", action="append", metavar="ENDPOINT", help="Zenoh endpoint to connect to, e.g. tcp/10.0.0.2:7447 (repeatable)")
-    p.add_argument("--listen", action="append", metavar="ENDPOINT", help="Zenoh endpoint to listen on (repeatable)")
+    p.add_argument("--listen", action="append", metavar="ENDPOINT",
+                   help="Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 for every interface (repeatable; "
+                        f"default: none when connecting, else {DEFAULT_LISTEN} for the bridge and router)")
     p.add_argument("--zenoh-config", metavar="FILE", help="a standard Zenoh JSON5 configuration file")
     p.add_argument("--low-latency", action="store_true",
                    help="Zenoh's low-latency transport: a fifth faster per exchange, messages under 32 kB "
@@ -238,7 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
     _network_options(p)
     p.set_defaults(func=cmd_controller)
 
-    p = sub.add_parser("router", help="run a Zenoh router (default listen tcp/0.0.0.0:7447)")
+    p = sub.add_parser("router", help=f"run a Zenoh router (default listen {DEFAULT_LISTEN}, loopback only)")
     p.add_argument("--quiet", action="store_true")
     _network_options(p)
     p.set_defaults(func=cmd_router)

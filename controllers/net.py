@@ -1,4 +1,6 @@
-"""Zenoh sessions: short, explicit configuration (multicast scouting off, endpoints given)."""
+"""Zenoh sessions: short, explicit configuration. Nothing listens unless asked (a process that
+only connects has no listener at all), scouting is off (no multicast, no gossip: a process
+talks to the endpoints it was given and to nothing it heard of), endpoints given."""
 from __future__ import annotations
 
 import json
@@ -13,19 +15,32 @@ class ConfigError(ValueError):
     pass
 
 
-def config(*, mode: str = "peer", listen: Sequence[str] = (), connect: Sequence[str] = (),
-           config_file: str | Path | None = None, low_latency: bool = False) -> zenoh.Config:
-    """A Zenoh configuration. config_file: a standard Zenoh JSON5 file, taken as the base (and as
-    it is: its transport settings are its own); listen/connect endpoints (e.g.
-    tcp/127.0.0.1:7447) are added to it.
+# Zenoh's low-latency transport does not fragment: a message bigger than a link's batch closes
+# the link (measured: 50 kB forwarded by the bridge to a controller's link, DELETE then PUT of its
+# liveliness token, i.e. a `left` fault). With a 32 kB batch on every link, a sender must fragment
+# anything bigger, and a reassembled message over 31 kB is dropped where it arrives, so nothing
+# forwarded is bigger than the next link's batch. Ours stay under protocol.MAX_MESSAGE_BYTES (30 kB).
+BATCH_BYTES = 32768
+RX_MAX_MESSAGE_BYTES = 31744
+
+
+def config(*, mode: str | None = None, listen: Sequence[str] = (), connect: Sequence[str] = (),
+           config_file: str | Path | None = None, low_latency: bool = False,
+           connect_timeout: float = 60.0) -> zenoh.Config:
+    """A Zenoh configuration. listen: the endpoints to listen on (e.g. tcp/127.0.0.1:7447); none
+    means no listener (Zenoh's own default would be every interface on a random port). mode:
+    by default a *client* when it only connects (it reaches the rest through what it connects
+    to, and nothing can connect to it), else a peer. A client keeps trying to connect for
+    `connect_timeout` s (every 0.1 to 1 s), then opening the session fails.
+    config_file: a standard Zenoh JSON5 file, taken as the base and as it is (its endpoints,
+    scouting and transport settings are its own); listen/connect endpoints are added to it.
 
     low_latency: Zenoh's low-latency transport (QoS priorities off, which it needs); `frobot run`
     uses it for its loopback network. Measured on our 2-core machine: the round trip 150 -> 133
     us and a lockstep exchange 241 -> 199 us, with a fifth less CPU per message. It does not
-    fragment: a message over about 40 kB closes the link, so ours stay under
-    frobot.controllers.protocol.MAX_MESSAGE_BYTES (replays come in parts). Off by default: peers that started
-    before the router they connect to were seen never to connect with it. A peer configured
-    otherwise still connects, over the normal transport."""
+    fragment: see BATCH_BYTES. Off by default: peers that started before the router they
+    connect to were seen never to connect with it. A process configured otherwise still
+    connects, over the normal transport."""
     if config_file:
         try:
             conf = zenoh.Config.from_file(str(config_file))
@@ -33,13 +48,22 @@ def config(*, mode: str = "peer", listen: Sequence[str] = (), connect: Sequence[
             raise ConfigError(f"{config_file}: not a valid Zenoh configuration ({e})") from None
     else:
         conf = zenoh.Config()
+        mode = mode or ("client" if connect and not listen else "peer")
         conf.insert_json5("mode", json.dumps(mode))
+        if mode == "client":
+            conf.insert_json5("connect/timeout_ms", str(int(connect_timeout * 1000)))
+            conf.insert_json5("connect/exit_on_failure", "true")
+            conf.insert_json5("connect/retry", '{"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}')
         conf.insert_json5("scouting/multicast/enabled", "false")
+        conf.insert_json5("scouting/gossip/enabled", "false")
+        conf.insert_json5("transport/link/rx/max_message_size", str(RX_MAX_MESSAGE_BYTES))
     if low_latency:
         conf.insert_json5("transport/unicast/lowlatency", "true")
         conf.insert_json5("transport/unicast/qos/enabled", "false")
+        conf.insert_json5("transport/link/tx/batch_size", str(BATCH_BYTES))
+        conf.insert_json5("transport/link/rx/max_message_size", str(RX_MAX_MESSAGE_BYTES))
     try:
-        if listen:
+        if listen or not config_file:
             conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
         if connect:
             conf.insert_json5("connect/endpoints", json.dumps(list(connect)))

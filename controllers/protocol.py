@@ -30,7 +30,7 @@ import numpy as np
 MAGIC = b"FB"
 VERSION = 2
 INPUTS, COMMAND, REPLAY, REPLAY_MORE = 1, 2, 3, 4
-MAX_MESSAGE_BYTES = 32768  # every message stays below this (see frobot.controllers.net: no fragmentation)
+MAX_MESSAGE_BYTES = 30000  # every message stays below this (see frobot.controllers.net: no fragmentation)
 HEADER = struct.Struct("<2sBB32sQQdH")
 RUN_ID_BYTES = 32
 
