@@ -84,7 +84,10 @@ def test_run_across_three_hosts_is_byte_identical_to_one_machine(tmp_path):
 def test_secured_run_across_hosts_mutual_tls_and_access_control(tmp_path):
     """Router, plant and robot hosts linked by mutual TLS with the router's access control: the
     run is byte-identical to one machine; a client whose certificate is not from our CA cannot
-    join; a client with a valid certificate of another role cannot publish motor commands."""
+    join; a client with a valid certificate of another role (steering) that serves a forged
+    motor config and info and holds the motor's liveliness token from before the motor starts
+    fools nobody (the bridge waits for the real motor, summary.json names its host), reads none
+    of the motor's messages, and cannot get motor commands to the bridge."""
     scenario, local = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=4.0)
 
     prefix = f"fs{os.getpid() % 10000}"
@@ -95,43 +98,56 @@ def test_secured_run_across_hosts_mutual_tls_and_access_control(tmp_path):
                                      "--router-connect", f"tls/{ip['router']}:7448", "--host", ip["router"]],
                            cwd=ROOT, capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
-        # an outsider: a certificate that our CA did not sign
+        # an outsider: a motor certificate that another CA signed
         outsider = tmp_path / "outsider"
-        from frobot.bridge.certs import make_certificates
-        make_certificates(outsider, ["motor"], [ip["router"]])
-        (outsider / "motor.json5").write_text((certs / "motor.json5").read_text().replace(str(certs), str(outsider)))
+        r = subprocess.run(FROBOT + ["certs", "--out", str(outsider), "--router-listen", f"tls/{ip['router']}:7448",
+                                     "--router-connect", f"tls/{ip['router']}:7448", "--host", ip["router"]],
+                           cwd=ROOT, capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
 
         def start(host, args, **kw):
-            return subprocess.Popen(netns.cmd(host, FROBOT + args, prefix), cwd=ROOT, env=env, **kw)
+            return subprocess.Popen(netns.cmd(host, args, prefix), cwd=ROOT, env={**env, **kw.pop("extra_env", {})},
+                                    **kw)
 
-        procs = [start("router", ["router", "--zenoh-config", str(certs / "router.json5"), "--quiet"])]
+        procs = [start("router", FROBOT + ["router", "--zenoh-config", str(certs / "router/router.json5"), "--quiet"])]
         try:
+            forger = start("robot", [sys.executable, str(ROOT / "tests/clients/forger.py"), "sec",
+                                     str(certs / "steering/steering.json5"), "40"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            assert "holding" in forger.stderr.readline()
             out = tmp_path / "secured"
-            bridge = start("plant", ["bridge", str(scenario), "--run-id", "sec", "--zenoh-config",
-                                     str(certs / "plant.json5"), "--out", str(out), "--quiet"],
-                           stderr=subprocess.PIPE, text=True)
-            intruder = start("robot", ["controller", "motor", "--impl", "pid", "--run-id", "sec", "--wait", "5",
-                                       "--zenoh-config", str(outsider / "motor.json5"), "--quiet"],
+            bridge = start("plant", FROBOT + ["bridge", str(scenario), "--run-id", "sec", "--zenoh-config",
+                                              str(certs / "plant/plant.json5"), "--out", str(out), "--quiet"],
+                           stderr=subprocess.PIPE, text=True, extra_env={"FROBOT_HOST": "plant-host"})
+            intruder = start("robot", FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "sec", "--wait", "5",
+                                                "--zenoh-config", str(outsider / "motor/motor.json5"), "--quiet"],
                              stderr=subprocess.PIPE, text=True)
             assert intruder.wait(timeout=60) == 1  # its TLS handshake fails: it never reaches the bridge
             assert "cannot open a Zenoh session" in intruder.stderr.read()
-            procs.append(start("robot", ["controller", "motor", "--impl", "pid", "--run-id", "sec",
-                                         "--zenoh-config", str(certs / "motor.json5"), "--quiet"]))
+            time.sleep(2.0)
+            assert not (out / "timeseries.csv").exists()  # the forged token did not start the run
+            procs.append(start("robot", FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "sec",
+                                                  "--zenoh-config", str(certs / "motor/motor.json5"), "--quiet"],
+                               extra_env={"FROBOT_HOST": "robot-host"}))
             csv = out / "timeseries.csv"
             while not (csv.exists() and len(csv.read_text().splitlines()) > 100):
                 assert bridge.poll() is None, bridge.stderr.read()
                 time.sleep(0.05)
             # valid certificate, wrong role: the router drops its motor commands
             rogue = subprocess.run(netns.cmd("robot", [sys.executable, str(ROOT / "tests/clients/garbage_client.py"),
-                                                       "-", "sec", "motor", "3", str(certs / "steering.json5")], prefix),
-                                   cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
+                                                       "-", "sec", "motor", "3", str(certs / "steering/steering.json5")],
+                                             prefix), cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
             assert rogue.returncode == 0, rogue.stderr
             assert bridge.wait(timeout=300) == 0, bridge.stderr.read()
+            forger.terminate()
+            read, _ = forger.communicate(timeout=30)
         finally:
             stop_processes(procs, grace=0)
         summary = json.loads((out / "summary.json").read_text())
         assert summary["rejected_total"] == 0  # none of the 30 rogue commands got through
-        assert (out / "timeseries.csv").read_bytes() == (local / "timeseries.csv").read_bytes()
+        assert summary["hosts"]["motor"]["host"] == "robot-host"  # not "forged-host"
+        assert json.loads(read) == {"inputs": 0, "commands": 0}  # it read nothing of the motor's
+        assert (out / "timeseries.csv").read_bytes() == (local / "timeseries.csv").read_bytes()  # not kp = 0
 
 
 def test_link_cut_declared_in_the_scenario_is_survived_with_identical_results(tmp_path):
