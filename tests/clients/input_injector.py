@@ -1,0 +1,66 @@
+"""A hostile plain-TCP client for the tests: it connects to a bridge, reads the run's session and
+current tick off the motor's inputs (anyone who can subscribe can), then sends the motor
+controller every kind of bad input message, `repeat` times each, and one 50 kB message that no
+link may carry without fragmenting. It then asks the controller's info reply for its rejection
+counts until they add up (10 s at most) and prints {"sent": {category: n}, "info": {...}}.
+
+    input_injector.py ENDPOINT RUN REPEAT
+"""
+from __future__ import annotations
+
+import json
+import secrets
+import sys
+import time
+
+import numpy as np
+import zenoh
+
+from frobot.controllers import protocol as p
+from frobot.controllers.net import config
+
+endpoint, run_id, repeat = sys.argv[1], sys.argv[2], int(sys.argv[3])
+field = p.run_id_field(run_id)
+key = f"frobot/{run_id}/in/motor"
+with zenoh.open(config(connect=[endpoint])) as s:
+    sniff = s.declare_subscriber(key, zenoh.handlers.FifoChannel(16))
+    sample = sniff.recv()
+    data = sample.payload.to_bytes()
+    session, tick = p.session_of(data), p.HEADER.unpack_from(data)[5]
+    sniff.undeclare()
+    values = [0.7, 0.7, 1.17, 0.975]
+    replay = p.encode_replay(field, session, np.zeros((0, 6)))[0]
+    good = p.encode(p.INPUTS, field, session, tick, tick * 0.001, values)
+    kinds = {
+        "empty": b"",
+        "replay": [replay, replay[:3] + bytes([p.REPLAY_MORE]) + replay[4:]],
+        "tick": [p.encode(p.INPUTS, field, session, 0, 0.0, values),
+                 p.encode(p.INPUTS, field, session, tick + 10**6, (tick + 10**6) * 0.001, values)],
+        "session": p.encode(p.INPUTS, field, secrets.randbits(64) | 1, tick + 1, (tick + 1) * 0.001, values),
+        "non_finite": p.encode(p.INPUTS, field, session, tick + 1, float("nan"), values),
+        "malformed": b"\x00garbage",
+        "version": good[:2] + bytes([7]) + good[3:],
+        "count": p.encode(p.INPUTS, field, session, tick + 1, (tick + 1) * 0.001, values + [0.0]),
+        "kind": p.encode(p.COMMAND, field, session, tick + 1, (tick + 1) * 0.001, [0.0, 0.0]),
+        "run_id": p.encode(p.INPUTS, p.run_id_field("someone-else"), session, tick + 1, (tick + 1) * 0.001, values),
+        "oversize": b"FB" + bytes(30500),  # over MAX_MESSAGE_BYTES, under what Zenoh delivers
+    }
+    sent = {}
+    pub = s.declare_publisher(key)
+    for _ in range(repeat):
+        for kind, messages in kinds.items():
+            for m in messages if isinstance(messages, list) else [messages]:
+                pub.put(m)
+                sent[kind] = sent.get(kind, 0) + 1
+            time.sleep(0.01)
+        pub.put(b"x" * 50000)  # dropped where it arrives (reassembled over 31 kB): never forwarded
+    info: dict = {}
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:
+        for reply in s.get(f"frobot/{run_id}/info/motor", timeout=2.0):
+            if reply.ok is not None:
+                info = json.loads(reply.ok.payload.to_string())
+        if info.get("rejected_total", 0) >= sum(sent.values()):
+            break
+        time.sleep(0.2)
+print(json.dumps({"sent": sent, "info": info}))

@@ -1,0 +1,213 @@
+"""Security (docs/security.md): the router's per-role access control, what a controller does with
+hostile input, and that nothing listens beyond loopback unless asked. The network cases run
+across namespace hosts (as root, like CI); every negative check has its positive control."""
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from frobot.bridge import netns
+from frobot.bridge.run import stop_processes
+from test_deployment import FROBOT, ROOT, one_machine_reference
+
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+
+
+def _start(prefix, host, args, **kw):
+    return subprocess.Popen(netns.cmd(host, args, prefix), cwd=ROOT, env=kw.pop("env", ENV), **kw)
+
+
+def _listeners(prefix: str, host: str) -> list[str]:
+    """Local addresses of every listening TCP socket on a namespace host."""
+    out = subprocess.run(netns.cmd(host, ["ss", "-ltnH"], prefix), capture_output=True, text=True).stdout
+    return [line.split()[3] for line in out.splitlines() if line.strip()]
+
+
+# (operation, the certificate it belongs to, the certificate that would be fooled)
+OPERATIONS = [("serve_config", "plant", "motor"), ("serve_info", "motor", "plant"),
+              ("alive_token", "motor", "plant"), ("bridge_token", "plant", "motor"),
+              ("serve_plant", "plant", "plant"), ("put_inputs", "plant", "motor"),
+              ("put_command", "motor", "plant"), ("read_inputs", "motor", "plant")]
+
+
+def test_each_certificate_may_do_only_its_own_part(tmp_path):
+    """With the steering certificate, none of another part's operations goes through (a forged
+    config, info, liveliness token, bridge token, inputs, commands, or reading the motor's
+    inputs); with the right certificate every one does, seen by the part it would fool."""
+    why = netns.available()
+    if why:
+        pytest.fail(f"network namespace hosts: {why}")
+    prefix = f"fa{os.getpid() % 10000}"
+    with netns.hosts(["router", "robot"], prefix=prefix) as ip:
+        certs = tmp_path / "certs"
+        endpoint = f"tls/{ip['router']}:7448"
+        subprocess.run(FROBOT + ["certs", "--out", str(certs), "--router-listen", endpoint, "--router-connect", endpoint,
+                                 "--host", ip["router"]], cwd=ROOT, check=True, capture_output=True)
+        router = _start(prefix, "router", FROBOT + ["router", "--zenoh-config", str(certs / "router/router.json5"),
+                                                    "--quiet"])
+        try:
+            time.sleep(1.0)
+            seen = {}
+            for op, owner, fooled in OPERATIONS:
+                for actor in ("steering", owner):
+                    r = subprocess.run(netns.cmd("robot", [sys.executable, str(ROOT / "tests/clients/acl_probe.py"),
+                                                           "acl", op, str(certs / actor / f"{actor}.json5"),
+                                                           str(certs / fooled / f"{fooled}.json5")], prefix),
+                                       cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=60)
+                    assert r.returncode == 0, r.stderr
+                    seen[(op, actor)] = json.loads(r.stdout.splitlines()[-1])[op]
+        finally:
+            stop_processes([router], grace=0)
+    assert {op: seen[(op, "steering")] for op, _, _ in OPERATIONS} == {op: False for op, _, _ in OPERATIONS}
+    assert {op: seen[(op, owner)] for op, owner, _ in OPERATIONS} == {op: True for op, _, _ in OPERATIONS}
+
+
+def test_certificates_keep_the_ca_key_apart_and_take_ipv6_addresses(tmp_path):
+    from cryptography import x509
+
+    out = tmp_path / "certs"
+    r = subprocess.run(FROBOT + ["certs", "--out", str(out), "--router-listen", "tls/[::]:7448",
+                                 "--router-connect", "tls/[fd00::1]:7448", "--host", "fd00::1", "--host", "[fd00::2]",
+                                 "--host", "lab.example", "--host", "10.0.0.5"],
+                       cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in (out / "ca").iterdir()) == ["ca.key", "ca.pem"]
+    for part in ("router", "plant", "motor", "speed", "steering", "fins"):
+        files = sorted(p.name for p in (out / part).iterdir())
+        assert files == sorted(["ca.pem", f"{part}.key", f"{part}.pem", f"{part}.json5"])  # no CA key
+        assert (out / part / f"{part}.key").stat().st_mode & 0o777 == 0o600
+        assert str(out / "ca") not in (out / part / f"{part}.json5").read_text()
+    assert (out / "ca" / "ca.key").stat().st_mode & 0o777 == 0o600
+    cert = x509.load_pem_x509_certificate((out / "motor" / "motor.pem").read_bytes())
+    san = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    ips = {str(a) for a in san.get_values_for_type(x509.IPAddress)}
+    assert {"fd00::1", "fd00::2", "10.0.0.5", "127.0.0.1", "::1"} <= ips
+    assert "lab.example" in san.get_values_for_type(x509.DNSName)
+    assert not any(":" in n for n in san.get_values_for_type(x509.DNSName))  # no address taken for a name
+    ca = x509.load_pem_x509_certificate((out / "ca" / "ca.pem").read_bytes())
+    cert.verify_directly_issued_by(ca)
+
+
+def _port_of(pid: int) -> int:
+    """The loopback port a process listens on."""
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        out = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True).stdout
+        for line in out.splitlines():
+            if f"pid={pid}," in line:
+                return int(line.split()[3].rsplit(":", 1)[1])
+        time.sleep(0.1)
+    raise AssertionError(f"process {pid} never listened")
+
+
+def test_hostile_inputs_to_a_controller_are_rejected_counted_and_change_nothing(tmp_path):
+    """`frobot run` (its low-latency loopback network): a plain client on the bridge's port sends
+    the motor controller empty, 0-row replay, stale, future, foreign-session, NaN, malformed,
+    oversized messages and a 50 kB one. The controller rejects each by category and says so in
+    its info reply; the link stays up (no fault); the results are those of the clean run."""
+    scenario, reference = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=10.0)
+    out = tmp_path / "attacked"
+    run = subprocess.Popen(FROBOT + ["run", str(scenario), "--out", str(out), "--run-id", "attacked", "--quiet"],
+                           cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    try:
+        port = _port_of(run.pid)
+        csv = out / "timeseries.csv"
+        while not (csv.exists() and len(csv.read_text().splitlines()) > 100):
+            assert run.poll() is None, run.stderr.read()
+            time.sleep(0.05)
+        r = subprocess.run([sys.executable, str(ROOT / "tests/clients/input_injector.py"), f"tcp/127.0.0.1:{port}",
+                            "attacked", "3"], cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        report = json.loads(r.stdout)
+        assert run.wait(timeout=300) == 0, run.stderr.read()
+    finally:
+        stop_processes([run], grace=0)
+    # every one, by category; of the 50 kB messages, those Zenoh delivers are rejected as oversize
+    got = dict(report["info"]["rejected"])
+    assert 3 <= got.pop("oversize") <= 6
+    assert got == {k: n for k, n in report["sent"].items() if k != "oversize"}
+    assert report["sent"]["oversize"] == 3 and sum(got.values()) == 3 * 12
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["faults"] == [] and summary["rejected_total"] == 0
+    assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
+
+
+def test_nothing_listens_beyond_loopback_unless_asked(tmp_path):
+    """On host `lab`: `frobot run` listens only on loopback (its controllers not at all), and so do
+    `frobot router` and `frobot bridge` by default: a controller on host `robot` cannot reach
+    them. The positive control: the same bridge with `--listen tcp/0.0.0.0:7447` is reached and
+    the run completes."""
+    scenario, reference = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=1.0)
+    prefix = f"fl{os.getpid() % 10000}"
+    with netns.hosts(["lab", "robot"], prefix=prefix) as ip:
+        procs = []
+        try:
+            run = _start(prefix, "lab", FROBOT + ["run", str(scenario), "--out", str(tmp_path / "run"), "--quiet",
+                                                  "--set", "duration=30"])
+            procs.append(run)
+            deadline = time.monotonic() + 120
+            while not (tmp_path / "run" / "timeseries.csv").exists():  # the controllers are up
+                assert time.monotonic() < deadline and run.poll() is None
+                time.sleep(0.1)
+            listening = _listeners(prefix, "lab")
+            assert listening and all(a.startswith("127.0.0.1:") for a in listening), listening
+            assert len(listening) == 1  # the bridge's; the controller only connects
+            stop_processes([run], grace=0)
+
+            router = _start(prefix, "lab", FROBOT + ["router", "--quiet"])
+            bridge = _start(prefix, "lab", FROBOT + ["bridge", str(scenario), "--run-id", "lo", "--quiet",
+                                                     "--listen", "tcp/127.0.0.1:7450", "--out", str(tmp_path / "lo")])
+            procs += [router, bridge]
+            time.sleep(2.0)
+            assert sorted(_listeners(prefix, "lab")) == ["127.0.0.1:7447", "127.0.0.1:7450"]
+            for port in (7447, 7450):
+                r = subprocess.run(netns.cmd("robot", FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "lo",
+                                                                "--connect", f"tcp/{ip['lab']}:{port}", "--wait", "3"],
+                                             prefix), cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=60)
+                assert r.returncode == 1 and "cannot open a Zenoh session" in r.stderr, r.stderr
+            stop_processes([router, bridge], grace=0)
+
+            out = tmp_path / "open"
+            bridge = _start(prefix, "lab", FROBOT + ["bridge", str(scenario), "--run-id", "open", "--quiet",
+                                                     "--listen", "tcp/0.0.0.0:7447", "--out", str(out)],
+                            stderr=subprocess.PIPE, text=True)
+            procs.append(bridge)
+            motor = subprocess.run(netns.cmd("robot", FROBOT + ["controller", "motor", "--impl", "pid", "--run-id",
+                                                                "open", "--connect", f"tcp/{ip['lab']}:7447"], prefix),
+                                   cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=120)
+            assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
+            assert motor.returncode == 0 and "is gone" in motor.stderr, motor.stderr  # ends with the bridge's token
+        finally:
+            stop_processes(procs, grace=0)
+        assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
+
+
+def test_a_controller_ends_with_its_bridge_or_stays_for_the_next_one(tmp_path):
+    """Default: the controller exits 0 when the bridge's token goes. With --stay it serves the next
+    bridge run on the same run id from a fresh state (new session): identical results both times."""
+    from frobot.controllers.net import free_tcp_port
+
+    scenario, reference = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=1.0)
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    motor = subprocess.Popen(FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "twice", "--stay",
+                                       "--connect", endpoint], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    try:
+        for i in range(2):
+            out = tmp_path / f"bridge{i}"
+            r = subprocess.run(FROBOT + ["bridge", str(scenario), "--run-id", "twice", "--listen", endpoint, "--quiet",
+                                         "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=120)
+            assert r.returncode == 0, r.stderr
+            assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
+            assert motor.poll() is None  # it stayed
+    finally:
+        motor.terminate()
+        _, err = motor.communicate(timeout=30)
+    sessions = re.findall(r"serving the new bridge run \(session (0x[0-9a-f]+)\)", err)
+    assert len(sessions) >= 1 and "is gone" in err, err
