@@ -189,7 +189,7 @@ def _network_options(p: argparse.ArgumentParser) -> None:
                         f"default: none when connecting, else {DEFAULT_LISTEN} for the bridge and router)")
     p.add_argument("--zenoh-config", metavar="FILE", help="a standard Zenoh JSON5 configuration file")
     p.add_argument("--low-latency", action="store_true",
-                   help="Zenoh's low-latency transport: a fifth faster per exchange, messages under 32 kB "
+                   help="Zenoh's low-latency transport: a fifth faster per exchange, messages under 30 kB "
                         "(ours are); `frobot run` uses it. Not for peers that may start before their router")
 
 
