@@ -49,9 +49,19 @@ from frobot.controllers.sdk import Controller, implementation
 SESSION_CHECK_EVERY = 0.5  # s between two config fetches for an unknown session
 
 
+def _valid_config(cfg: Any) -> bool:
+    """A config reply with what a controller needs, of the right types (a bad one is left out)."""
+    def positive(v: Any) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+
+    return (isinstance(cfg, dict) and isinstance(cfg.get("session"), int) and not isinstance(cfg["session"], bool)
+            and positive(cfg.get("period")) and positive(cfg.get("step")) and isinstance(cfg.get("impl"), str)
+            and isinstance(cfg.get("params", {}), dict))
+
+
 def fetch_configs(session: zenoh.Session, run_id: str, role: str, timeout: float) -> list[dict[str, Any]]:
     """Every config reply for `role` (one per bridge answering), waiting up to `timeout` s for
-    the first; [] when none. A reply that is not a JSON object with a session is left out."""
+    the first; [] when none. A reply that is not a valid config (see _valid_config) is left out."""
     key = f"{keys(run_id)['config']}/{role}"
     deadline = time.monotonic() + timeout
     while True:
@@ -61,7 +71,7 @@ def fetch_configs(session: zenoh.Session, run_id: str, role: str, timeout: float
                 continue
             try:
                 cfg = json.loads(reply.ok.payload.to_string())
-                if isinstance(cfg, dict) and isinstance(cfg.get("session"), int):
+                if _valid_config(cfg):
                     found.append(cfg)
             except ValueError:
                 continue
@@ -165,7 +175,11 @@ class Host:
         for cfg in fetch_configs(self.session, self.run_id, self.role_name, 1.0):
             if cfg["session"] == session:
                 old = self.bridge_session
-                self.configure(cfg)
+                try:
+                    self.configure(cfg)
+                except (TypeError, ValueError) as e:  # parameters this implementation does not take
+                    self.say(f"the config of session {session:#x} is not usable: {e}")
+                    return False
                 self.say(f"a new bridge run on {self.run_id!r} (session {session:#x}, was {old:#x}): "
                          "reset and reconfigured")
                 return True
