@@ -165,7 +165,9 @@ def test_nothing_listens_beyond_loopback_unless_asked(tmp_path):
             bridge = _start(prefix, "lab", FROBOT + ["bridge", str(scenario), "--run-id", "lo", "--quiet",
                                                      "--listen", "tcp/127.0.0.1:7450", "--out", str(tmp_path / "lo")])
             procs += [router, bridge]
-            time.sleep(2.0)
+            deadline = time.monotonic() + 60
+            while len(_listeners(prefix, "lab")) < 2 and time.monotonic() < deadline:  # both up (slow when loaded)
+                time.sleep(0.1)
             assert sorted(_listeners(prefix, "lab")) == ["127.0.0.1:7447", "127.0.0.1:7450"]
             for port in (7447, 7450):
                 r = subprocess.run(netns.cmd("robot", FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "lo",
