@@ -153,6 +153,7 @@ class Bridge:
             wall = time.perf_counter() - wall0
             writer.close()
             plant.close()
+        self.link.collect_controller_rejections()
         data = writer.data()
         summary = finish_summary(summary, sc, data, columns, steps_done=k, wall_time=wall,
                                  faults=self.faults, link_stats=self.link.stats, timing=pacing.report(wall),

@@ -24,6 +24,7 @@ import zenoh
 
 from frobot.bridge.scenario import ControllerSpec
 from frobot.controllers import protocol
+from frobot.controllers.net import ConfigError
 from frobot.controllers.protocol import keys
 from frobot.controllers.roles import ROLES
 from frobot.controllers.sdk import implementation
@@ -42,6 +43,25 @@ class StartError(RuntimeError):
     pass
 
 
+class RunIdBusy(ConfigError):
+    """Another bridge holds the run id: bad input (exit 2), nothing has run."""
+
+
+def bridge_holding(session: zenoh.Session, run_id: str, timeout: float = 1.0) -> str | None:
+    """Who holds the run's bridge token on this network ("host H, pid P"), or None."""
+    k = keys(run_id)
+    if not any(r.ok is not None for r in session.liveliness().get(k["bridge"], timeout=timeout)):
+        return None
+    for reply in session.get(f"{k['info']}/plant", timeout=timeout):
+        if reply.ok is not None:
+            try:
+                info = json.loads(reply.ok.payload.to_string())
+                return f"host {info.get('host')!s:.64}, pid {info.get('pid')!s:.16}"
+            except ValueError:
+                break
+    return "a bridge that does not say where"
+
+
 @dataclass
 class Reply:
     role: str
@@ -57,6 +77,7 @@ class LinkStats:
     injected: Counter[str] = field(default_factory=Counter)      # injected faults that took effect
     resends: int = 0     # inputs sent again for a tick whose reply did not come
     duplicates: int = 0  # replies to a resend for a tick already answered
+    controller_rejected: dict[str, dict[str, int]] = field(default_factory=dict)  # what each controller refused
 
     def reject(self, role: str, tick: int, error: protocol.Rejected) -> None:
         self.rejected[error.category] += 1
@@ -85,6 +106,7 @@ class Link(Protocol):
     def is_back(self, role: str) -> bool: ...
     def wait_alive(self, role: str, timeout: float) -> bool: ...
     def replay(self, role: str) -> int: ...
+    def collect_controller_rejections(self) -> None: ...
     def close(self) -> None: ...
 
 
@@ -182,6 +204,9 @@ class InprocLink:
     def replay(self, role: str) -> int:
         return 0
 
+    def collect_controller_rejections(self) -> None:
+        pass  # what reaches an object in this process is the bridge's own: nothing to reject
+
     def close(self) -> None:
         pass
 
@@ -243,13 +268,20 @@ class ZenohLink:
     RESEND_AFTER = 0.1  # s without a reply before the inputs of the tick are sent again
 
     def __init__(self, session: zenoh.Session, run_id: str, controllers: dict[str, ControllerSpec],
-                 scenario_step: float, *, endpoints: list[str] = (), announce: bool = False):
+                 scenario_step: float, *, realtime: bool = False, endpoints: list[str] = (),
+                 announce: bool = False):
         """endpoints: where controllers reach this bridge (for the commands it prints while it
-        waits for them); announce: print them at once and every few seconds until all are there."""
+        waits for them); announce: print them at once and every few seconds until all are there.
+        Raises RunIdBusy when another bridge holds the run id on this network."""
         self.session, self.run_id, self.specs = session, run_id, controllers
         self.endpoints, self.announce = list(endpoints), announce
         self.k = keys(run_id)
         self.run_field = protocol.run_id_field(run_id)
+        holder = bridge_holding(session, run_id)
+        if holder is not None:
+            raise RunIdBusy(f"run id {run_id!r} is held by a live bridge ({holder}): stop it, or give this "
+                            "run another --run-id")
+        self.session_nonce = protocol.new_session()  # this bridge run's, in every message
         self.stats = LinkStats()
         self.alive: set[str] = set()
         self.left: dict[str, float] = {}  # role -> monotonic time its token went
@@ -271,8 +303,15 @@ class ZenohLink:
         self._waiting_for: str | None = None  # the role whose reply channel gather blocks on
         self._wake_token = os.urandom(16)  # a wake's payload: no remote sender can pass for one
         self._config = {r: json.dumps({"run_id": run_id, "role": r, "impl": s.impl, "period": s.period,
-                                       "params": s.params, "step": scenario_step})
+                                       "params": s.params, "step": scenario_step, "session": self.session_nonce,
+                                       "realtime": realtime})
                         for r, s in controllers.items()}
+        # held for the whole run: the controllers end when it goes, a second bridge sees it
+        self.bridge_token = session.liveliness().declare_token(self.k["bridge"])
+        self._info = json.dumps({"host": os.environ.get("FROBOT_HOST") or socket.gethostname(), "pid": os.getpid(),
+                                 "session": self.session_nonce})
+        self.info_queryable = session.declare_queryable(f"{self.k['info']}/plant",
+                                                        lambda q: q.reply(q.key_expr, self._info))
         self.queryable = session.declare_queryable(f"{self.k['config']}/*", self._answer_config)
         self.liveliness = session.liveliness().declare_subscriber(f"{self.k['alive']}/*", self._on_liveliness,
                                                                   history=True)
@@ -364,12 +403,12 @@ class ZenohLink:
         self._sent_at[role] = time.monotonic()
         if record:
             self.history[role].append(sent)
-        self.publishers[role].put(protocol.encode(protocol.INPUTS, self.run_field, tick, t, values))
+        self.publishers[role].put(protocol.encode(protocol.INPUTS, self.run_field, self.session_nonce, tick, t, values))
 
     def replay(self, role: str) -> int:
         """Send a restarted controller every input its predecessor answered; returns how many."""
         rows = self.history[role].read()
-        for part in protocol.encode_replay(self.run_field, rows):  # blocking, not dropped when queues fill
+        for part in protocol.encode_replay(self.run_field, self.session_nonce, rows):  # blocking: never dropped
             self.session.put(f"{self.k['in']}/{role}", part, congestion_control=zenoh.CongestionControl.BLOCK)
         return len(rows)
 
@@ -386,7 +425,7 @@ class ZenohLink:
     def _decode(self, role: str, payload: bytes) -> tuple[int, tuple[float, ...]]:
         """A reply's tick and values; Rejected for a message that is not a command of this run."""
         tick, _, values = protocol.decode(payload, kind=protocol.COMMAND, run_id=self.run_field,
-                                          count=len(ROLES[role].outputs))
+                                          session=self.session_nonce, count=len(ROLES[role].outputs))
         return tick, values
 
     def _resend(self, pending: set[str], tick: int) -> None:
@@ -396,7 +435,8 @@ class ZenohLink:
         for role in pending:
             sent = self._sent.get(role)
             if sent is not None and sent[0] == tick and now - self._sent_at.get(role, now) >= self.RESEND_AFTER:
-                self.publishers[role].put(protocol.encode(protocol.INPUTS, self.run_field, tick, sent[1], sent[2:]))
+                self.publishers[role].put(protocol.encode(protocol.INPUTS, self.run_field, self.session_nonce,
+                                                          tick, sent[1], sent[2:]))
                 self._sent_at[role] = now
                 self.stats.resends += 1
 
@@ -463,6 +503,19 @@ class ZenohLink:
         with self._lock:
             return dict(self.left)
 
+    def collect_controller_rejections(self, timeout: float = 1.0) -> None:
+        """Ask each controller what it rejected (its info reply) into stats.controller_rejected."""
+        for role in self.specs:
+            for reply in self.session.get(f"{self.k['info']}/{role}", timeout=timeout):
+                if reply.ok is not None:
+                    try:
+                        counts = json.loads(reply.ok.payload.to_string()).get("rejected", {})
+                    except ValueError:
+                        continue
+                    if isinstance(counts, dict) and counts:
+                        self.stats.controller_rejected[role] = {str(k): int(v) for k, v in counts.items()
+                                                                if isinstance(v, int)}
+
     def is_back(self, role: str) -> bool:
         """`role` has a liveliness token again and its input subscriber is known here (a put
         before that would be dropped)."""
@@ -494,10 +547,10 @@ class ZenohLink:
         return out
 
     def close(self) -> None:
-        """Tell the controllers the run is over (an empty input message), then undeclare."""
+        """Tell the controllers the run is over (the bridge's token goes), then undeclare."""
         self._closing = True
-        for pub in self.publishers.values():
-            pub.put(b"")
+        self.bridge_token.undeclare()
+        self.info_queryable.undeclare()
         self.liveliness.undeclare()
         self.queryable.undeclare()
         for channel in self.replies.values():

@@ -115,14 +115,15 @@ def _interrupt(signum, frame):
 
 @contextmanager
 def stop_on_sigterm():
-    """SIGTERM as Ctrl-C: the bridge ends the run where it is and writes its summary, marked
-    interrupted, and the controllers are stopped."""
-    previous = signal.getsignal(signal.SIGTERM)
+    """SIGTERM as Ctrl-C while the run goes: the bridge ends it where it is and writes its
+    summary, marked interrupted, and the controllers are stopped. Once the run is over SIGTERM
+    is ignored: the clean-up is short, and a signal then (docker compose stops every container
+    when one exits) must not turn the run's verdict into another exit code."""
     signal.signal(signal.SIGTERM, _interrupt)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 def run_local(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: bool = False,
@@ -133,14 +134,15 @@ def run_local(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: b
     endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
     procs: dict[str, subprocess.Popen] = {}
     try:
-        with stop_on_sigterm(), zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
-            link = ZenohLink(session, run_id, scenario.controllers, scenario.step)
+        with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
+            link = ZenohLink(session, run_id, scenario.controllers, scenario.step, realtime=realtime)
             try:
                 spawn = lambda role: spawn_controller(scenario, role, run_id, endpoint, quiet)  # noqa: E731
                 procs.update({role: spawn(role) for role in scenario.controllers})
                 events = injected_faults(scenario, link, procs, spawn)
-                return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet,
-                              events=events).run()
+                with stop_on_sigterm():
+                    return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet,
+                                  events=events).run()
             finally:
                 link.close()
                 stop_processes(list(procs.values()))
@@ -179,13 +181,14 @@ def run_bridge(scenario: Scenario, out: Path, *, zenoh_config: zenoh.Config, run
     if any(inj.action == "kill" for inj in scenario.faults.inject):
         raise ScenarioError(scenario.path, "faults.inject", "no kill: `frobot bridge` does not own the "
                             "controller processes (run it with `frobot run`)")
-    with stop_on_sigterm(), net.open_session(zenoh_config) as session:
-        link = ZenohLink(session, run_id, scenario.controllers, scenario.step,
+    with net.open_session(zenoh_config) as session:
+        link = ZenohLink(session, run_id, scenario.controllers, scenario.step, realtime=realtime,
                          endpoints=reachable_endpoints(zenoh_config), announce=not quiet)
         events = injected_faults(scenario, link, {}, None)
         try:
-            return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet,
-                          events=events).run()
+            with stop_on_sigterm():
+                return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet,
+                              events=events).run()
         finally:
             link.close()
 

@@ -64,6 +64,9 @@ def finish_summary(summary: dict[str, Any], sc: Scenario, data: np.ndarray, colu
         "duplicates": link_stats.duplicates,
         "rejected_total": int(sum(link_stats.rejected.values())),
         "rejections_sample": link_stats.rejections[:20],
+        "controller_rejected": link_stats.controller_rejected,  # role -> category -> count, by the controllers
+        "controller_rejected_total": sum(n for counts in link_stats.controller_rejected.values()
+                                         for n in counts.values()),
     })
     if "realtime" in timing:
         summary["realtime_stats"] = timing["realtime"]

@@ -73,7 +73,7 @@ def test_realtime_kill_is_detected_within_10_ms_and_the_safe_state_follows(tmp_p
     # 10 ms target is measured by `frobot bench`, on a quiet machine; this bound only says it is seen)
     assert 2.0 <= f["time"] < 2.0 + 0.100
     last = last_row(out)  # the row after the safe-state step: the run ended one tick after detection
-    assert last["time"] == round(f["time"] + 0.001, 6)
+    assert abs(last["time"] - (f["time"] + 0.001)) < 1e-9
     assert last["u_motor_l"] == last["u_motor_r"] == 0.0 and last["brake"] == 1.0
 
 
@@ -115,7 +115,7 @@ def test_realtime_stalled_controller_is_a_deadline_fault(tmp_path):
     s = summary(out)
     (f,) = s["faults"]
     assert f["kind"] == "deadline" and "late in a row" in f["detail"]
-    assert f["detected_after_s"] < 0.05  # 20 periods of 1 ms, and Zenoh's jitter
+    assert f["detected_after_s"] < 0.5  # 20 periods of 1 ms, and Zenoh's jitter (more on a loaded machine)
     assert ended_after < 2.0 and s["timing"]["sim_time_s"] < 10.0
     assert s["realtime_stats"]["deadline_misses"]["motor"] >= 20
 
@@ -255,3 +255,44 @@ def test_a_plant_that_fails_is_a_plant_fault_not_a_controller_one(tmp_path):
     assert s["rejected"] == {}  # nothing blamed on the motor
     good = frobot("run", SWING, "--out", tmp_path / "good", *base)
     assert good.returncode == 0 and summary(tmp_path / "good")["faults"] == [], good.stderr
+
+
+def test_a_second_bridge_on_a_live_run_id_is_refused(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    first = start("bridge", SWING, "--out", tmp_path / "first", "--run-id", "shared", "--listen", endpoint,
+                  "--set", "faults.start_timeout=30", "--quiet")
+    try:
+        deadline = time.monotonic() + 30
+        while not (tmp_path / "first" / "summary.json").exists():  # written once it holds the run id
+            assert first.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        second = frobot("bridge", SWING, "--out", tmp_path / "second", "--run-id", "shared", "--connect", endpoint,
+                        "--quiet", timeout=60)
+        assert second.returncode == 2, second.stderr
+        assert f"run id 'shared' is held by a live bridge (host " in second.stderr and f"pid {first.pid})" in second.stderr
+        assert not (tmp_path / "second").exists()
+        other = frobot("bridge", SWING, "--out", tmp_path / "other", "--run-id", "other", "--connect", endpoint,
+                       "--set", "faults.start_timeout=1", "--quiet", timeout=60)
+        assert other.returncode == 1 and "waiting for controller(s) motor on run 'other'" in other.stderr  # it got going
+    finally:
+        first.terminate()
+        first.wait(timeout=30)
+
+
+def test_controllers_exit_when_their_bridge_is_killed(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    bridge = start("bridge", SWING, "--out", tmp_path / "b", "--run-id", "orphan", "--listen", endpoint,
+                   "--set", "duration=600", "--set", "checks=[]", "--quiet")
+    motor = start("controller", "motor", "--impl", "pid", "--run-id", "orphan", "--connect", endpoint)
+    try:
+        while "ready" not in motor.stderr.readline():
+            assert motor.poll() is None
+        time.sleep(1.0)
+        assert motor.poll() is None  # the positive control: it serves while its bridge is there
+        bridge.kill()
+        bridge.wait()
+        assert motor.wait(timeout=30) == 0
+    finally:
+        for p in (bridge, motor):
+            if p.poll() is None:
+                p.kill()

@@ -24,12 +24,13 @@ while sent < 3 * rounds and time.monotonic() < deadline:
     if sample is None:
         time.sleep(0.0001)
         continue
-    tick = p.tick_of(sample.payload.to_bytes())
+    payload = sample.payload.to_bytes()
+    tick, session_nonce = p.tick_of(payload), p.session_of(payload)  # anyone who can subscribe reads them
     if tick is None:
         continue
     first = tick + 1 if first is None else first
     for k in (tick + 1, tick + 2, tick + 3):
-        pub.put(p.encode(p.COMMAND, run, k, k * 1e-3, [5.0, 5.0]))
+        pub.put(p.encode(p.COMMAND, run, session_nonce, k, k * 1e-3, [5.0, 5.0]))
         sent += 1
 print(json.dumps({"sent": sent, "from_tick": first}), flush=True)
 inputs.undeclare()
