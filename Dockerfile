@@ -1,13 +1,27 @@
 # One image for every service of docker-compose.yml: the frobot package with the FMUs built in.
-FROM python:3.11-slim
-RUN apt-get update && apt-get install -y --no-install-recommends cmake gcc libc6-dev \
+# Two stages: the FMUs are compiled in `builder` (cmake, make, gcc); the image that runs has the
+# installed package and the FMUs, no compiler. BASE_IMAGE is any Python 3.10+ image on Debian
+# with python3 on PATH: python:3.11-slim by default, or a local one where no registry is
+# reachable (tests/make_base_image.sh).
+ARG BASE_IMAGE=python:3.11-slim
+
+FROM ${BASE_IMAGE} AS builder
+RUN apt-get update && apt-get install -y --no-install-recommends cmake make gcc libc6-dev \
     && rm -rf /var/lib/apt/lists/*
-WORKDIR /opt/frobot
+RUN python3 -m venv /opt/venv
+ENV PATH=/opt/venv/bin:$PATH
+WORKDIR /src
 COPY pyproject.toml README.md ./
 COPY plant plant
 COPY bridge bridge
 COPY controllers controllers
+# fmpy requires PyPI's cmake (90 MB) only to compile FMUs from source: not needed once ours are built
+RUN pip install --no-cache-dir . && frobot plant build --out /opt/fmu && pip uninstall --yes --quiet cmake
+
+FROM ${BASE_IMAGE}
+COPY --from=builder /opt/venv /opt/venv
+COPY --from=builder /opt/fmu /opt/fmu
+ENV PATH=/opt/venv/bin:$PATH FROBOT_FMU_DIR=/opt/fmu
+WORKDIR /opt/frobot
 COPY scenarios scenarios
-ENV FROBOT_FMU_DIR=/opt/frobot/fmu
-RUN pip install --no-cache-dir . && frobot plant build --out /opt/frobot/fmu
 ENTRYPOINT ["frobot"]

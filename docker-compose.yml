@@ -1,16 +1,22 @@
 # One service per process: a Zenoh router, the plant (the bridge) and one service per
 # controller role, all from the one image (Dockerfile). Choose the scenario and the
-# implementations with variables; results land in ./results/<RUN_ID>.
+# implementations with variables; results land in ./results/<RUN_ID> (default compose).
+# The plant's exit code is the run's verdict (0 every check passed, 1 a check failed or a fault
+# ended the run, 2 bad input):
 #
-#   SCENARIO=scenarios/land/figure8.yaml docker compose --profile land up --abort-on-container-exit
-#   MOTOR_IMPL=ff_pd SCENARIO=scenarios/land/constant_swing.yaml docker compose up --abort-on-container-exit
-#   SCENARIO=scenarios/water/straight.yaml docker compose --profile water up --abort-on-container-exit
+#   docker-compose build                      # BASE_IMAGE=frobot-base:bookworm where no registry answers
+#   docker-compose up --exit-code-from plant  # scenarios/land/constant_swing.yaml
+#   SCENARIO=scenarios/land/figure8.yaml docker-compose --profile land up --exit-code-from plant
+#   SCENARIO=scenarios/water/straight.yaml docker-compose --profile water up --exit-code-from plant
 #
 # Profiles: the motor controller always runs; `land` adds speed and steering, `water` adds fins
 # (start the roles your scenario names; the plant waits for exactly those).
 x-frobot: &frobot
   image: frobot:latest
-  build: .
+  build:
+    context: .
+    args:
+      BASE_IMAGE: ${BASE_IMAGE:-python:3.11-slim}
   environment:
     FROBOT_HOST: ${FROBOT_HOST:-compose}
   restart: "no"
@@ -24,6 +30,9 @@ services:
     <<: *frobot
     depends_on: [router]
     volumes: ["./results:/results"]
+    # any container's exit stops the rest (--exit-code-from): the plant, PID 1 with no SIGTERM
+    # handler, ignores that SIGTERM and finishes writing its results within this grace period
+    stop_grace_period: 30s
     command: ["bridge", "${SCENARIO:-scenarios/land/constant_swing.yaml}", "--run-id", "${RUN_ID:-compose}",
               "--connect", "tcp/router:7447", "--out", "/results/${RUN_ID:-compose}"]
 

@@ -37,20 +37,30 @@ def one_machine_reference(tmp_path: Path, base: str, transport: str = "inproc", 
     return scenario, local
 
 
-def test_compose_file_is_valid_and_has_every_service():
-    if shutil.which("docker-compose") is None:
-        pytest.fail("docker-compose is needed (Debian's package; .ci/run installs it)")
+def compose_config(**env: str) -> dict:
     r = subprocess.run(["docker-compose", "-f", str(ROOT / "docker-compose.yml"), "--profile", "land",
                         "--profile", "water", "config"], capture_output=True, text=True, cwd=ROOT,
-                       env={**os.environ, "SCENARIO": "scenarios/land/figure8.yaml", "MOTOR_IMPL": "ff_pd"})
+                       env={k: v for k, v in os.environ.items() if k not in ("SCENARIO", "BASE_IMAGE")} | env)
     assert r.returncode == 0, r.stderr
-    config = yaml.safe_load(r.stdout)
+    return yaml.safe_load(r.stdout)
+
+
+def test_compose_file_is_valid_and_has_every_service():
+    """The file as compose reads it (tests/test_compose.py runs it on a real engine)."""
+    if shutil.which("docker-compose") is None:
+        pytest.fail("docker-compose is needed (Debian's package; .ci/run installs it)")
+    config = compose_config(SCENARIO="scenarios/land/figure8.yaml", MOTOR_IMPL="ff_pd")
     assert set(config["services"]) == {"router", "plant", "motor", "speed", "steering", "fins"}
     assert "scenarios/land/figure8.yaml" in config["services"]["plant"]["command"]
     assert "ff_pd" in config["services"]["motor"]["command"]  # swapping an implementation is one variable
     for name, service in config["services"].items():
         if name != "router":
             assert "tcp/router:7447" in service["command"]
+        assert service["image"] == "frobot:latest"
+        assert service["build"]["args"] == {"BASE_IMAGE": "python:3.11-slim"}  # the Dockerfile's default
+    assert compose_config()["services"]["plant"]["command"][1] == "scenarios/land/constant_swing.yaml"
+    local = compose_config(BASE_IMAGE="frobot-base:bookworm")
+    assert {s["build"]["args"]["BASE_IMAGE"] for s in local["services"].values()} == {"frobot-base:bookworm"}
 
 
 def test_run_across_three_hosts_is_byte_identical_to_one_machine(tmp_path):
