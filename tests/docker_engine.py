@@ -11,26 +11,36 @@ import signal
 import subprocess
 import time
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
+TMPFS_SIZE = "12g"  # the engine's data: the images and build stages take about 4 GB
 SYSCTLS = ("/proc/sys/net/ipv4/ip_forward", "/proc/sys/net/ipv6/conf/all/forwarding")
-PACKAGES = {"dockerd": "docker.io", "containerd": "containerd", "docker": "docker.io",
-            "docker-compose": "docker-compose", "nft": "nftables", "mmdebstrap": "mmdebstrap"}
+ENGINE = {"dockerd": "docker.io", "containerd": "containerd", "docker": "docker.io"}
+TOOLS = {"docker-compose": "docker-compose", "nft": "nftables", "mmdebstrap": "mmdebstrap"}
 
 
 class StartError(RuntimeError):
     pass
 
 
+def _missing(tools: dict[str, str]) -> str | None:
+    packages = sorted({pkg for tool, pkg in tools.items() if shutil.which(tool) is None})
+    return f"apt-get install {' '.join(packages)}" if packages else None
+
+
 def unavailable() -> str | None:
-    """None when an engine can be started here (and a base image made), else why not."""
+    """None when an engine can be started here, else why not."""
     if os.geteuid() != 0:
         return "starting dockerd needs root"
-    missing = sorted({pkg for tool, pkg in PACKAGES.items() if shutil.which(tool) is None})
-    if missing:
-        return f"not installed: apt-get install {' '.join(missing)}"
-    return None
+    missing = _missing(ENGINE)
+    return f"no Docker engine installed: {missing}" if missing else None
+
+
+def tools_missing() -> str | None:
+    """What else the compose test needs (the engine can start without them)."""
+    return _missing(TOOLS)
 
 
 def _links() -> set[str]:
@@ -99,32 +109,45 @@ def _unmount_under(root: Path) -> None:
         subprocess.run(["umount", "-l", m], capture_output=True)
 
 
+@dataclass
+class Engine:
+    env: dict[str, str]  # the environment with DOCKER_HOST set to this engine's socket
+    pids: list[int]      # containerd's and dockerd's
+
+
 @contextmanager
-def engine(root: Path) -> Iterator[dict[str, str]]:
-    """Start containerd and dockerd with everything under root; yield an environment whose
-    DOCKER_HOST is this engine's socket. Afterwards: containers removed, both daemons stopped by
-    their pids, the machine's network as it was, root's mounts gone."""
+def engine(root: Path) -> Iterator[Engine]:
+    """Start containerd and dockerd with everything under root, a tmpfs (StartError if they do
+    not come up). Afterwards, also after an exception: containers removed, both daemons stopped
+    by their pids, the machine's network as it was, root unmounted (and so empty)."""
     root.mkdir(parents=True, exist_ok=True)
+    # in memory: gigabytes of image layers are written fast and gone at umount (deleting them
+    # file by file from this disk took a minute)
+    subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={TMPFS_SIZE},mode=0700", "frobot-docker", str(root)],
+                   check=True, capture_output=True)
     saved = network_state()
     procs: list[subprocess.Popen] = []
+    logs = []
     address, socket = root / "containerd.sock", root / "docker.sock"
     env = {**os.environ, "DOCKER_HOST": f"unix://{socket}"}
     try:
         log = root / "containerd.log"
+        logs.append(log.open("w"))
         procs.append(subprocess.Popen(
             ["containerd", "--address", str(address), "--root", str(root / "containerd"),
              "--state", str(root / "containerd-state")],
-            stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True))
+            stdout=logs[-1], stderr=subprocess.STDOUT, start_new_session=True))
         _wait("containerd", address.exists, procs[-1], log, 30)
         log = root / "dockerd.log"
+        logs.append(log.open("w"))
         procs.append(subprocess.Popen(
             ["dockerd", "--host", f"unix://{socket}", "--containerd", str(address),
              "--data-root", str(root / "docker"), "--exec-root", str(root / "exec"),
              "--pidfile", str(root / "dockerd.pid")],
-            stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True))
+            stdout=logs[-1], stderr=subprocess.STDOUT, start_new_session=True))
         _wait("dockerd", lambda: subprocess.run(["docker", "version"], env=env, capture_output=True).returncode == 0,
               procs[-1], log, 60)
-        yield env
+        yield Engine(env, [p.pid for p in procs])
     finally:
         if procs and procs[-1].args[0] == "dockerd" and procs[-1].poll() is None:
             ids = subprocess.run(["docker", "ps", "-aq"], env=env, capture_output=True, text=True).stdout.split()
@@ -134,5 +157,8 @@ def engine(root: Path) -> Iterator[dict[str, str]]:
             _stop(proc)
         for pid in _shims(address):
             os.kill(pid, signal.SIGKILL)
+        for f in logs:
+            f.close()
         restore_network(saved)
         _unmount_under(root)
+        subprocess.run(["umount", str(root)], check=True, capture_output=True)

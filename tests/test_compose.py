@@ -24,6 +24,7 @@ import docker_engine
 ROOT = Path(__file__).resolve().parents[1]
 FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
 PROJECT = f"frobottest{os.getpid()}"
+COMPOSE_VARIABLES = ("SCENARIO", "RUN_ID", "BASE_IMAGE", "FROBOT_HOST", "COMPOSE_FILE", "COMPOSE_PROFILES")
 TIMES: dict[str, float] = {}  # wall seconds of the shared steps, for the report
 
 # the README's commands (test_readme_prints_these_commands), run as printed
@@ -76,38 +77,72 @@ def host_run(name: str, out: Path) -> float:
     return time.monotonic() - t0
 
 
-@pytest.fixture(scope="module")
-def engine(request):
-    """A private engine: its DOCKER_HOST environment (COMPOSE_PROJECT_NAME set), and afterwards
-    everything removed and the machine's network checked to be as it was."""
+def no_engine(why: str) -> None:
+    """Skip where no engine can start, except in CI (CI=true), where the compose test must run."""
+    (pytest.fail if os.environ.get("CI") == "true" else pytest.skip)(f"no Docker engine can start here: {why}")
+
+
+def new_root() -> Path:
+    """A folder for the engine's data and sockets, once the tools are known to be there."""
     why = docker_engine.unavailable()
     if why:
-        (pytest.fail if os.environ.get("CI") == "true" else pytest.skip)(f"no Docker engine can start here: {why}")
-    root = Path(tempfile.mkdtemp(prefix="frobot-docker-", dir="/tmp"))  # short: unix socket paths
+        no_engine(why)
+    missing = docker_engine.tools_missing()
+    if missing:
+        pytest.fail(f"the compose test needs: {missing} (.ci/run installs them)")
+    return Path(tempfile.mkdtemp(prefix="frobot-docker-", dir="/tmp"))  # short: unix socket paths
+
+
+def test_a_failed_step_still_stops_the_engine_and_restores_the_network():
+    """Runs before the module's engine starts: dockerd's changes to the network (positive
+    control: they are there while it runs) are undone when a step inside fails."""
     before = docker_engine.network_state()
-    t0 = time.monotonic()
-    running = docker_engine.engine(root)
+    root = new_root()
     try:
-        env = running.__enter__()
+        with pytest.raises(OSError, match="a step failed"):
+            with docker_engine.engine(root) as eng:
+                during, pids = docker_engine.network_state(), eng.pids
+                assert "docker0" in during["links"] and during["ruleset"] != before["ruleset"]
+                assert during["sysctls"][docker_engine.SYSCTLS[0]].strip() == "1"
+                raise OSError("a step failed")
     except docker_engine.StartError as e:
-        shutil.rmtree(root, ignore_errors=True)
-        (pytest.fail if os.environ.get("CI") == "true" else pytest.skip)(f"no Docker engine can start here: {e}")
-    TIMES["engine"] = time.monotonic() - t0
-    env = {**env, "COMPOSE_PROJECT_NAME": PROJECT}
-    try:
-        yield env
+        no_engine(str(e))
     finally:
-        t0 = time.monotonic()
-        subprocess.run(["docker-compose", "--profile", "land", "--profile", "water", "down", "--timeout", "5"],
-                       cwd=ROOT, env=env, capture_output=True, timeout=120)
-        running.__exit__(None, None, None)
         shutil.rmtree(root, ignore_errors=True)
-        after = docker_engine.network_state()
-        assert after == before, "the machine's network is not as it was before dockerd started"
-        assert not root.exists()
-        say(request, f"cleaned up in {time.monotonic() - t0:.0f} s: compose down, dockerd and containerd stopped, "
-                     f"network as before ({len(before['ruleset'].splitlines())} nft lines, ip_forward "
-                     f"{before['sysctls'][docker_engine.SYSCTLS[0]].strip()}, no docker0), {root} removed")
+    assert docker_engine.network_state() == before
+    assert not any(Path(f"/proc/{pid}").exists() for pid in pids)  # stopped and reaped
+
+
+@pytest.fixture(scope="module")
+def engine(request):
+    """A private engine: its environment (DOCKER_HOST, COMPOSE_PROJECT_NAME); afterwards compose
+    down, everything removed and the machine's network checked to be as it was."""
+    before = docker_engine.network_state()
+    root = new_root()
+    t0 = time.monotonic()
+    try:
+        with docker_engine.engine(root) as eng:
+            TIMES["engine"] = time.monotonic() - t0
+            # the compose file's variables are the test's: none leaks in from this shell
+            env = {k: v for k, v in eng.env.items() if k not in COMPOSE_VARIABLES and not k.endswith("_IMPL")}
+            env["COMPOSE_PROJECT_NAME"] = PROJECT
+            try:
+                yield env
+            finally:
+                t0 = time.monotonic()
+                subprocess.run(["docker-compose", "--profile", "land", "--profile", "water", "down", "--timeout", "5"],
+                               cwd=ROOT, env=env, capture_output=True, timeout=120)
+                TIMES["down"] = time.monotonic() - t0
+    except docker_engine.StartError as e:
+        no_engine(str(e))
+    finally:
+        t1 = time.monotonic()
+        shutil.rmtree(root, ignore_errors=True)
+    assert docker_engine.network_state() == before, "the machine's network is not as it was before dockerd started"
+    say(request, f"cleaned up: compose down {TIMES['down']:.0f} s, dockerd and containerd stopped and the network "
+                 f"as before ({len(before['ruleset'].splitlines())} nft ruleset lines, ip_forward "
+                 f"{before['sysctls'][docker_engine.SYSCTLS[0]].strip()}, no docker0) {t1 - t0 - TIMES['down']:.0f} s, "
+                 f"{root} removed {time.monotonic() - t1:.0f} s")
 
 
 @pytest.fixture(scope="module")
@@ -117,13 +152,15 @@ def image(engine, tmp_path_factory):
     logs = tmp_path_factory.mktemp("compose-logs")
     refs = tmp_path_factory.mktemp("host-runs")
     pool = ThreadPoolExecutor(max_workers=1)
-    host = {name: pool.submit(host_run, name, refs / name) for name in RUNS}
-    rc, TIMES["base"] = sh(MAKE_BASE, engine, logs / "base.log", timeout=600)
-    assert rc == 0, f"{MAKE_BASE}:\n{tail(logs / 'base.log')}"
-    rc, TIMES["build"] = sh(BUILD, engine, logs / "build.log", timeout=900)
-    assert rc == 0, f"{BUILD}:\n{tail(logs / 'build.log')}"
-    yield {"host": host, "refs": refs, "logs": logs}
-    pool.shutdown(wait=True, cancel_futures=True)
+    try:
+        host = {name: pool.submit(host_run, name, refs / name) for name in RUNS}
+        rc, TIMES["base"] = sh(MAKE_BASE, engine, logs / "base.log", timeout=600)
+        assert rc == 0, f"{MAKE_BASE}:\n{tail(logs / 'base.log')}"
+        rc, TIMES["build"] = sh(BUILD, engine, logs / "build.log", timeout=900)
+        assert rc == 0, f"{BUILD}:\n{tail(logs / 'build.log')}"
+        yield {"host": host, "refs": refs, "logs": logs}
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def test_readme_prints_these_commands():
