@@ -58,12 +58,8 @@ def network_state() -> dict:
 def restore_network(saved: dict) -> None:
     """Put back what network_state() saved: the ruleset whole, the sysctls, and remove the bridges
     dockerd made (docker0, and br-* of compose networks a failed run left)."""
-    ruleset = Path(f"/tmp/frobot-nft-{os.getpid()}.rules")
-    ruleset.write_text("flush ruleset\n" + saved["ruleset"])
-    try:
-        subprocess.run(["nft", "-f", str(ruleset)], check=True, capture_output=True, text=True)
-    finally:
-        ruleset.unlink()
+    subprocess.run(["nft", "-f", "/dev/stdin"], input="flush ruleset\n" + saved["ruleset"], check=True,
+                   capture_output=True, text=True)
     for path, value in saved["sysctls"].items():
         Path(path).write_text(value)
     for link in _links() - saved["links"]:
@@ -123,42 +119,46 @@ def engine(root: Path) -> Iterator[Engine]:
     root.mkdir(parents=True, exist_ok=True)
     # in memory: gigabytes of image layers are written fast and gone at umount (deleting them
     # file by file from this disk took a minute)
-    subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={TMPFS_SIZE},mode=0700", "frobot-docker", str(root)],
-                   check=True, capture_output=True)
-    saved = network_state()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={TMPFS_SIZE},mode=0700", "frobot-docker", str(root)],
+                       capture_output=True, text=True)
+    if r.returncode != 0:
+        raise StartError(f"cannot mount a tmpfs on {root}: {r.stderr.strip()}")
     procs: list[subprocess.Popen] = []
     logs = []
     address, socket = root / "containerd.sock", root / "docker.sock"
     env = {**os.environ, "DOCKER_HOST": f"unix://{socket}"}
     try:
-        log = root / "containerd.log"
-        logs.append(log.open("w"))
-        procs.append(subprocess.Popen(
-            ["containerd", "--address", str(address), "--root", str(root / "containerd"),
-             "--state", str(root / "containerd-state")],
-            stdout=logs[-1], stderr=subprocess.STDOUT, start_new_session=True))
-        _wait("containerd", address.exists, procs[-1], log, 30)
-        log = root / "dockerd.log"
-        logs.append(log.open("w"))
-        procs.append(subprocess.Popen(
-            ["dockerd", "--host", f"unix://{socket}", "--containerd", str(address),
-             "--data-root", str(root / "docker"), "--exec-root", str(root / "exec"),
-             "--pidfile", str(root / "dockerd.pid")],
-            stdout=logs[-1], stderr=subprocess.STDOUT, start_new_session=True))
-        _wait("dockerd", lambda: subprocess.run(["docker", "version"], env=env, capture_output=True).returncode == 0,
-              procs[-1], log, 60)
-        yield Engine(env, [p.pid for p in procs])
+        saved = network_state()
+        try:
+            log = root / "containerd.log"
+            logs.append(log.open("w"))
+            procs.append(subprocess.Popen(
+                ["containerd", "--address", str(address), "--root", str(root / "containerd"),
+                 "--state", str(root / "containerd-state")],
+                stdout=logs[-1], stderr=subprocess.STDOUT, start_new_session=True))
+            _wait("containerd", address.exists, procs[-1], log, 30)
+            log = root / "dockerd.log"
+            logs.append(log.open("w"))
+            procs.append(subprocess.Popen(
+                ["dockerd", "--host", f"unix://{socket}", "--containerd", str(address),
+                 "--data-root", str(root / "docker"), "--exec-root", str(root / "exec"),
+                 "--pidfile", str(root / "dockerd.pid")],
+                stdout=logs[-1], stderr=subprocess.STDOUT, start_new_session=True))
+            _wait("dockerd", lambda: subprocess.run(["docker", "version"], env=env, capture_output=True).returncode == 0,
+                  procs[-1], log, 60)
+            yield Engine(env, [p.pid for p in procs])
+        finally:
+            if procs and procs[-1].args[0] == "dockerd" and procs[-1].poll() is None:
+                ids = subprocess.run(["docker", "ps", "-aq"], env=env, capture_output=True, text=True).stdout.split()
+                if ids:
+                    subprocess.run(["docker", "rm", "-f", *ids], env=env, capture_output=True)
+            for proc in reversed(procs):
+                _stop(proc)
+            for pid in _shims(address):
+                os.kill(pid, signal.SIGKILL)
+            restore_network(saved)
     finally:
-        if procs and procs[-1].args[0] == "dockerd" and procs[-1].poll() is None:
-            ids = subprocess.run(["docker", "ps", "-aq"], env=env, capture_output=True, text=True).stdout.split()
-            if ids:
-                subprocess.run(["docker", "rm", "-f", *ids], env=env, capture_output=True)
-        for proc in reversed(procs):
-            _stop(proc)
-        for pid in _shims(address):
-            os.kill(pid, signal.SIGKILL)
         for f in logs:
             f.close()
-        restore_network(saved)
         _unmount_under(root)
         subprocess.run(["umount", str(root)], check=True, capture_output=True)

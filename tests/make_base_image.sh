@@ -2,12 +2,12 @@
 # A Python base image for the Dockerfile on a machine that reaches no image registry (so no
 # python:3.11-slim): Debian bookworm bootstrapped with mmdebstrap from this machine's Debian
 # sources and `docker import`ed. Debian's python3 lives in a venv on PATH (Debian's own pip
-# refuses system installs, PEP 668); this machine's CA certificates are copied in, so pip inside
-# reaches the package index through the same TLS as here (a proxy's CA included); apt accepts a mirror's old Release
-# files (a snapshot mirror's Valid-Until has passed).
-# This machine's own CAs are those in /usr/local/share/ca-certificates (Debian's place for them).
+# refuses system installs, PEP 668). This machine's own CAs (/usr/local/share/ca-certificates,
+# Debian's place for them) are copied in, so pip inside reaches the package index through the
+# same TLS as here, a proxy's CA included. apt accepts a mirror's old Release files (a snapshot
+# mirror's Valid-Until has passed).
 #
-#   sudo tests/make_base_image.sh [TAG]        # default TAG frobot-base:bookworm
+#   tests/make_base_image.sh [TAG]             # as root; default TAG frobot-base:bookworm
 #   BASE_IMAGE=frobot-base:bookworm docker-compose build
 #
 # Needs root, mmdebstrap and a Docker engine (DOCKER_HOST is honoured). MIRROR overrides the
@@ -35,7 +35,7 @@ trap 'rm -rf "$tmp"' EXIT
 
 mmdebstrap --quiet --variant=apt --include=python3,python3-venv,ca-certificates \
   --aptopt='Acquire::Check-Valid-Until "false"' \
-  --customize-hook='cp -r /usr/local/share/ca-certificates/. "$1/usr/local/share/ca-certificates/"' \
+  --customize-hook='if [ -d /usr/local/share/ca-certificates ]; then cp -r /usr/local/share/ca-certificates/. "$1/usr/local/share/ca-certificates/"; fi' \
   --customize-hook='chroot "$1" update-ca-certificates >/dev/null 2>&1' \
   --customize-hook="cp $tmp/pip.conf \"\$1/etc/pip.conf\"" \
   --customize-hook='chroot "$1" python3 -m venv /opt/python' \
