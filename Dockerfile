@@ -15,8 +15,9 @@ COPY pyproject.toml README.md ./
 COPY plant plant
 COPY bridge bridge
 COPY controllers controllers
-# fmpy requires PyPI's cmake (90 MB) only to compile FMUs from source: not needed once ours are built
-RUN pip install --no-cache-dir . && frobot plant build --out /opt/fmu && pip uninstall --yes --quiet cmake
+# fmpy requires PyPI's cmake (90 MB) for compiling FMUs from source, which it never does here:
+# out of the venv, so Debian's cmake builds ours and the image that runs has none
+RUN pip install --no-cache-dir . && pip uninstall --yes --quiet cmake && frobot plant build --out /opt/fmu
 
 FROM ${BASE_IMAGE}
 COPY --from=builder /opt/venv /opt/venv
