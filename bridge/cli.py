@@ -224,6 +224,25 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
                    help="override a scenario field, e.g. --set plant.slope=0.05 (repeatable)")
     p.add_argument("--realtime", action="store_true", help="pace ticks to the wall clock, hold the latest commands")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--no-mcap", action="store_true", help="no run.mcap beside timeseries.csv")
+    p.add_argument("--view", nargs="?", const="127.0.0.1:8765", metavar="[HOST:]PORT",
+                   help="serve the run live as a Foxglove WebSocket (default 127.0.0.1:8765); best with --realtime")
+
+
+def _log_options(args: argparse.Namespace) -> None:
+    """--no-mcap and --view reach the bridge through its environment: also a bridge that
+    `frobot run --netns` starts on a host of its own."""
+    from frobot.bridge.mcap_log import MCAP_ENV, VIEW_ENV
+
+    if getattr(args, "no_mcap", False):
+        os.environ[MCAP_ENV] = "0"
+    if getattr(args, "view", None):
+        if getattr(args, "netns", False):
+            raise ValueError("--view: not with --netns (the bridge's host is not reachable from here)")
+        view = args.view if ":" in args.view else f"127.0.0.1:{args.view}"
+        if not view.rpartition(":")[2].isdigit():
+            raise ValueError(f"--view {args.view!r}: expected [HOST:]PORT, e.g. 127.0.0.1:8765")
+        os.environ[VIEW_ENV] = view
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -301,6 +320,11 @@ def main(argv: list[str] | None = None) -> int:
 
     args = build_parser().parse_args(argv)
     exit_with_parent()
+    try:
+        _log_options(args)
+    except ValueError as e:
+        _err(str(e))
+        return EXIT_BAD_INPUT
     try:
         return args.func(args)
     except ScenarioError as e:

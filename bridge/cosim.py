@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from frobot.bridge.links import ControllerFault, Link, _check_reply
+from frobot.bridge.mcap_log import for_bridge as mcap_log
 from frobot.bridge.plant import Plant, PlantError
 from frobot.bridge.results import TimeseriesWriter, plot, write_json
 from frobot.bridge.scenario import Scenario
@@ -128,6 +129,7 @@ class Bridge:
                                if bus.slices[n].stop - bus.slices[n].start > 1 else [n])]
         flush_rows = max(1, int(round(1.0 / sc.log_interval)))
         writer = TimeseriesWriter(self.out / "timeseries.csv", columns, flush_rows)
+        mcap = mcap_log(self)  # run.mcap (and the live view): the same rows
         # the FMU reads and writes the bus itself: plant outputs and FMU inputs are contiguous in it
         n_out = len(self.i_plant)
         assert np.array_equal(self.i_plant, np.arange(n_out)) and np.array_equal(
@@ -140,7 +142,7 @@ class Bridge:
         wall0 = time.perf_counter()
         interrupted = False
         try:
-            k = self._loop(plant, writer, pacing, wall0)
+            k = self._loop(plant, writer, pacing, wall0, mcap)
         except KeyboardInterrupt:  # SIGINT, or SIGTERM turned into it by the command
             k, interrupted = self.tick, True
             self.record_fault("bridge", "interrupted", "stopped by a signal before the end", k, 0.0)
@@ -158,6 +160,7 @@ class Bridge:
             safe = "".join(ch if ch.isalnum() else "_" for ch in p.title)
             plot(self.out / "plots" / f"{safe}.png", p, cols["time"], cols, sc.name, sc.plant)
         write_json(self.out / "summary.json", summary)
+        mcap.close(summary)
         return summary
 
     # --- the tick -----------------------------------------------------------------------------
@@ -166,7 +169,8 @@ class Bridge:
         cycle = math.lcm(*self.ticks.values()) if self.ticks else 1
         return [[n for n, m in self.ticks.items() if k % m == 0] for k in range(cycle)]
 
-    def _loop(self, plant: Plant, writer: TimeseriesWriter, pacing: "Lockstep | RealTime", wall0: float) -> int:
+    def _loop(self, plant: Plant, writer: TimeseriesWriter, pacing: "Lockstep | RealTime", wall0: float,
+              mcap) -> int:
         """Ticks 0 .. steps; returns the last tick whose row was logged. A fault that ends the
         run lets the safe state go in for one step, then logs that step's row and stops."""
         sc, values = self.sc, self.bus.values
@@ -202,6 +206,7 @@ class Bridge:
                     row[0] = t
                     row[1:] = values[i_log]
                     writer.add(row)
+                    mcap.add(row)
                 if k == steps:
                     break
                 set_inputs()  # from the bus
@@ -213,6 +218,7 @@ class Bridge:
                     row[0] = k * step
                     row[1:] = values[i_log]
                     writer.add(row)
+                    mcap.add(row)
                     break
                 if k % 1000 == 0 and not self.quiet:
                     now = time.perf_counter()

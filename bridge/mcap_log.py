@@ -1,0 +1,273 @@
+"""`run.mcap`: every run as an MCAP file of protobuf channels, and optionally live as a Foxglove
+WebSocket server (`--view`), for Foxglove, PlotJuggler and Rerun.
+
+Written with foxglove-sdk: one set of channels in a context of the run's own, with two possible
+sinks (the file, the server). Log time = simulated time, in ns. Channels, at the rows of
+timeseries.csv (every `log_interval`):
+  /plant/outputs     the plant's outputs on the bus (frobot.PlantOutputs: a field per variable,
+                     repeated for arrays such as ccd)
+  /plant/inputs      the FMU inputs applied from that time (motor volts, rudder, fins, brake)
+  /<role>/inputs     what the role was sent; /<role>/commands what it answered (on the bus)
+  /setpoints         the scenario's setpoints, if it has any
+  /tf                foxglove.FrameTransform world -> body (x, y, z, heading, pitch, roll)
+  /scene             foxglove.SceneUpdate: the line on the floor (world) and the robot (body)
+  /log               foxglove.Log: faults when they happen, the checks' verdicts at the end
+Attachments: the scenario file (at t = 0) and summary.json (at the end).
+
+Nothing in the file depends on the wall clock except the attached summary.json, which records
+it: two lockstep runs give files byte-identical up to that attachment.
+"""
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+MCAP_ENV = "FROBOT_MCAP"  # "0": no run.mcap (`--no-mcap`)
+VIEW_ENV = "FROBOT_VIEW"  # "HOST:PORT": serve the run live (`--view`)
+DEFAULT_VIEW = "127.0.0.1:8765"
+BODY_SIZE = (0.7, 0.3, 0.15)  # m: the robot drawn as a box, about its real size
+LEG_LENGTH = 0.25  # m, as drawn
+SCENE_EVERY_S = 1.0  # the track is sent again every simulated second: seeking and late viewers see it
+
+
+def _message_classes(package: str, messages: dict[str, list[tuple[str, int]]]) -> tuple[dict[str, type], bytes]:
+    """Protobuf classes for flat messages of doubles (fields (name, size); size > 1 is a packed
+    repeated field) and the FileDescriptorSet that describes them, for the MCAP schema.
+    proto2 `optional`: every value is written, 0.0 and -0.0 included."""
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+    fdp = descriptor_pb2.FileDescriptorProto(name=f"{package}.proto", package=package, syntax="proto2")
+    F = descriptor_pb2.FieldDescriptorProto
+    for msg_name, fields in messages.items():
+        m = fdp.message_type.add(name=msg_name)
+        for number, (field, size) in enumerate(fields, start=1):
+            f = m.field.add(name=field, number=number, type=F.TYPE_DOUBLE,
+                            label=F.LABEL_REPEATED if size > 1 else F.LABEL_OPTIONAL)
+            if size > 1:
+                f.options.packed = True
+    pool = descriptor_pool.DescriptorPool()
+    pool.Add(fdp)
+    classes = {name: message_factory.GetMessageClass(pool.FindMessageTypeByName(f"{package}.{name}"))
+               for name in messages}
+    fds = descriptor_pb2.FileDescriptorSet(file=[fdp]).SerializeToString()
+    return classes, fds
+
+
+def _ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+def _stamp(t_ns: int):
+    from foxglove.messages import Timestamp
+
+    return Timestamp(sec=t_ns // 1_000_000_000, nsec=t_ns % 1_000_000_000)
+
+
+def quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of the rotation yaw about z, then pitch about y, then roll about x (rad)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
+
+
+class NoLog:
+    """`--no-mcap` without `--view`: nothing to write."""
+
+    def add(self, row: np.ndarray) -> None:
+        pass
+
+    def close(self, summary: dict[str, Any] | None = None) -> None:
+        pass
+
+
+class McapLog:
+    """Rows in, protobuf messages out to run.mcap and/or a live Foxglove server. Same shape as
+    TimeseriesWriter: `add(row)` for every logged row, `close(summary)` at the end."""
+
+    def __init__(self, path: Path | None, *, scenario, bus_values: np.ndarray, slices: dict[str, slice],
+                 plant_outputs: Sequence[str], roles: dict[str, Any], fmu_inputs: Sequence[str],
+                 faults: list[dict[str, Any]], view: str | None = None, quiet: bool = True):
+        """path: run.mcap (None: no file); bus_values, slices: the bridge's bus, read at every row
+        (it then holds the plant's outputs at the row's time and the commands applied from it);
+        roles: name -> Role of the scenario's controllers; faults: the bridge's list, read as it
+        grows; view: "HOST:PORT" to serve the run live."""
+        import foxglove
+        from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
+        from foxglove.mcap import MCAPWriteOptions
+
+        self.sc, self.values, self.slices, self.faults = scenario, bus_values, slices, faults
+        self.ctx = foxglove.Context()
+        self.path = path
+        # one compression thread: the same bytes whatever the machine, no thread per run
+        self.writer = (foxglove.open_mcap(path, allow_overwrite=True, context=self.ctx,
+                                          writer_options=MCAPWriteOptions(profile="", compression_threads=0))
+                       if path is not None else None)
+        self.server = None
+        if view:
+            host, _, port = view.rpartition(":")
+            self.server = foxglove.start_server(name=f"frobot {scenario.name}", host=host or "127.0.0.1",
+                                                port=int(port), context=self.ctx)
+            if not quiet:
+                import sys
+
+                print(f"  live view: Foxglove WebSocket on ws://{host or '127.0.0.1'}:{self.server.port}",
+                      file=sys.stderr, flush=True)
+
+        def size(n: str) -> int:
+            return slices[n].stop - slices[n].start
+
+        groups: dict[str, tuple[str, list[str]]] = {  # topic -> (message name, signals)
+            "/plant/outputs": ("PlantOutputs", list(plant_outputs)),
+            "/plant/inputs": ("PlantInputs", list(fmu_inputs)),
+        }
+        for name, role in roles.items():
+            title = name.capitalize()
+            groups[f"/{name}/inputs"] = (f"{title}Inputs", list(role.input_names))
+            groups[f"/{name}/commands"] = (f"{title}Commands", list(role.output_names))
+        if scenario.setpoints:
+            groups["/setpoints"] = ("Setpoints", list(scenario.setpoints))
+        classes, fds = _message_classes("frobot", {m: [(n, size(n)) for n in sig] for m, sig in groups.values()})
+        self.channels = []  # (channel, message class, [(field, bus slice, is_array)])
+        for topic, (msg, signals) in groups.items():
+            ch = foxglove.Channel(topic, message_encoding="protobuf", context=self.ctx,
+                                  schema=foxglove.Schema(name=f"frobot.{msg}", encoding="protobuf", data=fds))
+            self.channels.append((ch, classes[msg], [(n, slices[n], size(n) > 1) for n in signals]))
+
+        self.pose = {n: slices[n].start for n in ("x", "y", "z", "psi", "roll", "pitch") if n in slices}
+        has_pose = "x" in self.pose and "y" in self.pose
+        self.tf = FrameTransformChannel("/tf", context=self.ctx) if has_pose else None
+        self.scene = SceneUpdateChannel("/scene", context=self.ctx) if has_pose else None
+        self.legs = [slices[n].start for n in ("phi_l", "phi_r") if n in slices]
+        self.log = LogChannel("/log", context=self.ctx)
+        self.faults_logged = 0
+        self.next_scene_ns = 0
+        self.last_ns = 0
+        if self.writer is not None and scenario.path and Path(scenario.path).is_file():
+            data = Path(scenario.path).read_bytes()
+            self.writer.attach(log_time=0, create_time=0, name=Path(scenario.path).name,
+                               media_type="application/yaml", data=data)
+
+    # --- per row -----------------------------------------------------------------------------
+    def add(self, row: np.ndarray) -> None:
+        t_ns = _ns(float(row[0]))
+        self.last_ns = t_ns
+        values = self.values
+        for ch, cls, fields in self.channels:
+            msg = cls()
+            for name, where, is_array in fields:
+                if is_array:
+                    getattr(msg, name).extend(values[where].tolist())
+                else:
+                    setattr(msg, name, float(values[where.start]))
+            ch.log(msg.SerializeToString(), log_time=t_ns)
+        if self.tf is not None:
+            self._pose(t_ns)
+        self._log_faults()
+
+    def _pose(self, t_ns: int) -> None:
+        from foxglove.messages import (Color, CubePrimitive, FrameTransform, LinePrimitive,
+                                       LinePrimitiveLineType, Point3, Pose, Quaternion, SceneEntity,
+                                       SceneUpdate, Vector3)
+
+        v, p = self.values, self.pose
+        get = lambda n: float(v[p[n]]) if n in p else 0.0  # noqa: E731
+        qx, qy, qz, qw = quaternion(get("roll"), get("pitch"), get("psi"))
+        stamp = _stamp(t_ns)
+        self.tf.log(FrameTransform(timestamp=stamp, parent_frame_id="world", child_frame_id="body",
+                                   translation=Vector3(x=get("x"), y=get("y"), z=get("z")),
+                                   rotation=Quaternion(x=qx, y=qy, z=qz, w=qw)), log_time=t_ns)
+        entities = []
+        if t_ns >= self.next_scene_ns:
+            self.next_scene_ns = t_ns + _ns(SCENE_EVERY_S)
+            line = self._track()
+            if len(line):
+                entities.append(SceneEntity(
+                    timestamp=stamp, frame_id="world", id="track",
+                    lines=[LinePrimitive(type=LinePrimitiveLineType.LineStrip, thickness=0.03,
+                                         points=[Point3(x=float(a), y=float(b), z=0.0) for a, b in line],
+                                         color=Color(r=0.1, g=0.1, b=0.1, a=1.0))]))
+        lx, ly, lz = BODY_SIZE
+        legs = []
+        for side, i in zip((1.0, -1.0), self.legs):  # left, right: the leg from its hip, at phi to the heading
+            phi = float(v[i])
+            hip = Point3(x=-lx / 4, y=side * ly / 2, z=0.0)
+            tip = Point3(x=-lx / 4 - LEG_LENGTH * math.cos(phi), y=side * (ly / 2 + LEG_LENGTH * math.sin(phi)), z=0.0)
+            legs.append(LinePrimitive(type=LinePrimitiveLineType.LineList, thickness=0.02, points=[hip, tip],
+                                      color=Color(r=0.1, g=0.6, b=0.2, a=1.0)))
+        entities.append(SceneEntity(
+            timestamp=stamp, frame_id="body", id="robot", frame_locked=True,
+            cubes=[CubePrimitive(pose=Pose(position=Vector3(x=0.0, y=0.0, z=lz / 2),
+                                           orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
+                                 size=Vector3(x=lx, y=ly, z=lz), color=Color(r=0.2, g=0.5, b=0.9, a=0.8))],
+            lines=legs))
+        self.scene.log(SceneUpdate(entities=entities), log_time=t_ns)
+
+    def _track(self) -> np.ndarray:
+        from frobot.bridge.results import track_polyline
+
+        shape, size = int(self.sc.plant.get("track", 0)), float(self.sc.plant.get("track_size", 1.5))
+        line = track_polyline(shape, size)
+        if shape == 1:  # a straight line: as far as the robot could go
+            reach = 2.0 + 1.5 * self.sc.duration
+            line = np.array([[-reach, 0.0], [reach, 0.0]])
+        return line
+
+    def _log(self, t_ns: int, level: str, message: str, *, name: str) -> None:
+        from foxglove.messages import Log, LogLevel
+
+        self.log.log(Log(timestamp=_stamp(t_ns), level=getattr(LogLevel, level), message=message, name=name),
+                     log_time=t_ns)
+
+    # --- the end -----------------------------------------------------------------------------
+    def close(self, summary: dict[str, Any] | None = None) -> None:
+        """The checks' verdicts as Log messages and summary.json (the file beside run.mcap, written
+        just before) as an attachment, at the last row's time; then the file is finished and the
+        server stopped."""
+        if self.ctx is None:
+            return
+        self._log_faults()
+        if summary is not None:
+            t = self.last_ns
+            for c in summary.get("checks", []):
+                self._log(t, "Info" if c["passed"] else "Error",
+                          f"{'PASS' if c['passed'] else 'FAIL'} {c['name']}: {c['value']} (limit {c['limit']})",
+                          name="check")
+            self._log(t, "Info" if summary.get("passed") else "Error",
+                      f"{summary.get('scenario')}: {'passed' if summary.get('passed') else 'failed'}", name="verdict")
+            written = self.path.parent / "summary.json" if self.path is not None else None
+            if written is not None and written.is_file():  # the file as written, byte for byte
+                self.writer.attach(log_time=t, create_time=t, name="summary.json", media_type="application/json",
+                                   data=written.read_bytes())
+        if self.writer is not None:
+            self.writer.close()
+        if self.server is not None:
+            self.server.stop()
+        self.ctx = None
+
+    def _log_faults(self) -> None:
+        while self.faults_logged < len(self.faults):
+            f = self.faults[self.faults_logged]
+            self.faults_logged += 1
+            self._log(_ns(f["time"]), "Error", f"fault: {f['role']} {f['kind']} at t = {f['time']:.3f} s: "
+                      f"{f['detail']} ({f['action']})", name=f"fault/{f['role']}")
+
+
+def for_bridge(bridge) -> McapLog | NoLog:
+    """The run's log as the options say (`--no-mcap`, `--view` set FROBOT_MCAP / FROBOT_VIEW, so
+    that a bridge on a host of its own gets them too): run.mcap in the result folder by default."""
+    from frobot.controllers.roles import FMU_INPUTS, ROLES
+
+    want_file = os.environ.get(MCAP_ENV, "1") != "0"
+    view = os.environ.get(VIEW_ENV) or None
+    if not want_file and not view:
+        return NoLog()
+    return McapLog(bridge.out / "run.mcap" if want_file else None, scenario=bridge.sc,
+                   bus_values=bridge.bus.values, slices=bridge.bus.slices, plant_outputs=bridge.plant_outputs,
+                   roles={n: ROLES[n] for n in bridge.sc.controllers}, fmu_inputs=FMU_INPUTS,
+                   faults=bridge.faults, view=view, quiet=bridge.quiet)
