@@ -126,6 +126,16 @@ def cmd_bridge(args: argparse.Namespace) -> int:
     return EXIT_OK if summary["passed"] else EXIT_FAILED
 
 
+def cmd_export_ssp(args: argparse.Namespace) -> int:
+    from frobot.bridge.ssp import export_ssp
+
+    scenario = _load(args)
+    out = export_ssp(scenario, Path(args.out))
+    if not args.quiet:
+        print(f"{out}: SSP 1.0, FroBot-fmi2.fmu with {len(scenario.plant)} parameters of {scenario.name}")
+    return EXIT_OK
+
+
 def _params(assignments: list[str]) -> dict[str, Any]:
     import yaml
 
@@ -308,6 +318,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="how the others reach the router (default tls/localhost:7448)")
     p.add_argument("--host", action="append", help="a host name or address the certificates are valid for (repeatable)")
     p.set_defaults(func=cmd_certs)
+
+    p = sub.add_parser("export-ssp", help="the plant and a scenario's plant parameters as an SSP 1.0 package")
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--out", required=True, metavar="FILE.ssp", help="the package to write")
+    p.add_argument("--set", action="append", metavar="PATH=VALUE", help="override a scenario field (repeatable)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_export_ssp)
 
     p = sub.add_parser("list", help="roles and their implementations")
     p.set_defaults(func=cmd_list)
