@@ -1,0 +1,237 @@
+"""run.mcap: read back with the mcap reader and a protobuf decoder (the schemas the file carries),
+compared value by value with timeseries.csv; deterministic; loaded by Rerun; served live."""
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import re
+import shutil
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+from frobot.bridge.mcap_log import quaternion
+from frobot.bridge.run import run_inproc
+from frobot.bridge.scenario import load
+
+ROOT = Path(__file__).resolve().parents[1]
+FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
+FIGURE8 = ROOT / "tests" / "data" / "mcap_figure8.yaml"
+
+
+def read(path: Path):
+    """(header, summary, {topic: [(log_time, decoded message)]}, {name: attachment})"""
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        topics: dict[str, list] = {}
+        for schema, channel, message, decoded in reader.iter_decoded_messages(log_time_order=True):
+            assert channel.message_encoding == "protobuf" and schema.encoding == "protobuf"
+            assert message.publish_time == message.log_time
+            topics.setdefault(channel.topic, []).append((message.log_time, decoded))
+        attachments = {a.name: a for a in reader.iter_attachments()}
+        return reader.get_header(), reader.get_summary(), topics, attachments
+
+
+@pytest.fixture(scope="module")
+def figure8(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("figure8")
+    run_inproc(load(FIGURE8), out, quiet=True)
+    return out
+
+
+def test_every_timeseries_value_is_in_the_mcap(figure8):
+    header, summary, topics, attachments = read(figure8 / "run.mcap")
+    csv = np.genfromtxt(figure8 / "timeseries.csv", delimiter=",", names=True)
+    columns = csv.dtype.names
+    times_ns = [int(round(t * 1e9)) for t in csv["time"]]
+    role_topics = {"/plant/outputs", "/plant/inputs", "/motor/inputs", "/motor/commands", "/speed/inputs",
+                   "/speed/commands", "/steering/inputs", "/steering/commands", "/setpoints"}
+    assert role_topics | {"/tf", "/scene", "/log"} == set(topics)
+    for topic in role_topics:  # every row of timeseries.csv, at its simulated time
+        assert [t for t, _ in topics[topic]] == times_ns, topic
+    seen = set()
+    for col in columns[1:]:
+        name, index = col, None
+        m = re.fullmatch(r"(.+)_(\d+)", col)
+        found = False
+        for topic in role_topics:
+            first = topics[topic][0][1]
+            fields = first.DESCRIPTOR.fields_by_name
+            if col in fields:
+                got = [getattr(msg, col) for _, msg in topics[topic]]
+            elif m and m.group(1) in fields and hasattr(getattr(first, m.group(1)), "__len__"):  # ccd_0 .. ccd_127
+                name, index = m.group(1), int(m.group(2))
+                got = [getattr(msg, name)[index] for _, msg in topics[topic]]
+            else:
+                continue
+            found = True
+            # bit for bit: the CSV's 17 digits read back exactly
+            assert np.array_equal(np.array(got), csv[col]), (topic, col)
+        assert found, f"column {col} in no channel"
+        seen.add(col)
+    assert len(seen) == len(columns) - 1
+    assert "ccd_64" in seen  # an array went through a repeated field
+    # the 3D panel's pose: world -> body from x, y, psi
+    tf = topics["/tf"]
+    assert [t for t, _ in tf] == times_ns
+    for (t, msg), x, y, psi in zip(tf, csv["x"], csv["y"], csv["psi"]):
+        assert (msg.parent_frame_id, msg.child_frame_id) == ("world", "body")
+        assert msg.timestamp.seconds * 10**9 + msg.timestamp.nanos == t
+        assert (msg.translation.x, msg.translation.y) == (x, y)
+        q = quaternion(0.0, 0.0, psi)
+        assert (msg.rotation.x, msg.rotation.y, msg.rotation.z, msg.rotation.w) == pytest.approx(q, abs=1e-15)
+    # the scene: the figure-8 track (|y| = |x| sqrt(1 - (x/a)^2)) at t = 0, the robot at every row
+    first = topics["/scene"][0][1]
+    ids = {e.id: e for e in first.entities}
+    assert set(ids) == {"track", "robot"}
+    track = ids["track"].lines[0].points
+    a = load(FIGURE8).plant["track_size"]
+    assert len(track) > 100 and all(abs(abs(p.y) - abs(p.x) * math.sqrt(max(0.0, 1 - (p.x / a) ** 2))) < 1e-9 for p in track)
+    assert ids["robot"].frame_id == "body" and len(ids["robot"].lines) == 2  # the two legs
+    # the verdicts, and the attachments
+    logs = [msg for _, msg in topics["/log"]]
+    s = json.loads((figure8 / "summary.json").read_text())
+    assert [l.message.split(" ")[0] for l in logs[:-1]] == ["PASS" if c["passed"] else "FAIL" for c in s["checks"]]
+    assert logs[-1].name == "verdict"
+    assert attachments["mcap_figure8.yaml"].data == FIGURE8.read_bytes()
+    assert attachments["summary.json"].data == (figure8 / "summary.json").read_bytes()
+    assert summary.statistics.message_start_time == 0
+    assert summary.statistics.message_end_time == times_ns[-1]
+
+
+def test_two_lockstep_runs_give_the_same_bytes(figure8, tmp_path):
+    """Byte-identical up to the attached summary.json, which records the wall clock (run time,
+    run id, pids); the rest of the file after it is then compared field by field."""
+    run_inproc(load(FIGURE8), tmp_path, quiet=True)
+    a, b = (figure8 / "run.mcap").read_bytes(), (tmp_path / "run.mcap").read_bytes()
+    with open(figure8 / "run.mcap", "rb") as f:
+        idx_a = {i.name: i for i in make_reader(f).get_summary().attachment_indexes}
+    with open(tmp_path / "run.mcap", "rb") as f:
+        idx_b = {i.name: i for i in make_reader(f).get_summary().attachment_indexes}
+    cut = idx_a["summary.json"].offset
+    assert cut == idx_b["summary.json"].offset and cut > 0.9 * len(a) - 10_000
+    assert a[:cut] == b[:cut]  # every message, schema, channel and the scenario: the same bytes
+    sa, sb = json.loads((figure8 / "summary.json").read_text()), json.loads((tmp_path / "summary.json").read_text())
+    for s in (sa, sb):
+        for key in ("run_id", "hosts", "timing"):
+            s.pop(key, None)
+    assert sa == sb
+
+
+def test_a_fault_over_zenoh_is_a_log_message(tmp_path):
+    """Real controller processes over Zenoh: the killed motor controller's fault is on /log at
+    its simulated time, the role channels hold the rows up to the end."""
+    sc = ROOT / "scenarios" / "faults" / "kill_stop.yaml"
+    r = subprocess.run(FROBOT + ["run", str(sc), "--out", str(tmp_path), "--quiet", "--set", "duration=3"],
+                       capture_output=True, text=True, cwd=ROOT, timeout=180)
+    assert r.returncode == 1, r.stderr
+    _, _, topics, _ = read(tmp_path / "run.mcap")
+    faults = [(t, msg) for t, msg in topics["/log"] if msg.name.startswith("fault/")]
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert len(faults) == len(s["faults"]) >= 1
+    t, msg = faults[0]
+    assert t == int(round(s["faults"][0]["time"] * 1e9)) and msg.name == "fault/motor" and msg.level == 4  # ERROR
+    csv = np.genfromtxt(tmp_path / "timeseries.csv", delimiter=",", names=True)
+    assert len(topics["/motor/commands"]) == len(csv)
+    assert np.array_equal([m.u_motor_l for _, m in topics["/motor/commands"]], csv["u_motor_l"])
+
+
+def test_no_mcap_option(tmp_path):
+    r = subprocess.run(FROBOT + ["run", str(FIGURE8), "--transport", "inproc", "--quiet", "--no-mcap", "--set",
+                                 "duration=0.5", "--out", str(tmp_path)], capture_output=True, text=True, cwd=ROOT,
+                       timeout=120)
+    assert r.returncode in (0, 1), r.stderr
+    assert (tmp_path / "timeseries.csv").exists() and not (tmp_path / "run.mcap").exists()
+
+
+def test_rerun_loads_it(figure8, tmp_path):
+    """Rerun's MCAP importer decodes every channel: Foxglove's FrameTransform as a Transform3D,
+    Log as TextLog, our protobuf messages as their own components, one row per message (no raw
+    fallback allowed)."""
+    rerun = shutil.which("rerun", path=str(Path(sys.executable).parent))
+    assert rerun, "rerun-sdk's command line is part of the test dependencies"
+    rrd = tmp_path / "run.rrd"
+    r = subprocess.run([rerun, "mcap", "convert", str(figure8 / "run.mcap"), "-o", str(rrd), "--disable-raw-fallback"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    printed = subprocess.run([rerun, "rrd", "print", str(rrd)], capture_output=True, text=True, timeout=120).stdout
+    rows: dict[str, int] = {}
+    columns: dict[str, str] = {}
+    for n, entity, cols in re.findall(r"with (\d+) rows .* - (/\S+) - data columns: \[([^\]]*)\]", printed):
+        if not cols.startswith("McapChannel"):
+            rows[entity] = rows.get(entity, 0) + int(n)
+            columns[entity] = cols
+    _, summary, _, _ = read(figure8 / "run.mcap")
+    counts = {summary.channels[i].topic: n for i, n in summary.statistics.channel_message_counts.items()}
+    for topic, n in counts.items():
+        assert rows.get(topic) == n, topic
+    assert columns["/tf"].startswith("Transform3D:")
+    assert columns["/log"].startswith("TextLog:")
+    assert columns["/plant/outputs"] == "frobot.PlantOutputs:message"
+    assert columns["/scene"] == "foxglove.SceneUpdate:message"
+
+
+def test_live_view_serves_the_run_over_a_foxglove_websocket(tmp_path):
+    """`frobot run --view --realtime` (real controller processes over Zenoh): a WebSocket client
+    speaking the Foxglove protocol subscribes to /plant/outputs and /tf while the run goes on and
+    receives their messages, with simulated log times that advance."""
+    import websockets
+
+    proc = subprocess.Popen(FROBOT + ["run", str(FIGURE8), "--realtime", "--view", "127.0.0.1:0", "--set", "duration=6", "--set", "checks=[]",
+                                      "--out", str(tmp_path)], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        port = None
+        deadline = time.monotonic() + 60
+        while port is None and time.monotonic() < deadline:
+            line = proc.stderr.readline()
+            m = re.search(r"live view: Foxglove WebSocket on ws://127\.0\.0\.1:(\d+)", line)
+            if m:
+                port = int(m.group(1))
+            assert line or proc.poll() is None, "frobot run ended before serving"
+        assert port, "no live view announced"
+
+        async def watch() -> dict[str, list[int]]:
+            async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"]) as ws:
+                channels = {}
+                while not {"/plant/outputs", "/tf"} <= set(channels):
+                    m = json.loads(await ws.recv())
+                    if m["op"] == "advertise":
+                        channels.update({c["topic"]: c for c in m["channels"]})
+                assert channels["/plant/outputs"]["encoding"] == "protobuf"
+                assert channels["/tf"]["schemaName"] == "foxglove.FrameTransform"
+                subs = {1: "/plant/outputs", 2: "/tf"}
+                await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                    {"id": i, "channelId": channels[t]["id"]} for i, t in subs.items()]}))
+                got: dict[str, list[int]] = {t: [] for t in subs.values()}
+                while min(len(v) for v in got.values()) < 20:
+                    data = await asyncio.wait_for(ws.recv(), 10)
+                    if isinstance(data, bytes) and data[0] == 1:  # message data: sub id, log time, payload
+                        sub, log_time = struct.unpack_from("<IQ", data, 1)
+                        got[subs[sub]].append(log_time)
+                return got
+
+        got = asyncio.run(watch())
+        for topic, times in got.items():
+            assert times == sorted(times) and times[-1] > times[0], topic
+        assert proc.poll() is None  # the run was still going
+        assert proc.wait(timeout=60) in (0, 1)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert (tmp_path / "run.mcap").exists()  # the file as well
+
+
+def test_view_bad_address_exits_2():
+    r = subprocess.run(FROBOT + ["run", str(FIGURE8), "--view", "localhost:http"], capture_output=True, text=True,
+                       cwd=ROOT, timeout=60)
+    assert r.returncode == 2 and "--view 'localhost:http': expected [HOST:]PORT" in r.stderr
