@@ -34,11 +34,11 @@ LEG_LENGTH = 0.25  # m, as drawn
 SCENE_EVERY_S = 1.0  # the track is sent again every simulated second: seeking and late viewers see it
 
 
-def _message_classes(package: str, messages: dict[str, list[tuple[str, int]]]) -> tuple[dict[str, type], bytes]:
-    """Protobuf classes for flat messages of doubles (fields (name, size); size > 1 is a packed
-    repeated field) and the FileDescriptorSet that describes them, for the MCAP schema.
-    proto2 `optional`: every value is written, 0.0 and -0.0 included."""
-    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+def _schema(package: str, messages: dict[str, list[tuple[str, int]]]) -> bytes:
+    """The FileDescriptorSet of flat messages of doubles (fields (name, size), numbered from 1;
+    size > 1 is a packed repeated field), for the MCAP schema. proto2 `optional`: every value is
+    on the wire, 0.0 and -0.0 included."""
+    from google.protobuf import descriptor_pb2
 
     fdp = descriptor_pb2.FileDescriptorProto(name=f"{package}.proto", package=package, syntax="proto2")
     F = descriptor_pb2.FieldDescriptorProto
@@ -49,12 +49,39 @@ def _message_classes(package: str, messages: dict[str, list[tuple[str, int]]]) -
                             label=F.LABEL_REPEATED if size > 1 else F.LABEL_OPTIONAL)
             if size > 1:
                 f.options.packed = True
-    pool = descriptor_pool.DescriptorPool()
-    pool.Add(fdp)
-    classes = {name: message_factory.GetMessageClass(pool.FindMessageTypeByName(f"{package}.{name}"))
-               for name in messages}
-    fds = descriptor_pb2.FileDescriptorSet(file=[fdp]).SerializeToString()
-    return classes, fds
+    return descriptor_pb2.FileDescriptorSet(file=[fdp]).SerializeToString()
+
+
+def _varint(n: int) -> bytes:
+    out = bytearray()
+    while True:
+        out.append((n & 0x7F) | (0x80 if n > 0x7F else 0))
+        n >>= 7
+        if not n:
+            return bytes(out)
+
+
+class Encoder:
+    """The wire bytes of one such message, from a float64 vector of its values in field order:
+    a template holds the tags and lengths, each row's doubles go into their byte positions (one
+    numpy copy per message, where the protobuf library would take a Python call per field; the
+    tests decode the result with the protobuf library itself)."""
+
+    def __init__(self, sizes: Sequence[int]):
+        template, positions = bytearray(), []
+        for number, size in enumerate(sizes, start=1):
+            if size > 1:
+                template += _varint(number << 3 | 2) + _varint(8 * size)
+            else:
+                template += _varint(number << 3 | 1)
+            positions.extend(range(len(template), len(template) + 8 * size))
+            template += bytes(8 * size)
+        self.template = np.frombuffer(bytes(template), dtype=np.uint8).copy()
+        self.positions = np.array(positions, dtype=np.intp)
+
+    def encode(self, values: np.ndarray) -> bytes:
+        self.template[self.positions] = np.ascontiguousarray(values, dtype="<f8").view(np.uint8)
+        return self.template.tobytes()
 
 
 def _ns(t: float) -> int:
@@ -132,12 +159,14 @@ class McapLog:
             groups[f"/{name}/commands"] = (f"{title}Commands", list(role.output_names))
         if scenario.setpoints:
             groups["/setpoints"] = ("Setpoints", list(scenario.setpoints))
-        classes, fds = _message_classes("frobot", {m: [(n, size(n)) for n in sig] for m, sig in groups.values()})
-        self.channels = []  # (channel, message class, [(field, bus slice, is_array)])
+        fds = _schema("frobot", {m: [(n, size(n)) for n in sig] for m, sig in groups.values()})
+        self.channels = []  # (channel, encoder, bus indices of its values in field order)
         for topic, (msg, signals) in groups.items():
             ch = foxglove.Channel(topic, message_encoding="protobuf", context=self.ctx,
                                   schema=foxglove.Schema(name=f"frobot.{msg}", encoding="protobuf", data=fds))
-            self.channels.append((ch, classes[msg], [(n, slices[n], size(n) > 1) for n in signals]))
+            index = np.concatenate([np.arange(slices[n].start, slices[n].stop) for n in signals]) \
+                if signals else np.zeros(0, dtype=np.intp)
+            self.channels.append((ch, Encoder([size(n) for n in signals]), index))
 
         self.pose = {n: slices[n].start for n in ("x", "y", "z", "psi", "roll", "pitch") if n in slices}
         has_pose = "x" in self.pose and "y" in self.pose
@@ -158,14 +187,8 @@ class McapLog:
         t_ns = _ns(float(row[0]))
         self.last_ns = t_ns
         values = self.values
-        for ch, cls, fields in self.channels:
-            msg = cls()
-            for name, where, is_array in fields:
-                if is_array:
-                    getattr(msg, name).extend(values[where].tolist())
-                else:
-                    setattr(msg, name, float(values[where.start]))
-            ch.log(msg.SerializeToString(), log_time=t_ns)
+        for ch, encoder, index in self.channels:
+            ch.log(encoder.encode(values[index]), log_time=t_ns)
         if self.tf is not None:
             self._pose(t_ns)
         self._log_faults()

@@ -235,3 +235,12 @@ def test_view_bad_address_exits_2():
     r = subprocess.run(FROBOT + ["run", str(FIGURE8), "--view", "localhost:http"], capture_output=True, text=True,
                        cwd=ROOT, timeout=60)
     assert r.returncode == 2 and "--view 'localhost:http': expected [HOST:]PORT" in r.stderr
+
+
+def test_cost_benchmark_measures_both_runs():
+    from frobot.bench.mcap_cost import mcap_cost
+
+    r = mcap_cost(FIGURE8, repeats=1)
+    assert r["sim_s"] == 3.0 and r["rows_per_s"] == 100
+    assert r["mcap_kB_per_sim_s"] > r["csv_kB_per_sim_s"] / 10 > 0
+    assert r["wall_with_s"] > 0 and r["wall_without_s"] > 0
