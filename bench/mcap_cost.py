@@ -16,7 +16,8 @@ DEFAULT = [ROOT / "scenarios" / "land" / "figure8.yaml", ROOT / "scenarios" / "l
 
 
 def _run(scenario, mcap: bool, repeats: int) -> tuple[float, dict[str, int]]:
-    """Best wall time of `repeats` in-process lockstep runs (s), and the result files' sizes (bytes)."""
+    """Least CPU time of `repeats` in-process lockstep runs (s, all threads of this process: on a
+    shared machine far steadier than wall time), and the result files' sizes (bytes)."""
     from frobot.bridge.run import run_inproc
 
     before = os.environ.get(MCAP_ENV)
@@ -25,9 +26,9 @@ def _run(scenario, mcap: bool, repeats: int) -> tuple[float, dict[str, int]]:
     try:
         for _ in range(repeats):
             with tempfile.TemporaryDirectory() as out:
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 run_inproc(scenario, Path(out), quiet=True)
-                best = min(best, time.perf_counter() - t0)
+                best = min(best, time.process_time() - t0)
                 sizes = {p.name: p.stat().st_size for p in Path(out).iterdir() if p.is_file()}
     finally:
         if before is None:
@@ -38,7 +39,7 @@ def _run(scenario, mcap: bool, repeats: int) -> tuple[float, dict[str, int]]:
 
 
 def mcap_cost(scenario_path: Path | str, *, repeats: int = 3) -> dict[str, Any]:
-    """Per simulated second: run.mcap's size (kB) beside timeseries.csv's, and the wall time the
+    """Per simulated second: run.mcap's size (kB) beside timeseries.csv's, and the CPU time the
     MCAP adds (ms), from the best of `repeats` runs with and without it (plots included in both)."""
     from frobot.bridge.scenario import load
 
@@ -48,16 +49,16 @@ def mcap_cost(scenario_path: Path | str, *, repeats: int = 3) -> dict[str, Any]:
     sim = sc.duration
     return {"scenario": sc.name, "sim_s": sim, "rows_per_s": 1.0 / sc.log_interval,
             "mcap_kB_per_sim_s": sizes["run.mcap"] / 1e3 / sim, "csv_kB_per_sim_s": sizes["timeseries.csv"] / 1e3 / sim,
-            "wall_with_s": with_s, "wall_without_s": without_s,
+            "cpu_with_s": with_s, "cpu_without_s": without_s,
             "mcap_ms_per_sim_s": 1e3 * (with_s - without_s) / sim}
 
 
 def print_costs(rows: list[dict[str, Any]]) -> None:
-    print("run.mcap: size and write cost per simulated second (in-process lockstep, best of runs)")
-    print(f"  {'scenario':16} {'rows/s':>6} {'mcap kB/s':>10} {'csv kB/s':>9} {'wall with':>10} {'without':>9} {'mcap ms/s':>10}")
+    print("run.mcap: size and write cost per simulated second (in-process lockstep, CPU time, least of runs)")
+    print(f"  {'scenario':16} {'rows/s':>6} {'mcap kB/s':>10} {'csv kB/s':>9} {'cpu with':>10} {'without':>9} {'mcap ms/s':>10}")
     for r in rows:
         print(f"  {r['scenario']:16} {r['rows_per_s']:6.0f} {r['mcap_kB_per_sim_s']:10.1f} {r['csv_kB_per_sim_s']:9.1f} "
-              f"{r['wall_with_s']:9.2f}s {r['wall_without_s']:8.2f}s {r['mcap_ms_per_sim_s']:10.2f}")
+              f"{r['cpu_with_s']:9.2f}s {r['cpu_without_s']:8.2f}s {r['mcap_ms_per_sim_s']:10.2f}")
 
 
 if __name__ == "__main__":

@@ -21,16 +21,27 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from pathlib import Path
 from typing import Any, Sequence
 
+import foxglove
 import numpy as np
+from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
+from foxglove.mcap import MCAPWriteOptions
+from foxglove.messages import (Color, CubePrimitive, FrameTransform, LinePrimitive, LinePrimitiveLineType, Log,
+                               LogLevel, Point3, Pose, Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector3)
+from google.protobuf import descriptor_pb2
+
+from frobot.bridge.results import track_polyline
+from frobot.controllers.roles import FMU_INPUTS, ROLES
 
 MCAP_ENV = "FROBOT_MCAP"  # "0": no run.mcap (`--no-mcap`)
 VIEW_ENV = "FROBOT_VIEW"  # "HOST:PORT": serve the run live (`--view`)
 DEFAULT_VIEW = "127.0.0.1:8765"
 BODY_SIZE = (0.7, 0.3, 0.15)  # m: the robot drawn as a box, about its real size
 LEG_LENGTH = 0.25  # m, as drawn
+LEG_COLOR = Color(r=0.1, g=0.6, b=0.2, a=1.0)
 SCENE_EVERY_S = 1.0  # the track is sent again every simulated second: seeking and late viewers see it
 
 
@@ -38,8 +49,6 @@ def _schema(package: str, messages: dict[str, list[tuple[str, int]]]) -> bytes:
     """The FileDescriptorSet of flat messages of doubles (fields (name, size), numbered from 1;
     size > 1 is a packed repeated field), for the MCAP schema. proto2 `optional`: every value is
     on the wire, 0.0 and -0.0 included."""
-    from google.protobuf import descriptor_pb2
-
     fdp = descriptor_pb2.FileDescriptorProto(name=f"{package}.proto", package=package, syntax="proto2")
     F = descriptor_pb2.FieldDescriptorProto
     for msg_name, fields in messages.items():
@@ -88,9 +97,7 @@ def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
-def _stamp(t_ns: int):
-    from foxglove.messages import Timestamp
-
+def _stamp(t_ns: int) -> Timestamp:
     return Timestamp(sec=t_ns // 1_000_000_000, nsec=t_ns % 1_000_000_000)
 
 
@@ -124,10 +131,6 @@ class McapLog:
         (it then holds the plant's outputs at the row's time and the commands applied from it);
         roles: name -> Role of the scenario's controllers; faults: the bridge's list, read as it
         grows; view: "HOST:PORT" to serve the run live."""
-        import foxglove
-        from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
-        from foxglove.mcap import MCAPWriteOptions
-
         self.sc, self.values, self.slices, self.faults = scenario, bus_values, slices, faults
         self.ctx = foxglove.Context()
         self.path = path
@@ -141,8 +144,6 @@ class McapLog:
             self.server = foxglove.start_server(name=f"frobot {scenario.name}", host=host or "127.0.0.1",
                                                 port=int(port), context=self.ctx)
             if not quiet:
-                import sys
-
                 print(f"  live view: Foxglove WebSocket on ws://{host or '127.0.0.1'}:{self.server.port}",
                       file=sys.stderr, flush=True)
 
@@ -173,6 +174,11 @@ class McapLog:
         self.tf = FrameTransformChannel("/tf", context=self.ctx) if has_pose else None
         self.scene = SceneUpdateChannel("/scene", context=self.ctx) if has_pose else None
         self.legs = [slices[n].start for n in ("phi_l", "phi_r") if n in slices]
+        self.track = self._track() if has_pose else None
+        lx, ly, lz = BODY_SIZE
+        self.body = CubePrimitive(pose=Pose(position=Vector3(x=0.0, y=0.0, z=lz / 2),
+                                            orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
+                                  size=Vector3(x=lx, y=ly, z=lz), color=Color(r=0.2, g=0.5, b=0.9, a=0.8))
         self.log = LogChannel("/log", context=self.ctx)
         self.faults_logged = 0
         self.next_scene_ns = 0
@@ -194,10 +200,6 @@ class McapLog:
         self._log_faults()
 
     def _pose(self, t_ns: int) -> None:
-        from foxglove.messages import (Color, CubePrimitive, FrameTransform, LinePrimitive,
-                                       LinePrimitiveLineType, Point3, Pose, Quaternion, SceneEntity,
-                                       SceneUpdate, Vector3)
-
         v, p = self.values, self.pose
         get = lambda n: float(v[p[n]]) if n in p else 0.0  # noqa: E731
         qx, qy, qz, qw = quaternion(get("roll"), get("pitch"), get("psi"))
@@ -206,44 +208,34 @@ class McapLog:
                                    translation=Vector3(x=get("x"), y=get("y"), z=get("z")),
                                    rotation=Quaternion(x=qx, y=qy, z=qz, w=qw)), log_time=t_ns)
         entities = []
-        if t_ns >= self.next_scene_ns:
+        if self.track is not None and t_ns >= self.next_scene_ns:
             self.next_scene_ns = t_ns + _ns(SCENE_EVERY_S)
-            line = self._track()
-            if len(line):
-                entities.append(SceneEntity(
-                    timestamp=stamp, frame_id="world", id="track",
-                    lines=[LinePrimitive(type=LinePrimitiveLineType.LineStrip, thickness=0.03,
-                                         points=[Point3(x=float(a), y=float(b), z=0.0) for a, b in line],
-                                         color=Color(r=0.1, g=0.1, b=0.1, a=1.0))]))
-        lx, ly, lz = BODY_SIZE
+            entities.append(SceneEntity(timestamp=stamp, frame_id="world", id="track", lines=[self.track]))
+        lx, ly, _ = BODY_SIZE
         legs = []
         for side, i in zip((1.0, -1.0), self.legs):  # left, right: the leg from its hip, at phi to the heading
             phi = float(v[i])
             hip = Point3(x=-lx / 4, y=side * ly / 2, z=0.0)
             tip = Point3(x=-lx / 4 - LEG_LENGTH * math.cos(phi), y=side * (ly / 2 + LEG_LENGTH * math.sin(phi)), z=0.0)
             legs.append(LinePrimitive(type=LinePrimitiveLineType.LineList, thickness=0.02, points=[hip, tip],
-                                      color=Color(r=0.1, g=0.6, b=0.2, a=1.0)))
-        entities.append(SceneEntity(
-            timestamp=stamp, frame_id="body", id="robot", frame_locked=True,
-            cubes=[CubePrimitive(pose=Pose(position=Vector3(x=0.0, y=0.0, z=lz / 2),
-                                           orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
-                                 size=Vector3(x=lx, y=ly, z=lz), color=Color(r=0.2, g=0.5, b=0.9, a=0.8))],
-            lines=legs))
+                                      color=LEG_COLOR))
+        entities.append(SceneEntity(timestamp=stamp, frame_id="body", id="robot", frame_locked=True,
+                                    cubes=[self.body], lines=legs))
         self.scene.log(SceneUpdate(entities=entities), log_time=t_ns)
 
-    def _track(self) -> np.ndarray:
-        from frobot.bridge.results import track_polyline
-
+    def _track(self) -> LinePrimitive | None:
+        """The line on the floor as the plant draws it; a straight one as far as the robot could go."""
         shape, size = int(self.sc.plant.get("track", 0)), float(self.sc.plant.get("track_size", 1.5))
         line = track_polyline(shape, size)
-        if shape == 1:  # a straight line: as far as the robot could go
+        if shape == 1:
             reach = 2.0 + 1.5 * self.sc.duration
             line = np.array([[-reach, 0.0], [reach, 0.0]])
-        return line
+        if not len(line):
+            return None
+        return LinePrimitive(type=LinePrimitiveLineType.LineStrip, thickness=0.03, color=Color(r=0.1, g=0.1, b=0.1, a=1.0),
+                             points=[Point3(x=float(a), y=float(b), z=0.0) for a, b in line])
 
     def _log(self, t_ns: int, level: str, message: str, *, name: str) -> None:
-        from foxglove.messages import Log, LogLevel
-
         self.log.log(Log(timestamp=_stamp(t_ns), level=getattr(LogLevel, level), message=message, name=name),
                      log_time=t_ns)
 
@@ -284,8 +276,6 @@ class McapLog:
 def for_bridge(bridge) -> McapLog | NoLog:
     """The run's log as the options say (`--no-mcap`, `--view` set FROBOT_MCAP / FROBOT_VIEW, so
     that a bridge on a host of its own gets them too): run.mcap in the result folder by default."""
-    from frobot.controllers.roles import FMU_INPUTS, ROLES
-
     want_file = os.environ.get(MCAP_ENV, "1") != "0"
     view = os.environ.get(VIEW_ENV) or None
     if not want_file and not view:

@@ -243,4 +243,4 @@ def test_cost_benchmark_measures_both_runs():
     r = mcap_cost(FIGURE8, repeats=1)
     assert r["sim_s"] == 3.0 and r["rows_per_s"] == 100
     assert r["mcap_kB_per_sim_s"] > r["csv_kB_per_sim_s"] / 10 > 0
-    assert r["wall_with_s"] > 0 and r["wall_without_s"] > 0
+    assert r["cpu_with_s"] > 0 and r["cpu_without_s"] > 0
