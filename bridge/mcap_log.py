@@ -12,7 +12,8 @@ timeseries.csv (every `log_interval`):
   /tf                foxglove.FrameTransform world -> body (x, y, z, heading, pitch, roll)
   /scene             foxglove.SceneUpdate: the line on the floor (world) and the robot (body)
   /log               foxglove.Log: faults when they happen, the checks' verdicts at the end
-Attachments: the scenario file (at t = 0) and summary.json (at the end).
+Attachments: the scenario file (at t = 0; with --set overrides also scenario_as_run.yaml) and
+summary.json (at the end).
 
 Nothing in the file depends on the wall clock except the attached summary.json, which records
 it: two lockstep runs give files byte-identical up to that attachment.
@@ -183,10 +184,20 @@ class McapLog:
         self.faults_logged = 0
         self.next_scene_ns = 0
         self.last_ns = 0
-        if self.writer is not None and scenario.path and Path(scenario.path).is_file():
-            data = Path(scenario.path).read_bytes()
-            self.writer.attach(log_time=0, create_time=0, name=Path(scenario.path).name,
-                               media_type="application/yaml", data=data)
+        if self.writer is not None:
+            self._attach_scenario()
+
+    def _attach_scenario(self) -> None:
+        """The scenario file as it is, and, when --set changed it, the scenario as run."""
+        import yaml
+
+        path = Path(self.sc.path)
+        data = path.read_bytes() if path.is_file() else b""
+        if data:
+            self.writer.attach(log_time=0, create_time=0, name=path.name, media_type="application/yaml", data=data)
+        if not data or yaml.safe_load(data) != self.sc.raw:
+            self.writer.attach(log_time=0, create_time=0, name="scenario_as_run.yaml", media_type="application/yaml",
+                               data=yaml.safe_dump(self.sc.raw, sort_keys=False).encode())
 
     # --- per row -----------------------------------------------------------------------------
     def add(self, row: np.ndarray) -> None:

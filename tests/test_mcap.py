@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
@@ -102,6 +103,7 @@ def test_every_timeseries_value_is_in_the_mcap(figure8):
     assert [l.message.split(" ")[0] for l in logs[:-1]] == ["PASS" if c["passed"] else "FAIL" for c in s["checks"]]
     assert logs[-1].name == "verdict"
     assert attachments["mcap_figure8.yaml"].data == FIGURE8.read_bytes()
+    assert "scenario_as_run.yaml" not in attachments  # no overrides
     assert attachments["summary.json"].data == (figure8 / "summary.json").read_bytes()
     assert summary.statistics.message_start_time == 0
     assert summary.statistics.message_end_time == times_ns[-1]
@@ -133,7 +135,9 @@ def test_a_fault_over_zenoh_is_a_log_message(tmp_path):
     r = subprocess.run(FROBOT + ["run", str(sc), "--out", str(tmp_path), "--quiet", "--set", "duration=3"],
                        capture_output=True, text=True, cwd=ROOT, timeout=180)
     assert r.returncode == 1, r.stderr
-    _, _, topics, _ = read(tmp_path / "run.mcap")
+    _, _, topics, attachments = read(tmp_path / "run.mcap")
+    assert attachments["kill_stop.yaml"].data == sc.read_bytes()
+    assert yaml.safe_load(attachments["scenario_as_run.yaml"].data)["duration"] == 3  # the --set went in
     faults = [(t, msg) for t, msg in topics["/log"] if msg.name.startswith("fault/")]
     s = json.loads((tmp_path / "summary.json").read_text())
     assert len(faults) == len(s["faults"]) >= 1
@@ -243,4 +247,4 @@ def test_cost_benchmark_measures_both_runs():
     r = mcap_cost(FIGURE8, repeats=1)
     assert r["sim_s"] == 3.0 and r["rows_per_s"] == 100
     assert r["mcap_kB_per_sim_s"] > r["csv_kB_per_sim_s"] / 10 > 0
-    assert r["cpu_with_s"] > 0 and r["cpu_without_s"] > 0
+    assert r["cpu_with_s"] > 0 and r["cpu_without_s"] > 0 and 0 < r["mcap_write_ms_per_sim_s"] < 1e3 * r["cpu_with_s"] / 3
