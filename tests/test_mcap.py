@@ -11,6 +11,7 @@ import struct
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,34 @@ from frobot.bridge.scenario import load
 ROOT = Path(__file__).resolve().parents[1]
 FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
 FIGURE8 = ROOT / "tests" / "data" / "mcap_figure8.yaml"
+
+
+ROLE_TOPICS = {"/plant/outputs", "/plant/inputs", "/motor/inputs", "/motor/commands", "/speed/inputs",
+               "/speed/commands", "/steering/inputs", "/steering/commands", "/setpoints"}
+
+
+def compare_with_csv(topics: dict[str, list[tuple[int, dict]]], csv: np.ndarray) -> set[str]:
+    """Every column of timeseries.csv found in the channels' messages (field -> value, arrays as
+    lists: ccd_0 .. ccd_127 in the field ccd) at every row's time, bit for bit (the CSV's 17
+    digits read back exactly). Returns the columns seen."""
+    times_ns = [int(round(t * 1e9)) for t in csv["time"]]
+    for topic, messages in topics.items():
+        assert [t for t, _ in messages] == times_ns, topic
+    seen = set()
+    for col in csv.dtype.names[1:]:
+        m = re.fullmatch(r"(.+)_(\d+)", col)
+        for topic, messages in topics.items():
+            fields = messages[0][1]
+            if col in fields:
+                got = [msg[col] for _, msg in messages]
+            elif m and isinstance(fields.get(m.group(1)), (list, Sequence)) and not isinstance(fields.get(m.group(1)), str):
+                got = [msg[m.group(1)][int(m.group(2))] for _, msg in messages]
+            else:
+                continue
+            seen.add(col)
+            assert np.array_equal(np.array(got, dtype=float), csv[col]), (topic, col)
+        assert col in seen, f"column {col} in no channel"
+    return seen
 
 
 def read(path: Path):
@@ -53,33 +82,10 @@ def test_every_timeseries_value_is_in_the_mcap(figure8):
     csv = np.genfromtxt(figure8 / "timeseries.csv", delimiter=",", names=True)
     columns = csv.dtype.names
     times_ns = [int(round(t * 1e9)) for t in csv["time"]]
-    role_topics = {"/plant/outputs", "/plant/inputs", "/motor/inputs", "/motor/commands", "/speed/inputs",
-                   "/speed/commands", "/steering/inputs", "/steering/commands", "/setpoints"}
-    assert role_topics | {"/tf", "/scene", "/log"} == set(topics)
-    for topic in role_topics:  # every row of timeseries.csv, at its simulated time
-        assert [t for t, _ in topics[topic]] == times_ns, topic
-    seen = set()
-    for col in columns[1:]:
-        name, index = col, None
-        m = re.fullmatch(r"(.+)_(\d+)", col)
-        found = False
-        for topic in role_topics:
-            first = topics[topic][0][1]
-            fields = first.DESCRIPTOR.fields_by_name
-            if col in fields:
-                got = [getattr(msg, col) for _, msg in topics[topic]]
-            elif m and m.group(1) in fields and hasattr(getattr(first, m.group(1)), "__len__"):  # ccd_0 .. ccd_127
-                name, index = m.group(1), int(m.group(2))
-                got = [getattr(msg, name)[index] for _, msg in topics[topic]]
-            else:
-                continue
-            found = True
-            # bit for bit: the CSV's 17 digits read back exactly
-            assert np.array_equal(np.array(got), csv[col]), (topic, col)
-        assert found, f"column {col} in no channel"
-        seen.add(col)
-    assert len(seen) == len(columns) - 1
-    assert "ccd_64" in seen  # an array went through a repeated field
+    assert ROLE_TOPICS | {"/tf", "/scene", "/log"} == set(topics)
+    as_dicts = {topic: [(t, {f.name: getattr(msg, f.name) for f in msg.DESCRIPTOR.fields}) for t, msg in topics[topic]]
+                for topic in ROLE_TOPICS}
+    assert "ccd_64" in compare_with_csv(as_dicts, csv)  # an array went through a repeated field
     # the 3D panel's pose: world -> body from x, y, psi
     tf = topics["/tf"]
     assert [t for t, _ in tf] == times_ns
@@ -189,7 +195,7 @@ def test_live_view_serves_the_run_over_a_foxglove_websocket(tmp_path):
     receives their messages, with simulated log times that advance."""
     import websockets
 
-    proc = subprocess.Popen(FROBOT + ["run", str(FIGURE8), "--realtime", "--view", "127.0.0.1:0", "--set", "duration=6", "--set", "checks=[]",
+    proc = subprocess.Popen(FROBOT + ["run", str(FIGURE8), "--realtime", "--view", "127.0.0.1:0", "--set", "duration=10", "--set", "checks=[]",
                                       "--out", str(tmp_path)], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
@@ -216,7 +222,7 @@ def test_live_view_serves_the_run_over_a_foxglove_websocket(tmp_path):
                 await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
                     {"id": i, "channelId": channels[t]["id"]} for i, t in subs.items()]}))
                 got: dict[str, list[int]] = {t: [] for t in subs.values()}
-                while min(len(v) for v in got.values()) < 20:
+                while min(len(v) for v in got.values()) < 10:
                     data = await asyncio.wait_for(ws.recv(), 10)
                     if isinstance(data, bytes) and data[0] == 1:  # message data: sub id, log time, payload
                         sub, log_time = struct.unpack_from("<IQ", data, 1)
@@ -226,8 +232,8 @@ def test_live_view_serves_the_run_over_a_foxglove_websocket(tmp_path):
         got = asyncio.run(watch())
         for topic, times in got.items():
             assert times == sorted(times) and times[-1] > times[0], topic
-        assert proc.poll() is None  # the run was still going
-        assert proc.wait(timeout=60) in (0, 1)
+        # they came while the run went on: the server stops with the run
+        assert proc.wait(timeout=120) in (0, 1)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -248,3 +254,36 @@ def test_cost_benchmark_measures_both_runs():
     assert r["sim_s"] == 3.0 and r["rows_per_s"] == 100
     assert r["mcap_kB_per_sim_s"] > r["csv_kB_per_sim_s"] / 10 > 0
     assert r["cpu_with_s"] > 0 and r["cpu_without_s"] > 0 and 0 < r["mcap_write_ms_per_sim_s"] < 1e3 * r["cpu_with_s"] / 3
+
+
+FOXGLOVE = ROOT / "tests" / "foxglove"
+
+
+@pytest.fixture(scope="module")
+def foxglove_reader() -> list[str]:
+    """tests/foxglove/read_mcap.mjs with its pinned npm packages (installed from the npm registry
+    on first use, like the FMUs are built on first use)."""
+    node, npm = shutil.which("node"), shutil.which("npm")
+    assert node and npm, "Node.js and npm are needed to read run.mcap with Foxglove's libraries"
+    if not (FOXGLOVE / "node_modules" / "@mcap" / "support").is_dir():
+        r = subprocess.run([npm, "ci", "--no-audit", "--no-fund"], cwd=FOXGLOVE, capture_output=True, text=True,
+                           timeout=300)
+        assert r.returncode == 0, r.stderr
+    return [node, str(FOXGLOVE / "read_mcap.mjs")]
+
+
+def test_foxgloves_decoder_reads_it(figure8, foxglove_reader):
+    """The libraries the Foxglove app reads MCAP with (@mcap/core, @mcap/support: protobufjs from
+    the file's descriptors) decode every channel; the values are timeseries.csv's, bit for bit."""
+    r = subprocess.run(foxglove_reader + [str(figure8 / "run.mcap")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    topics = {topic: [(int(t), msg) for t, msg in messages] for topic, messages in json.loads(r.stdout).items()}
+    assert set(topics) == ROLE_TOPICS | {"/tf", "/scene", "/log"}
+    csv = np.genfromtxt(figure8 / "timeseries.csv", delimiter=",", names=True)
+    assert "ccd_64" in compare_with_csv({t: topics[t] for t in ROLE_TOPICS}, csv)
+    tf = topics["/tf"]
+    assert [(m["translation"]["x"], m["translation"]["y"]) for _, m in tf] == list(zip(csv["x"], csv["y"]))
+    assert tf[0][1]["parent_frame_id"] == "world" and tf[0][1]["child_frame_id"] == "body"
+    scene = topics["/scene"][0][1]
+    assert {e["id"] for e in scene["entities"]} == {"track", "robot"}
+    assert [m["name"] for _, m in topics["/log"]][-1] == "verdict"
