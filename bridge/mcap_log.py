@@ -28,6 +28,7 @@ from typing import Any, Sequence
 
 import foxglove
 import numpy as np
+import yaml
 from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
 from foxglove.mcap import MCAPWriteOptions
 from foxglove.messages import (Color, CubePrimitive, FrameTransform, LinePrimitive, LinePrimitiveLineType, Log,
@@ -39,7 +40,6 @@ from frobot.controllers.roles import FMU_INPUTS, ROLES
 
 MCAP_ENV = "FROBOT_MCAP"  # "0": no run.mcap (`--no-mcap`)
 VIEW_ENV = "FROBOT_VIEW"  # "HOST:PORT": serve the run live (`--view`)
-DEFAULT_VIEW = "127.0.0.1:8765"
 BODY_SIZE = (0.7, 0.3, 0.15)  # m: the robot drawn as a box, about its real size
 LEG_LENGTH = 0.25  # m, as drawn
 LEG_COLOR = Color(r=0.1, g=0.6, b=0.2, a=1.0)
@@ -94,6 +94,15 @@ class Encoder:
         return self.template.tobytes()
 
 
+def _fmt(x: Any) -> str:
+    """A check's value or limit, at a precision a person reads."""
+    if isinstance(x, float):
+        return f"{x:.4g}"
+    if isinstance(x, (list, tuple)):
+        return "[" + ", ".join(_fmt(v) for v in x) + "]"
+    return str(x)
+
+
 def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
@@ -132,7 +141,7 @@ class McapLog:
         (it then holds the plant's outputs at the row's time and the commands applied from it);
         roles: name -> Role of the scenario's controllers; faults: the bridge's list, read as it
         grows; view: "HOST:PORT" to serve the run live."""
-        self.sc, self.values, self.slices, self.faults = scenario, bus_values, slices, faults
+        self.sc, self.values, self.faults = scenario, bus_values, faults
         self.ctx = foxglove.Context()
         self.path = path
         # one compression thread: the same bytes whatever the machine, no thread per run
@@ -189,8 +198,6 @@ class McapLog:
 
     def _attach_scenario(self) -> None:
         """The scenario file as it is, and, when --set changed it, the scenario as run."""
-        import yaml
-
         path = Path(self.sc.path)
         data = path.read_bytes() if path.is_file() else b""
         if data:
@@ -262,7 +269,7 @@ class McapLog:
             t = self.last_ns
             for c in summary.get("checks", []):
                 self._log(t, "Info" if c["passed"] else "Error",
-                          f"{'PASS' if c['passed'] else 'FAIL'} {c['name']}: {c['value']} (limit {c['limit']})",
+                          f"{'PASS' if c['passed'] else 'FAIL'} {c['name']}: {_fmt(c['value'])} (limit {_fmt(c['limit'])})",
                           name="check")
             self._log(t, "Info" if summary.get("passed") else "Error",
                       f"{summary.get('scenario')}: {'passed' if summary.get('passed') else 'failed'}", name="verdict")
