@@ -115,23 +115,35 @@ def test_every_timeseries_value_is_in_the_mcap(figure8):
     assert summary.statistics.message_end_time == times_ns[-1]
 
 
+def _until_summary(path: Path) -> bytes:
+    """The file's bytes before the summary.json attachment: all of its data but that one."""
+    with open(path, "rb") as f:
+        index = {i.name: i for i in make_reader(f).get_summary().attachment_indexes}
+    data = path.read_bytes()
+    cut = index["summary.json"].offset
+    assert cut > 0.9 * len(data) - 10_000  # the attachment is at the end of the data
+    return data[:cut]
+
+
+def _deterministic(summary_path: Path) -> dict:
+    s = json.loads(summary_path.read_text())
+    for key in ("run_id", "hosts", "timing", "transport", "realtime_stats"):
+        s.pop(key, None)
+    return s
+
+
 def test_two_lockstep_runs_give_the_same_bytes(figure8, tmp_path):
     """Byte-identical up to the attached summary.json, which records the wall clock (run time,
-    run id, pids); the rest of the file after it is then compared field by field."""
-    run_inproc(load(FIGURE8), tmp_path, quiet=True)
-    a, b = (figure8 / "run.mcap").read_bytes(), (tmp_path / "run.mcap").read_bytes()
-    with open(figure8 / "run.mcap", "rb") as f:
-        idx_a = {i.name: i for i in make_reader(f).get_summary().attachment_indexes}
-    with open(tmp_path / "run.mcap", "rb") as f:
-        idx_b = {i.name: i for i in make_reader(f).get_summary().attachment_indexes}
-    cut = idx_a["summary.json"].offset
-    assert cut == idx_b["summary.json"].offset and cut > 0.9 * len(a) - 10_000
-    assert a[:cut] == b[:cut]  # every message, schema, channel and the scenario: the same bytes
-    sa, sb = json.loads((figure8 / "summary.json").read_text()), json.loads((tmp_path / "summary.json").read_text())
-    for s in (sa, sb):
-        for key in ("run_id", "hosts", "timing"):
-            s.pop(key, None)
-    assert sa == sb
+    run id, pids): every message, schema, channel and the scenario. A second run over Zenoh with
+    the controllers in their own processes gives the same bytes as the in-process one."""
+    run_inproc(load(FIGURE8), tmp_path / "again", quiet=True)
+    r = subprocess.run(FROBOT + ["run", str(FIGURE8), "--out", str(tmp_path / "zenoh"), "--quiet"],
+                       capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert r.returncode == 1, r.stderr  # the scenario has a check that fails on purpose
+    first = _until_summary(figure8 / "run.mcap")
+    for other in ("again", "zenoh"):
+        assert _until_summary(tmp_path / other / "run.mcap") == first, other
+        assert _deterministic(tmp_path / other / "summary.json") == _deterministic(figure8 / "summary.json")
 
 
 def test_a_fault_over_zenoh_is_a_log_message(tmp_path):
