@@ -250,8 +250,17 @@ def _log_options(args: argparse.Namespace) -> None:
         if getattr(args, "netns", False):
             raise ValueError("--view: not with --netns (the bridge's host is not reachable from here)")
         view = args.view if ":" in args.view else f"127.0.0.1:{args.view}"
-        if not view.rpartition(":")[2].isdigit():
+        host, _, port = view.rpartition(":")
+        if not port.isdigit():
             raise ValueError(f"--view {args.view!r}: expected [HOST:]PORT, e.g. 127.0.0.1:8765")
+        import socket
+
+        try:  # before anything runs: a port already taken is bad input, not a fault an hour in
+            with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+                probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                probe.bind((host.strip("[]"), int(port)))
+        except OSError as e:
+            raise ValueError(f"--view {view}: cannot listen there ({e.strerror or e})") from None
         os.environ[VIEW_ENV] = view
 
 

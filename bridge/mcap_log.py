@@ -151,8 +151,11 @@ class McapLog:
         self.server = None
         if view:
             host, _, port = view.rpartition(":")
-            self.server = foxglove.start_server(name=f"frobot {scenario.name}", host=host or "127.0.0.1",
-                                                port=int(port), context=self.ctx)
+            try:
+                self.server = foxglove.start_server(name=f"frobot {scenario.name}", host=host or "127.0.0.1",
+                                                    port=int(port), context=self.ctx)
+            except RuntimeError as e:  # e.g. the port was taken since the command line checked it
+                raise ConnectionError(f"live view on {view}: {e}") from None
             if not quiet:
                 print(f"  live view: Foxglove WebSocket on ws://{host or '127.0.0.1'}:{self.server.port}",
                       file=sys.stderr, flush=True)

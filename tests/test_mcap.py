@@ -253,10 +253,20 @@ def test_live_view_serves_the_run_over_a_foxglove_websocket(tmp_path):
     assert (tmp_path / "run.mcap").exists()  # the file as well
 
 
-def test_view_bad_address_exits_2():
+def test_view_bad_address_or_taken_port_exits_2(tmp_path):
+    import socket
+
     r = subprocess.run(FROBOT + ["run", str(FIGURE8), "--view", "localhost:http"], capture_output=True, text=True,
                        cwd=ROOT, timeout=60)
     assert r.returncode == 2 and "--view 'localhost:http': expected [HOST:]PORT" in r.stderr
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        r = subprocess.run(FROBOT + ["run", str(FIGURE8), "--view", str(port), "--out", str(tmp_path)],
+                           capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert r.returncode == 2 and f"--view 127.0.0.1:{port}: cannot listen there (Address already in use)" in r.stderr
+    assert not (tmp_path / "timeseries.csv").exists()  # nothing ran
 
 
 def test_cost_benchmark_measures_both_runs():
