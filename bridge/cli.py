@@ -130,9 +130,10 @@ def cmd_export_ssp(args: argparse.Namespace) -> int:
     from frobot.bridge.ssp import export_ssp
 
     scenario = _load(args)
-    out = export_ssp(scenario, Path(args.out))
+    out = export_ssp(scenario, Path(args.out), version=args.ssp_version)
     if not args.quiet:
-        print(f"{out}: SSP 1.0, FroBot-fmi2.fmu with {len(scenario.plant)} parameters of {scenario.name}")
+        fmu = "FroBot-fmi2.fmu (FMI 2.0)" if args.ssp_version == "1.0" else "FroBot.fmu (FMI 3.0)"
+        print(f"{out}: SSP {args.ssp_version}, {fmu} with {len(scenario.plant)} parameters of {scenario.name}")
     return EXIT_OK
 
 
@@ -328,9 +329,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--host", action="append", help="a host name or address the certificates are valid for (repeatable)")
     p.set_defaults(func=cmd_certs)
 
-    p = sub.add_parser("export-ssp", help="the plant and a scenario's plant parameters as an SSP 1.0 package")
+    p = sub.add_parser("export-ssp", help="the plant and a scenario's plant parameters as an SSP package")
     p.add_argument("scenario", help="scenario YAML file")
     p.add_argument("--out", required=True, metavar="FILE.ssp", help="the package to write")
+    p.add_argument("--ssp-version", choices=["1.0", "2.0"], default="1.0",
+                   help="1.0: FroBot-fmi2.fmu (FMI 2.0, default); 2.0: FroBot.fmu (FMI 3.0)")
     p.add_argument("--set", action="append", metavar="PATH=VALUE", help="override a scenario field (repeatable)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_export_ssp)

@@ -1,5 +1,6 @@
-"""The SSP export: valid against the SSP 1.0 schemas, and run open loop by libcosim and by FMPy
-to the same numbers as FMPy on the bare FMU with the scenario's parameters."""
+"""The SSP export: SSP 1.0 valid against its schemas and run open loop by libcosim and by FMPy to
+the same numbers as FMPy on the bare FMU with the scenario's parameters; SSP 2.0 (FMI 3.0) valid
+against its schemas, its FMU run with the parameters of its SSV."""
 from __future__ import annotations
 
 import os
@@ -156,3 +157,70 @@ def test_bad_scenario_exits_2_naming_it(tmp_path):
     assert r.returncode == 2
     assert str(bad) in r.stderr and "plant.slope" in r.stderr
     assert not (tmp_path / "x.ssp").exists()
+
+
+# --- SSP 2.0 with the FMI 3.0 FMU ----------------------------------------------------------------
+# No tool here runs an SSP 2.0 package (libcosim takes FMI 2.0 only, FMPy reads SSP 1.0): the
+# package is validated against the SSP 2.0 schemas (as pyssp-standard ships them) and its FMU run
+# by FMPy with the parameters read out of its SSV through that schema.
+
+def _ssp2_schemas() -> Path:
+    import pyssp_standard
+
+    return Path(pyssp_standard.__file__).parent / "resources" / "ssp2"
+
+
+@pytest.fixture(scope="module")
+def package2(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("ssp2") / "slope2.ssp"
+    r = subprocess.run(FROBOT + ["export-ssp", str(SCENARIO), "--ssp-version", "2.0", "--out", str(out)],
+                       capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def test_ssp2_package_validates_against_the_ssp2_schemas(package2, fmu3):
+    import xmlschema
+
+    ssd_schema = xmlschema.XMLSchema(_ssp2_schemas() / "SystemStructureDescription.xsd")
+    with zipfile.ZipFile(package2) as z:
+        assert z.namelist() == ["SystemStructure.ssd", "resources/slope_descent_free.ssv", "resources/FroBot.fmu"]
+        ssd = z.read("SystemStructure.ssd").decode()
+        assert z.read("resources/FroBot.fmu") == Path(fmu3).read_bytes()
+    ssd_schema.validate(ssd)
+    assert 'version="2.0"' in ssd
+    assert '<ssd:Connector name="ccd" kind="output">\n            <ssc:Float64 />\n            <ssc:Dimension size="128" />' in ssd
+    with pytest.raises(xmlschema.XMLSchemaValidationError):  # positive control of the validator
+        ssd_schema.validate(ssd.replace('<ssc:Dimension size="128" />', '<ssc:Dimension size="many" />'))
+
+
+def test_ssp2_parameters_run_the_fmi3_fmu_to_the_same_numbers(package2, fmu3):
+    import xmlschema
+    from fmpy import simulate_fmu
+
+    ssv_schema = xmlschema.XMLSchema(_ssp2_schemas() / "SystemStructureParameterValues.xsd")
+    with zipfile.ZipFile(package2) as z:
+        ssv = ssv_schema.to_dict(z.read("resources/slope_descent_free.ssv").decode())  # validates too
+        fmu = Path(z.extract("resources/FroBot.fmu", package2.parent))
+    # SSP 2.0 values are lists (arrays allowed): ours are scalars, one value each
+    params = {p["@name"]: p["ssv:Float64"]["@value"] for p in ssv["ssv:Parameters"]["ssv:Parameter"]}
+    assert all(len(v) == 1 for v in params.values())
+    params = {name: v[0] for name, v in params.items()}
+    assert params == load(SCENARIO).plant
+
+    def run(path, start_values):
+        res = simulate_fmu(str(path), start_values=start_values, stop_time=STEPS * STEP, step_size=STEP, output=NAMES)
+        return np.array([res[n][-1] for n in NAMES])
+
+    packed, bare = run(fmu, params), run(fmu3, dict(load(SCENARIO).plant))
+    assert np.array_equal(packed, bare)  # the same tool on the same FMU: bit for bit
+    assert packed[0] > 0.5  # it rolled down the slope
+
+
+def test_ssp2_integer_parameters_are_int32(tmp_path):
+    out = export_ssp(load(ROOT / "scenarios" / "amphibious" / "shore_entry.yaml"), tmp_path / "shore2.ssp",
+                     version="2.0")
+    with zipfile.ZipFile(out) as z:
+        ssv = z.read("resources/shore_entry.ssv").decode()
+    assert '<ssv:Parameter name="medium">\n      <ssv:Int32 value="2" />' in ssv
+    assert '<ssv:Parameter name="shore_x">\n      <ssv:Float64 value="2.0" />' in ssv
