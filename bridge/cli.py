@@ -164,6 +164,17 @@ def cmd_bridge(args: argparse.Namespace) -> int:
     return EXIT_OK if summary["passed"] else EXIT_FAILED
 
 
+def cmd_export_ssp(args: argparse.Namespace) -> int:
+    from frobot.bridge.ssp import export_ssp
+
+    scenario = _load(args)
+    out = export_ssp(scenario, Path(args.out), version=args.ssp_version)
+    if not args.quiet:
+        fmu = "FroBot-fmi2.fmu (FMI 2.0)" if args.ssp_version == "1.0" else "FroBot.fmu (FMI 3.0)"
+        print(f"{out}: SSP {args.ssp_version}, {fmu} with {len(scenario.plant)} parameters of {scenario.name}")
+    return EXIT_OK
+
+
 def _params(assignments: list[str]) -> dict[str, Any]:
     import yaml
 
@@ -320,6 +331,34 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
                    help="override a scenario field, e.g. --set plant.slope=0.05 (repeatable)")
     p.add_argument("--realtime", action="store_true", help="pace ticks to the wall clock, hold the latest commands")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.add_argument("--no-mcap", action="store_true", help="no run.mcap beside timeseries.csv")
+    p.add_argument("--view", nargs="?", const="127.0.0.1:8765", metavar="[HOST:]PORT",
+                   help="serve the run live as a Foxglove WebSocket (default 127.0.0.1:8765); best with --realtime")
+
+
+def _log_options(args: argparse.Namespace) -> None:
+    """--no-mcap and --view reach the bridge through its environment: also a bridge that
+    `frobot run --netns` starts on a host of its own."""
+    from frobot.bridge.mcap_log import MCAP_ENV, VIEW_ENV
+
+    if getattr(args, "no_mcap", False):
+        os.environ[MCAP_ENV] = "0"
+    if getattr(args, "view", None):
+        if getattr(args, "netns", False):
+            raise ValueError("--view: not with --netns (the bridge's host is not reachable from here)")
+        view = args.view if ":" in args.view else f"127.0.0.1:{args.view}"
+        host, _, port = view.rpartition(":")
+        if not port.isdigit():
+            raise ValueError(f"--view {args.view!r}: expected [HOST:]PORT, e.g. 127.0.0.1:8765")
+        import socket
+
+        try:  # before anything runs: a port already taken is bad input, not a fault an hour in
+            with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+                probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                probe.bind((host.strip("[]"), int(port)))
+        except OSError as e:
+            raise ValueError(f"--view {view}: cannot listen there ({e.strerror or e})") from None
+        os.environ[VIEW_ENV] = view
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -397,6 +436,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="FILE", help="write it to FILE instead of printing it")
     p.set_defaults(func=cmd_schema)
 
+    p = sub.add_parser("export-ssp", help="the plant and a scenario's plant parameters as an SSP package")
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--out", required=True, metavar="FILE.ssp", help="the package to write")
+    p.add_argument("--ssp-version", choices=["1.0", "2.0"], default="1.0",
+                   help="1.0: FroBot-fmi2.fmu (FMI 2.0, default); 2.0: FroBot.fmu (FMI 3.0)")
+    p.add_argument("--set", action="append", metavar="PATH=VALUE", help="override a scenario field (repeatable)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_export_ssp)
+
     p = sub.add_parser("list", help="roles, their ports and implementations, with every parameter")
     p.add_argument("role", nargs="?", help="only this role")
     p.set_defaults(func=cmd_list)
@@ -409,6 +457,11 @@ def main(argv: list[str] | None = None) -> int:
 
     args = build_parser().parse_args(argv)
     exit_with_parent()
+    try:
+        _log_options(args)
+    except ValueError as e:
+        _err(str(e))
+        return EXIT_BAD_INPUT
     try:
         return args.func(args)
     except ScenarioError as e:
