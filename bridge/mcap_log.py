@@ -35,7 +35,7 @@ from foxglove.messages import (Color, CubePrimitive, FrameTransform, LinePrimiti
                                LogLevel, Point3, Pose, Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector3)
 from google.protobuf import descriptor_pb2
 
-from frobot.bridge.results import track_polyline
+from frobot.bridge.plots import track_polyline
 from frobot.controllers.roles import FMU_INPUTS, ROLES
 
 MCAP_ENV = "FROBOT_MCAP"  # "0": no run.mcap (`--no-mcap`)
