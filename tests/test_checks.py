@@ -16,7 +16,8 @@ from hypothesis import strategies as st
 from frobot.bridge import cli
 from frobot.bridge.checks import LARGEST, circle_radius, evaluate, step_metrics
 from frobot.bridge.run import run_inproc
-from frobot.bridge.scenario import CHECK_KINDS, PAPER_FITS, STEP_METRICS, Check, load
+from frobot.bridge.scenario import Check, load
+from frobot.bridge.scenario_schema import CHECK_KINDS, PAPER_FITS, STEP_METRICS
 from frobot.plant.paper import eq12
 
 ROOT = Path(__file__).resolve().parents[1]
