@@ -36,6 +36,15 @@ from frobot.plant.variables import by_name
 PLANT_VARS = by_name()
 
 
+class RunPhase:
+    """Where the run of this process is, for bridge/run.py's SIGTERM handler: `ticking` while the
+    ticks go, `finishing` from their end until the summary is written (a signal then must not cut
+    it short: docker compose sends SIGTERM to the plant as soon as a controller exits, which is
+    how a killed controller's run ends)."""
+    ticking = False
+    finishing = False
+
+
 class Bus:
     """Every signal of the run in one float64 vector; names map to slices."""
 
@@ -65,11 +74,13 @@ def _sleep_until(target: float) -> None:
 
 class Bridge:
     def __init__(self, scenario: Scenario, fmu: Path, link: Link, out_dir: Path, *, run_id: str,
-                 realtime: bool = False, quiet: bool = False, events: list[tuple[int, Any]] = ()):
-        """events: (tick, function) pairs called at the start of that tick (injected faults)."""
+                 realtime: bool = False, quiet: bool = False, events: list[tuple[int, Any]] = (),
+                 mcap: bool = True):
+        """events: (tick, function) pairs called at the start of that tick (injected faults);
+        mcap: write run.mcap (unless --no-mcap said otherwise: bridge/mcap_log.py)."""
         self.sc, self.fmu, self.link, self.out = scenario, Path(fmu), link, Path(out_dir)
         self.events = sorted(events, key=lambda e: e[0])
-        self.run_id, self.realtime, self.quiet = run_id, realtime, quiet
+        self.run_id, self.realtime, self.quiet, self.mcap = run_id, realtime, quiet, mcap
         self.faults: list[dict[str, Any]] = []
 
         roles = {name: ROLES[name] for name in scenario.controllers}
@@ -146,12 +157,14 @@ class Bridge:
         pacing = RealTime(self) if self.realtime else Lockstep(self)
         wall0 = time.perf_counter()
         interrupted = False
+        RunPhase.ticking, RunPhase.finishing = True, False
         try:
             k = self._loop(plant, writer, pacing, wall0, mcap)
         except KeyboardInterrupt:  # SIGINT, or SIGTERM turned into it by the command
             k, interrupted = self.tick, True
             self.record_fault("bridge", "interrupted", "stopped by a signal before the end", k, 0.0)
         finally:
+            RunPhase.ticking, RunPhase.finishing = False, True
             wall = time.perf_counter() - wall0
             writer.close()
             plant.close()
@@ -167,6 +180,7 @@ class Bridge:
             plot(self.out / "plots" / f"{safe}.png", p, cols["time"], cols, sc.name, sc.plant)
         write_json(self.out / "summary.json", summary)
         mcap.close(summary)
+        RunPhase.finishing = False
         return summary
 
     # --- the tick -----------------------------------------------------------------------------

@@ -297,7 +297,7 @@ class McapLog:
 def for_bridge(bridge) -> McapLog | NoLog:
     """The run's log as the options say (`--no-mcap`, `--view` set FROBOT_MCAP / FROBOT_VIEW, so
     that a bridge on a host of its own gets them too): run.mcap in the result folder by default."""
-    want_file = os.environ.get(MCAP_ENV, "1") != "0"
+    want_file = bridge.mcap and os.environ.get(MCAP_ENV, "1") != "0"
     view = os.environ.get(VIEW_ENV) or None
     if not want_file and not view:
         return NoLog()

@@ -19,7 +19,7 @@ import zenoh
 from frobot.bridge import netns
 from frobot.bridge.cli import PARENT_ENV
 from frobot.controllers import net
-from frobot.bridge.cosim import Bridge
+from frobot.bridge.cosim import Bridge, RunPhase
 from frobot.bridge.links import Corrupt, Delay, Drop, InprocLink, Injection, StartError, ZenohLink, inject_faults
 from frobot.bridge.scenario import Scenario, ScenarioError
 from frobot.plant.build import ensure_fmus
@@ -35,14 +35,15 @@ def _fmu_for(scenario: Scenario) -> Path:
 
 
 def run_inproc(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: bool = False,
-               run_id: str | None = None) -> dict[str, Any]:
-    """The whole run in this process: controllers as objects, no network."""
+               run_id: str | None = None, mcap: bool = True) -> dict[str, Any]:
+    """The whole run in this process: controllers as objects, no network. mcap: write run.mcap."""
     if scenario.faults.inject:
         raise ScenarioError(scenario.path, "faults.inject", "the zenoh transport: faults are injected into "
                             "controller processes and their messages")
     run_id = run_id or new_run_id(scenario)
     link = InprocLink(scenario.controllers)
-    return Bridge(scenario, _fmu_for(scenario), link, out, run_id=run_id, realtime=realtime, quiet=quiet).run()
+    return Bridge(scenario, _fmu_for(scenario), link, out, run_id=run_id, realtime=realtime, quiet=quiet,
+                  mcap=mcap).run()
 
 
 def child(cmd: list[str], env: dict[str, str] | None = None) -> subprocess.Popen:
@@ -109,8 +110,24 @@ def stop_processes(procs: Sequence[subprocess.Popen], grace: float = 3.0) -> Non
             p.wait()
 
 
+STOP_GRACE = 0.5  # s the ticks go on after SIGTERM, for a fault already on its way to be seen
+
+
 def _interrupt(signum, frame):
-    raise KeyboardInterrupt
+    """SIGTERM: before the ticks, stop at once; while they go, let them go on STOP_GRACE s, so
+    that what caused the signal (compose stops every container when a controller exits) is the
+    run's verdict if the bridge sees it meanwhile, then interrupt them (as Ctrl-C); once they
+    are over, nothing: the summary is being written."""
+    if RunPhase.finishing:
+        return
+    if not RunPhase.ticking:
+        raise KeyboardInterrupt
+
+    def interrupt() -> None:
+        if RunPhase.ticking:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Timer(STOP_GRACE, interrupt).start()
 
 
 @contextmanager

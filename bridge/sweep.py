@@ -160,7 +160,8 @@ def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: 
         apply_override(data, a, path)
     sc = parse(data, path)
     with tempfile.TemporaryDirectory(prefix="frobot-point-") as tmp:
-        s = run_inproc(sc, Path(tmp), quiet=True, run_id=run_id)
+        # no run.mcap per point, like no plots: a viewer's file, and it carries the point's wall time
+        s = run_inproc(sc, Path(tmp), quiet=True, run_id=run_id, mcap=False)
         files = {p.relative_to(tmp).as_posix(): p.read_bytes() for p in sorted(Path(tmp).rglob("*")) if p.is_file()}
     return {"passed": s["passed"], "checks": s["checks"], "metrics": s["metrics"], "timing": s["timing"],
             "worker": f"{socket.gethostname()}:{os.getpid()}", "files": files}
