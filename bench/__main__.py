@@ -1,6 +1,7 @@
 """`python -m frobot.bench`: every figure (as `frobot bench`); `python -m frobot.bench sweep
 [POINTS [DURATION]]`: only the sweep engines' (--jobs against --cluster local:N, 1 and 2 workers);
 `python -m frobot.bench echo ENDPOINT`: the echo peer of the raw Zenoh round trip."""
+
 import sys
 
 from frobot.bench.figures import _echo, print_sweep_engines, run_all, sweep_engines

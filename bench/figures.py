@@ -1,4 +1,5 @@
 """Benchmarks that print figures measured side by side in one run (`frobot bench`)."""
+
 from __future__ import annotations
 
 import os
@@ -62,8 +63,7 @@ def plant_step_costs(fmu: str | Path, steps: int = 20000) -> dict[str, float]:
             t += 1e-3
         clock["t"] = t
 
-    results = {"bare_do_step_us": _per_step_us(bare, steps),
-               "fmpy_get_set_step_us": _per_step_us(fmpy_get_set, steps)}
+    results = {"bare_do_step_us": _per_step_us(bare, steps), "fmpy_get_set_step_us": _per_step_us(fmpy_get_set, steps)}
     slave.terminate()
     slave.freeInstance()
 
@@ -84,15 +84,22 @@ def plant_step_costs(fmu: str | Path, steps: int = 20000) -> dict[str, float]:
 def print_plant_costs(r: dict[str, float]) -> None:
     print("Plant: one 1 ms communication step of FroBot.fmu through fmpy (best of 5)")
     print(f"  fmpy doStep alone                          {r['bare_do_step_us']:8.2f} us")
-    print(f"  fmpy setFloat64 + doStep + getFloat64      {r['fmpy_get_set_step_us']:8.2f} us"
-          f"  ({r['fmpy_get_set_step_us'] / r['bare_do_step_us']:.1f}x bare)")
-    print(f"  bridge Plant set + step + read (with CCD)  {r['plant_step_us']:8.2f} us"
-          f"  ({r['plant_step_us'] / r['bare_do_step_us']:.1f}x bare)")
-    print(f"  bridge Plant set + step + read (no CCD)    {r['plant_step_no_ccd_us']:8.2f} us"
-          f"  ({r['plant_step_no_ccd_us'] / r['bare_do_step_us']:.1f}x bare)")
+    print(
+        f"  fmpy setFloat64 + doStep + getFloat64      {r['fmpy_get_set_step_us']:8.2f} us"
+        f"  ({r['fmpy_get_set_step_us'] / r['bare_do_step_us']:.1f}x bare)"
+    )
+    print(
+        f"  bridge Plant set + step + read (with CCD)  {r['plant_step_us']:8.2f} us"
+        f"  ({r['plant_step_us'] / r['bare_do_step_us']:.1f}x bare)"
+    )
+    print(
+        f"  bridge Plant set + step + read (no CCD)    {r['plant_step_no_ccd_us']:8.2f} us"
+        f"  ({r['plant_step_no_ccd_us'] / r['bare_do_step_us']:.1f}x bare)"
+    )
 
 
 # --- Zenoh floor: raw ping-pong between two processes -------------------------------------------
+
 
 def _echo(endpoint: str) -> None:
     """Echo process: every payload on bench/ping comes back on bench/pong."""
@@ -147,8 +154,11 @@ def zenoh_round_trip(n: int = 5000, payload_bytes: int = 86) -> dict[str, float]
         finally:
             if proc.poll() is None:
                 proc.kill()
-    return {"median_us": float(np.median(rtts) * 1e6), "p99_us": float(np.percentile(rtts, 99) * 1e6),
-            "cpu_us": {"pinger": cpu[0] / n * 1e6, "echo": cpu[1] / n * 1e6}}
+    return {
+        "median_us": float(np.median(rtts) * 1e6),
+        "p99_us": float(np.percentile(rtts, 99) * 1e6),
+        "cpu_us": {"pinger": cpu[0] / n * 1e6, "echo": cpu[1] / n * 1e6},
+    }
 
 
 # --- the closed loop ---------------------------------------------------------------------------
@@ -172,8 +182,16 @@ def _exchange_scenario(n_controllers: int, duration: float):
         setpoints = {"v_target": 0.5}
     if n_controllers >= 4:
         setpoints.update(depth_target=0.0, roll_target=0.0, pitch_target=0.0)
-    return parse({"name": f"exchange_{n_controllers}", "duration": duration, "controllers": controllers,
-                  "setpoints": setpoints, "log": ["v"]}, f"<bench: {n_controllers} controllers>")
+    return parse(
+        {
+            "name": f"exchange_{n_controllers}",
+            "duration": duration,
+            "controllers": controllers,
+            "setpoints": setpoints,
+            "log": ["v"],
+        },
+        f"<bench: {n_controllers} controllers>",
+    )
 
 
 def exchanges(duration: float = 3.0) -> dict[str, float]:
@@ -217,6 +235,7 @@ def exchange_cpu(n_controllers: int, count: int = 3000) -> dict[str, Any]:
         procs = [spawn_controller(sc, r, "bench-cpu", endpoint, True) for r in roles]
         try:
             link.start(30.0)
+
             def exchange(k: int) -> None:
                 for role, values in zip(roles, inputs):
                     link.send(role, k, k * 1e-3, values)
@@ -234,9 +253,12 @@ def exchange_cpu(n_controllers: int, count: int = 3000) -> dict[str, Any]:
             link.close()
             stop_processes(procs)
     per = 1e6 / count
-    return {"wall_us": wall * per, "bridge_cpu_us": bridge * per,
-            "controller_cpu_us": {r: c * per for r, c in zip(roles, ctrl)},
-            "total_cpu_us": (bridge + sum(ctrl)) * per}
+    return {
+        "wall_us": wall * per,
+        "bridge_cpu_us": bridge * per,
+        "controller_cpu_us": {r: c * per for r, c in zip(roles, ctrl)},
+        "total_cpu_us": (bridge + sum(ctrl)) * per,
+    }
 
 
 def closed_loop(duration: float = 10.0, scenario: Path = SCENARIO, repeats: int = 3) -> dict[str, dict]:
@@ -255,8 +277,11 @@ def closed_loop(duration: float = 10.0, scenario: Path = SCENARIO, repeats: int 
             for i in range(n):
                 t = runner(sc, Path(tmp) / f"{name}{i}", quiet=True)["timing"]
                 if name not in out or t["real_time_factor"] > out[name]["rtf"]:
-                    out[name] = {"rtf": t["real_time_factor"], "exchange_us": t["exchange_us_mean"],
-                                 "wall_s": t["wall_time_s"]}
+                    out[name] = {
+                        "rtf": t["real_time_factor"],
+                        "exchange_us": t["exchange_us_mean"],
+                        "wall_s": t["wall_time_s"],
+                    }
     return out
 
 
@@ -354,8 +379,19 @@ def realtime_fault_detection(repeats: int = 3) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(repeats):
             out = Path(tmp) / str(i)
-            subprocess.run([sys.executable, "-m", "frobot.bridge.cli", "run", str(FAULTS / "kill_stop.yaml"),
-                            "--realtime", "--quiet", "--out", str(out)])
+            subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "frobot.bridge.cli",
+                    "run",
+                    str(FAULTS / "kill_stop.yaml"),
+                    "--realtime",
+                    "--quiet",
+                    "--out",
+                    str(out),
+                ]
+            )
             (fault,) = json.loads((out / "summary.json").read_text())["faults"]
             late.append((fault["time"] - 2.0) * 1e3)
     return {"kill_detected_ms": late, "max_ms": max(late)}
@@ -376,14 +412,34 @@ def memory_growth(durations: tuple[float, float] = (30.0, 120.0), scenario: Path
             peaks = []
             for d in durations:
                 folder = Path(tmp) / f"{transport}{d:g}"
-                subprocess.run([sys.executable, "-m", "frobot.bridge.cli", "run", str(scenario), "--quiet",
-                                "--transport", transport, "--out", str(folder), "--set", f"duration={d}",
-                                "--set", "checks=[]", "--set", "plots=[]"], check=True)
+                subprocess.run(
+                    [
+                        sys.executable,
+                        "-m",
+                        "frobot.bridge.cli",
+                        "run",
+                        str(scenario),
+                        "--quiet",
+                        "--transport",
+                        transport,
+                        "--out",
+                        str(folder),
+                        "--set",
+                        f"duration={d}",
+                        "--set",
+                        "checks=[]",
+                        "--set",
+                        "plots=[]",
+                    ],
+                    check=True,
+                )
                 peaks.append(json.loads((folder / "summary.json").read_text())["timing"]["peak_rss_mb"])
                 columns = (folder / "timeseries.csv").read_text().splitlines()[0].count(",") + 1
                 rows_per_s = (len((folder / "timeseries.csv").read_text().splitlines()) - 1) / d
-            out[transport] = {"peak_mb": dict(zip((f"{d:g}" for d in durations), peaks)),
-                              "growth_mb_per_s": (peaks[1] - peaks[0]) / (durations[1] - durations[0])}
+            out[transport] = {
+                "peak_mb": dict(zip((f"{d:g}" for d in durations), peaks)),
+                "growth_mb_per_s": (peaks[1] - peaks[0]) / (durations[1] - durations[0]),
+            }
         out["logged_mb_per_s"] = rows_per_s * columns * 8 / 1e6
     return out
 
@@ -394,12 +450,13 @@ def controller_costs(n: int = 5000) -> dict[str, float]:
     from frobot.controllers.speed import FuzzyPidSpeed, PidSpeed, fuzzy_gains
 
     cases = {
-        "motor_pid_us": (PidMotor(0.001), {"hall_l": 0.7, "hall_r": 0.7, "omega_in": 1.17, "omega_out": 0.975,
-                                           "pause": -1.0}),
+        "motor_pid_us": (
+            PidMotor(0.001),
+            {"hall_l": 0.7, "hall_r": 0.7, "omega_in": 1.17, "omega_out": 0.975, "pause": -1.0},
+        ),
         # the speed loops infer once a stroke (the fuzzy gains): most calls cost the brake alone
         "speed_pid_us": (PidSpeed(0.02), {"encoder_v": 0.45, "v_target": 0.5, "hall_l": 0.7, "hall_r": 0.7}),
-        "speed_fuzzy_pid_us": (FuzzyPidSpeed(0.02), {"encoder_v": 0.45, "v_target": 0.5, "hall_l": 0.7,
-                                                     "hall_r": 0.7}),
+        "speed_fuzzy_pid_us": (FuzzyPidSpeed(0.02), {"encoder_v": 0.45, "v_target": 0.5, "hall_l": 0.7, "hall_r": 0.7}),
     }
     out = {}
     for key, (ctrl, inputs) in cases.items():
@@ -429,24 +486,45 @@ def sweep_engines(points: int = 8, duration: float = 10.0, tiny_points: int = 16
 
     scenario = SCENARIO.parent / "robust_speed_steps.yaml"
     step_at = min(8.0, duration / 2)  # at least 3 s after the step: the step's rise is measured
-    base = [f"duration={duration}", f"setpoints.v_target=[[0, 0.3], [{step_at}, 0.5]]",
-            f"checks.0.window=[{step_at - 0.1}, {duration}]", f"checks.1.window=[{step_at - 0.1}, {duration}]",
-            f"checks.2.window=[{duration * 0.7}, {duration}]"]
+    base = [
+        f"duration={duration}",
+        f"setpoints.v_target=[[0, 0.3], [{step_at}, 0.5]]",
+        f"checks.0.window=[{step_at - 0.1}, {duration}]",
+        f"checks.1.window=[{step_at - 0.1}, {duration}]",
+        f"checks.2.window=[{duration * 0.7}, {duration}]",
+    ]
     tiny = ["duration=0.05", "checks=[]", "sweep.metrics={}", "sweep.plot=[]"]
-    out: dict[str, Any] = {"points": points, "duration_s": duration, "tiny_points": tiny_points,
-                           "repeats": repeats, "load_before": os.getloadavg()}
+    out: dict[str, Any] = {
+        "points": points,
+        "duration_s": duration,
+        "tiny_points": tiny_points,
+        "repeats": repeats,
+        "load_before": os.getloadavg(),
+    }
     first = point_calls(plan(scenario, [*tiny, "sweep.lhs.n=1"]))[0]
     with tempfile.TemporaryDirectory() as tmp:
         for workers in (1, 2):
-            for engine, runner in (("jobs", lambda: LocalRunner(workers)), ("cluster", lambda: DaskRunner(f"local:{workers}"))):
+            for engine, runner in (
+                ("jobs", lambda: LocalRunner(workers)),
+                ("cluster", lambda: DaskRunner(f"local:{workers}")),
+            ):
                 with runner() as r:
                     r.warm_up(first)  # imports, FMU, controllers' tables: on every worker, before timing
-                    best = lambda sets, n: max((run_sweep(scenario, [*sets, f"sweep.lhs.n={n}"], Path(tmp) / "s",
-                                                          runner=r, quiet=True)["timing"] for _ in range(repeats)),
-                                               key=lambda t: t["sim_s_per_wall_s"])
+                    best = lambda sets, n: max(
+                        (
+                            run_sweep(scenario, [*sets, f"sweep.lhs.n={n}"], Path(tmp) / "s", runner=r, quiet=True)[
+                                "timing"
+                            ]
+                            for _ in range(repeats)
+                        ),
+                        key=lambda t: t["sim_s_per_wall_s"],
+                    )
                     s, t = best(base, points), best(tiny, tiny_points)
-                out[f"{engine}_{workers}"] = {"sim_s_per_wall_s": s["sim_s_per_wall_s"], "wall_s": s["wall_time_s"],
-                                              "tiny_point_ms": t["wall_time_s"] / tiny_points * 1e3}
+                out[f"{engine}_{workers}"] = {
+                    "sim_s_per_wall_s": s["sim_s_per_wall_s"],
+                    "wall_s": s["wall_time_s"],
+                    "tiny_point_ms": t["wall_time_s"] / tiny_points * 1e3,
+                }
     out["load_after"] = os.getloadavg()
     for engine in ("jobs", "cluster"):
         out[f"{engine}_speedup"] = out[f"{engine}_2"]["sim_s_per_wall_s"] / out[f"{engine}_1"]["sim_s_per_wall_s"]
@@ -454,21 +532,29 @@ def sweep_engines(points: int = 8, duration: float = 10.0, tiny_points: int = 16
 
 
 def print_sweep_engines(r: dict[str, Any]) -> None:
-    print(f"\nSweeps: {r['points']} points of {r['duration_s']:g} s (fuzzy PID), --jobs N against --cluster local:N, "
-          f"best of {r['repeats']}")
+    print(
+        f"\nSweeps: {r['points']} points of {r['duration_s']:g} s (fuzzy PID), --jobs N against --cluster local:N, "
+        f"best of {r['repeats']}"
+    )
     print("                                          --jobs      --cluster   cluster / jobs")
     for w in (1, 2):
         j, c = r[f"jobs_{w}"]["sim_s_per_wall_s"], r[f"cluster_{w}"]["sim_s_per_wall_s"]
         print(f"  {w} worker{'s' if w > 1 else ' '}, simulated s per wall s   {j:8.1f}    {c:8.1f}      {c / j:6.2f}")
-    print(f"  2 workers / 1 worker                  {r['jobs_speedup']:8.2f}x   {r['cluster_speedup']:8.2f}x"
-          f"     (goal >= 1.8x)")
+    print(
+        f"  2 workers / 1 worker                  {r['jobs_speedup']:8.2f}x   {r['cluster_speedup']:8.2f}x"
+        f"     (goal >= 1.8x)"
+    )
     for w in (1, 2):
         j, c = r[f"jobs_{w}"]["tiny_point_ms"], r[f"cluster_{w}"]["tiny_point_ms"]
-        print(f"  wall per 0.05 s point, {w} worker{'s' if w > 1 else ' '}       {j:7.0f} ms  {c:7.0f} ms"
-              f"    cluster overhead {c - j:+.0f} ms per point")
+        print(
+            f"  wall per 0.05 s point, {w} worker{'s' if w > 1 else ' '}       {j:7.0f} ms  {c:7.0f} ms"
+            f"    cluster overhead {c - j:+.0f} ms per point"
+        )
     la = lambda v: " ".join(f"{x:.2f}" for x in v)
-    print(f"  load average (1, 5, 15 min) before {la(r['load_before'])}, after {la(r['load_after'])}; "
-          f"{os.cpu_count()} cores")
+    print(
+        f"  load average (1, 5, 15 min) before {la(r['load_before'])}, after {la(r['load_after'])}; "
+        f"{os.cpu_count()} cores"
+    )
 
 
 def run_all(quick: bool = False) -> dict:
@@ -494,64 +580,103 @@ def run_all(quick: bool = False) -> dict:
     cores = os.cpu_count() or 1
     cpu = {n: exchange_cpu(int(n), 1000 if quick else 3000) for n in ex}
     print("\nZenoh and the lockstep exchange (every controller due every 1 ms tick)")
-    print(f"  raw zenoh ping-pong, 2 processes, loopback    median {rtt['median_us']:7.1f} us   p99 {rtt['p99_us']:7.1f} us"
-          f"   CPU per round trip: {rtt['cpu_us']['pinger']:.0f} + {rtt['cpu_us']['echo']:.0f} us")
+    print(
+        f"  raw zenoh ping-pong, 2 processes, loopback    median {rtt['median_us']:7.1f} us   p99 {rtt['p99_us']:7.1f} us"
+        f"   CPU per round trip: {rtt['cpu_us']['pinger']:.0f} + {rtt['cpu_us']['echo']:.0f} us"
+    )
     for n, us in ex.items():
         c = cpu[n]
-        print(f"  lockstep exchange, {n} controller process(es)  mean   {us:7.1f} us   "
-              f"({us / rtt['median_us']:.2f}x the round trip)")
-        print(f"      CPU per exchange: bridge {c['bridge_cpu_us']:.0f} us, controllers "
-              + " + ".join(f"{v:.0f}" for v in c["controller_cpu_us"].values())
-              + f" us: {c['total_cpu_us']:.0f} us of CPU, on {cores} cores no less than "
-              f"{c['total_cpu_us'] / cores:.0f} us = {c['total_cpu_us'] / cores / rtt['median_us']:.2f}x the round trip")
+        print(
+            f"  lockstep exchange, {n} controller process(es)  mean   {us:7.1f} us   "
+            f"({us / rtt['median_us']:.2f}x the round trip)"
+        )
+        print(
+            f"      CPU per exchange: bridge {c['bridge_cpu_us']:.0f} us, controllers "
+            + " + ".join(f"{v:.0f}" for v in c["controller_cpu_us"].values())
+            + f" us: {c['total_cpu_us']:.0f} us of CPU, on {cores} cores no less than "
+            f"{c['total_cpu_us'] / cores:.0f} us = {c['total_cpu_us'] / cores / rtt['median_us']:.2f}x the round trip"
+        )
     print("\nReal-time factors (1 ms step)")
     print(f"  figure8, full land loop over Zenoh (motor, speed, steering)  {loop['zenoh']['rtf']:6.1f}x")
     print(f"  figure8, full land loop in-process                           {loop['inproc']['rtf']:6.1f}x")
-    print(f"  constant_swing (motor only), Zenoh / in-process              {swing['zenoh']['rtf']:6.1f}x / "
-          f"{swing['inproc']['rtf']:.1f}x")
-    print(f"  bare loop, prebuilt arrays, no controllers (the ceiling)     {bare:6.1f}x"
-          f"   (figure8 in-process: {loop['inproc']['rtf'] / bare:.2f} of it)")
-    print(f"  bare loop through fmpy's get/set/doStep API                  {api:6.1f}x"
-          f"   (figure8 in-process: {loop['inproc']['rtf'] / api:.2f} of it)")
-    print(f"  OSP libcosim stepping FroBot-fmi2.fmu open loop              {cosim_us:6.1f} us per step "
-          f"({1e3 / cosim_us:.0f}x)")
+    print(
+        f"  constant_swing (motor only), Zenoh / in-process              {swing['zenoh']['rtf']:6.1f}x / "
+        f"{swing['inproc']['rtf']:.1f}x"
+    )
+    print(
+        f"  bare loop, prebuilt arrays, no controllers (the ceiling)     {bare:6.1f}x"
+        f"   (figure8 in-process: {loop['inproc']['rtf'] / bare:.2f} of it)"
+    )
+    print(
+        f"  bare loop through fmpy's get/set/doStep API                  {api:6.1f}x"
+        f"   (figure8 in-process: {loop['inproc']['rtf'] / api:.2f} of it)"
+    )
+    print(
+        f"  OSP libcosim stepping FroBot-fmi2.fmu open loop              {cosim_us:6.1f} us per step "
+        f"({1e3 / cosim_us:.0f}x)"
+    )
     ctrl = controller_costs(1000 if quick else 5000)
     print("\nControllers and sweeps")
     print(f"  motor pid step                               {ctrl['motor_pid_us']:7.1f} us")
     print(f"  speed pid step                               {ctrl['speed_pid_us']:7.1f} us")
-    print(f"  speed fuzzy_pid step                         {ctrl['speed_fuzzy_pid_us']:7.1f} us"
-          f"   (fuzzy inference {ctrl['fuzzy_inference_us']:.1f} us; scikit-fuzzy: tens of ms)")
+    print(
+        f"  speed fuzzy_pid step                         {ctrl['speed_fuzzy_pid_us']:7.1f} us"
+        f"   (fuzzy inference {ctrl['fuzzy_inference_us']:.1f} us; scikit-fuzzy: tens of ms)"
+    )
     sweep = sweep_engines(points=4 if quick else 8, duration=6.0 if quick else 10.0, tiny_points=4 if quick else 16)
     print_sweep_engines(sweep)
     rt_s = 5.0 if quick else 30.0
     rt = realtime_run(rt_s)
     print(f"\nReal time at 1 kHz over Zenoh, {rt_s:g} s (constant_swing)")
-    print(f"  jitter p50 {rt['jitter_p50_ms']:.3f} ms   p99 {rt['jitter_p99_ms']:.3f} ms   max {rt['jitter_max_ms']:.3f} ms"
-          f"   misses over 5 ms {rt['misses_over_5ms']}   drift {rt['drift_ms']:.3f} ms"
-          f"   deadline misses {rt['deadline_misses']}")
+    print(
+        f"  jitter p50 {rt['jitter_p50_ms']:.3f} ms   p99 {rt['jitter_p99_ms']:.3f} ms   max {rt['jitter_max_ms']:.3f} ms"
+        f"   misses over 5 ms {rt['misses_over_5ms']}   drift {rt['drift_ms']:.3f} ms"
+        f"   deadline misses {rt['deadline_misses']}"
+    )
     det = realtime_fault_detection(2 if quick else 5)
-    print(f"  a killed controller seen in real time after {' / '.join(f'{v:.0f}' for v in det['kill_detected_ms'])} ms"
-          f" (target 10 ms), the safe state on the next tick")
+    print(
+        f"  a killed controller seen in real time after {' / '.join(f'{v:.0f}' for v in det['kill_detected_ms'])} ms"
+        f" (target 10 ms), the safe state on the next tick"
+    )
     mem = memory_growth((5.0, 15.0) if quick else (30.0, 120.0))
     print(f"\nMemory of the bridge (figure8, peak RSS at {' s / '.join(mem['zenoh']['peak_mb'])} s simulated)")
     for transport in ("zenoh", "inproc"):
         m = mem[transport]
-        print(f"  {transport:7s} " + " / ".join(f"{v:.0f}" for v in m["peak_mb"].values())
-              + f" MB: {m['growth_mb_per_s']:.3f} MB per simulated second")
+        print(
+            f"  {transport:7s} "
+            + " / ".join(f"{v:.0f}" for v in m["peak_mb"].values())
+            + f" MB: {m['growth_mb_per_s']:.3f} MB per simulated second"
+        )
     print(f"  the logged data itself: {mem['logged_mb_per_s']:.3f} MB per simulated second")
     return {
-        "memory": mem, "realtime_fault_detection": det,
-        "zenoh_rtt_us": rtt["median_us"], "zenoh_rtt_p99_us": rtt["p99_us"],
-        "exchange_us": ex, "exchange_cpu": cpu, "zenoh_rtt_cpu_us": rtt["cpu_us"],
+        "memory": mem,
+        "realtime_fault_detection": det,
+        "zenoh_rtt_us": rtt["median_us"],
+        "zenoh_rtt_p99_us": rtt["p99_us"],
+        "exchange_us": ex,
+        "exchange_cpu": cpu,
+        "zenoh_rtt_cpu_us": rtt["cpu_us"],
         "exchange_over_rtt": {n: us / rtt["median_us"] for n, us in ex.items()},
-        "rtf_zenoh": loop["zenoh"]["rtf"], "rtf_inproc": loop["inproc"]["rtf"], "bare_fmpy_rtf": bare,
+        "rtf_zenoh": loop["zenoh"]["rtf"],
+        "rtf_inproc": loop["inproc"]["rtf"],
+        "bare_fmpy_rtf": bare,
         "inproc_over_bare": loop["inproc"]["rtf"] / bare,
-        "fmpy_api_rtf": api, "inproc_over_fmpy_api": loop["inproc"]["rtf"] / api, "constant_swing": swing,
+        "fmpy_api_rtf": api,
+        "inproc_over_fmpy_api": loop["inproc"]["rtf"] / api,
+        "constant_swing": swing,
         "libcosim_us_per_step": cosim_us,
-        "realtime": rt, "realtime_duration_s": rt_s,
-        "plant": plant, "controllers": ctrl, "sweep": sweep,
-        "machine": {"cores": os.cpu_count(), "cpu": _cpu_model(), "python": platform.python_version(),
-                    "fmpy": fmpy.__version__, "zenoh": version("eclipse-zenoh")},
+        "realtime": rt,
+        "realtime_duration_s": rt_s,
+        "plant": plant,
+        "controllers": ctrl,
+        "sweep": sweep,
+        "machine": {
+            "cores": os.cpu_count(),
+            "cpu": _cpu_model(),
+            "python": platform.python_version(),
+            "fmpy": fmpy.__version__,
+            "zenoh": version("eclipse-zenoh"),
+        },
     }
 
 

@@ -1,5 +1,6 @@
 """What run.mcap costs: file size and write time per simulated second, side by side with the
 same run without it (`python -m frobot.bench.mcap_cost [SCENARIO ...]`)."""
+
 from __future__ import annotations
 
 import os
@@ -30,6 +31,7 @@ def _run(scenario, mcap: bool, repeats: int) -> tuple[float, float, dict[str, in
                 return method(*args, **kwargs)
             finally:
                 spent[0] += time.process_time() - t0
+
         return wrapper
 
     before = os.environ.get(MCAP_ENV)
@@ -65,18 +67,28 @@ def mcap_cost(scenario_path: Path | str, *, repeats: int = 3) -> dict[str, Any]:
     with_s, log_s, sizes = _run(sc, True, repeats)
     without_s, _, _ = _run(sc, False, repeats)
     sim = sc.duration
-    return {"scenario": sc.name, "sim_s": sim, "rows_per_s": 1.0 / sc.log_interval,
-            "mcap_kB_per_sim_s": sizes["run.mcap"] / 1e3 / sim, "csv_kB_per_sim_s": sizes["timeseries.csv"] / 1e3 / sim,
-            "cpu_with_s": with_s, "cpu_without_s": without_s,
-            "mcap_write_ms_per_sim_s": 1e3 * log_s / sim}
+    return {
+        "scenario": sc.name,
+        "sim_s": sim,
+        "rows_per_s": 1.0 / sc.log_interval,
+        "mcap_kB_per_sim_s": sizes["run.mcap"] / 1e3 / sim,
+        "csv_kB_per_sim_s": sizes["timeseries.csv"] / 1e3 / sim,
+        "cpu_with_s": with_s,
+        "cpu_without_s": without_s,
+        "mcap_write_ms_per_sim_s": 1e3 * log_s / sim,
+    }
 
 
 def print_costs(rows: list[dict[str, Any]]) -> None:
     print("run.mcap: size and write cost per simulated second (in-process lockstep, CPU time, least of runs)")
-    print(f"  {'scenario':16} {'rows/s':>6} {'mcap kB/s':>10} {'csv kB/s':>9} {'cpu with':>10} {'without':>9} {'mcap write ms/s':>16}")
+    print(
+        f"  {'scenario':16} {'rows/s':>6} {'mcap kB/s':>10} {'csv kB/s':>9} {'cpu with':>10} {'without':>9} {'mcap write ms/s':>16}"
+    )
     for r in rows:
-        print(f"  {r['scenario']:16} {r['rows_per_s']:6.0f} {r['mcap_kB_per_sim_s']:10.1f} {r['csv_kB_per_sim_s']:9.1f} "
-              f"{r['cpu_with_s']:9.2f}s {r['cpu_without_s']:8.2f}s {r['mcap_write_ms_per_sim_s']:16.2f}")
+        print(
+            f"  {r['scenario']:16} {r['rows_per_s']:6.0f} {r['mcap_kB_per_sim_s']:10.1f} {r['csv_kB_per_sim_s']:9.1f} "
+            f"{r['cpu_with_s']:9.2f}s {r['cpu_without_s']:8.2f}s {r['mcap_write_ms_per_sim_s']:16.2f}"
+        )
 
 
 if __name__ == "__main__":

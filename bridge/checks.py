@@ -7,6 +7,7 @@ samples in the window, a signal that is not finite, a step never reaching 90 % o
 a level never reached, a window shorter than its averaging, a path that fits no circle). A
 check without a value fails. Everything in the result is plain JSON (no NaN, no inf).
 """
+
 from __future__ import annotations
 
 import math
@@ -31,6 +32,7 @@ def _samples(seconds: float, dt: float, most: int) -> int:
 
 
 # --- the metrics ----------------------------------------------------------------------------------
+
 
 def trailing_mean(t: np.ndarray, y: np.ndarray, average: float) -> np.ndarray:
     """Each sample replaced by the mean of the last `average` seconds (fewer at the start)."""
@@ -73,8 +75,11 @@ def step_metrics(t: np.ndarray, unit: np.ndarray, threshold: float) -> dict[str,
     overshoot in % above the target (0 if never above); settling when it enters and stays in
     +-threshold of the target. t in s from the change. A metric the response does not reach is
     None, with a note: step_info itself raises an IndexError there."""
-    out: dict[str, Any] = {"rise_time": None, "overshoot": float(max(0.0, unit.max() - 1.0) * 100.0),
-                           "settling_time": None}
+    out: dict[str, Any] = {
+        "rise_time": None,
+        "overshoot": float(max(0.0, unit.max() - 1.0) * 100.0),
+        "settling_time": None,
+    }
     notes = []
     above_lo, above_hi = np.flatnonzero(unit >= RISE_LIMITS[0]), np.flatnonzero(unit >= RISE_LIMITS[1])
     if len(above_hi):
@@ -92,8 +97,9 @@ def step_metrics(t: np.ndarray, unit: np.ndarray, threshold: float) -> dict[str,
     return out
 
 
-def step_responses(t: np.ndarray, y: np.ndarray, schedule: list[tuple[float, float]], average: float,
-                   threshold: float = 0.05) -> list[dict[str, Any]]:
+def step_responses(
+    t: np.ndarray, y: np.ndarray, schedule: list[tuple[float, float]], average: float, threshold: float = 0.05
+) -> list[dict[str, Any]]:
     """The step-response metrics (step_metrics) of every change of the setpoint, each on the
     segment up to the next change. The signal is first averaged over the trailing `average`
     seconds (one swing period) so that the stroke's ripple is not taken for overshoot; each
@@ -106,8 +112,15 @@ def step_responses(t: np.ndarray, y: np.ndarray, schedule: list[tuple[float, flo
         seg = (t >= t0 - EPS) & (t < t1 - EPS)
         step: dict[str, Any] = {"time": float(t0), "from": None, "to": float(target)}
         if not seg.any():
-            out.append({**step, "rise_time": None, "overshoot": None, "settling_time": None,
-                        "note": "no samples after the change"})
+            out.append(
+                {
+                    **step,
+                    "rise_time": None,
+                    "overshoot": None,
+                    "settling_time": None,
+                    "note": "no samples after the change",
+                }
+            )
             continue
         ts, ys = t[seg] - t0, smooth[seg]
         step["from"] = start = float(ys[0])
@@ -177,8 +190,10 @@ def _steps(check: Check, t: np.ndarray, y: np.ndarray, *, setpoints: dict, **_) 
 
 def _paper_fit(check: Check, t: np.ndarray, y: np.ndarray, *, setpoints: dict, **_) -> Measured:
     # the rates in force at the window's start (a setpoint not yet set is 0 on the bus)
-    at = {name: ([v for a, v in setpoints[name] if a <= check.window[0]] or [0.0])[-1]
-          for name in ("omega_in", "omega_out")}
+    at = {
+        name: ([v for a, v in setpoints[name] if a <= check.window[0]] or [0.0])[-1]
+        for name in ("omega_in", "omega_out")
+    }
     reference = eq12(check.fit, at["omega_in"], at["omega_out"])
     mean = float(y.mean())
     extra = {"mean": mean, "reference": reference, **at}
@@ -191,11 +206,24 @@ def _turn_radius(check: Check, t: np.ndarray, y: np.ndarray, *, path: tuple[np.n
     value = circle_radius(*path)
     if math.isfinite(value):
         return value, "", {}
-    return None, f"the path in the window ({len(t)} points) fits no circle (fewer than 3 distinct points, or a line)", {}
+    return (
+        None,
+        f"the path in the window ({len(t)} points) fits no circle (fewer than 3 distinct points, or a line)",
+        {},
+    )
 
 
-KINDS = {"mean": _mean, "final": _final, "std": _std, "band": _band, "settling": _settling, "reach": _reach,
-         "steps": _steps, "paper_fit": _paper_fit, "turn_radius": _turn_radius}
+KINDS = {
+    "mean": _mean,
+    "final": _final,
+    "std": _std,
+    "band": _band,
+    "settling": _settling,
+    "reach": _reach,
+    "steps": _steps,
+    "paper_fit": _paper_fit,
+    "turn_radius": _turn_radius,
+}
 
 
 def _finite(x: float) -> float | None:
@@ -211,14 +239,21 @@ def _unusable(t: np.ndarray, y: np.ndarray, span: np.ndarray, what: str) -> str:
     return f"{what} is not finite (or beyond {LARGEST:g}) at {int(bad.sum())} samples from t = {t[np.argmax(bad)]:g} s"
 
 
-def evaluate(check: Check, t: np.ndarray, y: np.ndarray, setpoints: dict | None = None,
-             columns: dict | None = None) -> dict[str, Any]:
+def evaluate(
+    check: Check, t: np.ndarray, y: np.ndarray, setpoints: dict | None = None, columns: dict | None = None
+) -> dict[str, Any]:
     """The verdict of one check on the logged time `t` and signal `y` (the columns of the run's
     timeseries; `columns` gives x and y for turn_radius, `setpoints` the schedules)."""
     w0, w1 = check.window
-    result: dict[str, Any] = {"name": check.name, "passed": False, "value": None,
-                              "limit": [_finite(check.min), _finite(check.max)], "kind": check.kind,
-                              "signal": check.signal, "window": list(check.window)}
+    result: dict[str, Any] = {
+        "name": check.name,
+        "passed": False,
+        "value": None,
+        "limit": [_finite(check.min), _finite(check.max)],
+        "kind": check.kind,
+        "signal": check.signal,
+        "window": list(check.window),
+    }
     mask = (t >= w0 - EPS) & (t <= w1 + EPS)
     if not mask.any():
         return {**result, "note": "no samples in the window"}

@@ -1,5 +1,6 @@
 """The `frobot` command. Exit codes: 0 every check passed; 1 a check failed or a fault ended the
 run; 2 bad input (scenario, configuration, arguments), with the file, field and expectation."""
+
 from __future__ import annotations
 
 import argparse
@@ -38,16 +39,23 @@ def _err(msg: str) -> None:
     print(f"frobot: {msg}", file=sys.stderr, flush=True)
 
 
-def _zenoh_config(args: argparse.Namespace, *, mode: str | None = None, default_listen: list[str] = (),
-                  connect_timeout: float = 60.0):
+def _zenoh_config(
+    args: argparse.Namespace, *, mode: str | None = None, default_listen: list[str] = (), connect_timeout: float = 60.0
+):
     """Nothing listens beyond loopback unless asked: without --listen a process that connects
     has no listener, one that does not connect listens on `default_listen` (loopback)."""
     from frobot.controllers.net import config
 
     # a configuration file keeps its own endpoints unless --listen / --connect add to them
     listen = args.listen or ([] if args.zenoh_config or args.connect else list(default_listen))
-    return config(mode=mode, listen=listen, connect=args.connect or [], config_file=args.zenoh_config,
-                  low_latency=args.low_latency, connect_timeout=connect_timeout)
+    return config(
+        mode=mode,
+        listen=listen,
+        connect=args.connect or [],
+        config_file=args.zenoh_config,
+        low_latency=args.low_latency,
+        connect_timeout=connect_timeout,
+    )
 
 
 def _print_summary(summary: dict[str, Any], out: Path) -> None:
@@ -60,15 +68,19 @@ def _print_summary(summary: dict[str, Any], out: Path) -> None:
     rt = summary.get("realtime_stats")
     if rt:
         misses = ", ".join(f"{role} {n}" for role, n in rt["deadline_misses"].items())
-        print(f"  real time: jitter p50 {rt['jitter_p50_ms']:.3f} ms, p99 {rt['jitter_p99_ms']:.3f} ms, "
-              f"max {rt['jitter_max_ms']:.1f} ms, {rt['misses_over_5ms']} ticks over 5 ms late; "
-              f"deadline misses: {misses or 'none'}")
+        print(
+            f"  real time: jitter p50 {rt['jitter_p50_ms']:.3f} ms, p99 {rt['jitter_p99_ms']:.3f} ms, "
+            f"max {rt['jitter_max_ms']:.1f} ms, {rt['misses_over_5ms']} ticks over 5 ms late; "
+            f"deadline misses: {misses or 'none'}"
+        )
     if summary.get("interrupted"):
         print("  INTERRUPTED: the run was stopped before its end; no verdict")
     timing = summary["timing"]
     rejected = summary.get("rejected_total", 0)
-    print(f"  {timing['sim_time_s']:g} s simulated in {timing['wall_time_s']:.2f} s "
-          f"({timing['real_time_factor']:.1f}x real time), {rejected} messages rejected; results in {out}")
+    print(
+        f"  {timing['sim_time_s']:g} s simulated in {timing['wall_time_s']:.2f} s "
+        f"({timing['real_time_factor']:.1f}x real time), {rejected} messages rejected; results in {out}"
+    )
 
 
 def _load(args: argparse.Namespace):
@@ -86,8 +98,10 @@ def _run_id(text: str) -> str:
     from frobot.controllers.protocol import RUN_ID_BYTES
 
     if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_-]*", text, re.ASCII) or len(text) > RUN_ID_BYTES:
-        raise argparse.ArgumentTypeError(f"an identifier of at most {RUN_ID_BYTES} characters (ASCII letters, "
-                                         f"digits, _ and -, starting with a letter or digit), got {short_repr(text)}")
+        raise argparse.ArgumentTypeError(
+            f"an identifier of at most {RUN_ID_BYTES} characters (ASCII letters, "
+            f"digits, _ and -, starting with a letter or digit), got {short_repr(text)}"
+        )
     return text
 
 
@@ -101,13 +115,23 @@ def cmd_run(args: argparse.Namespace) -> int:
     scenario = _load(args)
     out = Path(args.out) if args.out else _default_out(scenario)
     if not args.quiet:
-        print(f"frobot run {scenario.name}: {scenario.duration:g} s, step {scenario.step:g} s, "
-              f"transport {args.transport}{', real time' if args.realtime else ''}", file=sys.stderr)
+        print(
+            f"frobot run {scenario.name}: {scenario.duration:g} s, step {scenario.step:g} s, "
+            f"transport {args.transport}{', real time' if args.realtime else ''}",
+            file=sys.stderr,
+        )
     if args.netns:
         from frobot.bridge.run import run_netns
 
-        summary = run_netns(Path(args.scenario), args.set or [], scenario, out, realtime=args.realtime,
-                            quiet=args.quiet, run_id=args.run_id)
+        summary = run_netns(
+            Path(args.scenario),
+            args.set or [],
+            scenario,
+            out,
+            realtime=args.realtime,
+            quiet=args.quiet,
+            run_id=args.run_id,
+        )
     else:
         runner = run_inproc if args.transport == "inproc" else run_local
         summary = runner(scenario, out, realtime=args.realtime, quiet=args.quiet, run_id=args.run_id)
@@ -132,20 +156,32 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     out = Path(args.out) if args.out else sweep_folder(load(args.scenario).name)
     try:
-        summary = run_sweep(args.scenario, args.set or [], out, jobs=args.jobs or 2, cluster=args.cluster,
-                            quiet=args.quiet, point_plots=args.point_plots, plot=args.plot)
+        summary = run_sweep(
+            args.scenario,
+            args.set or [],
+            out,
+            jobs=args.jobs or 2,
+            cluster=args.cluster,
+            quiet=args.quiet,
+            point_plots=args.point_plots,
+            plot=args.plot,
+        )
     except (ClusterError, PointError) as e:
         _err(f"sweep: {e}")
         return EXIT_FAILED
     if not args.quiet:
         t = summary["timing"]
-        print(f"  {len(summary['points'])} points, {t['sim_time_s']:g} s simulated in {t['wall_time_s']:.1f} s "
-              f"on {t['backend']} ({t['sim_s_per_wall_s']:.1f} simulated s per wall s)")
+        print(
+            f"  {len(summary['points'])} points, {t['sim_time_s']:g} s simulated in {t['wall_time_s']:.1f} s "
+            f"on {t['backend']} ({t['sim_s_per_wall_s']:.1f} simulated s per wall s)"
+        )
         shown = summary["report"] or [k for k in summary["spread"] if k.startswith("check_")]
         for name, s in summary["spread"].items():
             if name in shown:
-                print(f"  {name:28s} mean {s['mean']:<10.4g} std {s['std']:<10.3g} "
-                      f"range [{s['min']:.4g}, {s['max']:.4g}]  p5-p95 [{s['p5']:.4g}, {s['p95']:.4g}]")
+                print(
+                    f"  {name:28s} mean {s['mean']:<10.4g} std {s['std']:<10.3g} "
+                    f"range [{s['min']:.4g}, {s['max']:.4g}]  p5-p95 [{s['p5']:.4g}, {s['p95']:.4g}]"
+                )
         tables = "sweep.csv" + (", sweep.parquet" if summary["parquet"] else "")
         print(f"  table {out}/{{{tables}}}, plot {out / 'sweep.png'}")
     return EXIT_OK if summary["passed"] else EXIT_FAILED
@@ -157,8 +193,7 @@ def cmd_bridge(args: argparse.Namespace) -> int:
     scenario = _load(args)
     out = Path(args.out) if args.out else _default_out(scenario)
     conf = _zenoh_config(args, default_listen=[DEFAULT_LISTEN])
-    summary = run_bridge(scenario, out, zenoh_config=conf, run_id=args.run_id, realtime=args.realtime,
-                         quiet=args.quiet)
+    summary = run_bridge(scenario, out, zenoh_config=conf, run_id=args.run_id, realtime=args.realtime, quiet=args.quiet)
     if not args.quiet:
         _print_summary(summary, out)
     return EXIT_OK if summary["passed"] else EXIT_FAILED
@@ -211,8 +246,17 @@ def cmd_controller(args: argparse.Namespace) -> int:
         _err(f"--param: {e}")
         return EXIT_BAD_INPUT
     conf = _zenoh_config(args, connect_timeout=args.wait)
-    return serve(args.role, args.impl, run_id=args.run_id, zenoh_config=conf, params=params,
-                 wait=args.wait, quiet=args.quiet, connect=args.connect, stay=args.stay)
+    return serve(
+        args.role,
+        args.impl,
+        run_id=args.run_id,
+        zenoh_config=conf,
+        params=params,
+        wait=args.wait,
+        quiet=args.quiet,
+        connect=args.connect,
+        stay=args.stay,
+    )
 
 
 def cmd_router(args: argparse.Namespace) -> int:
@@ -246,8 +290,9 @@ def cmd_certs(args: argparse.Namespace) -> int:
     from frobot.bridge.certs import make_set
 
     try:
-        written = make_set(args.out, router_listen=args.router_listen, router_connect=args.router_connect,
-                           hosts=args.host or [])
+        written = make_set(
+            args.out, router_listen=args.router_listen, router_connect=args.router_connect, hosts=args.host or []
+        )
     except RuntimeError as e:
         _err(str(e))
         return EXIT_FAILED
@@ -314,26 +359,47 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def _network_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--connect", action="append", metavar="ENDPOINT", help="Zenoh endpoint to connect to, e.g. tcp/10.0.0.2:7447 (repeatable)")
-    p.add_argument("--listen", action="append", metavar="ENDPOINT",
-                   help="Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 for every interface (repeatable; "
-                        f"default: none when connecting, else {DEFAULT_LISTEN} for the bridge and router)")
+    p.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to connect to, e.g. tcp/10.0.0.2:7447 (repeatable)",
+    )
+    p.add_argument(
+        "--listen",
+        action="append",
+        metavar="ENDPOINT",
+        help="Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 for every interface (repeatable; "
+        f"default: none when connecting, else {DEFAULT_LISTEN} for the bridge and router)",
+    )
     p.add_argument("--zenoh-config", metavar="FILE", help="a standard Zenoh JSON5 configuration file")
-    p.add_argument("--low-latency", action="store_true",
-                   help="Zenoh's low-latency transport: a fifth faster per exchange, messages under 30 kB "
-                        "(ours are); `frobot run` uses it. Not for peers that may start before their router")
+    p.add_argument(
+        "--low-latency",
+        action="store_true",
+        help="Zenoh's low-latency transport: a fifth faster per exchange, messages under 30 kB "
+        "(ours are); `frobot run` uses it. Not for peers that may start before their router",
+    )
 
 
 def _scenario_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario YAML file")
     p.add_argument("--out", help="result folder (default: results/<scenario name>)")
-    p.add_argument("--set", action="append", metavar="PATH=VALUE",
-                   help="override a scenario field, e.g. --set plant.slope=0.05 (repeatable)")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="PATH=VALUE",
+        help="override a scenario field, e.g. --set plant.slope=0.05 (repeatable)",
+    )
     p.add_argument("--realtime", action="store_true", help="pace ticks to the wall clock, hold the latest commands")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--no-mcap", action="store_true", help="no run.mcap beside timeseries.csv")
-    p.add_argument("--view", nargs="?", const="127.0.0.1:8765", metavar="[HOST:]PORT",
-                   help="serve the run live as a Foxglove WebSocket (default 127.0.0.1:8765); best with --realtime")
+    p.add_argument(
+        "--view",
+        nargs="?",
+        const="127.0.0.1:8765",
+        metavar="[HOST:]PORT",
+        help="serve the run live as a Foxglove WebSocket (default 127.0.0.1:8765); best with --realtime",
+    )
 
 
 def _log_options(args: argparse.Namespace) -> None:
@@ -367,33 +433,58 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="run a scenario on this machine (embedded Zenoh on loopback)")
     _scenario_options(p)
-    p.add_argument("--transport", choices=["zenoh", "inproc"], default="zenoh",
-                   help="zenoh: one process per controller (default); inproc: controllers in this process")
+    p.add_argument(
+        "--transport",
+        choices=["zenoh", "inproc"],
+        default="zenoh",
+        help="zenoh: one process per controller (default); inproc: controllers in this process",
+    )
     p.add_argument("--run-id", type=_run_id, help="run id (default: scenario name and a random suffix)")
-    p.add_argument("--netns", action="store_true",
-                   help="each process on a host of its own (Linux network namespaces; root): link faults are real")
+    p.add_argument(
+        "--netns",
+        action="store_true",
+        help="each process on a host of its own (Linux network namespaces; root): link faults are real",
+    )
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("sweep", help="run a scenario at many points in parallel (in-process controllers)")
     p.add_argument("scenario", help="scenario YAML file")
-    p.add_argument("--set", action="append", metavar="PATH=V1,V2,...",
-                   help="an axis of the sweep (several values) or an override (one value); repeatable")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="PATH=V1,V2,...",
+        help="an axis of the sweep (several values) or an override (one value); repeatable",
+    )
     p.add_argument("--jobs", type=int, help="parallel runs in local processes (default 2)")
-    p.add_argument("--cluster", metavar="ADDRESS",
-                   help="run the points on a Dask cluster: a scheduler's address (tcp://HOST:8786) or local:N "
-                        "(a LocalCluster of N worker processes); same results as --jobs")
-    p.add_argument("--plot", metavar="COLUMN", action="append",
-                   help="draw this column of the table (check_0, a sweep metric, ...) against the parameters (repeatable)")
-    p.add_argument("--out", help="result folder (default: results/<scenario name>, plus _sweep unless it ends in sweep)")
-    p.add_argument("--point-plots", action="store_true",
-                   help="also draw every point's own plots (slower: plotting a short point costs more than running it)")
+    p.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="run the points on a Dask cluster: a scheduler's address (tcp://HOST:8786) or local:N "
+        "(a LocalCluster of N worker processes); same results as --jobs",
+    )
+    p.add_argument(
+        "--plot",
+        metavar="COLUMN",
+        action="append",
+        help="draw this column of the table (check_0, a sweep metric, ...) against the parameters (repeatable)",
+    )
+    p.add_argument(
+        "--out", help="result folder (default: results/<scenario name>, plus _sweep unless it ends in sweep)"
+    )
+    p.add_argument(
+        "--point-plots",
+        action="store_true",
+        help="also draw every point's own plots (slower: plotting a short point costs more than running it)",
+    )
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("bridge", help="run only the plant side of a scenario; controllers join over Zenoh")
     _scenario_options(p)
     _network_options(p)
-    p.add_argument("--run-id", type=_run_id, default="frobot", help="run id shared with the controllers (default: frobot)")
+    p.add_argument(
+        "--run-id", type=_run_id, default="frobot", help="run id shared with the controllers (default: frobot)"
+    )
     p.set_defaults(func=cmd_bridge)
 
     p = sub.add_parser("controller", help="run one controller implementation as its own process")
@@ -402,8 +493,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--run-id", type=_run_id, default="frobot", help="run id of the bridge to join (default: frobot)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter (repeatable)")
     p.add_argument("--wait", type=float, default=60.0, help="seconds to wait for the bridge (default 60)")
-    p.add_argument("--stay", action="store_true",
-                   help="when the bridge's run ends, wait for the next bridge on the run id instead of exiting")
+    p.add_argument(
+        "--stay",
+        action="store_true",
+        help="when the bridge's run ends, wait for the next bridge on the run id instead of exiting",
+    )
     p.add_argument("--quiet", action="store_true")
     _network_options(p)
     p.set_defaults(func=cmd_controller)
@@ -426,9 +520,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("certs", help="make a development certificate set (mutual TLS, access control)")
     p.add_argument("--out", required=True, help="folder for the CA, the certificates and the .json5 files")
-    p.add_argument("--router-listen", default="tls/0.0.0.0:7448", help="the router's endpoint (default tls/0.0.0.0:7448)")
-    p.add_argument("--router-connect", default="tls/localhost:7448",
-                   help="how the others reach the router (default tls/localhost:7448)")
+    p.add_argument(
+        "--router-listen", default="tls/0.0.0.0:7448", help="the router's endpoint (default tls/0.0.0.0:7448)"
+    )
+    p.add_argument(
+        "--router-connect",
+        default="tls/localhost:7448",
+        help="how the others reach the router (default tls/localhost:7448)",
+    )
     p.add_argument("--host", action="append", help="a host name or address the certificates are valid for (repeatable)")
     p.set_defaults(func=cmd_certs)
 
@@ -439,8 +538,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("export-ssp", help="the plant and a scenario's plant parameters as an SSP package")
     p.add_argument("scenario", help="scenario YAML file")
     p.add_argument("--out", required=True, metavar="FILE.ssp", help="the package to write")
-    p.add_argument("--ssp-version", choices=["1.0", "2.0"], default="1.0",
-                   help="1.0: FroBot-fmi2.fmu (FMI 2.0, default); 2.0: FroBot.fmu (FMI 3.0)")
+    p.add_argument(
+        "--ssp-version",
+        choices=["1.0", "2.0"],
+        default="1.0",
+        help="1.0: FroBot-fmi2.fmu (FMI 2.0, default); 2.0: FroBot.fmu (FMI 3.0)",
+    )
     p.add_argument("--set", action="append", metavar="PATH=VALUE", help="override a scenario field (repeatable)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_export_ssp)

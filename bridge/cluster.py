@@ -10,6 +10,7 @@ Worker loss is Dask's: a point whose worker dies is run again on another worker 
 scheduler's `distributed.scheduler.allowed-failures`, 3 by default); the client takes each
 point's result once, from its future.
 """
+
 from __future__ import annotations
 
 import re
@@ -57,8 +58,13 @@ class DaskRunner:
         m = LOCAL.fullmatch(self.address)
         try:
             if m:
-                self.cluster = LocalCluster(n_workers=int(m.group(1)), threads_per_worker=1, processes=True,
-                                            dashboard_address=None, silence_logs=logging.ERROR)
+                self.cluster = LocalCluster(
+                    n_workers=int(m.group(1)),
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
                 self.client = Client(self.cluster)
             else:
                 self.client = Client(self.address, timeout=self.timeout)
@@ -69,13 +75,17 @@ class DaskRunner:
             theirs = self.client.run(fingerprint)
         except Exception as e:  # a worker without frobot cannot even unpickle the call
             self.__exit__(None, None, None)
-            raise ClusterError(f"--cluster {self.address}: a worker cannot run frobot ({type(e).__name__}: {e})") from None
+            raise ClusterError(
+                f"--cluster {self.address}: a worker cannot run frobot ({type(e).__name__}: {e})"
+            ) from None
         ours = fingerprint()
         differ = sorted(w for w, f in theirs.items() if tuple(f) != ours)
         if differ:
             self.__exit__(None, None, None)
-            raise ClusterError(f"--cluster {self.address}: workers {', '.join(differ)} have another frobot or FMU "
-                               f"source than this client (version {ours[0]}, source {ours[1][:12]}); install the same")
+            raise ClusterError(
+                f"--cluster {self.address}: workers {', '.join(differ)} have another frobot or FMU "
+                f"source than this client (version {ours[0]}, source {ours[1][:12]}); install the same"
+            )
         return self
 
     @property
@@ -92,15 +102,19 @@ class DaskRunner:
 
         self.client.run(warm, call)  # on every worker
 
-    def map(self, fn: Callable[..., dict[str, Any]], calls: list[dict[str, Any]]) -> Iterator[tuple[int, dict[str, Any]]]:
+    def map(
+        self, fn: Callable[..., dict[str, Any]], calls: list[dict[str, Any]]
+    ) -> Iterator[tuple[int, dict[str, Any]]]:
         """(index of the call, its result) as each finishes. A failed call raises PointError."""
         from distributed import as_completed
 
         from frobot.bridge.sweep import PointError
 
         token = secrets.token_hex(4)  # several sweeps may share one scheduler
-        futures = {self.client.submit(fn, key=f"frobot-point-{token}-{i:05d}", pure=False, **kw): i
-                   for i, kw in enumerate(calls)}
+        futures = {
+            self.client.submit(fn, key=f"frobot-point-{token}-{i:05d}", pure=False, **kw): i
+            for i, kw in enumerate(calls)
+        }
         try:
             for f in as_completed(futures):
                 i = futures[f]

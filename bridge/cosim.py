@@ -11,6 +11,7 @@ A controller's output is on the bus from the tick after it was computed, so sign
 controllers (speed -> motor) pass with a one-tick delay. A fault puts the safe state on the bus
 (motors 0 V, brake on, fins and rudder neutral) for the next step; the policy says what follows.
 """
+
 from __future__ import annotations
 
 import math
@@ -49,8 +50,11 @@ class Bus:
         self.values = np.zeros(k)
 
     def index(self, names: list[str]) -> np.ndarray:
-        return np.concatenate([np.arange(self.slices[n].start, self.slices[n].stop) for n in names]) \
-            if names else np.zeros(0, dtype=int)
+        return (
+            np.concatenate([np.arange(self.slices[n].start, self.slices[n].stop) for n in names])
+            if names
+            else np.zeros(0, dtype=int)
+        )
 
 
 def _sleep_until(target: float) -> None:
@@ -64,8 +68,18 @@ def _sleep_until(target: float) -> None:
 
 
 class Bridge:
-    def __init__(self, scenario: Scenario, fmu: Path, link: Link, out_dir: Path, *, run_id: str,
-                 realtime: bool = False, quiet: bool = False, events: list[tuple[int, Any]] = ()):
+    def __init__(
+        self,
+        scenario: Scenario,
+        fmu: Path,
+        link: Link,
+        out_dir: Path,
+        *,
+        run_id: str,
+        realtime: bool = False,
+        quiet: bool = False,
+        events: list[tuple[int, Any]] = (),
+    ):
         """events: (tick, function) pairs called at the start of that tick (injected faults)."""
         self.sc, self.fmu, self.link, self.out = scenario, Path(fmu), link, Path(out_dir)
         self.events = sorted(events, key=lambda e: e[0])
@@ -81,8 +95,12 @@ class Bridge:
         signals += [(n, 1) for n in scenario.setpoints]
         for r in roles.values():
             signals += [(p.name, p.size) for p in r.outputs]
-        defaults = {p.name: p.default for r in roles.values() for p in r.inputs
-                    if p.default is not None and p.name not in {n for n, _ in signals}}
+        defaults = {
+            p.name: p.default
+            for r in roles.values()
+            for p in r.inputs
+            if p.default is not None and p.name not in {n for n, _ in signals}
+        }
         self.bus = Bus(signals + [(n, 1) for n in defaults])
         for n, value in defaults.items():  # an input nothing writes holds its default
             self.bus.values[self.bus.slices[n]] = value
@@ -107,13 +125,24 @@ class Bridge:
             values[where] = value
 
     def record_fault(self, role: str, kind: str, detail: str, k: int, detected_after_s: float) -> dict[str, Any]:
-        entry = {"time": k * self.sc.step, "tick": k, "role": role, "kind": kind, "detail": detail,
-                 "detected_after_s": round(detected_after_s, 4),
-                 "action": f"safe state, policy {self.sc.faults.policy}", "recovered": False}
+        entry = {
+            "time": k * self.sc.step,
+            "tick": k,
+            "role": role,
+            "kind": kind,
+            "detail": detail,
+            "detected_after_s": round(detected_after_s, 4),
+            "action": f"safe state, policy {self.sc.faults.policy}",
+            "recovered": False,
+        }
         self.faults.append(entry)
         if not self.quiet:
             policy = "" if role in ("plant", "bridge") else f"; policy {self.sc.faults.policy}"
-            print(f"  fault: {role} {kind} at t = {k * self.sc.step:.3f} s ({detail}){policy}", file=sys.stderr, flush=True)
+            print(
+                f"  fault: {role} {kind} at t = {k * self.sc.step:.3f} s ({detail}){policy}",
+                file=sys.stderr,
+                flush=True,
+            )
         return entry
 
     # --- the run ---------------------------------------------------------------------------
@@ -121,27 +150,44 @@ class Bridge:
         sc, bus = self.sc, self.bus
         self.out.mkdir(parents=True, exist_ok=True)
         (self.out / "plots").mkdir(exist_ok=True)
-        summary = start_summary(sc, run_id=self.run_id, transport=self.link.transport, realtime=self.realtime,
-                                faults=self.faults)
+        summary = start_summary(
+            sc, run_id=self.run_id, transport=self.link.transport, realtime=self.realtime, faults=self.faults
+        )
         write_json(self.out / "summary.json", summary)  # replaced at the end; stays marked incomplete on a crash
         hosts = self.link.start(sc.faults.start_timeout)
-        hosts["plant"] = {"host": os.environ.get("FROBOT_HOST") or socket.gethostname(), "pid": os.getpid(),
-                          "transport": self.link.transport}
+        hosts["plant"] = {
+            "host": os.environ.get("FROBOT_HOST") or socket.gethostname(),
+            "pid": os.getpid(),
+            "transport": self.link.transport,
+        }
         summary["hosts"] = hosts
 
-        columns = ["time"] + [c for n in sc.log for c in
-                              ([f"{n}_{i}" for i in range(bus.slices[n].stop - bus.slices[n].start)]
-                               if bus.slices[n].stop - bus.slices[n].start > 1 else [n])]
+        columns = ["time"] + [
+            c
+            for n in sc.log
+            for c in (
+                [f"{n}_{i}" for i in range(bus.slices[n].stop - bus.slices[n].start)]
+                if bus.slices[n].stop - bus.slices[n].start > 1
+                else [n]
+            )
+        ]
         flush_rows = max(1, int(round(1.0 / sc.log_interval)))
         writer = TimeseriesWriter(self.out / "timeseries.csv", columns, flush_rows)
         mcap = mcap_log(self)  # run.mcap (and the live view): the same rows
         # the FMU reads and writes the bus itself: plant outputs and FMU inputs are contiguous in it
         n_out = len(self.i_plant)
         assert np.array_equal(self.i_plant, np.arange(n_out)) and np.array_equal(
-            self.i_fmu_in, np.arange(n_out, n_out + len(FMU_INPUTS)))
-        plant = Plant(self.fmu, inputs=list(FMU_INPUTS), outputs=self.plant_outputs, parameters=sc.plant,
-                      step_size=sc.step, output_buffer=bus.values[:n_out],
-                      input_buffer=bus.values[n_out:n_out + len(FMU_INPUTS)])
+            self.i_fmu_in, np.arange(n_out, n_out + len(FMU_INPUTS))
+        )
+        plant = Plant(
+            self.fmu,
+            inputs=list(FMU_INPUTS),
+            outputs=self.plant_outputs,
+            parameters=sc.plant,
+            step_size=sc.step,
+            output_buffer=bus.values[:n_out],
+            input_buffer=bus.values[n_out : n_out + len(FMU_INPUTS)],
+        )
         self.link.wire(bus.values, self.i_in, self.i_out)
         pacing = RealTime(self) if self.realtime else Lockstep(self)
         wall0 = time.perf_counter()
@@ -157,9 +203,18 @@ class Bridge:
             plant.close()
         self.link.collect_controller_rejections()
         data = writer.data()
-        summary = finish_summary(summary, sc, data, columns, steps_done=k, wall_time=wall,
-                                 faults=self.faults, link_stats=self.link.stats, timing=pacing.report(wall),
-                                 interrupted=interrupted)
+        summary = finish_summary(
+            summary,
+            sc,
+            data,
+            columns,
+            steps_done=k,
+            wall_time=wall,
+            faults=self.faults,
+            link_stats=self.link.stats,
+            timing=pacing.report(wall),
+            interrupted=interrupted,
+        )
         summary["timing"]["exchanges"] = pacing.exchanges
         cols = {name: data[:, i] for i, name in enumerate(columns)}
         for p in sc.plots:
@@ -175,8 +230,7 @@ class Bridge:
         cycle = math.lcm(*self.ticks.values()) if self.ticks else 1
         return [[n for n, m in self.ticks.items() if k % m == 0] for k in range(cycle)]
 
-    def _loop(self, plant: Plant, writer: TimeseriesWriter, pacing: "Lockstep | RealTime", wall0: float,
-              mcap) -> int:
+    def _loop(self, plant: Plant, writer: TimeseriesWriter, pacing: "Lockstep | RealTime", wall0: float, mcap) -> int:
         """Ticks 0 .. steps; returns the last tick whose row was logged. A fault that ends the
         run lets the safe state go in for one step, then logs that step's row and stops."""
         sc, values = self.sc, self.bus.values
@@ -229,10 +283,15 @@ class Bridge:
                     now = time.perf_counter()
                     if now - last_progress >= 2.0:
                         last_progress = now
-                        print(f"  t = {t:7.2f} / {sc.duration:g} s   {t / max(now - wall0, 1e-9):6.1f}x real time",
-                              file=sys.stderr, flush=True)
+                        print(
+                            f"  t = {t:7.2f} / {sc.duration:g} s   {t / max(now - wall0, 1e-9):6.1f}x real time",
+                            file=sys.stderr,
+                            flush=True,
+                        )
         except PlantError as e:  # the FMU refused a step or its state is no longer finite
-            self.record_fault("plant", "plant", str(e), k, 0.0)["action"] = "the run ends: a fault of the plant, not of a controller"
+            self.record_fault("plant", "plant", str(e), k, 0.0)["action"] = (
+                "the run ends: a fault of the plant, not of a controller"
+            )
         return k
 
 
@@ -395,8 +454,9 @@ class RealTime:
                 stop = self._fault(role, "left", "liveliness token dropped", k, now - when) or stop
         for role, since in self.owed_since.items():
             if since is not None and role not in self.away and now - since > faults.reply_timeout:
-                stop = self._fault(role, "deadline", f"no reply within {faults.reply_timeout:g} s", k,
-                                   now - since) or stop
+                stop = (
+                    self._fault(role, "deadline", f"no reply within {faults.reply_timeout:g} s", k, now - since) or stop
+                )
         for role, (entry, since, _) in list(self.away.items()):
             if entry["kind"] == "left" and link.is_back(role):
                 entry["back_after_s"] = round(time.monotonic() - since, 3)
@@ -414,8 +474,16 @@ class RealTime:
                     self.misses[role] += 1
                     self.late_run[role] += 1
                     if faults.late_limit and self.late_run[role] >= faults.late_limit and away is None:
-                        stop = self._fault(role, "deadline", f"{self.late_run[role]} replies late in a row", k,
-                                           now - (self.owed_since[role] or now)) or stop
+                        stop = (
+                            self._fault(
+                                role,
+                                "deadline",
+                                f"{self.late_run[role]} replies late in a row",
+                                k,
+                                now - (self.owed_since[role] or now),
+                            )
+                            or stop
+                        )
                 link.send(role, k, t, values[b.i_in[role]], record=True)
                 self.newest[role] = k
                 if self.owed_since[role] is None:
@@ -435,8 +503,11 @@ class RealTime:
         entry["safe_state_s"] = round((k - since_tick) * self.sc.step, 6)
         self.late_run[role] = 0
         if not self.b.quiet:
-            print(f"  {role} back at t = {k * self.sc.step:.3f} s after {entry['safe_state_s']:g} s in the safe state",
-                  file=sys.stderr, flush=True)
+            print(
+                f"  {role} back at t = {k * self.sc.step:.3f} s after {entry['safe_state_s']:g} s in the safe state",
+                file=sys.stderr,
+                flush=True,
+            )
 
     def _percentile(self, q: float) -> float:
         counts = np.cumsum(self.hist)
@@ -445,9 +516,14 @@ class RealTime:
 
     def report(self, wall: float) -> dict[str, Any]:
         steps = self.b.tick
-        return {"realtime": {
-            "jitter_p50_ms": self._percentile(50), "jitter_p99_ms": self._percentile(99),
-            "jitter_max_ms": self.late_max * 1e3,
-            "misses_over_5ms": int(self.hist[int(0.005 / self.LATENESS_BIN_S) + 1:].sum()),
-            "deadline_misses": dict(self.misses), "drift_ms": (wall - steps * self.sc.step) * 1e3,
-            "safe_state_s": self.safe_ticks * self.sc.step}}
+        return {
+            "realtime": {
+                "jitter_p50_ms": self._percentile(50),
+                "jitter_p99_ms": self._percentile(99),
+                "jitter_max_ms": self.late_max * 1e3,
+                "misses_over_5ms": int(self.hist[int(0.005 / self.LATENESS_BIN_S) + 1 :].sum()),
+                "deadline_misses": dict(self.misses),
+                "drift_ms": (wall - steps * self.sc.step) * 1e3,
+                "safe_state_s": self.safe_ticks * self.sc.step,
+            }
+        }

@@ -5,6 +5,7 @@ either way, and the controllers run the same code on the same inputs. The loop (
 knows links only through that protocol. Faults on the network are played by `inject_faults`,
 which wraps a Zenoh link's receiving side.
 """
+
 from __future__ import annotations
 
 import json
@@ -72,10 +73,11 @@ class Reply:
 @dataclass
 class LinkStats:
     """What a link counted during a run (summary.json reports it)."""
-    rejected: Counter[str] = field(default_factory=Counter)      # category -> count
+
+    rejected: Counter[str] = field(default_factory=Counter)  # category -> count
     rejections: list[dict[str, Any]] = field(default_factory=list)  # the first 1000, with reasons
-    injected: Counter[str] = field(default_factory=Counter)      # injected faults that took effect
-    resends: int = 0     # inputs sent again for a tick whose reply did not come
+    injected: Counter[str] = field(default_factory=Counter)  # injected faults that took effect
+    resends: int = 0  # inputs sent again for a tick whose reply did not come
     duplicates: int = 0  # replies to a resend for a tick already answered
     controller_rejected: dict[str, dict[str, int]] = field(default_factory=dict)  # what each controller refused
 
@@ -159,7 +161,7 @@ class InprocLink:
             r = ROLES[role]
             scalars, arrays, k = [], [], 0
             for port in r.inputs:
-                idx = [int(i) for i in i_in[role][k:k + port.size]]
+                idx = [int(i) for i in i_in[role][k : k + port.size]]
                 k += port.size
                 if port.size == 1:
                     scalars.append((port.name, idx[0]))
@@ -167,8 +169,14 @@ class InprocLink:
                     arrays.append((port.name, slice(idx[0], idx[0] + port.size)))
                 else:
                     arrays.append((port.name, np.array(idx)))
-            self._wiring[role] = (controller.step, scalars, arrays, r.pack_outputs,
-                                  tuple(zip(r.output_min, r.output_max)), [int(i) for i in i_out[role]])
+            self._wiring[role] = (
+                controller.step,
+                scalars,
+                arrays,
+                r.pack_outputs,
+                tuple(zip(r.output_min, r.output_max)),
+                [int(i) for i in i_out[role]],
+            )
 
     def exchange(self, due: list[str], tick: int, t: float, timeout: float) -> None:
         """The lockstep exchange of one tick in one go (the hot path of sweeps): each due
@@ -267,9 +275,17 @@ class ZenohLink:
     transport = "zenoh"
     RESEND_AFTER = 0.1  # s without a reply before the inputs of the tick are sent again
 
-    def __init__(self, session: zenoh.Session, run_id: str, controllers: dict[str, ControllerSpec],
-                 scenario_step: float, *, realtime: bool = False, endpoints: list[str] = (),
-                 announce: bool = False):
+    def __init__(
+        self,
+        session: zenoh.Session,
+        run_id: str,
+        controllers: dict[str, ControllerSpec],
+        scenario_step: float,
+        *,
+        realtime: bool = False,
+        endpoints: list[str] = (),
+        announce: bool = False,
+    ):
         """endpoints: where controllers reach this bridge (for the commands it prints while it
         waits for them); announce: print them at once and every few seconds until all are there.
         Raises RunIdBusy when another bridge holds the run id on this network."""
@@ -279,8 +295,9 @@ class ZenohLink:
         self.run_field = protocol.run_id_field(run_id)
         holder = bridge_holding(session, run_id)
         if holder is not None:
-            raise RunIdBusy(f"run id {run_id!r} is held by a live bridge ({holder}): stop it, or give this "
-                            "run another --run-id")
+            raise RunIdBusy(
+                f"run id {run_id!r} is held by a live bridge ({holder}): stop it, or give this run another --run-id"
+            )
         self.session_nonce = protocol.new_session()  # this bridge run's, in every message
         self.stats = LinkStats()
         self.alive: set[str] = set()
@@ -295,26 +312,47 @@ class ZenohLink:
         self._answered: dict[str, tuple[int, bytes]] = {}  # role -> the tick it last answered, and how
 
         self.publishers = {r: session.declare_publisher(f"{self.k['in']}/{r}", express=True) for r in controllers}
-        self.replies = {r: _Channel(session.declare_subscriber(f"{self.k['cmd']}/{r}", zenoh.handlers.FifoChannel(4096)))
-                        for r in controllers}
-        self._wakers = {r: session.declare_publisher(f"{self.k['cmd']}/{r}",
-                                                     allowed_destination=zenoh.Locality.SESSION_LOCAL)
-                        for r in controllers}
+        self.replies = {
+            r: _Channel(session.declare_subscriber(f"{self.k['cmd']}/{r}", zenoh.handlers.FifoChannel(4096)))
+            for r in controllers
+        }
+        self._wakers = {
+            r: session.declare_publisher(f"{self.k['cmd']}/{r}", allowed_destination=zenoh.Locality.SESSION_LOCAL)
+            for r in controllers
+        }
         self._waiting_for: str | None = None  # the role whose reply channel gather blocks on
         self._wake_token = os.urandom(16)  # a wake's payload: no remote sender can pass for one
-        self._config = {r: json.dumps({"run_id": run_id, "role": r, "impl": s.impl, "period": s.period,
-                                       "params": s.params, "step": scenario_step, "session": self.session_nonce,
-                                       "realtime": realtime})
-                        for r, s in controllers.items()}
+        self._config = {
+            r: json.dumps(
+                {
+                    "run_id": run_id,
+                    "role": r,
+                    "impl": s.impl,
+                    "period": s.period,
+                    "params": s.params,
+                    "step": scenario_step,
+                    "session": self.session_nonce,
+                    "realtime": realtime,
+                }
+            )
+            for r, s in controllers.items()
+        }
         # held for the whole run: the controllers end when it goes, a second bridge sees it
         self.bridge_token = session.liveliness().declare_token(self.k["bridge"])
-        self._info = json.dumps({"host": os.environ.get("FROBOT_HOST") or socket.gethostname(), "pid": os.getpid(),
-                                 "session": self.session_nonce})
-        self.info_queryable = session.declare_queryable(f"{self.k['info']}/plant",
-                                                        lambda q: q.reply(q.key_expr, self._info))
+        self._info = json.dumps(
+            {
+                "host": os.environ.get("FROBOT_HOST") or socket.gethostname(),
+                "pid": os.getpid(),
+                "session": self.session_nonce,
+            }
+        )
+        self.info_queryable = session.declare_queryable(
+            f"{self.k['info']}/plant", lambda q: q.reply(q.key_expr, self._info)
+        )
         self.queryable = session.declare_queryable(f"{self.k['config']}/*", self._answer_config)
-        self.liveliness = session.liveliness().declare_subscriber(f"{self.k['alive']}/*", self._on_liveliness,
-                                                                  history=True)
+        self.liveliness = session.liveliness().declare_subscriber(
+            f"{self.k['alive']}/*", self._on_liveliness, history=True
+        )
         self._watchdog = threading.Thread(target=self._watch, name="frobot-watchdog", daemon=True)
         self._watchdog.start()
 
@@ -350,8 +388,9 @@ class ZenohLink:
     # --- start ----------------------------------------------------------------------------
     def _start_commands(self, missing: list[str]) -> str:
         connect = " ".join(f"--connect {e}" for e in self.endpoints) or "--connect <bridge endpoint>"
-        return "; ".join(f"frobot controller {m} --impl {self.specs[m].impl} --run-id {self.run_id} {connect}"
-                         for m in missing)
+        return "; ".join(
+            f"frobot controller {m} --impl {self.specs[m].impl} --run-id {self.run_id} {connect}" for m in missing
+        )
 
     def start(self, timeout: float) -> dict[str, dict[str, Any]]:
         """Wait until every controller of the scenario is alive; returns where each runs."""
@@ -364,13 +403,18 @@ class ZenohLink:
                 break
             now = time.monotonic()
             if now > deadline:
-                raise StartError(f"timed out after {timeout:g} s waiting for controller(s) {', '.join(missing)} "
-                                 f"on run {self.run_id!r} (start them with: {self._start_commands(missing)})")
+                raise StartError(
+                    f"timed out after {timeout:g} s waiting for controller(s) {', '.join(missing)} "
+                    f"on run {self.run_id!r} (start them with: {self._start_commands(missing)})"
+                )
             if self.announce and (said is None or now - said >= 5.0):
                 said = now
-                print(f"  waiting for {', '.join(missing)} ({now - started:.0f} of {timeout:g} s); start "
-                      f"{'each' if len(missing) > 1 else 'it'} with: {self._start_commands(missing)}",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"  waiting for {', '.join(missing)} ({now - started:.0f} of {timeout:g} s); start "
+                    f"{'each' if len(missing) > 1 else 'it'} with: {self._start_commands(missing)}",
+                    file=sys.stderr,
+                    flush=True,
+                )
             time.sleep(0.01)
         info = {}
         for role in self.specs:
@@ -424,8 +468,13 @@ class ZenohLink:
 
     def _decode(self, role: str, payload: bytes) -> tuple[int, tuple[float, ...]]:
         """A reply's tick and values; Rejected for a message that is not a command of this run."""
-        tick, _, values = protocol.decode(payload, kind=protocol.COMMAND, run_id=self.run_field,
-                                          session=self.session_nonce, count=len(ROLES[role].outputs))
+        tick, _, values = protocol.decode(
+            payload,
+            kind=protocol.COMMAND,
+            run_id=self.run_field,
+            session=self.session_nonce,
+            count=len(ROLES[role].outputs),
+        )
         return tick, values
 
     def _resend(self, pending: set[str], tick: int) -> None:
@@ -435,8 +484,9 @@ class ZenohLink:
         for role in pending:
             sent = self._sent.get(role)
             if sent is not None and sent[0] == tick and now - self._sent_at.get(role, now) >= self.RESEND_AFTER:
-                self.publishers[role].put(protocol.encode(protocol.INPUTS, self.run_field, self.session_nonce,
-                                                          tick, sent[1], sent[2:]))
+                self.publishers[role].put(
+                    protocol.encode(protocol.INPUTS, self.run_field, self.session_nonce, tick, sent[1], sent[2:])
+                )
                 self._sent_at[role] = now
                 self.stats.resends += 1
 
@@ -481,13 +531,18 @@ class ZenohLink:
                         self._answered[role] = (tick, payload)
                     elif reply_tick == self._answered.get(role, (None,))[0]:
                         if payload != self._answered[role][1]:
-                            raise ControllerFault(role, "integrity", f"two different commands for tick {reply_tick}: "
-                                                  "another sender speaks for this role", 0.0)
+                            raise ControllerFault(
+                                role,
+                                "integrity",
+                                f"two different commands for tick {reply_tick}: another sender speaks for this role",
+                                0.0,
+                            )
                         stats.duplicates += 1  # the echo of a resend
                     else:
                         try:  # another tick's: counted as what is wrong with it first
-                            protocol.check_values(values, ROLES[role].output_names, ROLES[role].output_min,
-                                                  ROLES[role].output_max)
+                            protocol.check_values(
+                                values, ROLES[role].output_names, ROLES[role].output_min, ROLES[role].output_max
+                            )
                             raise protocol.Rejected("tick", f"reply for tick {reply_tick}, expected tick {tick}")
                         except protocol.Rejected as e:
                             stats.reject(role, tick, e)
@@ -513,8 +568,9 @@ class ZenohLink:
                     except ValueError:
                         continue
                     if isinstance(counts, dict) and counts:
-                        self.stats.controller_rejected[role] = {str(k): int(v) for k, v in counts.items()
-                                                                if isinstance(v, int)}
+                        self.stats.controller_rejected[role] = {
+                            str(k): int(v) for k, v in counts.items() if isinstance(v, int)
+                        }
 
     def is_back(self, role: str) -> bool:
         """`role` has a liveliness token again and its input subscriber is known here (a put
@@ -561,9 +617,11 @@ class ZenohLink:
 
 # --- injected network faults -------------------------------------------------------------------
 
+
 @dataclass
 class Drop:
     """The next `count` commands from tick `first` on are lost."""
+
     first: int
     count: int = 1
 
@@ -572,6 +630,7 @@ class Drop:
 class Corrupt:
     """The next `count` commands from tick `first` on arrive with a flipped byte in the header
     and one in the values (they cannot decode)."""
+
     first: int
     count: int = 1
 
@@ -579,6 +638,7 @@ class Corrupt:
 @dataclass
 class Delay:
     """Every command for ticks in [first, until) arrives `seconds` late."""
+
     first: int
     until: int
     seconds: float
@@ -593,8 +653,13 @@ class FaultyChannel:
     for a lost command and sleeps for a delayed one; `try_recv` (real time) holds a delayed one
     back until its time has come, and the bridge does not stop for it."""
 
-    def __init__(self, inner: _Channel, injections: list[Injection], stats: LinkStats,
-                 clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self,
+        inner: _Channel,
+        injections: list[Injection],
+        stats: LinkStats,
+        clock: Callable[[], float] = time.monotonic,
+    ):
         self.inner, self.injections, self.stats, self.clock = inner, injections, stats, clock
         self._held: list[tuple[float, bytes]] = []
 
@@ -620,7 +685,7 @@ class FaultyChannel:
             self.stats.injected["corrupt"] += 1
             corrupted = bytearray(payload)
             corrupted[len(corrupted) // 2] ^= 0xFF  # a flipped byte in the values
-            corrupted[0] ^= 0xFF                    # and in the header: it cannot decode
+            corrupted[0] ^= 0xFF  # and in the header: it cannot decode
             return bytes(corrupted), 0.0
         return payload, 0.0
 

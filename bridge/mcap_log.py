@@ -18,6 +18,7 @@ summary.json (at the end).
 Nothing in the file depends on the wall clock except the attached summary.json, which records
 it: two lockstep runs give files byte-identical up to that attachment.
 """
+
 from __future__ import annotations
 
 import math
@@ -31,8 +32,22 @@ import numpy as np
 import yaml
 from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
 from foxglove.mcap import MCAPWriteOptions
-from foxglove.messages import (Color, CubePrimitive, FrameTransform, LinePrimitive, LinePrimitiveLineType, Log,
-                               LogLevel, Point3, Pose, Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector3)
+from foxglove.messages import (
+    Color,
+    CubePrimitive,
+    FrameTransform,
+    LinePrimitive,
+    LinePrimitiveLineType,
+    Log,
+    LogLevel,
+    Point3,
+    Pose,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    Timestamp,
+    Vector3,
+)
 from google.protobuf import descriptor_pb2
 
 from frobot.bridge.plots import track_polyline
@@ -55,8 +70,9 @@ def _schema(package: str, messages: dict[str, list[tuple[str, int]]]) -> bytes:
     for msg_name, fields in messages.items():
         m = fdp.message_type.add(name=msg_name)
         for number, (field, size) in enumerate(fields, start=1):
-            f = m.field.add(name=field, number=number, type=F.TYPE_DOUBLE,
-                            label=F.LABEL_REPEATED if size > 1 else F.LABEL_OPTIONAL)
+            f = m.field.add(
+                name=field, number=number, type=F.TYPE_DOUBLE, label=F.LABEL_REPEATED if size > 1 else F.LABEL_OPTIONAL
+            )
             if size > 1:
                 f.options.packed = True
     return descriptor_pb2.FileDescriptorSet(file=[fdp]).SerializeToString()
@@ -116,8 +132,12 @@ def quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, flo
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
+    return (
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    )
 
 
 class NoLog:
@@ -134,9 +154,20 @@ class McapLog:
     """Rows in, protobuf messages out to run.mcap and/or a live Foxglove server. Same shape as
     TimeseriesWriter: `add(row)` for every logged row, `close(summary)` at the end."""
 
-    def __init__(self, path: Path | None, *, scenario, bus_values: np.ndarray, slices: dict[str, slice],
-                 plant_outputs: Sequence[str], roles: dict[str, Any], fmu_inputs: Sequence[str],
-                 faults: list[dict[str, Any]], view: str | None = None, quiet: bool = True):
+    def __init__(
+        self,
+        path: Path | None,
+        *,
+        scenario,
+        bus_values: np.ndarray,
+        slices: dict[str, slice],
+        plant_outputs: Sequence[str],
+        roles: dict[str, Any],
+        fmu_inputs: Sequence[str],
+        faults: list[dict[str, Any]],
+        view: str | None = None,
+        quiet: bool = True,
+    ):
         """path: run.mcap (None: no file); bus_values, slices: the bridge's bus, read at every row
         (it then holds the plant's outputs at the row's time and the commands applied from it);
         roles: name -> Role of the scenario's controllers; faults: the bridge's list, read as it
@@ -145,20 +176,31 @@ class McapLog:
         self.ctx = foxglove.Context()
         self.path = path
         # one compression thread: the same bytes whatever the machine, no thread per run
-        self.writer = (foxglove.open_mcap(path, allow_overwrite=True, context=self.ctx,
-                                          writer_options=MCAPWriteOptions(profile="", compression_threads=0))
-                       if path is not None else None)
+        self.writer = (
+            foxglove.open_mcap(
+                path,
+                allow_overwrite=True,
+                context=self.ctx,
+                writer_options=MCAPWriteOptions(profile="", compression_threads=0),
+            )
+            if path is not None
+            else None
+        )
         self.server = None
         if view:
             host, _, port = view.rpartition(":")
             try:
-                self.server = foxglove.start_server(name=f"frobot {scenario.name}", host=host or "127.0.0.1",
-                                                    port=int(port), context=self.ctx)
+                self.server = foxglove.start_server(
+                    name=f"frobot {scenario.name}", host=host or "127.0.0.1", port=int(port), context=self.ctx
+                )
             except RuntimeError as e:  # e.g. the port was taken since the command line checked it
                 raise ConnectionError(f"live view on {view}: {e}") from None
             if not quiet:
-                print(f"  live view: Foxglove WebSocket on ws://{host or '127.0.0.1'}:{self.server.port}",
-                      file=sys.stderr, flush=True)
+                print(
+                    f"  live view: Foxglove WebSocket on ws://{host or '127.0.0.1'}:{self.server.port}",
+                    file=sys.stderr,
+                    flush=True,
+                )
 
         def size(n: str) -> int:
             return slices[n].stop - slices[n].start
@@ -176,10 +218,17 @@ class McapLog:
         fds = _schema("frobot", {m: [(n, size(n)) for n in sig] for m, sig in groups.values()})
         self.channels = []  # (channel, encoder, bus indices of its values in field order)
         for topic, (msg, signals) in groups.items():
-            ch = foxglove.Channel(topic, message_encoding="protobuf", context=self.ctx,
-                                  schema=foxglove.Schema(name=f"frobot.{msg}", encoding="protobuf", data=fds))
-            index = np.concatenate([np.arange(slices[n].start, slices[n].stop) for n in signals]) \
-                if signals else np.zeros(0, dtype=np.intp)
+            ch = foxglove.Channel(
+                topic,
+                message_encoding="protobuf",
+                context=self.ctx,
+                schema=foxglove.Schema(name=f"frobot.{msg}", encoding="protobuf", data=fds),
+            )
+            index = (
+                np.concatenate([np.arange(slices[n].start, slices[n].stop) for n in signals])
+                if signals
+                else np.zeros(0, dtype=np.intp)
+            )
             self.channels.append((ch, Encoder([size(n) for n in signals]), index))
 
         self.pose = {n: slices[n].start for n in ("x", "y", "z", "psi", "roll", "pitch") if n in slices}
@@ -189,9 +238,11 @@ class McapLog:
         self.legs = [slices[n].start for n in ("phi_l", "phi_r") if n in slices]
         self.track = self._track() if has_pose else None
         lx, ly, lz = BODY_SIZE
-        self.body = CubePrimitive(pose=Pose(position=Vector3(x=0.0, y=0.0, z=lz / 2),
-                                            orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
-                                  size=Vector3(x=lx, y=ly, z=lz), color=Color(r=0.2, g=0.5, b=0.9, a=0.8))
+        self.body = CubePrimitive(
+            pose=Pose(position=Vector3(x=0.0, y=0.0, z=lz / 2), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
+            size=Vector3(x=lx, y=ly, z=lz),
+            color=Color(r=0.2, g=0.5, b=0.9, a=0.8),
+        )
         self.log = LogChannel("/log", context=self.ctx)
         self.faults_logged = 0
         self.next_scene_ns = 0
@@ -206,8 +257,13 @@ class McapLog:
         if data:
             self.writer.attach(log_time=0, create_time=0, name=path.name, media_type="application/yaml", data=data)
         if not data or yaml.safe_load(data) != self.sc.raw:
-            self.writer.attach(log_time=0, create_time=0, name="scenario_as_run.yaml", media_type="application/yaml",
-                               data=yaml.safe_dump(self.sc.raw, sort_keys=False).encode())
+            self.writer.attach(
+                log_time=0,
+                create_time=0,
+                name="scenario_as_run.yaml",
+                media_type="application/yaml",
+                data=yaml.safe_dump(self.sc.raw, sort_keys=False).encode(),
+            )
 
     # --- per row -----------------------------------------------------------------------------
     def add(self, row: np.ndarray) -> None:
@@ -225,9 +281,16 @@ class McapLog:
         get = lambda n: float(v[p[n]]) if n in p else 0.0  # noqa: E731
         qx, qy, qz, qw = quaternion(get("roll"), get("pitch"), get("psi"))
         stamp = _stamp(t_ns)
-        self.tf.log(FrameTransform(timestamp=stamp, parent_frame_id="world", child_frame_id="body",
-                                   translation=Vector3(x=get("x"), y=get("y"), z=get("z")),
-                                   rotation=Quaternion(x=qx, y=qy, z=qz, w=qw)), log_time=t_ns)
+        self.tf.log(
+            FrameTransform(
+                timestamp=stamp,
+                parent_frame_id="world",
+                child_frame_id="body",
+                translation=Vector3(x=get("x"), y=get("y"), z=get("z")),
+                rotation=Quaternion(x=qx, y=qy, z=qz, w=qw),
+            ),
+            log_time=t_ns,
+        )
         entities = []
         if self.track is not None and t_ns >= self.next_scene_ns:
             self.next_scene_ns = t_ns + _ns(SCENE_EVERY_S)
@@ -238,10 +301,12 @@ class McapLog:
             phi = float(v[i])
             hip = Point3(x=-lx / 4, y=side * ly / 2, z=0.0)
             tip = Point3(x=-lx / 4 - LEG_LENGTH * math.cos(phi), y=side * (ly / 2 + LEG_LENGTH * math.sin(phi)), z=0.0)
-            legs.append(LinePrimitive(type=LinePrimitiveLineType.LineList, thickness=0.02, points=[hip, tip],
-                                      color=LEG_COLOR))
-        entities.append(SceneEntity(timestamp=stamp, frame_id="body", id="robot", frame_locked=True,
-                                    cubes=[self.body], lines=legs))
+            legs.append(
+                LinePrimitive(type=LinePrimitiveLineType.LineList, thickness=0.02, points=[hip, tip], color=LEG_COLOR)
+            )
+        entities.append(
+            SceneEntity(timestamp=stamp, frame_id="body", id="robot", frame_locked=True, cubes=[self.body], lines=legs)
+        )
         self.scene.log(SceneUpdate(entities=entities), log_time=t_ns)
 
     def _track(self) -> LinePrimitive | None:
@@ -253,12 +318,17 @@ class McapLog:
             line = np.array([[-reach, 0.0], [reach, 0.0]])
         if not len(line):
             return None
-        return LinePrimitive(type=LinePrimitiveLineType.LineStrip, thickness=0.03, color=Color(r=0.1, g=0.1, b=0.1, a=1.0),
-                             points=[Point3(x=float(a), y=float(b), z=0.0) for a, b in line])
+        return LinePrimitive(
+            type=LinePrimitiveLineType.LineStrip,
+            thickness=0.03,
+            color=Color(r=0.1, g=0.1, b=0.1, a=1.0),
+            points=[Point3(x=float(a), y=float(b), z=0.0) for a, b in line],
+        )
 
     def _log(self, t_ns: int, level: str, message: str, *, name: str) -> None:
-        self.log.log(Log(timestamp=_stamp(t_ns), level=getattr(LogLevel, level), message=message, name=name),
-                     log_time=t_ns)
+        self.log.log(
+            Log(timestamp=_stamp(t_ns), level=getattr(LogLevel, level), message=message, name=name), log_time=t_ns
+        )
 
     # --- the end -----------------------------------------------------------------------------
     def close(self, summary: dict[str, Any] | None = None) -> None:
@@ -271,15 +341,27 @@ class McapLog:
         if summary is not None:
             t = self.last_ns
             for c in summary.get("checks", []):
-                self._log(t, "Info" if c["passed"] else "Error",
-                          f"{'PASS' if c['passed'] else 'FAIL'} {c['name']}: {_fmt(c['value'])} (limit {_fmt(c['limit'])})",
-                          name="check")
-            self._log(t, "Info" if summary.get("passed") else "Error",
-                      f"{summary.get('scenario')}: {'passed' if summary.get('passed') else 'failed'}", name="verdict")
+                self._log(
+                    t,
+                    "Info" if c["passed"] else "Error",
+                    f"{'PASS' if c['passed'] else 'FAIL'} {c['name']}: {_fmt(c['value'])} (limit {_fmt(c['limit'])})",
+                    name="check",
+                )
+            self._log(
+                t,
+                "Info" if summary.get("passed") else "Error",
+                f"{summary.get('scenario')}: {'passed' if summary.get('passed') else 'failed'}",
+                name="verdict",
+            )
             written = self.path.parent / "summary.json" if self.path is not None else None
             if written is not None and written.is_file():  # the file as written, byte for byte
-                self.writer.attach(log_time=t, create_time=t, name="summary.json", media_type="application/json",
-                                   data=written.read_bytes())
+                self.writer.attach(
+                    log_time=t,
+                    create_time=t,
+                    name="summary.json",
+                    media_type="application/json",
+                    data=written.read_bytes(),
+                )
         if self.writer is not None:
             self.writer.close()
         if self.server is not None:
@@ -290,8 +372,12 @@ class McapLog:
         while self.faults_logged < len(self.faults):
             f = self.faults[self.faults_logged]
             self.faults_logged += 1
-            self._log(_ns(f["time"]), "Error", f"fault: {f['role']} {f['kind']} at t = {f['time']:.3f} s: "
-                      f"{f['detail']} ({f['action']})", name=f"fault/{f['role']}")
+            self._log(
+                _ns(f["time"]),
+                "Error",
+                f"fault: {f['role']} {f['kind']} at t = {f['time']:.3f} s: {f['detail']} ({f['action']})",
+                name=f"fault/{f['role']}",
+            )
 
 
 def for_bridge(bridge) -> McapLog | NoLog:
@@ -301,7 +387,15 @@ def for_bridge(bridge) -> McapLog | NoLog:
     view = os.environ.get(VIEW_ENV) or None
     if not want_file and not view:
         return NoLog()
-    return McapLog(bridge.out / "run.mcap" if want_file else None, scenario=bridge.sc,
-                   bus_values=bridge.bus.values, slices=bridge.bus.slices, plant_outputs=bridge.plant_outputs,
-                   roles={n: ROLES[n] for n in bridge.sc.controllers}, fmu_inputs=FMU_INPUTS,
-                   faults=bridge.faults, view=view, quiet=bridge.quiet)
+    return McapLog(
+        bridge.out / "run.mcap" if want_file else None,
+        scenario=bridge.sc,
+        bus_values=bridge.bus.values,
+        slices=bridge.bus.slices,
+        plant_outputs=bridge.plant_outputs,
+        roles={n: ROLES[n] for n in bridge.sc.controllers},
+        fmu_inputs=FMU_INPUTS,
+        faults=bridge.faults,
+        view=view,
+        quiet=bridge.quiet,
+    )

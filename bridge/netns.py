@@ -1,6 +1,7 @@
 """Hosts on one machine: Linux network namespaces joined by veth pairs to a bridge in a switch
 namespace of their own, addresses of our own choosing (10.77.0.0/24). Made and removed by
 `frobot run --netns` and the tests; nothing touches the machine's own network."""
+
 from __future__ import annotations
 
 import os

@@ -6,6 +6,7 @@ directly, so one tick costs a set, a doStep and a get. The hot path calls them t
 prototypes without `argtypes` and passes ready ctypes objects: ctypes' per-argument conversion
 cost more than the FMU's get and set themselves.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -16,8 +17,13 @@ from typing import Iterable, Sequence
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
-    fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+)
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 
 
@@ -74,10 +80,19 @@ class Plant:
         the FMU reads its inputs from and writes its outputs into, with no copy
     """
 
-    def __init__(self, fmu: str | Path, *, inputs: Sequence[str], outputs: Sequence[str],
-                 parameters: dict[str, float] | None = None, step_size: float = 1e-3,
-                 start_time: float = 0.0, instance_name: str = "frobot",
-                 input_buffer: np.ndarray | None = None, output_buffer: np.ndarray | None = None):
+    def __init__(
+        self,
+        fmu: str | Path,
+        *,
+        inputs: Sequence[str],
+        outputs: Sequence[str],
+        parameters: dict[str, float] | None = None,
+        step_size: float = 1e-3,
+        start_time: float = 0.0,
+        instance_name: str = "frobot",
+        input_buffer: np.ndarray | None = None,
+        output_buffer: np.ndarray | None = None,
+    ):
         self.path = Path(fmu)
         self.md = read_model_description(str(self.path))
         self.fmi_version = int(self.md.fmiVersion[0])
@@ -92,9 +107,12 @@ class Plant:
         self.output_names = column_names(outputs, self.fmi_version)
 
         if self.fmi_version == 3:
-            self.slave = FMU3Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
-                                   modelIdentifier=self.md.coSimulation.modelIdentifier,
-                                   instanceName=instance_name)
+            self.slave = FMU3Slave(
+                guid=self.md.guid,
+                unzipDirectory=self.unzip_dir,
+                modelIdentifier=self.md.coSimulation.modelIdentifier,
+                instanceName=instance_name,
+            )
             self._log_cb = fmi3LogMessageCallback(self._log3)
             self.slave.instantiate(logMessage=self._log_cb)
             f = self.slave._functions
@@ -104,9 +122,12 @@ class Plant:
             self._last_time = ctypes.c_double()
             self._step_refs = tuple(ctypes.byref(x) for x in (*self._flags, self._last_time))
         else:
-            self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
-                                   modelIdentifier=self.md.coSimulation.modelIdentifier,
-                                   instanceName=instance_name)
+            self.slave = FMU2Slave(
+                guid=self.md.guid,
+                unzipDirectory=self.unzip_dir,
+                modelIdentifier=self.md.coSimulation.modelIdentifier,
+                instanceName=instance_name,
+            )
             self._callbacks = fmi2CallbackFunctions()
             self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log2)
             self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(ctypes.CDLL(None).calloc)
@@ -131,8 +152,11 @@ class Plant:
         c_in = ctypes.c_void_p(self._component)
         in_ptr = self._in_view.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         out_ptr = self.values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        n_in, n_out_vr, n_out = (ctypes.c_size_t(len(in_vrs)), ctypes.c_size_t(len(out_vrs)),
-                                 ctypes.c_size_t(len(self.output_names)))
+        n_in, n_out_vr, n_out = (
+            ctypes.c_size_t(len(in_vrs)),
+            ctypes.c_size_t(len(out_vrs)),
+            ctypes.c_size_t(len(self.output_names)),
+        )
         self._h = ctypes.c_double(self.step_size)
         self._t = ctypes.c_double()  # the step's start time, updated in place: no allocation a step
         if self.fmi_version == 3:
@@ -165,7 +189,7 @@ class Plant:
 
     def _logged(self) -> str:
         """What the FMU logged since the last failure (it logs nothing else unless debugging)."""
-        new, self._reported = self.messages[self._reported:], len(self.messages)
+        new, self._reported = self.messages[self._reported :], len(self.messages)
         return "; ".join(new[-3:]) or "no message from the FMU"
 
     def _fail(self, what: str) -> PlantError:
@@ -201,10 +225,12 @@ class Plant:
                 if float(value) != int(value):
                     raise PlantError(f"parameter {name} expects a whole number, got {value!r}")
                 (self.slave.setInt32 if self.fmi_version == 3 else self.slave.setInteger)(
-                    [var.valueReference], [int(value)])
+                    [var.valueReference], [int(value)]
+                )
             else:
                 (self.slave.setFloat64 if self.fmi_version == 3 else self.slave.setReal)(
-                    [var.valueReference], [float(value)])
+                    [var.valueReference], [float(value)]
+                )
         except PlantError:
             raise
         except Exception:

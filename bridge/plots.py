@@ -1,4 +1,5 @@
 """The scenario's plots: signals against time, or the path over the track, as PNG files."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -20,8 +21,9 @@ def track_polyline(shape: int, size: float) -> np.ndarray:
     return np.empty((0, 2))
 
 
-def plot(path: Path, plot_spec: Plot, t: np.ndarray, columns: dict[str, np.ndarray], scenario: str,
-         plant: dict | None = None) -> None:
+def plot(
+    path: Path, plot_spec: Plot, t: np.ndarray, columns: dict[str, np.ndarray], scenario: str, plant: dict | None = None
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")

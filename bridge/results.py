@@ -1,5 +1,6 @@
 """Result files: timeseries.csv written while the run goes, and summary.json. The checks are in
 checks.py, the plots in plots.py."""
+
 from __future__ import annotations
 
 import io

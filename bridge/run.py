@@ -1,4 +1,5 @@
 """`frobot run` and `frobot bridge`: start a run, locally or joining a Zenoh network."""
+
 from __future__ import annotations
 
 import json
@@ -34,12 +35,16 @@ def _fmu_for(scenario: Scenario) -> Path:
     return fmu3 if scenario.fmi_version == 3 else fmu2
 
 
-def run_inproc(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: bool = False,
-               run_id: str | None = None) -> dict[str, Any]:
+def run_inproc(
+    scenario: Scenario, out: Path, *, realtime: bool = False, quiet: bool = False, run_id: str | None = None
+) -> dict[str, Any]:
     """The whole run in this process: controllers as objects, no network."""
     if scenario.faults.inject:
-        raise ScenarioError(scenario.path, "faults.inject", "the zenoh transport: faults are injected into "
-                            "controller processes and their messages")
+        raise ScenarioError(
+            scenario.path,
+            "faults.inject",
+            "the zenoh transport: faults are injected into controller processes and their messages",
+        )
     run_id = run_id or new_run_id(scenario)
     link = InprocLink(scenario.controllers)
     return Bridge(scenario, _fmu_for(scenario), link, out, run_id=run_id, realtime=realtime, quiet=quiet).run()
@@ -53,15 +58,28 @@ def child(cmd: list[str], env: dict[str, str] | None = None) -> subprocess.Popen
 def spawn_controller(scenario: Scenario, role: str, run_id: str, endpoint: str, quiet: bool) -> subprocess.Popen:
     """One controller in its own process (a fresh interpreter: zenoh sessions do not survive fork),
     on the low-latency transport like run_local's own session."""
-    cmd = [sys.executable, "-m", "frobot.bridge.cli", "controller", role, "--impl", scenario.controllers[role].impl,
-           "--run-id", run_id, "--connect", endpoint, "--low-latency"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "frobot.bridge.cli",
+        "controller",
+        role,
+        "--impl",
+        scenario.controllers[role].impl,
+        "--run-id",
+        run_id,
+        "--connect",
+        endpoint,
+        "--low-latency",
+    ]
     if quiet:
         cmd.append("--quiet")
     return child(cmd)
 
 
-def injected_faults(scenario: Scenario, link: ZenohLink, procs: dict[str, subprocess.Popen],
-                    respawn) -> list[tuple[int, Any]]:
+def injected_faults(
+    scenario: Scenario, link: ZenohLink, procs: dict[str, subprocess.Popen], respawn
+) -> list[tuple[int, Any]]:
     """The scenario's `faults.inject` as bridge events (kill, cut) and network faults on the
     link's receiving side (drop, corrupt, delay)."""
     events = []
@@ -72,17 +90,21 @@ def injected_faults(scenario: Scenario, link: ZenohLink, procs: dict[str, subpro
         if inj.action == "cut":
             if not hosts:
                 raise ScenarioError(scenario.path, "faults.inject", "a cut needs hosts to cut: `frobot run --netns`")
+
             def cut(ns=f"{hosts}-{inj.role}", seconds=inj.duration):
                 netns.set_link(ns, False)
                 threading.Timer(seconds, netns.set_link, (ns, True)).start()
+
             events.append((tick, cut))
             continue
         if inj.action == "kill":
+
             def kill(role=inj.role, after=inj.restart_after):
                 procs[role].kill()
                 procs[role].wait()  # gone before the bridge sends it this tick
                 if after is not None:
                     threading.Timer(after, lambda: procs.__setitem__(role, respawn(role))).start()
+
             events.append((tick, kill))
         elif inj.action == "delay":
             network[inj.role].append(Delay(tick, tick + int(round(inj.duration / scenario.step)), inj.delay))
@@ -126,8 +148,9 @@ def stop_on_sigterm():
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
-def run_local(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: bool = False,
-              run_id: str | None = None) -> dict[str, Any]:
+def run_local(
+    scenario: Scenario, out: Path, *, realtime: bool = False, quiet: bool = False, run_id: str | None = None
+) -> dict[str, Any]:
     """`frobot run`: an embedded Zenoh network on loopback, one process per controller."""
     run_id = run_id or new_run_id(scenario)
     fmu = _fmu_for(scenario)
@@ -141,8 +164,9 @@ def run_local(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: b
                 procs.update({role: spawn(role) for role in scenario.controllers})
                 events = injected_faults(scenario, link, procs, spawn)
                 with stop_on_sigterm():
-                    return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet,
-                                  events=events).run()
+                    return Bridge(
+                        scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet, events=events
+                    ).run()
             finally:
                 link.close()
                 stop_processes(list(procs.values()))
@@ -174,21 +198,39 @@ def reachable_endpoints(conf: zenoh.Config) -> list[str]:
     return out
 
 
-def run_bridge(scenario: Scenario, out: Path, *, zenoh_config: zenoh.Config, run_id: str,
-               realtime: bool = False, quiet: bool = False) -> dict[str, Any]:
+def run_bridge(
+    scenario: Scenario,
+    out: Path,
+    *,
+    zenoh_config: zenoh.Config,
+    run_id: str,
+    realtime: bool = False,
+    quiet: bool = False,
+) -> dict[str, Any]:
     """`frobot bridge`: only the plant side; controllers are started elsewhere."""
     fmu = _fmu_for(scenario)
     if any(inj.action == "kill" for inj in scenario.faults.inject):
-        raise ScenarioError(scenario.path, "faults.inject", "no kill: `frobot bridge` does not own the "
-                            "controller processes (run it with `frobot run`)")
+        raise ScenarioError(
+            scenario.path,
+            "faults.inject",
+            "no kill: `frobot bridge` does not own the controller processes (run it with `frobot run`)",
+        )
     with net.open_session(zenoh_config) as session:
-        link = ZenohLink(session, run_id, scenario.controllers, scenario.step, realtime=realtime,
-                         endpoints=reachable_endpoints(zenoh_config), announce=not quiet)
+        link = ZenohLink(
+            session,
+            run_id,
+            scenario.controllers,
+            scenario.step,
+            realtime=realtime,
+            endpoints=reachable_endpoints(zenoh_config),
+            announce=not quiet,
+        )
         events = injected_faults(scenario, link, {}, None)
         try:
             with stop_on_sigterm():
-                return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet,
-                              events=events).run()
+                return Bridge(
+                    scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet, events=events
+                ).run()
         finally:
             link.close()
 
@@ -196,8 +238,16 @@ def run_bridge(scenario: Scenario, out: Path, *, zenoh_config: zenoh.Config, run
 NETNS_ENV = "FROBOT_NETNS"
 
 
-def run_netns(scenario_path: Path, overrides: list[str], scenario: Scenario, out: Path, *,
-              realtime: bool = False, quiet: bool = False, run_id: str | None = None) -> dict[str, Any]:
+def run_netns(
+    scenario_path: Path,
+    overrides: list[str],
+    scenario: Scenario,
+    out: Path,
+    *,
+    realtime: bool = False,
+    quiet: bool = False,
+    run_id: str | None = None,
+) -> dict[str, Any]:
     """`frobot run --netns`: the bridge and every controller each on a host of its own (network
     namespaces on this machine, joined by a switch), so link faults can be injected for real."""
     why = netns.available()
@@ -211,12 +261,42 @@ def run_netns(scenario_path: Path, overrides: list[str], scenario: Scenario, out
     with netns.hosts(["plant", *scenario.controllers], prefix=prefix) as ip:
         endpoint = f"tcp/{ip['plant']}:7447"
         sets = [a for o in overrides for a in ("--set", o)]
-        bridge = [*cli, "bridge", str(scenario_path), "--run-id", run_id, "--listen", endpoint, "--out", str(out),
-                  *sets, *(["--realtime"] if realtime else []), *(["--quiet"] if quiet else [])]
-        procs = [child(netns.cmd(role, [*cli, "controller", role, "--impl", spec.impl, "--run-id", run_id,
-                                        "--connect", endpoint, "--quiet"], prefix),
-                       env={**env, "FROBOT_HOST": f"{role}-host"})
-                 for role, spec in scenario.controllers.items()]
+        bridge = [
+            *cli,
+            "bridge",
+            str(scenario_path),
+            "--run-id",
+            run_id,
+            "--listen",
+            endpoint,
+            "--out",
+            str(out),
+            *sets,
+            *(["--realtime"] if realtime else []),
+            *(["--quiet"] if quiet else []),
+        ]
+        procs = [
+            child(
+                netns.cmd(
+                    role,
+                    [
+                        *cli,
+                        "controller",
+                        role,
+                        "--impl",
+                        spec.impl,
+                        "--run-id",
+                        run_id,
+                        "--connect",
+                        endpoint,
+                        "--quiet",
+                    ],
+                    prefix,
+                ),
+                env={**env, "FROBOT_HOST": f"{role}-host"},
+            )
+            for role, spec in scenario.controllers.items()
+        ]
         plant = child(netns.cmd("plant", bridge, prefix), env={**env, "FROBOT_HOST": "plant-host"})
         try:
             with stop_on_sigterm():

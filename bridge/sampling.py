@@ -25,6 +25,7 @@ The block form, whose blocks combine as a product, in the order written:
 Samples are uniform over their ranges and reproducible from the seed. `check_spec` validates the
 shape (scenario loading calls it); `points` turns a valid spec into the points.
 """
+
 from __future__ import annotations
 
 import itertools
@@ -70,7 +71,9 @@ def _samples(block: Any, path: Path | str, where: str) -> dict[str, Any]:
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_POINTS:
         raise ScenarioError(path, f"{where}.n", f"a whole number of samples, 1 to {MAX_POINTS}, got {n!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ScenarioError(path, f"{where}.seed", f"a whole number >= 0 (the samples are reproducible from it), got {seed!r}")
+        raise ScenarioError(
+            path, f"{where}.seed", f"a whole number >= 0 (the samples are reproducible from it), got {seed!r}"
+        )
     ranges = block.get("ranges")
     if not isinstance(ranges, dict) or not ranges:
         raise ScenarioError(path, f"{where}.ranges", f"a mapping of dotted paths to ranges, got {ranges!r}")
@@ -98,8 +101,11 @@ def check_spec(spec: Any, path: Path | str) -> dict[str, Any]:
         return spec
     extra = sorted(set(spec) - set(BLOCKS + REPORT), key=str)
     if extra:
-        raise ScenarioError(path, f"sweep.{extra[0]}", f"one of {', '.join(BLOCKS + REPORT)} (or only dotted "
-                            "paths to lists, zipped, without blocks)")
+        raise ScenarioError(
+            path,
+            f"sweep.{extra[0]}",
+            f"one of {', '.join(BLOCKS + REPORT)} (or only dotted paths to lists, zipped, without blocks)",
+        )
     for name in ("grid", "zip"):
         if name in spec:
             _lists(spec[name], path, f"sweep.{name}", same_length=name == "zip")
@@ -119,7 +125,9 @@ def check_spec(spec: Any, path: Path | str) -> dict[str, Any]:
             raise ScenarioError(path, f"{w}.minus", f"a setpoint name or a number, got {m['minus']!r}")
     plot = spec.get("plot", [])
     if not (isinstance(plot, str) or isinstance(plot, list) and all(isinstance(c, str) for c in plot)):
-        raise ScenarioError(path, "sweep.plot", f"a column of the table, or a list of them ([]: the default plot), got {plot!r}")
+        raise ScenarioError(
+            path, "sweep.plot", f"a column of the table, or a list of them ([]: the default plot), got {plot!r}"
+        )
     if not set(spec) & set(BLOCKS):
         raise ScenarioError(path, "sweep", f"at least one block of points ({', '.join(BLOCKS)})")
     return spec
@@ -139,8 +147,12 @@ def _base_value(data: dict[str, Any], dotted: str, path: Path | str, where: str)
     if node is None and dotted.startswith("plant.") and dotted[6:] in PLANT_PARAMETERS:
         node = PLANT_PARAMETERS[dotted[6:]].start
     if not _is_number(node) or node == 0:
-        raise ScenarioError(path, where, f"a nonzero number at {dotted} in the scenario to take a relative range "
-                            f"around (or [low, high]), got {node!r}")
+        raise ScenarioError(
+            path,
+            where,
+            f"a nonzero number at {dotted} in the scenario to take a relative range "
+            f"around (or [low, high]), got {node!r}",
+        )
     return float(node)
 
 
@@ -175,7 +187,9 @@ def points(spec: dict[str, Any], data: dict[str, Any], path: Path | str) -> list
     axes: list[list[dict[str, Any]]] = []
     for name, block in spec.items():
         if name == "grid":
-            axes.append([dict(combo) for combo in itertools.product(*[[(k, v) for v in vs] for k, vs in block.items()])])
+            axes.append(
+                [dict(combo) for combo in itertools.product(*[[(k, v) for v in vs] for k, vs in block.items()])]
+            )
         elif name == "zip":
             n = len(next(iter(block.values())))
             axes.append([{k: v[i] for k, v in block.items()} for i in range(n)])
@@ -193,8 +207,9 @@ def points(spec: dict[str, Any], data: dict[str, Any], path: Path | str) -> list
     return out
 
 
-def check_report(spec: dict[str, Any], *, checks: int, setpoints: list[str], columns: list[str],
-                 path: Path | str) -> None:
+def check_report(
+    spec: dict[str, Any], *, checks: int, setpoints: list[str], columns: list[str], path: Path | str
+) -> None:
     """The spec's `metrics` and `plot` against the scenario: checks that exist, setpoints it has,
     a column the table will have (`columns`: the ones it has without the spec's metrics)."""
     metrics = spec.get("metrics", {})
@@ -202,12 +217,18 @@ def check_report(spec: dict[str, Any], *, checks: int, setpoints: list[str], col
         if m["check"] >= checks:
             raise ScenarioError(path, f"sweep.metrics.{name}.check", f"the index of a check, below {checks}")
         if isinstance(m.get("minus"), str) and m["minus"] not in setpoints:
-            raise ScenarioError(path, f"sweep.metrics.{name}.minus", f"a setpoint ({', '.join(setpoints)}), got {m['minus']!r}")
+            raise ScenarioError(
+                path, f"sweep.metrics.{name}.minus", f"a setpoint ({', '.join(setpoints)}), got {m['minus']!r}"
+            )
         if name in columns:
             raise ScenarioError(path, f"sweep.metrics.{name}", "a name that is not already a column of the table")
     for column in plot_columns(spec):
         if column not in list(columns) + list(metrics):
-            raise ScenarioError(path, "sweep.plot", f"a column of the table ({', '.join(list(columns) + list(metrics))}), got {column!r}")
+            raise ScenarioError(
+                path,
+                "sweep.plot",
+                f"a column of the table ({', '.join(list(columns) + list(metrics))}), got {column!r}",
+            )
 
 
 def plot_columns(spec: dict[str, Any]) -> list[str]:
@@ -216,8 +237,9 @@ def plot_columns(spec: dict[str, Any]) -> list[str]:
     return [plot] if isinstance(plot, str) else list(plot)
 
 
-def metric_columns(spec: dict[str, Any], checks: list[dict[str, Any]],
-                   setpoints: dict[str, list[tuple[float, float]]]) -> dict[str, float | None]:
+def metric_columns(
+    spec: dict[str, Any], checks: list[dict[str, Any]], setpoints: dict[str, list[tuple[float, float]]]
+) -> dict[str, float | None]:
     """The spec's `metrics` for one point (checked by check_report): a check's value, minus a
     setpoint (its value at the end of the check's window) or a number; None where the check has
     no single value."""

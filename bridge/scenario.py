@@ -8,6 +8,7 @@ built. No controller is constructed. Every error is a ScenarioError naming the f
 (as a dotted path) and what was expected; `frobot` turns it into exit code 2 before anything
 runs. The format is documented in docs/scenarios.md.
 """
+
 from __future__ import annotations
 
 import json
@@ -57,9 +58,9 @@ class Check:
     tolerance: float = 0.05
     average: float = 0.0
     level: float = 0.0
-    setpoint: str = ""          # steps: the setpoint whose changes are the steps
+    setpoint: str = ""  # steps: the setpoint whose changes are the steps
     metric: str = "settling_time"  # steps: which step-response metric is checked (worst step)
-    fit: str = "eq12_sim"       # paper_fit: which of the paper's fits
+    fit: str = "eq12_sim"  # paper_fit: which of the paper's fits
 
 
 @dataclass
@@ -68,6 +69,7 @@ class Injection:
     kill (SIGKILL; restarted `restart_after` wall seconds later if given), drop or corrupt the
     next `count` commands, delay every command by `delay` s for `duration` simulated seconds,
     cut the link of the role's host for `duration` wall seconds (`frobot run --netns`)."""
+
     action: str
     role: str
     at: float
@@ -80,10 +82,10 @@ class Injection:
 @dataclass
 class Faults:
     policy: str = "stop"
-    reply_timeout: float = 5.0   # lockstep: a controller silent this long (wall s) is a fault
+    reply_timeout: float = 5.0  # lockstep: a controller silent this long (wall s) is a fault
     start_timeout: float = 60.0  # wall s to wait for every controller before tick 0
-    max_wait: float = 60.0       # policy wait: wall s to wait for a controller to be back, then the run ends
-    late_limit: int = 0          # real time: this many replies late in a row is a deadline fault (0: off)
+    max_wait: float = 60.0  # policy wait: wall s to wait for a controller to be back, then the run ends
+    late_limit: int = 0  # real time: this many replies late in a row is a deadline fault (0: off)
     inject: list[Injection] = field(default_factory=list)
 
 
@@ -124,6 +126,7 @@ class Scenario:
 
 # --- overrides --------------------------------------------------------------------------------
 
+
 def apply_override(data: dict[str, Any], assignment: str, path: Path | str) -> None:
     """`dotted.path=value` (value parsed as YAML) into the raw scenario dict."""
     if "=" not in assignment:
@@ -135,8 +138,11 @@ def apply_override(data: dict[str, Any], assignment: str, path: Path | str) -> N
     try:
         value = safe_load(text)
     except (yaml.YAMLError, UnsafeYaml) as e:
-        raise ScenarioError(path, dotted, f"a YAML value, got {short_repr(text)} "
-                            f"({getattr(e, 'problem', None) or getattr(e, 'expected', e)})") from None
+        raise ScenarioError(
+            path,
+            dotted,
+            f"a YAML value, got {short_repr(text)} ({getattr(e, 'problem', None) or getattr(e, 'expected', e)})",
+        ) from None
     node: Any = data
     for i, key in enumerate(keys[:-1]):
         where = ".".join(keys[: i + 1])
@@ -160,6 +166,7 @@ def apply_override(data: dict[str, Any], assignment: str, path: Path | str) -> N
 
 
 # --- rules between fields, and the objects ----------------------------------------------------------
+
 
 def _whole_multiple(value: float, step: float) -> bool:
     """At least one step and a whole number of them (within rounding)."""
@@ -196,21 +203,28 @@ def _signals(fail, controllers: dict[str, ControllerSpec], setpoints: dict[str, 
     for role_name in controllers:
         for port in roles_mod.ROLES[role_name].output_names:
             if port in writers:
-                raise fail(f"controllers.{role_name}", f"one writer per signal: {port} is written by the "
-                                                       f"{writers[port]} controller too")
+                raise fail(
+                    f"controllers.{role_name}",
+                    f"one writer per signal: {port} is written by the {writers[port]} controller too",
+                )
             writers[port] = role_name
     for name in setpoints:
         if name in PLANT_SIGNALS and name not in roles_mod.FMU_INPUTS:
             raise fail(f"setpoints.{name}", "a setpoint or FMU input, not an FMU output")
         if name in writers:
-            raise fail(f"setpoints.{name}", f"a signal no controller writes: the {writers[name]} controller writes "
-                                            f"{name} (one writer per signal: drop the setpoint or that controller)")
+            raise fail(
+                f"setpoints.{name}",
+                f"a signal no controller writes: the {writers[name]} controller writes "
+                f"{name} (one writer per signal: drop the setpoint or that controller)",
+            )
     produced = PLANT_SIGNALS | set(setpoints) | set(writers)
     for role_name in controllers:
         for port in (p.name for p in roles_mod.ROLES[role_name].inputs if p.default is None):  # a default needs none
             if port not in produced:
-                raise fail(f"controllers.{role_name}",
-                           f"a source for its input {port!r}: a setpoint or a controller that writes it")
+                raise fail(
+                    f"controllers.{role_name}",
+                    f"a source for its input {port!r}: a setpoint or a controller that writes it",
+                )
     return produced
 
 
@@ -220,8 +234,11 @@ def _window(fail, where: str, window: tuple | None, duration: float) -> tuple[fl
     t0, t1 = (schema.resolve_time(t, duration) for t in window)
     for t in (t0, t1):
         if not 0.0 <= t <= duration:
-            raise fail(where, f"times in [0.0, {duration}] (the run), got {list(window)}; "
-                              f"for the last N seconds of a run of any length write [end-N, end]")
+            raise fail(
+                where,
+                f"times in [0.0, {duration}] (the run), got {list(window)}; "
+                f"for the last N seconds of a run of any length write [end-N, end]",
+            )
     if t1 <= t0:
         raise fail(where, f"start before end, got {list(window)}")
     return (t0, t1)
@@ -229,8 +246,12 @@ def _window(fail, where: str, window: tuple | None, duration: float) -> tuple[fl
 
 def _check(fail, i: int, c: Any, duration: float) -> Check:
     where = f"checks.{i}"
-    check = Check(name=c.name if c.name is not None else f"{c.kind} {c.signal}", kind=c.kind, signal=c.signal,
-                  window=_window(fail, f"{where}.window", c.window, duration))
+    check = Check(
+        name=c.name if c.name is not None else f"{c.kind} {c.signal}",
+        kind=c.kind,
+        signal=c.signal,
+        window=_window(fail, f"{where}.window", c.window, duration),
+    )
     for key in ("min", "max", "tolerance", "average", "level", "setpoint", "metric", "fit"):
         value = getattr(c, key, None)
         if value is not None:
@@ -255,13 +276,20 @@ def _checks(fail, m: schema.ScenarioFile, known: set[str], setpoints: dict[str, 
 
 
 def _faults(fail, m: schema.ScenarioFile, controllers: dict[str, ControllerSpec]) -> Faults:
-    faults = Faults(policy=m.faults.policy, reply_timeout=m.faults.reply_timeout, start_timeout=m.faults.start_timeout,
-                    max_wait=m.faults.max_wait, late_limit=m.faults.late_limit)
+    faults = Faults(
+        policy=m.faults.policy,
+        reply_timeout=m.faults.reply_timeout,
+        start_timeout=m.faults.start_timeout,
+        max_wait=m.faults.max_wait,
+        late_limit=m.faults.late_limit,
+    )
     for i, item in enumerate(m.faults.inject):
         where = f"faults.inject.{i}"
         if item.role not in controllers:
-            raise fail(f"{where}.role", f"a controller of this scenario ({', '.join(controllers) or 'none'}), "
-                                        f"got {short_repr(item.role)}")
+            raise fail(
+                f"{where}.role",
+                f"a controller of this scenario ({', '.join(controllers) or 'none'}), got {short_repr(item.role)}",
+            )
         at = schema.resolve_time(item.at, m.duration)
         if not 0.0 <= at <= m.duration:
             raise fail(f"{where}.at", f"a time in [0.0, {m.duration}], got {short_repr(item.at)}")
@@ -277,7 +305,9 @@ def _plots(fail, m: schema.ScenarioFile, known: set[str], log: list[str]) -> lis
         signals = p.signals if p.signals is not None else ["x", "y"]
         for s in signals:
             if s not in known:
-                raise fail(f"plots.{i}.signals", f"a plant variable, setpoint or controller output, got {short_repr(s)}")
+                raise fail(
+                    f"plots.{i}.signals", f"a plant variable, setpoint or controller output, got {short_repr(s)}"
+                )
         log.extend(s for s in signals if s not in log)
         plots.append(Plot(p.title if p.title is not None else ", ".join(signals), list(signals), p.kind))
     return plots
@@ -298,7 +328,9 @@ def parse(data: Any, path: Path | str) -> Scenario:
     if m.name is None and not schema.is_identifier(name):
         raise fail("name", f"{schema.NAME_RULE}: the default, the file name {name!r}, is not one: give a name")
     if m.duration / m.step > schema.MAX_STEPS:
-        raise fail("duration", f"at most {schema.MAX_STEPS:.0e} base steps of {m.step} s, got {m.duration / m.step:.3g}")
+        raise fail(
+            "duration", f"at most {schema.MAX_STEPS:.0e} base steps of {m.step} s, got {m.duration / m.step:.3g}"
+        )
     if not _whole_multiple(m.log_interval, m.step):
         raise fail("log_interval", f"a whole multiple of the base step {m.step} s, got {m.log_interval}")
     controllers = _controllers(fail, m, list(data.get("controllers") or {}))
@@ -312,10 +344,24 @@ def parse(data: Any, path: Path | str) -> Scenario:
     plots = _plots(fail, m, known, log)
     from frobot.bridge.sampling import check_spec  # the sweep's own module owns its spec (it imports this one)
 
-    return Scenario(path=path, name=name, description=m.description, duration=m.duration, step=m.step,
-                    fmi_version=m.fmi_version, plant={k: v for k, v in m.plant if v is not None},
-                    controllers=controllers, setpoints=m.setpoints, log=log, log_interval=m.log_interval,
-                    checks=checks, faults=faults, plots=plots, sweep=check_spec(m.sweep, path), raw=data)
+    return Scenario(
+        path=path,
+        name=name,
+        description=m.description,
+        duration=m.duration,
+        step=m.step,
+        fmi_version=m.fmi_version,
+        plant={k: v for k, v in m.plant if v is not None},
+        controllers=controllers,
+        setpoints=m.setpoints,
+        log=log,
+        log_interval=m.log_interval,
+        checks=checks,
+        faults=faults,
+        plots=plots,
+        sweep=check_spec(m.sweep, path),
+        raw=data,
+    )
 
 
 def read(path: Path | str) -> dict[str, Any]:

@@ -7,12 +7,22 @@ multiple of the step, one writer per signal) and building the objects the bridge
 scenario.py. Every message here is written for a user ("a positive number, got -1"); `to_error`
 turns pydantic's first error into (dotted field path, expected).
 """
+
 import math
 import re
 from typing import Annotated, Any, ClassVar, Literal, Union
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Discriminator, Field, ValidationError, WithJsonSchema, \
-    create_model, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Discriminator,
+    Field,
+    ValidationError,
+    WithJsonSchema,
+    create_model,
+    model_validator,
+)
 from pydantic_core import PydanticCustomError
 
 from frobot.bridge.scenario_yaml import short_repr
@@ -20,9 +30,9 @@ from frobot.controllers.roles import ROLES
 from frobot.plant.paper import EQ12_FITS
 from frobot.plant.variables import VARIABLES
 
-MAX_DURATION = 86400.0    # s: one simulated day (memory and wall time grow with it)
+MAX_DURATION = 86400.0  # s: one simulated day (memory and wall time grow with it)
 MIN_STEP, MAX_STEP = 1e-6, 0.1  # s
-MAX_STEPS = 100_000_000   # base steps in one run (a day at 1 ms is 86.4 million)
+MAX_STEPS = 100_000_000  # base steps in one run (a day at 1 ms is 86.4 million)
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$"
 NAME_RULE = "an identifier: ASCII letters, digits, _ and -, starting with a letter or digit, at most 64 characters"
 END_PATTERN = r"^end(\s*-\s*([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?)?$"
@@ -42,6 +52,7 @@ def fail(expected: str, at: str | int | None = None) -> PydanticCustomError:
 
 
 # --- value types ----------------------------------------------------------------------------------
+
 
 def as_number(value: Any, *, infinite: bool = False) -> float:
     """A YAML number, or a string that is one (YAML 1.1 reads 1e12, without a dot, as a string)."""
@@ -71,8 +82,14 @@ def range_text(gt: float | None, ge: float | None, le: float | None) -> str:
     return f"a number at most {le}"
 
 
-def number(*, gt: float | None = None, ge: float | None = None, le: float | None = None, infinite: bool = False,
-           whole: bool = False) -> Any:
+def number(
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    le: float | None = None,
+    infinite: bool = False,
+    whole: bool = False,
+) -> Any:
     """A float field with its range (in the JSON Schema too) and our messages."""
 
     def check(value: Any) -> float:
@@ -136,9 +153,16 @@ def _time(value: Any) -> float | str:
     return x
 
 
-Time = Annotated[Union[float, str], BeforeValidator(_time), WithJsonSchema(
-    {"anyOf": [{"type": "number", "minimum": 0}, {"type": "string", "pattern": END_PATTERN}],
-     "description": "seconds from the start, or end / end-N: N seconds before the end of the run (its start if shorter)"})]
+Time = Annotated[
+    Union[float, str],
+    BeforeValidator(_time),
+    WithJsonSchema(
+        {
+            "anyOf": [{"type": "number", "minimum": 0}, {"type": "string", "pattern": END_PATTERN}],
+            "description": "seconds from the start, or end / end-N: N seconds before the end of the run (its start if shorter)",
+        }
+    ),
+]
 
 
 def resolve_time(t: float | str, duration: float) -> float:
@@ -185,12 +209,28 @@ def _schedule(value: Any) -> list[tuple[float, float]]:
     return out
 
 
-Schedule = Annotated[list[tuple[float, float]], BeforeValidator(_schedule), WithJsonSchema(
-    {"anyOf": [{"type": "number"},
-               {"type": "array", "minItems": 1,
-                "items": {"type": "array", "items": [{"type": "number", "minimum": 0}, {"type": "number"}],
-                          "minItems": 2, "maxItems": 2}}],
-     "description": "a constant, or [time, value] pairs held from each time on"})]
+Schedule = Annotated[
+    list[tuple[float, float]],
+    BeforeValidator(_schedule),
+    WithJsonSchema(
+        {
+            "anyOf": [
+                {"type": "number"},
+                {
+                    "type": "array",
+                    "minItems": 1,
+                    "items": {
+                        "type": "array",
+                        "items": [{"type": "number", "minimum": 0}, {"type": "number"}],
+                        "minItems": 2,
+                        "maxItems": 2,
+                    },
+                },
+            ],
+            "description": "a constant, or [time, value] pairs held from each time on",
+        }
+    ),
+]
 
 
 def _none_is(empty: Any):
@@ -202,6 +242,7 @@ Signals = list[str]
 
 
 # --- sections ------------------------------------------------------------------------------------
+
 
 class Section(BaseModel):
     """A mapping of known fields: an unknown or missing one is named in the message."""
@@ -229,8 +270,11 @@ class Section(BaseModel):
 def _plant_model() -> type[Section]:
     fields: dict[str, Any] = {}
     for v in PLANT_PARAMETERS.values():
-        kind = number(ge=v.min, le=v.max, whole=v.type == "Int32") if v.min is not None or v.max is not None \
+        kind = (
+            number(ge=v.min, le=v.max, whole=v.type == "Int32")
+            if v.min is not None or v.max is not None
             else number(whole=v.type == "Int32")
+        )
         fields[v.name] = (kind | None, Field(None, description=f"{v.description}, {v.unit} (default {v.start})"))
     model = create_model("Plant", __base__=Section, **fields)
     model.unknown_is = "a parameter of the FroBot FMU (see docs/plant.md)"
@@ -247,7 +291,8 @@ class ControllerModel(Section):
     impl: str = Field(description="an implementation registered for the role (frobot list)")
     period: Positive | None = Field(None, description="s, a whole multiple of step (default: the role's)")
     params: Annotated[dict[str, Any], _none_is({})] = Field(
-        default_factory=dict, description="the implementation's parameters; unknown names are errors")
+        default_factory=dict, description="the implementation's parameters; unknown names are errors"
+    )
 
 
 class Controllers(Section):
@@ -274,8 +319,10 @@ Average = number(ge=0)
 class CheckBase(Section):
     name: str | None = Field(None, description="what summary.json calls it (default: kind and signal)")
     signal: str = Field(description="the signal checked, a signal name")
-    window: Window | None = Field(None, description="[start, end]: seconds from the start, or end / end-N "
-                                                    "(N s before the end); default the whole run")
+    window: Window | None = Field(
+        None,
+        description="[start, end]: seconds from the start, or end / end-N (N s before the end); default the whole run",
+    )
     min: number(infinite=True) | None = Field(None, description="lower limit of the value")
     max: number(infinite=True) | None = Field(None, description="upper limit of the value")
 
@@ -383,12 +430,15 @@ class FaultsModel(Section):
     policy: choice(FAULT_POLICIES) = Field("stop", description="stop: the run ends; wait: until the controller is back")
     reply_timeout: Positive = Field(5.0, description="wall s a due controller may stay silent (a deadline fault)")
     start_timeout: Positive = Field(60.0, description="wall s to wait for every controller before tick 0")
-    max_wait: Positive = Field(60.0, description="policy wait: wall s to wait for a controller to be back, "
-                                                 "then the run ends")
-    late_limit: whole_number(ge=0) = Field(0, description="real time: this many replies late in a row is a "
-                                                          "deadline fault (0: off)")
+    max_wait: Positive = Field(
+        60.0, description="policy wait: wall s to wait for a controller to be back, then the run ends"
+    )
+    late_limit: whole_number(ge=0) = Field(
+        0, description="real time: this many replies late in a row is a deadline fault (0: off)"
+    )
     inject: Annotated[list[InjectionModel], _none_is([])] = Field(
-        default_factory=list, description="faults injected into the run (docs/faults.md)")
+        default_factory=list, description="faults injected into the run (docs/faults.md)"
+    )
 
 
 class PlotModel(Section):
@@ -412,30 +462,38 @@ class ScenarioFile(Section):
 
     name: Identifier | None = Field(None, description=f"default: the file name; {NAME_RULE}")
     description: str = Field("", description="free text")
-    duration: number(gt=0, le=MAX_DURATION) = Field(
-        description=f"simulated seconds, a number in (0, {MAX_DURATION:g}]")
+    duration: number(gt=0, le=MAX_DURATION) = Field(description=f"simulated seconds, a number in (0, {MAX_DURATION:g}]")
     step: number(ge=MIN_STEP, le=MAX_STEP) = Field(0.001, description="base step, s")
     fmi_version: choice((2, 3), "2 or 3") = Field(3, description="3: FroBot.fmu, 2: FroBot-fmi2.fmu")
     plant: Plant = Field(default_factory=Plant, description=Plant.__doc__)
     controllers: Controllers = Field(default_factory=Controllers, description=Controllers.__doc__)
     setpoints: Annotated[dict[str, Schedule], _none_is({})] = Field(
-        default_factory=dict, description="signals given by the scenario")
+        default_factory=dict, description="signals given by the scenario"
+    )
     log: Signals | None = Field(None, description="columns of timeseries.csv (check and plot signals are added)")
     log_interval: Positive = Field(0.01, description="s, a whole multiple of step")
     checks: Annotated[list[CheckModel], _none_is([])] = Field(default_factory=list)
     faults: FaultsModel = Field(default_factory=FaultsModel)
     plots: list[PlotModel] | None = Field(None, description="one PNG each in plots/ (default: speed)")
     sweep: Annotated[dict[str, Any], _none_is({})] = Field(
-        default_factory=dict, description="the points of frobot sweep: dotted paths to lists of values (zipped), "
-                                          "or the blocks grid, zip, lhs, random, metrics, plot (docs/scenarios.md); "
-                                          "checked by bridge/sampling.py")
+        default_factory=dict,
+        description="the points of frobot sweep: dotted paths to lists of values (zipped), "
+        "or the blocks grid, zip, lhs, random, metrics, plot (docs/scenarios.md); "
+        "checked by bridge/sampling.py",
+    )
 
 
 # --- errors --------------------------------------------------------------------------------------
 
 _TAGS = {"kind": CHECK_KINDS, "action": INJECTIONS}
-_PHRASES = {"string_type": "a string", "list_type": "a list", "dict_type": "a mapping", "tuple_type": "a list",
-            "model_type": "a mapping", "model_attributes_type": "a mapping"}
+_PHRASES = {
+    "string_type": "a string",
+    "list_type": "a list",
+    "dict_type": "a mapping",
+    "tuple_type": "a list",
+    "model_type": "a mapping",
+    "model_attributes_type": "a mapping",
+}
 
 
 def to_error(e: ValidationError, data: Any) -> tuple[str, str]:
@@ -443,8 +501,14 @@ def to_error(e: ValidationError, data: Any) -> tuple[str, str]:
     err = e.errors(include_url=False)[0]
     parts, node = [], data
     for item in err["loc"]:  # keep what is in the file; skip union tags, '[key]' and the like
-        if isinstance(node, dict) and not isinstance(item, int) and item in node or \
-                isinstance(node, list) and isinstance(item, int) and 0 <= item < len(node):
+        if (
+            isinstance(node, dict)
+            and not isinstance(item, int)
+            and item in node
+            or isinstance(node, list)
+            and isinstance(item, int)
+            and 0 <= item < len(node)
+        ):
             parts.append(str(item))
             node = node[item]
     ctx = err.get("ctx") or {}

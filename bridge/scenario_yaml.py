@@ -7,6 +7,7 @@ kilobytes; it is everything after (a repr in a message, json.dumps, str()) that 
 So the budget is on the expanded size: the number of nodes the document would have with every
 alias written out.
 """
+
 from __future__ import annotations
 
 import reprlib
@@ -15,7 +16,7 @@ from typing import Any
 import yaml
 
 MAX_FILE_BYTES = 1_000_000
-MAX_DEPTH = 64              # nesting of mappings and lists (the deepest shipped scenario: 5)
+MAX_DEPTH = 64  # nesting of mappings and lists (the deepest shipped scenario: 5)
 MAX_EXPANDED_NODES = 100_000  # nodes with every alias expanded (the largest shipped scenario: ~500)
 
 
@@ -52,8 +53,10 @@ class _Loader(yaml.SafeLoader):
             if isinstance(key_node, yaml.ScalarNode) and key_node.tag != "tag:yaml.org,2002:merge":
                 key = (key_node.tag, key_node.value)
                 if key in seen:
-                    raise UnsafeYaml(f"line {key_node.start_mark.line + 1}",
-                                     f"each key once in a mapping, got {short_repr(key_node.value)} again")
+                    raise UnsafeYaml(
+                        f"line {key_node.start_mark.line + 1}",
+                        f"each key once in a mapping, got {short_repr(key_node.value)} again",
+                    )
                 seen.add(key)
         return super().construct_mapping(node, deep=deep)
 
@@ -77,8 +80,10 @@ def _check_expanded_size(root: yaml.Node) -> None:
             active.discard(key)
             n = 1 + sum(sizes[id(c)] for c in _children(node))
             if n > MAX_EXPANDED_NODES:
-                raise UnsafeYaml(f"line {node.start_mark.line + 1}",
-                                 f"aliases that expand to at most {MAX_EXPANDED_NODES} values, got more")
+                raise UnsafeYaml(
+                    f"line {node.start_mark.line + 1}",
+                    f"aliases that expand to at most {MAX_EXPANDED_NODES} values, got more",
+                )
             sizes[key] = n
         elif key not in sizes:
             if key in active:

@@ -6,6 +6,7 @@ plant parameters as an SSV bound to that component. (SSP 2.0 keeps SSP 1.0's nam
 The controllers stay ours (they are processes on Zenoh): the package holds the plant alone,
 with its inputs open, so a tool runs it open loop or connects its own controllers.
 """
+
 from __future__ import annotations
 
 import zipfile
@@ -42,17 +43,30 @@ def parameter_values(name: str, parameters: dict[str, float], types: dict[str, s
     return _xml(root)
 
 
-def system_description(*, name: str, fmu_entry: str, ssv_entry: str, variables: list[tuple[str, str, str, list[int]]],
-                       duration: float, description: str = "", version: str = "1.0") -> bytes:
+def system_description(
+    *,
+    name: str,
+    fmu_entry: str,
+    ssv_entry: str,
+    variables: list[tuple[str, str, str, list[int]]],
+    duration: float,
+    description: str = "",
+    version: str = "1.0",
+) -> bytes:
     """The SSD: one system with one component (the FMU), its inputs and outputs as connectors
     (variables: (name, causality, type, array sizes)), the parameter set bound to it, the scenario's length
     as the default experiment. No system-level connectors: libcosim reads only connections
     between components, so a tool wires the component's own connectors."""
     root = ET.Element(_q(SSD, "SystemStructureDescription"), {"version": version, "name": name})
-    system = ET.SubElement(root, _q(SSD, "System"), {"name": name, **({"description": description} if description else {})})
+    system = ET.SubElement(
+        root, _q(SSD, "System"), {"name": name, **({"description": description} if description else {})}
+    )
     elements = ET.SubElement(system, _q(SSD, "Elements"))
-    comp = ET.SubElement(elements, _q(SSD, "Component"), {
-        "name": COMPONENT, "type": "application/x-fmu-sharedlibrary", "source": fmu_entry})
+    comp = ET.SubElement(
+        elements,
+        _q(SSD, "Component"),
+        {"name": COMPONENT, "type": "application/x-fmu-sharedlibrary", "source": fmu_entry},
+    )
     connectors = ET.SubElement(comp, _q(SSD, "Connectors"))
     for vname, causality, kind, sizes in variables:
         c = ET.SubElement(connectors, _q(SSD, "Connector"), {"name": vname, "kind": causality})
@@ -95,11 +109,21 @@ def export_ssp(scenario, out: Path, *, version: str = "1.0", fmu: Path | None = 
     for pname in scenario.plant:
         if pname not in types:  # the scenario loader checks names; this guards another FMU
             raise ScenarioError(scenario.path, f"plant.{pname}", f"a parameter of {Path(fmu).name}")
-    variables = [(v.name, v.causality, v.type, [int(d.start) for d in v.dimensions])
-                 for v in md.modelVariables if v.causality in ("input", "output")]
+    variables = [
+        (v.name, v.causality, v.type, [int(d.start) for d in v.dimensions])
+        for v in md.modelVariables
+        if v.causality in ("input", "output")
+    ]
     fmu_entry, ssv_entry = f"resources/{Path(fmu).name}", f"resources/{scenario.name}.ssv"
-    ssd = system_description(name=scenario.name, fmu_entry=fmu_entry, ssv_entry=ssv_entry, variables=variables,
-                             duration=scenario.duration, description=scenario.description.strip(), version=version)
+    ssd = system_description(
+        name=scenario.name,
+        fmu_entry=fmu_entry,
+        ssv_entry=ssv_entry,
+        variables=variables,
+        duration=scenario.duration,
+        description=scenario.description.strip(),
+        version=version,
+    )
     ssv = parameter_values(scenario.name, scenario.plant, types, version=version)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

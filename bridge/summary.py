@@ -1,4 +1,5 @@
 """summary.json: written marked incomplete when a run starts, completed when it ends."""
+
 from __future__ import annotations
 
 import resource
@@ -10,12 +11,24 @@ from frobot.bridge.checks import evaluate
 from frobot.bridge.scenario import Scenario
 
 
-def start_summary(sc: Scenario, *, run_id: str, transport: str, realtime: bool,
-                  faults: list[dict[str, Any]]) -> dict[str, Any]:
+def start_summary(
+    sc: Scenario, *, run_id: str, transport: str, realtime: bool, faults: list[dict[str, Any]]
+) -> dict[str, Any]:
     """What is known before tick 0; `incomplete` stays true if the bridge dies before the end."""
-    return {"scenario": sc.name, "file": str(sc.path), "run_id": run_id, "transport": transport,
-            "realtime": realtime, "fmi_version": sc.fmi_version, "passed": False, "incomplete": True,
-            "checks": [], "metrics": {}, "timing": {}, "faults": faults}
+    return {
+        "scenario": sc.name,
+        "file": str(sc.path),
+        "run_id": run_id,
+        "transport": transport,
+        "realtime": realtime,
+        "fmi_version": sc.fmi_version,
+        "passed": False,
+        "incomplete": True,
+        "checks": [],
+        "metrics": {},
+        "timing": {},
+        "faults": faults,
+    }
 
 
 def metrics(cols: dict[str, np.ndarray], t: np.ndarray) -> dict[str, Any]:
@@ -38,9 +51,19 @@ def metrics(cols: dict[str, np.ndarray], t: np.ndarray) -> dict[str, Any]:
     return m
 
 
-def finish_summary(summary: dict[str, Any], sc: Scenario, data: np.ndarray, columns: list[str], *,
-                   steps_done: int, wall_time: float, faults: list[dict[str, Any]], link_stats,
-                   timing: dict[str, Any], interrupted: bool = False) -> dict[str, Any]:
+def finish_summary(
+    summary: dict[str, Any],
+    sc: Scenario,
+    data: np.ndarray,
+    columns: list[str],
+    *,
+    steps_done: int,
+    wall_time: float,
+    faults: list[dict[str, Any]],
+    link_stats,
+    timing: dict[str, Any],
+    interrupted: bool = False,
+) -> dict[str, Any]:
     """The verdict: every check on the logged data, and passed only when every check passed and
     every fault was recovered. An interrupted run is complete (its rows are all there) but has
     no verdict: passed is false and `interrupted` says why."""
@@ -48,26 +71,35 @@ def finish_summary(summary: dict[str, Any], sc: Scenario, data: np.ndarray, colu
     cols = {name: data[:, i] for i, name in enumerate(columns)}
     checks = [evaluate(chk, t, cols[chk.signal], sc.setpoints, cols) for chk in sc.checks]
     sim_time = steps_done * sc.step
-    summary.update({
-        "incomplete": False,
-        "interrupted": interrupted,
-        "checks": checks,
-        "passed": bool(not interrupted and all(c["passed"] for c in checks) and all(f["recovered"] for f in faults)),
-        "metrics": metrics(cols, t),
-        "timing": {"sim_time_s": sim_time, "wall_time_s": wall_time,
-                   "real_time_factor": sim_time / wall_time if wall_time > 0 else None, "steps": steps_done,
-                   "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,  # the bridge's, kB on Linux
-                   **{key: v for key, v in timing.items() if key != "realtime"}},
-        "rejected": dict(link_stats.rejected),
-        "injected": dict(link_stats.injected),
-        "resends": link_stats.resends,
-        "duplicates": link_stats.duplicates,
-        "rejected_total": int(sum(link_stats.rejected.values())),
-        "rejections_sample": link_stats.rejections[:20],
-        "controller_rejected": link_stats.controller_rejected,  # role -> category -> count, by the controllers
-        "controller_rejected_total": sum(n for counts in link_stats.controller_rejected.values()
-                                         for n in counts.values()),
-    })
+    summary.update(
+        {
+            "incomplete": False,
+            "interrupted": interrupted,
+            "checks": checks,
+            "passed": bool(
+                not interrupted and all(c["passed"] for c in checks) and all(f["recovered"] for f in faults)
+            ),
+            "metrics": metrics(cols, t),
+            "timing": {
+                "sim_time_s": sim_time,
+                "wall_time_s": wall_time,
+                "real_time_factor": sim_time / wall_time if wall_time > 0 else None,
+                "steps": steps_done,
+                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,  # the bridge's, kB on Linux
+                **{key: v for key, v in timing.items() if key != "realtime"},
+            },
+            "rejected": dict(link_stats.rejected),
+            "injected": dict(link_stats.injected),
+            "resends": link_stats.resends,
+            "duplicates": link_stats.duplicates,
+            "rejected_total": int(sum(link_stats.rejected.values())),
+            "rejections_sample": link_stats.rejections[:20],
+            "controller_rejected": link_stats.controller_rejected,  # role -> category -> count, by the controllers
+            "controller_rejected_total": sum(
+                n for counts in link_stats.controller_rejected.values() for n in counts.values()
+            ),
+        }
+    )
     if "realtime" in timing:
         summary["realtime_stats"] = timing["realtime"]
     return summary

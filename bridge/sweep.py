@@ -12,6 +12,7 @@ In the sweep folder: one folder per point, `sweep.csv` (and `sweep.parquet` wher
 installed: a row per point, its parameters, checks and metrics), `sweep.json` (the rows, the
 spread of every numeric column, the timing) and `sweep.png`.
 """
+
 from __future__ import annotations
 
 import csv
@@ -74,6 +75,7 @@ class PointError(RuntimeError):
 class Plan:
     """What a sweep runs: the points (each {dotted path: value}), their folder names, the
     overrides common to all, and the sweep spec's report (metrics, plot) to apply."""
+
     path: Path
     text: str
     points: list[dict[str, Any]]
@@ -116,11 +118,24 @@ def plan(path: Path | str, sets: list[str], base_overrides: list[str] = (), *, p
         sc = load(path, fixed + _assignments(p))
         durations.append(sc.duration)
         setpoints.append(sc.setpoints)
-        columns = [*p, "passed", *(f"check_{i}" for i in range(len(sc.checks))),
-                   *summary_metrics({s: np.zeros(1) for s in sc.log}, np.zeros(1))]
+        columns = [
+            *p,
+            "passed",
+            *(f"check_{i}" for i in range(len(sc.checks))),
+            *summary_metrics({s: np.zeros(1) for s in sc.log}, np.zeros(1)),
+        ]
         sampling.check_report(spec, checks=len(sc.checks), setpoints=list(sc.setpoints), columns=columns, path=path)
-    return Plan(path, path.read_text(), points, [point_name(i, p) for i, p in enumerate(points)], fixed, spec,
-                base, durations, setpoints)
+    return Plan(
+        path,
+        path.read_text(),
+        points,
+        [point_name(i, p) for i, p in enumerate(points)],
+        fixed,
+        spec,
+        base,
+        durations,
+        setpoints,
+    )
 
 
 def _yaml_value(v: Any) -> str:
@@ -162,8 +177,14 @@ def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: 
     with tempfile.TemporaryDirectory(prefix="frobot-point-") as tmp:
         s = run_inproc(sc, Path(tmp), quiet=True, run_id=run_id)
         files = {p.relative_to(tmp).as_posix(): p.read_bytes() for p in sorted(Path(tmp).rglob("*")) if p.is_file()}
-    return {"passed": s["passed"], "checks": s["checks"], "metrics": s["metrics"], "timing": s["timing"],
-            "worker": f"{socket.gethostname()}:{os.getpid()}", "files": files}
+    return {
+        "passed": s["passed"],
+        "checks": s["checks"],
+        "metrics": s["metrics"],
+        "timing": s["timing"],
+        "worker": f"{socket.gethostname()}:{os.getpid()}",
+        "files": files,
+    }
 
 
 def write_point(folder: Path, files: dict[str, bytes]) -> None:
@@ -205,7 +226,9 @@ class LocalRunner:
         for f in [self.pool.submit(warm, call, 1.0) for _ in range(self.jobs)]:
             f.result()
 
-    def map(self, fn: Callable[..., dict[str, Any]], calls: list[dict[str, Any]]) -> Iterator[tuple[int, dict[str, Any]]]:
+    def map(
+        self, fn: Callable[..., dict[str, Any]], calls: list[dict[str, Any]]
+    ) -> Iterator[tuple[int, dict[str, Any]]]:
         futures = {self.pool.submit(fn, **kw): i for i, kw in enumerate(calls)}
         try:
             for f in as_completed(futures):
@@ -239,8 +262,10 @@ class Progress:
         filled = int(width * self.done / self.total) if self.total else width
         eta = (self.sim_total - self.sim) / rate if rate > 0 else math.inf
         eta_text = f", {eta:.0f} s to go" if math.isfinite(eta) and self.done < self.total else ""
-        return (f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} points, "
-                f"{rate:.1f} simulated s per wall s{eta_text}")
+        return (
+            f"[{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} points, "
+            f"{rate:.1f} simulated s per wall s{eta_text}"
+        )
 
     def update(self, name: str, result: dict[str, Any]) -> None:
         self.done += 1
@@ -263,13 +288,31 @@ class Progress:
 def point_calls(p: Plan, *, point_plots: bool = False) -> list[dict[str, Any]]:
     """The keyword arguments of run_point for every point of the plan."""
     fixed = p.fixed + ([] if point_plots else ["plots=[]"])
-    return [{"name": n, "path": str(p.path), "text": p.text, "overrides": fixed + _assignments(pt),
-             "run_id": f"{p.base.name[:20]}-{n[:40]}"} for pt, n in zip(p.points, p.names)]
+    return [
+        {
+            "name": n,
+            "path": str(p.path),
+            "text": p.text,
+            "overrides": fixed + _assignments(pt),
+            "run_id": f"{p.base.name[:20]}-{n[:40]}",
+        }
+        for pt, n in zip(p.points, p.names)
+    ]
 
 
-def run_sweep(path: Path | str, sets: list[str], out: Path | str, *, jobs: int = 2, cluster: str | None = None,
-              runner=None, overrides: list[str] = (), quiet: bool = False, point_plots: bool = False,
-              plot: list[str] | None = None) -> dict[str, Any]:
+def run_sweep(
+    path: Path | str,
+    sets: list[str],
+    out: Path | str,
+    *,
+    jobs: int = 2,
+    cluster: str | None = None,
+    runner=None,
+    overrides: list[str] = (),
+    quiet: bool = False,
+    point_plots: bool = False,
+    plot: list[str] | None = None,
+) -> dict[str, Any]:
     """Run every point of the sweep and write the sweep folder `out`. The points run on
     `runner` if given (an open LocalRunner or DaskRunner, reused: the benchmarks), else on a
     Dask cluster (`cluster`: local:N or a scheduler address), else in `jobs` local processes."""
@@ -313,13 +356,23 @@ def spread(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
     out = {}
     for key in dict.fromkeys(k for row in rows for k in row):
         values = [row.get(key) for row in rows]
-        nums = [float(v) for v in values if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)]
+        nums = [
+            float(v) for v in values if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        ]
         if not nums or len(nums) < sum(v is not None for v in values):
             continue  # not a numeric column (or a mixed one)
         a = np.array(nums)
         p5, p50, p95 = np.percentile(a, [5, 50, 95])
-        out[key] = {"n": len(a), "mean": float(a.mean()), "std": float(a.std()), "min": float(a.min()),
-                    "p5": float(p5), "p50": float(p50), "p95": float(p95), "max": float(a.max())}
+        out[key] = {
+            "n": len(a),
+            "mean": float(a.mean()),
+            "std": float(a.std()),
+            "min": float(a.min()),
+            "p5": float(p5),
+            "p50": float(p50),
+            "p95": float(p95),
+            "max": float(a.max()),
+        }
     return out
 
 
@@ -336,8 +389,9 @@ def _write_parquet(path: Path, rows: list[dict[str, Any]], columns: list[str]) -
     return True
 
 
-def write_tables(out: Path, plan_: Plan, results: list[dict[str, Any]], *, wall: float, backend: str,
-                 workers: int) -> dict[str, Any]:
+def write_tables(
+    out: Path, plan_: Plan, results: list[dict[str, Any]], *, wall: float, backend: str, workers: int
+) -> dict[str, Any]:
     rows = [_row(plan_, i, r) for i, r in enumerate(results)]
     columns = list(dict.fromkeys(k for row in rows for k in row))
     with open(out / "sweep.csv", "w", newline="") as f:
@@ -346,11 +400,23 @@ def write_tables(out: Path, plan_: Plan, results: list[dict[str, Any]], *, wall:
         w.writerows(rows)
     parquet = _write_parquet(out / "sweep.parquet", rows, columns)
     sim = sum(r["timing"]["sim_time_s"] for r in results)
-    summary = {"scenario": str(plan_.path), "points": rows, "passed": all(r["passed"] for r in results),
-               "spread": spread(rows), "report": list(plan_.spec.get("metrics", {})), "parquet": parquet,
-               "timing": {"wall_time_s": wall, "sim_time_s": sim, "sim_s_per_wall_s": sim / wall if wall else None,
-                          "backend": backend, "workers": workers, "jobs": workers},
-               "details": [{"point": n, **r} for n, r in zip(plan_.names, results)]}
+    summary = {
+        "scenario": str(plan_.path),
+        "points": rows,
+        "passed": all(r["passed"] for r in results),
+        "spread": spread(rows),
+        "report": list(plan_.spec.get("metrics", {})),
+        "parquet": parquet,
+        "timing": {
+            "wall_time_s": wall,
+            "sim_time_s": sim,
+            "sim_s_per_wall_s": sim / wall if wall else None,
+            "backend": backend,
+            "workers": workers,
+            "jobs": workers,
+        },
+        "details": [{"point": n, **r} for n, r in zip(plan_.names, results)],
+    }
     (out / "sweep.json").write_text(json.dumps(summary, indent=2) + "\n")
     if sampling.plot_columns(plan_.spec):
         _plot_columns(out, plan_, rows, sampling.plot_columns(plan_.spec))
@@ -369,11 +435,14 @@ def _plot_columns(out: Path, plan_: Plan, rows: list[dict[str, Any]], columns: l
     params = [k for k in plan_.points[0] if not k.startswith("checks.")]
     if not params:
         return
-    fig, axes = plt.subplots(len(columns), len(params), figsize=(4.2 * len(params), 3.4 * len(columns)), dpi=110,
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        len(columns), len(params), figsize=(4.2 * len(params), 3.4 * len(columns)), dpi=110, squeeze=False
+    )
     for row_axes, column in zip(axes, columns):
         ys = [row.get(column) for row in rows]
-        ok = [i for i, y in enumerate(ys) if isinstance(y, (int, float)) and not isinstance(y, bool) and math.isfinite(y)]
+        ok = [
+            i for i, y in enumerate(ys) if isinstance(y, (int, float)) and not isinstance(y, bool) and math.isfinite(y)
+        ]
         for ax, key in zip(row_axes, params):
             xs = [rows[i][key] for i in ok]
             if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in xs):
@@ -385,8 +454,11 @@ def _plot_columns(out: Path, plan_: Plan, rows: list[dict[str, Any]], columns: l
             ax.grid(True, alpha=0.3)
         row_axes[0].set_ylabel(column)
         s = spread([{column: ys[i]} for i in ok]).get(column)
-        title = f"{column}: mean {s['mean']:.4g}, std {s['std']:.3g}, range [{s['min']:.4g}, {s['max']:.4g}]" if s \
+        title = (
+            f"{column}: mean {s['mean']:.4g}, std {s['std']:.3g}, range [{s['min']:.4g}, {s['max']:.4g}]"
+            if s
             else f"{column}: no values"
+        )
         if len(ok) < len(rows):
             title += f" ({len(rows) - len(ok)} of {len(rows)} points without a value)"
         row_axes[len(params) // 2].set_title(title, fontsize=9)
@@ -436,7 +508,12 @@ def _plot(out: Path, points: list[dict[str, Any]], results: list[dict[str, Any]]
         for i in range(min(len(r["checks"]) for r in results)):
             ys = [r["checks"][i]["value"] for r in results]
             if all(isinstance(y, (int, float)) for y in ys):
-                ax.plot(x, ys, "o-", label=f"check {i}: {results[0]['checks'][i]['kind']} {results[0]['checks'][i]['signal']}")
+                ax.plot(
+                    x,
+                    ys,
+                    "o-",
+                    label=f"check {i}: {results[0]['checks'][i]['kind']} {results[0]['checks'][i]['signal']}",
+                )
         if all("v_mean_second_half" in r["metrics"] for r in results):
             ax.plot(x, [r["metrics"]["v_mean_second_half"] for r in results], "s--", label="mean speed, 2nd half")
     ax.set_xlabel(key)

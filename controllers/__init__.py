@@ -1,6 +1,15 @@
 """Controller roles and their implementations. The SDK is this package's public face:
 
-    from frobot.controllers import Controller, Param, register
+from frobot.controllers import Controller, Param, register
 """
-from frobot.controllers.sdk import (Controller, Param, Port, Role, available, implementation,  # noqa: F401
-                                    nominal_plant, register)
+
+from frobot.controllers.sdk import (
+    Controller,
+    Param,
+    Port,
+    Role,
+    available,
+    implementation,  # noqa: F401
+    nominal_plant,
+    register,
+)

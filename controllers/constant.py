@@ -6,6 +6,7 @@ output names, each within its port's range; unset outputs are 0 (the safe value 
 input but the brake), or the port's default where it has one (the speed role's `pause`: not
 commanded).
 """
+
 from __future__ import annotations
 
 import math
@@ -23,9 +24,16 @@ def _constant(role: str) -> type[Controller]:
         return x if math.isfinite(x) else None
 
     class Constant(Controller):
-        params = {p.name: Param(0.0 if p.default is None else p.default, min=bound(p.min), max=bound(p.max),
-                                unit=p.unit, doc=p.description)
-                  for p in ports}
+        params = {
+            p.name: Param(
+                0.0 if p.default is None else p.default,
+                min=bound(p.min),
+                max=bound(p.max),
+                unit=p.unit,
+                doc=p.description,
+            )
+            for p in ports
+        }
 
         def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
             return self.p

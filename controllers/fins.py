@@ -15,6 +15,7 @@ Implementations:
   controller knows it by giving the same values, e.g. the water scenarios' second-generation
   robot `plant: {G_p: 112.7}` (13 kg); without them it is designed for the defaults (6 kg).
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -95,8 +96,9 @@ class PidFins(_Fins):
         return self.out(common, diff)
 
 
-def linear_models(plant: dict[str, float] | None = None,
-                  speed: float = 0.4) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def linear_models(
+    plant: dict[str, float] | None = None, speed: float = 0.4
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """(A, B) linearised at the cruise `speed` (m/s), for: heave-pitch [depth, depth rate, pitch,
     pitch rate, integral of the depth error] by the common angle; roll [roll, roll rate, integral]
     by the differential angle; pitch alone [pitch, pitch rate, integral] by the common angle.
@@ -104,36 +106,45 @@ def linear_models(plant: dict[str, float] | None = None,
     P = nominal_plant(plant)
     g = P["g"]
     m = (P["G_p"] + 2 * P["G"]) / g
-    q0 = 0.5 * P["rho_water"] * speed ** 2
+    q0 = 0.5 * P["rho_water"] * speed**2
     dL = q0 * P["pectoral_area"] * P["lift_slope"]  # lift per radian of one fin, N/rad
     m_h = m * (1 + P["added_mass_heave"])
     righting = m * g * P["metacentric_height"]
     c_w = P["rho_water"] * P["drag_heave"] * P["area_plan"] * 0.1 / m_h  # heave drag about 0.1 m/s
     # depth = -z: lift up (positive common angle) makes depth smaller; pitch up climbs at speed u
-    A_hp = np.array([[0, 1, -speed, 0, 0],
-                     [0, -c_w, 0, 0, 0],
-                     [0, 0, 0, 1, 0],
-                     [0, 0, -righting / P["inertia_pitch"], -P["damping_pitch"] / P["inertia_pitch"], 0],
-                     [1, 0, 0, 0, 0]], dtype=float)
+    A_hp = np.array(
+        [
+            [0, 1, -speed, 0, 0],
+            [0, -c_w, 0, 0, 0],
+            [0, 0, 0, 1, 0],
+            [0, 0, -righting / P["inertia_pitch"], -P["damping_pitch"] / P["inertia_pitch"], 0],
+            [1, 0, 0, 0, 0],
+        ],
+        dtype=float,
+    )
     B_hp = np.array([[0], [-2 * dL / m_h], [0], [2 * dL * P["pectoral_arm_x"] / P["inertia_pitch"]], [0]])
 
     def rotation(inertia: float, damping: float, arm: float) -> tuple[np.ndarray, np.ndarray]:
         A = np.array([[0, 1, 0], [-righting / inertia, -damping / inertia, 0], [1, 0, 0]], dtype=float)
         return A, np.array([[0], [2 * dL * arm / inertia], [0]])
 
-    return {"heave_pitch": (A_hp, B_hp),
-            "roll": rotation(P["inertia_roll"], P["damping_roll"], P["pectoral_arm_y"]),
-            "pitch": rotation(P["inertia_pitch"], P["damping_pitch"], P["pectoral_arm_x"])}
+    return {
+        "heave_pitch": (A_hp, B_hp),
+        "roll": rotation(P["inertia_roll"], P["damping_roll"], P["pectoral_arm_y"]),
+        "pitch": rotation(P["inertia_pitch"], P["damping_pitch"], P["pectoral_arm_x"]),
+    }
 
 
-def design_lqr(plant: dict[str, float] | None = None,
-               speed: float = 0.4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def design_lqr(plant: dict[str, float] | None = None, speed: float = 0.4) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """LQR gains (python-control) for the three models of `linear_models`."""
     import control as ct
 
     models = linear_models(plant, speed)
-    weights = {"heave_pitch": np.diag([20.0, 1.0, 5.0, 0.5, 4.0]), "roll": np.diag([20.0, 0.5, 5.0]),
-               "pitch": np.diag([20.0, 0.5, 5.0])}
+    weights = {
+        "heave_pitch": np.diag([20.0, 1.0, 5.0, 0.5, 4.0]),
+        "roll": np.diag([20.0, 0.5, 5.0]),
+        "pitch": np.diag([20.0, 0.5, 5.0]),
+    }
     gains = {}
     for name, (A, B) in models.items():
         K, _, _ = ct.lqr(A, B, weights[name], np.array([[2.0]]))

@@ -26,6 +26,7 @@ and, if the bridge now serving it has that session, resets and reconfigures; oth
 rejects the message (at most one such check every 0.5 s, so a flood of made-up sessions costs
 little).
 """
+
 from __future__ import annotations
 
 import json
@@ -51,12 +52,19 @@ SESSION_CHECK_EVERY = 0.5  # s between two config fetches for an unknown session
 
 def _valid_config(cfg: Any) -> bool:
     """A config reply with what a controller needs, of the right types (a bad one is left out)."""
+
     def positive(v: Any) -> bool:
         return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
 
-    return (isinstance(cfg, dict) and isinstance(cfg.get("session"), int) and not isinstance(cfg["session"], bool)
-            and positive(cfg.get("period")) and positive(cfg.get("step")) and isinstance(cfg.get("impl"), str)
-            and isinstance(cfg.get("params", {}), dict))
+    return (
+        isinstance(cfg, dict)
+        and isinstance(cfg.get("session"), int)
+        and not isinstance(cfg["session"], bool)
+        and positive(cfg.get("period"))
+        and positive(cfg.get("step"))
+        and isinstance(cfg.get("impl"), str)
+        and isinstance(cfg.get("params", {}), dict)
+    )
 
 
 def fetch_configs(session: zenoh.Session, run_id: str, role: str, timeout: float) -> list[dict[str, Any]]:
@@ -80,18 +88,24 @@ def fetch_configs(session: zenoh.Session, run_id: str, role: str, timeout: float
         time.sleep(0.1)
 
 
-def fetch_config(session: zenoh.Session, run_id: str, role: str, timeout: float,
-                 not_session: int | None = None) -> dict[str, Any]:
+def fetch_config(
+    session: zenoh.Session, run_id: str, role: str, timeout: float, not_session: int | None = None
+) -> dict[str, Any]:
     """The config of the bridge serving `role` (not of session `not_session`: the one that ended)."""
     deadline = time.monotonic() + timeout
     while True:
-        fresh = [c for c in fetch_configs(session, run_id, role, max(0.0, deadline - time.monotonic()))
-                 if c["session"] != not_session]
+        fresh = [
+            c
+            for c in fetch_configs(session, run_id, role, max(0.0, deadline - time.monotonic()))
+            if c["session"] != not_session
+        ]
         if fresh:
             return fresh[0]
         if time.monotonic() >= deadline:
-            raise TimeoutError(f"no bridge answered {keys(run_id)['config']}/{role} within {timeout:g} s "
-                               f"(is `frobot bridge` or `frobot run` running with run id {run_id!r}, and reachable?)")
+            raise TimeoutError(
+                f"no bridge answered {keys(run_id)['config']}/{role} within {timeout:g} s "
+                f"(is `frobot bridge` or `frobot run` running with run id {run_id!r}, and reachable?)"
+            )
         time.sleep(0.1)
 
 
@@ -116,8 +130,17 @@ class Host:
     """One controller process's side of a run: the state of the session it serves, and the
     checks every message goes through before the controller sees it."""
 
-    def __init__(self, session: zenoh.Session, role_name: str, impl: str, run_id: str, *,
-                 params: dict[str, Any], say: Callable[..., None], connect: list[str]):
+    def __init__(
+        self,
+        session: zenoh.Session,
+        role_name: str,
+        impl: str,
+        run_id: str,
+        *,
+        params: dict[str, Any],
+        say: Callable[..., None],
+        connect: list[str],
+    ):
         self.session, self.role_name, self.impl, self.run_id = session, role_name, impl, run_id
         self.role, self.cls = get_role(role_name), implementation(role_name, impl)
         self.params, self.say = params, say
@@ -127,8 +150,12 @@ class Host:
         self.old_sessions: set[int] = set()
         self.bridge_session: int | None = None
         self._checked_at = -math.inf
-        self._identity = {"host": os.environ.get("FROBOT_HOST") or socket.gethostname(),
-                          "address": local_address(connect), "pid": os.getpid(), "impl": impl}
+        self._identity = {
+            "host": os.environ.get("FROBOT_HOST") or socket.gethostname(),
+            "address": local_address(connect),
+            "pid": os.getpid(),
+            "impl": impl,
+        }
 
     # --- configuration (one per bridge run) --------------------------------------------------
     def configure(self, cfg: dict[str, Any]) -> None:
@@ -152,8 +179,14 @@ class Host:
         self.replaying = False  # between a REPLAY and the first inputs after it
 
     def info(self) -> str:
-        return json.dumps({**self._identity, "session": self.bridge_session,
-                           "rejected": dict(self.rejected), "rejected_total": sum(self.rejected.values())})
+        return json.dumps(
+            {
+                **self._identity,
+                "session": self.bridge_session,
+                "rejected": dict(self.rejected),
+                "rejected_total": sum(self.rejected.values()),
+            }
+        )
 
     # --- checks ---------------------------------------------------------------------------
     def _checked(self, decode: Callable[[], Any], payload: bytes) -> Any:
@@ -180,8 +213,9 @@ class Host:
                 except (TypeError, ValueError) as e:  # parameters this implementation does not take
                     self.say(f"the config of session {session:#x} is not usable: {e}")
                     return False
-                self.say(f"a new bridge run on {self.run_id!r} (session {session:#x}, was {old:#x}): "
-                         "reset and reconfigured")
+                self.say(
+                    f"a new bridge run on {self.run_id!r} (session {session:#x}, was {old:#x}): reset and reconfigured"
+                )
                 return True
         return False
 
@@ -197,18 +231,27 @@ class Host:
             raise Rejected("tick", f"time {t!r} s is not tick {tick} x step {self.step:g} s")
 
     def _replay(self, payload: bytes, kind: int) -> None:
-        rows = self._checked(lambda: protocol.decode_replay(payload, run_id=self.run_field, session=self.bridge_session,
-                                                            width=2 + self.role.input_size), payload)
+        rows = self._checked(
+            lambda: protocol.decode_replay(
+                payload, run_id=self.run_field, session=self.bridge_session, width=2 + self.role.input_size
+            ),
+            payload,
+        )
         if kind == protocol.REPLAY:
             if self.last_tick is not None and not self.replaying:
-                raise Rejected("replay", f"a replay after tick {self.last_tick} was answered: only a controller "
-                                         "that has not stepped yet is replayed")
+                raise Rejected(
+                    "replay",
+                    f"a replay after tick {self.last_tick} was answered: only a controller "
+                    "that has not stepped yet is replayed",
+                )
         elif not self.replaying:
             raise Rejected("replay", "more of a replay that did not begin")
         start = 0 if kind == protocol.REPLAY else self.last_tick + self.period_ticks
         ticks = start + self.period_ticks * np.arange(len(rows))
-        if len(rows) and (not np.array_equal(rows[:, 0], ticks)
-                          or not np.allclose(rows[:, 1], ticks * self.step, rtol=1e-9, atol=1e-12)):
+        if len(rows) and (
+            not np.array_equal(rows[:, 0], ticks)
+            or not np.allclose(rows[:, 1], ticks * self.step, rtol=1e-9, atol=1e-12)
+        ):
             raise Rejected("replay", f"replay rows are not ticks {start}, {start + self.period_ticks}, ... in order")
         if not np.isfinite(rows).all():
             raise Rejected("non_finite", "a replayed input is not finite")
@@ -230,9 +273,16 @@ class Host:
         if kind in (protocol.REPLAY, protocol.REPLAY_MORE):
             self._replay(payload, kind)
             return None
-        tick, t, values = self._checked(lambda: protocol.decode(
-            payload, kind=protocol.INPUTS, run_id=self.run_field, session=self.bridge_session,
-            count=self.role.input_size), payload)
+        tick, t, values = self._checked(
+            lambda: protocol.decode(
+                payload,
+                kind=protocol.INPUTS,
+                run_id=self.run_field,
+                session=self.bridge_session,
+                count=self.role.input_size,
+            ),
+            payload,
+        )
         if tick == self.last_tick and self.last_reply:  # asked again: the reply was lost, do not step twice
             return self.last_reply
         self._expect(tick, t)
@@ -257,9 +307,18 @@ def _bridge_alive(session: zenoh.Session, key: str) -> bool:
     return any(r.ok is not None for r in session.liveliness().get(key, timeout=1.0))
 
 
-def serve(role_name: str, impl: str, *, run_id: str, zenoh_config: zenoh.Config,
-          params: dict[str, Any] | None = None, wait: float = 60.0, quiet: bool = False,
-          connect: list[str] | None = None, stay: bool = False) -> int:
+def serve(
+    role_name: str,
+    impl: str,
+    *,
+    run_id: str,
+    zenoh_config: zenoh.Config,
+    params: dict[str, Any] | None = None,
+    wait: float = 60.0,
+    quiet: bool = False,
+    connect: list[str] | None = None,
+    stay: bool = False,
+) -> int:
     """Serve bridge runs on `run_id` until the bridge's liveliness token goes (then exit 0), or
     with `stay` serve the next bridge run too. TimeoutError when no bridge answers within `wait` s."""
     say = (lambda *a: None) if quiet else (lambda *a: print(f"[{role_name}]", *a, file=sys.stderr, flush=True))
@@ -273,7 +332,8 @@ def serve(role_name: str, impl: str, *, run_id: str, zenoh_config: zenoh.Config,
         wake_token = os.urandom(16)
         waker = session.declare_publisher(f"{k['in']}/{role_name}", allowed_destination=zenoh.Locality.SESSION_LOCAL)
         watch = session.liveliness().declare_subscriber(
-            k["bridge"], lambda s: s.kind == zenoh.SampleKind.DELETE and waker.put(wake_token), history=True)
+            k["bridge"], lambda s: s.kind == zenoh.SampleKind.DELETE and waker.put(wake_token), history=True
+        )
         info_q = session.declare_queryable(f"{k['info']}/{role_name}", lambda q: q.reply(q.key_expr, host.info()))
         publisher = session.declare_publisher(f"{k['cmd']}/{role_name}", express=True)
         # a put before the bridge's subscriber is known here is dropped: be sure it is, then say so

@@ -16,6 +16,7 @@ What they know of the plant (the supply limit; ff_pd's back-EMF and inertia) is 
 parameter over plant/variables.py's defaults: a scenario that changes the motor or gear tells
 the controller by giving it the same values (`params: {plant: {gear_ratio: 100}}`), or not.
 """
+
 from __future__ import annotations
 
 import math
@@ -30,11 +31,19 @@ GAIT_PARAMS: dict[str, Any] = {
     "phi_min": Param(PHI_MIN, min=0.0, max=math.pi / 2, unit="rad", doc="inner swing limit (the paper's 3 pi/20)"),
     "phi_max": Param(PHI_MAX, min=0.0, max=math.pi / 2, unit="rad", doc="outer swing limit (the paper's 11 pi/40)"),
     "pause": Param(0.15, min=0.0, max=10.0, unit="s", doc="pause at the outer limit before each kick"),
-    "hold_angle": Param(None, type=float, optional=True, min=0.0, max=math.pi / 2, unit="rad",
-                        doc="hold both legs at this angle instead of swinging (Fig. 17's descent); null: swing"),
+    "hold_angle": Param(
+        None,
+        type=float,
+        optional=True,
+        min=0.0,
+        max=math.pi / 2,
+        unit="rad",
+        doc="hold both legs at this angle instead of swinging (Fig. 17's descent); null: swing",
+    ),
     "plant": PLANT_PARAM,
-    "u_max": Param(model=lambda m: m["U_max"], positive=True, unit="V",
-                   doc="output limit; default the plant's supply U_max"),
+    "u_max": Param(
+        model=lambda m: m["U_max"], positive=True, unit="V", doc="output limit; default the plant's supply U_max"
+    ),
 }
 
 
@@ -47,8 +56,9 @@ class Gait:
         self.phase = "in"
         self.pause_left = 0.0
 
-    def step(self, dt: float, omega_in: float, omega_out: float, measured: float,
-             pause: float = -1.0) -> tuple[float, float]:
+    def step(
+        self, dt: float, omega_in: float, omega_out: float, measured: float, pause: float = -1.0
+    ) -> tuple[float, float]:
         """Advance by dt (s); returns (reference angle rad, reference rate rad/s). pause (s): the
         pause taken at the next reversal at phi_max; negative: the gait's own."""
         if self.hold is not None:
@@ -126,8 +136,9 @@ class PidMotor(_GaitMotor):
 
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
         y_l, y_r = inputs["hall_l"], inputs["hall_r"]
-        ref, rate = self.gait.step(self.period, inputs["omega_in"], inputs["omega_out"], 0.5 * (y_l + y_r),
-                                   inputs["pause"])
+        ref, rate = self.gait.step(
+            self.period, inputs["omega_in"], inputs["omega_out"], 0.5 * (y_l + y_r), inputs["pause"]
+        )
         return {"u_motor_l": self._leg(0, ref, rate, y_l), "u_motor_r": self._leg(1, ref, rate, y_r)}
 
 
@@ -143,14 +154,25 @@ class FeedforwardPdMotor(_GaitMotor):
         **GAIT_PARAMS,
         "kp": Param(300.0, min=0.0, unit="V/rad", doc="proportional gain on the leg angle error"),
         "kd": Param(3.0, min=0.0, unit="V.s/rad", doc="derivative gain on the error rate"),
-        "k_emf": Param(model=lambda m: m["k_e"] * m["gear_ratio"], min=0.0, unit="V.s/rad",
-                       doc="back-EMF at the leg; default k_e * gear_ratio of the plant"),
+        "k_emf": Param(
+            model=lambda m: m["k_e"] * m["gear_ratio"],
+            min=0.0,
+            unit="V.s/rad",
+            doc="back-EMF at the leg; default k_e * gear_ratio of the plant",
+        ),
         # 1.25 (first written as a division by the gear efficiency 0.8, which the back-EMF does not
         # have): the surplus drives the current the ground's load and the joint's friction take
         "emf_gain": Param(1.25, min=0.0, max=5.0, doc="feed-forward per volt of back-EMF (tuned)"),
-        "J_R": Param(model=lambda m: ((m["J_leg"] + m["gear_ratio"] ** 2 * m["J_rotor"]) * m["R_motor"]
-                                      / (m["gear_efficiency"] * m["gear_ratio"] * m["k_t"])),
-                     min=0.0, unit="V.s2/rad", doc="volts per leg acceleration; default from the plant's inertias and motor"),
+        "J_R": Param(
+            model=lambda m: (
+                (m["J_leg"] + m["gear_ratio"] ** 2 * m["J_rotor"])
+                * m["R_motor"]
+                / (m["gear_efficiency"] * m["gear_ratio"] * m["k_t"])
+            ),
+            min=0.0,
+            unit="V.s2/rad",
+            doc="volts per leg acceleration; default from the plant's inertias and motor",
+        ),
     }
 
     def reset(self) -> None:

@@ -8,6 +8,7 @@ is checked in discrete time at the motor period (ZOH plant, backward-Euler PID),
 The numbers are the plant's (plant/variables.py's defaults); keyword arguments override them by
 their FMU names, e.g. `design_pid(60.0, gear_ratio=100.0)`.
 """
+
 from __future__ import annotations
 
 import control as ct
@@ -22,8 +23,12 @@ def leg_model(**plant: float) -> ct.TransferFunction:
     n, eta = p["gear_ratio"], p["gear_efficiency"]
     J = p["J_leg"] + n * n * p["J_rotor"]
     s = ct.tf("s")
-    return eta * n * p["k_t"] / (s * ((p["L_motor"] * s + p["R_motor"]) * (J * s + p["b_leg"])
-                                      + eta * n * n * p["k_t"] * p["k_e"]))
+    return (
+        eta
+        * n
+        * p["k_t"]
+        / (s * ((p["L_motor"] * s + p["R_motor"]) * (J * s + p["b_leg"]) + eta * n * n * p["k_t"] * p["k_e"]))
+    )
 
 
 def pid_loop(kp: float, ki: float, kd: float, period: float = 1e-3, **plant: float) -> ct.TransferFunction:
@@ -38,9 +43,14 @@ def margins(kp: float, ki: float, kd: float, period: float = 1e-3, **plant: floa
     loop = pid_loop(kp, ki, kd, period, **plant)
     gm, pm, _, wc = ct.margin(loop)
     info = ct.step_info(ct.feedback(loop, 1))
-    return {"gain_margin_db": float(20 * np.log10(gm)), "phase_margin_deg": float(pm),
-            "crossover_rad_s": float(wc), "rise_time_s": float(info["RiseTime"]),
-            "overshoot_pct": float(info["Overshoot"]), "settling_time_s": float(info["SettlingTime"])}
+    return {
+        "gain_margin_db": float(20 * np.log10(gm)),
+        "phase_margin_deg": float(pm),
+        "crossover_rad_s": float(wc),
+        "rise_time_s": float(info["RiseTime"]),
+        "overshoot_pct": float(info["Overshoot"]),
+        "settling_time_s": float(info["SettlingTime"]),
+    }
 
 
 def design_pid(crossover: float = 60.0, period: float = 1e-3, **plant: float) -> dict[str, float]:

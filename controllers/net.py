@@ -1,6 +1,7 @@
 """Zenoh sessions: short, explicit configuration. Nothing listens unless asked (a process that
 only connects has no listener at all), scouting is off (no multicast, no gossip: a process
 talks to the endpoints it was given and to nothing it heard of), endpoints given."""
+
 from __future__ import annotations
 
 import json
@@ -24,9 +25,15 @@ BATCH_BYTES = 32768
 RX_MAX_MESSAGE_BYTES = 31744
 
 
-def config(*, mode: str | None = None, listen: Sequence[str] = (), connect: Sequence[str] = (),
-           config_file: str | Path | None = None, low_latency: bool = False,
-           connect_timeout: float = 60.0) -> zenoh.Config:
+def config(
+    *,
+    mode: str | None = None,
+    listen: Sequence[str] = (),
+    connect: Sequence[str] = (),
+    config_file: str | Path | None = None,
+    low_latency: bool = False,
+    connect_timeout: float = 60.0,
+) -> zenoh.Config:
     """A Zenoh configuration. listen: the endpoints to listen on (e.g. tcp/127.0.0.1:7447); none
     means no listener (Zenoh's own default would be every interface on a random port). mode:
     by default a *client* when it only connects (it reaches the rest through what it connects
@@ -53,7 +60,9 @@ def config(*, mode: str | None = None, listen: Sequence[str] = (), connect: Sequ
         if mode == "client":
             conf.insert_json5("connect/timeout_ms", str(int(connect_timeout * 1000)))
             conf.insert_json5("connect/exit_on_failure", "true")
-            conf.insert_json5("connect/retry", '{"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}')
+            conf.insert_json5(
+                "connect/retry", '{"period_init_ms": 100, "period_max_ms": 1000, "period_increase_factor": 2}'
+            )
         conf.insert_json5("scouting/multicast/enabled", "false")
         conf.insert_json5("scouting/gossip/enabled", "false")
         conf.insert_json5("transport/link/rx/max_message_size", str(RX_MAX_MESSAGE_BYTES))

@@ -18,6 +18,7 @@ controller resets), the others `REPLAY_MORE`. Binary, not JSON: encoding is one 
 matters at 1 kHz. A receiver checks everything and raises `Rejected` with a category, so bad
 messages are counted by kind and never applied.
 """
+
 from __future__ import annotations
 
 import math
@@ -82,8 +83,7 @@ def _header(data: bytes) -> tuple:
     return HEADER.unpack_from(data)
 
 
-def decode(data: bytes, *, kind: int, run_id: bytes, session: int,
-           count: int) -> tuple[int, float, tuple[float, ...]]:
+def decode(data: bytes, *, kind: int, run_id: bytes, session: int, count: int) -> tuple[int, float, tuple[float, ...]]:
     """Check the header against what the receiver expects; returns (tick, time, values)."""
     magic, version, got_kind, got_run, got_session, tick, time, n = _header(data)
     if magic != MAGIC:
@@ -118,9 +118,12 @@ def encode_replay(run_id: bytes, session: int, rows: np.ndarray) -> list[bytes]:
     REPLAY, then as many REPLAY_MORE as it takes to keep each under MAX_MESSAGE_BYTES."""
     rows = np.ascontiguousarray(rows, dtype="<f8")
     per_part = max(1, (MAX_MESSAGE_BYTES - HEADER.size) // (8 * max(1, rows.shape[1])))
-    parts = [rows[i:i + per_part] for i in range(0, len(rows), per_part)] or [rows]
-    return [HEADER.pack(MAGIC, VERSION, REPLAY if i == 0 else REPLAY_MORE, run_id, session, len(part), 0.0,
-                        rows.shape[1]) + part.tobytes() for i, part in enumerate(parts)]
+    parts = [rows[i : i + per_part] for i in range(0, len(rows), per_part)] or [rows]
+    return [
+        HEADER.pack(MAGIC, VERSION, REPLAY if i == 0 else REPLAY_MORE, run_id, session, len(part), 0.0, rows.shape[1])
+        + part.tobytes()
+        for i, part in enumerate(parts)
+    ]
 
 
 def decode_replay(data: bytes, *, run_id: bytes, session: int, width: int) -> np.ndarray:
@@ -160,5 +163,12 @@ def tick_of(data: bytes) -> int | None:
 def keys(run_id: str) -> dict[str, str]:
     """The key space of one run: everything lives under frobot/<run-id>/."""
     base = f"frobot/{run_id}"
-    return {"base": base, "in": f"{base}/in", "cmd": f"{base}/cmd", "alive": f"{base}/alive",
-            "config": f"{base}/config", "info": f"{base}/info", "bridge": f"{base}/bridge"}
+    return {
+        "base": base,
+        "in": f"{base}/in",
+        "cmd": f"{base}/cmd",
+        "alive": f"{base}/alive",
+        "config": f"{base}/config",
+        "info": f"{base}/info",
+        "bridge": f"{base}/bridge",
+    }

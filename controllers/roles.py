@@ -3,6 +3,7 @@
 Bus signals are the FMU's outputs, the FMU's inputs, the scenario's setpoints and other
 roles' outputs (speed -> motor goes through the bridge, one tick late, like a real bus).
 """
+
 from __future__ import annotations
 
 import math
@@ -24,8 +25,12 @@ MOTOR = Role(
         Port("hall_r", "rad", description="right leg angle to the heading (hall sensor)"),
         Port("omega_in", "rad/s", description="inward (power) swing rate to follow, from speed or a setpoint"),
         Port("omega_out", "rad/s", description="outward (recovery) swing rate to follow"),
-        Port("pause", "s", default=NO_PAUSE_COMMAND,
-             description="pause before the next kick; negative (the default): the gait's own"),
+        Port(
+            "pause",
+            "s",
+            default=NO_PAUSE_COMMAND,
+            description="pause before the next kick; negative (the default): the gait's own",
+        ),
     ),
     outputs=(
         Port("u_motor_l", "V", -U_MAX, U_MAX, description="left motor voltage; positive swings the leg outward"),
@@ -37,16 +42,24 @@ MOTOR = Role(
 
 SPEED = Role(
     "speed",
-    inputs=(Port("encoder_v", "m/s", description="forward speed (encoder)"),
-            Port("v_target", "m/s", description="target speed, from a setpoint"),
-            Port("hall_l", "rad", description="left leg angle: marks the strokes"),
-            Port("hall_r", "rad", description="right leg angle")),
+    inputs=(
+        Port("encoder_v", "m/s", description="forward speed (encoder)"),
+        Port("v_target", "m/s", description="target speed, from a setpoint"),
+        Port("hall_l", "rad", description="left leg angle: marks the strokes"),
+        Port("hall_r", "rad", description="right leg angle"),
+    ),
     outputs=(
         Port("omega_in", "rad/s", 0.0, 6.0, description="inward (power) swing rate for the motor role"),
         Port("omega_out", "rad/s", 0.0, 6.0, description="outward (recovery) swing rate for the motor role"),
         Port("brake", "1", 0.0, 1.0, description="front wheel brake, 0 off .. 1 full"),
-        Port("pause", "s", NO_PAUSE_COMMAND, 1.0, default=NO_PAUSE_COMMAND,
-             description="pause before the next kick; negative (the default): not commanded"),
+        Port(
+            "pause",
+            "s",
+            NO_PAUSE_COMMAND,
+            1.0,
+            default=NO_PAUSE_COMMAND,
+            description="pause before the next kick; negative (the default): not commanded",
+        ),
     ),
     period=0.02,
     description="forward speed: encoder speed and target -> swing rates, pause and brake",
@@ -54,10 +67,14 @@ SPEED = Role(
 
 STEERING = Role(
     "steering",
-    inputs=(Port("ccd", "1", size=128, description="linear CCD pixel intensities 0..1, pixel 0 leftmost"),
-            Port("encoder_v", "m/s", description="forward speed (encoder)")),
-    outputs=(Port("rudder", "rad", -RUDDER_MAX, RUDDER_MAX, description="front rudder angle; positive turns left"),
-             Port("line_lost", "1", 0.0, 1.0, description="1 while no line is in view")),
+    inputs=(
+        Port("ccd", "1", size=128, description="linear CCD pixel intensities 0..1, pixel 0 leftmost"),
+        Port("encoder_v", "m/s", description="forward speed (encoder)"),
+    ),
+    outputs=(
+        Port("rudder", "rad", -RUDDER_MAX, RUDDER_MAX, description="front rudder angle; positive turns left"),
+        Port("line_lost", "1", 0.0, 1.0, description="1 while no line is in view"),
+    ),
     period=0.01,
     description="line following: CCD pixels -> front rudder angle",
 )
@@ -72,8 +89,10 @@ FINS = Role(
         Port("roll_target", "rad", description="target roll, from a setpoint"),
         Port("pitch_target", "rad", description="target pitch, from a setpoint"),
     ),
-    outputs=(Port("fin_l", "rad", -FIN_LIMIT, FIN_LIMIT, description="left pectoral fin angle"),
-             Port("fin_r", "rad", -FIN_LIMIT, FIN_LIMIT, description="right pectoral fin angle")),
+    outputs=(
+        Port("fin_l", "rad", -FIN_LIMIT, FIN_LIMIT, description="left pectoral fin angle"),
+        Port("fin_r", "rad", -FIN_LIMIT, FIN_LIMIT, description="right pectoral fin angle"),
+    ),
     period=0.02,
     description="attitude under water: depth, roll, pitch -> pectoral fin angles",
 )

@@ -22,6 +22,7 @@ Another package adds one without touching ours through the entry-point group
     [project.entry-points."frobot.controllers"]
     "speed.bang_bang" = "mypackage.speed:BangBang"
 """
+
 from __future__ import annotations
 
 import copy
@@ -195,8 +196,11 @@ class Param:
             ok = isinstance(value, (int, float)) and not isinstance(value, bool) and _finite(value)
             if ok:
                 value = float(value)
-                ok = ((self.min is None or value >= self.min) and (self.max is None or value <= self.max)
-                      and (not self.positive or value > 0))
+                ok = (
+                    (self.min is None or value >= self.min)
+                    and (self.max is None or value <= self.max)
+                    and (not self.positive or value > 0)
+                )
         elif kind is list:
             ok = isinstance(value, (list, tuple))
         elif kind is not None:
@@ -225,7 +229,12 @@ def _check_plant(values: dict[str, Any]) -> str | None:
             return f"{_short(name)} is not a FroBot plant parameter (plant/variables.py)"
         ok = isinstance(value, (int, float)) and not isinstance(value, bool) and _finite(value)
         whole = var.type != "Int32" or (ok and float(value).is_integer())
-        if not ok or not whole or (var.min is not None and value < var.min) or (var.max is not None and value > var.max):
+        if (
+            not ok
+            or not whole
+            or (var.min is not None and value < var.min)
+            or (var.max is not None and value > var.max)
+        ):
             kind = "a whole number" if var.type == "Int32" else "a number"
             unit = f" {var.unit}" if var.unit != "1" else ""
             return f"{name}: expected {kind}{_range(var.min, var.max)}{unit}, got {_short(value)}"
@@ -235,8 +244,12 @@ def _check_plant(values: dict[str, Any]) -> str | None:
 _PLANT_VARS = {v.name: v for v in VARIABLES if v.causality == "parameter"}
 _PLANT_DEFAULTS: dict[str, float] = {v.name: v.start for v in _PLANT_VARS.values()}
 
-PLANT_PARAM = Param({}, doc="the plant this controller's model assumes: FMU parameter names and values (e.g. "
-                      "the scenario's `plant`); the rest at the plant's defaults", check=_check_plant)
+PLANT_PARAM = Param(
+    {},
+    doc="the plant this controller's model assumes: FMU parameter names and values (e.g. "
+    "the scenario's `plant`); the rest at the plant's defaults",
+    check=_check_plant,
+)
 
 
 class Controller(ABC):
@@ -269,8 +282,9 @@ class Controller(ABC):
         decls = cls.declarations()
         unknown = sorted(map(str, set(params) - set(decls)))
         if unknown:
-            raise ValueError(f"unknown parameter(s) {', '.join(unknown)}; "
-                             f"{cls.__name__} takes {', '.join(decls) or 'none'}")
+            raise ValueError(
+                f"unknown parameter(s) {', '.join(unknown)}; {cls.__name__} takes {', '.join(decls) or 'none'}"
+            )
         who = f"{cls.role}/{cls.name}" if cls.name else cls.__name__
         merged: dict[str, Any] = {}
         for name, d in decls.items():

@@ -26,6 +26,7 @@ commands, for the next stroke and within the paper's ranges:
 The brake is a PI on overspeed, every period, for descents. `direction = -1` drives a robot
 with reversed wheels backward (targets and speeds negative).
 """
+
 from __future__ import annotations
 
 import math
@@ -39,30 +40,39 @@ from frobot.plant.paper import EQ12_FITS
 
 # term index: 0 NB, 1 NM, 2 NS, 3 ZO, 4 PS, 5 PM, 6 PB; rows e (NB..PB), columns ec (NB..PB)
 NB, NM, NS, ZO, PS, PM, PB = range(7)
-RULES_KP = np.array([
-    [PB, PB, PM, PM, PS, ZO, ZO],
-    [PB, PB, PM, PS, PS, ZO, NS],
-    [PM, PM, PM, PS, ZO, NS, NS],
-    [PM, PM, PS, ZO, NS, NM, NM],
-    [PS, PS, ZO, NS, NS, NM, NM],
-    [PS, ZO, NS, NM, NM, NM, NB],
-    [ZO, ZO, NM, NM, NM, NB, NB]])
-RULES_KI = np.array([
-    [NB, NB, NM, NM, NS, ZO, ZO],
-    [NB, NB, NM, NS, NS, ZO, ZO],
-    [NB, NM, NS, NS, ZO, PS, PS],
-    [NM, NM, NS, ZO, PS, PM, PM],
-    [NM, NS, ZO, PS, PS, PM, PB],
-    [ZO, ZO, PS, PS, PM, PB, PB],
-    [ZO, ZO, PS, PM, PM, PB, PB]])
-RULES_KD = np.array([
-    [PS, NS, NB, NB, NB, NM, PS],
-    [PS, NS, NB, NM, NM, NS, ZO],
-    [ZO, NS, NM, NM, NS, NS, ZO],
-    [ZO, NS, NS, NS, NS, NS, ZO],
-    [ZO, ZO, ZO, ZO, ZO, ZO, ZO],
-    [PB, NS, PS, PS, PS, PS, PB],
-    [PB, PM, PM, PM, PS, PS, PB]])
+RULES_KP = np.array(
+    [
+        [PB, PB, PM, PM, PS, ZO, ZO],
+        [PB, PB, PM, PS, PS, ZO, NS],
+        [PM, PM, PM, PS, ZO, NS, NS],
+        [PM, PM, PS, ZO, NS, NM, NM],
+        [PS, PS, ZO, NS, NS, NM, NM],
+        [PS, ZO, NS, NM, NM, NM, NB],
+        [ZO, ZO, NM, NM, NM, NB, NB],
+    ]
+)
+RULES_KI = np.array(
+    [
+        [NB, NB, NM, NM, NS, ZO, ZO],
+        [NB, NB, NM, NS, NS, ZO, ZO],
+        [NB, NM, NS, NS, ZO, PS, PS],
+        [NM, NM, NS, ZO, PS, PM, PM],
+        [NM, NS, ZO, PS, PS, PM, PB],
+        [ZO, ZO, PS, PS, PM, PB, PB],
+        [ZO, ZO, PS, PM, PM, PB, PB],
+    ]
+)
+RULES_KD = np.array(
+    [
+        [PS, NS, NB, NB, NB, NM, PS],
+        [PS, NS, NB, NM, NM, NS, ZO],
+        [ZO, NS, NM, NM, NS, NS, ZO],
+        [ZO, NS, NS, NS, NS, NS, ZO],
+        [ZO, ZO, ZO, ZO, ZO, ZO, ZO],
+        [PB, NS, PS, PS, PS, PS, PB],
+        [PB, PM, PM, PM, PS, PS, PB],
+    ]
+)
 RULES = np.stack([RULES_KP, RULES_KI, RULES_KD])  # (3, 7, 7)
 
 RULE_TABLES = RULES.tolist()  # nested lists: indexing them is cheaper than numpy's
@@ -121,27 +131,45 @@ def fuzzy_gains(e_n: float, ec_n: float) -> tuple[float, float, float]:
 def feedforward_omega_in(v_target: float, omega_out: float) -> float:
     """omega_in that the paper's simulation fit (12) says gives v_target (rad/s)."""
     b, a, k3, k4 = EQ12_FITS["eq12_sim"]
-    c = k3 * omega_out + k4 * omega_out ** 2 - v_target
+    c = k3 * omega_out + k4 * omega_out**2 - v_target
     disc = b * b - 4 * a * c
     return (-b + math.sqrt(disc)) / (2 * a) if disc >= 0 else 2 * b / (-2 * a)
 
 
 BASE_PARAMS: dict[str, Any] = {
-    "kp": Param(2.5, min=0.0, unit="(rad/s)/(m/s)", doc="proportional gain on the stroke's speed error (tuned per implementation)"),
+    "kp": Param(
+        2.5,
+        min=0.0,
+        unit="(rad/s)/(m/s)",
+        doc="proportional gain on the stroke's speed error (tuned per implementation)",
+    ),
     "ki": Param(1.5, min=0.0, unit="(rad/s)/m", doc="integral gain"),
     "kd": Param(0.05, min=0.0, unit="(rad/s)/(m/s2)", doc="gain on the error's rate from stroke to stroke"),
     "omega_min": Param(0.78, positive=True, max=6.0, unit="rad/s", doc="lowest inward swing rate (the paper's range)"),
     "omega_max": Param(2.34, positive=True, max=6.0, unit="rad/s", doc="highest inward swing rate (the paper's range)"),
     "omega_start": Param(1.17, positive=True, max=6.0, unit="rad/s", doc="the slowest kick the sliding cap allows"),
-    "slide_gain": Param(4.7, min=0.0, unit="(rad/s)/(m/s)", doc="kick rate cap per m/s of speed: sqrt(2) sin(phi_mid + pi/4) / L_2"),
+    "slide_gain": Param(
+        4.7, min=0.0, unit="(rad/s)/(m/s)", doc="kick rate cap per m/s of speed: sqrt(2) sin(phi_mid + pi/4) / L_2"
+    ),
     "omega_out": Param(0.78, positive=True, max=6.0, unit="rad/s", doc="the nominal outward (return) swing rate"),
-    "omega_out_max": Param(1.755, positive=True, max=6.0, unit="rad/s", doc="the fastest return, the paper's highest tested"),
+    "omega_out_max": Param(
+        1.755, positive=True, max=6.0, unit="rad/s", doc="the fastest return, the paper's highest tested"
+    ),
     "pause": Param(0.15, min=0.0, max=1.0, unit="s", doc="the nominal pause before each kick"),
-    "accel_from": Param(0.1, min=0.0, unit="m/s", doc="below the target by this much the return speeds up and the pause shortens"),
+    "accel_from": Param(
+        0.1, min=0.0, unit="m/s", doc="below the target by this much the return speeds up and the pause shortens"
+    ),
     "accel_full": Param(0.25, positive=True, unit="m/s", doc="... fully at this much below"),
-    "stroke": Param(11 * math.pi / 40 - 3 * math.pi / 20, positive=True, max=math.pi / 2, unit="rad",
-                    doc="the gait's swing (phi_max - phi_min)"),
-    "phi_min": Param(3 * math.pi / 20, min=0.0, max=math.pi / 2, unit="rad", doc="the kick ends here (the hall angles tell)"),
+    "stroke": Param(
+        11 * math.pi / 40 - 3 * math.pi / 20,
+        positive=True,
+        max=math.pi / 2,
+        unit="rad",
+        doc="the gait's swing (phi_max - phi_min)",
+    ),
+    "phi_min": Param(
+        3 * math.pi / 20, min=0.0, max=math.pi / 2, unit="rad", doc="the kick ends here (the hall angles tell)"
+    ),
     "stroke_timeout": Param(2.5, positive=True, unit="s", doc="act anyway when no stroke ends (legs held)"),
     "feedforward": Param(True, doc="feed omega_in forward from the inverse of the paper's fit (12)"),
     "brake_kp": Param(1.5, min=0.0, unit="1/(m/s)", doc="brake per m/s of overspeed"),
@@ -274,15 +302,20 @@ class FuzzyPidSpeed(_SpeedLoop):
     """Gains K = K0 + scale * dK(e, ec), e scaled by 3 / e_max and ec by 3 / ec_max."""
 
     # gains and scales tuned for the ITAE of speed_steps (controllers/speed_design.py, 32 evaluations)
-    params = {**_tuned(kp=3.288, ki=1.048, kd=0.0475),
-              "e_max": Param(0.3, positive=True, unit="m/s", doc="speed error mapped to the universe's edge (3)"),
-              "ec_max": Param(0.5, positive=True, unit="m/s2", doc="error rate mapped to the universe's edge"),
-              "kp_scale": Param(0.3446, min=0.0, unit="(rad/s)/(m/s)", doc="kp change per unit of dKp"),
-              "ki_scale": Param(0.1098, min=0.0, unit="(rad/s)/m", doc="ki change per unit of dKi"),
-              "kd_scale": Param(0.004978, min=0.0, unit="(rad/s)/(m/s2)", doc="kd change per unit of dKd")}
+    params = {
+        **_tuned(kp=3.288, ki=1.048, kd=0.0475),
+        "e_max": Param(0.3, positive=True, unit="m/s", doc="speed error mapped to the universe's edge (3)"),
+        "ec_max": Param(0.5, positive=True, unit="m/s2", doc="error rate mapped to the universe's edge"),
+        "kp_scale": Param(0.3446, min=0.0, unit="(rad/s)/(m/s)", doc="kp change per unit of dKp"),
+        "ki_scale": Param(0.1098, min=0.0, unit="(rad/s)/m", doc="ki change per unit of dKi"),
+        "kd_scale": Param(0.004978, min=0.0, unit="(rad/s)/(m/s2)", doc="kd change per unit of dKd"),
+    }
 
     def gains(self, e: float, ec: float) -> tuple[float, float, float]:
         p = self.p
         dkp, dki, dkd = fuzzy_gains(3.0 * e / p["e_max"], 3.0 * ec / p["ec_max"])
-        return (max(0.0, p["kp"] + p["kp_scale"] * dkp), max(0.0, p["ki"] + p["ki_scale"] * dki),
-                max(0.0, p["kd"] + p["kd_scale"] * dkd))
+        return (
+            max(0.0, p["kp"] + p["kp_scale"] * dkp),
+            max(0.0, p["ki"] + p["ki_scale"] * dki),
+            max(0.0, p["kd"] + p["kd_scale"] * dkd),
+        )

@@ -10,6 +10,7 @@ one core; `tune` is bounded by `max_evals` (a 4 x 4 grid of kp, ki, then Nelder-
 
     python -m frobot.controllers.speed_design pid fuzzy_pid --max-evals 32   # about 5 min each
 """
+
 from __future__ import annotations
 
 import argparse
@@ -56,8 +57,9 @@ def read_run(path: Path) -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
 
 
-def itae(impl: str, params: dict[str, float], *, scenario: Path = SPEED_STEPS,
-         shifts: tuple[float, ...] = SHIFTS) -> float:
+def itae(
+    impl: str, params: dict[str, float], *, scenario: Path = SPEED_STEPS, shifts: tuple[float, ...] = SHIFTS
+) -> float:
     """The objective for `impl` with `params`, s^2 m/s: the mean over runs in process with the
     steps after the first shifted by `shifts` (s). Where a step falls in a stroke decides when
     the loop first sees it; one run alone makes the objective jump between gains a hair apart."""
@@ -77,8 +79,9 @@ def itae(impl: str, params: dict[str, float], *, scenario: Path = SPEED_STEPS,
     return total / len(shifts)
 
 
-def tune(impl: str, x0: dict[str, float], *, grid: dict[str, list[float]] | None = None,
-         max_evals: int = 40) -> tuple[dict[str, float], float]:
+def tune(
+    impl: str, x0: dict[str, float], *, grid: dict[str, list[float]] | None = None, max_evals: int = 40
+) -> tuple[dict[str, float], float]:
     """Minimise the ITAE: first on a coarse grid (the objective is jumpy: the loop acts once a
     stroke, so a small change of gain can move a stroke), then Nelder-Mead on log gains from
     the grid's best, max_evals runs in all."""
@@ -102,8 +105,12 @@ def tune(impl: str, x0: dict[str, float], *, grid: dict[str, list[float]] | None
     simplex = np.vstack([z0] + [z0 + 0.25 * np.eye(len(names))[i] for i in range(len(names))])
     left = max_evals - len(history)
     if left > len(names) + 1:
-        minimize(f, z0, method="Nelder-Mead", options={"maxfev": left, "initial_simplex": simplex,
-                                                        "xatol": 0.02, "fatol": 1e-3})
+        minimize(
+            f,
+            z0,
+            method="Nelder-Mead",
+            options={"maxfev": left, "initial_simplex": simplex, "xatol": 0.02, "fatol": 1e-3},
+        )
     j, x = min(history, key=lambda h: h[0])
     return _params(impl, x), j
 
@@ -118,6 +125,7 @@ def main(argv: list[str] | None = None) -> None:
     for impl in args.impls:
         params, j = tune(impl, {k: start[k] for k in TUNED[impl]}, grid=grid, max_evals=args.max_evals)
         print(f"{impl}: ITAE {j:.4f} with " + ", ".join(f"{k}={v:.4g}" for k, v in params.items()))
+
 
 if __name__ == "__main__":
     main()

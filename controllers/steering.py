@@ -21,6 +21,7 @@ Implementations:
   pure pursuit puts the leg wheels on that circle; the front wheel then runs wide of tight
   curves and, with a CCD 0.74 m ahead, the line leaves the view.
 """
+
 from __future__ import annotations
 
 import math
@@ -48,19 +49,29 @@ def lookahead(plant: dict[str, float]) -> float:
 # the CCD says whether the controller knows it by giving it the same values, or not.
 COMMON: dict[str, Any] = {
     "plant": PLANT_PARAM,
-    "pixel_width": Param(model=pixel_width, positive=True, unit="m",
-                         doc="floor width per pixel at the look-ahead; default from the plant's CCD geometry"),
+    "pixel_width": Param(
+        model=pixel_width,
+        positive=True,
+        unit="m",
+        doc="floor width per pixel at the look-ahead; default from the plant's CCD geometry",
+    ),
     "min_contrast": Param(0.2, min=0.0, max=1.0, doc="intensity: below this there is no line in view"),
-    "rudder_max": Param(model=lambda m: m["rudder_max"], positive=True, max=1.5, unit="rad",
-                        doc="servo angle limit; default the plant's full lock rudder_max"),
+    "rudder_max": Param(
+        model=lambda m: m["rudder_max"],
+        positive=True,
+        max=1.5,
+        unit="rad",
+        doc="servo angle limit; default the plant's full lock rudder_max",
+    ),
     "rudder_rate": Param(6.0, positive=True, unit="rad/s", doc="servo rate limit"),
     "lost_hold": Param(0.3, min=0.0, unit="s", doc="hold the rudder this long after the line is lost"),
     "search_rudder": Param(0.5, min=0.0, max=1.5, unit="rad", doc="then turn at this angle toward where it was"),
 }
 
 
-def line_offset(pixels: Sequence[float], previous: float | None, pixel_width: float,
-                min_contrast: float) -> float | None:
+def line_offset(
+    pixels: Sequence[float], previous: float | None, pixel_width: float, min_contrast: float
+) -> float | None:
     """Lateral offset of the line at the look-ahead, m (left positive), or None when none is seen."""
     return _find_line(_floats(pixels), previous, pixel_width, min_contrast)[0]
 
@@ -69,8 +80,9 @@ def _floats(pixels: Sequence[float]) -> list[float]:
     return pixels.tolist() if hasattr(pixels, "tolist") else [float(v) for v in pixels]
 
 
-def _find_line(px: list[float], previous: float | None, pixel_width: float,
-               min_contrast: float) -> tuple[float | None, float]:
+def _find_line(
+    px: list[float], previous: float | None, pixel_width: float, min_contrast: float
+) -> tuple[float | None, float]:
     """(line_offset, the brightest pixel). Plain Python: for 128 pixels numpy's per-call cost is
     more than the work (this runs 100 times a simulated second)."""
     hi, lo = max(px), min(px)
@@ -109,8 +121,8 @@ class _LineFollower(Controller):
         self.reset()
 
     def reset(self) -> None:
-        self.floor: float | None = None    # the floor's brightness, from frames with a line
-        self.offset: float | None = None   # last seen
+        self.floor: float | None = None  # the floor's brightness, from frames with a line
+        self.offset: float | None = None  # last seen
         self.last_offset: float | None = None
         self.rudder = 0.0
         self.lost_for = 0.0
@@ -152,8 +164,11 @@ class CcdPd(_LineFollower):
 
     # kp: with the look-ahead 0.74 m ahead of the leg wheels, a stiffer loop keeps the view point
     # on the line and makes the front wheel cut inside the curves; 3 rad/m keeps it within 6 cm
-    params = {**COMMON, "kp": Param(3.0, min=0.0, unit="rad/m", doc="rudder per metre of line offset"),
-              "kd": Param(0.4, min=0.0, unit="rad.s/m", doc="rudder per m/s of the offset's rate")}
+    params = {
+        **COMMON,
+        "kp": Param(3.0, min=0.0, unit="rad/m", doc="rudder per metre of line offset"),
+        "kd": Param(0.4, min=0.0, unit="rad.s/m", doc="rudder per m/s of the offset's rate"),
+    }
 
     def law(self, offset: float, rate: float, speed: float) -> float:
         return self.p["kp"] * offset + self.p["kd"] * rate
@@ -163,12 +178,21 @@ class CcdPd(_LineFollower):
 class PurePursuit(_LineFollower):
     """Steers the front wheel's circle through the line point at the look-ahead."""
 
-    params = {**COMMON,
-              "lookahead": Param(model=lookahead, positive=True, unit="m",
-                                 doc="the view point ahead of the leg wheels; default from the plant's geometry"),
-              "wheelbase": Param(model=lambda m: m["wheelbase"], positive=True, unit="m",
-                                 doc="front wheel to the leg wheels; default the plant's"),
-              }
+    params = {
+        **COMMON,
+        "lookahead": Param(
+            model=lookahead,
+            positive=True,
+            unit="m",
+            doc="the view point ahead of the leg wheels; default from the plant's geometry",
+        ),
+        "wheelbase": Param(
+            model=lambda m: m["wheelbase"],
+            positive=True,
+            unit="m",
+            doc="front wheel to the leg wheels; default the plant's",
+        ),
+    }
 
     def law(self, offset: float, rate: float, speed: float) -> float:
         D, L = self.p["lookahead"], self.p["wheelbase"]

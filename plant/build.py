@@ -5,6 +5,7 @@ descriptions, CMake compiles the same `model.c` with each FMI glue, and the resu
 into FMUs. A hash of every input is kept beside the FMUs, so `ensure_fmus()` rebuilds only when
 a source changed.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -35,8 +36,7 @@ class BuildError(RuntimeError):
 def source_hash() -> str:
     """Hash of everything that goes into the FMUs (C sources, variable table, this file)."""
     h = hashlib.sha256()
-    files = sorted(SRC_DIR.glob("*.[ch]")) + [SRC_DIR / "CMakeLists.txt",
-                                               PLANT_DIR / "variables.py", Path(__file__)]
+    files = sorted(SRC_DIR.glob("*.[ch]")) + [SRC_DIR / "CMakeLists.txt", PLANT_DIR / "variables.py", Path(__file__)]
     for f in files:
         h.update(f.name.encode())
         h.update(f.read_bytes())
@@ -48,6 +48,7 @@ def _token(digest: str) -> str:
 
 
 # --- C header ---------------------------------------------------------------------------------
+
 
 def _c_number(v: Var, value) -> str:
     if v.type == "Int32":
@@ -95,8 +96,7 @@ def variables_header(token: str) -> str:
         tunable = int(v.causality == "input" or v.kind == "tunable")
         lo = "-INFINITY" if v.min is None else repr(float(v.min))
         hi = "INFINITY" if v.max is None else repr(float(v.max))
-        lines.append(f'    {{"{v.name}", {t}, {c}, {tunable}, offsetof(Variables, {v.name}), '
-                     f"{v.count}, {lo}, {hi}}},")
+        lines.append(f'    {{"{v.name}", {t}, {c}, {tunable}, offsetof(Variables, {v.name}), {v.count}, {lo}, {hi}}},')
     lines += ["};", "", "static inline void variables_set_defaults(Variables *v) {"]
     for v in VARIABLES:
         if v.start is not None:
@@ -106,6 +106,7 @@ def variables_header(token: str) -> str:
 
 
 # --- model descriptions ----------------------------------------------------------------------
+
 
 def _units() -> list[str]:
     return sorted({v.unit for v in VARIABLES if v.unit})
@@ -208,6 +209,7 @@ def model_description_fmi2(token: str) -> str:
 
 # --- compile and package ------------------------------------------------------------------------
 
+
 def _fmi_headers() -> Path:
     import fmpy  # fmpy ships the standard FMI 2 and FMI 3 headers
 
@@ -248,8 +250,19 @@ def build_fmus(out_dir: Path | str = DEFAULT_OUT, quiet: bool = True) -> tuple[P
         gen.mkdir()
         (gen / "variables.h").write_text(variables_header(token))
         build = tmp / "cmake"
-        _run(["cmake", "-S", str(SRC_DIR), "-B", str(build), "-DCMAKE_BUILD_TYPE=Release",
-              f"-DGEN_DIR={gen}", f"-DFMI_HEADERS={_fmi_headers()}"], tmp)
+        _run(
+            [
+                "cmake",
+                "-S",
+                str(SRC_DIR),
+                "-B",
+                str(build),
+                "-DCMAKE_BUILD_TYPE=Release",
+                f"-DGEN_DIR={gen}",
+                f"-DFMI_HEADERS={_fmi_headers()}",
+            ],
+            tmp,
+        )
         _run(["cmake", "--build", str(build), "--parallel", "2"], tmp)
         results = []
         for name, lib, xml, plat in (
@@ -277,8 +290,7 @@ def ensure_fmus(out_dir: Path | str = DEFAULT_OUT) -> tuple[Path, Path]:
     out_dir = Path(out_dir)
     stamp = out_dir / "source.sha256"
     fmu3, fmu2 = out_dir / FMU3_NAME, out_dir / FMU2_NAME
-    fresh = (fmu3.exists() and fmu2.exists() and stamp.exists()
-             and stamp.read_text().strip() == source_hash())
+    fresh = fmu3.exists() and fmu2.exists() and stamp.exists() and stamp.read_text().strip() == source_hash()
     if fresh:
         return fmu3, fmu2
     lock = out_dir / ".build.lock"

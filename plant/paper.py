@@ -1,6 +1,7 @@
 """Numbers of the paper (Yang et al., ICRA 2016) that are not plant parameters: its fits and
 ranges, used by controllers (feed-forward), checks and plots alike. Table 1 itself is the plant's
 parameter defaults (plant/variables.py)."""
+
 from __future__ import annotations
 
 import math
@@ -18,4 +19,4 @@ SWING_RANGE = (3 * math.pi / 20, 11 * math.pi / 40)  # rad: the legs' swing limi
 def eq12(fit: str, omega_in: float, omega_out: float) -> float:
     """Steady speed (m/s) by the paper's fit (12) `fit` at the swing rates (rad/s)."""
     k1, k2, k3, k4 = EQ12_FITS[fit]
-    return k1 * omega_in + k2 * omega_in ** 2 + k3 * omega_out + k4 * omega_out ** 2
+    return k1 * omega_in + k2 * omega_in**2 + k3 * omega_out + k4 * omega_out**2

@@ -5,6 +5,7 @@ Names are a contract (see DESIGN.md, "FMU interface"). Value references are the
 position in this table, so append new variables at the end of their group only
 if you accept renumbering; nothing outside the build should hard-code them.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -64,18 +65,61 @@ VARIABLES: list[Var] = [
     P("psi_2", pi / 9, "rad", "Constant psi_2 (Table 1)"),
     P("lambda", 39 * pi / 360, "rad", "Angle between tilted wheel axis and ground", min=0.01, max=1.5),
     P("mu_roll", 0.02, "1", "Rolling friction coefficient (eq. 5)", min=0.0, max=1.0),
-    P("mu_slide", 0.25, "1", "Sliding friction coefficient (eq. 9); with lambda it gives beta_max (eq. 10)", min=0.0, max=2.0),
-    P("beta_max", pi / 4, "rad", "Sliding limit of the wheel deflection; the paper rounds asin(mu_slide / tan(lambda)) = 0.784 to pi/4", min=0.01, max=1.5),
-    P("v_contact_eps", 1e-3, "m/s", "Below this wheel contact speed the anti-bias force fades out (it needs motion to build up)", min=1e-9, max=0.1),
+    P(
+        "mu_slide",
+        0.25,
+        "1",
+        "Sliding friction coefficient (eq. 9); with lambda it gives beta_max (eq. 10)",
+        min=0.0,
+        max=2.0,
+    ),
+    P(
+        "beta_max",
+        pi / 4,
+        "rad",
+        "Sliding limit of the wheel deflection; the paper rounds asin(mu_slide / tan(lambda)) = 0.784 to pi/4",
+        min=0.01,
+        max=1.5,
+    ),
+    P(
+        "v_contact_eps",
+        1e-3,
+        "m/s",
+        "Below this wheel contact speed the anti-bias force fades out (it needs motion to build up)",
+        min=1e-9,
+        max=0.1,
+    ),
     P("K_air", 0.1, "N.s/m", "Air resistance coefficient, f_air = K_air V_p (eq. 5)", min=0.0),
     P("g", 9.8, "m/s2", "Gravitational acceleration (Table 1 masses are round at 9.8)", min=0.1),
     # --- environment -----------------------------------------------------------
     P("slope", 0.0, "rad", "Ground slope along the heading, uphill positive", variability="tunable", min=-0.6, max=0.6),
     P("slope_start", 0.0, "m", "The slope begins at this x (with slope_length > 0)"),
     P("slope_length", 0.0, "m", "Length of the slope along x from slope_start; 0: the slope is everywhere", min=0.0),
-    P("wheel_direction", 1.0, "1", "+1 normal anti-bias wheel mounting, -1 reversed (backward locomotion)", min=-1.0, max=1.0),
-    P("mu_reverse", 0.11, "1", "Friction of the leg wheels pushed backward (trailing casters partly slide); calibrated to Fig. 16", min=0.0, max=2.0),
-    P("mu_brake", 0.5, "1", "Brake friction coefficient on the front wheel at brake = 1", variability="tunable", min=0.0, max=2.0),
+    P(
+        "wheel_direction",
+        1.0,
+        "1",
+        "+1 normal anti-bias wheel mounting, -1 reversed (backward locomotion)",
+        min=-1.0,
+        max=1.0,
+    ),
+    P(
+        "mu_reverse",
+        0.11,
+        "1",
+        "Friction of the leg wheels pushed backward (trailing casters partly slide); calibrated to Fig. 16",
+        min=0.0,
+        max=2.0,
+    ),
+    P(
+        "mu_brake",
+        0.5,
+        "1",
+        "Brake friction coefficient on the front wheel at brake = 1",
+        variability="tunable",
+        min=0.0,
+        max=2.0,
+    ),
     # --- legs, gearbox and motors (RE 35, our choice where the paper is silent) -----
     P("phi_stop_min", pi / 36, "rad", "Mechanical stop, smallest leg angle (paper: unbalanced below pi/36)"),
     P("phi_stop_max", pi / 3, "rad", "Mechanical stop, largest leg angle (paper: unbalanced above pi/3)"),
@@ -120,13 +164,29 @@ VARIABLES: list[Var] = [
     P("ccd_fov", 1.6, "rad", "CCD field of view along the pixel row", min=0.01, max=2.5),
     P("ccd_offset", 0.05, "m", "CCD mount ahead of the front wheel", min=0.0),
     # --- track on the floor --------------------------------------------------------
-    P("track", 0, "1", "Line on the floor: 0 none, 1 straight (x axis), 2 circle, 3 figure-8", type="Int32", min=0, max=3),
+    P(
+        "track",
+        0,
+        "1",
+        "Line on the floor: 0 none, 1 straight (x axis), 2 circle, 3 figure-8",
+        type="Int32",
+        min=0,
+        max=3,
+    ),
     P("track_size", 1.5, "m", "Circle radius, or figure-8 half length a (x = a sin t, y = a sin t cos t)", min=0.1),
     P("line_width", 0.025, "m", "Width of the line (tape)", min=0.001),
     P("floor_brightness", 0.9, "1", "Floor intensity seen by the CCD", min=0.0, max=1.0),
     P("line_brightness", 0.1, "1", "Line intensity seen by the CCD", min=0.0, max=1.0),
     # --- water (Section VI; lumped, in the style of Fossen; docs/plant.md) ---------------------
-    P("medium", 0, "1", "0 land, 1 water, 2 shoreline: land for x < shore_x, water beyond shore_x + shore_band", type="Int32", min=0, max=2),
+    P(
+        "medium",
+        0,
+        "1",
+        "0 land, 1 water, 2 shoreline: land for x < shore_x, water beyond shore_x + shore_band",
+        type="Int32",
+        min=0,
+        max=2,
+    ),
     P("shore_x", 0.0, "m", "Where the shoreline's transition band starts"),
     P("shore_band", 0.5, "m", "Width of the transition: wheels lose the ground as buoyancy takes over", min=0.01),
     P("rho_water", 1000.0, "kg/m3", "Water density", min=1.0),
@@ -135,7 +195,13 @@ VARIABLES: list[Var] = [
     P("metacentric_height", 0.02, "m", "Centre of buoyancy above the centre of gravity (restoring moments)", min=0.0),
     P("added_mass_surge", 0.1, "1", "Added mass in surge, fraction of the mass", min=0.0),
     P("added_mass_heave", 1.0, "1", "Added mass in heave, fraction of the mass", min=0.0),
-    P("drag_surge", 0.25, "1", "Surge drag coefficient on the frontal area; calibrated: 0.4 m/s at the nominal swing", min=0.0),
+    P(
+        "drag_surge",
+        0.25,
+        "1",
+        "Surge drag coefficient on the frontal area; calibrated: 0.4 m/s at the nominal swing",
+        min=0.0,
+    ),
     P("area_front", 0.05, "m2", "Frontal area (0.23 m x 0.22 m)", min=1e-4),
     P("drag_heave", 1.2, "1", "Heave drag coefficient on the plan area", min=0.0),
     P("area_plan", 0.16, "m2", "Plan area (0.7 m x 0.23 m)", min=1e-4),
@@ -208,9 +274,16 @@ VARIABLES: list[Var] = [
     O("imu_yaw", "rad", "IMU yaw"),
     O("ccd", "1", "Linear CCD (TSL1401) pixel intensities 0..1, pixel 0 leftmost", count=CCD_PIXELS),
     # --- appended, so that the value references above stay ------------------------
-    P("eq11_reverse", 0, "1", "Reading of eq. (11) at V < 0: 0 kinematic (the wheel rolls along its contact "
-      "velocity, the line taken modulo pi), 1 literal (the printed conditions: a kick gives +pi/4)",
-      type="Int32", min=0, max=1),
+    P(
+        "eq11_reverse",
+        0,
+        "1",
+        "Reading of eq. (11) at V < 0: 0 kinematic (the wheel rolls along its contact "
+        "velocity, the line taken modulo pi), 1 literal (the printed conditions: a kick gives +pi/4)",
+        type="Int32",
+        min=0,
+        max=1,
+    ),
 ]
 
 

@@ -1,9 +1,11 @@
 """Shared fixtures: the FMUs built from our C source (once per session, rebuilt when stale)."""
+
 from __future__ import annotations
 
 import pytest
 
 from frobot.plant.build import ensure_fmus
+
 
 @pytest.fixture(scope="session")
 def fmus():

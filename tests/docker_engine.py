@@ -3,6 +3,7 @@
 used or touched. dockerd changes the machine's network and leaves the changes behind when it
 stops (its iptables chains and FORWARD policy DROP, ip_forward on, the docker0 bridge): they are
 saved before it starts and put back after it stops."""
+
 from __future__ import annotations
 
 import os
@@ -50,16 +51,23 @@ def _links() -> set[str]:
 def network_state() -> dict:
     """What dockerd changes: the nftables ruleset (iptables' rules here live in nftables), the
     forwarding sysctls and the network interfaces."""
-    return {"ruleset": subprocess.run(["nft", "list", "ruleset"], check=True, capture_output=True, text=True).stdout,
-            "sysctls": {p: Path(p).read_text() for p in SYSCTLS if Path(p).exists()},
-            "links": _links()}
+    return {
+        "ruleset": subprocess.run(["nft", "list", "ruleset"], check=True, capture_output=True, text=True).stdout,
+        "sysctls": {p: Path(p).read_text() for p in SYSCTLS if Path(p).exists()},
+        "links": _links(),
+    }
 
 
 def restore_network(saved: dict) -> None:
     """Put back what network_state() saved: the ruleset whole, the sysctls, and remove the bridges
     dockerd made (docker0, and br-* of compose networks a failed run left)."""
-    subprocess.run(["nft", "-f", "/dev/stdin"], input="flush ruleset\n" + saved["ruleset"], check=True,
-                   capture_output=True, text=True)
+    subprocess.run(
+        ["nft", "-f", "/dev/stdin"],
+        input="flush ruleset\n" + saved["ruleset"],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     for path, value in saved["sysctls"].items():
         Path(path).write_text(value)
     for link in _links() - saved["links"]:
@@ -108,7 +116,7 @@ def _unmount_under(root: Path) -> None:
 @dataclass
 class Engine:
     env: dict[str, str]  # the environment with DOCKER_HOST set to this engine's socket
-    pids: list[int]      # containerd's and dockerd's
+    pids: list[int]  # containerd's and dockerd's
 
 
 @contextmanager
@@ -119,8 +127,11 @@ def engine(root: Path) -> Iterator[Engine]:
     root.mkdir(parents=True, exist_ok=True)
     # in memory: gigabytes of image layers are written fast and gone at umount (deleting them
     # file by file from this disk took a minute)
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={TMPFS_SIZE},mode=0700", "frobot-docker", str(root)],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", f"size={TMPFS_SIZE},mode=0700", "frobot-docker", str(root)],
+        capture_output=True,
+        text=True,
+    )
     if r.returncode != 0:
         raise StartError(f"cannot mount a tmpfs on {root}: {r.stderr.strip()}")
     procs: list[subprocess.Popen] = []
@@ -132,20 +143,52 @@ def engine(root: Path) -> Iterator[Engine]:
         try:
             log = root / "containerd.log"
             logs.append(log.open("w"))
-            procs.append(subprocess.Popen(
-                ["containerd", "--address", str(address), "--root", str(root / "containerd"),
-                 "--state", str(root / "containerd-state")],
-                stdout=logs[-1], stderr=subprocess.STDOUT, start_new_session=True))
+            procs.append(
+                subprocess.Popen(
+                    [
+                        "containerd",
+                        "--address",
+                        str(address),
+                        "--root",
+                        str(root / "containerd"),
+                        "--state",
+                        str(root / "containerd-state"),
+                    ],
+                    stdout=logs[-1],
+                    stderr=subprocess.STDOUT,
+                    start_new_session=True,
+                )
+            )
             _wait("containerd", address.exists, procs[-1], log, 30)
             log = root / "dockerd.log"
             logs.append(log.open("w"))
-            procs.append(subprocess.Popen(
-                ["dockerd", "--host", f"unix://{socket}", "--containerd", str(address),
-                 "--data-root", str(root / "docker"), "--exec-root", str(root / "exec"),
-                 "--pidfile", str(root / "dockerd.pid")],
-                stdout=logs[-1], stderr=subprocess.STDOUT, start_new_session=True))
-            _wait("dockerd", lambda: subprocess.run(["docker", "version"], env=env, capture_output=True).returncode == 0,
-                  procs[-1], log, 60)
+            procs.append(
+                subprocess.Popen(
+                    [
+                        "dockerd",
+                        "--host",
+                        f"unix://{socket}",
+                        "--containerd",
+                        str(address),
+                        "--data-root",
+                        str(root / "docker"),
+                        "--exec-root",
+                        str(root / "exec"),
+                        "--pidfile",
+                        str(root / "dockerd.pid"),
+                    ],
+                    stdout=logs[-1],
+                    stderr=subprocess.STDOUT,
+                    start_new_session=True,
+                )
+            )
+            _wait(
+                "dockerd",
+                lambda: subprocess.run(["docker", "version"], env=env, capture_output=True).returncode == 0,
+                procs[-1],
+                log,
+                60,
+            )
             yield Engine(env, [p.pid for p in procs])
         finally:
             if procs and procs[-1].args[0] == "dockerd" and procs[-1].poll() is None:

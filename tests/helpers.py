@@ -1,4 +1,5 @@
 """Helpers shared by the tests."""
+
 from __future__ import annotations
 
 import math
@@ -12,25 +13,38 @@ K_E, GEAR = 0.0388, 150.0
 U_MAX = 30.0  # V, the motor inputs' range
 
 
-def drive_gait(fmu, *, w_in=1.17, w_out=0.975, pause=0.15, duration=10.0, step=1e-3,
-               parameters=None, outputs=("v", "x", "phi_l", "beta_l", "beta_r"), brake=0.0):
+def drive_gait(
+    fmu,
+    *,
+    w_in=1.17,
+    w_out=0.975,
+    pause=0.15,
+    duration=10.0,
+    step=1e-3,
+    parameters=None,
+    outputs=("v", "x", "phi_l", "beta_l", "beta_r"),
+    brake=0.0,
+):
     """Open-loop test driver: legs follow the paper's gait by a PD law with back-EMF
     feed-forward. Returns (time, outputs array). Not the controllers' code on purpose."""
     outs = ["phi_l", "omega_l", "phi_r", "omega_r"] + [o for o in outputs]
     rows = []
-    with Plant(fmu, inputs=["u_motor_l", "u_motor_r", "brake"], outputs=outs,
-               parameters=parameters or {}, step_size=step) as p:
+    with Plant(
+        fmu, inputs=["u_motor_l", "u_motor_r", "brake"], outputs=outs, parameters=parameters or {}, step_size=step
+    ) as p:
         ref, phase, t_pause = PHI_MAX, "in", 0.0
         n = int(round(duration / step))
         for k in range(n):
             t = k * step
             y = p.read()
             if phase == "in":
-                ref -= w_in * step; w_ref = -w_in
+                ref -= w_in * step
+                w_ref = -w_in
                 if ref <= PHI_MIN:
                     ref, phase = PHI_MIN, "out"
             elif phase == "out":
-                ref += w_out * step; w_ref = w_out
+                ref += w_out * step
+                w_ref = w_out
                 if ref >= PHI_MAX:
                     ref, phase, t_pause = PHI_MAX, "pause", t
             else:
@@ -40,7 +54,9 @@ def drive_gait(fmu, *, w_in=1.17, w_out=0.975, pause=0.15, duration=10.0, step=1
             ff = K_E * GEAR * w_ref
             u_l = ff + 400 * (ref - y[0]) + 20 * (w_ref - y[1])
             u_r = ff + 400 * (ref - y[2]) + 20 * (w_ref - y[3])
-            p.set_inputs(np.clip([u_l, u_r, brake], [-U_MAX, -U_MAX, 0.0], [U_MAX, U_MAX, 1.0]))  # the FMU's input range
+            p.set_inputs(
+                np.clip([u_l, u_r, brake], [-U_MAX, -U_MAX, 0.0], [U_MAX, U_MAX, 1.0])
+            )  # the FMU's input range
             p.step()
             rows.append(p.read()[4:].copy())
     return np.arange(1, n + 1) * step, np.array(rows)

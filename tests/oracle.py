@@ -3,6 +3,7 @@ from the paper (nothing imported from the plant), and an integrator of them with
 triangular gait (legs exactly at omega_in / omega_out between the swing limits, beta switched
 at once). Where our model adds to the paper (docs/plant.md, "Ours"), the oracle takes the same
 choice as a named argument, so each deviation is visible in the tests that use it."""
+
 from __future__ import annotations
 
 import math
@@ -11,7 +12,7 @@ import math
 G_p, G, L_1, L_2, L_G, h = 44.1, 7.35, 0.25, 0.30, 0.12, 0.1
 psi_2, lam, mu_roll, K_air, g = math.pi / 9, 39 * math.pi / 360, 0.02, 0.1, 9.8
 TL = math.tan(lam)
-BETA_MAX = math.pi / 4                       # eq. (10), the paper's rounding
+BETA_MAX = math.pi / 4  # eq. (10), the paper's rounding
 PHI_MIN, PHI_MAX = 3 * math.pi / 20, 11 * math.pi / 40
 W = G_p + 2 * G
 MASS = W / g
@@ -49,14 +50,18 @@ def contact(phi: float, phi_dot: float, V: float, slope: float = 0.0, reading: s
     b = beta(phi, phi_dot, V, reading)
     moving = min(1.0, math.hypot(V * math.cos(phi), V * math.sin(phi) + L_2 * phi_dot) / V_CONTACT_EPS)
     push = moving * TL * math.sin(b) * math.sin(phi + b)
-    N = ((G_p * L_G + 2 * G * L_1 * math.cos(psi_2) + 2 * G * L_2 * math.cos(phi)) * math.cos(slope)
-         / (2 * L_1 * math.cos(psi_2) + 2 * L_2 * math.cos(phi) - 2 * push * h))          # eq. (4)
-    F = moving * N * TL * math.sin(b)                                                    # eq. (2)
-    return b, N, F, F * math.sin(phi + b), max(0.0, N * mu_roll * math.cos(phi + b))     # (3), (5)
+    N = (
+        (G_p * L_G + 2 * G * L_1 * math.cos(psi_2) + 2 * G * L_2 * math.cos(phi))
+        * math.cos(slope)
+        / (2 * L_1 * math.cos(psi_2) + 2 * L_2 * math.cos(phi) - 2 * push * h)
+    )  # eq. (4)
+    F = moving * N * TL * math.sin(b)  # eq. (2)
+    return b, N, F, F * math.sin(phi + b), max(0.0, N * mu_roll * math.cos(phi + b))  # (3), (5)
 
 
-def acceleration(phi: float, phi_dot: float, V: float, slope: float = 0.0, reading: str = "kinematic",
-                 mu_reverse: float = MU_REVERSE) -> float:
+def acceleration(
+    phi: float, phi_dot: float, V: float, slope: float = 0.0, reading: str = "kinematic", mu_reverse: float = MU_REVERSE
+) -> float:
     """Eqs. (6)-(8) for two legs alike, m/s2. Ours: the resistance is Coulomb-like (it opposes
     the motion and holds the robot at rest while it can) and, rolling backward, the leg wheels
     resist by mu_reverse N each instead of eq. (5)."""
@@ -83,11 +88,20 @@ def ideal_gait(omega_in: float, omega_out: float, pause: float = 0.0):
         if u < t_in + t_out:
             return PHI_MIN + omega_out * (u - t_in), omega_out
         return PHI_MAX, 0.0
+
     return at
 
 
-def integrate(gait, *, duration: float, dt: float = 1e-4, slope: float = 0.0, reading: str = "kinematic",
-              mu_reverse: float = MU_REVERSE, v0: float = 0.0) -> tuple[list[float], list[float]]:
+def integrate(
+    gait,
+    *,
+    duration: float,
+    dt: float = 1e-4,
+    slope: float = 0.0,
+    reading: str = "kinematic",
+    mu_reverse: float = MU_REVERSE,
+    v0: float = 0.0,
+) -> tuple[list[float], list[float]]:
     """Speed over time (semi-implicit Euler at dt) for the legs' gait(t) -> (phi, phi_dot), both
     legs alike, from v0. A speed that would cross zero under friction stops at zero (Coulomb).
     Returns (t, V) every dt."""
@@ -109,4 +123,5 @@ def replayed_gait(t: list[float], phi: list[float], phi_dot: list[float]):
 
     def at(s: float) -> tuple[float, float]:
         return float(np.interp(s, t, phi)), float(np.interp(s, t, phi_dot))
+
     return at

@@ -7,6 +7,7 @@ The file is the reference of test_regression_hashes.py: a refactor must leave it
 a change that means to move the numbers (a model or controller change) records it again, and
 says so in its commit message.
 """
+
 from __future__ import annotations
 
 import hashlib

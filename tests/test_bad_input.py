@@ -2,6 +2,7 @@
 file, and must exit 2 before anything runs, naming the file and the field (or the line), without
 a traceback and without writing anything. Each has its positive control: the same file with the
 field put right loads, and one of them runs end to end."""
+
 from __future__ import annotations
 
 import subprocess
@@ -15,14 +16,26 @@ import yaml
 from frobot.bridge.scenario import ScenarioError, load
 
 ROOT = Path(__file__).resolve().parents[1]
-BASE = {"name": "probe", "duration": 0.05, "step": 0.001, "controllers": {"motor": {"impl": "pid"}},
-        "setpoints": {"omega_in": 1.17, "omega_out": 0.975}, "log": ["v"], "plots": [],
-        "checks": [{"kind": "mean", "signal": "v", "min": -1, "max": 1}]}
+BASE = {
+    "name": "probe",
+    "duration": 0.05,
+    "step": 0.001,
+    "controllers": {"motor": {"impl": "pid"}},
+    "setpoints": {"omega_in": 1.17, "omega_out": 0.975},
+    "log": ["v"],
+    "plots": [],
+    "checks": [{"kind": "mean", "signal": "v", "min": -1, "max": 1}],
+}
 
 
 def frobot(*args: str, cwd: Path, timeout: float = 60) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "frobot.bridge.cli", *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "frobot.bridge.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=timeout,
+    )
 
 
 def files_under(folder: Path) -> set[Path]:
@@ -43,50 +56,127 @@ def scenario_text(**fields) -> str:
 
 def _bomb(field: str) -> str:
     """A "billion laughs" in `field`: 9 levels of 9 aliases, 9^9 = 387 million strings expanded."""
-    levels = ['&a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]'] + \
-        [f"&{n} [{', '.join([f'*{p}'] * 9)}]" for p, n in zip("abcdefgh", "bcdefghi")]
+    levels = ['&a ["lol","lol","lol","lol","lol","lol","lol","lol","lol"]'] + [
+        f"&{n} [{', '.join([f'*{p}'] * 9)}]" for p, n in zip("abcdefgh", "bcdefghi")
+    ]
     rest = {k: v for k, v in BASE.items() if k != field}
     return f"{field}: [{', '.join(levels)}]\n" + yaml.safe_dump(rest, sort_keys=False)
 
 
 # (id, file text, --set overrides, expected in stderr, the text or overrides put right)
 CASES = [
-    ("alias bomb in description", _bomb("description"), [], ["line 1: aliases that expand to at most 100000 values"],
-     scenario_text(description="lol")),
-    ("alias bomb in duration", _bomb("duration"), [], ["line 1: aliases that expand to at most 100000 values"],
-     scenario_text()),
-    ("name escapes results/", scenario_text(name="../../../../tmp/frobot-escaped"), [], ["name: an identifier"],
-     scenario_text(name="escaped")),
-    ("absolute name", scenario_text(name="/tmp/frobot-absolute"), [], ["name: an identifier"],
-     scenario_text(name="absolute")),
-    ("absolute name by --set", scenario_text(), ["name=/tmp/frobot-absolute"], ["name: an identifier"],
-     ["name=absolute"]),
-    ("unicode in name", scenario_text(name="pr\u00f6be"), [], ["name: an identifier", "ASCII"],
-     scenario_text(name="probe")),
+    (
+        "alias bomb in description",
+        _bomb("description"),
+        [],
+        ["line 1: aliases that expand to at most 100000 values"],
+        scenario_text(description="lol"),
+    ),
+    (
+        "alias bomb in duration",
+        _bomb("duration"),
+        [],
+        ["line 1: aliases that expand to at most 100000 values"],
+        scenario_text(),
+    ),
+    (
+        "name escapes results/",
+        scenario_text(name="../../../../tmp/frobot-escaped"),
+        [],
+        ["name: an identifier"],
+        scenario_text(name="escaped"),
+    ),
+    (
+        "absolute name",
+        scenario_text(name="/tmp/frobot-absolute"),
+        [],
+        ["name: an identifier"],
+        scenario_text(name="absolute"),
+    ),
+    (
+        "absolute name by --set",
+        scenario_text(),
+        ["name=/tmp/frobot-absolute"],
+        ["name: an identifier"],
+        ["name=absolute"],
+    ),
+    (
+        "unicode in name",
+        scenario_text(name="pr\u00f6be"),
+        [],
+        ["name: an identifier", "ASCII"],
+        scenario_text(name="probe"),
+    ),
     ("* in name", scenario_text(name="pro*be"), [], ["name: an identifier"], scenario_text(name="pro_be")),
     ("# in name", scenario_text(name="pro#be"), [], ["name: an identifier"], scenario_text(name="pro-be")),
-    ("duration 1e12", scenario_text().replace("duration: 0.05", "duration: 1e12"), [],
-     ["duration: a number in (0, 86400], got '1e12'"], scenario_text().replace("duration: 0.05", "duration: 5e-2")),
-    ("huge duration, real time", scenario_text().replace("duration: 0.05", "duration: 1e9"), ["--realtime"],
-     ["duration: a number in (0, 86400]"], scenario_text()),
-    ("non-UTF-8 file", scenario_text(description="caf\u00e9").encode("latin-1"), [], ["line ", "UTF-8 text"],
-     scenario_text(description="caf\u00e9").encode("utf-8")),
-    ("50 000-deep nesting", scenario_text() + "sweep:\n  x: " + "[" * 50000 + "]" * 50000 + "\n", [],
-     ["nesting at most 64 levels deep"], scenario_text() + "sweep:\n  x: [[[1]]]\n"),
-    ("a key twice", scenario_text() + "duration: 9\n", [], ["line ", "each key once in a mapping, got 'duration' again"],
-     scenario_text()),
-    ("step 1e-320", scenario_text().replace("step: 0.001", "step: 1e-320"), [], ["step: a number in [1e-06, 0.1]"],
-     scenario_text().replace("step: 0.001", "step: 1e-3")),
-    ("log_interval 1e-13", scenario_text(log_interval=1e-13), [], ["log_interval: a whole multiple of the base step"],
-     scenario_text(log_interval=0.01)),
-    ("two writers of brake", scenario_text(controllers={"motor": {"impl": "pid"}, "speed": {"impl": "pid"}},
-                                           setpoints={"v_target": 0.3, "brake": 1.0}), [],
-     ["setpoints.brake: a signal no controller writes: the speed controller writes brake"],
-     scenario_text(controllers={"motor": {"impl": "pid"}, "speed": {"impl": "pid"}}, setpoints={"v_target": 0.3})),
-    ("two writers of omega_in", scenario_text(controllers={"motor": {"impl": "pid"}, "speed": {"impl": "pid"}},
-                                              setpoints={"v_target": 0.3, "omega_in": 1.0}), [],
-     ["setpoints.omega_in: a signal no controller writes: the speed controller writes omega_in"],
-     scenario_text(controllers={"motor": {"impl": "pid"}, "speed": {"impl": "pid"}}, setpoints={"v_target": 0.3})),
+    (
+        "duration 1e12",
+        scenario_text().replace("duration: 0.05", "duration: 1e12"),
+        [],
+        ["duration: a number in (0, 86400], got '1e12'"],
+        scenario_text().replace("duration: 0.05", "duration: 5e-2"),
+    ),
+    (
+        "huge duration, real time",
+        scenario_text().replace("duration: 0.05", "duration: 1e9"),
+        ["--realtime"],
+        ["duration: a number in (0, 86400]"],
+        scenario_text(),
+    ),
+    (
+        "non-UTF-8 file",
+        scenario_text(description="caf\u00e9").encode("latin-1"),
+        [],
+        ["line ", "UTF-8 text"],
+        scenario_text(description="caf\u00e9").encode("utf-8"),
+    ),
+    (
+        "50 000-deep nesting",
+        scenario_text() + "sweep:\n  x: " + "[" * 50000 + "]" * 50000 + "\n",
+        [],
+        ["nesting at most 64 levels deep"],
+        scenario_text() + "sweep:\n  x: [[[1]]]\n",
+    ),
+    (
+        "a key twice",
+        scenario_text() + "duration: 9\n",
+        [],
+        ["line ", "each key once in a mapping, got 'duration' again"],
+        scenario_text(),
+    ),
+    (
+        "step 1e-320",
+        scenario_text().replace("step: 0.001", "step: 1e-320"),
+        [],
+        ["step: a number in [1e-06, 0.1]"],
+        scenario_text().replace("step: 0.001", "step: 1e-3"),
+    ),
+    (
+        "log_interval 1e-13",
+        scenario_text(log_interval=1e-13),
+        [],
+        ["log_interval: a whole multiple of the base step"],
+        scenario_text(log_interval=0.01),
+    ),
+    (
+        "two writers of brake",
+        scenario_text(
+            controllers={"motor": {"impl": "pid"}, "speed": {"impl": "pid"}}, setpoints={"v_target": 0.3, "brake": 1.0}
+        ),
+        [],
+        ["setpoints.brake: a signal no controller writes: the speed controller writes brake"],
+        scenario_text(controllers={"motor": {"impl": "pid"}, "speed": {"impl": "pid"}}, setpoints={"v_target": 0.3}),
+    ),
+    (
+        "two writers of omega_in",
+        scenario_text(
+            controllers={"motor": {"impl": "pid"}, "speed": {"impl": "pid"}},
+            setpoints={"v_target": 0.3, "omega_in": 1.0},
+        ),
+        [],
+        ["setpoints.omega_in: a signal no controller writes: the speed controller writes omega_in"],
+        scenario_text(controllers={"motor": {"impl": "pid"}, "speed": {"impl": "pid"}}, setpoints={"v_target": 0.3}),
+    ),
 ]
 
 
@@ -120,11 +210,13 @@ def test_the_bomb_is_refused_fast_and_small(tmp_path):
     """The alias bomb took 3.1 GB and 40 s before a MemoryError: now refused while reading."""
     path = tmp_path / "bomb.yaml"
     path.write_text(_bomb("description"))
-    code = ("import resource, time, sys\n"
-            "from frobot.bridge.scenario import load, ScenarioError\n"
-            "t = time.perf_counter()\n"
-            "try:\n    load(sys.argv[1])\nexcept ScenarioError as e:\n    print(e)\n"
-            "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n")
+    code = (
+        "import resource, time, sys\n"
+        "from frobot.bridge.scenario import load, ScenarioError\n"
+        "t = time.perf_counter()\n"
+        "try:\n    load(sys.argv[1])\nexcept ScenarioError as e:\n    print(e)\n"
+        "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+    )
     r = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=60)
     message, figures = r.stdout.strip().splitlines()
     seconds, kb = map(float, figures.split())
@@ -141,8 +233,15 @@ def test_a_good_probe_runs_end_to_end(tmp_path):
     assert (tmp_path / "results" / "probe" / "summary.json").exists()
 
 
-@pytest.mark.parametrize("command", [["run", "probe.yaml"], ["bridge", "probe.yaml", "--set", "faults.start_timeout=1"],
-                                     ["controller", "motor", "--impl", "pid", "--wait", "1"]], ids=lambda c: c[0])
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["run", "probe.yaml"],
+        ["bridge", "probe.yaml", "--set", "faults.start_timeout=1"],
+        ["controller", "motor", "--impl", "pid", "--wait", "1"],
+    ],
+    ids=lambda c: c[0],
+)
 def test_run_id_fits_the_wire(command, tmp_path):
     """The wire's run id field is 32 bytes and the run id is a Zenoh key chunk: checked by the
     command line of run, bridge and controller."""
@@ -161,8 +260,7 @@ def test_run_id_fits_the_wire(command, tmp_path):
 def test_numeric_strings_are_numbers(tmp_path):
     """YAML 1.1 reads 1e3 (no dot) as a string: where a number is expected it is one."""
     path = tmp_path / "s.yaml"
-    path.write_text(scenario_text().replace("duration: 0.05", "duration: 2e0") +
-                    "log_interval: 1e-2\n")
+    path.write_text(scenario_text().replace("duration: 0.05", "duration: 2e0") + "log_interval: 1e-2\n")
     sc = load(path)
     assert sc.duration == 2.0 and sc.log_interval == 0.01
     for bad in ["duration: 1e", "duration: nan", "duration: '.inf'", "duration: 0x10p3"]:
@@ -175,8 +273,9 @@ def test_numeric_strings_are_numbers(tmp_path):
 def test_bad_controller_parameters_exit_2(param, tmp_path):
     path = tmp_path / "probe.yaml"
     path.write_text(scenario_text())
-    r = frobot("run", path, "--transport", "inproc", "--quiet", "--set", f"controllers.motor.params.{param}",
-               cwd=tmp_path)
+    r = frobot(
+        "run", path, "--transport", "inproc", "--quiet", "--set", f"controllers.motor.params.{param}", cwd=tmp_path
+    )
     assert_refused(r, str(path), "controllers.motor.params", param.split("=")[0])
     assert not (tmp_path / "results").exists()
 
@@ -184,8 +283,11 @@ def test_bad_controller_parameters_exit_2(param, tmp_path):
 def test_controller_parameters_checked_before_joining(tmp_path):
     """`frobot controller --param` goes through the implementation's check_params and a YAML
     reader within budgets: exit 2 before any network."""
-    for bad, expected in [("kq=3", "--param: unknown parameter(s) kq"), ("kq", "expected name=value"),
-                          ("kp=[", "the value in YAML")]:
+    for bad, expected in [
+        ("kq=3", "--param: unknown parameter(s) kq"),
+        ("kq", "expected name=value"),
+        ("kp=[", "the value in YAML"),
+    ]:
         r = frobot("controller", "motor", "--impl", "pid", "--param", bad, "--wait", "0.5", cwd=tmp_path)
         assert_refused(r, expected)
     r = frobot("controller", "motor", "--impl", "pid", "--param", "kp=500", "--wait", "0.5", "--quiet", cwd=tmp_path)

@@ -2,6 +2,7 @@
 value None and a note, for any signal (hypothesis); known answers for each kind; the step
 metrics agree with python-control's step_info wherever step_info answers; and the runs that
 crashed in step_info (a step never reaching 90 % of its target) now end with every check."""
+
 from __future__ import annotations
 
 import json
@@ -47,6 +48,7 @@ T = np.round(np.arange(0, 10001) * 1e-3, 12)  # 10 s at 1 ms
 
 # --- known answers -----------------------------------------------------------------------------------
 
+
 def test_mean_std_final_band_of_a_sine():
     y = 2.0 + np.sin(2 * np.pi * T)  # ten whole periods
     assert run(check("mean", min=1.99, max=2.01), T, y)["value"] == pytest.approx(2.0, abs=1e-12)
@@ -70,7 +72,10 @@ def test_settling_of_a_first_order_response():
     r = run(check("settling", average=1e-3, tolerance=0.05, max=2.0), T, y)
     assert r["value"] == pytest.approx(0.5 * math.log(20), abs=2e-3) and r["passed"]
     # a sine about a constant is settled from the start when averaged over its period
-    assert run(check("settling", average=0.8, tolerance=0.01, max=1), T, 1 + 0.3 * np.sin(2 * np.pi * T / 0.8))["value"] == 0.0
+    assert (
+        run(check("settling", average=0.8, tolerance=0.01, max=1), T, 1 + 0.3 * np.sin(2 * np.pi * T / 0.8))["value"]
+        == 0.0
+    )
 
 
 def test_settling_in_a_window_shorter_than_the_averaging():
@@ -113,7 +118,11 @@ def test_steps_of_first_order_responses():
     y = first_order(T, 2.0, 0.2, 0.6, tau)
     y = np.where(T >= 6.0, first_order(T, 6.0, y[6000], 0.3, tau), y)
     sp = {"v_target": [(0.0, 0.2), (2.0, 0.6), (6.0, 0.3)]}
-    for metric, expected in (("rise_time", tau * math.log(9)), ("settling_time", tau * math.log(20)), ("overshoot", 0.0)):
+    for metric, expected in (
+        ("rise_time", tau * math.log(9)),
+        ("settling_time", tau * math.log(20)),
+        ("overshoot", 0.0),
+    ):
         r = run(check("steps", window=(1.0, 10.0), setpoint="v_target", tolerance=0.05, metric=metric, max=5), T, y, sp)
         assert [s["to"] for s in r["steps"]] == [0.6, 0.3]
         assert r["value"] == pytest.approx(expected, abs=2e-3) and r["passed"]
@@ -124,10 +133,12 @@ def test_steps_of_first_order_responses():
 def test_steps_overshoot_of_an_underdamped_response():
     """A second-order step response, zeta 0.3: overshoot 100 exp(-zeta pi / sqrt(1 - zeta^2)) = 37.2 %."""
     zeta, wn = 0.3, 4.0
-    wd, s = wn * math.sqrt(1 - zeta ** 2), T - 1.0
-    y = np.where(s < 0, 0.0, 1 - np.exp(-zeta * wn * s) * (np.cos(wd * s) + zeta / math.sqrt(1 - zeta ** 2) * np.sin(wd * s)))
+    wd, s = wn * math.sqrt(1 - zeta**2), T - 1.0
+    y = np.where(
+        s < 0, 0.0, 1 - np.exp(-zeta * wn * s) * (np.cos(wd * s) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * s))
+    )
     r = run(check("steps", window=(0.5, 10.0), setpoint="u", metric="overshoot", max=40), T, y, {"u": [(1.0, 1.0)]})
-    assert r["value"] == pytest.approx(100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta ** 2)), abs=0.01)
+    assert r["value"] == pytest.approx(100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2)), abs=0.01)
     assert r["passed"]
 
 
@@ -137,8 +148,9 @@ def test_a_step_that_never_reaches_90_percent_gives_a_verdict():
     sp = {"v": [(2.0, 1.0)]}
     settling = run(check("steps", window=(1.0, 10.0), setpoint="v", tolerance=0.1, max=6), T, y, sp)
     assert settling["value"] is None and not settling["passed"]
-    assert settling["note"] == ("the step at t = 2 s: never reached 90 % of the step; "
-                                "not within 10 % of the target at the end")
+    assert settling["note"] == (
+        "the step at t = 2 s: never reached 90 % of the step; not within 10 % of the target at the end"
+    )
     assert settling["steps"][0]["rise_time"] is None and settling["steps"][0]["settling_time"] is None
     overshoot = run(check("steps", window=(1.0, 10.0), setpoint="v", metric="overshoot", max=10), T, y, sp)
     assert overshoot["value"] == 0.0 and overshoot["passed"]  # it never went over: a true 0
@@ -167,9 +179,13 @@ def test_no_samples_and_non_finite_samples():
 
 # --- step metrics against python-control -------------------------------------------------------
 
+
 @settings(max_examples=200, deadline=None)
-@given(y=st.lists(st.floats(-3, 3), min_size=2, max_size=200), threshold=st.floats(0.01, 0.5),
-       dt=st.sampled_from([1e-3, 0.005, 0.1]))
+@given(
+    y=st.lists(st.floats(-3, 3), min_size=2, max_size=200),
+    threshold=st.floats(0.01, 0.5),
+    dt=st.sampled_from([1e-3, 0.005, 0.1]),
+)
 def test_step_metrics_equal_step_info_where_it_answers(y, threshold, dt):
     import control as ct
 
@@ -193,10 +209,11 @@ def test_step_metrics_equal_step_info_where_it_answers(y, threshold, dt):
 
 any_float = st.floats(allow_nan=True, allow_infinity=True)
 signals = st.one_of(
-    st.lists(any_float, max_size=120),                                           # anything
-    st.tuples(any_float, st.integers(0, 120)).map(lambda c: [c[0]] * c[1]),      # constant
-    st.tuples(st.floats(-2, 2), st.floats(0.01, 3), st.integers(0, 400)).map(    # a step response
-        lambda c: list(first_order(np.arange(c[2]) * 0.01, 0.5, 0.0, c[0], c[1]))),
+    st.lists(any_float, max_size=120),  # anything
+    st.tuples(any_float, st.integers(0, 120)).map(lambda c: [c[0]] * c[1]),  # constant
+    st.tuples(st.floats(-2, 2), st.floats(0.01, 3), st.integers(0, 400)).map(  # a step response
+        lambda c: list(first_order(np.arange(c[2]) * 0.01, 0.5, 0.0, c[0], c[1]))
+    ),
 )
 limit = st.one_of(st.floats(-10, 10), st.just(-math.inf), st.just(math.inf))
 
@@ -212,10 +229,20 @@ def cases(draw):
     w1 = w0 + draw(st.floats(1e-3, span + 1.0))
     kind = draw(st.sampled_from(CHECK_KINDS))
     lo, hi = sorted([draw(limit), draw(limit)])
-    c = Check(name="any", kind=kind, signal="y", window=(w0, w1), min=lo, max=hi,
-              tolerance=draw(st.floats(1e-3, 1.0)), average=draw(st.sampled_from([0.0, dt, 0.3, 2.0])),
-              level=draw(st.floats(-3, 3)), setpoint="sp", metric=draw(st.sampled_from(STEP_METRICS)),
-              fit=draw(st.sampled_from(PAPER_FITS)))
+    c = Check(
+        name="any",
+        kind=kind,
+        signal="y",
+        window=(w0, w1),
+        min=lo,
+        max=hi,
+        tolerance=draw(st.floats(1e-3, 1.0)),
+        average=draw(st.sampled_from([0.0, dt, 0.3, 2.0])),
+        level=draw(st.floats(-3, 3)),
+        setpoint="sp",
+        metric=draw(st.sampled_from(STEP_METRICS)),
+        fit=draw(st.sampled_from(PAPER_FITS)),
+    )
     times = sorted(draw(st.lists(st.floats(-1.0, span), max_size=4)))
     sp = [(a, draw(st.floats(-3, 3))) for a in times]
     setpoints = {"sp": sp, "omega_in": sp, "omega_out": [(0.0, draw(st.floats(0, 6)))]}
@@ -246,24 +273,48 @@ def test_every_kind_gives_a_verdict_for_any_signal(case):
 
 
 def test_every_kind_is_exercised():
-    assert set(CHECK_KINDS) == {"mean", "band", "final", "std", "settling", "reach", "steps", "paper_fit",
-                                "turn_radius"}
+    assert set(CHECK_KINDS) == {
+        "mean",
+        "band",
+        "final",
+        "std",
+        "settling",
+        "reach",
+        "steps",
+        "paper_fit",
+        "turn_radius",
+    }
 
 
 # --- the runs that crashed ------------------------------------------------------------------------------
 
+
 def _strict_json(path: Path) -> dict:
     def refuse(name):
         raise ValueError(f"{path} holds {name}")
+
     return json.loads(path.read_text(), parse_constant=refuse)
 
 
 def test_speed_steps_with_an_under_performing_controller(tmp_path, capsys):
     """Fixed swing rates instead of the fuzzy PID: no step reaches 90 % of its target. The run ends
     with every check and exit 1; the console says why the settling check has no value."""
-    code = cli.main(["run", str(ROOT / "scenarios" / "land" / "speed_steps.yaml"), "--transport", "inproc",
-                     "--out", str(tmp_path), "--set", "controllers.speed.impl=constant",
-                     "--set", "controllers.speed.params.omega_in=1.0", "--set", "controllers.speed.params.omega_out=0.975"])
+    code = cli.main(
+        [
+            "run",
+            str(ROOT / "scenarios" / "land" / "speed_steps.yaml"),
+            "--transport",
+            "inproc",
+            "--out",
+            str(tmp_path),
+            "--set",
+            "controllers.speed.impl=constant",
+            "--set",
+            "controllers.speed.params.omega_in=1.0",
+            "--set",
+            "controllers.speed.params.omega_out=0.975",
+        ]
+    )
     assert code == 1
     s = _strict_json(tmp_path / "summary.json")
     assert not s["incomplete"] and len(s["checks"]) == 6 and not s["passed"]
@@ -275,8 +326,10 @@ def test_speed_steps_with_an_under_performing_controller(tmp_path, capsys):
 
 
 def test_pid_vs_fuzzy_without_feedforward(tmp_path):
-    sc = load(ROOT / "scenarios" / "land" / "pid_vs_fuzzy.yaml",
-              ["controllers.speed.params.feedforward=false", "controllers.speed.params.averaging=period"])
+    sc = load(
+        ROOT / "scenarios" / "land" / "pid_vs_fuzzy.yaml",
+        ["controllers.speed.params.feedforward=false", "controllers.speed.params.averaging=period"],
+    )
     s = run_inproc(sc, tmp_path, quiet=True)
     assert not s["incomplete"] and len(s["checks"]) == len(sc.checks) == 6
     steps = [c for c in s["checks"] if c["kind"] == "steps"]

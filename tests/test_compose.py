@@ -4,6 +4,7 @@ here), the image built by `docker-compose build`, and the README's commands run 
 constant_swing (default profile), figure8 (land) and water/straight (water), each byte for byte
 the timeseries of `frobot run` on this machine; the motor container killed mid-run is a fault in
 summary.json and the plant's exit 1. Skipped, outside CI only, where no engine can start."""
+
 from __future__ import annotations
 
 import hashlib
@@ -32,10 +33,14 @@ MAKE_BASE = "tests/make_base_image.sh"
 BUILD = "BASE_IMAGE=frobot-base:bookworm docker-compose build"
 RUNS = {
     "constant_swing": ("scenarios/land/constant_swing.yaml", "docker-compose up --exit-code-from plant"),
-    "figure8": ("scenarios/land/figure8.yaml",
-                "SCENARIO=scenarios/land/figure8.yaml docker-compose --profile land up --exit-code-from plant"),
-    "water_straight": ("scenarios/water/straight.yaml",
-                       "SCENARIO=scenarios/water/straight.yaml docker-compose --profile water up --exit-code-from plant"),
+    "figure8": (
+        "scenarios/land/figure8.yaml",
+        "SCENARIO=scenarios/land/figure8.yaml docker-compose --profile land up --exit-code-from plant",
+    ),
+    "water_straight": (
+        "scenarios/water/straight.yaml",
+        "SCENARIO=scenarios/water/straight.yaml docker-compose --profile water up --exit-code-from plant",
+    ),
 }
 
 
@@ -49,8 +54,15 @@ def sh(line: str, env: dict, log: Path, timeout: float, run_id: str = "compose")
     """Run one README line from the repository's root; (exit code, wall seconds)."""
     t0 = time.monotonic()
     with log.open("w") as out:
-        r = subprocess.run(["sh", "-c", line], cwd=ROOT, env={**env, "RUN_ID": run_id}, stdout=out,
-                           stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, timeout=timeout)
+        r = subprocess.run(
+            ["sh", "-c", line],
+            cwd=ROOT,
+            env={**env, "RUN_ID": run_id},
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            timeout=timeout,
+        )
     return r.returncode, time.monotonic() - t0
 
 
@@ -63,16 +75,26 @@ def sha(path: Path) -> str:
 
 
 def megabytes(env: dict, image: str) -> float:
-    out = subprocess.run(["docker", "image", "inspect", "--format", "{{.Size}}", image], env=env,
-                         capture_output=True, text=True, check=True).stdout
+    out = subprocess.run(
+        ["docker", "image", "inspect", "--format", "{{.Size}}", image],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     return int(out) / 1e6
 
 
 def host_run(name: str, out: Path) -> float:
     """The same scenario with `frobot run` on this machine: the reference bytes."""
     t0 = time.monotonic()
-    r = subprocess.run(FROBOT + ["run", RUNS[name][0], "--out", str(out), "--quiet"], cwd=ROOT,
-                       capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        FROBOT + ["run", RUNS[name][0], "--out", str(out), "--quiet"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, f"frobot run {RUNS[name][0]}:\n{r.stderr[-3000:]}"
     return time.monotonic() - t0
 
@@ -130,8 +152,13 @@ def engine(request):
                 yield env
             finally:
                 t0 = time.monotonic()
-                subprocess.run(["docker-compose", "--profile", "land", "--profile", "water", "down", "--timeout", "5"],
-                               cwd=ROOT, env=env, capture_output=True, timeout=120)
+                subprocess.run(
+                    ["docker-compose", "--profile", "land", "--profile", "water", "down", "--timeout", "5"],
+                    cwd=ROOT,
+                    env=env,
+                    capture_output=True,
+                    timeout=120,
+                )
                 TIMES["down"] = time.monotonic() - t0
     except docker_engine.StartError as e:
         no_engine(str(e))
@@ -139,10 +166,13 @@ def engine(request):
         t1 = time.monotonic()
         shutil.rmtree(root, ignore_errors=True)
     assert docker_engine.network_state() == before, "the machine's network is not as it was before dockerd started"
-    say(request, f"cleaned up: compose down {TIMES['down']:.0f} s, dockerd and containerd stopped and the network "
-                 f"as before ({len(before['ruleset'].splitlines())} nft ruleset lines, ip_forward "
-                 f"{before['sysctls'][docker_engine.SYSCTLS[0]].strip()}, no docker0) {t1 - t0 - TIMES['down']:.0f} s, "
-                 f"{root} removed {time.monotonic() - t1:.0f} s")
+    say(
+        request,
+        f"cleaned up: compose down {TIMES['down']:.0f} s, dockerd and containerd stopped and the network "
+        f"as before ({len(before['ruleset'].splitlines())} nft ruleset lines, ip_forward "
+        f"{before['sysctls'][docker_engine.SYSCTLS[0]].strip()}, no docker0) {t1 - t0 - TIMES['down']:.0f} s, "
+        f"{root} removed {time.monotonic() - t1:.0f} s",
+    )
 
 
 @pytest.fixture(scope="module")
@@ -170,27 +200,63 @@ def test_readme_prints_these_commands():
 
 
 def test_image_is_built_in_two_stages_and_runs_without_a_compiler(engine, image, request):
-    say(request, f"engine up in {TIMES['engine']:.1f} s; base image frobot-base:bookworm "
-                f"{megabytes(engine, 'frobot-base:bookworm'):.0f} MB in {TIMES['base']:.0f} s; "
-                f"frobot:latest {megabytes(engine, 'frobot:latest'):.0f} MB built in {TIMES['build']:.0f} s")
+    say(
+        request,
+        f"engine up in {TIMES['engine']:.1f} s; base image frobot-base:bookworm "
+        f"{megabytes(engine, 'frobot-base:bookworm'):.0f} MB in {TIMES['base']:.0f} s; "
+        f"frobot:latest {megabytes(engine, 'frobot:latest'):.0f} MB built in {TIMES['build']:.0f} s",
+    )
 
     def found(img: str) -> list[str]:
-        r = subprocess.run(["docker", "run", "--rm", "--entrypoint", "sh", img, "-c",
-                            "for t in cmake make gcc cc; do command -v $t || true; done"],
-                           env=engine, capture_output=True, text=True, timeout=120)
+        r = subprocess.run(
+            [
+                "docker",
+                "run",
+                "--rm",
+                "--entrypoint",
+                "sh",
+                img,
+                "-c",
+                "for t in cmake make gcc cc; do command -v $t || true; done",
+            ],
+            env=engine,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert r.returncode == 0, r.stderr
         return r.stdout.split()
 
     assert found("frobot:latest") == []
     # positive control: the builder stage (from the build's cache) has every one of them
-    r = subprocess.run(["docker", "build", "--quiet", "--target", "builder", "--build-arg",
-                        "BASE_IMAGE=frobot-base:bookworm", "-t", "frobot-builder", "."],
-                       cwd=ROOT, env=engine, capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [
+            "docker",
+            "build",
+            "--quiet",
+            "--target",
+            "builder",
+            "--build-arg",
+            "BASE_IMAGE=frobot-base:bookworm",
+            "-t",
+            "frobot-builder",
+            ".",
+        ],
+        cwd=ROOT,
+        env=engine,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr
     assert [Path(p).name for p in found("frobot-builder")] == ["cmake", "make", "gcc", "cc"]
-    r = subprocess.run(["docker", "run", "--rm", "--entrypoint", "sh", "frobot:latest", "-c",
-                        'ls "$FROBOT_FMU_DIR" && frobot list'], env=engine, capture_output=True, text=True,
-                       timeout=120)
+    r = subprocess.run(
+        ["docker", "run", "--rm", "--entrypoint", "sh", "frobot:latest", "-c", 'ls "$FROBOT_FMU_DIR" && frobot list'],
+        env=engine,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert "FroBot.fmu" in r.stdout and "FroBot-fmi2.fmu" in r.stdout and "motor (period 1 ms)" in r.stdout
 
@@ -211,9 +277,12 @@ def test_compose_run_is_byte_identical_to_frobot_run(engine, image, name, reques
     assert summary["passed"] and not summary["incomplete"]
     assert summary["hosts"]["plant"]["host"] == "compose"
     same = ours.read_bytes() == theirs.read_bytes()
-    say(request, f"{name}: compose up {wall:.1f} s, frobot run {host_s:.1f} s; timeseries.csv sha256 "
-                f"{sha(ours)[:16]} (compose) {sha(theirs)[:16]} (host), {ours.stat().st_size} bytes, "
-                f"{'identical' if same else 'DIFFERENT'}")
+    say(
+        request,
+        f"{name}: compose up {wall:.1f} s, frobot run {host_s:.1f} s; timeseries.csv sha256 "
+        f"{sha(ours)[:16]} (compose) {sha(theirs)[:16]} (host), {ours.stat().st_size} bytes, "
+        f"{'identical' if same else 'DIFFERENT'}",
+    )
     assert same
 
 
@@ -227,8 +296,14 @@ def test_killed_motor_container_is_a_fault_and_the_plant_exits_1(engine, image, 
     out, log = ROOT / "results" / run_id, image["logs"] / "kill.log"
     line = RUNS["figure8"][1]
     with log.open("w") as f:
-        up = subprocess.Popen(["sh", "-c", line], cwd=ROOT, env={**engine, "RUN_ID": run_id}, stdout=f,
-                              stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        up = subprocess.Popen(
+            ["sh", "-c", line],
+            cwd=ROOT,
+            env={**engine, "RUN_ID": run_id},
+            stdout=f,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+        )
     try:
         csv = out / "timeseries.csv"
         deadline = time.monotonic() + 300
@@ -248,8 +323,15 @@ def test_killed_motor_container_is_a_fault_and_the_plant_exits_1(engine, image, 
             shutil.move(out, tmp_path / "kill")
 
     def exit_code(container: str) -> int:
-        return int(subprocess.run(["docker", "inspect", "--format", "{{.State.ExitCode}}", container], env=engine,
-                                  capture_output=True, text=True, check=True).stdout)
+        return int(
+            subprocess.run(
+                ["docker", "inspect", "--format", "{{.State.ExitCode}}", container],
+                env=engine,
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout
+        )
 
     assert exit_code(motor) == 137  # SIGKILL
     assert exit_code(plant) == 1
@@ -261,6 +343,9 @@ def test_killed_motor_container_is_a_fault_and_the_plant_exits_1(engine, image, 
     assert 2.9 < fault["time"] < 85.0
     rows = (tmp_path / "kill" / "timeseries.csv").read_bytes().splitlines()
     assert float(rows[-1].split(b",")[0]) < fault["time"] + 0.01  # the run ended at the fault
-    say(request, f"kill: motor container killed at t = {fault['time']:.2f} s simulated, the plant saw it "
-                f"{fault['kind']} after {fault['detected_after_s'] * 1e3:.0f} ms, exit 1 {t_exit:.1f} s after the "
-                f"kill (results written: {len(rows) - 1} rows, {len(list((tmp_path / 'kill' / 'plots').glob('*.png')))} plots)")
+    say(
+        request,
+        f"kill: motor container killed at t = {fault['time']:.2f} s simulated, the plant saw it "
+        f"{fault['kind']} after {fault['detected_after_s'] * 1e3:.0f} ms, exit 1 {t_exit:.1f} s after the "
+        f"kill (results written: {len(rows) - 1} rows, {len(list((tmp_path / 'kill' / 'plots').glob('*.png')))} plots)",
+    )

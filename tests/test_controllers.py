@@ -1,4 +1,5 @@
 """The controller SDK and the motor role (gains by python-control, gait on the real FMU)."""
+
 from __future__ import annotations
 
 import warnings
@@ -42,8 +43,15 @@ def test_a_new_implementation_plugs_into_a_scenario(tmp_path):
             u = self.p["volts"] if inputs["hall_l"] < 0.7 else -self.p["volts"]
             return {"u_motor_l": u, "u_motor_r": u}
 
-    sc = parse({"duration": 1.0, "controllers": {"motor": {"impl": "bang_bang_test", "params": {"volts": 6}}},
-                "setpoints": {"omega_in": 1.0, "omega_out": 1.0}, "log": ["u_motor_l", "phi_l"]}, "t.yaml")
+    sc = parse(
+        {
+            "duration": 1.0,
+            "controllers": {"motor": {"impl": "bang_bang_test", "params": {"volts": 6}}},
+            "setpoints": {"omega_in": 1.0, "omega_out": 1.0},
+            "log": ["u_motor_l", "phi_l"],
+        },
+        "t.yaml",
+    )
     summary = run_inproc(sc, tmp_path, quiet=True)
     assert summary["incomplete"] is False
     data = np.genfromtxt(tmp_path / "timeseries.csv", delimiter=",", names=True)
@@ -73,6 +81,7 @@ def test_gait_takes_the_commanded_pause_and_its_own_by_default():
         paused = np.concatenate([[0], (rates == 0).astype(int), [0]])
         edges = np.flatnonzero(np.diff(paused))
         return set(edges[1::2] - edges[::2])
+
     assert pauses(-1.0) == {150} and pauses(0.05) == {50}
     assert pauses(0.0) == {1}  # no pause: the one tick of the reversal, as with the pause parameter 0
 
@@ -111,9 +120,16 @@ def test_pid_gains_are_the_python_control_design_with_margins():
 
 @pytest.mark.parametrize("impl", ["pid", "ff_pd"])
 def test_motor_tracks_the_gait_on_the_real_fmu(tmp_path, impl):
-    sc = parse({"duration": 4.0, "controllers": {"motor": {"impl": impl}},
-                "setpoints": {"omega_in": 1.56, "omega_out": 0.78},
-                "log": ["phi_l", "phi_r", "omega_l", "v", "u_motor_l"], "log_interval": 0.001}, "t.yaml")
+    sc = parse(
+        {
+            "duration": 4.0,
+            "controllers": {"motor": {"impl": impl}},
+            "setpoints": {"omega_in": 1.56, "omega_out": 0.78},
+            "log": ["phi_l", "phi_r", "omega_l", "v", "u_motor_l"],
+            "log_interval": 0.001,
+        },
+        "t.yaml",
+    )
     run_inproc(sc, tmp_path, quiet=True)
     d = np.genfromtxt(tmp_path / "timeseries.csv", delimiter=",", names=True)
     steady = d["time"] > 1.0
@@ -128,14 +144,15 @@ def test_motor_tracks_the_gait_on_the_real_fmu(tmp_path, impl):
 def test_check_params_refuses_nan_negative_and_wrong_types_naming_what_was_expected():
     assert PidMotor.check_params({"kp": 300})["kp"] == 300.0  # positive control: an int is a number
     for params, expected in (
-            ({"kp": float("nan")}, "parameter 'kp' of motor/pid: expected a number >= 0 V/rad, got nan"),
-            ({"u_max": -5}, "parameter 'u_max' of motor/pid: expected a number > 0 V, got -5"),
-            ({"kd": "4"}, "parameter 'kd' of motor/pid: expected a number >= 0 V.s/rad, got '4'"),
-            ({"ki": True}, "got True"),
-            ({"hold_angle": 2.0}, "expected a number in [0, 1.5708] rad, or null, got 2.0"),
-            ({"phi_min": 0.9}, "phi_min (0.9) must be below phi_max"),
-            ({"plant": {"U_max": -1}}, "parameter 'plant' of motor/pid: U_max: expected a number >= 0.1 V, got -1"),
-            ({"plant": {"warp": 1}}, "'warp' is not a FroBot plant parameter")):
+        ({"kp": float("nan")}, "parameter 'kp' of motor/pid: expected a number >= 0 V/rad, got nan"),
+        ({"u_max": -5}, "parameter 'u_max' of motor/pid: expected a number > 0 V, got -5"),
+        ({"kd": "4"}, "parameter 'kd' of motor/pid: expected a number >= 0 V.s/rad, got '4'"),
+        ({"ki": True}, "got True"),
+        ({"hold_angle": 2.0}, "expected a number in [0, 1.5708] rad, or null, got 2.0"),
+        ({"phi_min": 0.9}, "phi_min (0.9) must be below phi_max"),
+        ({"plant": {"U_max": -1}}, "parameter 'plant' of motor/pid: U_max: expected a number >= 0.1 V, got -1"),
+        ({"plant": {"warp": 1}}, "'warp' is not a FroBot plant parameter"),
+    ):
         with pytest.raises(ValueError) as e:
             PidMotor.check_params(params)
         assert expected in str(e.value)
@@ -203,7 +220,9 @@ def test_nominal_models_follow_the_plant_parameter():
     assert PidMotor.check_params({"plant": {"U_max": 24}})["u_max"] == 24.0
     assert PidMotor.check_params({"plant": {"U_max": 24}, "u_max": 12})["u_max"] == 12.0  # given wins
     pp = PurePursuit.check_params({})
-    assert pp["wheelbase"] == 0.47 and pp["rudder_max"] == 0.75 and pp["pixel_width"] == pytest.approx(0.00402, abs=1e-5)
+    assert (
+        pp["wheelbase"] == 0.47 and pp["rudder_max"] == 0.75 and pp["pixel_width"] == pytest.approx(0.00402, abs=1e-5)
+    )
     steeper = PurePursuit.check_params({"plant": {"ccd_tilt": 0.7}})
     assert steeper["pixel_width"] < pp["pixel_width"] and steeper["lookahead"] < pp["lookahead"]
     light, heavy = LqrFins(0.02), LqrFins(0.02, plant={"G_p": 112.7})  # 6 kg, the water scenarios' 13 kg
@@ -218,15 +237,17 @@ def test_frobot_list_prints_ports_and_parameters(capsys):
 
     assert main(["list"]) == 0
     out = capsys.readouterr().out
-    for line in (r"motor \(period 1 ms\): gait generator",
-                 r"    u_motor_l +V +\[-30, 30\] +left motor voltage; positive swings the leg outward",
-                 r"    hall_l +rad +left leg angle to the heading",
-                 r"    ccd x128 +1 +linear CCD pixel intensities",
-                 r"  pid: The paper's inner loop",
-                 r"      kp +400 +a number >= 0 V/rad +proportional gain",
-                 r"      u_max +30 \(plant\) +a number > 0 V +output limit",
-                 r"      direction +1 +one of 1.0, -1.0",
-                 r"      depth_control +true +true or false"):
+    for line in (
+        r"motor \(period 1 ms\): gait generator",
+        r"    u_motor_l +V +\[-30, 30\] +left motor voltage; positive swings the leg outward",
+        r"    hall_l +rad +left leg angle to the heading",
+        r"    ccd x128 +1 +linear CCD pixel intensities",
+        r"  pid: The paper's inner loop",
+        r"      kp +400 +a number >= 0 V/rad +proportional gain",
+        r"      u_max +30 \(plant\) +a number > 0 V +output limit",
+        r"      direction +1 +one of 1.0, -1.0",
+        r"      depth_control +true +true or false",
+    ):
         assert re.search("^" + line, out, flags=re.M), line
     assert main(["list", "wheels"]) == 2
     assert "unknown role 'wheels'" in capsys.readouterr().err

@@ -1,4 +1,5 @@
 """The co-simulation over real Zenoh sessions in real separate processes, on loopback."""
+
 from __future__ import annotations
 
 import json
@@ -26,13 +27,15 @@ def short_scenario(tmp_path: Path, duration: float, **extra) -> Path:
 
 
 def frobot(*args, timeout=120, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run(FROBOT + [str(a) for a in args], capture_output=True, text=True, cwd=ROOT,
-                          timeout=timeout, **kw)
+    return subprocess.run(
+        FROBOT + [str(a) for a in args], capture_output=True, text=True, cwd=ROOT, timeout=timeout, **kw
+    )
 
 
 def start(*args) -> subprocess.Popen:
-    return subprocess.Popen(FROBOT + [str(a) for a in args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        FROBOT + [str(a) for a in args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def test_runs_are_bit_identical_over_zenoh_twice_and_inproc(tmp_path):
@@ -53,13 +56,25 @@ def test_missing_controller_gives_a_clear_timeout_error(tmp_path):
     scen = short_scenario(tmp_path, 1.0)
     port = free_tcp_port()
     t0 = time.monotonic()
-    r = frobot("bridge", scen, "--out", tmp_path / "out", "--run-id", "lonely", "--listen",
-               f"tcp/127.0.0.1:{port}", "--set", "faults.start_timeout=1.5")
+    r = frobot(
+        "bridge",
+        scen,
+        "--out",
+        tmp_path / "out",
+        "--run-id",
+        "lonely",
+        "--listen",
+        f"tcp/127.0.0.1:{port}",
+        "--set",
+        "faults.start_timeout=1.5",
+    )
     assert r.returncode == 1
     command = f"frobot controller motor --impl pid --run-id lonely --connect tcp/127.0.0.1:{port}"
     assert f"waiting for motor (0 of 1.5 s); start it with: {command}" in r.stderr  # said at once
-    assert f"timed out after 1.5 s waiting for controller(s) motor on run 'lonely' (start them with: {command})" \
+    assert (
+        f"timed out after 1.5 s waiting for controller(s) motor on run 'lonely' (start them with: {command})"
         in r.stderr
+    )
     assert time.monotonic() - t0 < 30
 
 
@@ -77,9 +92,14 @@ def test_malformed_messages_are_rejected_counted_and_never_applied(tmp_path):
     while not (csv.exists() and len(csv.read_text().splitlines()) > 100):  # the run is under way
         assert bridge.poll() is None, bridge.stderr.read()
         time.sleep(0.05)
-    client = subprocess.run([sys.executable, str(ROOT / "tests/clients/garbage_client.py"), endpoint,
-                             "attacked", "motor", "5"], capture_output=True, text=True, cwd=ROOT, timeout=120,
-                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    client = subprocess.run(
+        [sys.executable, str(ROOT / "tests/clients/garbage_client.py"), endpoint, "attacked", "motor", "5"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
     assert client.returncode == 0, client.stderr
     sent = json.loads(client.stdout)
     assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
@@ -115,8 +135,9 @@ def test_killed_controller_is_noticed_and_the_run_ends_in_the_safe_state(tmp_pat
 
 
 def test_frobot_run_writes_the_contract_files(tmp_path):
-    scen = short_scenario(tmp_path, 2.0, checks=[{"name": "moves", "kind": "mean", "signal": "v",
-                                                   "window": [1.0, 2.0], "min": 0.1}])
+    scen = short_scenario(
+        tmp_path, 2.0, checks=[{"name": "moves", "kind": "mean", "signal": "v", "window": [1.0, 2.0], "min": 0.1}]
+    )
     out = tmp_path / "out"
     r = frobot("run", scen, "--out", out)
     assert r.returncode == 0, r.stderr

@@ -1,5 +1,6 @@
 """Deployment: the compose file, and runs spread over hosts (network namespaces) that give the
 same bytes as one machine."""
+
 from __future__ import annotations
 
 import json
@@ -31,16 +32,21 @@ def one_machine_reference(tmp_path: Path, base: str, transport: str = "inproc", 
     data.update(checks=[], **changes)
     scenario.write_text(yaml.safe_dump(data))
     local = tmp_path / "local"
-    r = subprocess.run(FROBOT + ["run", str(scenario), "--out", str(local), "--quiet", "--transport", transport],
-                       cwd=ROOT)
+    r = subprocess.run(
+        FROBOT + ["run", str(scenario), "--out", str(local), "--quiet", "--transport", transport], cwd=ROOT
+    )
     assert r.returncode == 0
     return scenario, local
 
 
 def compose_config(**env: str) -> dict:
-    r = subprocess.run(["docker-compose", "-f", str(ROOT / "docker-compose.yml"), "--profile", "land",
-                        "--profile", "water", "config"], capture_output=True, text=True, cwd=ROOT,
-                       env={k: v for k, v in os.environ.items() if k not in ("SCENARIO", "BASE_IMAGE")} | env)
+    r = subprocess.run(
+        ["docker-compose", "-f", str(ROOT / "docker-compose.yml"), "--profile", "land", "--profile", "water", "config"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env={k: v for k, v in os.environ.items() if k not in ("SCENARIO", "BASE_IMAGE")} | env,
+    )
     assert r.returncode == 0, r.stderr
     return yaml.safe_load(r.stdout)
 
@@ -50,8 +56,16 @@ def test_compose_file_is_valid_and_has_every_service():
     if shutil.which("docker-compose") is None:
         pytest.fail("docker-compose is needed (Debian's package; .ci/run installs it)")
     config = compose_config(SCENARIO="scenarios/land/figure8.yaml", MOTOR_IMPL="ff_pd")
-    assert set(config["services"]) == {"router", "plant", "motor", "speed", "steering", "fins",
-                                       "dask-scheduler", "dask-worker"}  # the last two: profile sweep
+    assert set(config["services"]) == {
+        "router",
+        "plant",
+        "motor",
+        "speed",
+        "steering",
+        "fins",
+        "dask-scheduler",
+        "dask-worker",
+    }  # the last two: profile sweep
     assert "scenarios/land/figure8.yaml" in config["services"]["plant"]["command"]
     assert "ff_pd" in config["services"]["motor"]["command"]  # swapping an implementation is one variable
     for name, service in config["services"].items():
@@ -71,17 +85,38 @@ def test_run_across_three_hosts_is_byte_identical_to_one_machine(tmp_path):
     with netns.hosts(["router", "plant", "robot"], prefix=f"fb{os.getpid() % 10000}") as ip:
         prefix = f"fb{os.getpid() % 10000}"
         endpoint = f"tcp/{ip['router']}:7447"
-        procs = [subprocess.Popen(netns.cmd("router", FROBOT + ["router", "--listen", endpoint, "--quiet"], prefix),
-                                  cwd=ROOT, env=env)]
+        procs = [
+            subprocess.Popen(
+                netns.cmd("router", FROBOT + ["router", "--listen", endpoint, "--quiet"], prefix), cwd=ROOT, env=env
+            )
+        ]
         try:
             out = tmp_path / "spread"
-            bridge = subprocess.Popen(netns.cmd("plant", FROBOT + [
-                "bridge", str(scenario), "--run-id", "lab", "--connect", endpoint, "--out", str(out), "--quiet"], prefix),
-                cwd=ROOT, env={**env, "FROBOT_HOST": "plant-host"}, stderr=subprocess.PIPE, text=True)
+            bridge = subprocess.Popen(
+                netns.cmd(
+                    "plant",
+                    FROBOT
+                    + ["bridge", str(scenario), "--run-id", "lab", "--connect", endpoint, "--out", str(out), "--quiet"],
+                    prefix,
+                ),
+                cwd=ROOT,
+                env={**env, "FROBOT_HOST": "plant-host"},
+                stderr=subprocess.PIPE,
+                text=True,
+            )
             for role, impl in (("motor", "pid"), ("speed", "fuzzy_pid"), ("steering", "ccd_pd")):
-                procs.append(subprocess.Popen(netns.cmd("robot", FROBOT + [
-                    "controller", role, "--impl", impl, "--run-id", "lab", "--connect", endpoint, "--quiet"], prefix),
-                    cwd=ROOT, env={**env, "FROBOT_HOST": "robot-host"}))
+                procs.append(
+                    subprocess.Popen(
+                        netns.cmd(
+                            "robot",
+                            FROBOT
+                            + ["controller", role, "--impl", impl, "--run-id", "lab", "--connect", endpoint, "--quiet"],
+                            prefix,
+                        ),
+                        cwd=ROOT,
+                        env={**env, "FROBOT_HOST": "robot-host"},
+                    )
+                )
             assert bridge.wait(timeout=300) == 0, bridge.stderr.read()
         finally:
             stop_processes(procs, grace=0)
@@ -105,49 +140,151 @@ def test_secured_run_across_hosts_mutual_tls_and_access_control(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     with netns.hosts(["router", "plant", "robot"], prefix=prefix) as ip:
         certs = tmp_path / "certs"
-        r = subprocess.run(FROBOT + ["certs", "--out", str(certs), "--router-listen", f"tls/{ip['router']}:7448",
-                                     "--router-connect", f"tls/{ip['router']}:7448", "--host", ip["router"]],
-                           cwd=ROOT, capture_output=True, text=True)
+        r = subprocess.run(
+            FROBOT
+            + [
+                "certs",
+                "--out",
+                str(certs),
+                "--router-listen",
+                f"tls/{ip['router']}:7448",
+                "--router-connect",
+                f"tls/{ip['router']}:7448",
+                "--host",
+                ip["router"],
+            ],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+        )
         assert r.returncode == 0, r.stderr
         # an outsider: a motor certificate that another CA signed
         outsider = tmp_path / "outsider"
-        r = subprocess.run(FROBOT + ["certs", "--out", str(outsider), "--router-listen", f"tls/{ip['router']}:7448",
-                                     "--router-connect", f"tls/{ip['router']}:7448", "--host", ip["router"]],
-                           cwd=ROOT, capture_output=True, text=True)
+        r = subprocess.run(
+            FROBOT
+            + [
+                "certs",
+                "--out",
+                str(outsider),
+                "--router-listen",
+                f"tls/{ip['router']}:7448",
+                "--router-connect",
+                f"tls/{ip['router']}:7448",
+                "--host",
+                ip["router"],
+            ],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+        )
         assert r.returncode == 0, r.stderr
 
         def start(host, args, **kw):
-            return subprocess.Popen(netns.cmd(host, args, prefix), cwd=ROOT, env={**env, **kw.pop("extra_env", {})},
-                                    **kw)
+            return subprocess.Popen(
+                netns.cmd(host, args, prefix), cwd=ROOT, env={**env, **kw.pop("extra_env", {})}, **kw
+            )
 
         procs = [start("router", FROBOT + ["router", "--zenoh-config", str(certs / "router/router.json5"), "--quiet"])]
         try:
-            forger = start("robot", [sys.executable, str(ROOT / "tests/clients/forger.py"), "sec",
-                                     str(certs / "steering/steering.json5"), "40"],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            forger = start(
+                "robot",
+                [
+                    sys.executable,
+                    str(ROOT / "tests/clients/forger.py"),
+                    "sec",
+                    str(certs / "steering/steering.json5"),
+                    "40",
+                ],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
             assert "holding" in forger.stderr.readline()
             out = tmp_path / "secured"
-            bridge = start("plant", FROBOT + ["bridge", str(scenario), "--run-id", "sec", "--zenoh-config",
-                                              str(certs / "plant/plant.json5"), "--out", str(out), "--quiet"],
-                           stderr=subprocess.PIPE, text=True, extra_env={"FROBOT_HOST": "plant-host"})
-            intruder = start("robot", FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "sec", "--wait", "5",
-                                                "--zenoh-config", str(outsider / "motor/motor.json5"), "--quiet"],
-                             stderr=subprocess.PIPE, text=True)
+            bridge = start(
+                "plant",
+                FROBOT
+                + [
+                    "bridge",
+                    str(scenario),
+                    "--run-id",
+                    "sec",
+                    "--zenoh-config",
+                    str(certs / "plant/plant.json5"),
+                    "--out",
+                    str(out),
+                    "--quiet",
+                ],
+                stderr=subprocess.PIPE,
+                text=True,
+                extra_env={"FROBOT_HOST": "plant-host"},
+            )
+            intruder = start(
+                "robot",
+                FROBOT
+                + [
+                    "controller",
+                    "motor",
+                    "--impl",
+                    "pid",
+                    "--run-id",
+                    "sec",
+                    "--wait",
+                    "5",
+                    "--zenoh-config",
+                    str(outsider / "motor/motor.json5"),
+                    "--quiet",
+                ],
+                stderr=subprocess.PIPE,
+                text=True,
+            )
             assert intruder.wait(timeout=60) == 1  # its TLS handshake fails: it never reaches the bridge
             assert "cannot open a Zenoh session" in intruder.stderr.read()
             time.sleep(2.0)
             assert not (out / "timeseries.csv").exists()  # the forged token did not start the run
-            procs.append(start("robot", FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "sec",
-                                                  "--zenoh-config", str(certs / "motor/motor.json5"), "--quiet"],
-                               extra_env={"FROBOT_HOST": "robot-host"}))
+            procs.append(
+                start(
+                    "robot",
+                    FROBOT
+                    + [
+                        "controller",
+                        "motor",
+                        "--impl",
+                        "pid",
+                        "--run-id",
+                        "sec",
+                        "--zenoh-config",
+                        str(certs / "motor/motor.json5"),
+                        "--quiet",
+                    ],
+                    extra_env={"FROBOT_HOST": "robot-host"},
+                )
+            )
             csv = out / "timeseries.csv"
             while not (csv.exists() and len(csv.read_text().splitlines()) > 100):
                 assert bridge.poll() is None, bridge.stderr.read()
                 time.sleep(0.05)
             # valid certificate, wrong role: the router drops its motor commands
-            rogue = subprocess.run(netns.cmd("robot", [sys.executable, str(ROOT / "tests/clients/garbage_client.py"),
-                                                       "-", "sec", "motor", "3", str(certs / "steering/steering.json5")],
-                                             prefix), cwd=ROOT, env=env, capture_output=True, text=True, timeout=60)
+            rogue = subprocess.run(
+                netns.cmd(
+                    "robot",
+                    [
+                        sys.executable,
+                        str(ROOT / "tests/clients/garbage_client.py"),
+                        "-",
+                        "sec",
+                        "motor",
+                        "3",
+                        str(certs / "steering/steering.json5"),
+                    ],
+                    prefix,
+                ),
+                cwd=ROOT,
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
             assert rogue.returncode == 0, rogue.stderr
             assert bridge.wait(timeout=300) == 0, bridge.stderr.read()
             forger.terminate()
@@ -170,11 +307,32 @@ def test_link_cut_declared_in_the_scenario_is_survived_with_identical_results(tm
         pytest.fail(f"network namespace hosts: {why}")
     scenario = ROOT / "scenarios" / "faults" / "link_cut.yaml"
     out, clean = tmp_path / "cut", tmp_path / "clean"
-    r = subprocess.run(FROBOT + ["run", str(scenario), "--netns", "--out", str(out), "--quiet"], cwd=ROOT,
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        FROBOT + ["run", str(scenario), "--netns", "--out", str(out), "--quiet"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
-    assert subprocess.run(FROBOT + ["run", str(scenario), "--transport", "inproc", "--set", "faults.inject=[]",
-                                    "--out", str(clean), "--quiet"], cwd=ROOT).returncode == 0
+    assert (
+        subprocess.run(
+            FROBOT
+            + [
+                "run",
+                str(scenario),
+                "--transport",
+                "inproc",
+                "--set",
+                "faults.inject=[]",
+                "--out",
+                str(clean),
+                "--quiet",
+            ],
+            cwd=ROOT,
+        ).returncode
+        == 0
+    )
     summary = json.loads((out / "summary.json").read_text())
     (cut,) = summary["faults"]  # one fault, asked again while the link was down
     assert cut["kind"] == "deadline" and cut["recovered"] and cut["retries"] >= 2  # 1.5 s cut, 0.5 s deadline
@@ -184,6 +342,11 @@ def test_link_cut_declared_in_the_scenario_is_survived_with_identical_results(tm
 
 
 def test_cut_without_hosts_is_refused(tmp_path):
-    r = subprocess.run(FROBOT + ["run", str(ROOT / "scenarios/faults/link_cut.yaml"), "--out", str(tmp_path / "x")],
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        FROBOT + ["run", str(ROOT / "scenarios/faults/link_cut.yaml"), "--out", str(tmp_path / "x")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2 and "a cut needs hosts to cut: `frobot run --netns`" in r.stderr

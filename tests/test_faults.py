@@ -3,6 +3,7 @@
 Each scenario in scenarios/faults/ is run over Zenoh and compared with the same scenario run
 without the fault (in-process): docs/faults.md tabulates what these tests assert.
 """
+
 from __future__ import annotations
 
 import json
@@ -26,8 +27,9 @@ def frobot(*args, timeout=300):
 def faulty_and_clean(name: str, tmp_path: Path) -> tuple[int, dict, bool]:
     faulty, clean = tmp_path / "faulty", tmp_path / "clean"
     r = frobot("run", FAULTS / f"{name}.yaml", "--out", faulty, "--quiet")
-    c = frobot("run", FAULTS / f"{name}.yaml", "--out", clean, "--quiet", "--transport", "inproc",
-               "--set", "faults.inject=[]")
+    c = frobot(
+        "run", FAULTS / f"{name}.yaml", "--out", clean, "--quiet", "--transport", "inproc", "--set", "faults.inject=[]"
+    )
     assert c.returncode == 0, c.stderr
     summary = json.loads((faulty / "summary.json").read_text())
     same = (faulty / "timeseries.csv").read_bytes() == (clean / "timeseries.csv").read_bytes()
@@ -53,10 +55,13 @@ def test_kill_and_restart_with_policy_wait_gives_identical_results(tmp_path, nam
     assert left[0]["detected_after_s"] < 0.5 and left[0]["replayed_ticks"] > 0
 
 
-@pytest.mark.parametrize("name,injected,rejected", [
-    ("drop_commands", {"drop": 5}, {}),
-    ("corrupt_commands", {"corrupt": 10}, {"malformed": 10}),
-])
+@pytest.mark.parametrize(
+    "name,injected,rejected",
+    [
+        ("drop_commands", {"drop": 5}, {}),
+        ("corrupt_commands", {"corrupt": 10}, {"malformed": 10}),
+    ],
+)
 def test_lost_and_corrupted_commands_are_recovered_identically(tmp_path, name, injected, rejected):
     rc, s, same = faulty_and_clean(name, tmp_path)
     assert rc == 0 and same
@@ -71,8 +76,9 @@ def test_delayed_commands_slow_lockstep_but_change_nothing(tmp_path):
 
 
 def test_delayed_commands_make_deadline_misses_in_real_time(tmp_path):
-    r = frobot("run", FAULTS / "delay_commands.yaml", "--out", tmp_path, "--quiet", "--realtime",
-               "--set", "duration=2.0")
+    r = frobot(
+        "run", FAULTS / "delay_commands.yaml", "--out", tmp_path, "--quiet", "--realtime", "--set", "duration=2.0"
+    )
     s = json.loads((tmp_path / "summary.json").read_text())
     assert r.returncode == 0, r.stderr
     assert s["realtime_stats"]["deadline_misses"]["motor"] >= 100
@@ -86,8 +92,23 @@ def test_fault_injection_is_refused_in_process(tmp_path):
 def test_bridge_killed_leaves_readable_results_marked_incomplete(tmp_path):
     out = tmp_path / "crash"
     scenario = ROOT / "scenarios" / "land" / "constant_swing.yaml"
-    proc = subprocess.Popen(FROBOT + ["run", str(scenario), "--out", str(out), "--quiet", "--transport", "inproc",
-                                      "--set", "duration=600", "--set", "checks=[]"], cwd=ROOT)
+    proc = subprocess.Popen(
+        FROBOT
+        + [
+            "run",
+            str(scenario),
+            "--out",
+            str(out),
+            "--quiet",
+            "--transport",
+            "inproc",
+            "--set",
+            "duration=600",
+            "--set",
+            "checks=[]",
+        ],
+        cwd=ROOT,
+    )
     csv = out / "timeseries.csv"
     while not (csv.exists() and len(csv.read_bytes().splitlines()) > 600):  # 3 s simulated
         assert proc.poll() is None

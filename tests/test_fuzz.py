@@ -1,5 +1,6 @@
 """Property-based tests (hypothesis): the message decoder and the scenario loader take anything
 and either accept it or reject it with a clear error, never crash."""
+
 from __future__ import annotations
 
 import copy
@@ -34,15 +35,32 @@ def test_random_bytes_are_rejected(data):
 
 
 @settings(max_examples=N_MESSAGES // 3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(version=st.integers(0, 255), kind=st.integers(0, 255), run=st.sampled_from([b"fuzz-run", b"other", b""]),
-       session=st.sampled_from([SESSION, SESSION + 1, 0]), tick=st.integers(0, 2**64 - 1), time=floats,
-       values=st.lists(floats, max_size=300), truncate=st.integers(0, 16))
+@given(
+    version=st.integers(0, 255),
+    kind=st.integers(0, 255),
+    run=st.sampled_from([b"fuzz-run", b"other", b""]),
+    session=st.sampled_from([SESSION, SESSION + 1, 0]),
+    tick=st.integers(0, 2**64 - 1),
+    time=floats,
+    values=st.lists(floats, max_size=300),
+    truncate=st.integers(0, 16),
+)
 def test_structured_messages_accepted_only_when_valid(version, kind, run, session, tick, time, values, truncate):
     """Wrong version, kind, run id, huge arrays, NaN and inf, truncation: each gets its category;
     what passes the decoder then passes the range check only if every value is in range."""
     TRIED["messages"] += 1
-    data = struct.pack(f"<2sBB32sQQdH{len(values)}d", p.MAGIC, version, kind, run.ljust(32, b"\0"), session,
-                       tick, time, len(values), *values)
+    data = struct.pack(
+        f"<2sBB32sQQdH{len(values)}d",
+        p.MAGIC,
+        version,
+        kind,
+        run.ljust(32, b"\0"),
+        session,
+        tick,
+        time,
+        len(values),
+        *values,
+    )
     if truncate:
         data = data[:-truncate]
     try:
@@ -83,15 +101,24 @@ def test_replay_messages_checked(rows, cols, junk):
 
 
 BASE = {
-    "name": "fuzz", "duration": 2.0, "step": 0.001, "fmi_version": 3,
+    "name": "fuzz",
+    "duration": 2.0,
+    "step": 0.001,
+    "fmi_version": 3,
     "plant": {"slope": 0.01, "track": 1},
-    "controllers": {"motor": {"impl": "pid", "period": 0.001, "params": {"kp": 400}},
-                    "speed": {"impl": "fuzzy_pid", "period": 0.02}},
+    "controllers": {
+        "motor": {"impl": "pid", "period": 0.001, "params": {"kp": 400}},
+        "speed": {"impl": "fuzzy_pid", "period": 0.02},
+    },
     "setpoints": {"v_target": [[0, 0.3], [1, 0.5]]},
-    "log": ["v", "x"], "log_interval": 0.01,
+    "log": ["v", "x"],
+    "log_interval": 0.01,
     "checks": [{"name": "c", "kind": "mean", "signal": "v", "window": [0, 2], "min": 0, "max": 1}],
-    "faults": {"policy": "stop", "reply_timeout": 1.0,
-               "inject": [{"action": "drop", "role": "motor", "at": 1.0, "count": 2}]},
+    "faults": {
+        "policy": "stop",
+        "reply_timeout": 1.0,
+        "inject": [{"action": "drop", "role": "motor", "at": 1.0, "count": 2}],
+    },
     "plots": [{"title": "v", "signals": ["v"]}],
     "sweep": {"plant.slope": [0.0, 0.01]},
 }
@@ -110,9 +137,11 @@ def _paths(node, prefix=()):
 
 
 PATHS = list(_paths(BASE))
-anything = st.recursive(st.none() | st.booleans() | st.integers() | floats | st.text(max_size=8),
-                        lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3),
-                        max_leaves=6)
+anything = st.recursive(
+    st.none() | st.booleans() | st.integers() | floats | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3),
+    max_leaves=6,
+)
 
 
 def test_base_scenario_is_valid():
@@ -139,8 +168,30 @@ def test_every_field_wrong_in_turn_gives_a_clear_error(path, value, delete):
 
 SHIPPED = sorted((Path(__file__).resolve().parents[1] / "scenarios").rglob("*.yaml"))
 TMP = Path(tempfile.mkdtemp(prefix="frobot-fuzz-"))
-YAML_BITS = ["*a", "&a ", "[", "]", "{", "}", ":", "- ", "'", '"', "!!python/object:os.system ", "\t", "\x00",
-             "\u00e9", "1e400", ".nan", "<<: *a", "? ", "%YAML 1.1\n", "---\n", "\n  ", "#"]
+YAML_BITS = [
+    "*a",
+    "&a ",
+    "[",
+    "]",
+    "{",
+    "}",
+    ":",
+    "- ",
+    "'",
+    '"',
+    "!!python/object:os.system ",
+    "\t",
+    "\x00",
+    "\u00e9",
+    "1e400",
+    ".nan",
+    "<<: *a",
+    "? ",
+    "%YAML 1.1\n",
+    "---\n",
+    "\n  ",
+    "#",
+]
 
 
 def _load_bytes(data: bytes) -> None:
@@ -161,14 +212,16 @@ def test_any_file_gives_a_scenario_or_a_clear_error(data):
 
 
 @settings(max_examples=N_FILES // 2, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(path=st.sampled_from(SHIPPED), edits=st.lists(st.tuples(st.floats(0, 1), st.sampled_from(YAML_BITS),
-                                                              st.integers(0, 3)), min_size=1, max_size=4))
+@given(
+    path=st.sampled_from(SHIPPED),
+    edits=st.lists(st.tuples(st.floats(0, 1), st.sampled_from(YAML_BITS), st.integers(0, 3)), min_size=1, max_size=4),
+)
 def test_shipped_files_edited_at_random_give_a_clear_error(path, edits):
     """A real scenario with YAML syntax put in, or characters cut out, at random places."""
     text = path.read_text()
     for where, bit, cut in edits:
         i = int(where * len(text))
-        text = text[:i] + bit + text[i + cut:]
+        text = text[:i] + bit + text[i + cut :]
     _load_bytes(text.encode("utf-8", "surrogatepass"))
 
 
@@ -176,5 +229,7 @@ def test_counts():
     """How much was tried (docs/faults.md reports these numbers)."""
     assert TRIED["messages"] >= N_MESSAGES - 3 and TRIED["scenarios"] >= N_SCENARIOS
     assert TRIED["files"] >= N_FILES
-    print(f"\nfuzzed {TRIED['messages']} messages, {TRIED['scenarios']} scenario variants and "
-          f"{TRIED['files']} scenario files")
+    print(
+        f"\nfuzzed {TRIED['messages']} messages, {TRIED['scenarios']} scenario variants and "
+        f"{TRIED['files']} scenario files"
+    )

@@ -1,5 +1,6 @@
 """The controller host's checks on what it receives (unit tests of controllers/host.py: a real
 controller implementation, no network; the same checks over Zenoh are in tests/test_security.py)."""
+
 from __future__ import annotations
 
 import math
@@ -12,8 +13,7 @@ from frobot.controllers.host import Host
 
 RUN, SESSION = "unit", 0x1111_2222_3333_4444
 FIELD = p.run_id_field(RUN)
-CFG = {"run_id": RUN, "role": "motor", "impl": "pid", "period": 0.001, "params": {}, "step": 0.001,
-       "session": SESSION}
+CFG = {"run_id": RUN, "role": "motor", "impl": "pid", "period": 0.001, "params": {}, "step": 0.001, "session": SESSION}
 
 
 def host(**cfg) -> Host:
@@ -45,8 +45,8 @@ def test_stale_future_and_mistimed_ticks_are_rejected_and_change_nothing():
     h, clean = host(), host()
     for k in range(3):
         h.handle(inputs(k)), clean.handle(inputs(k))
-    assert rejected(h, inputs(0)) == "tick"       # stale
-    assert rejected(h, inputs(10**6)) == "tick"   # future
+    assert rejected(h, inputs(0)) == "tick"  # stale
+    assert rejected(h, inputs(10**6)) == "tick"  # future
     assert rejected(h, inputs(3, t=1.0)) == "tick"  # tick 3 with another time
     assert h.handle(inputs(3)) == clean.handle(inputs(3))  # the next one still answered, the same
 

@@ -3,6 +3,7 @@
 Short variants where the full one is slow; the full sweeps run with `pytest -m slow`.
 Tolerances are the paper's where it states one (eq. 12 +-10 %), else stated in the scenario.
 """
+
 from __future__ import annotations
 
 import json
@@ -29,13 +30,23 @@ def run(name: str, tmp_path: Path, *overrides: str) -> dict:
 
 def sweep(name: str, tmp_path: Path, *sets: str) -> dict:
     out = tmp_path / f"{name}_sweep"
-    args = [sys.executable, "-m", "frobot.bridge.cli", "sweep", str(LAND / f"{name}.yaml"), "--out", str(out), "--quiet"]
+    args = [
+        sys.executable,
+        "-m",
+        "frobot.bridge.cli",
+        "sweep",
+        str(LAND / f"{name}.yaml"),
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     for s in sets:
         args += ["--set", s]
     r = subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=900)
     summary = json.loads((out / "sweep.json").read_text())
-    assert r.returncode == 0, [(d["point"], [(c["name"], c["value"]) for c in d["checks"] if not c["passed"]])
-                               for d in summary["details"]]
+    assert r.returncode == 0, [
+        (d["point"], [(c["name"], c["value"]) for c in d["checks"] if not c["passed"]]) for d in summary["details"]
+    ]
     assert (out / "sweep.png").exists() and (out / "sweep.csv").exists()
     for d in summary["details"]:  # every point's own results, without its plots (not asked for) nor an empty plots/
         assert (out / d["point"] / "timeseries.csv").exists() and not (out / d["point"] / "plots").exists()
@@ -60,8 +71,7 @@ def test_omega_sweeps_short_within_10_percent_of_both_fits(tmp_path, name, motor
     """Eq. (12), both fits, with the motor PID and with the feed-forward leg loop (so the result
     does not hang on one leg loop's overshoot): within the paper's +-10 % of each (the full
     sweeps' figures are in docs/fidelity.md)."""
-    s = sweep(name, tmp_path, SHORT[name], "duration=12", "checks.0.window=[6, 12]",
-              f"controllers.motor.impl={motor}")
+    s = sweep(name, tmp_path, SHORT[name], "duration=12", "checks.0.window=[6, 12]", f"controllers.motor.impl={motor}")
     for fit in ("eq12_sim", "eq12_exp"):
         assert max(abs(d) for d in _fit_deviations(s, fit)) <= 0.10, fit
 
@@ -112,8 +122,11 @@ def test_slope_limit_depends_on_the_reading_of_eq_11_at_v_below_0(tmp_path):
     +pi/4) it climbs (>= 0.02 m/s); the rest of the model the same."""
     means = {}
     for reading in (0, 1):
-        s = run_inproc(load(LAND / "slope_climb.yaml", ["plant.slope=0.069813", f"plant.eq11_reverse={reading}",
-                                                       "plots=[]"]), tmp_path / f"r{reading}", quiet=True)
+        s = run_inproc(
+            load(LAND / "slope_climb.yaml", ["plant.slope=0.069813", f"plant.eq11_reverse={reading}", "plots=[]"]),
+            tmp_path / f"r{reading}",
+            quiet=True,
+        )
         means[reading] = s["checks"][0]["value"]
     assert means[0] <= 0.0 < 0.02 <= means[1], means
 

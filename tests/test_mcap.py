@@ -1,5 +1,6 @@
 """run.mcap: read back with the mcap reader and a protobuf decoder (the schemas the file carries),
 compared value by value with timeseries.csv; deterministic; loaded by Rerun; served live."""
+
 from __future__ import annotations
 
 import asyncio
@@ -29,8 +30,17 @@ FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
 FIGURE8 = ROOT / "tests" / "data" / "mcap_figure8.yaml"
 
 
-ROLE_TOPICS = {"/plant/outputs", "/plant/inputs", "/motor/inputs", "/motor/commands", "/speed/inputs",
-               "/speed/commands", "/steering/inputs", "/steering/commands", "/setpoints"}
+ROLE_TOPICS = {
+    "/plant/outputs",
+    "/plant/inputs",
+    "/motor/inputs",
+    "/motor/commands",
+    "/speed/inputs",
+    "/speed/commands",
+    "/steering/inputs",
+    "/steering/commands",
+    "/setpoints",
+}
 
 
 def compare_with_csv(topics: dict[str, list[tuple[int, dict]]], csv: np.ndarray) -> set[str]:
@@ -47,7 +57,11 @@ def compare_with_csv(topics: dict[str, list[tuple[int, dict]]], csv: np.ndarray)
             fields = messages[0][1]
             if col in fields:
                 got = [msg[col] for _, msg in messages]
-            elif m and isinstance(fields.get(m.group(1)), (list, Sequence)) and not isinstance(fields.get(m.group(1)), str):
+            elif (
+                m
+                and isinstance(fields.get(m.group(1)), (list, Sequence))
+                and not isinstance(fields.get(m.group(1)), str)
+            ):
                 got = [msg[m.group(1)][int(m.group(2))] for _, msg in messages]
             else:
                 continue
@@ -83,8 +97,10 @@ def test_every_timeseries_value_is_in_the_mcap(figure8):
     columns = csv.dtype.names
     times_ns = [int(round(t * 1e9)) for t in csv["time"]]
     assert ROLE_TOPICS | {"/tf", "/scene", "/log"} == set(topics)
-    as_dicts = {topic: [(t, {f.name: getattr(msg, f.name) for f in msg.DESCRIPTOR.fields}) for t, msg in topics[topic]]
-                for topic in ROLE_TOPICS}
+    as_dicts = {
+        topic: [(t, {f.name: getattr(msg, f.name) for f in msg.DESCRIPTOR.fields}) for t, msg in topics[topic]]
+        for topic in ROLE_TOPICS
+    }
     assert "ccd_64" in compare_with_csv(as_dicts, csv)  # an array went through a repeated field
     # the 3D panel's pose: world -> body from x, y, psi
     tf = topics["/tf"]
@@ -101,7 +117,9 @@ def test_every_timeseries_value_is_in_the_mcap(figure8):
     assert set(ids) == {"track", "robot"}
     track = ids["track"].lines[0].points
     a = load(FIGURE8).plant["track_size"]
-    assert len(track) > 100 and all(abs(abs(p.y) - abs(p.x) * math.sqrt(max(0.0, 1 - (p.x / a) ** 2))) < 1e-9 for p in track)
+    assert len(track) > 100 and all(
+        abs(abs(p.y) - abs(p.x) * math.sqrt(max(0.0, 1 - (p.x / a) ** 2))) < 1e-9 for p in track
+    )
     assert ids["robot"].frame_id == "body" and len(ids["robot"].lines) == 2  # the two legs
     # the verdicts, and the attachments
     logs = [msg for _, msg in topics["/log"]]
@@ -137,8 +155,13 @@ def test_two_lockstep_runs_give_the_same_bytes(figure8, tmp_path):
     run id, pids): every message, schema, channel and the scenario. A second run over Zenoh with
     the controllers in their own processes gives the same bytes as the in-process one."""
     run_inproc(load(FIGURE8), tmp_path / "again", quiet=True)
-    r = subprocess.run(FROBOT + ["run", str(FIGURE8), "--out", str(tmp_path / "zenoh"), "--quiet"],
-                       capture_output=True, text=True, cwd=ROOT, timeout=300)
+    r = subprocess.run(
+        FROBOT + ["run", str(FIGURE8), "--out", str(tmp_path / "zenoh"), "--quiet"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+    )
     assert r.returncode == 1, r.stderr  # the scenario has a check that fails on purpose
     first = _until_summary(figure8 / "run.mcap")
     for other in ("again", "zenoh"):
@@ -150,8 +173,13 @@ def test_a_fault_over_zenoh_is_a_log_message(tmp_path):
     """Real controller processes over Zenoh: the killed motor controller's fault is on /log at
     its simulated time, the role channels hold the rows up to the end."""
     sc = ROOT / "scenarios" / "faults" / "kill_stop.yaml"
-    r = subprocess.run(FROBOT + ["run", str(sc), "--out", str(tmp_path), "--quiet", "--set", "duration=3"],
-                       capture_output=True, text=True, cwd=ROOT, timeout=180)
+    r = subprocess.run(
+        FROBOT + ["run", str(sc), "--out", str(tmp_path), "--quiet", "--set", "duration=3"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=180,
+    )
     assert r.returncode == 1, r.stderr
     _, _, topics, attachments = read(tmp_path / "run.mcap")
     assert attachments["kill_stop.yaml"].data == sc.read_bytes()
@@ -167,9 +195,25 @@ def test_a_fault_over_zenoh_is_a_log_message(tmp_path):
 
 
 def test_no_mcap_option(tmp_path):
-    r = subprocess.run(FROBOT + ["run", str(FIGURE8), "--transport", "inproc", "--quiet", "--no-mcap", "--set",
-                                 "duration=0.5", "--out", str(tmp_path)], capture_output=True, text=True, cwd=ROOT,
-                       timeout=120)
+    r = subprocess.run(
+        FROBOT
+        + [
+            "run",
+            str(FIGURE8),
+            "--transport",
+            "inproc",
+            "--quiet",
+            "--no-mcap",
+            "--set",
+            "duration=0.5",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert r.returncode in (0, 1), r.stderr
     assert (tmp_path / "timeseries.csv").exists() and not (tmp_path / "run.mcap").exists()
 
@@ -181,8 +225,12 @@ def test_rerun_loads_it(figure8, tmp_path):
     rerun = shutil.which("rerun", path=str(Path(sys.executable).parent))
     assert rerun, "rerun-sdk's command line is part of the test dependencies"
     rrd = tmp_path / "run.rrd"
-    r = subprocess.run([rerun, "mcap", "convert", str(figure8 / "run.mcap"), "-o", str(rrd), "--disable-raw-fallback"],
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [rerun, "mcap", "convert", str(figure8 / "run.mcap"), "-o", str(rrd), "--disable-raw-fallback"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     printed = subprocess.run([rerun, "rrd", "print", str(rrd)], capture_output=True, text=True, timeout=120).stdout
     rows: dict[str, int] = {}
@@ -207,9 +255,26 @@ def test_live_view_serves_the_run_over_a_foxglove_websocket(tmp_path):
     receives their messages, with simulated log times that advance."""
     import websockets
 
-    proc = subprocess.Popen(FROBOT + ["run", str(FIGURE8), "--realtime", "--view", "127.0.0.1:0", "--set", "duration=10", "--set", "checks=[]",
-                                      "--out", str(tmp_path)], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        FROBOT
+        + [
+            "run",
+            str(FIGURE8),
+            "--realtime",
+            "--view",
+            "127.0.0.1:0",
+            "--set",
+            "duration=10",
+            "--set",
+            "checks=[]",
+            "--out",
+            str(tmp_path),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         port = None
         deadline = time.monotonic() + 60
@@ -231,8 +296,14 @@ def test_live_view_serves_the_run_over_a_foxglove_websocket(tmp_path):
                 assert channels["/plant/outputs"]["encoding"] == "protobuf"
                 assert channels["/tf"]["schemaName"] == "foxglove.FrameTransform"
                 subs = {1: "/plant/outputs", 2: "/tf"}
-                await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-                    {"id": i, "channelId": channels[t]["id"]} for i, t in subs.items()]}))
+                await ws.send(
+                    json.dumps(
+                        {
+                            "op": "subscribe",
+                            "subscriptions": [{"id": i, "channelId": channels[t]["id"]} for i, t in subs.items()],
+                        }
+                    )
+                )
                 got: dict[str, list[int]] = {t: [] for t in subs.values()}
                 while min(len(v) for v in got.values()) < 10:
                     data = await asyncio.wait_for(ws.recv(), 10)
@@ -256,15 +327,21 @@ def test_live_view_serves_the_run_over_a_foxglove_websocket(tmp_path):
 def test_view_bad_address_or_taken_port_exits_2(tmp_path):
     import socket
 
-    r = subprocess.run(FROBOT + ["run", str(FIGURE8), "--view", "localhost:http"], capture_output=True, text=True,
-                       cwd=ROOT, timeout=60)
+    r = subprocess.run(
+        FROBOT + ["run", str(FIGURE8), "--view", "localhost:http"], capture_output=True, text=True, cwd=ROOT, timeout=60
+    )
     assert r.returncode == 2 and "--view 'localhost:http': expected [HOST:]PORT" in r.stderr
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        r = subprocess.run(FROBOT + ["run", str(FIGURE8), "--view", str(port), "--out", str(tmp_path)],
-                           capture_output=True, text=True, cwd=ROOT, timeout=60)
+        r = subprocess.run(
+            FROBOT + ["run", str(FIGURE8), "--view", str(port), "--out", str(tmp_path)],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=60,
+        )
     assert r.returncode == 2 and f"--view 127.0.0.1:{port}: cannot listen there (Address already in use)" in r.stderr
     assert not (tmp_path / "timeseries.csv").exists()  # nothing ran
 
@@ -275,7 +352,9 @@ def test_cost_benchmark_measures_both_runs():
     r = mcap_cost(FIGURE8, repeats=1)
     assert r["sim_s"] == 3.0 and r["rows_per_s"] == 100
     assert r["mcap_kB_per_sim_s"] > r["csv_kB_per_sim_s"] / 10 > 0
-    assert r["cpu_with_s"] > 0 and r["cpu_without_s"] > 0 and 0 < r["mcap_write_ms_per_sim_s"] < 1e3 * r["cpu_with_s"] / 3
+    assert (
+        r["cpu_with_s"] > 0 and r["cpu_without_s"] > 0 and 0 < r["mcap_write_ms_per_sim_s"] < 1e3 * r["cpu_with_s"] / 3
+    )
 
 
 FOXGLOVE = ROOT / "tests" / "foxglove"
@@ -288,8 +367,9 @@ def foxglove_reader() -> list[str]:
     node, npm = shutil.which("node"), shutil.which("npm")
     assert node and npm, "Node.js and npm are needed to read run.mcap with Foxglove's libraries"
     if not (FOXGLOVE / "node_modules" / "@mcap" / "support").is_dir():
-        r = subprocess.run([npm, "ci", "--no-audit", "--no-fund"], cwd=FOXGLOVE, capture_output=True, text=True,
-                           timeout=300)
+        r = subprocess.run(
+            [npm, "ci", "--no-audit", "--no-fund"], cwd=FOXGLOVE, capture_output=True, text=True, timeout=300
+        )
         assert r.returncode == 0, r.stderr
     return [node, str(FOXGLOVE / "read_mcap.mjs")]
 

@@ -2,6 +2,7 @@
 trajectories: forward, on slopes rolling back (V < 0, both readings of eq. 11), and through the
 states where cos(phi + beta) < 0. The legs' logged trajectory drives the oracle, so the platform's
 equations are compared alone; the ideal triangular gait shows what the leg loop adds."""
+
 from __future__ import annotations
 
 import math
@@ -28,8 +29,15 @@ CASES = {
 def case(request, fmu3):
     w_in, w_out, pause, deg, reading = CASES[request.param]
     slope = math.radians(deg)
-    t, y = drive_gait(fmu3, w_in=w_in, w_out=w_out, pause=pause, duration=8.0, outputs=OUT,
-                      parameters={"slope": slope, "eq11_reverse": reading})
+    t, y = drive_gait(
+        fmu3,
+        w_in=w_in,
+        w_out=w_out,
+        pause=pause,
+        duration=8.0,
+        outputs=OUT,
+        parameters={"slope": slope, "eq11_reverse": reading},
+    )
     return request.param, t, y, slope, ("kinematic", "literal")[reading]
 
 
@@ -76,8 +84,14 @@ def test_literal_and_kinematic_readings_differ_only_backward(fmu3):
     runs = {}
     for deg in (0.0, 5.0):
         for reading in (0, 1):
-            t, y = drive_gait(fmu3, w_in=1.56, w_out=0.78, duration=4.0, outputs=("v", "beta_l"),
-                              parameters={"slope": math.radians(deg), "eq11_reverse": reading})
+            t, y = drive_gait(
+                fmu3,
+                w_in=1.56,
+                w_out=0.78,
+                duration=4.0,
+                outputs=("v", "beta_l"),
+                parameters={"slope": math.radians(deg), "eq11_reverse": reading},
+            )
             runs[deg, reading] = y
     assert np.array_equal(runs[0.0, 0], runs[0.0, 1])
     assert not np.array_equal(runs[5.0, 0], runs[5.0, 1])
@@ -105,8 +119,9 @@ def test_steady_speed_matches_the_oracle_across_both_sweeps(fmu3, w_in, w_out):
     0.2 mm/s)."""
     t, y = drive_gait(fmu3, w_in=w_in, w_out=w_out, pause=0.0, duration=8.0, outputs=("v", "phi_l", "omega_l"))
     v, phi, phi_dot = y.T
-    gait = oracle.replayed_gait(np.concatenate([[0.0], t]), np.concatenate([[oracle.PHI_MAX], phi]),
-                                np.concatenate([[0.0], phi_dot]))
+    gait = oracle.replayed_gait(
+        np.concatenate([[0.0], t]), np.concatenate([[oracle.PHI_MAX], phi]), np.concatenate([[0.0], phi_dot])
+    )
     ts, vs = oracle.integrate(gait, duration=t[-1])
     vo = np.interp(t, ts, vs)
     late = t > 4

@@ -1,4 +1,5 @@
 """The FMUs build from source, validate, and run in fmpy and in a third-party master."""
+
 from __future__ import annotations
 
 import zipfile
@@ -12,11 +13,52 @@ from frobot.bridge.plant import Plant, PlantError
 from frobot.plant.build import source_hash
 from frobot.plant.variables import VARIABLES
 
-CONTRACT = ["u_motor_l", "u_motor_r", "rudder", "fin_l", "fin_r", "brake", "x", "y", "z", "psi",
-            "roll", "pitch", "v", "phi_l", "phi_r", "omega_l", "omega_r", "beta_l", "beta_r", "N",
-            "F_forward", "i_l", "i_r", "hall_l", "hall_r", "encoder_v", "gyro_z", "depth",
-            "imu_roll", "imu_pitch", "imu_yaw", "G_p", "G", "L_1", "L_2", "L_G", "h", "psi_2",
-            "lambda", "mu_roll", "mu_slide", "K_air", "slope", "wheel_direction"]
+CONTRACT = [
+    "u_motor_l",
+    "u_motor_r",
+    "rudder",
+    "fin_l",
+    "fin_r",
+    "brake",
+    "x",
+    "y",
+    "z",
+    "psi",
+    "roll",
+    "pitch",
+    "v",
+    "phi_l",
+    "phi_r",
+    "omega_l",
+    "omega_r",
+    "beta_l",
+    "beta_r",
+    "N",
+    "F_forward",
+    "i_l",
+    "i_r",
+    "hall_l",
+    "hall_r",
+    "encoder_v",
+    "gyro_z",
+    "depth",
+    "imu_roll",
+    "imu_pitch",
+    "imu_yaw",
+    "G_p",
+    "G",
+    "L_1",
+    "L_2",
+    "L_G",
+    "h",
+    "psi_2",
+    "lambda",
+    "mu_roll",
+    "mu_slide",
+    "K_air",
+    "slope",
+    "wheel_direction",
+]
 
 
 def test_fmi3_validates(fmu3):
@@ -51,12 +93,18 @@ def test_fmi3_and_fmi2_give_identical_numbers(fmu3, fmu2):
     outputs = ["x", "y", "psi", "v", "phi_l", "i_l", "N"]
     runs = []
     for fmu in (fmu3, fmu2):
-        r = simulate_fmu(str(fmu), stop_time=1.0, step_size=1e-3, output_interval=1e-3,
-                         start_values={"v0": 0.4}, input=np.array(
-                             [(0.0, 3.0, -2.0, 0.3)],
-                             dtype=[("time", float), ("u_motor_l", float), ("u_motor_r", float),
-                                    ("rudder", float)]),
-                         output=outputs)
+        r = simulate_fmu(
+            str(fmu),
+            stop_time=1.0,
+            step_size=1e-3,
+            output_interval=1e-3,
+            start_values={"v0": 0.4},
+            input=np.array(
+                [(0.0, 3.0, -2.0, 0.3)],
+                dtype=[("time", float), ("u_motor_l", float), ("u_motor_r", float), ("rudder", float)],
+            ),
+            output=outputs,
+        )
         runs.append(np.array([r[n] for n in outputs]))
     assert runs[0].shape[1] >= 1000
     assert np.array_equal(runs[0], runs[1])
@@ -115,8 +163,7 @@ def test_non_finite_input_is_rejected(fmu3):
 def test_fmu_state_roundtrip_continues_identically(request, which):
     """Get, set and serialize the FMU state: stepping on from a restored state gives the same bits."""
     fmu = request.getfixturevalue(which)
-    with Plant(fmu, inputs=["u_motor_l", "u_motor_r"], outputs=["x", "v", "phi_l"],
-               parameters={"v0": 0.3}) as p:
+    with Plant(fmu, inputs=["u_motor_l", "u_motor_r"], outputs=["x", "v", "phi_l"], parameters={"v0": 0.3}) as p:
         p.set_inputs([2.0, 2.0])
         for _ in range(100):
             p.step()

@@ -2,6 +2,7 @@
 water, shoreline); a diverged model or a step it cannot take is an FMI error with a logged reason
 (FMI 3 and FMI 2, through fmpy and through our Plant); the bridge's Plant turns both, and a
 non-finite output, into a PlantFault; inputs declare and enforce the roles' ranges."""
+
 from __future__ import annotations
 
 import itertools
@@ -38,6 +39,7 @@ def _port_limits() -> dict[str, tuple[float, float]]:
 
 
 # --- the input box ------------------------------------------------------------------------------
+
 
 def _run_from_start(p: Plant, start, schedule, seconds: float) -> None:
     """Restore the initial state, then hold each row of `schedule` for an equal share of `seconds`;
@@ -111,16 +113,28 @@ def test_the_fast_swing_in_water_stays_finite(tmp_path):
 
 # --- the FMU's error status and message ---------------------------------------------------------
 
+
 def _fmpy_run(fmu: Path, stop_time: float, step_size: float, start_values: dict, u: float):
     """simulate_fmu (fmpy as a third-party master) with the log captured: (result or exception, log)."""
     log: list[str] = []
     fmi3 = read_model_description(str(fmu)).fmiVersion.startswith("3")
-    logger = (lambda env, status, category, message: log.append(message.decode())) if fmi3 else \
-        (lambda env, instance, status, category, message: log.append(message.decode()))
+    logger = (
+        (lambda env, status, category, message: log.append(message.decode()))
+        if fmi3
+        else (lambda env, instance, status, category, message: log.append(message.decode()))
+    )
     inputs = np.array([(0.0, u)], dtype=[("time", float), ("u_motor_l", float)])
     try:
-        result = simulate_fmu(str(fmu), stop_time=stop_time, step_size=step_size, output_interval=step_size,
-                              start_values=start_values, input=inputs, output=["phi_l"], logger=logger)
+        result = simulate_fmu(
+            str(fmu),
+            stop_time=stop_time,
+            step_size=step_size,
+            output_interval=step_size,
+            start_values=start_values,
+            input=inputs,
+            output=["phi_l"],
+            logger=logger,
+        )
     except FMICallException as e:
         return e, log
     return result, log
@@ -146,12 +160,14 @@ def test_plant_raises_a_plant_fault_when_the_model_diverges(request, which):
             for _ in range(100):
                 p.step()
         assert fault.value.kind == "step_failed" and 0.4 < fault.value.time < 1.0
-        assert re.match(r"plant fault at t = 0\.\d+ s: doStep from .*the model diverged, \d+ outputs not finite: ",
-                        str(fault.value))
+        assert re.match(
+            r"plant fault at t = 0\.\d+ s: doStep from .*the model diverged, \d+ outputs not finite: ", str(fault.value)
+        )
         with pytest.raises(PlantFault, match="refused, the state went non-finite in an earlier step"):
             p.step()  # it stays failed until a reset or a restored state
-    with Plant(fmu, inputs=["u_motor_l"], outputs=["v", "phi_l"], parameters={"max_substep": 0.01},
-               step_size=0.01) as p:  # positive control
+    with Plant(
+        fmu, inputs=["u_motor_l"], outputs=["v", "phi_l"], parameters={"max_substep": 0.01}, step_size=0.01
+    ) as p:  # positive control
         p.set_inputs([30.0])
         for _ in range(100):
             p.step()
@@ -180,8 +196,10 @@ def test_a_step_too_large_for_the_substep_count_is_refused(request, which, step,
     params = {"max_substep": max_substep, "omega_l0": 0.5}
     with Plant(fmu, inputs=[], outputs=["phi_l", "omega_l"], parameters=params, step_size=step) as p:
         before = p.read().copy()
-        message = re.escape(f"doStep: a step of {step:g} s needs {step / max_substep:.3g} substeps of "
-                            f"max_substep = {max_substep:g} s, more than the 1e+08 one doStep takes")
+        message = re.escape(
+            f"doStep: a step of {step:g} s needs {step / max_substep:.3g} substeps of "
+            f"max_substep = {max_substep:g} s, more than the 1e+08 one doStep takes"
+        )
         with pytest.raises(PlantFault, match=message):
             p.step()
         assert np.array_equal(p.read(), before)  # nothing moved
@@ -199,6 +217,7 @@ def test_a_tiny_step_still_integrates(fmu3):
 
 
 # --- the bridge's check of the outputs --------------------------------------------------------------
+
 
 @pytest.mark.filterwarnings("ignore:invalid value encountered in dot")  # plant.py's filter, which pytest resets
 def test_plant_step_faults_on_a_non_finite_output(fmu3):
@@ -222,11 +241,14 @@ def test_plant_step_faults_on_a_non_finite_output(fmu3):
         with pytest.raises(PlantFault) as fault:
             p.step()
     assert fault.value.kind == "non_finite_output" and fault.value.time == pytest.approx(0.01)
-    assert str(fault.value) == "plant fault at t = 0.010000 s: output not finite after the step: phi_l = nan, ccd_48 = inf"
+    assert (
+        str(fault.value) == "plant fault at t = 0.010000 s: output not finite after the step: phi_l = nan, ccd_48 = inf"
+    )
     assert isinstance(fault.value, PlantError)  # what the CLI already reports with exit 1
 
 
 # --- declared and enforced input ranges -----------------------------------------------------------
+
 
 @pytest.mark.parametrize("which", ["fmu3", "fmu2"])
 def test_inputs_declare_the_roles_port_limits(request, which):

@@ -1,4 +1,5 @@
 """The FMU against the paper's equations (Section III, Table 1), computed here independently."""
+
 from __future__ import annotations
 
 import math
@@ -29,7 +30,8 @@ def beta_paper(phi, omega, V, inward):
 
 def N_paper(phi, beta):  # eq. (4)
     return (G_p * L_G + 2 * G * L_1 * math.cos(psi_2) + 2 * G * L_2 * math.cos(phi)) / (
-        2 * L_1 * math.cos(psi_2) + 2 * L_2 * math.cos(phi) - 2 * tl * math.sin(beta) * math.sin(phi + beta) * h)
+        2 * L_1 * math.cos(psi_2) + 2 * L_2 * math.cos(phi) - 2 * tl * math.sin(beta) * math.sin(phi + beta) * h
+    )
 
 
 def F_forward_paper(phi, beta):  # eq. (3)
@@ -38,16 +40,22 @@ def F_forward_paper(phi, beta):  # eq. (3)
 
 def a_paper(phi, beta, V):  # eq. (8)
     num = (G_p * L_G + 2 * G * L_1 * math.cos(psi_2) + 2 * G * L_2 * math.cos(phi)) * (
-        2 * mu_roll - 2 * math.cos(phi + beta) * mu_roll + 2 * tl * math.sin(beta) * math.sin(phi + beta))
-    den = (2 * L_1 * math.cos(psi_2) + 2 * L_2 * math.cos(phi)
-           - 2 * tl * math.sin(beta) * math.sin(phi + beta) * h) * (G_p + 2 * G)
+        2 * mu_roll - 2 * math.cos(phi + beta) * mu_roll + 2 * tl * math.sin(beta) * math.sin(phi + beta)
+    )
+    den = (2 * L_1 * math.cos(psi_2) + 2 * L_2 * math.cos(phi) - 2 * tl * math.sin(beta) * math.sin(phi + beta) * h) * (
+        G_p + 2 * G
+    )
     return (num / den - K_air * V / (G_p + 2 * G) - mu_roll) * g
 
 
 # (phi, omega, V, inward): saturated and unsaturated wheels, both swing directions
 POINTS = [
-    (0.50, 1.17, 0.30, True), (0.80, 2.00, 0.50, True), (0.47, 0.50, 0.80, True),
-    (0.86, 0.78, 0.45, True), (0.60, 0.78, 0.60, False), (0.70, 1.50, 0.20, False),
+    (0.50, 1.17, 0.30, True),
+    (0.80, 2.00, 0.50, True),
+    (0.47, 0.50, 0.80, True),
+    (0.86, 0.78, 0.45, True),
+    (0.60, 0.78, 0.60, False),
+    (0.70, 1.50, 0.20, False),
     (0.55, 0.30, 1.00, False),
 ]
 
@@ -56,8 +64,7 @@ POINTS = [
 def test_forces_and_acceleration_match_equations_3_4_8(fmu3, phi, omega, V, inward):
     rate = -omega if inward else omega  # inward swing makes phi smaller
     params = {"phi_l0": phi, "phi_r0": phi, "omega_l0": rate, "omega_r0": rate, "v0": V}
-    with Plant(fmu3, inputs=[], outputs=["beta_l", "beta_r", "N", "F_forward", "a"],
-               parameters=params) as p:
+    with Plant(fmu3, inputs=[], outputs=["beta_l", "beta_r", "N", "F_forward", "a"], parameters=params) as p:
         beta_l, beta_r, N, F, a = p.read()
     beta = beta_paper(phi, omega, V, inward)
     assert beta_l == pytest.approx(beta, abs=1e-12) and beta_r == beta_l
@@ -72,12 +79,19 @@ def test_sliding_limit_of_the_fmu_is_eq_10(fmu3):
     (slow robot, fast kick) sits at beta_max exactly, while a milder one is below it."""
     from fmpy import read_model_description
 
-    start = {v.name: float(v.start) for v in read_model_description(str(fmu3)).modelVariables
-             if v.name in ("beta_max", "lambda", "mu_slide")}
+    start = {
+        v.name: float(v.start)
+        for v in read_model_description(str(fmu3)).modelVariables
+        if v.name in ("beta_max", "lambda", "mu_slide")
+    }
     assert math.asin(start["mu_slide"] / math.tan(start["lambda"])) == pytest.approx(start["beta_max"], abs=2e-3)
     for V, rate, saturated in ((0.05, -2.0, True), (0.8, -0.5, False)):
-        with Plant(fmu3, inputs=[], outputs=["beta_l"],
-                   parameters={"phi_l0": 0.6, "phi_r0": 0.6, "omega_l0": rate, "omega_r0": rate, "v0": V}) as p:
+        with Plant(
+            fmu3,
+            inputs=[],
+            outputs=["beta_l"],
+            parameters={"phi_l0": 0.6, "phi_r0": 0.6, "omega_l0": rate, "omega_r0": rate, "v0": V},
+        ) as p:
             beta = p.read()[0]
         assert bool(beta == start["beta_max"]) is saturated and abs(beta) <= start["beta_max"]
 
@@ -90,8 +104,7 @@ def test_beta_never_exceeds_pi_over_4(fmu3):
 
 
 def test_coasts_to_rest_with_zero_voltage(fmu3):
-    with Plant(fmu3, inputs=["u_motor_l", "u_motor_r"], outputs=["v", "x"],
-               parameters={"v0": 0.5}) as p:
+    with Plant(fmu3, inputs=["u_motor_l", "u_motor_r"], outputs=["v", "x"], parameters={"v0": 0.5}) as p:
         p.set_inputs([0.0, 0.0])
         v = []
         for _ in range(4000):
@@ -122,8 +135,13 @@ def test_communication_step_does_not_change_the_integration(fmu3):
     over 1 s give the same result at 1 ms and 10 ms steps (the same substeps, so to 1e-9)."""
     finals = []
     for step in (1e-3, 1e-2):
-        with Plant(fmu3, inputs=["u_motor_l", "u_motor_r", "rudder"],
-                   outputs=["x", "y", "v", "phi_l", "i_l"], parameters={"v0": 0.4}, step_size=step) as p:
+        with Plant(
+            fmu3,
+            inputs=["u_motor_l", "u_motor_r", "rudder"],
+            outputs=["x", "y", "v", "phi_l", "i_l"],
+            parameters={"v0": 0.4},
+            step_size=step,
+        ) as p:
             p.set_inputs([4.0, 4.0, 0.2])
             for _ in range(int(round(1.0 / step))):
                 p.step()
@@ -137,13 +155,20 @@ def test_stable_with_a_ten_times_coarser_substep(fmu3):
     close to the fine result with max_substep 1 ms, ten times the default. Positive control,
     that the test sees instability: stops 2000 times stiffer (omega = 4700 rad/s, past
     semi-implicit Euler's limit 2 / dt at 1 ms) blow up at 1 ms and hold at 0.1 ms."""
+
     def run(sub: float, k_stop: float = 2000.0) -> np.ndarray | None:
         """The speed and leg angle, or None if they left all bounds (the FMU refuses the
         driver's non-finite volts then)."""
         try:
-            t, y = drive_gait(fmu3, w_in=2.34, w_out=1.755, pause=0.0, duration=3.0, outputs=("v", "phi_l"),
-                              parameters={"max_substep": sub, "k_stop": k_stop, "phi_stop_max": 0.85,
-                                          "phi_stop_min": 0.48})
+            t, y = drive_gait(
+                fmu3,
+                w_in=2.34,
+                w_out=1.755,
+                pause=0.0,
+                duration=3.0,
+                outputs=("v", "phi_l"),
+                parameters={"max_substep": sub, "k_stop": k_stop, "phi_stop_max": 0.85, "phi_stop_min": 0.48},
+            )
         except PlantError:
             return None
         return y if np.all(np.isfinite(y)) and np.abs(y[:, 1]).max() < 1.2 else None
@@ -174,8 +199,7 @@ def test_reversed_wheels_move_backward(fmu3):
 
 
 def test_rudder_turns_left_with_radius_near_half_metre(fmu3):
-    with Plant(fmu3, inputs=["rudder"], outputs=["yaw_rate", "v", "gyro_z"],
-               parameters={"v0": 0.5}) as p:
+    with Plant(fmu3, inputs=["rudder"], outputs=["yaw_rate", "v", "gyro_z"], parameters={"v0": 0.5}) as p:
         p.set_inputs([0.75])
         p.step()
         r, v, gyro = p.read()

@@ -2,6 +2,7 @@
 temporary folder, pip-installed, and run by entry point over Zenoh, by `frobot run` and by a
 `frobot controller` process of its own. It must walk: forward a sensible distance, the legs
 swinging between its limits."""
+
 from __future__ import annotations
 
 import json
@@ -43,10 +44,26 @@ def plugin(tmp_path_factory) -> dict[str, str]:
     (src / "pyproject.toml").write_text(
         '[build-system]\nrequires = ["setuptools"]\nbuild-backend = "setuptools.build_meta"\n\n'
         f'[project]\nname = "frobot-plugin-example"\nversion = "0.1"\n\n'
-        f'[tool.setuptools]\npackages = ["{package}"]\n\n{toml}')
+        f'[tool.setuptools]\npackages = ["{package}"]\n\n{toml}'
+    )
     target = tmp_path_factory.mktemp("plugin_site")
-    r = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-                        "--target", str(target), str(src)], capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "--target",
+            str(target),
+            str(src),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(target), os.environ.get("PYTHONPATH")]))}
     return {"role": role, "impl": impl, "env": env}
@@ -72,8 +89,9 @@ def walked(out: Path) -> np.ndarray:
 
 
 def test_readme_example_is_listed_by_entry_point(plugin):
-    r = subprocess.run(FROBOT + ["list", plugin["role"]], capture_output=True, text=True, env=plugin["env"],
-                       cwd=ROOT, timeout=60)
+    r = subprocess.run(
+        FROBOT + ["list", plugin["role"]], capture_output=True, text=True, env=plugin["env"], cwd=ROOT, timeout=60
+    )
     assert r.returncode == 0, r.stderr
     assert re.search(rf"^  {plugin['impl']}: Full push inward", r.stdout, flags=re.M)
     assert re.search(r"^      volts +6 +a number", r.stdout, flags=re.M)
@@ -85,21 +103,45 @@ def test_readme_example_is_listed_by_entry_point(plugin):
 def test_readme_example_walks_in_frobot_run_and_as_its_own_controller(plugin, tmp_path):
     # frobot run over Zenoh (controllers in their own processes), the implementation by entry point
     run_out = tmp_path / "run"
-    r = subprocess.run(FROBOT + ["run", str(SCENARIO), "--out", str(run_out), "--quiet",
-                                 "--set", f"controllers.{plugin['role']}.impl={plugin['impl']}"],
-                       capture_output=True, text=True, env=plugin["env"], cwd=ROOT, timeout=300)
+    r = subprocess.run(
+        FROBOT
+        + [
+            "run",
+            str(SCENARIO),
+            "--out",
+            str(run_out),
+            "--quiet",
+            "--set",
+            f"controllers.{plugin['role']}.impl={plugin['impl']}",
+        ],
+        capture_output=True,
+        text=True,
+        env=plugin["env"],
+        cwd=ROOT,
+        timeout=300,
+    )
     assert r.returncode in (0, 1), r.stderr  # 1: a check of the scenario failed; walked() judges
     walked(run_out)
 
     # the bridge on its own, and `frobot controller motor --impl bang_bang` in another process
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     out = tmp_path / "bridge"
-    bridge = subprocess.Popen(FROBOT + ["bridge", str(SCENARIO), "--out", str(out), "--run-id", "plugin",
-                                        "--listen", endpoint, "--quiet"],
-                              cwd=ROOT, env=plugin["env"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    controller = subprocess.run(FROBOT + ["controller", plugin["role"], "--impl", plugin["impl"],
-                                          "--run-id", "plugin", "--connect", endpoint],
-                                cwd=ROOT, env=plugin["env"], capture_output=True, text=True, timeout=300)
+    bridge = subprocess.Popen(
+        FROBOT + ["bridge", str(SCENARIO), "--out", str(out), "--run-id", "plugin", "--listen", endpoint, "--quiet"],
+        cwd=ROOT,
+        env=plugin["env"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    controller = subprocess.run(
+        FROBOT + ["controller", plugin["role"], "--impl", plugin["impl"], "--run-id", "plugin", "--connect", endpoint],
+        cwd=ROOT,
+        env=plugin["env"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     _, bridge_err = bridge.communicate(timeout=120)
     assert controller.returncode == 0, controller.stderr
     assert f"running {plugin['impl']!r} with its own parameters" in controller.stderr

@@ -1,4 +1,5 @@
 """The wire format: round trip, and every way a message is rejected (unit tests, no network)."""
+
 from __future__ import annotations
 
 import math
@@ -21,17 +22,20 @@ def test_round_trip_is_exact():
     assert p.session_of(data) == SESSION and p.kind_of(data) == p.COMMAND
 
 
-@pytest.mark.parametrize("mutate,category", [
-    (lambda d: d[:10], "malformed"),
-    (lambda d: b"XX" + d[2:], "malformed"),
-    (lambda d: d[:2] + bytes([9]) + d[3:], "version"),
-    (lambda d: d[:2] + bytes([1]) + d[3:], "version"),  # the previous schema, without a session
-    (lambda d: d[:3] + bytes([p.INPUTS]) + d[4:], "kind"),
-    (lambda d: d[:4] + p.run_id_field("other-run") + d[36:], "run_id"),
-    (lambda d: d[:36] + struct.pack("<Q", SESSION ^ 1) + d[44:], "session"),
-    (lambda d: d + b"\0" * 8, "count"),
-    (lambda d: d[:-8], "count"),
-])
+@pytest.mark.parametrize(
+    "mutate,category",
+    [
+        (lambda d: d[:10], "malformed"),
+        (lambda d: b"XX" + d[2:], "malformed"),
+        (lambda d: d[:2] + bytes([9]) + d[3:], "version"),
+        (lambda d: d[:2] + bytes([1]) + d[3:], "version"),  # the previous schema, without a session
+        (lambda d: d[:3] + bytes([p.INPUTS]) + d[4:], "kind"),
+        (lambda d: d[:4] + p.run_id_field("other-run") + d[36:], "run_id"),
+        (lambda d: d[:36] + struct.pack("<Q", SESSION ^ 1) + d[44:], "session"),
+        (lambda d: d + b"\0" * 8, "count"),
+        (lambda d: d[:-8], "count"),
+    ],
+)
 def test_bad_headers_are_rejected_by_category(mutate, category):
     data = p.encode(p.COMMAND, RUN, SESSION, 1, 0.001, [1.0, 2.0])
     p.decode(data, kind=p.COMMAND, run_id=RUN, session=SESSION, count=2)  # the unmutated one passes

@@ -15,6 +15,7 @@ we are root without sudo. The multi-process sections run in a network namespace 
 machine, and the namespace's loopback also carries 192.168.1.10, the README's workstation, so
 the robot's commands reach it as printed.
 """
+
 from __future__ import annotations
 
 import os
@@ -51,36 +52,46 @@ def readme_commands() -> list[str]:
 # --- what is not run, and why ---------------------------------------------------------------------
 
 NAMES = [  # a command or key named in the prose, not an invocation
-    r"frobot", r"frobot (run|sweep|bench|certs)", r"frobot/.*", r"docker-compose\.yml",
+    r"frobot",
+    r"frobot (run|sweep|bench|certs)",
+    r"frobot/.*",
+    r"docker-compose\.yml",
 ]
 SKIPS = [  # (pattern, why it does not run here)
     (r"make test(-all)?", "the test suite itself: this test is part of it"),
     (r"apt-get install cmake gcc", "installs the machine's own packages; the FMU build here found cmake and gcc"),
-    (r"(\S+=\S+ )*docker compose .*", "needs a Docker engine, which does not run on our machines "
-                                      "(tests/test_deployment.py checks docker-compose.yml with docker-compose config)"),
-    (r"frobot controller motor --impl bang_bang", "the README's example plugin, which the reader writes and "
-                                                  "installs; tests/test_controllers.py registers the same class"),
+    (
+        r"(\S+=\S+ )*docker compose .*",
+        "needs a Docker engine, which does not run on our machines "
+        "(tests/test_deployment.py checks docker-compose.yml with docker-compose config)",
+    ),
+    (
+        r"frobot controller motor --impl bang_bang",
+        "the README's example plugin, which the reader writes and "
+        "installs; tests/test_controllers.py registers the same class",
+    ),
 ]
 
 
 # --- what runs ------------------------------------------------------------------------------------
 
+
 @dataclass
 class Step:
-    command: str              # as printed in the README
-    mode: str = "wait"        # wait: to its end; service: in the background until the plan ends;
+    command: str  # as printed in the README
+    mode: str = "wait"  # wait: to its end; service: in the background until the plan ends;
     #                           join: in the background, waited for at the end
-    append: str = ""          # a shortened run: appended to the command
+    append: str = ""  # a shortened run: appended to the command
     replace: dict[str, str] = field(default_factory=dict)  # placeholders
     exit: tuple[int, ...] = (0,)
-    port: int | None = None   # a service's port, waited for before the next step
-    derived: bool = False     # not printed as a command: the README says it in words
+    port: int | None = None  # a service's port, waited for before the next step
+    derived: bool = False  # not printed as a command: the README says it in words
 
 
 @dataclass
 class Plan:
     steps: list[Step]
-    network: bool = False     # in a namespace of its own (root)
+    network: bool = False  # in a namespace of its own (root)
     netns_needed: bool = False  # the command makes namespaces itself (root)
 
 
@@ -94,54 +105,107 @@ PLANS: dict[str, Plan] = {
     "run over zenoh": Plan([Step(".venv/bin/frobot run scenarios/land/constant_swing.yaml --out results/cs")]),
     "run in process": Plan([Step(".venv/bin/frobot run scenarios/land/constant_swing.yaml --transport inproc")]),
     # another swing rate than Fig. 13's, whose checks then fail: a verdict, exit 1 (the README says so)
-    "run with overrides": Plan([Step(".venv/bin/frobot run scenarios/land/constant_swing.yaml "
-                                     "--set setpoints.omega_in=2.0 --set duration=5", exit=(1,))]),
-    "real time": Plan([Step(".venv/bin/frobot run scenarios/land/constant_swing.yaml --realtime", append=SHORT,
-                            exit=SHORTENED)]),
-    "sweep": Plan([Step(".venv/bin/frobot sweep scenarios/land/omega_in_sweep.yaml --jobs 2", append=SHORT,
-                        exit=SHORTENED)]),
-    "namespace hosts": Plan([Step("sudo .venv/bin/frobot run scenarios/faults/link_cut.yaml --netns")],
-                            netns_needed=True),
+    "run with overrides": Plan(
+        [
+            Step(
+                ".venv/bin/frobot run scenarios/land/constant_swing.yaml --set setpoints.omega_in=2.0 --set duration=5",
+                exit=(1,),
+            )
+        ]
+    ),
+    "real time": Plan(
+        [Step(".venv/bin/frobot run scenarios/land/constant_swing.yaml --realtime", append=SHORT, exit=SHORTENED)]
+    ),
+    "sweep": Plan(
+        [Step(".venv/bin/frobot sweep scenarios/land/omega_in_sweep.yaml --jobs 2", append=SHORT, exit=SHORTENED)]
+    ),
+    "namespace hosts": Plan(
+        [Step("sudo .venv/bin/frobot run scenarios/faults/link_cut.yaml --netns")], netns_needed=True
+    ),
     "list": Plan([Step(".venv/bin/frobot list"), Step("frobot list")]),
     "schema": Plan([Step(".venv/bin/frobot schema --out scenario.schema.json")]),
     "plant build": Plan([Step(".venv/bin/frobot plant build --out DIR", replace={"DIR": "fmus"})]),
     "bench": Plan([Step(".venv/bin/frobot bench --json bench.json", append="--quick")]),
     "compose file": Plan([Step("docker-compose config")]),
     "router alone": Plan([Step("frobot router --listen tcp/0.0.0.0:7447", mode="service", port=7447)], network=True),
-    "the pieces": Plan([
-        Step("frobot bridge scenarios/land/constant_swing.yaml --run-id lab1 --listen tcp/0.0.0.0:7447",
-             mode="join", port=7447),
-        Step("frobot controller motor --impl pid --run-id lab1 --connect tcp/BRIDGE_HOST:7447", mode="join",
-             replace={"BRIDGE_HOST": "127.0.0.1"}),
-    ], network=True),
-    "two machines": Plan([
-        Step(".venv/bin/frobot router --listen tcp/0.0.0.0:7447", mode="service", port=7447),
-        Step(".venv/bin/frobot bridge scenarios/land/figure8.yaml --run-id lab1 --connect tcp/127.0.0.1:7447 "
-             "--out results/lab1", mode="join", append=SHORT_FIGURE8, exit=SHORTENED),
-        Step(".venv/bin/frobot controller motor --impl pid --run-id lab1 --connect tcp/192.168.1.10:7447", mode="join"),
-        # "and the same for `speed --impl fuzzy_pid` and `steering --impl ccd_pd`"
-        Step(".venv/bin/" + PIECE.format(role="speed", impl="fuzzy_pid") + "--connect tcp/192.168.1.10:7447",
-             mode="join", derived=True),
-        Step(".venv/bin/" + PIECE.format(role="steering", impl="ccd_pd") + "--connect tcp/192.168.1.10:7447",
-             mode="join", derived=True),
-    ], network=True),
-    "secured links": Plan([
-        Step("frobot certs --out certs --router-listen tls/0.0.0.0:7448 --router-connect tls/192.168.1.10:7448 "
-             "--host 192.168.1.10"),
-        Step("frobot router --zenoh-config certs/router.json5", mode="service", port=7448),
-        Step("frobot bridge scenarios/land/figure8.yaml --run-id lab1 --zenoh-config certs/plant.json5", mode="join",
-             append=SHORT_FIGURE8, exit=SHORTENED),
-        Step("frobot controller motor --impl pid --run-id lab1 --zenoh-config certs/motor.json5", mode="join"),
-        # figure8 names speed and steering too: started the same way, with their own certificates
-        Step(PIECE.format(role="speed", impl="fuzzy_pid") + "--zenoh-config certs/speed.json5", mode="join",
-             derived=True),
-        Step(PIECE.format(role="steering", impl="ccd_pd") + "--zenoh-config certs/steering.json5", mode="join",
-             derived=True),
-    ], network=True),
+    "the pieces": Plan(
+        [
+            Step(
+                "frobot bridge scenarios/land/constant_swing.yaml --run-id lab1 --listen tcp/0.0.0.0:7447",
+                mode="join",
+                port=7447,
+            ),
+            Step(
+                "frobot controller motor --impl pid --run-id lab1 --connect tcp/BRIDGE_HOST:7447",
+                mode="join",
+                replace={"BRIDGE_HOST": "127.0.0.1"},
+            ),
+        ],
+        network=True,
+    ),
+    "two machines": Plan(
+        [
+            Step(".venv/bin/frobot router --listen tcp/0.0.0.0:7447", mode="service", port=7447),
+            Step(
+                ".venv/bin/frobot bridge scenarios/land/figure8.yaml --run-id lab1 --connect tcp/127.0.0.1:7447 "
+                "--out results/lab1",
+                mode="join",
+                append=SHORT_FIGURE8,
+                exit=SHORTENED,
+            ),
+            Step(
+                ".venv/bin/frobot controller motor --impl pid --run-id lab1 --connect tcp/192.168.1.10:7447",
+                mode="join",
+            ),
+            # "and the same for `speed --impl fuzzy_pid` and `steering --impl ccd_pd`"
+            Step(
+                ".venv/bin/" + PIECE.format(role="speed", impl="fuzzy_pid") + "--connect tcp/192.168.1.10:7447",
+                mode="join",
+                derived=True,
+            ),
+            Step(
+                ".venv/bin/" + PIECE.format(role="steering", impl="ccd_pd") + "--connect tcp/192.168.1.10:7447",
+                mode="join",
+                derived=True,
+            ),
+        ],
+        network=True,
+    ),
+    "secured links": Plan(
+        [
+            Step(
+                "frobot certs --out certs --router-listen tls/0.0.0.0:7448 --router-connect tls/192.168.1.10:7448 "
+                "--host 192.168.1.10"
+            ),
+            Step("frobot router --zenoh-config certs/router.json5", mode="service", port=7448),
+            Step(
+                "frobot bridge scenarios/land/figure8.yaml --run-id lab1 --zenoh-config certs/plant.json5",
+                mode="join",
+                append=SHORT_FIGURE8,
+                exit=SHORTENED,
+            ),
+            Step("frobot controller motor --impl pid --run-id lab1 --zenoh-config certs/motor.json5", mode="join"),
+            # figure8 names speed and steering too: started the same way, with their own certificates
+            Step(
+                PIECE.format(role="speed", impl="fuzzy_pid") + "--zenoh-config certs/speed.json5",
+                mode="join",
+                derived=True,
+            ),
+            Step(
+                PIECE.format(role="steering", impl="ccd_pd") + "--zenoh-config certs/steering.json5",
+                mode="join",
+                derived=True,
+            ),
+        ],
+        network=True,
+    ),
 }
+
+
 def _claims(command: str) -> list[str]:
-    found = [f"plan {name!r}" for name, plan in PLANS.items() for s in plan.steps
-             if not s.derived and s.command == command]
+    found = [
+        f"plan {name!r}" for name, plan in PLANS.items() for s in plan.steps if not s.derived and s.command == command
+    ]
     found += [f"name {p!r}" for p in NAMES if re.fullmatch(p, command)]
     found += [f"skip {p!r}" for p, _ in SKIPS if re.fullmatch(p, command)]
     return found
@@ -163,12 +227,22 @@ def test_every_readme_command_is_claimed():
 
 # --- running a plan ---------------------------------------------------------------------------------
 
+
 def _sandbox(tmp_path: Path) -> Path:
     """A scratch folder with the repository's files linked in; `.venv` is the running environment."""
     work = tmp_path / "work"
     work.mkdir()
-    for name in ("scenarios", "Makefile", "pyproject.toml", "docker-compose.yml", "Dockerfile", "plant",
-                 "bridge", "controllers", "README.md"):
+    for name in (
+        "scenarios",
+        "Makefile",
+        "pyproject.toml",
+        "docker-compose.yml",
+        "Dockerfile",
+        "plant",
+        "bridge",
+        "controllers",
+        "README.md",
+    ):
         (work / name).symlink_to(ROOT / name)
     (work / ".venv").symlink_to(Path(sys.prefix))
     return work
@@ -179,7 +253,7 @@ def _argv(step: Step) -> str:
     for key, value in step.replace.items():
         cmd = cmd.replace(key, value)
     if cmd.startswith("sudo ") and os.geteuid() == 0 and shutil.which("sudo") is None:
-        cmd = cmd[len("sudo "):]
+        cmd = cmd[len("sudo ") :]
     return f"{cmd} {step.append}".strip()
 
 
@@ -220,8 +294,15 @@ def test_readme_command_runs_as_printed(name, tmp_path, request):
     running: list[tuple[Step, subprocess.Popen]] = []
     try:
         for step in plan.steps:
-            proc = subprocess.Popen([*prefix, "sh", "-c", _argv(step)], cwd=work, env=env, stdout=subprocess.PIPE,
-                                    stderr=subprocess.PIPE, text=True, start_new_session=True)
+            proc = subprocess.Popen(
+                [*prefix, "sh", "-c", _argv(step)],
+                cwd=work,
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                start_new_session=True,
+            )
             if step.mode == "wait":
                 out, err = proc.communicate(timeout=600)
                 _assert_ran(step, proc.returncode, out, err)

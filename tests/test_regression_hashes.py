@@ -2,6 +2,7 @@
 gave when tests/data/timeseries_hashes.json was recorded (tests/record_hashes.py). A refactor of
 the bridge, the links or the controllers' plumbing must not move a single number; a change meant
 to move them records the file again and says so in its commit."""
+
 from __future__ import annotations
 
 import json

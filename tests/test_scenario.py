@@ -1,4 +1,5 @@
 """Scenario files: the shipped ones load; every kind of bad input names file, field, expectation."""
+
 from __future__ import annotations
 
 import subprocess
@@ -12,8 +13,7 @@ from frobot.bridge.scenario import ScenarioError, load, parse
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = sorted((ROOT / "scenarios").rglob("*.yaml"))
-BASE = {"duration": 2.0, "controllers": {"motor": {"impl": "pid"}},
-        "setpoints": {"omega_in": 1.17, "omega_out": 0.975}}
+BASE = {"duration": 2.0, "controllers": {"motor": {"impl": "pid"}}, "setpoints": {"omega_in": 1.17, "omega_out": 0.975}}
 
 
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: str(p.relative_to(ROOT)))
@@ -46,8 +46,11 @@ def test_each_field_wrong_in_turn():
     _bad(lambda d: d["controllers"]["motor"].update(impl="nope"), "controllers.motor.impl", "available: ")
     _bad(lambda d: d["controllers"]["motor"].update(period=0.0015), "controllers.motor.period", "whole multiple")
     _bad(lambda d: d["controllers"]["motor"].update(params={"kq": 1}), "controllers.motor.params", "unknown parameter")
-    _bad(lambda d: d["controllers"]["motor"].update(params={"hold_angle": [0.5] * 10000}), "controllers.motor.params",
-         "expected a number in [0, 1.5708] rad, or null, got [0.5, 0.5")
+    _bad(
+        lambda d: d["controllers"]["motor"].update(params={"hold_angle": [0.5] * 10000}),
+        "controllers.motor.params",
+        "expected a number in [0, 1.5708] rad, or null, got [0.5, 0.5",
+    )
     _bad(lambda d: d.update(setpoints={"omega_in": 1.0}), "controllers.motor", "a source for its input 'omega_out'")
     _bad(lambda d: d["setpoints"].update(omega_in=[[1, 2], [0.5, 1]]), "setpoints.omega_in.1", "increasing order")
     _bad(lambda d: d["setpoints"].update(v=0.5), "setpoints.v", "not an FMU output")
@@ -55,9 +58,16 @@ def test_each_field_wrong_in_turn():
     _bad(lambda d: d.update(log_interval=0.0015), "log_interval", "whole multiple")
     _bad(lambda d: d.update(checks=[{"kind": "median", "signal": "v", "max": 1}]), "checks.0.kind", "one of")
     _bad(lambda d: d.update(checks=[{"kind": "mean", "signal": "v"}]), "checks.0", "a limit")
-    _bad(lambda d: d.update(checks=[{"kind": "mean", "signal": "v", "max": 1, "window": [1, 9]}]),
-         "checks.0.window", "in [0.0, 2.0]")
-    _bad(lambda d: d.update(checks=[{"kind": "settling", "signal": "v", "max": 1}]), "checks.0.average", "a positive number (required)")
+    _bad(
+        lambda d: d.update(checks=[{"kind": "mean", "signal": "v", "max": 1, "window": [1, 9]}]),
+        "checks.0.window",
+        "in [0.0, 2.0]",
+    )
+    _bad(
+        lambda d: d.update(checks=[{"kind": "settling", "signal": "v", "max": 1}]),
+        "checks.0.average",
+        "a positive number (required)",
+    )
     _bad(lambda d: d.update(faults={"policy": "pray"}), "faults.policy", "stop, wait")
     _bad(lambda d: d.update(plots=[{"signals": ["nope"]}]), "plots.0.signals", "got 'nope'")
 
@@ -85,8 +95,12 @@ def test_cli_exits_2_before_anything_runs(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump({**BASE, "duration": "forever"}))
     out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "frobot.bridge.cli", "run", str(path), "--out", str(out)],
-                       capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run(
+        [sys.executable, "-m", "frobot.bridge.cli", "run", str(path), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert r.returncode == 2
     assert f"{path}: duration: a finite number, got 'forever'" in r.stderr
     assert not out.exists()
@@ -127,19 +141,29 @@ def test_shipped_scenarios_match_the_json_schema(path):
     assert not errors
 
 
-@pytest.mark.parametrize("mutate", [
-    lambda d: d.update(duration=-1), lambda d: d.update(duration=1e6), lambda d: d.update(step=0.5),
-    lambda d: d.update(durration=3), lambda d: d.update(fmi_version=4), lambda d: d.update(name="../x"),
-    lambda d: d.update(plant={"G_q": 1}), lambda d: d.update(plant={"G_p": -4}), lambda d: d.update(plant={"track": 1.5}),
-    lambda d: d["controllers"].update(wheels={"impl": "x"}),
-    lambda d: d.update(checks=[{"kind": "median", "signal": "v", "max": 1}]),
-    lambda d: d.update(checks=[{"kind": "mean", "signal": "v", "max": 1, "level": 2}]),
-    lambda d: d.update(checks=[{"kind": "settling", "signal": "v", "max": 1}]),
-    lambda d: d.update(checks=[{"kind": "mean", "signal": "v", "max": 1, "window": ["end+2", "end"]}]),
-    lambda d: d.update(faults={"policy": "pray"}),
-    lambda d: d.update(faults={"inject": [{"action": "delay", "role": "motor", "at": 1}]}),
-    lambda d: d.update(faults={"inject": [{"action": "drop", "role": "motor", "at": 1, "count": 0}]}),
-], ids=lambda m: "")
+@pytest.mark.parametrize(
+    "mutate",
+    [
+        lambda d: d.update(duration=-1),
+        lambda d: d.update(duration=1e6),
+        lambda d: d.update(step=0.5),
+        lambda d: d.update(durration=3),
+        lambda d: d.update(fmi_version=4),
+        lambda d: d.update(name="../x"),
+        lambda d: d.update(plant={"G_q": 1}),
+        lambda d: d.update(plant={"G_p": -4}),
+        lambda d: d.update(plant={"track": 1.5}),
+        lambda d: d["controllers"].update(wheels={"impl": "x"}),
+        lambda d: d.update(checks=[{"kind": "median", "signal": "v", "max": 1}]),
+        lambda d: d.update(checks=[{"kind": "mean", "signal": "v", "max": 1, "level": 2}]),
+        lambda d: d.update(checks=[{"kind": "settling", "signal": "v", "max": 1}]),
+        lambda d: d.update(checks=[{"kind": "mean", "signal": "v", "max": 1, "window": ["end+2", "end"]}]),
+        lambda d: d.update(faults={"policy": "pray"}),
+        lambda d: d.update(faults={"inject": [{"action": "delay", "role": "motor", "at": 1}]}),
+        lambda d: d.update(faults={"inject": [{"action": "drop", "role": "motor", "at": 1, "count": 0}]}),
+    ],
+    ids=lambda m: "",
+)
 def test_editor_and_loader_agree_on_bad_fields(mutate):
     """What the published schema flags in an editor, the loader refuses too (and the base passes both)."""
     data = yaml.safe_load(yaml.safe_dump(BASE))
@@ -164,8 +188,11 @@ def test_windows_relative_to_the_end():
     assert _with_check([6, "end"], duration=85).checks[0].window == (6.0, 85.0)
     assert _with_check(["end-10", "end"], duration=5).checks[0].window == (0.0, 5.0)  # the last 10 s of 5 s
     assert _with_check(None).checks[0].window == (0.0, 20.0)
-    with pytest.raises(ScenarioError, match=r"checks.0.window: times in \[0.0, 5.0\] \(the run\), got \[10.0, 20.0\]; "
-                                            r"for the last N seconds of a run of any length write \[end-N, end\]"):
+    with pytest.raises(
+        ScenarioError,
+        match=r"checks.0.window: times in \[0.0, 5.0\] \(the run\), got \[10.0, 20.0\]; "
+        r"for the last N seconds of a run of any length write \[end-N, end\]",
+    ):
         _with_check([10, 20], duration=5)
     for bad in (["end+1", "end"], ["start", "end"], ["end-x", "end"], [-1, "end"]):
         with pytest.raises(ScenarioError, match=r"checks.0.window.0: a time: seconds from the start"):
@@ -183,10 +210,14 @@ def test_the_readme_example_is_no_longer_bad_input():
     assert load(ROOT / "scenarios/land/constant_swing.yaml").checks[1].window == (10.0, 20.0)
 
 
-@pytest.mark.parametrize("signal, role, setpoints", [
-    ("brake", "speed", {"v_target": 0.3, "brake": 1.0}), ("omega_in", "speed", {"v_target": 0.3, "omega_in": 1.0}),
-    ("rudder", "steering", {"omega_in": 1.0, "omega_out": 1.0, "rudder": 0.1}),
-])
+@pytest.mark.parametrize(
+    "signal, role, setpoints",
+    [
+        ("brake", "speed", {"v_target": 0.3, "brake": 1.0}),
+        ("omega_in", "speed", {"v_target": 0.3, "omega_in": 1.0}),
+        ("rudder", "steering", {"omega_in": 1.0, "omega_out": 1.0, "rudder": 0.1}),
+    ],
+)
 def test_one_writer_per_signal(signal, role, setpoints):
     data = yaml.safe_load(yaml.safe_dump(BASE))
     data["controllers"][role] = {"impl": "pid" if role == "speed" else "ccd_pd"}

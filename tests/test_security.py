@@ -1,6 +1,7 @@
 """Security (docs/security.md): the router's per-role access control, what a controller does with
 hostile input, and that nothing listens beyond loopback unless asked. The network cases run
 across namespace hosts (as root, like CI); every negative check has its positive control."""
+
 from __future__ import annotations
 
 import json
@@ -30,10 +31,16 @@ def _listeners(prefix: str, host: str) -> list[str]:
 
 
 # (operation, the certificate it belongs to, the certificate that would be fooled)
-OPERATIONS = [("serve_config", "plant", "motor"), ("serve_info", "motor", "plant"),
-              ("alive_token", "motor", "plant"), ("bridge_token", "plant", "motor"),
-              ("serve_plant", "plant", "plant"), ("put_inputs", "plant", "motor"),
-              ("put_command", "motor", "plant"), ("read_inputs", "motor", "plant")]
+OPERATIONS = [
+    ("serve_config", "plant", "motor"),
+    ("serve_info", "motor", "plant"),
+    ("alive_token", "motor", "plant"),
+    ("bridge_token", "plant", "motor"),
+    ("serve_plant", "plant", "plant"),
+    ("put_inputs", "plant", "motor"),
+    ("put_command", "motor", "plant"),
+    ("read_inputs", "motor", "plant"),
+]
 
 
 def test_each_certificate_may_do_only_its_own_part(tmp_path):
@@ -47,19 +54,50 @@ def test_each_certificate_may_do_only_its_own_part(tmp_path):
     with netns.hosts(["router", "robot"], prefix=prefix) as ip:
         certs = tmp_path / "certs"
         endpoint = f"tls/{ip['router']}:7448"
-        subprocess.run(FROBOT + ["certs", "--out", str(certs), "--router-listen", endpoint, "--router-connect", endpoint,
-                                 "--host", ip["router"]], cwd=ROOT, check=True, capture_output=True)
-        router = _start(prefix, "router", FROBOT + ["router", "--zenoh-config", str(certs / "router/router.json5"),
-                                                    "--quiet"])
+        subprocess.run(
+            FROBOT
+            + [
+                "certs",
+                "--out",
+                str(certs),
+                "--router-listen",
+                endpoint,
+                "--router-connect",
+                endpoint,
+                "--host",
+                ip["router"],
+            ],
+            cwd=ROOT,
+            check=True,
+            capture_output=True,
+        )
+        router = _start(
+            prefix, "router", FROBOT + ["router", "--zenoh-config", str(certs / "router/router.json5"), "--quiet"]
+        )
         try:
             time.sleep(1.0)
             seen = {}
             for op, owner, fooled in OPERATIONS:
                 for actor in ("steering", owner):
-                    r = subprocess.run(netns.cmd("robot", [sys.executable, str(ROOT / "tests/clients/acl_probe.py"),
-                                                           "acl", op, str(certs / actor / f"{actor}.json5"),
-                                                           str(certs / fooled / f"{fooled}.json5")], prefix),
-                                       cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=60)
+                    r = subprocess.run(
+                        netns.cmd(
+                            "robot",
+                            [
+                                sys.executable,
+                                str(ROOT / "tests/clients/acl_probe.py"),
+                                "acl",
+                                op,
+                                str(certs / actor / f"{actor}.json5"),
+                                str(certs / fooled / f"{fooled}.json5"),
+                            ],
+                            prefix,
+                        ),
+                        cwd=ROOT,
+                        env=ENV,
+                        capture_output=True,
+                        text=True,
+                        timeout=60,
+                    )
                     assert r.returncode == 0, r.stderr
                     seen[(op, actor)] = json.loads(r.stdout.splitlines()[-1])[op]
         finally:
@@ -72,10 +110,29 @@ def test_certificates_keep_the_ca_key_apart_and_take_ipv6_addresses(tmp_path):
     from cryptography import x509
 
     out = tmp_path / "certs"
-    r = subprocess.run(FROBOT + ["certs", "--out", str(out), "--router-listen", "tls/[::]:7448",
-                                 "--router-connect", "tls/[fd00::1]:7448", "--host", "fd00::1", "--host", "[fd00::2]",
-                                 "--host", "lab.example", "--host", "10.0.0.5"],
-                       cwd=ROOT, capture_output=True, text=True)
+    r = subprocess.run(
+        FROBOT
+        + [
+            "certs",
+            "--out",
+            str(out),
+            "--router-listen",
+            "tls/[::]:7448",
+            "--router-connect",
+            "tls/[fd00::1]:7448",
+            "--host",
+            "fd00::1",
+            "--host",
+            "[fd00::2]",
+            "--host",
+            "lab.example",
+            "--host",
+            "10.0.0.5",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in (out / "ca").iterdir()) == ["ca.key", "ca.pem"]
     for part in ("router", "plant", "motor", "speed", "steering", "fins"):
@@ -113,16 +170,26 @@ def test_hostile_inputs_to_a_controller_are_rejected_counted_and_change_nothing(
     its info reply; the link stays up (no fault); the results are those of the clean run."""
     scenario, reference = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=10.0)
     out = tmp_path / "attacked"
-    run = subprocess.Popen(FROBOT + ["run", str(scenario), "--out", str(out), "--run-id", "attacked", "--quiet"],
-                           cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    run = subprocess.Popen(
+        FROBOT + ["run", str(scenario), "--out", str(out), "--run-id", "attacked", "--quiet"],
+        cwd=ROOT,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         port = _port_of(run.pid)
         csv = out / "timeseries.csv"
         while not (csv.exists() and len(csv.read_text().splitlines()) > 100):
             assert run.poll() is None, run.stderr.read()
             time.sleep(0.05)
-        r = subprocess.run([sys.executable, str(ROOT / "tests/clients/input_injector.py"), f"tcp/127.0.0.1:{port}",
-                            "attacked", "3"], cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=120)
+        r = subprocess.run(
+            [sys.executable, str(ROOT / "tests/clients/input_injector.py"), f"tcp/127.0.0.1:{port}", "attacked", "3"],
+            cwd=ROOT,
+            env=ENV,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         assert r.returncode == 0, r.stderr
         report = json.loads(r.stdout)
         assert run.wait(timeout=300) == 0, run.stderr.read()
@@ -148,8 +215,11 @@ def test_nothing_listens_beyond_loopback_unless_asked(tmp_path):
     with netns.hosts(["lab", "robot"], prefix=prefix) as ip:
         procs = []
         try:
-            run = _start(prefix, "lab", FROBOT + ["run", str(scenario), "--out", str(tmp_path / "run"), "--quiet",
-                                                  "--set", "duration=30"])
+            run = _start(
+                prefix,
+                "lab",
+                FROBOT + ["run", str(scenario), "--out", str(tmp_path / "run"), "--quiet", "--set", "duration=30"],
+            )
             procs.append(run)
             deadline = time.monotonic() + 120
             while not (tmp_path / "run" / "timeseries.csv").exists():  # the controllers are up
@@ -161,28 +231,97 @@ def test_nothing_listens_beyond_loopback_unless_asked(tmp_path):
             stop_processes([run], grace=0)
 
             router = _start(prefix, "lab", FROBOT + ["router", "--quiet"])
-            bridge = _start(prefix, "lab", FROBOT + ["bridge", str(scenario), "--run-id", "lo", "--quiet",
-                                                     "--listen", "tcp/127.0.0.1:7450", "--out", str(tmp_path / "lo")])
+            bridge = _start(
+                prefix,
+                "lab",
+                FROBOT
+                + [
+                    "bridge",
+                    str(scenario),
+                    "--run-id",
+                    "lo",
+                    "--quiet",
+                    "--listen",
+                    "tcp/127.0.0.1:7450",
+                    "--out",
+                    str(tmp_path / "lo"),
+                ],
+            )
             procs += [router, bridge]
             deadline = time.monotonic() + 60
             while len(_listeners(prefix, "lab")) < 2 and time.monotonic() < deadline:  # both up (slow when loaded)
                 time.sleep(0.1)
             assert sorted(_listeners(prefix, "lab")) == ["127.0.0.1:7447", "127.0.0.1:7450"]
             for port in (7447, 7450):
-                r = subprocess.run(netns.cmd("robot", FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "lo",
-                                                                "--connect", f"tcp/{ip['lab']}:{port}", "--wait", "3"],
-                                             prefix), cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=60)
+                r = subprocess.run(
+                    netns.cmd(
+                        "robot",
+                        FROBOT
+                        + [
+                            "controller",
+                            "motor",
+                            "--impl",
+                            "pid",
+                            "--run-id",
+                            "lo",
+                            "--connect",
+                            f"tcp/{ip['lab']}:{port}",
+                            "--wait",
+                            "3",
+                        ],
+                        prefix,
+                    ),
+                    cwd=ROOT,
+                    env=ENV,
+                    capture_output=True,
+                    text=True,
+                    timeout=60,
+                )
                 assert r.returncode == 1 and "cannot open a Zenoh session" in r.stderr, r.stderr
             stop_processes([router, bridge], grace=0)
 
             out = tmp_path / "open"
-            bridge = _start(prefix, "lab", FROBOT + ["bridge", str(scenario), "--run-id", "open", "--quiet",
-                                                     "--listen", "tcp/0.0.0.0:7447", "--out", str(out)],
-                            stderr=subprocess.PIPE, text=True)
+            bridge = _start(
+                prefix,
+                "lab",
+                FROBOT
+                + [
+                    "bridge",
+                    str(scenario),
+                    "--run-id",
+                    "open",
+                    "--quiet",
+                    "--listen",
+                    "tcp/0.0.0.0:7447",
+                    "--out",
+                    str(out),
+                ],
+                stderr=subprocess.PIPE,
+                text=True,
+            )
             procs.append(bridge)
-            motor = subprocess.run(netns.cmd("robot", FROBOT + ["controller", "motor", "--impl", "pid", "--run-id",
-                                                                "open", "--connect", f"tcp/{ip['lab']}:7447"], prefix),
-                                   cwd=ROOT, env=ENV, capture_output=True, text=True, timeout=120)
+            motor = subprocess.run(
+                netns.cmd(
+                    "robot",
+                    FROBOT
+                    + [
+                        "controller",
+                        "motor",
+                        "--impl",
+                        "pid",
+                        "--run-id",
+                        "open",
+                        "--connect",
+                        f"tcp/{ip['lab']}:7447",
+                    ],
+                    prefix,
+                ),
+                cwd=ROOT,
+                env=ENV,
+                capture_output=True,
+                text=True,
+                timeout=120,
+            )
             assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
             assert motor.returncode == 0 and "is gone" in motor.stderr, motor.stderr  # ends with the bridge's token
         finally:
@@ -197,13 +336,23 @@ def test_a_controller_ends_with_its_bridge_or_stays_for_the_next_one(tmp_path):
 
     scenario, reference = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=1.0)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    motor = subprocess.Popen(FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "twice", "--stay",
-                                       "--connect", endpoint], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    motor = subprocess.Popen(
+        FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "twice", "--stay", "--connect", endpoint],
+        cwd=ROOT,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         for i in range(2):
             out = tmp_path / f"bridge{i}"
-            r = subprocess.run(FROBOT + ["bridge", str(scenario), "--run-id", "twice", "--listen", endpoint, "--quiet",
-                                         "--out", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=120)
+            r = subprocess.run(
+                FROBOT
+                + ["bridge", str(scenario), "--run-id", "twice", "--listen", endpoint, "--quiet", "--out", str(out)],
+                cwd=ROOT,
+                capture_output=True,
+                text=True,
+                timeout=120,
+            )
             assert r.returncode == 0, r.stderr
             assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
             assert motor.poll() is None  # it stayed

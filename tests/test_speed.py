@@ -1,4 +1,5 @@
 """Speed role units: the fuzzy inference against scikit-fuzzy, the feed-forward, the brake."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -25,8 +26,11 @@ def oracle():
     outs = [ctrl.Consequent(UNIVERSE, n, defuzzify_method="centroid") for n in ("dkp", "dki", "dkd")]
     for v in (e, ec, *outs):
         terms(v)
-    rules = [ctrl.Rule(e[TERMS[i]] & ec[TERMS[j]], tuple(o[TERMS[RULES[k, i, j]]] for k, o in enumerate(outs)))
-             for i in range(7) for j in range(7)]
+    rules = [
+        ctrl.Rule(e[TERMS[i]] & ec[TERMS[j]], tuple(o[TERMS[RULES[k, i, j]]] for k, o in enumerate(outs)))
+        for i in range(7)
+        for j in range(7)
+    ]
     return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
 
 
@@ -70,7 +74,7 @@ def test_fuzzy_rules_at_the_corners():
 def test_feedforward_inverts_eq_12():
     for v in (0.3, 0.5, 0.8):
         w = feedforward_omega_in(v, 0.78)
-        assert 0.4017 * w - 0.01561 * w ** 2 + 0.01339 * 0.78 + 0.004193 * 0.78 ** 2 == pytest.approx(v)
+        assert 0.4017 * w - 0.01561 * w**2 + 0.01339 * 0.78 + 0.004193 * 0.78**2 == pytest.approx(v)
 
 
 PHI_MIN, PHI_MAX = 3 * np.pi / 20, 11 * np.pi / 40
@@ -83,8 +87,12 @@ def _hall(k: int, period: float = 0.9) -> float:
 
 
 def _run(ctrl, speeds, target, k0=0):
-    return [ctrl.step(0.02 * (k0 + k), {"encoder_v": v, "v_target": target, "hall_l": _hall(k0 + k),
-                                        "hall_r": _hall(k0 + k)}) for k, v in enumerate(speeds)]
+    return [
+        ctrl.step(
+            0.02 * (k0 + k), {"encoder_v": v, "v_target": target, "hall_l": _hall(k0 + k), "hall_r": _hall(k0 + k)}
+        )
+        for k, v in enumerate(speeds)
+    ]
 
 
 def test_brake_only_when_clearly_too_fast_and_released_after():

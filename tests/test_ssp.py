@@ -1,6 +1,7 @@
 """The SSP export: SSP 1.0 valid against its schemas and run open loop by libcosim and by FMPy to
 the same numbers as FMPy on the bare FMU with the scenario's parameters; SSP 2.0 (FMI 3.0) valid
 against its schemas, its FMU run with the parameters of its SSV."""
+
 from __future__ import annotations
 
 import os
@@ -35,8 +36,9 @@ def _schemas() -> Path:
 @pytest.fixture(scope="module")
 def package(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("ssp") / "slope.ssp"
-    r = subprocess.run(FROBOT + ["export-ssp", str(SCENARIO), "--out", str(out)], capture_output=True, text=True,
-                       cwd=ROOT, timeout=120)
+    r = subprocess.run(
+        FROBOT + ["export-ssp", str(SCENARIO), "--out", str(out)], capture_output=True, text=True, cwd=ROOT, timeout=120
+    )
     assert r.returncode == 0, r.stderr
     return out
 
@@ -46,8 +48,14 @@ def bare(fmu2) -> dict[str, float]:
     """FMPy on the bare FMU with the scenario's parameters: the oracle."""
     from fmpy import simulate_fmu
 
-    res = simulate_fmu(str(fmu2), start_values=dict(load(SCENARIO).plant), stop_time=STEPS * STEP, step_size=STEP,
-                       output=NAMES, output_interval=STEP)
+    res = simulate_fmu(
+        str(fmu2),
+        start_values=dict(load(SCENARIO).plant),
+        stop_time=STEPS * STEP,
+        step_size=STEP,
+        output=NAMES,
+        output_interval=STEP,
+    )
     assert res["time"][-1] == pytest.approx(STEPS * STEP)
     return {n: float(res[n][-1]) for n in NAMES}
 
@@ -82,7 +90,13 @@ def test_the_ssv_holds_the_scenarios_plant_parameters(package):
     bound = {p.name: float(p.value) for p in comp.parameterBindings[0].parameterValues[0].parameters}
     assert bound == load(SCENARIO).plant
     assert {c.name for c in comp.connectors if c.kind == "input"} == {
-        "u_motor_l", "u_motor_r", "rudder", "fin_l", "fin_r", "brake"}
+        "u_motor_l",
+        "u_motor_r",
+        "rudder",
+        "fin_l",
+        "fin_r",
+        "brake",
+    }
 
 
 def test_integer_parameters_are_ssv_integers(tmp_path):
@@ -152,8 +166,13 @@ def test_fmpy_runs_it_to_the_same_numbers(package, bare):
 def test_bad_scenario_exits_2_naming_it(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text(SCENARIO.read_text().replace("slope: ", "slope: not-a-number #", 1))
-    r = subprocess.run(FROBOT + ["export-ssp", str(bad), "--out", str(tmp_path / "x.ssp")], capture_output=True,
-                       text=True, cwd=ROOT, timeout=60)
+    r = subprocess.run(
+        FROBOT + ["export-ssp", str(bad), "--out", str(tmp_path / "x.ssp")],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=60,
+    )
     assert r.returncode == 2
     assert str(bad) in r.stderr and "plant.slope" in r.stderr
     assert not (tmp_path / "x.ssp").exists()
@@ -164,6 +183,7 @@ def test_bad_scenario_exits_2_naming_it(tmp_path):
 # package is validated against the SSP 2.0 schemas (as pyssp-standard ships them) and its FMU run
 # by FMPy with the parameters read out of its SSV through that schema.
 
+
 def _ssp2_schemas() -> Path:
     import pyssp_standard
 
@@ -173,8 +193,13 @@ def _ssp2_schemas() -> Path:
 @pytest.fixture(scope="module")
 def package2(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("ssp2") / "slope2.ssp"
-    r = subprocess.run(FROBOT + ["export-ssp", str(SCENARIO), "--ssp-version", "2.0", "--out", str(out)],
-                       capture_output=True, text=True, cwd=ROOT, timeout=120)
+    r = subprocess.run(
+        FROBOT + ["export-ssp", str(SCENARIO), "--ssp-version", "2.0", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     return out
 
@@ -189,7 +214,10 @@ def test_ssp2_package_validates_against_the_ssp2_schemas(package2, fmu3):
         assert z.read("resources/FroBot.fmu") == Path(fmu3).read_bytes()
     ssd_schema.validate(ssd)
     assert 'version="2.0"' in ssd
-    assert '<ssd:Connector name="ccd" kind="output">\n            <ssc:Float64 />\n            <ssc:Dimension size="128" />' in ssd
+    assert (
+        '<ssd:Connector name="ccd" kind="output">\n            <ssc:Float64 />\n            <ssc:Dimension size="128" />'
+        in ssd
+    )
     with pytest.raises(xmlschema.XMLSchemaValidationError):  # positive control of the validator
         ssd_schema.validate(ssd.replace('<ssc:Dimension size="128" />', '<ssc:Dimension size="many" />'))
 
@@ -218,8 +246,9 @@ def test_ssp2_parameters_run_the_fmi3_fmu_to_the_same_numbers(package2, fmu3):
 
 
 def test_ssp2_integer_parameters_are_int32(tmp_path):
-    out = export_ssp(load(ROOT / "scenarios" / "amphibious" / "shore_entry.yaml"), tmp_path / "shore2.ssp",
-                     version="2.0")
+    out = export_ssp(
+        load(ROOT / "scenarios" / "amphibious" / "shore_entry.yaml"), tmp_path / "shore2.ssp", version="2.0"
+    )
     with zipfile.ZipFile(out) as z:
         ssv = z.read("resources/shore_entry.ssv").decode()
     assert '<ssv:Parameter name="medium">\n      <ssv:Int32 value="2" />' in ssv

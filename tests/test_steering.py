@@ -1,4 +1,5 @@
 """Steering: the line estimator on the FMU's own CCD frames, and the trajectory experiments."""
+
 from __future__ import annotations
 
 from pathlib import Path

@@ -4,6 +4,7 @@ loopback, each its own process, against `frobot sweep --jobs 2` on the same poin
 The same files, byte for byte, whichever runs the points; only what measures the machine may
 differ (wall times, process ids, which worker ran a point). A worker killed (SIGKILL) while it
 runs a point: the sweep completes, every point once, the same files."""
+
 from __future__ import annotations
 
 import json
@@ -25,8 +26,9 @@ MEASURED = {"timing", "pid", "worker"}  # what measures the machine, not the sim
 
 
 def frobot(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "frobot.bridge.cli", *args], capture_output=True, text=True,
-                          cwd=ROOT, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "frobot.bridge.cli", *args], capture_output=True, text=True, cwd=ROOT, timeout=timeout
+    )
 
 
 class Cluster:
@@ -36,17 +38,31 @@ class Cluster:
     def __init__(self, tmp: Path, workers: int = 2, preload: list[str] = ()):
         self.file = tmp / "scheduler.json"
         self.logs = tmp
-        self.scheduler = self._start("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-                                     "--scheduler-file", str(self.file))
+        self.scheduler = self._start(
+            "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard", "--scheduler-file", str(self.file)
+        )
         deadline = time.monotonic() + 60
         while not self.file.exists() and time.monotonic() < deadline:
             time.sleep(0.2)
         self.address = json.loads(self.file.read_text())["address"]
-        self.workers = [self._start("worker", "--scheduler-file", str(self.file), "--nthreads", "1", "--no-nanny",
-                                    "--no-dashboard", "--host", "127.0.0.1", "--name", f"w{i}",
-                                    *(["--preload", preload[i]] if i < len(preload) and preload[i] else []),
-                                    log=f"worker{i}")
-                        for i in range(workers)]
+        self.workers = [
+            self._start(
+                "worker",
+                "--scheduler-file",
+                str(self.file),
+                "--nthreads",
+                "1",
+                "--no-nanny",
+                "--no-dashboard",
+                "--host",
+                "127.0.0.1",
+                "--name",
+                f"w{i}",
+                *(["--preload", preload[i]] if i < len(preload) and preload[i] else []),
+                log=f"worker{i}",
+            )
+            for i in range(workers)
+        ]
         from distributed import Client
 
         self.client = Client(self.address, timeout=30)
@@ -54,8 +70,9 @@ class Cluster:
 
     def _start(self, *args: str, log: str | None = None) -> subprocess.Popen:
         out = open(self.logs / f"{log or args[0]}.log", "w")
-        return subprocess.Popen([str(DASK), *args], stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                cwd=self.logs)
+        return subprocess.Popen(
+            [str(DASK), *args], stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, cwd=self.logs
+        )
 
     def worker_address(self, i: int) -> str:
         return next(a for a, w in self.client.scheduler_info()["workers"].items() if w["name"] == f"w{i}")
@@ -109,11 +126,20 @@ SETS = ["--set", "setpoints.omega_in=0.78,1.56,2.34", "--set", "duration=3", "--
 def test_cluster_writes_the_files_jobs_writes(cluster, tmp_path):
     ref = frobot("sweep", str(OMEGA), *SETS, "--jobs", "2", "--point-plots", "--out", str(tmp_path / "jobs"))
     assert ref.returncode in (0, 1), ref.stderr
-    r = frobot("sweep", str(OMEGA), *SETS, "--cluster", cluster.address, "--point-plots", "--out", str(tmp_path / "dask"))
+    r = frobot(
+        "sweep", str(OMEGA), *SETS, "--cluster", cluster.address, "--point-plots", "--out", str(tmp_path / "dask")
+    )
     assert r.returncode == ref.returncode, r.stderr
     files = assert_same_results(tmp_path / "jobs", tmp_path / "dask")
-    assert {"sweep.csv", "sweep.parquet", "sweep.json", "sweep.png", "00_omega_in=0.78/timeseries.csv",
-            "00_omega_in=0.78/summary.json", "00_omega_in=0.78/plots/speed.png"} <= set(files)
+    assert {
+        "sweep.csv",
+        "sweep.parquet",
+        "sweep.json",
+        "sweep.png",
+        "00_omega_in=0.78/timeseries.csv",
+        "00_omega_in=0.78/summary.json",
+        "00_omega_in=0.78/plots/speed.png",
+    } <= set(files)
     s = json.loads((tmp_path / "dask" / "sweep.json").read_text())
     assert s["timing"]["backend"] == f"dask {cluster.address} (2 workers)" and s["timing"]["workers"] == 2
     assert len({d["worker"] for d in s["details"]}) == 2  # both workers ran points
@@ -121,8 +147,10 @@ def test_cluster_writes_the_files_jobs_writes(cluster, tmp_path):
     assert [ln.split("] ")[1].split(" points")[0] for ln in lines] == ["1/3", "2/3", "3/3"]
     assert all("simulated s per wall s" in ln for ln in lines)
     # positive controls of the comparison: one number of one point, or one JSON field that is not a measurement
-    for rel, old, new in (("01_omega_in=1.56/timeseries.csv", b"\n0.5", b"\n0.6"),
-                          ("02_omega_in=2.34/summary.json", b'"interrupted": false', b'"interrupted": true')):
+    for rel, old, new in (
+        ("01_omega_in=1.56/timeseries.csv", b"\n0.5", b"\n0.6"),
+        ("02_omega_in=2.34/summary.json", b'"interrupted": false', b'"interrupted": true'),
+    ):
         shutil.rmtree(tmp_path / "other", ignore_errors=True)
         shutil.copytree(tmp_path / "dask", tmp_path / "other")
         data = (tmp_path / "other" / rel).read_bytes()
@@ -137,9 +165,24 @@ def test_a_worker_killed_mid_sweep_loses_nothing_and_counts_nothing_twice(cluste
     ref = frobot("sweep", str(ROBUST), *sets, "--jobs", "2", "--out", str(tmp_path / "jobs"))
     assert ref.returncode == 0, ref.stdout + ref.stderr
     out = tmp_path / "dask"
-    sweep = subprocess.Popen([sys.executable, "-m", "frobot.bridge.cli", "sweep", str(ROBUST), *sets,
-                              "--cluster", cluster.address, "--out", str(out)], cwd=ROOT,
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sweep = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "frobot.bridge.cli",
+            "sweep",
+            str(ROBUST),
+            *sets,
+            "--cluster",
+            cluster.address,
+            "--out",
+            str(out),
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     victim = cluster.workers[0]
     address = cluster.worker_address(0)
     deadline = time.monotonic() + 300
@@ -204,8 +247,13 @@ def test_compose_sweep_profile_has_a_scheduler_and_workers_on_the_one_image():
 
     if shutil.which("docker-compose") is None:
         pytest.fail("docker-compose is needed (Debian's package; .ci/run installs it)")
-    r = subprocess.run(["docker-compose", "-f", str(ROOT / "docker-compose.yml"), "--profile", "sweep", "config"],
-                       capture_output=True, text=True, cwd=ROOT, env={**os.environ, "DASK_WORKERS": "3"})
+    r = subprocess.run(
+        ["docker-compose", "-f", str(ROOT / "docker-compose.yml"), "--profile", "sweep", "config"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env={**os.environ, "DASK_WORKERS": "3"},
+    )
     assert r.returncode == 0, r.stderr
     services = yaml.safe_load(r.stdout)["services"]
     scheduler, worker = services["dask-scheduler"], services["dask-worker"]

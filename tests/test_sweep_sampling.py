@@ -1,5 +1,6 @@
 """The sweep spec (bridge/sampling.py) and the sweep plan: points from grid, zip and seeded
 samples, every bad field named. Units: no FMU runs here."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -14,9 +15,13 @@ from frobot.bridge.sweep import plan, point_name, sweep_folder
 
 ROOT = Path(__file__).resolve().parents[1]
 LAND = ROOT / "scenarios" / "land"
-BASE = {"name": "s", "duration": 2.0, "controllers": {"motor": {"impl": "pid"}},
-        "setpoints": {"omega_in": 1.56, "omega_out": 0.78},
-        "checks": [{"name": "v", "kind": "mean", "signal": "v", "window": [1, 2], "min": 0, "max": 1}]}
+BASE = {
+    "name": "s",
+    "duration": 2.0,
+    "controllers": {"motor": {"impl": "pid"}},
+    "setpoints": {"omega_in": 1.56, "omega_out": 0.78},
+    "checks": [{"name": "v", "kind": "mean", "signal": "v", "window": [1, 2], "min": 0, "max": 1}],
+}
 
 
 def scenario(tmp_path: Path, sweep) -> Path:
@@ -27,20 +32,42 @@ def scenario(tmp_path: Path, sweep) -> Path:
 
 def test_plain_form_is_zipped_as_before(tmp_path):
     p = plan(scenario(tmp_path, {"setpoints.omega_in": [1.0, 2.0], "setpoints.omega_out": [0.5, 0.6]}), [])
-    assert p.points == [{"setpoints.omega_in": 1.0, "setpoints.omega_out": 0.5},
-                        {"setpoints.omega_in": 2.0, "setpoints.omega_out": 0.6}]
+    assert p.points == [
+        {"setpoints.omega_in": 1.0, "setpoints.omega_out": 0.5},
+        {"setpoints.omega_in": 2.0, "setpoints.omega_out": 0.6},
+    ]
 
 
 def test_blocks_combine_as_a_product_in_the_order_written(tmp_path):
-    p = plan(scenario(tmp_path, {"grid": {"setpoints.omega_in": [1.0, 2.0], "controllers.motor.impl": ["pid", "ff_pd"]},
-                                 "zip": {"setpoints.omega_out": [0.5, 0.6], "duration": [2.5, 3.0]}}), [])
+    p = plan(
+        scenario(
+            tmp_path,
+            {
+                "grid": {"setpoints.omega_in": [1.0, 2.0], "controllers.motor.impl": ["pid", "ff_pd"]},
+                "zip": {"setpoints.omega_out": [0.5, 0.6], "duration": [2.5, 3.0]},
+            },
+        ),
+        [],
+    )
     assert len(p.points) == 8
-    assert p.points[0] == {"setpoints.omega_in": 1.0, "controllers.motor.impl": "pid",
-                           "setpoints.omega_out": 0.5, "duration": 2.5}
-    assert p.points[1] == {"setpoints.omega_in": 1.0, "controllers.motor.impl": "pid",
-                           "setpoints.omega_out": 0.6, "duration": 3.0}
-    assert {(q["setpoints.omega_in"], q["controllers.motor.impl"]) for q in p.points} == \
-        {(1.0, "pid"), (1.0, "ff_pd"), (2.0, "pid"), (2.0, "ff_pd")}
+    assert p.points[0] == {
+        "setpoints.omega_in": 1.0,
+        "controllers.motor.impl": "pid",
+        "setpoints.omega_out": 0.5,
+        "duration": 2.5,
+    }
+    assert p.points[1] == {
+        "setpoints.omega_in": 1.0,
+        "controllers.motor.impl": "pid",
+        "setpoints.omega_out": 0.6,
+        "duration": 3.0,
+    }
+    assert {(q["setpoints.omega_in"], q["controllers.motor.impl"]) for q in p.points} == {
+        (1.0, "pid"),
+        (1.0, "ff_pd"),
+        (2.0, "pid"),
+        (2.0, "ff_pd"),
+    }
     assert len(set(p.names)) == 8
 
 
@@ -68,8 +95,10 @@ def test_random_samples_take_the_scenarios_own_value_as_the_base(tmp_path):
 
 
 def test_set_axes_replace_the_scenarios_points(tmp_path):
-    p = plan(scenario(tmp_path, {"lhs": {"n": 3, "seed": 1, "ranges": {"plant.G": [7, 8]}}}),
-             ["setpoints.omega_in=1,2,3", "duration=2.5"])
+    p = plan(
+        scenario(tmp_path, {"lhs": {"n": 3, "seed": 1, "ranges": {"plant.G": [7, 8]}}}),
+        ["setpoints.omega_in=1,2,3", "duration=2.5"],
+    )
     assert p.points == [{"setpoints.omega_in": v} for v in (1, 2, 3)] and p.fixed == ["duration=2.5"]
 
 
@@ -78,20 +107,23 @@ def test_set_can_change_the_sample_count(tmp_path):
     assert len(plan(path, ["sweep.lhs.n=5"]).points) == 5
 
 
-@pytest.mark.parametrize("sweep, field", [
-    ({"setpoints.omega_in": [1, 2], "duration": [1]}, "sweep"),
-    ({"grid": {"setpoints.omega_in": []}}, "sweep.grid.setpoints.omega_in"),
-    ({"zip": {"setpoints.omega_in": [1, 2], "duration": [1]}}, "sweep.zip"),
-    ({"lhs": {"n": 0, "seed": 1, "ranges": {"plant.G": [7, 8]}}}, "sweep.lhs.n"),
-    ({"lhs": {"n": 4, "ranges": {"plant.G": [7, 8]}}}, "sweep.lhs.seed"),
-    ({"lhs": {"n": 4, "seed": 1, "ranges": {"plant.G": [8, 7]}}}, "sweep.lhs.ranges.plant.G"),
-    ({"random": {"n": 4, "seed": 1, "ranges": {"plant.G": {"relative": 1.5}}}}, "sweep.random.ranges.plant.G"),
-    ({"random": {"n": 4, "seed": 1, "size": 3, "ranges": {"plant.G": [7, 8]}}}, "sweep.random.size"),
-    ({"grid": {"duration": [2.5]}, "sobol": {}}, "sweep.sobol"),
-    ({"metrics": {"e": {"check": 0}}}, "sweep"),
-    ({"grid": {"duration": [2.5]}, "metrics": {"e": {"check": "0"}}}, "sweep.metrics.e.check"),
-    ({"grid": {"duration": [2.5]}, "plot": 3}, "sweep.plot"),
-])
+@pytest.mark.parametrize(
+    "sweep, field",
+    [
+        ({"setpoints.omega_in": [1, 2], "duration": [1]}, "sweep"),
+        ({"grid": {"setpoints.omega_in": []}}, "sweep.grid.setpoints.omega_in"),
+        ({"zip": {"setpoints.omega_in": [1, 2], "duration": [1]}}, "sweep.zip"),
+        ({"lhs": {"n": 0, "seed": 1, "ranges": {"plant.G": [7, 8]}}}, "sweep.lhs.n"),
+        ({"lhs": {"n": 4, "ranges": {"plant.G": [7, 8]}}}, "sweep.lhs.seed"),
+        ({"lhs": {"n": 4, "seed": 1, "ranges": {"plant.G": [8, 7]}}}, "sweep.lhs.ranges.plant.G"),
+        ({"random": {"n": 4, "seed": 1, "ranges": {"plant.G": {"relative": 1.5}}}}, "sweep.random.ranges.plant.G"),
+        ({"random": {"n": 4, "seed": 1, "size": 3, "ranges": {"plant.G": [7, 8]}}}, "sweep.random.size"),
+        ({"grid": {"duration": [2.5]}, "sobol": {}}, "sweep.sobol"),
+        ({"metrics": {"e": {"check": 0}}}, "sweep"),
+        ({"grid": {"duration": [2.5]}, "metrics": {"e": {"check": "0"}}}, "sweep.metrics.e.check"),
+        ({"grid": {"duration": [2.5]}, "plot": 3}, "sweep.plot"),
+    ],
+)
 def test_bad_spec_names_the_field(tmp_path, sweep, field):
     with pytest.raises(ScenarioError) as e:
         load(scenario(tmp_path, sweep))
@@ -99,14 +131,17 @@ def test_bad_spec_names_the_field(tmp_path, sweep, field):
     load(scenario(tmp_path, {"grid": {"duration": [2.5, 3.0]}}))  # positive control: a good spec loads
 
 
-@pytest.mark.parametrize("sweep, field", [
-    ({"grid": {"duration": [2.5]}, "metrics": {"e": {"check": 1}}}, "sweep.metrics.e.check"),
-    ({"grid": {"duration": [2.5]}, "metrics": {"e": {"check": 0, "minus": "v_target"}}}, "sweep.metrics.e.minus"),
-    ({"grid": {"duration": [2.5]}, "metrics": {"check_0": {"check": 0}}}, "sweep.metrics.check_0"),
-    ({"grid": {"duration": [2.5]}, "plot": "nope"}, "sweep.plot"),
-    ({"lhs": {"n": 2, "seed": 1, "ranges": {"plant.nope": {"relative": 0.1}}}}, "sweep.lhs.ranges.plant.nope"),
-    ({"grid": {"plant.G": [7.0, -1.0]}}, "plant.G"),  # every point validated before anything runs
-])
+@pytest.mark.parametrize(
+    "sweep, field",
+    [
+        ({"grid": {"duration": [2.5]}, "metrics": {"e": {"check": 1}}}, "sweep.metrics.e.check"),
+        ({"grid": {"duration": [2.5]}, "metrics": {"e": {"check": 0, "minus": "v_target"}}}, "sweep.metrics.e.minus"),
+        ({"grid": {"duration": [2.5]}, "metrics": {"check_0": {"check": 0}}}, "sweep.metrics.check_0"),
+        ({"grid": {"duration": [2.5]}, "plot": "nope"}, "sweep.plot"),
+        ({"lhs": {"n": 2, "seed": 1, "ranges": {"plant.nope": {"relative": 0.1}}}}, "sweep.lhs.ranges.plant.nope"),
+        ({"grid": {"plant.G": [7.0, -1.0]}}, "plant.G"),  # every point validated before anything runs
+    ],
+)
 def test_bad_report_or_point_is_found_before_anything_runs(tmp_path, sweep, field):
     with pytest.raises(ScenarioError) as e:
         plan(scenario(tmp_path, sweep), [])
@@ -116,7 +151,9 @@ def test_bad_report_or_point_is_found_before_anything_runs(tmp_path, sweep, fiel
 
 
 def test_metric_columns_subtract_the_setpoint_at_the_windows_end():
-    spec = {"metrics": {"err": {"check": 0, "minus": "v_target"}, "raw": {"check": 1}, "off": {"check": 0, "minus": 0.25}}}
+    spec = {
+        "metrics": {"err": {"check": 0, "minus": "v_target"}, "raw": {"check": 1}, "off": {"check": 0, "minus": 0.25}}
+    }
     checks = [{"value": 0.52, "window": [14, 20]}, {"value": None, "window": [0, 20]}]
     out = sampling.metric_columns(spec, checks, {"v_target": [(0, 0.3), (8, 0.5), (30, 0.9)]})
     assert out["err"] == pytest.approx(0.02) and out["raw"] is None and out["off"] == pytest.approx(0.27)

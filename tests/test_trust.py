@@ -4,6 +4,7 @@ Every probe runs real `frobot` processes over real Zenoh on loopback; each ends 
 result or a clear fault (exit 1, the reason in summary.json), never exit 0 with other numbers,
 a traceback or a hang. Each negative probe has its positive control beside it.
 """
+
 from __future__ import annotations
 
 import json
@@ -27,8 +28,9 @@ def frobot(*args, timeout=180) -> subprocess.CompletedProcess:
 
 
 def start(*args) -> subprocess.Popen:
-    return subprocess.Popen(FROBOT + [str(a) for a in args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        FROBOT + [str(a) for a in args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def summary(out: Path) -> dict:
@@ -60,6 +62,7 @@ def children(pid: int) -> list[int]:
 
 
 # --- 1. real time sees a dead or stalled controller ----------------------------------------------
+
 
 def test_realtime_kill_is_detected_within_10_ms_and_the_safe_state_follows(tmp_path):
     out = tmp_path / "rt"
@@ -97,8 +100,24 @@ def test_realtime_stalled_controller_is_a_deadline_fault(tmp_path):
     port = free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     out = tmp_path / "stall"
-    bridge = start("bridge", SWING, "--realtime", "--out", out, "--run-id", "stall", "--listen", endpoint,
-                   "--set", "duration=30", "--set", "checks=[]", "--set", "faults.late_limit=20", "--quiet")
+    bridge = start(
+        "bridge",
+        SWING,
+        "--realtime",
+        "--out",
+        out,
+        "--run-id",
+        "stall",
+        "--listen",
+        endpoint,
+        "--set",
+        "duration=30",
+        "--set",
+        "checks=[]",
+        "--set",
+        "faults.late_limit=20",
+        "--quiet",
+    )
     motor = start("controller", "motor", "--impl", "pid", "--run-id", "stall", "--connect", endpoint)
     try:
         while "ready" not in motor.stderr.readline():
@@ -122,14 +141,32 @@ def test_realtime_stalled_controller_is_a_deadline_fault(tmp_path):
 
 # --- 5. waits that end --------------------------------------------------------------------------
 
+
 def _run_with_fixed_volts(tmp_path: Path, volts: float) -> tuple[int, dict]:
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     out = tmp_path / f"v{volts:g}"
-    bridge = start("bridge", SWING, "--out", out, "--run-id", "weak", "--listen", endpoint, "--quiet",
-                   "--set", "faults.policy=wait", "--set", "faults.reply_timeout=0.5", "--set", "checks=[]",
-                   "--set", "duration=1")
-    motor = subprocess.Popen([sys.executable, str(ROOT / "tests/clients/bad_motor.py"), "weak", endpoint, str(volts)],
-                             cwd=ROOT)
+    bridge = start(
+        "bridge",
+        SWING,
+        "--out",
+        out,
+        "--run-id",
+        "weak",
+        "--listen",
+        endpoint,
+        "--quiet",
+        "--set",
+        "faults.policy=wait",
+        "--set",
+        "faults.reply_timeout=0.5",
+        "--set",
+        "checks=[]",
+        "--set",
+        "duration=1",
+    )
+    motor = subprocess.Popen(
+        [sys.executable, str(ROOT / "tests/clients/bad_motor.py"), "weak", endpoint, str(volts)], cwd=ROOT
+    )
     try:
         rc = bridge.wait(timeout=60)
     finally:
@@ -150,8 +187,18 @@ def test_a_controller_whose_values_are_always_rejected_ends_the_run(tmp_path):
 
 def test_policy_wait_for_a_controller_that_never_comes_back_ends_at_max_wait(tmp_path):
     t0 = time.monotonic()
-    r = frobot("run", FAULTS / "kill_stop.yaml", "--out", tmp_path / "gone", "--quiet",
-               "--set", "faults.policy=wait", "--set", "faults.max_wait=1.5", timeout=60)
+    r = frobot(
+        "run",
+        FAULTS / "kill_stop.yaml",
+        "--out",
+        tmp_path / "gone",
+        "--quiet",
+        "--set",
+        "faults.policy=wait",
+        "--set",
+        "faults.max_wait=1.5",
+        timeout=60,
+    )
     assert r.returncode == 1, r.stderr
     assert time.monotonic() - t0 < 30
     (f,) = summary(tmp_path / "gone")["faults"]
@@ -160,11 +207,24 @@ def test_policy_wait_for_a_controller_that_never_comes_back_ends_at_max_wait(tmp
 
 # --- 2. stale processes -------------------------------------------------------------------------
 
+
 def test_sigterm_of_the_bridge_writes_the_summary_marked_interrupted_and_ends_the_controller(tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     out = tmp_path / "term"
-    bridge = start("bridge", SWING, "--out", out, "--run-id", "term", "--listen", endpoint,
-                   "--set", "duration=600", "--set", "checks=[]")
+    bridge = start(
+        "bridge",
+        SWING,
+        "--out",
+        out,
+        "--run-id",
+        "term",
+        "--listen",
+        endpoint,
+        "--set",
+        "duration=600",
+        "--set",
+        "checks=[]",
+    )
     motor = start("controller", "motor", "--impl", "pid", "--run-id", "term", "--connect", endpoint)
     csv = out / "timeseries.csv"
     while not (csv.exists() and len(csv.read_bytes().splitlines()) > 400):
@@ -180,8 +240,21 @@ def test_sigterm_of_the_bridge_writes_the_summary_marked_interrupted_and_ends_th
 
 
 def test_children_of_frobot_run_die_with_it_even_on_sigkill(tmp_path):
-    run = subprocess.Popen(FROBOT + ["run", str(FAULTS / "kill_stop.yaml"), "--out", str(tmp_path / "k"), "--quiet",
-                                     "--set", "duration=600", "--set", "faults.inject=[]"], cwd=ROOT)
+    run = subprocess.Popen(
+        FROBOT
+        + [
+            "run",
+            str(FAULTS / "kill_stop.yaml"),
+            "--out",
+            str(tmp_path / "k"),
+            "--quiet",
+            "--set",
+            "duration=600",
+            "--set",
+            "faults.inject=[]",
+        ],
+        cwd=ROOT,
+    )
     csv = tmp_path / "k" / "timeseries.csv"
     while not (csv.exists() and csv.stat().st_size > 1000):
         assert run.poll() is None
@@ -198,14 +271,33 @@ def test_children_of_frobot_run_die_with_it_even_on_sigkill(tmp_path):
 
 # --- commands forged on a plain network ---------------------------------------------------------
 
+
 def test_forged_commands_on_the_default_network_are_an_integrity_fault(tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     out = tmp_path / "forged"
-    bridge = start("bridge", SWING, "--out", out, "--run-id", "forged", "--listen", endpoint,
-                   "--set", "duration=30", "--set", "checks=[]", "--quiet")
+    bridge = start(
+        "bridge",
+        SWING,
+        "--out",
+        out,
+        "--run-id",
+        "forged",
+        "--listen",
+        endpoint,
+        "--set",
+        "duration=30",
+        "--set",
+        "checks=[]",
+        "--quiet",
+    )
     motor = start("controller", "motor", "--impl", "pid", "--run-id", "forged", "--connect", endpoint, "--quiet")
-    forger = subprocess.run([sys.executable, str(ROOT / "tests/clients/forger_client.py"), endpoint, "forged",
-                             "motor", "200"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    forger = subprocess.run(
+        [sys.executable, str(ROOT / "tests/clients/forger_client.py"), endpoint, "forged", "motor", "200"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=120,
+    )
     assert forger.returncode == 0, forger.stderr
     assert bridge.wait(timeout=60) == 1, bridge.stderr.read()
     motor.wait(timeout=30)
@@ -220,8 +312,17 @@ def test_forged_commands_on_the_default_network_are_an_integrity_fault(tmp_path)
 def test_lockstep_stalled_controller_under_wait_is_waited_out_with_identical_results(tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     out, clean = tmp_path / "stall", tmp_path / "clean"
-    args = ["--set", "duration=6", "--set", "checks=[]", "--set", "faults.policy=wait",
-            "--set", "faults.reply_timeout=0.3", "--quiet"]
+    args = [
+        "--set",
+        "duration=6",
+        "--set",
+        "checks=[]",
+        "--set",
+        "faults.policy=wait",
+        "--set",
+        "faults.reply_timeout=0.3",
+        "--quiet",
+    ]
     bridge = start("bridge", SWING, "--out", out, "--run-id", "lstall", "--listen", endpoint, *args)
     motor = start("controller", "motor", "--impl", "pid", "--run-id", "lstall", "--connect", endpoint)
     while "ready" not in motor.stderr.readline():
@@ -241,13 +342,25 @@ def test_lockstep_stalled_controller_under_wait_is_waited_out_with_identical_res
 
 # --- 3. the plant is faulted as the plant -----------------------------------------------------
 
+
 def test_a_plant_that_fails_is_a_plant_fault_not_a_controller_one(tmp_path):
     """A plant that diverges (a stiff leg damping the 10 ms substep cannot integrate) ends the run
     with a fault of the plant, not of the motor controller whose inputs it was given, a complete
     summary and exit 1; the same run with the plant's default leg passes."""
     base = ["--transport", "inproc", "--quiet", "--set", "checks=[]", "--set", "duration=2"]
-    r = frobot("run", SWING, "--out", tmp_path / "bad", *base, "--set", "plant.b_leg=1000000.0",
-               "--set", "plant.J_leg=0.000001", "--set", "plant.max_substep=0.01")
+    r = frobot(
+        "run",
+        SWING,
+        "--out",
+        tmp_path / "bad",
+        *base,
+        "--set",
+        "plant.b_leg=1000000.0",
+        "--set",
+        "plant.J_leg=0.000001",
+        "--set",
+        "plant.max_substep=0.01",
+    )
     s = summary(tmp_path / "bad")
     assert r.returncode == 1 and s["incomplete"] is False and s["passed"] is False, r.stderr
     (f,) = s["faults"]
@@ -259,21 +372,58 @@ def test_a_plant_that_fails_is_a_plant_fault_not_a_controller_one(tmp_path):
 
 def test_a_second_bridge_on_a_live_run_id_is_refused(tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    first = start("bridge", SWING, "--out", tmp_path / "first", "--run-id", "shared", "--listen", endpoint,
-                  "--set", "faults.start_timeout=30", "--quiet")
+    first = start(
+        "bridge",
+        SWING,
+        "--out",
+        tmp_path / "first",
+        "--run-id",
+        "shared",
+        "--listen",
+        endpoint,
+        "--set",
+        "faults.start_timeout=30",
+        "--quiet",
+    )
     try:
         deadline = time.monotonic() + 30
         while not (tmp_path / "first" / "summary.json").exists():  # written once it holds the run id
             assert first.poll() is None and time.monotonic() < deadline
             time.sleep(0.05)
-        second = frobot("bridge", SWING, "--out", tmp_path / "second", "--run-id", "shared", "--connect", endpoint,
-                        "--quiet", timeout=60)
+        second = frobot(
+            "bridge",
+            SWING,
+            "--out",
+            tmp_path / "second",
+            "--run-id",
+            "shared",
+            "--connect",
+            endpoint,
+            "--quiet",
+            timeout=60,
+        )
         assert second.returncode == 2, second.stderr
-        assert f"run id 'shared' is held by a live bridge (host " in second.stderr and f"pid {first.pid})" in second.stderr
+        assert (
+            f"run id 'shared' is held by a live bridge (host " in second.stderr and f"pid {first.pid})" in second.stderr
+        )
         assert not (tmp_path / "second").exists()
-        other = frobot("bridge", SWING, "--out", tmp_path / "other", "--run-id", "other", "--connect", endpoint,
-                       "--set", "faults.start_timeout=1", "--quiet", timeout=60)
-        assert other.returncode == 1 and "waiting for controller(s) motor on run 'other'" in other.stderr  # it got going
+        other = frobot(
+            "bridge",
+            SWING,
+            "--out",
+            tmp_path / "other",
+            "--run-id",
+            "other",
+            "--connect",
+            endpoint,
+            "--set",
+            "faults.start_timeout=1",
+            "--quiet",
+            timeout=60,
+        )
+        assert (
+            other.returncode == 1 and "waiting for controller(s) motor on run 'other'" in other.stderr
+        )  # it got going
     finally:
         first.terminate()
         first.wait(timeout=30)
@@ -281,8 +431,21 @@ def test_a_second_bridge_on_a_live_run_id_is_refused(tmp_path):
 
 def test_controllers_exit_when_their_bridge_is_killed(tmp_path):
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    bridge = start("bridge", SWING, "--out", tmp_path / "b", "--run-id", "orphan", "--listen", endpoint,
-                   "--set", "duration=600", "--set", "checks=[]", "--quiet")
+    bridge = start(
+        "bridge",
+        SWING,
+        "--out",
+        tmp_path / "b",
+        "--run-id",
+        "orphan",
+        "--listen",
+        endpoint,
+        "--set",
+        "duration=600",
+        "--set",
+        "checks=[]",
+        "--quiet",
+    )
     motor = start("controller", "motor", "--impl", "pid", "--run-id", "orphan", "--connect", endpoint)
     try:
         while "ready" not in motor.stderr.readline():

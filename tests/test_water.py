@@ -1,5 +1,6 @@
 """Under water and the shoreline (Section VI): signs of every effect, trim, the transition, and
 the water scenarios with both fin controllers."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -60,10 +61,24 @@ def test_shoreline_is_continuous(fmu3):
     """Across the band the forward acceleration changes smoothly (no jump) at a steady gait."""
     accel = []
     for x in np.linspace(1.9, 2.6, 36):
-        with Plant(fmu3, inputs=[], outputs=["a", "water"],
-                   parameters={"medium": 2, "shore_x": 2.0, "shore_band": 0.5, "x0": x, "v0": 0.4,
-                               "G_p": 112.7, "displaced_mass": 13.2, "omega_l0": -1.17, "omega_r0": -1.17,
-                               "phi_l0": 0.7, "phi_r0": 0.7}) as p:
+        with Plant(
+            fmu3,
+            inputs=[],
+            outputs=["a", "water"],
+            parameters={
+                "medium": 2,
+                "shore_x": 2.0,
+                "shore_band": 0.5,
+                "x0": x,
+                "v0": 0.4,
+                "G_p": 112.7,
+                "displaced_mass": 13.2,
+                "omega_l0": -1.17,
+                "omega_r0": -1.17,
+                "phi_l0": 0.7,
+                "phi_r0": 0.7,
+            },
+        ) as p:
             accel.append(p.read().copy())
     accel = np.array(accel)
     assert accel[0, 1] == 0.0 and accel[-1, 1] == 1.0
@@ -98,6 +113,7 @@ def test_swimming_speed_follows_thrust_and_drag(tmp_path):
     fin's speed through the water, a faster swing swims faster, and four times the drag
     coefficient slows it, by less than the half a fixed thrust would give (the thrust grows as
     the robot slows)."""
+
     def speed(*sets: str) -> float:
         sc = load(ROOT / "scenarios" / "water" / "straight.yaml", ["plots=[]", *sets])
         return run_inproc(sc, tmp_path / "_".join(sets).replace("=", "-"), quiet=True)["checks"][0]["value"]

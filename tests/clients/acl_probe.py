@@ -14,6 +14,7 @@ Operations (the part they belong to in brackets):
   put_command    publish on cmd/motor                                [motor]    observer: plant
   read_inputs    subscribe to in/motor (another role's inputs)       [motor]    observer: plant (publishes)
 """
+
 from __future__ import annotations
 
 import json
@@ -24,8 +25,18 @@ import zenoh
 
 run, op, actor_conf, observer_conf = sys.argv[1:5]
 base = f"frobot/{run}"
-FORGED = json.dumps({"run_id": run, "role": "motor", "impl": "pid", "period": 0.001, "step": 0.001,
-                     "params": {"kp": 0.0, "ki": 0.0, "kd": 0.0}, "session": 1, "host": "forged-host"})
+FORGED = json.dumps(
+    {
+        "run_id": run,
+        "role": "motor",
+        "impl": "pid",
+        "period": 0.001,
+        "step": 0.001,
+        "params": {"kp": 0.0, "ki": 0.0, "kd": 0.0},
+        "session": 1,
+        "host": "forged-host",
+    }
+)
 
 
 def replies(session: zenoh.Session, key: str) -> list[str]:
@@ -44,8 +55,11 @@ def received(sub) -> bool:
 with zenoh.open(zenoh.Config.from_file(actor_conf)) as actor, zenoh.open(zenoh.Config.from_file(observer_conf)) as obs:
     seen = False
     if op in ("serve_config", "serve_info", "serve_plant"):
-        key = {"serve_config": f"{base}/config/motor", "serve_info": f"{base}/info/motor",
-               "serve_plant": f"{base}/info/plant"}[op]
+        key = {
+            "serve_config": f"{base}/config/motor",
+            "serve_info": f"{base}/info/motor",
+            "serve_plant": f"{base}/info/plant",
+        }[op]
         q = actor.declare_queryable(key, lambda query: query.reply(query.key_expr, FORGED))
         time.sleep(0.5)
         seen = FORGED in replies(obs, key)

@@ -1,6 +1,7 @@
 """A weak controller from outside the package, for the tests: a motor implementation that
 answers every tick with `volts` on both motors, whatever its range. Run as
 `python bad_motor.py RUN_ID ENDPOINT VOLTS`; it serves like `frobot controller`."""
+
 from __future__ import annotations
 
 import sys
@@ -19,5 +20,13 @@ class FixedVolts(Controller):
 
 
 run_id, endpoint, volts = sys.argv[1], sys.argv[2], float(sys.argv[3])
-sys.exit(serve("motor", "fixed_volts", run_id=run_id, zenoh_config=config(connect=[endpoint]),
-               params={"volts": volts}, quiet=True))
+sys.exit(
+    serve(
+        "motor",
+        "fixed_volts",
+        run_id=run_id,
+        zenoh_config=config(connect=[endpoint]),
+        params={"volts": volts},
+        quiet=True,
+    )
+)

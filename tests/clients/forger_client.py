@@ -1,6 +1,7 @@
 """A forger on a plain network for the tests: it follows the bridge's inputs for a role and, for
 each, publishes well-formed commands for the next few ticks on that role's command key, as if it
 were the controller (some arrive before the real controller's). Prints what it sent as JSON."""
+
 from __future__ import annotations
 
 import json

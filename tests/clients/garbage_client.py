@@ -5,6 +5,7 @@ It first reads the run's session nonce off the role's inputs, as anyone who can 
 them can (plain TCP: anyone on the network), so that its stale and future ticks are rejected for
 their tick and not merely for a wrong session. Where it may not subscribe (secured mode, another
 role's certificate), it gives up after 5 s and uses session 0."""
+
 from __future__ import annotations
 
 import json

@@ -6,6 +6,7 @@ counts until they add up (10 s at most) and prints {"sent": {category: n}, "info
 
     input_injector.py ENDPOINT RUN REPEAT
 """
+
 from __future__ import annotations
 
 import json
@@ -34,8 +35,10 @@ with zenoh.open(config(connect=[endpoint])) as s:
     kinds = {
         "empty": b"",
         "replay": [replay, replay[:3] + bytes([p.REPLAY_MORE]) + replay[4:]],
-        "tick": [p.encode(p.INPUTS, field, session, 0, 0.0, values),
-                 p.encode(p.INPUTS, field, session, tick + 10**6, (tick + 10**6) * 0.001, values)],
+        "tick": [
+            p.encode(p.INPUTS, field, session, 0, 0.0, values),
+            p.encode(p.INPUTS, field, session, tick + 10**6, (tick + 10**6) * 0.001, values),
+        ],
         "session": p.encode(p.INPUTS, field, secrets.randbits(64) | 1, tick + 1, (tick + 1) * 0.001, values),
         "non_finite": p.encode(p.INPUTS, field, session, tick + 1, float("nan"), values),
         "malformed": b"\x00garbage",
