@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -67,9 +68,9 @@ def plant_step_costs(fmu: str | Path, steps: int = 20000) -> dict[str, float]:
     slave.terminate()
     slave.freeInstance()
 
+    u = np.array([1.0, 1.0, 0.0, 0.0])
     for key, outs in (("plant_step_us", OUTPUTS + ["ccd"]), ("plant_step_no_ccd_us", OUTPUTS)):
         with Plant(fmu, inputs=INPUTS, outputs=outs) as plant:
-            u = np.array([1.0, 1.0, 0.0, 0.0])
 
             def ours(n):
                 for _ in range(n):
@@ -221,9 +222,9 @@ def exchange_cpu(n_controllers: int, count: int = 3000) -> dict[str, Any]:
     on 2 cores the processes then wait for each other."""
     import zenoh
 
-    from frobot.controllers import net
     from frobot.bridge.links import ZenohLink
     from frobot.bridge.run import spawn_controller, stop_processes
+    from frobot.controllers import net
     from frobot.controllers.roles import ROLES
 
     sc = _exchange_scenario(n_controllers, 1.0)
@@ -504,21 +505,18 @@ def sweep_engines(points: int = 8, duration: float = 10.0, tiny_points: int = 16
     first = point_calls(plan(scenario, [*tiny, "sweep.lhs.n=1"]))[0]
     with tempfile.TemporaryDirectory() as tmp:
         for workers in (1, 2):
-            for engine, runner in (
-                ("jobs", lambda: LocalRunner(workers)),
-                ("cluster", lambda: DaskRunner(f"local:{workers}")),
-            ):
-                with runner() as r:
+            runners = (("jobs", LocalRunner(workers)), ("cluster", DaskRunner(f"local:{workers}")))
+            for engine, runner in runners:  # (their processes start on entering)
+                with runner as r:
                     r.warm_up(first)  # imports, FMU, controllers' tables: on every worker, before timing
-                    best = lambda sets, n: max(
-                        (
-                            run_sweep(scenario, [*sets, f"sweep.lhs.n={n}"], Path(tmp) / "s", runner=r, quiet=True)[
-                                "timing"
-                            ]
+
+                    def best(sets: list[str], n: int) -> dict[str, Any]:
+                        sweeps = (
+                            run_sweep(scenario, [*sets, f"sweep.lhs.n={n}"], Path(tmp) / "s", runner=r, quiet=True)
                             for _ in range(repeats)
-                        ),
-                        key=lambda t: t["sim_s_per_wall_s"],
-                    )
+                        )
+                        return max((s["timing"] for s in sweeps), key=lambda timing: timing["sim_s_per_wall_s"])
+
                     s, t = best(base, points), best(tiny, tiny_points)
                 out[f"{engine}_{workers}"] = {
                     "sim_s_per_wall_s": s["sim_s_per_wall_s"],
@@ -550,7 +548,10 @@ def print_sweep_engines(r: dict[str, Any]) -> None:
             f"  wall per 0.05 s point, {w} worker{'s' if w > 1 else ' '}       {j:7.0f} ms  {c:7.0f} ms"
             f"    cluster overhead {c - j:+.0f} ms per point"
         )
-    la = lambda v: " ".join(f"{x:.2f}" for x in v)
+
+    def la(v: Sequence[float]) -> str:
+        return " ".join(f"{x:.2f}" for x in v)
+
     print(
         f"  load average (1, 5, 15 min) before {la(r['load_before'])}, after {la(r['load_after'])}; "
         f"{os.cpu_count()} cores"
@@ -560,9 +561,9 @@ def print_sweep_engines(r: dict[str, Any]) -> None:
 def run_all(quick: bool = False) -> dict:
     """Everything, side by side in one run; prints the figures and returns them."""
     import platform
+    from importlib.metadata import version
 
     import fmpy
-    from importlib.metadata import version
 
     from frobot.plant.build import ensure_fmus
 
@@ -581,7 +582,8 @@ def run_all(quick: bool = False) -> dict:
     cpu = {n: exchange_cpu(int(n), 1000 if quick else 3000) for n in ex}
     print("\nZenoh and the lockstep exchange (every controller due every 1 ms tick)")
     print(
-        f"  raw zenoh ping-pong, 2 processes, loopback    median {rtt['median_us']:7.1f} us   p99 {rtt['p99_us']:7.1f} us"
+        f"  raw zenoh ping-pong, 2 processes, loopback    median {rtt['median_us']:7.1f} us"
+        f"   p99 {rtt['p99_us']:7.1f} us"
         f"   CPU per round trip: {rtt['cpu_us']['pinger']:.0f} + {rtt['cpu_us']['echo']:.0f} us"
     )
     for n, us in ex.items():
@@ -629,7 +631,8 @@ def run_all(quick: bool = False) -> dict:
     rt = realtime_run(rt_s)
     print(f"\nReal time at 1 kHz over Zenoh, {rt_s:g} s (constant_swing)")
     print(
-        f"  jitter p50 {rt['jitter_p50_ms']:.3f} ms   p99 {rt['jitter_p99_ms']:.3f} ms   max {rt['jitter_max_ms']:.3f} ms"
+        f"  jitter p50 {rt['jitter_p50_ms']:.3f} ms   p99 {rt['jitter_p99_ms']:.3f} ms"
+        f"   max {rt['jitter_max_ms']:.3f} ms"
         f"   misses over 5 ms {rt['misses_over_5ms']}   drift {rt['drift_ms']:.3f} ms"
         f"   deadline misses {rt['deadline_misses']}"
     )

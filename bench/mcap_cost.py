@@ -82,7 +82,8 @@ def mcap_cost(scenario_path: Path | str, *, repeats: int = 3) -> dict[str, Any]:
 def print_costs(rows: list[dict[str, Any]]) -> None:
     print("run.mcap: size and write cost per simulated second (in-process lockstep, CPU time, least of runs)")
     print(
-        f"  {'scenario':16} {'rows/s':>6} {'mcap kB/s':>10} {'csv kB/s':>9} {'cpu with':>10} {'without':>9} {'mcap write ms/s':>16}"
+        f"  {'scenario':16} {'rows/s':>6} {'mcap kB/s':>10} {'csv kB/s':>9} {'cpu with':>10} {'without':>9}"
+        f" {'mcap write ms/s':>16}"
     )
     for r in rows:
         print(

@@ -555,8 +555,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from frobot.controllers.net import ConfigError
     from frobot.bridge.scenario import ScenarioError
+    from frobot.controllers.net import ConfigError
 
     args = build_parser().parse_args(argv)
     exit_with_parent()

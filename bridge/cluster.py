@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import re
 import secrets
-from typing import Any, Callable, Iterator
+from collections.abc import Callable, Iterator
+from typing import Any
 
 LOCAL = re.compile(r"local:(\d+)")
 
@@ -50,7 +51,7 @@ class DaskRunner:
         self.address, self.timeout = address, connect_timeout
         self.cluster = self.client = None
 
-    def __enter__(self) -> "DaskRunner":
+    def __enter__(self) -> DaskRunner:
         import logging
 
         from distributed import Client, LocalCluster

@@ -230,7 +230,7 @@ class Bridge:
         cycle = math.lcm(*self.ticks.values()) if self.ticks else 1
         return [[n for n, m in self.ticks.items() if k % m == 0] for k in range(cycle)]
 
-    def _loop(self, plant: Plant, writer: TimeseriesWriter, pacing: "Lockstep | RealTime", wall0: float, mcap) -> int:
+    def _loop(self, plant: Plant, writer: TimeseriesWriter, pacing: Lockstep | RealTime, wall0: float, mcap) -> int:
         """Ticks 0 .. steps; returns the last tick whose row was logged. A fault that ends the
         run lets the safe state go in for one step, then logs that step's row and stops."""
         sc, values = self.sc, self.bus.values

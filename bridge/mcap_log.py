@@ -24,10 +24,10 @@ from __future__ import annotations
 import math
 import os
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
-import foxglove
 import numpy as np
 import yaml
 from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
@@ -50,6 +50,7 @@ from foxglove.messages import (
 )
 from google.protobuf import descriptor_pb2
 
+import foxglove
 from frobot.bridge.plots import track_polyline
 from frobot.controllers.roles import FMU_INPUTS, ROLES
 

@@ -12,20 +12,19 @@ from __future__ import annotations
 import ctypes
 import shutil
 import warnings
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import (
     FMU2Slave,
-    fmi2CallbackFunctions,
-    fmi2CallbackLoggerTYPE,
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
 )
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
-
 
 # step()'s finiteness test multiplies an inf by 0 on purpose: that is the fault it reports
 warnings.filterwarnings("ignore", "invalid value encountered in dot", RuntimeWarning, __name__)
@@ -302,7 +301,7 @@ class Plant:
             self.slave.freeInstance()
             shutil.rmtree(self.unzip_dir, ignore_errors=True)
 
-    def __enter__(self) -> "Plant":
+    def __enter__(self) -> Plant:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -11,18 +11,19 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import zenoh
 
 from frobot.bridge import netns
 from frobot.bridge.cli import PARENT_ENV
-from frobot.controllers import net
 from frobot.bridge.cosim import Bridge
-from frobot.bridge.links import Corrupt, Delay, Drop, InprocLink, Injection, StartError, ZenohLink, inject_faults
+from frobot.bridge.links import Corrupt, Delay, Drop, Injection, InprocLink, StartError, ZenohLink, inject_faults
 from frobot.bridge.scenario import Scenario, ScenarioError
+from frobot.controllers import net
 from frobot.plant.build import ensure_fmus
 
 

@@ -10,7 +10,7 @@ turns pydantic's first error into (dotted field path, expected).
 
 import math
 import re
-from typing import Annotated, Any, ClassVar, Literal, Union
+from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import (
     BaseModel,
@@ -154,12 +154,13 @@ def _time(value: Any) -> float | str:
 
 
 Time = Annotated[
-    Union[float, str],
+    float | str,
     BeforeValidator(_time),
     WithJsonSchema(
         {
             "anyOf": [{"type": "number", "minimum": 0}, {"type": "string", "pattern": END_PATTERN}],
-            "description": "seconds from the start, or end / end-N: N seconds before the end of the run (its start if shorter)",
+            "description": "seconds from the start, or end / end-N:"
+            " N seconds before the end of the run (its start if shorter)",
         }
     ),
 ]
@@ -381,7 +382,7 @@ class TurnRadius(CheckBase):
 
 
 CheckModel = Annotated[
-    Union[Statistic, Reach, Settling, Steps, PaperFit, TurnRadius],
+    Statistic | Reach | Settling | Steps | PaperFit | TurnRadius,
     Discriminator("kind"),
 ]
 
@@ -421,7 +422,7 @@ class Cut(InjectBase):
 
 
 InjectionModel = Annotated[
-    Union[Kill, Lose, Delay, Cut],
+    Kill | Lose | Delay | Cut,
     Discriminator("action"),
 ]
 

@@ -24,11 +24,12 @@ import os
 import shutil
 import sys
 import time
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterator, TextIO
+from typing import Any, TextIO
 
 import numpy as np
 import yaml
@@ -214,7 +215,7 @@ class LocalRunner:
         self.jobs = jobs
         self.label = f"{jobs} local process{'es' if jobs > 1 else ''}"
 
-    def __enter__(self) -> "LocalRunner":
+    def __enter__(self) -> LocalRunner:
         self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("spawn"))
         return self
 
@@ -383,7 +384,10 @@ def _write_parquet(path: Path, rows: list[dict[str, Any]], columns: list[str]) -
         import pyarrow.parquet as pq
     except ImportError:
         return False
-    plain = lambda v: v if v is None or isinstance(v, (str, bool, int, float)) else json.dumps(v)
+
+    def plain(v: Any) -> Any:
+        return v if v is None or isinstance(v, (str, bool, int, float)) else json.dumps(v)
+
     table = pa.table({c: [plain(row.get(c)) for row in rows] for c in columns})
     pq.write_table(table, path)
     return True

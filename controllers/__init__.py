@@ -9,7 +9,9 @@ from frobot.controllers.sdk import (
     Port,
     Role,
     available,
-    implementation,  # noqa: F401
+    implementation,
     nominal_plant,
     register,
 )
+
+__all__ = ["Controller", "Param", "Port", "Role", "available", "implementation", "nominal_plant", "register"]

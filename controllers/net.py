@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import json
 import socket
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import zenoh
 

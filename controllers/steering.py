@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import math
 from abc import abstractmethod
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from frobot.controllers.sdk import PLANT_PARAM, Controller, Param, register
 from frobot.plant.variables import CCD_PIXELS

@@ -14,8 +14,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from frobot.controllers import protocol as p
 from frobot.bridge.scenario import ScenarioError, load, parse
+from frobot.controllers import protocol as p
 from frobot.controllers.roles import MOTOR
 
 RUN = p.run_id_field("fuzz-run")

@@ -94,7 +94,6 @@ def figure8(tmp_path_factory) -> Path:
 def test_every_timeseries_value_is_in_the_mcap(figure8):
     header, summary, topics, attachments = read(figure8 / "run.mcap")
     csv = np.genfromtxt(figure8 / "timeseries.csv", delimiter=",", names=True)
-    columns = csv.dtype.names
     times_ns = [int(round(t * 1e9)) for t in csv["time"]]
     assert ROLE_TOPICS | {"/tf", "/scene", "/log"} == set(topics)
     as_dicts = {
@@ -124,7 +123,7 @@ def test_every_timeseries_value_is_in_the_mcap(figure8):
     # the verdicts, and the attachments
     logs = [msg for _, msg in topics["/log"]]
     s = json.loads((figure8 / "summary.json").read_text())
-    assert [l.message.split(" ")[0] for l in logs[:-1]] == ["PASS" if c["passed"] else "FAIL" for c in s["checks"]]
+    assert [m.message.split(" ")[0] for m in logs[:-1]] == ["PASS" if c["passed"] else "FAIL" for c in s["checks"]]
     assert logs[-1].name == "verdict"
     assert attachments["mcap_figure8.yaml"].data == FIGURE8.read_bytes()
     assert "scenario_as_run.yaml" not in attachments  # no overrides

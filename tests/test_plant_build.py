@@ -113,8 +113,8 @@ def test_fmi3_and_fmi2_give_identical_numbers(fmu3, fmu2):
 
 def test_libcosim_steps_fmi2_with_same_numbers_as_fmpy(fmu2):
     from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
     log_output_level(CosimLogLevel.ERROR)

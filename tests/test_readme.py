@@ -315,7 +315,9 @@ def test_readme_command_runs_as_printed(name, tmp_path, request):
             try:
                 out, err = proc.communicate(timeout=600 if i == 0 else 60)
             except subprocess.TimeoutExpired:
-                raise AssertionError(f"{_argv(step)}: still running {'' if i == 0 else '60 s after its bridge ended'}")
+                raise AssertionError(
+                    f"{_argv(step)}: still running {'' if i == 0 else '60 s after its bridge ended'}"
+                ) from None
             _assert_ran(step, proc.returncode, out, err)
         for step, proc in running:
             if step.mode == "service":

@@ -4,7 +4,6 @@ against its schemas, its FMU run with the parameters of its SSV."""
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import zipfile
@@ -215,8 +214,8 @@ def test_ssp2_package_validates_against_the_ssp2_schemas(package2, fmu3):
     ssd_schema.validate(ssd)
     assert 'version="2.0"' in ssd
     assert (
-        '<ssd:Connector name="ccd" kind="output">\n            <ssc:Float64 />\n            <ssc:Dimension size="128" />'
-        in ssd
+        '<ssd:Connector name="ccd" kind="output">\n            <ssc:Float64 />\n'
+        '            <ssc:Dimension size="128" />' in ssd
     )
     with pytest.raises(xmlschema.XMLSchemaValidationError):  # positive control of the validator
         ssd_schema.validate(ssd.replace('<ssc:Dimension size="128" />', '<ssc:Dimension size="many" />'))

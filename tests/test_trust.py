@@ -404,7 +404,7 @@ def test_a_second_bridge_on_a_live_run_id_is_refused(tmp_path):
         )
         assert second.returncode == 2, second.stderr
         assert (
-            f"run id 'shared' is held by a live bridge (host " in second.stderr and f"pid {first.pid})" in second.stderr
+            "run id 'shared' is held by a live bridge (host " in second.stderr and f"pid {first.pid})" in second.stderr
         )
         assert not (tmp_path / "second").exists()
         other = frobot(
