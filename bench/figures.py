@@ -120,7 +120,7 @@ def _echo(endpoint: str) -> None:
         token.undeclare()
 
 
-def zenoh_round_trip(n: int = 5000, payload_bytes: int = 86) -> dict[str, float]:
+def zenoh_round_trip(n: int = 5000, payload_bytes: int = 86) -> dict[str, Any]:
     """Round trip of one small message (86 bytes: the motor role's input message, header and 4
     values) to another process and back, microseconds: median and p99 after a warm-up, and the
     CPU each process spends per round trip (zenoh-python's threads included)."""
@@ -272,7 +272,7 @@ def closed_loop(duration: float = 10.0, scenario: Path = SCENARIO, repeats: int 
     from frobot.bridge.scenario import load
 
     sc = load(scenario, [f"duration={duration}", "checks=[]", "plots=[]"])
-    out = {}
+    out: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name, runner, n in (("zenoh", run_local, 1), ("inproc", run_inproc, repeats)):
             for i in range(n):

@@ -11,6 +11,7 @@ check without a value fails. Everything in the result is plain JSON (no NaN, no 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -213,7 +214,8 @@ def _turn_radius(check: Check, t: np.ndarray, y: np.ndarray, *, path: tuple[np.n
     )
 
 
-KINDS = {
+# kind -> f(check, t, y, *, setpoints, path) -> (value, note, extra)
+KINDS: dict[str, Callable[..., tuple[Any, Any, Any]]] = {
     "mean": _mean,
     "final": _final,
     "std": _std,
@@ -244,6 +246,7 @@ def evaluate(
 ) -> dict[str, Any]:
     """The verdict of one check on the logged time `t` and signal `y` (the columns of the run's
     timeseries; `columns` gives x and y for turn_radius, `setpoints` the schedules)."""
+    columns = columns or {}  # only turn_radius reads it
     w0, w1 = check.window
     result: dict[str, Any] = {
         "name": check.name,

@@ -9,6 +9,7 @@ import os
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +41,11 @@ def _err(msg: str) -> None:
 
 
 def _zenoh_config(
-    args: argparse.Namespace, *, mode: str | None = None, default_listen: list[str] = (), connect_timeout: float = 60.0
+    args: argparse.Namespace,
+    *,
+    mode: str | None = None,
+    default_listen: Sequence[str] = (),
+    connect_timeout: float = 60.0,
 ):
     """Nothing listens beyond loopback unless asked: without --listen a process that connects
     has no listener, one that does not connect listens on `default_listen` (loopback)."""

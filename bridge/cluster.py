@@ -16,7 +16,10 @@ from __future__ import annotations
 import re
 import secrets
 from collections.abc import Callable, Iterator
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from distributed import Client, LocalCluster
 
 LOCAL = re.compile(r"local:(\d+)")
 
@@ -49,7 +52,8 @@ class DaskRunner:
 
     def __init__(self, address: str, *, connect_timeout: float = 10.0):
         self.address, self.timeout = address, connect_timeout
-        self.cluster = self.client = None
+        self.cluster: LocalCluster | None = None
+        self.client: Client | None = None
 
     def __enter__(self) -> DaskRunner:
         import logging
@@ -73,7 +77,7 @@ class DaskRunner:
             self.__exit__(None, None, None)
             raise ClusterError(f"--cluster {self.address}: no Dask scheduler answered ({e})") from None
         try:
-            theirs = self.client.run(fingerprint)
+            theirs = self._client.run(fingerprint)
         except Exception as e:  # a worker without frobot cannot even unpickle the call
             self.__exit__(None, None, None)
             raise ClusterError(
@@ -90,8 +94,14 @@ class DaskRunner:
         return self
 
     @property
+    def _client(self) -> Client:
+        if self.client is None:
+            raise RuntimeError("DaskRunner: use it in a with block")
+        return self.client
+
+    @property
     def workers(self) -> int:
-        return len(self.client.nthreads())
+        return len(self._client.nthreads())
 
     @property
     def label(self) -> str:
@@ -101,7 +111,7 @@ class DaskRunner:
     def warm_up(self, call: dict[str, Any]) -> None:
         from frobot.bridge.sweep import warm
 
-        self.client.run(warm, call)  # on every worker
+        self._client.run(warm, call)  # on every worker
 
     def map(
         self, fn: Callable[..., dict[str, Any]], calls: list[dict[str, Any]]
@@ -113,7 +123,7 @@ class DaskRunner:
 
         token = secrets.token_hex(4)  # several sweeps may share one scheduler
         futures = {
-            self.client.submit(fn, key=f"frobot-point-{token}-{i:05d}", pure=False, **kw): i
+            self._client.submit(fn, key=f"frobot-point-{token}-{i:05d}", pure=False, **kw): i
             for i, kw in enumerate(calls)
         }
         try:
@@ -126,7 +136,7 @@ class DaskRunner:
                 f.release()
                 yield i, result
         finally:
-            self.client.cancel(list(futures))
+            self._client.cancel(list(futures))
 
     def __exit__(self, *exc) -> None:
         if self.client is not None:

@@ -19,6 +19,7 @@ import os
 import socket
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -78,7 +79,7 @@ class Bridge:
         run_id: str,
         realtime: bool = False,
         quiet: bool = False,
-        events: list[tuple[int, Any]] = (),
+        events: Sequence[tuple[int, Any]] = (),
     ):
         """events: (tick, function) pairs called at the start of that tick (injected faults)."""
         self.sc, self.fmu, self.link, self.out = scenario, Path(fmu), link, Path(out_dir)

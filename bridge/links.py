@@ -17,7 +17,7 @@ import tempfile
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -156,11 +156,14 @@ class InprocLink:
         """Where each role's ports are on the bus (indices from the bridge), for `exchange`: scalar
         inputs by index, array inputs as slices, read and written through a memoryview, whose
         items are Python floats (numpy's item access costs twice as much)."""
-        self._bus, self._view = bus, memoryview(bus)
+        # (numpy's stubs give ndarray __buffer__ only from Python 3.12 on; it has the protocol)
+        self._bus, self._view = bus, memoryview(bus)  # type: ignore[arg-type]
         self._wiring = {}
         for role, controller in self.controllers.items():
             r = ROLES[role]
-            scalars, arrays, k = [], [], 0
+            scalars: list[tuple[str, int]] = []
+            arrays: list[tuple[str, slice | np.ndarray]] = []
+            k = 0
             for port in r.inputs:
                 idx = [int(i) for i in i_in[role][k : k + port.size]]
                 k += port.size
@@ -194,7 +197,7 @@ class InprocLink:
                 if not lo <= v <= hi:
                     _check_reply(self.stats, role, tick, values)
             for i, v in zip(outputs, values):
-                view[i] = v
+                view[i] = v  # type: ignore[call-overload]  # a float64 view takes floats; typeshed says int
 
     def poll(self, tick: int) -> list[Reply]:
         out = list(self.replies.values())
@@ -284,7 +287,7 @@ class ZenohLink:
         scenario_step: float,
         *,
         realtime: bool = False,
-        endpoints: list[str] = (),
+        endpoints: Sequence[str] = (),
         announce: bool = False,
     ):
         """endpoints: where controllers reach this bridge (for the commands it prints while it
@@ -313,7 +316,7 @@ class ZenohLink:
         self._answered: dict[str, tuple[int, bytes]] = {}  # role -> the tick it last answered, and how
 
         self.publishers = {r: session.declare_publisher(f"{self.k['in']}/{r}", express=True) for r in controllers}
-        self.replies = {
+        self.replies: dict[str, _Channel | FaultyChannel] = {
             r: _Channel(session.declare_subscriber(f"{self.k['cmd']}/{r}", zenoh.handlers.FifoChannel(4096)))
             for r in controllers
         }
@@ -717,4 +720,6 @@ def inject_faults(link: ZenohLink, injections: dict[str, list[Injection]]) -> No
     receiving side: the controller computes and sends as usual)."""
     for role, plan in injections.items():
         if plan:
-            link.replies[role] = FaultyChannel(link.replies[role], plan, link.stats)
+            channel = link.replies[role]
+            assert isinstance(channel, _Channel), "faults are played once, on the subscriber's channel"
+            link.replies[role] = FaultyChannel(channel, plan, link.stats)

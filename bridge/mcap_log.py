@@ -32,6 +32,7 @@ import numpy as np
 import yaml
 from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
 from foxglove.mcap import MCAPWriteOptions
+from foxglove.mcap import MCAPWriter as McapWriter
 from foxglove.messages import (
     Color,
     CubePrimitive,
@@ -95,7 +96,8 @@ class Encoder:
     tests decode the result with the protobuf library itself)."""
 
     def __init__(self, sizes: Sequence[int]):
-        template, positions = bytearray(), []
+        template = bytearray()
+        positions: list[int] = []  # the template's bytes that hold the values
         for number, size in enumerate(sizes, start=1):
             if size > 1:
                 template += _varint(number << 3 | 2) + _varint(8 * size)
@@ -174,7 +176,7 @@ class McapLog:
         roles: name -> Role of the scenario's controllers; faults: the bridge's list, read as it
         grows; view: "HOST:PORT" to serve the run live."""
         self.sc, self.values, self.faults = scenario, bus_values, faults
-        self.ctx = foxglove.Context()
+        self.ctx: foxglove.Context | None = foxglove.Context()  # None once closed
         self.path = path
         # one compression thread: the same bytes whatever the machine, no thread per run
         self.writer = (
@@ -249,16 +251,16 @@ class McapLog:
         self.next_scene_ns = 0
         self.last_ns = 0
         if self.writer is not None:
-            self._attach_scenario()
+            self._attach_scenario(self.writer)
 
-    def _attach_scenario(self) -> None:
+    def _attach_scenario(self, writer: McapWriter) -> None:
         """The scenario file as it is, and, when --set changed it, the scenario as run."""
         path = Path(self.sc.path)
         data = path.read_bytes() if path.is_file() else b""
         if data:
-            self.writer.attach(log_time=0, create_time=0, name=path.name, media_type="application/yaml", data=data)
+            writer.attach(log_time=0, create_time=0, name=path.name, media_type="application/yaml", data=data)
         if not data or yaml.safe_load(data) != self.sc.raw:
-            self.writer.attach(
+            writer.attach(
                 log_time=0,
                 create_time=0,
                 name="scenario_as_run.yaml",
@@ -273,16 +275,16 @@ class McapLog:
         values = self.values
         for ch, encoder, index in self.channels:
             ch.log(encoder.encode(values[index]), log_time=t_ns)
-        if self.tf is not None:
-            self._pose(t_ns)
+        if self.tf is not None and self.scene is not None:
+            self._pose(t_ns, self.tf, self.scene)
         self._log_faults()
 
-    def _pose(self, t_ns: int) -> None:
+    def _pose(self, t_ns: int, tf: FrameTransformChannel, scene: SceneUpdateChannel) -> None:
         v, p = self.values, self.pose
         get = lambda n: float(v[p[n]]) if n in p else 0.0  # noqa: E731
         qx, qy, qz, qw = quaternion(get("roll"), get("pitch"), get("psi"))
         stamp = _stamp(t_ns)
-        self.tf.log(
+        tf.log(
             FrameTransform(
                 timestamp=stamp,
                 parent_frame_id="world",
@@ -308,7 +310,7 @@ class McapLog:
         entities.append(
             SceneEntity(timestamp=stamp, frame_id="body", id="robot", frame_locked=True, cubes=[self.body], lines=legs)
         )
-        self.scene.log(SceneUpdate(entities=entities), log_time=t_ns)
+        scene.log(SceneUpdate(entities=entities), log_time=t_ns)
 
     def _track(self) -> LinePrimitive | None:
         """The line on the floor as the plant draws it; a straight one as far as the robot could go."""
@@ -355,7 +357,9 @@ class McapLog:
                 name="verdict",
             )
             written = self.path.parent / "summary.json" if self.path is not None else None
-            if written is not None and written.is_file():  # the file as written, byte for byte
+            if (
+                self.writer is not None and written is not None and written.is_file()
+            ):  # the file as written, byte for byte
                 self.writer.attach(
                     log_time=t,
                     create_time=t,

@@ -12,7 +12,7 @@ from __future__ import annotations
 import ctypes
 import shutil
 import warnings
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -30,10 +30,13 @@ from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 warnings.filterwarnings("ignore", "invalid value encountered in dot", RuntimeWarning, __name__)
 
 
-def _unchecked(function) -> ctypes._CFuncPtr:
+def _unchecked(function) -> Callable[..., int]:
     """The same C function with no argument conversion: every argument must be a ctypes object
     of the exact C type (c_size_t, c_double, c_bool, pointers)."""
-    return ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(function, ctypes.c_void_p).value)
+    address = ctypes.cast(function, ctypes.c_void_p).value
+    if address is None:
+        raise ValueError(f"{function!r}: a NULL function pointer")
+    return ctypes.CFUNCTYPE(ctypes.c_int)(address)
 
 
 class PlantError(RuntimeError):
@@ -119,7 +122,8 @@ class Plant:
             self._do_step = f["fmi3DoStep"]
             self._flags = [ctypes.c_bool() for _ in range(3)]
             self._last_time = ctypes.c_double()
-            self._step_refs = tuple(ctypes.byref(x) for x in (*self._flags, self._last_time))
+            step_out: list[ctypes.c_bool | ctypes.c_double] = [*self._flags, self._last_time]
+            self._step_refs = tuple(ctypes.byref(x) for x in step_out)
         else:
             self.slave = FMU2Slave(
                 guid=self.md.guid,
@@ -159,8 +163,9 @@ class Plant:
         self._h = ctypes.c_double(self.step_size)
         self._t = ctypes.c_double()  # the step's start time, updated in place: no allocation a step
         if self.fmi_version == 3:
-            self._set_args = (c_in, self._in_vr, n_in, in_ptr, n_in)
-            self._get_args = (c_in, self._out_vr, n_out_vr, out_ptr, n_out)
+            # (instance, value references, their count, values[, value count]): FMI 3 adds the last
+            self._set_args: tuple[object, ...] = (c_in, self._in_vr, n_in, in_ptr, n_in)
+            self._get_args: tuple[object, ...] = (c_in, self._out_vr, n_out_vr, out_ptr, n_out)
             self._step_tail = (ctypes.c_bool(True), *self._step_refs)
         else:
             self._set_args = (c_in, self._in_vr, n_in, in_ptr)

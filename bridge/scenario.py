@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -382,7 +383,7 @@ def read(path: Path | str) -> dict[str, Any]:
     return data
 
 
-def load(path: Path | str, overrides: list[str] = ()) -> Scenario:
+def load(path: Path | str, overrides: Sequence[str] = ()) -> Scenario:
     """Read, override and validate a scenario file."""
     data = read(path)
     for assignment in overrides:

@@ -10,7 +10,7 @@ turns pydantic's first error into (dotted field path, expected).
 
 import math
 import re
-from typing import Annotated, Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal
 
 from pydantic import (
     BaseModel,
@@ -71,15 +71,15 @@ def as_number(value: Any, *, infinite: bool = False) -> float:
 
 
 def range_text(gt: float | None, ge: float | None, le: float | None) -> str:
-    gt, ge, le = (None if x is None else f"{x:g}" for x in (gt, ge, le))
-    lo = f"({gt}" if gt is not None else f"[{ge}" if ge is not None else None
-    if lo and le is not None:
-        return f"a number in {lo}, {le}]"
-    if gt == "0":
+    above, least, most = (None if x is None else f"{x:g}" for x in (gt, ge, le))
+    lo = f"({above}" if above is not None else f"[{least}" if least is not None else None
+    if lo and most is not None:
+        return f"a number in {lo}, {most}]"
+    if above == "0":
         return "a positive number"
     if lo:
-        return f"a number {'above' if gt is not None else 'at least'} {lo[1:]}"
-    return f"a number at most {le}"
+        return f"a number {'above' if above is not None else 'at least'} {lo[1:]}"
+    return f"a number at most {most}"
 
 
 def number(
@@ -199,7 +199,7 @@ def _schedule(value: Any) -> list[tuple[float, float]]:
         try:
             t, v = as_number(pair[0]), as_number(pair[1])
         except PydanticCustomError as e:
-            raise fail(e.context["expected"], at=i) from None
+            raise fail((e.context or {})["expected"], at=i) from None  # as_number's errors have a context
         if t < 0:
             raise fail(f"a time >= 0, got {short_repr(pair[0])}", at=i)
         if out and t <= out[-1][0]:
@@ -283,7 +283,10 @@ def _plant_model() -> type[Section]:
     return model
 
 
-Plant = _plant_model()
+if TYPE_CHECKING:  # a Section whose fields are the FMU's parameters, made when imported
+    Plant = Section
+else:
+    Plant = _plant_model()
 
 
 class ControllerModel(Section):
@@ -500,18 +503,16 @@ _PHRASES = {
 def to_error(e: ValidationError, data: Any) -> tuple[str, str]:
     """(dotted field path as written in the file, expected ... got ...) of the first error."""
     err = e.errors(include_url=False)[0]
-    parts, node = [], data
+    parts: list[str] = []
+    node = data
     for item in err["loc"]:  # keep what is in the file; skip union tags, '[key]' and the like
-        if (
-            isinstance(node, dict)
-            and not isinstance(item, int)
-            and item in node
-            or isinstance(node, list)
-            and isinstance(item, int)
-            and 0 <= item < len(node)
-        ):
-            parts.append(str(item))
+        if isinstance(node, dict) and not isinstance(item, int) and item in node:
             node = node[item]
+        elif isinstance(node, list) and isinstance(item, int) and 0 <= item < len(node):
+            node = node[item]
+        else:
+            continue
+        parts.append(str(item))
     ctx = err.get("ctx") or {}
     if err["type"] == "scenario":
         if ctx.get("at") is not None:

@@ -24,7 +24,7 @@ import os
 import shutil
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import nullcontext
 from dataclasses import dataclass
@@ -88,7 +88,9 @@ class Plan:
     setpoints: list[dict[str, list[tuple[float, float]]]]
 
 
-def plan(path: Path | str, sets: list[str], base_overrides: list[str] = (), *, plot: list[str] | None = None) -> Plan:
+def plan(
+    path: Path | str, sets: list[str], base_overrides: Sequence[str] = (), *, plot: list[str] | None = None
+) -> Plan:
     """The sweep of `path`. A `--set` with one value is an override common to every point; with
     several it is an axis (axes from --set replace the scenario's `sweep:` points). Validates
     every point (ScenarioError on the first bad one) before anything runs."""
@@ -309,7 +311,7 @@ def run_sweep(
     jobs: int = 2,
     cluster: str | None = None,
     runner=None,
-    overrides: list[str] = (),
+    overrides: Sequence[str] = (),
     quiet: bool = False,
     point_plots: bool = False,
     plot: list[str] | None = None,

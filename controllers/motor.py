@@ -20,7 +20,7 @@ the controller by giving it the same values (`params: {plant: {gear_ratio: 100}}
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 from frobot.controllers.sdk import PLANT_PARAM, Controller, Param, register
 from frobot.plant.paper import SWING_RANGE
@@ -108,7 +108,7 @@ class PidMotor(_GaitMotor):
 
     # the gains: motor_design.design_pid at a 60 rad/s crossover on the plant's defaults (386, 3863,
     # 3.86), rounded; for another plant, design them with design_pid(crossover, **plant)
-    params: dict[str, Any] = {
+    params: ClassVar[dict[str, Any]] = {
         **GAIT_PARAMS,
         "kp": Param(400.0, min=0.0, unit="V/rad", doc="proportional gain on the leg angle error"),
         "ki": Param(4000.0, min=0.0, unit="V/(rad.s)", doc="integral gain"),
@@ -150,7 +150,7 @@ class FeedforwardPdMotor(_GaitMotor):
     plant: k_emf = k_e * gear_ratio (V.s/rad) the back-EMF at the leg, J_R = J R / (eta gear k_t)
     (V.s2/rad) the volts a reversal's acceleration takes, J = J_leg + gear_ratio^2 J_rotor."""
 
-    params: dict[str, Any] = {
+    params: ClassVar[dict[str, Any]] = {
         **GAIT_PARAMS,
         "kp": Param(300.0, min=0.0, unit="V/rad", doc="proportional gain on the leg angle error"),
         "kd": Param(3.0, min=0.0, unit="V.s/rad", doc="derivative gain on the error rate"),

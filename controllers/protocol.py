@@ -69,7 +69,9 @@ def new_session() -> int:
     return secrets.randbits(64) or 1
 
 
-def encode(kind: int, run_id: bytes, session: int, tick: int, time: float, values: Sequence[float]) -> bytes:
+def encode(
+    kind: int, run_id: bytes, session: int, tick: int, time: float, values: Sequence[float] | np.ndarray
+) -> bytes:
     """run_id: the padded field from `run_id_field` (computed once per run); session: the
     bridge run's nonce."""
     if isinstance(values, np.ndarray):

@@ -25,6 +25,7 @@ Another package adds one without touching ours through the entry-point group
 
 from __future__ import annotations
 
+import builtins
 import copy
 import math
 from abc import ABC, abstractmethod
@@ -95,9 +96,10 @@ class Role:
         try:
             return [float(outputs[n]) for n in self.output_names]
         except KeyError as e:
-            if any(p.name not in outputs and p.default is None for p in self.outputs):
+            defaults = {p.name: p.default for p in self.outputs if p.default is not None}
+            if any(n not in outputs and n not in defaults for n in self.output_names):
                 raise ValueError(f"role {self.name}: step() returned no value for output {e.args[0]!r}") from None
-            return [float(outputs.get(p.name, p.default)) for p in self.outputs]
+            return [float(outputs[n]) if n in outputs else defaults[n] for n in self.output_names]
 
 
 _TYPE_NAMES = {float: "a number", bool: "true or false", str: "a string", dict: "a mapping", list: "a list"}
@@ -158,7 +160,7 @@ class Param:
     model: Callable[[dict[str, float]], Any] | None = None
 
     @property
-    def kind(self) -> type | None:
+    def kind(self) -> builtins.type | None:  # (`type` here is the field above)
         if self.type is not None:
             return self.type
         if self.model is not None or self.min is not None or self.max is not None or self.positive:
@@ -243,7 +245,7 @@ def _check_plant(values: dict[str, Any]) -> str | None:
 
 
 _PLANT_VARS = {v.name: v for v in VARIABLES if v.causality == "parameter"}
-_PLANT_DEFAULTS: dict[str, float] = {v.name: v.start for v in _PLANT_VARS.values()}
+_PLANT_DEFAULTS: dict[str, float] = {v.name: v.start for v in _PLANT_VARS.values() if v.start is not None}  # all
 
 PLANT_PARAM = Param(
     {},
@@ -300,7 +302,9 @@ class Controller(ABC):
         if missing:
             plant = nominal_plant(merged.get("plant"))
             for name in missing:
-                merged[name] = decls[name].model(plant)
+                model = decls[name].model
+                assert model is not None  # a parameter without a model took its default above
+                merged[name] = model(plant)
             merged = {name: merged[name] for name in decls}  # declaration order
         try:
             cls.check_together(merged)

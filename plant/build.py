@@ -244,8 +244,8 @@ def build_fmus(out_dir: Path | str = DEFAULT_OUT, quiet: bool = True) -> tuple[P
     digest = source_hash()
     token = _token(digest)
     plat3, plat2 = _platform_dirs()
-    with tempfile.TemporaryDirectory(prefix="frobot-build-") as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix="frobot-build-") as tmp_dir:
+        tmp = Path(tmp_dir)
         gen = tmp / "gen"
         gen.mkdir()
         (gen / "variables.h").write_text(variables_header(token))
