@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN = $(VENV)/bin
 
-.PHONY: install demo test test-all bench fmu
+.PHONY: install demo lint test test-all bench fmu
 
 install: $(VENV)/.installed
 
@@ -21,7 +21,18 @@ fmu: install
 demo: install
 	$(BIN)/frobot run scenarios/land/constant_swing.yaml --out results/constant_swing
 
-test: install
+# ruff over the whole tree; mypy on the SDK, the protocol and the bridge, through links that give
+# the folders their installed names (frobot.bridge, ...; pyproject.toml's mypy_path)
+MYPY_LINKS = .venv/mypy-path/frobot
+
+lint: install
+	@mkdir -p $(MYPY_LINKS) && touch $(MYPY_LINKS)/__init__.py
+	@for d in bridge controllers plant bench; do ln -sfn "$(CURDIR)/$$d" $(MYPY_LINKS)/$$d; done
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy -p frobot.bridge -m frobot.controllers.sdk -m frobot.controllers.protocol
+
+test: lint
 	$(BIN)/pytest
 
 test-all: install
