@@ -356,10 +356,9 @@ class McapLog:
                 f"{summary.get('scenario')}: {'passed' if summary.get('passed') else 'failed'}",
                 name="verdict",
             )
+            # summary.json beside run.mcap: the file as written, byte for byte
             written = self.path.parent / "summary.json" if self.path is not None else None
-            if (
-                self.writer is not None and written is not None and written.is_file()
-            ):  # the file as written, byte for byte
+            if self.writer is not None and written is not None and written.is_file():
                 self.writer.attach(
                     log_time=t,
                     create_time=t,
