@@ -10,11 +10,16 @@ Worker loss is Dask's: a point whose worker dies is run again on another worker 
 scheduler's `distributed.scheduler.allowed-failures`, 3 by default); the client takes each
 point's result once, from its future.
 """
+
 from __future__ import annotations
 
 import re
 import secrets
-from typing import Any, Callable, Iterator
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from distributed import Client, LocalCluster
 
 LOCAL = re.compile(r"local:(\d+)")
 
@@ -47,9 +52,10 @@ class DaskRunner:
 
     def __init__(self, address: str, *, connect_timeout: float = 10.0):
         self.address, self.timeout = address, connect_timeout
-        self.cluster = self.client = None
+        self.cluster: LocalCluster | None = None
+        self.client: Client | None = None
 
-    def __enter__(self) -> "DaskRunner":
+    def __enter__(self) -> DaskRunner:
         import logging
 
         from distributed import Client, LocalCluster
@@ -57,8 +63,13 @@ class DaskRunner:
         m = LOCAL.fullmatch(self.address)
         try:
             if m:
-                self.cluster = LocalCluster(n_workers=int(m.group(1)), threads_per_worker=1, processes=True,
-                                            dashboard_address=None, silence_logs=logging.ERROR)
+                self.cluster = LocalCluster(
+                    n_workers=int(m.group(1)),
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
                 self.client = Client(self.cluster)
             else:
                 self.client = Client(self.address, timeout=self.timeout)
@@ -66,21 +77,31 @@ class DaskRunner:
             self.__exit__(None, None, None)
             raise ClusterError(f"--cluster {self.address}: no Dask scheduler answered ({e})") from None
         try:
-            theirs = self.client.run(fingerprint)
+            theirs = self._client.run(fingerprint)
         except Exception as e:  # a worker without frobot cannot even unpickle the call
             self.__exit__(None, None, None)
-            raise ClusterError(f"--cluster {self.address}: a worker cannot run frobot ({type(e).__name__}: {e})") from None
+            raise ClusterError(
+                f"--cluster {self.address}: a worker cannot run frobot ({type(e).__name__}: {e})"
+            ) from None
         ours = fingerprint()
         differ = sorted(w for w, f in theirs.items() if tuple(f) != ours)
         if differ:
             self.__exit__(None, None, None)
-            raise ClusterError(f"--cluster {self.address}: workers {', '.join(differ)} have another frobot or FMU "
-                               f"source than this client (version {ours[0]}, source {ours[1][:12]}); install the same")
+            raise ClusterError(
+                f"--cluster {self.address}: workers {', '.join(differ)} have another frobot or FMU "
+                f"source than this client (version {ours[0]}, source {ours[1][:12]}); install the same"
+            )
         return self
 
     @property
+    def _client(self) -> Client:
+        if self.client is None:
+            raise RuntimeError("DaskRunner: use it in a with block")
+        return self.client
+
+    @property
     def workers(self) -> int:
-        return len(self.client.nthreads())
+        return len(self._client.nthreads())
 
     @property
     def label(self) -> str:
@@ -90,17 +111,21 @@ class DaskRunner:
     def warm_up(self, call: dict[str, Any]) -> None:
         from frobot.bridge.sweep import warm
 
-        self.client.run(warm, call)  # on every worker
+        self._client.run(warm, call)  # on every worker
 
-    def map(self, fn: Callable[..., dict[str, Any]], calls: list[dict[str, Any]]) -> Iterator[tuple[int, dict[str, Any]]]:
+    def map(
+        self, fn: Callable[..., dict[str, Any]], calls: list[dict[str, Any]]
+    ) -> Iterator[tuple[int, dict[str, Any]]]:
         """(index of the call, its result) as each finishes. A failed call raises PointError."""
         from distributed import as_completed
 
         from frobot.bridge.sweep import PointError
 
         token = secrets.token_hex(4)  # several sweeps may share one scheduler
-        futures = {self.client.submit(fn, key=f"frobot-point-{token}-{i:05d}", pure=False, **kw): i
-                   for i, kw in enumerate(calls)}
+        futures = {
+            self._client.submit(fn, key=f"frobot-point-{token}-{i:05d}", pure=False, **kw): i
+            for i, kw in enumerate(calls)
+        }
         try:
             for f in as_completed(futures):
                 i = futures[f]
@@ -111,7 +136,7 @@ class DaskRunner:
                 f.release()
                 yield i, result
         finally:
-            self.client.cancel(list(futures))
+            self._client.cancel(list(futures))
 
     def __exit__(self, *exc) -> None:
         if self.client is not None:

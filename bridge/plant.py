@@ -6,29 +6,37 @@ directly, so one tick costs a set, a doStep and a get. The hot path calls them t
 prototypes without `argtypes` and passes ready ctypes objects: ctypes' per-argument conversion
 cost more than the FMU's get and set themselves.
 """
+
 from __future__ import annotations
 
 import ctypes
 import shutil
 import warnings
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, \
-    fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
-
 
 # step()'s finiteness test multiplies an inf by 0 on purpose: that is the fault it reports
 warnings.filterwarnings("ignore", "invalid value encountered in dot", RuntimeWarning, __name__)
 
 
-def _unchecked(function) -> ctypes._CFuncPtr:
+def _unchecked(function) -> Callable[..., int]:
     """The same C function with no argument conversion: every argument must be a ctypes object
     of the exact C type (c_size_t, c_double, c_bool, pointers)."""
-    return ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(function, ctypes.c_void_p).value)
+    address = ctypes.cast(function, ctypes.c_void_p).value
+    if address is None:
+        raise ValueError(f"{function!r}: a NULL function pointer")
+    return ctypes.CFUNCTYPE(ctypes.c_int)(address)
 
 
 class PlantError(RuntimeError):
@@ -74,10 +82,19 @@ class Plant:
         the FMU reads its inputs from and writes its outputs into, with no copy
     """
 
-    def __init__(self, fmu: str | Path, *, inputs: Sequence[str], outputs: Sequence[str],
-                 parameters: dict[str, float] | None = None, step_size: float = 1e-3,
-                 start_time: float = 0.0, instance_name: str = "frobot",
-                 input_buffer: np.ndarray | None = None, output_buffer: np.ndarray | None = None):
+    def __init__(
+        self,
+        fmu: str | Path,
+        *,
+        inputs: Sequence[str],
+        outputs: Sequence[str],
+        parameters: dict[str, float] | None = None,
+        step_size: float = 1e-3,
+        start_time: float = 0.0,
+        instance_name: str = "frobot",
+        input_buffer: np.ndarray | None = None,
+        output_buffer: np.ndarray | None = None,
+    ):
         self.path = Path(fmu)
         self.md = read_model_description(str(self.path))
         self.fmi_version = int(self.md.fmiVersion[0])
@@ -92,9 +109,12 @@ class Plant:
         self.output_names = column_names(outputs, self.fmi_version)
 
         if self.fmi_version == 3:
-            self.slave = FMU3Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
-                                   modelIdentifier=self.md.coSimulation.modelIdentifier,
-                                   instanceName=instance_name)
+            self.slave = FMU3Slave(
+                guid=self.md.guid,
+                unzipDirectory=self.unzip_dir,
+                modelIdentifier=self.md.coSimulation.modelIdentifier,
+                instanceName=instance_name,
+            )
             self._log_cb = fmi3LogMessageCallback(self._log3)
             self.slave.instantiate(logMessage=self._log_cb)
             f = self.slave._functions
@@ -102,11 +122,15 @@ class Plant:
             self._do_step = f["fmi3DoStep"]
             self._flags = [ctypes.c_bool() for _ in range(3)]
             self._last_time = ctypes.c_double()
-            self._step_refs = tuple(ctypes.byref(x) for x in (*self._flags, self._last_time))
+            step_out: list[ctypes.c_bool | ctypes.c_double] = [*self._flags, self._last_time]
+            self._step_refs = tuple(ctypes.byref(x) for x in step_out)
         else:
-            self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=self.unzip_dir,
-                                   modelIdentifier=self.md.coSimulation.modelIdentifier,
-                                   instanceName=instance_name)
+            self.slave = FMU2Slave(
+                guid=self.md.guid,
+                unzipDirectory=self.unzip_dir,
+                modelIdentifier=self.md.coSimulation.modelIdentifier,
+                instanceName=instance_name,
+            )
             self._callbacks = fmi2CallbackFunctions()
             self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log2)
             self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(ctypes.CDLL(None).calloc)
@@ -131,13 +155,17 @@ class Plant:
         c_in = ctypes.c_void_p(self._component)
         in_ptr = self._in_view.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
         out_ptr = self.values.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
-        n_in, n_out_vr, n_out = (ctypes.c_size_t(len(in_vrs)), ctypes.c_size_t(len(out_vrs)),
-                                 ctypes.c_size_t(len(self.output_names)))
+        n_in, n_out_vr, n_out = (
+            ctypes.c_size_t(len(in_vrs)),
+            ctypes.c_size_t(len(out_vrs)),
+            ctypes.c_size_t(len(self.output_names)),
+        )
         self._h = ctypes.c_double(self.step_size)
         self._t = ctypes.c_double()  # the step's start time, updated in place: no allocation a step
         if self.fmi_version == 3:
-            self._set_args = (c_in, self._in_vr, n_in, in_ptr, n_in)
-            self._get_args = (c_in, self._out_vr, n_out_vr, out_ptr, n_out)
+            # (instance, value references, their count, values[, value count]): FMI 3 adds the last
+            self._set_args: tuple[object, ...] = (c_in, self._in_vr, n_in, in_ptr, n_in)
+            self._get_args: tuple[object, ...] = (c_in, self._out_vr, n_out_vr, out_ptr, n_out)
             self._step_tail = (ctypes.c_bool(True), *self._step_refs)
         else:
             self._set_args = (c_in, self._in_vr, n_in, in_ptr)
@@ -165,7 +193,7 @@ class Plant:
 
     def _logged(self) -> str:
         """What the FMU logged since the last failure (it logs nothing else unless debugging)."""
-        new, self._reported = self.messages[self._reported:], len(self.messages)
+        new, self._reported = self.messages[self._reported :], len(self.messages)
         return "; ".join(new[-3:]) or "no message from the FMU"
 
     def _fail(self, what: str) -> PlantError:
@@ -201,10 +229,12 @@ class Plant:
                 if float(value) != int(value):
                     raise PlantError(f"parameter {name} expects a whole number, got {value!r}")
                 (self.slave.setInt32 if self.fmi_version == 3 else self.slave.setInteger)(
-                    [var.valueReference], [int(value)])
+                    [var.valueReference], [int(value)]
+                )
             else:
                 (self.slave.setFloat64 if self.fmi_version == 3 else self.slave.setReal)(
-                    [var.valueReference], [float(value)])
+                    [var.valueReference], [float(value)]
+                )
         except PlantError:
             raise
         except Exception:
@@ -276,7 +306,7 @@ class Plant:
             self.slave.freeInstance()
             shutil.rmtree(self.unzip_dir, ignore_errors=True)
 
-    def __enter__(self) -> "Plant":
+    def __enter__(self) -> Plant:
         return self
 
     def __exit__(self, *exc) -> None:

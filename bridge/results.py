@@ -1,12 +1,14 @@
 """Result files: timeseries.csv written while the run goes, and summary.json. The checks are in
 checks.py, the plots in plots.py."""
+
 from __future__ import annotations
 
 import io
 import json
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 

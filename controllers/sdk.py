@@ -22,14 +22,17 @@ Another package adds one without touching ours through the entry-point group
     [project.entry-points."frobot.controllers"]
     "speed.bang_bang" = "mypackage.speed:BangBang"
 """
+
 from __future__ import annotations
 
+import builtins
 import copy
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
-from typing import Any, Callable, ClassVar, Sequence
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -93,9 +96,10 @@ class Role:
         try:
             return [float(outputs[n]) for n in self.output_names]
         except KeyError as e:
-            if any(p.name not in outputs and p.default is None for p in self.outputs):
+            defaults = {p.name: p.default for p in self.outputs if p.default is not None}
+            if any(n not in outputs and n not in defaults for n in self.output_names):
                 raise ValueError(f"role {self.name}: step() returned no value for output {e.args[0]!r}") from None
-            return [float(outputs.get(p.name, p.default)) for p in self.outputs]
+            return [float(outputs[n]) if n in outputs else defaults[n] for n in self.output_names]
 
 
 _TYPE_NAMES = {float: "a number", bool: "true or false", str: "a string", dict: "a mapping", list: "a list"}
@@ -156,7 +160,7 @@ class Param:
     model: Callable[[dict[str, float]], Any] | None = None
 
     @property
-    def kind(self) -> type | None:
+    def kind(self) -> builtins.type | None:  # (`type` here is the field above)
         if self.type is not None:
             return self.type
         if self.model is not None or self.min is not None or self.max is not None or self.positive:
@@ -195,8 +199,11 @@ class Param:
             ok = isinstance(value, (int, float)) and not isinstance(value, bool) and _finite(value)
             if ok:
                 value = float(value)
-                ok = ((self.min is None or value >= self.min) and (self.max is None or value <= self.max)
-                      and (not self.positive or value > 0))
+                ok = (
+                    (self.min is None or value >= self.min)
+                    and (self.max is None or value <= self.max)
+                    and (not self.positive or value > 0)
+                )
         elif kind is list:
             ok = isinstance(value, (list, tuple))
         elif kind is not None:
@@ -225,7 +232,12 @@ def _check_plant(values: dict[str, Any]) -> str | None:
             return f"{_short(name)} is not a FroBot plant parameter (plant/variables.py)"
         ok = isinstance(value, (int, float)) and not isinstance(value, bool) and _finite(value)
         whole = var.type != "Int32" or (ok and float(value).is_integer())
-        if not ok or not whole or (var.min is not None and value < var.min) or (var.max is not None and value > var.max):
+        if (
+            not ok
+            or not whole
+            or (var.min is not None and value < var.min)
+            or (var.max is not None and value > var.max)
+        ):
             kind = "a whole number" if var.type == "Int32" else "a number"
             unit = f" {var.unit}" if var.unit != "1" else ""
             return f"{name}: expected {kind}{_range(var.min, var.max)}{unit}, got {_short(value)}"
@@ -233,10 +245,14 @@ def _check_plant(values: dict[str, Any]) -> str | None:
 
 
 _PLANT_VARS = {v.name: v for v in VARIABLES if v.causality == "parameter"}
-_PLANT_DEFAULTS: dict[str, float] = {v.name: v.start for v in _PLANT_VARS.values()}
+_PLANT_DEFAULTS: dict[str, float] = {v.name: v.start for v in _PLANT_VARS.values() if v.start is not None}  # all
 
-PLANT_PARAM = Param({}, doc="the plant this controller's model assumes: FMU parameter names and values (e.g. "
-                      "the scenario's `plant`); the rest at the plant's defaults", check=_check_plant)
+PLANT_PARAM = Param(
+    {},
+    doc="the plant this controller's model assumes: FMU parameter names and values (e.g. "
+    "the scenario's `plant`); the rest at the plant's defaults",
+    check=_check_plant,
+)
 
 
 class Controller(ABC):
@@ -269,8 +285,9 @@ class Controller(ABC):
         decls = cls.declarations()
         unknown = sorted(map(str, set(params) - set(decls)))
         if unknown:
-            raise ValueError(f"unknown parameter(s) {', '.join(unknown)}; "
-                             f"{cls.__name__} takes {', '.join(decls) or 'none'}")
+            raise ValueError(
+                f"unknown parameter(s) {', '.join(unknown)}; {cls.__name__} takes {', '.join(decls) or 'none'}"
+            )
         who = f"{cls.role}/{cls.name}" if cls.name else cls.__name__
         merged: dict[str, Any] = {}
         for name, d in decls.items():
@@ -285,7 +302,9 @@ class Controller(ABC):
         if missing:
             plant = nominal_plant(merged.get("plant"))
             for name in missing:
-                merged[name] = decls[name].model(plant)
+                model = decls[name].model
+                assert model is not None  # a parameter without a model took its default above
+                merged[name] = model(plant)
             merged = {name: merged[name] for name in decls}  # declaration order
         try:
             cls.check_together(merged)

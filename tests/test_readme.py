@@ -15,6 +15,7 @@ we are root without sudo. The multi-process sections run in a network namespace 
 machine, and the namespace's loopback also carries 192.168.1.10, the README's workstation, so
 the robot's commands reach it as printed.
 """
+
 from __future__ import annotations
 
 import os
@@ -78,22 +79,23 @@ SKIPS = [  # (pattern, why it does not run here)
 
 # --- what runs ------------------------------------------------------------------------------------
 
+
 @dataclass
 class Step:
-    command: str              # as printed in the README
-    mode: str = "wait"        # wait: to its end; service: in the background until the plan ends;
+    command: str  # as printed in the README
+    mode: str = "wait"  # wait: to its end; service: in the background until the plan ends;
     #                           join: in the background, waited for at the end
-    append: str = ""          # a shortened run: appended to the command
+    append: str = ""  # a shortened run: appended to the command
     replace: dict[str, str] = field(default_factory=dict)  # placeholders
     exit: tuple[int, ...] = (0,)
-    port: int | None = None   # a service's port, waited for before the next step
-    derived: bool = False     # not printed as a command: the README says it in words
+    port: int | None = None  # a service's port, waited for before the next step
+    derived: bool = False  # not printed as a command: the README says it in words
 
 
 @dataclass
 class Plan:
     steps: list[Step]
-    network: bool = False     # in a namespace of its own (root)
+    network: bool = False  # in a namespace of its own (root)
     netns_needed: bool = False  # the command makes namespaces itself (root)
 
 
@@ -156,9 +158,12 @@ PLANS: dict[str, Plan] = {
              derived=True),
     ], network=True),
 }
+
+
 def _claims(command: str) -> list[str]:
-    found = [f"plan {name!r}" for name, plan in PLANS.items() for s in plan.steps
-             if not s.derived and s.command == command]
+    found = [
+        f"plan {name!r}" for name, plan in PLANS.items() for s in plan.steps if not s.derived and s.command == command
+    ]
     found += [f"name {p!r}" for p in NAMES if re.fullmatch(p, command)]
     found += [f"skip {p!r}" for p, _ in SKIPS if re.fullmatch(p, command)]
     return found
@@ -180,12 +185,22 @@ def test_every_readme_command_is_claimed():
 
 # --- running a plan ---------------------------------------------------------------------------------
 
+
 def _sandbox(tmp_path: Path) -> Path:
     """A scratch folder with the repository's files linked in; `.venv` is the running environment."""
     work = tmp_path / "work"
     work.mkdir()
-    for name in ("scenarios", "Makefile", "pyproject.toml", "docker-compose.yml", "Dockerfile", "plant",
-                 "bridge", "controllers", "README.md"):
+    for name in (
+        "scenarios",
+        "Makefile",
+        "pyproject.toml",
+        "docker-compose.yml",
+        "Dockerfile",
+        "plant",
+        "bridge",
+        "controllers",
+        "README.md",
+    ):
         (work / name).symlink_to(ROOT / name)
     (work / ".venv").symlink_to(Path(sys.prefix))
     return work
@@ -196,7 +211,7 @@ def _argv(step: Step) -> str:
     for key, value in step.replace.items():
         cmd = cmd.replace(key, value)
     if cmd.startswith("sudo ") and os.geteuid() == 0 and shutil.which("sudo") is None:
-        cmd = cmd[len("sudo "):]
+        cmd = cmd[len("sudo ") :]
     return f"{cmd} {step.append}".strip()
 
 
@@ -237,8 +252,15 @@ def test_readme_command_runs_as_printed(name, tmp_path, request):
     running: list[tuple[Step, subprocess.Popen]] = []
     try:
         for step in plan.steps:
-            proc = subprocess.Popen([*prefix, "sh", "-c", _argv(step)], cwd=work, env=env, stdout=subprocess.PIPE,
-                                    stderr=subprocess.PIPE, text=True, start_new_session=True)
+            proc = subprocess.Popen(
+                [*prefix, "sh", "-c", _argv(step)],
+                cwd=work,
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+                start_new_session=True,
+            )
             if step.mode == "wait":
                 out, err = proc.communicate(timeout=600)
                 _assert_ran(step, proc.returncode, out, err)
@@ -251,7 +273,9 @@ def test_readme_command_runs_as_printed(name, tmp_path, request):
             try:
                 out, err = proc.communicate(timeout=600 if i == 0 else 60)
             except subprocess.TimeoutExpired:
-                raise AssertionError(f"{_argv(step)}: still running {'' if i == 0 else '60 s after its bridge ended'}")
+                raise AssertionError(
+                    f"{_argv(step)}: still running {'' if i == 0 else '60 s after its bridge ended'}"
+                ) from None
             _assert_ran(step, proc.returncode, out, err)
         for step, proc in running:
             if step.mode == "service":
