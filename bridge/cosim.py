@@ -43,6 +43,7 @@ class RunPhase:
     ticks go, `finishing` from their end until the summary is written (a signal then must not cut
     it short: docker compose sends SIGTERM to the plant as soon as a controller exits, which is
     how a killed controller's run ends)."""
+
     ticking = False
     finishing = False
 
@@ -78,9 +79,19 @@ def _sleep_until(target: float) -> None:
 
 
 class Bridge:
-    def __init__(self, scenario: Scenario, fmu: Path, link: Link, out_dir: Path, *, run_id: str,
-                 realtime: bool = False, quiet: bool = False, events: list[tuple[int, Any]] = (),
-                 mcap: bool = True):
+    def __init__(
+        self,
+        scenario: Scenario,
+        fmu: Path,
+        link: Link,
+        out_dir: Path,
+        *,
+        run_id: str,
+        realtime: bool = False,
+        quiet: bool = False,
+        events: Sequence[tuple[int, Any]] = (),
+        mcap: bool = True,
+    ):
         """events: (tick, function) pairs called at the start of that tick (injected faults);
         mcap: write run.mcap (unless --no-mcap said otherwise: bridge/mcap_log.py)."""
         self.sc, self.fmu, self.link, self.out = scenario, Path(fmu), link, Path(out_dir)

@@ -20,9 +20,8 @@ import zenoh
 
 from frobot.bridge import netns
 from frobot.bridge.cli import PARENT_ENV
-from frobot.controllers import net
 from frobot.bridge.cosim import Bridge, RunPhase
-from frobot.bridge.links import Corrupt, Delay, Drop, InprocLink, Injection, StartError, ZenohLink, inject_faults
+from frobot.bridge.links import Corrupt, Delay, Drop, Injection, InprocLink, StartError, ZenohLink, inject_faults
 from frobot.bridge.scenario import Scenario, ScenarioError
 from frobot.controllers import net
 from frobot.plant.build import ensure_fmus
@@ -37,8 +36,15 @@ def _fmu_for(scenario: Scenario) -> Path:
     return fmu3 if scenario.fmi_version == 3 else fmu2
 
 
-def run_inproc(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: bool = False,
-               run_id: str | None = None, mcap: bool = True) -> dict[str, Any]:
+def run_inproc(
+    scenario: Scenario,
+    out: Path,
+    *,
+    realtime: bool = False,
+    quiet: bool = False,
+    run_id: str | None = None,
+    mcap: bool = True,
+) -> dict[str, Any]:
     """The whole run in this process: controllers as objects, no network. mcap: write run.mcap."""
     if scenario.faults.inject:
         raise ScenarioError(
@@ -48,8 +54,9 @@ def run_inproc(scenario: Scenario, out: Path, *, realtime: bool = False, quiet: 
         )
     run_id = run_id or new_run_id(scenario)
     link = InprocLink(scenario.controllers)
-    return Bridge(scenario, _fmu_for(scenario), link, out, run_id=run_id, realtime=realtime, quiet=quiet,
-                  mcap=mcap).run()
+    return Bridge(
+        scenario, _fmu_for(scenario), link, out, run_id=run_id, realtime=realtime, quiet=quiet, mcap=mcap
+    ).run()
 
 
 def child(cmd: list[str], env: dict[str, str] | None = None) -> subprocess.Popen:

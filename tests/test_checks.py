@@ -328,9 +328,14 @@ def test_speed_steps_with_an_under_performing_controller(tmp_path, capsys):
 
 def test_pid_vs_fuzzy_with_a_weak_speed_controller(tmp_path):
     """No feed-forward and kicks capped at 0.8 rad/s: the steps up are never reached."""
-    sc = load(ROOT / "scenarios" / "land" / "pid_vs_fuzzy.yaml",
-              ["controllers.speed.params.feedforward=false", "controllers.speed.params.omega_max=0.8",
-               "controllers.speed.params.omega_start=0.8"])
+    sc = load(
+        ROOT / "scenarios" / "land" / "pid_vs_fuzzy.yaml",
+        [
+            "controllers.speed.params.feedforward=false",
+            "controllers.speed.params.omega_max=0.8",
+            "controllers.speed.params.omega_start=0.8",
+        ],
+    )
     s = run_inproc(sc, tmp_path, quiet=True)
     assert not s["incomplete"] and len(s["checks"]) == len(sc.checks) == 6
     steps = [c for c in s["checks"] if c["kind"] == "steps"]

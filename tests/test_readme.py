@@ -52,28 +52,52 @@ def readme_commands() -> list[str]:
 # --- what is not run, and why ---------------------------------------------------------------------
 
 NAMES = [  # a command or key named in the prose, not an invocation
-    r"frobot", r"frobot (run|sweep|bench|certs|bridge|router)", r"frobot/.*", r"docker-compose\.yml",
-    r"docker-compose", r"docker compose", r"docker\.io", r"pip install", r"frobot\.[A-Z]\w+",
-    r"frobot sweep FILE --cluster tcp://HOST:8786", r"frobot export-ssp SCENARIO --out FILE\.ssp",
+    r"frobot",
+    r"frobot (run|sweep|bench|certs|bridge|router)",
+    r"frobot/.*",
+    r"docker-compose\.yml",
+    r"docker-compose",
+    r"docker compose",
+    r"docker\.io",
+    r"pip install",
+    r"frobot\.[A-Z]\w+",
+    r"frobot sweep FILE --cluster tcp://HOST:8786",
+    r"frobot export-ssp SCENARIO --out FILE\.ssp",
 ]
 SKIPS = [  # (pattern, why it does not run here)
     (r"make test(-all)?", "the test suite itself: this test is part of it"),
     (r"apt-get install cmake gcc", "installs the machine's own packages; the FMU build here found cmake and gcc"),
-    (r"(\S+=\S+ )*docker compose .*", "needs a Docker engine, which does not run on our machines "
-                                      "(tests/test_deployment.py checks docker-compose.yml with docker-compose config)"),
-    (r"frobot controller motor --impl bang_bang", "the README's example plugin, which the reader writes and "
-                                                  "installs; tests/test_controllers.py registers the same class"),
-    (r"frobot run scenarios/land/constant_swing.yaml --set controllers.motor.impl=bang_bang",
-     "the README's example plugin; tests/test_plugin.py builds, installs and runs it"),
-    (r"(\S+=\S+ )*docker-compose (build|up .*|--profile .*)|tests/make_base_image.sh",
-     "tests/test_compose.py runs these as printed, on a Docker engine of its own"),
-    (r"\.venv/bin/frobot sweep \S+ --cluster tcp://(localhost|SCHEDULER_HOST):8786|docker run .*|worker tcp://.*",
-     "a Dask scheduler on that host; tests/test_sweep_cluster.py runs real dask scheduler and worker processes"),
-    (r"\.venv/bin/python -c \"|from libcosimpy.*|log_output_level.*|ex = .*|obs = .*|ex\.step.*|print\('x after.*",
-     "a Python snippet over several lines; tests/test_ssp.py runs the SSP export in libcosim the same way"),
+    (
+        r"(\S+=\S+ )*docker compose .*",
+        "needs a Docker engine, which does not run on our machines "
+        "(tests/test_deployment.py checks docker-compose.yml with docker-compose config)",
+    ),
+    (
+        r"frobot controller motor --impl bang_bang",
+        "the README's example plugin, which the reader writes and "
+        "installs; tests/test_controllers.py registers the same class",
+    ),
+    (
+        r"frobot run scenarios/land/constant_swing.yaml --set controllers.motor.impl=bang_bang",
+        "the README's example plugin; tests/test_plugin.py builds, installs and runs it",
+    ),
+    (
+        r"(\S+=\S+ )*docker-compose (build|up .*|--profile .*)|tests/make_base_image.sh",
+        "tests/test_compose.py runs these as printed, on a Docker engine of its own",
+    ),
+    (
+        r"\.venv/bin/frobot sweep \S+ --cluster tcp://(localhost|SCHEDULER_HOST):8786|docker run .*|worker tcp://.*",
+        "a Dask scheduler on that host; tests/test_sweep_cluster.py runs real dask scheduler and worker processes",
+    ),
+    (
+        r"\.venv/bin/python -c \"|from libcosimpy.*|log_output_level.*|ex = .*|obs = .*|ex\.step.*|print\('x after.*",
+        "a Python snippet over several lines; tests/test_ssp.py runs the SSP export in libcosim the same way",
+    ),
     (r"\.venv/bin/rerun mcap convert .*", "tests/test_mcap.py converts a run with rerun"),
-    (r"\.venv/bin/frobot run scenarios/land/figure8.yaml --realtime --view",
-     "serves until the run ends; tests/test_mcap.py subscribes to a live view over the Foxglove WebSocket"),
+    (
+        r"\.venv/bin/frobot run scenarios/land/figure8.yaml --realtime --view",
+        "serves until the run ends; tests/test_mcap.py subscribes to a live view over the Foxglove WebSocket",
+    ),
 ]
 
 
@@ -109,54 +133,122 @@ PLANS: dict[str, Plan] = {
     "run over zenoh": Plan([Step(".venv/bin/frobot run scenarios/land/constant_swing.yaml --out results/cs")]),
     "run in process": Plan([Step(".venv/bin/frobot run scenarios/land/constant_swing.yaml --transport inproc")]),
     # another swing rate than Fig. 13's, whose checks then fail: a verdict, exit 1 (the README says so)
-    "run with overrides": Plan([Step(".venv/bin/frobot run scenarios/land/constant_swing.yaml "
-                                     "--set setpoints.omega_in=2.0 --set duration=5", exit=(1,))]),
-    "real time": Plan([Step(".venv/bin/frobot run scenarios/land/constant_swing.yaml --realtime", append=SHORT,
-                            exit=SHORTENED)]),
-    "sweep": Plan([Step(".venv/bin/frobot sweep scenarios/land/omega_in_sweep.yaml --jobs 2", append=SHORT,
-                        exit=SHORTENED)]),
-    "namespace hosts": Plan([Step("sudo .venv/bin/frobot run scenarios/faults/link_cut.yaml --netns")],
-                            netns_needed=True),
-    "sweep on dask": Plan([Step(".venv/bin/frobot sweep scenarios/land/robust_speed_steps.yaml --cluster local:2",
-                                append="--set sweep.lhs.n=2", exit=SHORTENED)]),
-    "figure8 in process": Plan([Step(".venv/bin/frobot run scenarios/land/figure8.yaml --transport inproc --quiet",
-                                     append=SHORT_FIGURE8, exit=SHORTENED)]),
-    "export ssp": Plan([Step(".venv/bin/frobot export-ssp scenarios/land/slope_descent_free.yaml --out results/slope.ssp")]),
+    "run with overrides": Plan(
+        [
+            Step(
+                ".venv/bin/frobot run scenarios/land/constant_swing.yaml --set setpoints.omega_in=2.0 --set duration=5",
+                exit=(1,),
+            )
+        ]
+    ),
+    "real time": Plan(
+        [Step(".venv/bin/frobot run scenarios/land/constant_swing.yaml --realtime", append=SHORT, exit=SHORTENED)]
+    ),
+    "sweep": Plan(
+        [Step(".venv/bin/frobot sweep scenarios/land/omega_in_sweep.yaml --jobs 2", append=SHORT, exit=SHORTENED)]
+    ),
+    "namespace hosts": Plan(
+        [Step("sudo .venv/bin/frobot run scenarios/faults/link_cut.yaml --netns")], netns_needed=True
+    ),
+    "sweep on dask": Plan(
+        [
+            Step(
+                ".venv/bin/frobot sweep scenarios/land/robust_speed_steps.yaml --cluster local:2",
+                append="--set sweep.lhs.n=2",
+                exit=SHORTENED,
+            )
+        ]
+    ),
+    "figure8 in process": Plan(
+        [
+            Step(
+                ".venv/bin/frobot run scenarios/land/figure8.yaml --transport inproc --quiet",
+                append=SHORT_FIGURE8,
+                exit=SHORTENED,
+            )
+        ]
+    ),
+    "export ssp": Plan(
+        [Step(".venv/bin/frobot export-ssp scenarios/land/slope_descent_free.yaml --out results/slope.ssp")]
+    ),
     "list": Plan([Step(".venv/bin/frobot list"), Step("frobot list")]),
     "schema": Plan([Step(".venv/bin/frobot schema --out scenario.schema.json")]),
     "plant build": Plan([Step(".venv/bin/frobot plant build --out DIR", replace={"DIR": "fmus"})]),
     "bench": Plan([Step(".venv/bin/frobot bench --json bench.json", append="--quick")]),
     "router alone": Plan([Step("frobot router --listen tcp/0.0.0.0:7447", mode="service", port=7447)], network=True),
-    "the pieces": Plan([
-        Step("frobot bridge scenarios/land/constant_swing.yaml --run-id lab1 --listen tcp/0.0.0.0:7447",
-             mode="join", port=7447),
-        Step("frobot controller motor --impl pid --run-id lab1 --connect tcp/BRIDGE_HOST:7447", mode="join",
-             replace={"BRIDGE_HOST": "127.0.0.1"}),
-    ], network=True),
-    "two machines": Plan([
-        Step(".venv/bin/frobot router --listen tcp/0.0.0.0:7447", mode="service", port=7447),
-        Step(".venv/bin/frobot bridge scenarios/land/figure8.yaml --run-id lab1 --connect tcp/127.0.0.1:7447 "
-             "--out results/lab1", mode="join", append=SHORT_FIGURE8, exit=SHORTENED),
-        Step(".venv/bin/frobot controller motor --impl pid --run-id lab1 --connect tcp/192.168.1.10:7447", mode="join"),
-        # "and the same for `speed --impl fuzzy_pid` and `steering --impl ccd_pd`"
-        Step(".venv/bin/" + PIECE.format(role="speed", impl="fuzzy_pid") + "--connect tcp/192.168.1.10:7447",
-             mode="join", derived=True),
-        Step(".venv/bin/" + PIECE.format(role="steering", impl="ccd_pd") + "--connect tcp/192.168.1.10:7447",
-             mode="join", derived=True),
-    ], network=True),
-    "secured links": Plan([
-        Step("frobot certs --out certs --router-listen tls/0.0.0.0:7448 --router-connect tls/192.168.1.10:7448 "
-             "--host 192.168.1.10"),
-        Step("frobot router --zenoh-config certs/router/router.json5", mode="service", port=7448),
-        Step("frobot bridge scenarios/land/figure8.yaml --run-id lab1 --zenoh-config certs/plant/plant.json5", mode="join",
-             append=SHORT_FIGURE8, exit=SHORTENED),
-        Step("frobot controller motor --impl pid --run-id lab1 --zenoh-config certs/motor/motor.json5", mode="join"),
-        # figure8 names speed and steering too: started the same way, with their own certificates
-        Step(PIECE.format(role="speed", impl="fuzzy_pid") + "--zenoh-config certs/speed/speed.json5", mode="join",
-             derived=True),
-        Step(PIECE.format(role="steering", impl="ccd_pd") + "--zenoh-config certs/steering/steering.json5", mode="join",
-             derived=True),
-    ], network=True),
+    "the pieces": Plan(
+        [
+            Step(
+                "frobot bridge scenarios/land/constant_swing.yaml --run-id lab1 --listen tcp/0.0.0.0:7447",
+                mode="join",
+                port=7447,
+            ),
+            Step(
+                "frobot controller motor --impl pid --run-id lab1 --connect tcp/BRIDGE_HOST:7447",
+                mode="join",
+                replace={"BRIDGE_HOST": "127.0.0.1"},
+            ),
+        ],
+        network=True,
+    ),
+    "two machines": Plan(
+        [
+            Step(".venv/bin/frobot router --listen tcp/0.0.0.0:7447", mode="service", port=7447),
+            Step(
+                ".venv/bin/frobot bridge scenarios/land/figure8.yaml --run-id lab1 --connect tcp/127.0.0.1:7447 "
+                "--out results/lab1",
+                mode="join",
+                append=SHORT_FIGURE8,
+                exit=SHORTENED,
+            ),
+            Step(
+                ".venv/bin/frobot controller motor --impl pid --run-id lab1 --connect tcp/192.168.1.10:7447",
+                mode="join",
+            ),
+            # "and the same for `speed --impl fuzzy_pid` and `steering --impl ccd_pd`"
+            Step(
+                ".venv/bin/" + PIECE.format(role="speed", impl="fuzzy_pid") + "--connect tcp/192.168.1.10:7447",
+                mode="join",
+                derived=True,
+            ),
+            Step(
+                ".venv/bin/" + PIECE.format(role="steering", impl="ccd_pd") + "--connect tcp/192.168.1.10:7447",
+                mode="join",
+                derived=True,
+            ),
+        ],
+        network=True,
+    ),
+    "secured links": Plan(
+        [
+            Step(
+                "frobot certs --out certs --router-listen tls/0.0.0.0:7448 --router-connect tls/192.168.1.10:7448 "
+                "--host 192.168.1.10"
+            ),
+            Step("frobot router --zenoh-config certs/router/router.json5", mode="service", port=7448),
+            Step(
+                "frobot bridge scenarios/land/figure8.yaml --run-id lab1 --zenoh-config certs/plant/plant.json5",
+                mode="join",
+                append=SHORT_FIGURE8,
+                exit=SHORTENED,
+            ),
+            Step(
+                "frobot controller motor --impl pid --run-id lab1 --zenoh-config certs/motor/motor.json5", mode="join"
+            ),
+            # figure8 names speed and steering too: started the same way, with their own certificates
+            Step(
+                PIECE.format(role="speed", impl="fuzzy_pid") + "--zenoh-config certs/speed/speed.json5",
+                mode="join",
+                derived=True,
+            ),
+            Step(
+                PIECE.format(role="steering", impl="ccd_pd") + "--zenoh-config certs/steering/steering.json5",
+                mode="join",
+                derived=True,
+            ),
+        ],
+        network=True,
+    ),
 }
 
 

@@ -29,8 +29,9 @@ with zenoh.open(config(connect=[endpoint])) as s:
     data = sample.payload.to_bytes()
     session, tick = p.session_of(data), p.HEADER.unpack_from(data)[5]
     sniff.undeclare()
-    values = list(p.decode(data, kind=p.INPUTS, run_id=field, session=session,
-                           count=(len(data) - p.HEADER.size) // 8)[2])  # the role's inputs, as sent
+    values = list(
+        p.decode(data, kind=p.INPUTS, run_id=field, session=session, count=(len(data) - p.HEADER.size) // 8)[2]
+    )  # the role's inputs, as sent
     replay = p.encode_replay(field, session, np.zeros((0, 2 + len(values))))[0]
     good = p.encode(p.INPUTS, field, session, tick, tick * 0.001, values)
     kinds = {
