@@ -66,6 +66,7 @@ NAMES = [  # a command or key named in the prose, not an invocation
 ]
 SKIPS = [  # (pattern, why it does not run here)
     (r"make test(-all)?", "the test suite itself: this test is part of it"),
+    (r"make lint", "make test runs it before this suite (CI: .ci/run)"),
     (r"apt-get install cmake gcc", "installs the machine's own packages; the FMU build here found cmake and gcc"),
     (
         r"(\S+=\S+ )*docker compose .*",
