@@ -578,6 +578,9 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         _err(str(e))
         return EXIT_BAD_INPUT
+    except (FileExistsError, NotADirectoryError, IsADirectoryError) as e:  # --out and the like
+        _err(f"{e.filename}: {e.strerror}: expected a folder to write in (or a file's path for --out FILE)")
+        return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         _err("interrupted")
         return EXIT_FAILED

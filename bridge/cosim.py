@@ -237,8 +237,7 @@ class Bridge:
             plot(self.out / "plots" / f"{safe}.png", p, cols["time"], cols, sc.name, sc.plant)
         write_json(self.out / "summary.json", summary)
         mcap.close(summary)
-        RunPhase.finishing = False
-        return summary
+        return summary  # RunPhase.finishing stays set: the clean-up after is the run's too
 
     # --- the tick -----------------------------------------------------------------------------
     def _due_lists(self) -> list[list[str]]:

@@ -60,8 +60,12 @@ def run_inproc(
 
 
 def child(cmd: list[str], env: dict[str, str] | None = None) -> subprocess.Popen:
-    """A process of this run: no standard input, and gone when this process goes."""
-    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, env={**(env or os.environ), PARENT_ENV: str(os.getpid())})
+    """A process of this run: no standard input, gone when this process goes, and in a session
+    of its own, so that a signal to this process's group (`timeout`, a supervisor) reaches the
+    bridge alone, which ends the run as interrupted and then stops its controllers."""
+    return subprocess.Popen(
+        cmd, stdin=subprocess.DEVNULL, env={**(env or os.environ), PARENT_ENV: str(os.getpid())}, start_new_session=True
+    )
 
 
 def spawn_controller(scenario: Scenario, role: str, run_id: str, endpoint: str, quiet: bool) -> subprocess.Popen:
@@ -162,15 +166,22 @@ def _interrupt(signum, frame):
 
 @contextmanager
 def stop_on_sigterm():
-    """SIGTERM as Ctrl-C while the run goes: the bridge ends it where it is and writes its
-    summary, marked interrupted, and the controllers are stopped. Once the run is over SIGTERM
-    is ignored: the clean-up is short, and a signal then (docker compose stops every container
-    when one exits) must not turn the run's verdict into another exit code."""
+    """SIGTERM as Ctrl-C while the run goes (see _interrupt): the bridge ends it where it is and
+    writes its summary, marked interrupted, and the controllers are stopped. From the end of the
+    ticks to the end of this block (the summary, the clean-up) SIGTERM is ignored: a signal then
+    (docker compose stops every container when one exits) must not turn the run's verdict into
+    another exit code. The handlers before are restored at the end."""
+    previous = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
     signal.signal(signal.SIGTERM, _interrupt)
+    # Ctrl-C too, and the SIGINT _interrupt sends itself: a process started in the background by
+    # a script inherits SIGINT ignored
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, previous[0])
+        signal.signal(signal.SIGINT, previous[1])
+        RunPhase.finishing = False
 
 
 def run_local(
@@ -182,16 +193,15 @@ def run_local(
     endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
     procs: dict[str, subprocess.Popen] = {}
     try:
-        with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
+        with stop_on_sigterm(), zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
             link = ZenohLink(session, run_id, scenario.controllers, scenario.step, realtime=realtime)
             try:
                 spawn = lambda role: spawn_controller(scenario, role, run_id, endpoint, quiet)  # noqa: E731
                 procs.update({role: spawn(role) for role in scenario.controllers})
                 events = injected_faults(scenario, link, procs, spawn)
-                with stop_on_sigterm():
-                    return Bridge(
-                        scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet, events=events
-                    ).run()
+                return Bridge(
+                    scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet, events=events
+                ).run()
             finally:
                 link.close()
                 stop_processes(list(procs.values()))
@@ -240,7 +250,7 @@ def run_bridge(
             "faults.inject",
             "no kill: `frobot bridge` does not own the controller processes (run it with `frobot run`)",
         )
-    with net.open_session(zenoh_config) as session:
+    with stop_on_sigterm(), net.open_session(zenoh_config) as session:
         link = ZenohLink(
             session,
             run_id,
@@ -252,10 +262,7 @@ def run_bridge(
         )
         events = injected_faults(scenario, link, {}, None)
         try:
-            with stop_on_sigterm():
-                return Bridge(
-                    scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet, events=events
-                ).run()
+            return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet, events=events).run()
         finally:
             link.close()
 

@@ -459,3 +459,53 @@ def test_controllers_exit_when_their_bridge_is_killed(tmp_path):
         for p in (bridge, motor):
             if p.poll() is None:
                 p.kill()
+
+
+def test_sigterm_to_a_run_started_in_the_background_by_a_script_interrupts_it(tmp_path):
+    """A shell starts a background job with SIGINT ignored; SIGTERM must still end the run."""
+    out = tmp_path / "bg"
+    cmd = " ".join(
+        [*FROBOT, "run", str(SWING), "--out", str(out), "--set", "duration=600", "--set", "checks=[]", "--quiet"]
+    )
+    script = subprocess.Popen(
+        ["bash", "-c", f"{cmd} & echo $!; wait $!; echo rc=$?"], cwd=ROOT, stdout=subprocess.PIPE, text=True
+    )
+    pid = int(script.stdout.readline())
+    csv = out / "timeseries.csv"
+    while not (csv.exists() and csv.stat().st_size > 20000):
+        assert script.poll() is None
+        time.sleep(0.05)
+    os.kill(pid, signal.SIGTERM)
+    assert script.stdout.read().strip() == "rc=1"
+    s = summary(out)
+    assert s["interrupted"] is True and [f["kind"] for f in s["faults"]] == ["interrupted"]
+
+
+def test_sigterm_to_the_whole_group_is_an_interruption_not_a_controller_fault(tmp_path):
+    """`timeout` signals the process group: the controllers `frobot run` started are in a
+    session of their own, so the bridge alone gets it, and the run is interrupted, not faulted."""
+    out = tmp_path / "group"
+    r = subprocess.run(
+        [
+            "timeout",
+            "10",
+            *FROBOT,
+            "run",
+            str(SWING),
+            "--out",
+            str(out),
+            "--set",
+            "duration=600",
+            "--set",
+            "checks=[]",
+            "--quiet",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 124  # timeout's own code for "it had to signal"
+    s = summary(out)
+    assert s["incomplete"] is False and s["interrupted"] is True
+    assert [f["kind"] for f in s["faults"]] == ["interrupted"], s["faults"]
