@@ -509,3 +509,25 @@ def test_sigterm_to_the_whole_group_is_an_interruption_not_a_controller_fault(tm
     s = summary(out)
     assert s["incomplete"] is False and s["interrupted"] is True
     assert [f["kind"] for f in s["faults"]] == ["interrupted"], s["faults"]
+
+
+def test_an_out_folder_that_is_a_file_is_bad_input(tmp_path):
+    afile = tmp_path / "afile"
+    afile.write_text("not a folder")
+    r = frobot("run", SWING, "--transport", "inproc", "--quiet", "--out", afile, "--set", "duration=0.1")
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "expected a folder" in r.stderr, r.stderr
+    assert afile.read_text() == "not a folder"  # nothing lost
+    ok = frobot(
+        "run",
+        SWING,
+        "--transport",
+        "inproc",
+        "--quiet",
+        "--out",
+        tmp_path / "folder",
+        "--set",
+        "duration=0.1",
+        "--set",
+        "checks=[]",
+    )
+    assert ok.returncode == 0, ok.stderr  # the positive control
