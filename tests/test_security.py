@@ -196,8 +196,10 @@ def test_hostile_inputs_to_a_controller_are_rejected_counted_and_change_nothing(
     finally:
         stop_processes([run], grace=0)
     # every one, by category; of the 50 kB messages, those Zenoh delivers are rejected as oversize
+    # (how many it delivers whole over the 32 kB batches varies, 0 to 3 seen; none closes the link:
+    # no fault and identical results, below)
     got = dict(report["info"]["rejected"])
-    assert 3 <= got.pop("oversize") <= 6
+    assert got.pop("oversize", 0) <= 6
     assert got == {k: n for k, n in report["sent"].items() if k != "oversize"}
     assert report["sent"]["oversize"] == 3 and sum(got.values()) == 3 * 12
     summary = json.loads((out / "summary.json").read_text())
