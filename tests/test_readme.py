@@ -323,7 +323,7 @@ def _wait_port(prefix: list[str], port: int, proc: subprocess.Popen, timeout: fl
 def namespace():
     why = netns.available()
     if why:
-        pytest.skip(f"a network namespace of its own {why}")
+        pytest.fail(f"a network namespace of its own {why}")  # as tests/test_deployment.py: never skipped
     name = f"fbr{os.getpid() % 100000}"
     subprocess.run(["ip", "netns", "add", name], check=True)
     try:
@@ -338,7 +338,7 @@ def namespace():
 def test_readme_command_runs_as_printed(name, tmp_path, request):
     plan = PLANS[name]
     if plan.netns_needed and netns.available():
-        pytest.skip(f"makes network namespaces: {netns.available()}")
+        pytest.fail(f"makes network namespaces: {netns.available()}")
     prefix = request.getfixturevalue("namespace") if plan.network else []
     work = _sandbox(tmp_path)
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
