@@ -210,12 +210,26 @@ def access_control(roles: list[str]) -> dict:
 
 
 def make_set(
-    out: Path | str, *, router_listen: str, router_connect: str, hosts: list[str], days: int = 365
+    out: Path | str,
+    *,
+    router_listen: str,
+    router_connect: str,
+    hosts: list[str],
+    days: int = 365,
+    replace: bool = False,
 ) -> list[Path]:
     """The CA in `out/ca/`, and for the router, the plant and every role a folder with its key,
     certificate, `ca.pem` and Zenoh configuration: router.json5 (mutual TLS, access control),
-    plant.json5 and <role>.json5 (clients of it). Returns the files written."""
+    plant.json5 and <role>.json5 (clients of it). Returns the files written.
+
+    An existing CA in `out` is kept (FileExistsError) unless `replace`: a new CA makes every
+    certificate signed by the old one untrusted, on every host it was copied to."""
     out = Path(out)
+    if (out / "ca" / "ca.key").exists() and not replace:
+        raise FileExistsError(
+            f"{out / 'ca' / 'ca.key'}: a CA is already there; replacing it makes every certificate "
+            "it signed untrusted (use --force to replace it, or another --out)"
+        )
     roles = list(ROLES)
     (out / "ca").mkdir(parents=True, exist_ok=True)
     ca_key, ca_cert = make_ca(days=days)

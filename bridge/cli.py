@@ -296,8 +296,15 @@ def cmd_certs(args: argparse.Namespace) -> int:
 
     try:
         written = make_set(
-            args.out, router_listen=args.router_listen, router_connect=args.router_connect, hosts=args.host or []
+            args.out,
+            router_listen=args.router_listen,
+            router_connect=args.router_connect,
+            hosts=args.host or [],
+            replace=args.force,
         )
+    except FileExistsError as e:
+        _err(str(e))
+        return EXIT_BAD_INPUT
     except RuntimeError as e:
         _err(str(e))
         return EXIT_FAILED
@@ -534,6 +541,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="how the others reach the router (default tls/localhost:7448)",
     )
     p.add_argument("--host", action="append", help="a host name or address the certificates are valid for (repeatable)")
+    p.add_argument("--force", action="store_true", help="replace a CA already in --out (its certificates stop working)")
     p.set_defaults(func=cmd_certs)
 
     p = sub.add_parser("schema", help="the JSON Schema of scenario files (for editors: docs/scenarios.md)")

@@ -151,6 +151,25 @@ def test_certificates_keep_the_ca_key_apart_and_take_ipv6_addresses(tmp_path):
     cert.verify_directly_issued_by(ca)
 
 
+def test_certs_keep_an_existing_ca_unless_forced(tmp_path):
+    out = tmp_path / "certs"
+    make = FROBOT + ["certs", "--out", str(out)]
+    first = subprocess.run(make, cwd=ROOT, capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr  # positive control: an empty folder takes a set
+    ca_key = (out / "ca" / "ca.key").read_bytes()
+    motor = (out / "motor" / "motor.pem").read_bytes()
+
+    again = subprocess.run(make, cwd=ROOT, capture_output=True, text=True)
+    assert again.returncode == 2
+    assert str(out / "ca" / "ca.key") in again.stderr and "--force" in again.stderr
+    assert (out / "ca" / "ca.key").read_bytes() == ca_key  # nothing replaced
+    assert (out / "motor" / "motor.pem").read_bytes() == motor
+
+    forced = subprocess.run(make + ["--force"], cwd=ROOT, capture_output=True, text=True)
+    assert forced.returncode == 0, forced.stderr
+    assert (out / "ca" / "ca.key").read_bytes() != ca_key
+
+
 def _port_of(pid: int) -> int:
     """The loopback port a process listens on."""
     deadline = time.monotonic() + 60
