@@ -167,9 +167,20 @@ def _band(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
 
 def _settling(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
     value = settling_time(t, y, check.average, check.tolerance)
-    if math.isfinite(value):
-        return value, "", {}
-    return None, f"the window ({len(y)} samples) is no longer than the averaging ({check.average:g} s)", {}
+    if not math.isfinite(value):
+        return None, f"the window ({len(y)} samples) is no longer than the averaging ({check.average:g} s)", {}
+    # every signal "settles" on its own last average: only an average that then stays in the
+    # band for `hold` seconds shows it (a run cut short would pass on its final transient)
+    hold = check.average if check.hold is None else check.hold
+    held = float(t[-1] - t[0]) - check.average - value
+    if held < hold - 1e-9:
+        return (
+            None,
+            f"in the band only for the last {max(held, 0.0):.3g} s of averages; {hold:g} s (hold) are needed "
+            "to call it settled: a longer window or run",
+            {"settling_time": value},
+        )
+    return value, "", {}
 
 
 def _reach(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:

@@ -62,6 +62,7 @@ class Check:
     setpoint: str = ""  # steps: the setpoint whose changes are the steps
     metric: str = "settling_time"  # steps: which step-response metric is checked (worst step)
     fit: str = "eq12_sim"  # paper_fit: which of the paper's fits
+    hold: float | None = None  # settling: s in the band before the window ends (None: `average`)
 
 
 @dataclass
@@ -253,7 +254,7 @@ def _check(fail, i: int, c: Any, duration: float) -> Check:
         signal=c.signal,
         window=_window(fail, f"{where}.window", c.window, duration),
     )
-    for key in ("min", "max", "tolerance", "average", "level", "setpoint", "metric", "fit"):
+    for key in ("min", "max", "tolerance", "average", "level", "setpoint", "metric", "fit", "hold"):
         value = getattr(c, key, None)
         if value is not None:
             setattr(check, key, value)

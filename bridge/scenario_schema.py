@@ -360,6 +360,11 @@ class Settling(CheckBase):
     kind: Literal["settling"]
     average: Positive = Field(description="moving-average window, s, a positive number")
     tolerance: Positive = Field(0.05, description="relative band around the final value")
+    hold: Positive | None = Field(
+        None,
+        description="s the average must stay in the band before the window ends to count as settled "
+        "(default: the averaging window)",
+    )
 
 
 class Steps(Averaged):

@@ -84,6 +84,57 @@ def test_settling_in_a_window_shorter_than_the_averaging():
     assert r["value"] is None and "no longer than the averaging" in r["note"]
 
 
+def test_settling_needs_the_average_to_stay_in_the_band_for_hold_seconds():
+    """A run cut short has not shown that it settles: its last average is its own final value.
+    1 - exp(-t / 2) over 3 s, averaged over 1 s, is 'in the band' only near the end."""
+    y = first_order(T, 0.0, 0.0, 1.0, 2.0)
+    short = run(check("settling", window=(0.0, 3.0), average=1.0, max=10), T, y)
+    assert short["value"] is None and not short["passed"] and "hold" in short["note"]
+    assert 0 < short["settling_time"] < 2.0  # what it would have said
+    # positive controls: the whole 10 s does settle (5 %: tau ln 20 = 6.0 s; the value is the
+    # start of the averaging window, so up to 1 s earlier); and a hold shorter than what the
+    # short run gives passes
+    full = run(check("settling", average=1.0, max=10), T, y)
+    assert full["passed"] and 2.0 * math.log(20) - 1.0 <= full["value"] <= 2.0 * math.log(20)
+    held = 3.0 - 1.0 - short["settling_time"]
+    assert run(check("settling", window=(0.0, 3.0), average=1.0, max=10, hold=held / 2), T, y)["passed"]
+
+
+def test_a_cut_short_run_of_constant_swing_does_not_pass_the_settling_check(tmp_path):
+    short = cli.main(
+        [
+            "run",
+            str(ROOT / "scenarios/land/constant_swing.yaml"),
+            "--transport",
+            "inproc",
+            "--set",
+            "duration=2.2",
+            "--quiet",
+            "--out",
+            str(tmp_path / "short"),
+        ]
+    )
+    s = json.loads((tmp_path / "short" / "summary.json").read_text())
+    settle = next(c for c in s["checks"] if c["kind"] == "settling")
+    assert short == 1 and not settle["passed"] and "hold" in settle["note"]
+    cli.main(  # other checks of the scenario may want the whole 20 s
+        [
+            "run",
+            str(ROOT / "scenarios/land/constant_swing.yaml"),
+            "--transport",
+            "inproc",
+            "--set",
+            "duration=6",
+            "--quiet",
+            "--out",
+            str(tmp_path / "whole"),
+        ]
+    )
+    s = json.loads((tmp_path / "whole" / "summary.json").read_text())
+    settle = next(c for c in s["checks"] if c["kind"] == "settling")
+    assert settle["passed"] and settle["value"] < 1.778, settle
+
+
 def test_reach():
     r = run(check("reach", window=(2.0, 10.0), level=4.5, max=3.0), T, T)
     assert r["value"] == pytest.approx(2.5, abs=1e-9) and r["passed"]
