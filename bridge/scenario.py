@@ -219,6 +219,7 @@ def _signals(fail, controllers: dict[str, ControllerSpec], setpoints: dict[str, 
                 f"a signal no controller writes: the {writers[name]} controller writes "
                 f"{name} (one writer per signal: drop the setpoint or that controller)",
             )
+    _setpoints_in_range(fail, controllers, setpoints)
     produced = PLANT_SIGNALS | set(setpoints) | set(writers)
     for role_name in controllers:
         for port in (p.name for p in roles_mod.ROLES[role_name].inputs if p.default is None):  # a default needs none
@@ -228,6 +229,28 @@ def _signals(fail, controllers: dict[str, ControllerSpec], setpoints: dict[str, 
                     f"a source for its input {port!r}: a setpoint or a controller that writes it",
                 )
     return produced
+
+
+def _setpoints_in_range(fail, controllers: dict[str, ControllerSpec], setpoints: dict[str, Any]) -> None:
+    """Every scheduled value within the range of what reads it: an FMU input's, or a controller
+    input port's (the same range as the controller output it stands in for)."""
+    readers: dict[str, list[tuple[str, float, float, str]]] = {}
+    for v in VARIABLES:
+        if v.name in roles_mod.FMU_INPUTS and (v.min is not None or v.max is not None):
+            lo, hi = (-math.inf if v.min is None else v.min), (math.inf if v.max is None else v.max)
+            readers.setdefault(v.name, []).append(("the FMU", lo, hi, v.unit))
+    for role_name in controllers:
+        for port in roles_mod.ROLES[role_name].inputs:
+            if math.isfinite(port.min) or math.isfinite(port.max):
+                readers.setdefault(port.name, []).append((f"the {role_name} controller", port.min, port.max, port.unit))
+    for name, schedule in setpoints.items():
+        for k, (_, value) in enumerate(schedule):
+            for who, lo, hi, unit in readers.get(name, []):
+                if not lo <= value <= hi:
+                    raise fail(
+                        f"setpoints.{name}" + (f".{k}" if len(schedule) > 1 else ""),
+                        f"{name} in [{lo:g}, {hi:g}] {unit} (what {who} takes), got {value:g}",
+                    )
 
 
 def _window(fail, where: str, window: tuple | None, duration: float) -> tuple[float, float]:

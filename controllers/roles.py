@@ -23,8 +23,9 @@ MOTOR = Role(
     inputs=(
         Port("hall_l", "rad", description="left leg angle to the heading (hall sensor)"),
         Port("hall_r", "rad", description="right leg angle to the heading (hall sensor)"),
-        Port("omega_in", "rad/s", description="inward (power) swing rate to follow, from speed or a setpoint"),
-        Port("omega_out", "rad/s", description="outward (recovery) swing rate to follow"),
+        # the same range as the speed role's outputs these stand in for
+        Port("omega_in", "rad/s", 0.0, 6.0, description="inward (power) swing rate to follow, from speed or setpoint"),
+        Port("omega_out", "rad/s", 0.0, 6.0, description="outward (recovery) swing rate to follow"),
         Port(
             "pause",
             "s",

@@ -177,6 +177,20 @@ CASES = [
         ["setpoints.omega_in: a signal no controller writes: the speed controller writes omega_in"],
         scenario_text(controllers={"motor": {"impl": "pid"}, "speed": {"impl": "pid"}}, setpoints={"v_target": 0.3}),
     ),
+    (
+        "a swing rate no motor controller takes",
+        scenario_text(setpoints={"omega_in": [[0, 1.17], [2, 1e6]], "omega_out": 0.975}),
+        [],
+        ["setpoints.omega_in.1: omega_in in [0, 6] rad/s (what the motor controller takes), got 1e+06"],
+        scenario_text(setpoints={"omega_in": [[0, 1.17], [2, 6]], "omega_out": 0.975}),
+    ),
+    (
+        "an FMU input beyond its range",
+        scenario_text(controllers={}, setpoints={"u_motor_l": 100, "u_motor_r": 0}),
+        [],
+        ["setpoints.u_motor_l: u_motor_l in [-30, 30] V (what the FMU takes), got 100"],
+        scenario_text(controllers={}, setpoints={"u_motor_l": 30, "u_motor_r": 0}),
+    ),
 ]
 
 
