@@ -167,7 +167,11 @@ class Bridge:
             sc, run_id=self.run_id, transport=self.link.transport, realtime=self.realtime, faults=self.faults
         )
         write_json(self.out / "summary.json", summary)  # replaced at the end; stays marked incomplete on a crash
-        hosts = self.link.start(sc.faults.start_timeout)
+        try:
+            hosts = self.link.start(sc.faults.start_timeout)
+        except Exception as e:  # the summary says why there are no results, as the console does
+            write_json(self.out / "summary.json", {**summary, "error": f"did not start: {e}"})
+            raise
         hosts["plant"] = {
             "host": os.environ.get("FROBOT_HOST") or socket.gethostname(),
             "pid": os.getpid(),
@@ -211,6 +215,10 @@ class Bridge:
         except KeyboardInterrupt:  # SIGINT, or SIGTERM turned into it by the command
             k, interrupted = self.tick, True
             self.record_fault("bridge", "interrupted", "stopped by a signal before the end", k, 0.0)
+        except Exception as e:  # a bug: the rows so far are kept (below), the summary says where it broke
+            error = f"crashed at t = {self.tick * sc.step:.6g} s: {type(e).__name__}: {e}"
+            write_json(self.out / "summary.json", {**summary, "faults": self.faults, "error": error})
+            raise
         finally:
             RunPhase.ticking, RunPhase.finishing = False, True
             wall = time.perf_counter() - wall0

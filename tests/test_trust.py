@@ -531,3 +531,19 @@ def test_an_out_folder_that_is_a_file_is_bad_input(tmp_path):
         "checks=[]",
     )
     assert ok.returncode == 0, ok.stderr  # the positive control
+
+
+def test_a_bridge_whose_controllers_never_come_says_why_in_the_summary(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    args = ["bridge", SWING, "--run-id", "nostart", "--listen", endpoint, "--quiet", "--set", "duration=0.2"]
+    alone = frobot(*args, "--out", tmp_path / "alone", "--set", "faults.start_timeout=1")
+    assert alone.returncode == 1 and "waiting for controller(s) motor" in alone.stderr
+    s = summary(tmp_path / "alone")
+    assert s["incomplete"] is True and s["passed"] is False
+    assert s["error"].startswith("did not start: timed out after 1 s waiting for controller(s) motor")
+    # positive control: the same bridge with its controller runs, and its summary has no error
+    bridge = start(*args, "--out", tmp_path / "with", "--set", "faults.start_timeout=60")
+    motor = start("controller", "motor", "--impl", "pid", "--run-id", "nostart", "--connect", endpoint)
+    assert bridge.wait(timeout=120) in (0, 1) and motor.wait(timeout=60) == 0
+    s = summary(tmp_path / "with")
+    assert s["incomplete"] is False and "error" not in s and s["timing"]["sim_time_s"] > 0.19
