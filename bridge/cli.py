@@ -370,16 +370,37 @@ def cmd_list(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+IP_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")  # address host:port
+OTHER_PROTOCOLS = ("unixsock-stream", "unixpipe", "serial", "vsock")
+
+
+def endpoint(text: str) -> str:
+    """A Zenoh endpoint, PROTOCOL/ADDRESS[#...]: checked here so that a typo is exit 2 with what
+    was expected, not Zenoh's message with a Rust source path."""
+    proto, sep, address = text.partition("/")
+    address = address.split("#")[0].split("?")[0]
+    expected = f"PROTOCOL/HOST:PORT with PROTOCOL one of {', '.join(IP_PROTOCOLS)} (e.g. tcp/10.0.0.2:7447)"
+    if not sep or not address or proto not in IP_PROTOCOLS + OTHER_PROTOCOLS:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected {expected}")
+    if proto in IP_PROTOCOLS:
+        host, colon, port = address.rpartition(":")
+        if not colon or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected {expected}, the port 0..65535")
+    return text
+
+
 def _network_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--connect",
         action="append",
+        type=endpoint,
         metavar="ENDPOINT",
         help="Zenoh endpoint to connect to, e.g. tcp/10.0.0.2:7447 (repeatable)",
     )
     p.add_argument(
         "--listen",
         action="append",
+        type=endpoint,
         metavar="ENDPOINT",
         help="Zenoh endpoint to listen on, e.g. tcp/0.0.0.0:7447 for every interface (repeatable; "
         f"default: none when connecting, else {DEFAULT_LISTEN} for the bridge and router)",

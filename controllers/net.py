@@ -5,6 +5,7 @@ talks to the endpoints it was given and to nothing it heard of), endpoints given
 from __future__ import annotations
 
 import json
+import re
 import socket
 from collections.abc import Sequence
 from pathlib import Path
@@ -87,7 +88,8 @@ def open_session(conf: zenoh.Config) -> zenoh.Session:
     try:
         return zenoh.open(conf)
     except Exception as e:  # zenoh raises its own ZError with the orchestrator's message
-        raise ConnectionError(f"cannot open a Zenoh session: {str(e).splitlines()[0]}") from None
+        reason = re.sub(r" at /\S+\.rs:\d+\.?$", "", str(e).splitlines()[0])  # Zenoh's Rust source path
+        raise ConnectionError(f"cannot open a Zenoh session: {reason}") from None
 
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:

@@ -306,3 +306,14 @@ def test_controller_parameters_checked_before_joining(tmp_path):
         assert_refused(r, expected)
     r = frobot("controller", "motor", "--impl", "pid", "--param", "kp=500", "--wait", "0.5", "--quiet", cwd=tmp_path)
     assert r.returncode == 1 and "no bridge answered" in r.stderr, r.stderr  # positive control: it waited
+
+
+@pytest.mark.parametrize("bad", ["tcp/127.0.0.1:99999", "foo/bar", "tcp/127.0.0.1", "127.0.0.1:7447"])
+def test_a_malformed_endpoint_exits_2_saying_what_an_endpoint_is(bad, tmp_path):
+    r = frobot("controller", "motor", "--impl", "pid", "--connect", bad, "--wait", "1", cwd=tmp_path)
+    assert_refused(r, f"--connect: {bad!r}: expected PROTOCOL/HOST:PORT")
+    # positive control: a well-formed endpoint with nobody there gets as far as Zenoh, whose
+    # message comes without its Rust source path
+    r = frobot("controller", "motor", "--impl", "pid", "--connect", "tcp/127.0.0.1:1", "--wait", "1", cwd=tmp_path)
+    assert r.returncode == 1 and "cannot open a Zenoh session: Unable to connect" in r.stderr, r.stderr
+    assert ".rs:" not in r.stderr and "Traceback" not in r.stderr
