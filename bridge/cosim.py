@@ -150,7 +150,8 @@ class Bridge:
         }
         self.faults.append(entry)
         if not self.quiet:
-            policy = "" if role in ("plant", "bridge") else f"; policy {self.sc.faults.policy}"
+            counted = role in ("plant", "bridge") or kind == "deadline_misses"  # no policy acts on these
+            policy = "" if counted else f"; policy {self.sc.faults.policy}"
             print(
                 f"  fault: {role} {kind} at t = {k * self.sc.step:.3f} s ({detail}){policy}",
                 file=sys.stderr,
@@ -212,6 +213,7 @@ class Bridge:
         RunPhase.ticking, RunPhase.finishing = True, False
         try:
             k = self._loop(plant, writer, pacing, wall0, mcap)
+            pacing.finish(k)
         except KeyboardInterrupt:  # SIGINT, or SIGTERM turned into it by the command
             k, interrupted = self.tick, True
             self.record_fault("bridge", "interrupted", "stopped by a signal before the end", k, 0.0)
@@ -332,6 +334,9 @@ class Lockstep:
     def begin_tick(self, k: int) -> None:
         pass
 
+    def finish(self, k: int) -> None:
+        pass  # every reply was waited for
+
     def exchange(self, due, k: int, t: float) -> bool:
         """True when a fault ends the run."""
         if not due:
@@ -422,6 +427,7 @@ class RealTime:
         self.applied = {n: -1 for n in roles}
         self.late_run = {n: 0 for n in roles}  # due again with the last request unanswered, in a row
         self.misses = {n: 0 for n in roles}
+        self.requests = {n: 0 for n in roles}
         self.away: dict[str, tuple[dict[str, Any], float, int]] = {}  # role -> (fault entry, since wall, since tick)
         self.safe_ticks = 0
         self.exchanges = 0
@@ -508,6 +514,7 @@ class RealTime:
                             or stop
                         )
                 link.send(role, k, t, values[b.i_in[role]], record=True)
+                self.requests[role] += 1
                 self.newest[role] = k
                 if self.owed_since[role] is None:
                     self.owed_since[role] = now
@@ -532,6 +539,22 @@ class RealTime:
                 flush=True,
             )
 
+    def finish(self, k: int) -> None:
+        """A controller that answered late too often kept real time in name only: the plant ran on
+        stale commands, so the run has no verdict on them (a fault, not recovered)."""
+        limit = self.sc.faults.miss_limit
+        for role, n in self.requests.items():
+            if n and self.misses[role] > limit * n:
+                entry = self.b.record_fault(
+                    role,
+                    "deadline_misses",
+                    f"{self.misses[role]} of {n} requests answered late ({100 * self.misses[role] / n:.1f} %, "
+                    f"faults.miss_limit {100 * limit:g} %): real time was not kept",
+                    k,
+                    0.0,
+                )
+                entry["action"] = "none (counted over the run): no verdict on commands that came late"
+
     def _percentile(self, q: float) -> float:
         counts = np.cumsum(self.hist)
         i = int(np.searchsorted(counts, q / 100 * counts[-1]))
@@ -546,6 +569,7 @@ class RealTime:
                 "jitter_max_ms": self.late_max * 1e3,
                 "misses_over_5ms": int(self.hist[int(0.005 / self.LATENESS_BIN_S) + 1 :].sum()),
                 "deadline_misses": dict(self.misses),
+                "requests": dict(self.requests),
                 "drift_ms": (wall - steps * self.sc.step) * 1e3,
                 "safe_state_s": self.safe_ticks * self.sc.step,
             }

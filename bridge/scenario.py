@@ -88,6 +88,7 @@ class Faults:
     start_timeout: float = 60.0  # wall s to wait for every controller before tick 0
     max_wait: float = 60.0  # policy wait: wall s to wait for a controller to be back, then the run ends
     late_limit: int = 0  # real time: this many replies late in a row is a deadline fault (0: off)
+    miss_limit: float = 0.01  # real time: the largest share of a role's requests answered late
     inject: list[Injection] = field(default_factory=list)
 
 
@@ -307,6 +308,7 @@ def _faults(fail, m: schema.ScenarioFile, controllers: dict[str, ControllerSpec]
         start_timeout=m.faults.start_timeout,
         max_wait=m.faults.max_wait,
         late_limit=m.faults.late_limit,
+        miss_limit=m.faults.miss_limit,
     )
     for i, item in enumerate(m.faults.inject):
         where = f"faults.inject.{i}"

@@ -445,6 +445,11 @@ class FaultsModel(Section):
     late_limit: whole_number(ge=0) = Field(
         0, description="real time: this many replies late in a row is a deadline fault (0: off)"
     )
+    miss_limit: number(ge=0, le=1) = Field(
+        0.01,
+        description="real time: the largest share of a controller's requests answered late before the run "
+        "fails (its numbers are then not what an on-time controller gives); 1: never",
+    )
     inject: Annotated[list[InjectionModel], _none_is([])] = Field(
         default_factory=list, description="faults injected into the run (docs/faults.md)"
     )

@@ -75,13 +75,23 @@ def test_delayed_commands_slow_lockstep_but_change_nothing(tmp_path):
     assert s["timing"]["wall_time_s"] > 1.0  # 500 commands held 2 ms each
 
 
-def test_delayed_commands_make_deadline_misses_in_real_time(tmp_path):
-    r = frobot(
-        "run", FAULTS / "delay_commands.yaml", "--out", tmp_path, "--quiet", "--realtime", "--set", "duration=2.0"
-    )
-    s = json.loads((tmp_path / "summary.json").read_text())
-    assert r.returncode == 0, r.stderr
+def test_delayed_commands_make_deadline_misses_in_real_time_and_fail_the_run(tmp_path):
+    """2 ms late for 0.5 s: a quarter of the motor's requests answered late; above
+    faults.miss_limit (1 %) the plant ran on stale commands, so no pass."""
+    args = ["run", FAULTS / "delay_commands.yaml", "--realtime", "--set", "duration=2.0"]
+    r = frobot(*args, "--out", tmp_path / "late")
+    s = json.loads((tmp_path / "late" / "summary.json").read_text())
+    misses, requests = s["realtime_stats"]["deadline_misses"]["motor"], s["realtime_stats"]["requests"]["motor"]
+    assert misses >= 100 and requests == 2000
+    assert r.returncode == 1 and not s["passed"]
+    fault = next(f for f in s["faults"] if f["kind"] == "deadline_misses")
+    assert fault["role"] == "motor" and f"{misses} of {requests} requests answered late" in fault["detail"]
+    assert "FAULT motor deadline_misses" in r.stdout
+    # positive control: the same run with the limit raised past what it missed passes
+    r = frobot(*args, "--out", tmp_path / "allowed", "--set", "faults.miss_limit=0.9")
+    s = json.loads((tmp_path / "allowed" / "summary.json").read_text())
     assert s["realtime_stats"]["deadline_misses"]["motor"] >= 100
+    assert r.returncode == 0 and s["passed"] and not s["faults"], r.stdout
 
 
 def test_fault_injection_is_refused_in_process(tmp_path):
