@@ -10,7 +10,8 @@ Implementations:
 - `pid`: the paper's inner loop, a PID per leg on the hall angle (derivative on the error rate,
   with the reference rate known), output clamped to the supply, conditional integration as
   anti-windup. Gains from `controllers.motor_design` (python-control).
-- `ff_pd`: feed-forward of the back-EMF and inertia the reference needs, plus a PD on the error.
+- `ff_pd`: the tight loop: reversals as fast as the supply allows, the nominal model's inverse as
+  feed-forward (back-EMF, friction, inertia), a PD per leg at a 150 rad/s crossover.
 
 What they know of the plant (the supply limit; ff_pd's back-EMF and inertia) is their `plant`
 parameter over plant/variables.py's defaults: a scenario that changes the motor or gear tells
@@ -144,25 +145,35 @@ class PidMotor(_GaitMotor):
 
 @register("motor", "ff_pd")
 class FeedforwardPdMotor(_GaitMotor):
-    """Feed-forward of the back-EMF and the reversals' inertia, plus a PD per leg.
+    """The tight leg loop: a gait the motor can follow, the model's inverse as feed-forward, and a
+    PD per leg for what the model leaves out (the ground's torque, the winding's inductance).
 
-    u = emf_gain * k_emf * rate_ref + J_R * accel_ref + kp * e + kd * de/dt, from the nominal
-    plant: k_emf = k_e * gear_ratio (V.s/rad) the back-EMF at the leg, J_R = J R / (eta gear k_t)
-    (V.s2/rad) the volts a reversal's acceleration takes, J = J_leg + gear_ratio^2 J_rotor."""
+    Gait (SupplyGait): the triangular gait of `pid`, but each reversal as fast as the supply
+    allows: the reference decelerates and accelerates at what `supply_share` of U_max gives the
+    nominal leg at its rate, alpha = +-(share U_max eta n k_t / R) / J -+ (k_e n eta n k_t / R + b) w / J,
+    braking so that the rate is zero exactly at the swing limit (no overshoot of the range, none
+    of the rate). Per tick the feed-forward is the volts the nominal leg needs for the tick's mean
+    rate and acceleration: u = k_emf w + J_R dw/dt, with k_emf = k_e n + R b / (eta n k_t) (back-EMF
+    and the joint's friction) and J_R = J R / (eta n k_t), J = J_leg + n^2 J_rotor. The PD acts on
+    the angle error and its change over a tick; kp, kd: a 150 rad/s crossover, 76 deg phase
+    margin and 20 dB gain margin on the discrete loop (controllers.motor_design.margins(kp, 0, kd))."""
 
     params: ClassVar[dict[str, Any]] = {
         **GAIT_PARAMS,
-        "kp": Param(300.0, min=0.0, unit="V/rad", doc="proportional gain on the leg angle error"),
-        "kd": Param(3.0, min=0.0, unit="V.s/rad", doc="derivative gain on the error rate"),
+        "kp": Param(950.0, min=0.0, unit="V/rad", doc="proportional gain on the leg angle error"),
+        "kd": Param(6.3, min=0.0, unit="V.s/rad", doc="derivative gain on the error's change per tick"),
         "k_emf": Param(
             model=lambda m: m["k_e"] * m["gear_ratio"],
             min=0.0,
             unit="V.s/rad",
             doc="back-EMF at the leg; default k_e * gear_ratio of the plant",
         ),
-        # 1.25 (first written as a division by the gear efficiency 0.8, which the back-EMF does not
-        # have): the surplus drives the current the ground's load and the joint's friction take
-        "emf_gain": Param(1.25, min=0.0, max=5.0, doc="feed-forward per volt of back-EMF (tuned)"),
+        "k_friction": Param(
+            model=lambda m: m["R_motor"] * m["b_leg"] / (m["gear_efficiency"] * m["gear_ratio"] * m["k_t"]),
+            min=0.0,
+            unit="V.s/rad",
+            doc="volts per leg rate for the joint's viscous friction; default R b_leg / (eta n k_t)",
+        ),
         "J_R": Param(
             model=lambda m: (
                 (m["J_leg"] + m["gear_ratio"] ** 2 * m["J_rotor"])
@@ -173,23 +184,113 @@ class FeedforwardPdMotor(_GaitMotor):
             unit="V.s2/rad",
             doc="volts per leg acceleration; default from the plant's inertias and motor",
         ),
+        "supply_share": Param(
+            0.95,
+            min=0.05,
+            max=1.0,
+            doc="share of the supply the reversals' reference may take; the rest is the PD's headroom",
+        ),
     }
 
     def reset(self) -> None:
         super().reset()
-        self.last_rate = 0.0
+        p = self.p
+        self.gait = SupplyGait(
+            p["phi_min"],
+            p["phi_max"],
+            p["pause"],
+            p["hold_angle"],
+            volts=p["supply_share"] * p["u_max"],
+            k_emf=p["k_emf"] + p["k_friction"],
+            J_R=p["J_R"],
+        )
+        self.last_e = [0.0, 0.0]
+        self.k_v = p["k_emf"] + p["k_friction"]
 
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
         p, dt = self.p, self.period
         y = (inputs["hall_l"], inputs["hall_r"])
-        ref, rate = self.gait.step(dt, inputs["omega_in"], inputs["omega_out"], 0.5 * (y[0] + y[1]), inputs["pause"])
-        accel = (rate - self.last_rate) / dt
-        self.last_rate = rate
-        emf = p["emf_gain"] * p["k_emf"]
+        ref, rate, accel = self.gait.step(
+            dt, inputs["omega_in"], inputs["omega_out"], 0.5 * (y[0] + y[1]), inputs["pause"]
+        )
+        ff = self.k_v * rate + p["J_R"] * accel
         out = []
         for k in (0, 1):
-            measured_rate = 0.0 if self.last[k] is None else (y[k] - self.last[k]) / dt
-            self.last[k] = y[k]
-            u = emf * rate + p["J_R"] * accel + p["kp"] * (ref - y[k]) + p["kd"] * (rate - measured_rate)
+            e = ref - y[k]
+            de = 0.0 if self.last[k] is None else (e - self.last_e[k]) / dt
+            self.last[k], self.last_e[k] = y[k], e
+            u = ff + p["kp"] * e + p["kd"] * de
             out.append(min(max(u, -p["u_max"]), p["u_max"]))
         return {"u_motor_l": out[0], "u_motor_r": out[1]}
+
+
+class SupplyGait:
+    """The triangular gait with reversals the motor can follow (FeedforwardPdMotor's reference).
+
+    step(dt, ...) returns the reference angle at the tick's start (rad) and the reference's mean
+    rate (rad/s) and mean acceleration (rad/s2) over the tick [t, t + dt]. Inside the tick the
+    reference is integrated in `substeps` steps: toward the phase's rate at the acceleration
+    `volts` give the nominal leg, a0 - b0 |w| (a0 = volts / J_R, b0 = k_emf / J_R: the back-EMF
+    eats into it), braking at a0 + b0 |w| (the back-EMF helps) from where the braking distance
+    w / b0 - a0 / b0^2 ln(1 + b0 w / a0) reaches the limit, and there the rate is zero."""
+
+    def __init__(
+        self,
+        phi_min: float,
+        phi_max: float,
+        pause: float,
+        hold_angle: float | None,
+        *,
+        volts: float,
+        k_emf: float,
+        J_R: float,
+        substeps: int = 10,
+    ):
+        self.limits, self.pause, self.hold = (phi_min, phi_max), pause, hold_angle
+        self.a0, self.b0 = volts / J_R, k_emf / J_R
+        self.substeps = substeps
+        self.ref: float | None = None
+        self.rate = 0.0
+        self.phase = "in"
+        self.pause_left = 0.0
+
+    def braking_distance(self, speed: float) -> float:
+        """Angle (rad) the reference needs to stop from `speed` (rad/s)."""
+        a0, b0 = self.a0, self.b0
+        return speed / b0 - a0 / (b0 * b0) * math.log1p(b0 * speed / a0)
+
+    def step(
+        self, dt: float, omega_in: float, omega_out: float, measured: float, pause: float = -1.0
+    ) -> tuple[float, float, float]:
+        if self.hold is not None:
+            return self.hold, 0.0, 0.0
+        if self.ref is None:  # start from where the legs are (at rest), without a jump
+            self.ref = min(max(measured, self.limits[0]), self.limits[1])
+        ref0, rate0 = self.ref, self.rate
+        h, a0, b0 = dt / self.substeps, self.a0, self.b0
+        for _ in range(self.substeps):
+            if self.phase == "pause":
+                self.pause_left -= h
+                if self.pause_left <= 1e-12:
+                    self.phase = "in"
+                continue
+            d = -1.0 if self.phase == "in" else 1.0  # inward: toward phi_min
+            limit = self.limits[0] if d < 0 else self.limits[1]
+            target = omega_in if d < 0 else omega_out
+            s = d * self.rate  # speed toward the limit
+            if s > 0 and self.braking_distance(s) >= d * (limit - self.ref):
+                s_new = max(0.0, s - (a0 + b0 * s) * h)
+            elif s < target:
+                s_new = min(target, s + max(0.0, a0 - b0 * s) * h)
+            else:
+                s_new = max(target, s - (a0 + b0 * s) * h)
+            self.ref += d * 0.5 * (s + s_new) * h
+            self.rate = d * s_new
+            if d * (limit - self.ref) <= 0.0 or (s > 0 and s_new == 0.0):  # at the limit: reverse
+                self.ref, self.rate = limit, 0.0
+                if d < 0:
+                    self.phase = "out"
+                else:
+                    self.pause_left = self.pause if pause < 0 else pause
+                    self.phase = "pause" if self.pause_left > 1e-12 else "in"
+        return ref0, (self.ref - ref0) / dt, (self.rate - rate0) / dt

@@ -118,6 +118,17 @@ def test_pid_gains_are_the_python_control_design_with_margins():
     assert 40 <= m["crossover_rad_s"] <= 120 and m["overshoot_pct"] < 15
 
 
+def test_ff_pd_gains_have_the_margins_its_docstring_states():
+    from frobot.controllers.motor import FeedforwardPdMotor
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # python-control's numerical-method notice
+        gains = FeedforwardPdMotor.check_params({})
+        m = motor_design.margins(gains["kp"], 0.0, gains["kd"])  # the PD: no integral
+    assert m["phase_margin_deg"] >= 70 and m["gain_margin_db"] >= 18
+    assert 140 <= m["crossover_rad_s"] <= 170 and m["overshoot_pct"] < 5
+
+
 @pytest.mark.parametrize("impl", ["pid", "ff_pd"])
 def test_motor_tracks_the_gait_on_the_real_fmu(tmp_path, impl):
     sc = parse(
@@ -215,7 +226,8 @@ def test_nominal_models_follow_the_plant_parameter():
     from frobot.controllers.steering import PurePursuit
 
     ff = FeedforwardPdMotor.check_params({})
-    assert ff["k_emf"] * ff["emf_gain"] == pytest.approx(0.0388 * 150 / 0.8)  # the value it had as a copy
+    assert ff["k_emf"] == pytest.approx(0.0388 * 150)
+    assert ff["J_R"] == pytest.approx((0.03 + 150**2 * 6.81e-6) * 1.2 / (0.8 * 150 * 0.0389))
     assert FeedforwardPdMotor.check_params({"plant": {"gear_ratio": 100}})["k_emf"] == pytest.approx(0.0388 * 100)
     assert PidMotor.check_params({"plant": {"U_max": 24}})["u_max"] == 24.0
     assert PidMotor.check_params({"plant": {"U_max": 24}, "u_max": 12})["u_max"] == 12.0  # given wins
