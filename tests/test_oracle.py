@@ -1,7 +1,8 @@
 """The FMU against an independent oracle of the paper's equations (tests/oracle.py), over whole
 trajectories: forward, on slopes rolling back (V < 0, both readings of eq. 11), and through the
 states where cos(phi + beta) < 0. The legs' logged trajectory drives the oracle, so the platform's
-equations are compared alone; the ideal triangular gait shows what the leg loop adds."""
+equations are compared alone. With the ideal triangular gait the oracle is compared with the FMU
+driven by the tight leg loop (`ff_pd`), motors and leg inertia included: what the legs add."""
 
 from __future__ import annotations
 
@@ -11,6 +12,8 @@ import numpy as np
 import pytest
 
 import oracle
+from frobot.bridge.run import run_inproc
+from frobot.bridge.scenario import parse
 from frobot.plant.paper import eq12
 from helpers import drive_gait
 
@@ -126,3 +129,84 @@ def test_steady_speed_matches_the_oracle_across_both_sweeps(fmu3, w_in, w_out):
     vo = np.interp(t, ts, vs)
     late = t > 4
     assert v[late].mean() == pytest.approx(vo[late].mean(), rel=0.01)
+
+
+def period_mean(t, v, rate, t_from: float) -> float:
+    """Mean of v over the whole gait periods after t_from: from the first kick's start (the leg
+    rate turning from outward to inward) to the last one, so no part-period biases it."""
+    starts = np.flatnonzero((rate[:-1] > 0) & (rate[1:] <= 0)) + 1
+    starts = starts[t[starts] >= t_from]
+    assert len(starts) >= 3, "fewer than two whole periods in the window"
+    return float(v[starts[0] : starts[-1]].mean())
+
+
+_IDEAL: dict[tuple[float, float], float] = {}
+
+
+def ideal_steady_speed(w_in: float, w_out: float, duration: float = 8.0) -> float:
+    """The oracle with the ideal triangular gait (no pause): the period mean over 4 s to the end."""
+    if (w_in, w_out) not in _IDEAL:
+        gait = oracle.ideal_gait(w_in, w_out)
+        ts, vs = oracle.integrate(gait, duration=duration)
+        t = np.array(ts)
+        rate = np.array([gait(s)[1] for s in t])
+        _IDEAL[w_in, w_out] = period_mean(t, np.array(vs), rate, 4.0)
+    return _IDEAL[w_in, w_out]
+
+
+def run_with_motor(tmp_path, impl: str, w_in: float, w_out: float, duration: float = 8.0):
+    """The whole stack in one process: the bridge steps the FMU at 1 ms, the motor role's `impl`
+    generates the gait (no pause) and drives the legs. Returns the 1 ms timeseries."""
+    sc = parse(
+        {
+            "duration": duration,
+            "controllers": {"motor": {"impl": impl, "params": {"pause": 0.0}}},
+            "setpoints": {"omega_in": w_in, "omega_out": w_out},
+            "log": ["v", "phi_l", "phi_r", "omega_l"],
+            "log_interval": 0.001,
+        },
+        "ideal_gait.yaml",
+    )
+    run_inproc(sc, tmp_path, quiet=True, mcap=False)
+    return np.genfromtxt(tmp_path / "timeseries.csv", delimiter=",", names=True)
+
+
+def _tight_loop_against_the_ideal_gait(tmp_path, w_in, w_out):
+    d = run_with_motor(tmp_path, "ff_pd", w_in, w_out)
+    fmu = period_mean(d["time"], d["v"], d["omega_l"], 4.0)
+    assert fmu == pytest.approx(ideal_steady_speed(w_in, w_out), rel=0.01), (w_in, w_out)
+    late = d["time"] > 1.0  # the legs follow the gait: its range, its rates
+    assert oracle.PHI_MIN - 1e-3 < d["phi_l"][late].min() and d["phi_l"][late].max() < oracle.PHI_MAX + 1e-3
+    assert -d["omega_l"][late].min() < 1.08 * w_in and d["omega_l"][late].max() < 1.08 * w_out
+    assert np.array_equal(d["phi_l"], d["phi_r"])
+
+
+ENDS = [(0.78, 0.78), (2.34, 0.78), (0.78, 1.755)]  # both sweeps' ends: the hardest reversals
+
+
+@pytest.mark.parametrize("w_in,w_out", ENDS)
+def test_tight_leg_loop_gives_the_ideal_gaits_steady_speed(tmp_path, w_in, w_out):
+    """With the tight leg loop (`ff_pd`: supply-limited reversals, the model's inverse as
+    feed-forward) the FMU, motors and leg inertia included, reaches the oracle's steady speed
+    with the ideal triangular gait within 1 % (period means from 4 s to 8 s; measured: -0.15,
+    -0.76, -0.04 %; what is left is the reversals' few ms at 30 V). Its legs stay within 1 mrad
+    of the swing range, and their rates within 8 % of the commanded ones (measured: at most
+    +6.9 %, for a few ms after a reversal while the loop takes up its lag; `pid`: +16 %)."""
+    _tight_loop_against_the_ideal_gait(tmp_path, w_in, w_out)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("w_in,w_out", SWEEPS)
+def test_tight_leg_loop_gives_the_ideal_gaits_steady_speed_across_both_sweeps(tmp_path, w_in, w_out):
+    """The same at every point of both eq. (12) sweeps (measured: omega_in 0.78..2.34: -0.15,
+    -0.25, -0.35, -0.55, -0.76 %; omega_out 1.0..1.755: -0.11 .. +0.00 %)."""
+    _tight_loop_against_the_ideal_gait(tmp_path, w_in, w_out)
+
+
+def test_the_ideal_gait_comparison_can_fail(tmp_path):
+    """Positive control of the 1 % check: the paper's soft PID loop overshoots the swing range at
+    each reversal (0.469-0.874 rad at omega_out 1.755), and its steady speed is then more than
+    1 % off the ideal gait's (measured +6.3 %), where the tight loop's is not."""
+    d = run_with_motor(tmp_path, "pid", 0.78, 1.755)
+    fmu = period_mean(d["time"], d["v"], d["omega_l"], 4.0)
+    assert fmu != pytest.approx(ideal_steady_speed(0.78, 1.755), rel=0.01)
