@@ -11,11 +11,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+import oracle
 from frobot.bridge.run import run_inproc
 from frobot.bridge.scenario import load
-from frobot.plant.paper import eq12
+from frobot.plant.paper import SWING_RANGE, eq12
 
 ROOT = Path(__file__).resolve().parents[1]
 LAND = ROOT / "scenarios" / "land"
@@ -63,26 +65,66 @@ def _fit_deviations(summary: dict, fit: str) -> list[float]:
 
 
 SHORT = {"omega_in_sweep": "setpoints.omega_in=0.78,1.56,2.34", "omega_out_sweep": "setpoints.omega_out=0.78,1.755"}
+# the tight loop's runs log the legs at 1 ms, and the sweep's own check is against the experiment
+# fit: with legs that follow the ideal gait the FMU is where the paper's equations are, 10 %
+# below its simulation fit at omega_in 2.34 (checked against the oracle instead)
+TIGHT = ("controllers.motor.impl=ff_pd", "log=[v, phi_l, omega_l]", "log_interval=0.001", "checks.0.fit=eq12_exp")
 
 
-@pytest.mark.parametrize("motor", ["pid", "ff_pd"])
+def _ideal_gait_mean(w_in: float, w_out: float, window: tuple[float, float]) -> float:
+    """The oracle (tests/oracle.py) with the ideal gait, no pause: mean speed over `window`, s."""
+    ts, vs = oracle.integrate(oracle.ideal_gait(w_in, w_out), duration=window[1], dt=2e-4)
+    t, v = np.array(ts), np.array(vs)
+    return float(v[t > window[0]].mean())
+
+
+def _check_tight_sweep(tmp_path: Path, s: dict, window: tuple[float, float]) -> None:
+    """ff_pd's sweep: within +-10 % of the experiment fit; each point's mean within 1 % of the
+    oracle's with the ideal gait (so against the simulation fit it deviates as the paper's own
+    equations do); the legs within 1 mrad of the swing range and their rates within 8 % of the
+    commanded ones (the issue: 0.465-0.868 rad and 1.36 rad/s at 1.17 with the soft loop)."""
+    assert max(abs(d) for d in _fit_deviations(s, "eq12_exp")) <= 0.10
+    for d in s["details"]:
+        c = d["checks"][0]
+        w_in, w_out = c["omega_in"], c["omega_out"]
+        assert c["mean"] == pytest.approx(_ideal_gait_mean(w_in, w_out, window), rel=0.01), d["point"]
+        ts = np.genfromtxt(tmp_path / d["point"] / "timeseries.csv", delimiter=",", names=True)
+        late = ts["time"] > 1.0
+        phi, rate = ts["phi_l"][late], ts["omega_l"][late]
+        assert SWING_RANGE[0] - 1e-3 < phi.min() and phi.max() < SWING_RANGE[1] + 1e-3, d["point"]
+        assert -rate.min() < 1.08 * w_in and rate.max() < 1.08 * w_out, d["point"]
+
+
 @pytest.mark.parametrize("name", list(SHORT))
-def test_omega_sweeps_short_within_10_percent_of_both_fits(tmp_path, name, motor):
-    """Eq. (12), both fits, with the motor PID and with the feed-forward leg loop (so the result
-    does not hang on one leg loop's overshoot): within the paper's +-10 % of each (the full
+def test_omega_sweeps_short_within_10_percent_of_both_fits(tmp_path, name):
+    """Eq. (12), both fits, with the motor PID: within the paper's +-10 % of each (the full
     sweeps' figures are in docs/fidelity.md)."""
-    s = sweep(name, tmp_path, SHORT[name], "duration=12", "checks.0.window=[6, 12]", f"controllers.motor.impl={motor}")
+    s = sweep(name, tmp_path, SHORT[name], "duration=12", "checks.0.window=[6, 12]")
+    for fit in ("eq12_sim", "eq12_exp"):
+        assert max(abs(d) for d in _fit_deviations(s, fit)) <= 0.10, fit
+
+
+@pytest.mark.parametrize("name", list(SHORT))
+def test_omega_sweeps_short_with_the_tight_leg_loop_follow_the_papers_equations(tmp_path, name):
+    """Eq. (12) with the tight leg loop `ff_pd`, so that the result does not hang on a leg loop's
+    overshoot: see _check_tight_sweep (the full sweeps' figures are in docs/fidelity.md)."""
+    s = sweep(name, tmp_path, SHORT[name], "duration=12", "checks.0.window=[6, 12]", *TIGHT)
+    _check_tight_sweep(tmp_path / f"{name}_sweep", s, (6.0, 12.0))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(SHORT))
+def test_full_omega_sweeps(tmp_path, name):
+    s = sweep(name, tmp_path)
     for fit in ("eq12_sim", "eq12_exp"):
         assert max(abs(d) for d in _fit_deviations(s, fit)) <= 0.10, fit
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("motor", ["pid", "ff_pd"])
 @pytest.mark.parametrize("name", list(SHORT))
-def test_full_omega_sweeps(tmp_path, name, motor):
-    s = sweep(name, tmp_path, f"controllers.motor.impl={motor}")
-    for fit in ("eq12_sim", "eq12_exp"):
-        assert max(abs(d) for d in _fit_deviations(s, fit)) <= 0.10, fit
+def test_full_omega_sweeps_with_the_tight_leg_loop(tmp_path, name):
+    s = sweep(name, tmp_path, *TIGHT)
+    _check_tight_sweep(tmp_path / f"{name}_sweep", s, (12.0, 24.0))
 
 
 def test_constant_swing_settles_within_two_periods_fig_13(tmp_path):
