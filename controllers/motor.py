@@ -151,12 +151,14 @@ class FeedforwardPdMotor(_GaitMotor):
     Gait (SupplyGait): the triangular gait of `pid`, but each reversal as fast as the supply
     allows: the reference decelerates and accelerates at what `supply_share` of U_max gives the
     nominal leg at its rate, alpha = +-(share U_max eta n k_t / R) / J -+ (k_e n eta n k_t / R + b) w / J,
-    braking so that the rate is zero exactly at the swing limit (no overshoot of the range, none
-    of the rate). Per tick the feed-forward is the volts the nominal leg needs for the tick's mean
-    rate and acceleration: u = k_emf w + J_R dw/dt, with k_emf = k_e n + R b / (eta n k_t) (back-EMF
-    and the joint's friction) and J_R = J R / (eta n k_t), J = J_leg + n^2 J_rotor. The PD acts on
-    the angle error and its change over a tick; kp, kd: a 150 rad/s crossover, 76 deg phase
-    margin and 20 dB gain margin on the discrete loop (controllers.motor_design.margins(kp, 0, kd))."""
+    braking so that the rate is zero exactly at the swing limit (the reference overshoots neither
+    the range nor the rate). Per tick the feed-forward is the volts the nominal leg needs for the
+    tick's mean rate and acceleration: u = (k_emf + k_friction) w + J_R dw/dt, with k_emf = k_e n
+    (the back-EMF), k_friction = R b / (eta n k_t) (the joint's friction) and J_R = J R / (eta n k_t),
+    J = J_leg + n^2 J_rotor. The PD acts on the angle error and its change over a tick; kp, kd: a
+    150 rad/s crossover, about 76 deg phase margin and 20 dB gain margin on the discrete loop
+    (controllers.motor_design.margins(kp, 0, kd)). At the default plant the legs stay within
+    0.2 mrad of the range; their rates overshoot by up to 7 % for a few ms after a reversal."""
 
     params: ClassVar[dict[str, Any]] = {
         **GAIT_PARAMS,
@@ -201,7 +203,7 @@ class FeedforwardPdMotor(_GaitMotor):
             p["pause"],
             p["hold_angle"],
             volts=p["supply_share"] * p["u_max"],
-            k_emf=p["k_emf"] + p["k_friction"],
+            k_v=p["k_emf"] + p["k_friction"],
             J_R=p["J_R"],
         )
         self.last_e = [0.0, 0.0]
@@ -230,9 +232,10 @@ class SupplyGait:
     step(dt, ...) returns the reference angle at the tick's start (rad) and the reference's mean
     rate (rad/s) and mean acceleration (rad/s2) over the tick [t, t + dt]. Inside the tick the
     reference is integrated in `substeps` steps: toward the phase's rate at the acceleration
-    `volts` give the nominal leg, a0 - b0 |w| (a0 = volts / J_R, b0 = k_emf / J_R: the back-EMF
-    eats into it), braking at a0 + b0 |w| (the back-EMF helps) from where the braking distance
-    w / b0 - a0 / b0^2 ln(1 + b0 w / a0) reaches the limit, and there the rate is zero."""
+    `volts` give the nominal leg, a0 - b0 |w| (a0 = volts / J_R, b0 = k_v / J_R, k_v the volts
+    per rad/s of back-EMF and friction: the back-EMF eats into it), braking at a0 + b0 |w| (the
+    back-EMF helps) from where the braking distance w / b0 - a0 / b0^2 ln(1 + b0 w / a0) reaches
+    the limit, and there the rate is zero."""
 
     def __init__(
         self,
@@ -242,12 +245,12 @@ class SupplyGait:
         hold_angle: float | None,
         *,
         volts: float,
-        k_emf: float,
+        k_v: float,
         J_R: float,
         substeps: int = 10,
     ):
         self.limits, self.pause, self.hold = (phi_min, phi_max), pause, hold_angle
-        self.a0, self.b0 = volts / J_R, k_emf / J_R
+        self.a0, self.b0 = volts / J_R, k_v / J_R
         self.substeps = substeps
         self.ref: float | None = None
         self.rate = 0.0

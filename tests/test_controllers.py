@@ -118,6 +118,33 @@ def test_pid_gains_are_the_python_control_design_with_margins():
     assert 40 <= m["crossover_rad_s"] <= 120 and m["overshoot_pct"] < 15
 
 
+def test_ff_pd_reference_reverses_within_the_supply_and_stops_at_the_limits():
+    """The tight loop's gait: the swing range and the commanded rates exactly, never beyond; a
+    reversal takes a few ms (not none: the supply bounds the acceleration); the pause input holds."""
+    from frobot.controllers.motor import FeedforwardPdMotor
+
+    ff = FeedforwardPdMotor(0.001)
+    refs, rates, accels = [], [], []
+    for k in range(3000):
+        pause = 0.1 if k >= 2000 else 0.0  # the speed role's pause, read at the next reversal
+        ref, rate, accel = ff.gait.step(0.001, 2.34, 0.78, PHI_MAX, pause)
+        refs.append(ref)
+        rates.append(rate)
+        accels.append(accel)
+    refs, rates, accels = np.array(refs), np.array(rates), np.array(accels)
+    assert PHI_MIN - 1e-12 <= refs.min() < PHI_MIN + 1e-5 and PHI_MAX - 1e-5 < refs.max() <= PHI_MAX + 1e-12
+    assert rates.min() >= -2.34 - 1e-9 and rates.max() <= 0.78 + 1e-9
+    assert np.abs(accels).max() < 1000 and np.abs(accels).max() > 500  # rad/s2: 95 % of 30 V, at the leg
+    early = rates[:2000]
+    reversals = np.count_nonzero(np.sign(early[1:]) != np.sign(early[:-1]))
+    reversing = np.count_nonzero((np.abs(early) > 0.01) & (np.abs(early) < 0.77))
+    assert reversals >= 5 and 1 <= reversing / reversals <= 8  # ms per reversal
+    paused = np.concatenate([[0], (rates[2000:] == 0.0).astype(int), [0]])
+    edges = np.flatnonzero(np.diff(paused))
+    runs = edges[1::2] - edges[::2]
+    assert len(runs) >= 1 and all(99 <= r <= 101 for r in runs)  # 100 ms pauses
+
+
 def test_ff_pd_gains_have_the_margins_its_docstring_states():
     from frobot.controllers.motor import FeedforwardPdMotor
 
