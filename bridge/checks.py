@@ -46,16 +46,25 @@ def trailing_mean(t: np.ndarray, y: np.ndarray, average: float) -> np.ndarray:
     return (c[end] - c[begin]) / (end - begin)
 
 
+def moving_average(t: np.ndarray, y: np.ndarray, average: float) -> tuple[np.ndarray | None, int]:
+    """The means over `average` seconds (n samples), ma[i] of y[i : i + n], ending at t[i + n - 1],
+    and n; None when the signal is no longer than n samples. ma[-1] is the settling check's
+    final value."""
+    n = _samples(average, t[1] - t[0], len(y)) if len(t) > 1 else 1
+    if len(y) <= n:
+        return None, n
+    c = np.cumsum(np.insert(y, 0, 0.0))
+    return (c[n:] - c[:-n]) / n, n
+
+
 def settling_time(t: np.ndarray, y: np.ndarray, average: float, tolerance: float) -> float:
     """When the signal's moving average over `average` seconds enters, and stays in, the band
     of +-tolerance (relative) around its final value; returned as the start of that averaging
     window, relative to t[0]. The last average is the final value, so every signal settles by
     the end at the latest; inf when the signal is no longer than one averaging window."""
-    n = _samples(average, t[1] - t[0], len(y)) if len(t) > 1 else 1
-    if len(y) <= n:
+    ma, n = moving_average(t, y, average)
+    if ma is None:
         return math.inf
-    c = np.cumsum(np.insert(y, 0, 0.0))
-    ma = (c[n:] - c[:-n]) / n  # ma[i] averages y[i : i + n], ending at t[i + n - 1]
     final = ma[-1]
     outside = np.abs(ma - final) > tolerance * abs(final)
     if not outside.any():
@@ -131,17 +140,22 @@ def step_responses(
     return out
 
 
-def circle_radius(x: np.ndarray, y: np.ndarray) -> float:
-    """Radius of the least-squares circle through the points (Kasa's algebraic fit), m; inf when
-    the points fit no circle (fewer than three distinct, or all on a line)."""
+def circle_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """Centre and radius (m) of the least-squares circle through the points (Kasa's algebraic
+    fit); radius inf when the points fit no circle (fewer than three distinct, or all on a line)."""
     A = np.column_stack([x, y, np.ones_like(x)])
     if len(x) < 3 or np.linalg.matrix_rank(A) < 3:
-        return math.inf
+        return math.nan, math.nan, math.inf
     b = x * x + y * y
     (cx2, cy2, c), *_ = np.linalg.lstsq(A, b, rcond=None)
     cx, cy = cx2 / 2, cy2 / 2
     r2 = c + cx * cx + cy * cy
-    return float(np.sqrt(r2)) if r2 > 0 else math.inf
+    return float(cx), float(cy), float(np.sqrt(r2)) if r2 > 0 else math.inf
+
+
+def circle_radius(x: np.ndarray, y: np.ndarray) -> float:
+    """Radius of the least-squares circle through the points (circle_fit), m; inf for no circle."""
+    return circle_fit(x, y)[2]
 
 
 # --- one function a kind: (value, note, extra fields) from the samples in the window ----------------
@@ -168,7 +182,9 @@ def _band(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
 def _settling(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
     value = settling_time(t, y, check.average, check.tolerance)
     if math.isfinite(value):
-        return value, "", {}
+        ma, _ = moving_average(t, y, check.average)
+        assert ma is not None  # a finite settling time has a moving average
+        return value, "", {"final": float(ma[-1])}  # the band is final +- tolerance * |final|
     return None, f"the window ({len(y)} samples) is no longer than the averaging ({check.average:g} s)", {}
 
 
@@ -204,9 +220,9 @@ def _paper_fit(check: Check, t: np.ndarray, y: np.ndarray, *, setpoints: dict, *
 
 
 def _turn_radius(check: Check, t: np.ndarray, y: np.ndarray, *, path: tuple[np.ndarray, np.ndarray], **_) -> Measured:
-    value = circle_radius(*path)
-    if math.isfinite(value):
-        return value, "", {}
+    cx, cy, value = circle_fit(*path)
+    if math.isfinite(value) and math.isfinite(cx) and math.isfinite(cy):
+        return value, "", {"center": [cx, cy]}
     return (
         None,
         f"the path in the window ({len(t)} points) fits no circle (fewer than 3 distinct points, or a line)",

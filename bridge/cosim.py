@@ -234,7 +234,17 @@ class Bridge:
         cols = {name: data[:, i] for i, name in enumerate(columns)}
         for p in sc.plots:
             safe = "".join(ch if ch.isalnum() else "_" for ch in p.title)
-            plot(self.out / "plots" / f"{safe}.png", p, cols["time"], cols, sc.name, sc.plant)
+            plot(
+                self.out / "plots" / f"{safe}.png",
+                p,
+                cols["time"],
+                cols,
+                scenario=sc.name,
+                plant=sc.plant,
+                checks=sc.checks,
+                results=summary["checks"],
+                setpoints=sc.setpoints,
+            )
         write_json(self.out / "summary.json", summary)
         mcap.close(summary)
         return summary  # RunPhase.finishing stays set: the clean-up after is the run's too
