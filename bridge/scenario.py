@@ -34,9 +34,30 @@ DEFAULT_LOG = ["v", "x", "y", "psi", "phi_l", "phi_r", "omega_l", "omega_r", "u_
 
 
 class ScenarioError(ValueError):
+    """`path` is the scenario file, or the `--set` option whose value is wrong."""
+
     def __init__(self, path: Path | str, field_name: str, expected: str):
-        super().__init__(f"{path}: {field_name}: {expected}")
+        super().__init__(f"{path}: {field_name}: {expected}" if field_name else f"{path}: {expected}")
         self.path, self.field, self.expected = str(path), field_name, expected
+
+
+def _set_error(assignment: str, field_name: str, expected: str, path: Path | str) -> ScenarioError:
+    """An error of a --set override: named by the option and the field, the file it overrides
+    after."""
+    return ScenarioError(f"--set {assignment}", field_name, f"{expected} (overriding {path})")
+
+
+def _blame_override(e: ScenarioError, overrides: Sequence[str], path: Path | str) -> ScenarioError:
+    """A field's error after overrides: the --set that wrote the field (or one inside it, or
+    the mapping around it) is named; an error elsewhere is the file's with those overrides."""
+    for assignment in reversed(overrides):  # the last --set of a field is the one in force
+        dotted = assignment.partition("=")[0].strip()
+        if e.field == dotted or e.field.startswith(dotted + ".") or dotted.startswith(e.field + "."):
+            return _set_error(assignment, e.field, e.expected, path)
+    if overrides:
+        given = ", ".join(f"--set {a}" for a in overrides)
+        return ScenarioError(e.path, e.field, f"{e.expected} (with {given})")
+    return e
 
 
 @dataclass
@@ -131,39 +152,40 @@ class Scenario:
 def apply_override(data: dict[str, Any], assignment: str, path: Path | str) -> None:
     """`dotted.path=value` (value parsed as YAML) into the raw scenario dict."""
     if "=" not in assignment:
-        raise ScenarioError(path, f"--set {assignment}", "expected dotted.path=value")
+        raise ScenarioError(f"--set {assignment}", "", "expected dotted.path=value")
     dotted, _, text = assignment.partition("=")
     keys = dotted.strip().split(".")
     if not all(keys):
-        raise ScenarioError(path, f"--set {assignment}", "expected dotted.path=value")
+        raise ScenarioError(f"--set {assignment}", "", "expected dotted.path=value")
     try:
         value = safe_load(text)
     except (yaml.YAMLError, UnsafeYaml) as e:
-        raise ScenarioError(
-            path,
+        raise _set_error(
+            assignment,
             dotted,
             f"a YAML value, got {short_repr(text)} ({getattr(e, 'problem', None) or getattr(e, 'expected', e)})",
+            path,
         ) from None
     node: Any = data
     for i, key in enumerate(keys[:-1]):
         where = ".".join(keys[: i + 1])
         if isinstance(node, list):
             if not key.isdigit() or int(key) >= len(node):
-                raise ScenarioError(path, where, f"an index below {len(node)}")
+                raise _set_error(assignment, where, f"an index below {len(node)}", path)
             node = node[int(key)]
         elif isinstance(node, dict):
             node = node.setdefault(key, {})
         else:
-            raise ScenarioError(path, where, "a mapping to set a field in")
+            raise _set_error(assignment, where, "a mapping to set a field in", path)
     last = keys[-1]
     if isinstance(node, list):
         if not last.isdigit() or int(last) >= len(node):
-            raise ScenarioError(path, dotted, f"an index below {len(node)}")
+            raise _set_error(assignment, dotted, f"an index below {len(node)}", path)
         node[int(last)] = value
     elif isinstance(node, dict):
         node[last] = value
     else:
-        raise ScenarioError(path, dotted, "a mapping to set a field in")
+        raise _set_error(assignment, dotted, "a mapping to set a field in", path)
 
 
 # --- rules between fields, and the objects ----------------------------------------------------------
@@ -388,4 +410,7 @@ def load(path: Path | str, overrides: Sequence[str] = ()) -> Scenario:
     data = read(path)
     for assignment in overrides:
         apply_override(data, assignment, path)
-    return parse(data, path)
+    try:
+        return parse(data, path)
+    except ScenarioError as e:
+        raise _blame_override(e, overrides, path) from None

@@ -70,16 +70,36 @@ def as_number(value: Any, *, infinite: bool = False) -> float:
     return x
 
 
-def range_text(gt: float | None, ge: float | None, le: float | None) -> str:
+# units a message spells out ("slope: radians in [-0.6, 0.6]"); others are shown as symbols
+UNIT_WORDS = {
+    "rad": "radians",
+    "m": "metres",
+    "s": "seconds",
+    "N": "newtons",
+    "V": "volts",
+    "A": "amperes",
+    "Ohm": "ohms",
+    "H": "henries",
+}
+
+
+def range_text(gt: float | None, ge: float | None, le: float | None, unit: str = "") -> str:
+    """What a number must be, in words, with its unit: "radians in [-0.6, 0.6]", "a positive
+    number of seconds", "a number at least 0 (N.m/rad)"; no unit for "" and "1"."""
     above, least, most = (None if x is None else f"{x:g}" for x in (gt, ge, le))
     lo = f"({above}" if above is not None else f"[{least}" if least is not None else None
+    word = UNIT_WORDS.get(unit)
     if lo and most is not None:
-        return f"a number in {lo}, {most}]"
-    if above == "0":
-        return "a positive number"
-    if lo:
-        return f"a number {'above' if above is not None else 'at least'} {lo[1:]}"
-    return f"a number at most {most}"
+        text = f"{word or 'a number'} in {lo}, {most}]"
+    elif above == "0":
+        text = f"a positive number of {word}" if word else "a positive number"
+    elif lo:
+        text = f"{word or 'a number'} {'above' if above is not None else 'at least'} {lo[1:]}"
+    elif most is not None:
+        text = f"{word or 'a number'} at most {most}"
+    else:
+        text = f"a finite number of {word}" if word else "a finite number"
+    return f"{text} ({unit})" if unit and unit != "1" and not word else text
 
 
 def number(
@@ -89,13 +109,20 @@ def number(
     le: float | None = None,
     infinite: bool = False,
     whole: bool = False,
+    unit: str = "",
 ) -> Any:
-    """A float field with its range (in the JSON Schema too) and our messages."""
+    """A float field with its range (in the JSON Schema too) and our messages, which name the
+    unit (plant/variables.py's symbols: "rad", "m/s"; "1" dimensionless)."""
 
     def check(value: Any) -> float:
-        x = as_number(value, infinite=infinite)
+        try:
+            x = as_number(value, infinite=infinite)
+        except PydanticCustomError:
+            if not unit or unit == "1":
+                raise
+            raise fail(f"{range_text(gt, ge, le, unit)}, got {short_repr(value)}") from None
         if (gt is not None and not x > gt) or (ge is not None and x < ge) or (le is not None and x > le):
-            raise fail(f"{range_text(gt, ge, le)}, got {short_repr(value)}")
+            raise fail(f"{range_text(gt, ge, le, unit)}, got {short_repr(value)}")
         if whole and x != int(x):
             raise fail(f"a whole number, got {short_repr(value)}")
         return x
@@ -239,6 +266,7 @@ def _none_is(empty: Any):
 
 
 Positive = number(gt=0)
+Seconds = number(gt=0, unit="s")
 Signals = list[str]
 
 
@@ -271,11 +299,7 @@ class Section(BaseModel):
 def _plant_model() -> type[Section]:
     fields: dict[str, Any] = {}
     for v in PLANT_PARAMETERS.values():
-        kind = (
-            number(ge=v.min, le=v.max, whole=v.type == "Int32")
-            if v.min is not None or v.max is not None
-            else number(whole=v.type == "Int32")
-        )
+        kind = number(ge=v.min, le=v.max, whole=v.type == "Int32", unit=v.unit)
         fields[v.name] = (kind | None, Field(None, description=f"{v.description}, {v.unit} (default {v.start})"))
     model = create_model("Plant", __base__=Section, **fields)
     model.unknown_is = "a parameter of the FroBot FMU (see docs/plant.md)"
@@ -293,7 +317,7 @@ class ControllerModel(Section):
     """One role's implementation, its period and its parameters."""
 
     impl: str = Field(description="an implementation registered for the role (frobot list)")
-    period: Positive | None = Field(None, description="s, a whole multiple of step (default: the role's)")
+    period: Seconds | None = Field(None, description="s, a whole multiple of step (default: the role's)")
     params: Annotated[dict[str, Any], _none_is({})] = Field(
         default_factory=dict, description="the implementation's parameters; unknown names are errors"
     )
@@ -358,7 +382,7 @@ class Settling(CheckBase):
     """The time from which the moving average stays within `tolerance` of its final value."""
 
     kind: Literal["settling"]
-    average: Positive = Field(description="moving-average window, s, a positive number")
+    average: Seconds = Field(description="moving-average window, s, a positive number")
     tolerance: Positive = Field(0.05, description="relative band around the final value")
 
 
@@ -414,14 +438,14 @@ class Delay(InjectBase):
 
     action: Literal["delay"]
     delay: number(gt=0, le=10.0) = Field(description="s each command is late, in (0, 10]")
-    duration: Positive = Field(description="simulated s")
+    duration: Seconds = Field(description="simulated s")
 
 
 class Cut(InjectBase):
     """The role's host link down for `duration` wall seconds (frobot run --netns)."""
 
     action: Literal["cut"]
-    duration: Positive = Field(description="wall s the link stays down")
+    duration: Seconds = Field(description="wall s the link stays down")
 
 
 InjectionModel = Annotated[
@@ -432,9 +456,9 @@ InjectionModel = Annotated[
 
 class FaultsModel(Section):
     policy: choice(FAULT_POLICIES) = Field("stop", description="stop: the run ends; wait: until the controller is back")
-    reply_timeout: Positive = Field(5.0, description="wall s a due controller may stay silent (a deadline fault)")
-    start_timeout: Positive = Field(60.0, description="wall s to wait for every controller before tick 0")
-    max_wait: Positive = Field(
+    reply_timeout: Seconds = Field(5.0, description="wall s a due controller may stay silent (a deadline fault)")
+    start_timeout: Seconds = Field(60.0, description="wall s to wait for every controller before tick 0")
+    max_wait: Seconds = Field(
         60.0, description="policy wait: wall s to wait for a controller to be back, then the run ends"
     )
     late_limit: whole_number(ge=0) = Field(
@@ -466,8 +490,10 @@ class ScenarioFile(Section):
 
     name: Identifier | None = Field(None, description=f"default: the file name; {NAME_RULE}")
     description: str = Field("", description="free text")
-    duration: number(gt=0, le=MAX_DURATION) = Field(description=f"simulated seconds, a number in (0, {MAX_DURATION:g}]")
-    step: number(ge=MIN_STEP, le=MAX_STEP) = Field(0.001, description="base step, s")
+    duration: number(gt=0, le=MAX_DURATION, unit="s") = Field(
+        description=f"simulated seconds, a number in (0, {MAX_DURATION:g}]"
+    )
+    step: number(ge=MIN_STEP, le=MAX_STEP, unit="s") = Field(0.001, description="base step, s")
     fmi_version: choice((2, 3), "2 or 3") = Field(3, description="3: FroBot.fmu, 2: FroBot-fmi2.fmu")
     plant: Plant = Field(default_factory=Plant, description=Plant.__doc__)
     controllers: Controllers = Field(default_factory=Controllers, description=Controllers.__doc__)
@@ -475,7 +501,7 @@ class ScenarioFile(Section):
         default_factory=dict, description="signals given by the scenario"
     )
     log: Signals | None = Field(None, description="columns of timeseries.csv (check and plot signals are added)")
-    log_interval: Positive = Field(0.01, description="s, a whole multiple of step")
+    log_interval: Seconds = Field(0.01, description="s, a whole multiple of step")
     checks: Annotated[list[CheckModel], _none_is([])] = Field(default_factory=list)
     faults: FaultsModel = Field(default_factory=FaultsModel)
     plots: list[PlotModel] | None = Field(None, description="one PNG each in plots/ (default: speed)")

@@ -62,7 +62,7 @@ def _values(text: str, path: Path, assignment: str) -> list[Any]:
     try:
         return [yaml.safe_load(v) for v in _split_top_level(text)]
     except yaml.YAMLError:
-        raise ScenarioError(path, f"--set {assignment}", "comma-separated YAML values") from None
+        raise ScenarioError(f"--set {assignment}", "", f"comma-separated YAML values (overriding {path})") from None
 
 
 class PointError(RuntimeError):
@@ -99,7 +99,7 @@ def plan(
     for a in sets:
         key, sep, text = a.partition("=")
         if not sep or not key:
-            raise ScenarioError(path, f"--set {a}", "expected dotted.path=value1,value2,...")
+            raise ScenarioError(f"--set {a}", "", "expected dotted.path=value1,value2,...")
         values = _values(text, path, a)
         if len(values) == 1:
             fixed.append(a)

@@ -113,14 +113,14 @@ CASES = [
         "duration 1e12",
         scenario_text().replace("duration: 0.05", "duration: 1e12"),
         [],
-        ["duration: a number in (0, 86400], got '1e12'"],
+        ["duration: seconds in (0, 86400], got '1e12'"],
         scenario_text().replace("duration: 0.05", "duration: 5e-2"),
     ),
     (
         "huge duration, real time",
         scenario_text().replace("duration: 0.05", "duration: 1e9"),
         ["--realtime"],
-        ["duration: a number in (0, 86400]"],
+        ["duration: seconds in (0, 86400]"],
         scenario_text(),
     ),
     (
@@ -148,7 +148,7 @@ CASES = [
         "step 1e-320",
         scenario_text().replace("step: 0.001", "step: 1e-320"),
         [],
-        ["step: a number in [1e-06, 0.1]"],
+        ["step: seconds in [1e-06, 0.1]"],
         scenario_text().replace("step: 0.001", "step: 1e-3"),
     ),
     (
@@ -265,7 +265,7 @@ def test_numeric_strings_are_numbers(tmp_path):
     assert sc.duration == 2.0 and sc.log_interval == 0.01
     for bad in ["duration: 1e", "duration: nan", "duration: '.inf'", "duration: 0x10p3"]:
         path.write_text(scenario_text().replace("duration: 0.05", bad))
-        with pytest.raises(ScenarioError, match="duration: a finite number"):
+        with pytest.raises(ScenarioError, match=r"duration: seconds in \(0, 86400\], got"):
             load(path)
 
 

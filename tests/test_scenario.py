@@ -34,13 +34,13 @@ def _bad(mutate, field, expected):
 
 
 def test_each_field_wrong_in_turn():
-    _bad(lambda d: d.update(duration=-1), "duration", "a number in (0, 86400], got -1")
-    _bad(lambda d: d.update(duration="long"), "duration", "finite number")
+    _bad(lambda d: d.update(duration=-1), "duration", "seconds in (0, 86400], got -1")
+    _bad(lambda d: d.update(duration="long"), "duration", "seconds in (0, 86400], got 'long'")
     _bad(lambda d: d.update(step=0.5), "step", "in [")
     _bad(lambda d: d.update(durration=3), "durration", "a known field")
     _bad(lambda d: d.update(fmi_version=4), "fmi_version", "2 or 3")
     _bad(lambda d: d.update(plant={"G_q": 1}), "plant.G_q", "a parameter of the FroBot FMU")
-    _bad(lambda d: d.update(plant={"G_p": -4}), "plant.G_p", "a number at least 0.1, got -4")
+    _bad(lambda d: d.update(plant={"G_p": -4}), "plant.G_p", "newtons at least 0.1, got -4")
     _bad(lambda d: d.update(plant={"track": 1.5}), "plant.track", "a whole number")
     _bad(lambda d: d["controllers"].update(wheels={"impl": "x"}), "controllers.wheels", "a role")
     _bad(lambda d: d["controllers"]["motor"].update(impl="nope"), "controllers.motor.impl", "available: ")
@@ -78,7 +78,7 @@ def test_overrides_use_the_same_validation(tmp_path):
     sc = load(path, ["plant.slope=0.05", "controllers.motor.params.kp=300", "setpoints.omega_in=[[0, 1], [1, 2]]"])
     assert sc.plant["slope"] == 0.05 and sc.controllers["motor"].params["kp"] == 300
     assert sc.setpoints["omega_in"] == [(0.0, 1.0), (1.0, 2.0)]
-    with pytest.raises(ScenarioError, match=r"s.yaml: plant.slope: a number in \[-0.6, 0.6\], got 3"):
+    with pytest.raises(ScenarioError, match=r"--set plant.slope=3: plant.slope: radians in \[-0.6, 0.6\], got 3 \(overriding .*s.yaml\)"):
         load(path, ["plant.slope=3"])
     with pytest.raises(ScenarioError, match=r"--set slope: expected dotted.path=value"):
         load(path, ["slope"])
@@ -102,7 +102,7 @@ def test_cli_exits_2_before_anything_runs(tmp_path):
         cwd=ROOT,
     )
     assert r.returncode == 2
-    assert f"{path}: duration: a finite number, got 'forever'" in r.stderr
+    assert f"{path}: duration: seconds in (0, 86400], got 'forever'" in r.stderr
     assert not out.exists()
 
 
