@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from frobot.bridge.scenario import Check
+from frobot.bridge.units import unit
 from frobot.plant.paper import eq12
 
 EPS = 1e-12  # s: window and segment bounds take the sample at the bound itself
@@ -244,6 +245,20 @@ KINDS: dict[str, Callable[..., tuple[Any, Any, Any]]] = {
 }
 
 
+def check_unit(check: Check) -> str:
+    """The unit of a check's value: the signal's for its levels and spread, s for times, % for
+    overshoot, m for a radius, 1 for paper_fit's relative deviation."""
+    if check.kind in ("settling", "reach") or (check.kind == "steps" and check.metric != "overshoot"):
+        return "s"
+    if check.kind == "steps":
+        return "%"
+    if check.kind == "turn_radius":
+        return "m"
+    if check.kind == "paper_fit":
+        return "1"
+    return unit(check.signal)
+
+
 def _finite(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
@@ -269,6 +284,7 @@ def evaluate(
         "passed": False,
         "value": None,
         "limit": [_finite(check.min), _finite(check.max)],
+        "unit": check_unit(check),  # of value and limit
         "kind": check.kind,
         "signal": check.signal,
         "window": list(check.window),

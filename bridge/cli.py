@@ -63,29 +63,108 @@ def _zenoh_config(
     )
 
 
-def _print_summary(summary: dict[str, Any], out: Path) -> None:
-    for c in summary["checks"]:
-        mark = "PASS" if c["passed"] else "FAIL"
-        note = f" - {c['note']}" if c.get("note") else ""
-        print(f"  {mark}  {c['name']}: {c['value']} (limit {c['limit']}){note}")
-    for f in summary["faults"]:
-        print(f"  FAULT {f['role']} {f['kind']} at t = {f['time']:.3f} s: {f['detail']}")
-    rt = summary.get("realtime_stats")
-    if rt:
-        misses = ", ".join(f"{role} {n}" for role, n in rt["deadline_misses"].items())
-        print(
-            f"  real time: jitter p50 {rt['jitter_p50_ms']:.3f} ms, p99 {rt['jitter_p99_ms']:.3f} ms, "
-            f"max {rt['jitter_max_ms']:.1f} ms, {rt['misses_over_5ms']} ticks over 5 ms late; "
-            f"deadline misses: {misses or 'none'}"
-        )
+NAME_WIDTH = 50  # characters of a check's name on one line of the table; longer names wrap
+
+
+def number_text(x: float, limits: Sequence[float | None] = ()) -> str:
+    """A measured value at 4 significant digits, more when 4 would put it on the other side of
+    (or onto) one of its limits than it is: 0.52004 against a max of 0.52 shows as 0.52004."""
+    for digits in range(4, 17):
+        text = f"{x:.{digits}g}"
+        shown = float(text)
+        if all((shown < b) == (x < b) and (shown > b) == (x > b) for b in limits if b is not None):
+            return text
+    return repr(x)
+
+
+def _unit_text(unit: str) -> str:
+    return f" {unit}" if unit and unit != "1" else ""
+
+
+def check_row(c: dict[str, Any]) -> tuple[str, str, str, str]:
+    """One check of summary.json as (verdict, name, measured, limits) for the console: values at
+    sensible precision with their unit; a relative deviation (paper_fit) in %; no value: the note
+    says why."""
+    from frobot.bridge.plots import limits_text
+
+    lo, hi = c["limit"]
+    unit = c.get("unit", "")
+    value = c["value"]
+    if c.get("kind") == "paper_fit":  # a relative deviation: in %
+        scale, unit = 100.0, "%"
+        lo, hi = (None if b is None else b * scale for b in (lo, hi))
+        value = None if value is None else value * scale
+    if value is None:
+        measured = "no value"
+    elif isinstance(value, list):  # a band: [min, max] of the signal
+        measured = f"[{number_text(value[0], [lo])}, {number_text(value[1], [hi])}]{_unit_text(unit)}"
+    else:
+        measured = f"{number_text(value, [lo, hi])}{_unit_text(unit)}"
+    return ("PASS" if c["passed"] else "FAIL", c["name"], measured, limits_text(lo, hi, unit))
+
+
+def check_table(checks: Sequence[dict[str, Any]]) -> list[str]:
+    """The checks as table lines: verdict, name, measured value, limits; a note below its row."""
+    import textwrap
+
+    rows = [check_row(c) for c in checks]
+    if not rows:
+        return ["  (the scenario has no checks)"]
+    width = min(NAME_WIDTH, max(len(r[1]) for r in rows))
+    measured_w = max(len("measured"), *(len(r[2]) for r in rows))
+    lines = [f"  {'':4}  {'check':<{width}}  {'measured':<{measured_w}}  limits"]
+    for c, (mark, name, measured, limits) in zip(checks, rows):
+        parts = textwrap.wrap(name, width) or [""]
+        lines.append(f"  {mark}  {parts[0]:<{width}}  {measured:<{measured_w}}  {limits}")
+        lines += [f"        {p}" for p in parts[1:]]
+        if c.get("note"):
+            lines += [f"        note: {n}" for n in textwrap.wrap(c["note"], 100)]
+    return lines
+
+
+def verdict_line(summary: dict[str, Any], out: Path) -> str:
+    """One line that says it all, printed even with --quiet: PASS or FAIL (or INTERRUPTED), the
+    scenario, how many checks passed, the faults, where the results are."""
+    checks, faults = summary["checks"], summary["faults"]
+    failed = sum(not c["passed"] for c in checks)
+    unrecovered = [f for f in faults if not f["recovered"] and f["kind"] != "interrupted"]
     if summary.get("interrupted"):
-        print("  INTERRUPTED: the run was stopped before its end; no verdict")
-    timing = summary["timing"]
-    rejected = summary.get("rejected_total", 0)
-    print(
-        f"  {timing['sim_time_s']:g} s simulated in {timing['wall_time_s']:.2f} s "
-        f"({timing['real_time_factor']:.1f}x real time), {rejected} messages rejected; results in {out}"
+        verdict, what = "INTERRUPTED", "stopped before its end, no verdict"
+    else:
+        verdict = "PASS" if summary["passed"] else "FAIL"
+        what = f"{len(checks) - failed} of {len(checks)} checks passed" if checks else "no checks"
+    fault_text = (
+        f"{len(unrecovered)} fault{'s' if len(unrecovered) != 1 else ''} ({unrecovered[0]['role']} "
+        f"{unrecovered[0]['kind']} at t = {unrecovered[0]['time']:.3f} s)"
+        if unrecovered
+        else "no faults"
     )
+    return f"{verdict}  {summary['scenario']}: {what}, {fault_text}; results in {out}"
+
+
+def _print_summary(summary: dict[str, Any], out: Path, *, quiet: bool = False) -> None:
+    """The check table, faults and figures; with `quiet` the verdict line alone."""
+    if not quiet:
+        for line in check_table(summary["checks"]):
+            print(line)
+        for f in summary["faults"]:
+            print(f"  FAULT {f['role']} {f['kind']} at t = {f['time']:.3f} s: {f['detail']}")
+        rt = summary.get("realtime_stats")
+        if rt:
+            misses = ", ".join(f"{role} {n}" for role, n in rt["deadline_misses"].items())
+            print(
+                f"  real time: jitter p50 {rt['jitter_p50_ms']:.3f} ms, p99 {rt['jitter_p99_ms']:.3f} ms, "
+                f"max {rt['jitter_max_ms']:.1f} ms, {rt['misses_over_5ms']} ticks over 5 ms late; "
+                f"deadline misses: {misses or 'none'}"
+            )
+        timing = summary["timing"]
+        rtf = timing.get("real_time_factor")
+        speed = f" ({rtf:.1f}x real time)" if rtf is not None else ""
+        print(
+            f"  {timing['sim_time_s']:g} s simulated in {timing['wall_time_s']:.2f} s{speed}, "
+            f"{summary.get('rejected_total', 0)} messages rejected"
+        )
+    print(verdict_line(summary, out), flush=True)
 
 
 def _load(args: argparse.Namespace):
@@ -108,6 +187,19 @@ def _run_id(text: str) -> str:
             f"digits, _ and -, starting with a letter or digit), got {short_repr(text)}"
         )
     return text
+
+
+def _seconds(text: str) -> float:
+    """--wait: a positive, finite number of seconds (argparse names the option and exits 2)."""
+    import math
+
+    try:
+        x = float(text)
+    except ValueError:
+        x = math.nan
+    if not (math.isfinite(x) and x > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return x
 
 
 def _default_out(scenario) -> Path:
@@ -136,12 +228,20 @@ def cmd_run(args: argparse.Namespace) -> int:
             realtime=args.realtime,
             quiet=args.quiet,
             run_id=args.run_id,
+            mcap=not args.no_mcap,
         )
     else:
         runner = run_inproc if args.transport == "inproc" else run_local
-        summary = runner(scenario, out, realtime=args.realtime, quiet=args.quiet, run_id=args.run_id)
-    if not args.quiet:
-        _print_summary(summary, out)
+        summary = runner(
+            scenario,
+            out,
+            realtime=args.realtime,
+            quiet=args.quiet,
+            run_id=args.run_id,
+            mcap=not args.no_mcap,
+            view=args.view,
+        )
+    _print_summary(summary, out, quiet=args.quiet)
     return EXIT_OK if summary["passed"] else EXIT_FAILED
 
 
@@ -198,9 +298,17 @@ def cmd_bridge(args: argparse.Namespace) -> int:
     scenario = _load(args)
     out = Path(args.out) if args.out else _default_out(scenario)
     conf = _zenoh_config(args, default_listen=[DEFAULT_LISTEN])
-    summary = run_bridge(scenario, out, zenoh_config=conf, run_id=args.run_id, realtime=args.realtime, quiet=args.quiet)
-    if not args.quiet:
-        _print_summary(summary, out)
+    summary = run_bridge(
+        scenario,
+        out,
+        zenoh_config=conf,
+        run_id=args.run_id,
+        realtime=args.realtime,
+        quiet=args.quiet,
+        mcap=not args.no_mcap,
+        view=args.view,
+    )
+    _print_summary(summary, out, quiet=args.quiet)
     return EXIT_OK if summary["passed"] else EXIT_FAILED
 
 
@@ -407,29 +515,30 @@ def _scenario_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _log_options(args: argparse.Namespace) -> None:
-    """--no-mcap and --view reach the bridge through its environment: also a bridge that
-    `frobot run --netns` starts on a host of its own."""
-    from frobot.bridge.mcap_log import MCAP_ENV, VIEW_ENV
+def view_address(text: str | None, *, netns: bool = False) -> str | None:
+    """--view [HOST:]PORT as "HOST:PORT" (loopback when no host is given), checked before
+    anything runs: a port in 0..65535 (0: any free one) where this process can listen; a port
+    already taken is bad input, not a fault an hour into the run. ValueError names the option."""
+    if not text:
+        return None
+    if netns:
+        raise ValueError("--view: not with --netns (the bridge's host is not reachable from here)")
+    view = text if ":" in text else f"127.0.0.1:{text}"
+    host, _, port = view.rpartition(":")
+    if not port.isdigit() or not host:
+        raise ValueError(f"--view {text!r}: expected [HOST:]PORT, e.g. 127.0.0.1:8765")
+    if int(port) > 65535:
+        raise ValueError(f"--view {text!r}: expected a port in 0..65535 (0: any free one), got {port}")
+    import socket
 
-    if getattr(args, "no_mcap", False):
-        os.environ[MCAP_ENV] = "0"
-    if getattr(args, "view", None):
-        if getattr(args, "netns", False):
-            raise ValueError("--view: not with --netns (the bridge's host is not reachable from here)")
-        view = args.view if ":" in args.view else f"127.0.0.1:{args.view}"
-        host, _, port = view.rpartition(":")
-        if not port.isdigit():
-            raise ValueError(f"--view {args.view!r}: expected [HOST:]PORT, e.g. 127.0.0.1:8765")
-        import socket
-
-        try:  # before anything runs: a port already taken is bad input, not a fault an hour in
-            with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
-                probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-                probe.bind((host.strip("[]"), int(port)))
-        except OSError as e:
-            raise ValueError(f"--view {view}: cannot listen there ({e.strerror or e})") from None
-        os.environ[VIEW_ENV] = view
+    try:
+        with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            probe.bind((host.strip("[]"), int(port)))
+    except (OSError, OverflowError) as e:
+        reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
+        raise ValueError(f"--view {view}: cannot listen there ({reason})") from None
+    return view
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -497,7 +606,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--impl", required=True, help="implementation name (see `frobot list`)")
     p.add_argument("--run-id", type=_run_id, default="frobot", help="run id of the bridge to join (default: frobot)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter (repeatable)")
-    p.add_argument("--wait", type=float, default=60.0, help="seconds to wait for the bridge (default 60)")
+    p.add_argument("--wait", type=_seconds, default=60.0, help="seconds to wait for the bridge (default 60)")
     p.add_argument(
         "--stay",
         action="store_true",
@@ -566,7 +675,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     exit_with_parent()
     try:
-        _log_options(args)
+        if hasattr(args, "view"):
+            args.view = view_address(args.view, netns=getattr(args, "netns", False))
     except ValueError as e:
         _err(str(e))
         return EXIT_BAD_INPUT

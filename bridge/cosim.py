@@ -91,12 +91,14 @@ class Bridge:
         quiet: bool = False,
         events: Sequence[tuple[int, Any]] = (),
         mcap: bool = True,
+        view: str | None = None,
     ):
         """events: (tick, function) pairs called at the start of that tick (injected faults);
-        mcap: write run.mcap (unless --no-mcap said otherwise: bridge/mcap_log.py)."""
+        mcap: write run.mcap (`--no-mcap`: false); view: "HOST:PORT" to serve the run live as a
+        Foxglove WebSocket (`--view`; port 0: any free one), None: no live view."""
         self.sc, self.fmu, self.link, self.out = scenario, Path(fmu), link, Path(out_dir)
         self.events = sorted(events, key=lambda e: e[0])
-        self.run_id, self.realtime, self.quiet, self.mcap = run_id, realtime, quiet, mcap
+        self.run_id, self.realtime, self.quiet, self.mcap, self.view = run_id, realtime, quiet, mcap, view
         self.faults: list[dict[str, Any]] = []
 
         roles = {name: ROLES[name] for name in scenario.controllers}

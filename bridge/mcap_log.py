@@ -22,7 +22,6 @@ it: two lockstep runs give files byte-identical up to that attachment.
 from __future__ import annotations
 
 import math
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -55,8 +54,6 @@ import foxglove
 from frobot.bridge.plots import track_polyline
 from frobot.controllers.roles import FMU_INPUTS, ROLES
 
-MCAP_ENV = "FROBOT_MCAP"  # "0": no run.mcap (`--no-mcap`)
-VIEW_ENV = "FROBOT_VIEW"  # "HOST:PORT": serve the run live (`--view`)
 BODY_SIZE = (0.7, 0.3, 0.15)  # m: the robot drawn as a box, about its real size
 LEG_LENGTH = 0.25  # m, as drawn
 LEG_COLOR = Color(r=0.1, g=0.6, b=0.2, a=1.0)
@@ -385,10 +382,10 @@ class McapLog:
 
 
 def for_bridge(bridge) -> McapLog | NoLog:
-    """The run's log as the options say (`--no-mcap`, `--view` set FROBOT_MCAP / FROBOT_VIEW, so
-    that a bridge on a host of its own gets them too): run.mcap in the result folder by default."""
-    want_file = bridge.mcap and os.environ.get(MCAP_ENV, "1") != "0"
-    view = os.environ.get(VIEW_ENV) or None
+    """The run's log as the bridge's options say: run.mcap in the result folder unless
+    `bridge.mcap` is false (`--no-mcap`), and the live view on `bridge.view` ("HOST:PORT",
+    `--view`) if given."""
+    want_file, view = bridge.mcap, bridge.view
     if not want_file and not view:
         return NoLog()
     return McapLog(

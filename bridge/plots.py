@@ -70,20 +70,6 @@ def limits_text(lo: float | None, hi: float | None, u: str = "") -> str:
     return "any value"
 
 
-def check_unit(check: Check) -> str:
-    """The unit of a check's value: the signal's for levels, s for times, % for overshoot,
-    m for a radius, 1 for paper_fit's relative deviation."""
-    if check.kind in ("settling", "reach") or (check.kind == "steps" and check.metric != "overshoot"):
-        return "s"
-    if check.kind == "steps":
-        return "%"
-    if check.kind == "turn_radius":
-        return "m"
-    if check.kind == "paper_fit":
-        return "1"
-    return unit(check.signal)
-
-
 # --- the paper's references ---------------------------------------------------------------------
 
 

@@ -44,8 +44,10 @@ def run_inproc(
     quiet: bool = False,
     run_id: str | None = None,
     mcap: bool = True,
+    view: str | None = None,
 ) -> dict[str, Any]:
-    """The whole run in this process: controllers as objects, no network. mcap: write run.mcap."""
+    """The whole run in this process: controllers as objects, no network. mcap: write run.mcap;
+    view: "HOST:PORT" of a live Foxglove WebSocket view (None: none)."""
     if scenario.faults.inject:
         raise ScenarioError(
             scenario.path,
@@ -55,7 +57,7 @@ def run_inproc(
     run_id = run_id or new_run_id(scenario)
     link = InprocLink(scenario.controllers)
     return Bridge(
-        scenario, _fmu_for(scenario), link, out, run_id=run_id, realtime=realtime, quiet=quiet, mcap=mcap
+        scenario, _fmu_for(scenario), link, out, run_id=run_id, realtime=realtime, quiet=quiet, mcap=mcap, view=view
     ).run()
 
 
@@ -185,9 +187,17 @@ def stop_on_sigterm():
 
 
 def run_local(
-    scenario: Scenario, out: Path, *, realtime: bool = False, quiet: bool = False, run_id: str | None = None
+    scenario: Scenario,
+    out: Path,
+    *,
+    realtime: bool = False,
+    quiet: bool = False,
+    run_id: str | None = None,
+    mcap: bool = True,
+    view: str | None = None,
 ) -> dict[str, Any]:
-    """`frobot run`: an embedded Zenoh network on loopback, one process per controller."""
+    """`frobot run`: an embedded Zenoh network on loopback, one process per controller. mcap
+    and view as for run_inproc."""
     run_id = run_id or new_run_id(scenario)
     fmu = _fmu_for(scenario)
     endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
@@ -200,7 +210,16 @@ def run_local(
                 procs.update({role: spawn(role) for role in scenario.controllers})
                 events = injected_faults(scenario, link, procs, spawn)
                 return Bridge(
-                    scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet, events=events
+                    scenario,
+                    fmu,
+                    link,
+                    out,
+                    run_id=run_id,
+                    realtime=realtime,
+                    quiet=quiet,
+                    events=events,
+                    mcap=mcap,
+                    view=view,
                 ).run()
             finally:
                 link.close()
@@ -241,8 +260,11 @@ def run_bridge(
     run_id: str,
     realtime: bool = False,
     quiet: bool = False,
+    mcap: bool = True,
+    view: str | None = None,
 ) -> dict[str, Any]:
-    """`frobot bridge`: only the plant side; controllers are started elsewhere."""
+    """`frobot bridge`: only the plant side; controllers are started elsewhere. mcap and view
+    as for run_inproc."""
     fmu = _fmu_for(scenario)
     if any(inj.action == "kill" for inj in scenario.faults.inject):
         raise ScenarioError(
@@ -262,7 +284,18 @@ def run_bridge(
         )
         events = injected_faults(scenario, link, {}, None)
         try:
-            return Bridge(scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet, events=events).run()
+            return Bridge(
+                scenario,
+                fmu,
+                link,
+                out,
+                run_id=run_id,
+                realtime=realtime,
+                quiet=quiet,
+                events=events,
+                mcap=mcap,
+                view=view,
+            ).run()
         finally:
             link.close()
 
@@ -279,9 +312,12 @@ def run_netns(
     realtime: bool = False,
     quiet: bool = False,
     run_id: str | None = None,
+    mcap: bool = True,
 ) -> dict[str, Any]:
     """`frobot run --netns`: the bridge and every controller each on a host of its own (network
-    namespaces on this machine, joined by a switch), so link faults can be injected for real."""
+    namespaces on this machine, joined by a switch), so link faults can be injected for real.
+    mcap: the bridge writes run.mcap (else it is started with --no-mcap); no live view (the
+    bridge's host is not reachable from this one)."""
     why = netns.available()
     if why:
         raise StartError(f"--netns {why}")
@@ -306,6 +342,7 @@ def run_netns(
             *sets,
             *(["--realtime"] if realtime else []),
             *(["--quiet"] if quiet else []),
+            *([] if mcap else ["--no-mcap"]),
         ]
         procs = [
             child(
