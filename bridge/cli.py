@@ -390,6 +390,28 @@ def cmd_plant_build(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_plant_params(args: argparse.Namespace) -> int:
+    """The FMU's parameters: name, default, unit, range, meaning (plant/variables.py)."""
+    from frobot.bridge.plots import limits_text
+    from frobot.plant.variables import VARIABLES
+
+    params = [v for v in VARIABLES if v.causality == "parameter"]
+    unknown = [n for n in args.names or [] if n not in {v.name for v in params}]
+    if unknown:
+        _err(f"plant params: {', '.join(unknown)}: not a parameter of the FroBot FMU (frobot plant params lists them)")
+        return EXIT_BAD_INPUT
+    shown = [v for v in params if not args.names or v.name in args.names]
+    print(f"{'name':<20} {'default':>10}  {'unit':<10} {'range':<18} description")
+    for v in shown:
+        unit = "" if v.unit == "1" else v.unit
+        span = limits_text(v.min, v.max) if v.min is not None or v.max is not None else "any"
+        if v.type == "Int32":
+            span += ", whole"
+        print(f"{v.name:<20} {_shown(v.start):>10}  {unit:<10} {span:<18} {v.description}")
+    print("Set one in a scenario under `plant:` or with --set plant.NAME=VALUE; an empty unit is dimensionless.")
+    return EXIT_OK
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from frobot.bench.figures import run_all
 
@@ -626,6 +648,9 @@ def build_parser() -> argparse.ArgumentParser:
     b = plant_sub.add_parser("build", help="build FroBot.fmu (FMI 3.0) and FroBot-fmi2.fmu (FMI 2.0)")
     b.add_argument("--out", help="output folder (default: plant/build)")
     b.set_defaults(func=cmd_plant_build)
+    b = plant_sub.add_parser("params", help="the FMU's parameters with default, unit, range and meaning")
+    b.add_argument("names", nargs="*", metavar="NAME", help="only these parameters")
+    b.set_defaults(func=cmd_plant_params)
 
     p = sub.add_parser("bench", help="benchmarks, printed side by side")
     p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")

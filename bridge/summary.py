@@ -9,6 +9,23 @@ import numpy as np
 
 from frobot.bridge.checks import evaluate
 from frobot.bridge.scenario import Scenario
+from frobot.bridge.units import describe, fmu_variables
+from frobot.plant.variables import by_name
+
+_FMU_SIZES = {v.name: v.count for v in by_name().values()}
+
+
+def signals(sc: Scenario) -> dict[str, dict[str, Any]]:
+    """The signals of timeseries.csv (time, then the logged ones in their order): unit,
+    description, source (fmu output / input, setpoint, a role's output); an array's size (its
+    columns are name_0 .. name_<size-1>)."""
+    out = {}
+    for name in ["time", *sc.log]:
+        entry: dict[str, Any] = describe(name, sc.setpoints, sc.controllers)
+        if _FMU_SIZES.get(name, 1) > 1:
+            entry["size"] = _FMU_SIZES[name]
+        out[name] = entry
+    return out
 
 
 def start_summary(
@@ -28,6 +45,8 @@ def start_summary(
         "metrics": {},
         "timing": {},
         "faults": faults,
+        "signals": signals(sc),  # what timeseries.csv's columns are, in which unit
+        "fmu_variables": fmu_variables(sc.plant),  # every FMU variable; parameters at the run's values
     }
 
 

@@ -31,13 +31,20 @@ def unit(name: str) -> str:
     return describe(name)["unit"]
 
 
-def describe(name: str, setpoints: Any = ()) -> dict[str, str]:
+def describe(name: str, setpoints: Any = (), controllers: Any = ()) -> dict[str, str]:
     """{unit, description, source} of a signal or column: source is "fmu <causality>",
-    "setpoint" (a name in `setpoints`), "<role> output" or "<role> input"."""
+    "setpoint" (a name in `setpoints`), "<role> output" or "<role> input"; an FMU input that
+    a setpoint or one of `controllers` (role names) writes says so ("steering output, fmu input")."""
     base = _base(name)
     if base in _FMU:
         v = _FMU[base]
-        return {"unit": v.unit, "description": v.description, "source": f"fmu {v.causality}"}
+        source = f"fmu {v.causality}"
+        if v.causality == "input":
+            writers = [r for r in controllers if base in ROLES[r].output_names]
+            source = (
+                f"setpoint, {source}" if base in setpoints else f"{writers[0]} output, {source}" if writers else source
+            )
+        return {"unit": v.unit, "description": v.description, "source": source}
     if base in _PORTS:
         port, role, direction = _PORTS[base]
         source = "setpoint" if base in setpoints else f"{role} {direction}"
@@ -59,7 +66,8 @@ def fmu_variables(plant: dict[str, Any]) -> dict[str, dict[str, Any]]:
     for v in VARIABLES:
         entry: dict[str, Any] = {"causality": v.causality, "unit": v.unit, "description": v.description}
         if v.causality == "parameter":
-            entry["value"] = plant.get(v.name, v.start)
+            value = plant.get(v.name, v.start)
+            entry["value"] = int(value) if v.type == "Int32" and value is not None else value
         if v.count > 1:
             entry["size"] = v.count
         out[v.name] = entry
