@@ -183,7 +183,7 @@ def _band(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
 def _settling(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
     value = settling_time(t, y, check.average, check.tolerance)
     if math.isfinite(value):
-        ma, _ = moving_average(t, y, check.average)
+        ma, _n = moving_average(t, y, check.average)
         assert ma is not None  # a finite settling time has a moving average
         return value, "", {"final": float(ma[-1])}  # the band is final +- tolerance * |final|
     return None, f"the window ({len(y)} samples) is no longer than the averaging ({check.average:g} s)", {}

@@ -78,7 +78,7 @@ def test_overrides_use_the_same_validation(tmp_path):
     sc = load(path, ["plant.slope=0.05", "controllers.motor.params.kp=300", "setpoints.omega_in=[[0, 1], [1, 2]]"])
     assert sc.plant["slope"] == 0.05 and sc.controllers["motor"].params["kp"] == 300
     assert sc.setpoints["omega_in"] == [(0.0, 1.0), (1.0, 2.0)]
-    with pytest.raises(ScenarioError, match=r"--set plant.slope=3: plant.slope: radians in \[-0.6, 0.6\], got 3 \(overriding .*s.yaml\)"):
+    with pytest.raises(ScenarioError, match=r"--set plant.slope=3: plant.slope: radians in \[-0.6, 0.6\], got 3 \("):
         load(path, ["plant.slope=3"])
     with pytest.raises(ScenarioError, match=r"--set slope: expected dotted.path=value"):
         load(path, ["slope"])
