@@ -217,7 +217,10 @@ def _paper_fit(check: Check, t: np.ndarray, y: np.ndarray, *, setpoints: dict, *
     extra = {"mean": mean, "reference": reference, **at}
     if reference == 0.0:
         return None, "eq. (12) gives 0 m/s at these rates: no relative deviation", extra
-    return mean / reference - 1.0, "", extra
+    deviation = mean / reference - 1.0
+    if not math.isfinite(deviation):  # a reference of 1e-276 m/s
+        return None, f"eq. (12) gives {reference:g} m/s at these rates: the relative deviation is not finite", extra
+    return deviation, "", extra
 
 
 def _turn_radius(check: Check, t: np.ndarray, y: np.ndarray, *, path: tuple[np.ndarray, np.ndarray], **_) -> Measured:

@@ -138,7 +138,7 @@ def _until_summary(path: Path) -> bytes:
         index = {i.name: i for i in make_reader(f).get_summary().attachment_indexes}
     data = path.read_bytes()
     cut = index["summary.json"].offset
-    assert cut > 0.9 * len(data) - 10_000  # the attachment is at the end of the data
+    assert cut + index["summary.json"].length > 0.9 * len(data) - 10_000  # the attachment ends the data
     return data[:cut]
 
 
