@@ -173,6 +173,7 @@ PLANS: dict[str, Plan] = {
         [Step(".venv/bin/frobot export-ssp scenarios/land/slope_descent_free.yaml --out results/slope.ssp")]
     ),
     "list": Plan([Step(".venv/bin/frobot list"), Step("frobot list")]),
+    "plant params": Plan([Step(".venv/bin/frobot plant params")]),
     "schema": Plan([Step(".venv/bin/frobot schema --out scenario.schema.json")]),
     "plant build": Plan([Step(".venv/bin/frobot plant build --out DIR", replace={"DIR": "fmus"})]),
     "bench": Plan([Step(".venv/bin/frobot bench --json bench.json", append="--quick")]),
