@@ -132,8 +132,9 @@ def _draw_check(
     value = result.get("value")
     kind = check.kind
     partial = w[0] > t[0] + EPS or w[1] < t[-1] - EPS
-    if partial and kind in ("std", "settling", "reach"):  # the others' limit lines span their window
-        ax.axvspan(*w, color=colour, alpha=0.07, linewidth=0, label=f"window of '{name}'")
+    if partial:  # named in the legend where no limit line spans the window
+        named = kind in ("std", "settling", "reach")
+        ax.axvspan(*w, color=colour, alpha=0.07, linewidth=0, label=f"window of '{name}'" if named else "_window")
     smoothing = (check.signal, check.average, kind in AVERAGED, w)
     if check.average > 0 and kind in AVERAGED + ("steps", "settling") and smoothing not in drawn:
         # the check reads the mean over `average` seconds, drawn as it reads it (once): from the

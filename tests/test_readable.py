@@ -105,6 +105,8 @@ def test_speed_plot_shows_eq12_the_settling_band_and_the_limits(constant_swing):
     assert all(s[0, 0] == pytest.approx(10.0) and s[1, 0] == pytest.approx(20.0) for s in segments)
     (measured,) = _by_label(ax, "measured mean")
     assert measured.get_segments()[0][0, 1] == pytest.approx(mean["value"])
+    (window,) = _by_label(ax, "_window")  # shaded, left out of the legend (the limit lines name it)
+    assert window.get_x() == pytest.approx(10.0) and window.get_width() == pytest.approx(10.0)
     assert _legend_outside(fig, ax)
 
 
