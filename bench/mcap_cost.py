@@ -3,14 +3,13 @@ same run without it (`python -m frobot.bench.mcap_cost [SCENARIO ...]`)."""
 
 from __future__ import annotations
 
-import os
 import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
-from frobot.bridge.mcap_log import MCAP_ENV, McapLog
+from frobot.bridge.mcap_log import McapLog
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = [ROOT / "scenarios" / "land" / "figure8.yaml", ROOT / "scenarios" / "land" / "constant_swing.yaml"]
@@ -34,8 +33,6 @@ def _run(scenario, mcap: bool, repeats: int) -> tuple[float, float, dict[str, in
 
         return wrapper
 
-    before = os.environ.get(MCAP_ENV)
-    os.environ[MCAP_ENV] = "1" if mcap else "0"
     add, close = McapLog.add, McapLog.close
     McapLog.add, McapLog.close = timed(add), timed(close)  # instrumentation for this measurement only
     best, best_log, sizes = float("inf"), float("inf"), {}
@@ -44,16 +41,12 @@ def _run(scenario, mcap: bool, repeats: int) -> tuple[float, float, dict[str, in
             with tempfile.TemporaryDirectory() as out:
                 spent[0] = 0.0
                 t0 = time.process_time()
-                run_inproc(scenario, Path(out), quiet=True)
+                run_inproc(scenario, Path(out), quiet=True, mcap=mcap)
                 best = min(best, time.process_time() - t0)
                 best_log = min(best_log, spent[0])
                 sizes = {p.name: p.stat().st_size for p in Path(out).iterdir() if p.is_file()}
     finally:
         McapLog.add, McapLog.close = add, close
-        if before is None:
-            os.environ.pop(MCAP_ENV)
-        else:
-            os.environ[MCAP_ENV] = before
     return best, best_log, sizes
 
 
