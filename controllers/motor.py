@@ -197,7 +197,7 @@ class FeedforwardPdMotor(_GaitMotor):
     def reset(self) -> None:
         super().reset()
         p = self.p
-        self.gait = SupplyGait(
+        self.supply_gait = SupplyGait(
             p["phi_min"],
             p["phi_max"],
             p["pause"],
@@ -212,7 +212,7 @@ class FeedforwardPdMotor(_GaitMotor):
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
         p, dt = self.p, self.period
         y = (inputs["hall_l"], inputs["hall_r"])
-        ref, rate, accel = self.gait.step(
+        ref, rate, accel = self.supply_gait.step(
             dt, inputs["omega_in"], inputs["omega_out"], 0.5 * (y[0] + y[1]), inputs["pause"]
         )
         ff = self.k_v * rate + p["J_R"] * accel
