@@ -127,7 +127,7 @@ def test_ff_pd_reference_reverses_within_the_supply_and_stops_at_the_limits():
     refs, rates, accels = [], [], []
     for k in range(3000):
         pause = 0.1 if k >= 2000 else 0.0  # the speed role's pause, read at the next reversal
-        ref, rate, accel = ff.gait.step(0.001, 2.34, 0.78, PHI_MAX, pause)
+        ref, rate, accel = ff.supply_gait.step(0.001, 2.34, 0.78, PHI_MAX, pause)
         refs.append(ref)
         rates.append(rate)
         accels.append(accel)
