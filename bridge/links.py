@@ -17,6 +17,7 @@ import tempfile
 import threading
 import time
 from collections import Counter
+from operator import itemgetter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -29,7 +30,7 @@ from frobot.controllers import protocol
 from frobot.controllers.net import ConfigError
 from frobot.controllers.protocol import keys
 from frobot.controllers.roles import ROLES
-from frobot.controllers.sdk import implementation
+from frobot.controllers.sdk import has_step_vector, implementation
 
 
 class ControllerFault(RuntimeError):
@@ -129,11 +130,14 @@ class InprocLink:
 
     transport = "inproc"
 
-    def __init__(self, controllers: dict[str, ControllerSpec]):
+    def __init__(self, controllers: dict[str, ControllerSpec], *, vectors: bool = True):
+        """vectors: step the controllers that have the SDK's fast path (`step_vector`) through
+        it; False steps every one through its dict `step` (the same numbers, slower)."""
         self.controllers = {}
         for name, spec in controllers.items():
             cls = implementation(name, spec.impl)
             self.controllers[name] = cls(spec.period, **spec.params)
+        self.vectors = vectors
         self.replies: dict[str, Reply] = {}
         self.stats = LinkStats()
 
@@ -159,8 +163,16 @@ class InprocLink:
         # (numpy's stubs give ndarray __buffer__ only from Python 3.12 on; it has the protocol)
         self._bus, self._view = bus, memoryview(bus)  # type: ignore[arg-type]
         self._wiring = {}
+        self._vector_wiring: dict[str, tuple] = {}
         for role, controller in self.controllers.items():
             r = ROLES[role]
+            if self.vectors and has_step_vector(controller):
+                # the inputs picked from the bus as one tuple of floats, in one C call
+                idx = [int(i) for i in i_in[role]]
+                pick = itemgetter(*idx) if len(idx) > 1 else (lambda v, i=idx[0]: (v[i],))
+                outputs = tuple(zip((int(i) for i in i_out[role]), r.output_min, r.output_max))
+                self._vector_wiring[role] = (controller.step_vector, pick, outputs, len(outputs))
+                continue
             scalars: list[tuple[str, int]] = []
             arrays: list[tuple[str, slice | np.ndarray]] = []
             k = 0
@@ -186,8 +198,25 @@ class InprocLink:
         """The lockstep exchange of one tick in one go (the hot path of sweeps): each due
         controller steps on its inputs read straight from the bus, and its outputs, checked as
         a remote reply would be, go straight back into it."""
-        bus, view = self._bus, self._view
+        bus, view, vector_wiring = self._bus, self._view, self._vector_wiring
         for role in due:
+            if role in vector_wiring:
+                step_vector, pick, outputs_, n = vector_wiring[role]
+                values = step_vector(t, pick(view))
+                if len(values) != n:
+                    raise ControllerFault(
+                        role, "rejected", f"step_vector returned {len(values)} values, expected {n}", 0.0
+                    )
+                for v, (_, lo, hi) in zip(values, outputs_):
+                    if not lo <= v <= hi:
+                        _check_reply(self.stats, role, tick, values)
+                try:
+                    for v, (i, _, _) in zip(values, outputs_):
+                        view[i] = v  # type: ignore[call-overload]  # a float64 view takes floats
+                except TypeError:  # an int, say: as the dict path's float()
+                    for v, (i, _, _) in zip(values, outputs_):
+                        view[i] = float(v)  # type: ignore[call-overload]
+                continue
             step, scalars, arrays, pack, bounds, outputs = self._wiring[role]
             inputs = {name: view[i] for name, i in scalars}
             for name, where in arrays:

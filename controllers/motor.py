@@ -20,6 +20,7 @@ the controller by giving it the same values (`params: {plant: {gear_ratio: 100}}
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 from frobot.controllers.sdk import PLANT_PARAM, Controller, Param, register
@@ -122,24 +123,30 @@ class PidMotor(_GaitMotor):
         # the gains as plain attributes: this runs at 1 kHz
         self.kp, self.ki, self.kd, self.u_max = p["kp"], p["ki"], p["kd"], p["u_max"]
 
-    def _leg(self, k: int, ref: float, rate: float, y: float) -> float:
-        dt = self.period
-        e = ref - y
-        last = self.last[k]
-        measured_rate = 0.0 if last is None else (y - last) / dt
-        self.last[k] = y
-        u = self.kp * e + self.integral[k] + self.kd * (rate - measured_rate)
-        u_max = self.u_max
-        if not (u >= u_max or u <= -u_max) or (u > 0) != (e > 0):  # integrate unless it winds up
-            self.integral[k] += self.ki * e * dt
-        return u_max if u > u_max else (-u_max if u < -u_max else u)
-
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
-        y_l, y_r = inputs["hall_l"], inputs["hall_r"]
-        ref, rate = self.gait.step(
-            self.period, inputs["omega_in"], inputs["omega_out"], 0.5 * (y_l + y_r), inputs["pause"]
+        u_l, u_r = self.step_vector(
+            t, (inputs["hall_l"], inputs["hall_r"], inputs["omega_in"], inputs["omega_out"], inputs["pause"])
         )
-        return {"u_motor_l": self._leg(0, ref, rate, y_l), "u_motor_r": self._leg(1, ref, rate, y_r)}
+        return {"u_motor_l": u_l, "u_motor_r": u_r}
+
+    def step_vector(self, t: float, x: Sequence[float]) -> tuple[float, float]:
+        """(hall_l, hall_r, omega_in, omega_out, pause) -> (u_motor_l, u_motor_r): the law of
+        both legs written out (at 1 kHz a method call per leg costs a fifth of the step)."""
+        y_l, y_r, omega_in, omega_out, pause = x
+        dt = self.period
+        ref, rate = self.gait.step(dt, omega_in, omega_out, 0.5 * (y_l + y_r), pause)
+        kp, kd, u_max, last, integral = self.kp, self.kd, self.u_max, self.last, self.integral
+        out = [0.0, 0.0]
+        for k, y in ((0, y_l), (1, y_r)):
+            e = ref - y
+            previous = last[k]
+            measured_rate = 0.0 if previous is None else (y - previous) / dt
+            last[k] = y
+            u = kp * e + integral[k] + kd * (rate - measured_rate)
+            if not (u >= u_max or u <= -u_max) or (u > 0) != (e > 0):  # integrate unless it winds up
+                integral[k] += self.ki * e * dt
+            out[k] = u_max if u > u_max else (-u_max if u < -u_max else u)
+        return out[0], out[1]
 
 
 @register("motor", "ff_pd")

@@ -323,6 +323,21 @@ class Controller(ABC):
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
         """One period: inputs by port name -> outputs by port name. t: simulated time, s."""
 
+    def step_vector(self, t: float, x: Sequence[float]) -> Sequence[float]:
+        """Optional fast path of `step`, for controllers run in the bridge's process: x holds
+        the inputs in the role's port order (an array port's values in place, e.g. the CCD's 128
+        pixels), the result the outputs in the role's output order, every one given, as floats.
+        It must give exactly what `step` gives, bit for bit (tests/test_controllers.py checks the
+        built-in ones); the in-process link then calls it instead of building dictionaries. Not
+        implemented here: a controller without it is stepped through `step`."""
+        raise NotImplementedError
+
+
+def has_step_vector(controller: Controller | type[Controller]) -> bool:
+    """The controller implements the fast path `step_vector`."""
+    cls = controller if isinstance(controller, type) else type(controller)
+    return cls.step_vector is not Controller.step_vector
+
 
 _REGISTRY: dict[tuple[str, str], type[Controller]] = {}
 

@@ -30,6 +30,7 @@ with reversed wheels backward (targets and speeds negative).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -253,11 +254,19 @@ class _SpeedLoop(Controller):
         return {"omega_in": omega_in, "omega_out": omega_out, "pause": pause}
 
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
+        omega_in, omega_out, brake, pause = self.step_vector(
+            t, (inputs["encoder_v"], inputs["v_target"], inputs["hall_l"], inputs["hall_r"])
+        )
+        return {"omega_in": omega_in, "omega_out": omega_out, "brake": brake, "pause": pause}
+
+    def step_vector(self, t: float, x: Sequence[float]) -> tuple[float, float, float, float]:
+        """(encoder_v, v_target, hall_l, hall_r) -> (omega_in, omega_out, brake, pause)."""
+        encoder_v, v_target, hall_l, hall_r = x
         p, dt = self.p, self.period
         d = p["direction"]
-        v = d * inputs["encoder_v"]
-        target = d * inputs["v_target"]
-        if self.cmd is None or self._stroke_ended(0.5 * (inputs["hall_l"] + inputs["hall_r"])):
+        v = d * encoder_v
+        target = d * v_target
+        if self.cmd is None or self._stroke_ended(0.5 * (hall_l + hall_r)):
             self.cmd = self._command(v, target)
         elif target != self.target:  # a new target moves the feed-forward at once, not a stroke late
             step = self._feedforward(target, self.cmd) - self._feedforward(self.target, self.cmd)
@@ -288,7 +297,8 @@ class _SpeedLoop(Controller):
             self.brake_idle = self.brake_idle + dt if brake == 0.0 else 0.0
             if self.brake_idle >= p["brake_release"]:
                 self.braking, self.brake_integral, self.brake_idle = False, 0.0, 0.0
-        return {**self.cmd, "brake": brake}
+        cmd = self.cmd
+        return cmd["omega_in"], cmd["omega_out"], brake, cmd["pause"]
 
 
 @register("speed", "pid")

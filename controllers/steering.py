@@ -82,7 +82,7 @@ def _floats(pixels: Sequence[float]) -> list[float]:
 
 
 def _find_line(
-    px: list[float], previous: float | None, pixel_width: float, min_contrast: float
+    px: Sequence[float], previous: float | None, pixel_width: float, min_contrast: float
 ) -> tuple[float | None, float]:
     """(line_offset, the brightest pixel). Plain Python: for 128 pixels numpy's per-call cost is
     more than the work (this runs 100 times a simulated second)."""
@@ -133,12 +133,20 @@ class _LineFollower(Controller):
         """Rudder angle (rad) for the line's offset (m, left positive), its rate (m/s), the speed."""
 
     def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
+        rudder, lost = self._step(_floats(inputs["ccd"]), inputs["encoder_v"])
+        return {"rudder": rudder, "line_lost": lost}
+
+    def step_vector(self, t: float, x: Sequence[float]) -> tuple[float, float]:
+        """(ccd_0 .. ccd_127, encoder_v) -> (rudder, line_lost)."""
+        return self._step(x[:CCD_PIXELS], x[CCD_PIXELS])
+
+    def _step(self, pixels: Sequence[float], encoder_v: float) -> tuple[float, float]:
         p, dt = self.p, self.period
-        seen, brightest = _find_line(_floats(inputs["ccd"]), self.offset, p["pixel_width"], p["min_contrast"])
+        seen, brightest = _find_line(pixels, self.offset, p["pixel_width"], p["min_contrast"])
         if seen is None and self.floor is not None and brightest < self.floor - p["min_contrast"]:
             # dark all along: a crossing line fills the view; hold the rudder, the line is there
             self.last_offset = None
-            return {"rudder": self.rudder, "line_lost": 0.0}
+            return self.rudder, 0.0
         if seen is not None:
             self.floor = brightest
         if seen is None:
@@ -152,11 +160,11 @@ class _LineFollower(Controller):
             rate = 0.0 if self.last_offset is None or self.lost_for > 0 else (seen - self.last_offset) / dt
             self.lost_for = 0.0
             self.offset = self.last_offset = seen
-            target = self.law(seen, rate, inputs["encoder_v"])
+            target = self.law(seen, rate, encoder_v)
             lost = 0.0
         step = p["rudder_rate"] * dt
         self.rudder = min(max(target, self.rudder - step, -p["rudder_max"]), self.rudder + step, p["rudder_max"])
-        return {"rudder": self.rudder, "line_lost": lost}
+        return self.rudder, lost
 
 
 @register("steering", "ccd_pd")
