@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from frobot.bench.peers import print_peers, rtfs, run_peers
+
 INPUTS = ["u_motor_l", "u_motor_r", "rudder", "brake"]
 OUTPUTS = ["hall_l", "hall_r", "encoder_v", "gyro_z", "x", "y", "psi", "v", "phi_l", "phi_r"]
 
@@ -284,6 +286,34 @@ def closed_loop(duration: float = 10.0, scenario: Path = SCENARIO, repeats: int 
                         "wall_s": t["wall_time_s"],
                     }
     return out
+
+
+def inproc_paths(duration: float = 10.0, scenario: Path = FIGURE8, repeats: int = 3) -> dict[str, float]:
+    """A scenario in-process three ways, the best of `repeats` each, interleaved: real-time
+    factors of `frobot run --transport inproc` (the controllers' fast path `step_vector`,
+    run.mcap written), the same with every controller through its dict `step` (as before the
+    fast path), and with the fast path and `--no-mcap`. Also checks that the two paths gave the
+    same timeseries, bit for bit (`identical`)."""
+    import tempfile
+
+    from frobot.bridge.cosim import Bridge
+    from frobot.bridge.links import InprocLink
+    from frobot.bridge.run import _fmu_for
+    from frobot.bridge.scenario import load
+
+    sc = load(scenario, [f"duration={duration}", "checks=[]", "plots=[]"])
+    ways = {"vectors": (True, True), "dicts": (False, True), "vectors_no_mcap": (True, False)}
+    best = dict.fromkeys(ways, 0.0)
+    series: dict[str, bytes] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeats):
+            for name, (vectors, mcap) in ways.items():
+                out = Path(tmp) / f"{name}{i}"
+                link = InprocLink(sc.controllers, vectors=vectors)
+                s = Bridge(sc, _fmu_for(sc), link, out, run_id=f"bench-{name}", quiet=True, mcap=mcap).run()
+                best[name] = max(best[name], s["timing"]["real_time_factor"])
+                series[name] = (out / "timeseries.csv").read_bytes()
+    return {**best, "identical": series["vectors"] == series["dicts"] == series["vectors_no_mcap"]}
 
 
 def bare_loop(fmu: str | Path, duration: float = 10.0, scenario: Path | None = None, repeats: int = 3) -> float:
@@ -576,6 +606,9 @@ def run_all(quick: bool = False) -> dict:
     loop = closed_loop(duration=dur, scenario=FIGURE8)
     swing = closed_loop(duration=dur, scenario=SCENARIO)
     bare = bare_loop(fmu3, duration=dur, scenario=FIGURE8)
+    paths = inproc_paths(duration=dur, scenario=FIGURE8)
+    peer = run_peers(fmu3, fmu2, duration=dur, slow_duration=1.0 if quick else 3.0)
+    raw = peer["rows"]["fmpy_zenoh"]
     api = fmpy_api_loop(fmu3, duration=dur / 2)
     cosim_us = libcosim_step(fmu2, steps=5000 if quick else 20000)
     cores = os.cpu_count() or 1
@@ -585,6 +618,15 @@ def run_all(quick: bool = False) -> dict:
         f"  raw zenoh ping-pong, 2 processes, loopback    median {rtt['median_us']:7.1f} us"
         f"   p99 {rtt['p99_us']:7.1f} us"
         f"   CPU per round trip: {rtt['cpu_us']['pinger']:.0f} + {rtt['cpu_us']['echo']:.0f} us"
+    )
+    print(
+        f"  raw zenoh-python loop: fmpy + the motor PID in a process, same settings, constant_swing  "
+        f"mean {raw['exchange_us']:7.1f} us a tick"
+    )
+    print(
+        f"  ours on the same work (constant_swing, 1 controller process, {peer['slow_duration_s']:g} s)"
+        f"                  mean {raw['ours_exchange_us']:7.1f} us a tick"
+        f"   ({raw['ours_exchange_us'] / raw['exchange_us']:.2f}x the raw loop; target 1.1x)"
     )
     for n, us in ex.items():
         c = cpu[n]
@@ -610,6 +652,22 @@ def run_all(quick: bool = False) -> dict:
         f"   (figure8 in-process: {loop['inproc']['rtf'] / bare:.2f} of it)"
     )
     print(
+        "  figure8 in-process, each way the best of 3, interleaved (same bits each way: "
+        f"{'yes' if paths['identical'] else 'NO'})"
+    )
+    print(
+        f"      controllers' fast path (step_vector), run.mcap written   {paths['vectors']:6.1f}x"
+        f"   {paths['vectors'] / bare:.2f} of the ceiling   (targets: 50x, 0.5)"
+    )
+    print(
+        f"      every controller through its dict step (before)          {paths['dicts']:6.1f}x"
+        f"   {paths['dicts'] / bare:.2f} of the ceiling"
+    )
+    print(
+        f"      fast path, --no-mcap                                     {paths['vectors_no_mcap']:6.1f}x"
+        f"   {paths['vectors_no_mcap'] / bare:.2f} of the ceiling"
+    )
+    print(
         f"  bare loop through fmpy's get/set/doStep API                  {api:6.1f}x"
         f"   (figure8 in-process: {loop['inproc']['rtf'] / api:.2f} of it)"
     )
@@ -617,6 +675,7 @@ def run_all(quick: bool = False) -> dict:
         f"  OSP libcosim stepping FroBot-fmi2.fmu open loop              {cosim_us:6.1f} us per step "
         f"({1e3 / cosim_us:.0f}x)"
     )
+    print_peers(peer)
     ctrl = controller_costs(1000 if quick else 5000)
     print("\nControllers and sweeps")
     print(f"  motor pid step                               {ctrl['motor_pid_us']:7.1f} us")
@@ -634,7 +693,7 @@ def run_all(quick: bool = False) -> dict:
         f"  jitter p50 {rt['jitter_p50_ms']:.3f} ms   p99 {rt['jitter_p99_ms']:.3f} ms"
         f"   max {rt['jitter_max_ms']:.3f} ms"
         f"   misses over 5 ms {rt['misses_over_5ms']}   drift {rt['drift_ms']:.3f} ms"
-        f"   deadline misses {rt['deadline_misses']}"
+        "   deadline misses " + (", ".join(f"{role} {n}" for role, n in rt["deadline_misses"].items()) or "none")
     )
     det = realtime_fault_detection(2 if quick else 5)
     print(
@@ -667,6 +726,12 @@ def run_all(quick: bool = False) -> dict:
         "fmpy_api_rtf": api,
         "inproc_over_fmpy_api": loop["inproc"]["rtf"] / api,
         "constant_swing": swing,
+        "inproc_paths": paths,
+        "inproc_vectors_over_bare": paths["vectors"] / bare,
+        "peers": rtfs(peer),
+        "peers_detail": peer,
+        "exchange_raw_zenoh_us": raw["exchange_us"],
+        "exchange_1_over_raw": raw["ours_exchange_us"] / raw["exchange_us"],
         "libcosim_us_per_step": cosim_us,
         "realtime": rt,
         "realtime_duration_s": rt_s,

@@ -17,9 +17,9 @@ import tempfile
 import threading
 import time
 from collections import Counter
-from operator import itemgetter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from operator import itemgetter
 from typing import Any, Protocol
 
 import numpy as np
@@ -212,10 +212,10 @@ class InprocLink:
                         _check_reply(self.stats, role, tick, values)
                 try:
                     for v, (i, _, _) in zip(values, outputs_):
-                        view[i] = v  # type: ignore[call-overload]  # a float64 view takes floats
+                        view[i] = v  # a float64 view takes floats
                 except TypeError:  # an int, say: as the dict path's float()
                     for v, (i, _, _) in zip(values, outputs_):
-                        view[i] = float(v)  # type: ignore[call-overload]
+                        view[i] = float(v)  # type: ignore[call-overload]  # typeshed says int
                 continue
             step, scalars, arrays, pack, bounds, outputs = self._wiring[role]
             inputs = {name: view[i] for name, i in scalars}
