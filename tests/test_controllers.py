@@ -251,3 +251,134 @@ def test_frobot_list_prints_ports_and_parameters(capsys):
         assert re.search("^" + line, out, flags=re.M), line
     assert main(["list", "wheels"]) == 2
     assert "unknown role 'wheels'" in capsys.readouterr().err
+
+
+# --- the SDK's fast path: step_vector gives the dict step's bits --------------------------------
+
+
+def _motor_inputs(n: int = 6000):
+    """Hall angles swinging past the limits, a jump that saturates the supply, changing rates
+    and pauses: every branch of the gait and of the law."""
+    rng = np.random.default_rng(1)
+    for k in range(n):
+        hall = 0.65 + 0.3 * np.sin(k * 0.004) + (0.5 if 2000 <= k < 2100 else 0.0)
+        yield {
+            "hall_l": float(hall + 1e-3 * rng.standard_normal()),
+            "hall_r": float(hall),
+            "omega_in": 1.17 if k < 3000 else 2.0,
+            "omega_out": 0.975,
+            "pause": -1.0 if k < 4000 else 0.05,
+        }
+
+
+def _speed_inputs(n: int = 3000):
+    """Strokes marked by the hall angles, speeds below, at and far above the target (the brake)."""
+    rng = np.random.default_rng(2)
+    for k in range(n):
+        hall = 0.65 + 0.25 * np.sin(k * 0.02 * 2 * np.pi / 0.9)
+        v = 0.3 + 0.2 * np.sin(k * 0.003) + (0.5 if 1500 <= k < 1800 else 0.0)
+        yield {
+            "encoder_v": float(v + 0.01 * rng.standard_normal()),
+            "v_target": 0.5 if k < 1000 else (0.3 if k < 2000 else 0.45),
+            "hall_l": float(hall),
+            "hall_r": float(hall),
+        }
+
+
+def _steering_inputs(n: int = 1500):
+    """A dark line moving across the view, two lines, bright frames (lost) and dark frames (a
+    crossing line along the row)."""
+    j = np.arange(128)
+    for k in range(n):
+        centre = 64 + 50 * np.sin(k * 0.01)
+        px = 0.9 - 0.7 * np.exp(-(((j - centre) / 3.0) ** 2))
+        if 300 <= k < 340:
+            px = np.minimum(px, 0.9 - 0.7 * np.exp(-(((j - centre - 30) / 3.0) ** 2)))
+        elif 600 <= k < 700:
+            px = np.full(128, 0.9)
+        elif 900 <= k < 920:
+            px = np.full(128, 0.15)
+        yield {"ccd": px, "encoder_v": 0.4}
+
+
+@pytest.mark.parametrize(
+    "role, impl, inputs",
+    [
+        ("motor", "pid", _motor_inputs),
+        ("speed", "pid", _speed_inputs),
+        ("speed", "fuzzy_pid", _speed_inputs),
+        ("steering", "ccd_pd", _steering_inputs),
+        ("steering", "pure_pursuit", _steering_inputs),
+    ],
+)
+def test_step_vector_gives_the_dict_step_bit_for_bit(role, impl, inputs):
+    from frobot.controllers.roles import ROLES
+    from frobot.controllers.sdk import has_step_vector
+
+    cls, r = implementation(role, impl), ROLES[role]
+    assert has_step_vector(cls)
+    by_dict, by_vector = cls(r.period), cls(r.period)
+    by_dict.reset(), by_vector.reset()
+    a, b = [], []
+    for k, given in enumerate(inputs()):
+        t = k * r.period
+        a.append(r.pack_outputs(by_dict.step(t, dict(given))))
+        x = tuple(float(v) for p in r.inputs for v in np.atleast_1d(given[p.name]))  # as the bus gives them
+        b.append(by_vector.step_vector(t, x))
+    a, b = np.array(a), np.array(b, dtype=float)
+    assert a.tobytes() == b.tobytes()
+    for column in a.T:  # the sequence moved every output that it can: not a trivial match
+        assert len(set(column)) > 1 or role == "speed", column[:5]
+    if role == "motor":
+        assert np.abs(a).max() == by_dict.u_max  # the clamp was reached
+    if role == "steering":
+        assert set(a[:, 1]) == {0.0, 1.0}  # the line was seen and lost
+    if role == "speed":
+        assert len(set(a[:, 0])) > 5 and a[:, 2].max() > 0  # a new omega_in each stroke; the brake acted
+
+
+def test_a_controller_without_the_fast_path_is_stepped_through_its_dicts():
+    from frobot.controllers.sdk import has_step_vector
+
+    assert not has_step_vector(implementation("motor", "ff_pd"))
+    assert not has_step_vector(implementation("speed", "constant"))
+    assert has_step_vector(implementation("motor", "pid"))  # positive control
+
+
+def test_inproc_runs_the_fast_path_and_gives_the_dict_paths_bits(tmp_path):
+    """figure8 in-process (motor pid, speed fuzzy_pid, steering ccd_pd) through step_vector and
+    through the dict steps: the same timeseries, byte for byte; and the link takes the fast path
+    only where there is one (a controller whose dict step fails runs through its step_vector)."""
+    from pathlib import Path
+
+    from frobot.bridge.cosim import Bridge
+    from frobot.bridge.links import InprocLink
+    from frobot.bridge.run import _fmu_for
+    from frobot.bridge.scenario import load
+
+    root = Path(__file__).resolve().parents[1]
+    sc = load(root / "scenarios" / "land" / "figure8.yaml", ["duration=3", "checks=[]", "plots=[]"])
+    csv = {}
+    for vectors in (True, False):
+        link = InprocLink(sc.controllers, vectors=vectors)
+        Bridge(sc, _fmu_for(sc), link, tmp_path / str(vectors), run_id="v", quiet=True, mcap=False).run()
+        csv[vectors] = (tmp_path / str(vectors) / "timeseries.csv").read_bytes()
+    assert csv[True] == csv[False] and len(csv[True].splitlines()) > 100
+
+    @register("motor", "_vector_only")
+    class VectorOnly(PidMotor):
+        def step(self, t, inputs):
+            raise AssertionError("the dict step was called")
+
+    spec = parse(
+        {
+            "duration": 0.2,
+            "controllers": {"motor": {"impl": "_vector_only"}},
+            "setpoints": {"omega_in": 1.2, "omega_out": 0.9},
+        },
+        "t.yaml",
+    )
+    assert run_inproc(spec, tmp_path / "fast", quiet=True, mcap=False)["passed"]
+    with pytest.raises(AssertionError, match="dict step"):  # negative control: the dict path calls it
+        link = InprocLink(spec.controllers, vectors=False)
+        Bridge(spec, _fmu_for(spec), link, tmp_path / "slow", run_id="s", quiet=True, mcap=False).run()
