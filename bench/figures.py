@@ -495,6 +495,12 @@ def controller_costs(n: int = 5000) -> dict[str, float]:
         for k in range(n):
             ctrl.step(k * ctrl.period, inputs)
         out[key] = (time.perf_counter() - t0) / n * 1e6
+        # the SDK's fast path on the same inputs (a fresh controller: the same sequence of states)
+        fresh, x = type(ctrl)(ctrl.period), tuple(inputs.values())
+        t0 = time.perf_counter()
+        for k in range(n):
+            fresh.step_vector(k * fresh.period, x)
+        out[key.replace("_us", "_vector_us")] = (time.perf_counter() - t0) / n * 1e6
     t0 = time.perf_counter()
     for _ in range(n):
         fuzzy_gains(1.3, -0.7)
@@ -678,11 +684,11 @@ def run_all(quick: bool = False) -> dict:
     print_peers(peer)
     ctrl = controller_costs(1000 if quick else 5000)
     print("\nControllers and sweeps")
-    print(f"  motor pid step                               {ctrl['motor_pid_us']:7.1f} us")
-    print(f"  speed pid step                               {ctrl['speed_pid_us']:7.1f} us")
+    print("                                               dict step   step_vector")
+    for key, name in (("motor_pid", "motor pid"), ("speed_pid", "speed pid"), ("speed_fuzzy_pid", "speed fuzzy_pid")):
+        print(f"  {name:40s} {ctrl[key + '_us']:8.1f} us  {ctrl[key + '_vector_us']:8.1f} us")
     print(
-        f"  speed fuzzy_pid step                         {ctrl['speed_fuzzy_pid_us']:7.1f} us"
-        f"   (fuzzy inference {ctrl['fuzzy_inference_us']:.1f} us; scikit-fuzzy: tens of ms)"
+        f"  fuzzy inference (once a stroke)          {ctrl['fuzzy_inference_us']:8.1f} us   (scikit-fuzzy: tens of ms)"
     )
     sweep = sweep_engines(points=4 if quick else 8, duration=6.0 if quick else 10.0, tiny_points=4 if quick else 16)
     print_sweep_engines(sweep)

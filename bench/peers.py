@@ -486,7 +486,7 @@ def print_peers(r: dict[str, Any]) -> None:
         f"\nPeers on the same work: constant_swing, FroBot.fmu at 1 ms, the motor PID "
         f"({r['duration_s']:g} s simulated; {r['slow_duration_s']:g} s for the ones near real time)"
     )
-    print(f"  {'peer':42s} {'real time':>10s}   {'ours':>8s}   {'ours / it':>9s}   same bits   ours is")
+    print(f"  {'peer':42s} {'real time':>10s}   {'ours':>8s}   {'ours / it':>9s}   same bits   ours measured as")
     for row in r["rows"].values():
         if row["rtf"] is None:
             print(f"  {row['label']:42s} {'-':>10s}   {row['error']}")
@@ -496,12 +496,16 @@ def print_peers(r: dict[str, Any]) -> None:
             f"  {row['label']:42s} {row['rtf']:9.1f}x   {row['ours_rtf']:7.1f}x   {row['ratio']:8.2f}x   "
             f"{same:9s}   {row['against']}"
         )
-    for name, row in r["rows"].items():
-        if "exchange_us" in row:
-            print(
-                f"  exchange a tick, {name:10s} {row['exchange_us']:7.1f} us; ours (1 controller, same settings) "
-                f"{row['ours_exchange_us']:7.1f} us: {row['ours_exchange_us'] / row['exchange_us']:.2f}x"
+    raw = {name: row for name, row in r["rows"].items() if "exchange_us" in row}
+    if raw:
+        ours_us = next(iter(raw.values()))["ours_exchange_us"]
+        print(
+            f"  exchange a tick: ours (frobot run, 1 controller, Zenoh) {ours_us:.1f} us; "
+            + "; ".join(
+                f"{name} {row['exchange_us']:.1f} us (ours {ours_us / row['exchange_us']:.2f}x)"
+                for name, row in raw.items()
             )
+        )
     print(f"  load average (1, 5, 15 min) before {_la(r['load_before'])}, after {_la(r['load_after'])}")
 
 
