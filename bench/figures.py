@@ -288,12 +288,15 @@ def closed_loop(duration: float = 10.0, scenario: Path = SCENARIO, repeats: int 
     return out
 
 
-def inproc_paths(duration: float = 10.0, scenario: Path = FIGURE8, repeats: int = 3) -> dict[str, float]:
-    """A scenario in-process three ways, the best of `repeats` each, interleaved: real-time
-    factors of `frobot run --transport inproc` (the controllers' fast path `step_vector`,
-    run.mcap written), the same with every controller through its dict `step` (as before the
-    fast path), and with the fast path and `--no-mcap`. Also checks that the two paths gave the
-    same timeseries, bit for bit (`identical`)."""
+def inproc_paths(
+    fmu: str | Path, duration: float = 10.0, scenario: Path = FIGURE8, repeats: int = 3
+) -> dict[str, float]:
+    """A scenario in-process three ways and its ceiling, the best of `repeats` each, interleaved
+    (a loaded machine changes within seconds): real-time factors of `frobot run --transport
+    inproc` (the controllers' fast path `step_vector`, run.mcap written), the same with every
+    controller through its dict `step` (as before the fast path), with the fast path and
+    `--no-mcap`, and the bare loop (`bare`, as `bare_loop`). Also checks that the paths gave
+    the same timeseries, bit for bit (`identical`)."""
     import tempfile
 
     from frobot.bridge.cosim import Bridge
@@ -313,6 +316,7 @@ def inproc_paths(duration: float = 10.0, scenario: Path = FIGURE8, repeats: int 
                 s = Bridge(sc, _fmu_for(sc), link, out, run_id=f"bench-{name}", quiet=True, mcap=mcap).run()
                 best[name] = max(best[name], s["timing"]["real_time_factor"])
                 series[name] = (out / "timeseries.csv").read_bytes()
+            best["bare"] = max(best.get("bare", 0.0), _bare_loop_once(fmu, duration, scenario))
     return {**best, "identical": series["vectors"] == series["dicts"] == series["vectors_no_mcap"]}
 
 
@@ -612,7 +616,7 @@ def run_all(quick: bool = False) -> dict:
     loop = closed_loop(duration=dur, scenario=FIGURE8)
     swing = closed_loop(duration=dur, scenario=SCENARIO)
     bare = bare_loop(fmu3, duration=dur, scenario=FIGURE8)
-    paths = inproc_paths(duration=dur, scenario=FIGURE8)
+    paths = inproc_paths(fmu3, duration=dur, scenario=FIGURE8)
     peer = run_peers(fmu3, fmu2, duration=dur, slow_duration=1.0 if quick else 3.0)
     raw = peer["rows"]["fmpy_zenoh"]
     api = fmpy_api_loop(fmu3, duration=dur / 2)
@@ -657,21 +661,23 @@ def run_all(quick: bool = False) -> dict:
         f"  bare loop, prebuilt arrays, no controllers (the ceiling)     {bare:6.1f}x"
         f"   (figure8 in-process: {loop['inproc']['rtf'] / bare:.2f} of it)"
     )
+    pb = paths["bare"]
     print(
-        "  figure8 in-process, each way the best of 3, interleaved (same bits each way: "
+        "  figure8 in-process against the bare loop, each the best of 3, interleaved (the same bits each way: "
         f"{'yes' if paths['identical'] else 'NO'})"
     )
+    print(f"      the bare loop (the ceiling)                              {pb:6.1f}x")
     print(
         f"      controllers' fast path (step_vector), run.mcap written   {paths['vectors']:6.1f}x"
-        f"   {paths['vectors'] / bare:.2f} of the ceiling   (targets: 50x, 0.5)"
+        f"   {paths['vectors'] / pb:.2f} of the ceiling   (targets: 50x, 0.5)"
     )
     print(
         f"      every controller through its dict step (before)          {paths['dicts']:6.1f}x"
-        f"   {paths['dicts'] / bare:.2f} of the ceiling"
+        f"   {paths['dicts'] / pb:.2f} of the ceiling"
     )
     print(
         f"      fast path, --no-mcap                                     {paths['vectors_no_mcap']:6.1f}x"
-        f"   {paths['vectors_no_mcap'] / bare:.2f} of the ceiling"
+        f"   {paths['vectors_no_mcap'] / pb:.2f} of the ceiling"
     )
     print(
         f"  bare loop through fmpy's get/set/doStep API                  {api:6.1f}x"
@@ -733,7 +739,7 @@ def run_all(quick: bool = False) -> dict:
         "inproc_over_fmpy_api": loop["inproc"]["rtf"] / api,
         "constant_swing": swing,
         "inproc_paths": paths,
-        "inproc_vectors_over_bare": paths["vectors"] / bare,
+        "inproc_vectors_over_bare": paths["vectors"] / paths["bare"],
         "peers": rtfs(peer),
         "peers_detail": peer,
         "exchange_raw_zenoh_us": raw["exchange_us"],
