@@ -367,35 +367,32 @@ def open_loop(fmu2: str | Path, steps: int) -> dict[str, float]:
 # --- ours, and the comparison --------------------------------------------------------------------
 
 
-def ours(duration: float, repeats: int = 3) -> dict[str, dict[str, Any]]:
-    """constant_swing with `frobot run` over Zenoh (one controller process) and in-process (the
+def ours(duration: float, transport: str, repeats: int = 1) -> dict[str, Any]:
+    """constant_swing with `frobot run` over Zenoh (one controller process) or in-process (the
     best of `repeats`): real-time factor, the mean exchange, and the logged commands and x."""
     from frobot.bridge.run import run_inproc, run_local
     from frobot.bridge.scenario import load
 
     sc = load(SCENARIO, [f"duration={duration}", "checks=[]", "plots=[]"])
-    out: dict[str, dict[str, Any]] = {}
+    run = run_local if transport == "zenoh" else run_inproc
+    best: dict[str, Any] = {"rtf": 0.0}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, n in (("zenoh", 1), ("inproc", repeats)):
-            for i in range(n):
-                folder = Path(tmp) / f"{name}{i}"
-                if name == "zenoh":
-                    timing = run_local(sc, folder, quiet=True)["timing"]
-                else:
-                    timing = run_inproc(sc, folder, quiet=True)["timing"]
-                if name in out and timing["real_time_factor"] <= out[name]["rtf"]:
-                    continue
-                with open(folder / "timeseries.csv") as f:
-                    columns = f.readline().strip().split(",")
-                data = np.loadtxt(folder / "timeseries.csv", delimiter=",", skiprows=1)
-                out[name] = {
-                    "rtf": timing["real_time_factor"],
-                    "exchange_us": timing["exchange_us_mean"],
-                    "every": int(round(sc.log_interval / sc.step)),
-                    "commands": data[:, [columns.index("u_motor_l"), columns.index("u_motor_r")]],
-                    "x_end": float(data[-1, columns.index("x")]),
-                }
-    return out
+        for i in range(repeats):
+            folder = Path(tmp) / str(i)
+            timing = run(sc, folder, quiet=True)["timing"]
+            if timing["real_time_factor"] <= best["rtf"]:
+                continue
+            with open(folder / "timeseries.csv") as f:
+                columns = f.readline().strip().split(",")
+            data = np.loadtxt(folder / "timeseries.csv", delimiter=",", skiprows=1)
+            best = {
+                "rtf": timing["real_time_factor"],
+                "exchange_us": timing["exchange_us_mean"],
+                "every": int(round(sc.log_interval / sc.step)),
+                "commands": data[:, [columns.index("u_motor_l"), columns.index("u_motor_r")]],
+                "x_end": float(data[-1, columns.index("x")]),
+            }
+    return best
 
 
 def identical(peer: dict[str, Any], ref: dict[str, Any]) -> bool:
@@ -410,8 +407,7 @@ def run_peers(fmu3: str | Path, fmu2: str | Path, duration: float = 10.0, slow_d
     """Every peer and ours on constant_swing, side by side; mosaik over processes (about 1x real
     time) and ours over Zenoh for the slow ones run `slow_duration` s, the rest `duration` s."""
     load_before = os.getloadavg()
-    mine = ours(duration)
-    mine_slow = ours(slow_duration, repeats=1) if slow_duration != duration else mine
+    inproc, zenoh = ours(duration, "inproc", repeats=3), ours(slow_duration, "zenoh")
     rows: dict[str, dict[str, Any]] = {}
 
     def add(name: str, label: str, result: dict[str, Any] | None, ref: dict[str, Any], against: str, error=""):
@@ -432,34 +428,34 @@ def run_peers(fmu3: str | Path, fmu2: str | Path, duration: float = 10.0, slow_d
             "mosaik_inproc",
             "mosaik 3, controller in-process",
             mosaik_loop(fmu3, duration, processes=False),
-            mine["inproc"],
+            inproc,
             "frobot run --transport inproc",
         )
         add(
             "mosaik_procs",
             "mosaik 3, controller as a process",
             mosaik_loop(fmu3, slow_duration, processes=True),
-            mine_slow["zenoh"],
+            zenoh,
             "frobot run (Zenoh)",
         )
     except ImportError as e:
         for name in ("mosaik_inproc", "mosaik_procs"):
-            add(name, f"mosaik 3 ({name})", None, mine["inproc"], "", f"not installed ({e}): pip install frobot[bench]")
+            add(name, f"mosaik 3 ({name})", None, inproc, "", f"not installed ({e}): pip install frobot[bench]")
     try:
         add(
             "fmpy_zmq",
             "fmpy loop, pyzmq REQ/REP to a process",
             fmpy_zmq(fmu3, slow_duration),
-            mine_slow["zenoh"],
+            zenoh,
             "frobot run (Zenoh)",
         )
     except ImportError as e:
-        add("fmpy_zmq", "fmpy loop, pyzmq", None, mine["inproc"], "", f"not installed ({e}): pip install frobot[bench]")
+        add("fmpy_zmq", "fmpy loop, pyzmq", None, inproc, "", f"not installed ({e}): pip install frobot[bench]")
     add(
         "fmpy_zenoh",
         "fmpy loop, raw zenoh-python to a process",
         fmpy_zenoh(fmu3, slow_duration),
-        mine_slow["zenoh"],
+        zenoh,
         "frobot run (Zenoh)",
     )
     ol = open_loop(fmu2, int(round(duration / STEP)))
@@ -475,7 +471,7 @@ def run_peers(fmu3: str | Path, fmu2: str | Path, duration: float = 10.0, slow_d
         "duration_s": duration,
         "slow_duration_s": slow_duration,
         "rows": rows,
-        "ours": {"inproc_rtf": mine["inproc"]["rtf"], "zenoh_rtf": mine_slow["zenoh"]["rtf"]},
+        "ours": {"inproc_rtf": inproc["rtf"], "zenoh_rtf": zenoh["rtf"]},
         "load_before": load_before,
         "load_after": os.getloadavg(),
     }
