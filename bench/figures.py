@@ -317,7 +317,11 @@ def inproc_paths(
                 best[name] = max(best[name], s["timing"]["real_time_factor"])
                 series[name] = (out / "timeseries.csv").read_bytes()
             best["bare"] = max(best.get("bare", 0.0), _bare_loop_once(fmu, duration, scenario))
-    return {**best, "identical": series["vectors"] == series["dicts"] == series["vectors_no_mcap"]}
+    return {
+        **best,
+        "repeats": repeats,
+        "identical": series["vectors"] == series["dicts"] == series["vectors_no_mcap"],
+    }
 
 
 def bare_loop(fmu: str | Path, duration: float = 10.0, scenario: Path | None = None, repeats: int = 3) -> float:
@@ -616,7 +620,7 @@ def run_all(quick: bool = False) -> dict:
     loop = closed_loop(duration=dur, scenario=FIGURE8)
     swing = closed_loop(duration=dur, scenario=SCENARIO)
     bare = bare_loop(fmu3, duration=dur, scenario=FIGURE8)
-    paths = inproc_paths(fmu3, duration=dur, scenario=FIGURE8)
+    paths = inproc_paths(fmu3, duration=dur, scenario=FIGURE8, repeats=2 if quick else 3)
     peer = run_peers(fmu3, fmu2, duration=dur, slow_duration=1.0 if quick else 3.0)
     raw = peer["rows"]["fmpy_zenoh"]
     api = fmpy_api_loop(fmu3, duration=dur / 2)
@@ -663,7 +667,8 @@ def run_all(quick: bool = False) -> dict:
     )
     pb = paths["bare"]
     print(
-        "  figure8 in-process against the bare loop, each the best of 3, interleaved (the same bits each way: "
+        f"  figure8 in-process against the bare loop, each the best of {paths['repeats']:g}, interleaved "
+        "(the same bits each way: "
         f"{'yes' if paths['identical'] else 'NO'})"
     )
     print(f"      the bare loop (the ceiling)                              {pb:6.1f}x")

@@ -22,7 +22,7 @@ def test_bench_quick_writes_every_key(tmp_path):
         capture_output=True,
         text=True,
         cwd=ROOT,
-        timeout=600,
+        timeout=900,  # a few minutes on a quiet machine; ten were seen under load 7-9
     )
     assert r.returncode == 0, r.stderr
     b = json.loads(out.read_text())
