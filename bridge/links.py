@@ -201,20 +201,20 @@ class InprocLink:
         bus, view, vector_wiring = self._bus, self._view, self._vector_wiring
         for role in due:
             if role in vector_wiring:
-                step_vector, pick, outputs_, n = vector_wiring[role]
+                step_vector, pick, ports, n = vector_wiring[role]
                 values = step_vector(t, pick(view))
                 if len(values) != n:
                     raise ControllerFault(
                         role, "rejected", f"step_vector returned {len(values)} values, expected {n}", 0.0
                     )
-                for v, (_, lo, hi) in zip(values, outputs_):
+                for v, (_, lo, hi) in zip(values, ports):
                     if not lo <= v <= hi:
                         _check_reply(self.stats, role, tick, values)
                 try:
-                    for v, (i, _, _) in zip(values, outputs_):
+                    for v, (i, _, _) in zip(values, ports):
                         view[i] = v  # a float64 view takes floats
                 except TypeError:  # an int, say: as the dict path's float()
-                    for v, (i, _, _) in zip(values, outputs_):
+                    for v, (i, _, _) in zip(values, ports):
                         view[i] = float(v)  # type: ignore[call-overload]  # typeshed says int
                 continue
             step, scalars, arrays, pack, bounds, outputs = self._wiring[role]

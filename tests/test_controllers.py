@@ -382,3 +382,32 @@ def test_inproc_runs_the_fast_path_and_gives_the_dict_paths_bits(tmp_path):
     with pytest.raises(AssertionError, match="dict step"):  # negative control: the dict path calls it
         link = InprocLink(spec.controllers, vectors=False)
         Bridge(spec, _fmu_for(spec), link, tmp_path / "slow", run_id="s", quiet=True, mcap=False).run()
+
+
+def test_the_fast_path_checks_outputs_as_the_dict_path_does(tmp_path):
+    """A step_vector beyond the motor's 30 V, or with too few values, is a `rejected` fault that
+    ends the run in the safe state; the same controller in range runs through (positive control)."""
+
+    @register("motor", "_vector_volts")
+    class Volts(PidMotor):
+        params = {**PidMotor.params, "volts": 5.0, "short": False}
+
+        def step_vector(self, t, x):
+            return (self.p["volts"],) if self.p["short"] else (self.p["volts"], 0.0)
+
+    def run(**params):
+        spec = parse(
+            {
+                "duration": 0.05,
+                "controllers": {"motor": {"impl": "_vector_volts", "params": params}},
+                "setpoints": {"omega_in": 1.2, "omega_out": 0.9},
+                "log": ["u_motor_l"],
+            },
+            "t.yaml",
+        )
+        return run_inproc(spec, tmp_path / str(params), quiet=True, mcap=False)
+
+    assert run()["faults"] == []
+    for params, says in (({"volts": 99.0}, "u_motor_l"), ({"short": True}, "1 values, expected 2")):
+        (fault,) = run(**params)["faults"]
+        assert fault["kind"] == "rejected" and says in fault["detail"] and fault["tick"] == 0
