@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from frobot.bench.peers import print_peers, rtfs, run_peers
+
 INPUTS = ["u_motor_l", "u_motor_r", "rudder", "brake"]
 OUTPUTS = ["hall_l", "hall_r", "encoder_v", "gyro_z", "x", "y", "psi", "v", "phi_l", "phi_r"]
 
@@ -286,6 +288,42 @@ def closed_loop(duration: float = 10.0, scenario: Path = SCENARIO, repeats: int 
     return out
 
 
+def inproc_paths(
+    fmu: str | Path, duration: float = 10.0, scenario: Path = FIGURE8, repeats: int = 3
+) -> dict[str, float]:
+    """A scenario in-process three ways and its ceiling, the best of `repeats` each, interleaved
+    (a loaded machine changes within seconds): real-time factors of `frobot run --transport
+    inproc` (the controllers' fast path `step_vector`, run.mcap written), the same with every
+    controller through its dict `step` (as before the fast path), with the fast path and
+    `--no-mcap`, and the bare loop (`bare`, as `bare_loop`). Also checks that the paths gave
+    the same timeseries, bit for bit (`identical`)."""
+    import tempfile
+
+    from frobot.bridge.cosim import Bridge
+    from frobot.bridge.links import InprocLink
+    from frobot.bridge.run import _fmu_for
+    from frobot.bridge.scenario import load
+
+    sc = load(scenario, [f"duration={duration}", "checks=[]", "plots=[]"])
+    ways = {"vectors": (True, True), "dicts": (False, True), "vectors_no_mcap": (True, False)}
+    best = dict.fromkeys(ways, 0.0)
+    series: dict[str, bytes] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeats):
+            for name, (vectors, mcap) in ways.items():
+                out = Path(tmp) / f"{name}{i}"
+                link = InprocLink(sc.controllers, vectors=vectors)
+                s = Bridge(sc, _fmu_for(sc), link, out, run_id=f"bench-{name}", quiet=True, mcap=mcap).run()
+                best[name] = max(best[name], s["timing"]["real_time_factor"])
+                series[name] = (out / "timeseries.csv").read_bytes()
+            best["bare"] = max(best.get("bare", 0.0), _bare_loop_once(fmu, duration, scenario))
+    return {
+        **best,
+        "repeats": repeats,
+        "identical": series["vectors"] == series["dicts"] == series["vectors_no_mcap"],
+    }
+
+
 def bare_loop(fmu: str | Path, duration: float = 10.0, scenario: Path | None = None, repeats: int = 3) -> float:
     """Real-time factor of the ceiling: the same FMU (with the scenario's plant parameters: its
     track, so the CCD renders it) stepped with held inputs, no controllers, through fmpy with
@@ -465,6 +503,12 @@ def controller_costs(n: int = 5000) -> dict[str, float]:
         for k in range(n):
             ctrl.step(k * ctrl.period, inputs)
         out[key] = (time.perf_counter() - t0) / n * 1e6
+        # the SDK's fast path on the same inputs (a fresh controller: the same sequence of states)
+        fresh, x = type(ctrl)(ctrl.period), tuple(inputs.values())
+        t0 = time.perf_counter()
+        for k in range(n):
+            fresh.step_vector(k * fresh.period, x)
+        out[key.replace("_us", "_vector_us")] = (time.perf_counter() - t0) / n * 1e6
     t0 = time.perf_counter()
     for _ in range(n):
         fuzzy_gains(1.3, -0.7)
@@ -576,6 +620,9 @@ def run_all(quick: bool = False) -> dict:
     loop = closed_loop(duration=dur, scenario=FIGURE8)
     swing = closed_loop(duration=dur, scenario=SCENARIO)
     bare = bare_loop(fmu3, duration=dur, scenario=FIGURE8)
+    paths = inproc_paths(fmu3, duration=dur, scenario=FIGURE8, repeats=2 if quick else 3)
+    peer = run_peers(fmu3, fmu2, duration=dur, slow_duration=1.0 if quick else 3.0)
+    raw = peer["rows"]["fmpy_zenoh"]
     api = fmpy_api_loop(fmu3, duration=dur / 2)
     cosim_us = libcosim_step(fmu2, steps=5000 if quick else 20000)
     cores = os.cpu_count() or 1
@@ -585,6 +632,15 @@ def run_all(quick: bool = False) -> dict:
         f"  raw zenoh ping-pong, 2 processes, loopback    median {rtt['median_us']:7.1f} us"
         f"   p99 {rtt['p99_us']:7.1f} us"
         f"   CPU per round trip: {rtt['cpu_us']['pinger']:.0f} + {rtt['cpu_us']['echo']:.0f} us"
+    )
+    print(
+        f"  raw zenoh-python loop: fmpy + the motor PID in a process, same settings, constant_swing  "
+        f"mean {raw['exchange_us']:7.1f} us a tick"
+    )
+    print(
+        f"  ours on the same work (constant_swing, 1 controller process, {peer['slow_duration_s']:g} s)"
+        f"                  mean {raw['ours_exchange_us']:7.1f} us a tick"
+        f"   ({raw['ours_exchange_us'] / raw['exchange_us']:.2f}x the raw loop; target 1.1x)"
     )
     for n, us in ex.items():
         c = cpu[n]
@@ -609,6 +665,25 @@ def run_all(quick: bool = False) -> dict:
         f"  bare loop, prebuilt arrays, no controllers (the ceiling)     {bare:6.1f}x"
         f"   (figure8 in-process: {loop['inproc']['rtf'] / bare:.2f} of it)"
     )
+    pb = paths["bare"]
+    print(
+        f"  figure8 in-process against the bare loop, each the best of {paths['repeats']:g}, interleaved "
+        "(the same bits each way: "
+        f"{'yes' if paths['identical'] else 'NO'})"
+    )
+    print(f"      the bare loop (the ceiling)                              {pb:6.1f}x")
+    print(
+        f"      controllers' fast path (step_vector), run.mcap written   {paths['vectors']:6.1f}x"
+        f"   {paths['vectors'] / pb:.2f} of the ceiling   (targets: 50x, 0.5)"
+    )
+    print(
+        f"      every controller through its dict step (before)          {paths['dicts']:6.1f}x"
+        f"   {paths['dicts'] / pb:.2f} of the ceiling"
+    )
+    print(
+        f"      fast path, --no-mcap                                     {paths['vectors_no_mcap']:6.1f}x"
+        f"   {paths['vectors_no_mcap'] / pb:.2f} of the ceiling"
+    )
     print(
         f"  bare loop through fmpy's get/set/doStep API                  {api:6.1f}x"
         f"   (figure8 in-process: {loop['inproc']['rtf'] / api:.2f} of it)"
@@ -617,13 +692,14 @@ def run_all(quick: bool = False) -> dict:
         f"  OSP libcosim stepping FroBot-fmi2.fmu open loop              {cosim_us:6.1f} us per step "
         f"({1e3 / cosim_us:.0f}x)"
     )
+    print_peers(peer)
     ctrl = controller_costs(1000 if quick else 5000)
     print("\nControllers and sweeps")
-    print(f"  motor pid step                               {ctrl['motor_pid_us']:7.1f} us")
-    print(f"  speed pid step                               {ctrl['speed_pid_us']:7.1f} us")
+    print("                                               dict step   step_vector")
+    for key, name in (("motor_pid", "motor pid"), ("speed_pid", "speed pid"), ("speed_fuzzy_pid", "speed fuzzy_pid")):
+        print(f"  {name:40s} {ctrl[key + '_us']:8.1f} us  {ctrl[key + '_vector_us']:8.1f} us")
     print(
-        f"  speed fuzzy_pid step                         {ctrl['speed_fuzzy_pid_us']:7.1f} us"
-        f"   (fuzzy inference {ctrl['fuzzy_inference_us']:.1f} us; scikit-fuzzy: tens of ms)"
+        f"  fuzzy inference (once a stroke)          {ctrl['fuzzy_inference_us']:8.1f} us   (scikit-fuzzy: tens of ms)"
     )
     sweep = sweep_engines(points=4 if quick else 8, duration=6.0 if quick else 10.0, tiny_points=4 if quick else 16)
     print_sweep_engines(sweep)
@@ -634,7 +710,7 @@ def run_all(quick: bool = False) -> dict:
         f"  jitter p50 {rt['jitter_p50_ms']:.3f} ms   p99 {rt['jitter_p99_ms']:.3f} ms"
         f"   max {rt['jitter_max_ms']:.3f} ms"
         f"   misses over 5 ms {rt['misses_over_5ms']}   drift {rt['drift_ms']:.3f} ms"
-        f"   deadline misses {rt['deadline_misses']}"
+        "   deadline misses " + (", ".join(f"{role} {n}" for role, n in rt["deadline_misses"].items()) or "none")
     )
     det = realtime_fault_detection(2 if quick else 5)
     print(
@@ -667,6 +743,12 @@ def run_all(quick: bool = False) -> dict:
         "fmpy_api_rtf": api,
         "inproc_over_fmpy_api": loop["inproc"]["rtf"] / api,
         "constant_swing": swing,
+        "inproc_paths": paths,
+        "inproc_vectors_over_bare": paths["vectors"] / paths["bare"],
+        "peers": rtfs(peer),
+        "peers_detail": peer,
+        "exchange_raw_zenoh_us": raw["exchange_us"],
+        "exchange_1_over_raw": raw["ours_exchange_us"] / raw["exchange_us"],
         "libcosim_us_per_step": cosim_us,
         "realtime": rt,
         "realtime_duration_s": rt_s,
