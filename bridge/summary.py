@@ -70,6 +70,19 @@ def metrics(cols: dict[str, np.ndarray], t: np.ndarray) -> dict[str, Any]:
     return m
 
 
+def peak_rss_mb() -> float:
+    """This process's peak resident memory, MB: VmHWM, which starts anew at exec (ru_maxrss
+    starts at the parent's size at fork, so a bridge started by a big process would report it)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
+
+
 def finish_summary(
     summary: dict[str, Any],
     sc: Scenario,
@@ -104,7 +117,7 @@ def finish_summary(
                 "wall_time_s": wall_time,
                 "real_time_factor": sim_time / wall_time if wall_time > 0 else None,
                 "steps": steps_done,
-                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,  # the bridge's, kB on Linux
+                "peak_rss_mb": peak_rss_mb(),
                 **{key: v for key, v in timing.items() if key != "realtime"},
             },
             "rejected": dict(link_stats.rejected),

@@ -225,11 +225,13 @@ def test_the_bomb_is_refused_fast_and_small(tmp_path):
     path = tmp_path / "bomb.yaml"
     path.write_text(_bomb("description"))
     code = (
-        "import resource, time, sys\n"
+        "import time, sys\n"
         "from frobot.bridge.scenario import load, ScenarioError\n"
         "t = time.perf_counter()\n"
         "try:\n    load(sys.argv[1])\nexcept ScenarioError as e:\n    print(e)\n"
-        "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+        # VmHWM is this program's peak: ru_maxrss starts at the parent's (pytest's) size at fork
+        "hwm = [line.split()[1] for line in open('/proc/self/status') if line.startswith('VmHWM')][0]\n"
+        "print(time.perf_counter() - t, hwm)\n"
     )
     r = subprocess.run([sys.executable, "-c", code, str(path)], capture_output=True, text=True, timeout=60)
     message, figures = r.stdout.strip().splitlines()

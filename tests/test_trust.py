@@ -116,6 +116,8 @@ def test_realtime_stalled_controller_is_a_deadline_fault(tmp_path):
         "checks=[]",
         "--set",
         "faults.late_limit=20",
+        "--set",
+        "plots=[]",  # the end is timed below: detection and the summary, not drawing
         "--quiet",
     )
     motor = start("controller", "motor", "--impl", "pid", "--run-id", "stall", "--connect", endpoint)
@@ -132,8 +134,9 @@ def test_realtime_stalled_controller_is_a_deadline_fault(tmp_path):
         motor.kill()
         motor.wait()
     s = summary(out)
-    (f,) = s["faults"]
-    assert f["kind"] == "deadline" and "late in a row" in f["detail"]
+    f = next(f for f in s["faults"] if f["kind"] == "deadline")
+    assert {g["kind"] for g in s["faults"]} <= {"deadline", "deadline_misses"}  # misses: over the run
+    assert "late in a row" in f["detail"]
     assert f["detected_after_s"] < 0.5  # 20 periods of 1 ms, and Zenoh's jitter (more on a loaded machine)
     assert ended_after < 2.0 and s["timing"]["sim_time_s"] < 10.0
     assert s["realtime_stats"]["deadline_misses"]["motor"] >= 20
@@ -476,7 +479,8 @@ def test_sigterm_to_a_run_started_in_the_background_by_a_script_interrupts_it(tm
         assert script.poll() is None
         time.sleep(0.05)
     os.kill(pid, signal.SIGTERM)
-    assert script.stdout.read().strip() == "rc=1"
+    *verdict, rc = script.stdout.read().strip().splitlines()
+    assert rc == "rc=1" and verdict[-1].startswith("INTERRUPTED  constant_swing: stopped before its end")
     s = summary(out)
     assert s["interrupted"] is True and [f["kind"] for f in s["faults"]] == ["interrupted"]
 
