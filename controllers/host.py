@@ -36,7 +36,7 @@ import socket
 import sys
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -127,62 +127,157 @@ def local_address(endpoints: list[str]) -> str | None:
     return None
 
 
+class HostMismatch(ValueError):
+    """The scenario groups this process's roles otherwise (bad input: exit 2)."""
+
+
+class RoleState:
+    """One role of a host: its controller and where it is in the session."""
+
+    def __init__(self, name: str, impl: str, params: dict[str, Any]):
+        self.name, self.impl, self.params = name, impl, params
+        self.role, self.cls = get_role(name), implementation(name, impl)
+        self.width = 2 + self.role.input_size  # a replay row: tick, time, inputs
+        self.last_tick: int | None = None  # the last tick answered (or replayed) in this session
+        self.replaying = False  # between a REPLAY and the first inputs after it
+
+    def configure(self, cfg: dict[str, Any], step: float, say: Callable[..., None]) -> None:
+        own = dict(self.params)
+        if cfg.get("impl") == self.impl:
+            merged = {**cfg.get("params", {}), **own}
+        else:  # a swapped-in implementation keeps its own defaults
+            say(f"scenario names {self.name} impl {cfg.get('impl')!r}, running {self.impl!r} with its own parameters")
+            merged = own
+        self.controller: Controller = self.cls(cfg["period"], **merged)
+        self.controller.reset()
+        self.period_ticks = max(1, int(round(cfg["period"] / step)))
+        self.last_tick, self.replaying = None, False
+        self.unpack = _unpacker(self.role)
+
+
+def _unpacker(role) -> Callable[[Sequence[float]], dict[str, Any]]:
+    """role.unpack_inputs for this role, made once: a dict of its scalars by zip (their values
+    come from struct as Python floats), its array ports as numpy copies."""
+    names = tuple(p.name for p in role.inputs)
+    if all(p.size == 1 for p in role.inputs):
+        return lambda values: dict(zip(names, values))
+    return role.unpack_inputs
+
+
+def _host_of(cfg: dict[str, Any], role: str) -> tuple[str, list[str]]:
+    """(host name, its roles in order) from a config reply; a bridge that says nothing: the role alone."""
+    name, roles = cfg.get("host", role), cfg.get("host_roles", [role])
+    if not isinstance(name, str) or not isinstance(roles, list) or not all(isinstance(r, str) for r in roles):
+        return role, [role]
+    return name, roles
+
+
 class Host:
-    """One controller process's side of a run: the state of the session it serves, and the
-    checks every message goes through before the controller sees it."""
+    """One controller process's side of a run: the roles it serves (one or several, one Zenoh
+    session), the state of the session it serves, and the checks every message goes through
+    before a controller sees it."""
 
     def __init__(
         self,
         session: zenoh.Session,
-        role_name: str,
-        impl: str,
+        roles: str | list[str],
+        impls: str | list[str],
         run_id: str,
         *,
         params: dict[str, Any],
         say: Callable[..., None],
         connect: list[str],
     ):
-        self.session, self.role_name, self.impl, self.run_id = session, role_name, impl, run_id
-        self.role, self.cls = get_role(role_name), implementation(role_name, impl)
-        self.params, self.say = params, say
+        """roles, impls: one each, or lists of the same length; params: the one role's, or
+        {role: its params} for several."""
+        roles = [roles] if isinstance(roles, str) else list(roles)
+        impls = [impls] if isinstance(impls, str) else list(impls)
+        if len(roles) == 1 and roles[0] not in params:
+            params = {roles[0]: params}
+        self.session, self.run_id = session, run_id
+        self.roles = {r: RoleState(r, i, dict(params.get(r, {}))) for r, i in zip(roles, impls)}
+        self.say = say
         self.k = keys(run_id)
         self.run_field = protocol.run_id_field(run_id)
         self.rejected: Counter[str] = Counter()
         self.old_sessions: set[int] = set()
         self.bridge_session: int | None = None
+        self.name = roles[0] if len(roles) == 1 else "+".join(roles)
         self._checked_at = -math.inf
         self._identity = {
             "host": os.environ.get("FROBOT_HOST") or socket.gethostname(),
             "address": local_address(connect),
             "pid": os.getpid(),
-            "impl": impl,
         }
 
     # --- configuration (one per bridge run) --------------------------------------------------
-    def configure(self, cfg: dict[str, Any]) -> None:
-        """Reset for the bridge run whose config this is."""
+    def check_grouping(self, cfgs: dict[str, dict[str, Any]]) -> tuple[str, list[str]]:
+        """The host name and role order the bridge gives; HostMismatch when its grouping of
+        these roles is not this process's (each role's config says which host serves it)."""
+        mine = set(self.roles)
+        for role, cfg in cfgs.items():
+            name, group = _host_of(cfg, role)
+            if set(group) != mine:
+                there = f"host {name!r} ({', '.join(group)})" if len(group) > 1 else "a process of its own"
+                raise HostMismatch(
+                    f"the scenario puts {role} on {there}; this process serves {', '.join(self.roles)}: "
+                    f"start `frobot controller {','.join(group)} --impl ...` (controllers.<role>.host "
+                    "in the scenario says which roles share a process)"
+                )
+            sessions = {c["session"] for c in cfgs.values()}
+            if len(sessions) != 1:
+                raise HostMismatch(f"the roles' configs come from {len(sessions)} bridge runs")
+        first = next(iter(cfgs))
+        return _host_of(cfgs[first], first)
+
+    def configure(self, cfgs: dict[str, dict[str, Any]]) -> None:
+        """Reset for the bridge run whose configs (one per role; one config for a host of one
+        role) these are."""
+        if "session" in cfgs and len(self.roles) == 1:
+            cfgs = {next(iter(self.roles)): cfgs}
+        name, order = self.check_grouping(cfgs)
         if self.bridge_session is not None:
             self.old_sessions.add(self.bridge_session)
-        own = dict(self.params)
-        if cfg.get("impl") == self.impl:
-            merged = {**cfg.get("params", {}), **own}
-        else:  # a swapped-in implementation keeps its own defaults
-            self.say(f"scenario names impl {cfg.get('impl')!r}, running {self.impl!r} with its own parameters")
-            merged = own
-        self.controller: Controller = self.cls(cfg["period"], **merged)
-        self.controller.reset()
-        self.bridge_session = cfg["session"]
+        self.name = name
+        cfg = cfgs[order[0]]
         self.step = float(cfg["step"])
-        self.period_ticks = max(1, int(round(cfg["period"] / self.step)))
         self.realtime = bool(cfg.get("realtime", False))
-        self.last_tick: int | None = None  # the last tick answered (or replayed) in this session
+        self.order = [self.roles[r] for r in order]  # the bridge's order: the values' order in a message
+        for r in self.order:
+            r.configure(cfgs[r.name], self.step, self.say)
+        self.bridge_session = cfg["session"]
+        self.codec = protocol.Codec(protocol.COMMAND, protocol.INPUTS, self.run_field, self.bridge_session)
+        self.last_tick: int | None = None  # the last tick answered in this session
         self.last_reply = b""
-        self.replaying = False  # between a REPLAY and the first inputs after it
+        self._due: dict[int, tuple[list[tuple[RoleState, int, int]], int]] = {}
+        self.cycle = math.lcm(*(r.period_ticks for r in self.order))
+        self.period_ticks = min(r.period_ticks for r in self.order)
 
-    def info(self) -> str:
+    def due(self, tick: int) -> tuple[list[tuple[RoleState, int, int]], int]:
+        """The roles due at `tick`, in order, each with where its inputs are in the message, and
+        their number of input values (cached over the hyperperiod of the roles' periods when it
+        is short)."""
+        cycle = self.cycle
+        key = tick % cycle if cycle <= 100_000 else tick
+        got = self._due.get(key)
+        if got is None:
+            roles, a = [], 0
+            for r in self.order:
+                if tick % r.period_ticks == 0:
+                    roles.append((r, a, a + r.role.input_size))
+                    a += r.role.input_size
+            got = (roles, a)
+            if cycle <= 100_000:
+                self._due[key] = got
+        return got
+
+    def info(self, role: str | None = None) -> str:
         return json.dumps(
             {
                 **self._identity,
+                "impl": self.roles[role if role in self.roles else next(iter(self.roles))].impl,
+                "host_name": self.name,
+                "roles": {r: s.impl for r, s in self.roles.items()},
                 "session": self.bridge_session,
                 "rejected": dict(self.rejected),
                 "rejected_total": sum(self.rejected.values()),
@@ -206,63 +301,68 @@ class Host:
         if session in self.old_sessions or now - self._checked_at < SESSION_CHECK_EVERY:
             return False
         self._checked_at = now
-        for cfg in fetch_configs(self.session, self.run_id, self.role_name, 1.0):
-            if cfg["session"] == session:
-                old = self.bridge_session
-                try:
-                    self.configure(cfg)
-                except (TypeError, ValueError) as e:  # parameters this implementation does not take
-                    self.say(f"the config of session {session:#x} is not usable: {e}")
-                    return False
-                self.say(
-                    f"a new bridge run on {self.run_id!r} (session {session:#x}, was {old:#x}): reset and reconfigured"
-                )
-                return True
-        return False
+        cfgs = {}
+        for role in self.roles:
+            found = [c for c in fetch_configs(self.session, self.run_id, role, 1.0) if c["session"] == session]
+            if not found:
+                return False
+            cfgs[role] = found[0]
+        old = self.bridge_session
+        try:
+            self.configure(cfgs)
+        except (TypeError, ValueError) as e:  # parameters this implementation does not take, another grouping
+            self.say(f"the config of session {session:#x} is not usable: {e}")
+            return False
+        self.say(f"a new bridge run on {self.run_id!r} (session {session:#x}, was {old:#x}): reset and reconfigured")
+        return True
 
-    def _expect(self, tick: int, t: float) -> None:
-        """The tick must be the next one due (lockstep), or later (real time); its time tick x step."""
-        expected = 0 if self.last_tick is None else self.last_tick + self.period_ticks
+    def _expect(self, r: RoleState, tick: int) -> None:
+        """The tick must be the role's next one due (lockstep), or later (real time)."""
+        expected = 0 if r.last_tick is None else r.last_tick + r.period_ticks
+        if tick == expected:
+            return
         if self.realtime:
-            if tick < expected or tick % self.period_ticks:
-                raise Rejected("tick", f"tick {tick}: stale or not on this role's period ({self.period_ticks} ticks)")
-        elif tick != expected:
-            raise Rejected("tick", f"tick {tick}, expected tick {expected}")
-        if abs(t - tick * self.step) > 1e-9 * max(1.0, abs(t)):
-            raise Rejected("tick", f"time {t!r} s is not tick {tick} x step {self.step:g} s")
+            if tick < expected or tick % r.period_ticks:
+                raise Rejected("tick", f"tick {tick}: stale or not on {r.name}'s period ({r.period_ticks} ticks)")
+        else:
+            raise Rejected("tick", f"tick {tick}, expected tick {expected} for {r.name}")
 
     def _replay(self, payload: bytes, kind: int) -> None:
+        index = protocol.replay_index(payload)
+        if index is None or index not in range(len(self.order)) or index != int(index):
+            raise Rejected("replay", f"a replay for role index {index!r}: this host has {len(self.order)} roles")
+        r = self.order[int(index)]
         rows = self._checked(
-            lambda: protocol.decode_replay(
-                payload, run_id=self.run_field, session=self.bridge_session, width=2 + self.role.input_size
-            ),
+            lambda: protocol.decode_replay(payload, run_id=self.run_field, session=self.bridge_session, width=r.width),
             payload,
         )
         if kind == protocol.REPLAY:
-            if self.last_tick is not None and not self.replaying:
+            if r.last_tick is not None and not r.replaying:
                 raise Rejected(
                     "replay",
-                    f"a replay after tick {self.last_tick} was answered: only a controller "
+                    f"a replay after tick {r.last_tick} was answered by {r.name}: only a controller "
                     "that has not stepped yet is replayed",
                 )
-        elif not self.replaying:
+        elif not r.replaying:
             raise Rejected("replay", "more of a replay that did not begin")
-        start = 0 if kind == protocol.REPLAY else self.last_tick + self.period_ticks
-        ticks = start + self.period_ticks * np.arange(len(rows))
+        start = 0 if kind == protocol.REPLAY else r.last_tick + r.period_ticks  # type: ignore[operator]
+        ticks = start + r.period_ticks * np.arange(len(rows))
         if len(rows) and (
             not np.array_equal(rows[:, 0], ticks)
             or not np.allclose(rows[:, 1], ticks * self.step, rtol=1e-9, atol=1e-12)
         ):
-            raise Rejected("replay", f"replay rows are not ticks {start}, {start + self.period_ticks}, ... in order")
+            raise Rejected("replay", f"replay rows are not ticks {start}, {start + r.period_ticks}, ... in order")
         if not np.isfinite(rows).all():
             raise Rejected("non_finite", "a replayed input is not finite")
         if kind == protocol.REPLAY:
-            self.controller.reset()
-            self.last_tick, self.last_reply, self.replaying = None, b"", True
-        for row in rows:
-            self.controller.step(float(row[1]), self.role.unpack_inputs(row[2:].tolist()))
+            r.controller.reset()
+            r.last_tick, r.replaying = None, True
+            self.last_tick, self.last_reply = None, b""  # the cache was of the predecessor's state
+        step, unpack = r.controller.step, r.role.unpack_inputs
+        for row in rows.tolist():
+            step(row[1], unpack(row[2:]))
         if len(rows):
-            self.last_tick = int(rows[-1, 0])
+            r.last_tick = int(rows[-1, 0])
 
     def handle(self, payload: bytes) -> bytes | None:
         """One input message: the command to publish (None: nothing to answer). Raises Rejected."""
@@ -274,27 +374,34 @@ class Host:
         if kind in (protocol.REPLAY, protocol.REPLAY_MORE):
             self._replay(payload, kind)
             return None
-        tick, t, values = self._checked(
-            lambda: protocol.decode(
-                payload,
-                kind=protocol.INPUTS,
-                run_id=self.run_field,
-                session=self.bridge_session,
-                count=self.role.input_size,
-            ),
-            payload,
-        )
+        try:
+            tick, t, values = self.codec.decode(payload)
+        except Rejected as e:  # of another session: a new bridge run (reconfigured: then again), or not
+            if e.category != "session" or not self._new_bridge(protocol.session_of(payload)):
+                raise
+            tick, t, values = self.codec.decode(payload)
         if tick == self.last_tick and self.last_reply:  # asked again: the reply was lost, do not step twice
             return self.last_reply
-        self._expect(tick, t)
+        due, count = self.due(tick)
+        if not due:
+            raise Rejected("tick", f"tick {tick}: no role of this host is due")
+        if len(values) != count:
+            raise Rejected("count", f"{len(values)} values, expected {count} (the inputs of the roles due at {tick})")
+        for r, _, _ in due:
+            self._expect(r, tick)
+        if abs(t - tick * self.step) > 1e-9 * max(1.0, abs(t)):
+            raise Rejected("tick", f"time {t!r} s is not tick {tick} x step {self.step:g} s")
         if not all(map(math.isfinite, values)):
             raise Rejected("non_finite", "an input value is not finite")
-        if self.replaying:
-            self.say(f"replayed up to tick {self.last_tick}")
-            self.replaying = False
-        out = self.role.pack_outputs(self.controller.step(t, self.role.unpack_inputs(values)))
+        out: list[float] = []
+        for r, a, b in due:
+            if r.replaying:
+                self.say(f"{r.name} replayed up to tick {r.last_tick}")
+                r.replaying = False
+            out += r.role.pack_outputs(r.controller.step(t, r.unpack(values[a:b])))
+            r.last_tick = tick
         self.last_tick = tick
-        self.last_reply = protocol.encode(protocol.COMMAND, self.run_field, self.bridge_session, tick, t, out)
+        self.last_reply = self.codec.encode(tick, t, out)
         return self.last_reply
 
     def reject(self, error: Rejected) -> None:
@@ -304,13 +411,35 @@ class Host:
             self.say(f"rejected input message ({n} so far): {error}")
 
 
+def fetch_host_configs(
+    session: zenoh.Session, run_id: str, roles: list[str], timeout: float, not_session: int | None = None
+) -> dict[str, dict[str, Any]]:
+    """Every role's config from the bridge serving them (one session for all)."""
+    deadline = time.monotonic() + timeout
+    first = fetch_config(session, run_id, roles[0], timeout, not_session)
+    out = {roles[0]: first}
+    for role in roles[1:]:
+        while True:
+            found = [
+                c
+                for c in fetch_configs(session, run_id, role, max(0.0, deadline - time.monotonic()))
+                if c["session"] == first["session"]
+            ]
+            if found:
+                out[role] = found[0]
+                break
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"the bridge of session {first['session']:#x} gave no config for {role}")
+    return out
+
+
 def _bridge_alive(session: zenoh.Session, key: str) -> bool:
     return any(r.ok is not None for r in session.liveliness().get(key, timeout=1.0))
 
 
 def serve(
-    role_name: str,
-    impl: str,
+    roles: str | list[str],
+    impls: str | list[str],
     *,
     run_id: str,
     zenoh_config: zenoh.Config,
@@ -321,31 +450,42 @@ def serve(
     stay: bool = False,
 ) -> int:
     """Serve bridge runs on `run_id` until the bridge's liveliness token goes (then exit 0), or
-    with `stay` serve the next bridge run too. TimeoutError when no bridge answers within `wait` s."""
-    say = (lambda *a: None) if quiet else (lambda *a: print(f"[{role_name}]", *a, file=sys.stderr, flush=True))
+    with `stay` serve the next bridge run too. roles, impls: one, or several of the same length
+    (one process, one Zenoh session, one message a tick for all of them); params: the one
+    role's, or {role: params}. TimeoutError when no bridge answers within `wait` s;
+    HostMismatch when the scenario groups these roles otherwise."""
+    roles = [roles] if isinstance(roles, str) else list(roles)
+    label = ",".join(roles)
+    say = (lambda *a: None) if quiet else (lambda *a: print(f"[{label}]", *a, file=sys.stderr, flush=True))
     with open_session(zenoh_config) as session:
-        host = Host(session, role_name, impl, run_id, params=dict(params or {}), say=say, connect=connect or [])
+        host = Host(session, roles, impls, run_id, params=dict(params or {}), say=say, connect=connect or [])
         k = host.k
-        host.configure(fetch_config(session, run_id, role_name, wait))
-        inputs = session.declare_subscriber(f"{k['in']}/{role_name}", zenoh.handlers.FifoChannel(4096))
+        host.configure(fetch_host_configs(session, run_id, roles, wait))
+        name = host.name
+        inputs = session.declare_subscriber(f"{k['in']}/{name}", zenoh.handlers.FifoChannel(4096))
         # the bridge's token going wakes the loop: a put local to this session, carrying a random
         # token no remote sender can know
         wake_token = os.urandom(16)
-        waker = session.declare_publisher(f"{k['in']}/{role_name}", allowed_destination=zenoh.Locality.SESSION_LOCAL)
+        waker = session.declare_publisher(f"{k['in']}/{name}", allowed_destination=zenoh.Locality.SESSION_LOCAL)
         watch = session.liveliness().declare_subscriber(
             k["bridge"], lambda s: s.kind == zenoh.SampleKind.DELETE and waker.put(wake_token), history=True
         )
-        info_q = session.declare_queryable(f"{k['info']}/{role_name}", lambda q: q.reply(q.key_expr, host.info()))
-        publisher = session.declare_publisher(f"{k['cmd']}/{role_name}", express=True)
+        info_qs = [
+            session.declare_queryable(f"{k['info']}/{r}", lambda q, r=r: q.reply(q.key_expr, host.info(r)))
+            for r in roles
+        ]
+        publisher = session.declare_publisher(f"{k['cmd']}/{name}", express=True)
         # a put before the bridge's subscriber is known here is dropped: be sure it is, then say so
         deadline = time.monotonic() + wait
         while not publisher.matching_status and time.monotonic() < deadline:
             time.sleep(0.001)
-        token = session.liveliness().declare_token(f"{k['alive']}/{role_name}")
-        say(f"{impl} ready on run {run_id!r}, period {host.period_ticks * host.step:g} s")
+        tokens = [session.liveliness().declare_token(f"{k['alive']}/{r}") for r in roles]
+        periods = ", ".join(f"{r.name} {r.period_ticks * host.step:g} s" for r in host.order)
+        say(f"{','.join(s.impl for s in host.roles.values())} ready on run {run_id!r}, period {periods}")
+        recv, handle, put = inputs.recv, host.handle, publisher.put
         try:
             while True:
-                payload = inputs.recv().payload.to_bytes()
+                payload = recv().payload.to_bytes()
                 if payload == wake_token:
                     if _bridge_alive(session, k["bridge"]):
                         continue  # another bridge holds the run: its first message reconfigures us
@@ -353,20 +493,25 @@ def serve(
                     if not stay:
                         break
                     say("waiting for a new bridge (--stay)")
-                    host.configure(fetch_config(session, run_id, role_name, wait, not_session=host.bridge_session))
+                    host.configure(fetch_host_configs(session, run_id, roles, wait, not_session=host.bridge_session))
+                    if host.name != name:
+                        say(f"the new bridge run names this host {host.name!r}, not {name!r}: restart the process")
+                        break
                     say(f"serving the new bridge run (session {host.bridge_session:#x})")
                     continue
                 try:
-                    reply = host.handle(payload)
+                    reply = handle(payload)
                 except Rejected as e:
                     host.reject(e)
                     continue
                 if reply is not None:
-                    publisher.put(reply)
+                    put(reply)
         finally:
-            token.undeclare()
+            for token in tokens:
+                token.undeclare()
             watch.undeclare()
-            info_q.undeclare()
+            for q in info_qs:
+                q.undeclare()
         total = sum(host.rejected.values())
         say(f"done ({total} input messages rejected{': ' + json.dumps(dict(host.rejected)) if total else ''})")
     return 0

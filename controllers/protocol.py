@@ -9,12 +9,17 @@ The session is a random 64-bit nonce that each bridge run picks (and gives each 
 its config reply): a message of another bridge run on the same run id is told apart
 (`Rejected("session")`), and a controller that sees a new one knows a new bridge took over.
 
-`INPUTS` go from the bridge to one role (`frobot/<run>/in/<role>`), `COMMAND` from the role back
-(`frobot/<run>/cmd/<role>`). `REPLAY` (same key as INPUTS) brings a restarted controller to the
-state it had: the same header with tick = number of rows and count = values per row, then the
-rows (tick, time, inputs...) of every input message it was sent; it comes in parts of at most
+`INPUTS` go from the bridge to one controller host (`frobot/<run>/in/<host>`), `COMMAND` from the
+host back (`frobot/<run>/cmd/<host>`). A host is one process serving one role or several (its
+name is the role's for a host of one role); its messages carry the values of every role of it
+due at the tick, in the host's role order (the bridge's config reply gives the order and each
+role's period, so both ends know which roles are due at a tick: no list in the message). For a
+host of one role this is one role's ports, as ever. `REPLAY` (same key as INPUTS) brings a
+restarted controller to the state it had: the same header with tick = number of rows, count =
+values per row and time = the role's index in its host (0 for a host of one role), then the rows
+(tick, time, inputs...) of every input message that role was sent; it comes in parts of at most
 `MAX_MESSAGE_BYTES` (Zenoh's low-latency transport does not fragment), the first `REPLAY` (the
-controller resets), the others `REPLAY_MORE`. Binary, not JSON: encoding is one struct call, about 1 us, which
+role resets), the others `REPLAY_MORE`. Binary, not JSON: encoding is one struct call, about 1 us, which
 matters at 1 kHz. A receiver checks everything and raises `Rejected` with a category, so bad
 messages are counted by kind and never applied.
 """
@@ -85,8 +90,12 @@ def _header(data: bytes) -> tuple:
     return HEADER.unpack_from(data)
 
 
-def decode(data: bytes, *, kind: int, run_id: bytes, session: int, count: int) -> tuple[int, float, tuple[float, ...]]:
-    """Check the header against what the receiver expects; returns (tick, time, values)."""
+def decode(
+    data: bytes, *, kind: int, run_id: bytes, session: int, count: int | None
+) -> tuple[int, float, tuple[float, ...]]:
+    """Check the header against what the receiver expects; returns (tick, time, values).
+    count None: any count the length agrees with (a host's message, whose count depends on the
+    tick: the receiver checks it against the roles due then)."""
     magic, version, got_kind, got_run, got_session, tick, time, n = _header(data)
     if magic != MAGIC:
         raise Rejected("malformed", "not a FroBot message (bad magic)")
@@ -98,11 +107,50 @@ def decode(data: bytes, *, kind: int, run_id: bytes, session: int, count: int) -
         raise Rejected("run_id", f"run id {got_run.rstrip(bytes(1))!r} is not this run")
     if got_session != session:
         raise Rejected("session", f"session {got_session:#x}, this run's is {session:#x}")
-    if n != count or len(data) != HEADER.size + 8 * n:
+    if (count is not None and n != count) or len(data) != HEADER.size + 8 * n:
         raise Rejected("count", f"{n} values in {len(data)} bytes, expected {count} values")
     if not math.isfinite(time):
         raise Rejected("non_finite", "simulated time is not finite")
     return tick, time, _body(n).unpack(data)[8:]
+
+
+PREFIX = struct.Struct("<2sBB32sQ")  # what is the same in every message of one kind, run and session
+TAIL = struct.Struct("<QdH")  # tick, time, count
+_VALUES: dict[int, struct.Struct] = {}
+
+
+class Codec:
+    """The hot path of one end of a run: encode what it sends (`send_kind`) and check what it
+    receives (`receive_kind`) for one run id and session. A received message's fixed part
+    (magic, version, kind, run id, session: 44 bytes) is checked with one bytes comparison; one
+    that differs goes through `decode`, which says what is wrong (Rejected). Same checks as
+    `decode` with count None, about a third of its cost."""
+
+    def __init__(self, send_kind: int, receive_kind: int, run_id: bytes, session: int):
+        self.send_kind, self.receive_kind, self.run_id, self.session = send_kind, receive_kind, run_id, session
+        self.send_prefix = PREFIX.pack(MAGIC, VERSION, send_kind, run_id, session)
+        self.receive_prefix = PREFIX.pack(MAGIC, VERSION, receive_kind, run_id, session)
+
+    def encode(self, tick: int, time: float, values: Sequence[float]) -> bytes:
+        n = len(values)
+        st = _VALUES.get(n)
+        if st is None:
+            st = _VALUES[n] = struct.Struct(f"<QdH{n}d")
+        return self.send_prefix + st.pack(tick, time, n, *values)
+
+    def decode(self, data: bytes) -> tuple[int, float, tuple[float, ...]]:
+        """(tick, time, values); Rejected as `decode` says."""
+        if data[: PREFIX.size] != self.receive_prefix or len(data) < HEADER.size:
+            return decode(data, kind=self.receive_kind, run_id=self.run_id, session=self.session, count=None)
+        tick, time, n = TAIL.unpack_from(data, PREFIX.size)
+        if len(data) != HEADER.size + 8 * n:
+            raise Rejected("count", f"{n} values in {len(data)} bytes")
+        if not math.isfinite(time):
+            raise Rejected("non_finite", "simulated time is not finite")
+        st = _VALUES.get(-n)
+        if st is None:
+            st = _VALUES[-n] = struct.Struct(f"<{n}d")
+        return tick, time, st.unpack_from(data, HEADER.size)
 
 
 def check_values(values: Sequence[float], names: Sequence[str], lo: Sequence[float], hi: Sequence[float]) -> None:
@@ -115,14 +163,17 @@ def check_values(values: Sequence[float], names: Sequence[str], lo: Sequence[flo
             raise Rejected("range", f"{name} = {v:g} outside [{a:g}, {b:g}]")
 
 
-def encode_replay(run_id: bytes, session: int, rows: np.ndarray) -> list[bytes]:
-    """rows: (n, 2 + inputs) float64, each (tick, time, inputs...). Returns the messages: a
-    REPLAY, then as many REPLAY_MORE as it takes to keep each under MAX_MESSAGE_BYTES."""
+def encode_replay(run_id: bytes, session: int, rows: np.ndarray, index: int = 0) -> list[bytes]:
+    """rows: (n, 2 + inputs) float64, each (tick, time, inputs...), of the role at `index` in its
+    host. Returns the messages: a REPLAY, then as many REPLAY_MORE as it takes to keep each
+    under MAX_MESSAGE_BYTES."""
     rows = np.ascontiguousarray(rows, dtype="<f8")
     per_part = max(1, (MAX_MESSAGE_BYTES - HEADER.size) // (8 * max(1, rows.shape[1])))
     parts = [rows[i : i + per_part] for i in range(0, len(rows), per_part)] or [rows]
     return [
-        HEADER.pack(MAGIC, VERSION, REPLAY if i == 0 else REPLAY_MORE, run_id, session, len(part), 0.0, rows.shape[1])
+        HEADER.pack(
+            MAGIC, VERSION, REPLAY if i == 0 else REPLAY_MORE, run_id, session, len(part), float(index), rows.shape[1]
+        )
         + part.tobytes()
         for i, part in enumerate(parts)
     ]
@@ -142,6 +193,11 @@ def decode_replay(data: bytes, *, run_id: bytes, session: int, width: int) -> np
     if cols != width or len(data) != HEADER.size + 8 * rows * cols:
         raise Rejected("count", f"replay of {rows} x {cols} values in {len(data)} bytes, expected width {width}")
     return np.frombuffer(data, dtype="<f8", offset=HEADER.size).reshape(rows, cols)
+
+
+def replay_index(data: bytes) -> float | None:
+    """The role's index in its host a replay message is for (its time field; None when short)."""
+    return HEADER.unpack_from(data)[6] if len(data) >= HEADER.size else None
 
 
 def kind_of(data: bytes) -> int | None:
