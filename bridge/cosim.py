@@ -365,20 +365,22 @@ class Lockstep:
             pending = [n for n in due if n not in got]
             if fault.kind == "left":
                 back0 = time.monotonic()
-                if not link.wait_alive(fault.role, left):
+                if not link.wait_alive(fault.role, left):  # (its whole host: the roles of its process)
                     entry["action"] += f"; not back within max_wait {faults.max_wait:g} s, the run ends"
                     return False
                 entry["back_after_s"] = round(time.monotonic() - back0, 3)
-                entry["replayed_ticks"] = link.replay(fault.role)
-                link.send(fault.role, k, t, snapshot[b.i_in[fault.role]])
+                peers = link.peers(fault.role)
+                replayed = {n: link.replay(n) for n in peers}  # a restarted host lost every role's state
+                entry["replayed_ticks"] = replayed[fault.role]
+                bus[:] = snapshot  # the inputs of tick k, as sent before the fault
+                link.send([n for n in pending if n in peers], k, t)
             else:
                 if left <= 0:
                     entry["action"] += f"; no reply within max_wait {faults.max_wait:g} s, the run ends"
                     return False
-                for n in pending:
-                    link.send(n, k, t, snapshot[b.i_in[n]])
+                bus[:] = snapshot
+                link.send(pending, k, t)
             entry["recovered"] = True
-            bus[:] = snapshot
             try:
                 got.update(link.gather(pending, k, min(self.timeout, max(left, 0.001))))
             except ControllerFault as again:
@@ -473,13 +475,19 @@ class RealTime:
                     self._fault(role, "deadline", f"no reply within {faults.reply_timeout:g} s", k, now - since) or stop
                 )
         for role, (entry, since, _) in list(self.away.items()):
-            if entry["kind"] == "left" and link.is_back(role):
-                entry["back_after_s"] = round(time.monotonic() - since, 3)
-                entry["replayed_ticks"] = link.replay(role)
-                self._back(role, k)
+            if role not in self.away:
+                continue  # back with a peer of its host, just now
+            if entry["kind"] == "left" and link.is_back(role):  # (its whole host)
+                for peer in link.peers(role):  # the roles of one process come back together
+                    away = self.away.get(peer)
+                    if away is not None and away[0]["kind"] == "left":
+                        away[0]["back_after_s"] = round(time.monotonic() - away[1], 3)
+                        away[0]["replayed_ticks"] = link.replay(peer)
+                        self._back(peer, k)
             elif time.monotonic() - since > faults.max_wait:
                 entry["action"] += f"; not back within max_wait {faults.max_wait:g} s, the run ends"
                 stop = True
+        sending = []
         try:
             for role in due:
                 away = self.away.get(role)
@@ -499,10 +507,11 @@ class RealTime:
                             )
                             or stop
                         )
-                link.send(role, k, t, values[b.i_in[role]], record=True)
+                sending.append(role)
                 self.newest[role] = k
                 if self.owed_since[role] is None:
                     self.owed_since[role] = now
+            link.send(sending, k, t, record=True)  # one message per host
         except ControllerFault as fault:  # an in-process controller computed values out of range
             stop = self._fault(fault.role, fault.kind, fault.detail, k, 0.0) or stop
         if due:

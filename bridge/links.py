@@ -9,6 +9,7 @@ which wraps a Zenoh link's receiving side.
 from __future__ import annotations
 
 import json
+import math
 import os
 import socket
 import struct
@@ -94,7 +95,9 @@ class Link(Protocol):
     Lockstep uses `exchange` (the whole tick: inputs read from and outputs written to the bus
     given to `wire`), and `send` / `gather` / `wait_alive` / `replay` to recover from a fault.
     Real time uses `send` and `poll`, and `lost` / `is_back` to see controllers leave and come
-    back. Every call that waits takes a timeout: nothing blocks for ever."""
+    back. `send` reads the roles' inputs from the bus; `peers` are the roles that share a
+    process with a role (they leave and come back together). Every call that waits takes a
+    timeout: nothing blocks for ever."""
 
     transport: str
     stats: LinkStats
@@ -102,15 +105,25 @@ class Link(Protocol):
     def start(self, timeout: float) -> dict[str, dict[str, Any]]: ...
     def wire(self, bus: np.ndarray, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None: ...
     def exchange(self, due: list[str], tick: int, t: float, timeout: float) -> None: ...
-    def send(self, role: str, tick: int, t: float, values: np.ndarray, *, record: bool = False) -> None: ...
+    def send(self, roles: str | list[str], tick: int, t: float, values=None, *, record: bool = False) -> None: ...
     def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, tuple[float, ...]]: ...
     def poll(self, tick: int) -> list[Reply]: ...
     def lost(self) -> dict[str, float]: ...
     def is_back(self, role: str) -> bool: ...
     def wait_alive(self, role: str, timeout: float) -> bool: ...
     def replay(self, role: str) -> int: ...
+    def peers(self, role: str) -> list[str]: ...
     def collect_controller_rejections(self) -> None: ...
     def close(self) -> None: ...
+
+
+def host_groups(controllers: dict[str, ControllerSpec]) -> dict[str, list[str]]:
+    """Which roles share a process: host name -> its roles, in the scenario's order. A role
+    without a `host` is a host of its own, named by the role."""
+    groups: dict[str, list[str]] = {}
+    for role, spec in controllers.items():
+        groups.setdefault(getattr(spec, "host", None) or role, []).append(role)
+    return groups
 
 
 def _check_reply(stats: LinkStats, role: str, tick: int, values) -> None:
@@ -143,11 +156,17 @@ class InprocLink:
         host = socket.gethostname()
         return {name: {"host": host, "impl": c.name, "transport": "inproc"} for name, c in self.controllers.items()}
 
-    def send(self, role: str, tick: int, t: float, values: np.ndarray, *, record: bool = False) -> None:
-        r = ROLES[role]
-        out = r.pack_outputs(self.controllers[role].step(t, r.unpack_inputs(values.tolist())))
-        _check_reply(self.stats, role, tick, out)
-        self.replies[role] = Reply(role, tick, out)
+    def send(self, roles: str | list[str], tick: int, t: float, values=None, *, record: bool = False) -> None:
+        """Step each role on its inputs from the bus (or on `values`, for one role)."""
+        for role in [roles] if isinstance(roles, str) else roles:
+            r = ROLES[role]
+            inputs = values if values is not None else self._bus[self._i_in[role]]
+            out = r.pack_outputs(self.controllers[role].step(t, r.unpack_inputs(inputs.tolist())))
+            _check_reply(self.stats, role, tick, out)
+            self.replies[role] = Reply(role, tick, out)
+
+    def peers(self, role: str) -> list[str]:
+        return [role]
 
     def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, tuple[float, ...]]:
         return {r: tuple(self.replies.pop(r).values) for r in roles if r in self.replies}
@@ -158,6 +177,7 @@ class InprocLink:
         items are Python floats (numpy's item access costs twice as much)."""
         # (numpy's stubs give ndarray __buffer__ only from Python 3.12 on; it has the protocol)
         self._bus, self._view = bus, memoryview(bus)  # type: ignore[arg-type]
+        self._i_in = i_in
         self._wiring = {}
         for role, controller in self.controllers.items():
             r = ROLES[role]
@@ -226,19 +246,29 @@ class InprocLink:
 class InputHistory:
     """Every input row (tick, time, inputs...) a controller answered, for a restarted one to
     replay. Kept in an unlinked temporary file, not in memory: a figure-8 run sends about 100 kB
-    of inputs per simulated second, which would otherwise grow the bridge by 0.4 GB an hour."""
+    of inputs per simulated second, which would otherwise grow the bridge by 0.4 GB an hour.
+    Rows gather in a buffer of 64 kB before they are written (one write call a row cost more
+    than the row)."""
+
+    BUFFER_BYTES = 65536
 
     def __init__(self, width: int):
         self.width = width
         self.rows = 0
         self._row = struct.Struct(f"<{width}d")
+        self._buffer = bytearray()
         self._file = tempfile.TemporaryFile(prefix="frobot-history-")
 
-    def append(self, row: tuple) -> None:
-        self._file.write(self._row.pack(*row))
+    def append(self, row: tuple | list) -> None:
+        self._buffer += self._row.pack(*row)
         self.rows += 1
+        if len(self._buffer) >= self.BUFFER_BYTES:
+            self._file.write(self._buffer)
+            self._buffer.clear()
 
     def read(self) -> np.ndarray:
+        self._file.write(self._buffer)
+        self._buffer.clear()
         self._file.flush()
         self._file.seek(0)
         data = np.frombuffer(self._file.read(), dtype="<f8").reshape(self.rows, self.width)
@@ -266,13 +296,69 @@ class _Channel:
         self.handler.undeclare()
 
 
+@dataclass
+class _Due:
+    """What one host is sent and answers at a tick: its roles due then, in the host's order."""
+
+    roles: list[str]
+    i_in: np.ndarray  # bus indices of their inputs, one after the other (the message's values)
+    i_out: np.ndarray  # bus indices of their outputs (the reply's values)
+    n_out: int
+    ins: list[tuple[str, int, int]]  # (role, start, end) of each role's inputs in the message
+    outs: list[tuple[str, int, int]]  # (role, start, end) of each role's outputs in the reply
+    bounds: tuple[tuple[float, float], ...]  # every output's [min, max], in the reply's order
+
+
+class _Host:
+    """One controller process as the bridge sees it: its roles (in order), their periods, its
+    keys, and what it is due at each tick (cached over the hyperperiod)."""
+
+    def __init__(self, name: str, roles: list[str], periods: list[int]):
+        self.name, self.roles, self.periods = name, roles, periods
+        self.cycle = math.lcm(*periods)
+        self._due: dict[int, _Due] = {}
+        self.i_in: dict[str, np.ndarray] = {}
+        self.i_out: dict[str, np.ndarray] = {}
+
+    def wire(self, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None:
+        self.i_in, self.i_out = i_in, i_out
+        self._due.clear()
+
+    def due(self, tick: int) -> _Due:
+        key = tick % self.cycle if self.cycle <= 100_000 else tick
+        d = self._due.get(key)
+        if d is None:
+            roles = [r for r, p in zip(self.roles, self.periods) if tick % p == 0]
+            ins, outs, a, b = [], [], 0, 0
+            for r in roles:
+                ins.append((r, a, a + ROLES[r].input_size))
+                outs.append((r, b, b + len(ROLES[r].outputs)))
+                a, b = ins[-1][2], outs[-1][2]
+            empty = np.zeros(0, dtype=int)
+            d = _Due(
+                roles,
+                np.concatenate([self.i_in[r] for r in roles]) if roles and self.i_in else empty,
+                np.concatenate([self.i_out[r] for r in roles]) if roles and self.i_out else empty,
+                b,
+                ins,
+                outs,
+                tuple(pair for r in roles for pair in zip(ROLES[r].output_min, ROLES[r].output_max)),
+            )
+            if self.cycle <= 100_000:
+                self._due[key] = d
+        return d
+
+
 class ZenohLink:
     """Controllers in other processes (or hosts), reached through a Zenoh session.
 
-    Per due controller one put of its inputs; each role's replies arrive on a FIFO subscriber of
-    its own, on the exact key (a wildcard subscription costs zenoh-python some 10-20 us a
-    message). A liveliness subscriber and a watchdog thread wake the waiting bridge (a sample
-    local to this session, on the key of the role it waits for, carrying a random token) when a
+    A controller host is one process serving one role or several (the scenario's
+    `controllers.<role>.host`). Per host due at a tick, one put of the inputs of all its due
+    roles, and one reply with all their outputs; each host's replies arrive on a FIFO
+    subscriber of its own, on the exact key (a wildcard subscription costs zenoh-python some
+    10-20 us a message). Every role holds a liveliness token of its own (a host's go together).
+    A liveliness subscriber and a watchdog thread wake the waiting bridge (a sample local to
+    this session, on the key of the host it waits for, carrying a random token) when a
     controller leaves or is late, so it never blocks forever.
     """
 
@@ -311,20 +397,27 @@ class ZenohLink:
         self.timeout = 5.0
         self._closing = False
         self.history = {r: InputHistory(2 + ROLES[r].input_size) for r in controllers}
-        self._sent: dict[str, tuple] = {}
+        groups = host_groups(controllers)
+        self.hosts = {
+            name: _Host(name, roles, [max(1, controllers[r].period_ticks) for r in roles])
+            for name, roles in groups.items()
+        }
+        self.host_of = {r: h for h in self.hosts.values() for r in h.roles}
+        self._sent: dict[str, tuple[int, float, list[float]]] = {}  # host -> the last inputs sent
         self._sent_at: dict[str, float] = {}
-        self._answered: dict[str, tuple[int, bytes]] = {}  # role -> the tick it last answered, and how
+        self._answered: dict[str, tuple[int, bytes]] = {}  # host -> the tick it last answered, and how
+        self._plans: dict[tuple[str, ...], list[_Host]] = {}
 
-        self.publishers = {r: session.declare_publisher(f"{self.k['in']}/{r}", express=True) for r in controllers}
+        self.publishers = {h: session.declare_publisher(f"{self.k['in']}/{h}", express=True) for h in self.hosts}
         self.replies: dict[str, _Channel | FaultyChannel] = {
-            r: _Channel(session.declare_subscriber(f"{self.k['cmd']}/{r}", zenoh.handlers.FifoChannel(4096)))
-            for r in controllers
+            h: _Channel(session.declare_subscriber(f"{self.k['cmd']}/{h}", zenoh.handlers.FifoChannel(4096)))
+            for h in self.hosts
         }
         self._wakers = {
-            r: session.declare_publisher(f"{self.k['cmd']}/{r}", allowed_destination=zenoh.Locality.SESSION_LOCAL)
-            for r in controllers
+            h: session.declare_publisher(f"{self.k['cmd']}/{h}", allowed_destination=zenoh.Locality.SESSION_LOCAL)
+            for h in self.hosts
         }
-        self._waiting_for: str | None = None  # the role whose reply channel gather blocks on
+        self._waiting_for: str | None = None  # the host whose reply channel gather blocks on
         self._wake_token = os.urandom(16)  # a wake's payload: no remote sender can pass for one
         self._config = {
             r: json.dumps(
@@ -337,6 +430,8 @@ class ZenohLink:
                     "step": scenario_step,
                     "session": self.session_nonce,
                     "realtime": realtime,
+                    "host": self.host_of[r].name,
+                    "host_roles": self.host_of[r].roles,
                 }
             )
             for r, s in controllers.items()
@@ -378,9 +473,9 @@ class ZenohLink:
         self._wake()
 
     def _wake(self) -> None:
-        role = self._waiting_for
-        if role is not None and not self._closing:
-            self._wakers[role].put(self._wake_token)
+        host = self._waiting_for
+        if host is not None and not self._closing:
+            self._wakers[host].put(self._wake_token)
 
     def _watch(self) -> None:
         while not self._closing:
@@ -392,8 +487,11 @@ class ZenohLink:
     # --- start ----------------------------------------------------------------------------
     def _start_commands(self, missing: list[str]) -> str:
         connect = " ".join(f"--connect {e}" for e in self.endpoints) or "--connect <bridge endpoint>"
+        hosts = [h for h in self.hosts.values() if set(h.roles) & set(missing)]
         return "; ".join(
-            f"frobot controller {m} --impl {self.specs[m].impl} --run-id {self.run_id} {connect}" for m in missing
+            f"frobot controller {','.join(h.roles)} --impl {','.join(self.specs[r].impl for r in h.roles)} "
+            f"--run-id {self.run_id} {connect}"
+            for h in hosts
         )
 
     def start(self, timeout: float) -> dict[str, dict[str, Any]]:
@@ -435,29 +533,65 @@ class ZenohLink:
     # --- the exchange ----------------------------------------------------------------------
     def wire(self, bus: np.ndarray, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None:
         self._bus, self._i_in, self._i_out = bus, i_in, i_out
+        for h in self.hosts.values():
+            h.wire(i_in, i_out)
+
+    def _hosts(self, roles: list[str] | tuple[str, ...]) -> list[_Host]:
+        """The hosts of `roles`, each once, in the order of their first role."""
+        key = tuple(roles)
+        hosts = self._plans.get(key)
+        if hosts is None:
+            hosts = self._plans[key] = list({self.host_of[r].name: self.host_of[r] for r in roles}.values())
+        return hosts
+
+    def peers(self, role: str) -> list[str]:
+        return list(self.host_of[role].roles)
 
     def exchange(self, due: list[str], tick: int, t: float, timeout: float) -> None:
+        hosts = self._hosts(due)
+        for h in hosts:
+            self._send(h, tick, t)
         bus = self._bus
-        for role in due:
-            self.send(role, tick, t, bus[self._i_in[role]])
-        for role, values in self.gather(due, tick, timeout).items():
-            bus[self._i_out[role]] = values
+        for h, values in self._gather(hosts, tick, timeout):
+            bus[h.due(tick).i_out] = values
 
-    def send(self, role: str, tick: int, t: float, values: np.ndarray, *, record: bool = False) -> None:
-        """record: keep the row for a replay now (real time, where no reply is waited for);
-        in lockstep a row is kept when its reply comes."""
-        values = values.tolist()
-        self._sent[role] = sent = (tick, t, *values)
-        self._sent_at[role] = time.monotonic()
+    def _send(self, h: _Host, tick: int, t: float, values: list[float] | None = None, record: bool = False) -> None:
+        d = h.due(tick)
+        if values is None:
+            values = self._bus[d.i_in].tolist()
+        self._sent[h.name] = (tick, t, values)
+        self._sent_at[h.name] = time.monotonic()
         if record:
-            self.history[role].append(sent)
-        self.publishers[role].put(protocol.encode(protocol.INPUTS, self.run_field, self.session_nonce, tick, t, values))
+            self._record(d, tick, t, values)
+        message = protocol.encode(protocol.INPUTS, self.run_field, self.session_nonce, tick, t, values)
+        self.publishers[h.name].put(message)
+
+    def _record(self, d: _Due, tick: int, t: float, values: list[float]) -> None:
+        history = self.history
+        for role, a, b in d.ins:
+            history[role].append((tick, t, *values[a:b]))
+
+    def send(self, roles: str | list[str], tick: int, t: float, values=None, *, record: bool = False) -> None:
+        """The inputs for `tick` to the hosts of `roles` (every role of a host due then), from
+        the bus; `values`: the inputs of one role that is a host of its own. record: keep the
+        rows for a replay now (real time, where no reply is waited for); in lockstep a row is
+        kept when its reply comes."""
+        roles = [roles] if isinstance(roles, str) else roles
+        if values is not None:
+            (h,) = self._hosts(roles)
+            assert h.roles == roles, "values for one role alone, a host of its own"
+            self._send(h, tick, t, np.asarray(values).tolist(), record)
+            return
+        for h in self._hosts(roles):
+            self._send(h, tick, t, None, record)
 
     def replay(self, role: str) -> int:
         """Send a restarted controller every input its predecessor answered; returns how many."""
         rows = self.history[role].read()
-        for part in protocol.encode_replay(self.run_field, self.session_nonce, rows):  # blocking: never dropped
-            self.session.put(f"{self.k['in']}/{role}", part, congestion_control=zenoh.CongestionControl.BLOCK)
+        h = self.host_of[role]
+        parts = protocol.encode_replay(self.run_field, self.session_nonce, rows, h.roles.index(role))
+        for part in parts:  # blocking: never dropped
+            self.session.put(f"{self.k['in']}/{h.name}", part, congestion_control=zenoh.CongestionControl.BLOCK)
         return len(rows)
 
     def _check_lost(self, pending: set[str], started: float) -> None:
@@ -465,123 +599,157 @@ class ZenohLink:
             lost = [(r, self.left[r]) for r in sorted(pending) if r in self.left]
         if lost:
             role, when = lost[0]
-            raise ControllerFault(role, "left", "liveliness token dropped", max(0.0, time.monotonic() - started))
+            raise ControllerFault(
+                role, "left", f"liveliness token dropped{self._of_host(role)}", max(0.0, time.monotonic() - started)
+            )
         if time.monotonic() - started > self.timeout:
             role = sorted(pending)[0]
-            raise ControllerFault(role, "deadline", f"no valid reply within {self.timeout:g} s", self.timeout)
+            raise ControllerFault(
+                role, "deadline", f"no valid reply within {self.timeout:g} s{self._of_host(role)}", self.timeout
+            )
 
-    def _decode(self, role: str, payload: bytes) -> tuple[int, tuple[float, ...]]:
-        """A reply's tick and values; Rejected for a message that is not a command of this run."""
+    def _of_host(self, role: str) -> str:
+        h = self.host_of[role]
+        return f" (host {h.name}: {', '.join(h.roles)})" if len(h.roles) > 1 else ""
+
+    def _decode(self, payload: bytes) -> tuple[int, tuple[float, ...]]:
+        """A reply's tick and values; Rejected for a message that is not a command of this run
+        (its count is checked against the roles due at its tick by the caller)."""
         tick, _, values = protocol.decode(
-            payload,
-            kind=protocol.COMMAND,
-            run_id=self.run_field,
-            session=self.session_nonce,
-            count=len(ROLES[role].outputs),
+            payload, kind=protocol.COMMAND, run_id=self.run_field, session=self.session_nonce, count=None
         )
         return tick, values
 
-    def _resend(self, pending: set[str], tick: int) -> None:
+    def _resend(self, pending: list[_Host], tick: int) -> None:
         """Ask again for the tick: a message lost on a reconnecting link costs 0.1 s, not a fault.
         Controllers answer a repeated tick from their cache, so nothing is computed twice."""
         now = time.monotonic()
-        for role in pending:
-            sent = self._sent.get(role)
-            if sent is not None and sent[0] == tick and now - self._sent_at.get(role, now) >= self.RESEND_AFTER:
-                self.publishers[role].put(
-                    protocol.encode(protocol.INPUTS, self.run_field, self.session_nonce, tick, sent[1], sent[2:])
+        for h in pending:
+            sent = self._sent.get(h.name)
+            if sent is not None and sent[0] == tick and now - self._sent_at.get(h.name, now) >= self.RESEND_AFTER:
+                self.publishers[h.name].put(
+                    protocol.encode(protocol.INPUTS, self.run_field, self.session_nonce, tick, sent[1], sent[2])
                 )
-                self._sent_at[role] = now
+                self._sent_at[h.name] = now
                 self.stats.resends += 1
 
+    def _valid(self, h: _Host, tick: int, values: tuple[float, ...]) -> _Due:
+        """The roles due at `tick` of the host whose reply `values` is: Rejected when the count is
+        not theirs; a `rejected` fault of the role whose value is out of its port's range."""
+        d = h.due(tick)
+        if len(values) != d.n_out or not d.roles:
+            raise protocol.Rejected("count", f"{len(values)} values, expected {d.n_out} (the roles due at {tick})")
+        for v, (lo, hi) in zip(values, d.bounds):
+            if not lo <= v <= hi:
+                for role, a, b in d.outs:
+                    _check_reply(self.stats, role, tick, values[a:b])
+        return d
+
     def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, tuple[float, ...]]:
-        """Block until every role in `roles` has replied validly for `tick`, reading each role's
+        """Block until every role in `roles` has replied validly for `tick` (see _gather)."""
+        out = {}
+        for h, values in self._gather(self._hosts(roles), tick, timeout):
+            for role, a, b in h.due(tick).outs:
+                out[role] = values[a:b]
+        return out
+
+    def _gather(self, hosts: list[_Host], tick: int, timeout: float) -> list[tuple[_Host, tuple[float, ...]]]:
+        """Block until every host in `hosts` has replied validly for `tick`, reading each host's
         channel in turn (all are needed, so the order does not matter). The echo of a resend for
         a tick already answered is a duplicate (counted apart), but a different command for that
-        tick is an `integrity` fault: someone else speaks for the role (on a plain network anyone
+        tick is an `integrity` fault: someone else speaks for the host (on a plain network anyone
         can; docs/security.md). Any other reply for another tick is rejected (a stale, replayed
         or foreign one). A reply for the tick whose values are out of range is a `rejected`
-        fault: the controller computed it, asking again gives the same."""
+        fault of the role whose value it is: the controller computed it, asking again gives the
+        same. A fault carries the valid replies gathered before it, by role."""
         self.timeout = timeout
-        pending = set(roles)
-        got: dict[str, tuple[float, ...]] = {}
+        got: list[tuple[_Host, tuple[float, ...]]] = []
         started = time.monotonic()
         self.waiting_since = started
-        stats = self.stats
+        stats, wake, answered = self.stats, self._wake_token, self._answered
+        pending = {r for h in hosts for r in h.due(tick).roles}
         try:
-            for role in roles:
-                channel = self.replies[role]
-                self._waiting_for = role
-                while role in pending:
+            for i, h in enumerate(hosts):
+                channel = self.replies[h.name]
+                self._waiting_for = h.name
+                while True:
                     if self.left:
                         self._check_lost(pending, started)
                     payload = channel.recv()
-                    if payload == self._wake_token:  # a controller left, or the reply is late
+                    if payload == wake:  # a controller left, or the reply is late
                         self._check_lost(pending, started)
-                        self._resend(pending, tick)
+                        self._resend(hosts[i:], tick)
                         continue
                     if payload is None:  # lost on the way (an injected drop)
                         continue
                     try:
-                        reply_tick, values = self._decode(role, payload)
+                        reply_tick, values = self._decode(payload)
+                        if reply_tick == tick:
+                            d = self._valid(h, tick, values)  # bad values for this tick: a fault
+                            got.append((h, values))
+                            pending.difference_update(d.roles)
+                            sent = self._sent[h.name]
+                            self._record(d, tick, sent[1], sent[2])
+                            answered[h.name] = (tick, payload)
+                            break
+                        if reply_tick == answered.get(h.name, (None,))[0]:
+                            if payload != answered[h.name][1]:
+                                raise ControllerFault(
+                                    h.roles[0],
+                                    "integrity",
+                                    f"two different commands for tick {reply_tick}: another sender speaks for "
+                                    f"{'this role' if len(h.roles) == 1 else 'host ' + h.name}",
+                                    0.0,
+                                )
+                            stats.duplicates += 1  # the echo of a resend
+                            continue
+                        self._other_tick(h, reply_tick, values)
                     except protocol.Rejected as e:
-                        stats.reject(role, tick, e)
-                        continue
-                    if reply_tick == tick:
-                        _check_reply(stats, role, tick, values)  # bad values for this tick: a fault
-                        got[role] = values
-                        pending.discard(role)
-                        self.history[role].append(self._sent[role])
-                        self._answered[role] = (tick, payload)
-                    elif reply_tick == self._answered.get(role, (None,))[0]:
-                        if payload != self._answered[role][1]:
-                            raise ControllerFault(
-                                role,
-                                "integrity",
-                                f"two different commands for tick {reply_tick}: another sender speaks for this role",
-                                0.0,
-                            )
-                        stats.duplicates += 1  # the echo of a resend
-                    else:
-                        try:  # another tick's: counted as what is wrong with it first
-                            protocol.check_values(
-                                values, ROLES[role].output_names, ROLES[role].output_min, ROLES[role].output_max
-                            )
-                            raise protocol.Rejected("tick", f"reply for tick {reply_tick}, expected tick {tick}")
-                        except protocol.Rejected as e:
-                            stats.reject(role, tick, e)
+                        stats.reject(h.name, tick, e)
         except ControllerFault as fault:
-            fault.partial = got
+            fault.partial = {role: values[a:b] for gh, values in got for role, a, b in gh.due(tick).outs}
             raise
         finally:
             self.waiting_since = None
             self._waiting_for = None
         return got
 
+    def _other_tick(self, h: _Host, reply_tick: int, values: tuple[float, ...]) -> None:
+        """A reply for a tick not asked for: Rejected, as what is wrong with it first."""
+        d = h.due(reply_tick)
+        if len(values) != d.n_out or not d.roles:
+            raise protocol.Rejected("count", f"{len(values)} values for tick {reply_tick}, expected {d.n_out}")
+        for role, a, b in d.outs:
+            r = ROLES[role]
+            protocol.check_values(values[a:b], r.output_names, r.output_min, r.output_max)
+        raise protocol.Rejected("tick", f"reply for tick {reply_tick}, not the tick asked for")
+
     def lost(self) -> dict[str, float]:
         with self._lock:
             return dict(self.left)
 
     def collect_controller_rejections(self, timeout: float = 1.0) -> None:
-        """Ask each controller what it rejected (its info reply) into stats.controller_rejected."""
-        for role in self.specs:
-            for reply in self.session.get(f"{self.k['info']}/{role}", timeout=timeout):
+        """Ask each host what it rejected (its info reply) into stats.controller_rejected, by
+        host name (a host of one role is named by its role)."""
+        for h in self.hosts.values():
+            for reply in self.session.get(f"{self.k['info']}/{h.roles[0]}", timeout=timeout):
                 if reply.ok is not None:
                     try:
                         counts = json.loads(reply.ok.payload.to_string()).get("rejected", {})
                     except ValueError:
                         continue
                     if isinstance(counts, dict) and counts:
-                        self.stats.controller_rejected[role] = {
+                        self.stats.controller_rejected[h.name] = {
                             str(k): int(v) for k, v in counts.items() if isinstance(v, int)
                         }
 
     def is_back(self, role: str) -> bool:
-        """`role` has a liveliness token again and its input subscriber is known here (a put
-        before that would be dropped)."""
+        """Every role of `role`'s host has a liveliness token again and the host's input
+        subscriber is known here (a put before that would be dropped)."""
+        h = self.host_of[role]
         with self._lock:
-            back = role in self.alive
-        return back and bool(self.publishers[role].matching_status)
+            back = all(r in self.alive for r in h.roles)
+        return back and bool(self.publishers[h.name].matching_status)
 
     def wait_alive(self, role: str, timeout: float) -> bool:
         """Block until `role` is back (a restarted controller), at most `timeout` s."""
@@ -593,17 +761,23 @@ class ZenohLink:
         return False
 
     def poll(self, tick: int) -> list[Reply]:
-        """Real time: every reply that has arrived, decoded, without waiting. Values are not
-        range-checked here: the loop does it for the replies it applies."""
+        """Real time: every reply that has arrived, decoded and split by role, without waiting.
+        Values are not range-checked here: the loop does it for the replies it applies."""
         out = []
-        for role, channel in self.replies.items():
+        for name, channel in self.replies.items():
+            h = self.hosts[name]
             while (payload := channel.try_recv()) is not None:
                 if payload == self._wake_token:
                     continue
                 try:
-                    out.append(Reply(role, *self._decode(role, payload)))
+                    reply_tick, values = self._decode(payload)
+                    d = h.due(reply_tick)
+                    if len(values) != d.n_out or not d.roles:
+                        raise protocol.Rejected("count", f"{len(values)} values, expected {d.n_out}")
                 except protocol.Rejected as e:
-                    self.stats.reject(role, tick, e)
+                    self.stats.reject(name, tick, e)
+                    continue
+                out += [Reply(role, reply_tick, values[a:b]) for role, a, b in d.outs]
         return out
 
     def close(self) -> None:
@@ -717,9 +891,13 @@ class FaultyChannel:
 
 def inject_faults(link: ZenohLink, injections: dict[str, list[Injection]]) -> None:
     """Play a faulty network on the commands of each role in `injections` (on the bridge's
-    receiving side: the controller computes and sends as usual)."""
+    receiving side: the controller computes and sends as usual). A role that shares a host
+    with others: on the host's commands, which carry them all."""
+    plans: dict[str, list[Injection]] = {}
     for role, plan in injections.items():
         if plan:
-            channel = link.replies[role]
-            assert isinstance(channel, _Channel), "faults are played once, on the subscriber's channel"
-            link.replies[role] = FaultyChannel(channel, plan, link.stats)
+            plans.setdefault(link.host_of[role].name, []).extend(plan)
+    for host, plan in plans.items():
+        channel = link.replies[host]
+        assert isinstance(channel, _Channel), "faults are played once, on the subscriber's channel"
+        link.replies[host] = FaultyChannel(channel, plan, link.stats)
