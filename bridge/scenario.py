@@ -46,6 +46,7 @@ class ControllerSpec:
     period: float
     params: dict[str, Any]
     period_ticks: int
+    host: str | None = None  # the controller host serving it with others (None: a process of its own)
 
 
 @dataclass
@@ -194,7 +195,13 @@ def _controllers(fail, m: schema.ScenarioFile, order: list[str]) -> dict[str, Co
             raise fail(f"{where}.params", str(e)[:300]) from None
         if len(json.dumps(spec.params, default=str)) > PARAMS_MAX_BYTES:  # they reach the controller in one message
             raise fail(f"{where}.params", f"parameters under {PARAMS_MAX_BYTES // 1000} kB as JSON")
-        out[role_name] = ControllerSpec(role_name, spec.impl, period, spec.params, int(round(period / m.step)))
+        if spec.host in roles_mod.ROLES:
+            raise fail(
+                f"{where}.host", f"a host name that is not a role's ({', '.join(roles_mod.ROLES)}), got {spec.host}"
+            )
+        out[role_name] = ControllerSpec(
+            role_name, spec.impl, period, spec.params, int(round(period / m.step)), spec.host
+        )
     return out
 
 

@@ -297,6 +297,11 @@ class ControllerModel(Section):
     params: Annotated[dict[str, Any], _none_is({})] = Field(
         default_factory=dict, description="the implementation's parameters; unknown names are errors"
     )
+    host: Identifier | None = Field(
+        None,
+        description="the controller host (one process, one Zenoh session) serving this role: roles with the same "
+        "host share one process and one message a tick (docs/cosim.md); default: a process of its own. Not a role name",
+    )
 
 
 class Controllers(Section):
