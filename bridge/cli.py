@@ -234,34 +234,54 @@ def _params(assignments: list[str]) -> dict[str, Any]:
 
 
 def cmd_controller(args: argparse.Namespace) -> int:
-    from frobot.controllers.host import serve
+    from frobot.controllers.host import HostMismatch, serve
     from frobot.controllers.roles import role
     from frobot.controllers.sdk import implementation
 
+    roles, impls = args.role.split(","), args.impl.split(",")
     try:
-        role(args.role)
-        cls = implementation(args.role, args.impl)
+        if len(roles) != len(impls) or len(set(roles)) != len(roles):
+            raise ValueError(
+                f"ROLE {args.role} --impl {args.impl}: one implementation per role, each role once "
+                "(e.g. motor,speed --impl pid,fuzzy_pid)"
+            )
+        classes = {}
+        for r, i in zip(roles, impls):
+            role(r)  # a KeyError naming the roles
+            classes[r] = implementation(r, i)
         params = _params(args.param)
     except (KeyError, ValueError) as e:
         _err(str(e.args[0]))
         return EXIT_BAD_INPUT
+    by_role: dict[str, dict[str, Any]] = {r: {} for r in roles}
+    for name, value in params.items():  # with several roles: --param ROLE.NAME=VALUE
+        owner, dot, pname = name.partition(".")
+        if len(roles) > 1 and not (dot and owner in by_role):
+            _err(f"--param {name}: with several roles, ROLE.NAME=VALUE (ROLE one of {', '.join(roles)})")
+            return EXIT_BAD_INPUT
+        by_role[owner if len(roles) > 1 else roles[0]][pname if len(roles) > 1 else name] = value
     try:
-        cls.check_params(params)  # --param values, before joining
+        for r, cls in classes.items():
+            cls.check_params(by_role[r])  # --param values, before joining
     except (ValueError, TypeError) as e:
         _err(f"--param: {e}")
         return EXIT_BAD_INPUT
     conf = _zenoh_config(args, connect_timeout=args.wait)
-    return serve(
-        args.role,
-        args.impl,
-        run_id=args.run_id,
-        zenoh_config=conf,
-        params=params,
-        wait=args.wait,
-        quiet=args.quiet,
-        connect=args.connect,
-        stay=args.stay,
-    )
+    try:
+        return serve(
+            roles,
+            impls,
+            run_id=args.run_id,
+            zenoh_config=conf,
+            params=by_role if len(roles) > 1 else by_role[roles[0]],
+            wait=args.wait,
+            quiet=args.quiet,
+            connect=args.connect,
+            stay=args.stay,
+        )
+    except HostMismatch as e:
+        _err(f"controller {args.role}: {e}")
+        return EXIT_BAD_INPUT
 
 
 def cmd_router(args: argparse.Namespace) -> int:
@@ -492,11 +512,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_bridge)
 
-    p = sub.add_parser("controller", help="run one controller implementation as its own process")
-    p.add_argument("role", help="motor, speed, steering or fins")
-    p.add_argument("--impl", required=True, help="implementation name (see `frobot list`)")
+    p = sub.add_parser("controller", help="run controller implementations in one process (a controller host)")
+    p.add_argument("role", help="motor, speed, steering or fins; several comma-separated: one process for them")
+    p.add_argument("--impl", required=True, help="implementation name (see `frobot list`), one per role")
     p.add_argument("--run-id", type=_run_id, default="frobot", help="run id of the bridge to join (default: frobot)")
-    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter (repeatable)")
+    p.add_argument(
+        "--param",
+        action="append",
+        metavar="NAME=VALUE",
+        help="override a parameter (repeatable); ROLE.NAME=VALUE with several roles",
+    )
     p.add_argument("--wait", type=float, default=60.0, help="seconds to wait for the bridge (default 60)")
     p.add_argument(
         "--stay",

@@ -68,17 +68,20 @@ def child(cmd: list[str], env: dict[str, str] | None = None) -> subprocess.Popen
     )
 
 
-def spawn_controller(scenario: Scenario, role: str, run_id: str, endpoint: str, quiet: bool) -> subprocess.Popen:
-    """One controller in its own process (a fresh interpreter: zenoh sessions do not survive fork),
-    on the low-latency transport like run_local's own session."""
+def spawn_controller(
+    scenario: Scenario, role: str | list[str], run_id: str, endpoint: str, quiet: bool
+) -> subprocess.Popen:
+    """One controller host in its own process, for one role or several (a fresh interpreter:
+    zenoh sessions do not survive fork), on the low-latency transport like run_local's own session."""
+    roles = [role] if isinstance(role, str) else role
     cmd = [
         sys.executable,
         "-m",
         "frobot.bridge.cli",
         "controller",
-        role,
+        ",".join(roles),
         "--impl",
-        scenario.controllers[role].impl,
+        ",".join(scenario.controllers[r].impl for r in roles),
         "--run-id",
         run_id,
         "--connect",
@@ -196,15 +199,22 @@ def run_local(
         with stop_on_sigterm(), zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
             link = ZenohLink(session, run_id, scenario.controllers, scenario.step, realtime=realtime)
             try:
-                spawn = lambda role: spawn_controller(scenario, role, run_id, endpoint, quiet)  # noqa: E731
-                procs.update({role: spawn(role) for role in scenario.controllers})
+
+                def spawn(role: str) -> subprocess.Popen:  # the role's host: one process for its roles
+                    proc = spawn_controller(scenario, link.peers(role), run_id, endpoint, quiet)
+                    procs.update(dict.fromkeys(link.peers(role), proc))
+                    return proc
+
+                for role in scenario.controllers:
+                    if role not in procs:
+                        spawn(role)
                 events = injected_faults(scenario, link, procs, spawn)
                 return Bridge(
                     scenario, fmu, link, out, run_id=run_id, realtime=realtime, quiet=quiet, events=events
                 ).run()
             finally:
                 link.close()
-                stop_processes(list(procs.values()))
+                stop_processes(list({id(p): p for p in procs.values()}.values()))
     finally:
         for p in procs.values():
             if p.poll() is None:
