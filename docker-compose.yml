@@ -8,9 +8,13 @@
 #   docker-compose up --exit-code-from plant  # scenarios/land/constant_swing.yaml
 #   SCENARIO=scenarios/land/figure8.yaml docker-compose --profile land up --exit-code-from plant
 #   SCENARIO=scenarios/water/straight.yaml docker-compose --profile water up --exit-code-from plant
+#   SCENARIO=scenarios/land/figure8.yaml docker-compose --profile land-host up --exit-code-from plant-land plant-land land
 #
 # Profiles: the motor controller always runs; `land` adds speed and steering, `water` adds fins
-# (start the roles your scenario names; the plant waits for exactly those).
+# (start the roles your scenario names; the plant waits for exactly those). `land-host`: the land
+# controllers (motor, speed, steering) in one container, one process and one Zenoh session (a
+# controller host, docs/cosim.md), with a plant of its own that says so to the scenario; name the
+# two services, so the motor service does not start as well. Results as with `land`, byte for byte.
 x-frobot: &frobot
   image: frobot:latest
   build:
@@ -62,6 +66,25 @@ services:
     depends_on: [router]
     command: ["controller", "fins", "--impl", "${FINS_IMPL:-pid}", "--run-id", "${RUN_ID:-compose}",
               "--connect", "tcp/router:7447"]
+
+  plant-land:
+    <<: *frobot
+    profiles: [land-host]
+    depends_on: [router]
+    volumes: ["./results:/results"]
+    stop_grace_period: 30s
+    command: ["bridge", "${SCENARIO:-scenarios/land/figure8.yaml}", "--run-id", "${RUN_ID:-compose}",
+              "--connect", "tcp/router:7447", "--out", "/results/${RUN_ID:-compose}",
+              "--set", "controllers.motor.host=land", "--set", "controllers.speed.host=land",
+              "--set", "controllers.steering.host=land"]
+
+  land:
+    <<: *frobot
+    profiles: [land-host]
+    depends_on: [router]
+    command: ["controller", "motor,speed,steering",
+              "--impl", "${MOTOR_IMPL:-pid},${SPEED_IMPL:-fuzzy_pid},${STEERING_IMPL:-ccd_pd}",
+              "--run-id", "${RUN_ID:-compose}", "--connect", "tcp/router:7447"]
 
   # Profile `sweep`: a Dask cluster for `frobot sweep --cluster tcp://localhost:8786` (README,
   # "Sweeps on a cluster"). The workers need no shared folder: each point's files come back to

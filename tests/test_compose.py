@@ -41,6 +41,11 @@ RUNS = {
         "scenarios/water/straight.yaml",
         "SCENARIO=scenarios/water/straight.yaml docker-compose --profile water up --exit-code-from plant",
     ),
+    "figure8_land_host": (  # the three land roles in one container (a controller host)
+        "scenarios/land/figure8.yaml",
+        "SCENARIO=scenarios/land/figure8.yaml docker-compose --profile land-host up --exit-code-from plant-land "
+        "plant-land land",
+    ),
 }
 
 
@@ -153,7 +158,11 @@ def engine(request):
             finally:
                 t0 = time.monotonic()
                 subprocess.run(
-                    ["docker-compose", "--profile", "land", "--profile", "water", "down", "--timeout", "5"],
+                    [
+                        "docker-compose",
+                        *("--profile", "land", "--profile", "water", "--profile", "land-host"),
+                        *("down", "--timeout", "5"),
+                    ],
                     cwd=ROOT,
                     env=env,
                     capture_output=True,
@@ -276,6 +285,14 @@ def test_compose_run_is_byte_identical_to_frobot_run(engine, image, name, reques
     summary = json.loads((tmp_path / "compose" / "summary.json").read_text())
     assert summary["passed"] and not summary["incomplete"]
     assert summary["hosts"]["plant"]["host"] == "compose"
+    if name.endswith("land_host"):  # one process for the three roles (PIDs say nothing: 1 in each container)
+        assert {summary["hosts"][r]["host_name"] for r in ("motor", "speed", "steering")} == {"land"}
+    elif name == "figure8":
+        assert [summary["hosts"][r]["host_name"] for r in ("motor", "speed", "steering")] == [
+            "motor",
+            "speed",
+            "steering",
+        ]
     same = ours.read_bytes() == theirs.read_bytes()
     say(
         request,
