@@ -103,3 +103,77 @@ def test_a_replay_resets_only_a_controller_that_has_not_stepped():
     shuffled = rows[[0, 2, 1, 3, 4]]
     assert rejected(host(), p.encode_replay(FIELD, SESSION, shuffled)[0]) == "replay"
     assert fresh.handle(inputs(6)) == reference.handle(inputs(6))
+
+
+# --- a host of several roles (one process, one message a tick for the roles due) ---------------------
+
+PAIR_CFG = {
+    "motor": {**CFG, "host": "pair", "host_roles": ["motor", "speed"]},
+    "speed": {**CFG, "role": "speed", "impl": "pid", "period": 0.003, "host": "pair", "host_roles": ["motor", "speed"]},
+}
+MOTOR_IN, SPEED_IN = (0.7, 0.7, 1.17, 0.975, -1.0), (0.3, 0.5, 0.7, 0.7)
+
+
+def pair() -> Host:
+    h = Host(None, ["speed", "motor"], ["pid", "pid"], RUN, params={}, say=lambda *a: None, connect=[])
+    h.configure(PAIR_CFG)
+    return h
+
+
+def pair_inputs(tick: int, speed_too: bool | None = None, t: float | None = None) -> bytes:
+    due = tick % 3 == 0 if speed_too is None else speed_too
+    values = list(MOTOR_IN) + (list(SPEED_IN) if due else [])
+    return p.encode(p.INPUTS, FIELD, SESSION, tick, tick * 0.001 if t is None else t, values)
+
+
+def test_a_host_of_two_roles_answers_the_roles_due_in_the_bridges_order():
+    """motor every tick, speed every 3rd: the reply carries motor's 2 outputs, plus speed's 4
+    when it is due, in the bridge's order (not the command line's), each as its own controller
+    would answer alone."""
+    h = pair()
+    assert [r.name for r in h.order] == ["motor", "speed"] and h.name == "pair"
+    alone = {"motor": host(), "speed": Host(None, "speed", "pid", RUN, params={}, say=lambda *a: None, connect=[])}
+    alone["speed"].configure({k: v for k, v in PAIR_CFG["speed"].items() if not k.startswith("host")})
+    for k in range(7):
+        reply = p.decode(h.handle(pair_inputs(k)), kind=p.COMMAND, run_id=FIELD, session=SESSION, count=None)
+        motor = p.decode(alone["motor"].handle(inputs(k)), kind=p.COMMAND, run_id=FIELD, session=SESSION, count=2)
+        expected = list(motor[2])
+        if k % 3 == 0:
+            speed_msg = p.encode(p.INPUTS, FIELD, SESSION, k, k * 0.001, list(SPEED_IN))
+            speed = p.decode(alone["speed"].handle(speed_msg), kind=p.COMMAND, run_id=FIELD, session=SESSION, count=4)
+            expected += list(speed[2])
+        assert reply[0] == k and list(reply[2]) == expected
+
+
+def test_a_host_rejects_a_message_whose_values_are_not_its_due_roles():
+    h = pair()
+    h.handle(pair_inputs(0))
+    assert rejected(h, pair_inputs(1, speed_too=True)) == "count"  # speed is not due at 1
+    assert rejected(h, pair_inputs(2, speed_too=False)) == "tick"  # motor's next tick is 1
+    assert h.handle(pair_inputs(1)) is not None  # positive control
+    assert rejected(h, pair_inputs(3, speed_too=False)) == "count"  # speed is due at 3
+    assert h.handle(pair_inputs(2)) is not None
+
+
+def test_a_host_replay_goes_to_the_role_its_index_names():
+    """A restarted host is replayed each role's inputs (the role's index in the host in the
+    replay's time field) and answers as the host that was never killed."""
+    motor_rows = np.array([[k, k * 0.001, *MOTOR_IN] for k in range(6)])
+    speed_rows = np.array([[k, k * 0.001, *SPEED_IN] for k in (0, 3)])
+    fresh, reference = pair(), pair()
+    assert fresh.handle(p.encode_replay(FIELD, SESSION, motor_rows, 0)[0]) is None
+    assert fresh.handle(p.encode_replay(FIELD, SESSION, speed_rows, 1)[0]) is None
+    for k in range(6):
+        reference.handle(pair_inputs(k))
+    assert fresh.handle(pair_inputs(6)) == reference.handle(pair_inputs(6))
+    assert rejected(pair(), p.encode_replay(FIELD, SESSION, speed_rows, 2)[0]) == "replay"  # no third role
+    assert rejected(pair(), p.encode_replay(FIELD, SESSION, speed_rows, 0)[0]) == "count"  # motor's width is 7
+
+
+def test_a_host_refuses_a_grouping_the_bridge_does_not_have():
+    from frobot.controllers.host import HostMismatch
+
+    h = Host(None, ["motor"], ["pid"], RUN, params={}, say=lambda *a: None, connect=[])
+    with pytest.raises(HostMismatch, match="puts motor on host 'pair' \\(motor, speed\\)"):
+        h.configure({"motor": PAIR_CFG["motor"]})
+    h.configure({"motor": CFG})  # positive control: alone, as the bridge says
