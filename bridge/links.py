@@ -244,39 +244,58 @@ class InprocLink:
 
 
 class InputHistory:
-    """Every input row (tick, time, inputs...) a controller answered, for a restarted one to
-    replay. Kept in an unlinked temporary file, not in memory: a figure-8 run sends about 100 kB
-    of inputs per simulated second, which would otherwise grow the bridge by 0.4 GB an hour.
-    Rows gather in a buffer of 64 kB before they are written (one write call a row cost more
-    than the row)."""
+    """Every input message a host answered (lockstep) or was sent (real time), for a restarted
+    one to replay: the messages as they went, so keeping one costs a list append. Kept in an
+    unlinked temporary file, not in memory: a figure-8 run sends about 100 kB of inputs per
+    simulated second, which would otherwise grow the bridge by 0.4 GB an hour. Messages gather
+    until 64 kB before they are written."""
 
     BUFFER_BYTES = 65536
 
-    def __init__(self, width: int):
-        self.width = width
-        self.rows = 0
-        self._row = struct.Struct(f"<{width}d")
-        self._buffer = bytearray()
+    def __init__(self) -> None:
+        self.messages = 0
+        self._buffer: list[bytes] = []
+        self._buffered = 0
         self._file = tempfile.TemporaryFile(prefix="frobot-history-")
 
-    def append(self, row: tuple | list) -> None:
-        self._buffer += self._row.pack(*row)
-        self.rows += 1
-        if len(self._buffer) >= self.BUFFER_BYTES:
-            self._file.write(self._buffer)
-            self._buffer.clear()
+    def append(self, message: bytes) -> None:
+        self._buffer.append(message)
+        self.messages += 1
+        self._buffered += len(message)
+        if self._buffered >= self.BUFFER_BYTES:
+            self._flush()
 
-    def read(self) -> np.ndarray:
-        self._file.write(self._buffer)
+    def _flush(self) -> None:
+        self._file.write(b"".join(self._buffer))
         self._buffer.clear()
+        self._buffered = 0
+
+    def rows(self, due: Callable[[int], _Due], role: str) -> np.ndarray:
+        """The rows (tick, time, inputs...) of `role` in the messages so far, in order (`due`:
+        the roles due at a tick, as the messages were made)."""
+        self._flush()
         self._file.flush()
         self._file.seek(0)
-        data = np.frombuffer(self._file.read(), dtype="<f8").reshape(self.rows, self.width)
+        data = self._file.read()
         self._file.seek(0, os.SEEK_END)
-        return data
+        out: list[list[float]] = []
+        at, header = 0, protocol.HEADER
+        while at < len(data):
+            tick, t, n = protocol.TAIL.unpack_from(data, at + protocol.PREFIX.size)
+            for r, a, b in due(tick).ins:
+                if r == role:
+                    out.append([tick, t, *struct.unpack_from(f"<{b - a}d", data, at + header.size + 8 * a)])
+            at += header.size + 8 * n
+        return np.array(out, dtype=float).reshape(len(out), 2 + ROLES[role].input_size)
 
     def close(self) -> None:
         self._file.close()
+
+
+# A reply or input subscriber's queue, in messages. Small: zenoh-python's FIFO costs more CPU per
+# message with a big one (measured side by side on the raw round trip: about 30 us more per side
+# and message with 4096 than with 64, 5 pairs of runs in 6); when it is full, the link waits.
+FIFO = 64
 
 
 class _Channel:
@@ -307,6 +326,11 @@ class _Due:
     ins: list[tuple[str, int, int]]  # (role, start, end) of each role's inputs in the message
     outs: list[tuple[str, int, int]]  # (role, start, end) of each role's outputs in the reply
     bounds: tuple[tuple[float, float], ...]  # every output's [min, max], in the reply's order
+    i_in_list: list[int] = field(default_factory=list)  # i_in and i_out as Python ints
+    i_out_list: list[int] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.i_in_list, self.i_out_list = [int(i) for i in self.i_in], [int(i) for i in self.i_out]
 
 
 class _Host:
@@ -396,21 +420,22 @@ class ZenohLink:
         self.waiting_since: float | None = None
         self.timeout = 5.0
         self._closing = False
-        self.history = {r: InputHistory(2 + ROLES[r].input_size) for r in controllers}
         groups = host_groups(controllers)
         self.hosts = {
             name: _Host(name, roles, [max(1, controllers[r].period_ticks) for r in roles])
             for name, roles in groups.items()
         }
         self.host_of = {r: h for h in self.hosts.values() for r in h.roles}
-        self._sent: dict[str, tuple[int, float, list[float]]] = {}  # host -> the last inputs sent
+        self.history = {h: InputHistory() for h in self.hosts}  # the inputs each host answered
+        self.codec = protocol.Codec(protocol.INPUTS, protocol.COMMAND, self.run_field, self.session_nonce)
+        self._sent: dict[str, tuple[int, bytes]] = {}  # host -> the tick and message last sent
         self._sent_at: dict[str, float] = {}
         self._answered: dict[str, tuple[int, bytes]] = {}  # host -> the tick it last answered, and how
         self._plans: dict[tuple[str, ...], list[_Host]] = {}
 
         self.publishers = {h: session.declare_publisher(f"{self.k['in']}/{h}", express=True) for h in self.hosts}
         self.replies: dict[str, _Channel | FaultyChannel] = {
-            h: _Channel(session.declare_subscriber(f"{self.k['cmd']}/{h}", zenoh.handlers.FifoChannel(4096)))
+            h: _Channel(session.declare_subscriber(f"{self.k['cmd']}/{h}", zenoh.handlers.FifoChannel(FIFO)))
             for h in self.hosts
         }
         self._wakers = {
@@ -533,6 +558,7 @@ class ZenohLink:
     # --- the exchange ----------------------------------------------------------------------
     def wire(self, bus: np.ndarray, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None:
         self._bus, self._i_in, self._i_out = bus, i_in, i_out
+        self._view = memoryview(bus)  # type: ignore[arg-type]  # (numpy's stubs before Python 3.12)
         for h in self.hosts.values():
             h.wire(i_in, i_out)
 
@@ -548,47 +574,48 @@ class ZenohLink:
         return list(self.host_of[role].roles)
 
     def exchange(self, due: list[str], tick: int, t: float, timeout: float) -> None:
-        hosts = self._hosts(due)
-        for h in hosts:
-            self._send(h, tick, t)
-        bus = self._bus
-        for h, values in self._gather(hosts, tick, timeout):
-            bus[h.due(tick).i_out] = values
+        """The lockstep exchange of one tick: each host due sent its roles' inputs from the bus,
+        its replies' values written back into it."""
+        due_hosts = [(h, h.due(tick)) for h in self._hosts(due)]
+        for h, d in due_hosts:
+            self._send(h, d, tick, t)
+        view = self._view
+        for (_, d), values in zip(due_hosts, self._gather(due_hosts, tick, timeout)):
+            if d.n_out <= 16:
+                for i, v in zip(d.i_out_list, values):
+                    view[i] = v  # type: ignore[call-overload]  # a float64 view takes floats
+            else:
+                self._bus[d.i_out] = values
 
-    def _send(self, h: _Host, tick: int, t: float, values: list[float] | None = None, record: bool = False) -> None:
-        d = h.due(tick)
-        if values is None:
-            values = self._bus[d.i_in].tolist()
-        self._sent[h.name] = (tick, t, values)
+    def _send(self, h: _Host, d: _Due, tick: int, t: float, values=None, record: bool = False) -> None:
+        if values is None:  # a few inputs through the memoryview (Python floats), many by numpy
+            view = self._view
+            values = [view[i] for i in d.i_in_list] if len(d.i_in_list) <= 16 else self._bus[d.i_in].tolist()
+        message = self.codec.encode(tick, t, values)
+        self._sent[h.name] = (tick, message)
         self._sent_at[h.name] = time.monotonic()
         if record:
-            self._record(d, tick, t, values)
-        message = protocol.encode(protocol.INPUTS, self.run_field, self.session_nonce, tick, t, values)
+            self.history[h.name].append(message)
         self.publishers[h.name].put(message)
-
-    def _record(self, d: _Due, tick: int, t: float, values: list[float]) -> None:
-        history = self.history
-        for role, a, b in d.ins:
-            history[role].append((tick, t, *values[a:b]))
 
     def send(self, roles: str | list[str], tick: int, t: float, values=None, *, record: bool = False) -> None:
         """The inputs for `tick` to the hosts of `roles` (every role of a host due then), from
         the bus; `values`: the inputs of one role that is a host of its own. record: keep the
-        rows for a replay now (real time, where no reply is waited for); in lockstep a row is
+        message for a replay now (real time, where no reply is waited for); in lockstep it is
         kept when its reply comes."""
         roles = [roles] if isinstance(roles, str) else roles
         if values is not None:
             (h,) = self._hosts(roles)
             assert h.roles == roles, "values for one role alone, a host of its own"
-            self._send(h, tick, t, np.asarray(values).tolist(), record)
+            self._send(h, h.due(tick), tick, t, np.asarray(values).tolist(), record)
             return
         for h in self._hosts(roles):
-            self._send(h, tick, t, None, record)
+            self._send(h, h.due(tick), tick, t, None, record)
 
     def replay(self, role: str) -> int:
         """Send a restarted controller every input its predecessor answered; returns how many."""
-        rows = self.history[role].read()
         h = self.host_of[role]
+        rows = self.history[h.name].rows(h.due, role)
         parts = protocol.encode_replay(self.run_field, self.session_nonce, rows, h.roles.index(role))
         for part in parts:  # blocking: never dropped
             self.session.put(f"{self.k['in']}/{h.name}", part, congestion_control=zenoh.CongestionControl.BLOCK)
@@ -612,84 +639,71 @@ class ZenohLink:
         h = self.host_of[role]
         return f" (host {h.name}: {', '.join(h.roles)})" if len(h.roles) > 1 else ""
 
-    def _decode(self, payload: bytes) -> tuple[int, tuple[float, ...]]:
-        """A reply's tick and values; Rejected for a message that is not a command of this run
-        (its count is checked against the roles due at its tick by the caller)."""
-        tick, _, values = protocol.decode(
-            payload, kind=protocol.COMMAND, run_id=self.run_field, session=self.session_nonce, count=None
-        )
-        return tick, values
-
-    def _resend(self, pending: list[_Host], tick: int) -> None:
+    def _resend(self, pending: list[tuple[_Host, _Due]], tick: int) -> None:
         """Ask again for the tick: a message lost on a reconnecting link costs 0.1 s, not a fault.
         Controllers answer a repeated tick from their cache, so nothing is computed twice."""
         now = time.monotonic()
-        for h in pending:
+        for h, _ in pending:
             sent = self._sent.get(h.name)
             if sent is not None and sent[0] == tick and now - self._sent_at.get(h.name, now) >= self.RESEND_AFTER:
-                self.publishers[h.name].put(
-                    protocol.encode(protocol.INPUTS, self.run_field, self.session_nonce, tick, sent[1], sent[2])
-                )
+                self.publishers[h.name].put(sent[1])
                 self._sent_at[h.name] = now
                 self.stats.resends += 1
 
-    def _valid(self, h: _Host, tick: int, values: tuple[float, ...]) -> _Due:
-        """The roles due at `tick` of the host whose reply `values` is: Rejected when the count is
-        not theirs; a `rejected` fault of the role whose value is out of its port's range."""
-        d = h.due(tick)
+    def _valid(self, d: _Due, tick: int, values: tuple[float, ...]) -> None:
+        """Rejected when the count is not that of the roles due at `tick`; a `rejected` fault of
+        the role whose value is out of its port's range."""
         if len(values) != d.n_out or not d.roles:
             raise protocol.Rejected("count", f"{len(values)} values, expected {d.n_out} (the roles due at {tick})")
         for v, (lo, hi) in zip(values, d.bounds):
             if not lo <= v <= hi:
                 for role, a, b in d.outs:
                     _check_reply(self.stats, role, tick, values[a:b])
-        return d
 
     def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, tuple[float, ...]]:
         """Block until every role in `roles` has replied validly for `tick` (see _gather)."""
+        due_hosts = [(h, h.due(tick)) for h in self._hosts(roles)]
         out = {}
-        for h, values in self._gather(self._hosts(roles), tick, timeout):
-            for role, a, b in h.due(tick).outs:
+        for (_, d), values in zip(due_hosts, self._gather(due_hosts, tick, timeout)):
+            for role, a, b in d.outs:
                 out[role] = values[a:b]
         return out
 
-    def _gather(self, hosts: list[_Host], tick: int, timeout: float) -> list[tuple[_Host, tuple[float, ...]]]:
-        """Block until every host in `hosts` has replied validly for `tick`, reading each host's
-        channel in turn (all are needed, so the order does not matter). The echo of a resend for
-        a tick already answered is a duplicate (counted apart), but a different command for that
-        tick is an `integrity` fault: someone else speaks for the host (on a plain network anyone
-        can; docs/security.md). Any other reply for another tick is rejected (a stale, replayed
-        or foreign one). A reply for the tick whose values are out of range is a `rejected`
-        fault of the role whose value it is: the controller computed it, asking again gives the
-        same. A fault carries the valid replies gathered before it, by role."""
+    def _gather(self, hosts: list[tuple[_Host, _Due]], tick: int, timeout: float) -> list[tuple[float, ...]]:
+        """Block until every host in `hosts` has replied validly for `tick` (their values, in
+        order), reading each host's channel in turn (all are needed, so the order does not
+        matter). The echo of a resend for a tick already answered is a duplicate (counted apart),
+        but a different command for that tick is an `integrity` fault: someone else speaks for
+        the host (on a plain network anyone can; docs/security.md). Any other reply for another
+        tick is rejected (a stale, replayed or foreign one). A reply for the tick whose values
+        are out of range is a `rejected` fault of the role whose value it is: the controller
+        computed it, asking again gives the same. A fault carries the valid replies gathered
+        before it, by role."""
         self.timeout = timeout
-        got: list[tuple[_Host, tuple[float, ...]]] = []
+        got: list[tuple[float, ...]] = []
         started = time.monotonic()
         self.waiting_since = started
-        stats, wake, answered = self.stats, self._wake_token, self._answered
-        pending = {r for h in hosts for r in h.due(tick).roles}
+        stats, wake, answered, decode = self.stats, self._wake_token, self._answered, self.codec.decode
         try:
-            for i, h in enumerate(hosts):
+            for i, (h, d) in enumerate(hosts):
                 channel = self.replies[h.name]
                 self._waiting_for = h.name
                 while True:
                     if self.left:
-                        self._check_lost(pending, started)
+                        self._check_lost({r for _, dd in hosts[i:] for r in dd.roles}, started)
                     payload = channel.recv()
                     if payload == wake:  # a controller left, or the reply is late
-                        self._check_lost(pending, started)
+                        self._check_lost({r for _, dd in hosts[i:] for r in dd.roles}, started)
                         self._resend(hosts[i:], tick)
                         continue
                     if payload is None:  # lost on the way (an injected drop)
                         continue
                     try:
-                        reply_tick, values = self._decode(payload)
+                        reply_tick, _, values = decode(payload)
                         if reply_tick == tick:
-                            d = self._valid(h, tick, values)  # bad values for this tick: a fault
-                            got.append((h, values))
-                            pending.difference_update(d.roles)
-                            sent = self._sent[h.name]
-                            self._record(d, tick, sent[1], sent[2])
+                            self._valid(d, tick, values)  # bad values for this tick: a fault
+                            got.append(values)
+                            self.history[h.name].append(self._sent[h.name][1])
                             answered[h.name] = (tick, payload)
                             break
                         if reply_tick == answered.get(h.name, (None,))[0]:
@@ -707,7 +721,7 @@ class ZenohLink:
                     except protocol.Rejected as e:
                         stats.reject(h.name, tick, e)
         except ControllerFault as fault:
-            fault.partial = {role: values[a:b] for gh, values in got for role, a, b in gh.due(tick).outs}
+            fault.partial = {role: values[a:b] for (_, d), values in zip(hosts, got) for role, a, b in d.outs}
             raise
         finally:
             self.waiting_since = None
@@ -770,7 +784,7 @@ class ZenohLink:
                 if payload == self._wake_token:
                     continue
                 try:
-                    reply_tick, values = self._decode(payload)
+                    reply_tick, _, values = self.codec.decode(payload)
                     d = h.due(reply_tick)
                     if len(values) != d.n_out or not d.roles:
                         raise protocol.Rejected("count", f"{len(values)} values, expected {d.n_out}")

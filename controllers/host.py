@@ -49,6 +49,7 @@ from frobot.controllers.roles import role as get_role
 from frobot.controllers.sdk import Controller, implementation
 
 SESSION_CHECK_EVERY = 0.5  # s between two config fetches for an unknown session
+FIFO = 64  # the input subscriber's queue (see bridge/links.py: a big one costs CPU per message)
 
 
 def _valid_config(cfg: Any) -> bool:
@@ -364,8 +365,9 @@ class Host:
         if len(rows):
             r.last_tick = int(rows[-1, 0])
 
-    def handle(self, payload: bytes) -> bytes | None:
-        """One input message: the command to publish (None: nothing to answer). Raises Rejected."""
+    def _decode(self, payload: bytes) -> tuple[int, float, tuple[float, ...]] | None:
+        """What `handle` checks before the ticks, for a message the codec's fast path did not
+        take: (tick, time, values) of inputs, None for a replay (taken); Rejected otherwise."""
         if not payload:
             raise Rejected("empty", "an empty message (the run ends when the bridge's liveliness token goes)")
         if len(payload) > protocol.MAX_MESSAGE_BYTES:
@@ -375,20 +377,29 @@ class Host:
             self._replay(payload, kind)
             return None
         try:
-            tick, t, values = self.codec.decode(payload)
+            return self.codec.decode(payload)
         except Rejected as e:  # of another session: a new bridge run (reconfigured: then again), or not
             if e.category != "session" or not self._new_bridge(protocol.session_of(payload)):
                 raise
-            tick, t, values = self.codec.decode(payload)
+        return self.codec.decode(payload)
+
+    def handle(self, payload: bytes) -> bytes | None:
+        """One input message: the command to publish (None: nothing to answer). Raises Rejected."""
+        got = self.codec.fast(payload) or self._decode(payload)  # (the fast path: the inputs of this session)
+        if got is None:
+            return None
+        tick, t, values = got
         if tick == self.last_tick and self.last_reply:  # asked again: the reply was lost, do not step twice
             return self.last_reply
-        due, count = self.due(tick)
-        if not due:
-            raise Rejected("tick", f"tick {tick}: no role of this host is due")
-        if len(values) != count:
+        cycle = self.cycle
+        due, count = self._due.get(tick % cycle if cycle <= 100_000 else tick) or self.due(tick)
+        if len(values) != count or not due:
+            if not due:
+                raise Rejected("tick", f"tick {tick}: no role of this host is due")
             raise Rejected("count", f"{len(values)} values, expected {count} (the inputs of the roles due at {tick})")
         for r, _, _ in due:
-            self._expect(r, tick)
+            if tick != (0 if r.last_tick is None else r.last_tick + r.period_ticks):
+                self._expect(r, tick)
         if abs(t - tick * self.step) > 1e-9 * max(1.0, abs(t)):
             raise Rejected("tick", f"time {t!r} s is not tick {tick} x step {self.step:g} s")
         if not all(map(math.isfinite, values)):
@@ -462,7 +473,7 @@ def serve(
         k = host.k
         host.configure(fetch_host_configs(session, run_id, roles, wait))
         name = host.name
-        inputs = session.declare_subscriber(f"{k['in']}/{name}", zenoh.handlers.FifoChannel(4096))
+        inputs = session.declare_subscriber(f"{k['in']}/{name}", zenoh.handlers.FifoChannel(FIFO))
         # the bridge's token going wakes the loop: a put local to this session, carrying a random
         # token no remote sender can know
         wake_token = os.urandom(16)

@@ -140,17 +140,29 @@ class Codec:
 
     def decode(self, data: bytes) -> tuple[int, float, tuple[float, ...]]:
         """(tick, time, values); Rejected as `decode` says."""
-        if data[: PREFIX.size] != self.receive_prefix or len(data) < HEADER.size:
+        got = self.fast(data)
+        if got is None:
             return decode(data, kind=self.receive_kind, run_id=self.run_id, session=self.session, count=None)
-        tick, time, n = TAIL.unpack_from(data, PREFIX.size)
-        if len(data) != HEADER.size + 8 * n:
-            raise Rejected("count", f"{n} values in {len(data)} bytes")
-        if not math.isfinite(time):
-            raise Rejected("non_finite", "simulated time is not finite")
-        st = _VALUES.get(-n)
+        return got
+
+    def fast(self, data: bytes) -> tuple[int, float, tuple[float, ...]] | None:
+        """(tick, time, values) of a message whose fixed part and length are right and whose
+        time is finite; None for any other (`decode` says what is wrong with it)."""
+        if data[:44] != self.receive_prefix:
+            return None
+        n = len(data)
+        st = _BY_LENGTH.get(n)
         if st is None:
-            st = _VALUES[-n] = struct.Struct(f"<{n}d")
-        return tick, time, st.unpack_from(data, HEADER.size)
+            if n < HEADER.size or (n - HEADER.size) % 8 or n > MAX_MESSAGE_BYTES:
+                return None
+            st = _BY_LENGTH[n] = struct.Struct(f"<44xQdH{(n - HEADER.size) // 8}d")
+        got = st.unpack(data)
+        if got[2] != (n - HEADER.size) >> 3 or not math.isfinite(got[1]):
+            return None
+        return got[0], got[1], got[3:]
+
+
+_BY_LENGTH: dict[int, struct.Struct] = {}
 
 
 def check_values(values: Sequence[float], names: Sequence[str], lo: Sequence[float], hi: Sequence[float]) -> None:
