@@ -63,11 +63,16 @@ def test_compose_file_is_valid_and_has_every_service():
         "speed",
         "steering",
         "fins",
+        "plant-land",
+        "land",
         "dask-scheduler",
         "dask-worker",
-    }  # the last two: profile sweep
+    }  # plant-land and land: profile land-host; the last two: profile sweep
     assert "scenarios/land/figure8.yaml" in config["services"]["plant"]["command"]
     assert "ff_pd" in config["services"]["motor"]["command"]  # swapping an implementation is one variable
+    land = config["services"]["land"]["command"]  # the land roles in one process, as its plant tells the scenario
+    assert land[1:4] == ["motor,speed,steering", "--impl", "ff_pd,fuzzy_pid,ccd_pd"]
+    assert all(f"controllers.{r}.host=land" in config["services"]["plant-land"]["command"] for r in land[1].split(","))
     for name, service in config["services"].items():
         if name not in ("router", "dask-scheduler", "dask-worker"):
             assert "tcp/router:7447" in service["command"]
