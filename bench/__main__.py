@@ -4,6 +4,7 @@
 
 import sys
 
+from frobot.bench.exchange_host import add_exchange_host
 from frobot.bench.figures import _echo, print_sweep_engines, run_all, sweep_engines
 
 if len(sys.argv) == 3 and sys.argv[1] == "echo":
@@ -12,4 +13,4 @@ elif len(sys.argv) >= 2 and sys.argv[1] == "sweep":
     args = [float(a) for a in sys.argv[2:4]]
     print_sweep_engines(sweep_engines(int(args[0]) if args else 8, *args[1:]))
 else:
-    run_all()
+    add_exchange_host(run_all())

@@ -303,9 +303,10 @@ def cmd_plant_build(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    from frobot.bench.exchange_host import add_exchange_host
     from frobot.bench.figures import run_all
 
-    results = run_all(quick=args.quick)
+    results = add_exchange_host(run_all(quick=args.quick), quick=args.quick)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
     return EXIT_OK
