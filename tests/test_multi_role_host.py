@@ -180,3 +180,16 @@ def test_host_names_and_controller_lists_are_checked_before_anything_runs(tmp_pa
     r = frobot("controller", "motor,speed", "--impl", "pid,pid", "--param", "kp=1", "--wait", "1")
     assert r.returncode == 2 and "ROLE.NAME=VALUE" in r.stderr
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def test_the_host_bench_measures_every_layout_beside_the_raw_round_trip():
+    """bench/exchange_host.py (frobot bench's exchange_host_us), short: every layout over real
+    processes, the raw round trip of the same run, each process's CPU (a smoke test: the figures
+    are read in docs/performance.md, not asserted)."""
+    from frobot.bench.exchange_host import LAYOUTS, exchange_host
+
+    r = exchange_host(count=200)
+    assert set(r["over_raw"]) == set(LAYOUTS) == {"1x1", "1x4", "2x2", "4x1"}
+    assert all(r[name] > 0 and r[name] / r["over_raw"][name] == r["raw_rtt_us"] for name in LAYOUTS)
+    assert [len(r[f"{name}_cpu_us"]["hosts"]) for name in ("1x4", "2x2", "4x1")] == [1, 2, 4]
+    assert r["raw_rtt_us"] > 0 and len(r["load_average"]) == 2
