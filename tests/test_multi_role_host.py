@@ -190,6 +190,6 @@ def test_the_host_bench_measures_every_layout_beside_the_raw_round_trip():
 
     r = exchange_host(count=200)
     assert set(r["over_raw"]) == set(LAYOUTS) == {"1x1", "1x4", "2x2", "4x1"}
-    assert all(r[name] > 0 and r[name] / r["over_raw"][name] == r["raw_rtt_us"] for name in LAYOUTS)
+    assert all(r[name] > 0 and abs(r["over_raw"][name] * r["raw_rtt_us"] / r[name] - 1) < 1e-9 for name in LAYOUTS)
     assert [len(r[f"{name}_cpu_us"]["hosts"]) for name in ("1x4", "2x2", "4x1")] == [1, 2, 4]
     assert r["raw_rtt_us"] > 0 and len(r["load_average"]) == 2
