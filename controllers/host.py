@@ -1,10 +1,14 @@
-"""Run one controller implementation as its own process, talking to the bridge over Zenoh.
+"""Run controller implementations in one process (a controller host), talking to the bridge over Zenoh.
 
     frobot controller motor --impl pid --run-id R --connect tcp/127.0.0.1:7447
+    frobot controller motor,speed,steering --impl pid,fuzzy_pid,ccd_pd --run-id R --connect ...
 
-The process asks the bridge for its role's configuration (period, parameters and the bridge
-run's session nonce), declares its liveliness token, then answers each input message with a
-command for the same tick. The run is over when the bridge's liveliness token
+The process asks the bridge for each role's configuration (period, parameters, the bridge run's
+session nonce, and which host serves the role: the scenario's `controllers.<role>.host`; a
+process whose roles are not one host there is refused), declares a liveliness token per role,
+then answers each input message (the inputs of its roles due at a tick, one after the other)
+with one command for the same tick (their outputs). One Zenoh session, one message each way a
+tick, whatever the number of roles. The run is over when the bridge's liveliness token
 (`frobot/<run>/bridge`) disappears: the process exits 0, or with `--stay` waits for a new bridge.
 
 It checks what it receives as strictly as the bridge does (docs/cosim.md): a message that is
