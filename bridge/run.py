@@ -295,6 +295,9 @@ def run_netns(
     why = netns.available()
     if why:
         raise StartError(f"--netns {why}")
+    shared = sorted(r for r, spec in scenario.controllers.items() if spec.host)
+    if shared:  # one namespace per role: a host of several roles would need one per host
+        raise ScenarioError(scenario.path, f"controllers.{shared[0]}.host", "none with --netns (a host per role)")
     run_id = run_id or new_run_id(scenario)
     _fmu_for(scenario)  # build before the processes start
     prefix = f"fr{os.getpid() % 100000}"
