@@ -32,7 +32,7 @@ LAYOUTS["2x2"] = [["motor", "speed"], ["steering", "fins"]]
 LAYOUTS["4x1"] = [["motor"], ["speed"], ["steering"], ["fins"]]
 
 
-def host_exchange(groups: list[list[str]], count: int = 3000, warmup: int = 300) -> dict[str, float]:
+def host_exchange(groups: list[list[str]], count: int = 3000, warmup: int = 300) -> dict[str, Any]:
     """Mean and median wall us of `count` lockstep exchanges with the roles of `groups`, each
     group one host process."""
     import zenoh
