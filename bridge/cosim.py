@@ -244,20 +244,28 @@ class Bridge:
         )
         summary["timing"]["exchanges"] = pacing.exchanges
         cols = {name: data[:, i] for i, name in enumerate(columns)}
+        write_json(self.out / "summary.json", summary)  # the verdict first: a plot that fails loses nothing
+        plot_errors = []
         for p in sc.plots:
-            safe = "".join(ch if ch.isalnum() else "_" for ch in p.title)
-            plot(
-                self.out / "plots" / f"{safe}.png",
-                p,
-                cols["time"],
-                cols,
-                scenario=sc.name,
-                plant=sc.plant,
-                checks=sc.checks,
-                results=summary["checks"],
-                setpoints=sc.setpoints,
-            )
-        write_json(self.out / "summary.json", summary)
+            safe = "".join(ch if ch.isalnum() else "_" for ch in p.title)[:100]  # a file name's limit is 255 bytes
+            try:
+                plot(
+                    self.out / "plots" / f"{safe}.png",
+                    p,
+                    cols["time"],
+                    cols,
+                    scenario=sc.name,
+                    plant=sc.plant,
+                    checks=sc.checks,
+                    results=summary["checks"],
+                    setpoints=sc.setpoints,
+                )
+            except Exception as e:  # a picture is not the result: say so, keep going
+                plot_errors.append(f"{p.title}: {type(e).__name__}: {e}")
+                print(f"frobot: plot {p.title!r} not drawn: {type(e).__name__}: {e}", file=sys.stderr)
+        if plot_errors:
+            summary["plot_errors"] = plot_errors
+            write_json(self.out / "summary.json", summary)
         mcap.close(summary)
         return summary  # RunPhase.finishing stays set: the clean-up after is the run's too
 
