@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from frobot.bench.peers import print_peers, rtfs, run_peers
+from frobot.bench.realtime_land import print_realtime_land, realtime_land
 
 INPUTS = ["u_motor_l", "u_motor_r", "rudder", "brake"]
 OUTPUTS = ["hall_l", "hall_r", "encoder_v", "gyro_z", "x", "y", "psi", "v", "phi_l", "phi_r"]
@@ -712,6 +713,8 @@ def run_all(quick: bool = False) -> dict:
         f"   misses over 5 ms {rt['misses_over_5ms']}   drift {rt['drift_ms']:.3f} ms"
         "   deadline misses " + (", ".join(f"{role} {n}" for role, n in rt["deadline_misses"].items()) or "none")
     )
+    land = realtime_land(5.0 if quick else 60.0)
+    print_realtime_land(land)
     det = realtime_fault_detection(2 if quick else 5)
     print(
         f"  a killed controller seen in real time after {' / '.join(f'{v:.0f}' for v in det['kill_detected_ms'])} ms"
@@ -752,6 +755,7 @@ def run_all(quick: bool = False) -> dict:
         "libcosim_us_per_step": cosim_us,
         "realtime": rt,
         "realtime_duration_s": rt_s,
+        "realtime_land": land,
         "plant": plant,
         "controllers": ctrl,
         "sweep": sweep,

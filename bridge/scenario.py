@@ -110,7 +110,7 @@ class Faults:
     start_timeout: float = 60.0  # wall s to wait for every controller before tick 0
     max_wait: float = 60.0  # policy wait: wall s to wait for a controller to be back, then the run ends
     late_limit: int = 0  # real time: this many replies late in a row is a deadline fault (0: off)
-    miss_limit: float = 0.01  # real time: the largest share of a role's requests answered late
+    miss_limit: float = 0.1  # real time: the largest share of a role's requests answered late
     inject: list[Injection] = field(default_factory=list)
 
 

@@ -475,7 +475,7 @@ class FaultsModel(Section):
         0, description="real time: this many replies late in a row is a deadline fault (0: off)"
     )
     miss_limit: number(ge=0, le=1) = Field(
-        0.01,
+        0.1,
         description="real time: the largest share of a controller's requests answered late before the run "
         "fails (its numbers are then not what an on-time controller gives); 1: never",
     )

@@ -39,6 +39,10 @@ def test_bench_quick_writes_every_key(tmp_path):
         assert key in b
     assert set(b["exchange_us"]) == {"1", "2", "4"} and all(v > 0 for v in b["exchange_us"].values())
     assert set(b["realtime"]) >= {"jitter_p50_ms", "jitter_p99_ms", "drift_ms", "misses_over_5ms"}
+    land = b["realtime_land"]  # figure8 in real time, one process per role and one host of three
+    for layout in ("per_role", "one_host"):
+        assert set(land[layout]["deadline_misses"]) == {"motor", "speed", "steering"}
+        assert land[layout]["requests"]["motor"] == 5000 and land[layout]["jitter_p99_ms"] >= 0
     assert b["machine"]["cores"] >= 1 and b["rtf_inproc"] > 0 and b["zenoh_rtt_us"] > 0
     assert "lockstep exchange, 4 controller" in r.stdout
     assert "{" not in r.stdout and "None" not in r.stdout, "a Python repr in the console"

@@ -77,7 +77,7 @@ def test_delayed_commands_slow_lockstep_but_change_nothing(tmp_path):
 
 def test_delayed_commands_make_deadline_misses_in_real_time_and_fail_the_run(tmp_path):
     """2 ms late for 0.5 s: a quarter of the motor's requests answered late; above
-    faults.miss_limit (1 %) the plant ran on stale commands, so no pass."""
+    faults.miss_limit (10 %) the plant ran on stale commands, so no pass."""
     args = ["run", FAULTS / "delay_commands.yaml", "--realtime", "--set", "duration=2.0"]
     r = frobot(*args, "--out", tmp_path / "late")
     s = json.loads((tmp_path / "late" / "summary.json").read_text())
