@@ -395,16 +395,18 @@ def libcosim_step(fmu2: str | Path, steps: int = 20000) -> float:
 
 
 def realtime_run(duration: float = 30.0) -> dict[str, Any]:
-    """constant_swing in real time at 1 kHz over Zenoh: jitter, deadline misses, drift."""
+    """constant_swing in real time at 1 kHz over Zenoh: jitter, deadline misses, drift. Run by
+    `frobot run` in a process of its own (the bench's leftover threads would take the GIL)."""
+    import json
+    import subprocess
+    import sys
     import tempfile
 
-    from frobot.bridge.run import run_local
-    from frobot.bridge.scenario import load
-
-    sc = load(SCENARIO, [f"duration={duration}", "checks=[]"])
     with tempfile.TemporaryDirectory() as tmp:
-        s = run_local(sc, Path(tmp), realtime=True, quiet=True)
-    return s["realtime_stats"]
+        cmd = [sys.executable, "-m", "frobot.bridge.cli", "run", str(SCENARIO), "--realtime", "--quiet", "--out", tmp]
+        cmd += ["--set", f"duration={duration}", "--set", "checks=[]", "--set", "plots=[]"]
+        subprocess.run(cmd, capture_output=True, check=False, timeout=duration + 120)
+        return json.loads((Path(tmp) / "summary.json").read_text())["realtime_stats"]
 
 
 def realtime_fault_detection(repeats: int = 3) -> dict[str, Any]:
@@ -432,8 +434,9 @@ def realtime_fault_detection(repeats: int = 3) -> dict[str, Any]:
                     str(out),
                 ]
             )
-            (fault,) = json.loads((out / "summary.json").read_text())["faults"]
-            late.append((fault["time"] - 2.0) * 1e3)
+            faults = json.loads((out / "summary.json").read_text())["faults"]
+            left = next(f for f in faults if f["kind"] == "left")  # (deadline_misses may follow, over the run)
+            late.append((left["time"] - 2.0) * 1e3)
     return {"kill_detected_ms": late, "max_ms": max(late)}
 
 

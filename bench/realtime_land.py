@@ -8,7 +8,9 @@ Targets: jitter p99 < 1 ms, no tick late by more than 5 ms, deadline misses per 
 
 from __future__ import annotations
 
+import json
 import os
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -23,14 +25,16 @@ def realtime_land(duration: float = 60.0) -> dict[str, Any]:
     """figure8 in real time for `duration` s, one process per role and one host of three: each
     layout's jitter_p99_ms, jitter_max_ms, misses_over_5ms, deadline_misses and requests per role,
     whether it passed (faults.miss_limit), and the load average before and after."""
-    from frobot.bridge.run import run_local
-    from frobot.bridge.scenario import load
-
     out: dict[str, Any] = {"duration_s": duration, "load_before": os.getloadavg()}
     for name, sets in LAYOUTS.items():
-        sc = load(FIGURE8, [f"duration={duration}", "checks=[]", "plots=[]", *sets])
+        # `frobot run` as a user starts it: a process of its own, not the bench's, whose
+        # leftover threads (Dask, mosaik, Zenoh sessions) would take the GIL from the bridge
+        args = [f"duration={duration}", "checks=[]", "plots=[]", *sets]
         with tempfile.TemporaryDirectory() as tmp:
-            s = run_local(sc, Path(tmp), realtime=True, quiet=True)
+            cmd = [sys.executable, "-m", "frobot.bridge.cli", "run", str(FIGURE8), "--realtime", "--quiet"]
+            cmd += ["--out", tmp] + [a for s in args for a in ("--set", s)]
+            subprocess.run(cmd, capture_output=True, check=False, timeout=duration + 120)
+            s = json.loads((Path(tmp) / "summary.json").read_text())
         rt = s["realtime_stats"]
         out[name] = {
             "jitter_p99_ms": rt["jitter_p99_ms"],
