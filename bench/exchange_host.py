@@ -245,6 +245,7 @@ if __name__ == "__main__":
         _raw_motor(sys.argv[2])
     elif len(sys.argv) >= 2 and sys.argv[1] == "swing":
         r = swing_ticks(float(sys.argv[2]) if len(sys.argv) > 2 else 5.0)
-        print({k: v for k, v in r.items()})
+        for k, v in r.items():
+            print(f"  {k:24s} {v:10.1f}" if isinstance(v, float) else f"  {k:24s} {v}")
     else:
         print_exchange_host(exchange_host(int(sys.argv[1]) if len(sys.argv) > 1 else 3000))
