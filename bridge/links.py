@@ -12,11 +12,11 @@ import json
 import math
 import os
 import socket
-import struct
 import sys
 import tempfile
 import threading
 import time
+from array import array
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -285,10 +285,14 @@ class InputHistory:
         self.messages = 0
         self._buffer: list[bytes] = []
         self._buffered = 0
+        self._starts = array("q")  # each message's offset in the file: rows() reads them in bulk
+        self._size = 0
         self._file = tempfile.TemporaryFile(prefix="frobot-history-")
 
     def append(self, message: bytes) -> None:
         self._buffer.append(message)
+        self._starts.append(self._size)
+        self._size += len(message)
         self.messages += 1
         self._buffered += len(message)
         if self._buffered >= self.BUFFER_BYTES:
@@ -299,23 +303,40 @@ class InputHistory:
         self._buffer.clear()
         self._buffered = 0
 
-    def rows(self, due: Callable[[int], _Due], role: str) -> np.ndarray:
+    def rows(self, due: Callable[[int], _Due], role: str, cycle: int = 0) -> np.ndarray:
         """The rows (tick, time, inputs...) of `role` in the messages so far, in order (`due`:
-        the roles due at a tick, as the messages were made)."""
+        the roles due at a tick, as the messages were made; `cycle`: its period in ticks, 0 if
+        none is known). Read in bulk with numpy: a real-time replay holds the clock meanwhile, and
+        an hour of a host's messages is a million of them."""
         self._flush()
         self._file.flush()
         self._file.seek(0)
-        data = self._file.read()
+        buf = np.frombuffer(self._file.read(), dtype=np.uint8)
         self._file.seek(0, os.SEEK_END)
-        out: list[list[float]] = []
-        at, header = 0, protocol.HEADER
-        while at < len(data):
-            tick, t, n = protocol.TAIL.unpack_from(data, at + protocol.PREFIX.size)
-            for r, a, b in due(tick).ins:
+        width = 2 + ROLES[role].input_size
+        starts = np.frombuffer(self._starts, dtype=np.int64)
+        if len(starts) == 0:
+            return np.empty((0, width))
+        at = starts[:, None] + protocol.PREFIX.size + np.arange(16)  # tick (u8), time (f8)
+        tail = np.ascontiguousarray(buf[at])
+        ticks, times = tail[:, :8].view("<u8").ravel(), tail[:, 8:].view("<f8").ravel()
+        # the role's slice of each message follows from the roles due at its tick
+        keys = ticks % cycle if 0 < cycle <= 100_000 else ticks
+        unique, which = np.unique(keys, return_inverse=True)
+        span = np.full((len(unique), 2), -1, dtype=np.int64)
+        for j, key in enumerate(unique.tolist()):
+            for r, a, b in due(int(key)).ins:
                 if r == role:
-                    out.append([tick, t, *struct.unpack_from(f"<{b - a}d", data, at + header.size + 8 * a)])
-            at += header.size + 8 * n
-        return np.array(out, dtype=float).reshape(len(out), 2 + ROLES[role].input_size)
+                    span[j] = (a, b)
+        a = span[which, 0]
+        mine = np.flatnonzero(a >= 0)
+        out = np.empty((len(mine), width))
+        out[:, 0], out[:, 1] = ticks[mine], times[mine]
+        values = starts[mine] + protocol.HEADER.size + 8 * a[mine]
+        n = width - 2
+        raw = np.ascontiguousarray(buf[values[:, None] + np.arange(8 * n)])
+        out[:, 2:] = raw.view("<f8").reshape(len(mine), n)
+        return out
 
     def close(self) -> None:
         self._file.close()
@@ -644,7 +665,7 @@ class ZenohLink:
     def replay(self, role: str) -> int:
         """Send a restarted controller every input its predecessor answered; returns how many."""
         h = self.host_of[role]
-        rows = self.history[h.name].rows(h.due, role)
+        rows = self.history[h.name].rows(h.due, role, h.cycle)
         parts = protocol.encode_replay(self.run_field, self.session_nonce, rows, h.roles.index(role))
         for part in parts:  # blocking: never dropped
             self.session.put(f"{self.k['in']}/{h.name}", part, congestion_control=zenoh.CongestionControl.BLOCK)

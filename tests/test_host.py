@@ -177,3 +177,45 @@ def test_a_host_refuses_a_grouping_the_bridge_does_not_have():
     with pytest.raises(HostMismatch, match="puts motor on host 'pair' \\(motor, speed\\)"):
         h.configure({"motor": PAIR_CFG["motor"]})
     h.configure({"motor": CFG})  # positive control: alone, as the bridge says
+
+
+def test_the_replay_history_reads_back_every_roles_rows_as_sent():
+    """InputHistory.rows reads a host's messages in bulk (numpy); the oracle decodes them one by
+    one with struct, as the messages were made: the same rows, bit for bit, for every role of a
+    host whose roles are due at different ticks (1, 20 and 10 ms)."""
+    import struct
+
+    import numpy as np
+
+    from frobot.bridge.links import InputHistory, _Host
+    from frobot.controllers import protocol
+    from frobot.controllers.roles import ROLES
+
+    h = _Host("land", ["motor", "speed", "steering"], [1, 20, 10])
+    idx, a = {}, 0
+    for r in h.roles:
+        idx[r] = np.arange(a, a + ROLES[r].input_size)
+        a += ROLES[r].input_size
+    h.wire(idx, {r: np.arange(len(ROLES[r].outputs)) for r in h.roles})
+    codec = protocol.Codec(protocol.INPUTS, protocol.COMMAND, protocol.run_id_field("x"), 1)
+    history, sent = InputHistory(), {r: [] for r in h.roles}
+    rng = np.random.default_rng(7)
+    for k in range(3 + 2 * h.cycle):
+        due = h.due(k)
+        values = rng.standard_normal(len(due.i_in)).tolist()
+        history.append(codec.encode(k, k * 1e-3, values))
+        for r, lo, hi in due.ins:
+            sent[r].append([k, k * 1e-3, *values[lo:hi]])
+    for r in h.roles:
+        rows = history.rows(h.due, r, h.cycle)
+        assert rows.shape == (len(sent[r]), 2 + ROLES[r].input_size)
+        assert np.array_equal(rows, np.array(sent[r])), r
+        assert np.array_equal(history.rows(h.due, r), rows)  # without the cycle: every tick its own key
+    # the oracle's own positive control: a message decoded by hand is the first motor row
+    history._flush()
+    history._file.seek(0)
+    data = history._file.read()
+    tick, t, n = protocol.TAIL.unpack_from(data, protocol.PREFIX.size)
+    first = struct.unpack_from(f"<{ROLES['motor'].input_size}d", data, protocol.HEADER.size)
+    assert [tick, t, *first] == sent["motor"][0]
+    history.close()
