@@ -249,6 +249,15 @@ def _signals(fail, controllers: dict[str, ControllerSpec], setpoints: dict[str, 
                 f"a signal no controller writes: the {writers[name]} controller writes "
                 f"{name} (one writer per signal: drop the setpoint or that controller)",
             )
+    read = set(roles_mod.FMU_INPUTS) | {p.name for r in controllers for p in roles_mod.ROLES[r].inputs}
+    for name in setpoints:
+        if name not in read:
+            raise fail(
+                f"setpoints.{name}",
+                f"a signal an FMU input or a controller of this scenario reads "
+                f"({', '.join(sorted(n for n in read if n not in PLANT_SIGNALS or n in roles_mod.FMU_INPUTS))}): "
+                "nothing reads this one (a typo, or a controller missing?)",
+            )
     _setpoints_in_range(fail, controllers, setpoints)
     produced = PLANT_SIGNALS | set(setpoints) | set(writers)
     for role_name in controllers:

@@ -178,6 +178,13 @@ CASES = [
         scenario_text(controllers={"motor": {"impl": "pid"}, "speed": {"impl": "pid"}}, setpoints={"v_target": 0.3}),
     ),
     (
+        "a setpoint nothing reads (a typo)",
+        scenario_text(setpoints={"omega_in": 1.17, "omega_out": 0.975, "omega_inn": 2.0}),
+        [],
+        ["setpoints.omega_inn: a signal an FMU input or a controller of this scenario reads", "nothing reads this"],
+        scenario_text(setpoints={"omega_in": 2.0, "omega_out": 0.975}),
+    ),
+    (
         "a swing rate no motor controller takes",
         scenario_text(setpoints={"omega_in": [[0, 1.17], [2, 1e6]], "omega_out": 0.975}),
         [],
