@@ -540,6 +540,22 @@ def endpoint(text: str) -> str:
     return text
 
 
+def tls_endpoint(text: str) -> str:
+    """An endpoint of the secured router: TLS, or its mutual authentication is not there."""
+    endpoint(text)
+    if not text.startswith("tls/"):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a tls/HOST:PORT endpoint (the router's links are TLS)")
+    return text
+
+
+def host_name(text: str) -> str:
+    """A host name or address for a certificate's subject alternative names."""
+    bare = text.strip("[]")
+    if not bare or any(c in bare for c in "/ \t@") or len(bare) > 253:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a host name or an IP address")
+    return text
+
+
 def _network_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--connect",
@@ -714,14 +730,23 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("certs", help="make a development certificate set (mutual TLS, access control)")
     p.add_argument("--out", required=True, help="folder for the CA, the certificates and the .json5 files")
     p.add_argument(
-        "--router-listen", default="tls/0.0.0.0:7448", help="the router's endpoint (default tls/0.0.0.0:7448)"
+        "--router-listen",
+        type=tls_endpoint,
+        default="tls/0.0.0.0:7448",
+        help="the router's endpoint (default tls/0.0.0.0:7448)",
     )
     p.add_argument(
         "--router-connect",
+        type=tls_endpoint,
         default="tls/localhost:7448",
         help="how the others reach the router (default tls/localhost:7448)",
     )
-    p.add_argument("--host", action="append", help="a host name or address the certificates are valid for (repeatable)")
+    p.add_argument(
+        "--host",
+        action="append",
+        type=host_name,
+        help="a host name or address the certificates are valid for (repeatable)",
+    )
     p.add_argument("--force", action="store_true", help="replace a CA already in --out (its certificates stop working)")
     p.set_defaults(func=cmd_certs)
 

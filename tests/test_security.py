@@ -151,6 +151,25 @@ def test_certificates_keep_the_ca_key_apart_and_take_ipv6_addresses(tmp_path):
     cert.verify_directly_issued_by(ca)
 
 
+@pytest.mark.parametrize(
+    "args, expected",
+    [
+        (["--router-connect", "foo"], "--router-connect: 'foo': expected PROTOCOL/HOST:PORT"),
+        (["--router-listen", "tcp/0.0.0.0:7448"], "expected a tls/HOST:PORT endpoint"),
+        (["--router-listen", "tls/0.0.0.0"], "the port 0..65535"),
+        (["--host", "a/b"], "--host: 'a/b': expected a host name or an IP address"),
+        (["--host", ""], "--host: '': expected a host name"),
+    ],
+)
+def test_certs_refuse_endpoints_and_hosts_that_cannot_work(tmp_path, args, expected):
+    """Refused before anything is written (the positive control, a good set, is the test below)."""
+    r = subprocess.run(
+        FROBOT + ["certs", "--out", str(tmp_path / "c"), *args], cwd=ROOT, capture_output=True, text=True
+    )
+    assert r.returncode == 2 and expected in r.stderr, r.stderr
+    assert not (tmp_path / "c").exists()
+
+
 def test_certs_keep_an_existing_ca_unless_forced(tmp_path):
     out = tmp_path / "certs"
     make = FROBOT + ["certs", "--out", str(out)]
