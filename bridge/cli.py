@@ -133,13 +133,23 @@ def verdict_line(summary: dict[str, Any], out: Path) -> str:
     else:
         verdict = "PASS" if summary["passed"] else "FAIL"
         what = f"{len(checks) - failed} of {len(checks)} checks passed" if checks else "no checks"
+    recovered = sum(bool(f["recovered"]) for f in faults)
     fault_text = (
         f"{len(unrecovered)} fault{'s' if len(unrecovered) != 1 else ''} ({unrecovered[0]['role']} "
         f"{unrecovered[0]['kind']} at t = {unrecovered[0]['time']:.3f} s)"
         if unrecovered
         else "no faults"
+        if not recovered
+        else ""
     )
+    if recovered:
+        fault_text += f"{', ' if fault_text else ''}{recovered} recovered fault{'s' if recovered != 1 else ''}"
     return f"{verdict}  {summary['scenario']}: {what}, {fault_text}; results in {out}"
+
+
+def _jitter(ms: float) -> str:
+    """A percentile of the lateness histogram, whose last bin holds everything from 100 ms on."""
+    return ">= 100 ms" if ms >= 100.0 - 1e-6 else f"{ms:.3f} ms"
 
 
 def _print_summary(summary: dict[str, Any], out: Path, *, quiet: bool = False) -> None:
@@ -148,12 +158,13 @@ def _print_summary(summary: dict[str, Any], out: Path, *, quiet: bool = False) -
         for line in check_table(summary["checks"]):
             print(line)
         for f in summary["faults"]:
-            print(f"  FAULT {f['role']} {f['kind']} at t = {f['time']:.3f} s: {f['detail']}")
+            back = " (recovered)" if f["recovered"] else ""
+            print(f"  FAULT {f['role']} {f['kind']} at t = {f['time']:.3f} s{back}: {f['detail']}")
         rt = summary.get("realtime_stats")
         if rt:
             misses = ", ".join(f"{role} {n}" for role, n in rt["deadline_misses"].items())
             print(
-                f"  real time: jitter p50 {rt['jitter_p50_ms']:.3f} ms, p99 {rt['jitter_p99_ms']:.3f} ms, "
+                f"  real time: jitter p50 {_jitter(rt['jitter_p50_ms'])}, p99 {_jitter(rt['jitter_p99_ms'])}, "
                 f"max {rt['jitter_max_ms']:.1f} ms, {rt['misses_over_5ms']} ticks over 5 ms late; "
                 f"deadline misses: {misses or 'none'}"
             )
@@ -805,6 +816,8 @@ def main(argv: list[str] | None = None) -> int:
 
         if isinstance(e, (StartError, PlantError, TimeoutError, ConnectionError)):
             _err(str(e))
+            if isinstance(e, StartError) and hasattr(args, "scenario"):  # the verdict line, as for a run
+                print(f"FAIL  {Path(args.scenario).stem}: did not start, no results (summary.json says why)")
             return EXIT_FAILED
         raise
 

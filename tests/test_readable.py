@@ -327,3 +327,21 @@ def test_wait_must_be_positive_seconds():
 
 def test_numbers_are_finite_in_every_row():
     assert all(math.isfinite(float(number_text(x))) for x in (1e-300, 1e300, -0.0, 123456789.0))
+
+
+def test_the_verdict_line_counts_recovered_faults_and_names_the_first_that_was_not():
+    from pathlib import Path
+
+    from frobot.bridge.cli import verdict_line
+
+    def line(*faults, passed=False):
+        return verdict_line({"scenario": "s", "checks": [], "faults": list(faults), "passed": passed}, Path("out"))
+
+    left = {"role": "motor", "kind": "left", "time": 1.398, "recovered": True}
+    stuck = {"role": "speed", "kind": "deadline", "time": 2.0, "recovered": False}
+    assert line(passed=True) == "PASS  s: no checks, no faults; results in out"
+    assert line(left, passed=True) == "PASS  s: no checks, 1 recovered fault; results in out"
+    assert (
+        line(left, stuck)
+        == "FAIL  s: no checks, 1 fault (speed deadline at t = 2.000 s), 1 recovered fault; results in out"
+    )

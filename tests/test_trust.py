@@ -542,6 +542,7 @@ def test_a_bridge_whose_controllers_never_come_says_why_in_the_summary(tmp_path)
     args = ["bridge", SWING, "--run-id", "nostart", "--listen", endpoint, "--quiet", "--set", "duration=0.2"]
     alone = frobot(*args, "--out", tmp_path / "alone", "--set", "faults.start_timeout=1")
     assert alone.returncode == 1 and "waiting for controller(s) motor" in alone.stderr
+    assert alone.stdout.splitlines()[-1] == "FAIL  constant_swing: did not start, no results (summary.json says why)"
     s = summary(tmp_path / "alone")
     assert s["incomplete"] is True and s["passed"] is False
     assert s["error"].startswith("did not start: timed out after 1 s waiting for controller(s) motor")
