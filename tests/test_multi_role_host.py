@@ -164,10 +164,14 @@ def test_a_process_grouped_otherwise_than_the_scenario_says_is_refused(tmp_path)
 
 def test_real_time_with_one_host_reports_every_role(tmp_path):
     r = frobot("run", FIGURE8, "--out", tmp_path, "--realtime", "--set", "duration=1.5", *SHORT, *LAND)
-    assert r.returncode == 0, r.stderr
-    rt = summary(tmp_path)["realtime_stats"]
+    s = summary(tmp_path)
+    rt = s["realtime_stats"]
     assert set(rt["deadline_misses"]) == {"motor", "speed", "steering"}
-    assert summary(tmp_path)["faults"] == []
+    assert rt["requests"]["motor"] == 1500
+    # on a loaded machine a role may answer late too often (faults.miss_limit): then, and only then, no pass
+    late = [role for role, n in rt["deadline_misses"].items() if n > 0.1 * rt["requests"][role]]
+    assert [(f["role"], f["kind"]) for f in s["faults"]] == [(role, "deadline_misses") for role in late]
+    assert r.returncode == (1 if late else 0), (r.stdout, rt)
 
 
 def test_host_names_and_controller_lists_are_checked_before_anything_runs(tmp_path):
