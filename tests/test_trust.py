@@ -48,6 +48,18 @@ def rows(out: Path) -> list[dict[str, float]]:
     return [dict(zip(names, map(float, line.split(",")))) for line in lines[1:]]
 
 
+def only_fault(s: dict, kind: str) -> dict:
+    """The run's one fault of `kind`; beside it only `deadline_misses`, which a loaded machine
+    may add to a real-time run (faults.miss_limit), and then with the figures that justify it."""
+    (f,) = [f for f in s["faults"] if f["kind"] == kind]
+    rt = s.get("realtime_stats") or {}
+    for g in s["faults"]:
+        if g is not f:
+            assert g["kind"] == "deadline_misses", g
+            assert rt["deadline_misses"][g["role"]] > 0.1 * rt["requests"][g["role"]]
+    return f
+
+
 def alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -70,8 +82,8 @@ def test_realtime_kill_is_detected_within_10_ms_and_the_safe_state_follows(tmp_p
     assert r.returncode == 1, r.stderr
     s = summary(out)
     assert s["incomplete"] is False and s["passed"] is False
-    (f,) = s["faults"]
-    assert f["role"] == "motor" and f["kind"] == "left"
+    f = only_fault(s, "left")
+    assert f["role"] == "motor"
     # killed at 2.0 s simulated, which runs with the wall clock: seen within milliseconds (the
     # 10 ms target is measured by `frobot bench`, on a quiet machine; this bound only says it is seen)
     assert 2.0 <= f["time"] < 2.0 + 0.100
@@ -85,8 +97,8 @@ def test_realtime_kill_and_restart_with_policy_wait_holds_the_safe_state_until_i
     r = frobot("run", FAULTS / "kill_restart_wait.yaml", "--realtime", "--out", out)
     s = summary(out)
     assert s["incomplete"] is False, r.stderr
-    (f,) = s["faults"]
-    assert f["kind"] == "left" and f["recovered"] is True and f["replayed_ticks"] > 1000
+    f = only_fault(s, "left")
+    assert f["recovered"] is True and f["replayed_ticks"] > 1000
     assert 1.0 <= f["safe_state_s"] < 4.0  # restarted 1 s after the kill, plus its start-up
     assert s["timing"]["sim_time_s"] == 6.0  # the clock ran on
     during = [row for row in rows(out) if f["time"] + 0.01 < row["time"] < f["time"] + f["safe_state_s"] - 0.01]
