@@ -88,7 +88,8 @@ def test_delayed_commands_make_deadline_misses_in_real_time_and_fail_the_run(tmp
     assert fault["role"] == "motor" and f"{misses} of {requests} requests answered late" in fault["detail"]
     assert "FAULT motor deadline_misses" in r.stdout
     # positive control: the same run with the limit raised past what it missed passes
-    r = frobot(*args, "--out", tmp_path / "allowed", "--set", "faults.miss_limit=0.9")
+    # (without the checks: commands that late may move the speed past them, which is not this test)
+    r = frobot(*args, "--out", tmp_path / "allowed", "--set", "faults.miss_limit=0.9", "--set", "checks=[]")
     s = json.loads((tmp_path / "allowed" / "summary.json").read_text())
     assert s["realtime_stats"]["deadline_misses"]["motor"] >= 100
     assert r.returncode == 0 and s["passed"] and not s["faults"], r.stdout
