@@ -47,7 +47,7 @@ import numpy as np
 import zenoh
 
 from frobot.controllers import protocol
-from frobot.controllers.net import open_session
+from frobot.controllers.net import open_session, wait_matched
 from frobot.controllers.protocol import Rejected, keys
 from frobot.controllers.roles import role as get_role
 from frobot.controllers.sdk import Controller, implementation
@@ -490,10 +490,7 @@ def serve(
             for r in roles
         ]
         publisher = session.declare_publisher(f"{k['cmd']}/{name}", express=True)
-        # a put before the bridge's subscriber is known here is dropped: be sure it is, then say so
-        deadline = time.monotonic() + wait
-        while not publisher.matching_status and time.monotonic() < deadline:
-            time.sleep(0.001)
+        wait_matched(publisher, wait)  # the bridge's subscriber known here, then say so
         tokens = [session.liveliness().declare_token(f"{k['alive']}/{r}") for r in roles]
         periods = ", ".join(f"{r.name} {r.period_ticks * host.step:g} s" for r in host.order)
         say(f"{','.join(s.impl for s in host.roles.values())} ready on run {run_id!r}, period {periods}")

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import re
 import socket
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -90,6 +91,17 @@ def open_session(conf: zenoh.Config) -> zenoh.Session:
     except Exception as e:  # zenoh raises its own ZError with the orchestrator's message
         reason = re.sub(r" at /\S+\.rs:\d+\.?$", "", str(e).splitlines()[0])  # Zenoh's Rust source path
         raise ConnectionError(f"cannot open a Zenoh session: {reason}") from None
+
+
+def wait_matched(publisher: zenoh.Publisher, timeout: float) -> bool:
+    """Wait until `publisher` knows of a matching subscriber (True), at most `timeout` s (False).
+    A put before then is dropped in this session, unsent."""
+    deadline = time.monotonic() + timeout
+    while not publisher.matching_status.matching:
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.001)
+    return True
 
 
 def free_tcp_port(host: str = "127.0.0.1") -> int:

@@ -11,13 +11,14 @@ import time
 import zenoh
 
 from frobot.controllers import protocol as p
-from frobot.controllers.net import config
+from frobot.controllers.net import config, wait_matched
 
 endpoint, run_id, role, rounds = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 run = p.run_id_field(run_id)
 session = zenoh.open(config(connect=[endpoint]))
 inputs = session.declare_subscriber(f"frobot/{run_id}/in/{role}", zenoh.handlers.FifoChannel(4096))
 pub = session.declare_publisher(f"frobot/{run_id}/cmd/{role}")
+assert wait_matched(pub, 10.0), "the bridge's command subscriber not known after 10 s"  # else puts drop
 sent, first = 0, None
 deadline = time.monotonic() + 60
 while sent < 3 * rounds and time.monotonic() < deadline:

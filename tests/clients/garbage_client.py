@@ -15,7 +15,7 @@ import time
 import zenoh
 
 from frobot.controllers import protocol as p
-from frobot.controllers.net import config
+from frobot.controllers.net import config, wait_matched
 
 endpoint, run_id, role, repeat = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 config_file = sys.argv[5] if len(sys.argv) > 5 else None  # a Zenoh JSON5 file (TLS), else plain
@@ -42,6 +42,7 @@ with zenoh.open(config(connect=[] if config_file else [endpoint], config_file=co
         "tick": [p.encode(p.COMMAND, run, session, 0, 0.0, [1.0, 1.0]), good],  # replayed and future ticks
     }
     pub = s.declare_publisher(f"frobot/{run_id}/cmd/{role}")
+    assert wait_matched(pub, 10.0), "the bridge's command subscriber not known after 10 s"  # else puts drop
     sent = {k: 0 for k in kinds}
     for _ in range(repeat):
         for kind, messages in kinds.items():

@@ -18,7 +18,7 @@ import numpy as np
 import zenoh
 
 from frobot.controllers import protocol as p
-from frobot.controllers.net import config
+from frobot.controllers.net import config, wait_matched
 
 endpoint, run_id, repeat = sys.argv[1], sys.argv[2], int(sys.argv[3])
 field = p.run_id_field(run_id)
@@ -52,6 +52,7 @@ with zenoh.open(config(connect=[endpoint])) as s:
     }
     sent = {}
     pub = s.declare_publisher(key)
+    assert wait_matched(pub, 10.0), f"no subscriber of {key} known after 10 s"  # else the puts are dropped
     for _ in range(repeat):
         for kind, messages in kinds.items():
             for m in messages if isinstance(messages, list) else [messages]:
