@@ -4,6 +4,7 @@ run; 2 bad input (scenario, configuration, arguments), with the file, field and 
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import json
 import os
 import sys
@@ -789,6 +790,10 @@ def main(argv: list[str] | None = None) -> int:
     from frobot.controllers.net import ConfigError
 
     args = build_parser().parse_args(argv)
+    try:  # a crash in native code (the FMU, Zenoh) prints every thread's Python stack
+        faulthandler.enable()
+    except (AttributeError, ValueError):  # called in a process whose stderr is no file (pytest's capture)
+        pass
     exit_with_parent()
     try:
         if hasattr(args, "view"):

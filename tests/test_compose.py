@@ -351,9 +351,9 @@ def test_killed_motor_container_is_a_fault_and_the_plant_exits_1(engine, image, 
         )
 
     assert exit_code(motor) == 137  # SIGKILL
-    assert exit_code(plant) == 1
+    summary = json.loads((tmp_path / "kill" / "summary.json").read_text())  # written, whatever the exit
+    assert exit_code(plant) == 1, f"the plant container exited {exit_code(plant)}:\n{tail(log, 80)}"
     assert rc == 1, f"{line} exited {rc}:\n{tail(log)}"
-    summary = json.loads((tmp_path / "kill" / "summary.json").read_text())
     assert not summary["incomplete"] and not summary["passed"]
     [fault] = summary["faults"]
     assert fault["role"] == "motor" and fault["kind"] == "left" and fault["action"] == "safe state, policy stop"
