@@ -21,7 +21,7 @@ from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from operator import itemgetter
-from typing import Any, Protocol
+from typing import IO, Any, Protocol
 
 import numpy as np
 import zenoh
@@ -274,10 +274,11 @@ class InprocLink:
 
 class InputHistory:
     """Every input message a host answered (lockstep) or was sent (real time), for a restarted
-    one to replay: the messages as they went, so keeping one costs a list append. Kept in an
-    unlinked temporary file, not in memory: a figure-8 run sends about 100 kB of inputs per
-    simulated second, which would otherwise grow the bridge by 0.4 GB an hour. Messages gather
-    until 64 kB before they are written."""
+    one to replay: the messages as they went, so keeping one costs a list append. Kept in
+    unlinked temporary files, not in memory: a figure-8 run sends about 100 kB of inputs per
+    simulated second, which would otherwise grow the bridge by 0.4 GB an hour (and their offsets,
+    8 bytes a message, by 33 MB an hour at the motor's 1 kHz). Messages gather until 64 kB
+    before they are written."""
 
     BUFFER_BYTES = 65536
 
@@ -285,9 +286,10 @@ class InputHistory:
         self.messages = 0
         self._buffer: list[bytes] = []
         self._buffered = 0
-        self._starts = array("q")  # each message's offset in the file: rows() reads them in bulk
+        self._starts = array("q")  # the offsets of the buffered messages in the file
         self._size = 0
         self._file = tempfile.TemporaryFile(prefix="frobot-history-")
+        self._offsets = tempfile.TemporaryFile(prefix="frobot-history-offsets-")  # int64 each
 
     def append(self, message: bytes) -> None:
         self._buffer.append(message)
@@ -300,7 +302,9 @@ class InputHistory:
 
     def _flush(self) -> None:
         self._file.write(b"".join(self._buffer))
+        self._offsets.write(self._starts.tobytes())
         self._buffer.clear()
+        del self._starts[:]
         self._buffered = 0
 
     def rows(self, due: Callable[[int], _Due], role: str, cycle: int = 0) -> np.ndarray:
@@ -309,12 +313,8 @@ class InputHistory:
         none is known). Read in bulk with numpy: a real-time replay holds the clock meanwhile, and
         an hour of a host's messages is a million of them."""
         self._flush()
-        self._file.flush()
-        self._file.seek(0)
-        buf = np.frombuffer(self._file.read(), dtype=np.uint8)
-        self._file.seek(0, os.SEEK_END)
+        buf, starts = self._read(self._file, np.uint8), self._read(self._offsets, np.int64)
         width = 2 + ROLES[role].input_size
-        starts = np.frombuffer(self._starts, dtype=np.int64)
         if len(starts) == 0:
             return np.empty((0, width))
         at = starts[:, None] + protocol.PREFIX.size + np.arange(16)  # tick (u8), time (f8)
@@ -338,8 +338,17 @@ class InputHistory:
         out[:, 2:] = raw.view("<f8").reshape(len(mine), n)
         return out
 
+    @staticmethod
+    def _read(file: IO[bytes], dtype: type) -> np.ndarray:
+        file.flush()
+        file.seek(0)
+        out = np.frombuffer(file.read(), dtype=dtype)
+        file.seek(0, os.SEEK_END)
+        return out
+
     def close(self) -> None:
         self._file.close()
+        self._offsets.close()
 
 
 # A reply or input subscriber's queue, in messages. Small: zenoh-python's FIFO costs more CPU per

@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -16,16 +17,22 @@ import numpy as np
 class TimeseriesWriter:
     """Rows go to `timeseries.csv` in blocks: a block is written and flushed to the OS once it
     holds `flush_rows` rows (one simulated second by default), so a crash of the bridge loses at
-    most that. Numbers are written with 17 significant digits: they read back bit for bit."""
+    most that. Numbers are written with 17 significant digits: they read back bit for bit.
+
+    For the checks at the end, each block also goes, as float64, to an unlinked file beside the
+    CSV, mapped back by `data()`: the bridge's memory stays flat in long runs (kept as arrays,
+    the rows grew it by 10 kB per simulated second of figure8, 36 MB an hour, and joining them
+    at the end doubled that)."""
 
     def __init__(self, path: Path, columns: Sequence[str], flush_rows: int):
         self.path = path
         self.columns = list(columns)
         self.block = np.empty((max(1, flush_rows), len(columns)))
         self.n = 0
-        self.blocks: list[np.ndarray] = []
+        self.rows = 0
         self.file = open(path, "wb", buffering=0)
         self.file.write((",".join(self.columns) + "\n").encode())
+        self.raw = tempfile.TemporaryFile(prefix=".frobot-rows-", dir=path.parent)
 
     def add(self, row: np.ndarray) -> None:
         self.block[self.n] = row
@@ -35,21 +42,25 @@ class TimeseriesWriter:
 
     def flush(self) -> None:
         if self.n:
-            part = self.block[: self.n].copy()
+            part = self.block[: self.n]
             text = io.StringIO()
             np.savetxt(text, part, fmt="%.17g", delimiter=",")
             # one write call for the whole block: a crash leaves whole rows, not half a line
             os.write(self.file.fileno(), text.getvalue().encode())
-            self.blocks.append(part)
+            self.raw.write(part.tobytes())
+            self.rows += self.n
             self.n = 0
 
     def data(self) -> np.ndarray:
+        """Every row so far, (rows, columns), read-only (mapped from the file, not copied)."""
         self.flush()
-        if not self.blocks:
+        if not self.rows:
             return np.empty((0, len(self.columns)))
-        return np.concatenate(self.blocks)
+        self.raw.flush()
+        return np.memmap(self.raw, dtype=np.float64, mode="r", shape=(self.rows, len(self.columns)))
 
     def close(self) -> None:
+        """Closes the CSV; data() still works (the row file goes with the writer)."""
         self.flush()
         self.file.close()
 
