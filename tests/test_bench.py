@@ -1,6 +1,6 @@
-"""`frobot bench` runs end to end and writes the figures it promises (the figures themselves are
-read by people, not asserted; see docs/performance.md). What is asserted: every key is there, the
-console is a table (no Python reprs), and the peers computed our commands bit for bit."""
+"""The benches' parts that `frobot bench` puts together: the peers computed our commands bit for
+bit, the memory bench samples the bridge. `frobot bench --quick` itself runs once, as the README
+prints it (test_readme.py), and helpers.check_bench_figures reads what it wrote."""
 
 from __future__ import annotations
 
@@ -13,47 +13,6 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def test_bench_quick_writes_every_key(tmp_path):
-    out = tmp_path / "bench.json"
-    r = subprocess.run(
-        [sys.executable, "-m", "frobot.bridge.cli", "bench", "--quick", "--json", str(out)],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=900,  # a few minutes on a quiet machine; ten were seen under load 7-9
-    )
-    assert r.returncode == 0, r.stderr
-    b = json.loads(out.read_text())
-    for key in (
-        "zenoh_rtt_us",
-        "exchange_us",
-        "rtf_zenoh",
-        "rtf_inproc",
-        "bare_fmpy_rtf",
-        "libcosim_us_per_step",
-        "realtime",
-        "machine",
-    ):
-        assert key in b
-    assert set(b["exchange_us"]) == {"1", "2", "4"} and all(v > 0 for v in b["exchange_us"].values())
-    assert set(b["realtime"]) >= {"jitter_p50_ms", "jitter_p99_ms", "drift_ms", "misses_over_5ms"}
-    land = b["realtime_land"]  # figure8 in real time, one process per role and one host of three
-    for layout in ("per_role", "one_host"):
-        assert set(land[layout]["deadline_misses"]) == {"motor", "speed", "steering"}
-        assert land[layout]["requests"]["motor"] == 5000 and land[layout]["jitter_p99_ms"] >= 0
-    assert b["machine"]["cores"] >= 1 and b["rtf_inproc"] > 0 and b["zenoh_rtt_us"] > 0
-    assert "lockstep exchange, 4 controller" in r.stdout
-    assert "{" not in r.stdout and "None" not in r.stdout, "a Python repr in the console"
-    assert set(b["peers"]) == {"mosaik_inproc", "mosaik_procs", "fmpy_zmq", "fmpy_zenoh", "libcosim"}
-    assert all(v > 0 for v in b["peers"].values())
-    assert b["exchange_raw_zenoh_us"] > 0 and b["exchange_1_over_raw"] > 0
-    assert b["inproc_paths"]["identical"] is True and b["inproc_paths"]["vectors"] > 0
-    cpu = b["exchange_cpu"]["4"]  # the profile behind the exchange figures: every process measured
-    assert set(cpu["controller_cpu_us"]) == {"motor", "speed", "steering", "fins"}
-    assert cpu["total_cpu_us"] == pytest.approx(sum(cpu["controller_cpu_us"].values()) + cpu["bridge_cpu_us"])
-    assert cpu["total_cpu_us"] > 0
 
 
 def test_peers_compute_our_commands_bit_for_bit_on_the_same_work(tmp_path):
@@ -94,3 +53,23 @@ def test_the_peers_comparison_sees_one_differing_command():
     assert not identical(off, ours)
     assert not identical({**theirs, "x_end": 1.5000000000000002}, ours)
     assert not identical({**theirs, "commands": theirs["commands"][:20]}, ours)
+
+
+def test_memory_bench_samples_the_bridge_and_prints_its_figures(tmp_path):
+    """A short memory bench (figure8 over Zenoh, 20 s simulated): it sampled the bridge as the
+    run went and gives its peak, growth and the logged data's rate (11 columns every 10 ms:
+    8.59 kB per simulated second). The figures of a long run are in docs/performance.md."""
+    out = tmp_path / "memory.json"
+    r = subprocess.run(
+        [sys.executable, "-m", "frobot.bench.memory", "20", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    m = json.loads(out.read_text())
+    assert m["logged_kb_per_s"] == pytest.approx(11 * 8 / 0.01 / 1024, abs=0.01)
+    assert len(m["samples"]) >= 3 and m["samples"][-1][0] == pytest.approx(20.0, abs=0.02)
+    assert 30 < m["peak_mb"] < 1000 and np.isfinite(m["growth_kb_per_s"])
+    assert "peak" in r.stdout and "kB per simulated second" in r.stdout
