@@ -60,3 +60,39 @@ def drive_gait(
             p.step()
             rows.append(p.read()[4:].copy())
     return np.arange(1, n + 1) * step, np.array(rows)
+
+
+def check_bench_figures(b: dict, stdout: str) -> None:
+    """What `frobot bench --quick` must write (the figures themselves are read by people, not
+    asserted; see docs/performance.md): every key, a console that is a table (no Python
+    reprs), and the profile behind the exchange figures with every process measured."""
+    for key in (
+        "zenoh_rtt_us",
+        "exchange_us",
+        "rtf_zenoh",
+        "rtf_inproc",
+        "bare_fmpy_rtf",
+        "libcosim_us_per_step",
+        "realtime",
+        "machine",
+    ):
+        assert key in b, key
+    assert set(b["exchange_us"]) == {"1", "2", "4"} and all(v > 0 for v in b["exchange_us"].values())
+    assert set(b["realtime"]) >= {"jitter_p50_ms", "jitter_p99_ms", "drift_ms", "misses_over_5ms"}
+    land = b["realtime_land"]  # figure8 in real time, one process per role and one host of three
+    for layout in ("per_role", "one_host"):
+        assert set(land[layout]["deadline_misses"]) == {"motor", "speed", "steering"}
+        assert land[layout]["requests"]["motor"] == 5000 and land[layout]["jitter_p99_ms"] >= 0
+    assert b["machine"]["cores"] >= 1 and b["rtf_inproc"] > 0 and b["zenoh_rtt_us"] > 0
+    assert "lockstep exchange, 4 controller" in stdout
+    assert "{" not in stdout and "None" not in stdout, "a Python repr in the console"
+    assert set(b["peers"]) == {"mosaik_inproc", "mosaik_procs", "fmpy_zmq", "fmpy_zenoh", "libcosim"}
+    assert all(v > 0 for v in b["peers"].values())
+    assert b["exchange_raw_zenoh_us"] > 0 and b["exchange_1_over_raw"] > 0
+    assert b["inproc_paths"]["identical"] is True and b["inproc_paths"]["vectors"] > 0
+    cpu = b["exchange_cpu"]["4"]
+    assert set(cpu["controller_cpu_us"]) == {"motor", "speed", "steering", "fins"}
+    assert abs(cpu["total_cpu_us"] - sum(cpu["controller_cpu_us"].values()) - cpu["bridge_cpu_us"]) < 1e-6 * max(
+        1.0, cpu["total_cpu_us"]
+    )
+    assert cpu["total_cpu_us"] > 0

@@ -18,6 +18,7 @@ the robot's commands reach it as printed.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -30,6 +31,7 @@ from pathlib import Path
 import pytest
 
 from frobot.bridge import netns
+from helpers import check_bench_figures
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -356,7 +358,7 @@ def test_readme_command_runs_as_printed(name, tmp_path, request):
                 start_new_session=True,
             )
             if step.mode == "wait":
-                out, err = proc.communicate(timeout=600)
+                out, err = proc.communicate(timeout=900)  # the bench: ten minutes seen under load 7-9
                 _assert_ran(step, proc.returncode, out, err)
                 continue
             running.append((step, proc))
@@ -383,8 +385,8 @@ def test_readme_command_runs_as_printed(name, tmp_path, request):
                 except subprocess.TimeoutExpired:
                     os.killpg(proc.pid, 9)
                     proc.wait()
-    if name == "bench":
-        assert (work / "bench.json").exists()
+    if name == "bench":  # the one run of `frobot bench --quick` in the suite: what it wrote, read
+        check_bench_figures(json.loads((work / "bench.json").read_text()), out)
     if name == "schema":
         assert (work / "scenario.schema.json").read_text() == (ROOT / "scenarios" / "scenario.schema.json").read_text()
     if name == "plant build":
