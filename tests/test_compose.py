@@ -90,17 +90,17 @@ def megabytes(env: dict, image: str) -> float:
     return int(out) / 1e6
 
 
-def host_run(name: str, out: Path) -> float:
+def host_run(scenario: str, out: Path) -> float:
     """The same scenario with `frobot run` on this machine: the reference bytes."""
     t0 = time.monotonic()
     r = subprocess.run(
-        FROBOT + ["run", RUNS[name][0], "--out", str(out), "--quiet"],
+        FROBOT + ["run", scenario, "--out", str(out), "--quiet"],
         cwd=ROOT,
         capture_output=True,
         text=True,
         timeout=600,
     )
-    assert r.returncode == 0, f"frobot run {RUNS[name][0]}:\n{r.stderr[-3000:]}"
+    assert r.returncode == 0, f"frobot run {scenario}:\n{r.stderr[-3000:]}"
     return time.monotonic() - t0
 
 
@@ -187,12 +187,14 @@ def engine(request):
 @pytest.fixture(scope="module")
 def image(engine, tmp_path_factory):
     """The base image and frobot:latest built as the README says, while the host's reference
-    runs go on: {"host": {name: future of its wall seconds}, "refs": their folders, "logs": ...}."""
+    runs go on: {"host": {scenario: future of its wall seconds}, "refs": their folders, "logs": ...}
+    (figure8 once: the land-host layout gives the bytes of one process per role)."""
     logs = tmp_path_factory.mktemp("compose-logs")
     refs = tmp_path_factory.mktemp("host-runs")
     pool = ThreadPoolExecutor(max_workers=1)
     try:
-        host = {name: pool.submit(host_run, name, refs / name) for name in RUNS}
+        scenarios = dict.fromkeys(scenario for scenario, _ in RUNS.values())
+        host = {s: pool.submit(host_run, s, refs / Path(s).stem) for s in scenarios}
         rc, TIMES["base"] = sh(MAKE_BASE, engine, logs / "base.log", timeout=600)
         assert rc == 0, f"{MAKE_BASE}:\n{tail(logs / 'base.log')}"
         rc, TIMES["build"] = sh(BUILD, engine, logs / "build.log", timeout=900)
@@ -270,9 +272,11 @@ def test_image_is_built_in_two_stages_and_runs_without_a_compiler(engine, image,
     assert "FroBot.fmu" in r.stdout and "FroBot-fmi2.fmu" in r.stdout and "motor (period 1 ms)" in r.stdout
 
 
-@pytest.mark.parametrize("name", list(RUNS))
+# figure8 with a container per role under `slow` (its 85 s take two minutes here); in CI the
+# land stack runs in containers as one host of three roles, and per role until the kill test's kill
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n == "figure8" else n for n in RUNS])
 def test_compose_run_is_byte_identical_to_frobot_run(engine, image, name, request, tmp_path):
-    run_id = f"{PROJECT}-{name}"
+    run_id = f"{name}-{os.getpid()}"  # at most 32 characters
     log = image["logs"] / f"{name}.log"
     try:
         rc, wall = sh(RUNS[name][1], engine, log, timeout=600, run_id=run_id)
@@ -280,8 +284,9 @@ def test_compose_run_is_byte_identical_to_frobot_run(engine, image, name, reques
     finally:
         if (ROOT / "results" / run_id).exists():
             shutil.move(ROOT / "results" / run_id, tmp_path / "compose")
-    host_s = image["host"][name].result()
-    ours, theirs = tmp_path / "compose" / "timeseries.csv", image["refs"] / name / "timeseries.csv"
+    scenario = RUNS[name][0]
+    host_s = image["host"][scenario].result()
+    ours, theirs = tmp_path / "compose" / "timeseries.csv", image["refs"] / Path(scenario).stem / "timeseries.csv"
     summary = json.loads((tmp_path / "compose" / "summary.json").read_text())
     assert summary["passed"] and not summary["incomplete"]
     assert summary["hosts"]["plant"]["host"] == "compose"
