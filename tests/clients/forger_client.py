@@ -1,6 +1,7 @@
 """A forger on a plain network for the tests: it follows the bridge's inputs for a role and, for
 each, publishes well-formed commands for the next few ticks on that role's command key, as if it
-were the controller (some arrive before the real controller's). Prints what it sent as JSON."""
+were the controller (some arrive before the real controller's), until it sent `rounds` x 3 or the
+inputs stop for 2 s. Prints what it sent as JSON."""
 
 from __future__ import annotations
 
@@ -20,12 +21,15 @@ inputs = session.declare_subscriber(f"frobot/{run_id}/in/{role}", zenoh.handlers
 pub = session.declare_publisher(f"frobot/{run_id}/cmd/{role}")
 assert wait_matched(pub, 10.0), "the bridge's command subscriber not known after 10 s"  # else puts drop
 sent, first = 0, None
-deadline = time.monotonic() + 60
+deadline, last = time.monotonic() + 60, None
 while sent < 3 * rounds and time.monotonic() < deadline:
     sample = inputs.try_recv()
     if sample is None:
+        if last is not None and time.monotonic() - last > 2.0:
+            break  # no inputs for 2 s since the first: the run is over (the forgery was seen)
         time.sleep(0.0001)
         continue
+    last = time.monotonic()
     payload = sample.payload.to_bytes()
     tick, session_nonce = p.tick_of(payload), p.session_of(payload)  # anyone who can subscribe reads them
     if tick is None:
