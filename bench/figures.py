@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from frobot.bench.memory import bridge_memory, print_memory
 from frobot.bench.peers import print_peers, rtfs, run_peers
 from frobot.bench.realtime_land import print_realtime_land, realtime_land
 
@@ -440,53 +441,6 @@ def realtime_fault_detection(repeats: int = 3) -> dict[str, Any]:
     return {"kill_detected_ms": late, "max_ms": max(late)}
 
 
-def memory_growth(durations: tuple[float, float] = (30.0, 120.0), scenario: Path = FIGURE8) -> dict[str, Any]:
-    """The bridge's peak memory (MB) in a fresh `frobot run` of `scenario` at two durations, over
-    Zenoh and in-process, and its growth per simulated second between them (MB/s). For
-    comparison, the logged data's own growth: the timeseries' bytes in memory per second."""
-    import json
-    import subprocess
-    import sys
-    import tempfile
-
-    out: dict[str, Any] = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        for transport in ("zenoh", "inproc"):
-            peaks = []
-            for d in durations:
-                folder = Path(tmp) / f"{transport}{d:g}"
-                subprocess.run(
-                    [
-                        sys.executable,
-                        "-m",
-                        "frobot.bridge.cli",
-                        "run",
-                        str(scenario),
-                        "--quiet",
-                        "--transport",
-                        transport,
-                        "--out",
-                        str(folder),
-                        "--set",
-                        f"duration={d}",
-                        "--set",
-                        "checks=[]",
-                        "--set",
-                        "plots=[]",
-                    ],
-                    check=True,
-                )
-                peaks.append(json.loads((folder / "summary.json").read_text())["timing"]["peak_rss_mb"])
-                columns = (folder / "timeseries.csv").read_text().splitlines()[0].count(",") + 1
-                rows_per_s = (len((folder / "timeseries.csv").read_text().splitlines()) - 1) / d
-            out[transport] = {
-                "peak_mb": dict(zip((f"{d:g}" for d in durations), peaks)),
-                "growth_mb_per_s": (peaks[1] - peaks[0]) / (durations[1] - durations[0]),
-            }
-        out["logged_mb_per_s"] = rows_per_s * columns * 8 / 1e6
-    return out
-
-
 def controller_costs(n: int = 5000) -> dict[str, float]:
     """Cost of one call of each built-in controller's step, microseconds."""
     from frobot.controllers.motor import PidMotor
@@ -723,16 +677,12 @@ def run_all(quick: bool = False) -> dict:
         f"  a killed controller seen in real time after {' / '.join(f'{v:.0f}' for v in det['kill_detected_ms'])} ms"
         f" (target 10 ms), the safe state on the next tick"
     )
-    mem = memory_growth((5.0, 15.0) if quick else (30.0, 120.0))
-    print(f"\nMemory of the bridge (figure8, peak RSS at {' s / '.join(mem['zenoh']['peak_mb'])} s simulated)")
-    for transport in ("zenoh", "inproc"):
-        m = mem[transport]
-        print(
-            f"  {transport:7s} "
-            + " / ".join(f"{v:.0f}" for v in m["peak_mb"].values())
-            + f" MB: {m['growth_mb_per_s']:.3f} MB per simulated second"
-        )
-    print(f"  the logged data itself: {mem['logged_mb_per_s']:.3f} MB per simulated second")
+    mem_s = 15.0 if quick else 300.0
+    mem = {t: bridge_memory(mem_s, transport=t) for t in ("zenoh", "inproc")}
+    print(f"\nMemory of the bridge (figure8, {mem_s:g} s simulated; longer runs: python -m frobot.bench.memory)")
+    for m in mem.values():
+        print("  ", end="")
+        print_memory(m)
     return {
         "memory": mem,
         "realtime_fault_detection": det,

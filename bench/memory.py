@@ -32,11 +32,11 @@ def _status_mb(pid: int, field: str) -> float:
 
 
 def bridge_memory(
-    duration: float = 600.0, *, transport: str = "zenoh", mcap: bool = True, every: float = 1.0
+    duration: float = 600.0, *, transport: str = "zenoh", mcap: bool = True, every: float = 0.2
 ) -> dict[str, Any]:
     """figure8 for `duration` simulated s; the bridge's VmRSS every `every` wall s against the
     simulated time its timeseries.csv has reached. Returns peak_mb, growth_kb_per_s,
-    logged_kb_per_s, their ratio, and the samples [(simulated s, MB)]."""
+    logged_kb_per_s, their ratio, and 200 of the samples [(simulated s, MB)]."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"
         cmd = [sys.executable, "-m", "frobot.bridge.cli", "run", str(FIGURE8), "--out", str(out), "--quiet"]
@@ -77,7 +77,7 @@ def bridge_memory(
         "growth_kb_per_s": round(growth, 2),
         "logged_kb_per_s": round(logged, 2),
         "growth_over_logged": round(growth / logged, 3),
-        "samples": [(round(a, 1), round(b, 1)) for a, b in zip(t.tolist(), mb.tolist())],
+        "samples": [(round(a, 2), round(b, 1)) for a, b in zip(t.tolist(), mb.tolist())][:: max(1, len(t) // 200)],
     }
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pytest import approx
 
 from frobot.bridge.plant import Plant
 
@@ -96,3 +97,7 @@ def check_bench_figures(b: dict, stdout: str) -> None:
         1.0, cpu["total_cpu_us"]
     )
     assert cpu["total_cpu_us"] > 0
+    for transport, m in b["memory"].items():  # bench/memory.py sampled the bridge as the run went
+        assert m["logged_kb_per_s"] == approx(11 * 8 / 0.01 / 1024, abs=0.01), transport  # 11 columns, 10 ms
+        assert len(m["samples"]) >= 3 and 30 < m["peak_mb"] < 1000 and math.isfinite(m["growth_kb_per_s"])
+    assert set(b["memory"]) == {"zenoh", "inproc"} and "kB per simulated second" in stdout

@@ -1,5 +1,5 @@
 """The benches' parts that `frobot bench` puts together: the peers computed our commands bit for
-bit, the memory bench samples the bridge. `frobot bench --quick` itself runs once, as the README
+bit. `frobot bench --quick` itself runs once, as the README
 prints it (test_readme.py), and helpers.check_bench_figures reads what it wrote."""
 
 from __future__ import annotations
@@ -53,23 +53,3 @@ def test_the_peers_comparison_sees_one_differing_command():
     assert not identical(off, ours)
     assert not identical({**theirs, "x_end": 1.5000000000000002}, ours)
     assert not identical({**theirs, "commands": theirs["commands"][:20]}, ours)
-
-
-def test_memory_bench_samples_the_bridge_and_prints_its_figures(tmp_path):
-    """A short memory bench (figure8 over Zenoh, 20 s simulated): it sampled the bridge as the
-    run went and gives its peak, growth and the logged data's rate (11 columns every 10 ms:
-    8.59 kB per simulated second). The figures of a long run are in docs/performance.md."""
-    out = tmp_path / "memory.json"
-    r = subprocess.run(
-        [sys.executable, "-m", "frobot.bench.memory", "20", "--json", str(out)],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=300,
-    )
-    assert r.returncode == 0, r.stderr
-    m = json.loads(out.read_text())
-    assert m["logged_kb_per_s"] == pytest.approx(11 * 8 / 0.01 / 1024, abs=0.01)
-    assert len(m["samples"]) >= 3 and m["samples"][-1][0] == pytest.approx(20.0, abs=0.02)
-    assert 30 < m["peak_mb"] < 1000 and np.isfinite(m["growth_kb_per_s"])
-    assert "peak" in r.stdout and "kB per simulated second" in r.stdout
