@@ -827,5 +827,20 @@ def main(argv: list[str] | None = None) -> int:
         raise
 
 
+def console() -> None:
+    """The `frobot` command: main(), then out without the interpreter's teardown. Everything a
+    command writes is closed when main returns; what is left are Zenoh's Rust threads, and a
+    teardown beside them is a known way for a Python extension to crash after the work is done
+    (the plant container of a correct run once exited 139 in CI, where is not known: the
+    faulthandler now says)."""
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except OSError:  # a reader that went away (`frobot list | head`)
+            pass
+    os._exit(code if isinstance(code, int) else 0)  # (as sys.exit: None is 0)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()
