@@ -4,7 +4,8 @@ frobot/<run>/cmd/<role>, one of each kind, and prints how many it sent as JSON.
 It first reads the run's session nonce off the role's inputs, as anyone who can subscribe to
 them can (plain TCP: anyone on the network), so that its stale and future ticks are rejected for
 their tick and not merely for a wrong session. Where it may not subscribe (secured mode, another
-role's certificate), it gives up after 5 s and uses session 0."""
+role's certificate), it gives up after 5 s and uses session 0; so too waiting for the bridge's
+command subscriber to be known before it publishes."""
 
 from __future__ import annotations
 
@@ -42,7 +43,7 @@ with zenoh.open(config(connect=[] if config_file else [endpoint], config_file=co
         "tick": [p.encode(p.COMMAND, run, session, 0, 0.0, [1.0, 1.0]), good],  # replayed and future ticks
     }
     pub = s.declare_publisher(f"frobot/{run_id}/cmd/{role}")
-    assert wait_matched(pub, 10.0), "the bridge's command subscriber not known after 10 s"  # else puts drop
+    wait_matched(pub, 5.0)  # else the puts are dropped here; where it may not publish, it gives up after 5 s
     sent = {k: 0 for k in kinds}
     for _ in range(repeat):
         for kind, messages in kinds.items():
