@@ -677,9 +677,10 @@ def run_all(quick: bool = False) -> dict:
         f"  a killed controller seen in real time after {' / '.join(f'{v:.0f}' for v in det['kill_detected_ms'])} ms"
         f" (target 10 ms), the safe state on the next tick"
     )
-    mem_s = 15.0 if quick else 300.0
-    mem = {t: bridge_memory(mem_s, transport=t) for t in ("zenoh", "inproc")}
-    print(f"\nMemory of the bridge (figure8, {mem_s:g} s simulated; longer runs: python -m frobot.bench.memory)")
+    # in process runs 3-4 times faster: 60 s simulated for a few seconds of samples when quick
+    mem_s = {"zenoh": 15.0, "inproc": 60.0} if quick else {"zenoh": 300.0, "inproc": 300.0}
+    mem = {t: bridge_memory(d, transport=t) for t, d in mem_s.items()}
+    print("\nMemory of the bridge (figure8; longer runs: python -m frobot.bench.memory)")
     for m in mem.values():
         print("  ", end="")
         print_memory(m)

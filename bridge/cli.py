@@ -837,7 +837,7 @@ def console() -> None:
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
-        except OSError:  # a reader that went away (`frobot list | head`)
+        except OSError:  # a reader that went away
             pass
     os._exit(code if isinstance(code, int) else 0)  # (as sys.exit: None is 0)
 

@@ -490,7 +490,8 @@ def serve(
             for r in roles
         ]
         publisher = session.declare_publisher(f"{k['cmd']}/{name}", express=True)
-        wait_matched(publisher, wait)  # the bridge's subscriber known here, then say so
+        if not wait_matched(publisher, wait):  # a put before the bridge's subscriber is known here is dropped
+            say(f"the bridge's command subscriber is not known here after {wait:g} s: its first replies may be lost")
         tokens = [session.liveliness().declare_token(f"{k['alive']}/{r}") for r in roles]
         periods = ", ".join(f"{r.name} {r.period_ticks * host.step:g} s" for r in host.order)
         say(f"{','.join(s.impl for s in host.roles.values())} ready on run {run_id!r}, period {periods}")

@@ -99,5 +99,6 @@ def check_bench_figures(b: dict, stdout: str) -> None:
     assert cpu["total_cpu_us"] > 0
     for transport, m in b["memory"].items():  # bench/memory.py sampled the bridge as the run went
         assert m["logged_kb_per_s"] == approx(11 * 8 / 0.01 / 1024, abs=0.01), transport  # 11 columns, 10 ms
-        assert len(m["samples"]) >= 3 and 30 < m["peak_mb"] < 1000 and math.isfinite(m["growth_kb_per_s"])
+        assert len(m["samples"]) >= 3 and 30 < m["peak_mb"] < 1000
+        assert m["growth_kb_per_s"] is None or math.isfinite(m["growth_kb_per_s"])  # None: too short to say
     assert set(b["memory"]) == {"zenoh", "inproc"} and "kB per simulated second" in stdout
