@@ -3,10 +3,11 @@ Zenoh (or in process), its resident memory sampled against simulated time.
 
     python -m frobot.bench.memory [DURATION] [--transport zenoh|inproc] [--no-mcap] [--json FILE]
 
-Figures: the peak (the bridge's VmHWM, MB, in its summary), the growth of resident memory per
-simulated second while the ticks go (a least-squares slope from a tenth of the run on; the
-end, with its plots, only counts in the peak), and the logged data's own rate (columns x 8
-bytes / log_interval). A run too short for 3 samples while it ticks has no growth figure.
+Figures: the peak (the bridge's VmHWM when it writes its summary, before the plots, MB), the
+growth of resident memory per simulated second while the ticks go (a least-squares slope from
+a tenth of the run to the last tick), and the logged data's own rate (columns x 8 bytes /
+log_interval). A run too short for 3 samples while it ticks has no growth figure; the first
+minute grows faster (the allocator and Zenoh warming up), hence the default of 600 s.
 Targets: a 1-hour run under 300 MB peak, growth no more than the logged data's own."""
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ def bridge_memory(
     columns = len(header.split(","))
     t = np.array([max(0, r - 1) for r, _ in samples], dtype=float) * interval  # row 1 is t = 0
     mb = np.array([m for _, m in samples])
-    ticking = (t > duration / 10) & (t < t.max()) if len(t) else t > 0  # the end (the plots) is the peak's
+    ticking = (t > duration / 10) & (t < t.max()) if len(t) else t > 0  # not the end: the checks, the plots
     growth = float(np.polyfit(t[ticking], mb[ticking], 1)[0]) * 1024 if ticking.sum() >= 3 else None
     logged = columns * 8 / interval / 1024
     return {
