@@ -342,7 +342,7 @@ class InputHistory:
     def _read(file: IO[bytes], dtype: type) -> np.ndarray:
         file.flush()
         file.seek(0)
-        out = np.frombuffer(file.read(), dtype=dtype)
+        out: np.ndarray = np.frombuffer(file.read(), dtype=dtype)
         file.seek(0, os.SEEK_END)
         return out
 

@@ -97,7 +97,7 @@ def wait_matched(publisher: zenoh.Publisher, timeout: float) -> bool:
     """Wait until `publisher` knows of a matching subscriber (True), at most `timeout` s (False).
     A put before then is dropped in this session, unsent."""
     deadline = time.monotonic() + timeout
-    while not publisher.matching_status.matching:
+    while not publisher.matching_status.matching:  # type: ignore[attr-defined]  # (the stubs say bool)
         if time.monotonic() >= deadline:
             return False
         time.sleep(0.001)
