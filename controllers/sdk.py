@@ -328,9 +328,13 @@ class Controller(ABC):
         the inputs in the role's port order (an array port's values in place, e.g. the CCD's 128
         pixels), the result the outputs in the role's output order, every one given, as floats.
         It must give exactly what `step` gives, bit for bit (tests/test_controllers.py checks the
-        built-in ones); the in-process link then calls it instead of building dictionaries. Not
-        implemented here: a controller without it is stepped through `step`."""
-        raise NotImplementedError
+        built-in ones); the in-process link then calls it instead of building dictionaries.
+        This default is `step` through the role's ports (the same numbers, no faster): the link
+        steps a controller that keeps it through `step` directly (`has_step_vector`)."""
+        from frobot.controllers.roles import role  # (roles.py imports this module)
+
+        r = role(self.role)
+        return r.pack_outputs(self.step(t, r.unpack_inputs(x)))
 
 
 def has_step_vector(controller: Controller | type[Controller]) -> bool:

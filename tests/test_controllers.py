@@ -382,6 +382,16 @@ def test_a_controller_without_the_fast_path_is_stepped_through_its_dicts():
     assert not has_step_vector(implementation("motor", "ff_pd"))
     assert not has_step_vector(implementation("speed", "constant"))
     assert has_step_vector(implementation("motor", "pid"))  # positive control
+    # its step_vector is the SDK's default, `step` through the role's ports: the same bits
+    from frobot.controllers.roles import ROLES
+
+    cls, r = implementation("motor", "ff_pd"), ROLES["motor"]
+    by_dict, by_vector = cls(r.period), cls(r.period)
+    a, b = [], []
+    for k, given in enumerate(_motor_inputs()):
+        a.append(r.pack_outputs(by_dict.step(k * r.period, dict(given))))
+        b.append(by_vector.step_vector(k * r.period, tuple(float(given[p.name]) for p in r.inputs)))
+    assert np.array(a).tobytes() == np.array(b, dtype=float).tobytes() and len({tuple(x) for x in a}) > 1
 
 
 def test_inproc_runs_the_fast_path_and_gives_the_dict_paths_bits(tmp_path):
