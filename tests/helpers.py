@@ -102,3 +102,11 @@ def check_bench_figures(b: dict, stdout: str) -> None:
         assert len(m["samples"]) >= 3 and 30 < m["peak_mb"] < 1000
         assert m["growth_kb_per_s"] is None or math.isfinite(m["growth_kb_per_s"])  # None: too short to say
     assert set(b["memory"]) == {"zenoh", "inproc"} and "kB per simulated second" in stdout
+
+
+def late_roles(summary: dict) -> list[str]:
+    """The roles of a real-time run that answered late more often than faults.miss_limit (its
+    default, 10 % of their requests) allows: those a `deadline_misses` fault may name. A loaded
+    machine may make them; the real-time tests allow that fault for these roles only."""
+    rt = summary.get("realtime_stats") or {}
+    return [role for role, n in rt.get("deadline_misses", {}).items() if n > 0.1 * rt["requests"][role]]

@@ -13,6 +13,7 @@ from pathlib import Path
 import yaml
 
 from frobot.controllers.net import free_tcp_port
+from helpers import late_roles
 
 ROOT = Path(__file__).resolve().parents[1]
 FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
@@ -165,7 +166,7 @@ def test_realtime_mode_reports_jitter_and_drift(tmp_path):
     stats = s["realtime_stats"]
     assert set(stats) >= {"jitter_p50_ms", "jitter_p99_ms", "drift_ms", "misses_over_5ms", "deadline_misses"}
     # on a loaded machine the motor may miss its 1 ms deadlines: then, and only then, no pass
-    on_time = stats["deadline_misses"]["motor"] <= 0.1 * stats["requests"]["motor"]
+    on_time = "motor" not in late_roles(s)
     assert r.returncode == (0 if on_time else 1), (r.stderr, stats)
     assert stats["requests"]["motor"] == 1500
     assert s["timing"]["wall_time_s"] >= 1.5  # paced to the clock, never ahead of it

@@ -16,6 +16,7 @@ from pathlib import Path
 import zenoh
 
 from frobot.controllers.net import config, free_tcp_port
+from helpers import late_roles
 
 ROOT = Path(__file__).resolve().parents[1]
 FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
@@ -169,7 +170,7 @@ def test_real_time_with_one_host_reports_every_role(tmp_path):
     assert set(rt["deadline_misses"]) == {"motor", "speed", "steering"}
     assert rt["requests"]["motor"] == 1500
     # on a loaded machine a role may answer late too often (faults.miss_limit): then, and only then, no pass
-    late = [role for role, n in rt["deadline_misses"].items() if n > 0.1 * rt["requests"][role]]
+    late = late_roles(s)
     assert [(f["role"], f["kind"]) for f in s["faults"]] == [(role, "deadline_misses") for role in late]
     assert r.returncode == (1 if late else 0), (r.stdout, rt)
 

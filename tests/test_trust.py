@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from frobot.controllers.net import free_tcp_port
+from helpers import late_roles
 
 ROOT = Path(__file__).resolve().parents[1]
 FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
@@ -52,11 +53,9 @@ def only_fault(s: dict, kind: str) -> dict:
     """The run's one fault of `kind`; beside it only `deadline_misses`, which a loaded machine
     may add to a real-time run (faults.miss_limit), and then with the figures that justify it."""
     (f,) = [f for f in s["faults"] if f["kind"] == kind]
-    rt = s.get("realtime_stats") or {}
     for g in s["faults"]:
         if g is not f:
-            assert g["kind"] == "deadline_misses", g
-            assert rt["deadline_misses"][g["role"]] > 0.1 * rt["requests"][g["role"]]
+            assert g["kind"] == "deadline_misses" and g["role"] in late_roles(s), (g, s.get("realtime_stats"))
     return f
 
 
