@@ -23,14 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from frobot.bridge.summary import status_mb
+
 FIGURE8 = Path(__file__).resolve().parents[1] / "scenarios" / "land" / "figure8.yaml"
-
-
-def _status_mb(pid: int, field: str) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith(field + ":"):
-            return int(line.split()[1]) / 1024
-    raise KeyError(field)
 
 
 def bridge_memory(
@@ -50,7 +45,7 @@ def bridge_memory(
         while p.poll() is None:
             time.sleep(every)
             try:
-                rss = _status_mb(p.pid, "VmRSS")
+                rss = status_mb("VmRSS", p.pid)
                 with csv.open("rb") as f:  # count only the rows added since the last sample
                     f.seek(size)
                     chunk = f.read()

@@ -70,17 +70,23 @@ def metrics(cols: dict[str, np.ndarray], t: np.ndarray) -> dict[str, Any]:
     return m
 
 
+def status_mb(field: str, pid: int | str = "self") -> float:
+    """A memory field of /proc/PID/status (VmRSS, VmHWM, ...), MB. OSError where there is no
+    such process or file, KeyError if the field is not there."""
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith(field + ":"):
+                return int(line.split()[1]) / 1024
+    raise KeyError(field)
+
+
 def peak_rss_mb() -> float:
     """This process's peak resident memory, MB: VmHWM, which starts anew at exec (ru_maxrss
     starts at the parent's size at fork, so a bridge started by a big process would report it)."""
     try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024
-    except OSError:
-        pass
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
+        return status_mb("VmHWM")
+    except (OSError, KeyError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
 
 
 def finish_summary(
