@@ -87,27 +87,35 @@ def _varint(n: int) -> bytes:
 
 
 class Encoder:
-    """The wire bytes of one such message, from a float64 vector of its values in field order:
-    a template holds the tags and lengths, each row's doubles go into their byte positions (one
-    numpy copy per message, where the protobuf library would take a Python call per field; the
-    tests decode the result with the protobuf library itself)."""
+    """The wire bytes of several such messages, from one float64 vector of all their values
+    (message after message, each in field order): one template holds every message's tags and
+    lengths back to back, a row's doubles go into their byte positions with one numpy copy, and
+    each message is a slice of the result. The protobuf library would take a Python call per
+    field; one copy per message cost 5 us each, 9 a row on figure8 (the tests decode the result
+    with the protobuf library itself)."""
 
-    def __init__(self, sizes: Sequence[int]):
+    def __init__(self, messages: Sequence[Sequence[int]]):
+        """messages: for each message, the sizes of its fields (1: a double, n: n packed doubles)."""
         template = bytearray()
         positions: list[int] = []  # the template's bytes that hold the values
-        for number, size in enumerate(sizes, start=1):
-            if size > 1:
-                template += _varint(number << 3 | 2) + _varint(8 * size)
-            else:
-                template += _varint(number << 3 | 1)
-            positions.extend(range(len(template), len(template) + 8 * size))
-            template += bytes(8 * size)
+        self.spans: list[tuple[int, int]] = []  # each message's bytes in the template
+        for sizes in messages:
+            start = len(template)
+            for number, size in enumerate(sizes, start=1):
+                if size > 1:
+                    template += _varint(number << 3 | 2) + _varint(8 * size)
+                else:
+                    template += _varint(number << 3 | 1)
+                positions.extend(range(len(template), len(template) + 8 * size))
+                template += bytes(8 * size)
+            self.spans.append((start, len(template)))
         self.template = np.frombuffer(bytes(template), dtype=np.uint8).copy()
         self.positions = np.array(positions, dtype=np.intp)
 
-    def encode(self, values: np.ndarray) -> bytes:
+    def encode(self, values: np.ndarray) -> list[bytes]:
         self.template[self.positions] = np.ascontiguousarray(values, dtype="<f8").view(np.uint8)
-        return self.template.tobytes()
+        data = self.template.tobytes()
+        return [data[a:b] for a, b in self.spans]
 
 
 def _fmt(x: Any) -> str:
@@ -216,20 +224,24 @@ class McapLog:
         if scenario.setpoints:
             groups["/setpoints"] = ("Setpoints", list(scenario.setpoints))
         fds = _schema("frobot", {m: [(n, size(n)) for n in sig] for m, sig in groups.values()})
-        self.channels = []  # (channel, encoder, bus indices of its values in field order)
+        self.channels = []
+        fields, indices = [], []
         for topic, (msg, signals) in groups.items():
-            ch = foxglove.Channel(
-                topic,
-                message_encoding="protobuf",
-                context=self.ctx,
-                schema=foxglove.Schema(name=f"frobot.{msg}", encoding="protobuf", data=fds),
+            self.channels.append(
+                foxglove.Channel(
+                    topic,
+                    message_encoding="protobuf",
+                    context=self.ctx,
+                    schema=foxglove.Schema(name=f"frobot.{msg}", encoding="protobuf", data=fds),
+                )
             )
-            index = (
-                np.concatenate([np.arange(slices[n].start, slices[n].stop) for n in signals])
-                if signals
-                else np.zeros(0, dtype=np.intp)
-            )
-            self.channels.append((ch, Encoder([size(n) for n in signals]), index))
+            fields.append([size(n) for n in signals])
+            indices += [np.arange(slices[n].start, slices[n].stop) for n in signals]
+        # every channel's message of a row from one read of the bus (one numpy gather)
+        self.encoder = Encoder(fields)
+        self.index = np.concatenate(indices) if indices else np.zeros(0, dtype=np.intp)
+        # the channels' Rust log, past foxglove's Python wrapper (its checks cost 1 us a message)
+        self.logs = [ch.base.log for ch in self.channels]
 
         self.pose = {n: slices[n].start for n in ("x", "y", "z", "psi", "roll", "pitch") if n in slices}
         has_pose = "x" in self.pose and "y" in self.pose
@@ -269,9 +281,8 @@ class McapLog:
     def add(self, row: np.ndarray) -> None:
         t_ns = _ns(float(row[0]))
         self.last_ns = t_ns
-        values = self.values
-        for ch, encoder, index in self.channels:
-            ch.log(encoder.encode(values[index]), log_time=t_ns)
+        for log, message in zip(self.logs, self.encoder.encode(self.values[self.index])):
+            log(message, t_ns, None)
         if self.tf is not None and self.scene is not None:
             self._pose(t_ns, self.tf, self.scene)
         self._log_faults()
@@ -381,17 +392,18 @@ class McapLog:
             )
 
 
-def for_bridge(bridge) -> McapLog | NoLog:
+def for_bridge(bridge, bus_values: np.ndarray | None = None) -> McapLog | NoLog:
     """The run's log as the bridge's options say: run.mcap in the result folder unless
     `bridge.mcap` is false (`--no-mcap`), and the live view on `bridge.view` ("HOST:PORT",
-    `--view`) if given."""
+    `--view`) if given. bus_values: what it reads at each row, the bridge's bus by default (or
+    a copy of it taken at the row)."""
     want_file, view = bridge.mcap, bridge.view
     if not want_file and not view:
         return NoLog()
     return McapLog(
         bridge.out / "run.mcap" if want_file else None,
         scenario=bridge.sc,
-        bus_values=bridge.bus.values,
+        bus_values=bridge.bus.values if bus_values is None else bus_values,
         slices=bridge.bus.slices,
         plant_outputs=bridge.plant_outputs,
         roles={n: ROLES[n] for n in bridge.sc.controllers},
