@@ -10,6 +10,7 @@ commanded).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 from frobot.controllers.roles import ROLES
@@ -37,6 +38,9 @@ def _constant(role: str) -> type[Controller]:
 
         def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
             return self.p
+
+        def step_vector(self, t: float, x: Sequence[float]) -> tuple[float, ...]:
+            return tuple(float(self.p[n]) for n in outputs)  # what pack_outputs makes of `step`
 
     Constant.__name__ = Constant.__qualname__ = f"Constant{role.capitalize()}"
     Constant.__doc__ = f"{role}: outputs {', '.join(outputs)} held at their parameters' values."

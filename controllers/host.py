@@ -50,7 +50,7 @@ from frobot.controllers import protocol
 from frobot.controllers.net import open_session, wait_matched
 from frobot.controllers.protocol import Rejected, keys
 from frobot.controllers.roles import role as get_role
-from frobot.controllers.sdk import Controller, implementation
+from frobot.controllers.sdk import Controller, has_step_vector, implementation
 
 SESSION_CHECK_EVERY = 0.5  # s between two config fetches for an unknown session
 FIFO = 64  # the input subscriber's queue (see bridge/links.py: a big one costs CPU per message)
@@ -158,6 +158,25 @@ class RoleState:
         self.period_ticks = max(1, int(round(cfg["period"] / step)))
         self.last_tick, self.replaying = None, False
         self.unpack = _unpacker(self.role)
+        self.outputs = self._stepper()
+
+    def _stepper(self) -> Callable[[float, Sequence[float]], Sequence[float]]:
+        """(t, the role's input values) -> its output values: through the SDK's fast path
+        `step_vector` where the controller has one (as the bridge's in-process link: no dicts;
+        3.6 -> 2.9 us a step for the motor PID), else `step` through the role's ports."""
+        controller, name, n = self.controller, self.name, len(self.role.outputs)
+        if has_step_vector(controller):
+            step_vector = controller.step_vector
+
+            def by_vector(t: float, x: Sequence[float]) -> Sequence[float]:
+                y = step_vector(t, x)
+                if len(y) != n:
+                    raise ValueError(f"{name}: step_vector returned {len(y)} values, expected {n}")
+                return y
+
+            return by_vector
+        step, unpack, pack = controller.step, self.unpack, self.role.pack_outputs
+        return lambda t, x: pack(step(t, unpack(x)))
 
 
 def _unpacker(role) -> Callable[[Sequence[float]], dict[str, Any]]:
@@ -363,9 +382,9 @@ class Host:
             r.controller.reset()
             r.last_tick, r.replaying = None, True
             self.last_tick, self.last_reply = None, b""  # the cache was of the predecessor's state
-        step, unpack = r.controller.step, r.role.unpack_inputs
+        outputs = r.outputs  # as live messages are stepped (the replies are not sent)
         for row in rows.tolist():
-            step(row[1], unpack(row[2:]))
+            outputs(row[1], row[2:])
         if len(rows):
             r.last_tick = int(rows[-1, 0])
 
@@ -413,7 +432,7 @@ class Host:
             if r.replaying:
                 self.say(f"{r.name} replayed up to tick {r.last_tick}")
                 r.replaying = False
-            out += r.role.pack_outputs(r.controller.step(t, r.unpack(values[a:b])))
+            out += r.outputs(t, values[a:b])
             r.last_tick = tick
         self.last_tick = tick
         self.last_reply = self.codec.encode(tick, t, out)

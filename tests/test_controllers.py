@@ -376,11 +376,28 @@ def test_step_vector_gives_the_dict_step_bit_for_bit(role, impl, inputs):
         assert len(set(a[:, 0])) > 5 and a[:, 2].max() > 0  # a new omega_in each stroke; the brake acted
 
 
+@pytest.mark.parametrize("role", ["motor", "speed", "steering", "fins"])
+def test_constant_step_vector_gives_its_dict_step(role):
+    """`constant` has the fast path too (the host steps it so): its parameters in output order,
+    as floats, exactly what `step` gives through the role's ports."""
+    from frobot.controllers.roles import ROLES
+    from frobot.controllers.sdk import has_step_vector
+
+    cls, r = implementation(role, "constant"), ROLES[role]
+    assert has_step_vector(cls)
+    first = r.outputs[0]
+    given = {first.name: 0.5 * (max(first.min, -1.0) + min(first.max, 1.0)) + 0.25}  # not the default
+    c = cls(r.period, **given)
+    x = tuple(0.0 for _ in range(r.input_size))
+    assert list(c.step_vector(0.0, x)) == r.pack_outputs(c.step(0.0, {}))
+    assert c.step_vector(0.0, x)[0] == given[first.name] != cls(r.period).step_vector(0.0, x)[0]  # positive control
+    assert all(type(v) is float for v in c.step_vector(0.0, x))
+
+
 def test_a_controller_without_the_fast_path_is_stepped_through_its_dicts():
     from frobot.controllers.sdk import has_step_vector
 
     assert not has_step_vector(implementation("motor", "ff_pd"))
-    assert not has_step_vector(implementation("speed", "constant"))
     assert has_step_vector(implementation("motor", "pid"))  # positive control
     # its step_vector is the SDK's default, `step` through the role's ports: the same bits
     from frobot.controllers.roles import ROLES
