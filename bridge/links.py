@@ -16,11 +16,10 @@ import sys
 import tempfile
 import threading
 import time
-from array import array
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from operator import itemgetter
+from operator import itemgetter, le
 from typing import IO, Any, Protocol
 
 import numpy as np
@@ -105,7 +104,9 @@ class Link(Protocol):
 
     def start(self, timeout: float) -> dict[str, dict[str, Any]]: ...
     def wire(self, bus: np.ndarray, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None: ...
-    def exchange(self, due: list[str], tick: int, t: float, timeout: float) -> None: ...
+    def exchange(
+        self, due: list[str], tick: int, t: float, timeout: float, meanwhile: Callable[[], None] | None = None
+    ) -> None: ...
     def send(self, roles: str | list[str], tick: int, t: float, values=None, *, record: bool = False) -> None: ...
     def gather(self, roles: list[str], tick: int, timeout: float) -> dict[str, tuple[float, ...]]: ...
     def poll(self, tick: int) -> list[Reply]: ...
@@ -214,10 +215,13 @@ class InprocLink:
                 [int(i) for i in i_out[role]],
             )
 
-    def exchange(self, due: list[str], tick: int, t: float, timeout: float) -> None:
+    def exchange(
+        self, due: list[str], tick: int, t: float, timeout: float, meanwhile: Callable[[], None] | None = None
+    ) -> None:
         """The lockstep exchange of one tick in one go (the hot path of sweeps): each due
         controller steps on its inputs read straight from the bus, and its outputs, checked as
-        a remote reply would be, go straight back into it."""
+        a remote reply would be, go straight back into it. (Nothing is awaited here: `meanwhile`
+        is left to the caller.)"""
         bus, view, vector_wiring = self._bus, self._view, self._vector_wiring
         for role in due:
             if role in vector_wiring:
@@ -283,28 +287,33 @@ class InputHistory:
     BUFFER_BYTES = 65536
 
     def __init__(self) -> None:
-        self.messages = 0
+        self._written = 0  # messages in the file
         self._buffer: list[bytes] = []
         self._buffered = 0
-        self._starts = array("q")  # the offsets of the buffered messages in the file
-        self._size = 0
+        self._size = 0  # bytes in the file
         self._file = tempfile.TemporaryFile(prefix="frobot-history-")
         self._offsets = tempfile.TemporaryFile(prefix="frobot-history-offsets-")  # int64 each
 
+    def __len__(self) -> int:
+        return self._written + len(self._buffer)
+
     def append(self, message: bytes) -> None:
+        """Once per exchange: the offsets are worked out when the buffer is written."""
         self._buffer.append(message)
-        self._starts.append(self._size)
-        self._size += len(message)
-        self.messages += 1
         self._buffered += len(message)
         if self._buffered >= self.BUFFER_BYTES:
             self._flush()
 
     def _flush(self) -> None:
+        if not self._buffer:
+            return
+        sizes = np.fromiter(map(len, self._buffer), dtype=np.int64, count=len(self._buffer))
+        starts = self._size + np.cumsum(sizes) - sizes
         self._file.write(b"".join(self._buffer))
-        self._offsets.write(self._starts.tobytes())
+        self._offsets.write(starts.tobytes())
+        self._size += int(sizes.sum())
+        self._written += len(self._buffer)
         self._buffer.clear()
-        del self._starts[:]
         self._buffered = 0
 
     def rows(self, due: Callable[[int], _Due], role: str, cycle: int = 0) -> np.ndarray:
@@ -387,9 +396,22 @@ class _Due:
     bounds: tuple[tuple[float, float], ...]  # every output's [min, max], in the reply's order
     i_in_list: list[int] = field(default_factory=list)  # i_in and i_out as Python ints
     i_out_list: list[int] = field(default_factory=list)
+    pick: Callable[[memoryview], tuple[float, ...]] = field(init=False)  # the inputs from the bus's view
+    lo: tuple[float, ...] = ()  # the bounds, apart
+    hi: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         self.i_in_list, self.i_out_list = [int(i) for i in self.i_in], [int(i) for i in self.i_out]
+        idx = self.i_in_list
+        if len(idx) > 1:
+            self.pick = itemgetter(*idx)  # one C call (a tuple of Python floats from the memoryview)
+        else:
+
+            def pick(view: memoryview) -> tuple[float, ...]:
+                return tuple(view[i] for i in idx)
+
+            self.pick = pick
+        self.lo, self.hi = tuple(a for a, _ in self.bounds), tuple(b for _, b in self.bounds)
 
 
 class _Host:
@@ -402,6 +424,9 @@ class _Host:
         self._due: dict[int, _Due] = {}
         self.i_in: dict[str, np.ndarray] = {}
         self.i_out: dict[str, np.ndarray] = {}
+        self.sent: tuple[int, bytes] | None = None  # the tick and message last sent, and when
+        self.sent_at = 0.0
+        self.answered: tuple[int | None, bytes] = (None, b"")  # the tick it last answered, and how
 
     def wire(self, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None:
         self.i_in, self.i_out = i_in, i_out
@@ -487,9 +512,6 @@ class ZenohLink:
         self.host_of = {r: h for h in self.hosts.values() for r in h.roles}
         self.history = {h: InputHistory() for h in self.hosts}  # the inputs each host answered
         self.codec = protocol.Codec(protocol.INPUTS, protocol.COMMAND, self.run_field, self.session_nonce)
-        self._sent: dict[str, tuple[int, bytes]] = {}  # host -> the tick and message last sent
-        self._sent_at: dict[str, float] = {}
-        self._answered: dict[str, tuple[int, bytes]] = {}  # host -> the tick it last answered, and how
         self._plans: dict[tuple[str, ...], list[_Host]] = {}
 
         self.publishers = {h: session.declare_publisher(f"{self.k['in']}/{h}", express=True) for h in self.hosts}
@@ -632,27 +654,34 @@ class ZenohLink:
     def peers(self, role: str) -> list[str]:
         return list(self.host_of[role].roles)
 
-    def exchange(self, due: list[str], tick: int, t: float, timeout: float) -> None:
+    def exchange(
+        self, due: list[str], tick: int, t: float, timeout: float, meanwhile: Callable[[], None] | None = None
+    ) -> None:
         """The lockstep exchange of one tick: each host due sent its roles' inputs from the bus,
-        its replies' values written back into it."""
+        its replies' values written back into it. meanwhile(): work the bridge does once the
+        inputs are sent, while the controllers compute (it writes the last logged row then)."""
         due_hosts = [(h, h.due(tick)) for h in self._hosts(due)]
+        now = time.monotonic()
         for h, d in due_hosts:
-            self._send(h, d, tick, t)
+            self._send(h, d, tick, t, now=now)
+        if meanwhile is not None:
+            meanwhile()
         view = self._view
-        for (_, d), values in zip(due_hosts, self._gather(due_hosts, tick, timeout)):
+        for (_, d), values in zip(due_hosts, self._gather(due_hosts, tick, timeout, now)):
             if d.n_out <= 16:
                 for i, v in zip(d.i_out_list, values):
                     view[i] = v  # type: ignore[call-overload]  # a float64 view takes floats
             else:
                 self._bus[d.i_out] = values
 
-    def _send(self, h: _Host, d: _Due, tick: int, t: float, values=None, record: bool = False) -> None:
+    def _send(
+        self, h: _Host, d: _Due, tick: int, t: float, values=None, record: bool = False, now: float | None = None
+    ) -> None:
         if values is None:  # a few inputs through the memoryview (Python floats), many by numpy
-            view = self._view
-            values = [view[i] for i in d.i_in_list] if len(d.i_in_list) <= 16 else self._bus[d.i_in].tolist()
+            values = d.pick(self._view) if len(d.i_in_list) <= 16 else self._bus[d.i_in].tolist()
         message = self.codec.encode(tick, t, values)
-        self._sent[h.name] = (tick, message)
-        self._sent_at[h.name] = time.monotonic()
+        h.sent = (tick, message)
+        h.sent_at = time.monotonic() if now is None else now
         if record:
             self.history[h.name].append(message)
         self.publishers[h.name].put(message)
@@ -703,10 +732,9 @@ class ZenohLink:
         Controllers answer a repeated tick from their cache, so nothing is computed twice."""
         now = time.monotonic()
         for h, _ in pending:
-            sent = self._sent.get(h.name)
-            if sent is not None and sent[0] == tick and now - self._sent_at.get(h.name, now) >= self.RESEND_AFTER:
-                self.publishers[h.name].put(sent[1])
-                self._sent_at[h.name] = now
+            if h.sent is not None and h.sent[0] == tick and now - h.sent_at >= self.RESEND_AFTER:
+                self.publishers[h.name].put(h.sent[1])
+                h.sent_at = now
                 self.stats.resends += 1
 
     def _valid(self, d: _Due, tick: int, values: tuple[float, ...]) -> None:
@@ -728,7 +756,9 @@ class ZenohLink:
                 out[role] = values[a:b]
         return out
 
-    def _gather(self, hosts: list[tuple[_Host, _Due]], tick: int, timeout: float) -> list[tuple[float, ...]]:
+    def _gather(
+        self, hosts: list[tuple[_Host, _Due]], tick: int, timeout: float, started: float | None = None
+    ) -> list[tuple[float, ...]]:
         """Block until every host in `hosts` has replied validly for `tick` (their values, in
         order), reading each host's channel in turn (all are needed, so the order does not
         matter). The echo of a resend for a tick already answered is a duplicate (counted apart),
@@ -740,17 +770,18 @@ class ZenohLink:
         before it, by role."""
         self.timeout = timeout
         got: list[tuple[float, ...]] = []
-        started = time.monotonic()
+        started = time.monotonic() if started is None else started
         self.waiting_since = started
-        stats, wake, answered, decode = self.stats, self._wake_token, self._answered, self.codec.decode
+        stats, wake, fast, decode = self.stats, self._wake_token, self.codec.fast, self.codec.decode
         try:
             for i, (h, d) in enumerate(hosts):
-                channel = self.replies[h.name]
+                recv = self.replies[h.name].recv
                 self._waiting_for = h.name
+                lo, hi, n_out = d.lo, d.hi, d.n_out
                 while True:
                     if self.left:
                         self._check_lost({r for _, dd in hosts[i:] for r in dd.roles}, started)
-                    payload = channel.recv()
+                    payload = recv()
                     if payload == wake:  # a controller left, or the reply is late
                         self._check_lost({r for _, dd in hosts[i:] for r in dd.roles}, started)
                         self._resend(hosts[i:], tick)
@@ -758,15 +789,18 @@ class ZenohLink:
                     if payload is None:  # lost on the way (an injected drop)
                         continue
                     try:
-                        reply_tick, _, values = decode(payload)
+                        reply_tick, _, values = fast(payload) or decode(payload)
                         if reply_tick == tick:
-                            self._valid(d, tick, values)  # bad values for this tick: a fault
+                            # every value within its port's range (NaN is not) in two C loops, else
+                            # _valid says what is wrong: bad values for this tick are a fault
+                            if len(values) != n_out or not (all(map(le, lo, values)) and all(map(le, values, hi))):
+                                self._valid(d, tick, values)
                             got.append(values)
-                            self.history[h.name].append(self._sent[h.name][1])
-                            answered[h.name] = (tick, payload)
+                            self.history[h.name].append(h.sent[1])  # type: ignore[index]  # sent before
+                            h.answered = (tick, payload)
                             break
-                        if reply_tick == answered.get(h.name, (None,))[0]:
-                            if payload != answered[h.name][1]:
+                        if reply_tick == h.answered[0]:
+                            if payload != h.answered[1]:
                                 raise ControllerFault(
                                     h.roles[0],
                                     "integrity",

@@ -199,6 +199,7 @@ def test_the_replay_history_reads_back_every_roles_rows_as_sent():
     h.wire(idx, {r: np.arange(len(ROLES[r].outputs)) for r in h.roles})
     codec = protocol.Codec(protocol.INPUTS, protocol.COMMAND, protocol.run_id_field("x"), 1)
     history, sent = InputHistory(), {r: [] for r in h.roles}
+    history.BUFFER_BYTES = 3000  # written to its file in several parts (the offsets of each part)
     rng = np.random.default_rng(7)
     for k in range(3 + 2 * h.cycle):
         due = h.due(k)
@@ -206,6 +207,7 @@ def test_the_replay_history_reads_back_every_roles_rows_as_sent():
         history.append(codec.encode(k, k * 1e-3, values))
         for r, lo, hi in due.ins:
             sent[r].append([k, k * 1e-3, *values[lo:hi]])
+    assert len(history) == 3 + 2 * h.cycle and 0 < history._written < len(history)  # some still buffered
     for r in h.roles:
         rows = history.rows(h.due, r, h.cycle)
         assert rows.shape == (len(sent[r]), 2 + ROLES[r].input_size)
