@@ -19,7 +19,7 @@ import os
 import socket
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +66,37 @@ class Bus:
             if names
             else np.zeros(0, dtype=int)
         )
+
+
+class Rows:
+    """The logged rows on their way to timeseries.csv and run.mcap. A row is taken at its tick
+    (its time and a copy of the bus: the next step changes it) and written later, while the next
+    exchange waits for the controllers' replies: over Zenoh the bridge is idle then, and run.mcap
+    costs about 100 us a row (constant_swing's lockstep tick over Zenoh: 10 us less). The loop
+    writes whatever is left after each exchange and at the end, so the files get the same rows
+    in the same order, and a crash keeps every row taken."""
+
+    def __init__(self, bus: np.ndarray, i_log: np.ndarray, writer: TimeseriesWriter, mcap_for):
+        """mcap_for(copy): the run.mcap log, reading `copy` (the bus as it was at the row)."""
+        self.bus, self.i_log, self.writer = bus, i_log, writer
+        self.copy = bus.copy()
+        self.row = np.empty(1 + len(i_log))
+        self.mcap = mcap_for(self.copy)
+        self.pending = False
+
+    def take(self, t: float) -> None:
+        if self.pending:
+            self.write()
+        self.copy[:] = self.bus
+        self.row[0] = t
+        self.row[1:] = self.copy[self.i_log]
+        self.pending = True
+
+    def write(self) -> None:
+        if self.pending:
+            self.pending = False
+            self.writer.add(self.row)
+            self.mcap.add(self.row)
 
 
 def _sleep_until(target: float) -> None:
@@ -193,7 +224,9 @@ class Bridge:
         ]
         flush_rows = max(1, int(round(1.0 / sc.log_interval)))
         writer = TimeseriesWriter(self.out / "timeseries.csv", columns, flush_rows)
-        mcap = mcap_log(self)  # run.mcap (and the live view): the same rows
+        # run.mcap (and the live view): the same rows, from the copy of the bus taken with each
+        rows = Rows(bus.values, self.i_log, writer, lambda copy: mcap_log(self, copy))
+        mcap = rows.mcap
         # the FMU reads and writes the bus itself: plant outputs and FMU inputs are contiguous in it
         n_out = len(self.i_plant)
         assert np.array_equal(self.i_plant, np.arange(n_out)) and np.array_equal(
@@ -214,7 +247,7 @@ class Bridge:
         interrupted = False
         RunPhase.ticking, RunPhase.finishing = True, False
         try:
-            k = self._loop(plant, writer, pacing, wall0, mcap)
+            k = self._loop(plant, rows, pacing, wall0)
             pacing.finish(k)
         except KeyboardInterrupt:  # SIGINT, or SIGTERM turned into it by the command
             k, interrupted = self.tick, True
@@ -275,17 +308,16 @@ class Bridge:
         cycle = math.lcm(*self.ticks.values()) if self.ticks else 1
         return [[n for n, m in self.ticks.items() if k % m == 0] for k in range(cycle)]
 
-    def _loop(self, plant: Plant, writer: TimeseriesWriter, pacing: Lockstep | RealTime, wall0: float, mcap) -> int:
+    def _loop(self, plant: Plant, rows: Rows, pacing: Lockstep | RealTime, wall0: float) -> int:
         """Ticks 0 .. steps; returns the last tick whose row was logged. A fault that ends the
         run lets the safe state go in for one step, then logs that step's row and stops."""
         sc, values = self.sc, self.bus.values
         steps, step, log_every = sc.steps, sc.step, sc.log_every
         due_at = self._due_lists()
         cycle = len(due_at)
-        row = np.empty(1 + len(self.i_log))
-        i_log = self.i_log
         read, set_inputs, do_step = plant.read, plant.set_inputs, plant.step  # step() reads the outputs
         begin_tick, exchange = pacing.begin_tick, pacing.exchange
+        take, write = rows.take, rows.write
         events, ev = self.events, 0
         next_event = events[0][0] if events else steps + 1
         changes, c = self.changes, 0
@@ -306,12 +338,10 @@ class Bridge:
                     values[changes[c][1]] = changes[c][2]
                     c += 1
                     next_change = changes[c][0] if c < len(changes) else steps + 1
-                stop = exchange(due_at[k % cycle] if k < steps else (), k, t)
+                stop = exchange(due_at[k % cycle] if k < steps else (), k, t, write)  # the last row written meanwhile
+                write()
                 if k % log_every == 0 or k == steps or stop:
-                    row[0] = t
-                    row[1:] = values[i_log]
-                    writer.add(row)
-                    mcap.add(row)
+                    take(t)
                 if k == steps:
                     break
                 set_inputs()  # from the bus
@@ -319,10 +349,7 @@ class Bridge:
                 if stop:  # the safe state went in for one step; log where it led, then end
                     k += 1
                     self.tick = k
-                    row[0] = k * step
-                    row[1:] = values[i_log]
-                    writer.add(row)
-                    mcap.add(row)
+                    take(k * step)
                     break
                 if k % 1000 == 0 and not self.quiet:
                     now = time.perf_counter()
@@ -337,6 +364,8 @@ class Bridge:
             self.record_fault("plant", "plant", str(e), k, 0.0)["action"] = (
                 "the run ends: a fault of the plant, not of a controller"
             )
+        finally:
+            write()  # the row taken last: a crash keeps it too
         return k
 
 
@@ -357,14 +386,14 @@ class Lockstep:
     def finish(self, k: int) -> None:
         pass  # every reply was waited for
 
-    def exchange(self, due, k: int, t: float) -> bool:
-        """True when a fault ends the run."""
+    def exchange(self, due, k: int, t: float, meanwhile: Callable[[], None] | None = None) -> bool:
+        """True when a fault ends the run. meanwhile(): done while the replies are awaited."""
         if not due:
             return False
         t0 = time.perf_counter()
         stop = False
         try:
-            self.link.exchange(due, k, t, self.timeout)
+            self.link.exchange(due, k, t, self.timeout, meanwhile)
         except ControllerFault as fault:
             stop = not self._recover(fault, due, k, t)
         self.exchange_time += time.perf_counter() - t0
@@ -476,9 +505,9 @@ class RealTime:
         self.newest[role] = self.owed_since[role] = None
         return False
 
-    def exchange(self, due, k: int, t: float) -> bool:
+    def exchange(self, due, k: int, t: float, meanwhile: Callable[[], None] | None = None) -> bool:
         """Apply what has arrived, look for faults, send to the due controllers; True when a
-        fault ends the run."""
+        fault ends the run. (Nothing is awaited here: `meanwhile` is left to the loop.)"""
         b, link, faults = self.b, self.link, self.sc.faults
         values = b.bus.values
         now = time.monotonic()
