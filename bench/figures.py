@@ -467,11 +467,32 @@ def controller_costs(n: int = 5000) -> dict[str, float]:
         for k in range(n):
             fresh.step_vector(k * fresh.period, x)
         out[key.replace("_us", "_vector_us")] = (time.perf_counter() - t0) / n * 1e6
+    # the CCD line follower on a dark line moving across its 128 pixels (its step_vector; its
+    # dict step takes the pixels as an array)
+    from frobot.controllers.steering import CcdPd
+
+    j = np.arange(128)
+    frames = [(*(0.9 - 0.7 * np.exp(-(((j - 64 - 40 * np.sin(k * 0.01)) / 3.0) ** 2))).tolist(), 0.4) for k in range(n)]
+    steering = CcdPd(0.01)
+    t0 = time.perf_counter()
+    for k, x in enumerate(frames):
+        steering.step_vector(k * 0.01, x)
+    out["steering_ccd_pd_vector_us"] = (time.perf_counter() - t0) / n * 1e6
     t0 = time.perf_counter()
     for _ in range(n):
         fuzzy_gains(1.3, -0.7)
     out["fuzzy_inference_us"] = (time.perf_counter() - t0) / n * 1e6
     return out
+
+
+def figure8_bound(bare_rtf: float, costs: dict[str, float]) -> float:
+    """The most figure8 in-process can reach on this machine: a tick costs at least the bare
+    loop's (the FMU through fmpy, no controllers) plus its controllers' own steps, each at its
+    period (motor every 1 ms tick, steering every 10, speed every 20), with nothing else."""
+    per_tick_s = 1e-3 / bare_rtf + 1e-6 * (
+        costs["motor_pid_vector_us"] + costs["steering_ccd_pd_vector_us"] / 10 + costs["speed_fuzzy_pid_vector_us"] / 20
+    )
+    return 1e-3 / per_tick_s
 
 
 def sweep_engines(points: int = 8, duration: float = 10.0, tiny_points: int = 16, repeats: int = 2) -> dict[str, Any]:
@@ -580,6 +601,8 @@ def run_all(quick: bool = False) -> dict:
     bare = bare_loop(fmu3, duration=dur, scenario=FIGURE8)
     paths = inproc_paths(fmu3, duration=dur, scenario=FIGURE8, repeats=2 if quick else 3)
     peer = run_peers(fmu3, fmu2, duration=dur, slow_duration=1.0 if quick else 3.0)
+    ctrl = controller_costs(1000 if quick else 5000)
+    bound = figure8_bound(paths["bare"], ctrl)
     raw = peer["rows"]["fmpy_zenoh"]
     api = fmpy_api_loop(fmu3, duration=dur / 2)
     cosim_us = libcosim_step(fmu2, steps=5000 if quick else 20000)
@@ -643,6 +666,11 @@ def run_all(quick: bool = False) -> dict:
         f"   {paths['vectors_no_mcap'] / pb:.2f} of the ceiling"
     )
     print(
+        f"      the most it can reach here: the bare loop's tick + the controllers' own steps   {bound:6.1f}x"
+        f"   (motor {ctrl['motor_pid_vector_us']:.1f} us a tick, steering {ctrl['steering_ccd_pd_vector_us']:.1f} us"
+        f" every 10, speed {ctrl['speed_fuzzy_pid_vector_us']:.1f} us every 20)"
+    )
+    print(
         f"  bare loop through fmpy's get/set/doStep API                  {api:6.1f}x"
         f"   (figure8 in-process: {loop['inproc']['rtf'] / api:.2f} of it)"
     )
@@ -651,7 +679,6 @@ def run_all(quick: bool = False) -> dict:
         f"({1e3 / cosim_us:.0f}x)"
     )
     print_peers(peer)
-    ctrl = controller_costs(1000 if quick else 5000)
     print("\nControllers and sweeps")
     print("                                               dict step   step_vector")
     for key, name in (("motor_pid", "motor pid"), ("speed_pid", "speed pid"), ("speed_fuzzy_pid", "speed fuzzy_pid")):
@@ -702,6 +729,7 @@ def run_all(quick: bool = False) -> dict:
         "constant_swing": swing,
         "inproc_paths": paths,
         "inproc_vectors_over_bare": paths["vectors"] / paths["bare"],
+        "figure8_inproc_bound_rtf": bound,
         "peers": rtfs(peer),
         "peers_detail": peer,
         "exchange_raw_zenoh_us": raw["exchange_us"],
