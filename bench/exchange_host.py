@@ -80,25 +80,34 @@ def host_exchange(groups: list[list[str]], count: int = 3000, warmup: int = 300)
     }
 
 
-def exchange_host(count: int = 3000) -> dict[str, Any]:
+def exchange_host(count: int = 3000, repeats: int = 3) -> dict[str, Any]:
     """{"1x4": us, "2x2": us} (mean wall us per exchange), with `4x1`, `1x1`, the raw round trip
     (`raw_rtt_us`, median, and its `raw_rtt_mean_us`), each layout's median, the ratios to the
-    raw round trip and the load average, all from this one run. The raw round trip is measured
-    before and after the layouts; the figure is the mean of the two medians."""
+    raw round trip and the load average, all from this one run. The layouts and the raw round
+    trip are measured in turn `repeats` times (a 2-core machine's figures move by a third from
+    one run to the next); each figure is the median of its runs, a layout's CPU that of its
+    median run."""
     from frobot.bench.figures import zenoh_round_trip
 
     load = os.getloadavg()
-    raw0 = zenoh_round_trip(n=count)
+    raws: list[dict[str, Any]] = []
+    runs: dict[str, list[dict[str, Any]]] = {name: [] for name in LAYOUTS}
+    for _ in range(repeats):
+        raws.append(zenoh_round_trip(n=count))
+        for name, groups in LAYOUTS.items():
+            runs[name].append(host_exchange(groups, count))
+    raws.append(zenoh_round_trip(n=count))
     out: dict[str, Any] = {}
-    for name, groups in LAYOUTS.items():
-        r = host_exchange(groups, count)
-        out[name], out[f"{name}_median_us"], out[f"{name}_cpu_us"] = r["mean_us"], r["median_us"], r["cpu_us"]
-    raw1 = zenoh_round_trip(n=count)
-    rtt = (raw0["median_us"] + raw1["median_us"]) / 2
-    out["raw_rtt_us"] = rtt
-    out["raw_rtt_runs_us"] = [raw0["median_us"], raw1["median_us"]]
-    out["raw_rtt_cpu_us"] = raw1["cpu_us"]
-    out["over_raw"] = {name: out[name] / rtt for name in LAYOUTS}
+    for name, rs in runs.items():
+        mid = sorted(rs, key=lambda r: r["mean_us"])[len(rs) // 2]
+        out[name], out[f"{name}_median_us"], out[f"{name}_cpu_us"] = mid["mean_us"], mid["median_us"], mid["cpu_us"]
+        out[f"{name}_runs_us"] = [r["mean_us"] for r in rs]
+    rtts = [r["median_us"] for r in raws]
+    out["raw_rtt_us"] = float(np.median(rtts))
+    out["raw_rtt_runs_us"] = rtts
+    out["raw_rtt_cpu_us"] = sorted(raws, key=lambda r: r["median_us"])[len(raws) // 2]["cpu_us"]
+    out["over_raw"] = {name: out[name] / out["raw_rtt_us"] for name in LAYOUTS}
+    out["repeats"] = repeats
     out["load_average"] = [load, os.getloadavg()]
     return out
 
@@ -215,14 +224,15 @@ def swing_ticks(duration: float = 5.0, repeats: int = 2) -> dict[str, Any]:
 
 def print_exchange_host(r: dict[str, Any]) -> None:
     print("\nController hosts: 4 roles due every 1 ms tick, the bridge's wall time per exchange")
-    print(f"  raw zenoh round trip (median of two runs: {', '.join(f'{v:.0f}' for v in r['raw_rtt_runs_us'])} us)"
+    print(f"  raw zenoh round trip (the median of {len(r['raw_rtt_runs_us'])} runs' medians: "
+          f"{', '.join(f'{v:.0f}' for v in r['raw_rtt_runs_us'])} us)"
           f"  {r['raw_rtt_us']:7.1f} us; CPU per round trip {r['raw_rtt_cpu_us']['pinger']:.0f} + "
           f"{r['raw_rtt_cpu_us']['echo']:.0f} us")  # fmt: skip
     for name, target in (("1x1", None), ("1x4", 1.3), ("2x2", 2.0), ("4x1", None)):
         aim = f"   (target <= {target}x)" if target else ""
         print(
-            f"  {name}: mean {r[name]:7.1f} us, median {r[name + '_median_us']:7.1f} us, "
-            f"{r['over_raw'][name]:.2f}x the raw round trip{aim}"
+            f"  {name}: mean {r[name]:7.1f} us (runs {', '.join(f'{v:.0f}' for v in r[name + '_runs_us'])}), "
+            f"median {r[name + '_median_us']:7.1f} us, {r['over_raw'][name]:.2f}x the raw round trip{aim}"
         )
         c = r[f"{name}_cpu_us"]
         hosts = " + ".join(f"{v:.0f}" for v in c["hosts"])
@@ -233,7 +243,7 @@ def print_exchange_host(r: dict[str, Any]) -> None:
 def add_exchange_host(results: dict[str, Any], quick: bool = False) -> dict[str, Any]:
     """`frobot bench`'s figures with these added (printed too): `exchange_host_us` ({"1x4": us,
     "2x2": us}) and `exchange_host` (every figure of `exchange_host`)."""
-    r = exchange_host(1000 if quick else 3000)
+    r = exchange_host(1000 if quick else 3000, 1 if quick else 3)
     print_exchange_host(r)
     results["exchange_host_us"] = {"1x4": r["1x4"], "2x2": r["2x2"]}
     results["exchange_host"] = r

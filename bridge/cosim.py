@@ -71,12 +71,14 @@ class Bus:
 class Rows:
     """The logged rows on their way to timeseries.csv and run.mcap. A row is taken at its tick
     (its time and a copy of the bus: the next step changes it) and written later, while the next
-    exchange waits for the controllers' replies: over Zenoh the bridge is idle then, and run.mcap
-    costs about 100 us a row (constant_swing's lockstep tick over Zenoh: 10 us less). The loop
-    writes whatever is left after each exchange and at the end, so the files get the same rows
-    in the same order, and a crash keeps every row taken."""
+    exchange waits for the controllers' replies: over Zenoh the bridge is idle then, and a row of
+    run.mcap costs 40-80 us of Python (eleven messages). The loop writes whatever is left after
+    each exchange and at the end, so the files get the same rows in the same order, and a crash
+    keeps every row taken."""
 
-    def __init__(self, bus: np.ndarray, i_log: np.ndarray, writer: TimeseriesWriter, mcap_for):
+    def __init__(
+        self, bus: np.ndarray, i_log: np.ndarray, writer: TimeseriesWriter, mcap_for: Callable[[np.ndarray], Any]
+    ):
         """mcap_for(copy): the run.mcap log, reading `copy` (the bus as it was at the row)."""
         self.bus, self.i_log, self.writer = bus, i_log, writer
         self.copy = bus.copy()

@@ -477,3 +477,46 @@ def test_the_fast_path_checks_outputs_as_the_dict_path_does(tmp_path):
     for params, says in (({"volts": 99.0}, "u_motor_l"), ({"short": True}, "1 values, expected 2")):
         (fault,) = run(**params)["faults"]
         assert fault["kind"] == "rejected" and says in fault["detail"] and fault["tick"] == 0
+
+
+def test_a_crash_keeps_every_row_taken_before_it(tmp_path):
+    """A controller with a bug (it raises at t = 0.0305 s) crashes the run: the summary says where,
+    and timeseries.csv keeps every row logged before it, the last one included (a row
+    is written while the next exchange waits, so the crash path writes it). The same controller
+    without the bug runs to the end (positive control)."""
+    import json
+
+    @register("motor", "_crash_at")
+    class CrashAt(PidMotor):
+        params = {**PidMotor.params, "at": 1.0}
+
+        def step_vector(self, t, x):
+            if t >= self.p["at"]:
+                raise RuntimeError("a bug")
+            return super().step_vector(t, x)
+
+    def spec(at):
+        return parse(
+            {
+                "duration": 0.05,
+                "log_interval": 0.01,
+                "controllers": {"motor": {"impl": "_crash_at", "params": {"at": at}}},
+                "setpoints": {"omega_in": 1.2, "omega_out": 0.9},
+                "log": ["u_motor_l", "phi_l"],
+                "checks": [],
+                "plots": [],
+            },
+            "t.yaml",
+        )
+
+    whole = run_inproc(spec(1.0), tmp_path / "whole", quiet=True)
+    assert whole["faults"] == [] and whole["timing"]["steps"] == 50  # positive control
+    with pytest.raises(RuntimeError, match="a bug"):
+        run_inproc(spec(0.0305), tmp_path / "crash", quiet=True)
+    s = json.loads((tmp_path / "crash" / "summary.json").read_text())
+    assert "crashed at t = 0.031 s: RuntimeError: a bug" in s["error"]
+    times = np.genfromtxt(tmp_path / "crash" / "timeseries.csv", delimiter=",", names=True)["time"]
+    assert times.tolist() == [0.0, 0.01, 0.02, 0.03]  # the row of 0.03 s was still waiting to be written
+    full = np.genfromtxt(tmp_path / "whole" / "timeseries.csv", delimiter=",", names=True)
+    got = np.genfromtxt(tmp_path / "crash" / "timeseries.csv", delimiter=",", names=True)
+    assert got.tobytes() == full[:4].tobytes()
