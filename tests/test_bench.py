@@ -53,3 +53,20 @@ def test_the_peers_comparison_sees_one_differing_command():
     assert not identical(off, ours)
     assert not identical({**theirs, "x_end": 1.5000000000000002}, ours)
     assert not identical({**theirs, "commands": theirs["commands"][:20]}, ours)
+
+
+def test_versus_runs_both_sides_alternately():
+    """bench/versus.py with this checkout on both sides, tiny sizes, one round: every figure set
+    of each side, in processes of their own (what it says about speed is not asserted here)."""
+    import sys
+
+    from frobot.bench.versus import FIGURES, QUICK, versus
+
+    r = versus(sys.executable, sys.executable, rounds=1, sizes=QUICK)
+    for side in ("before", "after"):
+        assert set(r["runs"][side]) == set(FIGURES) and all(len(v) == 1 for v in r["runs"][side].values())
+        ratio = r["medians"][side]["swing"]["ratio"]
+        assert ratio > 0 and r["medians"][side]["exchange"]["1x4"] > 0 and r["medians"][side]["inproc"]["bare"] > 0
+        assert ratio == r["runs"][side]["swing"][0]["ratio"]
+    with pytest.raises(RuntimeError, match="exit"):  # a side that cannot run says so
+        versus(sys.executable, "/bin/false", rounds=1, sizes=QUICK)
