@@ -667,7 +667,8 @@ class ZenohLink:
         if meanwhile is not None:
             meanwhile()
         view = self._view
-        for (_, d), values in zip(due_hosts, self._gather(due_hosts, tick, timeout, now)):
+        # the reply deadline runs from here: the work done meanwhile is not the controllers' time
+        for (_, d), values in zip(due_hosts, self._gather(due_hosts, tick, timeout)):
             if d.n_out <= 16:
                 for i, v in zip(d.i_out_list, values):
                     view[i] = v  # type: ignore[call-overload]  # a float64 view takes floats
@@ -756,9 +757,7 @@ class ZenohLink:
                 out[role] = values[a:b]
         return out
 
-    def _gather(
-        self, hosts: list[tuple[_Host, _Due]], tick: int, timeout: float, started: float | None = None
-    ) -> list[tuple[float, ...]]:
+    def _gather(self, hosts: list[tuple[_Host, _Due]], tick: int, timeout: float) -> list[tuple[float, ...]]:
         """Block until every host in `hosts` has replied validly for `tick` (their values, in
         order), reading each host's channel in turn (all are needed, so the order does not
         matter). The echo of a resend for a tick already answered is a duplicate (counted apart),
@@ -770,7 +769,7 @@ class ZenohLink:
         before it, by role."""
         self.timeout = timeout
         got: list[tuple[float, ...]] = []
-        started = time.monotonic() if started is None else started
+        started = time.monotonic()
         self.waiting_since = started
         stats, wake, fast, decode = self.stats, self._wake_token, self.codec.fast, self.codec.decode
         try:
@@ -793,7 +792,11 @@ class ZenohLink:
                         if reply_tick == tick:
                             # every value within its port's range (NaN is not) in two C loops, else
                             # _valid says what is wrong: bad values for this tick are a fault
-                            if len(values) != n_out or not (all(map(le, lo, values)) and all(map(le, values, hi))):
+                            if (
+                                len(values) != n_out
+                                or not d.roles
+                                or not (all(map(le, lo, values)) and all(map(le, values, hi)))
+                            ):
                                 self._valid(d, tick, values)
                             got.append(values)
                             self.history[h.name].append(h.sent[1])  # type: ignore[index]  # sent before

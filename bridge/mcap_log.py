@@ -285,7 +285,7 @@ class McapLog:
             log(message, t_ns, None)
         if self.tf is not None and self.scene is not None:
             self._pose(t_ns, self.tf, self.scene)
-        self._log_faults()
+        self._log_faults(t_ns)
 
     def _pose(self, t_ns: int, tf: FrameTransformChannel, scene: SceneUpdateChannel) -> None:
         v, p = self.values, self.pose
@@ -380,9 +380,13 @@ class McapLog:
             self.server.stop()
         self.ctx = None
 
-    def _log_faults(self) -> None:
+    def _log_faults(self, up_to_ns: int | None = None) -> None:
+        """The faults recorded since the last call, up to the row at `up_to_ns` (a row is written
+        one exchange late, and a fault of that exchange belongs after the next row, as it did)."""
         while self.faults_logged < len(self.faults):
             f = self.faults[self.faults_logged]
+            if up_to_ns is not None and _ns(f["time"]) > up_to_ns:
+                break
             self.faults_logged += 1
             self._log(
                 _ns(f["time"]),
