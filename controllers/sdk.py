@@ -324,11 +324,12 @@ class Controller(ABC):
         """One period: inputs by port name -> outputs by port name. t: simulated time, s."""
 
     def step_vector(self, t: float, x: Sequence[float]) -> Sequence[float]:
-        """Optional fast path of `step`, for controllers run in the bridge's process: x holds
-        the inputs in the role's port order (an array port's values in place, e.g. the CCD's 128
-        pixels), the result the outputs in the role's output order, every one given, as floats.
-        It must give exactly what `step` gives, bit for bit (tests/test_controllers.py checks the
-        built-in ones); the in-process link then calls it instead of building dictionaries.
+        """Optional fast path of `step`: x holds the inputs in the role's port order (an array
+        port's values in place, e.g. the CCD's 128 pixels), the result the outputs in the role's
+        output order, every one given, as floats. It must give exactly what `step` gives, bit for
+        bit (tests/test_controllers.py checks the built-in ones): where a controller has it, the
+        bridge's in-process link and the controller host (`frobot controller`) call it instead
+        of building dictionaries, so it decides the controller's numbers on either transport.
         This default is `step` through the role's ports (the same numbers, no faster): the link
         steps a controller that keeps it through `step` directly (`has_step_vector`)."""
         from frobot.controllers.roles import role  # (roles.py imports this module)

@@ -221,3 +221,38 @@ def test_the_replay_history_reads_back_every_roles_rows_as_sent():
     first = struct.unpack_from(f"<{ROLES['motor'].input_size}d", data, protocol.HEADER.size)
     assert [tick, t, *first] == sent["motor"][0]
     history.close()
+
+
+def test_the_host_steps_through_step_vector_with_the_dict_steps_numbers():
+    """A controller with the SDK's fast path is stepped through `step_vector` by the host too
+    (here its dict `step` would fail), giving the bytes the dict path gives (motor.pid through
+    either, on the same inputs); one returning the wrong number of values stops the host with
+    an error naming the role and both counts, as a dict step that leaves an output out does."""
+    from frobot.controllers.motor import PidMotor
+    from frobot.controllers.sdk import register
+
+    @register("motor", "_vector_only")
+    class VectorOnly(PidMotor):
+        params = {**PidMotor.params, "short": False}
+
+        def step(self, t, inputs):
+            raise AssertionError("the dict step was called")
+
+        def step_vector(self, t, x):
+            u = super().step_vector(t, x)
+            return u[:1] if self.p["short"] else u
+
+    def make(impl, **params):
+        h = Host(None, "motor", impl, RUN, params=params, say=lambda *a: None, connect=[])
+        h.configure({**CFG, "impl": impl})
+        return h
+
+    fast, by_dict = make("_vector_only"), make("pid")
+    by_dict.order[0].outputs = lambda t, x, r=by_dict.order[0]: r.role.pack_outputs(r.controller.step(t, r.unpack(x)))
+    rng = np.random.default_rng(3)
+    for k in range(200):
+        values = (*rng.uniform(0.2, 1.4, 2), 1.17, 0.975, -1.0)
+        assert fast.handle(inputs(k, values)) == by_dict.handle(inputs(k, values)), k
+    short = make("_vector_only", short=True)
+    with pytest.raises(ValueError, match="motor: step_vector returned 1 values, expected 2"):
+        short.handle(inputs(0))
