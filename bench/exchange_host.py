@@ -85,8 +85,8 @@ def exchange_host(count: int = 3000, repeats: int = 3) -> dict[str, Any]:
     (`raw_rtt_us`, median, and its `raw_rtt_mean_us`), each layout's median, the ratios to the
     raw round trip and the load average, all from this one run. The layouts and the raw round
     trip are measured in turn `repeats` times (a 2-core machine's figures move by a third from
-    one run to the next); each figure is the median of its runs, a layout's CPU that of its
-    median run."""
+    one run to the next); each figure is that of its median run (the upper middle one of an
+    even count), a layout's CPU that of the same run."""
     from frobot.bench.figures import zenoh_round_trip
 
     load = os.getloadavg()
@@ -102,10 +102,10 @@ def exchange_host(count: int = 3000, repeats: int = 3) -> dict[str, Any]:
         mid = sorted(rs, key=lambda r: r["mean_us"])[len(rs) // 2]
         out[name], out[f"{name}_median_us"], out[f"{name}_cpu_us"] = mid["mean_us"], mid["median_us"], mid["cpu_us"]
         out[f"{name}_runs_us"] = [r["mean_us"] for r in rs]
-    rtts = [r["median_us"] for r in raws]
-    out["raw_rtt_us"] = float(np.median(rtts))
-    out["raw_rtt_runs_us"] = rtts
-    out["raw_rtt_cpu_us"] = sorted(raws, key=lambda r: r["median_us"])[len(raws) // 2]["cpu_us"]
+    mid_raw = sorted(raws, key=lambda r: r["median_us"])[len(raws) // 2]
+    out["raw_rtt_us"] = mid_raw["median_us"]
+    out["raw_rtt_runs_us"] = [r["median_us"] for r in raws]
+    out["raw_rtt_cpu_us"] = mid_raw["cpu_us"]
     out["over_raw"] = {name: out[name] / out["raw_rtt_us"] for name in LAYOUTS}
     out["repeats"] = repeats
     out["load_average"] = [load, os.getloadavg()]
@@ -224,7 +224,7 @@ def swing_ticks(duration: float = 5.0, repeats: int = 2) -> dict[str, Any]:
 
 def print_exchange_host(r: dict[str, Any]) -> None:
     print("\nController hosts: 4 roles due every 1 ms tick, the bridge's wall time per exchange")
-    print(f"  raw zenoh round trip (the median of {len(r['raw_rtt_runs_us'])} runs' medians: "
+    print(f"  raw zenoh round trip (the median run of {len(r['raw_rtt_runs_us'])}: "
           f"{', '.join(f'{v:.0f}' for v in r['raw_rtt_runs_us'])} us)"
           f"  {r['raw_rtt_us']:7.1f} us; CPU per round trip {r['raw_rtt_cpu_us']['pinger']:.0f} + "
           f"{r['raw_rtt_cpu_us']['echo']:.0f} us")  # fmt: skip

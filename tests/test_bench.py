@@ -55,18 +55,38 @@ def test_the_peers_comparison_sees_one_differing_command():
     assert not identical({**theirs, "commands": theirs["commands"][:20]}, ours)
 
 
-def test_versus_runs_both_sides_alternately():
+def test_versus_runs_both_sides_for_real():
     """bench/versus.py with this checkout on both sides, tiny sizes, one round: every figure set
-    of each side, in processes of their own (what it says about speed is not asserted here)."""
+    of each side, in processes of their own (what it says about speed is not asserted here); a
+    side that cannot run says so."""
     import sys
 
     from frobot.bench.versus import FIGURES, QUICK, versus
 
+    with pytest.raises(RuntimeError, match="/bin/false: exit 1"):
+        versus("/bin/false", sys.executable, rounds=1, sizes=QUICK)
     r = versus(sys.executable, sys.executable, rounds=1, sizes=QUICK)
     for side in ("before", "after"):
         assert set(r["runs"][side]) == set(FIGURES) and all(len(v) == 1 for v in r["runs"][side].values())
-        ratio = r["medians"][side]["swing"]["ratio"]
-        assert ratio > 0 and r["medians"][side]["exchange"]["1x4"] > 0 and r["medians"][side]["inproc"]["bare"] > 0
-        assert ratio == r["runs"][side]["swing"][0]["ratio"]
-    with pytest.raises(RuntimeError, match="exit"):  # a side that cannot run says so
-        versus(sys.executable, "/bin/false", rounds=1, sizes=QUICK)
+        m = r["medians"][side]
+        assert m["swing"]["ratio"] == r["runs"][side]["swing"][0]["ratio"] > 0
+        assert m["exchange"]["1x4"] > 0 and m["inproc"]["bare"] > 0
+
+
+def test_versus_alternates_and_takes_medians(monkeypatch):
+    """Which side goes first changes every round, and each figure is its runs' median (the runs
+    stubbed: a unit test of the bookkeeping)."""
+    from frobot.bench import versus as v
+
+    calls = []
+
+    def fake_run(python, code):
+        calls.append(python)
+        return {"x": float(len(calls)) + (100.0 if python == "b" else 0.0)}
+
+    monkeypatch.setattr(v, "FIGURES", {"one": "$count"})
+    monkeypatch.setattr(v, "_run", fake_run)
+    r = v.versus("a", "b", rounds=3, sizes={"count": 1})
+    assert calls == ["a", "b", "b", "a", "a", "b"]
+    assert r["runs"]["before"]["one"] == [{"x": 1.0}, {"x": 4.0}, {"x": 5.0}]
+    assert r["medians"] == {"before": {"one": {"x": 4.0}}, "after": {"one": {"x": 103.0}}}

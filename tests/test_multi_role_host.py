@@ -197,6 +197,7 @@ def test_the_host_bench_measures_every_layout_beside_the_raw_round_trip():
     assert set(r["over_raw"]) == set(LAYOUTS) == {"1x1", "1x4", "2x2", "4x1"}
     assert len(r["raw_rtt_runs_us"]) == 3 and all(len(r[f"{name}_runs_us"]) == 2 for name in LAYOUTS)
     assert all(r[name] in r[f"{name}_runs_us"] for name in LAYOUTS)  # a run's figure, not a blend
+    assert r["raw_rtt_us"] == sorted(r["raw_rtt_runs_us"])[1]
     assert all(r[name] > 0 and abs(r["over_raw"][name] * r["raw_rtt_us"] / r[name] - 1) < 1e-9 for name in LAYOUTS)
     assert [len(r[f"{name}_cpu_us"]["hosts"]) for name in ("1x4", "2x2", "4x1")] == [1, 2, 4]
     assert r["raw_rtt_us"] > 0 and len(r["load_average"]) == 2
