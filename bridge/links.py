@@ -139,6 +139,14 @@ def _check_reply(stats: LinkStats, role: str, tick: int, values) -> None:
         raise ControllerFault(role, "rejected", str(e), 0.0) from None
 
 
+def _picker(indices: list[int]) -> Callable[[memoryview], tuple[float, ...]]:
+    """The values at `indices` of the bus's memoryview as one tuple of Python floats: one C call
+    (itemgetter) for several."""
+    if len(indices) > 1:
+        return itemgetter(*indices)
+    return lambda view: tuple(view[i] for i in indices)
+
+
 class InprocLink:
     """Controllers as objects in the bridge's process: no network, for tests and sweeps."""
 
@@ -188,9 +196,7 @@ class InprocLink:
         for role, controller in self.controllers.items():
             r = ROLES[role]
             if self.vectors and has_step_vector(controller):
-                # the inputs picked from the bus as one tuple of floats, in one C call
-                idx = [int(i) for i in i_in[role]]
-                pick = itemgetter(*idx) if len(idx) > 1 else (lambda v, i=idx[0]: (v[i],))
+                pick = _picker([int(i) for i in i_in[role]])
                 outputs = tuple(zip((int(i) for i in i_out[role]), r.output_min, r.output_max))
                 self._vector_wiring[role] = (controller.step_vector, pick, outputs, len(outputs))
                 continue
@@ -402,15 +408,7 @@ class _Due:
 
     def __post_init__(self) -> None:
         self.i_in_list, self.i_out_list = [int(i) for i in self.i_in], [int(i) for i in self.i_out]
-        idx = self.i_in_list
-        if len(idx) > 1:
-            self.pick = itemgetter(*idx)  # one C call (a tuple of Python floats from the memoryview)
-        else:
-
-            def pick(view: memoryview) -> tuple[float, ...]:
-                return tuple(view[i] for i in idx)
-
-            self.pick = pick
+        self.pick = _picker(self.i_in_list)
         self.lo, self.hi = tuple(a for a, _ in self.bounds), tuple(b for _, b in self.bounds)
 
 
