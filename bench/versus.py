@@ -1,7 +1,7 @@
-"""Two checkouts side by side: the exchange, constant_swing and figure8 in-process figures of
-each, alternated round by round in fresh processes, and the median of each figure.
+"""Two checkouts side by side: the exchange, constant_swing, figure8 in-process and real-time
+figures of each, alternated round by round in fresh processes, and the median of each figure.
 
-    python -m frobot.bench.versus BEFORE_PYTHON AFTER_PYTHON [ROUNDS] [--json FILE]
+    python -m frobot.bench.versus BEFORE_PYTHON AFTER_PYTHON [ROUNDS] [--only SET,SET] [--json FILE]
 
 Each PYTHON is the interpreter of a checkout's own venv (e.g. a `git worktree` of the old
 commit with `make install` run in it), so each side imports its own code. On a 2-core virtual
@@ -39,6 +39,21 @@ FIGURES = {
         "print(json.dumps({k: r[k] for k in ('vectors', 'vectors_no_mcap', 'bare')} | "
         "{'vectors_over_bare': r['vectors'] / r['bare'], 'no_mcap_over_bare': r['vectors_no_mcap'] / r['bare']}))"
     ),
+    # `frobot run --realtime` as a user starts it, over Zenoh: constant_swing (one motor
+    # controller process) and figure8 (one process per role); how late the ticks were
+    "realtime": (
+        "import json, subprocess, sys, tempfile; from pathlib import Path; import frobot.bench as b; "
+        "land = Path(b.__file__).resolve().parents[1] / 'scenarios' / 'land'; out = {}\n"
+        "for name in ('constant_swing', 'figure8'):\n"
+        "    with tempfile.TemporaryDirectory() as tmp:\n"
+        "        subprocess.run([sys.executable, '-m', 'frobot.bridge.cli', 'run', str(land / (name + '.yaml')), "
+        "'--realtime', '--quiet', '--out', tmp, '--set', 'duration=$realtime_s', '--set', 'checks=[]', "
+        "'--set', 'plots=[]'], capture_output=True, check=True, timeout=$realtime_s + 120)\n"
+        "        rt = json.loads((Path(tmp) / 'summary.json').read_text())['realtime_stats']\n"
+        "    out |= {name + '_over_5ms': rt['misses_over_5ms'], name + '_p99_ms': rt['jitter_p99_ms'], "
+        "name + '_max_ms': rt['jitter_max_ms'], name + '_motor_late': rt['deadline_misses']['motor']}\n"
+        "print(json.dumps(out))"
+    ),
 }
 
 
@@ -50,18 +65,22 @@ def _run(python: str, code: str) -> dict[str, float]:
     return json.loads(lines[-1])
 
 
-FULL = {"count": 3000, "swing_s": 5.0, "inproc_s": 10.0}
-QUICK = {"count": 200, "swing_s": 0.5, "inproc_s": 1.0}  # for the test: it runs, not what it says
+FULL = {"count": 3000, "swing_s": 5.0, "inproc_s": 10.0, "realtime_s": 10.0}
+QUICK = {"count": 200, "swing_s": 0.5, "inproc_s": 1.0, "realtime_s": 0.5}  # for the test: it runs, not what it says
 
 
-def versus(before: str, after: str, rounds: int = 4, sizes: dict[str, float] = FULL) -> dict[str, Any]:
+def versus(
+    before: str, after: str, rounds: int = 4, sizes: dict[str, float] = FULL, only: list[str] | None = None
+) -> dict[str, Any]:
     """{side: {figure set: {figure: median}}}, with every run under "runs". sizes: exchanges
-    per layout (count), the simulated seconds of constant_swing and figure8."""
+    per layout (count), the simulated seconds of constant_swing, figure8 and the real-time runs.
+    only: the figure sets to run (default all)."""
+    sets = {name: FIGURES[name] for name in (only or FIGURES)}  # KeyError names an unknown set
     sides = {"before": before, "after": after}
-    runs: dict[str, dict[str, list[dict[str, float]]]] = {s: {f: [] for f in FIGURES} for s in sides}
+    runs: dict[str, dict[str, list[dict[str, float]]]] = {s: {f: [] for f in sets} for s in sides}
     for i in range(rounds):
         order = list(sides) if i % 2 == 0 else list(reversed(sides))  # neither side always first
-        for name, code in FIGURES.items():
+        for name, code in sets.items():
             for side in order:
                 runs[side][name].append(_run(sides[side], Template(code).substitute(sizes)))
     medians = {
@@ -73,7 +92,7 @@ def versus(before: str, after: str, rounds: int = 4, sizes: dict[str, float] = F
 
 def print_versus(r: dict[str, Any]) -> None:
     print(f"median of {r['rounds']} alternating rounds: before | after")
-    for name in FIGURES:
+    for name in r["medians"]["before"]:
         for k, before in r["medians"]["before"][name].items():
             after = r["medians"]["after"][name][k]
             print(f"  {name:9s} {k:20s} {before:10.3f} | {after:10.3f}")
@@ -86,9 +105,14 @@ if __name__ == "__main__":
         i = args.index("--json")
         out = Path(args[i + 1])
         del args[i : i + 2]
-    if len(args) not in (2, 3):
-        sys.exit(__doc__)
-    result = versus(args[0], args[1], int(args[2]) if len(args) == 3 else 4)
+    only = None
+    if "--only" in args:
+        i = args.index("--only")
+        only = args[i + 1].split(",")
+        del args[i : i + 2]
+    if len(args) not in (2, 3) or not set(only or ()) <= set(FIGURES):
+        sys.exit(__doc__ + f"\nfigure sets: {', '.join(FIGURES)}")
+    result = versus(args[0], args[1], int(args[2]) if len(args) == 3 else 4, only=only)
     print_versus(result)
     if out is not None:
         out.write_text(json.dumps(result, indent=1))
