@@ -169,6 +169,13 @@ def _print_summary(summary: dict[str, Any], out: Path, *, quiet: bool = False) -
                 f"max {rt['jitter_max_ms']:.1f} ms, {rt['misses_over_5ms']} ticks over 5 ms late; "
                 f"deadline misses: {misses or 'none'}"
             )
+            sched = {r: h["scheduling"] for r, h in summary.get("hosts", {}).items() if "scheduling" in h}
+            if sched:
+                same = len(set(sched.values())) == 1
+                print(
+                    "  scheduling: "
+                    + (f"{next(iter(sched.values()))}, all" if same else ", ".join(f"{r} {v}" for r, v in sched.items()))
+                )
         timing = summary["timing"]
         rtf = timing.get("real_time_factor")
         speed = f" ({rtf:.1f}x real time)" if rtf is not None else ""

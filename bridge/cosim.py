@@ -32,6 +32,7 @@ from frobot.bridge.plots import plot
 from frobot.bridge.results import TimeseriesWriter, write_json
 from frobot.bridge.scenario import Scenario
 from frobot.bridge.summary import finish_summary, start_summary
+from frobot.controllers import scheduling
 from frobot.controllers.roles import FMU_INPUTS, ROLES, SAFE_STATE
 from frobot.plant.variables import by_name
 
@@ -245,6 +246,12 @@ class Bridge:
         )
         self.link.wire(bus.values, self.i_in, self.i_out)
         pacing = RealTime(self) if self.realtime else Lockstep(self)
+        raised = False
+        if self.realtime:  # the tick loop ahead of the machine's other work, where allowed
+            hosts["plant"]["scheduling"] = scheduling.raise_priority(sc.realtime_priority)
+            raised = hosts["plant"]["scheduling"] == f"SCHED_FIFO {sc.realtime_priority}"
+            if sc.realtime_priority and not raised and not self.quiet:
+                print(f"frobot: real time at {hosts['plant']['scheduling']}", file=sys.stderr, flush=True)
         wall0 = time.perf_counter()
         interrupted = False
         RunPhase.ticking, RunPhase.finishing = True, False
@@ -261,6 +268,8 @@ class Bridge:
         finally:
             RunPhase.ticking, RunPhase.finishing = False, True
             wall = time.perf_counter() - wall0
+            if raised:
+                scheduling.lower_priority()
             writer.close()
             plant.close()
         self.link.collect_controller_rejections()

@@ -479,11 +479,14 @@ class ZenohLink:
         scenario_step: float,
         *,
         realtime: bool = False,
+        priority: int = 0,
         endpoints: Sequence[str] = (),
         announce: bool = False,
     ):
-        """endpoints: where controllers reach this bridge (for the commands it prints while it
-        waits for them); announce: print them at once and every few seconds until all are there.
+        """priority: the SCHED_FIFO priority the controllers take in a real-time run (0: none;
+        controllers/scheduling.py); endpoints: where controllers reach this bridge (for the
+        commands it prints while it waits for them); announce: print them at once and every few
+        seconds until all are there.
         Raises RunIdBusy when another bridge holds the run id on this network."""
         self.session, self.run_id, self.specs = session, run_id, controllers
         self.endpoints, self.announce = list(endpoints), announce
@@ -534,6 +537,7 @@ class ZenohLink:
                     "step": scenario_step,
                     "session": self.session_nonce,
                     "realtime": realtime,
+                    "priority": priority if realtime else 0,
                     "host": self.host_of[r].name,
                     "host_roles": self.host_of[r].roles,
                 }

@@ -207,7 +207,14 @@ def run_local(
     procs: dict[str, subprocess.Popen] = {}
     try:
         with stop_on_sigterm(), zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
-            link = ZenohLink(session, run_id, scenario.controllers, scenario.step, realtime=realtime)
+            link = ZenohLink(
+                session,
+                run_id,
+                scenario.controllers,
+                scenario.step,
+                realtime=realtime,
+                priority=scenario.realtime_priority,
+            )
             try:
 
                 def spawn(role: str) -> subprocess.Popen:  # the role's host: one process for its roles
@@ -289,6 +296,7 @@ def run_bridge(
             scenario.controllers,
             scenario.step,
             realtime=realtime,
+            priority=scenario.realtime_priority,
             endpoints=reachable_endpoints(zenoh_config),
             announce=not quiet,
         )

@@ -137,6 +137,7 @@ class Scenario:
     checks: list[Check]
     faults: Faults
     plots: list[Plot]
+    realtime_priority: int = 0  # SCHED_FIFO priority in a --realtime run (controllers/scheduling.py); 0: normal
     sweep: dict[str, Any] = field(default_factory=dict)  # the points of `frobot sweep` (bridge/sampling.py)
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
 
@@ -424,6 +425,7 @@ def parse(data: Any, path: Path | str) -> Scenario:
         checks=checks,
         faults=faults,
         plots=plots,
+        realtime_priority=m.realtime_priority,
         sweep=check_spec(m.sweep, path),
         raw=data,
     )

@@ -132,13 +132,15 @@ def number(
     return Annotated[float, BeforeValidator(check), WithJsonSchema(schema)]
 
 
-def whole_number(*, ge: int) -> Any:
+def whole_number(*, ge: int, le: int | None = None) -> Any:
     def check(value: Any) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or value < ge:
-            raise fail(f"a whole number, at least {ge}, got {short_repr(value)}")
+        if isinstance(value, bool) or not isinstance(value, int) or value < ge or (le is not None and value > le):
+            text = f" in [{ge}, {le}]" if le is not None else f", at least {ge}"
+            raise fail(f"a whole number{text}, got {short_repr(value)}")
         return value
 
-    return Annotated[int, BeforeValidator(check), WithJsonSchema({"type": "integer", "minimum": ge})]
+    schema = {"type": "integer", "minimum": ge, **({"maximum": le} if le is not None else {})}
+    return Annotated[int, BeforeValidator(check), WithJsonSchema(schema)]
 
 
 def choice(values: tuple, what: str = "") -> Any:
@@ -517,6 +519,11 @@ class ScenarioFile(Section):
     )
     log: Signals | None = Field(None, description="columns of timeseries.csv (check and plot signals are added)")
     log_interval: Seconds = Field(0.01, description="s, a whole multiple of step")
+    realtime_priority: whole_number(ge=0, le=99) = Field(
+        10,
+        description="--realtime: the SCHED_FIFO priority of the bridge and its controllers (1-99), "
+        "where the system allows it; 0: the normal scheduler",
+    )
     checks: Annotated[list[CheckModel], _none_is([])] = Field(default_factory=list)
     faults: FaultsModel = Field(default_factory=FaultsModel)
     plots: list[PlotModel] | None = Field(None, description="one PNG each in plots/ (default: speed)")

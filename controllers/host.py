@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
-from frobot.controllers import protocol
+from frobot.controllers import protocol, scheduling
 from frobot.controllers.net import open_session, wait_matched
 from frobot.controllers.protocol import Rejected, keys
 from frobot.controllers.roles import role as get_role
@@ -233,6 +233,7 @@ class Host:
             "address": local_address(connect),
             "pid": os.getpid(),
         }
+        self.scheduling, self._raised = scheduling.current(), False
 
     # --- configuration (one per bridge run) --------------------------------------------------
     def check_grouping(self, cfgs: dict[str, dict[str, Any]]) -> tuple[str, list[str]]:
@@ -266,6 +267,7 @@ class Host:
         cfg = cfgs[order[0]]
         self.step = float(cfg["step"])
         self.realtime = bool(cfg.get("realtime", False))
+        self._schedule(cfg.get("priority", 0) if self.realtime else 0)
         self.order = [self.roles[r] for r in order]  # the bridge's order: the values' order in a message
         for r in self.order:
             r.configure(cfgs[r.name], self.step, self.say)
@@ -276,6 +278,21 @@ class Host:
         self._due: dict[int, tuple[list[tuple[RoleState, int, int]], int]] = {}
         self.cycle = math.lcm(*(r.period_ticks for r in self.order))
         self.period_ticks = min(r.period_ticks for r in self.order)
+
+    def _schedule(self, priority: Any) -> None:
+        """The bridge's real-time priority for this process's threads (0: the normal scheduler,
+        also after a real-time run when --stay serves a lockstep one)."""
+        if isinstance(priority, bool) or not isinstance(priority, int) or not 0 <= priority <= 99:
+            self.say(f"the bridge asks for priority {priority!r:.40}, not a whole number in [0, 99]: normal scheduling")
+            priority = 0
+        if priority:
+            self.scheduling = scheduling.raise_priority(priority)
+            self._raised = self.scheduling == f"SCHED_FIFO {priority}"
+            if not self._raised:
+                self.say(f"real time at {self.scheduling}")
+        elif self._raised:
+            scheduling.lower_priority()
+            self.scheduling, self._raised = scheduling.current(), False
 
     def due(self, tick: int) -> tuple[list[tuple[RoleState, int, int]], int]:
         """The roles due at `tick`, in order, each with where its inputs are in the message, and
@@ -303,6 +320,7 @@ class Host:
                 "host_name": self.name,
                 "roles": {r: s.impl for r, s in self.roles.items()},
                 "session": self.bridge_session,
+                "scheduling": self.scheduling,
                 "rejected": dict(self.rejected),
                 "rejected_total": sum(self.rejected.values()),
             }

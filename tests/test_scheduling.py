@@ -1,0 +1,141 @@
+"""Real-time scheduling (controllers/scheduling.py): a `--realtime` run puts the bridge's and the
+controllers' threads under SCHED_FIFO where the system allows it, says so in summary.json and on
+the console, and says why not where it does not."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from frobot.controllers import scheduling
+from frobot.controllers.host import Host
+from test_cosim_zenoh import FROBOT, ROOT, frobot, short_scenario
+
+
+def fifo_allowed(priority: int) -> bool:
+    """Whether a process of this user may take SCHED_FIFO at `priority` (asked of a child)."""
+    probe = f"import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param({priority}))"
+    return subprocess.run([sys.executable, "-c", probe], capture_output=True).returncode == 0
+
+
+def policies(tids: list[int]) -> set[int]:
+    return {os.sched_getscheduler(tid) for tid in tids}
+
+
+@pytest.fixture
+def threads():
+    """Three more threads in this process, alive for the test."""
+    stop = threading.Event()
+    ts = [threading.Thread(target=stop.wait) for _ in range(3)]
+    for t in ts:
+        t.start()
+    yield [t.native_id for t in ts]
+    stop.set()
+    for t in ts:
+        t.join()
+
+
+def test_raise_priority_takes_every_thread_and_lower_gives_them_back(threads):
+    tids = [p for p in scheduling._threads()]
+    assert set(threads) <= set(tids)
+    assert scheduling.raise_priority(0) == scheduling.NORMAL == scheduling.current()
+    assert policies(tids) == {os.SCHED_OTHER}  # 0: left alone
+    said = scheduling.raise_priority(3)
+    try:
+        if fifo_allowed(3):
+            assert said == "SCHED_FIFO 3" == scheduling.current()
+            assert policies(tids) == {os.SCHED_FIFO}  # Zenoh's threads are threads like these
+            assert {os.sched_getparam(t).sched_priority for t in tids} == {3}
+        else:
+            assert said.startswith("normal (SCHED_FIFO 3 not permitted: it needs CAP_SYS_NICE")
+            assert policies(tids) == {os.SCHED_OTHER}
+    finally:
+        scheduling.lower_priority()
+    assert policies(tids) == {os.SCHED_OTHER} and scheduling.current() == scheduling.NORMAL
+
+
+def test_a_refused_thread_leaves_every_thread_as_it_was(threads, monkeypatch):
+    """All or nothing: when the system refuses one thread, those raised before it go back (the
+    refusal stubbed for the third thread; the first two are raised for real where allowed)."""
+    real = os.sched_setscheduler
+    calls = []
+
+    def refuse_third(tid, policy, param):
+        calls.append((tid, policy))
+        if policy == os.SCHED_FIFO and sum(p == os.SCHED_FIFO for _, p in calls) == 3:
+            raise PermissionError(1, "Operation not permitted")
+        return real(tid, policy, param)
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse_third)
+    said = scheduling.raise_priority(2)
+    assert said == (
+        "normal (SCHED_FIFO 2 not permitted: it needs CAP_SYS_NICE (root has it; a container with cap_add "
+        "SYS_NICE) or `ulimit -r 2`)"
+    )
+    assert policies(scheduling._threads()) == {os.SCHED_OTHER}
+    raised = [tid for tid, p in calls if p == os.SCHED_FIFO][:2]
+    assert [tid for tid, p in calls if p == os.SCHED_OTHER] == raised  # exactly those given back
+
+
+def test_a_host_refuses_a_priority_that_is_not_one(monkeypatch):
+    """The priority comes from the bridge's config: anything but a whole number in [0, 99] means
+    normal scheduling (said), and 0 after a real-time run gives the threads back."""
+    said, done = [], []
+    monkeypatch.setattr(scheduling, "raise_priority", lambda p: done.append(p) or f"SCHED_FIFO {p}")
+    monkeypatch.setattr(scheduling, "lower_priority", lambda: done.append("lower"))
+    host = SimpleNamespace(say=said.append, scheduling="normal", _raised=False)
+    for bad in ("10", 10.0, True, 100, -1, None):
+        Host._schedule(host, bad)
+    assert done == [] and len(said) == 6 and "not a whole number in [0, 99]" in said[0]
+    Host._schedule(host, 7)  # the control: a priority that is one
+    assert done == [7] and host.scheduling == "SCHED_FIFO 7" and host._raised
+    Host._schedule(host, 0)
+    assert done == [7, "lower"] and not host._raised
+
+
+def test_a_realtime_run_says_how_bridge_and_controllers_were_scheduled(tmp_path: Path):
+    """Over Zenoh, the bridge and a controller process: SCHED_FIFO 10 in summary.json's hosts and
+    on the console where the system allows it, else normal with the reason (as root, shown
+    for real by a run without CAP_SYS_NICE); realtime_priority 0 asks for nothing, and neither
+    does lockstep."""
+    scen = short_scenario(tmp_path, 1.0)
+
+    def run(name: str, *args: str, prefix: tuple[str, ...] = ()) -> tuple[dict, subprocess.CompletedProcess]:
+        r = subprocess.run(
+            [*prefix, *FROBOT, "run", str(scen), "--out", str(tmp_path / name), *args],
+            capture_output=True, text=True, cwd=ROOT, timeout=120,
+        )
+        return json.loads((tmp_path / name / "summary.json").read_text())["hosts"], r
+
+    refused = "normal (SCHED_FIFO 10 not permitted: it needs CAP_SYS_NICE"
+    hosts, r = run("rt", "--realtime")
+    if fifo_allowed(10):
+        assert hosts["plant"]["scheduling"] == hosts["motor"]["scheduling"] == "SCHED_FIFO 10"
+        assert "scheduling: SCHED_FIFO 10, all" in r.stdout, r.stdout
+        assert os.geteuid() != 0 or shutil.which("setpriv"), "as root, util-linux's setpriv shows the refusal"
+        if os.geteuid() == 0:
+            hosts, r = run("refused", "--realtime", prefix=("setpriv", "--bounding-set=-sys_nice"))
+    assert hosts["plant"]["scheduling"].startswith(refused) and hosts["motor"]["scheduling"].startswith(refused)
+    assert f"frobot: real time at {refused}" in r.stderr and "[motor] real time at normal" in r.stderr
+    assert r.returncode == 0, r.stderr  # the run itself goes on
+    hosts, r = run("rt0", "--realtime", "--set", "realtime_priority=0")
+    assert hosts["plant"]["scheduling"] == hosts["motor"]["scheduling"] == "normal"
+    assert "scheduling: normal, all" in r.stdout
+    hosts, _ = run("lock", "--quiet")
+    assert "scheduling" not in hosts["plant"] and hosts["motor"]["scheduling"] == "normal"
+
+
+def test_a_priority_out_of_range_is_a_scenario_error(tmp_path: Path):
+    scen = short_scenario(tmp_path, 1.0)
+    r = frobot("run", scen, "--out", tmp_path / "x", "--realtime", "--set", "realtime_priority=100")
+    assert r.returncode == 2
+    assert "realtime_priority" in r.stderr and "a whole number in [0, 99], got 100" in r.stderr
+    assert not (tmp_path / "x").exists()
