@@ -170,12 +170,10 @@ def _print_summary(summary: dict[str, Any], out: Path, *, quiet: bool = False) -
                 f"deadline misses: {misses or 'none'}"
             )
             sched = {r: h["scheduling"] for r, h in summary.get("hosts", {}).items() if "scheduling" in h}
-            if sched:
-                same = len(set(sched.values())) == 1
-                print(
-                    "  scheduling: "
-                    + (f"{next(iter(sched.values()))}, all" if same else ", ".join(f"{r} {v}" for r, v in sched.items()))
-                )
+            if len(set(sched.values())) == 1:
+                print(f"  scheduling: {next(iter(sched.values()))}, all")
+            elif sched:
+                print("  scheduling: " + ", ".join(f"{r} {v}" for r, v in sched.items()))
         timing = summary["timing"]
         rtf = timing.get("real_time_factor")
         speed = f" ({rtf:.1f}x real time)" if rtf is not None else ""

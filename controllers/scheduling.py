@@ -1,10 +1,11 @@
 """Real-time scheduling for a `--realtime` run: every thread of this process under SCHED_FIFO.
 
 On a loaded machine the default scheduler lets the bridge's tick and a controller's reply wait
-behind any other process; under SCHED_FIFO they run first. Measured on our 2-core VM, figure8
-in real time for 10 s (docs/performance.md): the motor controller's late replies fell from
-400-700 of 10000 to 20-200. Linux allows it to root, to CAP_SYS_NICE, or up to `ulimit -r`;
-where it is not allowed the run goes on at normal priority and says so.
+behind any other process; under SCHED_FIFO they run first. Measured on our 2-core VM in 10 s
+runs (docs/performance.md): the motor controller's late replies fell to a quarter or a third,
+and beside one busy process constant_swing had 13 ticks more than 5 ms late instead of 358
+(medians). Linux allows it with CAP_SYS_NICE (root has it) or up to `ulimit -r`; where it is
+not allowed the run goes on at normal priority and says so.
 
 Every thread, not only the caller: Zenoh's threads, which receive and send the messages, are
 started before the tick loop, and a thread keeps the policy it was started with.

@@ -111,7 +111,10 @@ def test_a_realtime_run_says_how_bridge_and_controllers_were_scheduled(tmp_path:
     def run(name: str, *args: str, prefix: tuple[str, ...] = ()) -> tuple[dict, subprocess.CompletedProcess]:
         r = subprocess.run(
             [*prefix, *FROBOT, "run", str(scen), "--out", str(tmp_path / name), *args],
-            capture_output=True, text=True, cwd=ROOT, timeout=120,
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=120,
         )
         return json.loads((tmp_path / name / "summary.json").read_text())["hosts"], r
 
