@@ -2,9 +2,11 @@
 
 fmpy's `getFloat64` builds ctypes arrays on every call (about 7 us a step for a few
 variables); here the arrays are built once and the FMI functions fmpy loaded are called
-directly, so one tick costs a set, a doStep and a get. The hot path calls them through
-prototypes without `argtypes` and passes ready ctypes objects: ctypes' per-argument conversion
-cost more than the FMU's get and set themselves.
+directly, so one tick costs a set, a doStep and a get. Where plant/build.py has built
+`plant_tick.so` beside the FMU (it does for ours), the set is one C call and the doStep, the get
+and the finiteness test another (bridge/plant_tick.c): ctypes converts every argument of every
+call, and that cost more than the FMU's step. Otherwise the hot path calls the FMI functions
+through prototypes without `argtypes`, passing ready ctypes objects.
 """
 
 from __future__ import annotations
@@ -37,6 +39,39 @@ def _unchecked(function) -> Callable[..., int]:
     if address is None:
         raise ValueError(f"{function!r}: a NULL function pointer")
     return ctypes.CFUNCTYPE(ctypes.c_int)(address)
+
+
+class PlantCalls(ctypes.Structure):
+    """bridge/plant_tick.c's PlantCalls: one Plant's FMI functions and arguments, filled in once."""
+
+    _fields_ = [
+        ("instance", ctypes.c_void_p),
+        ("set", ctypes.c_void_p),
+        ("step", ctypes.c_void_p),
+        ("get", ctypes.c_void_p),
+        ("fmi_version", ctypes.c_int),
+        ("in_vr", ctypes.c_void_p),
+        ("n_in", ctypes.c_size_t),
+        ("in_values", ctypes.c_void_p),
+        ("out_vr", ctypes.c_void_p),
+        ("n_out_vr", ctypes.c_size_t),
+        ("out_values", ctypes.c_void_p),
+        ("n_out", ctypes.c_size_t),
+        ("t", ctypes.c_double),
+        ("h", ctypes.c_double),
+        ("flags", ctypes.c_bool * 3),
+        ("last_time", ctypes.c_double),
+    ]
+
+
+CALL_SET, CALL_STEP, CALL_GET, CALL_NOT_FINITE = 1, 2, 3, 4  # plant_tick.c's return codes
+TICK_NAME = "plant_tick.so"  # plant/build.py's
+
+
+def _tick_library(fmu: Path) -> ctypes.CDLL | None:
+    """plant_tick.so beside the FMU, when plant/build.py built it there."""
+    path = fmu.resolve().parent / TICK_NAME
+    return ctypes.CDLL(str(path)) if path.exists() else None
 
 
 class PlantError(RuntimeError):
@@ -80,6 +115,8 @@ class Plant:
     step_size: communication step, s
     input_buffer, output_buffer: optional float64 arrays (e.g. views into the bridge's bus) that
         the FMU reads its inputs from and writes its outputs into, with no copy
+    c_calls: set and step through plant_tick.so when it is beside the FMU (False: always from
+        Python; the numbers are the same, bit for bit)
     """
 
     def __init__(
@@ -94,6 +131,7 @@ class Plant:
         instance_name: str = "frobot",
         input_buffer: np.ndarray | None = None,
         output_buffer: np.ndarray | None = None,
+        c_calls: bool = True,
     ):
         self.path = Path(fmu)
         self.md = read_model_description(str(self.path))
@@ -150,7 +188,8 @@ class Plant:
         self._in_view = self._buffer(input_buffer, len(in_vrs), "input_buffer")
         self._out_vr = (ctypes.c_uint32 * len(out_vrs))(*out_vrs)
         self.values = self._buffer(output_buffer, len(self.output_names), "output_buffer")  # updated by read()
-        self._zeros, self._dot = np.zeros(len(self.output_names)), np.dot  # step()'s finiteness test
+        # step()'s finiteness test, the buffer's own bound dot: 0.5 us less a step than np.dot's dispatch
+        self._zeros, self._dot_values = np.zeros(len(self.output_names)), self.values.dot
         # the hot path's calls, arguments prepared once (FMI 3 passes the values' count too)
         c_in = ctypes.c_void_p(self._component)
         in_ptr = self._in_view.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
@@ -172,7 +211,30 @@ class Plant:
             self._get_args = (c_in, self._out_vr, n_out_vr, out_ptr)
             self._step_tail = (ctypes.c_int(1),)
         self._c_component = c_in
+        fmi = (self._set, self._do_step, self._get)
         self._set, self._get, self._do_step = _unchecked(self._set), _unchecked(self._get), _unchecked(self._do_step)
+        lib = _tick_library(self.path) if c_calls else None
+        self.calls: PlantCalls | None = None  # the C path's arguments, when it is taken
+        if lib is not None:
+            set_fn, step_fn, get_fn = (ctypes.cast(f, ctypes.c_void_p).value for f in fmi)
+            self.calls = PlantCalls(
+                instance=self._component,
+                set=set_fn,
+                step=step_fn,
+                get=get_fn,
+                fmi_version=self.fmi_version,
+                in_vr=ctypes.addressof(self._in_vr),
+                n_in=len(in_vrs),
+                in_values=self._in_view.ctypes.data,
+                out_vr=ctypes.addressof(self._out_vr),
+                n_out_vr=len(out_vrs),
+                out_values=self.values.ctypes.data,
+                n_out=len(self.output_names),
+                h=self.step_size,
+            )
+            self._calls_ref = ctypes.byref(self.calls)
+            self._lib = lib  # kept loaded while its functions are in use
+            self._c_set, self._c_step = _unchecked(lib.plant_set), _unchecked(lib.plant_step)
 
         self._initialize(parameters or {})
 
@@ -265,7 +327,10 @@ class Plant:
         FMU refuses a value outside the input's range in the model description (PlantError)."""
         if values is not None:
             self._in_view[:] = values
-        if self._set(*self._set_args):
+        if self.calls is not None:
+            if self._c_set(self._calls_ref):
+                raise self._fail("setting inputs")
+        elif self._set(*self._set_args):
             raise self._fail("setting inputs")
 
     def step(self) -> None:
@@ -274,18 +339,34 @@ class Plant:
 
         Raises PlantFault when the FMU returns an error status (our FMU checks its whole state
         after every step, and refuses a step it cannot take), or when an output just read is
-        not finite. The check is one dot product of the outputs with zeros: any finite values
-        give 0, a NaN or an inf makes it NaN; about 0.5 us a step for 139 outputs."""
-        t = self._t.value = self.time
+        not finite (in C, or from Python one dot product of the outputs with zeros: any finite
+        values give 0, a NaN or an inf makes it NaN)."""
+        t = self.start_time + self.tick * self.step_size  # self.time, without the property call
+        if self.calls is not None:
+            self.calls.t = t
+            failed = self._c_step(self._calls_ref)
+            if failed != CALL_STEP:
+                self.tick += 1
+            if not failed:
+                return
+            if failed == CALL_STEP:
+                raise PlantFault(t, "step_failed", self._logged())
+            if failed == CALL_GET:
+                raise self._fail("reading outputs")
+            raise self._not_finite(t)
+        self._t.value = t
         if self._do_step(self._c_component, self._t, self._h, *self._step_tail):
             raise PlantFault(t, "step_failed", self._logged())
         self.tick += 1
         if self._get(*self._get_args):
             raise self._fail("reading outputs")
-        if self._dot(self.values, self._zeros) != 0.0:
-            bad = [f"{name} = {v}" for name, v in zip(self.output_names, self.values) if not np.isfinite(v)]
-            more = f" and {len(bad) - 5} more" if len(bad) > 5 else ""
-            raise PlantFault(t, "non_finite_output", f"output not finite after the step: {', '.join(bad[:5])}{more}")
+        if self._dot_values(self._zeros) != 0.0:
+            raise self._not_finite(t)
+
+    def _not_finite(self, t: float) -> PlantFault:
+        bad = [f"{name} = {v}" for name, v in zip(self.output_names, self.values) if not np.isfinite(v)]
+        more = f" and {len(bad) - 5} more" if len(bad) > 5 else ""
+        return PlantFault(t, "non_finite_output", f"output not finite after the step: {', '.join(bad[:5])}{more}")
 
     def read(self) -> np.ndarray:
         """Outputs in `output_names` order, in a buffer reused by the next read. Not checked

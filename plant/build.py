@@ -2,8 +2,9 @@
 
 The variable table (`plant/variables.py`) is written out as `variables.h` and as both model
 descriptions, CMake compiles the same `model.c` with each FMI glue, and the results are zipped
-into FMUs. A hash of every input is kept beside the FMUs, so `ensure_fmus()` rebuilds only when
-a source changed.
+into FMUs. Beside them goes `plant_tick.so`, the bridge's hot path (bridge/plant_tick.c: not
+part of the FMUs). A hash of every input is kept beside the FMUs, so `ensure_fmus()` rebuilds
+only when a source changed.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ DEFAULT_OUT = Path(os.environ.get("FROBOT_FMU_DIR", PLANT_DIR / "build"))
 FMU3_NAME = "FroBot.fmu"
 FMU2_NAME = "FroBot-fmi2.fmu"
 MODEL_IDENTIFIER = "FroBot"
+TICK_SOURCE = PLANT_DIR.parent / "bridge" / "plant_tick.c"
+TICK_NAME = "plant_tick.so"  # bridge/plant.py looks for it beside the FMU it loads
 
 
 class BuildError(RuntimeError):
@@ -37,6 +40,7 @@ def source_hash() -> str:
     """Hash of everything that goes into the FMUs (C sources, variable table, this file)."""
     h = hashlib.sha256()
     files = sorted(SRC_DIR.glob("*.[ch]")) + [SRC_DIR / "CMakeLists.txt", PLANT_DIR / "variables.py", Path(__file__)]
+    files.append(TICK_SOURCE)
     for f in files:
         h.update(f.name.encode())
         h.update(f.read_bytes())
@@ -236,7 +240,7 @@ def _run(cmd: list[str], cwd: Path) -> None:
 
 
 def build_fmus(out_dir: Path | str = DEFAULT_OUT, quiet: bool = True) -> tuple[Path, Path]:
-    """Build both FMUs into out_dir; returns (FMI 3 path, FMI 2 path)."""
+    """Build both FMUs, and the bridge's plant_tick.so, into out_dir; returns (FMI 3 path, FMI 2 path)."""
     if shutil.which("cmake") is None:
         raise BuildError("cmake not found: install cmake and a C compiler (apt-get install cmake gcc)")
     out_dir = Path(out_dir)
@@ -279,6 +283,24 @@ def build_fmus(out_dir: Path | str = DEFAULT_OUT, quiet: bool = True) -> tuple[P
                 z.writestr("sources/variables.h", variables_header(token))
             part.replace(target)  # atomic: a concurrent reader never sees half an FMU
             results.append(target)
+        part = out_dir / (TICK_NAME + ".part")
+        # -ffp-contract=off: no fused multiply-add anywhere, whatever the compiler's default
+        _run(
+            [
+                os.environ.get("CC", "cc"),
+                "-O2",
+                "-shared",
+                "-fPIC",
+                "-ffp-contract=off",
+                "-Wall",
+                "-Wextra",
+                "-o",
+                str(part),
+                str(TICK_SOURCE),
+            ],
+            tmp,
+        )
+        part.replace(out_dir / TICK_NAME)
     (out_dir / "source.sha256").write_text(digest + "\n")
     if not quiet:
         print(f"built {results[0]} and {results[1]}")
@@ -290,7 +312,8 @@ def ensure_fmus(out_dir: Path | str = DEFAULT_OUT) -> tuple[Path, Path]:
     out_dir = Path(out_dir)
     stamp = out_dir / "source.sha256"
     fmu3, fmu2 = out_dir / FMU3_NAME, out_dir / FMU2_NAME
-    fresh = fmu3.exists() and fmu2.exists() and stamp.exists() and stamp.read_text().strip() == source_hash()
+    built = [fmu3, fmu2, out_dir / TICK_NAME]
+    fresh = all(f.exists() for f in built) and stamp.exists() and stamp.read_text().strip() == source_hash()
     if fresh:
         return fmu3, fmu2
     lock = out_dir / ".build.lock"
@@ -299,6 +322,6 @@ def ensure_fmus(out_dir: Path | str = DEFAULT_OUT) -> tuple[Path, Path]:
 
     with open(lock, "w") as fh:
         fcntl.flock(fh, fcntl.LOCK_EX)
-        if stamp.exists() and stamp.read_text().strip() == source_hash() and fmu3.exists() and fmu2.exists():
+        if stamp.exists() and stamp.read_text().strip() == source_hash() and all(f.exists() for f in built):
             return fmu3, fmu2
         return build_fmus(out_dir)

@@ -5,6 +5,7 @@ non-finite output, into a PlantFault; inputs declare and enforce the roles' rang
 
 from __future__ import annotations
 
+import ctypes
 import itertools
 import math
 import re
@@ -151,10 +152,14 @@ def test_fmpy_gets_an_error_status_when_the_model_diverges(request, which):
     assert not isinstance(ok, Exception) and np.isfinite(ok["phi_l"]).all() and log == []
 
 
+@pytest.mark.parametrize("c_calls", [True, False], ids=["c_calls", "python_calls"])
 @pytest.mark.parametrize("which", ["fmu3", "fmu2"])
-def test_plant_raises_a_plant_fault_when_the_model_diverges(request, which):
+def test_plant_raises_a_plant_fault_when_the_model_diverges(request, which, c_calls):
     fmu = request.getfixturevalue(which)
-    with Plant(fmu, inputs=["u_motor_l"], outputs=["v", "phi_l"], parameters=DIVERGING, step_size=0.01) as p:
+    with Plant(
+        fmu, inputs=["u_motor_l"], outputs=["v", "phi_l"], parameters=DIVERGING, step_size=0.01, c_calls=c_calls
+    ) as p:
+        assert (p.calls is not None) == c_calls  # the path this case is about
         p.set_inputs([30.0])
         with pytest.raises(PlantFault) as fault:
             for _ in range(100):
@@ -220,24 +225,33 @@ def test_a_tiny_step_still_integrates(fmu3):
 
 
 @pytest.mark.filterwarnings("ignore:invalid value encountered in dot")  # plant.py's filter, which pytest resets
-def test_plant_step_faults_on_a_non_finite_output(fmu3):
+@pytest.mark.parametrize("c_calls", [True, False], ids=["c_calls", "python_calls"])
+def test_plant_step_faults_on_a_non_finite_output(fmu3, c_calls):
     """Our FMU checks its own state; Plant.step checks the outputs it reads as well, for any FMU.
     Here a NaN is written into what the real FMU returned, standing in for an FMU that does not
-    check itself; without it the same steps pass."""
+    check itself; without it the same steps pass. From Python and in C (plant_tick.c calls a
+    get that does this)."""
     outputs = ["v", "phi_l", "ccd"]
-    with Plant(fmu3, inputs=["u_motor_l"], outputs=outputs) as p:
+    with Plant(fmu3, inputs=["u_motor_l"], outputs=outputs, c_calls=c_calls) as p:
         p.set_inputs([3.0])
         for _ in range(10):
             p.step()  # positive control
         real_get = p._get
 
         def get_with_nan(*args):
-            status = real_get(*args)
+            status = real_get(*p._get_args)
             p.values[1] = math.nan
             p.values[50] = math.inf
             return status
 
-        p._get = get_with_nan
+        if c_calls:
+            get3 = ctypes.CFUNCTYPE(
+                ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_size_t
+            )
+            keep = get3(get_with_nan)
+            p.calls.get = ctypes.cast(keep, ctypes.c_void_p).value
+        else:
+            p._get = get_with_nan
         with pytest.raises(PlantFault) as fault:
             p.step()
     assert fault.value.kind == "non_finite_output" and fault.value.time == pytest.approx(0.01)
@@ -245,6 +259,30 @@ def test_plant_step_faults_on_a_non_finite_output(fmu3):
         str(fault.value) == "plant fault at t = 0.010000 s: output not finite after the step: phi_l = nan, ccd_48 = inf"
     )
     assert isinstance(fault.value, PlantError)  # what the CLI already reports with exit 1
+
+
+@pytest.mark.parametrize("which", ["fmu3", "fmu2"])
+def test_the_c_calls_give_the_numbers_of_the_python_calls(request, which):
+    """bridge/plant_tick.c makes the same FMI calls as Plant's Python path: figure8's track,
+    varying inputs, every output (the CCD too) the same, bit for bit, after every step."""
+    fmu = request.getfixturevalue(which)
+    params = load(ROOT / "scenarios/land/figure8.yaml").plant
+    plants = [Plant(fmu, inputs=INPUTS, outputs=OUTPUTS, parameters=params, c_calls=c) for c in (True, False)]
+    try:
+        assert plants[0].calls is not None and plants[1].calls is None
+        rng = np.random.default_rng(7)
+        for k in range(3000):
+            if k % 50 == 0:
+                u = [rng.uniform(*BOX[n]) for n in INPUTS]
+            for p in plants:
+                p.set_inputs(u)
+                p.step()
+            assert plants[0].values.tobytes() == plants[1].values.tobytes(), k
+        assert plants[0].tick == plants[1].tick == 3000
+        assert plants[0].get("x") != plants[0].get("x0")  # it moved
+    finally:
+        for p in plants:
+            p.close()
 
 
 # --- declared and enforced input ranges -----------------------------------------------------------
