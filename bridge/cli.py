@@ -169,7 +169,7 @@ def _print_summary(summary: dict[str, Any], out: Path, *, quiet: bool = False) -
                 f"max {rt['jitter_max_ms']:.1f} ms, {rt['misses_over_5ms']} ticks over 5 ms late; "
                 f"deadline misses: {misses or 'none'}"
             )
-            sched = {r: h["scheduling"] for r, h in summary.get("hosts", {}).items() if "scheduling" in h}
+            sched = {r: h.get("scheduling", "unknown") for r, h in summary.get("hosts", {}).items()}
             if len(set(sched.values())) == 1:
                 print(f"  scheduling: {next(iter(sched.values()))}, all")
             elif sched:
@@ -217,6 +217,12 @@ def _seconds(text: str) -> float:
     if not (math.isfinite(x) and x > 0):
         raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
     return x
+
+
+def _priority(text: str) -> int:
+    if not text.isdigit() or int(text) > 99:
+        raise argparse.ArgumentTypeError(f"a whole number in [0, 99], got {text!r}")
+    return int(text)
 
 
 def _default_out(scenario) -> Path:
@@ -403,6 +409,7 @@ def cmd_controller(args: argparse.Namespace) -> int:
             quiet=args.quiet,
             connect=args.connect,
             stay=args.stay,
+            max_priority=args.max_priority,
         )
     except HostMismatch as e:
         _err(f"controller {args.role}: {e}")
@@ -720,6 +727,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--stay",
         action="store_true",
         help="when the bridge's run ends, wait for the next bridge on the run id instead of exiting",
+    )
+    p.add_argument(
+        "--max-priority",
+        type=_priority,
+        default=10,
+        metavar="N",
+        help="the highest SCHED_FIFO priority a real-time run may give this process, 0-99 (default 10; 0: never)",
     )
     p.add_argument("--quiet", action="store_true")
     _network_options(p)

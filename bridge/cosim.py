@@ -244,13 +244,12 @@ class Bridge:
             output_buffer=bus.values[:n_out],
             input_buffer=bus.values[n_out : n_out + len(FMU_INPUTS)],
         )
+        hosts["plant"]["plant_calls"] = "C" if plant.calls is not None else "Python"  # bridge/plant_tick.c or not
         self.link.wire(bus.values, self.i_in, self.i_out)
         pacing = RealTime(self) if self.realtime else Lockstep(self)
-        raised = False
         if self.realtime:  # the tick loop ahead of the machine's other work, where allowed
             hosts["plant"]["scheduling"] = scheduling.raise_priority(sc.realtime_priority)
-            raised = hosts["plant"]["scheduling"] == f"SCHED_FIFO {sc.realtime_priority}"
-            if sc.realtime_priority and not raised and not self.quiet:
+            if "(" in hosts["plant"]["scheduling"] and not self.quiet:  # refused: the reason in brackets
                 print(f"frobot: real time at {hosts['plant']['scheduling']}", file=sys.stderr, flush=True)
         wall0 = time.perf_counter()
         interrupted = False
@@ -268,8 +267,7 @@ class Bridge:
         finally:
             RunPhase.ticking, RunPhase.finishing = False, True
             wall = time.perf_counter() - wall0
-            if raised:
-                scheduling.lower_priority()
+            scheduling.restore()  # what the threads had before (nothing when not raised)
             writer.close()
             plant.close()
         self.link.collect_controller_rejections()

@@ -521,8 +521,8 @@ class ScenarioFile(Section):
     log_interval: Seconds = Field(0.01, description="s, a whole multiple of step")
     realtime_priority: whole_number(ge=0, le=99) = Field(
         10,
-        description="--realtime: the SCHED_FIFO priority of the bridge and its controllers (1-99), "
-        "where the system allows it; 0: the normal scheduler",
+        description="--realtime: the SCHED_FIFO priority of the bridge and its controllers (1-99, a controller "
+        "at most its --max-priority), where the system allows it; 0: scheduling left alone",
     )
     checks: Annotated[list[CheckModel], _none_is([])] = Field(default_factory=list)
     faults: FaultsModel = Field(default_factory=FaultsModel)

@@ -211,14 +211,16 @@ class Host:
         params: dict[str, Any],
         say: Callable[..., None],
         connect: list[str],
+        max_priority: int = 10,
     ):
         """roles, impls: one each, or lists of the same length; params: the one role's, or
-        {role: its params} for several."""
+        {role: its params} for several; max_priority: the highest SCHED_FIFO priority a
+        bridge's real-time run may give this process (0: never real-time)."""
         roles = [roles] if isinstance(roles, str) else list(roles)
         impls = [impls] if isinstance(impls, str) else list(impls)
         if len(roles) == 1 and roles[0] not in params:
             params = {roles[0]: params}
-        self.session, self.run_id = session, run_id
+        self.session, self.run_id, self.max_priority = session, run_id, max_priority
         self.roles = {r: RoleState(r, i, dict(params.get(r, {}))) for r, i in zip(roles, impls)}
         self.say = say
         self.k = keys(run_id)
@@ -233,7 +235,7 @@ class Host:
             "address": local_address(connect),
             "pid": os.getpid(),
         }
-        self.scheduling, self._raised = scheduling.current(), False
+        self.scheduling = scheduling.current()
 
     # --- configuration (one per bridge run) --------------------------------------------------
     def check_grouping(self, cfgs: dict[str, dict[str, Any]]) -> tuple[str, list[str]]:
@@ -267,7 +269,6 @@ class Host:
         cfg = cfgs[order[0]]
         self.step = float(cfg["step"])
         self.realtime = bool(cfg.get("realtime", False))
-        self._schedule(cfg.get("priority", 0) if self.realtime else 0)
         self.order = [self.roles[r] for r in order]  # the bridge's order: the values' order in a message
         for r in self.order:
             r.configure(cfgs[r.name], self.step, self.say)
@@ -278,21 +279,24 @@ class Host:
         self._due: dict[int, tuple[list[tuple[RoleState, int, int]], int]] = {}
         self.cycle = math.lcm(*(r.period_ticks for r in self.order))
         self.period_ticks = min(r.period_ticks for r in self.order)
+        self._schedule(cfg.get("priority", 0) if self.realtime else 0)  # last: a config refused above changes nothing
 
     def _schedule(self, priority: Any) -> None:
-        """The bridge's real-time priority for this process's threads (0: the normal scheduler,
-        also after a real-time run when --stay serves a lockstep one)."""
+        """The bridge's real-time priority for this process's threads, at most --max-priority (0:
+        the threads as they were, also after a real-time run when --stay serves a lockstep one)."""
         if isinstance(priority, bool) or not isinstance(priority, int) or not 0 <= priority <= 99:
-            self.say(f"the bridge asks for priority {priority!r:.40}, not a whole number in [0, 99]: normal scheduling")
+            self.say(f"the bridge asks for priority {priority!r:.40}, not a whole number in [0, 99]: none")
             priority = 0
+        if priority > self.max_priority:
+            self.say(f"the bridge asks for priority {priority}, above --max-priority {self.max_priority}: that one")
+            priority = self.max_priority
         if priority:
             self.scheduling = scheduling.raise_priority(priority)
-            self._raised = self.scheduling == f"SCHED_FIFO {priority}"
-            if not self._raised:
+            if "(" in self.scheduling:  # refused: the reason in brackets
                 self.say(f"real time at {self.scheduling}")
-        elif self._raised:
-            scheduling.lower_priority()
-            self.scheduling, self._raised = scheduling.current(), False
+        elif scheduling.raised():
+            scheduling.restore()
+            self.scheduling = scheduling.current()
 
     def due(self, tick: int) -> tuple[list[tuple[RoleState, int, int]], int]:
         """The roles due at `tick`, in order, each with where its inputs are in the message, and
@@ -500,6 +504,7 @@ def serve(
     quiet: bool = False,
     connect: list[str] | None = None,
     stay: bool = False,
+    max_priority: int = 10,
 ) -> int:
     """Serve bridge runs on `run_id` until the bridge's liveliness token goes (then exit 0), or
     with `stay` serve the next bridge run too. roles, impls: one, or several of the same length
@@ -510,7 +515,16 @@ def serve(
     label = ",".join(roles)
     say = (lambda *a: None) if quiet else (lambda *a: print(f"[{label}]", *a, file=sys.stderr, flush=True))
     with open_session(zenoh_config) as session:
-        host = Host(session, roles, impls, run_id, params=dict(params or {}), say=say, connect=connect or [])
+        host = Host(
+            session,
+            roles,
+            impls,
+            run_id,
+            params=dict(params or {}),
+            say=say,
+            connect=connect or [],
+            max_priority=max_priority,
+        )
         k = host.k
         host.configure(fetch_host_configs(session, run_id, roles, wait))
         name = host.name

@@ -4,11 +4,13 @@ On a loaded machine the default scheduler lets the bridge's tick and a controlle
 behind any other process; under SCHED_FIFO they run first. Measured on our 2-core VM in 10 s
 runs (docs/performance.md): the motor controller's late replies fell to a quarter or a third,
 and beside one busy process constant_swing had 13 ticks more than 5 ms late instead of 358
-(medians). Linux allows it with CAP_SYS_NICE (root has it) or up to `ulimit -r`; where it is
-not allowed the run goes on at normal priority and says so.
+(medians). Linux allows it with CAP_SYS_NICE (root normally has it) or up to `ulimit -r`; where
+it is not allowed the run goes on as it was and says so.
 
 Every thread, not only the caller: Zenoh's threads, which receive and send the messages, are
-started before the tick loop, and a thread keeps the policy it was started with.
+started before the tick loop, and a thread keeps the policy it was started with. What each
+thread had before is kept, and `restore()` gives it back: a process started under `chrt` keeps
+its own scheduling after the run.
 """
 
 from __future__ import annotations
@@ -18,53 +20,76 @@ from pathlib import Path
 
 NORMAL = "normal"
 
+_saved: dict[int, tuple[int, int]] = {}  # thread id -> (policy, priority) before raise_priority
 
-def _threads() -> list[int]:
-    return [int(p.name) for p in Path("/proc/self/task").iterdir()]
+
+def _threads() -> set[int]:
+    return {int(p.name) for p in Path("/proc/self/task").iterdir()}
+
+
+def _policy(tid: int = 0) -> tuple[int, int]:
+    return os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority
 
 
 def current() -> str:
     """This thread's scheduling: "SCHED_FIFO 10", "SCHED_RR 5" or "normal"."""
-    policy = os.sched_getscheduler(0)
+    policy, priority = _policy()
     names = {getattr(os, n): n for n in ("SCHED_FIFO", "SCHED_RR") if hasattr(os, n)}
-    return f"{names[policy]} {os.sched_getparam(0).sched_priority}" if policy in names else NORMAL
+    return f"{names[policy]} {priority}" if policy in names else NORMAL
 
 
 def raise_priority(priority: int) -> str:
-    """Put every thread of this process under SCHED_FIFO at `priority` (1-99; 0: leave the
-    scheduling alone). Returns what holds now, for the summary: "SCHED_FIFO 10", or "normal"
-    with the reason when it could not be done (the process is then as it was)."""
-    if priority <= 0:
-        return current()
-    if not hasattr(os, "SCHED_FIFO"):
-        return f"{NORMAL} (SCHED_FIFO {priority}: not on this system)"
-    done = []
+    """Put every thread of this process under SCHED_FIFO at `priority` (1-99), unless this thread
+    is already real-time at that priority or above (then nothing changes: the user's `chrt`
+    wins). 0: change nothing. Returns what holds now, for the summary: "SCHED_FIFO 10", or what
+    this thread has with the reason when it could not be done (all threads then as they were)."""
+    if priority <= 0 or not hasattr(os, "SCHED_FIFO"):
+        return current() if priority <= 0 else f"{current()} (SCHED_FIFO {priority}: not on this system)"
+    try:
+        before = _policy()
+        if before[0] in (os.SCHED_FIFO, os.SCHED_RR) and before[1] >= priority:
+            return current()
+        first, seen = _threads(), set[int]()
+        while True:  # again until no new thread appeared meanwhile (Zenoh starts some lazily)
+            new = _threads() - seen
+            if not new:
+                break
+            for tid in new:
+                seen.add(tid)
+                try:  # a thread started meanwhile may have inherited the new policy already
+                    _saved.setdefault(tid, _policy(tid) if tid in first else before)
+                    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+                except ProcessLookupError:  # a thread that ended meanwhile
+                    _saved.pop(tid, None)
+    except OSError as e:  # PermissionError, or no /proc: all or nothing
+        restore()
+        why = "not permitted" if isinstance(e, PermissionError) else f"failed ({e})"
+        return (
+            f"{current()} (SCHED_FIFO {priority} {why}: it needs CAP_SYS_NICE (root normally has it; a "
+            f"container with cap_add SYS_NICE) or `ulimit -r {priority}`)"
+        )
+    return current()
+
+
+def raised() -> bool:
+    """Whether raise_priority changed this process's threads (and restore() has not yet run)."""
+    return bool(_saved)
+
+
+def restore() -> None:
+    """Every thread back to what it had before raise_priority (a thread started since: to what
+    the first thread had), e.g. after the tick loop: writing the results and the plots needs no
+    priority over the rest of the machine."""
+    if not _saved:
+        return
+    fallback = _saved.get(os.getpid(), next(iter(_saved.values())))
     try:
         for tid in _threads():
+            policy, priority = _saved.get(tid, fallback)
             try:
-                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-                done.append(tid)
-            except ProcessLookupError:  # a thread that ended meanwhile
+                os.sched_setscheduler(tid, policy, os.sched_param(priority))
+            except (ProcessLookupError, PermissionError):
                 pass
-    except PermissionError:
-        for tid in done:  # all or nothing: half the threads ahead of the others helps nobody
-            _normal(tid)
-        return (
-            f"{NORMAL} (SCHED_FIFO {priority} not permitted: it needs CAP_SYS_NICE (root has it; a container "
-            f"with cap_add SYS_NICE) or `ulimit -r {priority}`)"
-        )
-    return f"SCHED_FIFO {priority}"
-
-
-def lower_priority() -> None:
-    """Every thread back under the normal scheduler (after the tick loop: writing the results
-    and the plots needs no priority over the rest of the machine)."""
-    for tid in _threads():
-        _normal(tid)
-
-
-def _normal(tid: int) -> None:
-    try:
-        os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
-    except (ProcessLookupError, PermissionError):
+    except OSError:
         pass
+    _saved.clear()

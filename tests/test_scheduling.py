@@ -43,23 +43,24 @@ def threads():
         t.join()
 
 
-def test_raise_priority_takes_every_thread_and_lower_gives_them_back(threads):
-    tids = [p for p in scheduling._threads()]
-    assert set(threads) <= set(tids)
+def test_raise_priority_takes_every_thread_and_restore_gives_them_back(threads):
+    tids = scheduling._threads()
+    assert set(threads) <= tids
     assert scheduling.raise_priority(0) == scheduling.NORMAL == scheduling.current()
-    assert policies(tids) == {os.SCHED_OTHER}  # 0: left alone
+    assert policies(tids) == {os.SCHED_OTHER} and not scheduling.raised()  # 0: left alone
     said = scheduling.raise_priority(3)
     try:
         if fifo_allowed(3):
-            assert said == "SCHED_FIFO 3" == scheduling.current()
+            assert said == "SCHED_FIFO 3" == scheduling.current() and scheduling.raised()
             assert policies(tids) == {os.SCHED_FIFO}  # Zenoh's threads are threads like these
             assert {os.sched_getparam(t).sched_priority for t in tids} == {3}
         else:
             assert said.startswith("normal (SCHED_FIFO 3 not permitted: it needs CAP_SYS_NICE")
             assert policies(tids) == {os.SCHED_OTHER}
     finally:
-        scheduling.lower_priority()
+        scheduling.restore()
     assert policies(tids) == {os.SCHED_OTHER} and scheduling.current() == scheduling.NORMAL
+    assert not scheduling.raised()
 
 
 def test_a_refused_thread_leaves_every_thread_as_it_was(threads, monkeypatch):
@@ -77,28 +78,71 @@ def test_a_refused_thread_leaves_every_thread_as_it_was(threads, monkeypatch):
     monkeypatch.setattr(os, "sched_setscheduler", refuse_third)
     said = scheduling.raise_priority(2)
     assert said == (
-        "normal (SCHED_FIFO 2 not permitted: it needs CAP_SYS_NICE (root has it; a container with cap_add "
-        "SYS_NICE) or `ulimit -r 2`)"
+        "normal (SCHED_FIFO 2 not permitted: it needs CAP_SYS_NICE (root normally has it; a container with "
+        "cap_add SYS_NICE) or `ulimit -r 2`)"
     )
-    assert policies(scheduling._threads()) == {os.SCHED_OTHER}
+    assert policies(scheduling._threads()) == {os.SCHED_OTHER} and not scheduling.raised()
     raised = [tid for tid, p in calls if p == os.SCHED_FIFO][:2]
-    assert [tid for tid, p in calls if p == os.SCHED_OTHER] == raised  # exactly those given back
+    assert set(raised) <= {tid for tid, p in calls if p == os.SCHED_OTHER}  # those given back
 
 
-def test_a_host_refuses_a_priority_that_is_not_one(monkeypatch):
+CHILD = """
+import json, sys, threading
+from frobot.controllers import scheduling
+ev = threading.Event(); t = threading.Thread(target=ev.wait); t.start()
+said = scheduling.raise_priority(int(sys.argv[1]))
+during = sorted({scheduling._policy(tid) for tid in scheduling._threads()})
+scheduling.restore()
+after = sorted({scheduling._policy(tid) for tid in scheduling._threads()})
+ev.set(); t.join()
+print(json.dumps({"said": said, "during": during, "after": after}))
+"""
+
+
+def test_a_process_under_chrt_keeps_its_own_scheduling():
+    """What the user gave the process (`chrt`) wins when it is as high, comes back after the
+    run when ours was higher, and is what a refusal reports (as root; elsewhere chrt itself is
+    refused, and the first test shows the refusal)."""
+
+    def child(*prefix: str, priority: int = 10) -> dict:
+        r = subprocess.run([*prefix, sys.executable, "-c", CHILD, str(priority)], capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        return json.loads(r.stdout)
+
+    fifo, other = os.SCHED_FIFO, os.SCHED_OTHER
+    if not fifo_allowed(20):
+        assert subprocess.run(["chrt", "-f", "20", "true"], capture_output=True).returncode != 0
+        return
+    assert child() == {"said": "SCHED_FIFO 10", "during": [[fifo, 10]], "after": [[other, 0]]}  # the control
+    assert child("chrt", "-f", "20") == {"said": "SCHED_FIFO 20", "during": [[fifo, 20]], "after": [[fifo, 20]]}
+    assert child("chrt", "-f", "5") == {"said": "SCHED_FIFO 10", "during": [[fifo, 10]], "after": [[fifo, 5]]}
+    refused = child("chrt", "-f", "5", "setpriv", "--bounding-set=-sys_nice")
+    assert refused["said"].startswith("SCHED_FIFO 5 (SCHED_FIFO 10 not permitted: it needs CAP_SYS_NICE")
+    assert refused["during"] == refused["after"] == [[fifo, 5]]
+
+
+def test_a_host_takes_only_a_priority_that_is_one_and_at_most_its_own_limit(monkeypatch):
     """The priority comes from the bridge's config: anything but a whole number in [0, 99] means
-    normal scheduling (said), and 0 after a real-time run gives the threads back."""
+    normal scheduling (said), more than --max-priority is cut to it, and 0 after a real-time
+    run gives the threads back."""
     said, done = [], []
     monkeypatch.setattr(scheduling, "raise_priority", lambda p: done.append(p) or f"SCHED_FIFO {p}")
-    monkeypatch.setattr(scheduling, "lower_priority", lambda: done.append("lower"))
-    host = SimpleNamespace(say=said.append, scheduling="normal", _raised=False)
+    monkeypatch.setattr(scheduling, "raised", lambda: bool(done) and done[-1] != "restore")
+    monkeypatch.setattr(scheduling, "restore", lambda: done.append("restore"))
+    monkeypatch.setattr(scheduling, "current", lambda: "normal")
+    host = SimpleNamespace(say=said.append, scheduling="normal", max_priority=10)
     for bad in ("10", 10.0, True, 100, -1, None):
         Host._schedule(host, bad)
     assert done == [] and len(said) == 6 and "not a whole number in [0, 99]" in said[0]
     Host._schedule(host, 7)  # the control: a priority that is one
-    assert done == [7] and host.scheduling == "SCHED_FIFO 7" and host._raised
+    assert done == [7] and host.scheduling == "SCHED_FIFO 7"
     Host._schedule(host, 0)
-    assert done == [7, "lower"] and not host._raised
+    assert done == [7, "restore"] and host.scheduling == "normal"
+    Host._schedule(host, 50)
+    assert done == [7, "restore", 10] and "above --max-priority 10" in said[-1]
+    host.max_priority = 0
+    Host._schedule(host, 50)  # 0: never real-time (and the last run's priority given back)
+    assert done == [7, "restore", 10, "restore"]
 
 
 def test_a_realtime_run_says_how_bridge_and_controllers_were_scheduled(tmp_path: Path):
