@@ -69,9 +69,28 @@ TICK_NAME = "plant_tick.so"  # plant/build.py's
 
 
 def _tick_library(fmu: Path) -> ctypes.CDLL | None:
-    """plant_tick.so beside the FMU, when plant/build.py built it there."""
+    """plant_tick.so beside the FMU, when plant/build.py built it there from this version of
+    plant_tick.c; None (a warning) when one is there but cannot be used."""
     path = fmu.resolve().parent / TICK_NAME
-    return ctypes.CDLL(str(path)) if path.exists() else None
+    if not path.exists():
+        return None
+    try:
+        lib = ctypes.CDLL(str(path))
+        size_fn = lib.plant_calls_size
+        size_fn.restype, size_fn.argtypes = ctypes.c_size_t, []
+        size = size_fn()
+    except (OSError, AttributeError) as e:
+        warnings.warn(
+            f"{path}: not usable ({e}); the plant is called from Python (rebuild: frobot plant build)", stacklevel=3
+        )
+        return None
+    if size != ctypes.sizeof(PlantCalls):
+        warnings.warn(
+            f"{path}: built from another plant_tick.c; the plant is called from Python (rebuild: frobot plant build)",
+            stacklevel=3,
+        )
+        return None
+    return lib
 
 
 class PlantError(RuntimeError):

@@ -31,6 +31,10 @@ typedef struct {
 
 enum { CALL_OK = 0, CALL_SET = 1, CALL_STEP = 2, CALL_GET = 3, CALL_NOT_FINITE = 4 };
 
+/* Checked by bridge/plant.py before use: a library built from another version of this file is
+ * not called. */
+size_t plant_calls_size(void) { return sizeof(PlantCalls); }
+
 /* The inputs into the FMU. CALL_SET when it refuses them (a status other than OK). */
 int plant_set(PlantCalls *c)
 {

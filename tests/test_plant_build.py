@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import zipfile
 
 import numpy as np
@@ -87,6 +88,30 @@ def test_fmu_carries_its_sources_and_stamp(fmus):
         names = z.namelist()
     assert "sources/model.c" in names and "binaries/x86_64-linux/FroBot.so" in names
     assert (fmus[0].parent / "source.sha256").read_text().strip() == source_hash()
+
+
+def test_plant_tick_is_built_beside_the_fmus_and_checked_before_use(fmus, tmp_path):
+    """ensure_fmus rebuilds when plant_tick.so is missing, and Plant then calls through it;
+    a plant_tick.so that cannot be loaded is not used (a warning, the Python calls)."""
+    from frobot.bridge.plant import Plant
+    from frobot.plant.build import TICK_NAME, ensure_fmus
+
+    for f in (*fmus, fmus[0].parent / "source.sha256"):
+        shutil.copy(f, tmp_path / f.name)
+    assert not (tmp_path / TICK_NAME).exists()
+    fmu3 = ensure_fmus(tmp_path)[0]
+    assert (tmp_path / TICK_NAME).exists()
+    with Plant(fmu3, inputs=["u_motor_l"], outputs=["v"]) as p:
+        assert p.calls is not None  # the control
+    bad = tmp_path / "bad"  # elsewhere: the loaded library's file must stay as it is
+    bad.mkdir()
+    shutil.copy(fmu3, bad / fmu3.name)
+    (bad / TICK_NAME).write_bytes(b"not a library")
+    with pytest.warns(UserWarning, match=r"plant_tick.so: not usable .*called from Python"):
+        with Plant(bad / fmu3.name, inputs=["u_motor_l"], outputs=["v"]) as p:
+            assert p.calls is None
+            p.set_inputs([1.0])
+            p.step()
 
 
 def test_fmi3_and_fmi2_give_identical_numbers(fmu3, fmu2):

@@ -226,6 +226,32 @@ def test_a_tiny_step_still_integrates(fmu3):
 
 @pytest.mark.filterwarnings("ignore:invalid value encountered in dot")  # plant.py's filter, which pytest resets
 @pytest.mark.parametrize("c_calls", [True, False], ids=["c_calls", "python_calls"])
+def test_a_failed_read_after_the_step_is_a_plant_error(fmu3, c_calls):
+    """The FMU's get returning an error after a good step (stubbed: the real get, then an error
+    status) is a PlantError naming it, from Python and in C; the step was taken."""
+    with Plant(fmu3, inputs=["u_motor_l"], outputs=["v", "phi_l"], c_calls=c_calls) as p:
+        p.set_inputs([3.0])
+        p.step()  # positive control
+        real_get = p._get
+
+        def get_failing(*args):
+            real_get(*p._get_args)
+            return 3  # fmi3Error
+
+        if c_calls:
+            get3 = ctypes.CFUNCTYPE(
+                ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_size_t
+            )
+            keep = get3(get_failing)
+            p.calls.get = ctypes.cast(keep, ctypes.c_void_p).value
+        else:
+            p._get = get_failing
+        with pytest.raises(PlantError, match="FroBot.fmu: reading outputs failed"):
+            p.step()
+        assert p.tick == 2
+
+
+@pytest.mark.parametrize("c_calls", [True, False], ids=["c_calls", "python_calls"])
 def test_plant_step_faults_on_a_non_finite_output(fmu3, c_calls):
     """Our FMU checks its own state; Plant.step checks the outputs it reads as well, for any FMU.
     Here a NaN is written into what the real FMU returned, standing in for an FMU that does not
