@@ -48,7 +48,7 @@ FIGURES = {
         "    with tempfile.TemporaryDirectory() as tmp:\n"
         "        subprocess.run([sys.executable, '-m', 'frobot.bridge.cli', 'run', str(land / (name + '.yaml')), "
         "'--realtime', '--quiet', '--out', tmp, '--set', 'duration=$realtime_s', '--set', 'checks=[]', "
-        "'--set', 'plots=[]'], capture_output=True, check=True, timeout=$realtime_s + 120)\n"
+        "'--set', 'plots=[]'], capture_output=True, timeout=$realtime_s + 120)  # exit 1 on late replies\n"
         "        rt = json.loads((Path(tmp) / 'summary.json').read_text())['realtime_stats']\n"
         "    out |= {name + '_over_5ms': rt['misses_over_5ms'], name + '_p99_ms': rt['jitter_p99_ms'], "
         "name + '_max_ms': rt['jitter_max_ms'], name + '_motor_late': rt['deadline_misses']['motor']}\n"
