@@ -249,6 +249,9 @@ class Bridge:
         pacing = RealTime(self) if self.realtime else Lockstep(self)
         if self.realtime:  # the tick loop ahead of the machine's other work, where allowed
             hosts["plant"]["scheduling"] = scheduling.raise_priority(sc.realtime_priority)
+            for h in hosts.values():
+                if h.get("transport") == "inproc":  # in this process: its threads
+                    h["scheduling"] = hosts["plant"]["scheduling"]
             if "(" in hosts["plant"]["scheduling"] and not self.quiet:  # refused: the reason in brackets
                 print(f"frobot: real time at {hosts['plant']['scheduling']}", file=sys.stderr, flush=True)
         wall0 = time.perf_counter()

@@ -160,7 +160,9 @@ def test_a_realtime_run_says_how_bridge_and_controllers_were_scheduled(tmp_path:
             cwd=ROOT,
             timeout=120,
         )
-        return json.loads((tmp_path / name / "summary.json").read_text())["hosts"], r
+        summary = json.loads((tmp_path / name / "summary.json").read_text())
+        assert summary["timing"]["steps"] == 1000, r.stderr  # whatever the scheduling, the whole run
+        return summary["hosts"], r
 
     refused = "normal (SCHED_FIFO 10 not permitted: it needs CAP_SYS_NICE"
     hosts, r = run("rt", "--realtime")
@@ -172,7 +174,10 @@ def test_a_realtime_run_says_how_bridge_and_controllers_were_scheduled(tmp_path:
             hosts, r = run("refused", "--realtime", prefix=("setpriv", "--bounding-set=-sys_nice"))
     assert hosts["plant"]["scheduling"].startswith(refused) and hosts["motor"]["scheduling"].startswith(refused)
     assert f"frobot: real time at {refused}" in r.stderr and "[motor] real time at normal" in r.stderr
-    assert r.returncode == 0, r.stderr  # the run itself goes on
+    hosts, r = run("inproc", "--realtime", "--transport", "inproc")  # controllers in the bridge's process
+    assert hosts["motor"]["scheduling"] == hosts["plant"]["scheduling"]
+    assert hosts["plant"]["scheduling"].startswith("SCHED_FIFO 10" if fifo_allowed(10) else "normal (SCHED_FIFO 10")
+    assert hosts["plant"]["plant_calls"] == "C"
     hosts, r = run("rt0", "--realtime", "--set", "realtime_priority=0")
     assert hosts["plant"]["scheduling"] == hosts["motor"]["scheduling"] == "normal"
     assert "scheduling: normal, all" in r.stdout
