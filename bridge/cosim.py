@@ -247,17 +247,13 @@ class Bridge:
         hosts["plant"]["plant_calls"] = "C" if plant.calls is not None else "Python"  # bridge/plant_tick.c or not
         self.link.wire(bus.values, self.i_in, self.i_out)
         pacing = RealTime(self) if self.realtime else Lockstep(self)
-        if self.realtime:  # the tick loop ahead of the machine's other work, where allowed
-            hosts["plant"]["scheduling"] = scheduling.raise_priority(sc.realtime_priority)
-            for h in hosts.values():
-                if h.get("transport") == "inproc":  # in this process: its threads
-                    h["scheduling"] = hosts["plant"]["scheduling"]
-            if "(" in hosts["plant"]["scheduling"] and not self.quiet:  # refused: the reason in brackets
-                print(f"frobot: real time at {hosts['plant']['scheduling']}", file=sys.stderr, flush=True)
         wall0 = time.perf_counter()
         interrupted = False
         RunPhase.ticking, RunPhase.finishing = True, False
         try:
+            if self.realtime:  # the tick loop ahead of the machine's other work, where allowed
+                self._raise_priority(hosts)
+                wall0 = time.perf_counter()
             k = self._loop(plant, rows, pacing, wall0)
             pacing.finish(k)
         except KeyboardInterrupt:  # SIGINT, or SIGTERM turned into it by the command
@@ -313,6 +309,16 @@ class Bridge:
             write_json(self.out / "summary.json", summary)
         mcap.close(summary)
         return summary  # RunPhase.finishing stays set: the clean-up after is the run's too
+
+    def _raise_priority(self, hosts: dict[str, dict[str, Any]]) -> None:
+        """SCHED_FIFO for this process's threads (the in-process controllers' too), reported in
+        `hosts`; restored in run()'s finally."""
+        said = hosts["plant"]["scheduling"] = scheduling.raise_priority(self.sc.realtime_priority)
+        for h in hosts.values():
+            if h.get("transport") == "inproc":  # in this process: its threads
+                h["scheduling"] = said
+        if "(" in said and not self.quiet:  # refused: the reason in brackets
+            print(f"frobot: real time at {said}", file=sys.stderr, flush=True)
 
     # --- the tick -----------------------------------------------------------------------------
     def _due_lists(self) -> list[list[str]]:

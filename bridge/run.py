@@ -89,6 +89,8 @@ def spawn_controller(
         "--connect",
         endpoint,
         "--low-latency",
+        "--max-priority",  # this run's own controllers: the scenario's priority is theirs too
+        str(scenario.realtime_priority),
     ]
     if quiet:
         cmd.append("--quiet")
@@ -379,6 +381,8 @@ def run_netns(
                         run_id,
                         "--connect",
                         endpoint,
+                        "--max-priority",
+                        str(scenario.realtime_priority),
                         "--quiet",
                     ],
                     prefix,

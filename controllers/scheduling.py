@@ -28,7 +28,8 @@ def _threads() -> set[int]:
 
 
 def _policy(tid: int = 0) -> tuple[int, int]:
-    return os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority
+    """(policy, priority), without the SCHED_RESET_ON_FORK flag (`chrt -R`)."""
+    return os.sched_getscheduler(tid) & ~getattr(os, "SCHED_RESET_ON_FORK", 0), os.sched_getparam(tid).sched_priority
 
 
 def current() -> str:
@@ -45,6 +46,7 @@ def raise_priority(priority: int) -> str:
     this thread has with the reason when it could not be done (all threads then as they were)."""
     if priority <= 0 or not hasattr(os, "SCHED_FIFO"):
         return current() if priority <= 0 else f"{current()} (SCHED_FIFO {priority}: not on this system)"
+    restore()  # raised already (a host serving its next run): from what the threads had first
     try:
         before = _policy()
         if before[0] in (os.SCHED_FIFO, os.SCHED_RR) and before[1] >= priority:
@@ -88,7 +90,7 @@ def restore() -> None:
             policy, priority = _saved.get(tid, fallback)
             try:
                 os.sched_setscheduler(tid, policy, os.sched_param(priority))
-            except (ProcessLookupError, PermissionError):
+            except OSError:  # a thread gone, or one that will not go back: the others still do
                 pass
     except OSError:
         pass

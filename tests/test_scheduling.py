@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 import threading
@@ -82,8 +81,7 @@ def test_a_refused_thread_leaves_every_thread_as_it_was(threads, monkeypatch):
         "cap_add SYS_NICE) or `ulimit -r 2`)"
     )
     assert policies(scheduling._threads()) == {os.SCHED_OTHER} and not scheduling.raised()
-    raised = [tid for tid, p in calls if p == os.SCHED_FIFO][:2]
-    assert set(raised) <= {tid for tid, p in calls if p == os.SCHED_OTHER}  # those given back
+    assert [p for _, p in calls].count(os.SCHED_FIFO) == 3  # two raised for real, then the refusal
 
 
 CHILD = """
@@ -99,10 +97,13 @@ print(json.dumps({"said": said, "during": during, "after": after}))
 """
 
 
+ROOT_ONLY = "needs root: chrt at any priority, and a CAP_SYS_NICE to drop (CI runs as root)"
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason=ROOT_ONLY)
 def test_a_process_under_chrt_keeps_its_own_scheduling():
-    """What the user gave the process (`chrt`) wins when it is as high, comes back after the
-    run when ours was higher, and is what a refusal reports (as root; elsewhere chrt itself is
-    refused, and the first test shows the refusal)."""
+    """What the user gave the process (`chrt`, `chrt -R` too) wins when it is as high, comes
+    back after the run when ours was higher, and is what a refusal reports."""
 
     def child(*prefix: str, priority: int = 10) -> dict:
         r = subprocess.run([*prefix, sys.executable, "-c", CHILD, str(priority)], capture_output=True, text=True)
@@ -110,15 +111,35 @@ def test_a_process_under_chrt_keeps_its_own_scheduling():
         return json.loads(r.stdout)
 
     fifo, other = os.SCHED_FIFO, os.SCHED_OTHER
-    if not fifo_allowed(20):
-        assert subprocess.run(["chrt", "-f", "20", "true"], capture_output=True).returncode != 0
-        return
     assert child() == {"said": "SCHED_FIFO 10", "during": [[fifo, 10]], "after": [[other, 0]]}  # the control
     assert child("chrt", "-f", "20") == {"said": "SCHED_FIFO 20", "during": [[fifo, 20]], "after": [[fifo, 20]]}
+    assert child("chrt", "-R", "-f", "20")["said"] == "SCHED_FIFO 20"  # reset-on-fork is still FIFO 20
     assert child("chrt", "-f", "5") == {"said": "SCHED_FIFO 10", "during": [[fifo, 10]], "after": [[fifo, 5]]}
     refused = child("chrt", "-f", "5", "setpriv", "--bounding-set=-sys_nice")
     assert refused["said"].startswith("SCHED_FIFO 5 (SCHED_FIFO 10 not permitted: it needs CAP_SYS_NICE")
     assert refused["during"] == refused["after"] == [[fifo, 5]]
+
+
+def test_raising_again_starts_from_what_the_threads_had_first():
+    """A host serving its next real-time run raises again: a lower priority is taken, and a
+    thread started between the two runs (it inherited the first priority) goes back to what the
+    process had, not to that."""
+    if not fifo_allowed(20):
+        assert scheduling.raise_priority(20).startswith("normal (SCHED_FIFO 20 not permitted")
+        return
+    stop = threading.Event()
+    try:
+        assert scheduling.raise_priority(20) == "SCHED_FIFO 20"
+        late = threading.Thread(target=stop.wait)
+        late.start()
+        assert os.sched_getscheduler(late.native_id) == os.SCHED_FIFO  # inherited
+        assert scheduling.raise_priority(5) == "SCHED_FIFO 5"
+        assert {os.sched_getparam(t).sched_priority for t in scheduling._threads()} == {5}
+    finally:
+        scheduling.restore()
+    assert policies(scheduling._threads()) == {os.SCHED_OTHER}
+    stop.set()
+    late.join()
 
 
 def test_a_host_takes_only_a_priority_that_is_one_and_at_most_its_own_limit(monkeypatch):
@@ -169,11 +190,11 @@ def test_a_realtime_run_says_how_bridge_and_controllers_were_scheduled(tmp_path:
     if fifo_allowed(10):
         assert hosts["plant"]["scheduling"] == hosts["motor"]["scheduling"] == "SCHED_FIFO 10"
         assert "scheduling: SCHED_FIFO 10, all" in r.stdout, r.stdout
-        assert os.geteuid() != 0 or shutil.which("setpriv"), "as root, util-linux's setpriv shows the refusal"
-        if os.geteuid() == 0:
+        if os.geteuid() == 0:  # the refusal for real: root without CAP_SYS_NICE (util-linux's setpriv)
             hosts, r = run("refused", "--realtime", prefix=("setpriv", "--bounding-set=-sys_nice"))
-    assert hosts["plant"]["scheduling"].startswith(refused) and hosts["motor"]["scheduling"].startswith(refused)
-    assert f"frobot: real time at {refused}" in r.stderr and "[motor] real time at normal" in r.stderr
+    if os.geteuid() == 0 or not fifo_allowed(10):  # (a user with `ulimit -r 10` is never refused)
+        assert hosts["plant"]["scheduling"].startswith(refused) and hosts["motor"]["scheduling"].startswith(refused)
+        assert f"frobot: real time at {refused}" in r.stderr and "[motor] real time at normal" in r.stderr
     hosts, r = run("inproc", "--realtime", "--transport", "inproc")  # controllers in the bridge's process
     assert hosts["motor"]["scheduling"] == hosts["plant"]["scheduling"]
     assert hosts["plant"]["scheduling"].startswith("SCHED_FIFO 10" if fifo_allowed(10) else "normal (SCHED_FIFO 10")
