@@ -288,7 +288,8 @@ class Host:
             self.say(f"the bridge asks for priority {priority!r:.40}, not a whole number in [0, 99]: none")
             priority = 0
         if priority > self.max_priority:
-            self.say(f"the bridge asks for priority {priority}, above --max-priority {self.max_priority}: that one")
+            cut = f"taking {self.max_priority}" if self.max_priority else "none"
+            self.say(f"the bridge asks for priority {priority}, above --max-priority {self.max_priority}: {cut}")
             priority = self.max_priority
         if priority:
             self.scheduling = scheduling.raise_priority(priority)
