@@ -2,7 +2,7 @@
 
 On a loaded machine the default scheduler lets the bridge's tick and a controller's reply wait
 behind any other process; under SCHED_FIFO they run first. Measured on our 2-core VM in 10 s
-runs (docs/performance.md): the motor controller's late replies fell to a quarter or a third,
+runs (docs/performance.md): the motor controller's late replies fell to an eighth to a third,
 and beside one busy process constant_swing had 13 ticks more than 5 ms late instead of 358
 (medians). Linux allows it with CAP_SYS_NICE (root normally has it) or up to `ulimit -r`; where
 it is not allowed the run goes on as it was and says so.
