@@ -283,7 +283,7 @@ def build_fmus(out_dir: Path | str = DEFAULT_OUT, quiet: bool = True) -> tuple[P
                 z.writestr("sources/variables.h", variables_header(token))
             part.replace(target)  # atomic: a concurrent reader never sees half an FMU
             results.append(target)
-        part = out_dir / (TICK_NAME + ".part")
+        part = (out_dir / (TICK_NAME + ".part")).absolute()  # the compiler runs in tmp
         # -ffp-contract=off: no fused multiply-add anywhere, whatever the compiler's default
         _run(
             [
