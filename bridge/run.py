@@ -191,6 +191,20 @@ def stop_on_sigterm():
         RunPhase.finishing = False
 
 
+def scenario_link(session: zenoh.Session, scenario: Scenario, run_id: str, realtime: bool, **kw: Any) -> ZenohLink:
+    """The bridge's link to the scenario's controllers (its roles, base step and real-time
+    priority); kw: ZenohLink's endpoints and announce."""
+    return ZenohLink(
+        session,
+        run_id,
+        scenario.controllers,
+        scenario.step,
+        realtime=realtime,
+        priority=scenario.realtime_priority,
+        **kw,
+    )
+
+
 def run_local(
     scenario: Scenario,
     out: Path,
@@ -209,14 +223,7 @@ def run_local(
     procs: dict[str, subprocess.Popen] = {}
     try:
         with stop_on_sigterm(), zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
-            link = ZenohLink(
-                session,
-                run_id,
-                scenario.controllers,
-                scenario.step,
-                realtime=realtime,
-                priority=scenario.realtime_priority,
-            )
+            link = scenario_link(session, scenario, run_id, realtime)
             try:
 
                 def spawn(role: str) -> subprocess.Popen:  # the role's host: one process for its roles
@@ -292,15 +299,8 @@ def run_bridge(
             "no kill: `frobot bridge` does not own the controller processes (run it with `frobot run`)",
         )
     with stop_on_sigterm(), net.open_session(zenoh_config) as session:
-        link = ZenohLink(
-            session,
-            run_id,
-            scenario.controllers,
-            scenario.step,
-            realtime=realtime,
-            priority=scenario.realtime_priority,
-            endpoints=reachable_endpoints(zenoh_config),
-            announce=not quiet,
+        link = scenario_link(
+            session, scenario, run_id, realtime, endpoints=reachable_endpoints(zenoh_config), announce=not quiet
         )
         events = injected_faults(scenario, link, {}, None)
         try:

@@ -225,6 +225,20 @@ def test_a_tiny_step_still_integrates(fmu3):
 
 
 @pytest.mark.filterwarnings("ignore:invalid value encountered in dot")  # plant.py's filter, which pytest resets
+def replace_get(p: Plant, get):
+    """The FMI 3 get Plant calls, from Python or through plant_tick.c, replaced by `get`; returns
+    the C callback to keep alive (None on the Python path)."""
+    if p.calls is None:
+        p._get = get
+        return None
+    get3 = ctypes.CFUNCTYPE(
+        ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_size_t
+    )
+    keep = get3(get)
+    p.calls.get = ctypes.cast(keep, ctypes.c_void_p).value
+    return keep
+
+
 @pytest.mark.parametrize("c_calls", [True, False], ids=["c_calls", "python_calls"])
 def test_a_failed_read_after_the_step_is_a_plant_error(fmu3, c_calls):
     """The FMU's get returning an error after a good step (stubbed: the real get, then an error
@@ -238,14 +252,7 @@ def test_a_failed_read_after_the_step_is_a_plant_error(fmu3, c_calls):
             real_get(*p._get_args)
             return 3  # fmi3Error
 
-        if c_calls:
-            get3 = ctypes.CFUNCTYPE(
-                ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_size_t
-            )
-            keep = get3(get_failing)
-            p.calls.get = ctypes.cast(keep, ctypes.c_void_p).value
-        else:
-            p._get = get_failing
+        keep = replace_get(p, get_failing)  # noqa: F841  # the C callback lives while p may call it
         with pytest.raises(PlantError, match="FroBot.fmu: reading outputs failed"):
             p.step()
         assert p.tick == 2
@@ -270,14 +277,7 @@ def test_plant_step_faults_on_a_non_finite_output(fmu3, c_calls):
             p.values[50] = math.inf
             return status
 
-        if c_calls:
-            get3 = ctypes.CFUNCTYPE(
-                ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_size_t
-            )
-            keep = get3(get_with_nan)
-            p.calls.get = ctypes.cast(keep, ctypes.c_void_p).value
-        else:
-            p._get = get_with_nan
+        keep = replace_get(p, get_with_nan)  # noqa: F841  # the C callback lives while p may call it
         with pytest.raises(PlantFault) as fault:
             p.step()
     assert fault.value.kind == "non_finite_output" and fault.value.time == pytest.approx(0.01)
