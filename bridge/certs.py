@@ -236,6 +236,7 @@ def make_set(
     write_key(out / "ca" / "ca.key", ca_key)
     write_cert(out / "ca" / "ca.pem", ca_cert)
     written = [out / "ca" / "ca.key", out / "ca" / "ca.pem"]
+    # shared memory off, as in every configuration we write (frobot.controllers.net.config says why)
     for name in ["router", "plant", *roles]:
         folder = out / name
         folder.mkdir(exist_ok=True)
@@ -248,7 +249,7 @@ def make_set(
                 "mode": "router",
                 "listen": {"endpoints": [router_listen]},
                 "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
-                "transport": {"link": {"tls": _tls(folder, name)}},
+                "transport": {"link": {"tls": _tls(folder, name)}, "shared_memory": {"enabled": False}},
                 "access_control": access_control(roles),
             }
         else:
@@ -259,7 +260,7 @@ def make_set(
                 "mode": "client",
                 "connect": {"endpoints": [router_connect], "timeout_ms": 10000, "exit_on_failure": True},
                 "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
-                "transport": {"link": {"tls": _tls(folder, name)}},
+                "transport": {"link": {"tls": _tls(folder, name)}, "shared_memory": {"enabled": False}},
             }
         (folder / f"{name}.json5").write_text(json.dumps(conf, indent=2) + "\n")
         written += [folder / f"{name}.key", folder / f"{name}.pem", folder / "ca.pem", folder / f"{name}.json5"]

@@ -12,6 +12,7 @@ import sys
 import time
 
 import pytest
+import zenoh
 
 from frobot.bridge import netns
 from frobot.bridge.run import stop_processes
@@ -243,6 +244,23 @@ def test_hostile_inputs_to_a_controller_are_rejected_counted_and_change_nothing(
     summary = json.loads((out / "summary.json").read_text())
     assert summary["faults"] == [] and summary["rejected_total"] == 0
     assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
+
+
+def test_every_configuration_we_write_has_shared_memory_off(tmp_path):
+    """Zenoh's shared memory loses messages over 3 kB without a word (frobot.controllers.net.config
+    says how): off in each of our configurations, the generated secured ones too. The positive
+    control is Zenoh's own default, which has it on."""
+    from frobot.controllers.net import config
+
+    assert json.loads(zenoh.Config().get_json("transport/shared_memory/enabled")) is True
+    for kw in ({}, {"listen": ["tcp/127.0.0.1:7447"]}, {"connect": ["tcp/127.0.0.1:7447"]}, {"low_latency": True}):
+        assert json.loads(config(**kw).get_json("transport/shared_memory/enabled")) is False, kw
+    subprocess.run(FROBOT + ["certs", "--out", str(tmp_path / "c")], cwd=ROOT, check=True, capture_output=True)
+    files = sorted((tmp_path / "c").glob("*/*.json5"))
+    assert len(files) >= 6
+    for f in files:
+        conf = zenoh.Config.from_file(str(f))
+        assert json.loads(conf.get_json("transport/shared_memory/enabled")) is False, f
 
 
 def test_nothing_listens_beyond_loopback_unless_asked(tmp_path):

@@ -23,7 +23,9 @@ from frobot.controllers.net import config, wait_matched
 endpoint, run_id, repeat = sys.argv[1], sys.argv[2], int(sys.argv[3])
 field = p.run_id_field(run_id)
 key = f"frobot/{run_id}/in/motor"
-with zenoh.open(config(connect=[endpoint])) as s:
+conf = config(connect=[endpoint])
+conf.insert_json5("transport/shared_memory/enabled", "true")  # Zenoh's default; ours is off, so unused
+with zenoh.open(conf) as s:
     sniff = s.declare_subscriber(key, zenoh.handlers.FifoChannel(16))
     sample = sniff.recv()
     data = sample.payload.to_bytes()
