@@ -834,6 +834,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         _err("interrupted")
         return EXIT_FAILED
+    except BrokenPipeError:  # `frobot list | head -1`: the reader has what it wanted; quiet, as `ls | head`
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the exit's flush writes nowhere
+        return 128 + 13  # as a process ended by SIGPIPE
     except Exception as e:  # a fault that ended the run: say what, exit 1
         from frobot.bridge.links import StartError
         from frobot.bridge.plant import PlantError

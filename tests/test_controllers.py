@@ -292,6 +292,25 @@ def test_frobot_list_prints_ports_and_parameters(capsys):
     assert "unknown role 'wheels'" in capsys.readouterr().err
 
 
+def test_frobot_list_into_a_reader_that_stops_early_is_quiet():
+    """`frobot list | head -1`: the reader closes the pipe before the list is all written (here
+    before any of it is: no race). No error on stderr and the exit status of a process ended by
+    SIGPIPE, as `ls | head`; the control is the whole list read to the end (exit 0)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    frobot = [sys.executable, "-m", "frobot.bridge.cli", "list"]
+    cwd = Path(__file__).resolve().parents[1]
+    closed = subprocess.Popen(frobot, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    closed.stdout.close()  # type: ignore[union-attr]
+    assert closed.wait(timeout=60) == 141
+    assert closed.stderr.read() == b""  # type: ignore[union-attr]
+    closed.stderr.close()  # type: ignore[union-attr]
+    whole = subprocess.run(frobot, cwd=cwd, capture_output=True, text=True, timeout=60)
+    assert whole.returncode == 0 and len(whole.stdout.splitlines()) > 50, whole.stderr
+
+
 # --- the SDK's fast path: step_vector gives the dict step's bits --------------------------------
 
 
