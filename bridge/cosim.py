@@ -73,7 +73,7 @@ class Rows:
     """The logged rows on their way to timeseries.csv and run.mcap. A row is taken at its tick
     (its time and a copy of the bus: the next step changes it) and written later, while the next
     exchange waits for the controllers' replies: over Zenoh the bridge is idle then, and a row of
-    run.mcap costs 40-80 us of Python (eleven messages). The loop writes whatever is left after
+    run.mcap costs 60-90 us (eleven messages). The loop writes whatever is left after
     each exchange and at the end, so the files get the same rows in the same order, and a crash
     keeps every row taken."""
 

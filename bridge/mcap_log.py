@@ -22,14 +22,15 @@ it: two lockstep runs give files byte-identical up to that attachment.
 from __future__ import annotations
 
 import math
+import struct
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
-from foxglove.channels import FrameTransformChannel, LogChannel, SceneUpdateChannel
+from foxglove.channels import LogChannel
 from foxglove.mcap import MCAPWriteOptions
 from foxglove.mcap import MCAPWriter as McapWriter
 from foxglove.messages import (
@@ -133,6 +134,47 @@ def _ns(t: float) -> int:
 
 def _stamp(t_ns: int) -> Timestamp:
     return Timestamp(sec=t_ns // 1_000_000_000, nsec=t_ns % 1_000_000_000)
+
+
+def _stamp_field(t_ns: int) -> bytes:
+    """Field 1 of FrameTransform and SceneEntity, their timestamp, as protobuf bytes (what
+    foxglove writes for `_stamp(t_ns)`: seconds, nanos, each left out when 0)."""
+    sec, nsec = divmod(t_ns, 1_000_000_000)
+    body = (b"\x08" + _varint(sec) if sec else b"") + (b"\x10" + _varint(nsec) if nsec else b"")
+    return b"\x0a" + _varint(len(body)) + body
+
+
+_DOUBLE = struct.Struct("<d")
+
+
+class Template:
+    """One foxglove message's protobuf bytes, a timestamp and some doubles to put in per row:
+    foxglove encodes it once with a sentinel in each of those doubles, whose bytes then say where
+    each value goes. Building the message objects per row cost 15-20 us (two messages a row)."""
+
+    def __init__(self, encoded: bytes, t_ns: int, sentinels: Sequence[float]):
+        """encoded: the message with timestamp `_stamp(t_ns)` and `sentinels` in its doubles."""
+        head = _stamp_field(t_ns)
+        if not encoded.startswith(head):  # our bytes would not be foxglove's: stop at once
+            raise RuntimeError("foxglove no longer encodes the timestamp first, as Template expects")
+        self.body = encoded[len(head) :]
+        self.positions = []
+        for x in sentinels:
+            pattern = _DOUBLE.pack(x)
+            if self.body.count(pattern) != 1:
+                raise RuntimeError(f"Template: sentinel {x!r} is not exactly once in the message")
+            self.positions.append(self.body.index(pattern))
+
+    def encode(self, t_ns: int, values: Sequence[float]) -> bytes:
+        body = bytearray(self.body)
+        for at, x in zip(self.positions, values):
+            _DOUBLE.pack_into(body, at, x)
+        return _stamp_field(t_ns) + body
+
+
+def _sentinels(n: int) -> list[float]:
+    """n doubles no message of ours holds (see Template)."""
+    return [-1.2345678901234567e-300 * (i + 1) for i in range(n)]
 
 
 def quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
@@ -245,16 +287,16 @@ class McapLog:
 
         self.pose = {n: slices[n].start for n in ("x", "y", "z", "psi", "roll", "pitch") if n in slices}
         has_pose = "x" in self.pose and "y" in self.pose
-        self.tf = FrameTransformChannel("/tf", context=self.ctx) if has_pose else None
-        self.scene = SceneUpdateChannel("/scene", context=self.ctx) if has_pose else None
         self.legs = [slices[n].start for n in ("phi_l", "phi_r") if n in slices]
         self.track = self._track() if has_pose else None
-        lx, ly, lz = BODY_SIZE
-        self.body = CubePrimitive(
-            pose=Pose(position=Vector3(x=0.0, y=0.0, z=lz / 2), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
-            size=Vector3(x=lx, y=ly, z=lz),
-            color=Color(r=0.2, g=0.5, b=0.9, a=0.8),
-        )
+        self.tf_log: Callable[..., None] | None = None
+        self.scene_log: Callable[..., None] | None = None
+        if has_pose:
+            self.tf_log, self.scene_log = (  # foxglove's schemas, our bytes (see Template)
+                foxglove.Channel(topic, message_encoding="protobuf", schema=m.get_schema(), context=self.ctx).base.log
+                for topic, m in (("/tf", FrameTransform), ("/scene", SceneUpdate))
+            )
+            self._pose_templates()
         self.log = LogChannel("/log", context=self.ctx)
         self.faults_logged = 0
         self.next_scene_ns = 0
@@ -283,42 +325,68 @@ class McapLog:
         self.last_ns = t_ns
         for log, message in zip(self.logs, self.encoder.encode(self.values[self.index])):
             log(message, t_ns, None)
-        if self.tf is not None and self.scene is not None:
-            self._pose(t_ns, self.tf, self.scene)
+        if self.tf_log is not None and self.scene_log is not None:
+            self._pose(t_ns, self.tf_log, self.scene_log)
         self._log_faults(t_ns)
 
-    def _pose(self, t_ns: int, tf: FrameTransformChannel, scene: SceneUpdateChannel) -> None:
-        v, p = self.values, self.pose
-        get = lambda n: float(v[p[n]]) if n in p else 0.0  # noqa: E731
-        qx, qy, qz, qw = quaternion(get("roll"), get("pitch"), get("psi"))
-        stamp = _stamp(t_ns)
-        tf.log(
+    def _pose_templates(self) -> None:
+        """/tf and the robot's entity of /scene as Templates (their doubles: the pose; the legs'
+        tips), and the bytes that put an entity into a SceneUpdate."""
+        t0 = 1_234_567_891  # any time with seconds and nanos
+        s = _sentinels(7)
+        self.tf_template = Template(
             FrameTransform(
-                timestamp=stamp,
+                timestamp=_stamp(t0),
                 parent_frame_id="world",
                 child_frame_id="body",
-                translation=Vector3(x=get("x"), y=get("y"), z=get("z")),
-                rotation=Quaternion(x=qx, y=qy, z=qz, w=qw),
-            ),
-            log_time=t_ns,
+                translation=Vector3(x=s[0], y=s[1], z=s[2]),
+                rotation=Quaternion(x=s[3], y=s[4], z=s[5], w=s[6]),
+            ).encode(),
+            t0,
+            s,
         )
-        entities = []
+        lx, ly, lz = BODY_SIZE
+        body = CubePrimitive(
+            pose=Pose(position=Vector3(x=0.0, y=0.0, z=lz / 2), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
+            size=Vector3(x=lx, y=ly, z=lz),
+            color=Color(r=0.2, g=0.5, b=0.9, a=0.8),
+        )
+        s = _sentinels(2 * len(self.legs))
+        legs = [  # left, right: the leg from its hip, its tip at phi to the heading (filled per row)
+            LinePrimitive(
+                type=LinePrimitiveLineType.LineList,
+                thickness=0.02,
+                points=[Point3(x=-lx / 4, y=side * ly / 2, z=0.0), Point3(x=s[2 * j], y=s[2 * j + 1], z=0.0)],
+                color=LEG_COLOR,
+            )
+            for j, side in zip(range(len(self.legs)), (1.0, -1.0))
+        ]
+        robot = SceneEntity(
+            timestamp=_stamp(t0), frame_id="body", id="robot", frame_locked=True, cubes=[body], lines=legs
+        )
+        self.robot_template = Template(robot.encode(), t0, s)
+        # a SceneUpdate of entities is their bytes after a tag and a length each (a repeated field)
+        one, alone = SceneUpdate(entities=[robot]).encode(), robot.encode()
+        self.entity_tag = one[: len(one) - len(alone) - len(_varint(len(alone)))]
+        if self.entity_tag + _varint(len(alone)) + alone != one:
+            raise RuntimeError("foxglove's SceneUpdate is not a repeated field of entities, as _pose expects")
+
+    def _pose(self, t_ns: int, tf_log: Callable[..., None], scene_log: Callable[..., None]) -> None:
+        v, p = self.values, self.pose
+        x, y, z, psi, roll, pitch = (float(v[p[n]]) if n in p else 0.0 for n in ("x", "y", "z", "psi", "roll", "pitch"))
+        tf_log(self.tf_template.encode(t_ns, (x, y, z, *quaternion(roll, pitch, psi))), t_ns, None)
+        scene = b""
         if self.track is not None and t_ns >= self.next_scene_ns:
             self.next_scene_ns = t_ns + _ns(SCENE_EVERY_S)
-            entities.append(SceneEntity(timestamp=stamp, frame_id="world", id="track", lines=[self.track]))
+            track = SceneEntity(timestamp=_stamp(t_ns), frame_id="world", id="track", lines=[self.track])
+            scene = SceneUpdate(entities=[track]).encode()
         lx, ly, _ = BODY_SIZE
-        legs = []
-        for side, i in zip((1.0, -1.0), self.legs):  # left, right: the leg from its hip, at phi to the heading
+        tips = []
+        for side, i in zip((1.0, -1.0), self.legs):
             phi = float(v[i])
-            hip = Point3(x=-lx / 4, y=side * ly / 2, z=0.0)
-            tip = Point3(x=-lx / 4 - LEG_LENGTH * math.cos(phi), y=side * (ly / 2 + LEG_LENGTH * math.sin(phi)), z=0.0)
-            legs.append(
-                LinePrimitive(type=LinePrimitiveLineType.LineList, thickness=0.02, points=[hip, tip], color=LEG_COLOR)
-            )
-        entities.append(
-            SceneEntity(timestamp=stamp, frame_id="body", id="robot", frame_locked=True, cubes=[self.body], lines=legs)
-        )
-        scene.log(SceneUpdate(entities=entities), log_time=t_ns)
+            tips += [-lx / 4 - LEG_LENGTH * math.cos(phi), side * (ly / 2 + LEG_LENGTH * math.sin(phi))]
+        robot = self.robot_template.encode(t_ns, tips)
+        scene_log(scene + self.entity_tag + _varint(len(robot)) + robot, t_ns, None)
 
     def _track(self) -> LinePrimitive | None:
         """The line on the floor as the plant draws it; a straight one as far as the robot could go."""

@@ -149,6 +149,84 @@ def _deterministic(summary_path: Path) -> dict:
     return s
 
 
+def _pose_from_foxglove_objects(self, t_ns, tf_log, scene_log):
+    """The oracle for McapLog._pose: the same messages built from foxglove's message objects, field
+    by field, and encoded by foxglove (as McapLog did before its byte templates)."""
+    from foxglove.messages import (
+        Color,
+        CubePrimitive,
+        FrameTransform,
+        LinePrimitive,
+        LinePrimitiveLineType,
+        Point3,
+        Pose,
+        Quaternion,
+        SceneEntity,
+        SceneUpdate,
+        Timestamp,
+        Vector3,
+    )
+
+    from frobot.bridge.mcap_log import BODY_SIZE, LEG_COLOR, LEG_LENGTH, SCENE_EVERY_S
+
+    v, p = self.values, self.pose
+    get = lambda n: float(v[p[n]]) if n in p else 0.0  # noqa: E731
+    stamp = Timestamp(sec=t_ns // 10**9, nsec=t_ns % 10**9)
+    qx, qy, qz, qw = quaternion(get("roll"), get("pitch"), get("psi"))
+    tf = FrameTransform(
+        timestamp=stamp,
+        parent_frame_id="world",
+        child_frame_id="body",
+        translation=Vector3(x=get("x"), y=get("y"), z=get("z")),
+        rotation=Quaternion(x=qx, y=qy, z=qz, w=qw),
+    )
+    tf_log(tf.encode(), t_ns, None)
+    entities = []
+    if self.track is not None and t_ns >= self.next_scene_ns:
+        self.next_scene_ns = t_ns + int(round(SCENE_EVERY_S * 1e9))
+        entities.append(SceneEntity(timestamp=stamp, frame_id="world", id="track", lines=[self.track]))
+    lx, ly, lz = BODY_SIZE
+    legs = []
+    for side, i in zip((1.0, -1.0), self.legs):
+        phi = float(v[i])
+        hip = Point3(x=-lx / 4, y=side * ly / 2, z=0.0)
+        tip = Point3(x=-lx / 4 - LEG_LENGTH * math.cos(phi), y=side * (ly / 2 + LEG_LENGTH * math.sin(phi)), z=0.0)
+        legs.append(
+            LinePrimitive(type=LinePrimitiveLineType.LineList, thickness=0.02, points=[hip, tip], color=LEG_COLOR)
+        )
+    body = CubePrimitive(
+        pose=Pose(position=Vector3(x=0.0, y=0.0, z=lz / 2), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
+        size=Vector3(x=lx, y=ly, z=lz),
+        color=Color(r=0.2, g=0.5, b=0.9, a=0.8),
+    )
+    entities.append(
+        SceneEntity(timestamp=stamp, frame_id="body", id="robot", frame_locked=True, cubes=[body], lines=legs)
+    )
+    scene_log(SceneUpdate(entities=entities).encode(), t_ns, None)
+
+
+def test_pose_and_scene_bytes_decode_as_foxgloves_own_messages(figure8, tmp_path, monkeypatch):
+    """/tf and /scene are written from byte templates (McapLog's Template): decoded, every message
+    of every row equals the one foxglove builds and encodes from its message objects (the oracle
+    above), the legs' tips included; the other channels are byte-identical. The oracle's file is
+    written by the same run with only _pose replaced."""
+    from frobot.bridge import mcap_log
+
+    monkeypatch.setattr(mcap_log.McapLog, "_pose", _pose_from_foxglove_objects)
+    run_inproc(load(FIGURE8), tmp_path / "oracle", quiet=True)
+    _, _, ours, _ = read(figure8 / "run.mcap")
+    _, _, oracle, _ = read(tmp_path / "oracle" / "run.mcap")
+    assert set(ours) == set(oracle)
+    for topic in ("/tf", "/scene"):
+        assert len(ours[topic]) == len(oracle[topic]) > 100, topic
+        for (t, a), (u, b) in zip(ours[topic], oracle[topic]):
+            assert t == u and type(b).FromString(a.SerializeToString()) == b, (topic, t)  # (two files: two classes)
+    scene = oracle["/scene"][-1][1].entities[-1]
+    assert scene.id == "robot" and len(scene.lines) == 2 and scene.lines[0].points[1].x != 0.0  # the legs were there
+    for topic in set(ours) - {"/tf", "/scene", "/log"}:
+        assert [m.SerializeToString() for _, m in ours[topic]] == [m.SerializeToString() for _, m in oracle[topic]]
+
+
 def test_two_lockstep_runs_give_the_same_bytes(figure8, tmp_path):
     """Byte-identical up to the attached summary.json, which records the wall clock (run time,
     run id, pids): every message, schema, channel and the scenario. A second run over Zenoh with
