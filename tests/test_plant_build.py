@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+import subprocess
 import zipfile
 
 import numpy as np
@@ -92,7 +93,8 @@ def test_fmu_carries_its_sources_and_stamp(fmus):
 
 def test_plant_tick_is_built_beside_the_fmus_and_checked_before_use(fmus, tmp_path):
     """ensure_fmus rebuilds when plant_tick.so is missing, and Plant then calls through it;
-    a plant_tick.so that cannot be loaded is not used (a warning, the Python calls)."""
+    a plant_tick.so that cannot be loaded, or one built from another plant_tick.c, is not used (a
+    warning, the Python calls)."""
     from frobot.bridge.plant import Plant
     from frobot.plant.build import TICK_NAME, ensure_fmus
 
@@ -109,6 +111,18 @@ def test_plant_tick_is_built_beside_the_fmus_and_checked_before_use(fmus, tmp_pa
     (bad / TICK_NAME).write_bytes(b"not a library")
     with pytest.warns(UserWarning, match=r"plant_tick.so: not usable .*called from Python"):
         with Plant(bad / fmu3.name, inputs=["u_motor_l"], outputs=["v"]) as p:
+            assert p.calls is None
+            p.set_inputs([1.0])
+            p.step()
+    # a real library from another plant_tick.c (its PlantCalls of another size): not used either
+    other = tmp_path / "other"
+    other.mkdir()
+    shutil.copy(fmu3, other / fmu3.name)
+    (other / "other.c").write_text("#include <stddef.h>\nsize_t plant_calls_size(void) { return 8; }\n")
+    cc = ["cc", "-shared", "-fPIC", "-o", str(other / TICK_NAME), str(other / "other.c")]
+    subprocess.run(cc, check=True, capture_output=True)
+    with pytest.warns(UserWarning, match=r"plant_tick.so: built from another plant_tick.c; .*called from Python"):
+        with Plant(other / fmu3.name, inputs=["u_motor_l"], outputs=["v"]) as p:
             assert p.calls is None
             p.set_inputs([1.0])
             p.step()
