@@ -626,17 +626,35 @@ class ZenohLink:
                     flush=True,
                 )
             time.sleep(0.01)
-        info = {}
-        for role in self.specs:
-            info[role] = {"host": "?", "impl": "?", "transport": "zenoh"}
-            for reply in self.session.get(f"{self.k['info']}/{role}", timeout=2.0):
-                if reply.ok is not None:
-                    info[role] = {**json.loads(reply.ok.payload.to_string()), "transport": "zenoh"}
+        info = {role: self._info_of(role, deadline=time.monotonic() + 3.0) for role in self.specs}
         # drop anything that arrived before the start (stale or foreign messages)
         for channel in self.replies.values():
             while channel.try_recv() is not None:
                 pass
         return info
+
+    def _info_of(self, role: str, deadline: float) -> dict[str, Any]:
+        """`role`'s info reply, once it is of this bridge run (its `session`): a `--stay` host
+        keeps its liveliness token between runs, and answers for the run before until it has
+        fetched our config (it polls every 0.1 s). Past `deadline` the last reply, marked
+        `stale`, or "?" when none came."""
+        info: dict[str, Any] = {"host": "?", "impl": "?", "transport": "zenoh"}
+        while True:
+            for reply in self.session.get(f"{self.k['info']}/{role}", timeout=2.0):
+                if reply.ok is not None:
+                    try:
+                        got = json.loads(reply.ok.payload.to_string())
+                    except ValueError:
+                        continue
+                    if isinstance(got, dict):
+                        info = {**got, "transport": "zenoh"}
+            if info.get("session") == self.session_nonce:
+                return info
+            if time.monotonic() >= deadline:
+                if "session" in info:
+                    info["stale"] = "the host had not taken this run's config yet: this is of the run before"
+                return info
+            time.sleep(0.05)
 
     # --- the exchange ----------------------------------------------------------------------
     def wire(self, bus: np.ndarray, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None:
@@ -841,14 +859,16 @@ class ZenohLink:
             return dict(self.left)
 
     def collect_controller_rejections(self, timeout: float = 1.0) -> None:
-        """Ask each host what it rejected (its info reply) into stats.controller_rejected, by
-        host name (a host of one role is named by its role)."""
+        """Ask each host what it rejected in this bridge run (its info reply, when of our
+        session) into stats.controller_rejected, by host name (a host of one role is named by
+        its role)."""
         for h in self.hosts.values():
             for reply in self.session.get(f"{self.k['info']}/{h.roles[0]}", timeout=timeout):
                 if reply.ok is not None:
                     try:
-                        counts = json.loads(reply.ok.payload.to_string()).get("rejected", {})
-                    except ValueError:
+                        got = json.loads(reply.ok.payload.to_string())
+                        counts = got.get("rejected", {}) if got.get("session") == self.session_nonce else {}
+                    except (ValueError, AttributeError):
                         continue
                     if isinstance(counts, dict) and counts:
                         self.stats.controller_rejected[h.name] = {

@@ -225,7 +225,8 @@ class Host:
         self.say = say
         self.k = keys(run_id)
         self.run_field = protocol.run_id_field(run_id)
-        self.rejected: Counter[str] = Counter()
+        self.rejected: Counter[str] = Counter()  # in this bridge run (info replies)
+        self.rejected_earlier: Counter[str] = Counter()  # in the runs before (--stay)
         self.old_sessions: set[int] = set()
         self.bridge_session: int | None = None
         self.name = roles[0] if len(roles) == 1 else "+".join(roles)
@@ -265,6 +266,9 @@ class Host:
         name, order = self.check_grouping(cfgs)
         if self.bridge_session is not None:
             self.old_sessions.add(self.bridge_session)
+        if cfgs[order[0]]["session"] != self.bridge_session:  # a new bridge run: its own counts
+            self.rejected_earlier += self.rejected
+            self.rejected = Counter()
         self.name = name
         cfg = cfgs[order[0]]
         self.step = float(cfg["step"])
@@ -577,6 +581,7 @@ def serve(
             watch.undeclare()
             for q in info_qs:
                 q.undeclare()
-        total = sum(host.rejected.values())
-        say(f"done ({total} input messages rejected{': ' + json.dumps(dict(host.rejected)) if total else ''})")
+        every = host.rejected_earlier + host.rejected
+        total = sum(every.values())
+        say(f"done ({total} input messages rejected{': ' + json.dumps(dict(every)) if total else ''})")
     return 0

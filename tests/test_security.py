@@ -389,10 +389,13 @@ def test_nothing_listens_beyond_loopback_unless_asked(tmp_path):
 
 def test_a_controller_ends_with_its_bridge_or_stays_for_the_next_one(tmp_path):
     """Default: the controller exits 0 when the bridge's token goes. With --stay it serves the next
-    bridge run on the same run id from a fresh state (new session): identical results both times."""
+    bridge run on the same run id from a fresh state (new session): identical results both times.
+    Each run's summary has the controller as it was in that run: its info of that session (not
+    the run before's: the host keeps its token between runs) and only that run's rejections (3
+    malformed inputs put during the first run; none in the second)."""
     from frobot.controllers.net import free_tcp_port
 
-    scenario, reference = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=1.0)
+    scenario, reference = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=10.0)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     motor = subprocess.Popen(
         FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "twice", "--stay", "--connect", endpoint],
@@ -400,22 +403,43 @@ def test_a_controller_ends_with_its_bridge_or_stays_for_the_next_one(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
     )
+    garbage = (
+        "import sys, zenoh; from frobot.controllers.net import config, wait_matched\n"
+        "with zenoh.open(config(connect=[sys.argv[1]])) as s:\n"
+        "    p = s.declare_publisher('frobot/twice/in/motor'); assert wait_matched(p, 10.0)\n"
+        "    for _ in range(3): p.put(b'\\x00garbage')\n"
+    )
+    summaries = []
     try:
         for i in range(2):
             out = tmp_path / f"bridge{i}"
-            r = subprocess.run(
+            bridge = subprocess.Popen(
                 FROBOT
                 + ["bridge", str(scenario), "--run-id", "twice", "--listen", endpoint, "--quiet", "--out", str(out)],
                 cwd=ROOT,
-                capture_output=True,
+                stderr=subprocess.PIPE,
                 text=True,
-                timeout=120,
             )
-            assert r.returncode == 0, r.stderr
+            try:
+                if i == 0:
+                    csv = out / "timeseries.csv"
+                    while not (csv.exists() and len(csv.read_text().splitlines()) > 100):
+                        assert bridge.poll() is None, bridge.stderr.read()
+                        time.sleep(0.05)
+                    subprocess.run([sys.executable, "-c", garbage, endpoint], cwd=ROOT, env=ENV, check=True, timeout=60)
+                assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
+            finally:
+                stop_processes([bridge], grace=0)
             assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
             assert motor.poll() is None  # it stayed
+            summaries.append(json.loads((out / "summary.json").read_text()))
     finally:
         motor.terminate()
         _, err = motor.communicate(timeout=30)
+    first, second = (s["hosts"]["motor"] for s in summaries)
+    assert "stale" not in first and "stale" not in second, (first, second)
+    assert first["session"] != second["session"]
+    assert summaries[0]["controller_rejected"] == {"motor": {"malformed": 3}}, summaries[0]["controller_rejected"]
+    assert summaries[1]["controller_rejected"] == {} and summaries[1]["controller_rejected_total"] == 0
     sessions = re.findall(r"serving the new bridge run \(session (0x[0-9a-f]+)\)", err)
     assert len(sessions) >= 1 and "is gone" in err, err
