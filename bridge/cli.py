@@ -7,6 +7,7 @@ import argparse
 import faulthandler
 import json
 import os
+import select
 import sys
 import threading
 import time
@@ -15,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_SIGPIPE = 128 + 13  # as a process ended by SIGPIPE: its reader stopped early
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"  # loopback only: beyond it with --listen
 
 
@@ -834,9 +836,15 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         _err("interrupted")
         return EXIT_FAILED
-    except BrokenPipeError:  # `frobot list | head -1`: the reader has what it wanted; quiet, as `ls | head`
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the exit's flush writes nowhere
-        return 128 + 13  # as a process ended by SIGPIPE
+    except BrokenPipeError as e:
+        if _reader_gone(sys.stdout):  # `frobot list | head -1`: the reader has what it wanted; quiet, as `ls | head`
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the exit's flush writes nowhere
+            return EXIT_SIGPIPE
+        try:  # another pipe (stderr's, a socket's): a fault, said where it still can be
+            _err(str(e))
+        except OSError:
+            pass
+        return EXIT_FAILED
     except Exception as e:  # a fault that ended the run: say what, exit 1
         from frobot.bridge.links import StartError
         from frobot.bridge.plant import PlantError
@@ -849,6 +857,16 @@ def main(argv: list[str] | None = None) -> int:
         raise
 
 
+def _reader_gone(stream) -> bool:
+    """True when `stream` is a pipe whose reading end is closed (poll says POLLERR)."""
+    try:
+        poller = select.poll()
+        poller.register(stream.fileno(), select.POLLOUT)
+        return any(events & select.POLLERR for _, events in poller.poll(0))
+    except (OSError, ValueError, AttributeError):  # no file descriptor (a test's StringIO)
+        return False
+
+
 def console() -> None:
     """The `frobot` command: main(), then out without the interpreter's teardown. Everything a
     command writes is closed when main returns; what is left are Zenoh's Rust threads, and a
@@ -859,7 +877,9 @@ def console() -> None:
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
-        except OSError:  # a reader that went away
+        except BrokenPipeError:  # a reader that went away before the last of it
+            code = EXIT_SIGPIPE if stream is sys.stdout else code
+        except OSError:
             pass
     os._exit(code if isinstance(code, int) else 0)  # (as sys.exit: None is 0)
 

@@ -302,11 +302,12 @@ def test_frobot_list_into_a_reader_that_stops_early_is_quiet():
 
     frobot = [sys.executable, "-m", "frobot.bridge.cli", "list"]
     cwd = Path(__file__).resolve().parents[1]
-    closed = subprocess.Popen(frobot, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    closed.stdout.close()  # type: ignore[union-attr]
-    assert closed.wait(timeout=60) == 141
-    assert closed.stderr.read() == b""  # type: ignore[union-attr]
-    closed.stderr.close()  # type: ignore[union-attr]
+    for command in (frobot, frobot + ["motor"]):  # over stdout's 8 kB buffer (written in main), under it (at exit)
+        closed = subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        closed.stdout.close()  # type: ignore[union-attr]
+        assert closed.wait(timeout=60) == 141, command
+        assert closed.stderr.read() == b""  # type: ignore[union-attr]
+        closed.stderr.close()  # type: ignore[union-attr]
     whole = subprocess.run(frobot, cwd=cwd, capture_output=True, text=True, timeout=60)
     assert whole.returncode == 0 and len(whole.stdout.splitlines()) > 50, whole.stderr
 
