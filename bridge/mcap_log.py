@@ -79,6 +79,8 @@ def _schema(package: str, messages: dict[str, list[tuple[str, int]]]) -> bytes:
 
 
 def _varint(n: int) -> bytes:
+    if n < 0:  # (protobuf writes a negative int64 in ten bytes: none of ours is one)
+        raise ValueError(f"a varint of {n}: expected a number >= 0")
     out = bytearray()
     while True:
         out.append((n & 0x7F) | (0x80 if n > 0x7F else 0))
@@ -150,12 +152,13 @@ _DOUBLE = struct.Struct("<d")
 class Template:
     """One foxglove message's protobuf bytes, a timestamp and some doubles to put in per row:
     foxglove encodes it once with a sentinel in each of those doubles, whose bytes then say where
-    each value goes. Building the message objects per row cost 15-20 us (two messages a row)."""
+    each value goes. Building the message objects per row instead: McapLog.add 87 us a row, not 66
+    (docs/performance.md)."""
 
     def __init__(self, encoded: bytes, t_ns: int, sentinels: Sequence[float]):
         """encoded: the message with timestamp `_stamp(t_ns)` and `sentinels` in its doubles."""
         head = _stamp_field(t_ns)
-        if not encoded.startswith(head):  # our bytes would not be foxglove's: stop at once
+        if not encoded.startswith(head):  # our timestamps would not decode as foxglove's: stop at once
             raise RuntimeError("foxglove no longer encodes the timestamp first, as Template expects")
         self.body = encoded[len(head) :]
         self.positions = []

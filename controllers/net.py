@@ -71,9 +71,9 @@ def config(
         # Shared memory off (Zenoh's default is on). With it, a put, query or reply over 3 kB
         # between two processes of one machine goes through a shared-memory chunk, and such a
         # chunk can be lost without a word: measured with zenoh 1.10.2, after one 50 kB put from
-        # a client to our bridge nothing more that client put arrived (3 of 10 runs; CI lost two
+        # a client to our bridge nothing more that client put arrived (8 of 24 runs; CI lost two
         # rounds of hostile inputs so). Zenoh's issue 2628: a chunk whose reader stalls 100 ms is
-        # dropped, and a query in one hangs. Our replay parts and info replies are over 3 kB.
+        # dropped, and a query in one hangs. Our replay parts are over 3 kB (up to 30).
         conf.insert_json5("transport/shared_memory/enabled", "false")
     if low_latency:
         conf.insert_json5("transport/unicast/lowlatency", "true")
