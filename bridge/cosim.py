@@ -37,6 +37,8 @@ from frobot.controllers.roles import FMU_INPUTS, ROLES, SAFE_STATE
 from frobot.plant.variables import by_name
 
 PLANT_VARS = by_name()
+# faults not waited out under policy wait: asking again, or a restarted process, gives the same
+ENDS_THE_RUN = ("rejected", "integrity", "crashed")
 
 
 class RunPhase:
@@ -437,8 +439,8 @@ class Lockstep:
                 entry["recovered"] = False
             else:
                 entry = b.record_fault(fault.role, fault.kind, fault.detail, k, fault.detected_after_s)
-            if faults.policy != "wait" or fault.kind in ("rejected", "integrity"):
-                if fault.kind in ("rejected", "integrity"):
+            if faults.policy != "wait" or fault.kind in ENDS_THE_RUN:
+                if fault.kind in ENDS_THE_RUN:
                     entry["action"] = f"safe state; the run ends (a {fault.kind} fault is not waited out)"
                 return False
             left = max(0.0, faults.max_wait - (time.monotonic() - waited_since))
@@ -517,7 +519,7 @@ class RealTime:
     def _fault(self, role: str, kind: str, detail: str, k: int, after: float) -> bool:
         """Record it; True when the run ends."""
         entry = self.b.record_fault(role, kind, detail, k, after)
-        if self.sc.faults.policy != "wait" or kind == "rejected":
+        if self.sc.faults.policy != "wait" or kind in ENDS_THE_RUN:
             return True
         self.away[role] = (entry, time.monotonic(), k)
         self.newest[role] = self.owed_since[role] = None

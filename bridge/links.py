@@ -626,7 +626,8 @@ class ZenohLink:
                     flush=True,
                 )
             time.sleep(0.01)
-        info = {role: self._info_of(role, deadline=time.monotonic() + 3.0) for role in self.specs}
+        deadline = time.monotonic() + 3.0  # for them all
+        info = {role: self._info_of(role, deadline) for role in self.specs}
         # drop anything that arrived before the start (stale or foreign messages)
         for channel in self.replies.values():
             while channel.try_recv() is not None:
@@ -636,17 +637,19 @@ class ZenohLink:
     def _info_of(self, role: str, deadline: float) -> dict[str, Any]:
         """`role`'s info reply, once it is of this bridge run (its `session`): a `--stay` host
         keeps its liveliness token between runs, and answers for the run before until it has
-        fetched our config (it polls every 0.1 s). Past `deadline` the last reply, marked
-        `stale`, or "?" when none came."""
+        fetched our config (it polls every 0.1 s; or our first message). Past `deadline` the last
+        reply, marked `stale`, or "?" when none came. A reply of this run wins over others (a
+        second replier on the key)."""
         info: dict[str, Any] = {"host": "?", "impl": "?", "transport": "zenoh"}
         while True:
-            for reply in self.session.get(f"{self.k['info']}/{role}", timeout=2.0):
+            wait = min(2.0, max(0.05, deadline - time.monotonic()))
+            for reply in self.session.get(f"{self.k['info']}/{role}", timeout=wait):
                 if reply.ok is not None:
                     try:
                         got = json.loads(reply.ok.payload.to_string())
                     except ValueError:
                         continue
-                    if isinstance(got, dict):
+                    if isinstance(got, dict) and info.get("session") != self.session_nonce:
                         info = {**got, "transport": "zenoh"}
             if info.get("session") == self.session_nonce:
                 return info
@@ -730,11 +733,12 @@ class ZenohLink:
             self.session.put(f"{self.k['in']}/{h.name}", part, congestion_control=zenoh.CongestionControl.BLOCK)
         return len(rows)
 
-    def _check_lost(self, pending: set[str], started: float) -> None:
+    def _check_lost(self, pending: set[str], started: float, tick: int) -> None:
         with self._lock:
             lost = [(r, self.left[r]) for r in sorted(pending) if r in self.left]
         if lost:
             role, when = lost[0]
+            self._last_word(self.host_of[role], tick)
             raise ControllerFault(
                 role, "left", f"liveliness token dropped{self._of_host(role)}", max(0.0, time.monotonic() - started)
             )
@@ -743,6 +747,29 @@ class ZenohLink:
             raise ControllerFault(
                 role, "deadline", f"no valid reply within {self.timeout:g} s{self._of_host(role)}", self.timeout
             )
+
+    def _slow_decode(self, h: _Host, payload: bytes) -> tuple[int, float, tuple[float, ...]]:
+        """A reply off the codec's fast path: decoded (Rejected says what is wrong), or the host's
+        ERROR report raised as the fault it reports (its controller raised, or gave outputs that
+        are not its ports'; the host exits after it)."""
+        if protocol.kind_of(payload) != protocol.ERROR:
+            return self.codec.decode(payload)
+        tick, report = protocol.decode_error(payload, run_id=self.run_field, session=self.session_nonce)
+        role = report["role"] if report["role"] in h.roles else h.roles[0]
+        raise ControllerFault(
+            role, report["kind"], f"{report['detail']} (tick {tick}; reported by its host{self._of_host(role)})", 0.0
+        )
+
+    def _last_word(self, h: _Host, tick: int) -> None:
+        """A host that left after saying why (an ERROR before its token went): raise that fault
+        rather than `left`. What else is waiting from it is of a process that is gone."""
+        channel = self.replies[h.name]
+        while (payload := channel.try_recv()) is not None:
+            if protocol.kind_of(payload) == protocol.ERROR:
+                try:
+                    self._slow_decode(h, payload)
+                except protocol.Rejected as e:
+                    self.stats.reject(h.name, tick, e)
 
     def _of_host(self, role: str) -> str:
         h = self.host_of[role]
@@ -791,7 +818,7 @@ class ZenohLink:
         got: list[tuple[float, ...]] = []
         started = time.monotonic()
         self.waiting_since = started
-        stats, wake, fast, decode = self.stats, self._wake_token, self.codec.fast, self.codec.decode
+        stats, wake, fast, slow = self.stats, self._wake_token, self.codec.fast, self._slow_decode
         try:
             for i, (h, d) in enumerate(hosts):
                 recv = self.replies[h.name].recv
@@ -799,16 +826,16 @@ class ZenohLink:
                 lo, hi, n_out = d.lo, d.hi, d.n_out
                 while True:
                     if self.left:
-                        self._check_lost({r for _, dd in hosts[i:] for r in dd.roles}, started)
+                        self._check_lost({r for _, dd in hosts[i:] for r in dd.roles}, started, tick)
                     payload = recv()
                     if payload == wake:  # a controller left, or the reply is late
-                        self._check_lost({r for _, dd in hosts[i:] for r in dd.roles}, started)
+                        self._check_lost({r for _, dd in hosts[i:] for r in dd.roles}, started, tick)
                         self._resend(hosts[i:], tick)
                         continue
                     if payload is None:  # lost on the way (an injected drop)
                         continue
                     try:
-                        reply_tick, _, values = fast(payload) or decode(payload)
+                        reply_tick, _, values = fast(payload) or slow(h, payload)
                         if reply_tick == tick:
                             # every value within its port's range (NaN is not) in two C loops, else
                             # _valid says what is wrong: bad values for this tick are a fault
@@ -867,9 +894,10 @@ class ZenohLink:
                 if reply.ok is not None:
                     try:
                         got = json.loads(reply.ok.payload.to_string())
-                        counts = got.get("rejected", {}) if got.get("session") == self.session_nonce else {}
-                    except (ValueError, AttributeError):
+                    except ValueError:
                         continue
+                    ours = isinstance(got, dict) and got.get("session") == self.session_nonce
+                    counts = got.get("rejected", {}) if ours else {}
                     if isinstance(counts, dict) and counts:
                         self.stats.controller_rejected[h.name] = {
                             str(k): int(v) for k, v in counts.items() if isinstance(v, int)
@@ -903,7 +931,7 @@ class ZenohLink:
                 if payload == self._wake_token:
                     continue
                 try:
-                    reply_tick, _, values = self.codec.decode(payload)
+                    reply_tick, _, values = self._slow_decode(h, payload)
                     d = h.due(reply_tick)
                     if len(values) != d.n_out or not d.roles:
                         raise protocol.Rejected("count", f"{len(values)} values, expected {d.n_out}")

@@ -15,7 +15,10 @@ It checks what it receives as strictly as the bridge does (docs/cosim.md): a mes
 empty, oversized, malformed, of another run or an older session, with a non-finite value, or
 for a tick that is not the next one (lockstep) is rejected, counted by category and never
 stepped on; the counts are in its `info/<role>` reply (`rejected`), which the bridge can put in
-the run's summary. Nothing it receives ends it.
+the run's summary. Nothing it receives ends it; its own controllers can: one that raises, or
+whose `step_vector` gives the wrong number of values, is reported to the bridge (an ERROR
+message: the bridge records a `crashed` or `rejected` fault rather than `left`), and the process
+prints the traceback and exits 1.
 
 Recovery (docs/faults.md): inputs for the tick it last answered get the same reply again without
 stepping (a lost reply is asked for again, and the controller's state does not move twice); a
@@ -33,12 +36,15 @@ little).
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import os
 import socket
+import struct
 import sys
 import time
+import traceback
 from collections import Counter
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -136,6 +142,16 @@ class HostMismatch(ValueError):
     """The scenario groups this process's roles otherwise (bad input: exit 2)."""
 
 
+class ControllerFailed(Exception):
+    """A role's controller raised ("crashed") or gave outputs that are not its ports' ("rejected"):
+    the host tells the bridge (an ERROR message) and exits 1. Asking again would give the same."""
+
+    def __init__(self, role: str, kind: str, detail: str):
+        super().__init__(f"{role}: {kind}: {detail}")
+        self.role, self.kind, self.detail = role, kind, detail
+        self.tick, self.time = 0, 0.0  # where, set by the host
+
+
 class RoleState:
     """One role of a host: its controller and where it is in the session."""
 
@@ -146,7 +162,14 @@ class RoleState:
         self.last_tick: int | None = None  # the last tick answered (or replayed) in this session
         self.replaying = False  # between a REPLAY and the first inputs after it
 
-    def configure(self, cfg: dict[str, Any], step: float, say: Callable[..., None]) -> None:
+    def configured(self, cfg: dict[str, Any], step: float, say: Callable[..., None]) -> RoleState:
+        """This role for the bridge run of `cfg`, as a new object (this one is left as it was:
+        the implementation may refuse the parameters, TypeError or ValueError)."""
+        new = copy.copy(self)
+        new._configure(cfg, step, say)
+        return new
+
+    def _configure(self, cfg: dict[str, Any], step: float, say: Callable[..., None]) -> None:
         own = dict(self.params)
         if cfg.get("impl") == self.impl:
             merged = {**cfg.get("params", {}), **own}
@@ -169,14 +192,25 @@ class RoleState:
             step_vector = controller.step_vector
 
             def by_vector(t: float, x: Sequence[float]) -> Sequence[float]:
-                y = step_vector(t, x)
-                if len(y) != n:
-                    raise ValueError(f"{name}: step_vector returned {len(y)} values, expected {n}")
+                try:
+                    y = step_vector(t, x)
+                    count = len(y)
+                except Exception as e:
+                    raise ControllerFailed(name, "crashed", f"{type(e).__name__}: {e}") from e
+                if count != n:
+                    raise ControllerFailed(name, "rejected", f"step_vector returned {count} values, expected {n}")
                 return y
 
             return by_vector
         step, unpack, pack = controller.step, self.unpack, self.role.pack_outputs
-        return lambda t, x: pack(step(t, unpack(x)))
+
+        def by_dict(t: float, x: Sequence[float]) -> Sequence[float]:
+            try:
+                return pack(step(t, unpack(x)))
+            except Exception as e:  # (a missing output is a KeyError of pack, as in the bridge's process)
+                raise ControllerFailed(name, "crashed", f"{type(e).__name__}: {e}") from e
+
+        return by_dict
 
 
 def _unpacker(role) -> Callable[[Sequence[float]], dict[str, Any]]:
@@ -264,18 +298,18 @@ class Host:
         if "session" in cfgs and len(self.roles) == 1:
             cfgs = {next(iter(self.roles)): cfgs}
         name, order = self.check_grouping(cfgs)
+        cfg = cfgs[order[0]]
+        step = float(cfg["step"])
+        # every role's new state first: a config refused here leaves the host serving as it was
+        roles = {r: self.roles[r].configured(cfgs[r], step, self.say) for r in self.roles}
         if self.bridge_session is not None:
             self.old_sessions.add(self.bridge_session)
-        if cfgs[order[0]]["session"] != self.bridge_session:  # a new bridge run: its own counts
-            self.rejected_earlier += self.rejected
+        if cfg["session"] != self.bridge_session:  # a new bridge run: its own counts
+            self.rejected_earlier = self.rejected_earlier + self.rejected
             self.rejected = Counter()
-        self.name = name
-        cfg = cfgs[order[0]]
-        self.step = float(cfg["step"])
+        self.roles, self.name, self.step = roles, name, step
         self.realtime = bool(cfg.get("realtime", False))
         self.order = [self.roles[r] for r in order]  # the bridge's order: the values' order in a message
-        for r in self.order:
-            r.configure(cfgs[r.name], self.step, self.say)
         self.bridge_session = cfg["session"]
         self.codec = protocol.Codec(protocol.COMMAND, protocol.INPUTS, self.run_field, self.bridge_session)
         self.last_tick: int | None = None  # the last tick answered in this session
@@ -411,7 +445,11 @@ class Host:
             self.last_tick, self.last_reply = None, b""  # the cache was of the predecessor's state
         outputs = r.outputs  # as live messages are stepped (the replies are not sent)
         for row in rows.tolist():
-            outputs(row[1], row[2:])
+            try:
+                outputs(row[1], row[2:])
+            except ControllerFailed as e:
+                e.tick, e.time = int(row[0]), row[1]
+                raise
         if len(rows):
             r.last_tick = int(rows[-1, 0])
 
@@ -455,15 +493,34 @@ class Host:
         if not all(map(math.isfinite, values)):
             raise Rejected("non_finite", "an input value is not finite")
         out: list[float] = []
-        for r, a, b in due:
-            if r.replaying:
-                self.say(f"{r.name} replayed up to tick {r.last_tick}")
-                r.replaying = False
-            out += r.outputs(t, values[a:b])
-            r.last_tick = tick
+        try:
+            for r, a, b in due:
+                if r.replaying:
+                    self.say(f"{r.name} replayed up to tick {r.last_tick}")
+                    r.replaying = False
+                out += r.outputs(t, values[a:b])
+                r.last_tick = tick
+            try:
+                self.last_reply = self.codec.encode(tick, t, out)
+            except (struct.error, TypeError) as e:  # a value that is not a number: whose?
+                at = 0
+                for r, _, _ in due:
+                    n = len(r.role.outputs)
+                    if not all(isinstance(v, (int, float)) for v in out[at : at + n]):
+                        break
+                    at += n
+                raise ControllerFailed(r.name, "rejected", f"outputs that are not numbers: {e}") from e
+        except ControllerFailed as e:
+            e.tick, e.time = tick, t
+            raise
         self.last_tick = tick
-        self.last_reply = self.codec.encode(tick, t, out)
         return self.last_reply
+
+    def error_report(self, failed: ControllerFailed) -> bytes:
+        """The ERROR message that tells the bridge why this host stops answering."""
+        return protocol.encode_error(
+            self.run_field, self.bridge_session or 0, failed.tick, failed.time, failed.role, failed.kind, failed.detail
+        )
 
     def reject(self, error: Rejected) -> None:
         self.rejected[error.category] += 1
@@ -552,6 +609,7 @@ def serve(
         periods = ", ".join(f"{r.name} {r.period_ticks * host.step:g} s" for r in host.order)
         say(f"{','.join(s.impl for s in host.roles.values())} ready on run {run_id!r}, period {periods}")
         recv, handle, put = inputs.recv, host.handle, publisher.put
+        status = 0
         try:
             while True:
                 payload = recv().payload.to_bytes()
@@ -573,6 +631,17 @@ def serve(
                 except Rejected as e:
                     host.reject(e)
                     continue
+                except ControllerFailed as e:
+                    put(host.error_report(e))
+                    if not quiet:
+                        traceback.print_exception(e.__cause__ or e, file=sys.stderr)
+                    say(
+                        f"{e.role}'s controller ({host.roles[e.role].impl if e.role in host.roles else '?'}) "
+                        f"{'raised' if e.kind == 'crashed' else 'gave wrong outputs'} at tick {e.tick} "
+                        f"(t = {e.time:.4f} s): {e.detail}; the bridge was told, this process exits 1"
+                    )
+                    status = 1
+                    break
                 if reply is not None:
                     put(reply)
         finally:
@@ -584,4 +653,4 @@ def serve(
         every = host.rejected_earlier + host.rejected
         total = sum(every.values())
         say(f"done ({total} input messages rejected{': ' + json.dumps(dict(every)) if total else ''})")
-    return 0
+    return status

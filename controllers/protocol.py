@@ -19,13 +19,17 @@ restarted controller to the state it had: the same header with tick = number of 
 values per row and time = the role's index in its host (0 for a host of one role), then the rows
 (tick, time, inputs...) of every input message that role was sent; it comes in parts of at most
 `MAX_MESSAGE_BYTES` (Zenoh's low-latency transport does not fragment), the first `REPLAY` (the
-role resets), the others `REPLAY_MORE`. Binary, not JSON: encoding is one struct call, about 1 us, which
+role resets), the others `REPLAY_MORE`. `ERROR` (same key as COMMAND) is a host's last word when
+one of its controllers raised or answered with the wrong number of values: the header (count 0)
+and a JSON body naming the role, the fault kind and the exception; the host then exits, and the
+bridge records that fault instead of a `left`. Binary, not JSON: encoding is one struct call, about 1 us, which
 matters at 1 kHz. A receiver checks everything and raises `Rejected` with a category, so bad
 messages are counted by kind and never applied.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import secrets
 import struct
@@ -35,7 +39,9 @@ import numpy as np
 
 MAGIC = b"FB"
 VERSION = 2
-INPUTS, COMMAND, REPLAY, REPLAY_MORE = 1, 2, 3, 4
+INPUTS, COMMAND, REPLAY, REPLAY_MORE, ERROR = 1, 2, 3, 4, 5
+ERROR_KINDS = ("crashed", "rejected")  # what an ERROR may report (fault kinds)
+ERROR_DETAIL_CHARS = 2000
 MAX_MESSAGE_BYTES = 30000  # every message stays below this (see frobot.controllers.net: no fragmentation)
 HEADER = struct.Struct("<2sBB32sQQdH")
 RUN_ID_BYTES = 32
@@ -112,6 +118,39 @@ def decode(
     if not math.isfinite(time):
         raise Rejected("non_finite", "simulated time is not finite")
     return tick, time, _body(n).unpack(data)[8:]
+
+
+def encode_error(run_id: bytes, session: int, tick: int, time: float, role: str, kind: str, detail: str) -> bytes:
+    """A host's report that `role`'s controller failed at `tick`: kind "crashed" (it raised) or
+    "rejected" (its outputs were not its ports'); detail cut to ERROR_DETAIL_CHARS."""
+    assert kind in ERROR_KINDS, kind
+    body = json.dumps({"role": role, "kind": kind, "detail": detail[:ERROR_DETAIL_CHARS]}).encode()
+    return HEADER.pack(MAGIC, VERSION, ERROR, run_id, session, tick, time, 0) + body
+
+
+def decode_error(data: bytes, *, run_id: bytes, session: int) -> tuple[int, dict[str, str]]:
+    """(tick, {"role", "kind", "detail"}) of an ERROR message of this run and session; Rejected
+    otherwise."""
+    magic, version, kind, got_run, got_session, tick, _, n = _header(data)
+    if magic != MAGIC or kind != ERROR or n != 0:
+        raise Rejected("malformed", "not an error report")
+    if version != VERSION:
+        raise Rejected("version", f"schema version {version}, expected {VERSION}")
+    if got_run != run_id:
+        raise Rejected("run_id", "an error report of another run")
+    if got_session != session:
+        raise Rejected("session", f"an error report of session {got_session:#x}, this run's is {session:#x}")
+    try:
+        report = json.loads(data[HEADER.size :])
+    except ValueError:
+        report = None
+    if (
+        not isinstance(report, dict)
+        or report.get("kind") not in ERROR_KINDS
+        or not all(isinstance(report.get(k), str) for k in ("role", "detail"))
+    ):
+        raise Rejected("malformed", "an error report without a role, a fault kind and a detail")
+    return tick, {k: report[k][:ERROR_DETAIL_CHARS] for k in ("role", "kind", "detail")}
 
 
 PREFIX = struct.Struct("<2sBB32sQ")  # what is the same in every message of one kind, run and session

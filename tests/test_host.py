@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from frobot.controllers import protocol as p
-from frobot.controllers.host import Host
+from frobot.controllers.host import ControllerFailed, Host
 
 RUN, SESSION = "unit", 0x1111_2222_3333_4444
 FIELD = p.run_id_field(RUN)
@@ -227,7 +227,8 @@ def test_the_host_steps_through_step_vector_with_the_dict_steps_numbers():
     """A controller with the SDK's fast path is stepped through `step_vector` by the host too
     (here its dict `step` would fail), giving the bytes the dict path gives (motor.pid through
     either, on the same inputs); one returning the wrong number of values stops the host with
-    an error naming the role and both counts, as a dict step that leaves an output out does."""
+    an error naming the role and both counts (ControllerFailed, `rejected`: the host tells the
+    bridge so and exits), as a dict step that leaves an output out does (`crashed`: a KeyError)."""
     from frobot.controllers.motor import PidMotor
     from frobot.controllers.sdk import register
 
@@ -254,5 +255,26 @@ def test_the_host_steps_through_step_vector_with_the_dict_steps_numbers():
         values = (*rng.uniform(0.2, 1.4, 2), 1.17, 0.975, -1.0)
         assert fast.handle(inputs(k, values)) == by_dict.handle(inputs(k, values)), k
     short = make("_vector_only", short=True)
-    with pytest.raises(ValueError, match="motor: step_vector returned 1 values, expected 2"):
+    with pytest.raises(ControllerFailed, match="motor: rejected: step_vector returned 1 values, expected 2") as e:
         short.handle(inputs(0))
+    assert (e.value.role, e.value.kind, e.value.tick) == ("motor", "rejected", 0)
+    tick, report = p.decode_error(short.error_report(e.value), run_id=FIELD, session=SESSION)
+    assert (tick, report["kind"], report["role"]) == (0, "rejected", "motor")
+
+
+def test_a_config_the_implementation_refuses_changes_nothing():
+    """A new session's config with a parameter the motor PID does not take (ValueError) leaves
+    the host serving the old session as it was: the controller's state, the session and this
+    run's rejection counts (else a forged config would erase them). Positive control: the same
+    config without the bad parameter takes, and starts the counts afresh."""
+    h, clean = host(), host()
+    for k in range(5):
+        h.handle(inputs(k)), clean.handle(inputs(k))
+    h.reject(p.Rejected("empty", "as the serving loop counts one"))
+    with pytest.raises(ValueError, match="unknown parameter"):
+        h.configure({**CFG, "session": SESSION + 1, "params": {"no_such_gain": 1.0}})
+    assert h.bridge_session == SESSION and h.rejected == {"empty": 1} and not h.rejected_earlier
+    assert h.handle(inputs(5)) == clean.handle(inputs(5))  # not reset: tick 5 next, the same reply
+    h.configure({**CFG, "session": SESSION + 1})
+    assert h.bridge_session == SESSION + 1 and h.rejected == {} and h.rejected_earlier == {"empty": 1}
+    assert h.handle(p.encode(p.INPUTS, FIELD, SESSION + 1, 0, 0.0, [0.7, 0.7, 1.17, 0.975, -1.0])) is not None

@@ -395,7 +395,7 @@ def test_a_controller_ends_with_its_bridge_or_stays_for_the_next_one(tmp_path):
     malformed inputs put during the first run; none in the second)."""
     from frobot.controllers.net import free_tcp_port
 
-    scenario, reference = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=10.0)
+    scenario, reference = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=30.0)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     motor = subprocess.Popen(
         FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "twice", "--stay", "--connect", endpoint],
@@ -427,6 +427,7 @@ def test_a_controller_ends_with_its_bridge_or_stays_for_the_next_one(tmp_path):
                         assert bridge.poll() is None, bridge.stderr.read()
                         time.sleep(0.05)
                     subprocess.run([sys.executable, "-c", garbage, endpoint], cwd=ROOT, env=ENV, check=True, timeout=60)
+                    assert bridge.poll() is None, "run 1 ended before the garbage was put: make it longer"
                 assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
             finally:
                 stop_processes([bridge], grace=0)

@@ -199,6 +199,77 @@ def test_a_controller_whose_values_are_always_rejected_ends_the_run(tmp_path):
     assert rc == 0 and s["faults"] == [] and s["timing"]["steps"] == 1000
 
 
+def _run_with_a_bug(
+    tmp_path, bug: str, *extra: str, role: str = "motor", base: str = "pid", at: float = 0.3, motor: str = "none"
+):
+    """A bridge run of 1 s, policy wait, with `role` served by tests/clients/buggy_controller.py
+    (BUG from `at` s on); for a role other than the motor, the motor by it too, with `motor` as
+    its bug: (bridge exit code, summary, the buggy host's exit code and stderr)."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out = tmp_path / f"{role}-{bug}{'-rt' if extra else ''}"
+    scenario = SWING if role == "motor" else ROOT / "scenarios" / "land" / "backward.yaml"
+    bridge = start(
+        "bridge", scenario, "--out", out, "--run-id", "bug", "--listen", endpoint, "--quiet",
+        "--set", "faults.policy=wait", "--set", "faults.max_wait=30", "--set", "checks=[]", "--set", "duration=1",
+        *extra,
+    )  # fmt: skip
+    buggy = subprocess.Popen(
+        [sys.executable, str(ROOT / "tests/clients/buggy_controller.py"), role, base, bug, str(at), "bug", endpoint],
+        cwd=ROOT,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    others = []
+    if role != "motor":  # the motor, without a bug or slow once at `at`
+        client = [sys.executable, str(ROOT / "tests/clients/buggy_controller.py"), "motor", "pid", motor]
+        others = [subprocess.Popen(client + [str(at), "bug", endpoint], cwd=ROOT, stderr=subprocess.DEVNULL)]
+    try:
+        rc = bridge.wait(timeout=60)
+        host_rc = buggy.wait(timeout=30)
+    finally:
+        for p in [buggy, *others]:
+            p.kill()
+            p.wait()
+    return rc, summary(out), host_rc, buggy.stderr.read()
+
+
+def test_a_controller_that_raises_in_its_own_process_is_a_crashed_fault_that_names_the_exception(tmp_path):
+    """Over Zenoh a controller's exception is its host's: the host tells the bridge (an ERROR
+    message: role, exception, tick), prints the traceback and exits 1, and the bridge records a
+    `crashed` fault with that detail, not a `left` (the token goes too), and ends the run though
+    the policy is wait (a restart would step the same inputs into the same bug). Step_vector's
+    wrong count is `rejected`, as in the bridge's own process. In lockstep and in real time; the
+    same controller without its bug runs to the end (the positive control)."""
+    rc, s, host_rc, err = _run_with_a_bug(tmp_path, "none")
+    assert (rc, host_rc, s["faults"], s["timing"]["steps"]) == (0, 0, [], 1000), err
+    rc, s, host_rc, err = _run_with_a_bug(tmp_path, "raise")
+    assert rc == 1 and host_rc == 1, err
+    (f,) = s["faults"]
+    assert (f["kind"], f["role"], f["tick"], f["recovered"]) == ("crashed", "motor", 300, False), f
+    assert "RuntimeError: a bug at t = 0.3 s (tick 300; reported by its host)" == f["detail"]
+    assert "not waited out" in f["action"] and s["timing"]["steps"] == 301
+    assert "Traceback" in err and "motor's controller (buggy) raised at tick 300" in err
+    rc, s, host_rc, err = _run_with_a_bug(tmp_path, "count")
+    (f,) = s["faults"]
+    assert (rc, host_rc, f["kind"], f["tick"]) == (1, 1, "rejected", 300), (f, err)
+    assert f["detail"].startswith("step_vector returned 1 values, expected 2")
+    rc, s, host_rc, err = _run_with_a_bug(tmp_path, "raise", "--realtime")
+    assert rc == 1 and host_rc == 1, err
+    assert [f["kind"] for f in s["faults"]] == ["crashed"] and s["faults"][0]["tick"] in range(300, 320), s["faults"]
+
+
+def test_a_host_that_crashed_while_the_bridge_waited_for_another_is_crashed_not_left(tmp_path):
+    """The speed controller (its own process) raises at tick 240 while the bridge waits 0.2 s
+    for the motor's reply of that tick: the speed host has said why and is gone (its token too)
+    before the bridge reads its channel. The fault is still `crashed` (the bridge reads what a
+    host said last before calling it `left`). Positive control: the slow motor alone is no fault."""
+    rc, s, _, err = _run_with_a_bug(tmp_path, "none", role="speed", base="fuzzy_pid", at=0.24, motor="slow")
+    assert rc == 0 and s["faults"] == [], (s["faults"], err)
+    rc, s, host_rc, err = _run_with_a_bug(tmp_path, "raise", role="speed", base="fuzzy_pid", at=0.24, motor="slow")
+    assert rc == 1 and host_rc == 1, err
+    assert [(f["kind"], f["role"], f["tick"]) for f in s["faults"]] == [("crashed", "speed", 240)], s["faults"]
+
+
 def test_policy_wait_for_a_controller_that_never_comes_back_ends_at_max_wait(tmp_path):
     t0 = time.monotonic()
     r = frobot(

@@ -1,0 +1,35 @@
+"""A controller with a bug, from outside the package, for the tests: the built-in ROLE / BASE
+implementation until t >= AT s, then BUG: `raise` (it raises RuntimeError), `count` (its
+step_vector returns one value too few), `slow` (it takes 0.2 s once, then is itself again) or
+`none` (no bug: the positive control). Run as
+`python buggy_controller.py ROLE BASE BUG AT RUN_ID ENDPOINT`; it serves like `frobot controller`
+(its output, traceback included, on stderr)."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from frobot.controllers import register
+from frobot.controllers.host import serve
+from frobot.controllers.net import config
+from frobot.controllers.sdk import implementation
+
+role, base, bug, at, run_id, endpoint = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4]), *sys.argv[5:7]
+
+
+@register(role, "buggy")
+class Buggy(implementation(role, base)):  # type: ignore[misc, valid-type]
+    def step_vector(self, t, x):
+        y = super().step_vector(t, x)
+        if t >= at and bug == "raise":
+            raise RuntimeError(f"a bug at t = {t:g} s")
+        if t >= at and bug == "count":
+            return y[:-1]
+        if t >= at and bug == "slow" and not self.__dict__.get("was_slow"):
+            self.was_slow = True
+            time.sleep(0.2)
+        return y
+
+
+sys.exit(serve(role, "buggy", run_id=run_id, zenoh_config=config(connect=[endpoint])))
