@@ -82,3 +82,27 @@ def test_header_layout_is_stable():
     assert p.HEADER.size == struct.calcsize("<2sBB32sQQdH") == 62
     assert p.VERSION == 2
     assert p.keys("r")["bridge"] == "frobot/r/bridge"
+
+
+def test_an_error_report_round_trips_and_a_bad_one_is_rejected_by_category():
+    """A host's ERROR: role, kind and detail back as sent (the detail cut to 2000 characters);
+    one of another session or run, of a kind that is not a fault a host reports, or whose body
+    is not the JSON object is rejected, as any message."""
+    data = p.encode_error(RUN, SESSION, 300, 0.3, "motor", "crashed", "RuntimeError: " + "x" * 5000)
+    tick, report = p.decode_error(data, run_id=RUN, session=SESSION)
+    assert tick == 300 and report["role"] == "motor" and report["kind"] == "crashed"
+    assert report["detail"].startswith("RuntimeError: x") and len(report["detail"]) == p.ERROR_DETAIL_CHARS
+    assert p.kind_of(data) == p.ERROR and len(data) < p.MAX_MESSAGE_BYTES
+    with pytest.raises(p.Rejected) as e:
+        p.decode_error(data, run_id=RUN, session=SESSION + 1)
+    assert e.value.category == "session"
+    with pytest.raises(p.Rejected) as e:
+        p.decode_error(data, run_id=p.run_id_field("run-2"), session=SESSION)
+    assert e.value.category == "run_id"
+    header = data[: p.HEADER.size]
+    for body in (b"", b"not json", b"[1, 2]", b'{"role": "motor", "kind": "left", "detail": "x"}', b'{"role": 1}'):
+        with pytest.raises(p.Rejected) as e:
+            p.decode_error(header + body, run_id=RUN, session=SESSION)
+        assert e.value.category == "malformed", body
+    with pytest.raises(p.Rejected):  # a command is not an error report
+        p.decode_error(p.encode(p.COMMAND, RUN, SESSION, 1, 0.001, [1.0, 2.0]), run_id=RUN, session=SESSION)
