@@ -226,46 +226,50 @@ def test_a_tiny_step_still_integrates(fmu3):
 
 @pytest.mark.filterwarnings("ignore:invalid value encountered in dot")  # plant.py's filter, which pytest resets
 def replace_get(p: Plant, get):
-    """The FMI 3 get Plant calls, from Python or through plant_tick.c, replaced by `get`; returns
-    the C callback to keep alive (None on the Python path)."""
+    """The get Plant calls (fmi3GetFloat64 or fmi2GetReal), from Python or through plant_tick.c,
+    replaced by `get`; returns the C callback to keep alive (None on the Python path)."""
     if p.calls is None:
         p._get = get
         return None
-    get3 = ctypes.CFUNCTYPE(
-        ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p, ctypes.c_size_t
-    )
-    keep = get3(get)
+    args = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p]  # FMI 3 adds the values' count
+    get_type = ctypes.CFUNCTYPE(ctypes.c_int, *args, *([ctypes.c_size_t] if p.fmi_version == 3 else []))
+    keep = get_type(get)
     p.calls.get = ctypes.cast(keep, ctypes.c_void_p).value
     return keep
 
 
+@pytest.mark.parametrize("which", ["fmu3", "fmu2"])
 @pytest.mark.parametrize("c_calls", [True, False], ids=["c_calls", "python_calls"])
-def test_a_failed_read_after_the_step_is_a_plant_error(fmu3, c_calls):
+def test_a_failed_read_after_the_step_is_a_plant_error(request, which, c_calls):
     """The FMU's get returning an error after a good step (stubbed: the real get, then an error
-    status) is a PlantError naming it, from Python and in C; the step was taken."""
-    with Plant(fmu3, inputs=["u_motor_l"], outputs=["v", "phi_l"], c_calls=c_calls) as p:
+    status) is a PlantError naming it, from Python and in C, FMI 3 and 2; the step was taken."""
+    fmu = request.getfixturevalue(which)
+    with Plant(fmu, inputs=["u_motor_l"], outputs=["v", "phi_l"], c_calls=c_calls) as p:
+        assert (p.calls is not None) == c_calls
         p.set_inputs([3.0])
         p.step()  # positive control
         real_get = p._get
 
         def get_failing(*args):
             real_get(*p._get_args)
-            return 3  # fmi3Error
+            return 3  # fmi3Error, fmi2Error
 
         keep = replace_get(p, get_failing)  # noqa: F841  # the C callback lives while p may call it
-        with pytest.raises(PlantError, match="FroBot.fmu: reading outputs failed"):
+        with pytest.raises(PlantError, match=f"{fmu.name}: reading outputs failed"):
             p.step()
         assert p.tick == 2
 
 
+@pytest.mark.parametrize("which", ["fmu3", "fmu2"])
 @pytest.mark.parametrize("c_calls", [True, False], ids=["c_calls", "python_calls"])
-def test_plant_step_faults_on_a_non_finite_output(fmu3, c_calls):
+def test_plant_step_faults_on_a_non_finite_output(request, which, c_calls):
     """Our FMU checks its own state; Plant.step checks the outputs it reads as well, for any FMU.
     Here a NaN is written into what the real FMU returned, standing in for an FMU that does not
     check itself; without it the same steps pass. From Python and in C (plant_tick.c calls a
-    get that does this)."""
+    get that does this), FMI 3 and 2."""
     outputs = ["v", "phi_l", "ccd"]
-    with Plant(fmu3, inputs=["u_motor_l"], outputs=outputs, c_calls=c_calls) as p:
+    with Plant(request.getfixturevalue(which), inputs=["u_motor_l"], outputs=outputs, c_calls=c_calls) as p:
+        assert (p.calls is not None) == c_calls
         p.set_inputs([3.0])
         for _ in range(10):
             p.step()  # positive control
