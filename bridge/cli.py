@@ -724,7 +724,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="override a parameter (repeatable); ROLE.NAME=VALUE with several roles",
     )
-    p.add_argument("--wait", type=_seconds, default=60.0, help="seconds to wait for the bridge (default 60)")
+    p.add_argument(
+        "--wait",
+        type=_seconds,
+        default=60.0,
+        help="seconds to wait for the bridge (default 60; with --stay, between runs as long as it takes)",
+    )
     p.add_argument(
         "--stay",
         action="store_true",
@@ -813,7 +818,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:  # a crash in native code (the FMU, Zenoh) prints every thread's Python stack
         faulthandler.enable()
-    except (AttributeError, ValueError):  # called in a process whose stderr is no file (pytest's capture)
+    except (AttributeError, ValueError, RuntimeError):  # stderr no file (pytest's capture), or closed (2>&-)
         pass
     exit_with_parent()
     try:
@@ -854,6 +859,9 @@ def main(argv: list[str] | None = None) -> int:
             if isinstance(e, StartError) and hasattr(args, "scenario"):  # the verdict line, as for a run
                 print(f"FAIL  {Path(args.scenario).stem}: did not start, no results (summary.json says why)")
             return EXIT_FAILED
+        if isinstance(e, OSError) and e.strerror:  # a full disk, a folder we may not write in: no bug of ours
+            _err(f"{e.filename or 'writing'}: {e.strerror}")
+            return EXIT_FAILED
         raise
 
 
@@ -876,11 +884,12 @@ def console() -> None:
     code = main()
     for stream in (sys.stdout, sys.stderr):
         try:
-            stream.flush()
+            if stream is not None:  # (None: started with it closed, >&-)
+                stream.flush()
         except BrokenPipeError:  # a reader that went away before the last of it
             code = EXIT_SIGPIPE if stream is sys.stdout else code
-        except OSError:
-            pass
+        except OSError:  # a full disk, say: what was written is not all there
+            code = EXIT_FAILED if stream is sys.stdout and not code else code
     os._exit(code if isinstance(code, int) else 0)  # (as sys.exit: None is 0)
 
 
