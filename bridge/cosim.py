@@ -176,6 +176,7 @@ class Bridge:
             values[where] = value
 
     def record_fault(self, role: str, kind: str, detail: str, k: int, detected_after_s: float) -> dict[str, Any]:
+        ends = kind in ENDS_THE_RUN
         entry = {
             "time": k * self.sc.step,
             "tick": k,
@@ -183,13 +184,17 @@ class Bridge:
             "kind": kind,
             "detail": detail,
             "detected_after_s": round(detected_after_s, 4),
-            "action": f"safe state, policy {self.sc.faults.policy}",
+            "action": (
+                f"safe state; the run ends (a {kind} fault is not waited out)"
+                if ends
+                else f"safe state, policy {self.sc.faults.policy}"
+            ),
             "recovered": False,
         }
         self.faults.append(entry)
         if not self.quiet:
             counted = role in ("plant", "bridge") or kind == "deadline_misses"  # no policy acts on these
-            policy = "" if counted else f"; policy {self.sc.faults.policy}"
+            policy = "" if counted else "; the run ends" if ends else f"; policy {self.sc.faults.policy}"
             print(
                 f"  fault: {role} {kind} at t = {k * self.sc.step:.3f} s ({detail}){policy}",
                 file=sys.stderr,
@@ -431,17 +436,16 @@ class Lockstep:
         got = dict(fault.partial)
         waited_since = time.monotonic()
         entry: dict[str, Any] = {}
+        chain: list[dict[str, Any]] = []  # this tick's faults, one after another: recovered together or not
         while True:
             snapshot = bus.copy()
             b.safe_state()
             if entry.get("role") == fault.role and entry.get("kind") == fault.kind:
                 entry["retries"] = entry.get("retries", 0) + 1  # the same fault again while waiting it out
-                entry["recovered"] = False
             else:
                 entry = b.record_fault(fault.role, fault.kind, fault.detail, k, fault.detected_after_s)
+                chain.append(entry)
             if faults.policy != "wait" or fault.kind in ENDS_THE_RUN:
-                if fault.kind in ENDS_THE_RUN:
-                    entry["action"] = f"safe state; the run ends (a {fault.kind} fault is not waited out)"
                 return False
             left = max(0.0, faults.max_wait - (time.monotonic() - waited_since))
             pending = [n for n in due if n not in got]
@@ -462,13 +466,14 @@ class Lockstep:
                     return False
                 bus[:] = snapshot
                 link.send(pending, k, t)
-            entry["recovered"] = True
             try:
                 got.update(link.gather(pending, k, min(self.timeout, max(left, 0.001))))
             except ControllerFault as again:
                 got.update(again.partial)
                 fault = again
                 continue
+            for e in chain:
+                e["recovered"] = True
             for n, v in got.items():
                 bus[b.i_out[n]] = v
             return True

@@ -27,7 +27,7 @@ import zenoh
 
 from frobot.bridge.scenario import ControllerSpec
 from frobot.controllers import protocol
-from frobot.controllers.net import ConfigError
+from frobot.controllers.net import EVERY_REPLY, ConfigError
 from frobot.controllers.protocol import keys
 from frobot.controllers.roles import ROLES
 from frobot.controllers.sdk import has_step_vector, implementation
@@ -55,13 +55,14 @@ def bridge_holding(session: zenoh.Session, run_id: str, timeout: float = 1.0) ->
     k = keys(run_id)
     if not any(r.ok is not None for r in session.liveliness().get(k["bridge"], timeout=timeout)):
         return None
-    for reply in session.get(f"{k['info']}/plant", timeout=timeout):
+    for reply in session.get(f"{k['info']}/plant", timeout=timeout, consolidation=EVERY_REPLY):
         if reply.ok is not None:
             try:
-                info = json.loads(reply.ok.payload.to_string())
-                return f"host {info.get('host')!s:.64}, pid {info.get('pid')!s:.16}"
+                info = protocol.json_of(reply.ok.payload.to_string())
             except ValueError:
                 break
+            if isinstance(info, dict):
+                return protocol.printable(f"host {info.get('host')!s:.64}, pid {info.get('pid')!s:.16}")
     return "a bridge that does not say where"
 
 
@@ -137,6 +138,20 @@ def _check_reply(stats: LinkStats, role: str, tick: int, values) -> None:
     except protocol.Rejected as e:
         stats.reject(role, tick, e)
         raise ControllerFault(role, "rejected", str(e), 0.0) from None
+
+
+def _printable_json(x: Any, depth: int = 4) -> Any:
+    """A JSON value a remote process sent, its strings made safe to print and to write
+    (protocol.printable); nesting past `depth` is cut ("...")."""
+    if isinstance(x, str):
+        return protocol.printable(x)
+    if depth <= 0 and isinstance(x, (dict, list)):
+        return "..."
+    if isinstance(x, dict):
+        return {protocol.printable(str(k)): _printable_json(v, depth - 1) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_printable_json(v, depth - 1) for v in x]
+    return x
 
 
 def _picker(indices: list[int]) -> Callable[[memoryview], tuple[float, ...]]:
@@ -643,14 +658,14 @@ class ZenohLink:
         info: dict[str, Any] = {"host": "?", "impl": "?", "transport": "zenoh"}
         while True:
             wait = min(2.0, max(0.05, deadline - time.monotonic()))
-            for reply in self.session.get(f"{self.k['info']}/{role}", timeout=wait):
+            for reply in self.session.get(f"{self.k['info']}/{role}", timeout=wait, consolidation=EVERY_REPLY):
                 if reply.ok is not None:
                     try:
-                        got = json.loads(reply.ok.payload.to_string())
+                        got = protocol.json_of(reply.ok.payload.to_string())
                     except ValueError:
                         continue
                     if isinstance(got, dict) and info.get("session") != self.session_nonce:
-                        info = {**got, "transport": "zenoh"}
+                        info = {**_printable_json(got), "transport": "zenoh"}
             if info.get("session") == self.session_nonce:
                 return info
             if time.monotonic() >= deadline:
@@ -890,17 +905,17 @@ class ZenohLink:
         session) into stats.controller_rejected, by host name (a host of one role is named by
         its role)."""
         for h in self.hosts.values():
-            for reply in self.session.get(f"{self.k['info']}/{h.roles[0]}", timeout=timeout):
+            for reply in self.session.get(f"{self.k['info']}/{h.roles[0]}", timeout=timeout, consolidation=EVERY_REPLY):
                 if reply.ok is not None:
                     try:
-                        got = json.loads(reply.ok.payload.to_string())
+                        got = protocol.json_of(reply.ok.payload.to_string())
                     except ValueError:
                         continue
                     ours = isinstance(got, dict) and got.get("session") == self.session_nonce
                     counts = got.get("rejected", {}) if ours else {}
                     if isinstance(counts, dict) and counts:
                         self.stats.controller_rejected[h.name] = {
-                            str(k): int(v) for k, v in counts.items() if isinstance(v, int)
+                            protocol.printable(str(k)): int(v) for k, v in counts.items() if isinstance(v, int)
                         }
 
     def is_back(self, role: str) -> bool:

@@ -53,7 +53,7 @@ import numpy as np
 import zenoh
 
 from frobot.controllers import protocol, scheduling
-from frobot.controllers.net import open_session, wait_matched
+from frobot.controllers.net import EVERY_REPLY, open_session, wait_matched
 from frobot.controllers.protocol import Rejected, keys
 from frobot.controllers.roles import role as get_role
 from frobot.controllers.sdk import Controller, has_step_vector, implementation
@@ -86,11 +86,11 @@ def fetch_configs(session: zenoh.Session, run_id: str, role: str, timeout: float
     deadline = time.monotonic() + timeout
     while True:
         found = []
-        for reply in session.get(key, timeout=min(1.0, max(0.05, timeout))):
+        for reply in session.get(key, timeout=min(1.0, max(0.05, timeout)), consolidation=EVERY_REPLY):
             if reply.ok is None:
                 continue
             try:
-                cfg = json.loads(reply.ok.payload.to_string())
+                cfg = protocol.json_of(reply.ok.payload.to_string())
                 if _valid_config(cfg):
                     found.append(cfg)
             except ValueError:
@@ -152,6 +152,14 @@ class ControllerFailed(Exception):
         self.tick, self.time = 0, 0.0  # where, set by the host
 
 
+def _described(e: BaseException) -> str:
+    """'RuntimeError: what it says', also for an exception whose str() itself raises."""
+    try:
+        return f"{type(e).__name__}: {e}"
+    except Exception:
+        return f"{type(e).__name__} (its message could not be read)"
+
+
 class RoleState:
     """One role of a host: its controller and where it is in the session."""
 
@@ -195,8 +203,8 @@ class RoleState:
                 try:
                     y = step_vector(t, x)
                     count = len(y)
-                except Exception as e:
-                    raise ControllerFailed(name, "crashed", f"{type(e).__name__}: {e}") from e
+                except (Exception, SystemExit) as e:  # (a sys.exit in a controller is a crash too)
+                    raise ControllerFailed(name, "crashed", _described(e)) from e
                 if count != n:
                     raise ControllerFailed(name, "rejected", f"step_vector returned {count} values, expected {n}")
                 return y
@@ -207,8 +215,8 @@ class RoleState:
         def by_dict(t: float, x: Sequence[float]) -> Sequence[float]:
             try:
                 return pack(step(t, unpack(x)))
-            except Exception as e:  # (a missing output is a KeyError of pack, as in the bridge's process)
-                raise ControllerFailed(name, "crashed", f"{type(e).__name__}: {e}") from e
+            except (Exception, SystemExit) as e:  # (a missing output too: pack says which)
+                raise ControllerFailed(name, "crashed", _described(e)) from e
 
         return by_dict
 
@@ -498,7 +506,12 @@ class Host:
                 if r.replaying:
                     self.say(f"{r.name} replayed up to tick {r.last_tick}")
                     r.replaying = False
-                out += r.outputs(t, values[a:b])
+                y = r.outputs(t, values[a:b])
+                try:
+                    out.extend(y)  # (not +=: a numpy array on the right would be added to the list)
+                except TypeError as e:
+                    detail = f"outputs that are not a sequence: {_described(e)}"
+                    raise ControllerFailed(r.name, "rejected", detail) from e
                 r.last_tick = tick
             try:
                 self.last_reply = self.codec.encode(tick, t, out)
@@ -553,6 +566,17 @@ def fetch_host_configs(
 
 def _bridge_alive(session: zenoh.Session, key: str) -> bool:
     return any(r.ok is not None for r in session.liveliness().get(key, timeout=1.0))
+
+
+def _next_bridge(
+    session: zenoh.Session, run_id: str, roles: list[str], wait: float, old: int | None, say: Callable[..., None]
+) -> dict[str, dict[str, Any]]:
+    """--stay: the configs of the next bridge run on `run_id`, however long it takes to come."""
+    while True:
+        try:
+            return fetch_host_configs(session, run_id, roles, wait, not_session=old)
+        except TimeoutError:
+            say(f"no new bridge on run {run_id!r} for {wait:g} s; still waiting (--stay)")
 
 
 def serve(
@@ -620,7 +644,7 @@ def serve(
                     if not stay:
                         break
                     say("waiting for a new bridge (--stay)")
-                    host.configure(fetch_host_configs(session, run_id, roles, wait, not_session=host.bridge_session))
+                    host.configure(_next_bridge(session, run_id, roles, wait, host.bridge_session, say))
                     if host.name != name:
                         say(f"the new bridge run names this host {host.name!r}, not {name!r}: restart the process")
                         break

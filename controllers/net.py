@@ -26,6 +26,10 @@ class ConfigError(ValueError):
 BATCH_BYTES = 32768
 RX_MAX_MESSAGE_BYTES = 31744
 
+# Our queries (config, info) take every reply, not Zenoh's default of one per key: another
+# replier on the key (a stale process; on a plain network anyone) must not hide the real one.
+EVERY_REPLY = zenoh.ConsolidationMode.NONE
+
 
 def config(
     *,

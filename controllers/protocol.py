@@ -34,6 +34,7 @@ import math
 import secrets
 import struct
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -120,6 +121,22 @@ def decode(
     return tick, time, _body(n).unpack(data)[8:]
 
 
+def json_of(data: bytes | str) -> Any:
+    """A JSON value received from the network: ValueError for anything that is not one, a
+    nesting too deep for the parser included (json raises RecursionError for that)."""
+    try:
+        return json.loads(data)
+    except RecursionError:
+        raise ValueError("JSON nested too deeply") from None
+
+
+def printable(text: str) -> str:
+    """`text` from the network made safe to print and to write as UTF-8: a lone surrogate
+    becomes '?', a control character (an ANSI escape, a newline, a NUL) its escape."""
+    text = text.encode("utf-8", "replace").decode("utf-8")
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+
+
 def encode_error(run_id: bytes, session: int, tick: int, time: float, role: str, kind: str, detail: str) -> bytes:
     """A host's report that `role`'s controller failed at `tick`: kind "crashed" (it raised) or
     "rejected" (its outputs were not its ports'); detail cut to ERROR_DETAIL_CHARS."""
@@ -141,7 +158,7 @@ def decode_error(data: bytes, *, run_id: bytes, session: int) -> tuple[int, dict
     if got_session != session:
         raise Rejected("session", f"an error report of session {got_session:#x}, this run's is {session:#x}")
     try:
-        report = json.loads(data[HEADER.size :])
+        report = json_of(data[HEADER.size :])
     except ValueError:
         report = None
     if (
@@ -150,7 +167,7 @@ def decode_error(data: bytes, *, run_id: bytes, session: int) -> tuple[int, dict
         or not all(isinstance(report.get(k), str) for k in ("role", "detail"))
     ):
         raise Rejected("malformed", "an error report without a role, a fault kind and a detail")
-    return tick, {k: report[k][:ERROR_DETAIL_CHARS] for k in ("role", "kind", "detail")}
+    return tick, {k: printable(report[k][:ERROR_DETAIL_CHARS]) for k in ("role", "kind", "detail")}
 
 
 PREFIX = struct.Struct("<2sBB32sQ")  # what is the same in every message of one kind, run and session

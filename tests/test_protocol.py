@@ -106,3 +106,16 @@ def test_an_error_report_round_trips_and_a_bad_one_is_rejected_by_category():
         assert e.value.category == "malformed", body
     with pytest.raises(p.Rejected):  # a command is not an error report
         p.decode_error(p.encode(p.COMMAND, RUN, SESSION, 1, 0.001, [1.0, 2.0]), run_id=RUN, session=SESSION)
+
+
+def test_json_from_the_network_nested_too_deeply_is_a_value_error_and_text_is_made_printable():
+    """json.loads raises RecursionError for '[' x 5000, which the receivers' `except ValueError`
+    did not catch (a forged config reply ended the controller); json_of raises ValueError. A
+    lone surrogate (not writable as UTF-8) and control characters (an ANSI escape) come out
+    printable; plain text is kept as it is (the control)."""
+    with pytest.raises(ValueError, match="nested too deeply"):
+        p.json_of("[" * 5000)
+    assert p.json_of('{"a": [1, 2]}') == {"a": [1, 2]}
+    assert p.printable("RuntimeError: a bug at t = 0.3 s") == "RuntimeError: a bug at t = 0.3 s"
+    odd = p.printable("\udcff\x1b[31m\nnext\x00")
+    assert odd == "?\\x1b[31m\\nnext\\x00" and odd.encode("utf-8") and odd.isprintable()

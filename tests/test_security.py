@@ -392,17 +392,13 @@ def test_a_controller_ends_with_its_bridge_or_stays_for_the_next_one(tmp_path):
     bridge run on the same run id from a fresh state (new session): identical results both times.
     Each run's summary has the controller as it was in that run: its info of that session (not
     the run before's: the host keeps its token between runs) and only that run's rejections (3
-    malformed inputs put during the first run; none in the second)."""
+    malformed inputs put during the first run; none in the second). Between the runs it waits
+    longer than its --wait (3 s) and stays: --stay waits for the next bridge as long as it takes."""
     from frobot.controllers.net import free_tcp_port
 
     scenario, reference = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=30.0)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    motor = subprocess.Popen(
-        FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "twice", "--stay", "--connect", endpoint],
-        cwd=ROOT,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    motor = None
     garbage = (
         "import sys, zenoh; from frobot.controllers.net import config, wait_matched\n"
         "with zenoh.open(config(connect=[sys.argv[1]])) as s:\n"
@@ -420,6 +416,15 @@ def test_a_controller_ends_with_its_bridge_or_stays_for_the_next_one(tmp_path):
                 stderr=subprocess.PIPE,
                 text=True,
             )
+            if motor is None:  # after the bridge: its --wait of 3 s is for the first bridge too
+                motor = subprocess.Popen(
+                    FROBOT
+                    + ["controller", "motor", "--impl", "pid", "--run-id", "twice", "--connect", endpoint]
+                    + ["--stay", "--wait", "3"],
+                    cwd=ROOT,
+                    stderr=subprocess.PIPE,
+                    text=True,
+                )
             try:
                 if i == 0:
                     csv = out / "timeseries.csv"
@@ -432,9 +437,12 @@ def test_a_controller_ends_with_its_bridge_or_stays_for_the_next_one(tmp_path):
             finally:
                 stop_processes([bridge], grace=0)
             assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
-            assert motor.poll() is None  # it stayed
             summaries.append(json.loads((out / "summary.json").read_text()))
+            if i == 0:
+                time.sleep(7.0)  # no bridge for over twice its --wait
+            assert motor.poll() is None  # it stayed
     finally:
+        assert motor is not None
         motor.terminate()
         _, err = motor.communicate(timeout=30)
     first, second = (s["hosts"]["motor"] for s in summaries)
@@ -443,4 +451,50 @@ def test_a_controller_ends_with_its_bridge_or_stays_for_the_next_one(tmp_path):
     assert summaries[0]["controller_rejected"] == {"motor": {"malformed": 3}}, summaries[0]["controller_rejected"]
     assert summaries[1]["controller_rejected"] == {} and summaries[1]["controller_rejected_total"] == 0
     sessions = re.findall(r"serving the new bridge run \(session (0x[0-9a-f]+)\)", err)
-    assert len(sessions) >= 1 and "is gone" in err, err
+    assert len(sessions) >= 1 and "is gone" in err and "still waiting (--stay)" in err, err
+
+
+def test_replies_nested_too_deeply_or_unprintable_crash_neither_end(tmp_path):
+    """A client on the plain network answers config/motor and info/motor with JSON nested 5000
+    deep (Python's parser raises RecursionError, not ValueError) and with a lone surrogate and
+    an ANSI escape in its strings, for the whole run. The host takes the bridge's config, the
+    bridge its host's info: exit 0 and the results of the run without that client, byte for
+    byte (the positive control is that run); summary.json is strict UTF-8 JSON."""
+    from frobot.controllers.net import free_tcp_port
+
+    scenario, reference = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=1.0)
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    hostile = (
+        "import sys, time, zenoh; from frobot.controllers.net import config\n"
+        'deep, odd = \'[\' * 5000, \'{"host": "\\\\udcff\\\\u001b[31m", "session": 1}\'\n'
+        "with zenoh.open(config(connect=[sys.argv[1]])) as s:\n"
+        "    qs = [s.declare_queryable(f'frobot/deep/{k}/motor', lambda q, r=r: q.reply(q.key_expr, r))\n"
+        "          for k, r in (('config', deep), ('info', deep), ('info', odd))]\n"
+        "    print('ready', flush=True); time.sleep(float(sys.argv[2]))\n"
+    )
+    out = tmp_path / "bridge"
+    bridge = subprocess.Popen(
+        FROBOT + ["bridge", str(scenario), "--run-id", "deep", "--listen", endpoint, "--quiet", "--out", str(out)],
+        cwd=ROOT,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    client = subprocess.Popen(
+        [sys.executable, "-c", hostile, endpoint, "60"], cwd=ROOT, env=ENV, stdout=subprocess.PIPE, text=True
+    )
+    motor = None
+    try:
+        assert client.stdout.readline().strip() == "ready"  # type: ignore[union-attr]
+        motor = subprocess.Popen(
+            FROBOT + ["controller", "motor", "--impl", "pid", "--run-id", "deep", "--connect", endpoint],
+            cwd=ROOT,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        assert bridge.wait(timeout=120) == 0, bridge.stderr.read()  # type: ignore[union-attr]
+        assert motor.wait(timeout=30) == 0, motor.stderr.read()  # type: ignore[union-attr]
+    finally:
+        stop_processes([p for p in (bridge, client, motor) if p is not None], grace=0)
+    assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
+    summary = json.loads((out / "summary.json").read_bytes().decode("utf-8", "strict"))
+    assert summary["hosts"]["motor"]["impl"] == "pid" and "stale" not in summary["hosts"]["motor"]

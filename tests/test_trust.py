@@ -255,7 +255,73 @@ def test_a_controller_that_raises_in_its_own_process_is_a_crashed_fault_that_nam
     assert f["detail"].startswith("step_vector returned 1 values, expected 2")
     rc, s, host_rc, err = _run_with_a_bug(tmp_path, "raise", "--realtime")
     assert rc == 1 and host_rc == 1, err
-    assert [f["kind"] for f in s["faults"]] == ["crashed"] and s["faults"][0]["tick"] in range(300, 320), s["faults"]
+    (f,) = s["faults"]
+    assert f["kind"] == "crashed" and f["tick"] in range(300, 320) and "not waited out" in f["action"], f
+
+
+def test_a_controllers_odd_but_valid_answers_and_odd_exceptions_are_taken_as_they_are(tmp_path):
+    """Its values as a numpy array (a list extended by one, not added to it) run to the end with
+    the numbers of the plain answers. An exception whose message has a lone surrogate and an
+    ANSI escape is a `crashed` fault whose detail shows both escaped, and summary.json and
+    run.mcap are written whole (strict UTF-8), as for any fault."""
+    rc, plain, _, err = _run_with_a_bug(tmp_path, "none")
+    assert rc == 0, err
+    rc, s, host_rc, err = _run_with_a_bug(tmp_path, "ndarray")
+    assert (rc, host_rc, s["faults"]) == (0, 0, []), err
+    assert (tmp_path / "motor-ndarray" / "timeseries.csv").read_bytes() == (
+        tmp_path / "motor-none" / "timeseries.csv"
+    ).read_bytes()
+    rc, s, host_rc, err = _run_with_a_bug(tmp_path, "garbled")
+    assert rc == 1 and host_rc == 1, err
+    (f,) = s["faults"]
+    assert f["kind"] == "crashed" and f["detail"].startswith("RuntimeError: ? \\x1b[31mred"), f
+    out = tmp_path / "motor-garbled"
+    json.loads((out / "summary.json").read_bytes().decode("utf-8", "strict"))
+    assert "incomplete" not in s or s["incomplete"] is False, s.get("error")
+    assert (out / "run.mcap").stat().st_size > 1000
+
+
+def test_a_restarted_controller_that_crashes_in_its_replay_leaves_the_left_fault_unrecovered(tmp_path):
+    """Policy wait: the motor's process is killed mid-run (`left`), and the one started in its
+    place raises on a replayed input (t = 0.3 s, answered by the first long before). The run
+    ends on that `crashed` fault, and the `left` fault is not called recovered: the run never
+    got past it. (The same restart without the bug recovers: tests/test_faults.py.)"""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out = tmp_path / "replay"
+    bridge = start(
+        "bridge", SWING, "--out", out, "--run-id", "rebug", "--listen", endpoint, "--quiet",
+        "--set", "faults.policy=wait", "--set", "faults.max_wait=30", "--set", "checks=[]", "--set", "duration=10",
+    )  # fmt: skip
+    first = start("controller", "motor", "--impl", "pid", "--run-id", "rebug", "--connect", endpoint)
+    buggy = None
+
+    def logged() -> int:
+        csv = out / "timeseries.csv"
+        return len(csv.read_text().splitlines()) if csv.exists() else 0
+
+    try:
+        while logged() < 200:  # (rows of 0.005 s: past 1 s)
+            assert bridge.poll() is None, bridge.stderr.read()
+            time.sleep(0.02)
+        first.kill()
+        first.wait()
+        buggy = subprocess.Popen(
+            [sys.executable, str(ROOT / "tests/clients/buggy_controller.py"), "motor", "pid", "raise", "0.3", "rebug"]
+            + [endpoint],
+            cwd=ROOT,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        assert bridge.wait(timeout=60) == 1, bridge.stderr.read()
+        assert buggy.wait(timeout=30) == 1, buggy.stderr.read()  # type: ignore[union-attr]
+    finally:
+        for p in (bridge, first, buggy):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait()
+    left, crashed = summary(out)["faults"]
+    assert (left["kind"], left["recovered"]) == ("left", False) and left["replayed_ticks"] > 300, left
+    assert crashed["kind"] == "crashed" and "(tick 300;" in crashed["detail"] and not crashed["recovered"], crashed
 
 
 def test_a_host_that_crashed_while_the_bridge_waited_for_another_is_crashed_not_left(tmp_path):

@@ -1,7 +1,8 @@
 """A controller with a bug, from outside the package, for the tests: the built-in ROLE / BASE
-implementation until t >= AT s, then BUG: `raise` (it raises RuntimeError), `count` (its
-step_vector returns one value too few), `slow` (it takes 0.2 s once, then is itself again) or
-`none` (no bug: the positive control). Run as
+implementation until t >= AT s, then BUG: `raise` (it raises RuntimeError), `garbled` (it raises
+one whose message has a lone surrogate and an ANSI escape), `count` (its step_vector returns one
+value too few), `ndarray` (it returns its values as a numpy array: no bug), `slow` (it takes 0.2 s
+once, then is itself again) or `none` (no bug: the positive control). Run as
 `python buggy_controller.py ROLE BASE BUG AT RUN_ID ENDPOINT`; it serves like `frobot controller`
 (its output, traceback included, on stderr)."""
 
@@ -9,6 +10,8 @@ from __future__ import annotations
 
 import sys
 import time
+
+import numpy as np
 
 from frobot.controllers import register
 from frobot.controllers.host import serve
@@ -24,6 +27,10 @@ class Buggy(implementation(role, base)):  # type: ignore[misc, valid-type]
         y = super().step_vector(t, x)
         if t >= at and bug == "raise":
             raise RuntimeError(f"a bug at t = {t:g} s")
+        if t >= at and bug == "garbled":
+            raise RuntimeError("\udcff \x1b[31mred")
+        if t >= at and bug == "ndarray":
+            return np.asarray(y)
         if t >= at and bug == "count":
             return y[:-1]
         if t >= at and bug == "slow" and not self.__dict__.get("was_slow"):
