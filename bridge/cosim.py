@@ -505,6 +505,7 @@ class RealTime:
         self.misses = {n: 0 for n in roles}
         self.requests = {n: 0 for n in roles}
         self.away: dict[str, tuple[dict[str, Any], float, int]] = {}  # role -> (fault entry, since wall, since tick)
+        self.replayed: dict[str, dict[str, Any]] = {}  # role back and replayed -> its `left` entry, until it answers
         self.safe_ticks = 0
         self.exchanges = 0
         self.hist = np.zeros(self.LATENESS_BINS + 1, dtype=np.int64)
@@ -524,6 +525,10 @@ class RealTime:
     def _fault(self, role: str, kind: str, detail: str, k: int, after: float) -> bool:
         """Record it; True when the run ends."""
         entry = self.b.record_fault(role, kind, detail, k, after)
+        if kind in ENDS_THE_RUN:  # (a restarted host that fails in its replay: its `left` was not got past)
+            for peer in self.link.peers(role):
+                if peer in self.replayed:
+                    self.replayed.pop(peer)["recovered"] = False
         if self.sc.faults.policy != "wait" or kind in ENDS_THE_RUN:
             return True
         self.away[role] = (entry, time.monotonic(), k)
@@ -537,6 +542,8 @@ class RealTime:
         values = b.bus.values
         now = time.monotonic()
         stop = False
+        lost = link.lost()  # before the replies: a host that said why it stops said it before its token went
+        ended: set[str] = set()  # the roles of a host whose fault ends the run: not `left` as well
         try:
             for rep in link.poll(k):
                 role = rep.role
@@ -545,6 +552,7 @@ class RealTime:
                 _check_reply(link.stats, role, rep.tick, rep.values)
                 values[b.i_out[role]] = rep.values
                 self.applied[role] = rep.tick
+                self.replayed.pop(role, None)
                 if self.newest[role] == rep.tick:
                     self.newest[role] = self.owed_since[role] = None
                     self.late_run[role] = 0
@@ -554,8 +562,9 @@ class RealTime:
                     self._back(role, k)
         except ControllerFault as fault:
             stop = self._fault(fault.role, fault.kind, fault.detail, k, 0.0) or stop
-        for role, when in link.lost().items():
-            if role in self.applied and role not in self.away:
+            ended.update(link.peers(fault.role))
+        for role, when in lost.items():
+            if role in self.applied and role not in self.away and role not in ended:
                 stop = self._fault(role, "left", "liveliness token dropped", k, now - when) or stop
         for role, since in self.owed_since.items():
             if since is not None and role not in self.away and now - since > faults.reply_timeout:
@@ -571,6 +580,7 @@ class RealTime:
                     if away is not None and away[0]["kind"] == "left":
                         away[0]["back_after_s"] = round(time.monotonic() - away[1], 3)
                         away[0]["replayed_ticks"] = link.replay(peer)
+                        self.replayed[peer] = away[0]
                         self._back(peer, k)
             elif time.monotonic() - since > faults.max_wait:
                 entry["action"] += f"; not back within max_wait {faults.max_wait:g} s, the run ends"

@@ -60,7 +60,7 @@ def bridge_holding(session: zenoh.Session, run_id: str, timeout: float = 1.0) ->
             try:
                 info = protocol.json_of(reply.ok.payload.to_string())
             except ValueError:
-                break
+                continue
             if isinstance(info, dict):
                 return protocol.printable(f"host {info.get('host')!s:.64}, pid {info.get('pid')!s:.16}")
     return "a bridge that does not say where"
@@ -777,7 +777,8 @@ class ZenohLink:
 
     def _last_word(self, h: _Host, tick: int) -> None:
         """A host that left after saying why (an ERROR before its token went): raise that fault
-        rather than `left`. What else is waiting from it is of a process that is gone."""
+        rather than `left`. What else is waiting from it is dropped: every fault is followed by a
+        replay or a resend, answered from the host's cache (a host behind a cut link is not gone)."""
         channel = self.replies[h.name]
         while (payload := channel.try_recv()) is not None:
             if protocol.kind_of(payload) == protocol.ERROR:
@@ -946,7 +947,7 @@ class ZenohLink:
                 if payload == self._wake_token:
                     continue
                 try:
-                    reply_tick, _, values = self._slow_decode(h, payload)
+                    reply_tick, _, values = self.codec.fast(payload) or self._slow_decode(h, payload)
                     d = h.due(reply_tick)
                     if len(values) != d.n_out or not d.roles:
                         raise protocol.Rejected("count", f"{len(values)} values, expected {d.n_out}")

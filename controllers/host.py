@@ -36,9 +36,9 @@ little).
 
 from __future__ import annotations
 
-import copy
 import json
 import math
+import numbers
 import os
 import socket
 import struct
@@ -173,7 +173,7 @@ class RoleState:
     def configured(self, cfg: dict[str, Any], step: float, say: Callable[..., None]) -> RoleState:
         """This role for the bridge run of `cfg`, as a new object (this one is left as it was:
         the implementation may refuse the parameters, TypeError or ValueError)."""
-        new = copy.copy(self)
+        new = RoleState(self.name, self.impl, self.params)  # (not copy.copy: its dict is slower to read)
         new._configure(cfg, step, say)
         return new
 
@@ -202,9 +202,12 @@ class RoleState:
             def by_vector(t: float, x: Sequence[float]) -> Sequence[float]:
                 try:
                     y = step_vector(t, x)
-                    count = len(y)
                 except (Exception, SystemExit) as e:  # (a sys.exit in a controller is a crash too)
                     raise ControllerFailed(name, "crashed", _described(e)) from e
+                try:
+                    count = len(y)
+                except TypeError:
+                    raise ControllerFailed(name, "rejected", f"step_vector returned a {type(y).__name__}") from None
                 if count != n:
                     raise ControllerFailed(name, "rejected", f"step_vector returned {count} values, expected {n}")
                 return y
@@ -424,11 +427,12 @@ class Host:
         index = protocol.replay_index(payload)
         if index is None or index not in range(len(self.order)) or index != int(index):
             raise Rejected("replay", f"a replay for role index {index!r}: this host has {len(self.order)} roles")
-        r = self.order[int(index)]
+        width = self.order[int(index)].width
         rows = self._checked(
-            lambda: protocol.decode_replay(payload, run_id=self.run_field, session=self.bridge_session, width=r.width),
+            lambda: protocol.decode_replay(payload, run_id=self.run_field, session=self.bridge_session, width=width),
             payload,
         )
+        r = self.order[int(index)]  # (after: a replay of a new bridge run reconfigures, with new role states)
         if kind == protocol.REPLAY:
             if r.last_tick is not None and not r.replaying:
                 raise Rejected(
@@ -480,7 +484,9 @@ class Host:
         return self.codec.decode(payload)
 
     def handle(self, payload: bytes) -> bytes | None:
-        """One input message: the command to publish (None: nothing to answer). Raises Rejected."""
+        """One input message: the command to publish (None: nothing to answer). Raises Rejected
+        (the message is not applied), or ControllerFailed (a controller raised or gave outputs
+        that are not its ports': the host is done)."""
         got = self.codec.fast(payload) or self._decode(payload)  # (the fast path: the inputs of this session)
         if got is None:
             return None
@@ -519,7 +525,7 @@ class Host:
                 at = 0
                 for r, _, _ in due:
                     n = len(r.role.outputs)
-                    if not all(isinstance(v, (int, float)) for v in out[at : at + n]):
+                    if not all(isinstance(v, numbers.Real) for v in out[at : at + n]):
                         break
                     at += n
                 raise ControllerFailed(r.name, "rejected", f"outputs that are not numbers: {e}") from e
@@ -572,11 +578,14 @@ def _next_bridge(
     session: zenoh.Session, run_id: str, roles: list[str], wait: float, old: int | None, say: Callable[..., None]
 ) -> dict[str, dict[str, Any]]:
     """--stay: the configs of the next bridge run on `run_id`, however long it takes to come."""
+    said = False
     while True:
         try:
             return fetch_host_configs(session, run_id, roles, wait, not_session=old)
         except TimeoutError:
-            say(f"no new bridge on run {run_id!r} for {wait:g} s; still waiting (--stay)")
+            if not said:
+                say(f"no new bridge on run {run_id!r} for {wait:g} s; still waiting (--stay)")
+                said = True
 
 
 def serve(
@@ -656,7 +665,10 @@ def serve(
                     host.reject(e)
                     continue
                 except ControllerFailed as e:
-                    put(host.error_report(e))
+                    # the last word: blocking (the publisher may drop) and express (not left in a
+                    # batch that the session's close may not send)
+                    block = zenoh.CongestionControl.BLOCK
+                    session.put(f"{k['cmd']}/{name}", host.error_report(e), congestion_control=block, express=True)
                     if not quiet:
                         traceback.print_exception(e.__cause__ or e, file=sys.stderr)
                     say(

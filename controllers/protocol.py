@@ -167,7 +167,7 @@ def decode_error(data: bytes, *, run_id: bytes, session: int) -> tuple[int, dict
         or not all(isinstance(report.get(k), str) for k in ("role", "detail"))
     ):
         raise Rejected("malformed", "an error report without a role, a fault kind and a detail")
-    return tick, {k: printable(report[k][:ERROR_DETAIL_CHARS]) for k in ("role", "kind", "detail")}
+    return tick, {k: printable(report[k])[:ERROR_DETAIL_CHARS] for k in ("role", "kind", "detail")}
 
 
 PREFIX = struct.Struct("<2sBB32sQ")  # what is the same in every message of one kind, run and session

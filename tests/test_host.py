@@ -278,3 +278,24 @@ def test_a_config_the_implementation_refuses_changes_nothing():
     h.configure({**CFG, "session": SESSION + 1})
     assert h.bridge_session == SESSION + 1 and h.rejected == {} and h.rejected_earlier == {"empty": 1}
     assert h.handle(p.encode(p.INPUTS, FIELD, SESSION + 1, 0, 0.0, [0.7, 0.7, 1.17, 0.975, -1.0])) is not None
+
+
+def test_a_replay_of_a_new_bridge_run_goes_to_the_reconfigured_role(monkeypatch):
+    """A REPLAY carrying a new session (a restarted bridge's first message to a host that
+    stepped in the old one): the host fetches the new config, reconfigures (new role states)
+    and replays into the role it now serves, so the next inputs of the new session are
+    answered as by a host that stepped through them. The control: the same rows stepped live."""
+    import frobot.controllers.host as host_module
+
+    new = SESSION + 1
+    monkeypatch.setattr(host_module, "fetch_configs", lambda *a: [{**CFG, "session": new}])
+    h, reference = host(), host(session=new)
+    for k in range(3):
+        h.handle(inputs(k))  # the old run
+    rows = np.array([[k, k * 0.001, 0.7, 0.7, 1.17, 0.975, -1.0] for k in range(5)])
+    for part in p.encode_replay(FIELD, new, rows):
+        assert h.handle(part) is None
+    for k in range(5):
+        reference.handle(inputs(k, session=new))
+    assert h.bridge_session == new
+    assert h.handle(inputs(5, session=new)) == reference.handle(inputs(5, session=new))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 import struct
 
@@ -119,3 +120,14 @@ def test_json_from_the_network_nested_too_deeply_is_a_value_error_and_text_is_ma
     assert p.printable("RuntimeError: a bug at t = 0.3 s") == "RuntimeError: a bug at t = 0.3 s"
     odd = p.printable("\udcff\x1b[31m\nnext\x00")
     assert odd == "?\\x1b[31m\\nnext\\x00" and odd.encode("utf-8") and odd.isprintable()
+
+
+def test_a_reply_a_remote_process_sent_is_kept_printable_and_shallow():
+    """What the bridge keeps of a host's info reply (summary.json `hosts`): every string, keys
+    too, made printable (a lone surrogate could not be written as UTF-8), nesting past four
+    levels cut; numbers and plain text as they were (the control)."""
+    from frobot.bridge.links import _printable_json
+
+    got = _printable_json({"host": "\udcff\x1b[31m", "pid": 7, "roles": {"motor": "pid"}, "deep": [[[[[1]]]]]})
+    assert got == {"host": "?\\x1b[31m", "pid": 7, "roles": {"motor": "pid"}, "deep": [[["..."]]]}
+    assert json.dumps(got, ensure_ascii=False).encode("utf-8")

@@ -454,22 +454,23 @@ def test_a_controller_ends_with_its_bridge_or_stays_for_the_next_one(tmp_path):
     assert len(sessions) >= 1 and "is gone" in err and "still waiting (--stay)" in err, err
 
 
-def test_replies_nested_too_deeply_or_unprintable_crash_neither_end(tmp_path):
+def test_replies_nested_too_deeply_crash_neither_end(tmp_path):
     """A client on the plain network answers config/motor and info/motor with JSON nested 5000
-    deep (Python's parser raises RecursionError, not ValueError) and with a lone surrogate and
-    an ANSI escape in its strings, for the whole run. The host takes the bridge's config, the
-    bridge its host's info: exit 0 and the results of the run without that client, byte for
-    byte (the positive control is that run); summary.json is strict UTF-8 JSON."""
+    deep (Python's parser raises RecursionError, not ValueError) for the whole run: the host
+    takes the bridge's config and the bridge its host's info (every reply is taken: with Zenoh's
+    default of one per key, the forger's hid the config). Exit 0 and the results of the run
+    without that client, byte for byte (the positive control is that run). (Unprintable text in
+    a reply that is taken: test_protocol.)"""
     from frobot.controllers.net import free_tcp_port
 
     scenario, reference = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=1.0)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     hostile = (
         "import sys, time, zenoh; from frobot.controllers.net import config\n"
-        'deep, odd = \'[\' * 5000, \'{"host": "\\\\udcff\\\\u001b[31m", "session": 1}\'\n'
+        "deep = '[' * 5000\n"
         "with zenoh.open(config(connect=[sys.argv[1]])) as s:\n"
-        "    qs = [s.declare_queryable(f'frobot/deep/{k}/motor', lambda q, r=r: q.reply(q.key_expr, r))\n"
-        "          for k, r in (('config', deep), ('info', deep), ('info', odd))]\n"
+        "    qs = [s.declare_queryable(f'frobot/deep/{k}/motor', lambda q: q.reply(q.key_expr, deep))\n"
+        "          for k in ('config', 'info')]\n"
         "    print('ready', flush=True); time.sleep(float(sys.argv[2]))\n"
     )
     out = tmp_path / "bridge"
@@ -496,5 +497,5 @@ def test_replies_nested_too_deeply_or_unprintable_crash_neither_end(tmp_path):
     finally:
         stop_processes([p for p in (bridge, client, motor) if p is not None], grace=0)
     assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
-    summary = json.loads((out / "summary.json").read_bytes().decode("utf-8", "strict"))
+    summary = json.loads((out / "summary.json").read_text())
     assert summary["hosts"]["motor"]["impl"] == "pid" and "stale" not in summary["hosts"]["motor"]

@@ -15,6 +15,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from frobot.controllers.net import free_tcp_port
 from helpers import late_roles
 
@@ -281,7 +283,8 @@ def test_a_controllers_odd_but_valid_answers_and_odd_exceptions_are_taken_as_the
     assert (out / "run.mcap").stat().st_size > 1000
 
 
-def test_a_restarted_controller_that_crashes_in_its_replay_leaves_the_left_fault_unrecovered(tmp_path):
+@pytest.mark.parametrize("pacing", [[], ["--realtime"]], ids=["lockstep", "realtime"])
+def test_a_restarted_controller_that_crashes_in_its_replay_leaves_the_left_fault_unrecovered(tmp_path, pacing):
     """Policy wait: the motor's process is killed mid-run (`left`), and the one started in its
     place raises on a replayed input (t = 0.3 s, answered by the first long before). The run
     ends on that `crashed` fault, and the `left` fault is not called recovered: the run never
@@ -291,6 +294,7 @@ def test_a_restarted_controller_that_crashes_in_its_replay_leaves_the_left_fault
     bridge = start(
         "bridge", SWING, "--out", out, "--run-id", "rebug", "--listen", endpoint, "--quiet",
         "--set", "faults.policy=wait", "--set", "faults.max_wait=30", "--set", "checks=[]", "--set", "duration=10",
+        *pacing,
     )  # fmt: skip
     first = start("controller", "motor", "--impl", "pid", "--run-id", "rebug", "--connect", endpoint)
     buggy = None
