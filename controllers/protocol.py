@@ -145,18 +145,27 @@ def encode_error(run_id: bytes, session: int, tick: int, time: float, role: str,
     return HEADER.pack(MAGIC, VERSION, ERROR, run_id, session, tick, time, 0) + body
 
 
-def decode_error(data: bytes, *, run_id: bytes, session: int) -> tuple[int, dict[str, str]]:
-    """(tick, {"role", "kind", "detail"}) of an ERROR message of this run and session; Rejected
-    otherwise."""
-    magic, version, kind, got_run, got_session, tick, _, n = _header(data)
-    if magic != MAGIC or kind != ERROR or n != 0:
-        raise Rejected("malformed", "not an error report")
+def _checked_header(data: bytes, kinds: tuple[int, ...], run_id: bytes, session: int, what: str) -> tuple:
+    """(tick, time, count) of a message of one of `kinds`, this run and session; Rejected
+    otherwise, `what` (e.g. "a replay") naming it."""
+    magic, version, kind, got_run, got_session, tick, time, n = _header(data)
+    if magic != MAGIC or kind not in kinds:
+        raise Rejected("malformed", f"not {what}")
     if version != VERSION:
         raise Rejected("version", f"schema version {version}, expected {VERSION}")
     if got_run != run_id:
-        raise Rejected("run_id", "an error report of another run")
+        raise Rejected("run_id", f"{what} of another run")
     if got_session != session:
-        raise Rejected("session", f"an error report of session {got_session:#x}, this run's is {session:#x}")
+        raise Rejected("session", f"{what} of session {got_session:#x}, this run's is {session:#x}")
+    return tick, time, n
+
+
+def decode_error(data: bytes, *, run_id: bytes, session: int) -> tuple[int, dict[str, str]]:
+    """(tick, {"role", "kind", "detail"}) of an ERROR message of this run and session; Rejected
+    otherwise."""
+    tick, _, n = _checked_header(data, (ERROR,), run_id, session, "an error report")
+    if n != 0:
+        raise Rejected("malformed", f"an error report with {n} values")
     try:
         report = json_of(data[HEADER.size :])
     except ValueError:
@@ -249,15 +258,7 @@ def encode_replay(run_id: bytes, session: int, rows: np.ndarray, index: int = 0)
 
 def decode_replay(data: bytes, *, run_id: bytes, session: int, width: int) -> np.ndarray:
     """The rows of a REPLAY or REPLAY_MORE message (tick field = number of rows, count = width)."""
-    magic, version, kind, got_run, got_session, rows, _, cols = _header(data)
-    if magic != MAGIC or kind not in (REPLAY, REPLAY_MORE):
-        raise Rejected("malformed", "not a replay message")
-    if version != VERSION:
-        raise Rejected("version", f"schema version {version}, expected {VERSION}")
-    if got_run != run_id:
-        raise Rejected("run_id", "replay for another run")
-    if got_session != session:
-        raise Rejected("session", f"replay of session {got_session:#x}, this run's is {session:#x}")
+    rows, _, cols = _checked_header(data, (REPLAY, REPLAY_MORE), run_id, session, "a replay")
     if cols != width or len(data) != HEADER.size + 8 * rows * cols:
         raise Rejected("count", f"replay of {rows} x {cols} values in {len(data)} bytes, expected width {width}")
     return np.frombuffer(data, dtype="<f8", offset=HEADER.size).reshape(rows, cols)
