@@ -38,7 +38,7 @@ from frobot.plant.variables import by_name
 
 PLANT_VARS = by_name()
 # faults not waited out under policy wait: asking again, or a restarted process, gives the same
-ENDS_THE_RUN = ("rejected", "integrity", "crashed")
+ENDS_THE_RUN = ("rejected", "integrity", "crashed", "refused")
 
 
 class RunPhase:

@@ -626,6 +626,7 @@ class ZenohLink:
                 missing = sorted(set(self.specs) - self.alive)
             if not missing:
                 break
+            self._raise_refusal()
             now = time.monotonic()
             if now > deadline:
                 raise StartError(
@@ -649,6 +650,22 @@ class ZenohLink:
                 pass
         return info
 
+    def _raise_refusal(self) -> None:
+        """StartError when a host said it cannot take our config (an ERROR "refused", before its
+        token or in place of its info); what else has come is dropped, as at the start."""
+        for h in self.hosts.values():
+            channel = self.replies[h.name]
+            while (payload := channel.try_recv()) is not None:
+                if protocol.kind_of(payload) != protocol.ERROR:
+                    continue
+                try:
+                    _, report = protocol.decode_error(payload, run_id=self.run_field, session=self.session_nonce)
+                except protocol.Rejected as e:
+                    self.stats.reject(h.name, 0, e)
+                    continue
+                who = f"controller {report['role']}{self._of_host(h.roles[0])}"
+                raise StartError(f"{who} could not take this run's config: {report['detail']}")
+
     def _info_of(self, role: str, deadline: float) -> dict[str, Any]:
         """`role`'s info reply, once it is of this bridge run (its `session`): a `--stay` host
         keeps its liveliness token between runs, and answers for the run before until it has
@@ -668,6 +685,7 @@ class ZenohLink:
                         info = {**_printable_json(got), "transport": "zenoh"}
             if info.get("session") == self.session_nonce:
                 return info
+            self._raise_refusal()  # (a --stay host that cannot take this run's config)
             if time.monotonic() >= deadline:
                 if "session" in info:
                     info["stale"] = "the host had not taken this run's config yet: this is of the run before"

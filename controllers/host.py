@@ -570,6 +570,25 @@ def fetch_host_configs(
     return out
 
 
+def _configure_or_say_why(host: Host, cfgs: dict[str, dict[str, Any]]) -> None:
+    """host.configure(cfgs); when the host cannot take them (parameters its implementation
+    refuses, another grouping, a controller whose reset raises), it tells the bridge first (an
+    ERROR of kind "refused"), so the bridge does not wait out its start timeout for it."""
+    try:
+        host.configure(cfgs)
+    except Exception as e:
+        role = next(iter(cfgs))
+        name, _ = _host_of(cfgs[role], role)
+        report = protocol.encode_error(host.run_field, cfgs[role]["session"], 0, 0.0, role, "refused", _described(e))
+        publisher = host.session.declare_publisher(
+            f"{host.k['cmd']}/{name}", congestion_control=zenoh.CongestionControl.BLOCK, express=True
+        )
+        if wait_matched(publisher, 2.0):
+            publisher.put(report)
+        publisher.undeclare()
+        raise
+
+
 def _bridge_alive(session: zenoh.Session, key: str) -> bool:
     return any(r.ok is not None for r in session.liveliness().get(key, timeout=1.0))
 
@@ -621,7 +640,7 @@ def serve(
             max_priority=max_priority,
         )
         k = host.k
-        host.configure(fetch_host_configs(session, run_id, roles, wait))
+        _configure_or_say_why(host, fetch_host_configs(session, run_id, roles, wait))
         name = host.name
         inputs = session.declare_subscriber(f"{k['in']}/{name}", zenoh.handlers.FifoChannel(FIFO))
         # the bridge's token going wakes the loop: a put local to this session, carrying a random
@@ -653,7 +672,7 @@ def serve(
                     if not stay:
                         break
                     say("waiting for a new bridge (--stay)")
-                    host.configure(_next_bridge(session, run_id, roles, wait, host.bridge_session, say))
+                    _configure_or_say_why(host, _next_bridge(session, run_id, roles, wait, host.bridge_session, say))
                     if host.name != name:
                         say(f"the new bridge run names this host {host.name!r}, not {name!r}: restart the process")
                         break

@@ -41,7 +41,7 @@ import numpy as np
 MAGIC = b"FB"
 VERSION = 2
 INPUTS, COMMAND, REPLAY, REPLAY_MORE, ERROR = 1, 2, 3, 4, 5
-ERROR_KINDS = ("crashed", "rejected")  # what an ERROR may report (fault kinds)
+ERROR_KINDS = ("crashed", "rejected", "refused")  # what an ERROR may report (refused: at its start)
 ERROR_DETAIL_CHARS = 2000
 MAX_MESSAGE_BYTES = 30000  # every message stays below this (see frobot.controllers.net: no fragmentation)
 HEADER = struct.Struct("<2sBB32sQQdH")
@@ -138,8 +138,9 @@ def printable(text: str) -> str:
 
 
 def encode_error(run_id: bytes, session: int, tick: int, time: float, role: str, kind: str, detail: str) -> bytes:
-    """A host's report that `role`'s controller failed at `tick`: kind "crashed" (it raised) or
-    "rejected" (its outputs were not its ports'); detail cut to ERROR_DETAIL_CHARS."""
+    """A host's report that `role`'s controller failed at `tick`: kind "crashed" (it raised),
+    "rejected" (its outputs were not its ports') or "refused" (the host could not take the
+    bridge's config); detail cut to ERROR_DETAIL_CHARS."""
     assert kind in ERROR_KINDS, kind
     body = json.dumps({"role": role, "kind": kind, "detail": detail[:ERROR_DETAIL_CHARS]}).encode()
     return HEADER.pack(MAGIC, VERSION, ERROR, run_id, session, tick, time, 0) + body

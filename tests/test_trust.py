@@ -261,6 +261,20 @@ def test_a_controller_that_raises_in_its_own_process_is_a_crashed_fault_that_nam
     assert f["kind"] == "crashed" and f["tick"] in range(300, 320) and "not waited out" in f["action"], f
 
 
+def test_a_controller_that_cannot_start_is_named_at_once_not_after_the_start_timeout(tmp_path):
+    """Its reset raises when the host takes the bridge's config: the host tells the bridge why
+    (an ERROR "refused") and exits 1; the bridge stops waiting at once (its start timeout here
+    is 60 s) with the reason in its message and in summary.json. The control: the same
+    controller without the bug starts and runs (the first test above)."""
+    t0 = time.monotonic()
+    rc, s, host_rc, err = _run_with_a_bug(tmp_path, "reset")
+    assert rc == 1 and host_rc == 1, err
+    assert time.monotonic() - t0 < 30
+    said = "controller motor could not take this run's config: RuntimeError: no calibration file"
+    assert said in s["error"], s["error"]
+    assert s["incomplete"] is True and s["passed"] is False
+
+
 def test_a_controllers_odd_but_valid_answers_and_odd_exceptions_are_taken_as_they_are(tmp_path):
     """Its values as a numpy array (a list extended by one, not added to it) run to the end with
     the numbers of the plain answers. An exception whose message has a lone surrogate and an

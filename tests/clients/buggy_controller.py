@@ -2,7 +2,8 @@
 implementation until t >= AT s, then BUG: `raise` (it raises RuntimeError), `garbled` (it raises
 one whose message has a lone surrogate and an ANSI escape), `count` (its step_vector returns one
 value too few), `ndarray` (it returns its values as a numpy array: no bug), `slow` (it takes 0.2 s
-once, then is itself again) or `none` (no bug: the positive control). Run as
+once, then is itself again), `reset` (its reset raises: it cannot start) or `none` (no bug: the
+positive control). Run as
 `python buggy_controller.py ROLE BASE BUG AT RUN_ID ENDPOINT`; it serves like `frobot controller`
 (its output, traceback included, on stderr)."""
 
@@ -23,6 +24,11 @@ role, base, bug, at, run_id, endpoint = sys.argv[1], sys.argv[2], sys.argv[3], f
 
 @register(role, "buggy")
 class Buggy(implementation(role, base)):  # type: ignore[misc, valid-type]
+    def reset(self):
+        if bug == "reset":
+            raise RuntimeError("no calibration file")
+        super().reset()
+
     def step_vector(self, t, x):
         y = super().step_vector(t, x)
         if t >= at and bug == "raise":
