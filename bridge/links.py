@@ -660,10 +660,15 @@ class ZenohLink:
                     continue
                 try:
                     _, report = protocol.decode_error(payload, run_id=self.run_field, session=self.session_nonce)
+                    if report["kind"] != "refused":  # (a host reports the others while it runs)
+                        raise protocol.Rejected(
+                            "malformed", f"an error report of kind {report['kind']} before the start"
+                        )
                 except protocol.Rejected as e:
                     self.stats.reject(h.name, 0, e)
                     continue
-                who = f"controller {report['role']}{self._of_host(h.roles[0])}"
+                role = report["role"] if report["role"] in h.roles else h.roles[0]
+                who = f"controller {role}{self._of_host(role)}"
                 raise StartError(f"{who} could not take this run's config: {report['detail']}")
 
     def _info_of(self, role: str, deadline: float) -> dict[str, Any]:

@@ -555,6 +555,8 @@ def fetch_host_configs(
     deadline = time.monotonic() + timeout
     first = fetch_config(session, run_id, roles[0], timeout, not_session)
     out = {roles[0]: first}
+    if set(_host_of(first, roles[0])[1]) != set(roles):
+        return out  # the bridge groups these roles otherwise: configure says so now, not after `timeout`
     for role in roles[1:]:
         while True:
             found = [
@@ -576,17 +578,23 @@ def _configure_or_say_why(host: Host, cfgs: dict[str, dict[str, Any]]) -> None:
     ERROR of kind "refused"), so the bridge does not wait out its start timeout for it."""
     try:
         host.configure(cfgs)
-    except Exception as e:
+    except (Exception, SystemExit) as e:
         role = next(iter(cfgs))
-        name, _ = _host_of(cfgs[role], role)
-        report = protocol.encode_error(host.run_field, cfgs[role]["session"], 0, 0.0, role, "refused", _described(e))
-        publisher = host.session.declare_publisher(
-            f"{host.k['cmd']}/{name}", congestion_control=zenoh.CongestionControl.BLOCK, express=True
-        )
-        if wait_matched(publisher, 2.0):
-            publisher.put(report)
-        publisher.undeclare()
+        _say_refused(host, cfgs[role], role, _described(e))
         raise
+
+
+def _say_refused(host: Host, cfg: dict[str, Any], role: str, detail: str) -> None:
+    """Tell the bridge of `cfg` that this process cannot serve its run (an ERROR "refused" on
+    the key of the host it names), so that it stops waiting and says why."""
+    name, _ = _host_of(cfg, role)
+    report = protocol.encode_error(host.run_field, cfg["session"], 0, 0.0, role, "refused", detail)
+    publisher = host.session.declare_publisher(
+        f"{host.k['cmd']}/{name}", congestion_control=zenoh.CongestionControl.BLOCK, express=True
+    )
+    if wait_matched(publisher, 2.0):
+        publisher.put(report)
+    publisher.undeclare()
 
 
 def _bridge_alive(session: zenoh.Session, key: str) -> bool:
@@ -672,9 +680,13 @@ def serve(
                     if not stay:
                         break
                     say("waiting for a new bridge (--stay)")
-                    _configure_or_say_why(host, _next_bridge(session, run_id, roles, wait, host.bridge_session, say))
-                    if host.name != name:
-                        say(f"the new bridge run names this host {host.name!r}, not {name!r}: restart the process")
+                    cfgs = _next_bridge(session, run_id, roles, wait, host.bridge_session, say)
+                    _configure_or_say_why(host, cfgs)
+                    if host.name != name:  # (its keys are the old name's)
+                        why = f"the new bridge run names this host {host.name!r}, not {name!r}: restart the process"
+                        _say_refused(host, cfgs[roles[0]], roles[0], why)
+                        say(why)
+                        status = 1
                         break
                     say(f"serving the new bridge run (session {host.bridge_session:#x})")
                     continue

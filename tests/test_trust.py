@@ -275,6 +275,53 @@ def test_a_controller_that_cannot_start_is_named_at_once_not_after_the_start_tim
     assert s["incomplete"] is True and s["passed"] is False
 
 
+def test_a_stay_host_that_the_next_run_names_otherwise_says_so_to_that_bridge(tmp_path):
+    """A --stay motor host serves a run, then the next bridge run puts the motor on a host named
+    `solo` (the keys of another process): the host cannot serve it without a restart, says so
+    to the new bridge and exits 1, and that bridge stops waiting with the reason. The first run
+    is the positive control (exit 0)."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    common = ["--run-id", "renamed", "--listen", endpoint, "--quiet", "--set", "duration=0.2", "--set", "checks=[]"]
+    first = start("bridge", SWING, "--out", tmp_path / "one", *common)
+    host = start("controller", "motor", "--impl", "pid", "--run-id", "renamed", "--connect", endpoint, "--stay")
+    second = None
+    try:
+        assert first.wait(timeout=60) == 0, first.stderr.read()
+        second = start("bridge", SWING, "--out", tmp_path / "two", *common, "--set", "controllers.motor.host=solo")
+        assert second.wait(timeout=60) == 1, second.stderr.read()
+        assert host.wait(timeout=30) == 1, host.stderr.read()
+    finally:
+        for p in (first, host, second):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait()
+    error = summary(tmp_path / "two")["error"]
+    assert "the new bridge run names this host 'solo', not 'motor': restart the process" in error, error
+
+
+def test_a_host_of_roles_the_scenario_groups_otherwise_is_named_at_once(tmp_path):
+    """`frobot controller motor,steering` against a scenario whose motor is a process of its own
+    (and has no steering): the host sees it in the motor's config, says so to the bridge and
+    exits 2 (bad input) without waiting for a steering config; the bridge stops waiting at
+    once with the host's reason. (The right grouping starts: tests/test_multi_role_host.py.)"""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out = tmp_path / "grouping"
+    t0 = time.monotonic()
+    bridge = start("bridge", SWING, "--out", out, "--run-id", "group", "--listen", endpoint, "--quiet")
+    host = start("controller", "motor,steering", "--impl", "pid,ccd_pd", "--run-id", "group", "--connect", endpoint)
+    try:
+        assert bridge.wait(timeout=60) == 1, bridge.stderr.read()
+        assert host.wait(timeout=30) == 2, host.stderr.read()
+    finally:
+        for p in (bridge, host):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    assert time.monotonic() - t0 < 30
+    error = summary(out)["error"]
+    assert "controller motor could not take this run's config: HostMismatch: the scenario puts motor on" in error, error
+
+
 def test_a_controllers_odd_but_valid_answers_and_odd_exceptions_are_taken_as_they_are(tmp_path):
     """Its values as a numpy array (a list extended by one, not added to it) run to the end with
     the numbers of the plain answers. An exception whose message has a lone surrogate and an
