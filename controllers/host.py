@@ -18,7 +18,8 @@ stepped on; the counts are in its `info/<role>` reply (`rejected`), which the br
 the run's summary. Nothing it receives ends it; its own controllers can: one that raises, or
 whose `step_vector` gives the wrong number of values, is reported to the bridge (an ERROR
 message: the bridge records a `crashed` or `rejected` fault rather than `left`), and the process
-prints the traceback and exits 1.
+prints the traceback and exits 1. A config it cannot take (another grouping, parameters refused,
+a reset that raises) is reported the same way ("refused": the bridge stops waiting for it).
 
 Recovery (docs/faults.md): inputs for the tick it last answered get the same reply again without
 stepping (a lost reply is asked for again, and the controller's state does not move twice); a
