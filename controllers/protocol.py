@@ -20,11 +20,12 @@ values per row and time = the role's index in its host (0 for a host of one role
 (tick, time, inputs...) of every input message that role was sent; it comes in parts of at most
 `MAX_MESSAGE_BYTES` (Zenoh's low-latency transport does not fragment), the first `REPLAY` (the
 role resets), the others `REPLAY_MORE`. `ERROR` (same key as COMMAND) is a host's last word when
-one of its controllers raised or answered with the wrong number of values: the header (count 0)
-and a JSON body naming the role, the fault kind and the exception; the host then exits, and the
-bridge records that fault instead of a `left`. Binary, not JSON: encoding is one struct call, about 1 us, which
-matters at 1 kHz. A receiver checks everything and raises `Rejected` with a category, so bad
-messages are counted by kind and never applied.
+one of its controllers raised or answered with the wrong number of values, or when it cannot take
+the bridge's config ("refused"): the header (count 0) and a JSON body naming the role, the fault
+kind and the exception; the host then exits, and the bridge records that fault instead of a
+`left` (or, before the start, says why the run did not start). Binary, not JSON: encoding is
+one struct call, about 1 us, which matters at 1 kHz. A receiver checks everything and raises
+`Rejected` with a category, so bad messages are counted by kind and never applied.
 """
 
 from __future__ import annotations
