@@ -17,7 +17,7 @@ import tempfile
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from operator import itemgetter, le
 from typing import IO, Any, Protocol
@@ -27,7 +27,7 @@ import zenoh
 
 from frobot.bridge.scenario import ControllerSpec
 from frobot.controllers import protocol
-from frobot.controllers.net import EVERY_REPLY, ConfigError
+from frobot.controllers.net import ConfigError, json_replies
 from frobot.controllers.protocol import keys
 from frobot.controllers.roles import ROLES
 from frobot.controllers.sdk import has_step_vector, implementation
@@ -55,14 +55,8 @@ def bridge_holding(session: zenoh.Session, run_id: str, timeout: float = 1.0) ->
     k = keys(run_id)
     if not any(r.ok is not None for r in session.liveliness().get(k["bridge"], timeout=timeout)):
         return None
-    for reply in session.get(f"{k['info']}/plant", timeout=timeout, consolidation=EVERY_REPLY):
-        if reply.ok is not None:
-            try:
-                info = protocol.json_of(reply.ok.payload.to_string())
-            except ValueError:
-                continue
-            if isinstance(info, dict):
-                return protocol.printable(f"host {info.get('host')!s:.64}, pid {info.get('pid')!s:.16}")
+    for info in json_replies(session, f"{k['info']}/plant", timeout):
+        return protocol.printable(f"host {info.get('host')!s:.64}, pid {info.get('pid')!s:.16}")
     return "a bridge that does not say where"
 
 
@@ -654,20 +648,11 @@ class ZenohLink:
         """StartError when a host said it cannot take our config (an ERROR "refused", before its
         token or in place of its info); what else has come is dropped, as at the start."""
         for h in self.hosts.values():
-            channel = self.replies[h.name]
-            while (payload := channel.try_recv()) is not None:
-                if protocol.kind_of(payload) != protocol.ERROR:
+            for _, role, report in self._error_reports(h, 0):
+                if report["kind"] != "refused":  # (a host reports the others while it runs)
+                    why = f"an error report of kind {report['kind']} before the start"
+                    self.stats.reject(h.name, 0, protocol.Rejected("malformed", why))
                     continue
-                try:
-                    _, report = protocol.decode_error(payload, run_id=self.run_field, session=self.session_nonce)
-                    if report["kind"] != "refused":  # (a host reports the others while it runs)
-                        raise protocol.Rejected(
-                            "malformed", f"an error report of kind {report['kind']} before the start"
-                        )
-                except protocol.Rejected as e:
-                    self.stats.reject(h.name, 0, e)
-                    continue
-                role = report["role"] if report["role"] in h.roles else h.roles[0]
                 who = f"controller {role}{self._of_host(role)}"
                 raise StartError(f"{who} could not take this run's config: {report['detail']}")
 
@@ -680,14 +665,9 @@ class ZenohLink:
         info: dict[str, Any] = {"host": "?", "impl": "?", "transport": "zenoh"}
         while True:
             wait = min(2.0, max(0.05, deadline - time.monotonic()))
-            for reply in self.session.get(f"{self.k['info']}/{role}", timeout=wait, consolidation=EVERY_REPLY):
-                if reply.ok is not None:
-                    try:
-                        got = protocol.json_of(reply.ok.payload.to_string())
-                    except ValueError:
-                        continue
-                    if isinstance(got, dict) and info.get("session") != self.session_nonce:
-                        info = {**_printable_json(got), "transport": "zenoh"}
+            for got in json_replies(self.session, f"{self.k['info']}/{role}", wait):
+                if info.get("session") != self.session_nonce:
+                    info = {**_printable_json(got), "transport": "zenoh"}
             if info.get("session") == self.session_nonce:
                 return info
             self._raise_refusal()  # (a --stay host that cannot take this run's config)
@@ -792,23 +772,36 @@ class ZenohLink:
         are not its ports'; the host exits after it)."""
         if protocol.kind_of(payload) != protocol.ERROR:
             return self.codec.decode(payload)
-        tick, report = protocol.decode_error(payload, run_id=self.run_field, session=self.session_nonce)
-        role = report["role"] if report["role"] in h.roles else h.roles[0]
-        raise ControllerFault(
-            role, report["kind"], f"{report['detail']} (tick {tick}; reported by its host{self._of_host(role)})", 0.0
-        )
+        raise self._reported_fault(*self._error_report(h, payload))
 
-    def _last_word(self, h: _Host, tick: int) -> None:
-        """A host that left after saying why (an ERROR before its token went): raise that fault
-        rather than `left`. What else is waiting from it is dropped: every fault is followed by a
-        replay or a resend, answered from the host's cache (a host behind a cut link is not gone)."""
+    def _error_report(self, h: _Host, payload: bytes) -> tuple[int, str, dict[str, str]]:
+        """(tick, role, report) of host `h`'s ERROR message; the role one of the host's (its first
+        when the report names another). Rejected when not an error report of this run."""
+        tick, report = protocol.decode_error(payload, run_id=self.run_field, session=self.session_nonce)
+        return tick, report["role"] if report["role"] in h.roles else h.roles[0], report
+
+    def _error_reports(self, h: _Host, tick: int) -> Iterator[tuple[int, str, dict[str, str]]]:
+        """Host `h`'s ERROR messages waiting in its channel (others rejected and counted), which
+        is emptied: what else is there is of a host that is gone or not started (every fault is
+        followed by a replay or a resend, answered from the host's cache)."""
         channel = self.replies[h.name]
         while (payload := channel.try_recv()) is not None:
             if protocol.kind_of(payload) == protocol.ERROR:
                 try:
-                    self._slow_decode(h, payload)
+                    yield self._error_report(h, payload)
                 except protocol.Rejected as e:
                     self.stats.reject(h.name, tick, e)
+
+    def _reported_fault(self, tick: int, role: str, report: dict[str, str]) -> ControllerFault:
+        """The fault a host's ERROR reports, as the bridge records it."""
+        detail = f"{report['detail']} (tick {tick}; reported by its host{self._of_host(role)})"
+        return ControllerFault(role, report["kind"], detail, 0.0)
+
+    def _last_word(self, h: _Host, tick: int) -> None:
+        """A host that left after saying why (an ERROR before its token went): raise that fault
+        rather than `left`."""
+        for report in self._error_reports(h, tick):
+            raise self._reported_fault(*report)
 
     def _of_host(self, role: str) -> str:
         h = self.host_of[role]
@@ -929,18 +922,12 @@ class ZenohLink:
         session) into stats.controller_rejected, by host name (a host of one role is named by
         its role)."""
         for h in self.hosts.values():
-            for reply in self.session.get(f"{self.k['info']}/{h.roles[0]}", timeout=timeout, consolidation=EVERY_REPLY):
-                if reply.ok is not None:
-                    try:
-                        got = protocol.json_of(reply.ok.payload.to_string())
-                    except ValueError:
-                        continue
-                    ours = isinstance(got, dict) and got.get("session") == self.session_nonce
-                    counts = got.get("rejected", {}) if ours else {}
-                    if isinstance(counts, dict) and counts:
-                        self.stats.controller_rejected[h.name] = {
-                            protocol.printable(str(k)): int(v) for k, v in counts.items() if isinstance(v, int)
-                        }
+            for got in json_replies(self.session, f"{self.k['info']}/{h.roles[0]}", timeout):
+                counts = got.get("rejected", {}) if got.get("session") == self.session_nonce else {}
+                if isinstance(counts, dict) and counts:
+                    self.stats.controller_rejected[h.name] = {
+                        protocol.printable(str(k)): int(v) for k, v in counts.items() if isinstance(v, int)
+                    }
 
     def is_back(self, role: str) -> bool:
         """Every role of `role`'s host has a liveliness token again and the host's input

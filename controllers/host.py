@@ -54,7 +54,7 @@ import numpy as np
 import zenoh
 
 from frobot.controllers import protocol, scheduling
-from frobot.controllers.net import EVERY_REPLY, open_session, wait_matched
+from frobot.controllers.net import json_replies, open_session, wait_matched
 from frobot.controllers.protocol import Rejected, keys
 from frobot.controllers.roles import role as get_role
 from frobot.controllers.sdk import Controller, has_step_vector, implementation
@@ -86,16 +86,7 @@ def fetch_configs(session: zenoh.Session, run_id: str, role: str, timeout: float
     key = f"{keys(run_id)['config']}/{role}"
     deadline = time.monotonic() + timeout
     while True:
-        found = []
-        for reply in session.get(key, timeout=min(1.0, max(0.05, timeout)), consolidation=EVERY_REPLY):
-            if reply.ok is None:
-                continue
-            try:
-                cfg = protocol.json_of(reply.ok.payload.to_string())
-                if _valid_config(cfg):
-                    found.append(cfg)
-            except ValueError:
-                continue
+        found = [c for c in json_replies(session, key, min(1.0, max(0.05, timeout))) if _valid_config(c)]
         if found or time.monotonic() >= deadline:
             return found
         time.sleep(0.1)
@@ -590,9 +581,14 @@ def _say_refused(host: Host, cfg: dict[str, Any], role: str, detail: str) -> Non
     the key of the host it names), so that it stops waiting and says why."""
     name, _ = _host_of(cfg, role)
     report = protocol.encode_error(host.run_field, cfg["session"], 0, 0.0, role, "refused", detail)
-    publisher = host.session.declare_publisher(
-        f"{host.k['cmd']}/{name}", congestion_control=zenoh.CongestionControl.BLOCK, express=True
-    )
+    _last_word(host.session, f"{host.k['cmd']}/{name}", report)
+
+
+def _last_word(session: zenoh.Session, key: str, report: bytes) -> None:
+    """Put an ERROR before the process ends: blocking (a publisher's default may drop it) and
+    express (not left in a batch the session's close may not send), once the bridge's
+    subscriber is known here (at most 2 s)."""
+    publisher = session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK, express=True)
     if wait_matched(publisher, 2.0):
         publisher.put(report)
     publisher.undeclare()
@@ -697,10 +693,7 @@ def serve(
                     host.reject(e)
                     continue
                 except ControllerFailed as e:
-                    # the last word: blocking (the publisher may drop) and express (not left in a
-                    # batch that the session's close may not send)
-                    block = zenoh.CongestionControl.BLOCK
-                    session.put(f"{k['cmd']}/{name}", host.error_report(e), congestion_control=block, express=True)
+                    _last_word(session, f"{k['cmd']}/{name}", host.error_report(e))
                     if not quiet:
                         traceback.print_exception(e.__cause__ or e, file=sys.stderr)
                     say(

@@ -8,10 +8,13 @@ import json
 import re
 import socket
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import zenoh
+
+from frobot.controllers.protocol import json_of
 
 
 class ConfigError(ValueError):
@@ -25,10 +28,6 @@ class ConfigError(ValueError):
 # forwarded is bigger than the next link's batch. Ours stay under protocol.MAX_MESSAGE_BYTES (30 kB).
 BATCH_BYTES = 32768
 RX_MAX_MESSAGE_BYTES = 31744
-
-# Our queries (config, info) take every reply, not Zenoh's default of one per key: another
-# replier on the key (a stale process; on a plain network anyone) must not hide the real one.
-EVERY_REPLY = zenoh.ConsolidationMode.NONE
 
 
 def config(
@@ -102,6 +101,22 @@ def open_session(conf: zenoh.Config) -> zenoh.Session:
     except Exception as e:  # zenoh raises its own ZError with the orchestrator's message
         reason = re.sub(r" at /\S+\.rs:\d+\.?$", "", str(e).splitlines()[0])  # Zenoh's Rust source path
         raise ConnectionError(f"cannot open a Zenoh session: {reason}") from None
+
+
+def json_replies(session: zenoh.Session, key: str, timeout: float) -> Iterator[dict[str, Any]]:
+    """The JSON objects answered to a query on `key` within `timeout` s (our config and info
+    queries). Every reply, not Zenoh's default of one per key: another replier on the key (a
+    stale process; on a plain network anyone) must not hide the real one. A reply that is not a
+    JSON object is left out."""
+    for reply in session.get(key, timeout=timeout, consolidation=zenoh.ConsolidationMode.NONE):
+        if reply.ok is None:
+            continue
+        try:
+            value = json_of(reply.ok.payload.to_string())
+        except ValueError:
+            continue
+        if isinstance(value, dict):
+            yield value
 
 
 def wait_matched(publisher: zenoh.Publisher, timeout: float) -> bool:
