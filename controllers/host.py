@@ -67,7 +67,10 @@ def _valid_config(cfg: Any) -> bool:
     """A config reply with what a controller needs, of the right types (a bad one is left out)."""
 
     def positive(v: Any) -> bool:
-        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+        try:
+            return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+        except OverflowError:  # an int too big for a float (JSON has no bound)
+            return False
 
     return (
         isinstance(cfg, dict)

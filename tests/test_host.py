@@ -299,3 +299,13 @@ def test_a_replay_of_a_new_bridge_run_goes_to_the_reconfigured_role(monkeypatch)
         reference.handle(inputs(k, session=new))
     assert h.bridge_session == new
     assert h.handle(inputs(5, session=new)) == reference.handle(inputs(5, session=new))
+
+
+def test_a_config_reply_with_a_number_too_big_for_a_float_is_left_out():
+    """JSON has no bound on integers: a period of 10**400 made math.isfinite raise OverflowError,
+    which ended the host fetching its config (a forged reply on a plain network). It is a bad
+    config now, left out like any other; the bridge's own config is taken (the control)."""
+    from frobot.controllers.host import _valid_config
+
+    assert _valid_config(CFG)
+    assert not _valid_config({**CFG, "period": 10**400}) and not _valid_config({**CFG, "step": 10**400})
