@@ -75,9 +75,9 @@ class Rows:
     """The logged rows on their way to timeseries.csv and run.mcap. A row is taken at its tick
     (its time and a copy of the bus: the next step changes it) and written later, while the next
     exchange waits for the controllers' replies: over Zenoh the bridge is idle then, and a row of
-    run.mcap costs 60-90 us (eleven messages). The loop writes whatever is left after
-    each exchange and at the end, so the files get the same rows in the same order, and a crash
-    keeps every row taken."""
+    run.mcap costs 60-90 us (eleven messages; in lockstep written in batches, McapLog). The loop
+    writes whatever is left after each exchange and at the end, so the files get the same rows in
+    the same order, and a crash keeps every row taken."""
 
     def __init__(
         self, bus: np.ndarray, i_log: np.ndarray, writer: TimeseriesWriter, mcap_for: Callable[[np.ndarray], Any]
@@ -269,6 +269,10 @@ class Bridge:
         except Exception as e:  # a bug: the rows so far are kept (below), the summary says where it broke
             error = f"crashed at t = {self.tick * sc.step:.6g} s: {type(e).__name__}: {e}"
             write_json(self.out / "summary.json", {**summary, "faults": self.faults, "error": error})
+            try:  # run.mcap finished with the rows written so far (a batch's too)
+                mcap.close()
+            except Exception as again:
+                print(f"frobot: run.mcap not finished: {type(again).__name__}: {again}", file=sys.stderr)
             raise
         finally:
             RunPhase.ticking, RunPhase.finishing = False, True

@@ -16,7 +16,8 @@ Attachments: the scenario file (at t = 0; with --set overrides also scenario_as_
 summary.json (at the end).
 
 Nothing in the file depends on the wall clock except the attached summary.json, which records
-it: two lockstep runs give files byte-identical up to that attachment.
+it: two lockstep runs give files byte-identical up to that attachment. In lockstep the rows are
+written in batches (BATCH_ROWS), the same messages in the same order as one by one.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import math
 import struct
 import sys
 from collections.abc import Callable, Sequence
+from itertools import repeat
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +60,9 @@ from frobot.controllers.roles import FMU_INPUTS, ROLES
 BODY_SIZE = (0.7, 0.3, 0.15)  # m: the robot drawn as a box, about its real size
 LEG_LENGTH = 0.25  # m, as drawn
 LEG_COLOR = Color(r=0.1, g=0.6, b=0.2, a=1.0)
+# Rows kept before they are written together in a lockstep run without a viewer (0.64 s of
+# figure8); at the latest at the end or when the run breaks. In real time or live, each at once.
+BATCH_ROWS = 64
 SCENE_EVERY_S = 1.0  # the track is sent again every simulated second: seeking and late viewers see it
 
 
@@ -115,10 +120,12 @@ class Encoder:
         self.template = np.frombuffer(bytes(template), dtype=np.uint8).copy()
         self.positions = np.array(positions, dtype=np.intp)
 
-    def encode(self, values: np.ndarray) -> list[bytes]:
-        self.template[self.positions] = np.ascontiguousarray(values, dtype="<f8").view(np.uint8)
-        data = self.template.tobytes()
-        return [data[a:b] for a, b in self.spans]
+    def encode_rows(self, values: np.ndarray) -> list[list[bytes]]:
+        """The messages of each row of `values` (rows x values), with one numpy copy for them all."""
+        rows = np.tile(self.template, (len(values), 1))
+        rows[:, self.positions] = np.ascontiguousarray(values, dtype="<f8").view(np.uint8)
+        data, width = rows.tobytes(), len(self.template)
+        return [[data[r + a : r + b] for a, b in self.spans] for r in range(0, len(data), width)]
 
 
 def _fmt(x: Any) -> str:
@@ -152,8 +159,8 @@ _DOUBLE = struct.Struct("<d")
 class Template:
     """One foxglove message's protobuf bytes, a timestamp and some doubles to put in per row:
     foxglove encodes it once with a sentinel in each of those doubles, whose bytes then say where
-    each value goes. Building the message objects per row instead: McapLog.add 87 us a row, not 66
-    (docs/performance.md)."""
+    each value goes; a batch of rows fills copies of those bytes with one numpy copy. Building
+    the message objects per row instead: McapLog.add 87 us a row, not 66 (docs/performance.md)."""
 
     def __init__(self, encoded: bytes, t_ns: int, sentinels: Sequence[float]):
         """encoded: the message with timestamp `_stamp(t_ns)` and `sentinels` in its doubles."""
@@ -167,12 +174,15 @@ class Template:
             if self.body.count(pattern) != 1:
                 raise RuntimeError(f"Template: sentinel {x!r} is not exactly once in the message")
             self.positions.append(self.body.index(pattern))
+        self.array = np.frombuffer(self.body, dtype=np.uint8)
+        self.bytes_at = np.array([at + i for at in self.positions for i in range(8)], dtype=np.intp)
 
-    def encode(self, t_ns: int, values: Sequence[float]) -> bytes:
-        body = bytearray(self.body)
-        for at, x in zip(self.positions, values):
-            _DOUBLE.pack_into(body, at, x)
-        return _stamp_field(t_ns) + body
+    def encode_rows(self, stamps: Sequence[bytes], values: Sequence[Sequence[float]]) -> list[bytes]:
+        """The message of each row: its timestamp field (`_stamp_field`) and its doubles."""
+        rows = np.tile(self.array, (len(stamps), 1))
+        rows[:, self.bytes_at] = np.array(values, dtype="<f8").reshape(len(stamps), -1).view(np.uint8)
+        data, width = rows.tobytes(), len(self.array)
+        return [stamp + data[r * width : (r + 1) * width] for r, stamp in enumerate(stamps)]
 
 
 def _sentinels(n: int) -> list[float]:
@@ -220,12 +230,16 @@ class McapLog:
         faults: list[dict[str, Any]],
         view: str | None = None,
         quiet: bool = True,
+        batch_rows: int = 1,
     ):
         """path: run.mcap (None: no file); bus_values, slices: the bridge's bus, read at every row
         (it then holds the plant's outputs at the row's time and the commands applied from it);
         roles: name -> Role of the scenario's controllers; faults: the bridge's list, read as it
-        grows; view: "HOST:PORT" to serve the run live."""
-        self.sc, self.values, self.faults = scenario, bus_values, faults
+        grows; view: "HOST:PORT" to serve the run live; batch_rows: rows kept (a copy of the bus
+        each) before they are encoded and written together, at most (1: each row at once)."""
+        self.sc, self.bus, self.faults = scenario, bus_values, faults
+        self.batch = np.empty((max(1, batch_rows), len(bus_values)))
+        self.batch_times: list[int] = []  # ns, of the rows in `batch`
         self.ctx: foxglove.Context | None = foxglove.Context()  # None once closed
         self.path = path
         # one compression thread: the same bytes whatever the machine, no thread per run
@@ -324,13 +338,33 @@ class McapLog:
 
     # --- per row -----------------------------------------------------------------------------
     def add(self, row: np.ndarray) -> None:
+        """The row at row[0] s, from the bus as it is now: kept, and written with the batch."""
         t_ns = _ns(float(row[0]))
         self.last_ns = t_ns
-        for log, message in zip(self.logs, self.encoder.encode(self.values[self.index])):
-            log(message, t_ns, None)
-        if self.tf_log is not None and self.scene_log is not None:
-            self._pose(t_ns, self.tf_log, self.scene_log)
-        self._log_faults(t_ns)
+        self.batch[len(self.batch_times)] = self.bus
+        self.batch_times.append(t_ns)
+        if len(self.batch_times) == len(self.batch):
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the rows kept, in order, each as before: its channels' messages, /tf and /scene,
+        then the faults up to its time. In a batch the channels' bytes take one numpy copy for
+        all, and the rows' Python work runs back to back in warm caches: figure8's 100 rows a
+        simulated second cost a third less than one by one (docs/performance.md)."""
+        n = len(self.batch_times)
+        if not n:
+            return
+        rows, times = self.batch[:n], self.batch_times
+        tf_log, scene_log = self.tf_log, self.scene_log
+        poses = self._poses(rows, times) if tf_log is not None and scene_log is not None else ()
+        for t_ns, messages, pose in zip(times, self.encoder.encode_rows(rows[:, self.index]), poses or repeat(None)):
+            for log, message in zip(self.logs, messages):
+                log(message, t_ns, None)
+            if pose is not None:
+                tf_log(pose[0], t_ns, None)  # type: ignore[misc]
+                scene_log(pose[1], t_ns, None)  # type: ignore[misc]
+            self._log_faults(t_ns)
+        times.clear()
 
     def _pose_templates(self) -> None:
         """/tf and the robot's entity of /scene as Templates (their doubles: the pose; the legs'
@@ -372,24 +406,36 @@ class McapLog:
         one, alone = SceneUpdate(entities=[robot]).encode(), robot.encode()
         self.entity_tag = one[: len(one) - len(alone) - len(_varint(len(alone)))]
         if self.entity_tag + _varint(len(alone)) + alone != one:
-            raise RuntimeError("foxglove's SceneUpdate is not a repeated field of entities, as _pose expects")
+            raise RuntimeError("foxglove's SceneUpdate is not a repeated field of entities, as _poses expects")
 
-    def _pose(self, t_ns: int, tf_log: Callable[..., None], scene_log: Callable[..., None]) -> None:
-        v, p = self.values, self.pose
-        x, y, z, psi, roll, pitch = (float(v[p[n]]) if n in p else 0.0 for n in ("x", "y", "z", "psi", "roll", "pitch"))
-        tf_log(self.tf_template.encode(t_ns, (x, y, z, *quaternion(roll, pitch, psi))), t_ns, None)
-        scene = b""
-        if self.track is not None and t_ns >= self.next_scene_ns:
-            self.next_scene_ns = t_ns + _ns(SCENE_EVERY_S)
-            track = SceneEntity(timestamp=_stamp(t_ns), frame_id="world", id="track", lines=[self.track])
-            scene = SceneUpdate(entities=[track]).encode()
+    def _poses(self, rows: np.ndarray, times: Sequence[int]) -> list[tuple[bytes, bytes]]:
+        """The /tf and /scene messages of each row (rows: copies of the bus; times: ns). The
+        track is in the scene of the first row of each simulated second."""
+        pose = np.zeros((len(rows), 6 + len(self.legs)))  # x, y, z, psi, roll, pitch (0 if not on the bus), legs
+        for j, name in enumerate(("x", "y", "z", "psi", "roll", "pitch")):
+            if name in self.pose:
+                pose[:, j] = rows[:, self.pose[name]]
+        pose[:, 6:] = rows[:, self.legs]
         lx, ly, _ = BODY_SIZE
-        tips = []
-        for side, i in zip((1.0, -1.0), self.legs):
-            phi = float(v[i])
-            tips += [-lx / 4 - LEG_LENGTH * math.cos(phi), side * (ly / 2 + LEG_LENGTH * math.sin(phi))]
-        robot = self.robot_template.encode(t_ns, tips)
-        scene_log(scene + self.entity_tag + _varint(len(robot)) + robot, t_ns, None)
+        transforms, tips = [], []
+        for x, y, z, psi, roll, pitch, *legs in pose.tolist():
+            transforms.append((x, y, z, *quaternion(roll, pitch, psi)))
+            tip: list[float] = []
+            for side, phi in zip((1.0, -1.0), legs):
+                tip += [-lx / 4 - LEG_LENGTH * math.cos(phi), side * (ly / 2 + LEG_LENGTH * math.sin(phi))]
+            tips.append(tip)
+        stamps = [_stamp_field(t_ns) for t_ns in times]
+        out = []
+        for t_ns, tf, robot in zip(
+            times, self.tf_template.encode_rows(stamps, transforms), self.robot_template.encode_rows(stamps, tips)
+        ):
+            scene = b""
+            if self.track is not None and t_ns >= self.next_scene_ns:
+                self.next_scene_ns = t_ns + _ns(SCENE_EVERY_S)
+                track = SceneEntity(timestamp=_stamp(t_ns), frame_id="world", id="track", lines=[self.track])
+                scene = SceneUpdate(entities=[track]).encode()
+            out.append((tf, scene + self.entity_tag + _varint(len(robot)) + robot))
+        return out
 
     def _track(self) -> LinePrimitive | None:
         """The line on the floor as the plant draws it; a straight one as far as the robot could go."""
@@ -419,6 +465,7 @@ class McapLog:
         server stopped."""
         if self.ctx is None:
             return
+        self.flush()
         self._log_faults()
         if summary is not None:
             t = self.last_ns
@@ -486,4 +533,5 @@ def for_bridge(bridge, bus_values: np.ndarray | None = None) -> McapLog | NoLog:
         faults=bridge.faults,
         view=view,
         quiet=bridge.quiet,
+        batch_rows=1 if bridge.realtime or view else BATCH_ROWS,
     )

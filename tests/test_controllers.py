@@ -540,3 +540,14 @@ def test_a_crash_keeps_every_row_taken_before_it(tmp_path):
     full = np.genfromtxt(tmp_path / "whole" / "timeseries.csv", delimiter=",", names=True)
     got = np.genfromtxt(tmp_path / "crash" / "timeseries.csv", delimiter=",", names=True)
     assert got.tobytes() == full[:4].tobytes()
+    # run.mcap finished too (its rows are written in batches): the rows written, in a whole file
+    from mcap.reader import make_reader
+
+    def mcap_rows(folder: str) -> list[int]:
+        with open(tmp_path / folder / "run.mcap", "rb") as f:
+            reader = make_reader(f)
+            assert reader.get_summary() is not None  # the file was finished
+            return [m.log_time for _, c, m in reader.iter_messages() if c.topic == "/plant/outputs"]
+
+    assert mcap_rows("whole") == [round(t * 1e9) for t in full["time"]]  # positive control
+    assert mcap_rows("crash") == [round(t * 1e9) for t in times]

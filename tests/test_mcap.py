@@ -150,7 +150,7 @@ def _deterministic(summary_path: Path) -> dict:
 
 
 def _pose_from_foxglove_objects(self, t_ns, tf_log, scene_log):
-    """The oracle for McapLog._pose: the same messages built from foxglove's message objects, field
+    """The oracle for a row of McapLog._poses: the same messages built from foxglove's message objects, field
     by field, and encoded by foxglove (as McapLog did before its byte templates)."""
     from foxglove.messages import (
         Color,
@@ -205,14 +205,27 @@ def _pose_from_foxglove_objects(self, t_ns, tf_log, scene_log):
     scene_log(SceneUpdate(entities=entities).encode(), t_ns, None)
 
 
+def _poses_from_foxglove_objects(self, rows, times):
+    """McapLog._poses through the oracle, row by row (self.values: the row's copy of the bus)."""
+    out = []
+    for row, t_ns in zip(rows, times):
+        self.values, got = row, []
+        keep = got.append
+        _pose_from_foxglove_objects(
+            self, t_ns, lambda data, t, _, keep=keep: keep(data), lambda data, t, _, keep=keep: keep(data)
+        )
+        out.append(tuple(got))
+    return out
+
+
 def test_pose_and_scene_bytes_decode_as_foxgloves_own_messages(figure8, tmp_path, monkeypatch):
-    """/tf and /scene are written from byte templates (McapLog's Template): decoded, every message
-    of every row equals the one foxglove builds and encodes from its message objects (the oracle
-    above), the legs' tips included; the other channels are byte-identical. The oracle's file is
-    written by the same run with only _pose replaced."""
+    """/tf and /scene are written from byte templates (McapLog's Template), a batch of rows at a
+    time: decoded, every message of every row equals the one foxglove builds and encodes from its
+    message objects (the oracle above), the legs' tips included; the other channels are
+    byte-identical. The oracle's file is written by the same run with only _poses replaced."""
     from frobot.bridge import mcap_log
 
-    monkeypatch.setattr(mcap_log.McapLog, "_pose", _pose_from_foxglove_objects)
+    monkeypatch.setattr(mcap_log.McapLog, "_poses", _poses_from_foxglove_objects)
     run_inproc(load(FIGURE8), tmp_path / "oracle", quiet=True)
     _, _, ours, _ = read(figure8 / "run.mcap")
     _, _, oracle, _ = read(tmp_path / "oracle" / "run.mcap")
@@ -225,6 +238,25 @@ def test_pose_and_scene_bytes_decode_as_foxgloves_own_messages(figure8, tmp_path
     assert scene.id == "robot" and len(scene.lines) == 2 and scene.lines[0].points[1].x != 0.0  # the legs were there
     for topic in set(ours) - {"/tf", "/scene", "/log"}:
         assert [m.SerializeToString() for _, m in ours[topic]] == [m.SerializeToString() for _, m in oracle[topic]]
+
+
+def test_rows_in_batches_or_one_by_one_give_the_same_messages(tmp_path, monkeypatch):
+    """run.mcap's rows are written in batches (BATCH_ROWS) in lockstep, one by one in real time
+    or with a viewer: the same messages in the same order either way, a last partial batch and
+    the scene's track (every simulated second) included."""
+    from frobot.bridge import mcap_log
+
+    def messages(batch: int) -> list[tuple[str, int, bytes]]:
+        monkeypatch.setattr(mcap_log, "BATCH_ROWS", batch)
+        out = tmp_path / str(batch)
+        run_inproc(load(FIGURE8, ["duration=2.5", "checks=[]", "plots=[]"]), out, quiet=True)
+        with open(out / "run.mcap", "rb") as f:
+            return [(c.topic, m.log_time, m.data) for _, c, m in make_reader(f).iter_messages(log_time_order=False)]
+
+    one = messages(1)
+    assert len([m for m in one if m[0] == "/plant/outputs"]) == 251 and len({m[0] for m in one}) > 10
+    assert messages(64) == one
+    assert messages(7) == one  # 251 rows: 35 batches of 7 and one of 6
 
 
 def test_two_lockstep_runs_give_the_same_bytes(figure8, tmp_path):
