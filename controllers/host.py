@@ -387,7 +387,8 @@ class Host:
 
     def _new_bridge(self, session: int | None) -> bool:
         """A message of another session: True (reconfigured) when the bridge now serving the
-        config has it, else False (the message is rejected)."""
+        config has it, else False (the message is rejected). A config this host cannot take is
+        refused to that bridge (an ERROR), and the host serves on as it was."""
         now = time.monotonic()
         if session in self.old_sessions or now - self._checked_at < SESSION_CHECK_EVERY:
             return False
@@ -401,8 +402,11 @@ class Host:
         old = self.bridge_session
         try:
             self.configure(cfgs)
-        except (TypeError, ValueError) as e:  # parameters this implementation does not take, another grouping
-            self.say(f"the config of session {session:#x} is not usable: {e}")
+        except (Exception, SystemExit) as e:  # parameters it does not take, another grouping, a reset that raises
+            why = _described(e)
+            self.say(f"the config of session {session:#x} is not usable: {why}")
+            role = next(iter(cfgs))
+            _say_refused(self, cfgs[role], role, why)  # that bridge ends its run with the reason, not a deadline
             return False
         self.say(f"a new bridge run on {self.run_id!r} (session {session:#x}, was {old:#x}): reset and reconfigured")
         return True

@@ -301,6 +301,48 @@ def test_a_replay_of_a_new_bridge_run_goes_to_the_reconfigured_role(monkeypatch)
     assert h.handle(inputs(5, session=new)) == reference.handle(inputs(5, session=new))
 
 
+def test_a_new_bridge_runs_config_that_cannot_be_taken_is_refused_to_it(monkeypatch):
+    """A message of a new session whose config the host cannot take (here its controller's reset
+    raises): the message is rejected, the host serves the old session as it was, and that bridge
+    is told why (an ERROR "refused"; before, the exception ended the host without a word). The
+    control: the same new session with a reset that works reconfigures the host."""
+    import frobot.controllers.host as host_module
+    from frobot.controllers import register
+    from frobot.controllers.motor import PidMotor
+
+    @register("motor", "_reset_fails_later")
+    class Flaky(PidMotor):
+        fail = False
+
+        def reset(self):
+            if Flaky.fail:
+                raise RuntimeError("no calibration file")
+            super().reset()
+
+    new, told = SESSION + 1, []
+    monkeypatch.setattr(
+        host_module, "fetch_configs", lambda *a: [{**CFG, "impl": "_reset_fails_later", "session": new}]
+    )
+    monkeypatch.setattr(host_module, "_say_refused", lambda h, cfg, role, why: told.append((cfg["session"], role, why)))
+
+    def serving(fail: bool) -> Host:
+        Flaky.fail = False
+        h = Host(None, "motor", "_reset_fails_later", RUN, params={}, say=lambda *a: None, connect=[])
+        h.configure({**CFG, "impl": "_reset_fails_later"})
+        for k in range(3):
+            h.handle(inputs(k))
+        Flaky.fail = fail
+        return h
+
+    h = serving(fail=True)
+    assert rejected(h, inputs(0, session=new)) == "session"
+    assert told == [(new, "motor", "RuntimeError: no calibration file")]
+    assert h.bridge_session == SESSION and h.handle(inputs(3)) is not None  # serving the old run on
+    told.clear()
+    h = serving(fail=False)  # the control
+    assert h.handle(inputs(0, session=new)) is not None and h.bridge_session == new and told == []
+
+
 def test_a_config_reply_with_a_number_too_big_for_a_float_is_left_out():
     """JSON has no bound on integers: a period of 10**400 made math.isfinite raise OverflowError,
     which ended the host fetching its config (a forged reply on a plain network). It is a bad
