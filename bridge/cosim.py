@@ -269,7 +269,7 @@ class Bridge:
         except Exception as e:  # a bug: the rows so far are kept (below), the summary says where it broke
             error = f"crashed at t = {self.tick * sc.step:.6g} s: {type(e).__name__}: {e}"
             write_json(self.out / "summary.json", {**summary, "faults": self.faults, "error": error})
-            try:  # run.mcap finished with the rows written so far (a batch's too)
+            try:  # run.mcap finished now with the rows so far, a batch's too (else at the exit)
                 mcap.close()
             except Exception as again:
                 print(f"frobot: run.mcap not finished: {type(again).__name__}: {again}", file=sys.stderr)
@@ -280,6 +280,10 @@ class Bridge:
             scheduling.restore()  # what the threads had before (nothing when not raised)
             writer.close()
             plant.close()
+            try:  # run.mcap's rows kept in a batch: written now, whatever fails after the loop
+                mcap.flush()
+            except Exception as e:
+                print(f"frobot: run.mcap's last rows not written: {type(e).__name__}: {e}", file=sys.stderr)
         self.link.collect_controller_rejections()
         data = writer.data()
         summary = finish_summary(

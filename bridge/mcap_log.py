@@ -16,8 +16,9 @@ Attachments: the scenario file (at t = 0; with --set overrides also scenario_as_
 summary.json (at the end).
 
 Nothing in the file depends on the wall clock except the attached summary.json, which records
-it: two lockstep runs give files byte-identical up to that attachment. In lockstep the rows are
-written in batches (BATCH_ROWS), the same messages in the same order as one by one.
+it: two lockstep runs give files byte-identical up to that attachment. In lockstep without a live
+view the rows are written in batches (BATCH_ROWS), the same messages in the same order as one by
+one.
 """
 
 from __future__ import annotations
@@ -121,7 +122,12 @@ class Encoder:
         self.positions = np.array(positions, dtype=np.intp)
 
     def encode_rows(self, values: np.ndarray) -> list[list[bytes]]:
-        """The messages of each row of `values` (rows x values), with one numpy copy for them all."""
+        """The messages of each row of `values` (rows x values), with one numpy copy for them all
+        (one row, in real time or live: into the template itself; numpy's 2-D copy costs more)."""
+        if len(values) == 1:
+            self.template[self.positions] = np.ascontiguousarray(values[0], dtype="<f8").view(np.uint8)
+            data = self.template.tobytes()
+            return [[data[a:b] for a, b in self.spans]]
         rows = np.tile(self.template, (len(values), 1))
         rows[:, self.positions] = np.ascontiguousarray(values, dtype="<f8").view(np.uint8)
         data, width = rows.tobytes(), len(self.template)
@@ -178,7 +184,13 @@ class Template:
         self.bytes_at = np.array([at + i for at in self.positions for i in range(8)], dtype=np.intp)
 
     def encode_rows(self, stamps: Sequence[bytes], values: Sequence[Sequence[float]]) -> list[bytes]:
-        """The message of each row: its timestamp field (`_stamp_field`) and its doubles."""
+        """The message of each row: its timestamp field (`_stamp_field`) and its doubles (one
+        row by struct: numpy's calls cost more than they save there)."""
+        if len(stamps) == 1:
+            body = bytearray(self.body)
+            for at, x in zip(self.positions, values[0]):
+                _DOUBLE.pack_into(body, at, x)
+            return [stamps[0] + body]
         rows = np.tile(self.array, (len(stamps), 1))
         rows[:, self.bytes_at] = np.array(values, dtype="<f8").reshape(len(stamps), -1).view(np.uint8)
         data, width = rows.tobytes(), len(self.array)
@@ -207,6 +219,9 @@ class NoLog:
     """`--no-mcap` without `--view`: nothing to write."""
 
     def add(self, row: np.ndarray) -> None:
+        pass
+
+    def flush(self) -> None:
         pass
 
     def close(self, summary: dict[str, Any] | None = None) -> None:
@@ -240,6 +255,10 @@ class McapLog:
         self.sc, self.bus, self.faults = scenario, bus_values, faults
         self.batch = np.empty((max(1, batch_rows), len(bus_values)))
         self.batch_times: list[int] = []  # ns, of the rows in `batch`
+        # the encoded batch, message by message, and how many went out (flush again after an
+        # interruption goes on from there): (log, message, ns); log None: the faults up to ns
+        self.pending: list[tuple[Callable[..., None] | None, bytes, int]] = []
+        self.written = 0
         self.ctx: foxglove.Context | None = foxglove.Context()  # None once closed
         self.path = path
         # one compression thread: the same bytes whatever the machine, no thread per run
@@ -302,9 +321,13 @@ class McapLog:
         # the channels' Rust log, past foxglove's Python wrapper (its checks cost 1 us a message)
         self.logs = [ch.base.log for ch in self.channels]
 
-        self.pose = {n: slices[n].start for n in ("x", "y", "z", "psi", "roll", "pitch") if n in slices}
+        names = ("x", "y", "z", "psi", "roll", "pitch")
+        self.pose: dict[str, int] = {n: slices[n].start for n in names if n in slices}
         has_pose = "x" in self.pose and "y" in self.pose
         self.legs = [slices[n].start for n in ("phi_l", "phi_r") if n in slices]
+        # the pose's bus indices for _poses, in its order; those not on the bus read as 0
+        self.pose_index = np.array([self.pose.get(n, 0) for n in names] + self.legs, dtype=np.intp)
+        self.pose_missing = [j for j, n in enumerate(names) if n not in self.pose]
         self.track = self._track() if has_pose else None
         self.tf_log: Callable[..., None] | None = None
         self.scene_log: Callable[..., None] | None = None
@@ -347,23 +370,46 @@ class McapLog:
             self.flush()
 
     def flush(self) -> None:
-        """Write the rows kept, in order, each as before: its channels' messages, /tf and /scene,
-        then the faults up to its time. In a batch the channels' bytes take one numpy copy for
-        all, and the rows' Python work runs back to back in warm caches: figure8's 100 rows a
-        simulated second cost a third less than one by one (docs/performance.md)."""
-        n = len(self.batch_times)
-        if not n:
-            return
-        rows, times = self.batch[:n], self.batch_times
+        """Write the rows kept, in order, each as one by one: its channels' messages, /tf and
+        /scene, then the faults up to its time. In a batch the channels' bytes take one numpy
+        copy for all, and the rows' Python work runs back to back in warm caches: figure8's rows
+        cost about a quarter less than one by one (docs/performance.md). Called again after an
+        interruption (Ctrl-C in the middle of a batch), it goes on where it stopped."""
+        while True:
+            pending = self.pending
+            while self.written < len(pending):
+                log, message, t_ns = pending[self.written]
+                self.written += 1  # first: an interruption may lose this message, never write it twice
+                if log is None:
+                    self._log_faults(t_ns)
+                else:
+                    log(message, t_ns, None)
+            pending.clear()
+            self.written = 0
+            if not self.batch_times:
+                return
+            self._encode_batch()
+
+    def _encode_batch(self) -> None:
+        """The kept rows as `pending` messages; the rows are then let go."""
+        times = self.batch_times
+        rows = self.batch[: len(times)]
         tf_log, scene_log = self.tf_log, self.scene_log
-        poses = self._poses(rows, times) if tf_log is not None and scene_log is not None else ()
-        for t_ns, messages, pose in zip(times, self.encoder.encode_rows(rows[:, self.index]), poses or repeat(None)):
-            for log, message in zip(self.logs, messages):
-                log(message, t_ns, None)
-            if pose is not None:
-                tf_log(pose[0], t_ns, None)  # type: ignore[misc]
-                scene_log(pose[1], t_ns, None)  # type: ignore[misc]
-            self._log_faults(t_ns)
+        scene_ns = self.next_scene_ns
+        try:  # (interrupted: nothing changed, the rows are encoded again)
+            poses = self._poses(rows, times) if tf_log is not None and scene_log is not None else ()
+            out: list[tuple[Callable[..., None] | None, bytes, int]] = []
+            for t_ns, messages, pose in zip(
+                times, self.encoder.encode_rows(rows[:, self.index]), poses or repeat(None)
+            ):
+                out += [(log, message, t_ns) for log, message in zip(self.logs, messages)]
+                if pose is not None:
+                    out += [(tf_log, pose[0], t_ns), (scene_log, pose[1], t_ns)]
+                out.append((None, b"", t_ns))
+        except BaseException:
+            self.next_scene_ns = scene_ns
+            raise
+        self.pending = out
         times.clear()
 
     def _pose_templates(self) -> None:
@@ -411,14 +457,12 @@ class McapLog:
     def _poses(self, rows: np.ndarray, times: Sequence[int]) -> list[tuple[bytes, bytes]]:
         """The /tf and /scene messages of each row (rows: copies of the bus; times: ns). The
         track is in the scene of the first row of each simulated second."""
-        pose = np.zeros((len(rows), 6 + len(self.legs)))  # x, y, z, psi, roll, pitch (0 if not on the bus), legs
-        for j, name in enumerate(("x", "y", "z", "psi", "roll", "pitch")):
-            if name in self.pose:
-                pose[:, j] = rows[:, self.pose[name]]
-        pose[:, 6:] = rows[:, self.legs]
         lx, ly, _ = BODY_SIZE
         transforms, tips = [], []
-        for x, y, z, psi, roll, pitch, *legs in pose.tolist():
+        for pose in rows[:, self.pose_index].tolist():  # x, y, z, psi, roll, pitch, the legs
+            for j in self.pose_missing:
+                pose[j] = 0.0
+            x, y, z, psi, roll, pitch, *legs = pose
             transforms.append((x, y, z, *quaternion(roll, pitch, psi)))
             tip: list[float] = []
             for side, phi in zip((1.0, -1.0), legs):

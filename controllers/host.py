@@ -405,8 +405,12 @@ class Host:
         except (Exception, SystemExit) as e:  # parameters it does not take, another grouping, a reset that raises
             why = _described(e)
             self.say(f"the config of session {session:#x} is not usable: {why}")
+            self.old_sessions.add(session)  # its next messages: rejected at once, not configured again
             role = next(iter(cfgs))
-            _say_refused(self, cfgs[role], role, why)  # that bridge ends its run with the reason, not a deadline
+            try:  # that bridge ends its run with the reason, not a deadline
+                _say_refused(self, cfgs[role], role, why)
+            except Exception as failed:
+                self.say(f"could not tell the bridge of session {session:#x}: {_described(failed)}")
             return False
         self.say(f"a new bridge run on {self.run_id!r} (session {session:#x}, was {old:#x}): reset and reconfigured")
         return True

@@ -338,6 +338,17 @@ def test_a_new_bridge_runs_config_that_cannot_be_taken_is_refused_to_it(monkeypa
     assert rejected(h, inputs(0, session=new)) == "session"
     assert told == [(new, "motor", "RuntimeError: no calibration file")]
     assert h.bridge_session == SESSION and h.handle(inputs(3)) is not None  # serving the old run on
+    h._checked_at = -math.inf  # (past the wait between checks)
+    assert rejected(h, inputs(1, session=new)) == "session" and len(told) == 1  # refused once, not again
+
+    def cannot_tell(*a):
+        raise RuntimeError("the network is gone")
+
+    monkeypatch.setattr(host_module, "_say_refused", cannot_tell)
+    h = serving(fail=True)
+    assert rejected(h, inputs(0, session=new)) == "session"  # the host goes on all the same
+    assert h.handle(inputs(3)) is not None
+    monkeypatch.setattr(host_module, "_say_refused", lambda h, cfg, role, why: told.append((cfg["session"], role, why)))
     told.clear()
     h = serving(fail=False)  # the control
     assert h.handle(inputs(0, session=new)) is not None and h.bridge_session == new and told == []

@@ -253,10 +253,90 @@ def test_rows_in_batches_or_one_by_one_give_the_same_messages(tmp_path, monkeypa
         with open(out / "run.mcap", "rb") as f:
             return [(c.topic, m.log_time, m.data) for _, c, m in make_reader(f).iter_messages(log_time_order=False)]
 
+    sizes: list[int] = []
+    init = mcap_log.McapLog.__init__
+
+    def recording(self, *a, **kw):
+        init(self, *a, **kw)
+        sizes.append(len(self.batch))
+
+    monkeypatch.setattr(mcap_log.McapLog, "__init__", recording)
     one = messages(1)
     assert len([m for m in one if m[0] == "/plant/outputs"]) == 251 and len({m[0] for m in one}) > 10
     assert messages(64) == one
     assert messages(7) == one  # 251 rows: 35 batches of 7 and one of 6
+    assert sizes == [1, 64, 7]  # the runs did batch
+    run_inproc(load(FIGURE8, ["duration=0.3", "checks=[]", "plots=[]"]), tmp_path / "rt", quiet=True, realtime=True)
+    assert sizes[-1] == 1  # in real time, each row at once (a batch would hold the tick)
+
+
+def test_an_interrupt_inside_a_batch_writes_no_row_twice(tmp_path, monkeypatch):
+    """Ctrl-C lands while a batch is being written (here: the 80th /plant/outputs message raises
+    KeyboardInterrupt, in the second batch of 64): the run ends as interrupted, and run.mcap
+    holds every row of timeseries.csv once, in order, as one by one does under the same
+    interrupt (the message being written when it came is lost, in both; one by one the run
+    stops at that row, in batches at the batch's last). Before, the whole batch went again."""
+    from frobot.bridge import mcap_log
+
+    init = mcap_log.McapLog.__init__
+
+    def interrupted_at_80(self, *a, **kw):
+        init(self, *a, **kw)
+        first, calls = self.logs[0], [0]
+
+        def log(message, t_ns, metadata):
+            calls[0] += 1
+            if calls[0] == 80:
+                raise KeyboardInterrupt
+            first(message, t_ns, metadata)
+
+        self.logs[0] = log
+
+    monkeypatch.setattr(mcap_log.McapLog, "__init__", interrupted_at_80)
+
+    def topics(batch: int) -> dict[str, list[int]]:
+        monkeypatch.setattr(mcap_log, "BATCH_ROWS", batch)
+        out = tmp_path / str(batch)
+        s = run_inproc(load(FIGURE8, ["duration=1.5", "checks=[]", "plots=[]"]), out, quiet=True)
+        assert [f["kind"] for f in s["faults"]] == ["interrupted"]
+        got: dict[str, list[int]] = {
+            "csv": [round(t * 1e9) for t in np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)["time"]]
+        }
+        with open(out / "run.mcap", "rb") as f:
+            for _, channel, m in make_reader(f).iter_messages(log_time_order=False):
+                got.setdefault(channel.topic, []).append(m.log_time)
+        return got
+
+    for batch, rows in ((1, 80), (64, 128)):
+        got = topics(batch)
+        assert len(got["csv"]) == rows, batch
+        assert got["/plant/inputs"] == got["/tf"] == got["csv"], batch  # every row once, in order
+        assert got["/plant/outputs"] == got["csv"][:79] + got["csv"][80:], batch  # the 80th lost, nothing twice
+
+
+def test_a_failure_after_the_loop_keeps_the_last_batch(tmp_path):
+    """The bridge raising after its tick loop (here: while it writes the summary), in a process
+    of its own that the error ends: run.mcap holds every row of timeseries.csv, the last partial
+    batch too (37 of 64; foxglove finishes the file at the exit)."""
+    code = (
+        "import sys; from pathlib import Path; import frobot.bridge.cosim as c\n"
+        "from frobot.bridge.run import run_inproc; from frobot.bridge.scenario import load\n"
+        "def boom(*a, **k): raise RuntimeError('a bug after the loop')\n"
+        "c.finish_summary = boom\n"
+        f"sc = load(Path({str(FIGURE8)!r}), ['duration=1', 'checks=[]', 'plots=[]'])\n"
+        "run_inproc(sc, Path(sys.argv[1]), quiet=True)"
+    )
+    for name, broken in (("whole", False), ("broken", True)):
+        out = tmp_path / name
+        cmd = [sys.executable, "-c", code if broken else code.replace("c.finish_summary = boom", "pass"), str(out)]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert (r.returncode != 0) == broken and ("a bug after the loop" in r.stderr) == broken, r.stderr[-500:]
+        rows = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)["time"]
+        assert len(rows) == 101
+        with open(out / "run.mcap", "rb") as f:
+            reader = make_reader(f)
+            times = [m.log_time for _, c, m in reader.iter_messages() if c.topic == "/plant/outputs"]
+        assert times == [round(t * 1e9) for t in rows], name
 
 
 def test_two_lockstep_runs_give_the_same_bytes(figure8, tmp_path):
