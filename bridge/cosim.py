@@ -277,13 +277,13 @@ class Bridge:
         finally:
             RunPhase.ticking, RunPhase.finishing = False, True
             wall = time.perf_counter() - wall0
-            scheduling.restore()  # what the threads had before (nothing when not raised)
-            writer.close()
-            plant.close()
-            try:  # run.mcap's rows kept in a batch: written now, whatever fails after the loop
+            try:  # run.mcap's rows kept in a batch: written first, whatever fails after
                 mcap.flush()
             except Exception as e:
                 print(f"frobot: run.mcap's last rows not written: {type(e).__name__}: {e}", file=sys.stderr)
+            scheduling.restore()  # what the threads had before (nothing when not raised)
+            writer.close()
+            plant.close()
         self.link.collect_controller_rejections()
         data = writer.data()
         summary = finish_summary(

@@ -379,10 +379,11 @@ class McapLog:
             pending = self.pending
             while self.written < len(pending):
                 log, message, t_ns = pending[self.written]
-                self.written += 1  # first: an interruption may lose this message, never write it twice
-                if log is None:
+                if log is None:  # (again after an interruption: _log_faults counts each fault first)
                     self._log_faults(t_ns)
+                    self.written += 1
                 else:
+                    self.written += 1  # first: an interruption may lose this message, never write it twice
                     log(message, t_ns, None)
             pending.clear()
             self.written = 0

@@ -315,22 +315,24 @@ def test_an_interrupt_inside_a_batch_writes_no_row_twice(tmp_path, monkeypatch):
 
 
 def test_a_failure_after_the_loop_keeps_the_last_batch(tmp_path):
-    """The bridge raising after its tick loop (here: while it writes the summary), in a process
-    of its own that the error ends: run.mcap holds every row of timeseries.csv, the last partial
-    batch too (37 of 64; foxglove finishes the file at the exit)."""
+    """The bridge raising after its tick loop (while it closes the plant, or writes the summary),
+    in a process of its own that the error ends: run.mcap holds every row of timeseries.csv, the
+    last partial batch too (37 of 64; foxglove finishes the file at the exit)."""
     code = (
         "import sys; from pathlib import Path; import frobot.bridge.cosim as c\n"
         "from frobot.bridge.run import run_inproc; from frobot.bridge.scenario import load\n"
         "def boom(*a, **k): raise RuntimeError('a bug after the loop')\n"
-        "c.finish_summary = boom\n"
+        "BREAK\n"
         f"sc = load(Path({str(FIGURE8)!r}), ['duration=1', 'checks=[]', 'plots=[]'])\n"
         "run_inproc(sc, Path(sys.argv[1]), quiet=True)"
     )
-    for name, broken in (("whole", False), ("broken", True)):
+    for name, broken in (("whole", "pass"), ("summary", "c.finish_summary = boom"), ("plant", "c.Plant.close = boom")):
         out = tmp_path / name
-        cmd = [sys.executable, "-c", code if broken else code.replace("c.finish_summary = boom", "pass"), str(out)]
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-        assert (r.returncode != 0) == broken and ("a bug after the loop" in r.stderr) == broken, r.stderr[-500:]
+        r = subprocess.run(
+            [sys.executable, "-c", code.replace("BREAK", broken), str(out)], capture_output=True, text=True, timeout=120
+        )
+        failed = broken != "pass"
+        assert (r.returncode != 0) == failed and ("a bug after the loop" in r.stderr) == failed, r.stderr[-500:]
         rows = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)["time"]
         assert len(rows) == 101
         with open(out / "run.mcap", "rb") as f:
