@@ -51,13 +51,21 @@ def rows(out: Path) -> list[dict[str, float]]:
     return [dict(zip(names, map(float, line.split(",")))) for line in lines[1:]]
 
 
-def only_fault(s: dict, kind: str) -> dict:
-    """The run's one fault of `kind`; beside it only `deadline_misses`, which a loaded machine
-    may add to a real-time run (faults.miss_limit), and then with the figures that justify it."""
-    (f,) = [f for f in s["faults"] if f["kind"] == kind]
+def only_faults(s: dict, *kinds: str) -> list[dict]:
+    """The run's faults, one of each of `kinds` in that order; beside them only `deadline_misses`,
+    which a loaded machine may add to a real-time run (faults.miss_limit), and then with the
+    figures that justify it."""
+    got = [f for f in s["faults"] if f["kind"] != "deadline_misses"]
+    assert [f["kind"] for f in got] == list(kinds), s["faults"]
     for g in s["faults"]:
-        if g is not f:
-            assert g["kind"] == "deadline_misses" and g["role"] in late_roles(s), (g, s.get("realtime_stats"))
+        if g["kind"] == "deadline_misses":
+            assert g["role"] in late_roles(s), (g, s.get("realtime_stats"))
+    return got
+
+
+def only_fault(s: dict, kind: str) -> dict:
+    """The run's one fault of `kind` (and at most `deadline_misses` beside it: only_faults)."""
+    (f,) = only_faults(s, kind)
     return f
 
 
@@ -257,7 +265,7 @@ def test_a_controller_that_raises_in_its_own_process_is_a_crashed_fault_that_nam
     assert f["detail"].startswith("step_vector returned 1 values, expected 2")
     rc, s, host_rc, err = _run_with_a_bug(tmp_path, "raise", "--realtime")
     assert rc == 1 and host_rc == 1, err
-    (f,) = s["faults"]
+    f = only_fault(s, "crashed")  # (a loaded machine may add deadline_misses: the motor late before its bug)
     assert f["kind"] == "crashed" and f["tick"] in range(300, 320) and "not waited out" in f["action"], f
 
 
@@ -384,7 +392,7 @@ def test_a_restarted_controller_that_crashes_in_its_replay_leaves_the_left_fault
             if p is not None and p.poll() is None:
                 p.kill()
                 p.wait()
-    left, crashed = summary(out)["faults"]
+    left, crashed = only_faults(summary(out), "left", "crashed")  # (deadline_misses too, on a loaded machine)
     assert (left["kind"], left["recovered"]) == ("left", False) and left["replayed_ticks"] > 300, left
     assert crashed["kind"] == "crashed" and "(tick 300;" in crashed["detail"] and not crashed["recovered"], crashed
 
