@@ -12,6 +12,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -232,7 +233,7 @@ def _default_out(scenario) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from frobot.bridge.run import run_inproc, run_local
+    from frobot.bridge.run import run_inproc, run_local, stop_on_sigterm
 
     scenario = _load(args)
     out = Path(args.out) if args.out else _default_out(scenario)
@@ -257,15 +258,19 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     else:
         runner = run_inproc if args.transport == "inproc" else run_local
-        summary = runner(
-            scenario,
-            out,
-            realtime=args.realtime,
-            quiet=args.quiet,
-            run_id=args.run_id,
-            mcap=not args.no_mcap,
-            view=args.view,
-        )
+        # run_local handles SIGTERM itself; run_inproc leaves the process's signals to its caller
+        # (a sweep calls it in threads): here, SIGTERM (and Ctrl-C, also in a background job) end
+        # the run as interrupted, its summary and run.mcap written
+        with stop_on_sigterm() if runner is run_inproc else nullcontext():
+            summary = runner(
+                scenario,
+                out,
+                realtime=args.realtime,
+                quiet=args.quiet,
+                run_id=args.run_id,
+                mcap=not args.no_mcap,
+                view=args.view,
+            )
     _print_summary(summary, out, quiet=args.quiet)
     return EXIT_OK if summary["passed"] else EXIT_FAILED
 

@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from frobot.controllers.net import free_tcp_port
@@ -685,11 +686,21 @@ def test_controllers_exit_when_their_bridge_is_killed(tmp_path):
                 p.kill()
 
 
-def test_sigterm_to_a_run_started_in_the_background_by_a_script_interrupts_it(tmp_path):
-    """A shell starts a background job with SIGINT ignored; SIGTERM must still end the run."""
+@pytest.mark.parametrize(
+    "transport, signum",
+    [("zenoh", signal.SIGTERM), ("inproc", signal.SIGTERM), ("zenoh", signal.SIGINT), ("inproc", signal.SIGINT)],
+    ids=["zenoh-TERM", "inproc-TERM", "zenoh-INT", "inproc-INT"],
+)
+def test_sigterm_to_a_run_started_in_the_background_by_a_script_interrupts_it(tmp_path, transport, signum):
+    """A shell starts a background job with SIGINT ignored; SIGTERM, and SIGINT too, must still
+    end the run as interrupted, with its summary and a whole run.mcap holding the rows of
+    timeseries.csv, whether its controllers are processes or in the bridge's own process."""
+    from mcap.reader import make_reader
+
     out = tmp_path / "bg"
     cmd = " ".join(
         [*FROBOT, "run", str(SWING), "--out", str(out), "--set", "duration=600", "--set", "checks=[]", "--quiet"]
+        + ["--transport", transport]
     )
     script = subprocess.Popen(
         ["bash", "-c", f"{cmd} & echo $!; wait $!; echo rc=$?"], cwd=ROOT, stdout=subprocess.PIPE, text=True
@@ -699,11 +710,17 @@ def test_sigterm_to_a_run_started_in_the_background_by_a_script_interrupts_it(tm
     while not (csv.exists() and csv.stat().st_size > 20000):
         assert script.poll() is None
         time.sleep(0.05)
-    os.kill(pid, signal.SIGTERM)
+    os.kill(pid, signum)
     *verdict, rc = script.stdout.read().strip().splitlines()
     assert rc == "rc=1" and verdict[-1].startswith("INTERRUPTED  constant_swing: stopped before its end")
     s = summary(out)
     assert s["interrupted"] is True and [f["kind"] for f in s["faults"]] == ["interrupted"]
+    times = np.genfromtxt(csv, delimiter=",", names=True)["time"]
+    with open(out / "run.mcap", "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_summary() is not None  # finished: its footer and summary written
+        logged = [m.log_time for _, c, m in reader.iter_messages() if c.topic == "/plant/outputs"]
+    assert len(times) > 200 and logged == [round(t * 1e9) for t in times]
 
 
 def test_sigterm_to_the_whole_group_is_an_interruption_not_a_controller_fault(tmp_path):
