@@ -277,6 +277,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from frobot.bridge.cluster import ClusterError, check_address
+    from frobot.bridge.run import stop_on_sigterm
     from frobot.bridge.scenario import load
     from frobot.bridge.sweep import PointError, run_sweep, sweep_folder
 
@@ -291,18 +292,26 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     out = Path(args.out) if args.out else sweep_folder(load(args.scenario).name)
     try:
-        summary = run_sweep(
-            args.scenario,
-            args.set or [],
-            out,
-            jobs=args.jobs or 2,
-            cluster=args.cluster,
-            quiet=args.quiet,
-            point_plots=args.point_plots,
-            plot=args.plot,
-        )
+        with stop_on_sigterm():  # SIGTERM as Ctrl-C: the points done are kept, with their tables
+            summary = run_sweep(
+                args.scenario,
+                args.set or [],
+                out,
+                jobs=args.jobs or 2,
+                cluster=args.cluster,
+                quiet=args.quiet,
+                point_plots=args.point_plots,
+                plot=args.plot,
+            )
     except (ClusterError, PointError) as e:
         _err(f"sweep: {e}")
+        return EXIT_FAILED
+    if summary["interrupted"]:
+        n, total = len(summary["points"]), len(summary["points"]) + len(summary["not_run"])
+        print(
+            f"INTERRUPTED  {Path(args.scenario).stem}: stopped with {n} of {total} points done, no verdict; "
+            f"the tables in {out} hold those ({len(summary['not_run'])} not run: sweep.json's not_run)"
+        )
         return EXIT_FAILED
     if not args.quiet:
         t = summary["timing"]

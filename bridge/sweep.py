@@ -22,6 +22,7 @@ import math
 import multiprocessing as mp
 import os
 import shutil
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -35,6 +36,7 @@ import numpy as np
 import yaml
 
 from frobot.bridge import sampling
+from frobot.bridge.cosim import RunPhase
 from frobot.bridge.scenario import Scenario, ScenarioError, apply_override, load, parse
 from frobot.bridge.summary import metrics as summary_metrics
 from frobot.plant.paper import eq12
@@ -173,6 +175,8 @@ def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: 
 
     from frobot.bridge.run import run_inproc
 
+    if _Worker.stopped:
+        raise SystemExit("the sweep was interrupted")
     data = yaml.safe_load(text)
     for a in overrides:
         apply_override(data, a, path)
@@ -211,6 +215,24 @@ def warm(call: dict[str, Any], hold_s: float = 0.0) -> None:
     time.sleep(hold_s)
 
 
+def _worker_signals() -> None:
+    """A local worker's signals: Ctrl-C, which a terminal sends the whole process group, is for
+    the sweep's own process to handle (no traceback per worker); SIGTERM, which the sweep sends
+    when it is interrupted, ends the point being run with its clean-up (its temporary folder),
+    and the points already queued to this worker end at once (run_point)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _stop_worker)
+
+
+class _Worker:
+    stopped = False  # this local worker was told to stop: run no more points
+
+
+def _stop_worker(signum, frame):
+    _Worker.stopped = True
+    raise SystemExit(128 + signum)
+
+
 class LocalRunner:
     """`--jobs N`: the points in N local processes (spawned: a fresh interpreter each)."""
 
@@ -219,8 +241,17 @@ class LocalRunner:
         self.label = f"{jobs} local process{'es' if jobs > 1 else ''}"
 
     def __enter__(self) -> LocalRunner:
-        self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("spawn"))
+        self.pool = ProcessPoolExecutor(
+            max_workers=self.jobs, mp_context=mp.get_context("spawn"), initializer=_worker_signals
+        )
         return self
+
+    def stop(self) -> None:
+        """The sweep was interrupted: the points running are ended, not waited for (their
+        results would not be taken)."""
+        for process in list(getattr(self.pool, "_processes", {}).values()):  # (the executor has no public way)
+            if process.is_alive():
+                process.terminate()
 
     @property
     def workers(self) -> int:
@@ -329,19 +360,25 @@ def run_sweep(
     results: dict[int, dict[str, Any]] = {}
     progress = Progress(len(calls), sum(p.durations), quiet=quiet)
     t0 = time.perf_counter()
+    interrupted = False
     with context as r:
         label, workers = r.label, r.workers
         out.mkdir(parents=True, exist_ok=True)  # once the runner is there: a cluster that is not leaves no folder
-        for i, res in r.map(run_point, calls):
-            if i in results:  # a point is taken once, whatever the engine did to get it
-                continue
-            write_point(out / p.names[i], res.pop("files"))
-            results[i] = res
-            progress.update(p.names[i], res)
+        try:
+            for i, res in r.map(run_point, calls):
+                if i in results:  # a point is taken once, whatever the engine did to get it
+                    continue
+                write_point(out / p.names[i], res.pop("files"))
+                results[i] = res
+                progress.update(p.names[i], res)
+        except KeyboardInterrupt:  # Ctrl-C, or SIGTERM turned into it by the command: keep the points done
+            interrupted = True
+            RunPhase.finishing = True  # another SIGTERM now must not cut the tables short (stop_on_sigterm)
+            if hasattr(r, "stop"):
+                r.stop()
     wall = time.perf_counter() - t0
     progress.close()
-    ordered = [results[i] for i in range(len(calls))]
-    return write_tables(out, p, ordered, wall=wall, backend=label, workers=workers)
+    return write_tables(out, p, results, wall=wall, backend=label, workers=workers, interrupted=interrupted)
 
 
 def _row(plan_: Plan, i: int, r: dict[str, Any]) -> dict[str, Any]:
@@ -397,10 +434,22 @@ def _write_parquet(path: Path, rows: list[dict[str, Any]], columns: list[str]) -
 
 
 def write_tables(
-    out: Path, plan_: Plan, results: list[dict[str, Any]], *, wall: float, backend: str, workers: int
+    out: Path,
+    plan_: Plan,
+    done: dict[int, dict[str, Any]],
+    *,
+    wall: float,
+    backend: str,
+    workers: int,
+    interrupted: bool = False,
 ) -> dict[str, Any]:
-    rows = [_row(plan_, i, r) for i, r in enumerate(results)]
-    columns = list(dict.fromkeys(k for row in rows for k in row))
+    """sweep.csv, sweep.parquet, sweep.json and the plot, of the points `done` (index -> result;
+    every point unless the sweep was `interrupted`: then no verdict, and the points not run are
+    named)."""
+    order = sorted(done)
+    results = [done[i] for i in order]
+    rows = [_row(plan_, i, done[i]) for i in order]
+    columns = list(dict.fromkeys(k for row in rows for k in row)) or ["point", *plan_.points[0]]
     with open(out / "sweep.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=columns)
         w.writeheader()
@@ -410,7 +459,9 @@ def write_tables(
     summary = {
         "scenario": str(plan_.path),
         "points": rows,
-        "passed": all(r["passed"] for r in results),
+        "passed": not interrupted and all(r["passed"] for r in results),
+        "interrupted": interrupted,
+        "not_run": [n for i, n in enumerate(plan_.names) if i not in done],
         "spread": spread(rows),
         "report": list(plan_.spec.get("metrics", {})),
         "parquet": parquet,
@@ -422,13 +473,15 @@ def write_tables(
             "workers": workers,
             "jobs": workers,
         },
-        "details": [{"point": n, **r} for n, r in zip(plan_.names, results)],
+        "details": [{"point": plan_.names[i], **done[i]} for i in order],
     }
     (out / "sweep.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if not results:  # interrupted before the first point was done: nothing to draw
+        return summary
     if sampling.plot_columns(plan_.spec):
         _plot_columns(out, plan_, rows, sampling.plot_columns(plan_.spec))
     else:
-        _plot(out, plan_.points, results)
+        _plot(out, [plan_.points[i] for i in order], results)
     return summary
 
 

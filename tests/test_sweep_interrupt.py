@@ -1,0 +1,83 @@
+"""`frobot sweep --jobs` stopped half-way (SIGTERM to it, or Ctrl-C to its whole process group as
+a terminal sends it): the points done are kept, with their tables, marked interrupted and without
+a verdict; the points running are ended, not waited for, and leave no temporary folder behind."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+OMEGA = ROOT / "scenarios" / "land" / "omega_in_sweep.yaml"  # five points
+NAMES = ["00_omega_in=0.78", "01_omega_in=1.17", "02_omega_in=1.56", "03_omega_in=1.95", "04_omega_in=2.34"]
+
+
+def sweep(out: Path, *sets: str) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "frobot.bridge.cli", "sweep", str(OMEGA), "--jobs", "1", "--out", str(out)]
+    return subprocess.Popen(
+        cmd + [a for s in sets for a in ("--set", s)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, as a terminal's job
+    )
+
+
+def point_folders() -> set[str]:
+    return {p.name for p in Path(tempfile.gettempdir()).glob("frobot-point-*")}
+
+
+@pytest.mark.parametrize("to_group, signum", [(False, signal.SIGTERM), (True, signal.SIGINT)], ids=["TERM", "Ctrl-C"])
+def test_an_interrupted_sweep_keeps_the_points_done_and_says_it_has_no_verdict(tmp_path, to_group, signum):
+    before = point_folders()
+    out = tmp_path / "cut"
+    proc = sweep(out, "duration=600")  # about 8 s a point here: the second is running when the first is done
+    started = time.monotonic()
+    try:
+        first = proc.stdout.readline()
+        point_s = time.monotonic() - started  # the first point, with the worker's start
+        assert first.strip() == f"PASS  {NAMES[0]}", first + proc.stderr.read()
+        signalled = time.monotonic()
+        if to_group:
+            os.killpg(proc.pid, signum)
+        else:
+            proc.send_signal(signum)
+        stdout, stderr = proc.communicate(timeout=120)
+        stopped_s = time.monotonic() - signalled
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 1, stdout + stderr
+    assert stdout.startswith("INTERRUPTED  omega_in_sweep: stopped with 1 of 5 points done, no verdict"), stdout
+    assert "Traceback" not in stderr, stderr  # neither the sweep's nor a worker's
+    assert stopped_s < 0.5 * point_s, (stopped_s, point_s)  # the running point was ended, not waited for
+    s = json.loads((out / "sweep.json").read_text())
+    assert (s["interrupted"], s["passed"], s["not_run"]) == (True, False, NAMES[1:])
+    assert [p["point"] for p in s["points"]] == [d["point"] for d in s["details"]] == NAMES[:1]
+    with open(out / "sweep.csv", newline="") as f:
+        assert [row["point"] for row in csv.DictReader(f)] == NAMES[:1]
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == NAMES[:1]  # no half-written point
+    assert (out / NAMES[0] / "summary.json").is_file() and (out / "sweep.png").is_file()
+    assert point_folders() <= before  # the ended point's temporary folder went with it
+
+
+def test_a_sweep_left_to_its_end_is_not_interrupted(tmp_path):
+    """The positive control: the same sweep at its own duration (24 s) runs every point and
+    gives its verdict."""
+    proc = sweep(tmp_path / "whole")
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stdout + stderr
+    s = json.loads((tmp_path / "whole" / "sweep.json").read_text())
+    assert (s["interrupted"], s["passed"], s["not_run"]) == (False, True, [])
+    assert [p["point"] for p in s["points"]] == NAMES and "INTERRUPTED" not in stdout
