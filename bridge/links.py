@@ -1015,8 +1015,9 @@ Injection = Drop | Corrupt | Delay
 class FaultyChannel:
     """A reply channel as a faulty network delivers it. Which command a fault hits is decided by
     the tick the command carries, so it does not depend on timing. `recv` (lockstep) returns None
-    for a lost command and sleeps for a delayed one; `try_recv` (real time) holds a delayed one
-    back until its time has come, and the bridge does not stop for it."""
+    for a lost command and holds a delayed one back until its time has come, passing the wakes
+    that come meanwhile; `try_recv` (real time) holds it back too, and the bridge does not stop
+    for it."""
 
     def __init__(
         self,
@@ -1055,10 +1056,21 @@ class FaultyChannel:
         return payload, 0.0
 
     def recv(self) -> bytes | None:
-        payload, delay = self._deliver(self.inner.recv())
-        if delay:
-            time.sleep(delay)
-        return payload
+        """Blocking, as the channel's: the next payload due (a delayed command once its delay is
+        over), None for a lost command. While a command is held, whatever else arrives passes
+        (the watchdog's wake of a late reply): the delay holds the command, not the reader, so
+        a delay past `faults.reply_timeout` is a deadline fault, as on a slow network."""
+        while True:
+            payload = self.try_recv()
+            if payload is not None:
+                return payload
+            if self._held:
+                time.sleep(0.0002)  # (zenoh's channel has no receive with a timeout)
+                continue
+            payload, delay = self._deliver(self.inner.recv())  # nothing held: block
+            if payload is None or not delay:
+                return payload
+            self._held.append((self.clock() + delay, payload))
 
     def try_recv(self) -> bytes | None:
         now = self.clock()

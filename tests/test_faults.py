@@ -75,6 +75,34 @@ def test_delayed_commands_slow_lockstep_but_change_nothing(tmp_path):
     assert s["timing"]["wall_time_s"] > 1.0  # 500 commands held 2 ms each
 
 
+def test_a_command_delayed_past_the_reply_timeout_is_a_deadline_fault_in_lockstep(tmp_path):
+    """One motor command held 3 s on the way, reply_timeout 1 s: policy stop ends the run on a
+    `deadline` fault at that tick; policy wait waits it out (the command asked again is held
+    too) and recovers with the numbers of the clean run. (The held command must not hold the
+    bridge's reader: before, it slept through the watchdog and the run passed with no fault.)
+    The control: held 0.5 s, under the timeout, it is no fault."""
+    delay = "faults.inject=[{action: delay, role: motor, at: 1, duration: 0.001, delay: %g}]"
+    args = ["run", FAULTS / "delay_commands.yaml", "--quiet", "--set", "duration=1.5", "--set", "faults.reply_timeout=1"]
+    r = frobot(*args, "--out", tmp_path / "stop", "--set", delay % 3, "--set", "faults.policy=stop")
+    s = json.loads((tmp_path / "stop" / "summary.json").read_text())
+    assert r.returncode == 1 and [(f["kind"], f["tick"], f["recovered"]) for f in s["faults"]] == [
+        ("deadline", 1000, False)
+    ], s["faults"]
+    r = frobot(*args, "--out", tmp_path / "wait", "--set", delay % 3, "--set", "faults.max_wait=30")
+    s = json.loads((tmp_path / "wait" / "summary.json").read_text())
+    assert r.returncode == 0 and [(f["kind"], f["tick"], f["recovered"]) for f in s["faults"]] == [
+        ("deadline", 1000, True)
+    ], s["faults"]
+    r = frobot(*args, "--out", tmp_path / "under", "--set", delay % 0.5, "--set", "faults.policy=stop")
+    s = json.loads((tmp_path / "under" / "summary.json").read_text())
+    # (held too: the echoes of the requests resent every 0.1 s while it is on its way)
+    assert r.returncode == 0 and s["faults"] == [] and s["injected"]["delay"] >= 1, r.stderr
+    clean = frobot(*args, "--out", tmp_path / "clean", "--transport", "inproc", "--set", "faults.inject=[]")
+    assert clean.returncode == 0, clean.stderr
+    for name in ("wait", "under"):
+        assert (tmp_path / name / "timeseries.csv").read_bytes() == (tmp_path / "clean" / "timeseries.csv").read_bytes()
+
+
 def test_delayed_commands_make_deadline_misses_in_real_time_and_fail_the_run(tmp_path):
     """2 ms late for 0.5 s: a quarter of the motor's requests answered late; above
     faults.miss_limit (10 %) the plant ran on stale commands, so no pass."""
