@@ -82,7 +82,8 @@ def test_a_command_delayed_past_the_reply_timeout_is_a_deadline_fault_in_lockste
     bridge's reader: before, it slept through the watchdog and the run passed with no fault.)
     The control: held 0.5 s, under the timeout, it is no fault."""
     delay = "faults.inject=[{action: delay, role: motor, at: 1, duration: 0.001, delay: %g}]"
-    args = ["run", FAULTS / "delay_commands.yaml", "--quiet", "--set", "duration=1.5", "--set", "faults.reply_timeout=1"]
+    args = ["run", FAULTS / "delay_commands.yaml", "--quiet", "--set", "duration=1.5"]
+    args += ["--set", "faults.reply_timeout=1"]
     r = frobot(*args, "--out", tmp_path / "stop", "--set", delay % 3, "--set", "faults.policy=stop")
     s = json.loads((tmp_path / "stop" / "summary.json").read_text())
     assert r.returncode == 1 and [(f["kind"], f["tick"], f["recovered"]) for f in s["faults"]] == [
