@@ -8,6 +8,7 @@ import faulthandler
 import json
 import os
 import select
+import signal
 import sys
 import threading
 import time
@@ -414,6 +415,9 @@ def cmd_controller(args: argparse.Namespace) -> int:
         _err(f"--param: {e}")
         return EXIT_BAD_INPUT
     conf = _zenoh_config(args, connect_timeout=args.wait)
+    # Ctrl-C ends it (its tokens go: a `left` fault), also when a script started it in the
+    # background, which leaves SIGINT ignored
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         return serve(
             roles,

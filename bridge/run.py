@@ -155,7 +155,7 @@ STOP_GRACE = 0.5  # s the ticks go on after SIGTERM, for a fault already on its 
 
 
 def _interrupt(signum, frame):
-    """SIGTERM: before the ticks, stop at once; while they go, let them go on STOP_GRACE s, so
+    """SIGTERM, SIGHUP: before the ticks, stop at once; while they go, let them go on STOP_GRACE s, so
     that what caused the signal (compose stops every container when a controller exits) is the
     run's verdict if the bridge sees it meanwhile, then interrupt them (as Ctrl-C); once they
     are over, nothing: the summary is being written."""
@@ -171,23 +171,34 @@ def _interrupt(signum, frame):
     threading.Timer(STOP_GRACE, interrupt).start()
 
 
+def _ctrl_c(signum, frame):
+    """SIGINT: Ctrl-C at once (KeyboardInterrupt), but nothing once the ticks are over: the
+    verdict is written, and the plots and run.mcap's end must not be cut short by it."""
+    if not RunPhase.finishing:
+        raise KeyboardInterrupt
+
+
 @contextmanager
 def stop_on_sigterm():
-    """SIGTERM as Ctrl-C while the run goes (see _interrupt): the bridge ends it where it is and
-    writes its summary, marked interrupted, and the controllers are stopped. From the end of the
-    ticks to the end of this block (the summary, the clean-up) SIGTERM is ignored: a signal then
-    (docker compose stops every container when one exits) must not turn the run's verdict into
-    another exit code. The handlers before are restored at the end."""
-    previous = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
+    """SIGTERM (and SIGHUP: the terminal or ssh session closed) as Ctrl-C while the run goes
+    (see _interrupt): the bridge ends it where it is and writes its summary, marked interrupted,
+    and the controllers are stopped. From the end of the ticks to the end of this block (the
+    summary, the plots, the clean-up) these signals are ignored: a signal then (docker compose
+    stops every container when one exits) must not turn the run's verdict into another exit
+    code. The handlers before are restored at the end."""
+    signals = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
+    previous = {s: signal.getsignal(s) for s in signals}
     signal.signal(signal.SIGTERM, _interrupt)
+    if previous[signal.SIGHUP] is not signal.SIG_IGN:  # under nohup: asked to outlive the terminal
+        signal.signal(signal.SIGHUP, _interrupt)
     # Ctrl-C too, and the SIGINT _interrupt sends itself: a process started in the background by
     # a script inherits SIGINT ignored
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGINT, _ctrl_c)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous[0])
-        signal.signal(signal.SIGINT, previous[1])
+        for s in signals:
+            signal.signal(s, previous[s])
         RunPhase.finishing = False
 
 

@@ -686,15 +686,48 @@ def test_controllers_exit_when_their_bridge_is_killed(tmp_path):
                 p.kill()
 
 
+def test_ctrl_c_ends_a_controller_a_script_started_in_the_background(tmp_path):
+    """Such a job starts with SIGINT ignored; `frobot controller` takes it back: SIGINT ends it
+    (exit 1), and its bridge sees it go (`left`). Until then it serves (the control)."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out = tmp_path / "b"
+    bridge = start(
+        "bridge", SWING, "--out", out, "--run-id", "bgint", "--listen", endpoint, "--quiet",
+        "--set", "duration=600", "--set", "checks=[]",
+    )  # fmt: skip
+    cmd = " ".join([*FROBOT, "controller", "motor", "--impl", "pid", "--run-id", "bgint", "--connect", endpoint])
+    script = subprocess.Popen(
+        ["bash", "-c", f"{cmd} 2>/dev/null & echo $!; wait $!; echo rc=$?"], cwd=ROOT, stdout=subprocess.PIPE, text=True
+    )
+    pid = int(script.stdout.readline())
+    try:
+        csv = out / "timeseries.csv"
+        while not (csv.exists() and csv.stat().st_size > 20000):
+            assert script.poll() is None and bridge.poll() is None
+            time.sleep(0.05)
+        os.kill(pid, signal.SIGINT)
+        assert script.wait(timeout=30) == 0 and script.stdout.read().strip() == "rc=1"
+        assert bridge.wait(timeout=60) == 1
+    finally:
+        if alive(pid):
+            os.kill(pid, signal.SIGKILL)
+        for p in (bridge, script):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    assert [(f["kind"], f["role"]) for f in summary(out)["faults"]] == [("left", "motor")]
+
+
 @pytest.mark.parametrize(
     "transport, signum",
-    [("zenoh", signal.SIGTERM), ("inproc", signal.SIGTERM), ("zenoh", signal.SIGINT), ("inproc", signal.SIGINT)],
-    ids=["zenoh-TERM", "inproc-TERM", "zenoh-INT", "inproc-INT"],
+    [(t, s) for s in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP) for t in ("zenoh", "inproc")],
+    ids=[f"{t}-{s}" for s in ("TERM", "INT", "HUP") for t in ("zenoh", "inproc")],
 )
 def test_sigterm_to_a_run_started_in_the_background_by_a_script_interrupts_it(tmp_path, transport, signum):
-    """A shell starts a background job with SIGINT ignored; SIGTERM, and SIGINT too, must still
-    end the run as interrupted, with its summary and a whole run.mcap holding the rows of
-    timeseries.csv, whether its controllers are processes or in the bridge's own process."""
+    """A shell starts a background job with SIGINT ignored; SIGTERM, SIGINT, and SIGHUP (the
+    terminal or ssh session closed) must still end the run as interrupted, with its summary and
+    a whole run.mcap holding the rows of timeseries.csv, whether its controllers are processes
+    or in the bridge's own process."""
     from mcap.reader import make_reader
 
     out = tmp_path / "bg"
@@ -721,6 +754,49 @@ def test_sigterm_to_a_run_started_in_the_background_by_a_script_interrupts_it(tm
         assert reader.get_summary() is not None  # finished: its footer and summary written
         logged = [m.log_time for _, c, m in reader.iter_messages() if c.topic == "/plant/outputs"]
     assert len(times) > 200 and logged == [round(t * 1e9) for t in times]
+
+
+def test_ctrl_c_after_the_ticks_leaves_the_verdict_and_the_files_as_they_would_be(tmp_path):
+    """SIGINT once summary.json has its verdict, while the plots are drawn: the run is over, so
+    it is ignored (as SIGTERM is then): the exit code is the verdict's, the plots are drawn and
+    run.mcap ends with the verdict. (Before: exit 1 "interrupted" beside a summary that says
+    passed, no plots, run.mcap without its verdict.) Tried until the signal lands before the
+    plots are there, at most five times; the run without a signal is the control."""
+    from mcap.reader import make_reader
+
+    def verdict_logged(out: Path) -> bool:
+        with open(out / "run.mcap", "rb") as f:
+            return any(
+                c.topic == "/log" and b"constant_swing: passed" in m.data for _, c, m in make_reader(f).iter_messages()
+            )
+
+    control = tmp_path / "control"
+    r = frobot("run", SWING, "--transport", "inproc", "--quiet", "--out", control)
+    assert r.returncode == 0 and len(list((control / "plots").glob("*.png"))) == 2 and verdict_logged(control)
+    for attempt in range(5):
+        out = tmp_path / f"cut{attempt}"
+        proc = start("run", SWING, "--transport", "inproc", "--quiet", "--out", out)
+        try:
+            while proc.poll() is None:
+                try:
+                    if summary(out).get("incomplete") is False:  # the verdict is written; the plots follow
+                        break
+                except (FileNotFoundError, json.JSONDecodeError):
+                    pass
+                time.sleep(0.002)
+            plots_then = len(list((out / "plots").glob("*.png"))) if (out / "plots").is_dir() else 0
+            proc.send_signal(signal.SIGINT)
+            stdout, stderr = proc.communicate(timeout=60)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        assert proc.returncode == 0 and "interrupted" not in stderr, (proc.returncode, stderr)
+        assert summary(out)["passed"] is True and summary(out)["interrupted"] is False
+        assert len(list((out / "plots").glob("*.png"))) == 2 and verdict_logged(out)
+        if plots_then < 2:
+            return  # the signal came while they were drawn
+    pytest.fail("the signal never came before the plots were drawn")
 
 
 def test_sigterm_to_the_whole_group_is_an_interruption_not_a_controller_fault(tmp_path):
