@@ -207,6 +207,10 @@ class Bridge:
         sc, bus = self.sc, self.bus
         self.out.mkdir(parents=True, exist_ok=True)
         (self.out / "plots").mkdir(exist_ok=True)
+        # an earlier run's results in this folder go first: none of them may pass for this run's
+        # (a run that does not start, one without run.mcap, other plots)
+        for old in [self.out / "timeseries.csv", self.out / "run.mcap", *(self.out / "plots").glob("*.png")]:
+            old.unlink(missing_ok=True)
         summary = start_summary(
             sc, run_id=self.run_id, transport=self.link.transport, realtime=self.realtime, faults=self.faults
         )

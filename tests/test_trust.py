@@ -829,6 +829,31 @@ def test_sigterm_to_the_whole_group_is_an_interruption_not_a_controller_fault(tm
     assert [f["kind"] for f in s["faults"]] == ["interrupted"], s["faults"]
 
 
+def test_a_reused_out_folder_keeps_nothing_of_the_run_before(tmp_path):
+    """An earlier run's timeseries.csv, run.mcap and plots must not pass for a later run's: one
+    without run.mcap and with other plots has only its own files, and one that does not start
+    leaves its summary alone (no rows, no run.mcap, no plots). A file of the user's stays."""
+    out = tmp_path / "out"
+    r = frobot("run", SWING, "--transport", "inproc", "--quiet", "--out", out, "--set", "duration=2")
+    assert r.returncode in (0, 1), r.stderr  # (the control: every file is there)
+    assert {p.name for p in out.iterdir()} >= {"summary.json", "timeseries.csv", "run.mcap", "plots"}
+    assert sorted(p.name for p in (out / "plots").iterdir()) == ["leg_angles.png", "speed.png"]
+    (out / "notes.txt").write_text("mine")
+    other = "plots=[{title: other, signals: [x]}]"
+    r = frobot("run", SWING, "--transport", "inproc", "--quiet", "--out", out, "--no-mcap", "--set", other)
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "plots", "summary.json", "timeseries.csv"]
+    assert [p.name for p in (out / "plots").iterdir()] == ["other.png"]
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    r = frobot(
+        "bridge", SWING, "--out", out, "--run-id", "nobody", "--listen", endpoint, "--quiet",
+        "--set", "faults.start_timeout=1",
+    )  # fmt: skip
+    assert r.returncode == 1 and "did not start" in summary(out)["error"], r.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt", "plots", "summary.json"]
+    assert list((out / "plots").iterdir()) == []
+
+
 def test_an_out_folder_that_is_a_file_is_bad_input(tmp_path):
     afile = tmp_path / "afile"
     afile.write_text("not a folder")
