@@ -233,7 +233,7 @@ def run_local(
     endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
     procs: dict[str, subprocess.Popen] = {}
     try:
-        with stop_on_sigterm(), zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
+        with stop_on_sigterm(), net.session(net.config(listen=[endpoint], low_latency=True)) as session:
             link = scenario_link(session, scenario, run_id, realtime)
             try:
 
@@ -309,7 +309,7 @@ def run_bridge(
             "faults.inject",
             "no kill: `frobot bridge` does not own the controller processes (run it with `frobot run`)",
         )
-    with stop_on_sigterm(), net.open_session(zenoh_config) as session:
+    with stop_on_sigterm(), net.session(zenoh_config) as session:
         link = scenario_link(
             session, scenario, run_id, realtime, endpoints=reachable_endpoints(zenoh_config), announce=not quiet
         )

@@ -7,8 +7,10 @@ from __future__ import annotations
 import json
 import re
 import socket
+import sys
 import time
 from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -101,6 +103,22 @@ def open_session(conf: zenoh.Config) -> zenoh.Session:
     except Exception as e:  # zenoh raises its own ZError with the orchestrator's message
         reason = re.sub(r" at /\S+\.rs:\d+\.?$", "", str(e).splitlines()[0])  # Zenoh's Rust source path
         raise ConnectionError(f"cannot open a Zenoh session: {reason}") from None
+
+
+@contextmanager
+def session(conf: zenoh.Config) -> Iterator[zenoh.Session]:
+    """open_session's session, closed at the end of the block. A close that times out (a peer
+    stopped with SIGSTOP keeps its link half open) is said, not raised: the run is over, its
+    results are written, and its verdict must stay its exit code."""
+    s = open_session(conf)
+    try:
+        yield s
+    finally:
+        try:
+            s.close()
+        except zenoh.ZError as e:
+            reason = re.sub(r" at /\S+\.rs:\d+\.?$", "", str(e).splitlines()[0])
+            print(f"frobot: the Zenoh session did not close cleanly: {reason}", file=sys.stderr, flush=True)
 
 
 def json_replies(session: zenoh.Session, key: str, timeout: float) -> Iterator[dict[str, Any]]:

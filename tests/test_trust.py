@@ -118,30 +118,20 @@ def test_realtime_kill_and_restart_with_policy_wait_holds_the_safe_state_until_i
     assert "deadline misses" in r.stdout  # printed on the console, not only in summary.json
 
 
-def test_realtime_stalled_controller_is_a_deadline_fault(tmp_path):
+@pytest.mark.parametrize("limit", ["faults.late_limit=20", "faults.reply_timeout=2"], ids=["late_limit", "timeout"])
+def test_realtime_stalled_controller_is_a_deadline_fault(tmp_path, limit):
+    """SIGSTOP to the motor's process: a `deadline` fault after 20 late replies in a row
+    (late_limit), or after reply_timeout without any. The stopped peer keeps its link half open,
+    so the bridge's Zenoh session may not close in time: said, and the verdict is still printed
+    and its exit code (before: a ZError traceback, no verdict line)."""
     port = free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     out = tmp_path / "stall"
     bridge = start(
-        "bridge",
-        SWING,
-        "--realtime",
-        "--out",
-        out,
-        "--run-id",
-        "stall",
-        "--listen",
-        endpoint,
-        "--set",
-        "duration=30",
-        "--set",
-        "checks=[]",
-        "--set",
-        "faults.late_limit=20",
-        "--set",
-        "plots=[]",  # the end is timed below: detection and the summary, not drawing
-        "--quiet",
-    )
+        "bridge", SWING, "--realtime", "--out", out, "--run-id", "stall", "--listen", endpoint,
+        "--set", "duration=30", "--set", "checks=[]", "--set", limit,
+        "--set", "plots=[]",  # the end is timed below: detection and the summary, not drawing
+    )  # fmt: skip
     motor = start("controller", "motor", "--impl", "pid", "--run-id", "stall", "--connect", endpoint)
     try:
         while "ready" not in motor.stderr.readline():
@@ -149,19 +139,24 @@ def test_realtime_stalled_controller_is_a_deadline_fault(tmp_path):
         time.sleep(2.0)
         motor.send_signal(signal.SIGSTOP)
         stopped_at = time.monotonic()
-        assert bridge.wait(timeout=30) == 1, bridge.stderr.read()
+        stdout, stderr = bridge.communicate(timeout=60)
         ended_after = time.monotonic() - stopped_at
     finally:
         motor.send_signal(signal.SIGCONT)
         motor.kill()
         motor.wait()
+    assert bridge.returncode == 1 and "Traceback" not in stderr, stderr
+    assert stdout.splitlines()[-1].startswith("FAIL  constant_swing: no checks, "), stdout
     s = summary(out)
     f = next(f for f in s["faults"] if f["kind"] == "deadline")
     assert {g["kind"] for g in s["faults"]} <= {"deadline", "deadline_misses"}  # misses: over the run
-    assert "late in a row" in f["detail"]
-    assert f["detected_after_s"] < 0.5  # 20 periods of 1 ms, and Zenoh's jitter (more on a loaded machine)
-    assert ended_after < 2.0 and s["timing"]["sim_time_s"] < 10.0
-    assert s["realtime_stats"]["deadline_misses"]["motor"] >= 20
+    if limit.startswith("faults.late_limit"):
+        assert "late in a row" in f["detail"]
+        assert f["detected_after_s"] < 0.5  # 20 periods of 1 ms, and Zenoh's jitter (more on a loaded machine)
+        assert ended_after < 2.0 and s["timing"]["sim_time_s"] < 10.0
+        assert s["realtime_stats"]["deadline_misses"]["motor"] >= 20
+    else:
+        assert f["detail"] == "no reply within 2 s" and 2.0 <= f["detected_after_s"] < 3.0, f
 
 
 # --- 5. waits that end --------------------------------------------------------------------------
