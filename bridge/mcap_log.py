@@ -56,6 +56,7 @@ from google.protobuf import descriptor_pb2
 
 import foxglove
 from frobot.bridge.plots import track_polyline
+from frobot.bridge.scenario_yaml import safe_load
 from frobot.controllers.roles import FMU_INPUTS, ROLES
 
 BODY_SIZE = (0.7, 0.3, 0.15)  # m: the robot drawn as a box, about its real size
@@ -350,7 +351,7 @@ class McapLog:
         data = path.read_bytes() if path.is_file() else b""
         if data:
             writer.attach(log_time=0, create_time=0, name=path.name, media_type="application/yaml", data=data)
-        if not data or yaml.safe_load(data) != self.sc.raw:
+        if not data or safe_load(data.decode()) != self.sc.raw:
             writer.attach(
                 log_time=0,
                 create_time=0,

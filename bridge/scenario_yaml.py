@@ -10,6 +10,7 @@ alias written out.
 
 from __future__ import annotations
 
+import re
 import reprlib
 from typing import Any
 
@@ -65,6 +66,16 @@ class _Loader(yaml.SafeLoader):
         if node is not None:
             _check_expanded_size(node)
         return node
+
+
+# YAML 1.2's floats with an exponent but no dot or no sign in it (1e3, -2E-5, 1.5e3): YAML 1.1,
+# which PyYAML reads, makes strings of them, so `kp: 1e3` or `--param kp=1e3` would be refused
+# as "not a number"
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."),
+)
 
 
 def _check_expanded_size(root: yaml.Node) -> None:

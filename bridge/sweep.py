@@ -38,6 +38,7 @@ import yaml
 from frobot.bridge import sampling
 from frobot.bridge.cosim import RunPhase
 from frobot.bridge.scenario import Scenario, ScenarioError, apply_override, load, parse
+from frobot.bridge.scenario_yaml import UnsafeYaml, safe_load
 from frobot.bridge.summary import metrics as summary_metrics
 from frobot.plant.paper import eq12
 
@@ -62,8 +63,8 @@ def _split_top_level(text: str) -> list[str]:
 
 def _values(text: str, path: Path, assignment: str) -> list[Any]:
     try:
-        return [yaml.safe_load(v) for v in _split_top_level(text)]
-    except yaml.YAMLError:
+        return [safe_load(v) for v in _split_top_level(text)]
+    except (yaml.YAMLError, UnsafeYaml):
         raise ScenarioError(f"--set {assignment}", "", f"comma-separated YAML values (overriding {path})") from None
 
 
@@ -177,7 +178,7 @@ def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: 
 
     if _Worker.stopped:
         raise SystemExit("the sweep was interrupted")
-    data = yaml.safe_load(text)
+    data = safe_load(text)  # as the scenario was read where the sweep started
     for a in overrides:
         apply_override(data, a, path)
     sc = parse(data, path)

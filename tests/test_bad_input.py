@@ -113,7 +113,7 @@ CASES = [
         "duration 1e12",
         scenario_text().replace("duration: 0.05", "duration: 1e12"),
         [],
-        ["duration: seconds in (0, 86400], got '1e12'"],
+        ["duration: seconds in (0, 86400], got 1000000000000.0"],
         scenario_text().replace("duration: 0.05", "duration: 5e-2"),
     ),
     (

@@ -266,3 +266,37 @@ def test_parameters_checked_by_the_class_without_constructing_it(monkeypatch):
         parse(data, "x.yaml")
     data["controllers"]["motor"]["params"]["gain"] = 5
     assert parse(data, "x.yaml").controllers["motor"].params == {"gain": 5}
+
+
+def test_numbers_with_an_exponent_and_no_dot_are_numbers_everywhere(tmp_path):
+    """YAML 1.1 (PyYAML) reads 1e3 and 1.5e3 as strings; our reader takes them as the numbers
+    they are (YAML 1.2, the editors' schema), in a file, in --set and in --param, so a
+    controller's parameter in that form is not refused. The run with kp=4e2 is the run with
+    kp=400 (the control), byte for byte."""
+    from frobot.bridge.cli import _params
+    from frobot.bridge.scenario_yaml import safe_load
+
+    assert safe_load("[1e3, -2E-5, 1.5e3, .5e3, 1000, 1e3x]") == [1000.0, -2e-05, 1500.0, 500.0, 1000, "1e3x"]
+    assert _params(["kp=4e2"]) == {"kp": 400.0}
+    swing = ROOT / "scenarios" / "land" / "constant_swing.yaml"
+    outs = {}
+    for kp in ("4e2", "400"):
+        outs[kp] = tmp_path / kp
+        r = subprocess.run(
+            [sys.executable, "-m", "frobot.bridge.cli", "run", str(swing), "--transport", "inproc", "--quiet"]
+            + [
+                "--out",
+                str(outs[kp]),
+                "--set",
+                "duration=1",
+                "--set",
+                "checks=[]",
+                "--set",
+                f"controllers.motor.params.kp={kp}",
+            ],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+        )
+        assert r.returncode == 0, r.stderr
+    assert (outs["4e2"] / "timeseries.csv").read_bytes() == (outs["400"] / "timeseries.csv").read_bytes()
