@@ -363,8 +363,14 @@ class CheckBase(Section):
 
     @model_validator(mode="after")
     def _a_limit(self):
+        """At least one limit, and limits some value can meet: a check that can never pass is
+        a mistake in the file, not a verdict on the run."""
         if self.min is None and self.max is None:
             raise fail("a limit: min, max or both")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise fail(f"min at most max, got min {self.min:g} and max {self.max:g}")
+        if self.min == math.inf or self.max == -math.inf:
+            raise fail("limits a finite value can meet (min below .inf, max above -.inf)")
         return self
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -58,6 +59,13 @@ def test_each_field_wrong_in_turn():
     _bad(lambda d: d.update(log_interval=0.0015), "log_interval", "whole multiple")
     _bad(lambda d: d.update(checks=[{"kind": "median", "signal": "v", "max": 1}]), "checks.0.kind", "one of")
     _bad(lambda d: d.update(checks=[{"kind": "mean", "signal": "v"}]), "checks.0", "a limit")
+    # limits no value can meet (a check that could never pass); min == max can be met (the control, below)
+    _bad(
+        lambda d: d.update(checks=[{"kind": "mean", "signal": "v", "min": 1, "max": 0}]), "checks.0", "min at most max"
+    )
+    _bad(lambda d: d.update(checks=[{"kind": "mean", "signal": "v", "min": math.inf}]), "checks.0", "a finite value")
+    _bad(lambda d: d.update(checks=[{"kind": "mean", "signal": "v", "max": -math.inf}]), "checks.0", "a finite value")
+    assert parse({**BASE, "checks": [{"kind": "mean", "signal": "v", "min": 0.5, "max": 0.5}]}, "x.yaml").checks
     _bad(
         lambda d: d.update(checks=[{"kind": "mean", "signal": "v", "max": 1, "window": [1, 9]}]),
         "checks.0.window",
