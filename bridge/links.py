@@ -499,6 +499,9 @@ class ZenohLink:
         Raises RunIdBusy when another bridge holds the run id on this network."""
         self.session, self.run_id, self.specs = session, run_id, controllers
         self.endpoints, self.announce = list(endpoints), announce
+        # set by whoever started the controllers (frobot run): called with the roles not yet
+        # there while start() waits; raises StartError when one of them cannot come any more
+        self.check_start: Callable[[list[str]], None] | None = None
         self.k = keys(run_id)
         self.run_field = protocol.run_id_field(run_id)
         holder = bridge_holding(session, run_id)
@@ -621,6 +624,8 @@ class ZenohLink:
             if not missing:
                 break
             self._raise_refusal()
+            if self.check_start is not None:
+                self.check_start(missing)
             now = time.monotonic()
             if now > deadline:
                 raise StartError(

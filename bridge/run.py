@@ -245,6 +245,7 @@ def run_local(
                 for role in scenario.controllers:
                     if role not in procs:
                         spawn(role)
+                link.check_start = lambda missing: _not_gone(procs, missing)
                 events = injected_faults(scenario, link, procs, spawn)
                 return Bridge(
                     scenario,
@@ -265,6 +266,20 @@ def run_local(
         for p in procs.values():
             if p.poll() is None:
                 p.kill()
+
+
+def _not_gone(procs: dict[str, subprocess.Popen], missing: list[str]) -> None:
+    """StartError when the process of a role not yet there has exited: it will not come (its
+    error is on stderr above), so the run need not wait out its start timeout."""
+    for role in missing:
+        code = procs[role].poll() if role in procs else None
+        if code is not None:
+            why = (
+                " (its output's reader went away: a pipe such as `| head` that closed)"
+                if code in (-signal.SIGPIPE, 128 + signal.SIGPIPE)
+                else ""
+            )
+            raise StartError(f"controller {role}'s process exited with code {code} before it started{why}")
 
 
 def reachable_endpoints(conf: zenoh.Config) -> list[str]:

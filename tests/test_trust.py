@@ -681,6 +681,30 @@ def test_controllers_exit_when_their_bridge_is_killed(tmp_path):
                 p.kill()
 
 
+def test_a_controller_frobot_run_started_that_exits_before_it_is_there_ends_the_start_at_once(tmp_path):
+    """A controller process `frobot run` started exits before it is there (here a sitecustomize
+    ends every `frobot controller` at once with code 3; in life an import that fails, or its
+    first line to a pipe that closed: `frobot run ... 2>&1 | head -1`). The run says so at
+    once (did not start: which controller, its exit code) rather than waiting out its 60 s
+    start timeout. The same run without it starts and ends (the control)."""
+    (tmp_path / "site").mkdir()
+    (tmp_path / "site" / "sitecustomize.py").write_text(
+        "import os, sys\nif 'controller' in sys.argv:\n    os._exit(3)\n"
+    )
+    args = ["run", SWING, "--quiet", "--set", "duration=1", "--set", "checks=[]"]
+    env = {**os.environ, "PYTHONPATH": str(tmp_path / "site")}
+    t0 = time.monotonic()
+    r = subprocess.run(
+        FROBOT + [str(a) for a in args] + ["--out", str(tmp_path / "gone")],
+        cwd=ROOT, capture_output=True, text=True, timeout=120, env=env,
+    )  # fmt: skip
+    assert r.returncode == 1 and time.monotonic() - t0 < 20, r.stderr
+    error = summary(tmp_path / "gone")["error"]
+    assert error == "did not start: controller motor's process exited with code 3 before it started", error
+    r = frobot(*args, "--out", tmp_path / "there")
+    assert r.returncode == 0 and summary(tmp_path / "there")["timing"]["steps"] == 1000, r.stderr
+
+
 def test_ctrl_c_ends_a_controller_a_script_started_in_the_background(tmp_path):
     """Such a job starts with SIGINT ignored; `frobot controller` takes it back: SIGINT ends it
     (exit 1), and its bridge sees it go (`left`). Until then it serves (the control)."""
