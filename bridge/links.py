@@ -165,6 +165,7 @@ class InprocLink:
         """vectors: step the controllers that have the SDK's fast path (`step_vector`) through
         it; False steps every one through its dict `step` (the same numbers, slower)."""
         self.controllers = {}
+        self.params = {name: dict(spec.params) for name, spec in controllers.items()}
         for name, spec in controllers.items():
             cls = implementation(name, spec.impl)
             self.controllers[name] = cls(spec.period, **spec.params)
@@ -176,7 +177,10 @@ class InprocLink:
         for c in self.controllers.values():
             c.reset()
         host = socket.gethostname()
-        return {name: {"host": host, "impl": c.name, "transport": "inproc"} for name, c in self.controllers.items()}
+        return {
+            name: {"host": host, "impl": c.name, "params": self.params[name], "transport": "inproc"}
+            for name, c in self.controllers.items()
+        }
 
     def send(self, roles: str | list[str], tick: int, t: float, values=None, *, record: bool = False) -> None:
         """Step each role on its inputs from the bus (or on `values`, for one role)."""

@@ -164,6 +164,7 @@ class RoleState:
         self.width = 2 + self.role.input_size  # a replay row: tick, time, inputs
         self.last_tick: int | None = None  # the last tick answered (or replayed) in this session
         self.replaying = False  # between a REPLAY and the first inputs after it
+        self.params_used: dict[str, Any] = {}  # what it runs with, once configured (the bridge's summary)
 
     def configured(self, cfg: dict[str, Any], step: float, say: Callable[..., None]) -> RoleState:
         """This role for the bridge run of `cfg`, as a new object (this one is left as it was:
@@ -175,11 +176,18 @@ class RoleState:
     def _configure(self, cfg: dict[str, Any], step: float, say: Callable[..., None]) -> None:
         own = dict(self.params)
         if cfg.get("impl") == self.impl:
-            merged = {**cfg.get("params", {}), **own}
+            theirs = cfg.get("params", {})
+            merged = {**theirs, **own}
+            for name, value in own.items():  # the run is not the scenario's there: said, and in the info
+                if name not in theirs:
+                    say(f"{self.name}: --param {name}={value!r} in place of its default (the scenario sets none)")
+                elif theirs[name] != value:
+                    say(f"{self.name}: --param {name}={value!r} in place of the scenario's {theirs[name]!r}")
         else:  # a swapped-in implementation keeps its own defaults
             say(f"scenario names {self.name} impl {cfg.get('impl')!r}, running {self.impl!r} with its own parameters")
             merged = own
         self.controller: Controller = self.cls(cfg["period"], **merged)
+        self.params_used = merged
         self.controller.reset()
         self.period_ticks = max(1, int(round(cfg["period"] / step)))
         self.last_tick, self.replaying = None, False
@@ -362,17 +370,22 @@ class Host:
         return got
 
     def info(self, role: str | None = None) -> str:
+        r = self.roles[role if role in self.roles else next(iter(self.roles))]
         return json.dumps(
             {
                 **self._identity,
-                "impl": self.roles[role if role in self.roles else next(iter(self.roles))].impl,
+                "impl": r.impl,
+                # the parameters it runs with, and those its own --param set (over the scenario's)
+                "params": r.params_used,
+                "params_from_host": r.params,
                 "host_name": self.name,
                 "roles": {r: s.impl for r, s in self.roles.items()},
                 "session": self.bridge_session,
                 "scheduling": self.scheduling,
                 "rejected": dict(self.rejected),
                 "rejected_total": sum(self.rejected.values()),
-            }
+            },
+            default=str,  # (a --param in YAML may be a date, say)
         )
 
     # --- checks ---------------------------------------------------------------------------

@@ -216,3 +216,33 @@ def test_run_through_a_router_between_bridge_and_controller(tmp_path):
     finally:
         router.terminate()
         router.wait(timeout=10)
+
+
+def test_a_controllers_own_param_is_said_and_recorded_in_the_summary(tmp_path):
+    """`frobot controller motor --param kp=123.5` runs with its own kp: it says so, and the
+    run's summary.json records it (hosts.motor: params, params_from_host), so a verdict is not
+    credited to the scenario's parameters. The same without --param (the control) records the
+    scenario's, none from the host; the inproc run records the scenario's too."""
+    scen = short_scenario(tmp_path, 0.5, controllers={"motor": {"impl": "pid", "params": {"kd": 2.0}}})
+    got = {}
+    for name, extra in (("own", ["--param", "kp=123.5"]), ("control", [])):
+        endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+        out = tmp_path / name
+        bridge = start("bridge", scen, "--out", out, "--run-id", f"p-{name}", "--listen", endpoint, "--quiet")
+        motor = start("controller", "motor", "--impl", "pid", "--run-id", f"p-{name}", "--connect", endpoint, *extra)
+        try:
+            assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
+            assert motor.wait(timeout=30) == 0
+        finally:
+            for p in (bridge, motor):
+                if p.poll() is None:
+                    p.kill()
+        host = json.loads((out / "summary.json").read_text())["hosts"]["motor"]
+        got[name] = (host["params"], host["params_from_host"], motor.stderr.read())
+    assert got["own"][:2] == ({"kd": 2.0, "kp": 123.5}, {"kp": 123.5})
+    assert "motor: --param kp=123.5 in place of its default (the scenario sets none)" in got["own"][2]
+    assert got["control"][:2] == ({"kd": 2.0}, {}) and "--param" not in got["control"][2]
+    r = frobot("run", scen, "--out", tmp_path / "inproc", "--transport", "inproc", "--quiet")
+    assert r.returncode == 0 and json.loads((tmp_path / "inproc" / "summary.json").read_text())["hosts"]["motor"][
+        "params"
+    ] == {"kd": 2.0}
