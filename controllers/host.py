@@ -56,6 +56,7 @@ import zenoh
 from frobot.controllers import protocol, scheduling
 from frobot.controllers.net import json_replies, open_session, wait_matched
 from frobot.controllers.protocol import Rejected, keys
+from frobot.controllers.roles import ROLES
 from frobot.controllers.roles import role as get_role
 from frobot.controllers.sdk import Controller, has_step_vector, implementation
 
@@ -103,17 +104,31 @@ def fetch_config(
     while True:
         fresh = [
             c
-            for c in fetch_configs(session, run_id, role, max(0.0, deadline - time.monotonic()))
+            # a second at a time: a bridge that will never have this role is refused meanwhile
+            for c in fetch_configs(session, run_id, role, min(1.0, max(0.0, deadline - time.monotonic())))
             if c["session"] != not_session
         ]
         if fresh:
             return fresh[0]
+        if not_session is None:  # (a --stay host waits on for a later run that has its role)
+            _refuse_a_bridge_without(session, run_id, role)
         if time.monotonic() >= deadline:
             raise TimeoutError(
                 f"no bridge answered {keys(run_id)['config']}/{role} within {timeout:g} s "
                 f"(is `frobot bridge` or `frobot run` running with run id {run_id!r}, and reachable?)"
             )
         time.sleep(0.1)
+
+
+def _refuse_a_bridge_without(session: zenoh.Session, run_id: str, role: str) -> None:
+    """HostMismatch when the bridge of `run_id` is there and serves other roles, not `role`: it
+    will never have a config for it (the scenario has no such controller), so waiting is no use."""
+    others = [r for r in ROLES if r != role and fetch_configs(session, run_id, r, 0.0)]
+    if others:
+        raise HostMismatch(
+            f"the bridge of run {run_id!r} has no {role} controller: its scenario has {', '.join(others)} "
+            f"(start one of those, or the bridge of a scenario with {role})"
+        )
 
 
 def local_address(endpoints: list[str]) -> str | None:

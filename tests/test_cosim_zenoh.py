@@ -246,3 +246,23 @@ def test_a_controllers_own_param_is_said_and_recorded_in_the_summary(tmp_path):
     assert r.returncode == 0 and json.loads((tmp_path / "inproc" / "summary.json").read_text())["hosts"]["motor"][
         "params"
     ] == {"kd": 2.0}
+
+
+def test_a_controller_for_a_role_the_bridge_does_not_have_is_refused_at_once(tmp_path):
+    """`frobot controller speed` against the bridge of constant_swing (a motor alone): exit 2
+    within seconds, naming what the bridge has, not a wait of --wait s that blames the bridge
+    for not answering. The motor's controller then serves the run (the control)."""
+    scen = short_scenario(tmp_path, 0.5)
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out = tmp_path / "out"
+    bridge = start("bridge", scen, "--out", out, "--run-id", "norole", "--listen", endpoint, "--quiet")
+    try:
+        t0 = time.monotonic()
+        r = frobot("controller", "speed", "--impl", "fuzzy_pid", "--run-id", "norole", "--connect", endpoint)
+        assert r.returncode == 2 and time.monotonic() - t0 < 15, r.stderr
+        assert "the bridge of run 'norole' has no speed controller: its scenario has motor" in r.stderr
+        r = frobot("controller", "motor", "--impl", "pid", "--run-id", "norole", "--connect", endpoint, "--quiet")
+        assert r.returncode == 0 and bridge.wait(timeout=60) == 0, r.stderr
+    finally:
+        if bridge.poll() is None:
+            bridge.kill()
