@@ -397,6 +397,8 @@ def parse(data: Any, path: Path | str) -> Scenario:
         raise fail(
             "duration", f"at most {schema.MAX_STEPS:.0e} base steps of {m.step} s, got {m.duration / m.step:.3g}"
         )
+    if not _whole_multiple(m.duration, m.step):  # (else rounded silently, to none at all below a step)
+        raise fail("duration", f"a whole multiple of the base step {m.step} s, got {m.duration}")
     if not _whole_multiple(m.log_interval, m.step):
         raise fail("log_interval", f"a whole multiple of the base step {m.step} s, got {m.log_interval}")
     controllers = _controllers(fail, m, list(data.get("controllers") or {}))

@@ -37,6 +37,10 @@ def _bad(mutate, field, expected):
 def test_each_field_wrong_in_turn():
     _bad(lambda d: d.update(duration=-1), "duration", "seconds in (0, 86400], got -1")
     _bad(lambda d: d.update(duration="long"), "duration", "seconds in (0, 86400], got 'long'")
+    # no step left over (it was rounded silently, and below one step to a run of none); 2.001 runs
+    _bad(lambda d: d.update(duration=1.0005), "duration", "a whole multiple of the base step 0.001 s, got 1.0005")
+    _bad(lambda d: d.update(duration=1e-9), "duration", "a whole multiple of the base step 0.001 s, got 1e-09")
+    assert parse({**BASE, "duration": 2.001}, "x.yaml").steps == 2001
     _bad(lambda d: d.update(step=0.5), "step", "in [")
     _bad(lambda d: d.update(durration=3), "durration", "a known field")
     _bad(lambda d: d.update(fmi_version=4), "fmi_version", "2 or 3")
