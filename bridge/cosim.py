@@ -19,7 +19,8 @@ import os
 import socket
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +50,23 @@ class RunPhase:
 
     ticking = False
     finishing = False
+    holding = False  # in a block that a stop must not cut (see held)
+    held_stop = False  # a stop came meanwhile
+
+    @classmethod
+    @contextmanager
+    def held(cls) -> Iterator[None]:
+        """A stop (SIGTERM, SIGHUP, Ctrl-C under bridge/run.py's stop_on_sigterm) that comes in
+        the block waits for its end, then raises KeyboardInterrupt. (A signal mask would not do:
+        another thread of the process may take the signal and the handler still runs here.)"""
+        cls.holding = True
+        try:
+            yield
+        finally:
+            cls.holding = False
+        if cls.held_stop:
+            cls.held_stop = False
+            raise KeyboardInterrupt
 
 
 class Bus:

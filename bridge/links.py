@@ -629,7 +629,12 @@ class ZenohLink:
                 break
             self._raise_refusal()
             if self.check_start is not None:
-                self.check_start(missing)
+                try:
+                    self.check_start(missing)
+                except StartError:  # a host that refused our config says why, then exits: its why wins
+                    time.sleep(0.2)
+                    self._raise_refusal()
+                    raise
             now = time.monotonic()
             if now > deadline:
                 raise StartError(
@@ -1073,8 +1078,8 @@ class FaultyChannel:
             payload = self.try_recv()
             if payload is not None:
                 return payload
-            if self._held:
-                time.sleep(0.0002)  # (zenoh's channel has no receive with a timeout)
+            if self._held:  # (zenoh's channel has no receive with a timeout: a wake is seen within 1 ms)
+                time.sleep(min(0.001, max(0.0, min(due for due, _ in self._held) - self.clock())))
                 continue
             payload, delay = self._deliver(self.inner.recv())  # nothing held: block
             if payload is None or not delay:

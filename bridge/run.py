@@ -159,7 +159,7 @@ def _interrupt(signum, frame):
     that what caused the signal (compose stops every container when a controller exits) is the
     run's verdict if the bridge sees it meanwhile, then interrupt them (as Ctrl-C); once they
     are over, nothing: the summary is being written."""
-    if RunPhase.finishing:
+    if not _stop_is_due():
         return
     if not RunPhase.ticking:
         raise KeyboardInterrupt
@@ -174,8 +174,18 @@ def _interrupt(signum, frame):
 def _ctrl_c(signum, frame):
     """SIGINT: Ctrl-C at once (KeyboardInterrupt), but nothing once the ticks are over: the
     verdict is written, and the plots and run.mcap's end must not be cut short by it."""
-    if not RunPhase.finishing:
+    if _stop_is_due():
         raise KeyboardInterrupt
+
+
+def _stop_is_due() -> bool:
+    """False when a stop is moot (the ticks are over) or must wait (RunPhase.held: noted)."""
+    if RunPhase.finishing:
+        return False
+    if RunPhase.holding:
+        RunPhase.held_stop = True
+        return False
+    return True
 
 
 @contextmanager
@@ -188,6 +198,7 @@ def stop_on_sigterm():
     code. The handlers before are restored at the end."""
     signals = (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)
     previous = {s: signal.getsignal(s) for s in signals}
+    RunPhase.finishing = False  # (an in-process run or sweep before, in this process, left it set)
     signal.signal(signal.SIGTERM, _interrupt)
     if previous[signal.SIGHUP] is not signal.SIG_IGN:  # under nohup: asked to outlive the terminal
         signal.signal(signal.SIGHUP, _interrupt)

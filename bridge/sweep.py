@@ -184,7 +184,11 @@ def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: 
     sc = parse(data, path)
     with tempfile.TemporaryDirectory(prefix="frobot-point-") as tmp:
         # no run.mcap per point, like no plots: a viewer's file, and it carries the point's wall time
-        s = run_inproc(sc, Path(tmp), quiet=True, run_id=run_id, mcap=False)
+        _Worker.running = True
+        try:
+            s = run_inproc(sc, Path(tmp), quiet=True, run_id=run_id, mcap=False)
+        finally:
+            _Worker.running = False
         files = {p.relative_to(tmp).as_posix(): p.read_bytes() for p in sorted(Path(tmp).rglob("*")) if p.is_file()}
     return {
         "passed": s["passed"],
@@ -227,11 +231,13 @@ def _worker_signals() -> None:
 
 class _Worker:
     stopped = False  # this local worker was told to stop: run no more points
+    running = False  # in a point's run (not between points, nor sending a result: never cut short)
 
 
 def _stop_worker(signum, frame):
     _Worker.stopped = True
-    raise SystemExit(128 + signum)
+    if _Worker.running:
+        raise SystemExit(128 + signum)
 
 
 class LocalRunner:
@@ -365,21 +371,34 @@ def run_sweep(
     with context as r:
         label, workers = r.label, r.workers
         out.mkdir(parents=True, exist_ok=True)  # once the runner is there: a cluster that is not leaves no folder
+        _clear_earlier_sweep(out, p)
         try:
             for i, res in r.map(run_point, calls):
                 if i in results:  # a point is taken once, whatever the engine did to get it
                     continue
-                write_point(out / p.names[i], res.pop("files"))
-                results[i] = res
-                progress.update(p.names[i], res)
+                with RunPhase.held():  # a point's folder is written and counted whole, or not at all
+                    write_point(out / p.names[i], res.pop("files"))
+                    results[i] = res
+                    progress.update(p.names[i], res)
         except KeyboardInterrupt:  # Ctrl-C, or SIGTERM turned into it by the command: keep the points done
             interrupted = True
-            RunPhase.finishing = True  # another SIGTERM now must not cut the tables short (stop_on_sigterm)
             if hasattr(r, "stop"):
                 r.stop()
+        # from here on, as after a run's ticks, SIGTERM and Ctrl-C are ignored (stop_on_sigterm):
+        # the points are in, and the tables must not be cut short
+        RunPhase.finishing = True
     wall = time.perf_counter() - t0
     progress.close()
     return write_tables(out, p, results, wall=wall, backend=label, workers=workers, interrupted=interrupted)
+
+
+def _clear_earlier_sweep(out: Path, p: Plan) -> None:
+    """An earlier sweep's tables, plot and point folders in `out` go first: an interrupted sweep
+    must not leave them beside its own, where they would pass for its points."""
+    for name in ("sweep.csv", "sweep.parquet", "sweep.json", "sweep.png"):
+        (out / name).unlink(missing_ok=True)
+    for name in p.names:
+        shutil.rmtree(out / name, ignore_errors=True)
 
 
 def _row(plan_: Plan, i: int, r: dict[str, Any]) -> dict[str, Any]:

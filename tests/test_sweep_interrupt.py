@@ -1,6 +1,7 @@
 """`frobot sweep --jobs` stopped half-way (SIGTERM to it, or Ctrl-C to its whole process group as
 a terminal sends it): the points done are kept, with their tables, marked interrupted and without
-a verdict; the points running are ended, not waited for, and leave no temporary folder behind."""
+a verdict; the points running are ended, not waited for, and leave no temporary folder behind;
+an earlier sweep's files in the folder do not stay beside them."""
 
 from __future__ import annotations
 
@@ -41,6 +42,9 @@ def point_folders() -> set[str]:
 def test_an_interrupted_sweep_keeps_the_points_done_and_says_it_has_no_verdict(tmp_path, to_group, signum):
     before = point_folders()
     out = tmp_path / "cut"
+    (out / NAMES[4]).mkdir(parents=True)  # an earlier sweep's, in the same folder: it must not pass for this one's
+    (out / NAMES[4] / "summary.json").write_text('{"passed": true}')
+    (out / "sweep.png").write_bytes(b"an earlier plot")
     proc = sweep(out, "duration=600")  # about 8 s a point here: the second is running when the first is done
     started = time.monotonic()
     try:
@@ -68,7 +72,7 @@ def test_an_interrupted_sweep_keeps_the_points_done_and_says_it_has_no_verdict(t
     with open(out / "sweep.csv", newline="") as f:
         assert [row["point"] for row in csv.DictReader(f)] == NAMES[:1]
     assert sorted(p.name for p in out.iterdir() if p.is_dir()) == NAMES[:1]  # no half-written point
-    assert (out / NAMES[0] / "summary.json").is_file() and (out / "sweep.png").is_file()
+    assert (out / NAMES[0] / "summary.json").is_file() and (out / "sweep.png").read_bytes()[:4] == b"\x89PNG"
     assert point_folders() <= before  # the ended point's temporary folder went with it
 
 

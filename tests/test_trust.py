@@ -789,12 +789,14 @@ def test_ctrl_c_after_the_ticks_leaves_the_verdict_and_the_files_as_they_would_b
                 c.topic == "/log" and b"constant_swing: passed" in m.data for _, c, m in make_reader(f).iter_messages()
             )
 
+    # eight plots: seconds of drawing after the verdict, for the signal to land in on a loaded machine
+    plots = "plots=[" + ", ".join(f"{{title: p{i}, signals: [v, x, phi_l, phi_r]}}" for i in range(8)) + "]"
     control = tmp_path / "control"
-    r = frobot("run", SWING, "--transport", "inproc", "--quiet", "--out", control)
-    assert r.returncode == 0 and len(list((control / "plots").glob("*.png"))) == 2 and verdict_logged(control)
+    r = frobot("run", SWING, "--transport", "inproc", "--quiet", "--out", control, "--set", plots)
+    assert r.returncode == 0 and len(list((control / "plots").glob("*.png"))) == 8 and verdict_logged(control)
     for attempt in range(5):
         out = tmp_path / f"cut{attempt}"
-        proc = start("run", SWING, "--transport", "inproc", "--quiet", "--out", out)
+        proc = start("run", SWING, "--transport", "inproc", "--quiet", "--out", out, "--set", plots)
         try:
             while proc.poll() is None:
                 try:
@@ -812,8 +814,8 @@ def test_ctrl_c_after_the_ticks_leaves_the_verdict_and_the_files_as_they_would_b
                 proc.wait()
         assert proc.returncode == 0 and "interrupted" not in stderr, (proc.returncode, stderr)
         assert summary(out)["passed"] is True and summary(out)["interrupted"] is False
-        assert len(list((out / "plots").glob("*.png"))) == 2 and verdict_logged(out)
-        if plots_then < 2:
+        assert len(list((out / "plots").glob("*.png"))) == 8 and verdict_logged(out)
+        if plots_then < 8:
             return  # the signal came while they were drawn
     pytest.fail("the signal never came before the plots were drawn")
 
