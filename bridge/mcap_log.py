@@ -32,7 +32,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from foxglove.channels import LogChannel
 from foxglove.mcap import MCAPWriteOptions
 from foxglove.mcap import MCAPWriter as McapWriter
@@ -56,7 +55,7 @@ from google.protobuf import descriptor_pb2
 
 import foxglove
 from frobot.bridge.plots import track_polyline
-from frobot.bridge.scenario_yaml import safe_load
+from frobot.bridge.scenario_yaml import safe_dump, safe_load
 from frobot.controllers.roles import FMU_INPUTS, ROLES
 
 BODY_SIZE = (0.7, 0.3, 0.15)  # m: the robot drawn as a box, about its real size
@@ -357,7 +356,7 @@ class McapLog:
                 create_time=0,
                 name="scenario_as_run.yaml",
                 media_type="application/yaml",
-                data=yaml.safe_dump(self.sc.raw, sort_keys=False).encode(),
+                data=safe_dump(self.sc.raw, sort_keys=False).encode(),
             )
 
     # --- per row -----------------------------------------------------------------------------

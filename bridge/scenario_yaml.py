@@ -68,14 +68,24 @@ class _Loader(yaml.SafeLoader):
         return node
 
 
+class _Dumper(yaml.SafeDumper):
+    """SafeDumper that quotes what _Loader would read as another type (the string "1e3")."""
+
+
 # YAML 1.2's floats with an exponent but no dot or no sign in it (1e3, -2E-5, 1.5e3): YAML 1.1,
 # which PyYAML reads, makes strings of them, so `kp: 1e3` or `--param kp=1e3` would be refused
 # as "not a number"
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
-    list("-+0123456789."),
-)
+for _cls in (_Loader, _Dumper):
+    _cls.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+        list("-+0123456789."),
+    )
+
+
+def safe_dump(data: Any, **kw: Any) -> str:
+    """yaml.safe_dump (kw: its options) whose text safe_load reads back as `data`."""
+    return yaml.dump(data, Dumper=_Dumper, **kw)
 
 
 def _check_expanded_size(root: yaml.Node) -> None:

@@ -38,7 +38,7 @@ import yaml
 from frobot.bridge import sampling
 from frobot.bridge.cosim import RunPhase
 from frobot.bridge.scenario import Scenario, ScenarioError, apply_override, load, parse
-from frobot.bridge.scenario_yaml import UnsafeYaml, safe_load
+from frobot.bridge.scenario_yaml import UnsafeYaml, safe_dump, safe_load
 from frobot.bridge.summary import metrics as summary_metrics
 from frobot.plant.paper import eq12
 
@@ -145,7 +145,7 @@ def plan(
 
 
 def _yaml_value(v: Any) -> str:
-    text = yaml.safe_dump(v, default_flow_style=True, width=10**6).strip()
+    text = safe_dump(v, default_flow_style=True, width=10**6).strip()
     return text[:-3].strip() if text.endswith("...") else text
 
 

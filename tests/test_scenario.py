@@ -286,9 +286,10 @@ def test_numbers_with_an_exponent_and_no_dot_are_numbers_everywhere(tmp_path):
     controller's parameter in that form is not refused. The run with kp=4e2 is the run with
     kp=400 (the control), byte for byte."""
     from frobot.bridge.cli import _params
-    from frobot.bridge.scenario_yaml import safe_load
+    from frobot.bridge.scenario_yaml import safe_dump, safe_load
 
     assert safe_load("[1e3, -2E-5, 1.5e3, .5e3, 1000, 1e3x]") == [1000.0, -2e-05, 1500.0, 500.0, 1000, "1e3x"]
+    assert safe_load(safe_dump(["1e3", 1e3])) == ["1e3", 1e3]  # written back (a sweep's points): the string quoted
     assert _params(["kp=4e2"]) == {"kp": 400.0}
     swing = ROOT / "scenarios" / "land" / "constant_swing.yaml"
     outs = {}
