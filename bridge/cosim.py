@@ -59,12 +59,13 @@ class RunPhase:
         """A stop (SIGTERM, SIGHUP, Ctrl-C under bridge/run.py's stop_on_sigterm) that comes in
         the block waits for its end, then raises KeyboardInterrupt. (A signal mask would not do:
         another thread of the process may take the signal and the handler still runs here.)"""
+        outer = cls.holding
         cls.holding = True
         try:
             yield
         finally:
-            cls.holding = False
-        if cls.held_stop:
+            cls.holding = outer
+        if cls.held_stop and not outer:
             cls.held_stop = False
             raise KeyboardInterrupt
 
@@ -117,9 +118,11 @@ class Rows:
 
     def write(self) -> None:
         if self.pending:
-            self.pending = False
-            self.writer.add(self.row)
-            self.mcap.add(self.row)
+            # both files or neither: a Ctrl-C between them would leave the row in one only
+            with RunPhase.held():
+                self.pending = False
+                self.writer.add(self.row)
+                self.mcap.add(self.row)
 
 
 def _sleep_until(target: float) -> None:

@@ -755,7 +755,11 @@ def test_sigterm_to_a_run_started_in_the_background_by_a_script_interrupts_it(tm
         + ["--transport", transport]
     )
     script = subprocess.Popen(
-        ["bash", "-c", f"{cmd} & echo $!; wait $!; echo rc=$?"], cwd=ROOT, stdout=subprocess.PIPE, text=True
+        ["bash", "-c", f"{cmd} & echo $!; wait $!; echo rc=$?"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_DFL),  # (this suite may run under nohup)
     )
     pid = int(script.stdout.readline())
     csv = out / "timeseries.csv"
@@ -818,6 +822,37 @@ def test_ctrl_c_after_the_ticks_leaves_the_verdict_and_the_files_as_they_would_b
         if plots_then < 8:
             return  # the signal came while they were drawn
     pytest.fail("the signal never came before the plots were drawn")
+
+
+def test_under_nohup_sighup_is_left_ignored(tmp_path):
+    """`nohup frobot run ...` asks to outlive the terminal: SIGHUP, ignored when it starts, stays
+    ignored (the run goes on); SIGTERM still interrupts it (the control)."""
+    out = tmp_path / "nohup"
+    proc = subprocess.Popen(
+        FROBOT + ["run", str(SWING), "--out", str(out), "--set", "duration=600", "--set", "checks=[]", "--quiet"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN),  # as nohup starts it
+    )
+    try:
+        csv = out / "timeseries.csv"
+        while not (csv.exists() and csv.stat().st_size > 20000):
+            assert proc.poll() is None, proc.stderr.read()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGHUP)
+        size = csv.stat().st_size
+        time.sleep(2.0)
+        assert proc.poll() is None and csv.stat().st_size > size  # it goes on
+        proc.send_signal(signal.SIGTERM)
+        stdout, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 1 and stdout.startswith("INTERRUPTED"), stdout
+    assert summary(out)["interrupted"] is True
 
 
 def test_sigterm_to_the_whole_group_is_an_interruption_not_a_controller_fault(tmp_path):
