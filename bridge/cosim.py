@@ -241,6 +241,10 @@ class Bridge:
         except Exception as e:  # the summary says why there are no results, as the console does
             write_json(self.out / "summary.json", {**summary, "error": f"did not start: {e}"})
             raise
+        except KeyboardInterrupt:  # SIGTERM or Ctrl-C while it waited for its controllers
+            why = "did not start: stopped by a signal while it waited for its controllers"
+            write_json(self.out / "summary.json", {**summary, "interrupted": True, "error": why})
+            raise
         hosts["plant"] = {
             "host": os.environ.get("FROBOT_HOST") or socket.gethostname(),
             "pid": os.getpid(),

@@ -824,6 +824,33 @@ def test_ctrl_c_after_the_ticks_leaves_the_verdict_and_the_files_as_they_would_b
     pytest.fail("the signal never came before the plots were drawn")
 
 
+def test_sigterm_while_the_bridge_waits_for_its_controllers_is_said_in_the_summary(tmp_path):
+    """No controller comes; SIGTERM ends the wait: exit 1, and summary.json says the run was
+    interrupted before its start (before: the placeholder, `incomplete` and nothing more). The
+    control: the same bridge left to its start timeout says it timed out."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    args = ["bridge", SWING, "--run-id", "waits", "--listen", endpoint, "--quiet", "--set", "faults.start_timeout=1"]
+    r = frobot(*args, "--out", tmp_path / "timeout")
+    assert r.returncode == 1 and summary(tmp_path / "timeout")["error"].startswith("did not start: timed out")
+    args[args.index("faults.start_timeout=1")] = "faults.start_timeout=60"
+    bridge = start(*args, "--out", tmp_path / "term")
+    try:
+        while not (tmp_path / "term" / "summary.json").exists():
+            assert bridge.poll() is None
+            time.sleep(0.05)
+        time.sleep(0.5)
+        bridge.send_signal(signal.SIGTERM)
+        assert bridge.wait(timeout=30) == 1
+    finally:
+        if bridge.poll() is None:
+            bridge.kill()
+            bridge.wait()
+    s = summary(tmp_path / "term")
+    assert s["interrupted"] is True and s["error"] == (
+        "did not start: stopped by a signal while it waited for its controllers"
+    ), s
+
+
 def test_under_nohup_sighup_is_left_ignored(tmp_path):
     """`nohup frobot run ...` asks to outlive the terminal: SIGHUP, ignored when it starts, stays
     ignored (the run goes on); SIGTERM still interrupts it (the control)."""
