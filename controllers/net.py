@@ -101,8 +101,12 @@ def open_session(conf: zenoh.Config) -> zenoh.Session:
     try:
         return zenoh.open(conf)
     except Exception as e:  # zenoh raises its own ZError with the orchestrator's message
-        reason = re.sub(r" at /\S+\.rs:\d+\.?$", "", str(e).splitlines()[0])  # Zenoh's Rust source path
-        raise ConnectionError(f"cannot open a Zenoh session: {reason}") from None
+        raise ConnectionError(f"cannot open a Zenoh session: {_reason(e)}") from None
+
+
+def _reason(e: Exception) -> str:
+    """A ZError's first line without the Rust source path Zenoh appends ("... at /x/y.rs:135.")."""
+    return re.sub(r" at /\S+\.rs:\d+\.?$", "", (str(e).splitlines() or [type(e).__name__])[0])
 
 
 @contextmanager
@@ -117,8 +121,7 @@ def session(conf: zenoh.Config) -> Iterator[zenoh.Session]:
         try:
             s.close()
         except zenoh.ZError as e:
-            reason = re.sub(r" at /\S+\.rs:\d+\.?$", "", str(e).splitlines()[0])
-            print(f"frobot: the Zenoh session did not close cleanly: {reason}", file=sys.stderr, flush=True)
+            print(f"frobot: the Zenoh session did not close cleanly: {_reason(e)}", file=sys.stderr, flush=True)
 
 
 def json_replies(session: zenoh.Session, key: str, timeout: float) -> Iterator[dict[str, Any]]:
