@@ -152,13 +152,10 @@ def verdict_line(summary: dict[str, Any], out: Path) -> str:
     return f"{verdict}  {summary['scenario']}: {what}, {fault_text}; results in {out}"
 
 
-def _jitter(ms: float) -> str:
-    """A percentile of the lateness histogram, whose last bin holds everything from 100 ms on."""
-    return ">= 100 ms" if ms >= 100.0 - 1e-6 else f"{ms:.3f} ms"
-
-
 def _print_summary(summary: dict[str, Any], out: Path, *, quiet: bool = False) -> None:
     """The check table, faults and figures; with `quiet` the verdict line alone."""
+    from frobot.bridge.cosim import lateness
+
     if not quiet:
         for line in check_table(summary["checks"]):
             print(line)
@@ -169,7 +166,7 @@ def _print_summary(summary: dict[str, Any], out: Path, *, quiet: bool = False) -
         if rt:
             misses = ", ".join(f"{role} {n}" for role, n in rt["deadline_misses"].items())
             print(
-                f"  real time: jitter p50 {_jitter(rt['jitter_p50_ms'])}, p99 {_jitter(rt['jitter_p99_ms'])}, "
+                f"  real time: jitter p50 {lateness(rt['jitter_p50_ms'])}, p99 {lateness(rt['jitter_p99_ms'])}, "
                 f"max {rt['jitter_max_ms']:.1f} ms, {rt['misses_over_5ms']} ticks over 5 ms late; "
                 f"deadline misses: {misses or 'none'}"
             )

@@ -519,6 +519,11 @@ class Lockstep:
         return {"exchange_us_mean": 1e6 * self.exchange_time / self.exchanges if self.exchanges else None}
 
 
+def lateness(ms: float, digits: int = 3) -> str:
+    """A percentile of RealTime's lateness histogram, whose last bin holds everything from 100 ms on."""
+    return ">= 100 ms" if ms >= 100.0 - 1e-6 else f"{ms:.{digits}f} ms"
+
+
 class RealTime:
     """Ticks paced to the wall clock from the start (never sleep-per-step, which drifts); each
     controller's latest valid command is held (zero-order hold). Faults as in lockstep, detected
@@ -669,10 +674,28 @@ class RealTime:
                 flush=True,
             )
 
+    LATE_TICK_S = 0.005  # a tick started later than this counts against the run (misses_over_5ms)
+
     def finish(self, k: int) -> None:
         """A controller that answered late too often kept real time in name only: the plant ran on
-        stale commands, so the run has no verdict on them (a fault, not recovered)."""
+        stale commands, so the run has no verdict on them (a fault, not recovered). The same for
+        the plant's own ticks: when more than `faults.miss_limit` of them started over 5 ms late
+        (a step this machine cannot keep, or a machine too busy), the controllers were not tested
+        in real time (`overrun`, role bridge)."""
         limit = self.sc.faults.miss_limit
+        ticks, late = int(self.hist.sum()), self._late_ticks()
+        if ticks and late > limit * ticks:
+            entry = self.b.record_fault(
+                "bridge",
+                "overrun",
+                f"{late} of {ticks} ticks started more than {self.LATE_TICK_S * 1e3:g} ms late "
+                f"({100 * late / ticks:.1f} %, faults.miss_limit {100 * limit:g} %; p99 "
+                f"{lateness(self._percentile(99), 1)}): the plant's loop did not keep real time at step "
+                f"{self.sc.step:g} s on this machine (a longer step, a quieter machine, or lockstep)",
+                k,
+                0.0,
+            )
+            entry["action"] = "none (counted over the run): no real-time verdict when the plant's own ticks ran late"
         for role, n in self.requests.items():
             if n and self.misses[role] > limit * n:
                 entry = self.b.record_fault(
@@ -684,6 +707,9 @@ class RealTime:
                     0.0,
                 )
                 entry["action"] = "none (counted over the run): no verdict on commands that came late"
+
+    def _late_ticks(self) -> int:
+        return int(self.hist[int(self.LATE_TICK_S / self.LATENESS_BIN_S) + 1 :].sum())
 
     def _percentile(self, q: float) -> float:
         counts = np.cumsum(self.hist)
@@ -697,7 +723,8 @@ class RealTime:
                 "jitter_p50_ms": self._percentile(50),
                 "jitter_p99_ms": self._percentile(99),
                 "jitter_max_ms": self.late_max * 1e3,
-                "misses_over_5ms": int(self.hist[int(0.005 / self.LATENESS_BIN_S) + 1 :].sum()),
+                "misses_over_5ms": self._late_ticks(),
+                "ticks": int(self.hist.sum()),
                 "deadline_misses": dict(self.misses),
                 "requests": dict(self.requests),
                 "drift_ms": (wall - steps * self.sc.step) * 1e3,

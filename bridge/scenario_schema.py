@@ -485,7 +485,8 @@ class FaultsModel(Section):
     miss_limit: number(ge=0, le=1) = Field(
         0.1,
         description="real time: the largest share of a controller's requests answered late before the run "
-        "fails (its numbers are then not what an on-time controller gives); 1: never",
+        "fails (its numbers are then not what an on-time controller gives), and of the plant's ticks started "
+        "over 5 ms late (an overrun); 1: never",
     )
     inject: Annotated[list[InjectionModel], _none_is([])] = Field(
         default_factory=list, description="faults injected into the run (docs/faults.md)"

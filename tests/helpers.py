@@ -106,7 +106,9 @@ def check_bench_figures(b: dict, stdout: str) -> None:
 
 def late_roles(summary: dict) -> list[str]:
     """The roles of a real-time run that answered late more often than faults.miss_limit (its
-    default, 10 % of their requests) allows: those a `deadline_misses` fault may name. A loaded
-    machine may make them; the real-time tests allow that fault for these roles only."""
+    default, 10 % of their requests) allows: those a `deadline_misses` fault may name; and
+    "bridge" when that share of its ticks started over 5 ms late (an `overrun`). A loaded
+    machine may make them; the real-time tests allow those faults for these roles only."""
     rt = summary.get("realtime_stats") or {}
-    return [role for role, n in rt.get("deadline_misses", {}).items() if n > 0.1 * rt["requests"][role]]
+    late = [role for role, n in rt.get("deadline_misses", {}).items() if n > 0.1 * rt["requests"][role]]
+    return late + (["bridge"] if rt and rt["misses_over_5ms"] > 0.1 * rt["ticks"] else [])

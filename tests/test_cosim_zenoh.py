@@ -165,8 +165,9 @@ def test_realtime_mode_reports_jitter_and_drift(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     stats = s["realtime_stats"]
     assert set(stats) >= {"jitter_p50_ms", "jitter_p99_ms", "drift_ms", "misses_over_5ms", "deadline_misses"}
-    # on a loaded machine the motor may miss its 1 ms deadlines: then, and only then, no pass
-    on_time = "motor" not in late_roles(s)
+    # on a loaded machine the motor may miss its 1 ms deadlines, or the ticks run late: then, and
+    # only then, no pass
+    on_time = not late_roles(s)
     assert r.returncode == (0 if on_time else 1), (r.stderr, stats)
     assert stats["requests"]["motor"] == 1500
     assert s["timing"]["wall_time_s"] >= 1.5  # paced to the clock, never ahead of it

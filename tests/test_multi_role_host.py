@@ -171,7 +171,8 @@ def test_real_time_with_one_host_reports_every_role(tmp_path):
     assert rt["requests"]["motor"] == 1500
     # on a loaded machine a role may answer late too often (faults.miss_limit): then, and only then, no pass
     late = late_roles(s)
-    assert [(f["role"], f["kind"]) for f in s["faults"]] == [(role, "deadline_misses") for role in late]
+    kinds = [(role, "overrun" if role == "bridge" else "deadline_misses") for role in late]
+    assert [(f["role"], f["kind"]) for f in s["faults"]] == kinds
     assert r.returncode == (1 if late else 0), (r.stdout, rt)
 
 

@@ -25,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
 FAULTS = ROOT / "scenarios" / "faults"
 SWING = ROOT / "scenarios" / "land" / "constant_swing.yaml"
+FIGURE8 = SWING.parent / "figure8.yaml"
 
 
 def frobot(*args, timeout=180) -> subprocess.CompletedProcess:
@@ -52,14 +53,17 @@ def rows(out: Path) -> list[dict[str, float]]:
     return [dict(zip(names, map(float, line.split(",")))) for line in lines[1:]]
 
 
+LOAD_FAULTS = ("deadline_misses", "overrun")  # what a loaded machine may add to a real-time run
+
+
 def only_faults(s: dict, *kinds: str) -> list[dict]:
-    """The run's faults, one of each of `kinds` in that order; beside them only `deadline_misses`,
-    which a loaded machine may add to a real-time run (faults.miss_limit), and then with the
-    figures that justify it."""
-    got = [f for f in s["faults"] if f["kind"] != "deadline_misses"]
+    """The run's faults, one of each of `kinds` in that order; beside them only `deadline_misses`
+    and `overrun`, which a loaded machine may add to a real-time run (faults.miss_limit), and then
+    with the figures that justify them."""
+    got = [f for f in s["faults"] if f["kind"] not in LOAD_FAULTS or f["kind"] in kinds]
     assert [f["kind"] for f in got] == list(kinds), s["faults"]
     for g in s["faults"]:
-        if g["kind"] == "deadline_misses":
+        if g["kind"] in LOAD_FAULTS and g["kind"] not in kinds:
             assert g["role"] in late_roles(s), (g, s.get("realtime_stats"))
     return got
 
@@ -193,6 +197,28 @@ def _run_with_fixed_volts(tmp_path: Path, volts: float) -> tuple[int, dict]:
         motor.kill()
         motor.wait()
     return rc, summary(out)
+
+
+def test_a_realtime_run_whose_plant_cannot_keep_the_clock_is_an_overrun_not_a_pass(tmp_path):
+    """At a step this machine cannot keep (2 us: a figure-8 tick takes more), the ticks fall
+    ever further behind the wall clock and the controllers are not tested in real time: an
+    `overrun` fault of the bridge, exit 1, the figures in realtime_stats. Before, such a run
+    said PASS. The control, the scenario's own 1 ms step, has no overrun."""
+    short = ["--set", "checks=[]", "--set", "plots=[]", "--transport", "inproc", "--quiet"]
+    r = frobot("run", FIGURE8, "--realtime", "--out", tmp_path / "fast", "--set", "step=2e-6", "--set", "duration=0.2", *short)
+    assert r.returncode == 1, r.stdout + r.stderr
+    s = summary(tmp_path / "fast")
+    (f,) = [f for f in s["faults"] if f["kind"] == "overrun"]
+    rt = s["realtime_stats"]
+    assert f["role"] == "bridge" and f["recovered"] is False and s["passed"] is False
+    assert rt["ticks"] == 100_001 and rt["misses_over_5ms"] > 0.1 * rt["ticks"]
+    assert f"{rt['misses_over_5ms']} of 100001 ticks started more than 5 ms late" in f["detail"]
+    assert "overrun" in r.stdout  # the verdict line names it
+    r = frobot("run", FIGURE8, "--realtime", "--out", tmp_path / "ms", "--set", "duration=0.5", *short)
+    s = summary(tmp_path / "ms")
+    assert s["realtime_stats"]["ticks"] == 501
+    assert "bridge" in late_roles(s) or not [f for f in s["faults"] if f["kind"] == "overrun"], s["faults"]
+    assert r.returncode == (1 if s["faults"] else 0)
 
 
 def test_a_controller_whose_values_are_always_rejected_ends_the_run(tmp_path):
