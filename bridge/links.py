@@ -416,12 +416,14 @@ class _Due:
     i_in_list: list[int] = field(default_factory=list)  # i_in and i_out as Python ints
     i_out_list: list[int] = field(default_factory=list)
     pick: Callable[[memoryview], tuple[float, ...]] = field(init=False)  # the inputs from the bus's view
+    gathered: np.ndarray = field(init=False)  # where many inputs are gathered from the bus
     lo: tuple[float, ...] = ()  # the bounds, apart
     hi: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         self.i_in_list, self.i_out_list = [int(i) for i in self.i_in], [int(i) for i in self.i_out]
         self.pick = _picker(self.i_in_list)
+        self.gathered = np.empty(len(self.i_in_list))
         self.lo, self.hi = tuple(a for a, _ in self.bounds), tuple(b for _, b in self.bounds)
 
 
@@ -733,9 +735,12 @@ class ZenohLink:
     def _send(
         self, h: _Host, d: _Due, tick: int, t: float, values=None, record: bool = False, now: float | None = None
     ) -> None:
-        if values is None:  # a few inputs through the memoryview (Python floats), many by numpy
-            values = d.pick(self._view) if len(d.i_in_list) <= 16 else self._bus[d.i_in].tolist()
-        message = self.codec.encode(tick, t, values)
+        if values is not None:
+            message = self.codec.encode(tick, t, values)
+        elif len(d.i_in_list) <= 16:  # a few inputs through the memoryview (Python floats)
+            message = self.codec.encode(tick, t, d.pick(self._view))
+        else:  # many (the CCD's pixels): their bytes, gathered by numpy
+            message = self.codec.encode_array(tick, t, np.take(self._bus, d.i_in, out=d.gathered))
         h.sent = (tick, message)
         h.sent_at = time.monotonic() if now is None else now
         if record:

@@ -36,11 +36,18 @@ def _constant(role: str) -> type[Controller]:
             for p in ports
         }
 
+        def __init__(self, period: float, **params: Any):
+            super().__init__(period, **params)
+            self.reset()
+
+        def reset(self) -> None:
+            self.y = tuple(float(self.p[n]) for n in outputs)  # what pack_outputs makes of `step`
+
         def step(self, t: float, inputs: dict[str, Any]) -> dict[str, float]:
             return self.p
 
         def step_vector(self, t: float, x: Sequence[float]) -> tuple[float, ...]:
-            return tuple(float(self.p[n]) for n in outputs)  # what pack_outputs makes of `step`
+            return self.y
 
     Constant.__name__ = Constant.__qualname__ = f"Constant{role.capitalize()}"
     Constant.__doc__ = f"{role}: outputs {', '.join(outputs)} held at their parameters' values."

@@ -535,7 +535,8 @@ class Host:
                 self._expect(r, tick)
         if abs(t - tick * self.step) > 1e-9 * max(1.0, abs(t)):
             raise Rejected("tick", f"time {t!r} s is not tick {tick} x step {self.step:g} s")
-        if not all(map(math.isfinite, values)):
+        # a finite sum has no inf or NaN in it (they stay in a sum): the exact check only when not
+        if (total := sum(values)) - total != 0.0 and not all(map(math.isfinite, values)):
             raise Rejected("non_finite", "an input value is not finite")
         out: list[float] = []
         try:

@@ -65,6 +65,9 @@ def test_empty_oversize_non_finite_and_foreign_messages_are_rejected():
     assert rejected(h, b"") == "empty"  # it used to end the controller
     assert rejected(h, b"FB" + bytes(p.MAX_MESSAGE_BYTES)) == "oversize"
     assert rejected(h, inputs(1, values=(math.nan, 0.7, 1.17, 0.975, -1.0))) == "non_finite"
+    assert rejected(h, inputs(1, values=(math.inf, 0.7, -math.inf, 0.975, -1.0))) == "non_finite"  # (sum NaN)
+    big = host()  # finite values whose sum overflows (the quick check's inf): taken
+    assert big.handle(inputs(0, values=(1e308, 1e308, 1.17, 0.975, -1.0))) is not None
     assert rejected(h, inputs(1)[:-8]) == "count"
     assert rejected(h, p.encode(p.COMMAND, FIELD, SESSION, 1, 0.001, [0.0, 0.0])) == "kind"
     assert rejected(h, p.encode(p.INPUTS, p.run_id_field("other"), SESSION, 1, 0.001, [0.0] * 5)) == "run_id"

@@ -23,6 +23,13 @@ def test_round_trip_is_exact():
     assert p.session_of(data) == SESSION and p.kind_of(data) == p.COMMAND
 
 
+def test_an_array_encodes_as_its_values_do():
+    codec = p.Codec(p.INPUTS, p.COMMAND, RUN, SESSION)
+    values = np.array([0.1, -2.5e-300, 1e308, math.pi, -0.0] * 30)
+    assert codec.encode_array(7, 0.007, values) == codec.encode(7, 0.007, values.tolist())
+    assert codec.encode_array(7, 0.007, values[:0]) == codec.encode(7, 0.007, [])
+
+
 @pytest.mark.parametrize(
     "mutate,category",
     [
