@@ -357,8 +357,11 @@ def _faults(fail, m: schema.ScenarioFile, controllers: dict[str, ControllerSpec]
                 f"a controller of this scenario ({', '.join(controllers) or 'none'}), got {short_repr(item.role)}",
             )
         at = schema.resolve_time(item.at, m.duration)
-        if not 0.0 <= at <= m.duration:
-            raise fail(f"{where}.at", f"a time in [0.0, {m.duration}], got {short_repr(item.at)}")
+        if not 0.0 <= at or round(at / m.step) >= round(m.duration / m.step):
+            # (at the end no tick is left for it to act on, or to be seen in: it would do nothing)
+            last = (round(m.duration / m.step) - 1) * m.step
+            expected = f"a time before the run's last step, in [0.0, {last:g}] s"
+            raise fail(f"{where}.at", f"{expected}, got {short_repr(item.at)}")
         extra = {k: getattr(item, k) for k in ("count", "duration", "delay", "restart_after") if hasattr(item, k)}
         faults.inject.append(Injection(item.action, item.role, at, **extra))
     return faults

@@ -434,7 +434,7 @@ CheckModel = Annotated[
 
 class InjectBase(Section):
     role: choice(tuple(ROLES), "a role") = Field(description="a controller of this scenario")
-    at: Time = Field(description="when, simulated s from the start (or end-N)")
+    at: Time = Field(description="when, simulated s from the start (or end-N), before the run's last step")
 
 
 class Kill(InjectBase):

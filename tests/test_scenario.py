@@ -215,6 +215,17 @@ def test_windows_relative_to_the_end():
     assert sc.faults.inject[0].at == 19.0
 
 
+def test_a_fault_injected_at_the_end_is_refused_not_left_to_do_nothing():
+    """At the end no tick is left for the fault to act on or be seen in: the run would pass as
+    if none was asked for. The last step before it is the latest time (the control)."""
+    expected = r"faults.inject.0.at: a time before the run's last step, in \[0.0, 19.999\] s"
+    for at in ("end", 20.0, 19.9995, "end-0"):
+        with pytest.raises(ScenarioError, match=expected):
+            _with_check(None, faults={"inject": [{"action": "kill", "role": "motor", "at": at}]})
+    sc = _with_check(None, faults={"inject": [{"action": "kill", "role": "motor", "at": 19.999}]})
+    assert sc.faults.inject[0].at == 19.999
+
+
 def test_the_readme_example_is_no_longer_bad_input():
     """`--set setpoints.omega_in=2.0 --set duration=5` on constant_swing used to fail on checks.1.window."""
     sc = load(ROOT / "scenarios/land/constant_swing.yaml", ["setpoints.omega_in=2.0", "duration=5"])

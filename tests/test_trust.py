@@ -205,7 +205,9 @@ def test_a_realtime_run_whose_plant_cannot_keep_the_clock_is_an_overrun_not_a_pa
     `overrun` fault of the bridge, exit 1, the figures in realtime_stats. Before, such a run
     said PASS. The control, the scenario's own 1 ms step, has no overrun."""
     short = ["--set", "checks=[]", "--set", "plots=[]", "--transport", "inproc", "--quiet"]
-    r = frobot("run", FIGURE8, "--realtime", "--out", tmp_path / "fast", "--set", "step=2e-6", "--set", "duration=0.2", *short)
+    r = frobot(
+        "run", FIGURE8, "--realtime", "--out", tmp_path / "fast", "--set", "step=2e-6", "--set", "duration=0.2", *short
+    )
     assert r.returncode == 1, r.stdout + r.stderr
     s = summary(tmp_path / "fast")
     (f,) = [f for f in s["faults"] if f["kind"] == "overrun"]
