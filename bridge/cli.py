@@ -230,11 +230,28 @@ def _default_out(scenario) -> Path:
     return Path("results") / scenario.name
 
 
+def _cannot_write(out: Path) -> str | None:
+    """Why `out` cannot hold a run's results (created here if need be), or None: said before
+    anything runs, as bad input (a read-only or missing file system, a file in its path)."""
+    import tempfile
+
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as e:
+        return f"--out {out}: {e.strerror or e}: expected a folder this process can write in"
+    return None
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from frobot.bridge.run import run_inproc, run_local, stop_on_sigterm
 
     scenario = _load(args)
     out = Path(args.out) if args.out else _default_out(scenario)
+    if why := _cannot_write(out):
+        _err(why)
+        return EXIT_BAD_INPUT
     if not args.quiet:
         print(
             f"frobot run {scenario.name}: {scenario.duration:g} s, step {scenario.step:g} s, "
@@ -289,6 +306,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         _err(f"sweep: --jobs {args.jobs}: expected a number of processes, 1 or more")
         return EXIT_BAD_INPUT
     out = Path(args.out) if args.out else sweep_folder(load(args.scenario).name)
+    if why := _cannot_write(out):
+        _err(f"sweep: {why}")
+        return EXIT_BAD_INPUT
     try:
         with stop_on_sigterm():  # SIGTERM as Ctrl-C: the points done are kept, with their tables
             summary = run_sweep(
@@ -334,6 +354,9 @@ def cmd_bridge(args: argparse.Namespace) -> int:
 
     scenario = _load(args)
     out = Path(args.out) if args.out else _default_out(scenario)
+    if why := _cannot_write(out):
+        _err(why)
+        return EXIT_BAD_INPUT
     conf = _zenoh_config(args, default_listen=[DEFAULT_LISTEN])
     summary = run_bridge(
         scenario,

@@ -971,6 +971,13 @@ def test_an_out_folder_that_is_a_file_is_bad_input(tmp_path):
     r = frobot("run", SWING, "--transport", "inproc", "--quiet", "--out", afile, "--set", "duration=0.1")
     assert r.returncode == 2 and "Traceback" not in r.stderr and "expected a folder" in r.stderr, r.stderr
     assert afile.read_text() == "not a folder"  # nothing lost
+    for args in (["run", SWING, "--transport", "inproc"], ["sweep", ROOT / "scenarios/land/omega_in_sweep.yaml"]):
+        r = frobot(*args, "--quiet", "--out", "/proc/frobot-results")  # where not even root can write
+        assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+        assert (
+            "--out /proc/frobot-results: No such file or directory: expected a folder this process can write in"
+            in r.stderr
+        )
     ok = frobot(
         "run",
         SWING,
