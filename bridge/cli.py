@@ -854,6 +854,9 @@ def main(argv: list[str] | None = None) -> int:
     from frobot.controllers.net import ConfigError
 
     args = build_parser().parse_args(argv)
+    for stream in (sys.stdout, sys.stderr):  # a path the terminal's encoding lacks is escaped, not a crash
+        if hasattr(stream, "reconfigure"):
+            stream.reconfigure(errors="backslashreplace")
     try:  # a crash in native code (the FMU, Zenoh) prints every thread's Python stack
         faulthandler.enable()
     except (AttributeError, ValueError, RuntimeError):  # stderr no file (pytest's capture), or closed (2>&-)

@@ -1009,3 +1009,16 @@ def test_a_bridge_whose_controllers_never_come_says_why_in_the_summary(tmp_path)
     assert bridge.wait(timeout=120) in (0, 1) and motor.wait(timeout=60) == 0
     s = summary(tmp_path / "with")
     assert s["incomplete"] is False and "error" not in s and s["timing"]["sim_time_s"] > 0.19
+
+
+def test_a_results_path_the_terminals_encoding_lacks_is_escaped_not_a_crash(tmp_path):
+    """With an ASCII terminal (PYTHONIOENCODING=ascii, LANG=C on old systems) the verdict line
+    printing `--out ü` raised UnicodeEncodeError after the run: exit 1 and no verdict on screen."""
+    args = [*FROBOT, "run", SWING, "--transport", "inproc", "--set", "duration=0.1", "--set", "checks=[]"]
+    env = {**os.environ, "PYTHONIOENCODING": "ascii"}
+    r = subprocess.run(
+        [*map(str, args), "--out", str(tmp_path / "ü")], capture_output=True, text=True, env=env, cwd=ROOT
+    )
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    assert f"PASS  constant_swing: no checks, no faults; results in {tmp_path}/\\xfc" in r.stdout
+    assert summary(tmp_path / "ü")["passed"] is True
