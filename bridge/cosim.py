@@ -19,8 +19,7 @@ import os
 import socket
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -53,20 +52,29 @@ class RunPhase:
     holding = False  # in a block that a stop must not cut (see held)
     held_stop = False  # a stop came meanwhile
 
-    @classmethod
-    @contextmanager
-    def held(cls) -> Iterator[None]:
-        """A stop (SIGTERM, SIGHUP, Ctrl-C under bridge/run.py's stop_on_sigterm) that comes in
-        the block waits for its end, then raises KeyboardInterrupt. (A signal mask would not do:
-        another thread of the process may take the signal and the handler still runs here.)"""
-        outer = cls.holding
-        cls.holding = True
-        try:
-            yield
-        finally:
-            cls.holding = outer
-        if cls.held_stop and not outer:
-            cls.held_stop = False
+    @staticmethod
+    def held() -> _Held:
+        """A block a stop (SIGTERM, SIGHUP, Ctrl-C under bridge/run.py's stop_on_sigterm) must not
+        cut: one that comes in it waits for its end, then raises KeyboardInterrupt. (A signal
+        mask would not do: another thread of the process may take the signal and the handler
+        still runs here.) Nestable."""
+        return _Held()
+
+
+class _Held:
+    """RunPhase.held's block: a class, not a generator's context manager, since a logged row
+    enters one (half the cost)."""
+
+    __slots__ = ("outer",)
+
+    def __enter__(self) -> None:
+        self.outer = RunPhase.holding
+        RunPhase.holding = True
+
+    def __exit__(self, *exc: object) -> None:
+        RunPhase.holding = self.outer
+        if RunPhase.held_stop and not self.outer:
+            RunPhase.held_stop = False
             raise KeyboardInterrupt
 
 

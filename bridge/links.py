@@ -210,8 +210,8 @@ class InprocLink:
             r = ROLES[role]
             if self.vectors and has_step_vector(controller):
                 pick = _picker([int(i) for i in i_in[role]])
-                outputs = tuple(zip((int(i) for i in i_out[role]), r.output_min, r.output_max))
-                self._vector_wiring[role] = (controller.step_vector, pick, outputs, len(outputs))
+                outputs = [int(i) for i in i_out[role]]
+                self._vector_wiring[role] = (controller.step_vector, pick, outputs, r.output_min, r.output_max)
                 continue
             scalars: list[tuple[str, int]] = []
             arrays: list[tuple[str, slice | np.ndarray]] = []
@@ -244,20 +244,19 @@ class InprocLink:
         bus, view, vector_wiring = self._bus, self._view, self._vector_wiring
         for role in due:
             if role in vector_wiring:
-                step_vector, pick, ports, n = vector_wiring[role]
+                step_vector, pick, outputs, lo, hi = vector_wiring[role]
                 values = step_vector(t, pick(view))
-                if len(values) != n:
-                    raise ControllerFault(
-                        role, "rejected", f"step_vector returned {len(values)} values, expected {n}", 0.0
-                    )
-                for v, (_, lo, hi) in zip(values, ports):
-                    if not lo <= v <= hi:
-                        _check_reply(self.stats, role, tick, values)
+                if len(values) != len(outputs):
+                    detail = f"step_vector returned {len(values)} values, expected {len(outputs)}"
+                    raise ControllerFault(role, "rejected", detail, 0.0)
+                # every value within its port's range (NaN is not) in two C loops, else say which
+                if not (all(map(le, lo, values)) and all(map(le, values, hi))):
+                    _check_reply(self.stats, role, tick, values)
                 try:
-                    for v, (i, _, _) in zip(values, ports):
+                    for i, v in zip(outputs, values):
                         view[i] = v  # a float64 view takes floats
                 except TypeError:  # an int, say: as the dict path's float()
-                    for v, (i, _, _) in zip(values, ports):
+                    for i, v in zip(outputs, values):
                         view[i] = float(v)  # type: ignore[call-overload]  # typeshed says int
                 continue
             step, scalars, arrays, pack, bounds, outputs = self._wiring[role]

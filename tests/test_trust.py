@@ -1022,3 +1022,19 @@ def test_a_results_path_the_terminals_encoding_lacks_is_escaped_not_a_crash(tmp_
     assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
     assert f"PASS  constant_swing: no checks, no faults; results in {tmp_path}/\\xfc" in r.stdout
     assert summary(tmp_path / "ü")["passed"] is True
+
+
+def test_a_stop_in_a_held_block_waits_for_the_outermost_end():
+    """RunPhase.held (a row to timeseries.csv and run.mcap, a sweep point's folder): a stop noted
+    inside raises KeyboardInterrupt when the outermost block ends, not before; none, no raise."""
+    from frobot.bridge.cosim import RunPhase
+
+    done = []
+    with RunPhase.held():  # the control: no stop
+        done.append("quiet")
+    with pytest.raises(KeyboardInterrupt):
+        with RunPhase.held():
+            with RunPhase.held():
+                RunPhase.held_stop = True  # what bridge/run.py's handler does while holding
+            done.append("inner block ended")
+    assert done == ["quiet", "inner block ended"] and not RunPhase.holding and not RunPhase.held_stop
