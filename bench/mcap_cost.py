@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from frobot.bridge import mcap_log
 from frobot.bridge.mcap_log import McapLog
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,6 +36,7 @@ def _run(scenario, mcap: bool, repeats: int) -> tuple[float, float, dict[str, in
 
     add, close = McapLog.add, McapLog.close
     McapLog.add, McapLog.close = timed(add), timed(close)  # instrumentation for this measurement only
+    process_rows, mcap_log.PROCESS_ROWS = mcap_log.PROCESS_ROWS, 10**9  # its cost in this process's thread
     best, best_log, sizes = float("inf"), float("inf"), {}
     try:
         for _ in range(repeats):
@@ -47,6 +49,7 @@ def _run(scenario, mcap: bool, repeats: int) -> tuple[float, float, dict[str, in
                 sizes = {p.name: p.stat().st_size for p in Path(out).iterdir() if p.is_file()}
     finally:
         McapLog.add, McapLog.close = add, close
+        mcap_log.PROCESS_ROWS = process_rows
     return best, best_log, sizes
 
 

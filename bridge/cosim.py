@@ -157,13 +157,17 @@ class Bridge:
         events: Sequence[tuple[int, Any]] = (),
         mcap: bool = True,
         view: str | None = None,
+        mcap_process: bool = True,
     ):
         """events: (tick, function) pairs called at the start of that tick (injected faults);
         mcap: write run.mcap (`--no-mcap`: false); view: "HOST:PORT" to serve the run live as a
-        Foxglove WebSocket (`--view`; port 0: any free one), None: no live view."""
+        Foxglove WebSocket (`--view`; port 0: any free one), None: no live view; mcap_process:
+        a long or real-time run's run.mcap by a process of its own (bridge/mcap_process.py;
+        false: always in this thread)."""
         self.sc, self.fmu, self.link, self.out = scenario, Path(fmu), link, Path(out_dir)
         self.events = sorted(events, key=lambda e: e[0])
         self.run_id, self.realtime, self.quiet, self.mcap, self.view = run_id, realtime, quiet, mcap, view
+        self.mcap_process = mcap_process
         self.faults: list[dict[str, Any]] = []
 
         roles = {name: ROLES[name] for name in scenario.controllers}

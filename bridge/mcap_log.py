@@ -54,9 +54,8 @@ from foxglove.messages import (
 from google.protobuf import descriptor_pb2
 
 import foxglove
-from frobot.bridge.plots import track_polyline
 from frobot.bridge.scenario_yaml import safe_dump, safe_load
-from frobot.controllers.roles import FMU_INPUTS, ROLES
+from frobot.bridge.track import track_polyline
 
 BODY_SIZE = (0.7, 0.3, 0.15)  # m: the robot drawn as a box, about its real size
 LEG_LENGTH = 0.25  # m, as drawn
@@ -559,24 +558,36 @@ class McapLog:
             )
 
 
-def for_bridge(bridge, bus_values: np.ndarray | None = None) -> McapLog | NoLog:
+# a run that logs this many rows, or runs in real time, has run.mcap written by a process of its
+# own (bridge/mcap_process.py): its start (about 0.3 s of the other core) is then paid back
+PROCESS_ROWS = 3000
+
+
+def for_bridge(bridge, bus_values: np.ndarray | None = None):
     """The run's log as the bridge's options say: run.mcap in the result folder unless
     `bridge.mcap` is false (`--no-mcap`), and the live view on `bridge.view` ("HOST:PORT",
     `--view`) if given. bus_values: what it reads at each row, the bridge's bus by default (or
-    a copy of it taken at the row)."""
+    a copy of it taken at the row). Without a live view, a long or real-time run's file is
+    written by a process of its own (McapProcess), the others' in this thread (McapLog)."""
+    from frobot.controllers.roles import FMU_INPUTS, ROLES
+
     want_file, view = bridge.mcap, bridge.view
     if not want_file and not view:
         return NoLog()
-    return McapLog(
-        bridge.out / "run.mcap" if want_file else None,
-        scenario=bridge.sc,
+    sc = bridge.sc
+    options: dict[str, Any] = dict(
+        scenario=sc,
         bus_values=bridge.bus.values if bus_values is None else bus_values,
         slices=bridge.bus.slices,
         plant_outputs=bridge.plant_outputs,
-        roles={n: ROLES[n] for n in bridge.sc.controllers},
+        roles={n: ROLES[n] for n in sc.controllers},
         fmu_inputs=FMU_INPUTS,
         faults=bridge.faults,
-        view=view,
-        quiet=bridge.quiet,
         batch_rows=1 if bridge.realtime or view else BATCH_ROWS,
     )
+    rows = sc.steps // sc.log_every + 1
+    if want_file and not view and bridge.mcap_process and (bridge.realtime or rows >= PROCESS_ROWS):
+        from frobot.bridge.mcap_process import McapProcess
+
+        return McapProcess(bridge.out / "run.mcap", **options)
+    return McapLog(bridge.out / "run.mcap" if want_file else None, view=view, quiet=bridge.quiet, **options)

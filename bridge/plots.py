@@ -15,6 +15,7 @@ import numpy as np
 
 from frobot.bridge.checks import AVERAGED, EPS, trailing_mean
 from frobot.bridge.scenario import Check, Plot
+from frobot.bridge.track import track_polyline
 from frobot.bridge.units import label, unit
 from frobot.plant.paper import SWING_RANGE, eq12
 
@@ -34,18 +35,6 @@ FIT_NAMES = {"eq12_sim": "the paper's simulation fit", "eq12_exp": "the paper's 
 STRAIGHT_MARGIN = 1.0  # m of a straight line drawn beyond the path at each end
 LEGEND_ROW_IN = 0.16  # inches a legend entry takes: the figure is as tall as its longest legend
 XY_WIDEST = 2.0  # the path plot's box is at most twice as long as it is high, or the reverse
-
-
-def track_polyline(shape: int, size: float) -> np.ndarray:
-    """The line on the floor as the plant draws it (plant/src/ccd.c), for plots: (n, 2)."""
-    if shape == 1:
-        return np.array([[-1e4, 0.0], [1e4, 0.0]])
-    t = np.linspace(0, 2 * np.pi, 1025)
-    if shape == 2:
-        return np.column_stack([size * np.sin(t), size - size * np.cos(t)])
-    if shape == 3:
-        return np.column_stack([size * np.sin(t), size * np.sin(t) * np.cos(t)])
-    return np.empty((0, 2))
 
 
 def _short(text: str, most: int = 48) -> str:

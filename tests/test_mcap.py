@@ -225,6 +225,10 @@ def test_pose_and_scene_bytes_decode_as_foxgloves_own_messages(figure8, tmp_path
     byte-identical. The oracle's file is written by the same run with only _poses replaced."""
     from frobot.bridge import mcap_log
 
+    # the figure8 fixture's file comes from run.mcap's writer process (85 s: 8501 rows); the
+    # oracle's is written in this thread, where _poses is replaced
+    assert 8501 >= mcap_log.PROCESS_ROWS
+    monkeypatch.setattr(mcap_log, "PROCESS_ROWS", 10**9)
     monkeypatch.setattr(mcap_log.McapLog, "_poses", _poses_from_foxglove_objects)
     run_inproc(load(FIGURE8), tmp_path / "oracle", quiet=True)
     _, _, ours, _ = read(figure8 / "run.mcap")
@@ -266,7 +270,13 @@ def test_rows_in_batches_or_one_by_one_give_the_same_messages(tmp_path, monkeypa
     assert messages(64) == one
     assert messages(7) == one  # 251 rows: 35 batches of 7 and one of 6
     assert sizes == [1, 64, 7]  # the runs did batch
-    run_inproc(load(FIGURE8, ["duration=0.3", "checks=[]", "plots=[]"]), tmp_path / "rt", quiet=True, realtime=True)
+    from frobot.bridge.cosim import Bridge
+    from frobot.bridge.links import InprocLink
+    from frobot.bridge.run import _fmu_for
+
+    sc = load(FIGURE8, ["duration=0.3", "checks=[]", "plots=[]"])
+    link = InprocLink(sc.controllers)  # (in real time run.mcap is else the writer process's: test_mcap_process.py)
+    Bridge(sc, _fmu_for(sc), link, tmp_path / "rt", run_id="rt", quiet=True, realtime=True, mcap_process=False).run()
     assert sizes[-1] == 1  # in real time, each row at once (a batch would hold the tick)
 
 

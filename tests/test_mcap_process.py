@@ -1,0 +1,154 @@
+"""run.mcap written by a process of its own (bridge/mcap_process.py) for long and real-time runs:
+the same file as the bridge's own thread writes, a readable file when the bridge is killed, and
+a run that ends when the writer is gone. Real runs, a real writer process, the real FMU."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from frobot.bridge import mcap_log, mcap_process
+from frobot.bridge.run import run_inproc, run_local
+from frobot.bridge.scenario import load
+
+ROOT = Path(__file__).resolve().parents[1]
+FIGURE8 = ROOT / "scenarios" / "land" / "figure8.yaml"
+KILL_STOP = ROOT / "scenarios" / "faults" / "kill_stop.yaml"
+
+
+def contents(path: Path) -> tuple[list, list]:
+    """Every message (topic, log time, bytes) in the file's order, and every attachment but
+    summary.json (it records the wall clock)."""
+    with open(path, "rb") as f:
+        messages = [(c.topic, m.log_time, m.data) for _, c, m in make_reader(f).iter_messages(log_time_order=False)]
+    with open(path, "rb") as f:
+        attached = [(a.name, a.log_time, a.data) for a in make_reader(f).iter_attachments() if a.name != "summary.json"]
+    return messages, attached
+
+
+@pytest.fixture
+def writers(monkeypatch) -> list[mcap_process.McapProcess]:
+    """The writer processes started (their bridge's side), in order."""
+    made: list[mcap_process.McapProcess] = []
+    init = mcap_process.McapProcess.__init__
+
+    def recording(self, *a, **kw):
+        init(self, *a, **kw)
+        made.append(self)
+
+    monkeypatch.setattr(mcap_process.McapProcess, "__init__", recording)
+    return made
+
+
+def test_the_writer_process_writes_what_the_bridges_thread_writes(tmp_path, monkeypatch, writers):
+    """kill_stop over Zenoh (a `left` fault in /log, its entry changed after it was recorded),
+    once with run.mcap written in the bridge's thread, once by the writer process: the same
+    messages in the same order, the same attachments."""
+    sc = load(KILL_STOP, ["duration=4"])
+    monkeypatch.setattr(mcap_log, "PROCESS_ROWS", 10**9)
+    thread = run_local(sc, tmp_path / "thread", quiet=True)
+    assert not writers  # the control: 801 rows, in the thread
+    monkeypatch.setattr(mcap_log, "PROCESS_ROWS", 1)
+    process = run_local(sc, tmp_path / "process", quiet=True)
+    assert len(writers) == 1 and writers[0].proc is None  # a writer did it, and was closed
+    assert [f["kind"] for f in thread["faults"]] == [f["kind"] for f in process["faults"]] == ["left"]
+    ours, theirs = contents(tmp_path / "process" / "run.mcap"), contents(tmp_path / "thread" / "run.mcap")
+    assert ours == theirs
+    assert any(t == "/log" and b"fault: motor left" in d for t, _, d in ours[0])
+    csv = np.genfromtxt(tmp_path / "process" / "timeseries.csv", delimiter=",", names=True)["time"]
+    assert [t for topic, t, _ in ours[0] if topic == "/plant/outputs"] == [round(t * 1e9) for t in csv]
+
+
+def test_a_long_run_and_a_real_time_run_hand_their_rows_to_the_writer(tmp_path, writers):
+    """figure8 over 30 s (3001 rows, over PROCESS_ROWS) in batches of 64; 0.3 s in real time, each row at
+    once (the tick hands it over, it does not encode it); a short lockstep run in the thread (the control)."""
+    run_inproc(load(FIGURE8, ["duration=0.3", "checks=[]", "plots=[]"]), tmp_path / "short", quiet=True)
+    assert not writers
+    run_inproc(load(FIGURE8, ["duration=30", "checks=[]", "plots=[]"]), tmp_path / "long", quiet=True)
+    run_inproc(load(FIGURE8, ["duration=0.3", "checks=[]", "plots=[]"]), tmp_path / "rt", quiet=True, realtime=True)
+    assert [len(w.batch) for w in writers] == [mcap_log.BATCH_ROWS, 1]
+    for name, rows in (("long", 3001), ("rt", 31)):
+        messages, _ = contents(tmp_path / name / "run.mcap")
+        times = [t for topic, t, _ in messages if topic == "/plant/outputs"]
+        csv = np.genfromtxt(tmp_path / name / "timeseries.csv", delimiter=",", names=True)["time"]
+        assert times == [round(t * 1e9) for t in csv] and len(times) == rows, name
+
+
+def test_a_sigkilled_run_leaves_a_readable_run_mcap(tmp_path):
+    """SIGKILL of `frobot run` in the middle of a long run: the writer sees its pipe end and
+    finishes run.mcap with the rows it was given, so the file reads to its end with its index.
+    (Written in the bridge's thread, such a file ended in a half chunk: reading its messages
+    failed with RecordLengthLimitExceeded.)"""
+    out = tmp_path / "k"
+    args = ["--set", "duration=400", "--set", "checks=[]", "--set", "plots=[]"]
+    run = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "frobot.bridge.cli",
+            "run",
+            str(FIGURE8),
+            "--transport",
+            "inproc",
+            "--quiet",
+            "--out",
+            str(out),
+            *args,
+        ],
+        cwd=ROOT,
+    )
+    csv = out / "timeseries.csv"
+    while not (csv.exists() and csv.stat().st_size > 200_000):
+        assert run.poll() is None
+        time.sleep(0.02)
+    run.send_signal(signal.SIGKILL)
+    run.wait()
+    rows = len(csv.read_text().splitlines()) - 1
+    deadline = time.monotonic() + 20
+    while True:  # the writer finishes on its own, a moment later
+        try:
+            with open(out / "run.mcap", "rb") as f:
+                reader = make_reader(f)
+                assert reader.get_summary() is not None
+                times = [m.log_time for _, c, m in reader.iter_messages() if c.topic == "/plant/outputs"]
+            break
+        except Exception:
+            assert time.monotonic() < deadline, "run.mcap not finished 20 s after the kill"
+            time.sleep(0.2)
+    assert 0 < len(times) and times == [i * 10_000_000 for i in range(len(times))]  # every row to there, in order
+    assert rows >= 1000 and len(times) >= 64  # (the rows still queued in the killed bridge are lost with it)
+
+
+def test_a_writer_that_dies_ends_the_run_with_its_rows_kept(tmp_path, monkeypatch):
+    """The writer process killed at the 500th row: the run ends as a crash (the summary says
+    run.mcap's writer stopped), timeseries.csv keeps its rows; a run without the kill passes
+    (the control)."""
+    monkeypatch.setattr(mcap_log, "PROCESS_ROWS", 1)
+    sc = load(FIGURE8, ["duration=20", "checks=[]", "plots=[]"])
+    assert run_inproc(sc, tmp_path / "ok", quiet=True)["passed"]
+    add = mcap_process.McapProcess.add
+    count = [0]
+
+    def killing(self, row):
+        count[0] += 1
+        if count[0] == 500:
+            os.kill(self.proc.pid, signal.SIGKILL)
+            self.proc.wait()
+        add(self, row)
+
+    monkeypatch.setattr(mcap_process.McapProcess, "add", killing)
+    with pytest.raises(RuntimeError, match="run.mcap: its writer process stopped taking rows"):
+        run_inproc(sc, tmp_path / "killed", quiet=True)
+    s = json.loads((tmp_path / "killed" / "summary.json").read_text())
+    assert "crashed at t = " in s["error"] and "run.mcap: its writer process stopped taking rows" in s["error"]
+    csv = np.genfromtxt(tmp_path / "killed" / "timeseries.csv", delimiter=",", names=True)["time"]
+    assert len(csv) >= 500
