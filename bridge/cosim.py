@@ -504,6 +504,8 @@ class Lockstep:
                     entry["action"] += f"; not back within max_wait {faults.max_wait:g} s, the run ends"
                     return False
                 entry["back_after_s"] = round(time.monotonic() - back0, 3)
+                if not _same_controller(link, fault.role, entry):
+                    return False
                 peers = link.peers(fault.role)
                 replayed = {n: link.replay(n) for n in peers}  # a restarted host lost every role's state
                 entry["replayed_ticks"] = replayed[fault.role]
@@ -534,6 +536,19 @@ class Lockstep:
 def lateness(ms: float, digits: int = 3) -> str:
     """A percentile of RealTime's lateness histogram, whose last bin holds everything from 100 ms on."""
     return ">= 100 ms" if ms >= 100.0 - 1e-6 else f"{ms:.{digits}f} ms"
+
+
+def _same_controller(link: Link, role: str, entry: dict[str, Any]) -> bool:
+    """Whether the process back in `role`'s place (after a `left` fault) runs what the one that
+    left ran; if not, the fault is not recovered and `entry` says why: the replay would drive the
+    rest of the run with another controller's commands, credited to the first one."""
+    why, info = link.changed(role)
+    if "pid" in info:
+        entry["restarted"] = {k: info[k] for k in ("host", "pid") if k in info}
+    if why is None:
+        return True
+    entry["action"] += f"; the controller back in its place is not the one that left ({why}), the run ends"
+    return False
 
 
 class RealTime:
@@ -629,6 +644,9 @@ class RealTime:
             if role not in self.away:
                 continue  # back with a peer of its host, just now
             if entry["kind"] == "left" and link.is_back(role):  # (its whole host)
+                if not _same_controller(link, role, entry):
+                    stop = True
+                    continue
                 for peer in link.peers(role):  # the roles of one process come back together
                     away = self.away.get(peer)
                     if away is not None and away[0]["kind"] == "left":

@@ -90,7 +90,7 @@ class Link(Protocol):
     Lockstep uses `exchange` (the whole tick: inputs read from and outputs written to the bus
     given to `wire`), and `send` / `gather` / `wait_alive` / `replay` to recover from a fault.
     Real time uses `send` and `poll`, and `lost` / `is_back` to see controllers leave and come
-    back. `send` reads the roles' inputs from the bus; `peers` are the roles that share a
+    back; `changed` says whether one that came back runs what the one that left ran. `send` reads the roles' inputs from the bus; `peers` are the roles that share a
     process with a role (they leave and come back together). Every call that waits takes a
     timeout: nothing blocks for ever."""
 
@@ -108,6 +108,7 @@ class Link(Protocol):
     def lost(self) -> dict[str, float]: ...
     def is_back(self, role: str) -> bool: ...
     def wait_alive(self, role: str, timeout: float) -> bool: ...
+    def changed(self, role: str) -> tuple[str | None, dict[str, Any]]: ...
     def replay(self, role: str) -> int: ...
     def peers(self, role: str) -> list[str]: ...
     def collect_controller_rejections(self) -> None: ...
@@ -283,6 +284,9 @@ class InprocLink:
 
     def wait_alive(self, role: str, timeout: float) -> bool:
         return True
+
+    def changed(self, role: str) -> tuple[str | None, dict[str, Any]]:
+        return None, {}
 
     def replay(self, role: str) -> int:
         return 0
@@ -520,6 +524,7 @@ class ZenohLink:
         self.left: dict[str, float] = {}  # role -> monotonic time its token went
         self._lock = threading.Lock()
         self.waiting_since: float | None = None
+        self.started: dict[str, dict[str, Any]] = {}  # each role's info at the start
         self.timeout = 5.0
         self._closing = False
         groups = host_groups(controllers)
@@ -653,6 +658,7 @@ class ZenohLink:
             time.sleep(0.01)
         deadline = time.monotonic() + 3.0  # for them all
         info = {role: self._info_of(role, deadline) for role in self.specs}
+        self.started = {role: dict(i) for role, i in info.items()}  # what a restarted host must run too
         # drop anything that arrived before the start (stale or foreign messages)
         for channel in self.replies.values():
             while channel.try_recv() is not None:
@@ -955,6 +961,25 @@ class ZenohLink:
             back = all(r in self.alive for r in h.roles)
         # a MatchingStatus (the stubs say bool, and bool() of it is always True)
         return back and bool(self.publishers[h.name].matching_status.matching)  # type: ignore[attr-defined]
+
+    def changed(self, role: str) -> tuple[str | None, dict[str, Any]]:
+        """Whether the host of `role`, back after it left, runs what the host that started the
+        run ran: (what differs: a role's implementation or parameters, or its info not given
+        within 3 s; None when nothing), and its info for `role` (its pid, its host). The replay
+        gives the numbers of a run without the fault only when it is the same controller."""
+        deadline, why, mine = time.monotonic() + 3.0, None, {}
+        for r in self.host_of[role].roles:
+            was, now = self.started.get(r, {}), self._info_of(r, deadline)
+            if r == role:
+                mine = now
+            if why is not None or was.get("session") != self.session_nonce:
+                continue  # (nothing to compare with: its info did not come at the start)
+            if now.get("session") != self.session_nonce:
+                why = f"{r} did not say what it runs within 3 s"
+            for key in ("impl", "params"):
+                if why is None and now.get(key) != was.get(key):
+                    why = f"{r} runs {key} {json.dumps(now.get(key))}, not {json.dumps(was.get(key))}"
+        return why, mine
 
     def wait_alive(self, role: str, timeout: float) -> bool:
         """Block until `role` is back (a restarted controller), at most `timeout` s."""

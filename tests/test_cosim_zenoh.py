@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import yaml
 
 from frobot.controllers.net import free_tcp_port
@@ -196,6 +197,37 @@ def test_wait_policy_holds_time_until_a_restarted_controller_is_back(tmp_path):
     assert fault["kind"] == "left" and fault["recovered"] is True and fault["back_after_s"] >= 0.9
     assert summary["timing"]["steps"] == 8000  # the whole run, no tick skipped
     assert summary["metrics"]["v_mean_second_half"] > 0.3
+
+
+@pytest.mark.parametrize(
+    "swap", [["--impl", "ff_pd"], ["--impl", "pid", "--param", "kp=123"]], ids=["other_impl", "other_params"]
+)
+def test_a_controller_back_in_the_place_of_another_is_refused_not_credited_to_it(tmp_path, swap):
+    """Policy wait, the pid motor killed, and another controller started in its place (another
+    implementation, or other parameters): the `left` fault is not recovered and says why, exit 1.
+    Before, the replay let the newcomer drive the rest of the run, PASS, and summary.json credited
+    the first one's impl and pid. The same controller restarted recovers (the test above)."""
+    scen = short_scenario(tmp_path, 8.0, faults={"policy": "wait", "start_timeout": 60})
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out = tmp_path / "out"
+    bridge = start("bridge", scen, "--out", out, "--run-id", "swap", "--listen", endpoint, "--quiet")
+    args = ("controller", "motor", "--run-id", "swap", "--connect", endpoint)
+    motor = start(*args, "--impl", "pid")
+    while "ready" not in motor.stderr.readline():
+        pass
+    time.sleep(0.5)
+    motor.send_signal(signal.SIGKILL)
+    motor.wait()
+    second = start(*args, *swap, "--quiet")
+    assert bridge.wait(timeout=120) == 1, bridge.stderr.read()
+    second.wait(timeout=30)
+    s = json.loads((out / "summary.json").read_text())
+    (fault,) = s["faults"]
+    assert fault["kind"] == "left" and fault["recovered"] is False and s["passed"] is False
+    why = 'motor runs impl "ff_pd", not "pid"' if "ff_pd" in swap else 'motor runs params {"kp": 123'
+    assert "the controller back in its place is not the one that left (" + why in fault["action"], fault
+    assert fault["restarted"]["pid"] == second.pid != s["hosts"]["motor"]["pid"]
+    assert s["timing"]["steps"] < 8000  # ended there
 
 
 def test_run_through_a_router_between_bridge_and_controller(tmp_path):

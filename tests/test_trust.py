@@ -389,7 +389,10 @@ def test_a_restarted_controller_that_crashes_in_its_replay_leaves_the_left_fault
         "--set", "faults.policy=wait", "--set", "faults.max_wait=30", "--set", "checks=[]", "--set", "duration=10",
         *pacing,
     )  # fmt: skip
-    first = start("controller", "motor", "--impl", "pid", "--run-id", "rebug", "--connect", endpoint)
+    # the same implementation both times (another is refused when it comes back: test_cosim_zenoh),
+    # the first without the bug
+    client = [sys.executable, str(ROOT / "tests/clients/buggy_controller.py"), "motor", "pid"]
+    first = subprocess.Popen([*client, "none", "0", "rebug", endpoint], cwd=ROOT, stderr=subprocess.DEVNULL)
     buggy = None
 
     def logged() -> int:
@@ -403,11 +406,7 @@ def test_a_restarted_controller_that_crashes_in_its_replay_leaves_the_left_fault
         first.kill()
         first.wait()
         buggy = subprocess.Popen(
-            [sys.executable, str(ROOT / "tests/clients/buggy_controller.py"), "motor", "pid", "raise", "0.3", "rebug"]
-            + [endpoint],
-            cwd=ROOT,
-            stderr=subprocess.PIPE,
-            text=True,
+            [*client, "raise", "0.3", "rebug", endpoint], cwd=ROOT, stderr=subprocess.PIPE, text=True
         )
         assert bridge.wait(timeout=60) == 1, bridge.stderr.read()
         assert buggy.wait(timeout=30) == 1, buggy.stderr.read()  # type: ignore[union-attr]
