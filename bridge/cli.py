@@ -231,16 +231,24 @@ def _default_out(scenario) -> Path:
 
 
 def _cannot_write(out: Path) -> str | None:
-    """Why `out` cannot hold a run's results (created here if need be), or None: said before
-    anything runs, as bad input (a read-only or missing file system, a file in its path)."""
+    """Why `out` cannot hold a run's results, or None: said before anything runs, as bad input
+    (a read-only or missing file system, a file in its path). Tried by writing a file in it; the
+    folders made for that are removed again (a run refused later leaves nothing behind)."""
     import tempfile
 
+    made = [p for p in [out, *out.parents] if not p.exists()]
     try:
         out.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=out):
             pass
     except OSError as e:
         return f"--out {out}: {e.strerror or e}: expected a folder this process can write in"
+    finally:
+        for p in made:  # deepest first
+            try:
+                p.rmdir()
+            except OSError:
+                pass
     return None
 
 
