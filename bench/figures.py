@@ -322,6 +322,7 @@ def inproc_paths(
     return {
         **best,
         "repeats": repeats,
+        "duration_s": duration,
         "identical": series["vectors"] == series["dicts"] == series["vectors_no_mcap"],
     }
 
@@ -588,6 +589,7 @@ def run_all(quick: bool = False) -> dict:
 
     import fmpy
 
+    from frobot.bridge.scenario import load
     from frobot.plant.build import ensure_fmus
 
     fmu3, fmu2 = ensure_fmus()
@@ -599,7 +601,10 @@ def run_all(quick: bool = False) -> dict:
     loop = closed_loop(duration=dur, scenario=FIGURE8)
     swing = closed_loop(duration=dur, scenario=SCENARIO)
     bare = bare_loop(fmu3, duration=dur, scenario=FIGURE8)
-    paths = inproc_paths(fmu3, duration=dur, scenario=FIGURE8, repeats=2 if quick else 3)
+    # the whole figure8 (85 s): long enough that run.mcap is written by its own process, as a user's run of it is
+    paths = inproc_paths(
+        fmu3, duration=dur if quick else load(FIGURE8).duration, scenario=FIGURE8, repeats=2 if quick else 3
+    )
     peer = run_peers(fmu3, fmu2, duration=dur, slow_duration=1.0 if quick else 3.0)
     ctrl = controller_costs(1000 if quick else 5000)
     bound = figure8_bound(paths["bare"], ctrl)
@@ -648,8 +653,8 @@ def run_all(quick: bool = False) -> dict:
     )
     pb = paths["bare"]
     print(
-        f"  figure8 in-process against the bare loop, each the best of {paths['repeats']:g}, interleaved "
-        "(the same bits each way: "
+        f"  figure8 ({paths['duration_s']:g} s) in-process against the bare loop, each the best of "
+        f"{paths['repeats']:g}, interleaved (the same bits each way: "
         f"{'yes' if paths['identical'] else 'NO'})"
     )
     print(f"      the bare loop (the ceiling)                              {pb:6.1f}x")

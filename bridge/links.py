@@ -90,9 +90,10 @@ class Link(Protocol):
     Lockstep uses `exchange` (the whole tick: inputs read from and outputs written to the bus
     given to `wire`), and `send` / `gather` / `wait_alive` / `replay` to recover from a fault.
     Real time uses `send` and `poll`, and `lost` / `is_back` to see controllers leave and come
-    back; `changed` says whether one that came back runs what the one that left ran. `send` reads the roles' inputs from the bus; `peers` are the roles that share a
-    process with a role (they leave and come back together). Every call that waits takes a
-    timeout: nothing blocks for ever."""
+    back; `changed` says whether one that came back runs what the one that left ran. `send`
+    reads the roles' inputs from the bus; `peers` are the roles that share a process with a role
+    (they leave and come back together). Every call that waits takes a timeout: nothing blocks
+    for ever."""
 
     transport: str
     stats: LinkStats
