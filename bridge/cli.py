@@ -329,8 +329,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 point_plots=args.point_plots,
                 plot=args.plot,
             )
-    except (ClusterError, PointError) as e:
+    except ClusterError as e:
         _err(f"sweep: {e}")
+        return EXIT_FAILED
+    except PointError as e:  # (the tables are written: sweep.json says which points were not run)
+        _err(f"sweep: {e}; the points done are in the tables in {out}")
         return EXIT_FAILED
     if summary["interrupted"]:
         n, total = len(summary["points"]), len(summary["points"]) + len(summary["not_run"])

@@ -168,14 +168,23 @@ class InprocLink:
         it; False steps every one through its dict `step` (the same numbers, slower)."""
         self.controllers = {}
         self.params = {name: dict(spec.params) for name, spec in controllers.items()}
+        self.refused: str | None = None  # a controller that could not be made: said by start
         for name, spec in controllers.items():
             cls = implementation(name, spec.impl)
-            self.controllers[name] = cls(spec.period, **spec.params)
+            try:  # (its design may fail on the scenario's plant: an LQR without control authority)
+                self.controllers[name] = cls(spec.period, **spec.params)
+            except Exception as e:
+                self.refused = f"controller {name} could not take this run's config: {type(e).__name__}: {e}"
+                break
         self.vectors = vectors
         self.replies: dict[str, Reply] = {}
         self.stats = LinkStats()
 
     def start(self, timeout: float) -> dict[str, dict[str, Any]]:
+        """As a host that cannot take its config says so over Zenoh: StartError, which the bridge
+        records in summary.json ("did not start: ...")."""
+        if self.refused is not None:
+            raise StartError(self.refused)
         for c in self.controllers.values():
             c.reset()
         host = socket.gethostname()

@@ -40,6 +40,9 @@ class ScenarioError(ValueError):
         super().__init__(f"{path}: {field_name}: {expected}" if field_name else f"{path}: {expected}")
         self.path, self.field, self.expected = str(path), field_name, expected
 
+    def __reduce__(self):  # (pickled from a sweep's worker process: rebuilt with its three arguments)
+        return ScenarioError, (self.path, self.field, self.expected)
+
 
 def _set_error(assignment: str, field_name: str, expected: str, path: Path | str) -> ScenarioError:
     """An error of a --set override: named by the option and the field, the file it overrides

@@ -69,7 +69,8 @@ def _values(text: str, path: Path, assignment: str) -> list[Any]:
 
 
 class PointError(RuntimeError):
-    """A point raised instead of giving a result: the sweep stops, the points done stay written."""
+    """A point gave no result (its worker died; a point's own exception is its result, failed):
+    the sweep stops, the points done stay written with their tables."""
 
     def __init__(self, name: str, error: BaseException):
         super().__init__(f"point {name}: {type(error).__name__}: {error}")
@@ -122,6 +123,14 @@ def plan(
     durations, setpoints = [], []
     for p in points:
         sc = load(path, fixed + _assignments(p))
+        if sc.faults.inject:  # (run_inproc refuses them: the point would fail, not the sweep's input)
+            where = ", ".join(_assignments(p)) or "every point"
+            raise ScenarioError(
+                path,
+                "faults.inject",
+                f"no injected faults in a sweep ({where}): its points run in-process, and faults are injected "
+                "into controller processes; sweep the scenario without them, or run a point with `frobot run`",
+            )
         durations.append(sc.duration)
         setpoints.append(sc.setpoints)
         columns = [
@@ -187,6 +196,10 @@ def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: 
         _Worker.running = True
         try:
             s = run_inproc(sc, Path(tmp), quiet=True, run_id=run_id, mcap=False)
+        except Exception as e:  # the point's own failure (a controller that cannot be designed for its
+            # plant, a crash): the point fails with it, the sweep goes on (its folder keeps summary.json)
+            error = f"{type(e).__name__}: {e}"
+            s = {"passed": False, "checks": [], "metrics": {}, "timing": {"sim_time_s": 0.0}, "error": error}
         finally:
             _Worker.running = False
         files = {p.relative_to(tmp).as_posix(): p.read_bytes() for p in sorted(Path(tmp).rglob("*")) if p.is_file()}
@@ -195,6 +208,7 @@ def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: 
         "checks": s["checks"],
         "metrics": s["metrics"],
         "timing": s["timing"],
+        **({"error": s["error"]} if "error" in s else {}),
         "worker": f"{socket.gethostname()}:{os.getpid()}",
         "files": files,
     }
@@ -317,7 +331,8 @@ class Progress:
         if self.tty:
             self.stream.write("\r\x1b[K")
             self.stream.flush()
-        print(f"  {'PASS' if result['passed'] else 'FAIL'}  {name}", flush=True)
+        verdict = "PASS" if result["passed"] else "FAIL"
+        print(f"  {verdict}  {name}" + (f": {result['error']}" if "error" in result else ""), flush=True)
         self.stream.write(("\r" if self.tty else "") + self.line() + ("" if self.tty else "\n"))
         self.stream.flush()
 
@@ -367,7 +382,7 @@ def run_sweep(
     results: dict[int, dict[str, Any]] = {}
     progress = Progress(len(calls), sum(p.durations), quiet=quiet)
     t0 = time.perf_counter()
-    interrupted = False
+    interrupted, failed = False, None
     with context as r:
         label, workers = r.label, r.workers
         out.mkdir(parents=True, exist_ok=True)  # once the runner is there: a cluster that is not leaves no folder
@@ -384,12 +399,21 @@ def run_sweep(
             interrupted = True
             if hasattr(r, "stop"):
                 r.stop()
+        except PointError as e:  # the engine lost a point (its worker died): the points done are kept too
+            failed = e
+            if hasattr(r, "stop"):
+                r.stop()
         # from here on, as after a run's ticks, SIGTERM and Ctrl-C are ignored (stop_on_sigterm):
         # the points are in, and the tables must not be cut short
         RunPhase.finishing = True
     wall = time.perf_counter() - t0
     progress.close()
-    return write_tables(out, p, results, wall=wall, backend=label, workers=workers, interrupted=interrupted)
+    summary = write_tables(
+        out, p, results, wall=wall, backend=label, workers=workers, interrupted=interrupted, error=failed
+    )
+    if failed is not None:
+        raise failed
+    return summary
 
 
 def _clear_earlier_sweep(out: Path, p: Plan) -> None:
@@ -403,6 +427,8 @@ def _clear_earlier_sweep(out: Path, p: Plan) -> None:
 
 def _row(plan_: Plan, i: int, r: dict[str, Any]) -> dict[str, Any]:
     row: dict[str, Any] = {"point": plan_.names[i], **plan_.points[i], "passed": r["passed"]}
+    if "error" in r:  # (a point that raised: no checks, no metrics)
+        row["error"] = r["error"]
     for k, c in enumerate(r["checks"]):  # by position: a sweep may rename a check per point
         row[f"check_{k}"] = c["value"]
         row[f"check_{k}_passed"] = c["passed"]
@@ -462,10 +488,11 @@ def write_tables(
     backend: str,
     workers: int,
     interrupted: bool = False,
+    error: BaseException | None = None,
 ) -> dict[str, Any]:
     """sweep.csv, sweep.parquet, sweep.json and the plot, of the points `done` (index -> result;
-    every point unless the sweep was `interrupted`: then no verdict, and the points not run are
-    named)."""
+    every point unless the sweep was `interrupted` or stopped by an `error` of its engine: then
+    no verdict, the points not run are named, and the error said)."""
     order = sorted(done)
     results = [done[i] for i in order]
     rows = [_row(plan_, i, done[i]) for i in order]
@@ -479,8 +506,9 @@ def write_tables(
     summary = {
         "scenario": str(plan_.path),
         "points": rows,
-        "passed": not interrupted and all(r["passed"] for r in results),
+        "passed": not interrupted and error is None and all(r["passed"] for r in results),
         "interrupted": interrupted,
+        **({"error": str(error)} if error is not None else {}),
         "not_run": [n for i, n in enumerate(plan_.names) if i not in done],
         "spread": spread(rows),
         "report": list(plan_.spec.get("metrics", {})),
@@ -585,22 +613,25 @@ def _plot(out: Path, points: list[dict[str, Any]], results: list[dict[str, Any]]
         ax = dev  # what follows labels the lower panel, whose x axis it is
     else:
         fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
-        for i in range(min(len(r["checks"]) for r in results)):
-            ys = [r["checks"][i]["value"] for r in results]
+        ran = [(xi, r) for xi, r in zip(x, results) if "error" not in r]  # (a point that raised has no values)
+        xs, rs = [xi for xi, _ in ran], [r for _, r in ran]
+        for i in range(min((len(r["checks"]) for r in rs), default=0)):
+            ys = [r["checks"][i]["value"] for r in rs]
             if all(isinstance(y, (int, float)) for y in ys):
                 ax.plot(
-                    x,
+                    xs,
                     ys,
                     "o-",
-                    label=f"check {i}: {results[0]['checks'][i]['kind']} {results[0]['checks'][i]['signal']}",
+                    label=f"check {i}: {rs[0]['checks'][i]['kind']} {rs[0]['checks'][i]['signal']}",
                 )
-        if all("v_mean_second_half" in r["metrics"] for r in results):
-            ax.plot(x, [r["metrics"]["v_mean_second_half"] for r in results], "s--", label="mean speed, 2nd half")
+        if rs and all("v_mean_second_half" in r["metrics"] for r in rs):
+            ax.plot(xs, [r["metrics"]["v_mean_second_half"] for r in rs], "s--", label="mean speed, 2nd half")
     ax.set_xlabel(key)
     if not numeric:
         ax.set_xticks(x, [str(p[key]) for p in points])
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "sweep.png")
     plt.close(fig)

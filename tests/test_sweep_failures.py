@@ -1,0 +1,94 @@
+"""A sweep whose points cannot run or fail: bad input before anything runs, a failed point in the
+table beside the others, and the points done kept when the engine loses a worker. Real `frobot
+sweep` processes, real worker processes, the real FMU."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
+KILL_STOP = ROOT / "scenarios" / "faults" / "kill_stop.yaml"
+STRAIGHT = ROOT / "scenarios" / "water" / "straight.yaml"
+OMEGA = ROOT / "scenarios" / "land" / "omega_in_sweep.yaml"
+
+
+def frobot(*args) -> subprocess.CompletedProcess:
+    return subprocess.run(FROBOT + [str(a) for a in args], capture_output=True, text=True, cwd=ROOT, timeout=300)
+
+
+def table(out: Path) -> list[dict[str, str]]:
+    with open(out / "sweep.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_a_sweep_of_a_scenario_with_injected_faults_is_bad_input(tmp_path):
+    """Its points run in-process, where faults are not injected: exit 2 before any runs, naming
+    the field. Before, the worker's error could not be sent back: BrokenProcessPool, blamed on
+    the first point, and no table. Without the injections it runs (the control)."""
+    sets = ["--set", "duration=3", "--set", "setpoints.omega_in=1.0,1.17", "--quiet"]
+    r = frobot("sweep", KILL_STOP, "--jobs", "1", "--out", tmp_path / "bad", *sets)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert "kill_stop.yaml: faults.inject: no injected faults in a sweep (setpoints.omega_in=1.0)" in r.stderr
+    assert not (tmp_path / "bad").exists()
+    ok = frobot("sweep", KILL_STOP, "--jobs", "1", "--out", tmp_path / "ok", *sets, "--set", "faults.inject=[]")
+    assert ok.returncode in (0, 1) and "Traceback" not in ok.stderr, ok.stderr
+    assert [row["point"] for row in table(tmp_path / "ok")] == ["00_omega_in=1", "01_omega_in=1.17"]
+
+
+def test_a_point_that_raises_is_a_failed_row_and_the_others_are_kept(tmp_path):
+    """One of three points cannot design its LQR fin controller (no pectoral area: no control
+    authority): that row says why, the two others are tabulated as they ran, exit 1. Before, the
+    sweep stopped there and wrote no table at all."""
+    out = tmp_path / "s"
+    r = frobot(
+        "sweep", STRAIGHT, "--jobs", "2", "--out", out, "--set", "duration=1", "--set", "checks=[]",
+        "--set", "controllers.fins.impl=lqr", "--set", "controllers.fins.params.plant.pectoral_area=0.03,0.02,0",
+    )  # fmt: skip
+    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
+    rows = table(out)
+    assert [(row["point"], row["passed"]) for row in rows] == [
+        ("00_pectoral_area=0.03", "True"),
+        ("01_pectoral_area=0.02", "True"),
+        ("02_pectoral_area=0", "False"),
+    ]
+    assert rows[0]["v_final"] and not rows[2]["v_final"]  # the points that ran have their metrics
+    assert "could not take this run's config: LinAlgError" in rows[2]["error"] and not rows[0]["error"]
+    s = json.loads((out / "sweep.json").read_text())
+    assert s["passed"] is False and s["not_run"] == [] and "error" not in s
+    point = json.loads((out / "02_pectoral_area=0" / "summary.json").read_text())
+    assert point["error"].startswith("did not start: controller fins could not take this run's config")
+    assert "FAIL  02_pectoral_area=0: StartError: controller fins" in r.stdout
+    assert (out / "sweep.png").stat().st_size > 1000
+
+
+def test_a_worker_killed_mid_sweep_keeps_the_points_done_with_their_tables(tmp_path):
+    """SIGKILL of the sweep's worker process while it runs the second point: the engine's
+    failure is said (exit 1), and the first point stays in sweep.csv and sweep.json, the others
+    named as not run. Before, nothing but the first point's folder was left."""
+    out = tmp_path / "s"
+    cmd = [*FROBOT, "sweep", str(OMEGA), "--jobs", "1", "--out", str(out), "--quiet", "--set", "duration=150"]
+    sweep = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (out / "00_omega_in=0.78" / "summary.json").exists():
+        assert sweep.poll() is None and time.monotonic() < deadline, sweep.stderr.read() if sweep.poll() else ""
+        time.sleep(0.05)
+    time.sleep(0.3)  # the second point under way
+    kids = subprocess.run(["ps", "-o", "pid=", "--ppid", str(sweep.pid)], capture_output=True, text=True).stdout
+    workers = [p for p in map(int, kids.split()) if b"spawn_main" in Path(f"/proc/{p}/cmdline").read_bytes()]
+    assert len(workers) == 1  # (not multiprocessing's resource tracker)
+    os.kill(workers[0], signal.SIGKILL)
+    _, err = sweep.communicate(timeout=120)
+    assert sweep.returncode == 1 and "Traceback" not in err, err
+    assert "the points done are in the tables in" in err
+    assert [row["point"] for row in table(out)] == ["00_omega_in=0.78"]
+    s = json.loads((out / "sweep.json").read_text())
+    assert s["passed"] is False and "BrokenProcessPool" in s["error"]
+    assert s["not_run"] == ["01_omega_in=1.17", "02_omega_in=1.56", "03_omega_in=1.95", "04_omega_in=2.34"]
