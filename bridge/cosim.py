@@ -344,10 +344,9 @@ class Bridge:
         write_json(self.out / "summary.json", summary)  # the verdict first: a plot that fails loses nothing
         plot_errors = []
         for p in sc.plots:
-            safe = "".join(ch if ch.isalnum() else "_" for ch in p.title)[:100]  # a file name's limit is 255 bytes
             try:
                 plot(
-                    self.out / "plots" / f"{safe}.png",
+                    self.out / "plots" / p.file_name,
                     p,
                     cols["time"],
                     cols,

@@ -123,6 +123,12 @@ class Plot:
     signals: list[str]
     kind: str = "time"  # "time": signals against time; "xy": the path (x, y) over the track
 
+    @property
+    def file_name(self) -> str:
+        """plots/<this>: the title, each character not a letter or digit as _, cut to 100 (a
+        file name's limit is 255 bytes)."""
+        return "".join(ch if ch.isalnum() else "_" for ch in self.title)[:100] + ".png"
+
 
 @dataclass
 class Scenario:
@@ -381,7 +387,15 @@ def _plots(fail, m: schema.ScenarioFile, known: set[str], log: list[str]) -> lis
                     f"plots.{i}.signals", f"a plant variable, setpoint or controller output, got {short_repr(s)}"
                 )
         log.extend(s for s in signals if s not in log)
-        plots.append(Plot(p.title if p.title is not None else ", ".join(signals), list(signals), p.kind))
+        plot = Plot(p.title if p.title is not None else ", ".join(signals), list(signals), p.kind)
+        same = [j for j, q in enumerate(plots) if q.file_name == plot.file_name]
+        if same:  # (the second picture would replace the first)
+            raise fail(
+                f"plots.{i}.title",
+                f"a title whose file differs from plots.{same[0]}'s ({short_repr(plots[same[0]].title)}): both "
+                f"give plots/{plot.file_name}, got {short_repr(plot.title)}",
+            )
+        plots.append(plot)
     return plots
 
 

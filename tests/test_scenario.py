@@ -324,3 +324,13 @@ def test_numbers_with_an_exponent_and_no_dot_are_numbers_everywhere(tmp_path):
         )
         assert r.returncode == 0, r.stderr
     assert (outs["4e2"] / "timeseries.csv").read_bytes() == (outs["400"] / "timeseries.csv").read_bytes()
+
+
+def test_two_plots_that_would_write_one_file_are_refused():
+    """'a/b' and 'a_b' both give plots/a_b.png: the second picture replaced the first, and
+    plot_errors said nothing. Distinct titles (the control) are taken, each to its own file."""
+    two = [{"title": "a/b", "signals": ["v"]}, {"title": "a_b", "signals": ["x"]}]
+    with pytest.raises(ScenarioError, match=r"plots.1.title: .*plots.0's \('a/b'\): both give plots/a_b.png"):
+        _with_check(None, plots=two)
+    sc = _with_check(None, plots=[two[0], {"title": "a b c", "signals": ["x"]}])
+    assert [p.file_name for p in sc.plots] == ["a_b.png", "a_b_c.png"]
