@@ -121,8 +121,18 @@ def plan(
     if plot:
         spec = {**spec, "plot": plot}
     durations, setpoints = [], []
-    for p in points:
-        sc = load(path, fixed + _assignments(p))
+    for i, p in enumerate(points):
+        try:
+            sc = load(path, fixed + _assignments(p))
+        except ScenarioError as e:  # a point's value: named by where it came from, not as a --set
+            key = next((k for k, a in zip(p, _assignments(p)) if e.path == f"--set {a}"), None)
+            if key is None:
+                raise
+            expected = e.expected.removesuffix(f" (overriding {path})")
+            axis = next((a for a in sets if a.partition("=")[0] == key), None) if axes else None
+            if axis is not None:
+                raise ScenarioError(f"--set {axis}", e.field, f"{expected} (point {point_name(i, p)})") from None
+            raise ScenarioError(path, _origin(spec, key), f"point {point_name(i, p)}: {e.field}: {expected}") from None
         if sc.faults.inject:  # (run_inproc refuses them: the point would fail, not the sweep's input)
             where = ", ".join(_assignments(p)) or "every point"
             raise ScenarioError(
@@ -151,6 +161,18 @@ def plan(
         durations,
         setpoints,
     )
+
+
+def _origin(spec: dict[str, Any], key: str) -> str:
+    """The field of the sweep spec that gave points their value of `key` (sweep.lhs.ranges.KEY,
+    sweep.grid.KEY, ...)."""
+    for name, block in spec.items():
+        if isinstance(block, dict):
+            if key in block.get("ranges", {}):
+                return f"sweep.{name}.ranges.{key}"
+            if key in block:
+                return f"sweep.{name}.{key}"
+    return f"sweep.{key}"
 
 
 def _yaml_value(v: Any) -> str:

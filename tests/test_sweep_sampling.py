@@ -139,13 +139,16 @@ def test_bad_spec_names_the_field(tmp_path, sweep, field):
         ({"grid": {"duration": [2.5]}, "metrics": {"check_0": {"check": 0}}}, "sweep.metrics.check_0"),
         ({"grid": {"duration": [2.5]}, "plot": "nope"}, "sweep.plot"),
         ({"lhs": {"n": 2, "seed": 1, "ranges": {"plant.nope": {"relative": 0.1}}}}, "sweep.lhs.ranges.plant.nope"),
-        ({"grid": {"plant.G": [7.0, -1.0]}}, "plant.G"),  # every point validated before anything runs
+        # every point validated before anything runs, named by where its value came from
+        ({"grid": {"plant.G": [7.0, -1.0]}}, "sweep.grid.plant.G"),
+        ({"lhs": {"n": 2, "seed": 1, "ranges": {"plant.mu_roll": [0.5, 1.5]}}}, "sweep.lhs.ranges.plant.mu_roll"),
     ],
 )
 def test_bad_report_or_point_is_found_before_anything_runs(tmp_path, sweep, field):
     with pytest.raises(ScenarioError) as e:
         plan(scenario(tmp_path, sweep), [])
     assert e.value.field == field
+    assert "--set" not in str(e.value)  # (a sample's value was blamed on a --set nobody typed)
     good = {"grid": {"duration": [2.5]}, "metrics": {"e": {"check": 0, "minus": "omega_in"}}, "plot": ["e", "check_0"]}
     assert len(plan(scenario(tmp_path, good), []).points) == 1
 
@@ -172,3 +175,10 @@ def test_the_robustness_scenario_samples_mass_and_rolling_friction_within_10_per
     for key, nominal in (("plant.G_p", 44.1), ("plant.G", 7.35), ("plant.mu_roll", 0.02)):
         xs = [q[key] for q in p.points]
         assert nominal * 0.9 <= min(xs) < nominal * 0.95 and nominal * 1.05 < max(xs) <= nominal * 1.1
+
+
+def test_a_bad_value_of_a_set_axis_names_that_option():
+    with pytest.raises(ScenarioError) as e:
+        plan(LAND / "omega_in_sweep.yaml", ["plant.mu_roll=0.5,1.5"])
+    assert e.value.path == "--set plant.mu_roll=0.5,1.5" and e.value.field == "plant.mu_roll"
+    assert "a number in [0, 1], got 1.5 (point 01_mu_roll=1.5)" in str(e.value)
