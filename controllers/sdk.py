@@ -28,6 +28,7 @@ from __future__ import annotations
 import builtins
 import copy
 import math
+import re
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -114,6 +115,11 @@ def _short(value: Any) -> str:
     return text if len(text) <= 80 else text[:77] + "..."
 
 
+# a decimal number written as a string ("400", "1.5e3"): taken as the number, as pydantic takes
+# the scenario's own numeric fields ("nan", "inf" and the like are not numbers here)
+_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
+
+
 def _finite(x: float) -> bool:
     try:
         return math.isfinite(x)
@@ -195,6 +201,8 @@ class Param:
         if value is None and self.optional:
             return None
         given, kind, ok = value, self.kind, True
+        if kind is float and isinstance(value, str) and _NUMBER.fullmatch(value.strip()):
+            value = float(value)  # a string that is a number, as the scenario's own fields take it
         if kind is float:
             ok = isinstance(value, (int, float)) and not isinstance(value, bool) and _finite(value)
             if ok:

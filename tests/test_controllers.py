@@ -184,7 +184,8 @@ def test_check_params_refuses_nan_negative_and_wrong_types_naming_what_was_expec
     for params, expected in (
         ({"kp": float("nan")}, "parameter 'kp' of motor/pid: expected a number >= 0 V/rad, got nan"),
         ({"u_max": -5}, "parameter 'u_max' of motor/pid: expected a number > 0 V, got -5"),
-        ({"kd": "4"}, "parameter 'kd' of motor/pid: expected a number >= 0 V.s/rad, got '4'"),
+        ({"kd": "four"}, "parameter 'kd' of motor/pid: expected a number >= 0 V.s/rad, got 'four'"),
+        ({"kd": "nan"}, "got 'nan'"),
         ({"ki": True}, "got True"),
         ({"hold_angle": 2.0}, "expected a number in [0, 1.5708] rad, or null, got 2.0"),
         ({"phi_min": 0.9}, "phi_min (0.9) must be below phi_max"),
@@ -197,6 +198,9 @@ def test_check_params_refuses_nan_negative_and_wrong_types_naming_what_was_expec
         with pytest.raises(ValueError):  # the constructor checks the same way
             PidMotor(0.001, **params)
     assert PidMotor.check_params({"hold_angle": None})["hold_angle"] is None
+    # a string that is a number is the number, as in the scenario's own fields (docs/scenarios.md)
+    assert PidMotor.check_params({"kd": "4", "kp": " 1.5e2 "})["kd"] == 4.0
+    assert PidMotor.check_params({"kp": " 1.5e2 "})["kp"] == 150.0
 
 
 def test_check_params_of_other_roles():
@@ -221,7 +225,8 @@ def test_plain_defaults_are_typed_by_their_value():
             return {}
 
     assert Plain.check_params({"volts": 6, "anything": [1]}) == {"volts": 6.0, "on": True, "mode": "a", "anything": [1]}
-    for bad in ({"volts": float("inf")}, {"volts": "8"}, {"on": 1}, {"mode": 2}):
+    assert Plain.check_params({"volts": "8"})["volts"] == 8.0  # a number as a string, as the scenario reads one
+    for bad in ({"volts": float("inf")}, {"volts": "eight"}, {"on": 1}, {"mode": 2}):
         with pytest.raises(ValueError, match=f"parameter '{next(iter(bad))}' of Plain: expected"):
             Plain.check_params(bad)
 
