@@ -72,15 +72,32 @@ class _Dumper(yaml.SafeDumper):
     """SafeDumper that quotes what _Loader would read as another type (the string "1e3")."""
 
 
-# YAML 1.2's floats with an exponent but no dot or no sign in it (1e3, -2E-5, 1.5e3): YAML 1.1,
-# which PyYAML reads, makes strings of them, so `kp: 1e3` or `--param kp=1e3` would be refused
-# as "not a number"
+# Numbers as in YAML 1.2's core schema (the editors' schema reads them so): 1e3, -2E-5 and 1.5e3
+# are floats, 0o17 an int; YAML 1.1's forms, which PyYAML reads alone, are not numbers: 1:30
+# (90, sexagesimal), 3_0 (30), 017 (octal 15). So `kp: 1e3` is a number, `duration: 1:30` a string
+# (refused where a number is expected, not 90 s)
+_INT = re.compile(r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$")
+_FLOAT = re.compile(
+    r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"  # 1.5, .5, 5., 1e3, -2E-5
+    r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"
+)
+
+
+def _construct_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
+    text = loader.construct_scalar(node)
+    if text.startswith(("0o", "0x")):
+        return int(text[2:], 8 if text[1] == "o" else 16)
+    return int(text, 10)  # (017 is 17, as in YAML 1.2)
+
+
 for _cls in (_Loader, _Dumper):
-    _cls.add_implicit_resolver(
-        "tag:yaml.org,2002:float",
-        re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
-        list("-+0123456789."),
-    )
+    _cls.yaml_implicit_resolvers = {
+        first: [(tag, rx) for tag, rx in resolvers if tag not in ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float")]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+    _cls.add_implicit_resolver("tag:yaml.org,2002:int", _INT, list("-+0123456789"))
+    _cls.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT, list("-+0123456789."))
+_Loader.add_constructor("tag:yaml.org,2002:int", _construct_int)
 
 
 def safe_dump(data: Any, **kw: Any) -> str:

@@ -291,6 +291,21 @@ def test_parameters_checked_by_the_class_without_constructing_it(monkeypatch):
     assert parse(data, "x.yaml").controllers["motor"].params == {"gain": 5}
 
 
+def test_numbers_are_yaml_1_2s_not_1_1s():
+    """YAML 1.1 made 90 of `1:30` and 30 of `3_0` (so `duration: 1:30` ran 90 s) and refused
+    0o17; YAML 1.2, which the docs and the editors' schema follow, does the opposite. Each form
+    written back reads back as it was."""
+    from frobot.bridge.scenario_yaml import safe_dump, safe_load
+
+    text = "[1:30, 3_0, 1_000, 0o17, 0x1F, 017, -5, +3, .5, 5., 1e3, .inf, -.inf, true, null]"
+    got = safe_load(text)
+    assert got[:-2] == ["1:30", "3_0", "1_000", 15, 31, 17, -5, 3, 0.5, 5.0, 1000.0, math.inf, -math.inf]
+    assert got[-2:] == [True, None] and math.isnan(safe_load("x: .nan")["x"])
+    assert safe_load(safe_dump(got)) == got
+    with pytest.raises(ScenarioError, match=r"duration: seconds in \(0, 86400\], got '1:30'"):
+        _with_check(None, duration="1:30")
+
+
 def test_numbers_with_an_exponent_and_no_dot_are_numbers_everywhere(tmp_path):
     """YAML 1.1 (PyYAML) reads 1e3 and 1.5e3 as strings; our reader takes them as the numbers
     they are (YAML 1.2, the editors' schema), in a file, in --set and in --param, so a
