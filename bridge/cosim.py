@@ -71,9 +71,9 @@ class _Held:
         self.outer = RunPhase.holding
         RunPhase.holding = True
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, kind: type[BaseException] | None, *exc: object) -> None:
         RunPhase.holding = self.outer
-        if RunPhase.held_stop and not self.outer:
+        if kind is None and RunPhase.held_stop and not self.outer:  # (an error in the block goes on as it is)
             RunPhase.held_stop = False
             raise KeyboardInterrupt
 

@@ -4,8 +4,8 @@ The tick loop hands it each logged row (the bus as it was at the row, as bytes) 
 writer turns the rows into run.mcap's messages with McapLog, on another core. The same messages
 in the same order as McapLog in the bridge's thread (a test compares them): the writer is given
 the rows in the same batches, and the faults as they stand when the bridge would have written
-each batch itself. In figure8 in-process a row costs the tick loop about a tenth of what
-McapLog's encoding and foxglove's writer cost it (docs/performance.md).
+each batch itself. figure8 in-process (85 s) then runs about as fast with run.mcap as with
+`--no-mcap`, where in the thread run.mcap cost it a quarter of its speed (docs/performance.md).
 
 The writer runs in a session of its own, so a Ctrl-C or a SIGTERM to the run's process group
 does not cut it: it ends when the bridge closes the pipe. When the bridge dies (SIGKILL, a
