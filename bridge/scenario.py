@@ -378,7 +378,7 @@ def _faults(fail, m: schema.ScenarioFile, controllers: dict[str, ControllerSpec]
 
 def _plots(fail, m: schema.ScenarioFile, known: set[str], log: list[str]) -> list[Plot]:
     raw = m.plots if m.plots is not None else [schema.PlotModel(title="speed", signals=["v"])]
-    plots = []
+    plots: list[Plot] = []
     for i, p in enumerate(raw):
         signals = p.signals if p.signals is not None else ["x", "y"]
         for s in signals:

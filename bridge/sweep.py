@@ -125,14 +125,14 @@ def plan(
         try:
             sc = load(path, fixed + _assignments(p))
         except ScenarioError as e:  # a point's value: named by where it came from, not as a --set
-            key = next((k for k, a in zip(p, _assignments(p)) if e.path == f"--set {a}"), None)
-            if key is None:
+            wrote = next((k for k, a in zip(p, _assignments(p)) if e.path == f"--set {a}"), None)
+            if wrote is None:
                 raise
             expected = e.expected.removesuffix(f" (overriding {path})")
-            axis = next((a for a in sets if a.partition("=")[0] == key), None) if axes else None
+            axis = next((a for a in sets if a.partition("=")[0] == wrote), None) if axes else None
             if axis is not None:
                 raise ScenarioError(f"--set {axis}", e.field, f"{expected} (point {point_name(i, p)})") from None
-            raise ScenarioError(path, _origin(spec, key), f"point {point_name(i, p)}: {e.field}: {expected}") from None
+            raise ScenarioError(path, _origin(spec, wrote), f"point {point_name(i, p)}: {e.field}: {expected}") from None
         if sc.faults.inject:  # (run_inproc refuses them: the point would fail, not the sweep's input)
             where = ", ".join(_assignments(p)) or "every point"
             raise ScenarioError(
