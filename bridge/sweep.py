@@ -132,7 +132,8 @@ def plan(
             axis = next((a for a in sets if a.partition("=")[0] == wrote), None) if axes else None
             if axis is not None:
                 raise ScenarioError(f"--set {axis}", e.field, f"{expected} (point {point_name(i, p)})") from None
-            raise ScenarioError(path, _origin(spec, wrote), f"point {point_name(i, p)}: {e.field}: {expected}") from None
+            where = f"point {point_name(i, p)}: {e.field}"
+            raise ScenarioError(path, _origin(spec, wrote), f"{where}: {expected}") from None
         if sc.faults.inject:  # (run_inproc refuses them: the point would fail, not the sweep's input)
             where = ", ".join(_assignments(p)) or "every point"
             raise ScenarioError(
