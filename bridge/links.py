@@ -136,6 +136,22 @@ def _check_reply(stats: LinkStats, role: str, tick: int, values) -> None:
         raise ControllerFault(role, "rejected", str(e), 0.0) from None
 
 
+def _differs(role: str, was: dict[str, Any], now: dict[str, Any], session: int) -> str | None:
+    """What differs between two info replies of `role` (the host at the start, the one back in
+    its place): its implementation, or its parameters with their defaults (pid given ki=4000,
+    its default, is pid given none); None when nothing."""
+    if now.get("session") != session:
+        return f"{role} did not say what it runs within 3 s"
+    if now.get("impl") != was.get("impl"):
+        return f"{role} runs impl {json.dumps(now.get('impl'))}, not {json.dumps(was.get('impl'))}"
+    key = "params_in_effect" if "params_in_effect" in was and "params_in_effect" in now else "params"
+    if now.get(key) == was.get(key):
+        return None
+    new, old = now.get(key) or {}, was.get(key) or {}
+    differ = [k for k in sorted(set(new) | set(old)) if new.get(k) != old.get(k)]
+    return f"{role} runs " + ", ".join(f"{k}={json.dumps(new.get(k))} (not {json.dumps(old.get(k))})" for k in differ)
+
+
 def _printable_json(x: Any, depth: int = 4) -> Any:
     """A JSON value a remote process sent, its strings made safe to print and to write
     (protocol.printable); nesting past `depth` is cut ("...")."""
@@ -982,13 +998,8 @@ class ZenohLink:
             was, now = self.started.get(r, {}), self._info_of(r, deadline)
             if r == role:
                 mine = now
-            if why is not None or was.get("session") != self.session_nonce:
-                continue  # (nothing to compare with: its info did not come at the start)
-            if now.get("session") != self.session_nonce:
-                why = f"{r} did not say what it runs within 3 s"
-            for key in ("impl", "params"):
-                if why is None and now.get(key) != was.get(key):
-                    why = f"{r} runs {key} {json.dumps(now.get(key))}, not {json.dumps(was.get(key))}"
+            if why is None and was.get("session") == self.session_nonce:  # (else nothing to compare with)
+                why = _differs(r, was, now, self.session_nonce)
         return why, mine
 
     def wait_alive(self, role: str, timeout: float) -> bool:

@@ -390,9 +390,11 @@ class Host:
             {
                 **self._identity,
                 "impl": r.impl,
-                # the parameters it runs with, and those its own --param set (over the scenario's)
+                # the parameters it was given, those its own --param set (over the scenario's),
+                # and every one it runs with, defaults included (what a restart must match)
                 "params": r.params_used,
                 "params_from_host": r.params,
+                "params_in_effect": getattr(getattr(r, "controller", None), "p", None),
                 "host_name": self.name,
                 "roles": {r: s.impl for r, s in self.roles.items()},
                 "session": self.bridge_session,

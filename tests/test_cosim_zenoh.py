@@ -200,13 +200,20 @@ def test_wait_policy_holds_time_until_a_restarted_controller_is_back(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "swap", [["--impl", "ff_pd"], ["--impl", "pid", "--param", "kp=123"]], ids=["other_impl", "other_params"]
+    "swap,why",
+    [
+        (["--impl", "ff_pd"], 'motor runs impl "ff_pd", not "pid"'),
+        (["--impl", "pid", "--param", "kp=123"], "motor runs kp=123.0 (not 400.0)"),
+        (["--impl", "pid", "--param", "ki=4000"], None),  # pid's own default: the same controller
+    ],
+    ids=["other_impl", "other_params", "its_default_given"],
 )
-def test_a_controller_back_in_the_place_of_another_is_refused_not_credited_to_it(tmp_path, swap):
+def test_a_controller_back_in_the_place_of_another_is_refused_not_credited_to_it(tmp_path, swap, why):
     """Policy wait, the pid motor killed, and another controller started in its place (another
     implementation, or other parameters): the `left` fault is not recovered and says why, exit 1.
     Before, the replay let the newcomer drive the rest of the run, PASS, and summary.json credited
-    the first one's impl and pid. The same controller restarted recovers (the test above)."""
+    the first one's impl and pid. The same controller, a default given as a --param, recovers (the
+    control; also the test above)."""
     scen = short_scenario(tmp_path, 8.0, faults={"policy": "wait", "start_timeout": 60})
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     out = tmp_path / "out"
@@ -219,14 +226,16 @@ def test_a_controller_back_in_the_place_of_another_is_refused_not_credited_to_it
     motor.send_signal(signal.SIGKILL)
     motor.wait()
     second = start(*args, *swap, "--quiet")
-    assert bridge.wait(timeout=120) == 1, bridge.stderr.read()
+    assert bridge.wait(timeout=120) == (0 if why is None else 1), bridge.stderr.read()
     second.wait(timeout=30)
     s = json.loads((out / "summary.json").read_text())
     (fault,) = s["faults"]
-    assert fault["kind"] == "left" and fault["recovered"] is False and s["passed"] is False
-    why = 'motor runs impl "ff_pd", not "pid"' if "ff_pd" in swap else 'motor runs params {"kp": 123'
+    assert fault["kind"] == "left" and fault["restarted"]["pid"] == second.pid != s["hosts"]["motor"]["pid"]
+    if why is None:
+        assert fault["recovered"] is True and s["timing"]["steps"] == 8000
+        return
+    assert fault["recovered"] is False and s["passed"] is False
     assert "the controller back in its place is not the one that left (" + why in fault["action"], fault
-    assert fault["restarted"]["pid"] == second.pid != s["hosts"]["motor"]["pid"]
     assert s["timing"]["steps"] < 8000  # ended there
 
 
