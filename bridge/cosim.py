@@ -27,6 +27,7 @@ import numpy as np
 
 from frobot.bridge.links import ControllerFault, Link, _check_reply
 from frobot.bridge.mcap_log import for_bridge as mcap_log
+from frobot.bridge.mcap_process import WriterError
 from frobot.bridge.plant import Plant, PlantError
 from frobot.bridge.plots import plot
 from frobot.bridge.results import TimeseriesWriter, write_json
@@ -313,7 +314,12 @@ class Bridge:
             try:  # run.mcap finished now with the rows so far, a batch's too (else at the exit)
                 mcap.close()
             except Exception as again:
-                print(f"frobot: run.mcap not finished: {type(again).__name__}: {again}", file=sys.stderr)
+                said = (
+                    again
+                    if isinstance(again, WriterError)
+                    else f"run.mcap not finished: {type(again).__name__}: {again}"
+                )
+                print(f"frobot: {said}", file=sys.stderr)
             raise
         finally:
             RunPhase.ticking, RunPhase.finishing = False, True
@@ -362,7 +368,12 @@ class Bridge:
         if plot_errors:
             summary["plot_errors"] = plot_errors
             write_json(self.out / "summary.json", summary)
-        mcap.close(summary)
+        try:
+            mcap.close(summary)
+        except Exception as e:  # a viewer's file, as a picture: said, and the verdict stands
+            summary["mcap_error"] = str(e) if isinstance(e, WriterError) else f"run.mcap: {type(e).__name__}: {e}"
+            write_json(self.out / "summary.json", summary)
+            print(f"frobot: {summary['mcap_error']}", file=sys.stderr, flush=True)
         return summary  # RunPhase.finishing stays set: the clean-up after is the run's too
 
     def _raise_priority(self, hosts: dict[str, dict[str, Any]]) -> None:

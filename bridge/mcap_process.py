@@ -34,7 +34,12 @@ FRAME = struct.Struct("<BQ")  # a message on the pipe: its kind, then its length
 START, ROWS, FAULTS, CLOSE = range(4)
 F_SETPIPE_SZ = 1031  # fcntl: Linux's pipe size (a batch of figure8's rows is about 100 kB)
 QUEUE_BATCHES = 64  # batches the bridge may be ahead of the writer before it waits for it
-CLOSE_TIMEOUT_S = 120.0  # for the writer to write what it was given, once the run is over
+STALL_S = 10.0  # a writer that takes no batch for this long is stalled (SIGSTOPped, say): the run ends
+CLOSE_TIMEOUT_S = 30.0  # for the writer to write what it was given, once the run is over (it takes ~1 s)
+
+
+class WriterError(ConnectionError):
+    """run.mcap's writer process is gone, stalled, or did not finish the file (said on one line)."""
 
 
 class McapProcess:
@@ -101,7 +106,11 @@ class McapProcess:
         self._send(START, pickle.dumps(config))
 
     def _send(self, kind: int, data: bytes) -> None:
-        self.queue.put(FRAME.pack(kind, len(data)) + data)
+        try:  # (bounded: a stalled writer must not hold the run, or a stop, for ever)
+            self.queue.put(FRAME.pack(kind, len(data)) + data, timeout=STALL_S)
+        except queue.Full:
+            self.error = f"its writer process took no rows for {STALL_S:g} s"
+            raise WriterError(f"run.mcap: {self.error}") from None
 
     def _feed(self) -> None:
         while (frame := self.queue.get()) is not None:
@@ -112,7 +121,7 @@ class McapProcess:
                 while view:
                     view = view[os.write(self.fd, view) :]
             except OSError as e:
-                self.error = f"its writer process stopped taking rows ({e.strerror or e})"
+                self.error = self.error or f"its writer process stopped taking rows ({e.strerror or e})"
 
     def add(self, row: np.ndarray) -> None:
         """The row at row[0] s, the bus as it is now: kept, and handed over with its batch."""
@@ -129,7 +138,7 @@ class McapProcess:
         if self.proc is None or not self.n:
             return
         if self.error is not None:  # as McapLog's own failure would: the run ends, its rows kept
-            raise RuntimeError(f"run.mcap: {self.error}")
+            raise WriterError(f"run.mcap: {self.error}")
         self._send_faults()
         self._send(ROWS, self.batch[: self.n].tobytes())
         self.n = 0
@@ -141,18 +150,28 @@ class McapProcess:
 
     def close(self, summary: dict[str, Any] | None = None) -> None:
         """The last rows, the faults and the summary to the writer, which finishes run.mcap; wait
-        for it. RuntimeError when run.mcap could not be finished (the writer says why on stderr)."""
+        for it, at most CLOSE_TIMEOUT_S. WriterError when run.mcap could not be finished (the
+        writer says why on stderr, if it can)."""
         if self.proc is None:
             return
         proc, self.proc = self.proc, None
-        if self.n:
-            self._send_faults()
-            self._send(ROWS, self.batch[: self.n].tobytes())
-            self.n = 0
-        self._send_faults()
-        self._send(CLOSE, pickle.dumps(summary))
-        self.queue.put(None)
-        self.feeder.join()
+        try:
+            if self.error is None:
+                if self.n:
+                    self._send_faults()
+                    self._send(ROWS, self.batch[: self.n].tobytes())
+                    self.n = 0
+                self._send_faults()
+                self._send(CLOSE, pickle.dumps(summary))
+            self.queue.put(None, timeout=STALL_S)
+        except (WriterError, queue.Full):
+            pass
+        self.feeder.join(0.0 if self.error else CLOSE_TIMEOUT_S)
+        if self.feeder.is_alive():  # the writer takes nothing: stopped, or far behind
+            self.error = self.error or f"its writer process took over {CLOSE_TIMEOUT_S:g} s"
+            proc.kill()  # (its pipe then breaks: the feeder drops what is left, and ends at the None)
+            self.queue.put(None)
+            self.feeder.join()
         assert proc.stdin is not None
         try:
             proc.stdin.close()
@@ -162,10 +181,10 @@ class McapProcess:
             code = proc.wait(CLOSE_TIMEOUT_S)
         except subprocess.TimeoutExpired:
             proc.kill()
-            proc.wait()
-            raise RuntimeError(f"run.mcap not finished: its writer process took over {CLOSE_TIMEOUT_S:g} s") from None
+            code = proc.wait()
+            self.error = self.error or f"its writer process took over {CLOSE_TIMEOUT_S:g} s to finish"
         if code or self.error:
-            raise RuntimeError(f"run.mcap not finished: {self.error or f'its writer process exited {code}'}")
+            raise WriterError(f"run.mcap not finished: {self.error or f'its writer process exited {code}'}")
 
 
 def _read(stream) -> tuple[int | None, bytes]:

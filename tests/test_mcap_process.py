@@ -146,9 +146,61 @@ def test_a_writer_that_dies_ends_the_run_with_its_rows_kept(tmp_path, monkeypatc
         add(self, row)
 
     monkeypatch.setattr(mcap_process.McapProcess, "add", killing)
-    with pytest.raises(RuntimeError, match="run.mcap: its writer process stopped taking rows"):
+    with pytest.raises(mcap_process.WriterError, match="run.mcap: its writer process stopped taking rows"):
         run_inproc(sc, tmp_path / "killed", quiet=True)
     s = json.loads((tmp_path / "killed" / "summary.json").read_text())
     assert "crashed at t = " in s["error"] and "run.mcap: its writer process stopped taking rows" in s["error"]
     csv = np.genfromtxt(tmp_path / "killed" / "timeseries.csv", delimiter=",", names=True)["time"]
     assert len(csv) >= 500
+
+
+def test_a_stalled_writer_ends_the_run_instead_of_holding_it(tmp_path, monkeypatch):
+    """The writer SIGSTOPped mid-run: once the queue and the pipe are full the tick loop waits
+    for it, at most STALL_S (here 1 s), then the run ends as a crash that says so; before, it
+    waited for ever, and a Ctrl-C or SIGTERM was only noted (a row was being written)."""
+    monkeypatch.setattr(mcap_log, "PROCESS_ROWS", 1)
+    monkeypatch.setattr(mcap_process, "STALL_S", 1.0)
+    add, count, writers = mcap_process.McapProcess.add, [0], []
+
+    def stopping(self, row):
+        count[0] += 1
+        if count[0] == 100:
+            os.kill(self.proc.pid, signal.SIGSTOP)
+            writers.append(self.proc)
+        add(self, row)
+
+    monkeypatch.setattr(mcap_process.McapProcess, "add", stopping)
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(mcap_process.WriterError, match="its writer process took no rows for 1 s"):
+            run_inproc(load(FIGURE8, ["duration=600", "checks=[]", "plots=[]"]), tmp_path / "s", quiet=True)
+    finally:
+        for w in writers:
+            w.kill()
+            w.wait()
+    assert time.monotonic() - t0 < 60
+    s = json.loads((tmp_path / "s" / "summary.json").read_text())
+    assert "its writer process took no rows for 1 s" in s["error"]
+    assert len((tmp_path / "s" / "timeseries.csv").read_text().splitlines()) > 4000  # the rows so far kept
+
+
+def test_a_writer_lost_at_the_end_is_said_and_the_verdict_stands(tmp_path, monkeypatch):
+    """The writer killed after the last row, as the bridge finishes: run.mcap is not finished,
+    summary.json says so in mcap_error (as a plot that could not be drawn), and the run's
+    verdict, from its checks, stands. Before, a traceback, no verdict line, and a summary.json
+    that said nothing of it."""
+    monkeypatch.setattr(mcap_log, "PROCESS_ROWS", 1)
+    close = mcap_process.McapProcess.close
+
+    def killed_first(self, summary=None):
+        if summary is not None:
+            self.proc.kill()
+            self.proc.wait()
+        close(self, summary)
+
+    monkeypatch.setattr(mcap_process.McapProcess, "close", killed_first)
+    sc = load(FIGURE8, ["duration=2", "plots=[]", "checks=[{kind: final, signal: x, min: 0.1}]"])
+    s = run_inproc(sc, tmp_path / "end", quiet=True)
+    written = json.loads((tmp_path / "end" / "summary.json").read_text())
+    assert written["mcap_error"].startswith("run.mcap not finished: its writer process"), written["mcap_error"]
+    assert written["passed"] is s["passed"] is True and written.get("error") is None
