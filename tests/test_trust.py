@@ -74,6 +74,14 @@ def only_fault(s: dict, kind: str) -> dict:
     return f
 
 
+def end(*procs: subprocess.Popen | None) -> None:
+    """A test's clean-up: each process still running killed and reaped (None: not started)."""
+    for p in procs:
+        if p is not None and p.poll() is None:
+            p.kill()
+            p.wait()
+
+
 def alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -323,10 +331,7 @@ def test_a_stay_host_that_the_next_run_names_otherwise_says_so_to_that_bridge(tm
         assert second.wait(timeout=60) == 1, second.stderr.read()
         assert host.wait(timeout=30) == 1, host.stderr.read()
     finally:
-        for p in (first, host, second):
-            if p is not None and p.poll() is None:
-                p.kill()
-                p.wait()
+        end(first, host, second)
     error = summary(tmp_path / "two")["error"]
     assert "the new bridge run names this host 'solo', not 'motor': restart the process" in error, error
 
@@ -345,10 +350,7 @@ def test_a_host_of_roles_the_scenario_groups_otherwise_is_named_at_once(tmp_path
         assert bridge.wait(timeout=60) == 1, bridge.stderr.read()
         assert host.wait(timeout=30) == 2, host.stderr.read()
     finally:
-        for p in (bridge, host):
-            if p.poll() is None:
-                p.kill()
-                p.wait()
+        end(bridge, host)
     assert time.monotonic() - t0 < 30
     error = summary(out)["error"]
     assert "controller motor could not take this run's config: HostMismatch: the scenario puts motor on" in error, error
@@ -411,10 +413,7 @@ def test_a_restarted_controller_that_crashes_in_its_replay_leaves_the_left_fault
         assert bridge.wait(timeout=60) == 1, bridge.stderr.read()
         assert buggy.wait(timeout=30) == 1, buggy.stderr.read()  # type: ignore[union-attr]
     finally:
-        for p in (bridge, first, buggy):
-            if p is not None and p.poll() is None:
-                p.kill()
-                p.wait()
+        end(bridge, first, buggy)
     left, crashed = only_faults(summary(out), "left", "crashed")  # (deadline_misses too, on a loaded machine)
     assert (left["kind"], left["recovered"]) == ("left", False) and left["replayed_ticks"] > 300, left
     assert crashed["kind"] == "crashed" and "(tick 300;" in crashed["detail"] and not crashed["recovered"], crashed
@@ -840,9 +839,7 @@ def test_ctrl_c_after_the_ticks_leaves_the_verdict_and_the_files_as_they_would_b
             proc.send_signal(signal.SIGINT)
             stdout, stderr = proc.communicate(timeout=60)
         finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+            end(proc)
         assert proc.returncode == 0 and "interrupted" not in stderr, (proc.returncode, stderr)
         assert summary(out)["passed"] is True and summary(out)["interrupted"] is False
         assert len(list((out / "plots").glob("*.png"))) == 8 and verdict_logged(out)
@@ -869,9 +866,7 @@ def test_sigterm_while_the_bridge_waits_for_its_controllers_is_said_in_the_summa
         bridge.send_signal(signal.SIGTERM)
         assert bridge.wait(timeout=30) == 1
     finally:
-        if bridge.poll() is None:
-            bridge.kill()
-            bridge.wait()
+        end(bridge)
     s = summary(tmp_path / "term")
     assert s["interrupted"] is True and s["error"] == (
         "did not start: stopped by a signal while it waited for its controllers"
@@ -902,9 +897,7 @@ def test_under_nohup_sighup_is_left_ignored(tmp_path):
         proc.send_signal(signal.SIGTERM)
         stdout, _ = proc.communicate(timeout=60)
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        end(proc)
     assert proc.returncode == 1 and stdout.startswith("INTERRUPTED"), stdout
     assert summary(out)["interrupted"] is True
 
