@@ -134,6 +134,12 @@ class Rows:
                 self.mcap.add(self.row)
 
 
+def _mcap_failure(e: Exception) -> str:
+    """What to say of run.mcap not finished: a WriterError says it in full, anything else from
+    McapLog (a disk error, say) with its type."""
+    return str(e) if isinstance(e, WriterError) else f"run.mcap not finished: {type(e).__name__}: {e}"
+
+
 def _sleep_until(target: float) -> None:
     """Sleep most of the way, then spin the last 0.3 ms: time.sleep alone overshoots."""
     while True:
@@ -314,12 +320,7 @@ class Bridge:
             try:  # run.mcap finished now with the rows so far, a batch's too (else at the exit)
                 mcap.close()
             except Exception as again:
-                said = (
-                    again
-                    if isinstance(again, WriterError)
-                    else f"run.mcap not finished: {type(again).__name__}: {again}"
-                )
-                print(f"frobot: {said}", file=sys.stderr)
+                print(f"frobot: {_mcap_failure(again)}", file=sys.stderr)
             raise
         finally:
             RunPhase.ticking, RunPhase.finishing = False, True
@@ -371,7 +372,7 @@ class Bridge:
         try:
             mcap.close(summary)
         except Exception as e:  # a viewer's file, as a picture: said, and the verdict stands
-            summary["mcap_error"] = str(e) if isinstance(e, WriterError) else f"run.mcap: {type(e).__name__}: {e}"
+            summary["mcap_error"] = _mcap_failure(e)
             write_json(self.out / "summary.json", summary)
             print(f"frobot: {summary['mcap_error']}", file=sys.stderr, flush=True)
         return summary  # RunPhase.finishing stays set: the clean-up after is the run's too

@@ -139,6 +139,9 @@ class McapProcess:
             return
         if self.error is not None:  # as McapLog's own failure would: the run ends, its rows kept
             raise WriterError(f"run.mcap: {self.error}")
+        self._send_rows()
+
+    def _send_rows(self) -> None:
         self._send_faults()
         self._send(ROWS, self.batch[: self.n].tobytes())
         self.n = 0
@@ -158,10 +161,8 @@ class McapProcess:
         try:
             if self.error is None:
                 if self.n:
-                    self._send_faults()
-                    self._send(ROWS, self.batch[: self.n].tobytes())
-                    self.n = 0
-                self._send_faults()
+                    self._send_rows()
+                self._send_faults()  # (as they are now: the summary's)
                 self._send(CLOSE, pickle.dumps(summary))
             self.queue.put(None, timeout=STALL_S)
         except (WriterError, queue.Full):
