@@ -19,7 +19,7 @@ import time
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
-from operator import itemgetter, le
+from operator import itemgetter
 from typing import IO, Any, Protocol
 
 import numpy as np
@@ -238,7 +238,8 @@ class InprocLink:
             if self.vectors and has_step_vector(controller):
                 pick = _picker([int(i) for i in i_in[role]])
                 outputs = [int(i) for i in i_out[role]]
-                self._vector_wiring[role] = (controller.step_vector, pick, outputs, r.output_min, r.output_max)
+                in_range = protocol.range_test(r.output_min, r.output_max)
+                self._vector_wiring[role] = (controller.step_vector, pick, outputs, in_range)
                 continue
             scalars: list[tuple[str, int]] = []
             arrays: list[tuple[str, slice | np.ndarray]] = []
@@ -271,13 +272,12 @@ class InprocLink:
         bus, view, vector_wiring = self._bus, self._view, self._vector_wiring
         for role in due:
             if role in vector_wiring:
-                step_vector, pick, outputs, lo, hi = vector_wiring[role]
+                step_vector, pick, outputs, in_range = vector_wiring[role]
                 values = step_vector(t, pick(view))
                 if len(values) != len(outputs):
                     detail = f"step_vector returned {len(values)} values, expected {len(outputs)}"
                     raise ControllerFault(role, "rejected", detail, 0.0)
-                # every value within its port's range (NaN is not) in two C loops, else say which
-                if not (all(map(le, lo, values)) and all(map(le, values, hi))):
+                if not in_range(values):  # every value within its port's range (NaN is not), else say which
                     _check_reply(self.stats, role, tick, values)
                 try:
                     for i, v in zip(outputs, values):
@@ -446,14 +446,13 @@ class _Due:
     i_out_list: list[int] = field(default_factory=list)
     pick: Callable[[memoryview], tuple[float, ...]] = field(init=False)  # the inputs from the bus's view
     gathered: np.ndarray = field(init=False)  # where many inputs are gathered from the bus
-    lo: tuple[float, ...] = ()  # the bounds, apart
-    hi: tuple[float, ...] = ()
+    in_range: Callable[[Sequence[float]], bool] = field(init=False)  # the reply's values within bounds
 
     def __post_init__(self) -> None:
         self.i_in_list, self.i_out_list = [int(i) for i in self.i_in], [int(i) for i in self.i_out]
         self.pick = _picker(self.i_in_list)
         self.gathered = np.empty(len(self.i_in_list))
-        self.lo, self.hi = tuple(a for a, _ in self.bounds), tuple(b for _, b in self.bounds)
+        self.in_range = protocol.range_test([a for a, _ in self.bounds], [b for _, b in self.bounds])
 
 
 class _Host:
@@ -905,7 +904,7 @@ class ZenohLink:
             for i, (h, d) in enumerate(hosts):
                 recv = self.replies[h.name].recv
                 self._waiting_for = h.name
-                lo, hi, n_out = d.lo, d.hi, d.n_out
+                in_range, n_out = d.in_range, d.n_out
                 while True:
                     if self.left:
                         self._check_lost({r for _, dd in hosts[i:] for r in dd.roles}, started, tick)
@@ -919,13 +918,9 @@ class ZenohLink:
                     try:
                         reply_tick, _, values = fast(payload) or slow(h, payload)
                         if reply_tick == tick:
-                            # every value within its port's range (NaN is not) in two C loops, else
-                            # _valid says what is wrong: bad values for this tick are a fault
-                            if (
-                                len(values) != n_out
-                                or not d.roles
-                                or not (all(map(le, lo, values)) and all(map(le, values, hi)))
-                            ):
+                            # every value within its port's range (NaN is not), else _valid says
+                            # what is wrong: bad values for this tick are a fault
+                            if len(values) != n_out or not d.roles or not in_range(values):
                                 self._valid(d, tick, values)
                             got.append(values)
                             self.history[h.name].append(h.sent[1])  # type: ignore[index]  # sent before

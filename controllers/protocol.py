@@ -34,7 +34,8 @@ import json
 import math
 import secrets
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from operator import le
 from typing import Any
 
 import numpy as np
@@ -246,6 +247,24 @@ def check_values(values: Sequence[float], names: Sequence[str], lo: Sequence[flo
             if not math.isfinite(v):
                 raise Rejected("non_finite", f"{name} is not finite")
             raise Rejected("range", f"{name} = {v:g} outside [{a:g}, {b:g}]")
+
+
+def range_test(lo: Sequence[float], hi: Sequence[float]) -> Callable[[Sequence[float]], bool]:
+    """A test that each of len(lo) values is within [lo, hi] of its port (a NaN is not), for a
+    sequence the caller knows has that many: written out for up to three values (0.2 us against
+    0.5 us by two C loops of map for a motor's two, which are the hot path's usual case), else
+    those two loops."""
+    lo, hi = tuple(lo), tuple(hi)
+    if len(lo) == 1:
+        ((a,), (b,)) = lo, hi
+        return lambda v: a <= v[0] <= b
+    if len(lo) == 2:
+        (a0, a1), (b0, b1) = lo, hi
+        return lambda v: a0 <= v[0] <= b0 and a1 <= v[1] <= b1
+    if len(lo) == 3:
+        (a0, a1, a2), (b0, b1, b2) = lo, hi
+        return lambda v: a0 <= v[0] <= b0 and a1 <= v[1] <= b1 and a2 <= v[2] <= b2
+    return lambda v: all(map(le, lo, v)) and all(map(le, v, hi))
 
 
 def encode_replay(run_id: bytes, session: int, rows: np.ndarray, index: int = 0) -> list[bytes]:

@@ -81,6 +81,26 @@ def test_values_checked_for_finite_and_range_naming_the_port():
         p.check_values(np.array([31.0, 0.0]), names, lo, hi)
 
 
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 7])
+def test_the_range_test_agrees_with_the_port_by_port_check_for_every_count(n):
+    """range_test is written out for up to three values: each form against check_values, with
+    each value in turn below, above, at a bound, NaN and infinite (a positive control: in range)."""
+    lo, hi = [-1.0 - i for i in range(n)], [1.0 + i for i in range(n)]
+    names = [f"y{i}" for i in range(n)]
+    in_range = p.range_test(lo, hi)
+    assert in_range([0.0] * n)
+    for i in range(n):
+        for bad in (lo[i] - 1e-9, hi[i] + 1e-9, math.nan, math.inf, -math.inf, lo[i], hi[i]):
+            values = [0.0] * n
+            values[i] = bad
+            try:
+                p.check_values(values, names, lo, hi)
+                expected = True
+            except p.Rejected:
+                expected = False
+            assert in_range(values) is expected, (i, bad)
+
+
 def test_run_id_too_long_is_refused():
     with pytest.raises(ValueError, match="longer than 32 bytes"):
         p.run_id_field("x" * 33)
