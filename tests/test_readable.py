@@ -345,3 +345,24 @@ def test_the_verdict_line_counts_recovered_faults_and_names_the_first_that_was_n
         line(left, stuck)
         == "FAIL  s: no checks, 1 fault (speed deadline at t = 2.000 s), 1 recovered fault; results in out"
     )
+
+
+def test_timeseries_csv_rows_are_savetxt_17_digits_and_read_back_bit_for_bit(tmp_path):
+    """TimeseriesWriter formats its rows itself: the bytes np.savetxt(fmt="%.17g") writes, for
+    NaN, infinities, -0.0 and subnormals too, and the numbers read back exactly."""
+    import io
+
+    from frobot.bridge.results import TimeseriesWriter
+
+    rows = np.random.default_rng(3).normal(size=(50, 6)) * 1e3
+    rows[0, 1], rows[1, 2], rows[2, 3], rows[3, 4], rows[4, 5] = np.nan, np.inf, -np.inf, -0.0, 5e-324
+    w = TimeseriesWriter(tmp_path / "t.csv", list("abcdef"), flush_rows=16)  # three blocks and a part
+    for r in rows:
+        w.add(r)
+    w.close()
+    expected = io.StringIO()
+    np.savetxt(expected, rows, fmt="%.17g", delimiter=",")
+    text = (tmp_path / "t.csv").read_text()
+    assert text == "a,b,c,d,e,f\n" + expected.getvalue()
+    back = np.loadtxt(tmp_path / "t.csv", delimiter=",", skiprows=1)
+    assert np.array_equal(back, rows, equal_nan=True) and np.signbit(back[3, 4])
