@@ -1,6 +1,7 @@
 """Controller hosts against the raw Zenoh round trip, side by side in one run (issue 19).
 
     python -m frobot.bench.exchange_host [COUNT]
+    python -m frobot.bench.exchange_host split [COUNT]
 
 `exchange_host()` returns the bridge's wall time per lockstep exchange (ZenohLink.exchange: one
 put per host with the inputs of its due roles, one reply each, every check of docs/cosim.md)
@@ -9,6 +10,10 @@ processes with two each, `4x1` one process per role, `1x1` the motor alone; and,
 same run, the raw zenoh-python round trip (`raw_rtt_us`: one 86-byte put to an echo process and
 back, the same low-latency transport). The roles are the motor PID and `constant` stand-ins for
 speed, steering and fins (bench/figures.py's exchange scenario).
+
+`exchange_split()` takes the motor's exchange apart: each side ours or a raw stand-in with none
+of our checks, over one ZenohLink's session and keys, so what our bridge and our host each add
+to the transport is measured, not inferred.
 
 `swing_ticks()` is the whole loop of constant_swing (the FMU, the motor PID in another process)
 two ways: `frobot run` (every check) and a hand-written loop over raw zenoh-python with the same
@@ -110,6 +115,129 @@ def exchange_host(count: int = 3000, repeats: int = 3) -> dict[str, Any]:
     out["repeats"] = repeats
     out["load_average"] = [load, os.getloadavg()]
     return out
+
+
+# --- where our exchange's time goes: each side ours or raw, on one link ------------------------
+
+MOTOR_INPUTS = [0.5, 0.5, 1.17, 0.975, -1.0]  # hall_l, hall_r, omega_in, omega_out, pause
+
+
+def _raw_host(endpoint: str, run_id: str) -> None:
+    """The controller side with none of our host's checks: the motor's config fetched, then each
+    input message through the codec's fast path to the PidMotor's step_vector, its reply encoded
+    and put (no tick, time or finiteness checks, no repeat cache, no bridge watch). Ends on a
+    message the fast path does not take."""
+    import json
+
+    import zenoh
+
+    from frobot.controllers import net, protocol
+    from frobot.controllers.host import fetch_config
+    from frobot.controllers.motor import PidMotor
+
+    k = protocol.keys(run_id)
+    with zenoh.open(net.config(connect=[endpoint], low_latency=True)) as s:
+        cfg = fetch_config(s, run_id, "motor", 30.0)
+        codec = protocol.Codec(protocol.COMMAND, protocol.INPUTS, protocol.run_id_field(run_id), cfg["session"])
+        ctrl = PidMotor(cfg["period"])
+        ctrl.reset()
+        sub = s.declare_subscriber(f"{k['in']}/motor", zenoh.handlers.FifoChannel(64))
+        pub = s.declare_publisher(f"{k['cmd']}/motor", express=True)
+        info = json.dumps({"session": cfg["session"], "impl": "pid", "params_in_effect": {}})
+        queryable = s.declare_queryable(f"{k['info']}/motor", lambda q: q.reply(q.key_expr, info))
+        token = s.liveliness().declare_token(f"{k['alive']}/motor")
+        recv, fast, step, encode, put = sub.recv, codec.fast, ctrl.step_vector, codec.encode, pub.put
+        while (got := fast(recv().payload.to_bytes())) is not None:
+            tick, t, values = got
+            put(encode(tick, t, step(t, values)))
+        token.undeclare()
+        queryable.undeclare()
+
+
+def split_exchange(bridge: str, host: str, count: int = 3000, warmup: int = 300) -> dict[str, Any]:
+    """Mean and median wall us of `count` exchanges with the motor alone, over one ZenohLink's
+    session, keys and channels: `bridge` "ours" is ZenohLink.exchange (every check, the replay
+    history), "raw" the same message put on the link's publisher and its reply taken from the
+    link's channel, no more; `host` "ours" is `frobot controller motor`, "raw" _raw_host."""
+    import zenoh
+
+    from frobot.bench.figures import _exchange_scenario
+    from frobot.bridge.cosim import Bridge
+    from frobot.bridge.links import ZenohLink
+    from frobot.bridge.run import spawn_controller, stop_processes
+    from frobot.controllers import net
+
+    sc = _exchange_scenario(1, 1.0)
+    endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
+    run_id = f"bench-split-{os.getpid()}"
+    with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
+        link = ZenohLink(session, run_id, sc.controllers, 1e-3)
+        if host == "ours":
+            proc = spawn_controller(sc, ["motor"], run_id, endpoint, True)
+        else:
+            proc = subprocess.Popen([sys.executable, "-m", "frobot.bench.exchange_host", "raw-host", endpoint, run_id])
+        try:
+            link.start(60.0)
+            b = Bridge(sc, Path("unused.fmu"), link, Path("unused"), run_id=run_id)
+            b.bus.values[:] = 0.5
+            b.bus.values[b.i_in["motor"]] = MOTOR_INPUTS
+            link.wire(b.bus.values, b.i_in, b.i_out)
+            exchange, put, recv = link.exchange, link.publishers["motor"].put, link.replies["motor"].recv
+            encode, clock = link.codec.encode, time.perf_counter
+            times = np.empty(count)
+            reply: bytes | None = b""
+            for i in range(warmup + count):
+                t0 = clock()
+                if bridge == "ours":
+                    exchange(["motor"], i, i * 1e-3, 5.0)
+                else:
+                    put(encode(i, i * 1e-3, MOTOR_INPUTS))
+                    reply = recv()
+                if i >= warmup:
+                    times[i - warmup] = clock() - t0
+            got = link.codec.fast((reply if bridge == "raw" else link.hosts["motor"].answered[1]) or b"")
+        finally:
+            link.close()
+            stop_processes([proc])
+    return {
+        "mean_us": float(times.mean() * 1e6),
+        "median_us": float(np.median(times) * 1e6),
+        "last_command": list(got[2]) if got else None,  # the same whichever side is ours
+    }
+
+
+SPLITS = {f"{b}_{h}": (b, h) for b, h in (("raw", "raw"), ("ours", "raw"), ("raw", "ours"), ("ours", "ours"))}
+
+
+def exchange_split(count: int = 3000, rounds: int = 3) -> dict[str, Any]:
+    """The motor's exchange four ways (SPLITS: bridge side, host side), alternated `rounds` times,
+    each the median of its rounds' means, us; and what each side of ours adds to raw on both
+    (`bridge_us`, `host_us`), with the raw zenoh round trip of the same rounds (`raw_rtt_us`)."""
+    from frobot.bench.figures import zenoh_round_trip
+
+    runs: dict[str, list[float]] = {name: [] for name in ["raw_rtt", *SPLITS]}
+    for _ in range(rounds):
+        runs["raw_rtt"].append(zenoh_round_trip(n=count)["median_us"])
+        for name, (bridge, host) in SPLITS.items():
+            runs[name].append(split_exchange(bridge, host, count)["mean_us"])
+    out: dict[str, Any] = {name + "_us": float(np.median(v)) for name, v in runs.items()}
+    out["runs_us"] = runs
+    out["bridge_us"] = out["ours_raw_us"] - out["raw_raw_us"]
+    out["host_us"] = out["raw_ours_us"] - out["raw_raw_us"]
+    return out
+
+
+def print_exchange_split(r: dict[str, Any]) -> None:
+    print("\nThe motor's exchange, each side ours or raw on one link (medians of the rounds' means)")
+    rows = [
+        ("raw zenoh round trip (bench/ping, bench/pong)", r["raw_rtt_us"], ""),
+        ("raw on both sides, through our link's session and keys", r["raw_raw_us"], ""),
+        ("our bridge (ZenohLink.exchange), the raw host", r["ours_raw_us"], f"(+{r['bridge_us']:.1f})"),
+        ("the raw bridge, our host (frobot controller)", r["raw_ours_us"], f"(+{r['host_us']:.1f})"),
+        ("ours on both sides", r["ours_ours_us"], f"({r['ours_ours_us'] / r['raw_raw_us']:.2f}x raw on both)"),
+    ]
+    for label, us, note in rows:
+        print(f"  {label:58s}{us:7.1f} us   {note}")
 
 
 # --- the whole constant_swing loop: ours against a hand-written raw zenoh loop -----------------
@@ -247,12 +375,19 @@ def add_exchange_host(results: dict[str, Any], quick: bool = False) -> dict[str,
     print_exchange_host(r)
     results["exchange_host_us"] = {"1x4": r["1x4"], "2x2": r["2x2"]}
     results["exchange_host"] = r
+    split = exchange_split(1000 if quick else 3000, 1 if quick else 3)
+    print_exchange_split(split)
+    results["exchange_split"] = split
     return results
 
 
 if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] == "raw-motor":
         _raw_motor(sys.argv[2])
+    elif len(sys.argv) == 4 and sys.argv[1] == "raw-host":
+        _raw_host(sys.argv[2], sys.argv[3])
+    elif len(sys.argv) >= 2 and sys.argv[1] == "split":
+        print_exchange_split(exchange_split(int(sys.argv[2]) if len(sys.argv) > 2 else 3000))
     elif len(sys.argv) >= 2 and sys.argv[1] == "swing":
         r = swing_ticks(float(sys.argv[2]) if len(sys.argv) > 2 else 5.0)
         for k, v in r.items():

@@ -90,3 +90,16 @@ def test_versus_alternates_and_takes_medians(monkeypatch):
     assert calls == ["a", "b", "b", "a", "a", "b"]
     assert r["runs"]["before"]["one"] == [{"x": 1.0}, {"x": 4.0}, {"x": 5.0}]
     assert r["medians"] == {"before": {"one": {"x": 4.0}}, "after": {"one": {"x": 103.0}}}
+
+
+def test_the_exchange_split_runs_each_side_ours_and_raw_on_the_same_commands():
+    """bench.exchange_host.exchange_split's four ways for real (a real `frobot controller`, the
+    raw stand-in host in its own process, Zenoh on loopback): each side ours or raw gives the same
+    motor command after the same ticks, bit for bit, so the four time the same work."""
+    from frobot.bench.exchange_host import SPLITS, split_exchange
+
+    results = {name: split_exchange(bridge, host, count=200, warmup=20) for name, (bridge, host) in SPLITS.items()}
+    commands = [r["last_command"] for r in results.values()]
+    assert commands[0] is not None and len(commands[0]) == 2
+    assert all(c == commands[0] for c in commands), commands
+    assert all(0 < r["median_us"] < 1e5 for r in results.values())
