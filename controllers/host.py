@@ -535,7 +535,8 @@ class Host:
         for r, _, _ in due:
             if tick != (0 if r.last_tick is None else r.last_tick + r.period_ticks):
                 self._expect(r, tick)
-        if abs(t - tick * self.step) > 1e-9 * max(1.0, abs(t)):
+        # (the bridge's time is tick x step exactly: the tolerance is worked out only when not)
+        if t != tick * self.step and abs(t - tick * self.step) > 1e-9 * max(1.0, abs(t)):
             raise Rejected("tick", f"time {t!r} s is not tick {tick} x step {self.step:g} s")
         # a finite sum has no inf or NaN in it (they stay in a sum): the exact check only when not
         if (total := sum(values)) - total != 0.0 and not all(map(math.isfinite, values)):
