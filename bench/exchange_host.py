@@ -13,7 +13,8 @@ speed, steering and fins (bench/figures.py's exchange scenario).
 
 `exchange_split()` takes the motor's exchange apart: each side ours or a raw stand-in with none
 of our checks, over one ZenohLink's session and keys, so what our bridge and our host each add
-to the transport is measured, not inferred.
+to the transport is measured, not inferred. Both interleave what they compare in rounds of a
+fraction of a second (this machine changes speed by half within seconds).
 
 `swing_ticks()` is the whole loop of constant_swing (the FMU, the motor PID in another process)
 two ways: `frobot run` (every check) and a hand-written loop over raw zenoh-python with the same
@@ -37,82 +38,126 @@ LAYOUTS["2x2"] = [["motor", "speed"], ["steering", "fins"]]
 LAYOUTS["4x1"] = [["motor"], ["speed"], ["steering"], ["fins"]]
 
 
-def host_exchange(groups: list[list[str]], count: int = 3000, warmup: int = 300) -> dict[str, Any]:
-    """Mean and median wall us of `count` lockstep exchanges with the roles of `groups`, each
-    group one host process."""
+class _Layout:
+    """One layout's run: its ZenohLink on the bench's session (a run id of its own), its host
+    processes, and the ticks it has exchanged."""
+
+    def __init__(self, session, endpoint: str, name: str, groups: list[list[str]]):
+        from frobot.bench.figures import _exchange_scenario
+        from frobot.bridge.cosim import Bridge
+        from frobot.bridge.links import ZenohLink
+        from frobot.bridge.run import spawn_controller
+
+        self.roles = [r for g in groups for r in g]
+        sc = _exchange_scenario(len(self.roles), 1.0)
+        for g in groups:
+            for r in g:
+                sc.controllers[r].host = f"h{groups.index(g)}" if len(g) > 1 else None
+        run_id = f"bench-host-{name}-{os.getpid()}"
+        self.link = ZenohLink(session, run_id, sc.controllers, 1e-3)
+        self.procs = [spawn_controller(sc, g, run_id, endpoint, True) for g in groups]
+        self.link.start(60.0)
+        b = Bridge(sc, Path("unused.fmu"), self.link, Path("unused"), run_id=run_id)
+        b.bus.values[:] = 0.5
+        self.link.wire(b.bus.values, b.i_in, b.i_out)
+        self.tick = 0
+
+    def run(self, n: int, times: np.ndarray) -> None:
+        """n exchanges, their wall times (s) into times[:n]."""
+        exchange, roles, clock = self.link.exchange, self.roles, time.perf_counter
+        for i in range(n):
+            k = self.tick + i
+            t0 = clock()
+            exchange(roles, k, k * 1e-3, 5.0)
+            times[i] = clock() - t0
+        self.tick += n
+
+
+def exchange_host(count: int = 3000, repeats: int = 3, chunk: int = 250, warmup: int = 300) -> dict[str, Any]:
+    """{"1x4": us, "2x2": us} (mean wall us per exchange), with `4x1`, `1x1`, the raw round trip
+    (`raw_rtt_us`, median), each layout's median, the ratios to the raw round trip, each
+    process's CPU and the load average, all from this one run.
+
+    Each layout beside the raw round trip, interleaved: with the raw echo up all along, each
+    layout's host processes are started in turn (`repeats` times), and its `count` exchanges go
+    in rounds of `chunk`, each after `chunk` raw round trips. This machine changes speed by
+    half within seconds: a ratio (`over_raw`: the median over a layout's rounds of its mean over
+    the raw median just before) compares figures taken within the same second. (All layouts up
+    at once would slow every one: eight idle peers more on the session.) `<name>_runs_us`: each
+    repeat's mean; `raw_rtt_runs_us`: the raw median beside each repeat of the layouts."""
     import zenoh
 
-    from frobot.bench.figures import _exchange_scenario, process_cpu_s
-    from frobot.bridge.cosim import Bridge
-    from frobot.bridge.links import ZenohLink
-    from frobot.bridge.run import spawn_controller, stop_processes
+    from frobot.bench.figures import process_cpu_s
+    from frobot.bridge.run import stop_processes
     from frobot.controllers import net
 
-    roles = [r for g in groups for r in g]
-    sc = _exchange_scenario(len(roles), 1.0)
-    for g in groups:
-        for r in g:
-            sc.controllers[r].host = f"h{groups.index(g)}" if len(g) > 1 else None
-    endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
-    run_id = f"bench-host-{os.getpid()}"
-    with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
-        link = ZenohLink(session, run_id, sc.controllers, 1e-3)
-        procs = [spawn_controller(sc, g, run_id, endpoint, True) for g in groups]
-        try:
-            link.start(60.0)
-            b = Bridge(sc, Path("unused.fmu"), link, Path("unused"), run_id=run_id)
-            b.bus.values[:] = 0.5
-            link.wire(b.bus.values, b.i_in, b.i_out)
-            exchange = link.exchange
-            for k in range(warmup):
-                exchange(roles, k, k * 1e-3, 5.0)
-            times = np.empty(count)
-            clock = time.perf_counter
-            cpu0 = [process_cpu_s(os.getpid())] + [process_cpu_s(p.pid) for p in procs]
-            for i in range(count):
-                k = warmup + i
-                t0 = clock()
-                exchange(roles, k, k * 1e-3, 5.0)
-                times[i] = clock() - t0
-            cpu = [process_cpu_s(os.getpid()) - cpu0[0]] + [process_cpu_s(p.pid) - c for p, c in zip(procs, cpu0[1:])]
-        finally:
-            link.close()
-            stop_processes(procs)
-    return {
-        "mean_us": float(times.mean() * 1e6),
-        "median_us": float(np.median(times) * 1e6),
-        "cpu_us": {"bridge": cpu[0] / count * 1e6, "hosts": [c / count * 1e6 for c in cpu[1:]]},
-    }
-
-
-def exchange_host(count: int = 3000, repeats: int = 3) -> dict[str, Any]:
-    """{"1x4": us, "2x2": us} (mean wall us per exchange), with `4x1`, `1x1`, the raw round trip
-    (`raw_rtt_us`, median, and its `raw_rtt_mean_us`), each layout's median, the ratios to the
-    raw round trip and the load average, all from this one run. The layouts and the raw round
-    trip are measured in turn `repeats` times (a 2-core machine's figures move by a third from
-    one run to the next); each figure is that of its median run (the upper middle one of an
-    even count), a layout's CPU that of the same run."""
-    from frobot.bench.figures import zenoh_round_trip
-
     load = os.getloadavg()
-    raws: list[dict[str, Any]] = []
-    runs: dict[str, list[dict[str, Any]]] = {name: [] for name in LAYOUTS}
-    for _ in range(repeats):
-        raws.append(zenoh_round_trip(n=count))
-        for name, groups in LAYOUTS.items():
-            runs[name].append(host_exchange(groups, count))
-    raws.append(zenoh_round_trip(n=count))
+    endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
+    per_layout = max(1, count // chunk)
+    rounds = per_layout * repeats
+    times = {name: np.empty((rounds, chunk)) for name in LAYOUTS}
+    raw_times = {name: np.empty((rounds, chunk)) for name in LAYOUTS}  # the raw round trips before each
+    cpu = {name: np.zeros(1 + len(groups)) for name, groups in LAYOUTS.items()}
+    raw_cpu = np.zeros(2)
+    me = os.getpid()
+    with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
+        alive = session.liveliness().declare_subscriber("bench/echo", zenoh.handlers.FifoChannel(4), history=True)
+        echo = subprocess.Popen([sys.executable, "-m", "frobot.bench", "echo", endpoint])
+        layout: _Layout | None = None
+        try:
+            alive.recv()
+            ping = session.declare_publisher("bench/ping", express=True)
+            pong = session.declare_subscriber("bench/pong", zenoh.handlers.FifoChannel(64))
+            payload = bytes(86)  # the motor role's input message, header and values
+
+            def raw(n: int, out: np.ndarray) -> None:
+                put, recv, clock = ping.put, pong.recv, time.perf_counter
+                for i in range(n):
+                    t0 = clock()
+                    put(payload)
+                    recv()
+                    out[i] = clock() - t0
+
+            scratch = np.empty(warmup)
+            raw(warmup, scratch)
+            for rep in range(repeats):
+                for name, groups in LAYOUTS.items():
+                    layout = _Layout(session, endpoint, name, groups)
+                    layout.run(warmup, scratch)
+                    pids = [me, *(p.pid for p in layout.procs)]
+                    for j in range(rep * per_layout, (rep + 1) * per_layout):
+                        before = process_cpu_s(me), process_cpu_s(echo.pid)
+                        raw(chunk, raw_times[name][j])
+                        raw_cpu += [process_cpu_s(me) - before[0], process_cpu_s(echo.pid) - before[1]]
+                        before_all = [process_cpu_s(pid) for pid in pids]
+                        layout.run(chunk, times[name][j])
+                        cpu[name] += [process_cpu_s(pid) - c for pid, c in zip(pids, before_all)]
+                    layout.link.close()
+                    stop_processes(layout.procs)
+                    layout = None
+            ping.put(b"quit")
+            echo.wait(timeout=10)
+        finally:
+            if layout is not None:
+                layout.link.close()
+            stop_processes([echo, *(layout.procs if layout is not None else [])])
+    n = rounds * chunk
     out: dict[str, Any] = {}
-    for name, rs in runs.items():
-        mid = sorted(rs, key=lambda r: r["mean_us"])[len(rs) // 2]
-        out[name], out[f"{name}_median_us"], out[f"{name}_cpu_us"] = mid["mean_us"], mid["median_us"], mid["cpu_us"]
-        out[f"{name}_runs_us"] = [r["mean_us"] for r in rs]
-    mid_raw = sorted(raws, key=lambda r: r["median_us"])[len(raws) // 2]
-    out["raw_rtt_us"] = mid_raw["median_us"]
-    out["raw_rtt_runs_us"] = [r["median_us"] for r in raws]
-    out["raw_rtt_cpu_us"] = mid_raw["cpu_us"]
-    out["over_raw"] = {name: out[name] / out["raw_rtt_us"] for name in LAYOUTS}
-    out["repeats"] = repeats
+    for name in LAYOUTS:
+        t = times[name]
+        out[name], out[f"{name}_median_us"] = float(t.mean() * 1e6), float(np.median(t) * 1e6)
+        out[f"{name}_runs_us"] = [float(t[i : i + per_layout].mean() * 1e6) for i in range(0, rounds, per_layout)]
+        out[f"{name}_cpu_us"] = {"bridge": cpu[name][0] / n * 1e6, "hosts": [c / n * 1e6 for c in cpu[name][1:]]}
+        out.setdefault("over_raw", {})[name] = float(np.median(t.mean(axis=1) / np.median(raw_times[name], axis=1)))
+    every_raw = np.concatenate([raw_times[name] for name in LAYOUTS])
+    out["raw_rtt_us"] = float(np.median(every_raw) * 1e6)
+    out["raw_rtt_runs_us"] = [
+        float(np.median([raw_times[name][i : i + per_layout] for name in LAYOUTS]) * 1e6)
+        for i in range(0, rounds, per_layout)
+    ]
+    m = n * len(LAYOUTS)
+    out["raw_rtt_cpu_us"] = {"pinger": raw_cpu[0] / m * 1e6, "echo": raw_cpu[1] / m * 1e6}
+    out["rounds"], out["chunk"], out["repeats"] = rounds, chunk, repeats
     out["load_average"] = [load, os.getloadavg()]
     return out
 
@@ -154,83 +199,114 @@ def _raw_host(endpoint: str, run_id: str) -> None:
         queryable.undeclare()
 
 
-def split_exchange(bridge: str, host: str, count: int = 3000, warmup: int = 300) -> dict[str, Any]:
-    """Mean and median wall us of `count` exchanges with the motor alone, over one ZenohLink's
-    session, keys and channels: `bridge` "ours" is ZenohLink.exchange (every check, the replay
-    history), "raw" the same message put on the link's publisher and its reply taken from the
-    link's channel, no more; `host` "ours" is `frobot controller motor`, "raw" _raw_host."""
-    import zenoh
+class _MotorLink:
+    """The motor alone on a ZenohLink of the bench's session, served by `host` ("ours": `frobot
+    controller motor`; "raw": _raw_host), and exchanged with either way: `ours` through
+    ZenohLink.exchange (every check, the replay history), `raw` as the same message put on the
+    link's publisher and its reply taken from the link's channel, no more. The ticks run on
+    across both ways, so the host sees one run."""
 
-    from frobot.bench.figures import _exchange_scenario
-    from frobot.bridge.cosim import Bridge
-    from frobot.bridge.links import ZenohLink
-    from frobot.bridge.run import spawn_controller, stop_processes
-    from frobot.controllers import net
+    def __init__(self, session, endpoint: str, host: str):
+        from frobot.bench.figures import _exchange_scenario
+        from frobot.bridge.cosim import Bridge
+        from frobot.bridge.links import ZenohLink
+        from frobot.bridge.run import spawn_controller
 
-    sc = _exchange_scenario(1, 1.0)
-    endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
-    run_id = f"bench-split-{os.getpid()}"
-    with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
-        link = ZenohLink(session, run_id, sc.controllers, 1e-3)
+        sc = _exchange_scenario(1, 1.0)
+        run_id = f"bench-split-{host}-{os.getpid()}"
+        self.link = ZenohLink(session, run_id, sc.controllers, 1e-3)
         if host == "ours":
-            proc = spawn_controller(sc, ["motor"], run_id, endpoint, True)
+            self.proc = spawn_controller(sc, ["motor"], run_id, endpoint, True)
         else:
-            proc = subprocess.Popen([sys.executable, "-m", "frobot.bench.exchange_host", "raw-host", endpoint, run_id])
-        try:
-            link.start(60.0)
-            b = Bridge(sc, Path("unused.fmu"), link, Path("unused"), run_id=run_id)
-            b.bus.values[:] = 0.5
-            b.bus.values[b.i_in["motor"]] = MOTOR_INPUTS
-            link.wire(b.bus.values, b.i_in, b.i_out)
-            exchange, put, recv = link.exchange, link.publishers["motor"].put, link.replies["motor"].recv
-            encode, clock = link.codec.encode, time.perf_counter
-            times = np.empty(count)
-            reply: bytes | None = b""
-            for i in range(warmup + count):
-                t0 = clock()
-                if bridge == "ours":
-                    exchange(["motor"], i, i * 1e-3, 5.0)
-                else:
-                    put(encode(i, i * 1e-3, MOTOR_INPUTS))
-                    reply = recv()
-                if i >= warmup:
-                    times[i - warmup] = clock() - t0
-            got = link.codec.fast((reply if bridge == "raw" else link.hosts["motor"].answered[1]) or b"")
-        finally:
-            link.close()
-            stop_processes([proc])
-    return {
-        "mean_us": float(times.mean() * 1e6),
-        "median_us": float(np.median(times) * 1e6),
-        "last_command": list(got[2]) if got else None,  # the same whichever side is ours
-    }
+            cmd = [sys.executable, "-m", "frobot.bench.exchange_host", "raw-host", endpoint, run_id]
+            self.proc = subprocess.Popen(cmd)
+        self.link.start(60.0)
+        b = Bridge(sc, Path("unused.fmu"), self.link, Path("unused"), run_id=run_id)
+        b.bus.values[:] = 0.5
+        b.bus.values[b.i_in["motor"]] = MOTOR_INPUTS
+        self.link.wire(b.bus.values, b.i_in, b.i_out)
+        self.tick = 0
+        self.reply: bytes | None = b""
+
+    def run(self, bridge: str, n: int, times: np.ndarray) -> None:
+        exchange, put, recv = self.link.exchange, self.link.publishers["motor"].put, self.link.replies["motor"].recv
+        encode, clock, k0 = self.link.codec.encode, time.perf_counter, self.tick
+        for i in range(n):
+            k = k0 + i
+            t0 = clock()
+            if bridge == "ours":
+                exchange(["motor"], k, k * 1e-3, 5.0)
+            else:
+                put(encode(k, k * 1e-3, MOTOR_INPUTS))
+                self.reply = recv()
+            times[i] = clock() - t0
+        self.tick += n
+        if bridge == "ours":
+            self.reply = self.link.hosts["motor"].answered[1]
+
+    def last_command(self) -> list[float] | None:
+        got = self.link.codec.fast(self.reply or b"")
+        return list(got[2]) if got else None
 
 
 SPLITS = {f"{b}_{h}": (b, h) for b, h in (("raw", "raw"), ("ours", "raw"), ("raw", "ours"), ("ours", "ours"))}
 
 
-def exchange_split(count: int = 3000, rounds: int = 3) -> dict[str, Any]:
-    """The motor's exchange four ways (SPLITS: bridge side, host side), alternated `rounds` times,
-    each the median of its rounds' means, us; and what each side of ours adds to raw on both
-    (`bridge_us`, `host_us`), with the raw zenoh round trip of the same rounds (`raw_rtt_us`)."""
-    from frobot.bench.figures import zenoh_round_trip
+def exchange_split(count: int = 3000, rounds: int = 3, chunk: int = 250, warmup: int = 300) -> dict[str, Any]:
+    """The motor's exchange four ways (SPLITS: bridge side, host side) and the raw zenoh round
+    trip, interleaved as exchange_host's layouts are (rounds of `chunk` each, `count` of each per
+    repeat; two host processes, each exchanged with both ways), us: each way's mean over all,
+    and what each side of ours adds to raw on both (`bridge_us`, `host_us`); `last_command`:
+    each host's last reply (the same: the four do the same work)."""
+    import zenoh
 
-    runs: dict[str, list[float]] = {name: [] for name in ["raw_rtt", *SPLITS]}
-    for _ in range(rounds):
-        runs["raw_rtt"].append(zenoh_round_trip(n=count)["median_us"])
-        for name, (bridge, host) in SPLITS.items():
-            runs[name].append(split_exchange(bridge, host, count)["mean_us"])
-    out: dict[str, Any] = {name + "_us": float(np.median(v)) for name, v in runs.items()}
-    out["runs_us"] = runs
-    out["bridge_us"] = out["ours_raw_us"] - out["raw_raw_us"]
-    out["host_us"] = out["raw_ours_us"] - out["raw_raw_us"]
-    return out
+    from frobot.bridge.run import stop_processes
+    from frobot.controllers import net
+
+    endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
+    n_rounds = max(1, count // chunk) * rounds
+    times = {name: np.empty((n_rounds, chunk)) for name in ["raw_rtt", *SPLITS]}
+    with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
+        alive = session.liveliness().declare_subscriber("bench/echo", zenoh.handlers.FifoChannel(4), history=True)
+        echo = subprocess.Popen([sys.executable, "-m", "frobot.bench", "echo", endpoint])
+        links: dict[str, _MotorLink] = {}
+        try:
+            alive.recv()
+            ping = session.declare_publisher("bench/ping", express=True)
+            pong = session.declare_subscriber("bench/pong", zenoh.handlers.FifoChannel(64))
+            links = {host: _MotorLink(session, endpoint, host) for host in ("raw", "ours")}
+            scratch = np.empty(warmup)
+            for bridge, host in SPLITS.values():
+                links[host].run(bridge, warmup, scratch)
+            for j in range(n_rounds):
+                out = times["raw_rtt"][j]
+                for i in range(chunk):
+                    t0 = time.perf_counter()
+                    ping.put(bytes(86))
+                    pong.recv()
+                    out[i] = time.perf_counter() - t0
+                for name, (bridge, host) in SPLITS.items():
+                    links[host].run(bridge, chunk, times[name][j])
+            commands = {host: link.last_command() for host, link in links.items()}
+            ping.put(b"quit")
+            echo.wait(timeout=10)
+        finally:
+            for link in links.values():
+                link.link.close()
+            stop_processes([echo, *(link.proc for link in links.values())])
+    r: dict[str, Any] = {"raw_rtt_us": float(np.median(times["raw_rtt"]) * 1e6)}
+    r |= {f"{name}_us": float(times[name].mean() * 1e6) for name in SPLITS}
+    r["bridge_us"] = r["ours_raw_us"] - r["raw_raw_us"]
+    r["host_us"] = r["raw_ours_us"] - r["raw_raw_us"]
+    r["last_command"], r["rounds"], r["chunk"] = commands, n_rounds, chunk
+    return r
 
 
 def print_exchange_split(r: dict[str, Any]) -> None:
-    print("\nThe motor's exchange, each side ours or raw on one link (medians of the rounds' means)")
+    rounds = f"{r['rounds']} rounds of {r['chunk']}, interleaved"
+    print(f"\nThe motor's exchange, each side ours or raw on one link ({rounds})")
     rows = [
-        ("raw zenoh round trip (bench/ping, bench/pong)", r["raw_rtt_us"], ""),
+        ("raw zenoh round trip (bench/ping, bench/pong; median)", r["raw_rtt_us"], ""),
         ("raw on both sides, through our link's session and keys", r["raw_raw_us"], ""),
         ("our bridge (ZenohLink.exchange), the raw host", r["ours_raw_us"], f"(+{r['bridge_us']:.1f})"),
         ("the raw bridge, our host (frobot controller)", r["raw_ours_us"], f"(+{r['host_us']:.1f})"),
@@ -352,8 +428,11 @@ def swing_ticks(duration: float = 5.0, repeats: int = 2) -> dict[str, Any]:
 
 def print_exchange_host(r: dict[str, Any]) -> None:
     print("\nController hosts: 4 roles due every 1 ms tick, the bridge's wall time per exchange")
-    print(f"  raw zenoh round trip (the median run of {len(r['raw_rtt_runs_us'])}: "
-          f"{', '.join(f'{v:.0f}' for v in r['raw_rtt_runs_us'])} us)"
+    print(
+        f"  (each layout in {r['rounds']} rounds of {r['chunk']} exchanges, each after {r['chunk']} raw round trips; "
+        "a ratio: the median over its rounds of its mean over the raw median just before)"
+    )
+    print(f"  raw zenoh round trip (the repeats: {', '.join(f'{v:.0f}' for v in r['raw_rtt_runs_us'])} us)"
           f"  {r['raw_rtt_us']:7.1f} us; CPU per round trip {r['raw_rtt_cpu_us']['pinger']:.0f} + "
           f"{r['raw_rtt_cpu_us']['echo']:.0f} us")  # fmt: skip
     for name, target in (("1x1", None), ("1x4", 1.3), ("2x2", 2.0), ("4x1", None)):

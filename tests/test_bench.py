@@ -93,13 +93,14 @@ def test_versus_alternates_and_takes_medians(monkeypatch):
 
 
 def test_the_exchange_split_runs_each_side_ours_and_raw_on_the_same_commands():
-    """bench.exchange_host.exchange_split's four ways for real (a real `frobot controller`, the
-    raw stand-in host in its own process, Zenoh on loopback): each side ours or raw gives the same
-    motor command after the same ticks, bit for bit, so the four time the same work."""
-    from frobot.bench.exchange_host import SPLITS, split_exchange
+    """bench.exchange_host.exchange_split for real (a real `frobot controller`, the raw stand-in
+    host in its own process, the echo, Zenoh on loopback), interleaved in rounds: after the same
+    ticks the two hosts gave the same motor command bit for bit, so the four ways time the same
+    work; each way ran every round."""
+    from frobot.bench.exchange_host import SPLITS, exchange_split
 
-    results = {name: split_exchange(bridge, host, count=200, warmup=20) for name, (bridge, host) in SPLITS.items()}
-    commands = [r["last_command"] for r in results.values()]
-    assert commands[0] is not None and len(commands[0]) == 2
-    assert all(c == commands[0] for c in commands), commands
-    assert all(0 < r["median_us"] < 1e5 for r in results.values())
+    r = exchange_split(count=200, rounds=2, chunk=50, warmup=20)
+    commands = r["last_command"]
+    assert commands["raw"] is not None and len(commands["raw"]) == 2 and commands["raw"] == commands["ours"]
+    assert r["rounds"] == 8 and all(0 < r[f"{name}_us"] < 1e5 for name in SPLITS) and r["raw_rtt_us"] > 0
+    assert r["bridge_us"] == r["ours_raw_us"] - r["raw_raw_us"] and r["host_us"] == r["raw_ours_us"] - r["raw_raw_us"]

@@ -190,15 +190,15 @@ def test_host_names_and_controller_lists_are_checked_before_anything_runs(tmp_pa
 
 def test_the_host_bench_measures_every_layout_beside_the_raw_round_trip():
     """bench/exchange_host.py (frobot bench's exchange_host_us), short: every layout over real
-    processes, the raw round trip of the same run, each process's CPU (a smoke test: the figures
-    are read in docs/performance.md, not asserted)."""
+    processes, interleaved in rounds with the raw round trip of the same run, each process's CPU
+    (a smoke test: the figures are read in docs/performance.md, not asserted)."""
     from frobot.bench.exchange_host import LAYOUTS, exchange_host
 
-    r = exchange_host(count=200, repeats=2)
+    r = exchange_host(count=200, repeats=2, chunk=50, warmup=20)
     assert set(r["over_raw"]) == set(LAYOUTS) == {"1x1", "1x4", "2x2", "4x1"}
-    assert len(r["raw_rtt_runs_us"]) == 3 and all(len(r[f"{name}_runs_us"]) == 2 for name in LAYOUTS)
-    assert all(r[name] in r[f"{name}_runs_us"] for name in LAYOUTS)  # a run's figure, not a blend
-    assert r["raw_rtt_us"] == sorted(r["raw_rtt_runs_us"])[1]
-    assert all(r[name] > 0 and abs(r["over_raw"][name] * r["raw_rtt_us"] / r[name] - 1) < 1e-9 for name in LAYOUTS)
+    assert r["rounds"] == 8 and len(r["raw_rtt_runs_us"]) == 2 and all(len(r[f"{n}_runs_us"]) == 2 for n in LAYOUTS)
+    for name in LAYOUTS:  # the mean over all its exchanges lies between its repeats' means
+        assert min(r[f"{name}_runs_us"]) - 1e-9 <= r[name] <= max(r[f"{name}_runs_us"]) + 1e-9
+        assert r[name] > 0 and r["over_raw"][name] > 0
     assert [len(r[f"{name}_cpu_us"]["hosts"]) for name in ("1x4", "2x2", "4x1")] == [1, 2, 4]
     assert r["raw_rtt_us"] > 0 and len(r["load_average"]) == 2
