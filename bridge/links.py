@@ -465,6 +465,7 @@ class _Host:
         self._due: dict[int, _Due] = {}
         self.i_in: dict[str, np.ndarray] = {}
         self.i_out: dict[str, np.ndarray] = {}
+        self.history = InputHistory()  # the inputs it answered (lockstep) or was sent (real time)
         self.sent: tuple[int, bytes] | None = None  # the tick and message last sent, and when
         self.sent_at = 0.0
         self.answered: tuple[int | None, bytes] = (None, b"")  # the tick it last answered, and how
@@ -558,9 +559,12 @@ class ZenohLink:
             for name, roles in groups.items()
         }
         self.host_of = {r: h for h in self.hosts.values() for r in h.roles}
-        self.history = {h: InputHistory() for h in self.hosts}  # the inputs each host answered
+        self.history = {name: h.history for name, h in self.hosts.items()}  # the inputs each host answered
         self.codec = protocol.Codec(protocol.INPUTS, protocol.COMMAND, self.run_field, self.session_nonce)
         self._plans: dict[tuple[str, ...], list[_Host]] = {}
+        # each tick's (host, what it is due) for the roles due, over the hosts' hyperperiod
+        self._cycle = math.lcm(*(h.cycle for h in self.hosts.values()))
+        self._due_plans: dict[tuple[tuple[str, ...], int], list[tuple[_Host, _Due]]] = {}
 
         self.publishers = {h: session.declare_publisher(f"{self.k['in']}/{h}", express=True) for h in self.hosts}
         self.replies: dict[str, _Channel | FaultyChannel] = {
@@ -727,6 +731,7 @@ class ZenohLink:
     def wire(self, bus: np.ndarray, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None:
         self._bus, self._i_in, self._i_out = bus, i_in, i_out
         self._view = memoryview(bus)  # type: ignore[arg-type]  # (numpy's stubs before Python 3.12)
+        self._due_plans.clear()
         for h in self.hosts.values():
             h.wire(i_in, i_out)
 
@@ -747,10 +752,15 @@ class ZenohLink:
         """The lockstep exchange of one tick: each host due sent its roles' inputs from the bus,
         its replies' values written back into it. meanwhile(): work the bridge does once the
         inputs are sent, while the controllers compute (it writes the last logged row then)."""
-        due_hosts = [(h, h.due(tick)) for h in self._hosts(due)]
+        key = (tuple(due), tick % self._cycle)
+        due_hosts = self._due_plans.get(key)
+        if due_hosts is None:
+            due_hosts = [(h, h.due(tick)) for h in self._hosts(due)]
+            if self._cycle <= 100_000:
+                self._due_plans[key] = due_hosts
         now = time.monotonic()
         for h, d in due_hosts:
-            self._send(h, d, tick, t, now=now)
+            self._send(h, d, tick, t, None, False, now)
         if meanwhile is not None:
             meanwhile()
         view = self._view
@@ -923,7 +933,7 @@ class ZenohLink:
                             if len(values) != n_out or not d.roles or not in_range(values):
                                 self._valid(d, tick, values)
                             got.append(values)
-                            self.history[h.name].append(h.sent[1])  # type: ignore[index]  # sent before
+                            h.history.append(h.sent[1])  # type: ignore[index]  # sent before
                             h.answered = (tick, payload)
                             break
                         if reply_tick == h.answered[0]:
