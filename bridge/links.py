@@ -446,12 +446,19 @@ class _Due:
     i_out_list: list[int] = field(default_factory=list)
     pick: Callable[[memoryview], tuple[float, ...]] = field(init=False)  # the inputs from the bus's view
     gathered: np.ndarray = field(init=False)  # where many inputs are gathered from the bus
+    byte_runs: list[slice] = field(init=False)  # the inputs as byte ranges of the bus, in order
     in_range: Callable[[Sequence[float]], bool] = field(init=False)  # the reply's values within bounds
 
     def __post_init__(self) -> None:
         self.i_in_list, self.i_out_list = [int(i) for i in self.i_in], [int(i) for i in self.i_out]
         self.pick = _picker(self.i_in_list)
         self.gathered = np.empty(len(self.i_in_list))
+        self.byte_runs = []
+        for i in self.i_in_list:  # consecutive indices, one range
+            if self.byte_runs and self.byte_runs[-1].stop == 8 * i:
+                self.byte_runs[-1] = slice(self.byte_runs[-1].start, 8 * i + 8)
+            else:
+                self.byte_runs.append(slice(8 * i, 8 * i + 8))
         self.in_range = protocol.range_test([a for a, _ in self.bounds], [b for _, b in self.bounds])
 
 
@@ -565,6 +572,7 @@ class ZenohLink:
         # each tick's (host, what it is due) for the roles due, over the hosts' hyperperiod
         self._cycle = math.lcm(*(h.cycle for h in self.hosts.values()))
         self._due_plans: dict[tuple[tuple[str, ...], int], list[tuple[_Host, _Due]]] = {}
+        self._bytes: memoryview | None = None  # the bus's bytes, set by wire
 
         self.publishers = {h: session.declare_publisher(f"{self.k['in']}/{h}", express=True) for h in self.hosts}
         self.replies: dict[str, _Channel | FaultyChannel] = {
@@ -731,6 +739,9 @@ class ZenohLink:
     def wire(self, bus: np.ndarray, i_in: dict[str, np.ndarray], i_out: dict[str, np.ndarray]) -> None:
         self._bus, self._i_in, self._i_out = bus, i_in, i_out
         self._view = memoryview(bus)  # type: ignore[arg-type]  # (numpy's stubs before Python 3.12)
+        # its bytes, for many inputs at once: the message's doubles are little-endian, as the bus's here
+        little = sys.byteorder == "little" and bus.dtype == np.float64 and bus.flags.c_contiguous
+        self._bytes = self._view.cast("B") if little else None
         self._due_plans.clear()
         for h in self.hosts.values():
             h.wire(i_in, i_out)
@@ -779,7 +790,9 @@ class ZenohLink:
             message = self.codec.encode(tick, t, values)
         elif len(d.i_in_list) <= 16:  # a few inputs through the memoryview (Python floats)
             message = self.codec.encode(tick, t, d.pick(self._view))
-        else:  # many (the CCD's pixels): their bytes, gathered by numpy
+        elif self._bytes is not None:  # many (the CCD's pixels): their bytes, range by range
+            message = self.codec.encode_runs(tick, t, len(d.i_in_list), self._bytes, d.byte_runs)
+        else:  # (a big-endian machine: gathered, and converted, by numpy)
             message = self.codec.encode_array(tick, t, np.take(self._bus, d.i_in, out=d.gathered))
         h.sent = (tick, message)
         h.sent_at = time.monotonic() if now is None else now

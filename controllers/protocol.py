@@ -212,6 +212,12 @@ class Codec:
         steering role's 128 CCD pixels gathered from the bus: 2.8 us against 7.2 us by a list)."""
         return self.send_prefix + _COUNT.pack(tick, time, len(values)) + values.astype("<f8", copy=False).tobytes()
 
+    def encode_runs(self, tick: int, time: float, count: int, memory: memoryview, runs: Sequence[slice]) -> bytes:
+        """`encode` of `count` float64 values lying in `memory` (bytes of little-endian doubles)
+        at the byte ranges `runs`, in order: their bytes joined, no array made (a host of four
+        roles, 144 values in 8 runs on the bus: 1.6 us against 3.1 us gathered by numpy)."""
+        return b"".join([self.send_prefix, _COUNT.pack(tick, time, count), *[memory[r] for r in runs]])
+
     def decode(self, data: bytes) -> tuple[int, float, tuple[float, ...]]:
         """(tick, time, values); Rejected as `decode` says."""
         got = self.fast(data)

@@ -30,6 +30,23 @@ def test_an_array_encodes_as_its_values_do():
     assert codec.encode_array(7, 0.007, values[:0]) == codec.encode(7, 0.007, [])
 
 
+def test_values_from_byte_runs_encode_as_the_gathered_array_does():
+    """Codec.encode_runs (a host's many inputs, as byte ranges of the bus) gives the bytes of
+    encode_array of the same values gathered by numpy, for runs in and out of order."""
+    bus = np.random.default_rng(7).normal(size=200)
+    bus[5] = -0.0
+    codec = p.Codec(p.INPUTS, p.COMMAND, p.run_id_field("r"), 99)
+    for idx in ([1, 2, 9, 10, 11], list(range(40, 170)) + [3, 4, 0], [7], [150, 149, 148]):
+        runs: list[slice] = []
+        for i in idx:
+            if runs and runs[-1].stop == 8 * i:
+                runs[-1] = slice(runs[-1].start, 8 * i + 8)
+            else:
+                runs.append(slice(8 * i, 8 * i + 8))
+        got = codec.encode_runs(12, 0.012, len(idx), memoryview(bus).cast("B"), runs)
+        assert got == codec.encode_array(12, 0.012, bus[idx]) == codec.encode(12, 0.012, bus[idx].tolist())
+
+
 @pytest.mark.parametrize(
     "mutate,category",
     [
