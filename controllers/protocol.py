@@ -257,20 +257,16 @@ def check_values(values: Sequence[float], names: Sequence[str], lo: Sequence[flo
 
 def range_test(lo: Sequence[float], hi: Sequence[float]) -> Callable[[Sequence[float]], bool]:
     """A test that each of len(lo) values is within [lo, hi] of its port (a NaN is not), for a
-    sequence the caller knows has that many: written out for up to three values (0.2 us against
-    0.5 us by two C loops of map for a motor's two, which are the hot path's usual case), else
-    those two loops."""
+    sequence the caller knows has that many. Up to 32 values, the comparisons are written out
+    (as dataclasses writes its methods: source text, the bounds passed as names, not as text):
+    0.2 us against 0.5 us by two C loops of map for a motor's two, 0.44 against 0.86 us for a
+    host's ten; more values, those two loops."""
     lo, hi = tuple(lo), tuple(hi)
-    if len(lo) == 1:
-        ((a,), (b,)) = lo, hi
-        return lambda v: a <= v[0] <= b
-    if len(lo) == 2:
-        (a0, a1), (b0, b1) = lo, hi
-        return lambda v: a0 <= v[0] <= b0 and a1 <= v[1] <= b1
-    if len(lo) == 3:
-        (a0, a1, a2), (b0, b1, b2) = lo, hi
-        return lambda v: a0 <= v[0] <= b0 and a1 <= v[1] <= b1 and a2 <= v[2] <= b2
-    return lambda v: all(map(le, lo, v)) and all(map(le, v, hi))
+    if len(lo) > 32:
+        return lambda v: all(map(le, lo, v)) and all(map(le, v, hi))
+    bounds = {f"lo{i}": float(a) for i, a in enumerate(lo)} | {f"hi{i}": float(b) for i, b in enumerate(hi)}
+    test = " and ".join(f"lo{i} <= v[{i}] <= hi{i}" for i in range(len(lo))) or "True"
+    return eval(f"lambda v: {test}", bounds)  # (our own text: names and indices only)
 
 
 def encode_replay(run_id: bytes, session: int, rows: np.ndarray, index: int = 0) -> list[bytes]:

@@ -98,9 +98,9 @@ def test_values_checked_for_finite_and_range_naming_the_port():
         p.check_values(np.array([31.0, 0.0]), names, lo, hi)
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 4, 7])
+@pytest.mark.parametrize("n", [1, 2, 3, 10, 32, 33])
 def test_the_range_test_agrees_with_the_port_by_port_check_for_every_count(n):
-    """range_test is written out for up to three values: each form against check_values, with
+    """range_test writes the comparisons out for up to 32 values: each form against check_values, with
     each value in turn below, above, at a bound, NaN and infinite (a positive control: in range)."""
     lo, hi = [-1.0 - i for i in range(n)], [1.0 + i for i in range(n)]
     names = [f"y{i}" for i in range(n)]
