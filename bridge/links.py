@@ -346,9 +346,13 @@ class InputHistory:
         return self._written + len(self._buffer)
 
     def append(self, message: bytes) -> None:
-        """Once per exchange: the offsets are worked out when the buffer is written."""
+        """Once per exchange, after the reply: kept in the buffer, which `spare` writes."""
         self._buffer.append(message)
         self._buffered += len(message)
+
+    def spare(self) -> None:
+        """Write the buffer once it holds BUFFER_BYTES: called while the bridge waits for the
+        controllers (after its puts), so the write is not on the tick's path."""
         if self._buffered >= self.BUFFER_BYTES:
             self._flush()
 
@@ -772,6 +776,8 @@ class ZenohLink:
         now = time.monotonic()
         for h, d in due_hosts:
             self._send(h, d, tick, t, None, False, now)
+        for h, _ in due_hosts:
+            h.history.spare()
         if meanwhile is not None:
             meanwhile()
         view = self._view
@@ -797,8 +803,10 @@ class ZenohLink:
         h.sent = (tick, message)
         h.sent_at = time.monotonic() if now is None else now
         if record:
-            self.history[h.name].append(message)
+            h.history.append(message)
         self.publishers[h.name].put(message)
+        if record:
+            h.history.spare()
 
     def send(self, roles: str | list[str], tick: int, t: float, values=None, *, record: bool = False) -> None:
         """The inputs for `tick` to the hosts of `roles` (every role of a host due then), from

@@ -208,6 +208,7 @@ def test_the_replay_history_reads_back_every_roles_rows_as_sent():
         due = h.due(k)
         values = rng.standard_normal(len(due.i_in)).tolist()
         history.append(codec.encode(k, k * 1e-3, values))
+        history.spare()  # as the link does while it waits for the next reply
         for r, lo, hi in due.ins:
             sent[r].append([k, k * 1e-3, *values[lo:hi]])
     assert len(history) == 3 + 2 * h.cycle and 0 < history._written < len(history)  # some still buffered
