@@ -95,12 +95,17 @@ def test_versus_alternates_and_takes_medians(monkeypatch):
 def test_the_exchange_split_runs_each_side_ours_and_raw_on_the_same_commands():
     """bench.exchange_host.exchange_split for real (a real `frobot controller`, the raw stand-in
     host in its own process, the echo, Zenoh on loopback), interleaved in rounds: after the same
-    ticks the two hosts gave the same motor command bit for bit, so the four ways time the same
+    50 ticks each host's last command is the PidMotor's own on those inputs (stepped here, an
+    oracle; not yet at its 30 V clamp, where any two would agree), so the four ways time the same
     work; each way ran every round."""
-    from frobot.bench.exchange_host import SPLITS, exchange_split
+    from frobot.bench.exchange_host import MOTOR_INPUTS, SPLITS, exchange_split
+    from frobot.controllers.motor import PidMotor
 
-    r = exchange_split(count=200, rounds=2, chunk=50, warmup=20)
-    commands = r["last_command"]
-    assert commands["raw"] is not None and len(commands["raw"]) == 2 and commands["raw"] == commands["ours"]
-    assert r["rounds"] == 8 and all(0 < r[f"{name}_us"] < 1e5 for name in SPLITS) and r["raw_rtt_us"] > 0
+    r = exchange_split(count=20, rounds=1, chunk=10, warmup=5)  # per host 2 x 5 + 2 rounds x 2 ways x 10 ticks
+    oracle = PidMotor(1e-3)
+    oracle.reset()
+    expected = [list(oracle.step_vector(k * 1e-3, MOTOR_INPUTS)) for k in range(50)][-1]
+    assert all(abs(u) < 29.0 for u in expected), expected
+    assert r["last_command"] == {"raw": expected, "ours": expected}
+    assert r["rounds"] == 2 and all(0 < r[f"{name}_us"] < 1e5 for name in SPLITS) and r["raw_rtt_us"] > 0
     assert r["bridge_us"] == r["ours_raw_us"] - r["raw_raw_us"] and r["host_us"] == r["raw_ours_us"] - r["raw_raw_us"]
