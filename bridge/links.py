@@ -914,6 +914,8 @@ class ZenohLink:
         for (_, d), values in zip(due_hosts, self._gather(due_hosts, tick, timeout)):
             for role, a, b in d.outs:
                 out[role] = values[a:b]
+        for h, _ in due_hosts:  # (its messages kept, as exchange does while it waits)
+            h.history.spare()
         return out
 
     def _gather(self, hosts: list[tuple[_Host, _Due]], tick: int, timeout: float) -> list[tuple[float, ...]]:

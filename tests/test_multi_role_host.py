@@ -202,3 +202,33 @@ def test_the_host_bench_measures_every_layout_beside_the_raw_round_trip():
         assert r[name] > 0 and r["over_raw"][name] > 0
     assert [len(r[f"{name}_cpu_us"]["hosts"]) for name in ("1x4", "2x2", "4x1")] == [1, 2, 4]
     assert r["raw_rtt_us"] > 0 and len(r["load_average"]) == 2
+
+
+def test_the_replay_history_stays_bounded_through_send_and_gather_as_through_exchange():
+    """A lockstep loop of send + gather (as the bridge's fault recovery runs it) writes a host's
+    replay history to its file as exchange does, while it waits for the replies: what is kept in
+    memory stays under the history's 64 kB (with four roles' 1.2 kB messages; gather once kept
+    them all), and every answered message is kept. A real four-role host process."""
+    import zenoh
+
+    from frobot.bench.exchange_host import LAYOUTS, _Layout
+    from frobot.bridge.run import stop_processes
+    from frobot.controllers import net
+
+    endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
+    with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
+        layout = _Layout(session, endpoint, "1x4", LAYOUTS["1x4"])
+        try:
+            link, roles = layout.link, layout.roles
+            history = link.history["h0"]
+            for k in range(300):  # the control: exchange
+                link.exchange(roles, k, k * 1e-3, 5.0)
+            assert len(history) == 300 and history._written > 0 and history._buffered < history.BUFFER_BYTES
+            written = history._written
+            for k in range(300, 600):
+                link.send(roles, k, k * 1e-3)
+                link.gather(roles, k, 5.0)
+            assert len(history) == 600 and history._written > written and history._buffered < history.BUFFER_BYTES
+        finally:
+            layout.link.close()
+            stop_processes(layout.procs)
