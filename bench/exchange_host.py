@@ -38,6 +38,24 @@ LAYOUTS["2x2"] = [["motor", "speed"], ["steering", "fins"]]
 LAYOUTS["4x1"] = [["motor"], ["speed"], ["steering"], ["fins"]]
 
 
+def _start(link, spawns: list) -> list[subprocess.Popen]:
+    """Each process of `spawns` (functions) started, then link.start(); when anything fails (or a
+    Ctrl-C comes) the link is closed and the processes started so far stopped before the error
+    goes on: the caller has no handle on them yet."""
+    from frobot.bridge.run import stop_processes
+
+    procs: list[subprocess.Popen] = []
+    try:
+        for spawn in spawns:
+            procs.append(spawn())
+        link.start(60.0)
+    except BaseException:
+        link.close()
+        stop_processes(procs)
+        raise
+    return procs
+
+
 class _Layout:
     """One layout's run: its ZenohLink on the bench's session (a run id of its own), its host
     processes, and the ticks it has exchanged."""
@@ -55,8 +73,7 @@ class _Layout:
                 sc.controllers[r].host = f"h{groups.index(g)}" if len(g) > 1 else None
         run_id = f"bench-host-{name}-{os.getpid()}"
         self.link = ZenohLink(session, run_id, sc.controllers, 1e-3)
-        self.procs = [spawn_controller(sc, g, run_id, endpoint, True) for g in groups]
-        self.link.start(60.0)
+        self.procs = _start(self.link, [lambda g=g: spawn_controller(sc, g, run_id, endpoint, True) for g in groups])
         b = Bridge(sc, Path("unused.fmu"), self.link, Path("unused"), run_id=run_id)
         b.bus.values[:] = 0.5
         self.link.wire(b.bus.values, b.i_in, b.i_out)
@@ -170,8 +187,8 @@ MOTOR_INPUTS = [0.5, 0.5, 1.17, 0.975, -1.0]  # hall_l, hall_r, omega_in, omega_
 def _raw_host(endpoint: str, run_id: str) -> None:
     """The controller side with none of our host's checks: the motor's config fetched, then each
     input message through the codec's fast path to the PidMotor's step_vector, its reply encoded
-    and put (no tick, time or finiteness checks, no repeat cache, no bridge watch). Ends on a
-    message the fast path does not take."""
+    and put (no tick, time or finiteness checks, no repeat cache). Ends on a message the fast
+    path does not take, which it sends itself when the bridge's liveliness token goes."""
     import json
 
     import zenoh
@@ -191,10 +208,15 @@ def _raw_host(endpoint: str, run_id: str) -> None:
         info = json.dumps({"session": cfg["session"], "impl": "pid", "params_in_effect": {}})
         queryable = s.declare_queryable(f"{k['info']}/motor", lambda q: q.reply(q.key_expr, info))
         token = s.liveliness().declare_token(f"{k['alive']}/motor")
+        waker = s.declare_publisher(f"{k['in']}/motor", allowed_destination=zenoh.Locality.SESSION_LOCAL)
+        watch = s.liveliness().declare_subscriber(
+            k["bridge"], lambda sample: sample.kind == zenoh.SampleKind.DELETE and waker.put(b"gone"), history=True
+        )
         recv, fast, step, encode, put = sub.recv, codec.fast, ctrl.step_vector, codec.encode, pub.put
         while (got := fast(recv().payload.to_bytes())) is not None:
             tick, t, values = got
             put(encode(tick, t, step(t, values)))
+        watch.undeclare()
         token.undeclare()
         queryable.undeclare()
 
@@ -215,12 +237,12 @@ class _MotorLink:
         sc = _exchange_scenario(1, 1.0)
         run_id = f"bench-split-{host}-{os.getpid()}"
         self.link = ZenohLink(session, run_id, sc.controllers, 1e-3)
-        if host == "ours":
-            self.proc = spawn_controller(sc, ["motor"], run_id, endpoint, True)
-        else:
-            cmd = [sys.executable, "-m", "frobot.bench.exchange_host", "raw-host", endpoint, run_id]
-            self.proc = subprocess.Popen(cmd)
-        self.link.start(60.0)
+        cmd = [sys.executable, "-m", "frobot.bench.exchange_host", "raw-host", endpoint, run_id]
+        ours = host == "ours"
+        (self.proc,) = _start(
+            self.link,
+            [lambda: spawn_controller(sc, ["motor"], run_id, endpoint, True) if ours else subprocess.Popen(cmd)],
+        )
         b = Bridge(sc, Path("unused.fmu"), self.link, Path("unused"), run_id=run_id)
         b.bus.values[:] = 0.5
         b.bus.values[b.i_in["motor"]] = MOTOR_INPUTS
@@ -231,6 +253,9 @@ class _MotorLink:
     def run(self, bridge: str, n: int, times: np.ndarray) -> None:
         exchange, put, recv = self.link.exchange, self.link.publishers["motor"].put, self.link.replies["motor"].recv
         encode, clock, k0 = self.link.codec.encode, time.perf_counter, self.tick
+        if bridge == "raw":  # a reply the last rounds left (the echo of a resend) is not this round's
+            while self.link.replies["motor"].try_recv() is not None:
+                pass
         for i in range(n):
             k = k0 + i
             t0 = clock()
@@ -274,7 +299,8 @@ def exchange_split(count: int = 3000, rounds: int = 3, chunk: int = 250, warmup:
             alive.recv()
             ping = session.declare_publisher("bench/ping", express=True)
             pong = session.declare_subscriber("bench/pong", zenoh.handlers.FifoChannel(64))
-            links = {host: _MotorLink(session, endpoint, host) for host in ("raw", "ours")}
+            for host in ("raw", "ours"):
+                links[host] = _MotorLink(session, endpoint, host)
             scratch = np.empty(warmup)
             for bridge, host in SPLITS.values():
                 links[host].run(bridge, warmup, scratch)
