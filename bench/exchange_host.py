@@ -277,7 +277,7 @@ class _MotorLink:
 SPLITS = {f"{b}_{h}": (b, h) for b, h in (("raw", "raw"), ("ours", "raw"), ("raw", "ours"), ("ours", "ours"))}
 
 
-def exchange_split(count: int = 3000, rounds: int = 3, chunk: int = 250, warmup: int = 300) -> dict[str, Any]:
+def exchange_split(count: int = 3000, repeats: int = 3, chunk: int = 250, warmup: int = 300) -> dict[str, Any]:
     """The motor's exchange four ways (SPLITS: bridge side, host side) and the raw zenoh round
     trip, interleaved as exchange_host's layouts are (rounds of `chunk` each, `count` of each per
     repeat; two host processes, each exchanged with both ways), us: each way's mean over all,
@@ -289,7 +289,7 @@ def exchange_split(count: int = 3000, rounds: int = 3, chunk: int = 250, warmup:
     from frobot.controllers import net
 
     endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
-    n_rounds = max(1, count // chunk) * rounds
+    n_rounds = max(1, count // chunk) * repeats
     times = {name: np.empty((n_rounds, chunk)) for name in ["raw_rtt", *SPLITS]}
     with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
         alive = session.liveliness().declare_subscriber("bench/echo", zenoh.handlers.FifoChannel(4), history=True)
@@ -334,8 +334,8 @@ def print_exchange_split(r: dict[str, Any]) -> None:
     rows = [
         ("raw zenoh round trip (bench/ping, bench/pong; median)", r["raw_rtt_us"], ""),
         ("raw on both sides, through our link's session and keys", r["raw_raw_us"], ""),
-        ("our bridge (ZenohLink.exchange), the raw host", r["ours_raw_us"], f"(+{r['bridge_us']:.1f})"),
-        ("the raw bridge, our host (frobot controller)", r["raw_ours_us"], f"(+{r['host_us']:.1f})"),
+        ("our bridge (ZenohLink.exchange), the raw host", r["ours_raw_us"], f"({r['bridge_us']:+.1f})"),
+        ("the raw bridge, our host (frobot controller)", r["raw_ours_us"], f"({r['host_us']:+.1f})"),
         ("ours on both sides", r["ours_ours_us"], f"({r['ours_ours_us'] / r['raw_raw_us']:.2f}x raw on both)"),
     ]
     for label, us, note in rows:

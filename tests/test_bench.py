@@ -101,7 +101,7 @@ def test_the_exchange_split_runs_each_side_ours_and_raw_on_the_same_commands():
     from frobot.bench.exchange_host import MOTOR_INPUTS, SPLITS, exchange_split
     from frobot.controllers.motor import PidMotor
 
-    r = exchange_split(count=20, rounds=1, chunk=10, warmup=5)  # per host 2 x 5 + 2 rounds x 2 ways x 10 ticks
+    r = exchange_split(count=20, repeats=1, chunk=10, warmup=5)  # per host 2 x 5 + 2 rounds x 2 ways x 10 ticks
     oracle = PidMotor(1e-3)
     oracle.reset()
     expected = [list(oracle.step_vector(k * 1e-3, MOTOR_INPUTS)) for k in range(50)][-1]
