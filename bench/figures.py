@@ -626,7 +626,8 @@ def run_all(quick: bool = False) -> dict:
     print(
         f"  ours on the same work (constant_swing, 1 controller process, {peer['slow_duration_s']:g} s)"
         f"                  mean {raw['ours_exchange_us']:7.1f} us a tick"
-        f"   ({raw['ours_exchange_us'] / raw['exchange_us']:.2f}x the raw loop; target 1.1x)"
+        f"   ({raw['ours_exchange_us'] / raw['exchange_us']:.2f}x the raw loop, the median of "
+        f"{', '.join(f'{v:.2f}' for v in raw['pair_ratios'])} in pairs of runs; target 1.1x)"
     )
     for n, us in ex.items():
         c = cpu[n]
