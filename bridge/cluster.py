@@ -47,6 +47,15 @@ def fingerprint() -> tuple[str, str]:
     return version("frobot"), source_hash()
 
 
+def _quiet_at_close() -> None:
+    """On a worker of our LocalCluster, before it is closed: its distributed loggers say only
+    what is critical (its errors while the points ran were said when they came)."""
+    import logging
+
+    for name in ["distributed", *(n for n in logging.root.manager.loggerDict if n.startswith("distributed."))]:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
 class DaskRunner:
     """Runs calls of one function on a Dask cluster; results in completion order."""
 
@@ -140,6 +149,11 @@ class DaskRunner:
 
     def __exit__(self, *exc) -> None:
         if self.client is not None:
+            if self.cluster is not None and exc[0] is None:
+                try:  # a worker's heartbeat may race our scheduler's close: an ERROR and a traceback
+                    self.client.run(_quiet_at_close)  # on stderr after a sweep that went well
+                except Exception:
+                    pass
             self.client.close()
         if self.cluster is not None:
             self.cluster.close()
