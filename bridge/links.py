@@ -570,7 +570,6 @@ class ZenohLink:
             for name, roles in groups.items()
         }
         self.host_of = {r: h for h in self.hosts.values() for r in h.roles}
-        self.history = {name: h.history for name, h in self.hosts.items()}  # the inputs each host answered
         self.codec = protocol.Codec(protocol.INPUTS, protocol.COMMAND, self.run_field, self.session_nonce)
         self._plans: dict[tuple[str, ...], list[_Host]] = {}
         # each tick's (host, what it is due) for the roles due, over the hosts' hyperperiod
@@ -761,6 +760,11 @@ class ZenohLink:
     def peers(self, role: str) -> list[str]:
         return list(self.host_of[role].roles)
 
+    @property
+    def history(self) -> dict[str, InputHistory]:
+        """Each host's replay history, by host name (each host holds its own)."""
+        return {name: h.history for name, h in self.hosts.items()}
+
     def exchange(
         self, due: list[str], tick: int, t: float, timeout: float, meanwhile: Callable[[], None] | None = None
     ) -> None:
@@ -825,7 +829,7 @@ class ZenohLink:
     def replay(self, role: str) -> int:
         """Send a restarted controller every input its predecessor answered; returns how many."""
         h = self.host_of[role]
-        rows = self.history[h.name].rows(h.due, role, h.cycle)
+        rows = h.history.rows(h.due, role, h.cycle)
         parts = protocol.encode_replay(self.run_field, self.session_nonce, rows, h.roles.index(role))
         for part in parts:  # blocking: never dropped
             self.session.put(f"{self.k['in']}/{h.name}", part, congestion_control=zenoh.CongestionControl.BLOCK)
