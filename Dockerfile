@@ -11,11 +11,13 @@ RUN apt-get update && apt-get install -y --no-install-recommends cmake make gcc 
 RUN python3 -m venv /opt/venv
 ENV PATH=/opt/venv/bin:$PATH
 WORKDIR /src
-COPY pyproject.toml README.md ./
+COPY pyproject.toml setup.py README.md ./
 COPY plant plant
 COPY bridge bridge
 COPY controllers controllers
 COPY bench bench
+# setup.py builds the C codec (controllers/_codec.c) where the base image has Python's headers
+# (python:3.11-slim has them); where not, the package installs without it (the same bytes, slower).
 # fmpy requires PyPI's cmake (90 MB) for compiling FMUs from source, which it never does here:
 # out of the venv, so Debian's cmake builds ours and the image that runs has none
 RUN pip install --no-cache-dir . && pip uninstall --yes --quiet cmake && frobot plant build --out /opt/fmu

@@ -7,7 +7,7 @@ BIN = $(VENV)/bin
 
 install: $(VENV)/.installed
 
-$(VENV)/.installed: pyproject.toml
+$(VENV)/.installed: pyproject.toml setup.py controllers/_codec.c  # (the C codec is built at the install)
 	@command -v cmake >/dev/null && command -v cc >/dev/null || \
 		{ echo "cmake and a C compiler are needed: apt-get install cmake gcc" >&2; exit 1; }
 	$(PYTHON) -m venv $(VENV)

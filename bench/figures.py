@@ -593,6 +593,9 @@ def run_all(quick: bool = False) -> dict:
     from frobot.plant.build import ensure_fmus
 
     fmu3, fmu2 = ensure_fmus()
+    from frobot.controllers import protocol
+
+    print(f"codec: {'C (controllers/_codec.c)' if protocol.C_CODEC else 'struct (FROBOT_PURE_PYTHON=1, or not built)'}")
     dur = 3.0 if quick else 10.0
     plant = plant_step_costs(fmu3, steps=5000 if quick else 20000)
     print_plant_costs(plant)
@@ -753,6 +756,7 @@ def run_all(quick: bool = False) -> dict:
             "python": platform.python_version(),
             "fmpy": fmpy.__version__,
             "zenoh": version("eclipse-zenoh"),
+            "codec": "C" if protocol.C_CODEC else "struct",  # controllers/_codec.c, or FROBOT_PURE_PYTHON=1
         },
     }
 

@@ -448,6 +448,7 @@ class _Due:
     bounds: tuple[tuple[float, float], ...]  # every output's [min, max], in the reply's order
     i_in_list: list[int] = field(default_factory=list)  # i_in and i_out as Python ints
     i_out_list: list[int] = field(default_factory=list)
+    i_in_bytes: bytes = field(init=False)  # i_in as int64 bytes, for the C codec's encode_from
     pick: Callable[[memoryview], tuple[float, ...]] = field(init=False)  # the inputs from the bus's view
     gathered: np.ndarray = field(init=False)  # where many inputs are gathered from the bus
     byte_runs: list[slice] = field(init=False)  # the inputs as byte ranges of the bus, in order
@@ -455,6 +456,7 @@ class _Due:
 
     def __post_init__(self) -> None:
         self.i_in_list, self.i_out_list = [int(i) for i in self.i_in], [int(i) for i in self.i_out]
+        self.i_in_bytes = np.asarray(self.i_in_list, dtype=np.int64).tobytes()
         self.pick = _picker(self.i_in_list)
         self.gathered = np.empty(len(self.i_in_list))
         self.byte_runs = []
@@ -798,6 +800,8 @@ class ZenohLink:
     ) -> None:
         if values is not None:
             message = self.codec.encode(tick, t, values)
+        elif protocol.C_CODEC and self._bytes is not None:  # the inputs' bytes from the bus, in C
+            message = self.codec.encode_from(tick, t, self._bytes, d.i_in_bytes)
         elif len(d.i_in_list) <= 16:  # a few inputs through the memoryview (Python floats)
             message = self.codec.encode(tick, t, d.pick(self._view))
         elif self._bytes is not None:  # many (the CCD's pixels): their bytes, range by range

@@ -32,13 +32,22 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import secrets
 import struct
 from collections.abc import Callable, Sequence
+from functools import partial
 from operator import le
 from typing import Any
 
 import numpy as np
+
+try:  # controllers/_codec.c, built when the package is installed where a C compiler is
+    from frobot.controllers import _codec as _c_codec
+except ImportError:  # (a big-endian machine, no compiler): the struct code below, the same bytes
+    _c_codec = None  # type: ignore[assignment]
+# FROBOT_PURE_PYTHON=1: the struct code even where the C codec is built (to compare the two)
+C_CODEC = _c_codec is not None and os.environ.get("FROBOT_PURE_PYTHON") != "1"
 
 MAGIC = b"FB"
 VERSION = 2
@@ -193,12 +202,20 @@ class Codec:
     receives (`receive_kind`) for one run id and session. A received message's fixed part
     (magic, version, kind, run id, session: 44 bytes) is checked with one bytes comparison; one
     that differs goes through `decode`, which says what is wrong (Rejected). Same checks as
-    `decode` with count None, about a third of its cost."""
+    `decode` with count None, about a third of its cost. Where the C codec is built (C_CODEC),
+    `fast`, `encode` and `encode_from` are its functions (0.1 us against 0.5 us warm, and fewer
+    cache misses just after a message wakes the process); the methods below are the reference,
+    the same bytes and values (tests/test_protocol.py)."""
 
     def __init__(self, send_kind: int, receive_kind: int, run_id: bytes, session: int):
         self.send_kind, self.receive_kind, self.run_id, self.session = send_kind, receive_kind, run_id, session
         self.send_prefix = PREFIX.pack(MAGIC, VERSION, send_kind, run_id, session)
         self.receive_prefix = PREFIX.pack(MAGIC, VERSION, receive_kind, run_id, session)
+        if C_CODEC:
+            assert _c_codec is not None
+            self.fast = partial(_c_codec.fast, self.receive_prefix)  # type: ignore[method-assign]
+            self.encode = partial(_c_codec.encode, self.send_prefix)  # type: ignore[method-assign]
+            self.encode_from = partial(_c_codec.encode_from, self.send_prefix)  # type: ignore[method-assign]
 
     def encode(self, tick: int, time: float, values: Sequence[float]) -> bytes:
         n = len(values)
@@ -206,6 +223,16 @@ class Codec:
         if st is None:
             st = _VALUES[n] = struct.Struct(f"<QdH{n}d")
         return self.send_prefix + st.pack(tick, time, n, *values)
+
+    def encode_from(self, tick: int, time: float, bus: Any, indices: bytes) -> bytes:
+        """`encode` of the values of `bus` (a buffer of float64: the bridge's bus, or its bytes)
+        at `indices` (int64 bytes): a host's inputs, taken from the bus in one call. IndexError
+        for an index outside it."""
+        at = np.frombuffer(indices, dtype=np.int64)
+        values = np.frombuffer(bus, dtype=np.float64)
+        if len(at) and (at.min() < 0 or at.max() >= len(values)):
+            raise IndexError("an index beyond the bus")
+        return Codec.encode(self, tick, time, values[at].tolist())
 
     def encode_array(self, tick: int, time: float, values: np.ndarray) -> bytes:
         """`encode` of a float64 array: its bytes as they are, no Python float made (the

@@ -41,16 +41,19 @@ def start(*args) -> subprocess.Popen:
 
 
 def test_runs_are_bit_identical_over_zenoh_twice_and_inproc(tmp_path):
+    """... and over Zenoh with the struct codec on both sides (FROBOT_PURE_PYTHON=1) in place of
+    the C one (controllers/_codec.c), where that is built."""
     scen = short_scenario(tmp_path, 2.0)
     outs = []
-    for i, transport in enumerate(["zenoh", "zenoh", "inproc"]):
+    pure = {**os.environ, "FROBOT_PURE_PYTHON": "1"}
+    for i, (transport, env) in enumerate([("zenoh", None), ("zenoh", None), ("inproc", None), ("zenoh", pure)]):
         out = tmp_path / f"run{i}"
-        r = frobot("run", scen, "--out", out, "--transport", transport, "--quiet")
+        r = frobot("run", scen, "--out", out, "--transport", transport, "--quiet", env=env)
         assert r.returncode == 0, r.stderr
         outs.append((out / "timeseries.csv").read_bytes())
         summary = json.loads((out / "summary.json").read_text())
         assert summary["transport"] == transport and summary["timing"]["steps"] == 2000
-    assert outs[0] == outs[1] == outs[2]
+    assert outs[0] == outs[1] == outs[2] == outs[3]
     assert len(outs[0].splitlines()) == 1 + 401  # header, then every 5 ms from 0 to 2 s
 
 

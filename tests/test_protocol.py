@@ -175,3 +175,140 @@ def test_a_reply_a_remote_process_sent_is_kept_printable_and_shallow():
     got = _printable_json({"host": "\udcff\x1b[31m", "pid": 7, "roles": {"motor": "pid"}, "deep": [[[[[1]]]]]})
     assert got == {"host": "?\\x1b[31m", "pid": 7, "roles": {"motor": "pid"}, "deep": [[["..."]]]}
     assert json.dumps(got, ensure_ascii=False).encode("utf-8")
+
+
+# --- the C codec (controllers/_codec.c) against the struct code it stands in for ----------------
+
+needs_c = pytest.mark.skipif(p._c_codec is None, reason="the C codec is not built here (no compiler at the install)")
+
+
+def _c_and_struct() -> tuple[p.Codec, p.Codec]:
+    """A codec on the C functions and one on the struct code (the methods), same run and session."""
+    assert p._c_codec is not None
+    c = p.Codec(p.INPUTS, p.INPUTS, RUN, SESSION)
+    c.fast = lambda data: p._c_codec.fast(c.receive_prefix, data)  # type: ignore[method-assign]
+    c.encode = lambda tick, t, values: p._c_codec.encode(c.send_prefix, tick, t, values)  # type: ignore[method-assign]
+    c.encode_from = lambda tick, t, bus, at: p._c_codec.encode_from(c.send_prefix, tick, t, bus, at)  # type: ignore[method-assign]
+    py = p.Codec(p.INPUTS, p.INPUTS, RUN, SESSION)
+    for name in ("fast", "encode", "encode_from"):
+        setattr(py, name, getattr(p.Codec, name).__get__(py))
+    return c, py
+
+
+def test_the_c_codec_is_built_where_it_can_be():
+    """Where the install had a C compiler and Python's headers (as CI's), the C codec is there,
+    and used unless FROBOT_PURE_PYTHON=1: otherwise the figures of docs/performance.md are not
+    what runs. The skips above apply only where it cannot be built."""
+    import os
+    import shutil
+    import sysconfig
+    from pathlib import Path
+
+    if shutil.which("cc") and (Path(sysconfig.get_paths()["include"]) / "Python.h").exists():
+        assert p._c_codec is not None, "controllers/_codec.c was not built: pip install -e . again"
+        assert p.C_CODEC == (os.environ.get("FROBOT_PURE_PYTHON") != "1")
+
+
+@needs_c
+def test_c_encode_gives_the_struct_codes_bytes_and_its_errors():
+    c, py = _c_and_struct()
+    rng = np.random.default_rng(3)
+    specials = [0.0, -0.0, math.inf, -math.inf, math.nan, 5e-324, -1.7976931348623157e308, 1e-310]
+    numbers = [1, True, np.float64(2.5), np.int64(3)]  # what struct's "d" takes besides floats
+    cases = [[], [1.0], specials, rng.normal(size=144).tolist(), np.arange(5.0), numbers]
+    bits = struct.unpack("<d", struct.pack("<Q", 0x7FF4_0000_0000_0001))[0]  # a NaN with a payload: kept
+    cases.append([bits])
+    for values in cases:
+        for tick, t in ((0, 0.0), (2**64 - 1, -0.0), (np.int64(12), 12e-3), (7, math.nan), (3, 1)):
+            assert c.encode(tick, t, values) == py.encode(tick, t, values), (tick, t, values)
+    for bad in (
+        (-1, 0.0, [1.0]),  # a tick below 0
+        (2**64, 0.0, [1.0]),  # above u64
+        (1.5, 0.0, [1.0]),  # not an integer
+        (1, "x", [1.0]),  # a time that is not a number
+        (1, 0.0, [1.0, "2"]),  # a value that is not a number
+        (1, 0.0, [None]),
+        (1, 0.0, [10**400]),  # an int too big for a double
+        (1, 0.0, [0.0] * 65536),  # more values than the count field holds
+    ):
+        with pytest.raises(struct.error):
+            py.encode(*bad)
+        with pytest.raises(struct.error):
+            c.encode(*bad)
+    with pytest.raises(TypeError):  # values that are not a sequence, both ways
+        py.encode(1, 0.0, 5.0)
+    with pytest.raises(TypeError):
+        c.encode(1, 0.0, 5.0)
+
+
+@needs_c
+def test_c_encode_from_takes_the_bus_values_at_the_indices():
+    c, py = _c_and_struct()
+    bus = np.random.default_rng(5).normal(size=300)
+    bus[[4, 17]] = -0.0, math.nan
+    for at in ([], [4], [17, 4, 0, 299], list(range(140, 290)), [3, 3, 3]):
+        idx = np.asarray(at, dtype=np.int64).tobytes()
+        want = p.Codec.encode(py, 9, 0.009, bus[at].tolist())
+        assert c.encode_from(9, 0.009, memoryview(bus).cast("B"), idx) == want
+        assert py.encode_from(9, 0.009, memoryview(bus).cast("B"), idx) == want
+        assert c.encode_from(9, 0.009, bus, idx) == want  # the array itself: its buffer
+    for at in ([300], [-1], [0, 10**6]):
+        idx = np.asarray(at, dtype=np.int64).tobytes()
+        with pytest.raises(IndexError):
+            c.encode_from(1, 0.0, bus, idx)
+        with pytest.raises(IndexError):
+            py.encode_from(1, 0.0, bus, idx)
+
+
+@needs_c
+def test_c_fast_decodes_what_the_struct_code_decodes_and_refuses_the_rest():
+    """Every message the struct code takes, the C code takes with the same tick, time and value
+    bits; every one it refuses (None), the C code refuses: good ones, each byte of the header
+    flipped, every length around the header, counts that disagree, times not finite, values
+    that are (passed: the receiver checks them), and the size limit."""
+    c, py = _c_and_struct()
+    rng = np.random.default_rng(11)
+    good = [
+        p.Codec.encode(py, tick, t, values)
+        for tick, t, values in (
+            (0, 0.0, []),
+            (1, 1e-3, [0.5, -0.5]),
+            (2**64 - 1, -0.0, [math.nan, math.inf, -math.inf, -0.0, 5e-324]),
+            (77, 77e-3, rng.normal(size=144).tolist()),
+        )
+    ]
+    messages = list(good)
+    for m in good[:2]:
+        for i in range(len(m)):
+            flipped = bytearray(m)
+            flipped[i] ^= 0x01
+            messages.append(bytes(flipped))
+        messages += [m[:n] for n in range(len(m))] + [m + bytes(k) for k in (1, 7, 8, 9, 16)]
+    base = p.Codec.encode(py, 5, 5e-3, [1.0, 2.0])
+    for count in (0, 1, 3, 65535):  # a count field that disagrees with the length
+        messages.append(base[:60] + struct.pack("<H", count) + base[62:])
+    for t in (math.nan, math.inf, -math.inf):
+        messages.append(p.Codec.encode(py, 5, t, [1.0]))
+    limit = (p.MAX_MESSAGE_BYTES - p.HEADER.size) // 8
+    messages += [p.Codec.encode(py, 1, 0.0, [0.0] * n) for n in (limit, limit + 1)]
+    messages += [b"", b"FB", bytes(62), bytes(70)]
+    taken = 0
+    for m in messages:
+        want, got = py.fast(m), c.fast(m)
+        if want is None:
+            assert got is None, m[:70]
+            continue
+        taken += 1
+        assert got is not None and got[0] == want[0] and len(got[2]) == len(want[2])
+        assert struct.pack("<d", got[1]) == struct.pack("<d", want[1])
+        assert struct.pack(f"<{len(want[2])}d", *got[2]) == struct.pack(f"<{len(want[2])}d", *want[2])
+    assert taken >= len(good) + 1  # (the positive control: the good ones, and the largest message, are taken)
+
+
+def test_the_codec_uses_the_c_functions_where_built():
+    codec = p.Codec(p.INPUTS, p.COMMAND, RUN, SESSION)
+    kind = "C" if p.C_CODEC else "struct"
+    assert (type(codec.fast).__name__ == "partial") == (kind == "C")
+    m = codec.encode(3, 3e-3, [1.0, 2.0])
+    back = p.Codec(p.COMMAND, p.INPUTS, RUN, SESSION)
+    assert back.fast(m) == (3, 3e-3, (1.0, 2.0))

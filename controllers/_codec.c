@@ -1,0 +1,209 @@
+/* The codec's hot path in C (controllers/protocol.py's Codec): decode a message of this run and
+ * session, encode one, from a sequence of values or straight from the bus. The same bytes and
+ * values as the struct code it stands in for (tests/test_protocol.py compares them); Codec uses
+ * the struct code when this module is not built. Little-endian machines only: the wire is little
+ * endian, and a double is copied as it is.
+ *
+ * Why: at 1 kHz a message is decoded or encoded on each side of every exchange, and each Python
+ * operation right after a message wakes the process costs two to three times what it costs warm
+ * (docs/performance.md, issue 19): fewer of them is what shortens the round trip. */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#define PREFIX_BYTES 44 /* magic, version, kind, run id, session */
+#define TAIL_BYTES 18   /* tick u64, time f64, count u16 */
+#define HEADER_BYTES (PREFIX_BYTES + TAIL_BYTES)
+#define MAX_MESSAGE_BYTES 30000 /* protocol.MAX_MESSAGE_BYTES */
+
+static PyObject *struct_error; /* struct.error: what the struct code raises for a bad value */
+
+/* fast(prefix, data) -> (tick, time, values) or None, as Codec.fast in Python: None unless the
+ * message starts with `prefix`, its length is a header and whole values (at most
+ * MAX_MESSAGE_BYTES), its count agrees with its length and its time is finite. */
+static PyObject *codec_fast(PyObject *Py_UNUSED(self), PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 2 || !PyBytes_Check(args[0]) || PyBytes_GET_SIZE(args[0]) != PREFIX_BYTES || !PyBytes_Check(args[1])) {
+        PyErr_SetString(PyExc_TypeError, "fast(prefix: bytes of 44, data: bytes)");
+        return NULL;
+    }
+    const char *data = PyBytes_AS_STRING(args[1]);
+    Py_ssize_t n = PyBytes_GET_SIZE(args[1]);
+    if (n < HEADER_BYTES || (n - HEADER_BYTES) % 8 || n > MAX_MESSAGE_BYTES ||
+        memcmp(data, PyBytes_AS_STRING(args[0]), PREFIX_BYTES) != 0)
+        Py_RETURN_NONE;
+    uint64_t tick;
+    double time;
+    uint16_t count;
+    memcpy(&tick, data + PREFIX_BYTES, 8);
+    memcpy(&time, data + PREFIX_BYTES + 8, 8);
+    memcpy(&count, data + PREFIX_BYTES + 16, 2);
+    Py_ssize_t values = (n - HEADER_BYTES) / 8;
+    if (count != values || !isfinite(time))
+        Py_RETURN_NONE;
+    PyObject *tuple = PyTuple_New(values);
+    if (tuple == NULL)
+        return NULL;
+    for (Py_ssize_t i = 0; i < values; i++) {
+        double v;
+        memcpy(&v, data + HEADER_BYTES + 8 * i, 8);
+        PyObject *f = PyFloat_FromDouble(v);
+        if (f == NULL) {
+            Py_DECREF(tuple);
+            return NULL;
+        }
+        PyTuple_SET_ITEM(tuple, i, f);
+    }
+    PyObject *t = PyLong_FromUnsignedLongLong(tick), *x = PyFloat_FromDouble(time);
+    if (t == NULL || x == NULL) {
+        Py_XDECREF(t);
+        Py_XDECREF(x);
+        Py_DECREF(tuple);
+        return NULL;
+    }
+    PyObject *out = PyTuple_New(3);
+    if (out == NULL) {
+        Py_DECREF(t);
+        Py_DECREF(x);
+        Py_DECREF(tuple);
+        return NULL;
+    }
+    PyTuple_SET_ITEM(out, 0, t);
+    PyTuple_SET_ITEM(out, 1, x);
+    PyTuple_SET_ITEM(out, 2, tuple);
+    return out;
+}
+
+/* The header (prefix, tick, time, count) of a message of `count` values into a new bytes object
+ * whose values are left to the caller: NULL (an exception set) when tick, time or count do not
+ * fit, as struct says (struct.error). */
+static PyObject *new_message(PyObject *prefix, PyObject *tick_obj, PyObject *time_obj, Py_ssize_t count, char **values)
+{
+    if (!PyBytes_Check(prefix) || PyBytes_GET_SIZE(prefix) != PREFIX_BYTES) {
+        PyErr_SetString(PyExc_TypeError, "prefix: bytes of 44");
+        return NULL;
+    }
+    if (count > 0xFFFF) {
+        PyErr_SetString(struct_error, "ushort format requires 0 <= number <= 65535");
+        return NULL;
+    }
+    PyObject *index = PyNumber_Index(tick_obj); /* an int, or what has __index__ (numpy's), as struct takes */
+    if (index == NULL) {
+        PyErr_SetString(struct_error, "required argument is not an integer");
+        return NULL;
+    }
+    uint64_t tick = PyLong_AsUnsignedLongLong(index);
+    Py_DECREF(index);
+    if (tick == (uint64_t)-1 && PyErr_Occurred()) {
+        PyErr_SetString(struct_error, "argument out of range");
+        return NULL;
+    }
+    double time = PyFloat_AsDouble(time_obj);
+    if (time == -1.0 && PyErr_Occurred()) {
+        PyErr_SetString(struct_error, "required argument is not a float");
+        return NULL;
+    }
+    PyObject *out = PyBytes_FromStringAndSize(NULL, HEADER_BYTES + 8 * count);
+    if (out == NULL)
+        return NULL;
+    char *p = PyBytes_AS_STRING(out);
+    uint16_t c = (uint16_t)count;
+    memcpy(p, PyBytes_AS_STRING(prefix), PREFIX_BYTES);
+    memcpy(p + PREFIX_BYTES, &tick, 8);
+    memcpy(p + PREFIX_BYTES + 8, &time, 8);
+    memcpy(p + PREFIX_BYTES + 16, &c, 2);
+    *values = p + HEADER_BYTES;
+    return out;
+}
+
+/* encode(prefix, tick, time, values) -> bytes, as Codec.encode: values a sequence of numbers
+ * (struct.error for one that is not). */
+static PyObject *codec_encode(PyObject *Py_UNUSED(self), PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "encode(prefix, tick, time, values)");
+        return NULL;
+    }
+    PyObject *seq = PySequence_Fast(args[3], "values: a sequence");
+    if (seq == NULL)
+        return NULL;
+    Py_ssize_t count = PySequence_Fast_GET_SIZE(seq);
+    PyObject **items = PySequence_Fast_ITEMS(seq);
+    char *values;
+    PyObject *out = new_message(args[0], args[1], args[2], count, &values);
+    for (Py_ssize_t i = 0; out != NULL && i < count; i++) {
+        double v = PyFloat_AsDouble(items[i]);
+        if (v == -1.0 && PyErr_Occurred()) {
+            PyErr_SetString(struct_error, "required argument is not a float");
+            Py_CLEAR(out);
+            break;
+        }
+        memcpy(values + 8 * i, &v, 8);
+    }
+    Py_DECREF(seq);
+    return out;
+}
+
+/* encode_from(prefix, tick, time, bus, indices) -> bytes: the values bus[indices] (bus: a
+ * buffer of doubles, indices: a buffer of int64 within it), as encode of them. */
+static PyObject *codec_encode_from(PyObject *Py_UNUSED(self), PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "encode_from(prefix, tick, time, bus, indices)");
+        return NULL;
+    }
+    Py_buffer bus, idx;
+    if (PyObject_GetBuffer(args[3], &bus, PyBUF_C_CONTIGUOUS) < 0)
+        return NULL;
+    if (PyObject_GetBuffer(args[4], &idx, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(&bus);
+        return NULL;
+    }
+    PyObject *out = NULL;
+    Py_ssize_t size = bus.len / 8, count = idx.len / 8;
+    const int64_t *at = idx.buf;
+    const char *from = bus.buf;
+    char *values;
+    for (Py_ssize_t i = 0; i < count; i++) {
+        if (at[i] < 0 || at[i] >= size) {
+            PyErr_SetString(PyExc_IndexError, "an index beyond the bus");
+            goto done;
+        }
+    }
+    out = new_message(args[0], args[1], args[2], count, &values);
+    for (Py_ssize_t i = 0; out != NULL && i < count; i++)
+        memcpy(values + 8 * i, from + 8 * at[i], 8);
+done:
+    PyBuffer_Release(&idx);
+    PyBuffer_Release(&bus);
+    return out;
+}
+
+static PyMethodDef methods[] = {
+    {"fast", (PyCFunction)(void (*)(void))codec_fast, METH_FASTCALL, "(tick, time, values) or None"},
+    {"encode", (PyCFunction)(void (*)(void))codec_encode, METH_FASTCALL, "a message of values"},
+    {"encode_from", (PyCFunction)(void (*)(void))codec_encode_from, METH_FASTCALL, "a message of bus values"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_codec", NULL, -1, methods, NULL, NULL, NULL, NULL};
+
+PyMODINIT_FUNC PyInit__codec(void)
+{
+#if PY_BIG_ENDIAN
+    PyErr_SetString(PyExc_ImportError, "the C codec copies little-endian doubles: not on this machine");
+    return NULL;
+#else
+    PyObject *st = PyImport_ImportModule("struct");
+    if (st == NULL)
+        return NULL;
+    struct_error = PyObject_GetAttrString(st, "error");
+    Py_DECREF(st);
+    if (struct_error == NULL)
+        return NULL;
+    return PyModule_Create(&module);
+#endif
+}
