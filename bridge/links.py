@@ -448,7 +448,8 @@ class _Due:
     bounds: tuple[tuple[float, float], ...]  # every output's [min, max], in the reply's order
     i_in_list: list[int] = field(default_factory=list)  # i_in and i_out as Python ints
     i_out_list: list[int] = field(default_factory=list)
-    i_in_bytes: bytes = field(init=False)  # i_in as int64 bytes, for the C codec's encode_from
+    i_in_bytes: bytes = field(init=False)  # i_in and i_out as int64 bytes, for the C codec
+    i_out_bytes: bytes = field(init=False)
     pick: Callable[[memoryview], tuple[float, ...]] = field(init=False)  # the inputs from the bus's view
     gathered: np.ndarray = field(init=False)  # where many inputs are gathered from the bus
     byte_runs: list[slice] = field(init=False)  # the inputs as byte ranges of the bus, in order
@@ -457,6 +458,7 @@ class _Due:
     def __post_init__(self) -> None:
         self.i_in_list, self.i_out_list = [int(i) for i in self.i_in], [int(i) for i in self.i_out]
         self.i_in_bytes = np.asarray(self.i_in_list, dtype=np.int64).tobytes()
+        self.i_out_bytes = np.asarray(self.i_out_list, dtype=np.int64).tobytes()
         self.pick = _picker(self.i_in_list)
         self.gathered = np.empty(len(self.i_in_list))
         self.byte_runs = []
@@ -786,10 +788,12 @@ class ZenohLink:
             h.history.spare()
         if meanwhile is not None:
             meanwhile()
-        view = self._view
+        view, into, scatter = self._view, self._bytes, protocol.scatter
         # the reply deadline runs from here: the work done meanwhile is not the controllers' time
         for (_, d), values in zip(due_hosts, self._gather(due_hosts, tick, timeout)):
-            if d.n_out <= 16:
+            if scatter is not None and into is not None:  # (in C)
+                scatter(into, d.i_out_bytes, values)
+            elif d.n_out <= 16:
                 for i, v in zip(d.i_out_list, values):
                     view[i] = v  # type: ignore[call-overload]  # a float64 view takes floats
             else:

@@ -1,7 +1,7 @@
 /* The codec's hot path in C (controllers/protocol.py's Codec): decode a message of this run and
- * session, encode one, from a sequence of values or straight from the bus. The same bytes and
- * values as the struct code it stands in for (tests/test_protocol.py compares them); Codec uses
- * the struct code when this module is not built. Little-endian machines only: the wire is little
+ * session, encode one, from a sequence of values or straight from the bus, and put a reply's
+ * values into the bus (scatter). The same bytes and values as the struct code it stands in for
+ * (tests/test_protocol.py compares them); Codec uses the struct code when this is not built. Little-endian machines only: the wire is little
  * endian, and a double is copied as it is.
  *
  * Why: at 1 kHz a message is decoded or encoded on each side of every exchange, and each Python
@@ -21,13 +21,12 @@
 
 static PyObject *struct_error; /* struct.error: what the struct code raises for a bad value */
 
-/* fast(prefix, data) -> (tick, time, values) or None, as Codec.fast in Python: None unless the
- * message starts with `prefix`, its length is a header and whole values (at most
- * MAX_MESSAGE_BYTES), its count agrees with its length and its time is finite. */
-static PyObject *codec_fast(PyObject *Py_UNUSED(self), PyObject *const *args, Py_ssize_t nargs)
+/* The message's (tick, time, values) as fast says, or None; `finite`: None too when a value is
+ * not finite. */
+static PyObject *decode(PyObject *const *args, Py_ssize_t nargs, int finite)
 {
     if (nargs != 2 || !PyBytes_Check(args[0]) || PyBytes_GET_SIZE(args[0]) != PREFIX_BYTES || !PyBytes_Check(args[1])) {
-        PyErr_SetString(PyExc_TypeError, "fast(prefix: bytes of 44, data: bytes)");
+        PyErr_SetString(PyExc_TypeError, "(prefix: bytes of 44, data: bytes)");
         return NULL;
     }
     const char *data = PyBytes_AS_STRING(args[1]);
@@ -44,6 +43,12 @@ static PyObject *codec_fast(PyObject *Py_UNUSED(self), PyObject *const *args, Py
     Py_ssize_t values = (n - HEADER_BYTES) / 8;
     if (count != values || !isfinite(time))
         Py_RETURN_NONE;
+    for (Py_ssize_t i = 0; finite && i < values; i++) {
+        double v;
+        memcpy(&v, data + HEADER_BYTES + 8 * i, 8);
+        if (!isfinite(v))
+            Py_RETURN_NONE;
+    }
     PyObject *tuple = PyTuple_New(values);
     if (tuple == NULL)
         return NULL;
@@ -75,6 +80,20 @@ static PyObject *codec_fast(PyObject *Py_UNUSED(self), PyObject *const *args, Py
     PyTuple_SET_ITEM(out, 1, x);
     PyTuple_SET_ITEM(out, 2, tuple);
     return out;
+}
+
+/* fast(prefix, data) -> (tick, time, values) or None, as Codec.fast in Python: None unless the
+ * message starts with `prefix`, its length is a header and whole values (at most
+ * MAX_MESSAGE_BYTES), its count agrees with its length and its time is finite. */
+static PyObject *codec_fast(PyObject *Py_UNUSED(self), PyObject *const *args, Py_ssize_t nargs)
+{
+    return decode(args, nargs, 0);
+}
+
+/* fast_finite(prefix, data): fast, and None too when a value is not finite (Codec.fast_finite). */
+static PyObject *codec_fast_finite(PyObject *Py_UNUSED(self), PyObject *const *args, Py_ssize_t nargs)
+{
+    return decode(args, nargs, 1);
 }
 
 /* The header (prefix, tick, time, count) of a message of `count` values into a new bytes object
@@ -182,9 +201,57 @@ done:
     return out;
 }
 
+/* scatter(bus, indices, values): bus[indices] = values (bus: a writable buffer of doubles,
+ * indices: int64 within it, values: a sequence of as many numbers); nothing written on an error. */
+static PyObject *codec_scatter(PyObject *Py_UNUSED(self), PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "scatter(bus, indices, values)");
+        return NULL;
+    }
+    Py_buffer bus, idx;
+    if (PyObject_GetBuffer(args[0], &bus, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
+        return NULL;
+    if (PyObject_GetBuffer(args[1], &idx, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(&bus);
+        return NULL;
+    }
+    PyObject *seq = PySequence_Fast(args[2], "values: a sequence");
+    PyObject *out = NULL;
+    if (seq == NULL)
+        goto done;
+    Py_ssize_t size = bus.len / 8, count = idx.len / 8;
+    const int64_t *at = idx.buf;
+    if (PySequence_Fast_GET_SIZE(seq) != count) {
+        PyErr_SetString(PyExc_ValueError, "as many values as indices");
+        goto done;
+    }
+    for (Py_ssize_t i = 0; i < count; i++) {
+        if (at[i] < 0 || at[i] >= size) {
+            PyErr_SetString(PyExc_IndexError, "an index beyond the bus");
+            goto done;
+        }
+        double v = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(seq, i));
+        if (v == -1.0 && PyErr_Occurred())
+            goto done;
+    }
+    for (Py_ssize_t i = 0; i < count; i++) {
+        double v = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(seq, i));
+        memcpy((char *)bus.buf + 8 * at[i], &v, 8);
+    }
+    out = Py_NewRef(Py_None);
+done:
+    Py_XDECREF(seq);
+    PyBuffer_Release(&idx);
+    PyBuffer_Release(&bus);
+    return out;
+}
+
 static PyMethodDef methods[] = {
     {"fast", (PyCFunction)(void (*)(void))codec_fast, METH_FASTCALL, "(tick, time, values) or None"},
+    {"fast_finite", (PyCFunction)(void (*)(void))codec_fast_finite, METH_FASTCALL, "fast, all values finite"},
     {"encode", (PyCFunction)(void (*)(void))codec_encode, METH_FASTCALL, "a message of values"},
+    {"scatter", (PyCFunction)(void (*)(void))codec_scatter, METH_FASTCALL, "bus[indices] = values"},
     {"encode_from", (PyCFunction)(void (*)(void))codec_encode_from, METH_FASTCALL, "a message of bus values"},
     {NULL, NULL, 0, NULL},
 };

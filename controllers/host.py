@@ -520,8 +520,9 @@ class Host:
         """One input message: the command to publish (None: nothing to answer). Raises Rejected
         (the message is not applied), or ControllerFailed (a controller raised or gave outputs
         that are not its ports': the host is done)."""
-        got = self.codec.fast(payload) or self._decode(payload)  # (the fast path: the inputs of this session)
-        if got is None:
+        got = self.codec.fast_finite(payload)  # (the fast path: this session's inputs, every value finite)
+        finite = got is not None
+        if got is None and (got := self._decode(payload)) is None:
             return None
         tick, t, values = got
         if tick == self.last_tick and self.last_reply:  # asked again: the reply was lost, do not step twice
@@ -539,7 +540,7 @@ class Host:
         if t != tick * self.step and abs(t - tick * self.step) > 1e-9 * max(1.0, abs(t)):
             raise Rejected("tick", f"time {t!r} s is not tick {tick} x step {self.step:g} s")
         # a finite sum has no inf or NaN in it (they stay in a sum): the exact check only when not
-        if (total := sum(values)) - total != 0.0 and not all(map(math.isfinite, values)):
+        if not finite and (total := sum(values)) - total != 0.0 and not all(map(math.isfinite, values)):
             raise Rejected("non_finite", "an input value is not finite")
         out: list[float] = []
         try:

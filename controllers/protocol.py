@@ -48,6 +48,9 @@ except ImportError:  # (a big-endian machine, no compiler): the struct code belo
     _c_codec = None  # type: ignore[assignment]
 # FROBOT_PURE_PYTHON=1: the struct code even where the C codec is built (to compare the two)
 C_CODEC = _c_codec is not None and os.environ.get("FROBOT_PURE_PYTHON") != "1"
+# bus[indices] = values in C (bus: a writable buffer of doubles, indices: int64 bytes): the
+# bridge puts a reply's values into its bus with it where C_CODEC
+scatter: Callable[[Any, bytes, Sequence[float]], None] | None = _c_codec.scatter if C_CODEC else None
 
 MAGIC = b"FB"
 VERSION = 2
@@ -216,6 +219,7 @@ class Codec:
             self.fast = partial(_c_codec.fast, self.receive_prefix)  # type: ignore[method-assign]
             self.encode = partial(_c_codec.encode, self.send_prefix)  # type: ignore[method-assign]
             self.encode_from = partial(_c_codec.encode_from, self.send_prefix)  # type: ignore[method-assign]
+            self.fast_finite = partial(_c_codec.fast_finite, self.receive_prefix)  # type: ignore[method-assign]
 
     def encode(self, tick: int, time: float, values: Sequence[float]) -> bytes:
         n = len(values)
@@ -267,6 +271,13 @@ class Codec:
         if got[2] != (n - HEADER.size) >> 3 or not math.isfinite(got[1]):
             return None
         return got[0], got[1], got[3:]
+
+    def fast_finite(self, data: bytes) -> tuple[int, float, tuple[float, ...]] | None:
+        """`fast`, and None too when a value is not finite (a host's inputs: the check is then done)."""
+        got = Codec.fast(self, data)
+        if got is None or (total := sum(got[2])) - total != 0.0 and not all(map(math.isfinite, got[2])):
+            return None
+        return got
 
 
 _BY_LENGTH: dict[int, struct.Struct] = {}

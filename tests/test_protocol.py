@@ -189,8 +189,9 @@ def _c_and_struct() -> tuple[p.Codec, p.Codec]:
     c.fast = lambda data: p._c_codec.fast(c.receive_prefix, data)  # type: ignore[method-assign]
     c.encode = lambda tick, t, values: p._c_codec.encode(c.send_prefix, tick, t, values)  # type: ignore[method-assign]
     c.encode_from = lambda tick, t, bus, at: p._c_codec.encode_from(c.send_prefix, tick, t, bus, at)  # type: ignore[method-assign]
+    c.fast_finite = lambda data: p._c_codec.fast_finite(c.receive_prefix, data)  # type: ignore[method-assign]
     py = p.Codec(p.INPUTS, p.INPUTS, RUN, SESSION)
-    for name in ("fast", "encode", "encode_from"):
+    for name in ("fast", "encode", "encode_from", "fast_finite"):
         setattr(py, name, getattr(p.Codec, name).__get__(py))
     return c, py
 
@@ -292,17 +293,48 @@ def test_c_fast_decodes_what_the_struct_code_decodes_and_refuses_the_rest():
     limit = (p.MAX_MESSAGE_BYTES - p.HEADER.size) // 8
     messages += [p.Codec.encode(py, 1, 0.0, [0.0] * n) for n in (limit, limit + 1)]
     messages += [b"", b"FB", bytes(62), bytes(70)]
-    taken = 0
+    for bad in (math.nan, math.inf, -math.inf):  # a value not finite: fast takes it, fast_finite does not
+        messages += [p.Codec.encode(py, 5, 5e-3, [1.0, bad]), p.Codec.encode(py, 5, 5e-3, [bad] + [0.0] * 127)]
+    messages.append(p.Codec.encode(py, 5, 5e-3, [1e308, 1e308]))  # finite values whose sum is not
+    taken = {"fast": 0, "fast_finite": 0}
     for m in messages:
-        want, got = py.fast(m), c.fast(m)
-        if want is None:
-            assert got is None, m[:70]
-            continue
-        taken += 1
-        assert got is not None and got[0] == want[0] and len(got[2]) == len(want[2])
-        assert struct.pack("<d", got[1]) == struct.pack("<d", want[1])
-        assert struct.pack(f"<{len(want[2])}d", *got[2]) == struct.pack(f"<{len(want[2])}d", *want[2])
-    assert taken >= len(good) + 1  # (the positive control: the good ones, and the largest message, are taken)
+        for way in taken:
+            want, got = getattr(py, way)(m), getattr(c, way)(m)
+            if want is None:
+                assert got is None, (way, m[:70])
+                continue
+            taken[way] += 1
+            assert got is not None and got[0] == want[0] and len(got[2]) == len(want[2])
+            assert struct.pack("<d", got[1]) == struct.pack("<d", want[1])
+            assert struct.pack(f"<{len(want[2])}d", *got[2]) == struct.pack(f"<{len(want[2])}d", *want[2])
+    # (the positive controls: the good ones and the largest message taken; fast_finite refuses the
+    # good one with values that are not finite and the 6 made so, and takes 1e308 and 1e308)
+    assert taken["fast"] >= len(good) + 1 + 7 and taken["fast_finite"] == taken["fast"] - 7
+
+
+@needs_c
+def test_c_scatter_puts_the_values_at_the_indices_or_nothing():
+    assert p.scatter is not None or not p.C_CODEC
+    scatter = p._c_codec.scatter  # type: ignore[union-attr]
+    bus = np.arange(20.0)
+    want = bus.copy()
+    at, values = [3, 19, 0, 7], (-0.0, math.nan, 1e308, 2)
+    want[at] = values
+    scatter(memoryview(bus).cast("B"), np.asarray(at, dtype=np.int64).tobytes(), values)
+    assert bus.tobytes() == want.tobytes()
+    scatter(bus, b"", ())  # nothing to put
+    assert bus.tobytes() == want.tobytes()
+    for at, values, error in (
+        ([3, 20], (1.0, 2.0), IndexError),  # beyond the bus: nothing written, the first one neither
+        ([3, -1], (1.0, 2.0), IndexError),
+        ([3, 4], (1.0,), ValueError),  # as many values as indices
+        ([3, 4], (1.0, "x"), TypeError),
+    ):
+        with pytest.raises(error):
+            scatter(bus, np.asarray(at, dtype=np.int64).tobytes(), values)
+        assert bus.tobytes() == want.tobytes()
+    with pytest.raises(BufferError):  # a bus it may not write
+        scatter(memoryview(bus.tobytes()), np.asarray([1], dtype=np.int64).tobytes(), (1.0,))
 
 
 def test_the_codec_uses_the_c_functions_where_built():
