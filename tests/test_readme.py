@@ -290,6 +290,7 @@ def _sandbox(tmp_path: Path) -> Path:
         "scenarios",
         "Makefile",
         "pyproject.toml",
+        "setup.py",
         "docker-compose.yml",
         "Dockerfile",
         "plant",
