@@ -33,6 +33,14 @@ FIGURES = {
         "print(json.dumps({'ours_us': r['ours']['tick_us'], 'raw_us': r['raw']['tick_us'], "
         "'ratio': r['ours_over_raw']}))"
     ),
+    # issue 19 part 0's figure as `frobot bench` takes it: the mean exchange of ours over Zenoh
+    # (constant_swing, every check, the whole log) against the raw zenoh-python loop's
+    "part0": (
+        "from frobot.bench.peers import fmpy_zenoh, ours; from frobot.plant.build import ensure_fmus; import json; "
+        "r = fmpy_zenoh(ensure_fmus()[0], $swing_s); o = ours($swing_s, 'zenoh'); "
+        "print(json.dumps({'raw_us': r['exchange_us'], 'ours_us': o['exchange_us'], "
+        "'ratio': o['exchange_us'] / r['exchange_us']}))"
+    ),
     "inproc": (
         "from frobot.bench.figures import inproc_paths, FIGURE8; from frobot.plant.build import ensure_fmus; "
         "import json; r = inproc_paths(ensure_fmus()[0], $inproc_s, FIGURE8, 1); "

@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
+from frobot.bridge import mcap_log
 from frobot.bridge.links import ControllerFault, Link, _check_reply
-from frobot.bridge.mcap_log import for_bridge as mcap_log
-from frobot.bridge.mcap_process import WriterError
+from frobot.bridge.mcap_process import WriterError, abandon_writer, spawn_writer
 from frobot.bridge.plant import Plant, PlantError
 from frobot.bridge.plots import plot
 from frobot.bridge.results import TimeseriesWriter, write_json
@@ -255,14 +255,20 @@ class Bridge:
             sc, run_id=self.run_id, transport=self.link.transport, realtime=self.realtime, faults=self.faults
         )
         write_json(self.out / "summary.json", summary)  # replaced at the end; stays marked incomplete on a crash
+        # run.mcap's writer process, if it has one, starts while the controllers do
+        writer = spawn_writer() if mcap_log.in_process_of_its_own(self) else None
         try:
             hosts = self.link.start(sc.faults.start_timeout)
         except Exception as e:  # the summary says why there are no results, as the console does
             write_json(self.out / "summary.json", {**summary, "error": f"did not start: {e}"})
+            if writer is not None:
+                abandon_writer(writer)
             raise
         except KeyboardInterrupt:  # SIGTERM or Ctrl-C while it waited for its controllers
             why = "did not start: stopped by a signal while it waited for its controllers"
             write_json(self.out / "summary.json", {**summary, "interrupted": True, "error": why})
+            if writer is not None:
+                abandon_writer(writer)
             raise
         hosts["plant"] = {
             "host": os.environ.get("FROBOT_HOST") or socket.gethostname(),
@@ -281,9 +287,9 @@ class Bridge:
             )
         ]
         flush_rows = max(1, int(round(1.0 / sc.log_interval)))
-        writer = TimeseriesWriter(self.out / "timeseries.csv", columns, flush_rows)
+        csv = TimeseriesWriter(self.out / "timeseries.csv", columns, flush_rows)
         # run.mcap (and the live view): the same rows, from the copy of the bus taken with each
-        rows = Rows(bus.values, self.i_log, writer, lambda copy: mcap_log(self, copy))
+        rows = Rows(bus.values, self.i_log, csv, lambda copy: mcap_log.for_bridge(self, copy, writer))
         mcap = rows.mcap
         # the FMU reads and writes the bus itself: plant outputs and FMU inputs are contiguous in it
         n_out = len(self.i_plant)
@@ -302,6 +308,7 @@ class Bridge:
         hosts["plant"]["plant_calls"] = "C" if plant.calls is not None else "Python"  # bridge/plant_tick.c or not
         self.link.wire(bus.values, self.i_in, self.i_out)
         pacing = RealTime(self) if self.realtime else Lockstep(self)
+        mcap.wait_ready()  # (its writer process's start, if it has one, is not the loop's time)
         wall0 = time.perf_counter()
         interrupted = False
         RunPhase.ticking, RunPhase.finishing = True, False
@@ -330,10 +337,10 @@ class Bridge:
             except Exception as e:
                 print(f"frobot: run.mcap's last rows not written: {type(e).__name__}: {e}", file=sys.stderr)
             scheduling.restore()  # what the threads had before (nothing when not raised)
-            writer.close()
+            csv.close()
             plant.close()
         self.link.collect_controller_rejections()
-        data = writer.data()
+        data = csv.data()
         summary = finish_summary(
             summary,
             sc,

@@ -223,6 +223,9 @@ class NoLog:
     def flush(self) -> None:
         pass
 
+    def wait_ready(self) -> None:
+        pass
+
     def close(self, summary: dict[str, Any] | None = None) -> None:
         pass
 
@@ -367,6 +370,9 @@ class McapLog:
         self.batch_times.append(t_ns)
         if len(self.batch_times) == len(self.batch):
             self.flush()
+
+    def wait_ready(self) -> None:
+        """Ready from the start (McapProcess's writer may not be)."""
 
     def flush(self) -> None:
         """Write the rows kept, in order, each as one by one: its channels' messages, /tf and
@@ -558,17 +564,29 @@ class McapLog:
             )
 
 
-# a run that logs this many rows, or runs in real time, has run.mcap written by a process of its
-# own (bridge/mcap_process.py): its start (about 0.3 s of the other core) is then paid back
+# a run in process that logs this many rows has run.mcap written by a process of its own
+# (bridge/mcap_process.py): its start (about 0.3 s of a core) is then paid back
 PROCESS_ROWS = 3000
 
 
-def for_bridge(bridge, bus_values: np.ndarray | None = None):
+def in_process_of_its_own(bridge) -> bool:
+    """Whether the run's run.mcap is written by a process of its own (McapProcess): without a
+    live view, a run in real time, over a network (its start overlaps the controllers'; in the
+    thread, a row's 20-30 us came between the bridge's replies and its next step: 5 % of a
+    constant_swing tick), or in process with at least PROCESS_ROWS rows."""
+    if not bridge.mcap or bridge.view or not bridge.mcap_process:
+        return False
+    rows = bridge.sc.steps // bridge.sc.log_every + 1
+    return bridge.realtime or bridge.link.transport != "inproc" or rows >= PROCESS_ROWS
+
+
+def for_bridge(bridge, bus_values: np.ndarray | None = None, writer=None):
     """The run's log as the bridge's options say: run.mcap in the result folder unless
     `bridge.mcap` is false (`--no-mcap`), and the live view on `bridge.view` ("HOST:PORT",
     `--view`) if given. bus_values: what it reads at each row, the bridge's bus by default (or
-    a copy of it taken at the row). Without a live view, a long or real-time run's file is
-    written by a process of its own (McapProcess), the others' in this thread (McapLog)."""
+    a copy of it taken at the row). Written by a process of its own where
+    `in_process_of_its_own` (writer: that process, from mcap_process.spawn_writer, if started
+    already), else in this thread (McapLog)."""
     from frobot.controllers.roles import FMU_INPUTS, ROLES
 
     want_file, view = bridge.mcap, bridge.view
@@ -585,9 +603,9 @@ def for_bridge(bridge, bus_values: np.ndarray | None = None):
         faults=bridge.faults,
         batch_rows=1 if bridge.realtime or view else BATCH_ROWS,
     )
-    rows = sc.steps // sc.log_every + 1
-    if want_file and not view and bridge.mcap_process and (bridge.realtime or rows >= PROCESS_ROWS):
+    if in_process_of_its_own(bridge):
         from frobot.bridge.mcap_process import McapProcess
 
-        return McapProcess(bridge.out / "run.mcap", **options)
+        return McapProcess(bridge.out / "run.mcap", writer=writer, **options)
+    assert writer is None, "a writer process for a run.mcap written in this thread"
     return McapLog(bridge.out / "run.mcap" if want_file else None, view=view, quiet=bridge.quiet, **options)

@@ -42,9 +42,49 @@ class WriterError(ConnectionError):
     """run.mcap's writer process is gone, stalled, or did not finish the file (said on one line)."""
 
 
+# the writer's niceness over the bridge's: on a machine of few cores the tick loop and the
+# controllers go first
+WRITER_NICE = 10
+READY = b"R"  # the writer's word on its stdout once it has opened run.mcap
+
+
+def spawn_writer() -> subprocess.Popen:
+    """The writer process, started before it is told what to write (its imports take 0.2-0.3 s
+    of a core: the bridge starts it before it waits for its controllers, and it gets ready
+    meanwhile). Closing its stdin before McapProcess sends START ends it, writing nothing."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "frobot.bridge.mcap_process"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        start_new_session=True,
+        env={**os.environ, "OPENBLAS_NUM_THREADS": "1"},  # (numpy's thread pool: nothing to compute in parallel)
+    )
+    try:
+        os.setpriority(os.PRIO_PROCESS, proc.pid, os.getpriority(os.PRIO_PROCESS, 0) + WRITER_NICE)
+    except OSError:  # (gone already: its pipe says so later)
+        pass
+    return proc
+
+
+def abandon_writer(proc: subprocess.Popen) -> None:
+    """A writer spawned for a run that did not start: told nothing, it exits, writing no file."""
+    assert proc.stdin is not None and proc.stdout is not None
+    try:
+        proc.stdin.close()
+    except OSError:
+        pass
+    try:
+        proc.wait(CLOSE_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    proc.stdout.close()
+
+
 class McapProcess:
     """The bridge's side: the shape of McapLog (`add(row)` for every logged row, `flush`,
-    `close(summary)`), its arguments too (but no live view, which is served from the bridge)."""
+    `close(summary)`), its arguments too (but no live view, which is served from the bridge).
+    `writer`: a process from spawn_writer (one is spawned here otherwise)."""
 
     def __init__(
         self,
@@ -58,6 +98,7 @@ class McapProcess:
         fmu_inputs: tuple[str, ...] | list[str],
         faults: list[dict[str, Any]],
         batch_rows: int,
+        writer: subprocess.Popen | None = None,
     ):
         self.bus, self.faults = bus_values, faults
         self.batch = np.empty((max(1, batch_rows), 1 + len(bus_values)))  # time, then the bus
@@ -85,12 +126,7 @@ class McapProcess:
             "fmu_inputs": list(fmu_inputs),
             "batch_rows": max(1, batch_rows),
         }
-        self.proc: subprocess.Popen | None = subprocess.Popen(
-            [sys.executable, "-m", "frobot.bridge.mcap_process"],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.DEVNULL,
-            start_new_session=True,
-        )
+        self.proc: subprocess.Popen | None = writer or spawn_writer()
         assert self.proc.stdin is not None
         self.fd = self.proc.stdin.fileno()
         try:
@@ -104,6 +140,18 @@ class McapProcess:
         self.feeder = threading.Thread(target=self._feed, name="frobot-mcap-feeder", daemon=True)
         self.feeder.start()
         self._send(START, pickle.dumps(config))
+
+    def wait_ready(self, timeout: float = STALL_S) -> None:
+        """Until the writer has opened run.mcap (at most `timeout` s): the tick loop then does not
+        share the machine with its start. A writer that ends or stays silent is not waited for
+        longer: the rows it then cannot take say so (WriterError)."""
+        if self.proc is None or self.proc.stdout is None:
+            return
+        import select
+
+        ready, _, _ = select.select([self.proc.stdout], [], [], timeout)
+        if ready:
+            os.read(self.proc.stdout.fileno(), 1)  # READY, or b"" once it is gone
 
     def _send(self, kind: int, data: bytes) -> None:
         try:  # (bounded: a stalled writer must not hold the run, or a stop, for ever)
@@ -184,6 +232,8 @@ class McapProcess:
             proc.kill()
             code = proc.wait()
             self.error = self.error or f"its writer process took over {CLOSE_TIMEOUT_S:g} s to finish"
+        if proc.stdout is not None:
+            proc.stdout.close()
         if code or self.error:
             raise WriterError(f"run.mcap not finished: {self.error or f'its writer process exited {code}'}")
 
@@ -221,6 +271,12 @@ def main() -> int:
         faults=faults,
         batch_rows=cfg["batch_rows"],
     )
+    try:  # (the bridge may not be listening: nothing lost)
+        sys.stdout.buffer.write(READY)
+        sys.stdout.buffer.flush()
+    except OSError:
+        pass
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # nothing more there: no one reads it
     summary = None
     while True:
         kind, data = _read(stream)

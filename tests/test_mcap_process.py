@@ -51,13 +51,14 @@ def writers(monkeypatch) -> list[mcap_process.McapProcess]:
 
 def test_the_writer_process_writes_what_the_bridges_thread_writes(tmp_path, monkeypatch, writers):
     """kill_stop over Zenoh (a `left` fault in /log, its entry changed after it was recorded),
-    once with run.mcap written in the bridge's thread, once by the writer process: the same
-    messages in the same order, the same attachments."""
+    once with run.mcap written in the bridge's thread, once by the writer process (as every run
+    over a network's is): the same messages in the same order, the same attachments."""
     sc = load(KILL_STOP, ["duration=4"])
-    monkeypatch.setattr(mcap_log, "PROCESS_ROWS", 10**9)
+    as_shipped = mcap_log.in_process_of_its_own
+    monkeypatch.setattr(mcap_log, "in_process_of_its_own", lambda bridge: False)
     thread = run_local(sc, tmp_path / "thread", quiet=True)
-    assert not writers  # the control: 801 rows, in the thread
-    monkeypatch.setattr(mcap_log, "PROCESS_ROWS", 1)
+    assert not writers  # the control: in the thread
+    monkeypatch.setattr(mcap_log, "in_process_of_its_own", as_shipped)
     process = run_local(sc, tmp_path / "process", quiet=True)
     assert len(writers) == 1 and writers[0].proc is None  # a writer did it, and was closed
     assert [f["kind"] for f in thread["faults"]] == [f["kind"] for f in process["faults"]] == ["left"]
@@ -204,3 +205,45 @@ def test_a_writer_lost_at_the_end_is_said_and_the_verdict_stands(tmp_path, monke
     written = json.loads((tmp_path / "end" / "summary.json").read_text())
     assert written["mcap_error"].startswith("run.mcap not finished: its writer process"), written["mcap_error"]
     assert written["passed"] is s["passed"] is True and written.get("error") is None
+
+
+def test_the_writer_starts_with_the_controllers_and_ends_unused_when_the_run_does_not_start(tmp_path, monkeypatch):
+    """Over Zenoh run.mcap's writer process is spawned before the bridge waits for its
+    controllers: when none comes, the run does not start, the writer is told nothing and ends,
+    and there is no run.mcap. The control: the same bridge with its controller gets a writer
+    that writes run.mcap."""
+    import zenoh
+
+    from frobot.bridge import cosim
+    from frobot.bridge.links import StartError, ZenohLink
+    from frobot.bridge.run import _fmu_for, spawn_controller, stop_processes
+    from frobot.controllers import net
+
+    spawned: list[subprocess.Popen] = []
+
+    def recording() -> subprocess.Popen:
+        spawned.append(mcap_process.spawn_writer())
+        return spawned[-1]
+
+    monkeypatch.setattr(cosim, "spawn_writer", recording)
+    swing = ROOT / "scenarios" / "land" / "constant_swing.yaml"
+    sc = load(swing, ["duration=0.2", "checks=[]", "plots=[]", "faults.start_timeout=1.0"])
+    endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
+    with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
+        for name, with_controller in (("lonely", False), ("served", True)):
+            run_id = f"{name}-{os.getpid()}"
+            link = ZenohLink(session, run_id, sc.controllers, sc.step)
+            procs = [spawn_controller(sc, ["motor"], run_id, endpoint, True)] if with_controller else []
+            try:
+                bridge = cosim.Bridge(sc, _fmu_for(sc), link, tmp_path / name, run_id=run_id, quiet=True)
+                if with_controller:
+                    assert bridge.run()["passed"]
+                else:
+                    with pytest.raises(StartError):
+                        bridge.run()
+            finally:
+                link.close()
+                stop_processes(procs)
+            assert spawned[-1].poll() == 0, name  # the writer ended, at once or once the file was done
+            assert (tmp_path / name / "run.mcap").exists() == with_controller, name
+    assert len(spawned) == 2
