@@ -11,9 +11,10 @@ same run, the raw zenoh-python round trip (`raw_rtt_us`: one 86-byte put to an e
 back, the same low-latency transport). The roles are the motor PID and `constant` stand-ins for
 speed, steering and fins (bench/figures.py's exchange scenario).
 
-`exchange_split()` takes the motor's exchange apart: each side ours or a raw stand-in with none
-of our checks, over one ZenohLink's session and keys, so what our bridge and our host each add
-to the transport is measured, not inferred. Both interleave what they compare in rounds of a
+`exchange_split()` takes the motor's exchange (or a host of four roles') apart: each side ours
+or a raw stand-in with none of our checks, over one ZenohLink's session and keys, so what our
+bridge and our host each add to the transport is measured, not inferred; raw on both sides is
+the floor of any host of Python controllers. Both interleave what they compare in rounds of a
 fraction of a second (this machine changes speed by half within seconds).
 
 `swing_ticks()` is the whole loop of constant_swing (the FMU, the motor PID in another process)
@@ -184,90 +185,122 @@ def exchange_host(count: int = 3000, repeats: int = 3, chunk: int = 250, warmup:
 MOTOR_INPUTS = [0.5, 0.5, 1.17, 0.975, -1.0]  # hall_l, hall_r, omega_in, omega_out, pause
 
 
-def _raw_host(endpoint: str, run_id: str) -> None:
-    """The controller side with none of our host's checks: the motor's config fetched, then each
-    input message through the codec's fast path to the PidMotor's step_vector, its reply encoded
-    and put (no tick, time or finiteness checks, no repeat cache). Ends on a message the fast
-    path does not take, which it sends itself when the bridge's liveliness token goes."""
+def _raw_host(endpoint: str, run_id: str, host: str, roles: list[str]) -> None:
+    """The controller side with none of our host's checks: the roles' configs fetched, then each
+    input message through the codec's fast path, each role's step_vector on its slice of the
+    values (every role is due every tick here), their outputs joined, encoded and put (no tick,
+    time or finiteness checks, no repeat cache, no crash or output checks). Ends on a message the
+    fast path does not take, which it sends itself when the bridge's liveliness token goes."""
     import json
 
     import zenoh
 
     from frobot.controllers import net, protocol
     from frobot.controllers.host import fetch_config
-    from frobot.controllers.motor import PidMotor
+    from frobot.controllers.roles import ROLES
+    from frobot.controllers.sdk import implementation
 
     k = protocol.keys(run_id)
     with zenoh.open(net.config(connect=[endpoint], low_latency=True)) as s:
-        cfg = fetch_config(s, run_id, "motor", 30.0)
-        codec = protocol.Codec(protocol.COMMAND, protocol.INPUTS, protocol.run_id_field(run_id), cfg["session"])
-        ctrl = PidMotor(cfg["period"])
-        ctrl.reset()
-        sub = s.declare_subscriber(f"{k['in']}/motor", zenoh.handlers.FifoChannel(64))
-        pub = s.declare_publisher(f"{k['cmd']}/motor", express=True)
-        info = json.dumps({"session": cfg["session"], "impl": "pid", "params_in_effect": {}})
-        queryable = s.declare_queryable(f"{k['info']}/motor", lambda q: q.reply(q.key_expr, info))
-        token = s.liveliness().declare_token(f"{k['alive']}/motor")
-        waker = s.declare_publisher(f"{k['in']}/motor", allowed_destination=zenoh.Locality.SESSION_LOCAL)
+        cfgs = {r: fetch_config(s, run_id, r, 30.0) for r in roles}
+        session = cfgs[roles[0]]["session"]
+        codec = protocol.Codec(protocol.COMMAND, protocol.INPUTS, protocol.run_id_field(run_id), session)
+        steps, a = [], 0
+        for r in roles:
+            ctrl = implementation(r, cfgs[r]["impl"])(cfgs[r]["period"], **cfgs[r]["params"])
+            ctrl.reset()
+            steps.append((ctrl.step_vector, a, a + ROLES[r].input_size))
+            a += ROLES[r].input_size
+        sub = s.declare_subscriber(f"{k['in']}/{host}", zenoh.handlers.FifoChannel(64))
+        pub = s.declare_publisher(f"{k['cmd']}/{host}", express=True)
+        infos = {r: json.dumps({"session": session, "impl": cfgs[r]["impl"], "params_in_effect": {}}) for r in roles}
+        queryables = [
+            s.declare_queryable(f"{k['info']}/{r}", lambda q, r=r: q.reply(q.key_expr, infos[r])) for r in roles
+        ]
+        tokens = [s.liveliness().declare_token(f"{k['alive']}/{r}") for r in roles]
+        waker = s.declare_publisher(f"{k['in']}/{host}", allowed_destination=zenoh.Locality.SESSION_LOCAL)
         watch = s.liveliness().declare_subscriber(
             k["bridge"], lambda sample: sample.kind == zenoh.SampleKind.DELETE and waker.put(b"gone"), history=True
         )
-        recv, fast, step, encode, put = sub.recv, codec.fast, ctrl.step_vector, codec.encode, pub.put
-        while (got := fast(recv().payload.to_bytes())) is not None:
-            tick, t, values = got
-            put(encode(tick, t, step(t, values)))
+        recv, fast, encode, put = sub.recv, codec.fast, codec.encode, pub.put
+        if len(steps) == 1:  # (one role: its outputs as they are)
+            ((step, _, _),) = steps
+            while (got := fast(recv().payload.to_bytes())) is not None:
+                tick, t, values = got
+                put(encode(tick, t, step(t, values)))
+        else:
+            while (got := fast(recv().payload.to_bytes())) is not None:
+                tick, t, values = got
+                out: list[float] = []
+                for step, a, b in steps:
+                    out.extend(step(t, values[a:b]))
+                put(encode(tick, t, out))
         watch.undeclare()
-        token.undeclare()
-        queryable.undeclare()
+        for token in tokens:
+            token.undeclare()
+        for q in queryables:
+            q.undeclare()
 
 
-class _MotorLink:
-    """The motor alone on a ZenohLink of the bench's session, served by `host` ("ours": `frobot
-    controller motor`; "raw": _raw_host), and exchanged with either way: `ours` through
-    ZenohLink.exchange (every check, the replay history), `raw` as the same message put on the
-    link's publisher and its reply taken from the link's channel, no more. The ticks run on
+class _SplitLink:
+    """One layout (LAYOUTS: "1x1", the motor alone, or "1x4", one host of four roles) on a
+    ZenohLink of the bench's session, served by `host` ("ours": `frobot controller`; "raw":
+    _raw_host), and exchanged with either way: `ours` through ZenohLink.exchange (every check,
+    the replay history), `raw` as the same message (the bus's values, as ours takes them) put on
+    the link's publisher and its reply taken from the link's channel, no more. The ticks run on
     across both ways, so the host sees one run."""
 
-    def __init__(self, session, endpoint: str, host: str):
+    def __init__(self, session, endpoint: str, host: str, layout: str = "1x1"):
         from frobot.bench.figures import _exchange_scenario
         from frobot.bridge.cosim import Bridge
         from frobot.bridge.links import ZenohLink
         from frobot.bridge.run import spawn_controller
 
-        sc = _exchange_scenario(1, 1.0)
-        run_id = f"bench-split-{host}-{os.getpid()}"
+        (self.roles,) = LAYOUTS[layout]
+        sc = _exchange_scenario(len(self.roles), 1.0)
+        self.host = "h0" if len(self.roles) > 1 else self.roles[0]
+        for r in self.roles:
+            sc.controllers[r].host = self.host if len(self.roles) > 1 else None
+        run_id = f"bench-split-{layout}-{host}-{os.getpid()}"
         self.link = ZenohLink(session, run_id, sc.controllers, 1e-3)
-        cmd = [sys.executable, "-m", "frobot.bench.exchange_host", "raw-host", endpoint, run_id]
+        cmd = [sys.executable, "-m", "frobot.bench.exchange_host", "raw-host", endpoint, run_id, self.host]
         ours = host == "ours"
         (self.proc,) = _start(
             self.link,
-            [lambda: spawn_controller(sc, ["motor"], run_id, endpoint, True) if ours else subprocess.Popen(cmd)],
+            [
+                lambda: (
+                    spawn_controller(sc, self.roles, run_id, endpoint, True)
+                    if ours
+                    else subprocess.Popen([*cmd, ",".join(self.roles)])
+                )
+            ],
         )
         b = Bridge(sc, Path("unused.fmu"), self.link, Path("unused"), run_id=run_id)
         b.bus.values[:] = 0.5
         b.bus.values[b.i_in["motor"]] = MOTOR_INPUTS
         self.link.wire(b.bus.values, b.i_in, b.i_out)
+        self.inputs = b.bus.values[self.link.hosts[self.host].due(0).i_in].tolist()  # every role due at every tick
         self.tick = 0
         self.reply: bytes | None = b""
 
     def run(self, bridge: str, n: int, times: np.ndarray) -> None:
-        exchange, put, recv = self.link.exchange, self.link.publishers["motor"].put, self.link.replies["motor"].recv
-        encode, clock, k0 = self.link.codec.encode, time.perf_counter, self.tick
+        exchange, put, recv = self.link.exchange, self.link.publishers[self.host].put, self.link.replies[self.host].recv
+        encode, clock, k0, roles, inputs = self.link.codec.encode, time.perf_counter, self.tick, self.roles, self.inputs
         if bridge == "raw":  # a reply the last rounds left (the echo of a resend) is not this round's
-            while self.link.replies["motor"].try_recv() is not None:
+            while self.link.replies[self.host].try_recv() is not None:
                 pass
         for i in range(n):
             k = k0 + i
             t0 = clock()
             if bridge == "ours":
-                exchange(["motor"], k, k * 1e-3, 5.0)
+                exchange(roles, k, k * 1e-3, 5.0)
             else:
-                put(encode(k, k * 1e-3, MOTOR_INPUTS))
+                put(encode(k, k * 1e-3, inputs))
                 self.reply = recv()
             times[i] = clock() - t0
         self.tick += n
         if bridge == "ours":
-            self.reply = self.link.hosts["motor"].answered[1]
+            self.reply = self.link.hosts[self.host].answered[1]
 
     def last_command(self) -> list[float] | None:
         got = self.link.codec.fast(self.reply or b"")
@@ -277,12 +310,17 @@ class _MotorLink:
 SPLITS = {f"{b}_{h}": (b, h) for b, h in (("raw", "raw"), ("ours", "raw"), ("raw", "ours"), ("ours", "ours"))}
 
 
-def exchange_split(count: int = 3000, repeats: int = 3, chunk: int = 250, warmup: int = 300) -> dict[str, Any]:
-    """The motor's exchange four ways (SPLITS: bridge side, host side) and the raw zenoh round
-    trip, interleaved as exchange_host's layouts are (rounds of `chunk` each, `count` of each per
-    repeat; two host processes, each exchanged with both ways), us: each way's mean over all,
-    and what each side of ours adds to raw on both (`bridge_us`, `host_us`); `last_command`:
-    each host's last reply (the same: the four do the same work)."""
+def exchange_split(
+    count: int = 3000, repeats: int = 3, chunk: int = 250, warmup: int = 300, layout: str = "1x1"
+) -> dict[str, Any]:
+    """The exchange of `layout` ("1x1": the motor; "1x4": one host of four roles) four ways
+    (SPLITS: bridge side, host side) and the raw zenoh round trip, interleaved as exchange_host's
+    layouts are (rounds of `chunk` each, `count` of each per repeat; two host processes, each
+    exchanged with both ways), us: each way's mean over all, and what each side of ours adds to
+    raw on both (`bridge_us`, `host_us`); `last_command`: each host's last reply (the same: the
+    four do the same work). Raw on both sides is what any host of Python controllers costs over
+    this transport: the round trip, the messages' size, the controllers' steps, one decode and
+    one encode a side."""
     import zenoh
 
     from frobot.bridge.run import stop_processes
@@ -294,13 +332,13 @@ def exchange_split(count: int = 3000, repeats: int = 3, chunk: int = 250, warmup
     with zenoh.open(net.config(listen=[endpoint], low_latency=True)) as session:
         alive = session.liveliness().declare_subscriber("bench/echo", zenoh.handlers.FifoChannel(4), history=True)
         echo = subprocess.Popen([sys.executable, "-m", "frobot.bench", "echo", endpoint])
-        links: dict[str, _MotorLink] = {}
+        links: dict[str, _SplitLink] = {}
         try:
             alive.recv()
             ping = session.declare_publisher("bench/ping", express=True)
             pong = session.declare_subscriber("bench/pong", zenoh.handlers.FifoChannel(64))
             for host in ("raw", "ours"):
-                links[host] = _MotorLink(session, endpoint, host)
+                links[host] = _SplitLink(session, endpoint, host, layout)
             scratch = np.empty(warmup)
             for bridge, host in SPLITS.values():
                 links[host].run(bridge, warmup, scratch)
@@ -324,13 +362,14 @@ def exchange_split(count: int = 3000, repeats: int = 3, chunk: int = 250, warmup
     r |= {f"{name}_us": float(times[name].mean() * 1e6) for name in SPLITS}
     r["bridge_us"] = r["ours_raw_us"] - r["raw_raw_us"]
     r["host_us"] = r["raw_ours_us"] - r["raw_raw_us"]
-    r["last_command"], r["rounds"], r["chunk"] = commands, n_rounds, chunk
+    r["last_command"], r["rounds"], r["chunk"], r["layout"] = commands, n_rounds, chunk, layout
     return r
 
 
 def print_exchange_split(r: dict[str, Any]) -> None:
     rounds = f"{r['rounds']} rounds of {r['chunk']}, interleaved"
-    print(f"\nThe motor's exchange, each side ours or raw on one link ({rounds})")
+    what = "The motor's exchange" if r["layout"] == "1x1" else f"The exchange of one host of four roles ({r['layout']})"
+    print(f"\n{what}, each side ours or raw on one link ({rounds})")
     rows = [
         ("raw zenoh round trip (bench/ping, bench/pong; median)", r["raw_rtt_us"], ""),
         ("raw on both sides, through our link's session and keys", r["raw_raw_us"], ""),
@@ -340,6 +379,10 @@ def print_exchange_split(r: dict[str, Any]) -> None:
     ]
     for label, us, note in rows:
         print(f"  {label:58s}{us:7.1f} us   {note}")
+    print(
+        f"  over the raw round trip: raw on both sides {r['raw_raw_us'] / r['raw_rtt_us']:.2f}x (what any host of "
+        f"Python controllers costs here), ours {r['ours_ours_us'] / r['raw_rtt_us']:.2f}x"
+    )
 
 
 # --- the whole constant_swing loop: ours against a hand-written raw zenoh loop -----------------
@@ -483,16 +526,20 @@ def add_exchange_host(results: dict[str, Any], quick: bool = False) -> dict[str,
     split = exchange_split(1000 if quick else 3000, 1 if quick else 3)
     print_exchange_split(split)
     results["exchange_split"] = split
+    split = exchange_split(1000 if quick else 3000, 1 if quick else 3, layout="1x4")
+    print_exchange_split(split)
+    results["exchange_split_1x4"] = split
     return results
 
 
 if __name__ == "__main__":
     if len(sys.argv) == 3 and sys.argv[1] == "raw-motor":
         _raw_motor(sys.argv[2])
-    elif len(sys.argv) == 4 and sys.argv[1] == "raw-host":
-        _raw_host(sys.argv[2], sys.argv[3])
-    elif len(sys.argv) >= 2 and sys.argv[1] == "split":
-        print_exchange_split(exchange_split(int(sys.argv[2]) if len(sys.argv) > 2 else 3000))
+    elif len(sys.argv) == 6 and sys.argv[1] == "raw-host":
+        _raw_host(sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5].split(","))
+    elif len(sys.argv) >= 2 and sys.argv[1] == "split":  # split [COUNT [LAYOUT]]
+        count, layout = int(sys.argv[2]) if len(sys.argv) > 2 else 3000, sys.argv[3] if len(sys.argv) > 3 else "1x1"
+        print_exchange_split(exchange_split(count, layout=layout))
     elif len(sys.argv) >= 2 and sys.argv[1] == "swing":
         r = swing_ticks(float(sys.argv[2]) if len(sys.argv) > 2 else 5.0)
         for k, v in r.items():
