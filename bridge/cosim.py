@@ -287,9 +287,14 @@ class Bridge:
             )
         ]
         flush_rows = max(1, int(round(1.0 / sc.log_interval)))
-        csv = TimeseriesWriter(self.out / "timeseries.csv", columns, flush_rows)
-        # run.mcap (and the live view): the same rows, from the copy of the bus taken with each
-        rows = Rows(bus.values, self.i_log, csv, lambda copy: mcap_log.for_bridge(self, copy, writer))
+        try:
+            csv = TimeseriesWriter(self.out / "timeseries.csv", columns, flush_rows)
+            # run.mcap (and the live view): the same rows, from the copy of the bus taken with each
+            rows = Rows(bus.values, self.i_log, csv, lambda copy: mcap_log.for_bridge(self, copy, writer))
+        except BaseException:  # (a writer process spawned for it is not left waiting for the bridge's exit)
+            if writer is not None:
+                abandon_writer(writer)
+            raise
         mcap = rows.mcap
         # the FMU reads and writes the bus itself: plant outputs and FMU inputs are contiguous in it
         n_out = len(self.i_plant)
