@@ -65,6 +65,7 @@ NAMES = [  # a command or key named in the prose, not an invocation
     r"frobot\.[A-Z]\w+",
     r"frobot sweep FILE --cluster tcp://HOST:8786",
     r"frobot export-ssp SCENARIO --out FILE\.ssp",
+    r"FROBOT_PURE_PYTHON=1",  # an environment variable's setting (tests/test_cosim_zenoh.py runs with it)
 ]
 SKIPS = [  # (pattern, why it does not run here)
     (r"make test(-all)?", "the test suite itself: this test is part of it"),
