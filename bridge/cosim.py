@@ -169,8 +169,8 @@ class Bridge:
         """events: (tick, function) pairs called at the start of that tick (injected faults);
         mcap: write run.mcap (`--no-mcap`: false); view: "HOST:PORT" to serve the run live as a
         Foxglove WebSocket (`--view`; port 0: any free one), None: no live view; mcap_process:
-        a long or real-time run's run.mcap by a process of its own (bridge/mcap_process.py;
-        false: always in this thread)."""
+        run.mcap by a process of its own where mcap_log.in_process_of_its_own says (a run over a
+        network, in real time, or long; bridge/mcap_process.py; false: always in this thread)."""
         self.sc, self.fmu, self.link, self.out = scenario, Path(fmu), link, Path(out_dir)
         self.events = sorted(events, key=lambda e: e[0])
         self.run_id, self.realtime, self.quiet, self.mcap, self.view = run_id, realtime, quiet, mcap, view
@@ -202,6 +202,7 @@ class Bridge:
         self.i_out = {n: self.bus.index(list(r.output_names)) for n, r in roles.items()}
         self.i_safe = [(self.bus.slices[n], v) for n, v in SAFE_STATE.items()]
         self.ticks = {n: s.period_ticks for n, s in scenario.controllers.items()}
+        self.tick = 0  # the tick the loop is at (a stop or a crash before the first: 0)
         # setpoint changes as (tick, bus index, value), in time order
         changes = []
         for name, schedule in scenario.setpoints.items():
@@ -301,23 +302,31 @@ class Bridge:
         assert np.array_equal(self.i_plant, np.arange(n_out)) and np.array_equal(
             self.i_fmu_in, np.arange(n_out, n_out + len(FMU_INPUTS))
         )
-        plant = Plant(
-            self.fmu,
-            inputs=list(FMU_INPUTS),
-            outputs=self.plant_outputs,
-            parameters=sc.plant,
-            step_size=sc.step,
-            output_buffer=bus.values[:n_out],
-            input_buffer=bus.values[n_out : n_out + len(FMU_INPUTS)],
-        )
+        try:
+            plant = Plant(
+                self.fmu,
+                inputs=list(FMU_INPUTS),
+                outputs=self.plant_outputs,
+                parameters=sc.plant,
+                step_size=sc.step,
+                output_buffer=bus.values[:n_out],
+                input_buffer=bus.values[n_out : n_out + len(FMU_INPUTS)],
+            )
+        except BaseException:  # (run.mcap finished now, with no rows: its writer process does not wait on)
+            try:
+                mcap.close()
+            except Exception as again:
+                print(f"frobot: {_mcap_failure(again)}", file=sys.stderr)
+            raise
         hosts["plant"]["plant_calls"] = "C" if plant.calls is not None else "Python"  # bridge/plant_tick.c or not
         self.link.wire(bus.values, self.i_in, self.i_out)
         pacing = RealTime(self) if self.realtime else Lockstep(self)
-        mcap.wait_ready()  # (its writer process's start, if it has one, is not the loop's time)
         wall0 = time.perf_counter()
         interrupted = False
         RunPhase.ticking, RunPhase.finishing = True, False
         try:
+            mcap.wait_ready()  # (its writer process's start, if it has one, is not the loop's time; a stop may come)
+            wall0 = time.perf_counter()
             if self.realtime:  # the tick loop ahead of the machine's other work, where allowed
                 self._raise_priority(hosts)
                 wall0 = time.perf_counter()

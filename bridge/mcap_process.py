@@ -67,14 +67,15 @@ def spawn_writer() -> subprocess.Popen:
 
 
 def abandon_writer(proc: subprocess.Popen) -> None:
-    """A writer spawned for a run that did not start: told nothing, it exits, writing no file."""
+    """A writer spawned for a run that did not start: told nothing, it exits, writing no file
+    (killed after a second: it has nothing to finish)."""
     assert proc.stdin is not None and proc.stdout is not None
     try:
         proc.stdin.close()
     except OSError:
         pass
     try:
-        proc.wait(CLOSE_TIMEOUT_S)
+        proc.wait(1.0)
     except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait()

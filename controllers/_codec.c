@@ -138,6 +138,22 @@ static PyObject *new_message(PyObject *prefix, PyObject *tick_obj, PyObject *tim
     return out;
 }
 
+/* The values of a sequence as a new tuple, as the struct code takes them: TypeError for what
+ * has no len(), struct.error when iterating it gives another count. A tuple of its own, so a
+ * list that a value's __float__ changes is not read while it changes. */
+static PyObject *values_tuple(PyObject *values)
+{
+    Py_ssize_t n = PyObject_Size(values);
+    if (n < 0)
+        return NULL;
+    PyObject *tuple = PySequence_Tuple(values);
+    if (tuple != NULL && PyTuple_GET_SIZE(tuple) != n) {
+        PyErr_Format(struct_error, "pack expected %zd items for packing (got %zd)", n, PyTuple_GET_SIZE(tuple));
+        Py_CLEAR(tuple);
+    }
+    return tuple;
+}
+
 /* encode(prefix, tick, time, values) -> bytes, as Codec.encode: values a sequence of numbers
  * (struct.error for one that is not). */
 static PyObject *codec_encode(PyObject *Py_UNUSED(self), PyObject *const *args, Py_ssize_t nargs)
@@ -146,15 +162,14 @@ static PyObject *codec_encode(PyObject *Py_UNUSED(self), PyObject *const *args, 
         PyErr_SetString(PyExc_TypeError, "encode(prefix, tick, time, values)");
         return NULL;
     }
-    PyObject *seq = PySequence_Fast(args[3], "values: a sequence");
-    if (seq == NULL)
+    PyObject *tuple = values_tuple(args[3]);
+    if (tuple == NULL)
         return NULL;
-    Py_ssize_t count = PySequence_Fast_GET_SIZE(seq);
-    PyObject **items = PySequence_Fast_ITEMS(seq);
+    Py_ssize_t count = PyTuple_GET_SIZE(tuple);
     char *values;
     PyObject *out = new_message(args[0], args[1], args[2], count, &values);
     for (Py_ssize_t i = 0; out != NULL && i < count; i++) {
-        double v = PyFloat_AsDouble(items[i]);
+        double v = PyFloat_AsDouble(PyTuple_GET_ITEM(tuple, i));
         if (v == -1.0 && PyErr_Occurred()) {
             PyErr_SetString(struct_error, "required argument is not a float");
             Py_CLEAR(out);
@@ -162,8 +177,32 @@ static PyObject *codec_encode(PyObject *Py_UNUSED(self), PyObject *const *args, 
         }
         memcpy(values + 8 * i, &v, 8);
     }
-    Py_DECREF(seq);
+    Py_DECREF(tuple);
     return out;
+}
+
+/* The buffers of a bus (doubles) and of indices into it (int64), whole items each: ValueError
+ * otherwise; -1 (an exception set) or 0. */
+static int whole_items(const Py_buffer *bus, const Py_buffer *idx)
+{
+    if (bus->len % 8 || idx->len % 8) {
+        PyErr_SetString(PyExc_ValueError, "a bus of float64 and indices of int64: whole 8-byte items");
+        return -1;
+    }
+    return 0;
+}
+
+/* Index i of `idx` (int64, maybe unaligned), checked within a bus of `size` values: -1 and
+ * IndexError when not. */
+static int64_t index_at(const Py_buffer *idx, Py_ssize_t i, Py_ssize_t size)
+{
+    int64_t at;
+    memcpy(&at, (const char *)idx->buf + 8 * i, 8);
+    if (at < 0 || at >= size) {
+        PyErr_SetString(PyExc_IndexError, "an index beyond the bus");
+        return -1;
+    }
+    return at;
 }
 
 /* encode_from(prefix, tick, time, bus, indices) -> bytes: the values bus[indices] (bus: a
@@ -183,18 +222,16 @@ static PyObject *codec_encode_from(PyObject *Py_UNUSED(self), PyObject *const *a
     }
     PyObject *out = NULL;
     Py_ssize_t size = bus.len / 8, count = idx.len / 8;
-    const int64_t *at = idx.buf;
-    const char *from = bus.buf;
     char *values;
+    if (whole_items(&bus, &idx) < 0)
+        goto done;
     for (Py_ssize_t i = 0; i < count; i++) {
-        if (at[i] < 0 || at[i] >= size) {
-            PyErr_SetString(PyExc_IndexError, "an index beyond the bus");
+        if (index_at(&idx, i, size) < 0)
             goto done;
-        }
     }
     out = new_message(args[0], args[1], args[2], count, &values);
     for (Py_ssize_t i = 0; out != NULL && i < count; i++)
-        memcpy(values + 8 * i, from + 8 * at[i], 8);
+        memcpy(values + 8 * i, (const char *)bus.buf + 8 * index_at(&idx, i, size), 8);
 done:
     PyBuffer_Release(&idx);
     PyBuffer_Release(&bus);
@@ -216,32 +253,31 @@ static PyObject *codec_scatter(PyObject *Py_UNUSED(self), PyObject *const *args,
         PyBuffer_Release(&bus);
         return NULL;
     }
-    PyObject *seq = PySequence_Fast(args[2], "values: a sequence");
-    PyObject *out = NULL;
-    if (seq == NULL)
-        goto done;
+    PyObject *out = NULL, *tuple = NULL;
+    double *converted = NULL;
     Py_ssize_t size = bus.len / 8, count = idx.len / 8;
-    const int64_t *at = idx.buf;
-    if (PySequence_Fast_GET_SIZE(seq) != count) {
+    if (whole_items(&bus, &idx) < 0 || (tuple = values_tuple(args[2])) == NULL)
+        goto done;
+    if (PyTuple_GET_SIZE(tuple) != count) {
         PyErr_SetString(PyExc_ValueError, "as many values as indices");
         goto done;
     }
-    for (Py_ssize_t i = 0; i < count; i++) {
-        if (at[i] < 0 || at[i] >= size) {
-            PyErr_SetString(PyExc_IndexError, "an index beyond the bus");
-            goto done;
-        }
-        double v = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(seq, i));
-        if (v == -1.0 && PyErr_Occurred())
+    converted = PyMem_Malloc(count ? 8 * count : 8);
+    if (converted == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (Py_ssize_t i = 0; i < count; i++) { /* every value and index checked before one is written */
+        converted[i] = PyFloat_AsDouble(PyTuple_GET_ITEM(tuple, i));
+        if ((converted[i] == -1.0 && PyErr_Occurred()) || index_at(&idx, i, size) < 0)
             goto done;
     }
-    for (Py_ssize_t i = 0; i < count; i++) {
-        double v = PyFloat_AsDouble(PySequence_Fast_GET_ITEM(seq, i));
-        memcpy((char *)bus.buf + 8 * at[i], &v, 8);
-    }
+    for (Py_ssize_t i = 0; i < count; i++)
+        memcpy((char *)bus.buf + 8 * index_at(&idx, i, size), &converted[i], 8);
     out = Py_NewRef(Py_None);
 done:
-    Py_XDECREF(seq);
+    PyMem_Free(converted);
+    Py_XDECREF(tuple);
     PyBuffer_Release(&idx);
     PyBuffer_Release(&bus);
     return out;

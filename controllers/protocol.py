@@ -46,6 +46,9 @@ try:  # controllers/_codec.c, built when the package is installed where a C comp
     from frobot.controllers import _codec as _c_codec
 except ImportError:  # (a big-endian machine, no compiler): the struct code below, the same bytes
     _c_codec = None  # type: ignore[assignment]
+C_FUNCTIONS = ("fast", "fast_finite", "encode", "encode_from", "scatter")
+if _c_codec is not None and not all(hasattr(_c_codec, f) for f in C_FUNCTIONS):
+    _c_codec = None  # type: ignore[assignment]  # built from an older _codec.c (pip install -e . again)
 # FROBOT_PURE_PYTHON=1: the struct code even where the C codec is built (to compare the two)
 C_CODEC = _c_codec is not None and os.environ.get("FROBOT_PURE_PYTHON") != "1"
 # bus[indices] = values in C (bus: a writable buffer of doubles, indices: int64 bytes): the

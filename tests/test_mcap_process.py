@@ -247,3 +247,34 @@ def test_the_writer_starts_with_the_controllers_and_ends_unused_when_the_run_doe
             assert spawned[-1].poll() == 0, name  # the writer ended, at once or once the file was done
             assert (tmp_path / name / "run.mcap").exists() == with_controller, name
     assert len(spawned) == 2
+
+
+def test_a_stop_while_the_writer_gets_ready_is_an_interrupted_run_and_a_plant_that_fails_ends_the_writer(
+    tmp_path, monkeypatch, writers
+):
+    """A Ctrl-C or SIGTERM while the bridge waits for its writer's READY (before the first tick)
+    gives the summary of an interrupted run, as a stop during the ticks does; an FMU that does
+    not load ends the writer at once (it waited for the bridge's exit). The control: the same
+    run, not stopped, is not interrupted."""
+    from frobot.bridge import cosim
+
+    monkeypatch.setattr(mcap_log, "PROCESS_ROWS", 1)
+    sc = load(ROOT / "scenarios" / "land" / "constant_swing.yaml", ["duration=0.2", "checks=[]", "plots=[]"])
+    assert run_inproc(sc, tmp_path / "control", quiet=True)["interrupted"] is False
+
+    def stopped(self, timeout: float = 10.0) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(mcap_process.McapProcess, "wait_ready", stopped)
+    s = run_inproc(sc, tmp_path / "stopped", quiet=True)
+    assert s["interrupted"] is True and s["timing"]["steps"] == 0
+    assert json.loads((tmp_path / "stopped" / "summary.json").read_text())["interrupted"] is True
+    assert writers[-1].proc is None  # closed: its file finished
+
+    def no_fmu(*args, **kwargs):
+        raise RuntimeError("no FMU here")
+
+    monkeypatch.setattr(cosim, "Plant", no_fmu)
+    with pytest.raises(RuntimeError, match="no FMU here"):
+        run_inproc(sc, tmp_path / "no_fmu", quiet=True)
+    assert len(writers) == 3 and writers[-1].proc is None  # closed, not left to the process's exit

@@ -236,10 +236,26 @@ def test_c_encode_gives_the_struct_codes_bytes_and_its_errors():
             py.encode(*bad)
         with pytest.raises(struct.error):
             c.encode(*bad)
-    with pytest.raises(TypeError):  # values that are not a sequence, both ways
-        py.encode(1, 0.0, 5.0)
-    with pytest.raises(TypeError):
-        c.encode(1, 0.0, 5.0)
+    for not_a_sequence in (5.0, (v for v in [1.0, 2.0])):  # no len(): TypeError, both ways
+        with pytest.raises(TypeError):
+            py.encode(1, 0.0, not_a_sequence)
+        with pytest.raises(TypeError):
+            c.encode(1, 0.0, not_a_sequence)
+
+    # a value whose __float__ empties the list being encoded: the values as they were when the
+    # call began, both ways (the C code once read the list while it changed, and crashed)
+    class Emptying:
+        def __init__(self, values: list):
+            self.values = values
+
+        def __float__(self) -> float:
+            self.values.clear()
+            return 2.0
+
+    for encode in (py.encode, c.encode):
+        values: list = [3.0, 4.0]
+        values.insert(0, Emptying(values))
+        assert encode(1, 0.0, values) == p.Codec.encode(py, 1, 0.0, [2.0, 3.0, 4.0])
 
 
 @needs_c
@@ -259,6 +275,14 @@ def test_c_encode_from_takes_the_bus_values_at_the_indices():
             c.encode_from(1, 0.0, bus, idx)
         with pytest.raises(IndexError):
             py.encode_from(1, 0.0, bus, idx)
+    whole = np.asarray([1], dtype=np.int64).tobytes()
+    for bus_bytes, idx in ((bus.tobytes()[:-1], whole), (bus.tobytes(), whole + b"\0")):  # not whole 8-byte items
+        with pytest.raises(ValueError):
+            c.encode_from(1, 0.0, bus_bytes, idx)
+        with pytest.raises(ValueError):
+            py.encode_from(1, 0.0, bus_bytes, idx)
+    unaligned = memoryview(b"\0" + np.asarray([4, 17], dtype=np.int64).tobytes())[1:]  # (read by memcpy)
+    assert c.encode_from(9, 0.009, bus, unaligned) == p.Codec.encode(py, 9, 0.009, bus[[4, 17]].tolist())
 
 
 @needs_c
@@ -335,6 +359,21 @@ def test_c_scatter_puts_the_values_at_the_indices_or_nothing():
         assert bus.tobytes() == want.tobytes()
     with pytest.raises(BufferError):  # a bus it may not write
         scatter(memoryview(bus.tobytes()), np.asarray([1], dtype=np.int64).tobytes(), (1.0,))
+
+    # values whose __float__ empties their list: converted from a copy, all written, no crash
+    class Emptying:
+        def __init__(self, values: list):
+            self.values = values
+
+        def __float__(self) -> float:
+            self.values.clear()
+            return 9.0
+
+    values: list = [5.0]
+    values.insert(0, Emptying(values))
+    scatter(bus, np.asarray([1, 2], dtype=np.int64).tobytes(), values)
+    want[[1, 2]] = 9.0, 5.0
+    assert bus.tobytes() == want.tobytes()
 
 
 def test_the_codec_uses_the_c_functions_where_built():
