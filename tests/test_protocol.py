@@ -179,6 +179,18 @@ def test_a_reply_a_remote_process_sent_is_kept_printable_and_shallow():
 
 # --- the C codec (controllers/_codec.c) against the struct code it stands in for ----------------
 
+
+class _Emptying:
+    """A number whose float() empties the list it is in: a value that changes what is being read."""
+
+    def __init__(self, values: list, value: float):
+        self.values, self.value = values, value
+
+    def __float__(self) -> float:
+        self.values.clear()
+        return self.value
+
+
 needs_c = pytest.mark.skipif(p._c_codec is None, reason="the C codec is not built here (no compiler at the install)")
 
 
@@ -244,17 +256,9 @@ def test_c_encode_gives_the_struct_codes_bytes_and_its_errors():
 
     # a value whose __float__ empties the list being encoded: the values as they were when the
     # call began, both ways (the C code once read the list while it changed, and crashed)
-    class Emptying:
-        def __init__(self, values: list):
-            self.values = values
-
-        def __float__(self) -> float:
-            self.values.clear()
-            return 2.0
-
     for encode in (py.encode, c.encode):
         values: list = [3.0, 4.0]
-        values.insert(0, Emptying(values))
+        values.insert(0, _Emptying(values, 2.0))
         assert encode(1, 0.0, values) == p.Codec.encode(py, 1, 0.0, [2.0, 3.0, 4.0])
 
 
@@ -361,16 +365,8 @@ def test_c_scatter_puts_the_values_at_the_indices_or_nothing():
         scatter(memoryview(bus.tobytes()), np.asarray([1], dtype=np.int64).tobytes(), (1.0,))
 
     # values whose __float__ empties their list: converted from a copy, all written, no crash
-    class Emptying:
-        def __init__(self, values: list):
-            self.values = values
-
-        def __float__(self) -> float:
-            self.values.clear()
-            return 9.0
-
     values: list = [5.0]
-    values.insert(0, Emptying(values))
+    values.insert(0, _Emptying(values, 9.0))
     scatter(bus, np.asarray([1, 2], dtype=np.int64).tobytes(), values)
     want[[1, 2]] = 9.0, 5.0
     assert bus.tobytes() == want.tobytes()
