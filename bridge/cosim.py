@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import os
 import socket
+import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -245,7 +246,7 @@ class Bridge:
 
     # --- the run ---------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
-        sc, bus = self.sc, self.bus
+        sc = self.sc
         self.out.mkdir(parents=True, exist_ok=True)
         (self.out / "plots").mkdir(exist_ok=True)
         # an earlier run's results in this folder go first: none of them may pass for this run's
@@ -278,49 +279,16 @@ class Bridge:
         }
         summary["hosts"] = hosts
 
-        columns = ["time"] + [
-            c
-            for n in sc.log
-            for c in (
-                [f"{n}_{i}" for i in range(bus.slices[n].stop - bus.slices[n].start)]
-                if bus.slices[n].stop - bus.slices[n].start > 1
-                else [n]
-            )
-        ]
-        flush_rows = max(1, int(round(1.0 / sc.log_interval)))
         try:
-            csv = TimeseriesWriter(self.out / "timeseries.csv", columns, flush_rows)
-            # run.mcap (and the live view): the same rows, from the copy of the bus taken with each
-            rows = Rows(bus.values, self.i_log, csv, lambda copy: mcap_log.for_bridge(self, copy, writer))
-        except BaseException:  # (a writer process spawned for it is not left waiting for the bridge's exit)
-            if writer is not None:
-                abandon_writer(writer)
+            csv, rows, plant, pacing = self._set_up(hosts, writer)
+        except KeyboardInterrupt:  # a stop between the controllers' start and the first tick: none ran
+            why = "did not start: stopped by a signal before its first tick"
+            write_json(self.out / "summary.json", {**summary, "interrupted": True, "error": why})
+            for made in (self.out / "timeseries.csv", self.out / "run.mcap"):
+                made.unlink(missing_ok=True)
             raise
         mcap = rows.mcap
-        # the FMU reads and writes the bus itself: plant outputs and FMU inputs are contiguous in it
-        n_out = len(self.i_plant)
-        assert np.array_equal(self.i_plant, np.arange(n_out)) and np.array_equal(
-            self.i_fmu_in, np.arange(n_out, n_out + len(FMU_INPUTS))
-        )
-        try:
-            plant = Plant(
-                self.fmu,
-                inputs=list(FMU_INPUTS),
-                outputs=self.plant_outputs,
-                parameters=sc.plant,
-                step_size=sc.step,
-                output_buffer=bus.values[:n_out],
-                input_buffer=bus.values[n_out : n_out + len(FMU_INPUTS)],
-            )
-        except BaseException:  # (run.mcap finished now, with no rows: its writer process does not wait on)
-            try:
-                mcap.close()
-            except Exception as again:
-                print(f"frobot: {_mcap_failure(again)}", file=sys.stderr)
-            raise
-        hosts["plant"]["plant_calls"] = "C" if plant.calls is not None else "Python"  # bridge/plant_tick.c or not
-        self.link.wire(bus.values, self.i_in, self.i_out)
-        pacing = RealTime(self) if self.realtime else Lockstep(self)
+        columns = csv.columns
         wall0 = time.perf_counter()
         interrupted = False
         RunPhase.ticking, RunPhase.finishing = True, False
@@ -397,6 +365,60 @@ class Bridge:
             write_json(self.out / "summary.json", summary)
             print(f"frobot: {summary['mcap_error']}", file=sys.stderr, flush=True)
         return summary  # RunPhase.finishing stays set: the clean-up after is the run's too
+
+    def _set_up(
+        self, hosts: dict[str, dict[str, Any]], writer: subprocess.Popen | None
+    ) -> tuple[TimeseriesWriter, Rows, Plant, Lockstep | RealTime]:
+        """The run's result files, its FMU and its pacing, once its controllers are there. On any
+        failure or stop on the way, what was made is closed: run.mcap's writer process (`writer`,
+        if one was spawned) does not wait on for the bridge's exit."""
+        sc, bus = self.sc, self.bus
+        columns = ["time"] + [
+            c
+            for n in sc.log
+            for c in (
+                [f"{n}_{i}" for i in range(bus.slices[n].stop - bus.slices[n].start)]
+                if bus.slices[n].stop - bus.slices[n].start > 1
+                else [n]
+            )
+        ]
+        flush_rows = max(1, int(round(1.0 / sc.log_interval)))
+        try:
+            csv = TimeseriesWriter(self.out / "timeseries.csv", columns, flush_rows)
+            # run.mcap (and the live view): the same rows, from the copy of the bus taken with each
+            rows = Rows(bus.values, self.i_log, csv, lambda copy: mcap_log.for_bridge(self, copy, writer))
+        except BaseException:
+            if writer is not None:
+                abandon_writer(writer)
+            raise
+        # the FMU reads and writes the bus itself: plant outputs and FMU inputs are contiguous in it
+        n_out = len(self.i_plant)
+        assert np.array_equal(self.i_plant, np.arange(n_out)) and np.array_equal(
+            self.i_fmu_in, np.arange(n_out, n_out + len(FMU_INPUTS))
+        )
+        plant: Plant | None = None
+        try:
+            plant = Plant(
+                self.fmu,
+                inputs=list(FMU_INPUTS),
+                outputs=self.plant_outputs,
+                parameters=sc.plant,
+                step_size=sc.step,
+                output_buffer=bus.values[:n_out],
+                input_buffer=bus.values[n_out : n_out + len(FMU_INPUTS)],
+            )
+            hosts["plant"]["plant_calls"] = "C" if plant.calls is not None else "Python"  # bridge/plant_tick.c or not
+            self.link.wire(bus.values, self.i_in, self.i_out)
+            return csv, rows, plant, RealTime(self) if self.realtime else Lockstep(self)
+        except BaseException:  # (run.mcap finished now, with no rows: its writer process does not wait on)
+            if plant is not None:
+                plant.close()
+            csv.close()
+            try:
+                rows.mcap.close()
+            except Exception as again:
+                print(f"frobot: {_mcap_failure(again)}", file=sys.stderr)
+            raise
 
     def _raise_priority(self, hosts: dict[str, dict[str, Any]]) -> None:
         """SCHED_FIFO for this process's threads (the in-process controllers' too), reported in

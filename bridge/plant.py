@@ -17,6 +17,10 @@ import warnings
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
+# fmpy reads a model description with lxml, importing it on first use: imported here, as the
+# bridge starts, not between its controllers' start and its first tick, where lxml's start
+# swallowed a Ctrl-C (the run went on as if none had come)
+import lxml.etree  # noqa: F401
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import (

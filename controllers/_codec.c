@@ -192,15 +192,25 @@ static int whole_items(const Py_buffer *bus, const Py_buffer *idx)
     return 0;
 }
 
-/* Index i of `idx` (int64, maybe unaligned), checked within a bus of `size` values: -1 and
- * IndexError when not. */
-static int64_t index_at(const Py_buffer *idx, Py_ssize_t i, Py_ssize_t size)
+/* The indices of `idx` (int64, maybe unaligned) copied, each checked within a bus of `size`
+ * values: copied before any Python code runs (a value's __float__ may change a bytearray's
+ * indices), read from the copy after. NULL and IndexError (or MemoryError) when not; free with
+ * PyMem_Free. */
+static int64_t *copied_indices(const Py_buffer *idx, Py_ssize_t size)
 {
-    int64_t at;
-    memcpy(&at, (const char *)idx->buf + 8 * i, 8);
-    if (at < 0 || at >= size) {
-        PyErr_SetString(PyExc_IndexError, "an index beyond the bus");
-        return -1;
+    Py_ssize_t count = idx->len / 8;
+    int64_t *at = PyMem_Malloc(count ? 8 * count : 8);
+    if (at == NULL) {
+        PyErr_NoMemory();
+        return NULL;
+    }
+    memcpy(at, idx->buf, 8 * count);
+    for (Py_ssize_t i = 0; i < count; i++) {
+        if (at[i] < 0 || at[i] >= size) {
+            PyErr_SetString(PyExc_IndexError, "an index beyond the bus");
+            PyMem_Free(at);
+            return NULL;
+        }
     }
     return at;
 }
@@ -222,17 +232,15 @@ static PyObject *codec_encode_from(PyObject *Py_UNUSED(self), PyObject *const *a
     }
     PyObject *out = NULL;
     Py_ssize_t size = bus.len / 8, count = idx.len / 8;
+    int64_t *at = NULL;
     char *values;
-    if (whole_items(&bus, &idx) < 0)
+    if (whole_items(&bus, &idx) < 0 || (at = copied_indices(&idx, size)) == NULL)
         goto done;
-    for (Py_ssize_t i = 0; i < count; i++) {
-        if (index_at(&idx, i, size) < 0)
-            goto done;
-    }
     out = new_message(args[0], args[1], args[2], count, &values);
     for (Py_ssize_t i = 0; out != NULL && i < count; i++)
-        memcpy(values + 8 * i, (const char *)bus.buf + 8 * index_at(&idx, i, size), 8);
+        memcpy(values + 8 * i, (const char *)bus.buf + 8 * at[i], 8);
 done:
+    PyMem_Free(at);
     PyBuffer_Release(&idx);
     PyBuffer_Release(&bus);
     return out;
@@ -255,8 +263,10 @@ static PyObject *codec_scatter(PyObject *Py_UNUSED(self), PyObject *const *args,
     }
     PyObject *out = NULL, *tuple = NULL;
     double *converted = NULL;
+    int64_t *at = NULL;
     Py_ssize_t size = bus.len / 8, count = idx.len / 8;
-    if (whole_items(&bus, &idx) < 0 || (tuple = values_tuple(args[2])) == NULL)
+    if (whole_items(&bus, &idx) < 0 || (at = copied_indices(&idx, size)) == NULL ||
+        (tuple = values_tuple(args[2])) == NULL)
         goto done;
     if (PyTuple_GET_SIZE(tuple) != count) {
         PyErr_SetString(PyExc_ValueError, "as many values as indices");
@@ -267,16 +277,17 @@ static PyObject *codec_scatter(PyObject *Py_UNUSED(self), PyObject *const *args,
         PyErr_NoMemory();
         goto done;
     }
-    for (Py_ssize_t i = 0; i < count; i++) { /* every value and index checked before one is written */
+    for (Py_ssize_t i = 0; i < count; i++) { /* every value converted before one is written */
         converted[i] = PyFloat_AsDouble(PyTuple_GET_ITEM(tuple, i));
-        if ((converted[i] == -1.0 && PyErr_Occurred()) || index_at(&idx, i, size) < 0)
+        if (converted[i] == -1.0 && PyErr_Occurred())
             goto done;
     }
     for (Py_ssize_t i = 0; i < count; i++)
-        memcpy((char *)bus.buf + 8 * index_at(&idx, i, size), &converted[i], 8);
+        memcpy((char *)bus.buf + 8 * at[i], &converted[i], 8);
     out = Py_NewRef(Py_None);
 done:
     PyMem_Free(converted);
+    PyMem_Free(at);
     Py_XDECREF(tuple);
     PyBuffer_Release(&idx);
     PyBuffer_Release(&bus);

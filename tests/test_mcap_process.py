@@ -249,13 +249,12 @@ def test_the_writer_starts_with_the_controllers_and_ends_unused_when_the_run_doe
     assert len(spawned) == 2
 
 
-def test_a_stop_while_the_writer_gets_ready_is_an_interrupted_run_and_a_plant_that_fails_ends_the_writer(
-    tmp_path, monkeypatch, writers
-):
-    """A Ctrl-C or SIGTERM while the bridge waits for its writer's READY (before the first tick)
-    gives the summary of an interrupted run, as a stop during the ticks does; an FMU that does
-    not load ends the writer at once (it waited for the bridge's exit). The control: the same
-    run, not stopped, is not interrupted."""
+def test_a_stop_before_the_first_tick_is_said_and_a_plant_that_fails_ends_the_writer(tmp_path, monkeypatch, writers):
+    """A Ctrl-C or SIGTERM while the bridge waits for its writer's READY gives the summary of an
+    interrupted run, as a stop during the ticks does; one while the FMU loads (after the
+    controllers' start) that of a run that did not start, with no results; an FMU that does not
+    load ends the writer at once (it waited for the bridge's exit). The control: the same run,
+    not stopped, is not interrupted."""
     from frobot.bridge import cosim
 
     monkeypatch.setattr(mcap_log, "PROCESS_ROWS", 1)
@@ -278,3 +277,15 @@ def test_a_stop_while_the_writer_gets_ready_is_an_interrupted_run_and_a_plant_th
     with pytest.raises(RuntimeError, match="no FMU here"):
         run_inproc(sc, tmp_path / "no_fmu", quiet=True)
     assert len(writers) == 3 and writers[-1].proc is None  # closed, not left to the process's exit
+
+    def stopped_while_it_loads(*args, **kwargs):  # (where a Ctrl-C lands after the controllers' start)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cosim, "Plant", stopped_while_it_loads)
+    with pytest.raises(KeyboardInterrupt):
+        run_inproc(sc, tmp_path / "stopped_loading", quiet=True)
+    summary = json.loads((tmp_path / "stopped_loading" / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["error"].startswith("did not start: stopped by a signal")
+    assert not (tmp_path / "stopped_loading" / "timeseries.csv").exists()  # no run: no results
+    assert not (tmp_path / "stopped_loading" / "run.mcap").exists()
+    assert len(writers) == 4 and writers[-1].proc is None

@@ -285,6 +285,16 @@ def test_c_encode_from_takes_the_bus_values_at_the_indices():
             c.encode_from(1, 0.0, bus_bytes, idx)
         with pytest.raises(ValueError):
             py.encode_from(1, 0.0, bus_bytes, idx)
+    moved = bytearray(np.asarray([4], dtype=np.int64).tobytes())
+
+    class Tick:  # a tick whose __index__ moves the index past the bus: the index as it was
+        def __index__(self) -> int:
+            moved[:] = np.asarray([10**6], dtype=np.int64).tobytes()
+            return 9
+
+    assert p._c_codec.encode_from(c.send_prefix, Tick(), 0.009, bus, moved) == p.Codec.encode(  # type: ignore[union-attr]
+        py, 9, 0.009, [bus[4]]
+    )
     unaligned = memoryview(b"\0" + np.asarray([4, 17], dtype=np.int64).tobytes())[1:]  # (read by memcpy)
     assert c.encode_from(9, 0.009, bus, unaligned) == p.Codec.encode(py, 9, 0.009, bus[[4, 17]].tolist())
 
@@ -365,6 +375,18 @@ def test_c_scatter_puts_the_values_at_the_indices_or_nothing():
         scatter(memoryview(bus.tobytes()), np.asarray([1], dtype=np.int64).tobytes(), (1.0,))
 
     # values whose __float__ empties their list: converted from a copy, all written, no crash
+    # indices a value's __float__ changes (a bytearray's): the indices as they were, nothing
+    # written outside the bus (they once were read again after it ran)
+    idx = bytearray(np.asarray([5, 6], dtype=np.int64).tobytes())
+
+    class Retargeting:
+        def __float__(self) -> float:
+            idx[:8] = np.asarray([-1], dtype=np.int64).tobytes()
+            return 7.0
+
+    big = np.zeros(21)
+    scatter(memoryview(big)[1:], idx, [5.0, Retargeting()])
+    assert big[0] == 0.0 and big[6] == 5.0 and big[7] == 7.0 and np.count_nonzero(big) == 2
     values: list = [5.0]
     values.insert(0, _Emptying(values, 9.0))
     scatter(bus, np.asarray([1, 2], dtype=np.int64).tobytes(), values)
