@@ -181,38 +181,44 @@ static PyObject *codec_encode(PyObject *Py_UNUSED(self), PyObject *const *args, 
     return out;
 }
 
-/* The buffers of a bus (doubles) and of indices into it (int64), whole items each: ValueError
- * otherwise; -1 (an exception set) or 0. */
-static int whole_items(const Py_buffer *bus, const Py_buffer *idx)
+/* The bus `bus_obj` (a buffer of doubles; `flags`: PyBUF_WRITABLE too where it is written) held
+ * in `bus`, and the indices `idx_obj` (a buffer of int64, maybe unaligned) copied into `*at`
+ * (`*count` of them), each checked within the bus. Copied before any Python code runs (a value's
+ * __float__ may change a bytearray's indices), so read from the copy after. 0, or -1 with an
+ * exception set (ValueError for buffers of part items, IndexError for an index beyond the bus)
+ * and nothing held; else release `bus` with PyBuffer_Release and free `*at` with PyMem_Free. */
+static int bus_and_indices(PyObject *bus_obj, int flags, PyObject *idx_obj, Py_buffer *bus, int64_t **at,
+                           Py_ssize_t *count)
 {
-    if (bus->len % 8 || idx->len % 8) {
+    Py_buffer idx;
+    if (PyObject_GetBuffer(bus_obj, bus, flags) < 0)
+        return -1;
+    if (PyObject_GetBuffer(idx_obj, &idx, PyBUF_C_CONTIGUOUS) < 0) {
+        PyBuffer_Release(bus);
+        return -1;
+    }
+    Py_ssize_t size = bus->len / 8;
+    *count = idx.len / 8;
+    *at = NULL;
+    if (bus->len % 8 || idx.len % 8)
         PyErr_SetString(PyExc_ValueError, "a bus of float64 and indices of int64: whole 8-byte items");
+    else if ((*at = PyMem_Malloc(*count ? 8 * *count : 8)) == NULL)
+        PyErr_NoMemory();
+    else
+        memcpy(*at, idx.buf, 8 * *count);
+    PyBuffer_Release(&idx);
+    for (Py_ssize_t i = 0; *at != NULL && i < *count; i++) {
+        if ((*at)[i] < 0 || (*at)[i] >= size) {
+            PyErr_SetString(PyExc_IndexError, "an index beyond the bus");
+            PyMem_Free(*at);
+            *at = NULL;
+        }
+    }
+    if (*at == NULL) {
+        PyBuffer_Release(bus);
         return -1;
     }
     return 0;
-}
-
-/* The indices of `idx` (int64, maybe unaligned) copied, each checked within a bus of `size`
- * values: copied before any Python code runs (a value's __float__ may change a bytearray's
- * indices), read from the copy after. NULL and IndexError (or MemoryError) when not; free with
- * PyMem_Free. */
-static int64_t *copied_indices(const Py_buffer *idx, Py_ssize_t size)
-{
-    Py_ssize_t count = idx->len / 8;
-    int64_t *at = PyMem_Malloc(count ? 8 * count : 8);
-    if (at == NULL) {
-        PyErr_NoMemory();
-        return NULL;
-    }
-    memcpy(at, idx->buf, 8 * count);
-    for (Py_ssize_t i = 0; i < count; i++) {
-        if (at[i] < 0 || at[i] >= size) {
-            PyErr_SetString(PyExc_IndexError, "an index beyond the bus");
-            PyMem_Free(at);
-            return NULL;
-        }
-    }
-    return at;
 }
 
 /* encode_from(prefix, tick, time, bus, indices) -> bytes: the values bus[indices] (bus: a
@@ -223,25 +229,16 @@ static PyObject *codec_encode_from(PyObject *Py_UNUSED(self), PyObject *const *a
         PyErr_SetString(PyExc_TypeError, "encode_from(prefix, tick, time, bus, indices)");
         return NULL;
     }
-    Py_buffer bus, idx;
-    if (PyObject_GetBuffer(args[3], &bus, PyBUF_C_CONTIGUOUS) < 0)
+    Py_buffer bus;
+    int64_t *at;
+    Py_ssize_t count;
+    if (bus_and_indices(args[3], PyBUF_C_CONTIGUOUS, args[4], &bus, &at, &count) < 0)
         return NULL;
-    if (PyObject_GetBuffer(args[4], &idx, PyBUF_C_CONTIGUOUS) < 0) {
-        PyBuffer_Release(&bus);
-        return NULL;
-    }
-    PyObject *out = NULL;
-    Py_ssize_t size = bus.len / 8, count = idx.len / 8;
-    int64_t *at = NULL;
     char *values;
-    if (whole_items(&bus, &idx) < 0 || (at = copied_indices(&idx, size)) == NULL)
-        goto done;
-    out = new_message(args[0], args[1], args[2], count, &values);
+    PyObject *out = new_message(args[0], args[1], args[2], count, &values);
     for (Py_ssize_t i = 0; out != NULL && i < count; i++)
         memcpy(values + 8 * i, (const char *)bus.buf + 8 * at[i], 8);
-done:
     PyMem_Free(at);
-    PyBuffer_Release(&idx);
     PyBuffer_Release(&bus);
     return out;
 }
@@ -254,19 +251,14 @@ static PyObject *codec_scatter(PyObject *Py_UNUSED(self), PyObject *const *args,
         PyErr_SetString(PyExc_TypeError, "scatter(bus, indices, values)");
         return NULL;
     }
-    Py_buffer bus, idx;
-    if (PyObject_GetBuffer(args[0], &bus, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
+    Py_buffer bus;
+    int64_t *at;
+    Py_ssize_t count;
+    if (bus_and_indices(args[0], PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE, args[1], &bus, &at, &count) < 0)
         return NULL;
-    if (PyObject_GetBuffer(args[1], &idx, PyBUF_C_CONTIGUOUS) < 0) {
-        PyBuffer_Release(&bus);
-        return NULL;
-    }
-    PyObject *out = NULL, *tuple = NULL;
+    PyObject *out = NULL, *tuple = values_tuple(args[2]);
     double *converted = NULL;
-    int64_t *at = NULL;
-    Py_ssize_t size = bus.len / 8, count = idx.len / 8;
-    if (whole_items(&bus, &idx) < 0 || (at = copied_indices(&idx, size)) == NULL ||
-        (tuple = values_tuple(args[2])) == NULL)
+    if (tuple == NULL)
         goto done;
     if (PyTuple_GET_SIZE(tuple) != count) {
         PyErr_SetString(PyExc_ValueError, "as many values as indices");
@@ -289,7 +281,6 @@ done:
     PyMem_Free(converted);
     PyMem_Free(at);
     Py_XDECREF(tuple);
-    PyBuffer_Release(&idx);
     PyBuffer_Release(&bus);
     return out;
 }
