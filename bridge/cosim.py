@@ -258,19 +258,19 @@ class Bridge:
         )
         write_json(self.out / "summary.json", summary)  # replaced at the end; stays marked incomplete on a crash
         # run.mcap's writer process, if it has one, starts while the controllers do
-        writer = spawn_writer() if mcap_log.in_process_of_its_own(self) else None
+        mcap_writer = spawn_writer() if mcap_log.in_process_of_its_own(self) else None
         try:
             hosts = self.link.start(sc.faults.start_timeout)
         except Exception as e:  # the summary says why there are no results, as the console does
             write_json(self.out / "summary.json", {**summary, "error": f"did not start: {e}"})
-            if writer is not None:
-                abandon_writer(writer)
+            if mcap_writer is not None:
+                abandon_writer(mcap_writer)
             raise
         except KeyboardInterrupt:  # SIGTERM or Ctrl-C while it waited for its controllers
             why = "did not start: stopped by a signal while it waited for its controllers"
             write_json(self.out / "summary.json", {**summary, "interrupted": True, "error": why})
-            if writer is not None:
-                abandon_writer(writer)
+            if mcap_writer is not None:
+                abandon_writer(mcap_writer)
             raise
         hosts["plant"] = {
             "host": os.environ.get("FROBOT_HOST") or socket.gethostname(),
@@ -280,7 +280,7 @@ class Bridge:
         summary["hosts"] = hosts
 
         try:
-            csv, rows, plant, pacing = self._set_up(hosts, writer)
+            csv, rows, plant, pacing = self._set_up(hosts, mcap_writer)
         except KeyboardInterrupt:  # a stop between the controllers' start and the first tick: none ran
             why = "did not start: stopped by a signal before its first tick"
             write_json(self.out / "summary.json", {**summary, "interrupted": True, "error": why})
@@ -367,11 +367,11 @@ class Bridge:
         return summary  # RunPhase.finishing stays set: the clean-up after is the run's too
 
     def _set_up(
-        self, hosts: dict[str, dict[str, Any]], writer: subprocess.Popen | None
+        self, hosts: dict[str, dict[str, Any]], mcap_writer: subprocess.Popen | None
     ) -> tuple[TimeseriesWriter, Rows, Plant, Lockstep | RealTime]:
         """The run's result files, its FMU and its pacing, once its controllers are there. On any
-        failure or stop on the way, what was made is closed: run.mcap's writer process (`writer`,
-        if one was spawned) does not wait on for the bridge's exit."""
+        failure or stop on the way, what was made is closed: run.mcap's writer process
+        (`mcap_writer`, if one was spawned) does not wait on for the bridge's exit."""
         sc, bus = self.sc, self.bus
         columns = ["time"] + [
             c
@@ -386,10 +386,10 @@ class Bridge:
         try:
             csv = TimeseriesWriter(self.out / "timeseries.csv", columns, flush_rows)
             # run.mcap (and the live view): the same rows, from the copy of the bus taken with each
-            rows = Rows(bus.values, self.i_log, csv, lambda copy: mcap_log.for_bridge(self, copy, writer))
+            rows = Rows(bus.values, self.i_log, csv, lambda copy: mcap_log.for_bridge(self, copy, mcap_writer))
         except BaseException:
-            if writer is not None:
-                abandon_writer(writer)
+            if mcap_writer is not None:
+                abandon_writer(mcap_writer)
             raise
         # the FMU reads and writes the bus itself: plant outputs and FMU inputs are contiguous in it
         n_out = len(self.i_plant)

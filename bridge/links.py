@@ -580,6 +580,7 @@ class ZenohLink:
         self._cycle = math.lcm(*(h.cycle for h in self.hosts.values()))
         self._due_plans: dict[tuple[tuple[str, ...], int], list[tuple[_Host, _Due]]] = {}
         self._bytes: memoryview | None = None  # the bus's bytes, set by wire
+        self._c_bus: memoryview | None = None  # the same, where the C codec is built (controllers/_codec.c)
 
         self.publishers = {h: session.declare_publisher(f"{self.k['in']}/{h}", express=True) for h in self.hosts}
         self.replies: dict[str, _Channel | FaultyChannel] = {
@@ -749,6 +750,7 @@ class ZenohLink:
         # its bytes, for many inputs at once: the message's doubles are little-endian, as the bus's here
         little = sys.byteorder == "little" and bus.dtype == np.float64 and bus.flags.c_contiguous
         self._bytes = self._view.cast("B") if little else None
+        self._c_bus = self._bytes if protocol.C_CODEC else None  # the C codec reads inputs, writes replies there
         self._due_plans.clear()
         for h in self.hosts.values():
             h.wire(i_in, i_out)
@@ -788,11 +790,11 @@ class ZenohLink:
             h.history.spare()
         if meanwhile is not None:
             meanwhile()
-        view, into, scatter = self._view, self._bytes, protocol.scatter
+        view, c_bus, scatter = self._view, self._c_bus, protocol.scatter
         # the reply deadline runs from here: the work done meanwhile is not the controllers' time
         for (_, d), values in zip(due_hosts, self._gather(due_hosts, tick, timeout)):
-            if scatter is not None and into is not None:  # (in C)
-                scatter(into, d.i_out_bytes, values)
+            if c_bus is not None and scatter is not None:  # (scatter is there where c_bus is)
+                scatter(c_bus, d.i_out_bytes, values)
             elif d.n_out <= 16:
                 for i, v in zip(d.i_out_list, values):
                     view[i] = v  # type: ignore[call-overload]  # a float64 view takes floats
@@ -804,8 +806,8 @@ class ZenohLink:
     ) -> None:
         if values is not None:
             message = self.codec.encode(tick, t, values)
-        elif protocol.C_CODEC and self._bytes is not None:  # the inputs' bytes from the bus, in C
-            message = self.codec.encode_from(tick, t, self._bytes, d.i_in_bytes)
+        elif self._c_bus is not None:  # the inputs' bytes from the bus, in C
+            message = self.codec.encode_from(tick, t, self._c_bus, d.i_in_bytes)
         elif len(d.i_in_list) <= 16:  # a few inputs through the memoryview (Python floats)
             message = self.codec.encode(tick, t, d.pick(self._view))
         elif self._bytes is not None:  # many (the CCD's pixels): their bytes, range by range
