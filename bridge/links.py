@@ -450,6 +450,7 @@ class _Due:
     i_out_list: list[int] = field(default_factory=list)
     i_in_bytes: bytes = field(init=False)  # i_in and i_out as int64 bytes, for the C codec
     i_out_bytes: bytes = field(init=False)
+    bounds_bytes: bytes = field(init=False)  # bounds as float64 bytes (lo, hi per output), for Codec.apply
     pick: Callable[[memoryview], tuple[float, ...]] = field(init=False)  # the inputs from the bus's view
     gathered: np.ndarray = field(init=False)  # where many inputs are gathered from the bus
     byte_runs: list[slice] = field(init=False)  # the inputs as byte ranges of the bus, in order
@@ -459,6 +460,7 @@ class _Due:
         self.i_in_list, self.i_out_list = [int(i) for i in self.i_in], [int(i) for i in self.i_out]
         self.i_in_bytes = np.asarray(self.i_in_list, dtype=np.int64).tobytes()
         self.i_out_bytes = np.asarray(self.i_out_list, dtype=np.int64).tobytes()
+        self.bounds_bytes = np.asarray(self.bounds, dtype="<f8").reshape(-1).tobytes()
         self.pick = _picker(self.i_in_list)
         self.gathered = np.empty(len(self.i_in_list))
         self.byte_runs = []
@@ -751,6 +753,7 @@ class ZenohLink:
         little = sys.byteorder == "little" and bus.dtype == np.float64 and bus.flags.c_contiguous
         self._bytes = self._view.cast("B") if little else None
         self._c_bus = self._bytes if protocol.C_CODEC else None  # the C codec reads inputs, writes replies there
+        self._apply = self.codec.apply if self._c_bus is not None else None  # a valid reply into the bus
         self._due_plans.clear()
         for h in self.hosts.values():
             h.wire(i_in, i_out)
@@ -792,7 +795,9 @@ class ZenohLink:
             meanwhile()
         view, c_bus, scatter = self._view, self._c_bus, protocol.scatter
         # the reply deadline runs from here: the work done meanwhile is not the controllers' time
-        for (_, d), values in zip(due_hosts, self._gather(due_hosts, tick, timeout)):
+        for (_, d), values in zip(due_hosts, self._gather(due_hosts, tick, timeout, c_bus)):
+            if values is None:  # (in the bus already: Codec.apply)
+                continue
             if c_bus is not None and scatter is not None:  # (scatter is there where c_bus is)
                 scatter(c_bus, d.i_out_bytes, values)
             elif d.n_out <= 16:
@@ -926,16 +931,22 @@ class ZenohLink:
         due_hosts = [(h, h.due(tick)) for h in self._hosts(roles)]
         out = {}
         for (_, d), values in zip(due_hosts, self._gather(due_hosts, tick, timeout)):
+            assert values is not None  # (without `into`, every host's values)
             for role, a, b in d.outs:
                 out[role] = values[a:b]
         for h, _ in due_hosts:  # (its messages kept, as exchange does while it waits)
             h.history.spare()
         return out
 
-    def _gather(self, hosts: list[tuple[_Host, _Due]], tick: int, timeout: float) -> list[tuple[float, ...]]:
+    def _gather(
+        self, hosts: list[tuple[_Host, _Due]], tick: int, timeout: float, into: memoryview | None = None
+    ) -> list[tuple[float, ...] | None]:
         """Block until every host in `hosts` has replied validly for `tick` (their values, in
         order), reading each host's channel in turn (all are needed, so the order does not
-        matter). The echo of a resend for a tick already answered is a duplicate (counted apart),
+        matter). `into`: the bus's bytes, where the last host's valid reply is written at once,
+        its values None then (Codec.apply, in C: decoded, checked and scattered in one call; the
+        last, so that no reply is in the bus before every host has answered: a fault resends the
+        tick's inputs from it). The echo of a resend for a tick already answered is a duplicate (counted apart),
         but a different command for that tick is an `integrity` fault: someone else speaks for
         the host (on a plain network anyone can; docs/security.md). Any other reply for another
         tick is rejected (a stale, replayed or foreign one). A reply for the tick whose values
@@ -943,15 +954,17 @@ class ZenohLink:
         computed it, asking again gives the same. A fault carries the valid replies gathered
         before it, by role."""
         self.timeout = timeout
-        got: list[tuple[float, ...]] = []
+        got: list[tuple[float, ...] | None] = []
         started = time.monotonic()
         self.waiting_since = started
         stats, wake, fast, slow = self.stats, self._wake_token, self.codec.fast, self._slow_decode
+        apply, last = (self._apply if into is not None else None), len(hosts) - 1
         try:
             for i, (h, d) in enumerate(hosts):
                 recv = self.replies[h.name].recv
                 self._waiting_for = h.name
                 in_range, n_out = d.in_range, d.n_out
+                apply_here = apply if i == last and d.roles else None
                 while True:
                     if self.left:
                         self._check_lost({r for _, dd in hosts[i:] for r in dd.roles}, started, tick)
@@ -963,6 +976,11 @@ class ZenohLink:
                     if payload is None:  # lost on the way (an injected drop)
                         continue
                     try:
+                        if apply_here is not None and apply_here(payload, tick, d.bounds_bytes, into, d.i_out_bytes):
+                            got.append(None)
+                            h.history.append(h.sent[1])  # type: ignore[index]  # sent before
+                            h.answered = (tick, payload)
+                            break
                         reply_tick, _, values = fast(payload) or slow(h, payload)
                         if reply_tick == tick:
                             # every value within its port's range (NaN is not), else _valid says
@@ -988,7 +1006,9 @@ class ZenohLink:
                     except protocol.Rejected as e:
                         stats.reject(h.name, tick, e)
         except ControllerFault as fault:
-            fault.partial = {role: values[a:b] for (_, d), values in zip(hosts, got) for role, a, b in d.outs}
+            fault.partial = {
+                role: values[a:b] for (_, d), values in zip(hosts, got) if values is not None for role, a, b in d.outs
+            }  # (None: the last host's, applied; nothing comes after it)
             raise
         finally:
             self.waiting_since = None

@@ -285,12 +285,79 @@ done:
     return out;
 }
 
+/* apply(prefix, data, tick, bounds, bus, indices) -> bool: True when `data` is a reply of
+ * this run and session (as fast takes it) for `tick`, with one value per index, each within its
+ * [lo, hi] (`bounds`: bytes of lo, hi doubles per value; a NaN is in no range): its values are
+ * written to bus[indices] then. False, nothing written, for anything else: the caller's Python
+ * path says what is wrong with it. The bridge's lockstep reply in one call (decode, checks,
+ * scatter), with no Python object made for its values. */
+static PyObject *codec_apply(PyObject *Py_UNUSED(self), PyObject *const *args, Py_ssize_t nargs)
+{
+    if (nargs != 6 || !PyBytes_Check(args[0]) || PyBytes_GET_SIZE(args[0]) != PREFIX_BYTES ||
+        !PyBytes_Check(args[1]) || !PyLong_Check(args[2]) || !PyBytes_Check(args[3]) || !PyBytes_Check(args[5])) {
+        PyErr_SetString(PyExc_TypeError, "apply(prefix: bytes of 44, data: bytes, tick: int, bounds: bytes, bus, "
+                                         "indices: bytes)");
+        return NULL;
+    }
+    const char *data = PyBytes_AS_STRING(args[1]);
+    Py_ssize_t n = PyBytes_GET_SIZE(args[1]);
+    Py_ssize_t count = PyBytes_GET_SIZE(args[5]) / 8;
+    if (PyBytes_GET_SIZE(args[5]) % 8 || PyBytes_GET_SIZE(args[3]) != 16 * count) {
+        PyErr_SetString(PyExc_ValueError, "indices of int64 and bounds of two float64 per index");
+        return NULL;
+    }
+    uint64_t want = PyLong_AsUnsignedLongLong(args[2]);
+    if (want == (uint64_t)-1 && PyErr_Occurred())
+        return NULL;
+    if (n != HEADER_BYTES + 8 * count || n > MAX_MESSAGE_BYTES ||
+        memcmp(data, PyBytes_AS_STRING(args[0]), PREFIX_BYTES) != 0)
+        Py_RETURN_FALSE;
+    uint64_t tick;
+    double time;
+    uint16_t c;
+    memcpy(&tick, data + PREFIX_BYTES, 8);
+    memcpy(&time, data + PREFIX_BYTES + 8, 8);
+    memcpy(&c, data + PREFIX_BYTES + 16, 2);
+    if (tick != want || c != count || !isfinite(time))
+        Py_RETURN_FALSE;
+    const char *bounds = PyBytes_AS_STRING(args[3]), *indices = PyBytes_AS_STRING(args[5]);
+    for (Py_ssize_t i = 0; i < count; i++) {
+        double v, lo, hi;
+        memcpy(&v, data + HEADER_BYTES + 8 * i, 8);
+        memcpy(&lo, bounds + 16 * i, 8);
+        memcpy(&hi, bounds + 16 * i + 8, 8);
+        if (!(lo <= v && v <= hi))
+            Py_RETURN_FALSE;
+    }
+    Py_buffer bus;
+    if (PyObject_GetBuffer(args[4], &bus, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
+        return NULL;
+    Py_ssize_t size = bus.len / 8;
+    for (Py_ssize_t i = 0; i < count; i++) { /* every index checked before one value is written */
+        int64_t at;
+        memcpy(&at, indices + 8 * i, 8);
+        if (bus.len % 8 || at < 0 || at >= size) {
+            PyBuffer_Release(&bus);
+            PyErr_SetString(PyExc_IndexError, "an index beyond the bus (of float64)");
+            return NULL;
+        }
+    }
+    for (Py_ssize_t i = 0; i < count; i++) {
+        int64_t at;
+        memcpy(&at, indices + 8 * i, 8);
+        memcpy((char *)bus.buf + 8 * at, data + HEADER_BYTES + 8 * i, 8);
+    }
+    PyBuffer_Release(&bus);
+    Py_RETURN_TRUE;
+}
+
 static PyMethodDef methods[] = {
     {"fast", (PyCFunction)(void (*)(void))codec_fast, METH_FASTCALL, "(tick, time, values) or None"},
     {"fast_finite", (PyCFunction)(void (*)(void))codec_fast_finite, METH_FASTCALL, "fast, all values finite"},
     {"encode", (PyCFunction)(void (*)(void))codec_encode, METH_FASTCALL, "a message of values"},
     {"scatter", (PyCFunction)(void (*)(void))codec_scatter, METH_FASTCALL, "bus[indices] = values"},
     {"encode_from", (PyCFunction)(void (*)(void))codec_encode_from, METH_FASTCALL, "a message of bus values"},
+    {"apply", (PyCFunction)(void (*)(void))codec_apply, METH_FASTCALL, "a valid reply's values into the bus"},
     {NULL, NULL, 0, NULL},
 };
 

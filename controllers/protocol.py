@@ -46,7 +46,7 @@ try:  # controllers/_codec.c, built when the package is installed where a C comp
     from frobot.controllers import _codec as _c_codec
 except ImportError:  # (a big-endian machine, no compiler): the struct code below, the same bytes
     _c_codec = None  # type: ignore[assignment]
-C_FUNCTIONS = ("fast", "fast_finite", "encode", "encode_from", "scatter")
+C_FUNCTIONS = ("fast", "fast_finite", "encode", "encode_from", "scatter", "apply")
 if _c_codec is not None and not all(hasattr(_c_codec, f) for f in C_FUNCTIONS):
     _c_codec = None  # type: ignore[assignment]  # built from an older _codec.c (pip install -e . again)
 # FROBOT_PURE_PYTHON=1: the struct code even where the C codec is built (to compare the two)
@@ -223,6 +223,7 @@ class Codec:
             self.encode = partial(_c_codec.encode, self.send_prefix)  # type: ignore[method-assign]
             self.encode_from = partial(_c_codec.encode_from, self.send_prefix)  # type: ignore[method-assign]
             self.fast_finite = partial(_c_codec.fast_finite, self.receive_prefix)  # type: ignore[method-assign]
+            self.apply = partial(_c_codec.apply, self.receive_prefix)  # type: ignore[method-assign]
 
     def encode(self, tick: int, time: float, values: Sequence[float]) -> bytes:
         n = len(values)
@@ -281,6 +282,27 @@ class Codec:
         if got is None or (total := sum(got[2])) - total != 0.0 and not all(map(math.isfinite, got[2])):
             return None
         return got
+
+    def apply(self, data: bytes, tick: int, bounds: bytes, bus: Any, indices: bytes) -> bool:
+        """The bridge's lockstep reply in one call: True when `data` is a reply `fast` takes,
+        for `tick`, with one value per index of `indices` (int64 bytes), each within its [lo, hi]
+        (`bounds`: float64 bytes, lo and hi per value; a NaN is in no range): its values are then
+        written to bus[indices] (bus: a writable buffer of float64). False, nothing written, for
+        any other message (the caller's checks say what is wrong with it)."""
+        at = np.frombuffer(indices, dtype=np.int64)
+        lo_hi = np.frombuffer(bounds, dtype="<f8")
+        if len(lo_hi) != 2 * len(at):
+            raise ValueError("indices of int64 and bounds of two float64 per index")
+        got = Codec.fast(self, data)
+        if got is None or got[0] != tick or len(got[2]) != len(at):
+            return False
+        if not all(a <= v <= b for v, a, b in zip(got[2], lo_hi[0::2].tolist(), lo_hi[1::2].tolist())):
+            return False
+        values = np.frombuffer(bus, dtype=np.float64)
+        if len(at) and (at.min() < 0 or at.max() >= len(values)):
+            raise IndexError("an index beyond the bus (of float64)")
+        values[at] = got[2]
+        return True
 
 
 _BY_LENGTH: dict[int, struct.Struct] = {}

@@ -202,8 +202,9 @@ def _c_and_struct() -> tuple[p.Codec, p.Codec]:
     c.encode = lambda tick, t, values: p._c_codec.encode(c.send_prefix, tick, t, values)  # type: ignore[method-assign]
     c.encode_from = lambda tick, t, bus, at: p._c_codec.encode_from(c.send_prefix, tick, t, bus, at)  # type: ignore[method-assign]
     c.fast_finite = lambda data: p._c_codec.fast_finite(c.receive_prefix, data)  # type: ignore[method-assign]
+    c.apply = lambda data, tick, bounds, bus, at: p._c_codec.apply(c.receive_prefix, data, tick, bounds, bus, at)  # type: ignore[method-assign]
     py = p.Codec(p.INPUTS, p.INPUTS, RUN, SESSION)
-    for name in ("fast", "encode", "encode_from", "fast_finite"):
+    for name in ("fast", "encode", "encode_from", "fast_finite", "apply"):
         setattr(py, name, getattr(p.Codec, name).__get__(py))
     return c, py
 
@@ -392,6 +393,61 @@ def test_c_scatter_puts_the_values_at_the_indices_or_nothing():
     scatter(bus, np.asarray([1, 2], dtype=np.int64).tobytes(), values)
     want[[1, 2]] = 9.0, 5.0
     assert bus.tobytes() == want.tobytes()
+
+
+@needs_c
+def test_c_apply_writes_exactly_the_replies_the_bridges_checks_take():
+    """Codec.apply (the bridge's lockstep reply: decode, the tick, the count, every value in its
+    port's range, into the bus) against its reference in Python and against the checks it
+    stands in for (fast, the tick, the count, range_test): for each message, both say the same,
+    and the bus holds the reply's values exactly when they say True, else is untouched."""
+    c, py = _c_and_struct()
+    lo, hi = [-1.0, 0.0, -math.inf, 2.0], [1.0, math.inf, math.inf, 2.0]  # (a port fixed at one value too)
+    bounds = np.column_stack([lo, hi]).astype("<f8").tobytes()
+    at = np.asarray([7, 0, 19, 3], dtype=np.int64)
+    in_range = p.range_test(lo, hi)
+    good = p.Codec.encode(py, 9, 9e-3, [0.5, 1e308, -math.inf, 2.0])
+    messages = [good]
+    for i in range(len(good)):  # each byte flipped: the header and every value's
+        flipped = bytearray(good)
+        flipped[i] ^= 0x80 if i >= p.HEADER.size else 0x01
+        messages.append(bytes(flipped))
+    messages += [good[:n] for n in (0, 44, 61, 62, len(good) - 8, len(good) - 1)] + [good + bytes(8)]
+    for values in (
+        [1.0, 0.0, 0.0, 2.0],
+        [-1.0, 0.0, math.inf, 2.0],
+        [1.0000001, 0, 0, 2],
+        [0, -1e-300, 0, 2],
+        [math.nan, 0, 0, 2],
+        [0, math.nan, 0, 2],
+        [0, 0, math.nan, 2],
+        [0, 0, 0, 2.0000000001],
+        [0.0] * 3,
+    ):
+        messages.append(p.Codec.encode(py, 9, 9e-3, values))
+    messages += [p.Codec.encode(py, 8, 8e-3, [0, 0, 0, 2]), p.Codec.encode(py, 9, math.nan, [0, 0, 0, 2])]
+    taken = 0
+    for m in messages:
+        got = py.fast(m)
+        expected = got is not None and got[0] == 9 and len(got[2]) == 4 and in_range(got[2])
+        for codec in (c, py):
+            bus = np.full(20, -7.0)
+            assert codec.apply(m, 9, bounds, memoryview(bus).cast("B"), at.tobytes()) is expected, m[44:]
+            want = np.full(20, -7.0)
+            if expected:
+                want[at] = got[2]  # type: ignore[index]
+            assert bus.tobytes() == want.tobytes()
+        taken += expected
+    assert taken >= 4  # (the positive controls: the good message, two at the bounds and the inf one)
+    bus = np.zeros(20)
+    for codec in (c, py):
+        with pytest.raises(ValueError):  # bounds for another count
+            codec.apply(good, 9, bounds[:-16], bus, at.tobytes())
+        with pytest.raises(IndexError):  # an index beyond the bus: nothing written
+            codec.apply(good, 9, bounds, bus, np.asarray([7, 0, 20, 3], dtype=np.int64).tobytes())
+        assert not bus.any()
+    with pytest.raises(BufferError):  # a bus it may not write
+        c.apply(good, 9, bounds, bus.tobytes(), at.tobytes())
 
 
 def test_the_codec_uses_the_c_functions_where_built():
