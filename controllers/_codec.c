@@ -21,6 +21,25 @@
 
 static PyObject *struct_error; /* struct.error: what the struct code raises for a bad value */
 
+/* The number of values of `data` (bytes), its tick and time, when it starts with `prefix` (bytes
+ * of PREFIX_BYTES), its length is a header and whole values (at most MAX_MESSAGE_BYTES), its
+ * count agrees with its length and its time is finite; else -1. */
+static Py_ssize_t header(PyObject *prefix, PyObject *data, uint64_t *tick, double *time)
+{
+    const char *p = PyBytes_AS_STRING(data);
+    Py_ssize_t n = PyBytes_GET_SIZE(data);
+    uint16_t count;
+    if (n < HEADER_BYTES || (n - HEADER_BYTES) % 8 || n > MAX_MESSAGE_BYTES ||
+        memcmp(p, PyBytes_AS_STRING(prefix), PREFIX_BYTES) != 0)
+        return -1;
+    memcpy(tick, p + PREFIX_BYTES, 8);
+    memcpy(time, p + PREFIX_BYTES + 8, 8);
+    memcpy(&count, p + PREFIX_BYTES + 16, 2);
+    if (count != (n - HEADER_BYTES) / 8 || !isfinite(*time))
+        return -1;
+    return count;
+}
+
 /* The message's (tick, time, values) as fast says, or None; `finite`: None too when a value is
  * not finite. */
 static PyObject *decode(PyObject *const *args, Py_ssize_t nargs, int finite)
@@ -30,18 +49,10 @@ static PyObject *decode(PyObject *const *args, Py_ssize_t nargs, int finite)
         return NULL;
     }
     const char *data = PyBytes_AS_STRING(args[1]);
-    Py_ssize_t n = PyBytes_GET_SIZE(args[1]);
-    if (n < HEADER_BYTES || (n - HEADER_BYTES) % 8 || n > MAX_MESSAGE_BYTES ||
-        memcmp(data, PyBytes_AS_STRING(args[0]), PREFIX_BYTES) != 0)
-        Py_RETURN_NONE;
     uint64_t tick;
     double time;
-    uint16_t count;
-    memcpy(&tick, data + PREFIX_BYTES, 8);
-    memcpy(&time, data + PREFIX_BYTES + 8, 8);
-    memcpy(&count, data + PREFIX_BYTES + 16, 2);
-    Py_ssize_t values = (n - HEADER_BYTES) / 8;
-    if (count != values || !isfinite(time))
+    Py_ssize_t values = header(args[0], args[1], &tick, &time);
+    if (values < 0)
         Py_RETURN_NONE;
     for (Py_ssize_t i = 0; finite && i < values; i++) {
         double v;
@@ -300,7 +311,6 @@ static PyObject *codec_apply(PyObject *Py_UNUSED(self), PyObject *const *args, P
         return NULL;
     }
     const char *data = PyBytes_AS_STRING(args[1]);
-    Py_ssize_t n = PyBytes_GET_SIZE(args[1]);
     Py_ssize_t count = PyBytes_GET_SIZE(args[5]) / 8;
     if (PyBytes_GET_SIZE(args[5]) % 8 || PyBytes_GET_SIZE(args[3]) != 16 * count) {
         PyErr_SetString(PyExc_ValueError, "indices of int64 and bounds of two float64 per index");
@@ -309,16 +319,9 @@ static PyObject *codec_apply(PyObject *Py_UNUSED(self), PyObject *const *args, P
     uint64_t want = PyLong_AsUnsignedLongLong(args[2]);
     if (want == (uint64_t)-1 && PyErr_Occurred())
         return NULL;
-    if (n != HEADER_BYTES + 8 * count || n > MAX_MESSAGE_BYTES ||
-        memcmp(data, PyBytes_AS_STRING(args[0]), PREFIX_BYTES) != 0)
-        Py_RETURN_FALSE;
     uint64_t tick;
     double time;
-    uint16_t c;
-    memcpy(&tick, data + PREFIX_BYTES, 8);
-    memcpy(&time, data + PREFIX_BYTES + 8, 8);
-    memcpy(&c, data + PREFIX_BYTES + 16, 2);
-    if (tick != want || c != count || !isfinite(time))
+    if (header(args[0], args[1], &tick, &time) != count || tick != want)
         Py_RETURN_FALSE;
     const char *bounds = PyBytes_AS_STRING(args[3]), *indices = PyBytes_AS_STRING(args[5]);
     for (Py_ssize_t i = 0; i < count; i++) {
