@@ -6,7 +6,11 @@
 ARG BASE_IMAGE=python:3.11-slim
 
 FROM ${BASE_IMAGE} AS builder
+# Python's headers for the C codec (controllers/_codec.c): python:3.11-slim has its own; Debian's
+# python3 (the local base image, tests/make_base_image.sh) has them in python3-dev
 RUN apt-get update && apt-get install -y --no-install-recommends cmake make gcc libc6-dev \
+    && if ! python3 -c 'import os, sys, sysconfig; sys.exit(not os.path.exists(sysconfig.get_paths()["include"] + "/Python.h"))'; \
+       then apt-get install -y --no-install-recommends python3-dev; fi \
     && rm -rf /var/lib/apt/lists/*
 RUN python3 -m venv /opt/venv
 ENV PATH=/opt/venv/bin:$PATH
@@ -16,8 +20,7 @@ COPY plant plant
 COPY bridge bridge
 COPY controllers controllers
 COPY bench bench
-# setup.py builds the C codec (controllers/_codec.c) where the base image has Python's headers
-# (python:3.11-slim has them); where not, the package installs without it (the same bytes, slower).
+# setup.py builds the C codec (controllers/_codec.c); the image that runs needs no headers.
 # fmpy requires PyPI's cmake (90 MB) for compiling FMUs from source, which it never does here:
 # out of the venv, so Debian's cmake builds ours and the image that runs has none
 RUN pip install --no-cache-dir . && pip uninstall --yes --quiet cmake && frobot plant build --out /opt/fmu

@@ -270,6 +270,18 @@ def test_image_is_built_in_two_stages_and_runs_without_a_compiler(engine, image,
     )
     assert r.returncode == 0, r.stderr
     assert "FroBot.fmu" in r.stdout and "FroBot-fmi2.fmu" in r.stdout and "motor (period 1 ms)" in r.stdout
+    # the C codec was built on this base image too (its headers from python3-dev): the figures of
+    # docs/performance.md are what runs in the containers; FROBOT_PURE_PYTHON=1 says otherwise
+    codec = "from frobot.controllers import protocol; print(protocol.C_CODEC)"
+    for env, want in (([], "True"), (["-e", "FROBOT_PURE_PYTHON=1"], "False")):
+        r = subprocess.run(
+            ["docker", "run", "--rm", *env, "--entrypoint", "python", "frobot:latest", "-c", codec],
+            env=engine,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert (r.returncode, r.stdout.strip()) == (0, want), r.stderr
 
 
 # figure8 with a container per role under `slow` (its 85 s take two minutes here); in CI the
