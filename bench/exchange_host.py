@@ -280,12 +280,18 @@ class _SplitLink:
         b.bus.values[b.i_in["motor"]] = MOTOR_INPUTS
         self.link.wire(b.bus.values, b.i_in, b.i_out)
         self.inputs = b.bus.values[self.link.hosts[self.host].due(0).i_in].tolist()  # every role due at every tick
+        self.indices = self.link.hosts[self.host].due(0).i_in_bytes
         self.tick = 0
         self.reply: bytes | None = b""
 
     def run(self, bridge: str, n: int, times: np.ndarray) -> None:
         exchange, put, recv = self.link.exchange, self.link.publishers[self.host].put, self.link.replies[self.host].recv
-        encode, clock, k0, roles, inputs = self.link.codec.encode, time.perf_counter, self.tick, self.roles, self.inputs
+        clock, k0, roles, inputs = time.perf_counter, self.tick, self.roles, self.inputs
+        bus, codec, indices = self.link._c_bus, self.link.codec, self.indices
+        if bus is not None:  # the inputs from the bus in one C call, as ours takes them: the least a bridge does
+            message = lambda k: codec.encode_from(k, k * 1e-3, bus, indices)  # noqa: E731
+        else:
+            message = lambda k: codec.encode(k, k * 1e-3, inputs)  # noqa: E731
         if bridge == "raw":  # a reply the last rounds left (the echo of a resend) is not this round's
             while self.link.replies[self.host].try_recv() is not None:
                 pass
@@ -295,7 +301,7 @@ class _SplitLink:
             if bridge == "ours":
                 exchange(roles, k, k * 1e-3, 5.0)
             else:
-                put(encode(k, k * 1e-3, inputs))
+                put(message(k))
                 self.reply = recv()
             times[i] = clock() - t0
         self.tick += n
