@@ -1,6 +1,6 @@
 /* The codec's hot path in C (controllers/protocol.py's Codec): decode a message of this run and
  * session, encode one, from a sequence of values or straight from the bus, and put a reply's
- * values into the bus (scatter). The same bytes and values as the struct code it stands in for
+ * values into the bus (scatter; apply: the bridge's reply decoded, checked and put in one call). The same bytes and values as the struct code it stands in for
  * (tests/test_protocol.py compares them); Codec uses the struct code when this is not built. Little-endian machines only: the wire is little
  * endian, and a double is copied as it is.
  *
@@ -305,7 +305,7 @@ done:
 static PyObject *codec_apply(PyObject *Py_UNUSED(self), PyObject *const *args, Py_ssize_t nargs)
 {
     if (nargs != 6 || !PyBytes_Check(args[0]) || PyBytes_GET_SIZE(args[0]) != PREFIX_BYTES ||
-        !PyBytes_Check(args[1]) || !PyLong_Check(args[2]) || !PyBytes_Check(args[3]) || !PyBytes_Check(args[5])) {
+        !PyBytes_Check(args[1]) || !PyBytes_Check(args[3]) || !PyBytes_Check(args[5])) {
         PyErr_SetString(PyExc_TypeError, "apply(prefix: bytes of 44, data: bytes, tick: int, bounds: bytes, bus, "
                                          "indices: bytes)");
         return NULL;
@@ -316,9 +316,17 @@ static PyObject *codec_apply(PyObject *Py_UNUSED(self), PyObject *const *args, P
         PyErr_SetString(PyExc_ValueError, "indices of int64 and bounds of two float64 per index");
         return NULL;
     }
-    uint64_t want = PyLong_AsUnsignedLongLong(args[2]);
-    if (want == (uint64_t)-1 && PyErr_Occurred())
+    PyObject *index = PyNumber_Index(args[2]); /* an int, or what stands for one (numpy's) */
+    if (index == NULL)
         return NULL;
+    uint64_t want = PyLong_AsUnsignedLongLong(index);
+    Py_DECREF(index);
+    if (want == (uint64_t)-1 && PyErr_Occurred()) { /* no message has a negative tick, or one of 2**64 */
+        if (!PyErr_ExceptionMatches(PyExc_OverflowError))
+            return NULL;
+        PyErr_Clear();
+        Py_RETURN_FALSE;
+    }
     uint64_t tick;
     double time;
     if (header(args[0], args[1], &tick, &time) != count || tick != want)
@@ -335,11 +343,16 @@ static PyObject *codec_apply(PyObject *Py_UNUSED(self), PyObject *const *args, P
     Py_buffer bus;
     if (PyObject_GetBuffer(args[4], &bus, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
         return NULL;
+    if (bus.len % 8) {
+        PyBuffer_Release(&bus);
+        PyErr_SetString(PyExc_ValueError, "a bus of float64: its size a multiple of 8 bytes");
+        return NULL;
+    }
     Py_ssize_t size = bus.len / 8;
     for (Py_ssize_t i = 0; i < count; i++) { /* every index checked before one value is written */
         int64_t at;
         memcpy(&at, indices + 8 * i, 8);
-        if (bus.len % 8 || at < 0 || at >= size) {
+        if (at < 0 || at >= size) {
             PyBuffer_Release(&bus);
             PyErr_SetString(PyExc_IndexError, "an index beyond the bus (of float64)");
             return NULL;

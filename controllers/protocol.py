@@ -32,12 +32,12 @@ from __future__ import annotations
 
 import json
 import math
+import operator
 import os
 import secrets
 import struct
 from collections.abc import Callable, Sequence
 from functools import partial
-from operator import le
 from typing import Any
 
 import numpy as np
@@ -209,7 +209,7 @@ class Codec:
     (magic, version, kind, run id, session: 44 bytes) is checked with one bytes comparison; one
     that differs goes through `decode`, which says what is wrong (Rejected). Same checks as
     `decode` with count None, about a third of its cost. Where the C codec is built (C_CODEC),
-    `fast`, `fast_finite`, `encode` and `encode_from` are its functions (0.1 us against 0.5 us
+    `fast`, `fast_finite`, `encode`, `encode_from` and `apply` are its functions (0.1 us against 0.5 us
     warm, and fewer cache misses just after a message wakes the process); the methods below are
     the reference, the same bytes and values (tests/test_protocol.py)."""
 
@@ -288,7 +288,11 @@ class Codec:
         for `tick`, with one value per index of `indices` (int64 bytes), each within its [lo, hi]
         (`bounds`: float64 bytes, lo and hi per value; a NaN is in no range): its values are then
         written to bus[indices] (bus: a writable buffer of float64). False, nothing written, for
-        any other message (the caller's checks say what is wrong with it)."""
+        any other message (the caller's checks say what is wrong with it). TypeError unless data,
+        bounds and indices are bytes and tick an integer (numpy's too)."""
+        tick = operator.index(tick)
+        if not (isinstance(data, bytes) and isinstance(bounds, bytes) and isinstance(indices, bytes)):
+            raise TypeError("apply(data: bytes, tick: int, bounds: bytes, bus, indices: bytes)")
         at = np.frombuffer(indices, dtype=np.int64)
         lo_hi = np.frombuffer(bounds, dtype="<f8")
         if len(lo_hi) != 2 * len(at):
@@ -326,7 +330,7 @@ def range_test(lo: Sequence[float], hi: Sequence[float]) -> Callable[[Sequence[f
     host's ten; more values, those two loops."""
     lo, hi = tuple(lo), tuple(hi)
     if len(lo) > 32:
-        return lambda v: all(map(le, lo, v)) and all(map(le, v, hi))
+        return lambda v: all(map(operator.le, lo, v)) and all(map(operator.le, v, hi))
     bounds = {f"lo{i}": float(a) for i, a in enumerate(lo)} | {f"hi{i}": float(b) for i, b in enumerate(hi)}
     test = " and ".join(f"lo{i} <= v[{i}] <= hi{i}" for i in range(len(lo))) or "True"
     return eval(f"lambda v: {test}", bounds)  # (our own text: names and indices only)

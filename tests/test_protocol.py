@@ -448,6 +448,20 @@ def test_c_apply_writes_exactly_the_replies_the_bridges_checks_take():
         assert not bus.any()
     with pytest.raises(BufferError):  # a bus it may not write
         c.apply(good, 9, bounds, bus.tobytes(), at.tobytes())
+    for codec in (c, py):  # the tick: any integer (numpy's too); one no message can have is False
+        assert codec.apply(good, np.int64(9), bounds, bus, at.tobytes()) is True
+        assert codec.apply(good, np.uint64(9), bounds, bus, at.tobytes()) is True
+        for tick in (-1, 2**64 + 9):
+            assert codec.apply(good, tick, bounds, bus, at.tobytes()) is False
+        with pytest.raises(TypeError):
+            codec.apply(good, 9.0, bounds, bus, at.tobytes())
+        for m, b, i in ((bytearray(good), bounds, at.tobytes()), (good, memoryview(bounds), at.tobytes())):
+            with pytest.raises(TypeError):  # bytes only, as the bridge has them
+                codec.apply(m, 9, b, bus, i)
+        with pytest.raises(ValueError):  # a bus of part items, with indices and without
+            codec.apply(good, 9, bounds, bytearray(8 * 20 + 1), at.tobytes())
+        with pytest.raises(ValueError):
+            codec.apply(p.Codec.encode(py, 9, 9e-3, []), 9, b"", bytearray(9), b"")
 
 
 def test_the_codec_uses_the_c_functions_where_built():
