@@ -29,6 +29,7 @@ import builtins
 import copy
 import math
 import re
+import sys
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -63,6 +64,8 @@ class Role:
     # precomputed for the hot path
     input_slices: dict[str, slice] = field(init=False, repr=False, compare=False)
     output_names: tuple[str, ...] = field(init=False, repr=False, compare=False)
+    # the range the bridge checks each output against: the port's, and finite even where the port
+    # is unbounded (no controller's ±inf reaches the plant: a `non_finite` rejection)
     output_min: tuple[float, ...] = field(init=False, repr=False, compare=False)
     output_max: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
@@ -73,8 +76,9 @@ class Role:
             k += p.size
         object.__setattr__(self, "input_slices", slices)
         object.__setattr__(self, "output_names", tuple(p.name for p in self.outputs))
-        object.__setattr__(self, "output_min", tuple(float(p.min) for p in self.outputs))
-        object.__setattr__(self, "output_max", tuple(float(p.max) for p in self.outputs))
+        big = sys.float_info.max
+        object.__setattr__(self, "output_min", tuple(max(float(p.min), -big) for p in self.outputs))
+        object.__setattr__(self, "output_max", tuple(min(float(p.max), big) for p in self.outputs))
 
     @property
     def input_names(self) -> tuple[str, ...]:

@@ -464,6 +464,27 @@ def test_c_apply_writes_exactly_the_replies_the_bridges_checks_take():
             codec.apply(p.Codec.encode(py, 9, 9e-3, []), 9, b"", bytearray(9), b"")
 
 
+def test_an_unbounded_output_port_takes_any_finite_value_and_no_infinity():
+    """The range the bridge checks a reply against (Role.output_min, output_max) is finite where
+    the port is unbounded: ±inf is a non_finite rejection, the largest finite values are taken."""
+    from frobot.controllers.sdk import Port, Role
+
+    role = Role("free", inputs=(), outputs=(Port("a", "1"), Port("b", "1", min=0.0)), period=1e-3)
+    assert role.outputs[0].min == -math.inf  # (the port itself says unbounded, as `frobot list` shows)
+    in_range = p.range_test(role.output_min, role.output_max)
+    for values in ([1.7e308, 0.0], [-1.7e308, 1.7e308]):
+        p.check_values(values, role.output_names, role.output_min, role.output_max)
+        assert in_range(values)
+    for values, name in (([math.inf, 0.0], "a"), ([-math.inf, 0.0], "a"), ([0.0, math.inf], "b")):
+        with pytest.raises(p.Rejected) as e:
+            p.check_values(values, role.output_names, role.output_min, role.output_max)
+        assert str(e.value) == f"non_finite: {name} is not finite"
+        assert not in_range(values)
+    with pytest.raises(p.Rejected) as e:
+        p.check_values([0.0, -1.0], role.output_names, role.output_min, role.output_max)
+    assert e.value.category == "range"
+
+
 def test_the_codec_uses_the_c_functions_where_built():
     codec = p.Codec(p.INPUTS, p.COMMAND, RUN, SESSION)
     kind = "C" if p.C_CODEC else "struct"
