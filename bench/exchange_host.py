@@ -11,7 +11,7 @@ same run, the raw zenoh-python round trip (`raw_rtt_us`: one 86-byte put to an e
 back, the same low-latency transport). The roles are the motor PID and `constant` stand-ins for
 speed, steering and fins (bench/figures.py's exchange scenario).
 
-`exchange_split()` takes the motor's exchange (or a host of four roles') apart: each side ours
+`exchange_split()` takes the motor's exchange (or another layout's) apart: each side ours
 or a raw stand-in with none of our checks, over one ZenohLink's session and keys, so what our
 bridge and our host each add to the transport is measured, not inferred; raw on both sides is
 the floor of any host of Python controllers. Both interleave what they compare in rounds of a
@@ -243,12 +243,12 @@ def _raw_host(endpoint: str, run_id: str, host: str, roles: list[str]) -> None:
 
 
 class _SplitLink:
-    """One layout (LAYOUTS: "1x1", the motor alone, or "1x4", one host of four roles) on a
-    ZenohLink of the bench's session, served by `host` ("ours": `frobot controller`; "raw":
-    _raw_host), and exchanged with either way: `ours` through ZenohLink.exchange (every check,
-    the replay history), `raw` as the same message (the bus's values, as ours takes them) put on
-    the link's publisher and its reply taken from the link's channel, no more. The ticks run on
-    across both ways, so the host sees one run."""
+    """One layout (LAYOUTS: "1x1", the motor alone; "1x4", one host of four roles; "2x2", two of
+    two...) on a ZenohLink of the bench's session, served by `host` ("ours": `frobot controller`
+    processes; "raw": _raw_host ones), and exchanged with either way: `ours` through
+    ZenohLink.exchange (every check, the replay history), `raw` as the same messages (the bus's
+    values, as ours takes them) put on the link's publishers and their replies taken from the
+    link's channels, no more. The ticks run on across both ways, so the hosts see one run."""
 
     def __init__(self, session, endpoint: str, host: str, layout: str = "1x1"):
         from frobot.bench.figures import _exchange_scenario
@@ -256,61 +256,83 @@ class _SplitLink:
         from frobot.bridge.links import ZenohLink
         from frobot.bridge.run import spawn_controller
 
-        (self.roles,) = LAYOUTS[layout]
+        groups = LAYOUTS[layout]
+        self.roles = [r for g in groups for r in g]
         sc = _exchange_scenario(len(self.roles), 1.0)
-        self.host = "h0" if len(self.roles) > 1 else self.roles[0]
-        for r in self.roles:
-            sc.controllers[r].host = self.host if len(self.roles) > 1 else None
+        self.hosts = [f"h{i}" if len(g) > 1 else g[0] for i, g in enumerate(groups)]
+        for h, g in zip(self.hosts, groups):
+            for r in g:
+                sc.controllers[r].host = h if len(g) > 1 else None
         run_id = f"bench-split-{layout}-{host}-{os.getpid()}"
         self.link = ZenohLink(session, run_id, sc.controllers, 1e-3)
-        cmd = [sys.executable, "-m", "frobot.bench.exchange_host", "raw-host", endpoint, run_id, self.host]
-        ours = host == "ours"
-        (self.proc,) = _start(
-            self.link,
-            [
-                lambda: (
-                    spawn_controller(sc, self.roles, run_id, endpoint, True)
-                    if ours
-                    else subprocess.Popen([*cmd, ",".join(self.roles)])
-                )
-            ],
-        )
+        cmd = [sys.executable, "-m", "frobot.bench.exchange_host", "raw-host", endpoint, run_id]
+
+        def spawn(h: str, g: list[str]) -> subprocess.Popen:
+            if host == "ours":
+                return spawn_controller(sc, g, run_id, endpoint, True)
+            return subprocess.Popen([*cmd, h, ",".join(g)])
+
+        self.procs = _start(self.link, [lambda h=h, g=g: spawn(h, g) for h, g in zip(self.hosts, groups)])
         b = Bridge(sc, Path("unused.fmu"), self.link, Path("unused"), run_id=run_id)
         b.bus.values[:] = 0.5
         b.bus.values[b.i_in["motor"]] = MOTOR_INPUTS
         self.link.wire(b.bus.values, b.i_in, b.i_out)
-        self.inputs = b.bus.values[self.link.hosts[self.host].due(0).i_in].tolist()  # every role due at every tick
-        self.indices = self.link.hosts[self.host].due(0).i_in_bytes
+        dues = [self.link.hosts[h].due(0) for h in self.hosts]  # every role due at every tick
+        self.inputs = [b.bus.values[d.i_in].tolist() for d in dues]
+        self.indices = [d.i_in_bytes for d in dues]
         self.tick = 0
-        self.reply: bytes | None = b""
+        self.replies: list[bytes | None] = [b"" for _ in self.hosts]
 
     def run(self, bridge: str, n: int, times: np.ndarray) -> None:
-        exchange, put, recv = self.link.exchange, self.link.publishers[self.host].put, self.link.replies[self.host].recv
-        clock, k0, roles, inputs = time.perf_counter, self.tick, self.roles, self.inputs
-        bus, codec, indices = self.link._c_bus, self.link.codec, self.indices
+        exchange, clock, k0, roles = self.link.exchange, time.perf_counter, self.tick, self.roles
+        puts = [self.link.publishers[h].put for h in self.hosts]
+        recvs = [self.link.replies[h].recv for h in self.hosts]
+        bus, codec = self.link._c_bus, self.link.codec
         if bus is not None:  # the inputs from the bus in one C call, as ours takes them: the least a bridge does
-            message = lambda k: codec.encode_from(k, k * 1e-3, bus, indices)  # noqa: E731
+            messages = [lambda k, at=at: codec.encode_from(k, k * 1e-3, bus, at) for at in self.indices]
         else:
-            message = lambda k: codec.encode(k, k * 1e-3, inputs)  # noqa: E731
+            messages = [lambda k, v=v: codec.encode(k, k * 1e-3, v) for v in self.inputs]
         if bridge == "raw":  # a reply the last rounds left (the echo of a resend) is not this round's
-            while self.link.replies[self.host].try_recv() is not None:
-                pass
-        for i in range(n):
-            k = k0 + i
-            t0 = clock()
-            if bridge == "ours":
-                exchange(roles, k, k * 1e-3, 5.0)
-            else:
-                put(message(k))
-                self.reply = recv()
-            times[i] = clock() - t0
-        self.tick += n
+            for h in self.hosts:
+                while self.link.replies[h].try_recv() is not None:
+                    pass
         if bridge == "ours":
-            self.reply = self.link.hosts[self.host].answered[1]
+            for i in range(n):
+                k = k0 + i
+                t0 = clock()
+                exchange(roles, k, k * 1e-3, 5.0)
+                times[i] = clock() - t0
+            self.replies = [self.link.hosts[h].answered[1] for h in self.hosts]
+        elif len(self.hosts) == 1:
+            ((put,), (recv,), (message,)), reply = (puts, recvs, messages), self.replies[0]
+            for i in range(n):
+                k = k0 + i
+                t0 = clock()
+                put(message(k))
+                reply = recv()
+                times[i] = clock() - t0
+            self.replies = [reply]
+        else:  # every host's message put, then every reply taken: as ours does
+            pairs, got = list(zip(puts, messages)), self.replies
+            for i in range(n):
+                k = k0 + i
+                t0 = clock()
+                for put, message in pairs:
+                    put(message(k))
+                got = [recv() for recv in recvs]
+                times[i] = clock() - t0
+            self.replies = got
+        self.tick += n
 
     def last_command(self) -> list[float] | None:
-        got = self.link.codec.fast(self.reply or b"")
-        return list(got[2]) if got else None
+        """Every host's last reply's values, in the hosts' order (None if one is not a reply)."""
+        values: list[float] = []
+        for reply in self.replies:
+            got = self.link.codec.fast(reply or b"")
+            if got is None:
+                return None
+            values.extend(got[2])
+        return values
 
 
 SPLITS = {f"{b}_{h}": (b, h) for b, h in (("raw", "raw"), ("ours", "raw"), ("raw", "ours"), ("ours", "ours"))}
@@ -319,14 +341,15 @@ SPLITS = {f"{b}_{h}": (b, h) for b, h in (("raw", "raw"), ("ours", "raw"), ("raw
 def exchange_split(
     count: int = 3000, repeats: int = 3, chunk: int = 250, warmup: int = 300, layout: str = "1x1"
 ) -> dict[str, Any]:
-    """The exchange of `layout` ("1x1": the motor; "1x4": one host of four roles) four ways
-    (SPLITS: bridge side, host side) and the raw zenoh round trip, interleaved as exchange_host's
-    layouts are (rounds of `chunk` each, `count` of each per repeat; two host processes, each
-    exchanged with both ways), us: each way's mean over all, and what each side of ours adds to
-    raw on both (`bridge_us`, `host_us`); `last_command`: each host's last reply (the same: the
-    four do the same work). Raw on both sides is what any host of Python controllers costs over
-    this transport: the round trip, the messages' size, the controllers' steps, one decode and
-    one encode a side."""
+    """The exchange of `layout` ("1x1": the motor; "1x4": one host of four roles; "2x2": two
+    hosts of two) four ways (SPLITS: bridge side, host side) and the raw zenoh round trip,
+    interleaved as exchange_host's layouts are (rounds of `chunk` each, `count` of each per
+    repeat; the layout's host processes twice, ours and raw, each exchanged with both ways), us:
+    each way's mean over all, and what each side of ours adds to raw on both (`bridge_us`,
+    `host_us`); `last_command`: each way's last replies' values, in the hosts' order (the same:
+    the four do the same work). Raw on both sides is what any hosts of Python controllers cost
+    over this transport: the round trips, the messages' size, the controllers' steps, one decode
+    and one encode a message."""
     import zenoh
 
     from frobot.bridge.run import stop_processes
@@ -363,7 +386,7 @@ def exchange_split(
         finally:
             for link in links.values():
                 link.link.close()
-            stop_processes([echo, *(link.proc for link in links.values())])
+            stop_processes([echo, *(p for link in links.values() for p in link.procs)])
     r: dict[str, Any] = {"raw_rtt_us": float(np.median(times["raw_rtt"]) * 1e6)}
     r |= {f"{name}_us": float(times[name].mean() * 1e6) for name in SPLITS}
     r["bridge_us"] = r["ours_raw_us"] - r["raw_raw_us"]
@@ -374,7 +397,8 @@ def exchange_split(
 
 def print_exchange_split(r: dict[str, Any]) -> None:
     rounds = f"{r['rounds']} rounds of {r['chunk']}, interleaved"
-    what = "The motor's exchange" if r["layout"] == "1x1" else f"The exchange of one host of four roles ({r['layout']})"
+    hosts = {"1x4": "one host of four roles", "2x2": "two hosts of two roles"}.get(r["layout"], "")
+    what = "The motor's exchange" if r["layout"] == "1x1" else f"The exchange of {hosts} ({r['layout']})"
     print(f"\n{what}, each side ours or raw on one link ({rounds})")
     rows = [
         ("raw zenoh round trip (bench/ping, bench/pong; median)", r["raw_rtt_us"], ""),
@@ -524,7 +548,8 @@ def print_exchange_host(r: dict[str, Any]) -> None:
 
 def add_exchange_host(results: dict[str, Any], quick: bool = False) -> dict[str, Any]:
     """`frobot bench`'s figures with these added (printed too): `exchange_host_us` ({"1x4": us,
-    "2x2": us}) and `exchange_host` (every figure of `exchange_host`)."""
+    "2x2": us}), `exchange_host` (every figure of `exchange_host`) and `exchange_split`,
+    `exchange_split_1x4`, `exchange_split_2x2` (each `exchange_split`'s figures)."""
     r = exchange_host(1000 if quick else 3000, 1 if quick else 3)
     print_exchange_host(r)
     results["exchange_host_us"] = {"1x4": r["1x4"], "2x2": r["2x2"]}
@@ -532,9 +557,10 @@ def add_exchange_host(results: dict[str, Any], quick: bool = False) -> dict[str,
     split = exchange_split(1000 if quick else 3000, 1 if quick else 3)
     print_exchange_split(split)
     results["exchange_split"] = split
-    split = exchange_split(1000 if quick else 3000, 1 if quick else 3, layout="1x4")
-    print_exchange_split(split)
-    results["exchange_split_1x4"] = split
+    for layout in ("1x4", "2x2"):
+        split = exchange_split(1000 if quick else 3000, 1 if quick else 3, layout=layout)
+        print_exchange_split(split)
+        results[f"exchange_split_{layout}"] = split
     return results
 
 

@@ -102,14 +102,12 @@ def check_bench_figures(b: dict, stdout: str) -> None:
         assert len(m["samples"]) >= 3 and 30 < m["peak_mb"] < 1000
         assert m["growth_kb_per_s"] is None or math.isfinite(m["growth_kb_per_s"])  # None: too short to say
     assert set(b["memory"]) == {"zenoh", "inproc"} and "kB per simulated second" in stdout
-    for key in (
-        "exchange_split",
-        "exchange_split_1x4",
-    ):  # the motor's exchange, a host of four's: each side ours or raw
+    for key in ("exchange_split", "exchange_split_1x4", "exchange_split_2x2"):  # each side ours or raw
         split = b[key]
         assert all(split[f"{name}_us"] > 0 for name in ("raw_rtt", "raw_raw", "ours_raw", "raw_ours", "ours_ours"))
         assert split["bridge_us"] == split["ours_raw_us"] - split["raw_raw_us"] and "ours on both sides" in stdout
     assert "one host of four roles (1x4), each side ours or raw" in stdout
+    assert "two hosts of two roles (2x2), each side ours or raw" in stdout
 
 
 def late_roles(summary: dict) -> list[str]:

@@ -96,12 +96,12 @@ def test_versus_alternates_and_takes_medians(monkeypatch):
 
 
 def test_the_exchange_split_runs_each_side_ours_and_raw_on_the_same_commands():
-    """bench.exchange_host.exchange_split for real, the motor alone and one host of four roles
-    (a real `frobot controller`, the raw stand-in host in its own process, the echo, Zenoh on
-    loopback), interleaved in rounds: after the same 50 ticks each host's last command is the
-    PidMotor's own on those inputs (stepped here, an oracle; not yet at its 30 V clamp, where any
-    two would agree), the stand-ins' their constants, so the four ways time the same work; each
-    way ran every round."""
+    """bench.exchange_host.exchange_split for real, the motor alone, one host of four roles and
+    two hosts of two (real `frobot controller`s, the raw stand-in hosts in processes of their
+    own, the echo, Zenoh on loopback), interleaved in rounds: after the same 50 ticks each way's
+    last command is the PidMotor's own on those inputs (stepped here, an oracle; not yet at its
+    30 V clamp, where any two would agree), the stand-ins' their constants, so the four ways time
+    the same work; each way ran every round."""
     from frobot.bench.exchange_host import MOTOR_INPUTS, SPLITS, exchange_split
     from frobot.controllers.motor import PidMotor
 
@@ -112,7 +112,7 @@ def test_the_exchange_split_runs_each_side_ours_and_raw_on_the_same_commands():
     # one host of four roles: the motor's command, then the constant stand-ins' outputs (speed's
     # swing rates, no brake, its pause; the rudder, line_lost; the fins)
     constants = [1.17, 0.975, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0]
-    for layout, command in (("1x1", expected), ("1x4", expected + constants)):
+    for layout, command in (("1x1", expected), ("1x4", expected + constants), ("2x2", expected + constants)):
         r = exchange_split(count=20, repeats=1, chunk=10, warmup=5, layout=layout)  # 2 x 5 + 2 rounds x 2 ways x 10
         assert r["last_command"] == {"raw": command, "ours": command}, layout
         assert r["rounds"] == 2 and all(0 < r[f"{name}_us"] < 1e5 for name in SPLITS) and r["raw_rtt_us"] > 0
