@@ -280,8 +280,8 @@ class _SplitLink:
         dues = [self.link.hosts[h].due(0) for h in self.hosts]  # every role due at every tick
         self.inputs = [b.bus.values[d.i_in].tolist() for d in dues]
         self.indices = [d.i_in_bytes for d in dues]
-        self.tick = 0
-        self.replies: list[bytes | None] = [b"" for _ in self.hosts]
+        self.tick, self.last_tick = 0, {"ours": -1, "raw": -1}
+        self.replies: dict[str, list[bytes | None]] = {}  # each way's last replies, by bridge ("ours", "raw")
 
     def run(self, bridge: str, n: int, times: np.ndarray) -> None:
         exchange, clock, k0, roles = self.link.exchange, time.perf_counter, self.tick, self.roles
@@ -302,18 +302,20 @@ class _SplitLink:
                 t0 = clock()
                 exchange(roles, k, k * 1e-3, 5.0)
                 times[i] = clock() - t0
-            self.replies = [self.link.hosts[h].answered[1] for h in self.hosts]
+            self.replies[bridge] = [self.link.hosts[h].answered[1] for h in self.hosts]
         elif len(self.hosts) == 1:
-            ((put,), (recv,), (message,)), reply = (puts, recvs, messages), self.replies[0]
+            ((put,), (recv,), (message,)) = puts, recvs, messages
+            reply: bytes | None = None
             for i in range(n):
                 k = k0 + i
                 t0 = clock()
                 put(message(k))
                 reply = recv()
                 times[i] = clock() - t0
-            self.replies = [reply]
+            self.replies[bridge] = [reply]
         else:  # every host's message put, then every reply taken: as ours does
-            pairs, got = list(zip(puts, messages)), self.replies
+            pairs = list(zip(puts, messages))
+            got: list[bytes | None] = [None] * len(puts)
             for i in range(n):
                 k = k0 + i
                 t0 = clock()
@@ -321,15 +323,18 @@ class _SplitLink:
                     put(message(k))
                 got = [recv() for recv in recvs]
                 times[i] = clock() - t0
-            self.replies = got
+            self.replies[bridge] = got
         self.tick += n
+        self.last_tick[bridge] = self.tick - 1
 
-    def last_command(self) -> list[float] | None:
-        """Every host's last reply's values, in the hosts' order (None if one is not a reply)."""
+    def last_command(self, bridge: str) -> list[float] | None:
+        """The values of every host's last reply to the `bridge` way, in the hosts' order; None
+        unless each is a reply for the last tick that way asked for (a reply taken for another
+        tick, left from a round before, would time other work)."""
         values: list[float] = []
-        for reply in self.replies:
+        for reply in self.replies.get(bridge, [None]):
             got = self.link.codec.fast(reply or b"")
-            if got is None:
+            if got is None or got[0] != self.last_tick[bridge]:
                 return None
             values.extend(got[2])
         return values
@@ -347,9 +352,11 @@ def exchange_split(
     repeat; the layout's host processes twice, ours and raw, each exchanged with both ways), us:
     each way's mean over all, and what each side of ours adds to raw on both (`bridge_us`,
     `host_us`); `last_command`: each way's last replies' values, in the hosts' order (the same:
-    the four do the same work). Raw on both sides is what any hosts of Python controllers cost
-    over this transport: the round trips, the messages' size, the controllers' steps, one decode
-    and one encode a message."""
+    the four do the same work; None for a way whose last replies were not for its last tick,
+    `last_tick`).
+    Raw on both sides is what any hosts of Python controllers cost over this transport: the
+    round trips, the messages' size, the controllers' steps, one decode and one encode a
+    message."""
     import zenoh
 
     from frobot.bridge.run import stop_processes
@@ -380,7 +387,8 @@ def exchange_split(
                     out[i] = time.perf_counter() - t0
                 for name, (bridge, host) in SPLITS.items():
                     links[host].run(bridge, chunk, times[name][j])
-            commands = {host: link.last_command() for host, link in links.items()}
+            commands = {name: links[host].last_command(bridge) for name, (bridge, host) in SPLITS.items()}
+            last_ticks = {name: links[host].last_tick[bridge] for name, (bridge, host) in SPLITS.items()}
             ping.put(b"quit")
             echo.wait(timeout=10)
         finally:
@@ -391,13 +399,15 @@ def exchange_split(
     r |= {f"{name}_us": float(times[name].mean() * 1e6) for name in SPLITS}
     r["bridge_us"] = r["ours_raw_us"] - r["raw_raw_us"]
     r["host_us"] = r["raw_ours_us"] - r["raw_raw_us"]
-    r["last_command"], r["rounds"], r["chunk"], r["layout"] = commands, n_rounds, chunk, layout
+    r["last_command"], r["last_tick"], r["rounds"], r["chunk"] = commands, last_ticks, n_rounds, chunk
+    r["layout"] = layout
     return r
 
 
 def print_exchange_split(r: dict[str, Any]) -> None:
     rounds = f"{r['rounds']} rounds of {r['chunk']}, interleaved"
-    hosts = {"1x4": "one host of four roles", "2x2": "two hosts of two roles"}.get(r["layout"], "")
+    hosts = {"1x4": "one host of four roles", "2x2": "two hosts of two roles", "4x1": "four hosts of one role"}
+    hosts = hosts.get(r["layout"], r["layout"])
     what = "The motor's exchange" if r["layout"] == "1x1" else f"The exchange of {hosts} ({r['layout']})"
     print(f"\n{what}, each side ours or raw on one link ({rounds})")
     rows = [

@@ -98,23 +98,27 @@ def test_versus_alternates_and_takes_medians(monkeypatch):
 def test_the_exchange_split_runs_each_side_ours_and_raw_on_the_same_commands():
     """bench.exchange_host.exchange_split for real, the motor alone, one host of four roles and
     two hosts of two (real `frobot controller`s, the raw stand-in hosts in processes of their
-    own, the echo, Zenoh on loopback), interleaved in rounds: after the same 50 ticks each way's
-    last command is the PidMotor's own on those inputs (stepped here, an oracle; not yet at its
-    30 V clamp, where any two would agree), the stand-ins' their constants, so the four ways time
-    the same work; each way ran every round."""
+    own, the echo, Zenoh on loopback), interleaved in rounds: each way's last replies are for its
+    last tick, and their command is the PidMotor's own on those inputs at that tick (stepped
+    here, an oracle; not yet at its 30 V clamp, where any two would agree), the stand-ins' their
+    constants, so the four ways time the same work; each way ran every round."""
     from frobot.bench.exchange_host import MOTOR_INPUTS, SPLITS, exchange_split
     from frobot.controllers.motor import PidMotor
 
     oracle = PidMotor(1e-3)
     oracle.reset()
-    expected = [list(oracle.step_vector(k * 1e-3, MOTOR_INPUTS)) for k in range(50)][-1]
-    assert all(abs(u) < 29.0 for u in expected), expected
+    pid = [list(oracle.step_vector(k * 1e-3, MOTOR_INPUTS)) for k in range(50)]
+    assert all(abs(u) < 29.0 for u in pid[-1]) and pid[39] != pid[49], pid[-1]
     # one host of four roles: the motor's command, then the constant stand-ins' outputs (speed's
     # swing rates, no brake, its pause; the rudder, line_lost; the fins)
     constants = [1.17, 0.975, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0]
-    for layout, command in (("1x1", expected), ("1x4", expected + constants), ("2x2", expected + constants)):
+    # on each link, the raw bridge then ours, 5 ticks each, then each 10 a round: the raw way's
+    # last tick is 39, ours 49
+    last = {name: 39 if bridge == "raw" else 49 for name, (bridge, _) in SPLITS.items()}
+    for layout, extra in (("1x1", []), ("1x4", constants), ("2x2", constants)):
         r = exchange_split(count=20, repeats=1, chunk=10, warmup=5, layout=layout)  # 2 x 5 + 2 rounds x 2 ways x 10
-        assert r["last_command"] == {"raw": command, "ours": command}, layout
+        assert r["last_tick"] == last, layout
+        assert r["last_command"] == {name: pid[last[name]] + extra for name in SPLITS}, layout
         assert r["rounds"] == 2 and all(0 < r[f"{name}_us"] < 1e5 for name in SPLITS) and r["raw_rtt_us"] > 0
         assert r["bridge_us"] == r["ours_raw_us"] - r["raw_raw_us"]
         assert r["host_us"] == r["raw_ours_us"] - r["raw_raw_us"] and r["layout"] == layout
