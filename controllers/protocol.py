@@ -36,6 +36,7 @@ import operator
 import os
 import secrets
 import struct
+import sys
 from collections.abc import Callable, Sequence
 from functools import partial
 from typing import Any
@@ -290,19 +291,21 @@ class Codec:
         written to bus[indices] (bus: a writable buffer of float64). False, nothing written, for
         any other message (the caller's checks say what is wrong with it). TypeError unless data,
         bounds and indices are bytes and tick an integer (numpy's too)."""
-        tick = operator.index(tick)
         if not (isinstance(data, bytes) and isinstance(bounds, bytes) and isinstance(indices, bytes)):
             raise TypeError("apply(data: bytes, tick: int, bounds: bytes, bus, indices: bytes)")
         at = np.frombuffer(indices, dtype=np.int64)
         lo_hi = np.frombuffer(bounds, dtype="<f8")
         if len(lo_hi) != 2 * len(at):
             raise ValueError("indices of int64 and bounds of two float64 per index")
+        tick = operator.index(tick)
         got = Codec.fast(self, data)
         if got is None or got[0] != tick or len(got[2]) != len(at):
             return False
         if not all(a <= v <= b for v, a, b in zip(got[2], lo_hi[0::2].tolist(), lo_hi[1::2].tolist())):
             return False
         values = np.frombuffer(bus, dtype=np.float64)
+        if not values.flags.writeable:
+            raise BufferError("a bus it may not write")
         if len(at) and (at.min() < 0 or at.max() >= len(values)):
             raise IndexError("an index beyond the bus (of float64)")
         values[at] = got[2]
@@ -319,7 +322,12 @@ def check_values(values: Sequence[float], names: Sequence[str], lo: Sequence[flo
         if not a <= v <= b:
             if not math.isfinite(v):
                 raise Rejected("non_finite", f"{name} is not finite")
-            raise Rejected("range", f"{name} = {v:g} outside [{a:g}, {b:g}]")
+            raise Rejected("range", f"{name} = {v:g} outside [{_bound(a)}, {_bound(b)}]")
+
+
+def _bound(x: float) -> str:
+    """A port's bound as it says it: ±inf where unbounded (Role's ±float max)."""
+    return f"{x:g}" if abs(x) < sys.float_info.max else ("inf" if x > 0 else "-inf")
 
 
 def range_test(lo: Sequence[float], hi: Sequence[float]) -> Callable[[Sequence[float]], bool]:

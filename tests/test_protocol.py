@@ -446,8 +446,9 @@ def test_c_apply_writes_exactly_the_replies_the_bridges_checks_take():
         with pytest.raises(IndexError):  # an index beyond the bus: nothing written
             codec.apply(good, 9, bounds, bus, np.asarray([7, 0, 20, 3], dtype=np.int64).tobytes())
         assert not bus.any()
-    with pytest.raises(BufferError):  # a bus it may not write
-        c.apply(good, 9, bounds, bus.tobytes(), at.tobytes())
+    for codec in (c, py):
+        with pytest.raises(BufferError):  # a bus it may not write
+            codec.apply(good, 9, bounds, bus.tobytes(), at.tobytes())
     for codec in (c, py):  # the tick: any integer (numpy's too); one no message can have is False
         assert codec.apply(good, np.int64(9), bounds, bus, at.tobytes()) is True
         assert codec.apply(good, np.uint64(9), bounds, bus, at.tobytes()) is True
@@ -455,6 +456,8 @@ def test_c_apply_writes_exactly_the_replies_the_bridges_checks_take():
             assert codec.apply(good, tick, bounds, bus, at.tobytes()) is False
         with pytest.raises(TypeError):
             codec.apply(good, 9.0, bounds, bus, at.tobytes())
+        with pytest.raises(ValueError):  # (the sizes are checked first)
+            codec.apply(good, 9.0, bounds[:-16], bus, at.tobytes())
         for m, b, i in ((bytearray(good), bounds, at.tobytes()), (good, memoryview(bounds), at.tobytes())):
             with pytest.raises(TypeError):  # bytes only, as the bridge has them
                 codec.apply(m, 9, b, bus, i)
@@ -480,9 +483,9 @@ def test_an_unbounded_output_port_takes_any_finite_value_and_no_infinity():
             p.check_values(values, role.output_names, role.output_min, role.output_max)
         assert str(e.value) == f"non_finite: {name} is not finite"
         assert not in_range(values)
-    with pytest.raises(p.Rejected) as e:
+    with pytest.raises(p.Rejected) as e:  # (the bound unbounded says so)
         p.check_values([0.0, -1.0], role.output_names, role.output_min, role.output_max)
-    assert e.value.category == "range"
+    assert str(e.value) == "range: b = -1 outside [0, inf]"
 
 
 def test_the_codec_uses_the_c_functions_where_built():
