@@ -1,8 +1,9 @@
 /* The codec's hot path in C (controllers/protocol.py's Codec): decode a message of this run and
- * session, encode one, from a sequence of values or straight from the bus, and put a reply's
- * values into the bus (scatter; apply: the bridge's reply decoded, checked and put in one call). The same bytes and values as the struct code it stands in for
- * (tests/test_protocol.py compares them); Codec uses the struct code when this is not built. Little-endian machines only: the wire is little
- * endian, and a double is copied as it is.
+ * session, encode one, from a sequence of values or straight from the bus, put a reply's values
+ * into the bus (scatter), and the bridge's reply decoded, checked and put there in one call
+ * (apply). The same bytes and values as the struct code it stands in for (tests/test_protocol.py
+ * compares them); Codec uses the struct code when this is not built. Little-endian machines
+ * only: the wire is little endian, and a double is copied as it is.
  *
  * Why: at 1 kHz a message is decoded or encoded on each side of every exchange, and each Python
  * operation right after a message wakes the process costs two to three times what it costs warm
