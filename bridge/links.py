@@ -946,9 +946,9 @@ class ZenohLink:
         matter). `into`: the bus's bytes, where the last host's valid reply is written at once,
         its values None then (Codec.apply, in C: decoded, checked and scattered in one call; the
         last, so that no reply is in the bus before every host has answered: a fault resends the
-        tick's inputs from it). The echo of a resend for a tick already answered is a duplicate (counted apart),
-        but a different command for that tick is an `integrity` fault: someone else speaks for
-        the host (on a plain network anyone can; docs/security.md). Any other reply for another
+        tick's inputs from it). The echo of a resend for a tick already answered is a duplicate
+        (counted apart), but a different command for that tick is an `integrity` fault: someone
+        else speaks for the host (on a plain network anyone can; docs/security.md). Any other reply for another
         tick is rejected (a stale, replayed or foreign one). A reply for the tick whose values
         are out of range is a `rejected` fault of the role whose value it is: the controller
         computed it, asking again gives the same. A fault carries the valid replies gathered
@@ -976,33 +976,31 @@ class ZenohLink:
                     if payload is None:  # lost on the way (an injected drop)
                         continue
                     try:
-                        if apply_here is not None and apply_here(payload, tick, d.bounds_bytes, into, d.i_out_bytes):
-                            got.append(None)
-                            h.history.append(h.sent[1])  # type: ignore[index]  # sent before
-                            h.answered = (tick, payload)
-                            break
-                        reply_tick, _, values = fast(payload) or slow(h, payload)
-                        if reply_tick == tick:
+                        values: tuple[float, ...] | None = None  # (stays None: Codec.apply put them in the bus)
+                        if apply_here is None or not apply_here(payload, tick, d.bounds_bytes, into, d.i_out_bytes):
+                            reply_tick, _, values = fast(payload) or slow(h, payload)
+                            if reply_tick != tick:
+                                if reply_tick != h.answered[0]:
+                                    self._other_tick(h, reply_tick, values)
+                                elif payload != h.answered[1]:
+                                    raise ControllerFault(
+                                        h.roles[0],
+                                        "integrity",
+                                        f"two different commands for tick {reply_tick}: another sender speaks for "
+                                        f"{'this role' if len(h.roles) == 1 else 'host ' + h.name}",
+                                        0.0,
+                                    )
+                                else:
+                                    stats.duplicates += 1  # the echo of a resend
+                                continue
                             # every value within its port's range (NaN is not), else _valid says
                             # what is wrong: bad values for this tick are a fault
                             if len(values) != n_out or not d.roles or not in_range(values):
                                 self._valid(d, tick, values)
-                            got.append(values)
-                            h.history.append(h.sent[1])  # type: ignore[index]  # sent before
-                            h.answered = (tick, payload)
-                            break
-                        if reply_tick == h.answered[0]:
-                            if payload != h.answered[1]:
-                                raise ControllerFault(
-                                    h.roles[0],
-                                    "integrity",
-                                    f"two different commands for tick {reply_tick}: another sender speaks for "
-                                    f"{'this role' if len(h.roles) == 1 else 'host ' + h.name}",
-                                    0.0,
-                                )
-                            stats.duplicates += 1  # the echo of a resend
-                            continue
-                        self._other_tick(h, reply_tick, values)
+                        got.append(values)
+                        h.history.append(h.sent[1])  # type: ignore[index]  # sent before
+                        h.answered = (tick, payload)
+                        break
                     except protocol.Rejected as e:
                         stats.reject(h.name, tick, e)
         except ControllerFault as fault:

@@ -210,9 +210,9 @@ class Codec:
     (magic, version, kind, run id, session: 44 bytes) is checked with one bytes comparison; one
     that differs goes through `decode`, which says what is wrong (Rejected). Same checks as
     `decode` with count None, about a third of its cost. Where the C codec is built (C_CODEC),
-    `fast`, `fast_finite`, `encode`, `encode_from` and `apply` are its functions (0.1 us against 0.5 us
-    warm, and fewer cache misses just after a message wakes the process); the methods below are
-    the reference, the same bytes and values (tests/test_protocol.py)."""
+    `fast`, `fast_finite`, `encode`, `encode_from` and `apply` are its functions (0.1 us against
+    0.5 us warm, and fewer cache misses just after a message wakes the process); the methods
+    below are the reference, the same bytes and values (tests/test_protocol.py)."""
 
     def __init__(self, send_kind: int, receive_kind: int, run_id: bytes, session: int):
         self.send_kind, self.receive_kind, self.run_id, self.session = send_kind, receive_kind, run_id, session
