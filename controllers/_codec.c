@@ -332,7 +332,7 @@ static PyObject *codec_apply(PyObject *Py_UNUSED(self), PyObject *const *args, P
     double time;
     if (header(args[0], args[1], &tick, &time) != count || tick != want)
         Py_RETURN_FALSE;
-    const char *bounds = PyBytes_AS_STRING(args[3]), *indices = PyBytes_AS_STRING(args[5]);
+    const char *bounds = PyBytes_AS_STRING(args[3]);
     for (Py_ssize_t i = 0; i < count; i++) {
         double v, lo, hi;
         memcpy(&v, data + HEADER_BYTES + 8 * i, 8);
@@ -342,28 +342,12 @@ static PyObject *codec_apply(PyObject *Py_UNUSED(self), PyObject *const *args, P
             Py_RETURN_FALSE;
     }
     Py_buffer bus;
-    if (PyObject_GetBuffer(args[4], &bus, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
+    int64_t *at; /* every index checked before one value is written */
+    if (bus_and_indices(args[4], PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE, args[5], &bus, &at, &count) < 0)
         return NULL;
-    if (bus.len % 8) {
-        PyBuffer_Release(&bus);
-        PyErr_SetString(PyExc_ValueError, "a bus of float64: its size a multiple of 8 bytes");
-        return NULL;
-    }
-    Py_ssize_t size = bus.len / 8;
-    for (Py_ssize_t i = 0; i < count; i++) { /* every index checked before one value is written */
-        int64_t at;
-        memcpy(&at, indices + 8 * i, 8);
-        if (at < 0 || at >= size) {
-            PyBuffer_Release(&bus);
-            PyErr_SetString(PyExc_IndexError, "an index beyond the bus (of float64)");
-            return NULL;
-        }
-    }
-    for (Py_ssize_t i = 0; i < count; i++) {
-        int64_t at;
-        memcpy(&at, indices + 8 * i, 8);
-        memcpy((char *)bus.buf + 8 * at, data + HEADER_BYTES + 8 * i, 8);
-    }
+    for (Py_ssize_t i = 0; i < count; i++)
+        memcpy((char *)bus.buf + 8 * at[i], data + HEADER_BYTES + 8 * i, 8);
+    PyMem_Free(at);
     PyBuffer_Release(&bus);
     Py_RETURN_TRUE;
 }
