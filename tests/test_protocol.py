@@ -439,17 +439,16 @@ def test_c_apply_writes_exactly_the_replies_the_bridges_checks_take():
             assert bus.tobytes() == want.tobytes()
         taken += expected
     assert taken >= 4  # (the positive controls: the good message, two at the bounds and the inf one)
-    bus = np.zeros(20)
     for codec in (c, py):
+        bus = np.zeros(20)
         with pytest.raises(ValueError):  # bounds for another count
             codec.apply(good, 9, bounds[:-16], bus, at.tobytes())
         with pytest.raises(IndexError):  # an index beyond the bus: nothing written
             codec.apply(good, 9, bounds, bus, np.asarray([7, 0, 20, 3], dtype=np.int64).tobytes())
         assert not bus.any()
-    for codec in (c, py):
         with pytest.raises(BufferError):  # a bus it may not write
             codec.apply(good, 9, bounds, bus.tobytes(), at.tobytes())
-    for codec in (c, py):  # the tick: any integer (numpy's too); one no message can have is False
+        # the tick: any integer (numpy's too); one no message can have is False
         assert codec.apply(good, np.int64(9), bounds, bus, at.tobytes()) is True
         assert codec.apply(good, np.uint64(9), bounds, bus, at.tobytes()) is True
         for tick in (-1, 2**64 + 9):
