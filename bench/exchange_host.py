@@ -57,27 +57,51 @@ def _start(link, spawns: list) -> list[subprocess.Popen]:
     return procs
 
 
+def _served(
+    session,
+    endpoint: str,
+    run_id: str,
+    groups: list[list[str]],
+    raw: bool = False,
+    motor_inputs: list[float] | None = None,
+) -> tuple[Any, list[subprocess.Popen], list[str], np.ndarray]:
+    """A ZenohLink on the bench's session (`run_id`) wired to a bus (every input 0.5, the motor's
+    `motor_inputs` where given), its host processes started, one per group (`frobot controller`,
+    or with `raw` _raw_host stand-ins): (link, processes, host names, bus)."""
+    from frobot.bench.figures import _exchange_scenario
+    from frobot.bridge.cosim import Bridge
+    from frobot.bridge.links import ZenohLink
+    from frobot.bridge.run import spawn_controller
+
+    sc = _exchange_scenario(sum(len(g) for g in groups), 1.0)
+    hosts = [f"h{i}" if len(g) > 1 else g[0] for i, g in enumerate(groups)]
+    for h, g in zip(hosts, groups):
+        for r in g:
+            sc.controllers[r].host = h if len(g) > 1 else None
+    link = ZenohLink(session, run_id, sc.controllers, 1e-3)
+    cmd = [sys.executable, "-m", "frobot.bench.exchange_host", "raw-host", endpoint, run_id]
+
+    def spawn(h: str, g: list[str]) -> subprocess.Popen:
+        if raw:
+            return subprocess.Popen([*cmd, h, ",".join(g)])
+        return spawn_controller(sc, g, run_id, endpoint, True)
+
+    procs = _start(link, [lambda h=h, g=g: spawn(h, g) for h, g in zip(hosts, groups)])
+    b = Bridge(sc, Path("unused.fmu"), link, Path("unused"), run_id=run_id)
+    b.bus.values[:] = 0.5
+    if motor_inputs is not None:
+        b.bus.values[b.i_in["motor"]] = motor_inputs
+    link.wire(b.bus.values, b.i_in, b.i_out)
+    return link, procs, hosts, b.bus.values
+
+
 class _Layout:
     """One layout's run: its ZenohLink on the bench's session (a run id of its own), its host
     processes, and the ticks it has exchanged."""
 
     def __init__(self, session, endpoint: str, name: str, groups: list[list[str]]):
-        from frobot.bench.figures import _exchange_scenario
-        from frobot.bridge.cosim import Bridge
-        from frobot.bridge.links import ZenohLink
-        from frobot.bridge.run import spawn_controller
-
         self.roles = [r for g in groups for r in g]
-        sc = _exchange_scenario(len(self.roles), 1.0)
-        for g in groups:
-            for r in g:
-                sc.controllers[r].host = f"h{groups.index(g)}" if len(g) > 1 else None
-        run_id = f"bench-host-{name}-{os.getpid()}"
-        self.link = ZenohLink(session, run_id, sc.controllers, 1e-3)
-        self.procs = _start(self.link, [lambda g=g: spawn_controller(sc, g, run_id, endpoint, True) for g in groups])
-        b = Bridge(sc, Path("unused.fmu"), self.link, Path("unused"), run_id=run_id)
-        b.bus.values[:] = 0.5
-        self.link.wire(b.bus.values, b.i_in, b.i_out)
+        self.link, self.procs, _, _ = _served(session, endpoint, f"bench-host-{name}-{os.getpid()}", groups)
         self.tick = 0
 
     def run(self, n: int, times: np.ndarray) -> None:
@@ -251,34 +275,13 @@ class _SplitLink:
     link's channels, no more. The ticks run on across both ways, so the hosts see one run."""
 
     def __init__(self, session, endpoint: str, host: str, layout: str = "1x1"):
-        from frobot.bench.figures import _exchange_scenario
-        from frobot.bridge.cosim import Bridge
-        from frobot.bridge.links import ZenohLink
-        from frobot.bridge.run import spawn_controller
-
-        groups = LAYOUTS[layout]
+        run_id, groups = f"bench-split-{layout}-{host}-{os.getpid()}", LAYOUTS[layout]
         self.roles = [r for g in groups for r in g]
-        sc = _exchange_scenario(len(self.roles), 1.0)
-        self.hosts = [f"h{i}" if len(g) > 1 else g[0] for i, g in enumerate(groups)]
-        for h, g in zip(self.hosts, groups):
-            for r in g:
-                sc.controllers[r].host = h if len(g) > 1 else None
-        run_id = f"bench-split-{layout}-{host}-{os.getpid()}"
-        self.link = ZenohLink(session, run_id, sc.controllers, 1e-3)
-        cmd = [sys.executable, "-m", "frobot.bench.exchange_host", "raw-host", endpoint, run_id]
-
-        def spawn(h: str, g: list[str]) -> subprocess.Popen:
-            if host == "ours":
-                return spawn_controller(sc, g, run_id, endpoint, True)
-            return subprocess.Popen([*cmd, h, ",".join(g)])
-
-        self.procs = _start(self.link, [lambda h=h, g=g: spawn(h, g) for h, g in zip(self.hosts, groups)])
-        b = Bridge(sc, Path("unused.fmu"), self.link, Path("unused"), run_id=run_id)
-        b.bus.values[:] = 0.5
-        b.bus.values[b.i_in["motor"]] = MOTOR_INPUTS
-        self.link.wire(b.bus.values, b.i_in, b.i_out)
+        self.link, self.procs, self.hosts, bus = _served(
+            session, endpoint, run_id, groups, raw=host == "raw", motor_inputs=MOTOR_INPUTS
+        )
         dues = [self.link.hosts[h].due(0) for h in self.hosts]  # every role due at every tick
-        self.inputs = [b.bus.values[d.i_in].tolist() for d in dues]
+        self.inputs = [bus[d.i_in].tolist() for d in dues]
         self.indices = [d.i_in_bytes for d in dues]
         self.tick, self.last_tick = 0, {"ours": -1, "raw": -1}
         self.replies: dict[str, list[bytes | None]] = {}  # each way's last replies, by bridge ("ours", "raw")
