@@ -306,7 +306,7 @@ class _SplitLink:
                 exchange(roles, k, k * 1e-3, 5.0)
                 times[i] = clock() - t0
             self.replies[bridge] = [self.link.hosts[h].answered[1] for h in self.hosts]
-        elif len(self.hosts) == 1:
+        elif len(self.hosts) == 1:  # (no list walked a tick: the floor of one host carries no loop of ours)
             ((put,), (recv,), (message,)) = puts, recvs, messages
             reply: bytes | None = None
             for i in range(n):
