@@ -587,6 +587,17 @@ class Lockstep:
         return {"exchange_us_mean": 1e6 * self.exchange_time / self.exchanges if self.exchanges else None}
 
 
+def machine_time(m: dict[str, float | None]) -> str:
+    """RealTime._machine's figures in words ("the hypervisor took ..."), "" when the system gave
+    neither."""
+    said = []
+    if m.get("cpu_steal_ms") is not None:
+        said.append(f"the hypervisor took {m['cpu_steal_ms']:.0f} ms of this machine's CPU time (steal)")
+    if m.get("tick_wait_ms") is not None:
+        said.append(f"the tick thread waited {m['tick_wait_ms']:.1f} ms for a CPU here")
+    return " and ".join(said)
+
+
 def lateness(ms: float, digits: int = 3) -> str:
     """A percentile of RealTime's lateness histogram, whose last bin holds everything from 100 ms on."""
     return ">= 100 ms" if ms >= 100.0 - 1e-6 else f"{ms:.{digits}f} ms"
@@ -634,9 +645,14 @@ class RealTime:
         self.hist = np.zeros(self.LATENESS_BINS + 1, dtype=np.int64)
         self.late_max = 0.0
         self.wall0: float | None = None
+        # the machine's steal and the tick thread's wait for a CPU at the start (scheduling.py)
+        self.steal0: float | None = None
+        self.wait0: float | None = None
+        self.machine: dict[str, float | None] | None = None  # their growth over the loop, once it ended
 
     def begin_tick(self, k: int) -> None:
         if self.wall0 is None:
+            self.steal0, self.wait0 = scheduling.cpu_steal_s(), scheduling.run_delay_s()
             self.wall0 = time.perf_counter()
         target = self.wall0 + k * self.sc.step
         _sleep_until(target)
@@ -768,6 +784,7 @@ class RealTime:
         in real time (`overrun`, role bridge)."""
         limit = self.sc.faults.miss_limit
         ticks, late = int(self.hist.sum()), self._late_ticks()
+        machine = self._machine()
         if ticks and late > limit * ticks:
             entry = self.b.record_fault(
                 "bridge",
@@ -775,7 +792,8 @@ class RealTime:
                 f"{late} of {ticks} ticks started more than {self.LATE_TICK_S * 1e3:g} ms late "
                 f"({100 * late / ticks:.1f} %, faults.miss_limit {100 * limit:g} %; p99 "
                 f"{lateness(self._percentile(99), 1)}): the plant's loop did not keep real time at step "
-                f"{self.sc.step:g} s on this machine (a longer step, a quieter machine, or lockstep)",
+                f"{self.sc.step:g} s on this machine (a longer step, a quieter machine, or lockstep)"
+                + (f"; meanwhile {said}" if (said := machine_time(machine)) else ""),
                 k,
                 0.0,
             )
@@ -795,6 +813,20 @@ class RealTime:
     def _late_ticks(self) -> int:
         return int(self.hist[int(self.LATE_TICK_S / self.LATENESS_BIN_S) + 1 :].sum())
 
+    def _machine(self) -> dict[str, float | None]:
+        """Over the tick loop (read once, on the tick's thread, when it ends): the CPU time the
+        hypervisor took from this machine (`cpu_steal_ms`) and the time the tick thread waited
+        runnable for a CPU here (`tick_wait_ms`); None where the system does not say. A late tick
+        with steal and no wait is the host's, not this machine's."""
+        if self.machine is None:
+            steal, wait = scheduling.cpu_steal_s(), scheduling.run_delay_s()
+            self.machine = {
+                # (steal comes in clock ticks, 10 ms on most systems; the wait in ns)
+                "cpu_steal_ms": None if steal is None or self.steal0 is None else round((steal - self.steal0) * 1e3, 1),
+                "tick_wait_ms": None if wait is None or self.wait0 is None else round((wait - self.wait0) * 1e3, 3),
+            }
+        return self.machine
+
     def _percentile(self, q: float) -> float:
         counts = np.cumsum(self.hist)
         i = int(np.searchsorted(counts, q / 100 * counts[-1]))
@@ -813,5 +845,6 @@ class RealTime:
                 "requests": dict(self.requests),
                 "drift_ms": (wall - steps * self.sc.step) * 1e3,
                 "safe_state_s": self.safe_ticks * self.sc.step,
+                **self._machine(),
             }
         }

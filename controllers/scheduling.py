@@ -95,3 +95,38 @@ def restore() -> None:
     except OSError:
         pass
     _saved.clear()
+
+
+# --- what the scheduling could not help: the machine's own time, read around the tick loop ------
+
+
+def cpu_steal_s() -> float | None:
+    """CPU time the hypervisor has taken from this (virtual) machine since it booted, s, all its
+    CPUs together: /proc/stat's `steal` (Linux; None where it cannot be read). While it grows,
+    no thread of this machine runs, however it is scheduled: a tick late then is the host's."""
+    try:
+        with open("/proc/stat") as f:
+            return steal_of(f.readline(), os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError):
+        return None
+
+
+def steal_of(cpu_line: str, ticks_per_s: int) -> float:
+    """The steal of /proc/stat's first line ("cpu user nice system idle iowait irq softirq
+    steal ..."; in clock ticks), s. ValueError when it is not that line."""
+    fields = cpu_line.split()
+    if len(fields) < 9 or fields[0] != "cpu":
+        raise ValueError(f"not /proc/stat's cpu line: {cpu_line[:60]!r}")
+    return int(fields[8]) / ticks_per_s
+
+
+def run_delay_s() -> float | None:
+    """How long the calling thread has waited runnable for a CPU of this machine since it started,
+    s: /proc/thread-self/schedstat's second field (Linux; None where there is none). What grows
+    it is contention inside the machine (threads of the same or a higher priority), which
+    SCHED_FIFO is there to keep from the tick."""
+    try:
+        with open("/proc/thread-self/schedstat") as f:
+            return int(f.read().split()[1]) / 1e9
+    except (OSError, ValueError, IndexError):
+        return None

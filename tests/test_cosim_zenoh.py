@@ -169,6 +169,8 @@ def test_realtime_mode_reports_jitter_and_drift(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     stats = s["realtime_stats"]
     assert set(stats) >= {"jitter_p50_ms", "jitter_p99_ms", "drift_ms", "misses_over_5ms", "deadline_misses"}
+    # the machine's own time over the loop (Linux: /proc), beside the lateness it may explain
+    assert stats["cpu_steal_ms"] >= 0 and 0 <= stats["tick_wait_ms"] <= 1e3 * s["timing"]["wall_time_s"]
     # on a loaded machine the motor may miss its 1 ms deadlines, or the ticks run late: then, and
     # only then, no pass
     on_time = not late_roles(s)

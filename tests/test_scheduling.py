@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -212,3 +213,32 @@ def test_a_priority_out_of_range_is_a_scenario_error(tmp_path: Path):
     assert r.returncode == 2
     assert "realtime_priority" in r.stderr and "a whole number in [0, 99], got 100" in r.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_steal_is_read_from_proc_stat_and_a_tick_threads_wait_from_its_schedstat():
+    """cpu_steal_s: /proc/stat's steal (field 8 of the cpu line, in clock ticks); a line that is not
+    that one is a ValueError, not a figure. run_delay_s: this thread's wait for a CPU, which grows
+    when a busy process shares its one CPU (the positive control: the figure can move)."""
+    assert scheduling.steal_of("cpu  10 0 5 100 0 0 0 250 0 0\n", 100) == 2.5
+    for bad in ("cpu0 10 0 5 100 0 0 0 250 0 0", "intr 12 0 0", "cpu 1 2"):
+        with pytest.raises(ValueError):
+            scheduling.steal_of(bad, 100)
+    first = scheduling.cpu_steal_s()
+    assert first is not None and 0 <= first <= scheduling.cpu_steal_s()  # type: ignore[operator]
+    cpu = min(os.sched_getaffinity(0))
+    was = os.sched_getaffinity(0)
+    spin = "import time\nt = time.perf_counter()\nwhile time.perf_counter() - t < 2: pass"
+    busy = subprocess.Popen([sys.executable, "-c", spin], preexec_fn=lambda: os.sched_setaffinity(0, {cpu}))
+    try:
+        os.sched_setaffinity(0, {cpu})  # (this thread only: Linux's affinity is per thread)
+        time.sleep(0.2)  # the child started and spinning
+        before = scheduling.run_delay_s()
+        t = time.perf_counter()
+        while time.perf_counter() - t < 0.4:  # runnable all along, one CPU for two
+            pass
+        waited = scheduling.run_delay_s() - before  # type: ignore[operator]
+    finally:
+        os.sched_setaffinity(0, was)
+        busy.kill()
+        busy.wait()
+    assert 0.02 < waited < 0.4, waited  # about half of it, on a quiet machine

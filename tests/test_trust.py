@@ -223,6 +223,9 @@ def test_a_realtime_run_whose_plant_cannot_keep_the_clock_is_an_overrun_not_a_pa
     assert f["role"] == "bridge" and f["recovered"] is False and s["passed"] is False
     assert rt["ticks"] == 100_001 and rt["misses_over_5ms"] > 0.1 * rt["ticks"]
     assert f"{rt['misses_over_5ms']} of 100001 ticks started more than 5 ms late" in f["detail"]
+    # whose time it was: the hypervisor's steal and the tick thread's wait, from the kernel
+    steal, wait = rt["cpu_steal_ms"], rt["tick_wait_ms"]
+    assert f"meanwhile the hypervisor took {steal:.0f} ms" in f["detail"] and f"waited {wait:.1f} ms" in f["detail"]
     assert "overrun" in r.stdout  # the verdict line names it
     r = frobot("run", FIGURE8, "--realtime", "--out", tmp_path / "ms", "--set", "duration=0.5", *short)
     s = summary(tmp_path / "ms")
