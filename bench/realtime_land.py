@@ -24,7 +24,8 @@ LAYOUTS = {"per_role": [], "one_host": ONE_HOST}
 def realtime_land(duration: float = 60.0) -> dict[str, Any]:
     """figure8 in real time for `duration` s, one process per role and one host of three: each
     layout's jitter_p99_ms, jitter_max_ms, misses_over_5ms, deadline_misses and requests per role,
-    whether it passed (faults.miss_limit), and the load average before and after."""
+    cpu_steal_ms and tick_wait_ms (whose time the late ticks were: docs/cosim.md), whether it
+    passed (faults.miss_limit), and the load average before and after."""
     out: dict[str, Any] = {"duration_s": duration, "load_before": os.getloadavg()}
     for name, sets in LAYOUTS.items():
         # `frobot run` as a user starts it: a process of its own, not the bench's, whose
@@ -42,6 +43,8 @@ def realtime_land(duration: float = 60.0) -> dict[str, Any]:
             "misses_over_5ms": rt["misses_over_5ms"],
             "deadline_misses": rt["deadline_misses"],
             "requests": rt["requests"],
+            "cpu_steal_ms": rt["cpu_steal_ms"],
+            "tick_wait_ms": rt["tick_wait_ms"],
             "passed": s["passed"],
         }
     out["load_after"] = os.getloadavg()
@@ -50,14 +53,17 @@ def realtime_land(duration: float = 60.0) -> dict[str, Any]:
 
 def print_realtime_land(r: dict[str, Any]) -> None:
     print(f"\nfigure8 in real time over Zenoh, {r['duration_s']:g} s (targets: p99 < 1 ms, no tick > 5 ms late)")
-    print("  layout      jitter p99   max        ticks > 5 ms   deadline misses (of requests)")
+    print("  layout      jitter p99   max        ticks > 5 ms   steal / tick's wait   deadline misses (of requests)")
     for name in LAYOUTS:
         m = r[name]
         misses = ", ".join(f"{role} {n} of {m['requests'][role]}" for role, n in m["deadline_misses"].items())
+        steal, wait = m["cpu_steal_ms"], m["tick_wait_ms"]
+        machine = f"{'-' if steal is None else f'{steal:.0f}'} / {'-' if wait is None else f'{wait:.1f}'} ms"
         print(
             f"  {name:10s}  {m['jitter_p99_ms']:7.3f} ms  {m['jitter_max_ms']:7.1f} ms  {m['misses_over_5ms']:8d}"
-            f"       {misses}"
+            f"       {machine:>17s}     {misses}"
         )
+    print("  (steal: the CPU time the hypervisor took from this machine; the tick's wait: runnable, for a CPU here)")
     before, after = r["load_before"], r["load_after"]
     print(f"  load average before {before[0]:.2f}, after {after[0]:.2f}; {os.cpu_count()} cores")
 

@@ -84,6 +84,7 @@ def check_bench_figures(b: dict, stdout: str) -> None:
     for layout in ("per_role", "one_host"):
         assert set(land[layout]["deadline_misses"]) == {"motor", "speed", "steering"}
         assert land[layout]["requests"]["motor"] == 5000 and land[layout]["jitter_p99_ms"] >= 0
+        assert land[layout]["cpu_steal_ms"] >= 0 and land[layout]["tick_wait_ms"] >= 0  # (Linux: /proc)
     assert b["machine"]["cores"] >= 1 and b["rtf_inproc"] > 0 and b["zenoh_rtt_us"] > 0
     assert "lockstep exchange, 4 controller" in stdout
     assert "{" not in stdout and "None" not in stdout, "a Python repr in the console"
