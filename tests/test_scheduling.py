@@ -227,18 +227,20 @@ def test_steal_is_read_from_proc_stat_and_a_tick_threads_wait_from_its_schedstat
     assert first is not None and 0 <= first <= scheduling.cpu_steal_s()  # type: ignore[operator]
     cpu = min(os.sched_getaffinity(0))
     was = os.sched_getaffinity(0)
-    spin = "import time\nt = time.perf_counter()\nwhile time.perf_counter() - t < 2: pass"
-    busy = subprocess.Popen([sys.executable, "-c", spin], preexec_fn=lambda: os.sched_setaffinity(0, {cpu}))
+    spin = f"import os, time\nos.sched_setaffinity(0, {{{cpu}}})\nt = time.perf_counter()\n"
+    spin += "while time.perf_counter() - t < 2: pass"
+    busy = subprocess.Popen([sys.executable, "-c", spin])
     try:
         os.sched_setaffinity(0, {cpu})  # (this thread only: Linux's affinity is per thread)
-        time.sleep(0.2)  # the child started and spinning
-        before = scheduling.run_delay_s()
+        time.sleep(0.3)  # the child started and spinning
         t = time.perf_counter()
+        before = scheduling.run_delay_s()
         while time.perf_counter() - t < 0.4:  # runnable all along, one CPU for two
             pass
         waited = scheduling.run_delay_s() - before  # type: ignore[operator]
+        elapsed = time.perf_counter() - t
     finally:
         os.sched_setaffinity(0, was)
         busy.kill()
         busy.wait()
-    assert 0.02 < waited < 0.4, waited  # about half of it, on a quiet machine
+    assert 0.02 < waited <= elapsed, (waited, elapsed)  # about half of it, on a quiet machine
