@@ -154,7 +154,7 @@ def verdict_line(summary: dict[str, Any], out: Path) -> str:
 
 def _print_summary(summary: dict[str, Any], out: Path, *, quiet: bool = False) -> None:
     """The check table, faults and figures; with `quiet` the verdict line alone."""
-    from frobot.bridge.cosim import lateness, machine_time
+    from frobot.bridge.cosim import late_ticks_text, lateness
 
     if not quiet:
         for line in check_table(summary["checks"]):
@@ -170,8 +170,9 @@ def _print_summary(summary: dict[str, Any], out: Path, *, quiet: bool = False) -
                 f"max {rt['jitter_max_ms']:.1f} ms, {rt['misses_over_5ms']} ticks over 5 ms late; "
                 f"deadline misses: {misses or 'none'}"
             )
-            if said := machine_time(rt):  # whose the late ticks are: the host's (steal) or this machine's
-                print(f"  during the loop {said}")
+            overrun = any(f["kind"] == "overrun" for f in summary["faults"])  # (its detail says it)
+            if rt["misses_over_5ms"] and not overrun:  # where the late ticks' time went, as far as known
+                print(f"  {late_ticks_text(rt)}")
             sched = {r: h.get("scheduling", "unknown") for r, h in summary.get("hosts", {}).items()}
             if len(set(sched.values())) == 1:
                 print(f"  scheduling: {next(iter(sched.values()))}, all")

@@ -314,6 +314,7 @@ class Bridge:
         finally:
             RunPhase.ticking, RunPhase.finishing = False, True
             wall = time.perf_counter() - wall0
+            pacing.loop_ended()  # (an interrupted loop too)
             try:  # run.mcap's rows kept in a batch: written first, whatever fails after
                 mcap.flush()
             except Exception as e:
@@ -514,6 +515,9 @@ class Lockstep:
     def finish(self, k: int) -> None:
         pass  # every reply was waited for
 
+    def loop_ended(self) -> None:
+        pass
+
     def exchange(self, due, k: int, t: float, meanwhile: Callable[[], None] | None = None) -> bool:
         """True when a fault ends the run. meanwhile(): done while the replies are awaited."""
         if not due:
@@ -587,15 +591,20 @@ class Lockstep:
         return {"exchange_us_mean": 1e6 * self.exchange_time / self.exchanges if self.exchanges else None}
 
 
-def machine_time(m: dict[str, float | None]) -> str:
-    """RealTime._machine's figures in words ("the hypervisor took ..."), "" when the system gave
-    neither."""
-    said = []
-    if m.get("cpu_steal_ms") is not None:
-        said.append(f"the hypervisor took {m['cpu_steal_ms']:.0f} ms of this machine's CPU time (steal)")
-    if m.get("tick_wait_ms") is not None:
-        said.append(f"the tick thread waited {m['tick_wait_ms']:.1f} ms for a CPU here")
-    return " and ".join(said)
+def late_ticks_text(rt: dict[str, Any]) -> str:
+    """What realtime_stats say of the ticks over 5 ms late, in words: how many of them came of a
+    stall that began while the tick thread slept in time (it was not run when its time came: the
+    machine, or the hypervisor, had the CPU), the rest of one that began in a tick's own work;
+    and, over the whole loop, the hypervisor's steal and the tick thread's wait for a CPU, where
+    the system says them. Totals over the loop only hint at a cause: they cannot say when."""
+    late, woken = rt["misses_over_5ms"], rt["misses_woken_late"]
+    said = f"of the {late} ticks over 5 ms late, {woken} came of a stall that began while the tick slept in time"
+    over = []
+    if rt.get("cpu_steal_ms") is not None:
+        over.append(f"the hypervisor took {rt['cpu_steal_ms']:.0f} ms of the machine's CPU time (steal)")
+    if rt.get("tick_wait_ms") is not None:
+        over.append(f"the tick thread waited {rt['tick_wait_ms']:.1f} ms for a CPU here")
+    return said + ("; over the loop " + " and ".join(over) if over else "")
 
 
 def lateness(ms: float, digits: int = 3) -> str:
@@ -645,21 +654,33 @@ class RealTime:
         self.hist = np.zeros(self.LATENESS_BINS + 1, dtype=np.int64)
         self.late_max = 0.0
         self.wall0: float | None = None
+        # of the ticks over 5 ms late, those of a stall that began while the tick thread slept in
+        # time (it was not run when its time came); the rest, of one that began in a tick's work
+        self.misses_woken_late = 0
+        self.stall_in_sleep = self.was_late = False
         # the machine's steal and the tick thread's wait for a CPU at the start (scheduling.py)
         self.steal0: float | None = None
         self.wait0: float | None = None
-        self.machine: dict[str, float | None] | None = None  # their growth over the loop, once it ended
+        self.steal_and_wait: dict[str, float | None] | None = None  # their growth over the loop, at its end
 
     def begin_tick(self, k: int) -> None:
         if self.wall0 is None:
             self.steal0, self.wait0 = scheduling.cpu_steal_s(), scheduling.run_delay_s()
             self.wall0 = time.perf_counter()
         target = self.wall0 + k * self.sc.step
+        behind = time.perf_counter() - target  # > 0: the tick before worked past this one's start
         _sleep_until(target)
         late = time.perf_counter() - target
         self.hist[min(int(late / self.LATENESS_BIN_S), self.LATENESS_BINS)] += 1
         if late > self.late_max:
             self.late_max = late
+        if late > self.LATE_TICK_S:  # whose stall: a tick catching up after one belongs to it
+            if behind <= 0.0 or not self.was_late:
+                self.stall_in_sleep = behind <= 0.0
+            self.misses_woken_late += self.stall_in_sleep
+            self.was_late = True
+        else:
+            self.was_late = False
 
     def _fault(self, role: str, kind: str, detail: str, k: int, after: float) -> bool:
         """Record it; True when the run ends."""
@@ -784,16 +805,17 @@ class RealTime:
         in real time (`overrun`, role bridge)."""
         limit = self.sc.faults.miss_limit
         ticks, late = int(self.hist.sum()), self._late_ticks()
-        machine = self._machine()
+        self.loop_ended()
         if ticks and late > limit * ticks:
+            counts = {"misses_over_5ms": late, "misses_woken_late": self.misses_woken_late}
+            why = late_ticks_text({**counts, **(self.steal_and_wait or {})})
             entry = self.b.record_fault(
                 "bridge",
                 "overrun",
                 f"{late} of {ticks} ticks started more than {self.LATE_TICK_S * 1e3:g} ms late "
                 f"({100 * late / ticks:.1f} %, faults.miss_limit {100 * limit:g} %; p99 "
                 f"{lateness(self._percentile(99), 1)}): the plant's loop did not keep real time at step "
-                f"{self.sc.step:g} s on this machine (a longer step, a quieter machine, or lockstep)"
-                + (f"; meanwhile {said}" if (said := machine_time(machine)) else ""),
+                f"{self.sc.step:g} s on this machine (a longer step, a quieter machine, or lockstep); " + why,
                 k,
                 0.0,
             )
@@ -813,19 +835,24 @@ class RealTime:
     def _late_ticks(self) -> int:
         return int(self.hist[int(self.LATE_TICK_S / self.LATENESS_BIN_S) + 1 :].sum())
 
-    def _machine(self) -> dict[str, float | None]:
-        """Over the tick loop (read once, on the tick's thread, when it ends): the CPU time the
-        hypervisor took from this machine (`cpu_steal_ms`) and the time the tick thread waited
-        runnable for a CPU here (`tick_wait_ms`); None where the system does not say. A late tick
-        with steal and no wait is the host's, not this machine's."""
-        if self.machine is None:
-            steal, wait = scheduling.cpu_steal_s(), scheduling.run_delay_s()
-            self.machine = {
-                # (steal comes in clock ticks, 10 ms on most systems; the wait in ns)
-                "cpu_steal_ms": None if steal is None or self.steal0 is None else round((steal - self.steal0) * 1e3, 1),
-                "tick_wait_ms": None if wait is None or self.wait0 is None else round((wait - self.wait0) * 1e3, 3),
-            }
-        return self.machine
+    def loop_ended(self) -> None:
+        """The machine's steal and the tick thread's wait over the loop, read once on the tick's
+        thread as the loop ends (before its priority goes back): `cpu_steal_ms`, the CPU time
+        the hypervisor took from this VM, all its CPUs together; `tick_wait_ms`, how long the tick
+        thread waited runnable for a CPU here. None where the system does not say."""
+        if self.steal_and_wait is not None:
+            return
+        steal, wait = scheduling.cpu_steal_s(), scheduling.run_delay_s()
+
+        def grown_ms(now: float | None, then: float | None, digits: int) -> float | None:
+            # (a counter that went back, as some hypervisors' steal has: 0)
+            return None if now is None or then is None else max(0.0, round((now - then) * 1e3, digits))
+
+        # (steal comes in clock ticks of 10 ms on most systems: whole ms)
+        self.steal_and_wait = {
+            "cpu_steal_ms": grown_ms(steal, self.steal0, 0),
+            "tick_wait_ms": grown_ms(wait, self.wait0, 3),
+        }
 
     def _percentile(self, q: float) -> float:
         counts = np.cumsum(self.hist)
@@ -845,6 +872,7 @@ class RealTime:
                 "requests": dict(self.requests),
                 "drift_ms": (wall - steps * self.sc.step) * 1e3,
                 "safe_state_s": self.safe_ticks * self.sc.step,
-                **self._machine(),
+                "misses_woken_late": self.misses_woken_late,
+                **(self.steal_and_wait or {"cpu_steal_ms": None, "tick_wait_ms": None}),
             }
         }

@@ -102,8 +102,8 @@ def restore() -> None:
 
 def cpu_steal_s() -> float | None:
     """CPU time the hypervisor has taken from this (virtual) machine since it booted, s, all its
-    CPUs together: /proc/stat's `steal` (Linux; None where it cannot be read). While it grows,
-    no thread of this machine runs, however it is scheduled: a tick late then is the host's."""
+    CPUs together: /proc/stat's `steal` (Linux; None where it cannot be read). While a CPU's
+    steal grows, that CPU runs no thread of this machine, however it is scheduled."""
     try:
         with open("/proc/stat") as f:
             return steal_of(f.readline(), os.sysconf("SC_CLK_TCK"))

@@ -170,7 +170,9 @@ def test_realtime_mode_reports_jitter_and_drift(tmp_path):
     stats = s["realtime_stats"]
     assert set(stats) >= {"jitter_p50_ms", "jitter_p99_ms", "drift_ms", "misses_over_5ms", "deadline_misses"}
     # the machine's own time over the loop (Linux: /proc), beside the lateness it may explain
-    assert stats["cpu_steal_ms"] >= 0 and 0 <= stats["tick_wait_ms"] <= 1e3 * s["timing"]["wall_time_s"]
+    wall_ms = 1e3 * s["timing"]["wall_time_s"]  # (since the loop began, not since boot)
+    assert 0 <= stats["cpu_steal_ms"] <= (os.cpu_count() or 1) * wall_ms and 0 <= stats["tick_wait_ms"] <= wall_ms
+    assert 0 <= stats["misses_woken_late"] <= stats["misses_over_5ms"]
     # on a loaded machine the motor may miss its 1 ms deadlines, or the ticks run late: then, and
     # only then, no pass
     on_time = not late_roles(s)

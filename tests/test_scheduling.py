@@ -4,6 +4,8 @@ the console, and says why not where it does not."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import subprocess
@@ -217,8 +219,9 @@ def test_a_priority_out_of_range_is_a_scenario_error(tmp_path: Path):
 
 def test_steal_is_read_from_proc_stat_and_a_tick_threads_wait_from_its_schedstat():
     """cpu_steal_s: /proc/stat's steal (field 8 of the cpu line, in clock ticks); a line that is not
-    that one is a ValueError, not a figure. run_delay_s: this thread's wait for a CPU, which grows
-    when a busy process shares its one CPU (the positive control: the figure can move)."""
+    that one is a ValueError, not a figure. run_delay_s: this thread's wait for a CPU. Beside two
+    busy processes on its one CPU it waits about two thirds of the time (its CPU time, the
+    schedstat field before, would be a third); asleep, it does not wait (the controls)."""
     assert scheduling.steal_of("cpu  10 0 5 100 0 0 0 250 0 0\n", 100) == 2.5
     for bad in ("cpu0 10 0 5 100 0 0 0 250 0 0", "intr 12 0 0", "cpu 1 2"):
         with pytest.raises(ValueError):
@@ -227,20 +230,54 @@ def test_steal_is_read_from_proc_stat_and_a_tick_threads_wait_from_its_schedstat
     assert first is not None and 0 <= first <= scheduling.cpu_steal_s()  # type: ignore[operator]
     cpu = min(os.sched_getaffinity(0))
     was = os.sched_getaffinity(0)
+    before = scheduling.run_delay_s()
+    time.sleep(0.2)
+    assert scheduling.run_delay_s() - before < 0.05  # type: ignore[operator]  # asleep is not waiting
     spin = f"import os, time\nos.sched_setaffinity(0, {{{cpu}}})\nt = time.perf_counter()\n"
     spin += "while time.perf_counter() - t < 2: pass"
-    busy = subprocess.Popen([sys.executable, "-c", spin])
+    busy = [subprocess.Popen([sys.executable, "-c", spin]) for _ in range(2)]
     try:
         os.sched_setaffinity(0, {cpu})  # (this thread only: Linux's affinity is per thread)
-        time.sleep(0.3)  # the child started and spinning
+        time.sleep(0.3)  # the children started and spinning
         t = time.perf_counter()
         before = scheduling.run_delay_s()
-        while time.perf_counter() - t < 0.4:  # runnable all along, one CPU for two
+        while time.perf_counter() - t < 0.6:  # runnable all along, one CPU for three
             pass
         waited = scheduling.run_delay_s() - before  # type: ignore[operator]
         elapsed = time.perf_counter() - t
     finally:
         os.sched_setaffinity(0, was)
-        busy.kill()
-        busy.wait()
-    assert 0.02 < waited <= elapsed, (waited, elapsed)  # about half of it, on a quiet machine
+        for b in busy:
+            b.kill()
+            b.wait()
+    assert 0.5 * elapsed < waited <= elapsed, (waited, elapsed)
+
+
+def test_late_ticks_are_said_in_words_with_what_the_system_gave():
+    """realtime_stats' late-tick figures on the console and in an overrun: the steal and the wait
+    only where the system gave them, never a None (the bench's table prints "-")."""
+    from frobot.bench.realtime_land import print_realtime_land
+    from frobot.bridge.cosim import late_ticks_text
+
+    rt = {"misses_over_5ms": 12, "misses_woken_late": 9, "cpu_steal_ms": 40.0, "tick_wait_ms": 0.25}
+    said = late_ticks_text(rt)
+    assert said.startswith("of the 12 ticks over 5 ms late, 9 came of a stall that began while the tick slept")
+    assert "the hypervisor took 40 ms" in said and "waited 0.2 ms for a CPU" in said
+    said = late_ticks_text({**rt, "cpu_steal_ms": None})
+    assert "hypervisor" not in said and "waited 0.2 ms" in said
+    said = late_ticks_text({**rt, "cpu_steal_ms": None, "tick_wait_ms": None})
+    assert "over the loop" not in said and "None" not in said
+    layout = {"jitter_p99_ms": 0.001, "jitter_max_ms": 2.0, "misses_over_5ms": 0, "misses_woken_late": 0}
+    layout |= {"deadline_misses": {"motor": 1}, "requests": {"motor": 1000}, "cpu_steal_ms": None, "tick_wait_ms": None}
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        print_realtime_land(
+            {
+                "duration_s": 1.0,
+                "per_role": layout,
+                "one_host": layout,
+                "load_before": (0, 0, 0),
+                "load_after": (0, 0, 0),
+            }
+        )
+    assert "None" not in printed.getvalue() and "- / - ms" in printed.getvalue()

@@ -207,6 +207,30 @@ def _run_with_fixed_volts(tmp_path: Path, volts: float) -> tuple[int, dict]:
     return rc, summary(out)
 
 
+def test_a_tick_thread_stopped_while_it_sleeps_is_counted_as_woken_late(tmp_path):
+    """The bridge stopped (SIGSTOP) for 0.1 s, three times, while its tick sleeps most of each
+    1 ms: the ticks over 5 ms late came of stalls that began in a sleep (`misses_woken_late`),
+    the catching-up ticks with them, and the console says so. The control: the overrun above,
+    whose stalls all begin in the ticks' work, counts none."""
+    out = tmp_path / "stopped"
+    args = ["run", FIGURE8, "--realtime", "--transport", "inproc", "--out", out, "--set", "duration=2.5"]
+    run = start(*args, "--set", "checks=[]", "--set", "plots=[]")
+    try:
+        time.sleep(1.5)  # its start and the first ticks
+        for _ in range(3):
+            run.send_signal(signal.SIGSTOP)
+            time.sleep(0.1)
+            run.send_signal(signal.SIGCONT)
+            time.sleep(0.2)
+        stdout, stderr = run.communicate(timeout=60)
+    finally:
+        run.kill()
+    rt = summary(out)["realtime_stats"]
+    assert rt["misses_over_5ms"] >= 200, (rt, stderr)  # about 95 a stop
+    assert rt["misses_woken_late"] >= 0.3 * rt["misses_over_5ms"], rt  # (a stop in a tick's work: not)
+    assert f"{rt['misses_woken_late']} came of a stall that began while the tick slept in time" in stdout
+
+
 def test_a_realtime_run_whose_plant_cannot_keep_the_clock_is_an_overrun_not_a_pass(tmp_path):
     """At a step this machine cannot keep (2 us: a figure-8 tick takes more), the ticks fall
     ever further behind the wall clock and the controllers are not tested in real time: an
@@ -223,9 +247,15 @@ def test_a_realtime_run_whose_plant_cannot_keep_the_clock_is_an_overrun_not_a_pa
     assert f["role"] == "bridge" and f["recovered"] is False and s["passed"] is False
     assert rt["ticks"] == 100_001 and rt["misses_over_5ms"] > 0.1 * rt["ticks"]
     assert f"{rt['misses_over_5ms']} of 100001 ticks started more than 5 ms late" in f["detail"]
-    # whose time it was: the hypervisor's steal and the tick thread's wait, from the kernel
-    steal, wait = rt["cpu_steal_ms"], rt["tick_wait_ms"]
-    assert f"meanwhile the hypervisor took {steal:.0f} ms" in f["detail"] and f"waited {wait:.1f} ms" in f["detail"]
+    # where the time went: every stall began in a tick's own work (none woke late), and the loop's
+    # steal and wait, from the kernel, within what the loop's wall time allows
+    steal, wait, wall_ms = rt["cpu_steal_ms"], rt["tick_wait_ms"], 1e3 * s["timing"]["wall_time_s"]
+    assert rt["misses_woken_late"] < 0.01 * rt["misses_over_5ms"]
+    assert (
+        f"of the {rt['misses_over_5ms']} ticks over 5 ms late, {rt['misses_woken_late']} came of a stall" in f["detail"]
+    )
+    assert f"the hypervisor took {steal:.0f} ms" in f["detail"] and f"waited {wait:.1f} ms for a CPU" in f["detail"]
+    assert 0 <= steal <= (os.cpu_count() or 1) * wall_ms and 0 <= wait <= wall_ms
     assert "overrun" in r.stdout  # the verdict line names it
     r = frobot("run", FIGURE8, "--realtime", "--out", tmp_path / "ms", "--set", "duration=0.5", *short)
     s = summary(tmp_path / "ms")
