@@ -13,7 +13,6 @@ import numpy as np
 from frobot.bench.memory import bridge_memory, print_memory
 from frobot.bench.peers import print_peers, rtfs, run_peers
 from frobot.bench.realtime_land import print_realtime_land, realtime_land
-from frobot.bridge.cosim import late_ticks_text
 
 INPUTS = ["u_motor_l", "u_motor_r", "rudder", "brake"]
 OUTPUTS = ["hall_l", "hall_r", "encoder_v", "gyro_z", "x", "y", "psi", "v", "phi_l", "phi_r"]
@@ -708,6 +707,8 @@ def run_all(quick: bool = False) -> dict:
         "   deadline misses " + (", ".join(f"{role} {n}" for role, n in rt["deadline_misses"].items()) or "none")
     )
     if rt["misses_over_5ms"]:
+        from frobot.bridge.cosim import late_ticks_text
+
         print(f"  {late_ticks_text(rt)}")
     land = realtime_land(5.0 if quick else 60.0)
     print_realtime_land(land)

@@ -25,8 +25,7 @@ def realtime_land(duration: float = 60.0) -> dict[str, Any]:
     """figure8 in real time for `duration` s, one process per role and one host of three: each
     layout's jitter_p99_ms, jitter_max_ms, misses_over_5ms, deadline_misses and requests per role,
     misses_woken_late, cpu_steal_ms and tick_wait_ms (where the late ticks' time went:
-    docs/cosim.md), whether it
-    passed (faults.miss_limit), and the load average before and after."""
+    docs/cosim.md), whether it passed (faults.miss_limit), and the load average before and after."""
     out: dict[str, Any] = {"duration_s": duration, "load_before": os.getloadavg()}
     for name, sets in LAYOUTS.items():
         # `frobot run` as a user starts it: a process of its own, not the bench's, whose
@@ -55,10 +54,8 @@ def realtime_land(duration: float = 60.0) -> dict[str, Any]:
 
 def print_realtime_land(r: dict[str, Any]) -> None:
     print(f"\nfigure8 in real time over Zenoh, {r['duration_s']:g} s (targets: p99 < 1 ms, no tick > 5 ms late)")
-    print(
-        "  layout      jitter p99   max        ticks > 5 ms (woken late)   steal / tick's wait"
-        "   deadline misses (of requests)"
-    )
+    head = f"  {'layout':10s}  {'jitter p99':>10s}  {'max':>10s}  {'> 5 ms':>8s} {'(woken)':>8s}"
+    print(f"{head}  {'steal / wait':>19s}   deadline misses (of requests)")
     for name in LAYOUTS:
         m = r[name]
         misses = ", ".join(f"{role} {n} of {m['requests'][role]}" for role, n in m["deadline_misses"].items())
@@ -66,11 +63,11 @@ def print_realtime_land(r: dict[str, Any]) -> None:
         machine = f"{'-' if steal is None else f'{steal:.0f}'} / {'-' if wait is None else f'{wait:.1f}'} ms"
         print(
             f"  {name:10s}  {m['jitter_p99_ms']:7.3f} ms  {m['jitter_max_ms']:7.1f} ms  {m['misses_over_5ms']:8d}"
-            f" ({m['misses_woken_late']:5d})      {machine:>17s}     {misses}"
+            f" {'(' + str(m['misses_woken_late']) + ')':>8s}  {machine:>19s}   {misses}"
         )
     print(
-        "  (woken late: of a stall that began while the tick slept in time; over the loop, steal: the CPU time"
-        " the hypervisor took from this machine, the tick's wait: runnable, for a CPU here)"
+        "  (woken: the ticks over 5 ms late whose stall began while the tick slept in time; over the loop, steal:"
+        " the CPU time the hypervisor took from this machine, wait: the tick's, runnable, for a CPU here)"
     )
     before, after = r["load_before"], r["load_after"]
     print(f"  load average before {before[0]:.2f}, after {after[0]:.2f}; {os.cpu_count()} cores")

@@ -657,7 +657,7 @@ class RealTime:
         # of the ticks over 5 ms late, those of a stall that began while the tick thread slept in
         # time (it was not run when its time came); the rest, of one that began in a tick's work
         self.misses_woken_late = 0
-        self.stall_in_sleep = self.was_late = False
+        self.stall_in_sleep = self.last_tick_late = False
         # the machine's steal and the tick thread's wait for a CPU at the start (scheduling.py)
         self.steal0: float | None = None
         self.wait0: float | None = None
@@ -668,19 +668,20 @@ class RealTime:
             self.steal0, self.wait0 = scheduling.cpu_steal_s(), scheduling.run_delay_s()
             self.wall0 = time.perf_counter()
         target = self.wall0 + k * self.sc.step
-        behind = time.perf_counter() - target  # > 0: the tick before worked past this one's start
+        behind = time.perf_counter() - target  # > 0: the work since the last tick ran past this one's start
         _sleep_until(target)
         late = time.perf_counter() - target
-        self.hist[min(int(late / self.LATENESS_BIN_S), self.LATENESS_BINS)] += 1
+        b = min(int(late / self.LATENESS_BIN_S), self.LATENESS_BINS)
+        self.hist[b] += 1
         if late > self.late_max:
             self.late_max = late
-        if late > self.LATE_TICK_S:  # whose stall: a tick catching up after one belongs to it
-            if behind <= 0.0 or not self.was_late:
+        if b > self.LATE_BIN:  # over 5 ms late (as _late_ticks counts): whose stall? ticks catching up count with it
+            if behind <= 0.0 or not self.last_tick_late:
                 self.stall_in_sleep = behind <= 0.0
             self.misses_woken_late += self.stall_in_sleep
-            self.was_late = True
+            self.last_tick_late = True
         else:
-            self.was_late = False
+            self.last_tick_late = False
 
     def _fault(self, role: str, kind: str, detail: str, k: int, after: float) -> bool:
         """Record it; True when the run ends."""
@@ -796,6 +797,7 @@ class RealTime:
             )
 
     LATE_TICK_S = 0.005  # a tick started later than this counts against the run (misses_over_5ms)
+    LATE_BIN = int(LATE_TICK_S / LATENESS_BIN_S)  # the histogram's bins above this one
 
     def finish(self, k: int) -> None:
         """A controller that answered late too often kept real time in name only: the plant ran on
@@ -833,7 +835,7 @@ class RealTime:
                 entry["action"] = "none (counted over the run): no verdict on commands that came late"
 
     def _late_ticks(self) -> int:
-        return int(self.hist[int(self.LATE_TICK_S / self.LATENESS_BIN_S) + 1 :].sum())
+        return int(self.hist[self.LATE_BIN + 1 :].sum())
 
     def loop_ended(self) -> None:
         """The machine's steal and the tick thread's wait over the loop, read once on the tick's

@@ -233,12 +233,13 @@ def test_steal_is_read_from_proc_stat_and_a_tick_threads_wait_from_its_schedstat
     before = scheduling.run_delay_s()
     time.sleep(0.2)
     assert scheduling.run_delay_s() - before < 0.05  # type: ignore[operator]  # asleep is not waiting
-    spin = f"import os, time\nos.sched_setaffinity(0, {{{cpu}}})\nt = time.perf_counter()\n"
-    spin += "while time.perf_counter() - t < 2: pass"
-    busy = [subprocess.Popen([sys.executable, "-c", spin]) for _ in range(2)]
+    spin = f"import os, time\nos.sched_setaffinity(0, {{{cpu}}})\nprint('spinning', flush=True)\n"
+    spin += "t = time.perf_counter()\nwhile time.perf_counter() - t < 3: pass"
+    busy = [subprocess.Popen([sys.executable, "-c", spin], stdout=subprocess.PIPE, text=True) for _ in range(2)]
     try:
+        for b in busy:  # both started and spinning
+            assert b.stdout is not None and b.stdout.readline() == "spinning\n"
         os.sched_setaffinity(0, {cpu})  # (this thread only: Linux's affinity is per thread)
-        time.sleep(0.3)  # the children started and spinning
         t = time.perf_counter()
         before = scheduling.run_delay_s()
         while time.perf_counter() - t < 0.6:  # runnable all along, one CPU for three
@@ -249,7 +250,7 @@ def test_steal_is_read_from_proc_stat_and_a_tick_threads_wait_from_its_schedstat
         os.sched_setaffinity(0, was)
         for b in busy:
             b.kill()
-            b.wait()
+            b.communicate()
     assert 0.5 * elapsed < waited <= elapsed, (waited, elapsed)
 
 

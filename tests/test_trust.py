@@ -210,13 +210,14 @@ def _run_with_fixed_volts(tmp_path: Path, volts: float) -> tuple[int, dict]:
 def test_a_tick_thread_stopped_while_it_sleeps_is_counted_as_woken_late(tmp_path):
     """The bridge stopped (SIGSTOP) for 0.1 s, three times, while its tick sleeps most of each
     1 ms: the ticks over 5 ms late came of stalls that began in a sleep (`misses_woken_late`),
-    the catching-up ticks with them, and the console says so. The control: the overrun above,
+    the catching-up ticks with them, and the console says so. The control: the overrun below,
     whose stalls all begin in the ticks' work, counts none."""
     out = tmp_path / "stopped"
-    args = ["run", FIGURE8, "--realtime", "--transport", "inproc", "--out", out, "--set", "duration=2.5"]
+    args = ["run", FIGURE8, "--realtime", "--transport", "inproc", "--out", out, "--set", "duration=4"]
     run = start(*args, "--set", "checks=[]", "--set", "plots=[]")
     try:
-        time.sleep(1.5)  # its start and the first ticks
+        while "x real time" not in run.stderr.readline():  # its progress, 2 s into the loop
+            assert run.poll() is None
         for _ in range(3):
             run.send_signal(signal.SIGSTOP)
             time.sleep(0.1)
@@ -226,7 +227,7 @@ def test_a_tick_thread_stopped_while_it_sleeps_is_counted_as_woken_late(tmp_path
     finally:
         run.kill()
     rt = summary(out)["realtime_stats"]
-    assert rt["misses_over_5ms"] >= 200, (rt, stderr)  # about 95 a stop
+    assert rt["misses_over_5ms"] >= 200, (rt, stderr)  # about 95 a stop (the loop goes 2 s more)
     assert rt["misses_woken_late"] >= 0.3 * rt["misses_over_5ms"], rt  # (a stop in a tick's work: not)
     assert f"{rt['misses_woken_late']} came of a stall that began while the tick slept in time" in stdout
 
