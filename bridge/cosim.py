@@ -209,7 +209,7 @@ class Bridge:
         for name, schedule in scenario.setpoints.items():
             i = self.bus.slices[name].start
             changes += [(int(round(t / scenario.step)), i, v) for t, v in schedule]
-        self.changes = sorted(changes)
+        self.changes = sorted(changes, key=lambda c: c[0])  # (stable: a signal's changes stay in time order)
 
     # --- faults ----------------------------------------------------------------------------
     def safe_state(self) -> None:

@@ -30,6 +30,7 @@ from frobot.plant.variables import VARIABLES
 PARAMS_MAX_BYTES = 30000  # a controller's parameters travel as one Zenoh message (controllers/protocol.py)
 
 PLANT_SIGNALS = {v.name for v in VARIABLES if v.causality in ("output", "input")}
+ARRAYS = {v.name: v.count for v in VARIABLES if v.count > 1}  # the CCD: logged as ccd_0 .. ccd_127
 DEFAULT_LOG = ["v", "x", "y", "psi", "phi_l", "phi_r", "omega_l", "omega_r", "u_motor_l", "u_motor_r"]
 
 
@@ -210,6 +211,21 @@ def _whole_multiple(value: float, step: float) -> bool:
     return round(ticks) >= 1 and abs(ticks - round(ticks)) <= 1e-9 * max(1.0, ticks)
 
 
+def _setpoint_times(fail, m: schema.ScenarioFile, raw: dict[str, Any]) -> None:
+    """Every change of a setpoint at a tick: a time between two would be moved to the nearer one
+    (two changes then on one tick), while the checks read the schedule as written."""
+    for name, schedule in m.setpoints.items():
+        given = raw.get(name)
+        first = len(schedule) - len(given) if isinstance(given, list) else 0  # (the pair at 0 s added)
+        for i, (t, _) in enumerate(schedule[first:]):
+            if t != 0.0 and not _whole_multiple(t, m.step):
+                raise fail(
+                    f"setpoints.{name}.{i}",
+                    f"a time on the base step's grid (a whole multiple of {m.step} s: a change takes effect at "
+                    f"a tick), got {t}",
+                )
+
+
 def _controllers(fail, m: schema.ScenarioFile, order: list[str]) -> dict[str, ControllerSpec]:
     """In the file's order (`order`: its role names)."""
     out = {}
@@ -339,6 +355,12 @@ def _checks(fail, m: schema.ScenarioFile, known: set[str], setpoints: dict[str, 
         check = _check(fail, i, c, m.duration)
         if check.signal not in known:
             raise fail(f"checks.{i}.signal", f"a logged signal, got {short_repr(check.signal)}")
+        if check.signal in ARRAYS:
+            raise fail(
+                f"checks.{i}.signal",
+                f"a signal of one value (a check measures one number), got {check.signal}, an array of "
+                f"{ARRAYS[check.signal]}",
+            )
         if check.kind == "steps" and check.setpoint not in setpoints:
             raise fail(f"checks.{i}.setpoint", f"a setpoint of this scenario, got {short_repr(check.setpoint)}")
         if check.kind == "paper_fit" and not {"omega_in", "omega_out"} <= set(setpoints):
@@ -381,11 +403,15 @@ def _plots(fail, m: schema.ScenarioFile, known: set[str], log: list[str]) -> lis
     plots: list[Plot] = []
     for i, p in enumerate(raw):
         signals = p.signals if p.signals is not None else ["x", "y"]
+        if not signals:
+            raise fail(f"plots.{i}.signals", "at least one signal to draw, got []")
         for s in signals:
             if s not in known:
                 raise fail(
                     f"plots.{i}.signals", f"a plant variable, setpoint or controller output, got {short_repr(s)}"
                 )
+            if s in ARRAYS:
+                raise fail(f"plots.{i}.signals", f"signals of one value each, got {s}, an array of {ARRAYS[s]}")
         log.extend(s for s in signals if s not in log)
         plot = Plot(p.title if p.title is not None else ", ".join(signals), list(signals), p.kind)
         same = [j for j, q in enumerate(plots) if q.file_name == plot.file_name]
@@ -421,6 +447,7 @@ def parse(data: Any, path: Path | str) -> Scenario:
         raise fail("duration", f"a whole multiple of the base step {m.step} s, got {m.duration}")
     if not _whole_multiple(m.log_interval, m.step):
         raise fail("log_interval", f"a whole multiple of the base step {m.step} s, got {m.log_interval}")
+    _setpoint_times(fail, m, data.get("setpoints") or {})
     controllers = _controllers(fail, m, list(data.get("controllers") or {}))
     known = _signals(fail, controllers, m.setpoints)
     log = list(m.log if m.log is not None else DEFAULT_LOG)

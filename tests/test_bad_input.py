@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -198,6 +199,34 @@ CASES = [
         ["setpoints.u_motor_l: u_motor_l in [-30, 30] V (what the FMU takes), got 100"],
         scenario_text(controllers={}, setpoints={"u_motor_l": 30, "u_motor_r": 0}),
     ),
+    (  # (rounded to ticks, both changes fell on tick 2, and the larger value was held to the end)
+        "a setpoint change between two ticks",
+        scenario_text(setpoints={"omega_in": [[0, 1.17], [0.0015, 2.0], [0.0025, 1.0]], "omega_out": 0.975}),
+        [],
+        ["setpoints.omega_in.1: a time on the base step's grid (a whole multiple of 0.001 s", "got 0.0015"],
+        scenario_text(setpoints={"omega_in": [[0, 1.17], [0.002, 2.0], [0.003, 1.0]], "omega_out": 0.975}),
+    ),
+    (  # (it ran to the end, then the check found no column named ccd: a traceback, no verdict)
+        "a check on the CCD's array",
+        scenario_text(checks=[{"kind": "mean", "signal": "ccd", "min": 0, "max": 1}]),
+        [],
+        ["checks.0.signal: a signal of one value (a check measures one number), got ccd, an array of 128"],
+        scenario_text(checks=[{"kind": "mean", "signal": "v", "min": 0, "max": 1}]),
+    ),
+    (
+        "a plot of the CCD's array",
+        scenario_text(plots=[{"signals": ["v", "ccd"]}]),
+        [],
+        ["plots.0.signals: signals of one value each, got ccd, an array of 128"],
+        scenario_text(plots=[{"signals": ["v"]}]),
+    ),
+    (
+        "a plot of nothing",
+        scenario_text(plots=[{"signals": []}]),
+        [],
+        ["plots.0.signals: at least one signal"],
+        scenario_text(),
+    ),
 ]
 
 
@@ -326,3 +355,21 @@ def test_a_malformed_endpoint_exits_2_saying_what_an_endpoint_is(bad, tmp_path):
     r = frobot("controller", "motor", "--impl", "pid", "--connect", "tcp/127.0.0.1:1", "--wait", "1", cwd=tmp_path)
     assert r.returncode == 1 and "cannot open a Zenoh session: Unable to connect" in r.stderr, r.stderr
     assert ".rs:" not in r.stderr and "Traceback" not in r.stderr
+
+
+def test_setpoint_changes_on_consecutive_ticks_are_applied_as_written(tmp_path):
+    """The schedule the checks read is the one applied: changes one tick apart, each held from
+    its tick (before, times between ticks were rounded and could land on one tick, in the order
+    of their values)."""
+    from frobot.bridge.run import run_inproc
+    from frobot.bridge.scenario import parse
+
+    schedule = [[0, 1.17], [0.002, 2.0], [0.003, 1.0], [0.004, 1.5]]
+    data = yaml.safe_load(scenario_text(setpoints={"omega_in": schedule, "omega_out": 0.975}))
+    data.update(log=["omega_in"], log_interval=0.001, duration=0.01)
+    run_inproc(parse(data, tmp_path / "probe.yaml"), tmp_path / "out", quiet=True, mcap=False)
+    csv = tmp_path / "out" / "timeseries.csv"
+    column = csv.read_text().splitlines()[0].split(",").index("omega_in")
+    rows = np.loadtxt(csv, delimiter=",", skiprows=1)
+    held = {round(row[0], 6): row[column] for row in rows}
+    assert [held[t] for t in (0.0, 0.001, 0.002, 0.003, 0.004, 0.009)] == [1.17, 1.17, 2.0, 1.0, 1.5, 1.5]
