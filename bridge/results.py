@@ -3,6 +3,7 @@ checks.py, the plots in plots.py."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
@@ -31,7 +32,7 @@ class TimeseriesWriter:
         self.n = 0
         self.rows = 0
         self.file = open(path, "wb", buffering=0)
-        self.file.write((",".join(self.columns) + "\n").encode())
+        self.size = self.file.write((",".join(self.columns) + "\n").encode())  # bytes of whole rows
         self.raw = tempfile.TemporaryFile(prefix=".frobot-rows-", dir=path.parent)
 
     def add(self, row: np.ndarray) -> None:
@@ -45,11 +46,24 @@ class TimeseriesWriter:
             part = self.block[: self.n]
             line = self.line
             text = "".join([line % row + "\n" for row in map(tuple, part.tolist())])
-            # one write call for the whole block: a crash leaves whole rows, not half a line
-            os.write(self.file.fileno(), text.encode())
+            self._write_whole(text.encode())
             self.raw.write(part.tobytes())
             self.rows += self.n
             self.n = 0
+
+    def _write_whole(self, data: bytes) -> None:
+        """The block in as few write calls as the system takes (one, but for a short write): a
+        crash leaves whole rows. A write that fails (a full disk, a file size limit) takes back
+        what it wrote of the block, so the file still ends with a whole row."""
+        fd, view = self.file.fileno(), memoryview(data)
+        try:
+            while view:
+                view = view[os.write(fd, view) :]
+        except OSError:
+            with contextlib.suppress(OSError):
+                os.ftruncate(fd, self.size)
+            raise
+        self.size += len(data)
 
     def data(self) -> np.ndarray:
         """Every row so far, (rows, columns), read-only (mapped from the file, not copied)."""

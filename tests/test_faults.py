@@ -129,6 +129,29 @@ def test_fault_injection_is_refused_in_process(tmp_path):
     assert r.returncode == 2 and "faults.inject: the zenoh transport" in r.stderr
 
 
+def test_a_file_size_limit_mid_run_leaves_whole_rows_and_says_why(tmp_path):
+    """A write the system cuts short (here RLIMIT_FSIZE, as a full disk) left 7 of 13 fields of
+    a row at the end: the block's part that went in is taken back. Its positive control: the same
+    run without the limit writes every row."""
+    scenario = ROOT / "scenarios" / "land" / "constant_swing.yaml"
+    args = ["run", str(scenario), "--quiet", "--transport", "inproc", "--no-mcap", "--set", "duration=30"]
+    limited, free = tmp_path / "limited", tmp_path / "free"
+    cmd = " ".join(f"'{a}'" for a in FROBOT + args)
+    r = subprocess.run(
+        ["sh", "-c", f"ulimit -f 600 && exec {cmd} --out '{limited}'"], cwd=ROOT, capture_output=True, text=True
+    )
+    assert r.returncode == 1 and "File too large" in r.stderr, r.stderr
+    text = (limited / "timeseries.csv").read_text()
+    lines = text.splitlines()
+    width = len(lines[0].split(","))
+    assert text.endswith("\n"), text[-200:]  # (a row cut in its last field has all its commas)
+    assert all(len(line.split(",")) == width for line in lines) and len(lines) > 1000
+    summary = json.loads((limited / "summary.json").read_text())
+    assert summary["incomplete"] is True and "File too large" in summary["error"]
+    assert subprocess.run(FROBOT + args + ["--out", str(free)], cwd=ROOT).returncode == 0
+    assert len((free / "timeseries.csv").read_text().splitlines()) == 30 / 0.005 + 2 > len(lines)  # (t = 0 .. 30 s)
+
+
 def test_bridge_killed_leaves_readable_results_marked_incomplete(tmp_path):
     out = tmp_path / "crash"
     scenario = ROOT / "scenarios" / "land" / "constant_swing.yaml"
