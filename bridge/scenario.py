@@ -211,6 +211,21 @@ def _whole_multiple(value: float, step: float) -> bool:
     return round(ticks) >= 1 and abs(ticks - round(ticks)) <= 1e-9 * max(1.0, ticks)
 
 
+def _plant(fail, m: schema.ScenarioFile) -> dict[str, Any]:
+    """The parameters given, with the FMU's rules between them (plant/src/model.c refuses them
+    at initialization: after the folder is made, with exit 1)."""
+    plant = {k: v for k, v in m.plant if v is not None}
+    if plant.get("wheel_direction", 1.0) not in (1.0, -1.0):
+        raise fail(
+            "plant.wheel_direction", f"+1 (wheels mounted as usual) or -1 (reversed), got {plant['wheel_direction']}"
+        )
+    lo, hi = (float(plant.get(n, schema.PLANT_PARAMETERS[n].start) or 0.0) for n in ("phi_stop_min", "phi_stop_max"))
+    if lo >= hi:
+        name = "phi_stop_min" if "phi_stop_min" in plant else "phi_stop_max"
+        raise fail(f"plant.{name}", f"phi_stop_min below phi_stop_max (the leg's two stops), got {lo:g} and {hi:g} rad")
+    return plant
+
+
 def _setpoint_times(fail, m: schema.ScenarioFile, raw: dict[str, Any]) -> None:
     """Every change of a setpoint at a tick: a time between two would be moved to the nearer one
     (two changes then on one tick), while the checks read the schedule as written."""
@@ -447,6 +462,7 @@ def parse(data: Any, path: Path | str) -> Scenario:
         raise fail("duration", f"a whole multiple of the base step {m.step} s, got {m.duration}")
     if not _whole_multiple(m.log_interval, m.step):
         raise fail("log_interval", f"a whole multiple of the base step {m.step} s, got {m.log_interval}")
+    plant = _plant(fail, m)
     _setpoint_times(fail, m, data.get("setpoints") or {})
     controllers = _controllers(fail, m, list(data.get("controllers") or {}))
     known = _signals(fail, controllers, m.setpoints)
@@ -466,7 +482,7 @@ def parse(data: Any, path: Path | str) -> Scenario:
         duration=m.duration,
         step=m.step,
         fmi_version=m.fmi_version,
-        plant={k: v for k, v in m.plant if v is not None},
+        plant=plant,
         controllers=controllers,
         setpoints=m.setpoints,
         log=log,

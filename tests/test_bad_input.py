@@ -220,6 +220,20 @@ CASES = [
         ["plots.0.signals: signals of one value each, got ccd, an array of 128"],
         scenario_text(plots=[{"signals": ["v"]}]),
     ),
+    (  # (the FMU refused these two at initialization: exit 1, after the results folder was made)
+        "wheels half reversed",
+        scenario_text(plant={"wheel_direction": 0.5}),
+        [],
+        ["plant.wheel_direction: +1 (wheels mounted as usual) or -1 (reversed), got 0.5"],
+        scenario_text(plant={"wheel_direction": -1}),
+    ),
+    (
+        "the leg's stops crossed",
+        scenario_text(),
+        ["plant.phi_stop_min=2"],
+        ["plant.phi_stop_min: phi_stop_min below phi_stop_max (the leg's two stops), got 2 and 1.0472 rad"],
+        ["plant.phi_stop_min=1"],
+    ),
     (
         "a plot of nothing",
         scenario_text(plots=[{"signals": []}]),
