@@ -99,12 +99,17 @@ def plan(
     several it is an axis (axes from --set replace the scenario's `sweep:` points). Validates
     every point (ScenarioError on the first bad one) before anything runs."""
     path = Path(path)
-    axes, fixed = [], list(base_overrides)
+    axes: list[list[tuple[str, Any]]] = []
+    fixed = list(base_overrides)
     for a in sets:
         key, sep, text = a.partition("=")
         if not sep or not key:
             raise ScenarioError(f"--set {a}", "", "expected dotted.path=value1,value2,...")
         values = _values(text, path, a)
+        swept = {axis[0][0] for axis in axes}
+        if key in swept or (len(values) > 1 and any(f.partition("=")[0] == key for f in fixed)):
+            # (each point's value would replace the other's, silently)
+            raise ScenarioError(f"--set {a}", key, "one --set per swept path: give all its values in one")
         if len(values) == 1:
             fixed.append(a)
         else:

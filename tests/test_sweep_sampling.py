@@ -182,3 +182,19 @@ def test_a_bad_value_of_a_set_axis_names_that_option():
         plan(LAND / "omega_in_sweep.yaml", ["plant.mu_roll=0.5,1.5"])
     assert e.value.path == "--set plant.mu_roll=0.5,1.5" and e.value.field == "plant.mu_roll"
     assert "a number in [0, 1], got 1.5 (point 01_mu_roll=1.5)" in str(e.value)
+
+
+@pytest.mark.parametrize(
+    "sets",
+    [["duration=1,2", "duration=3,4"], ["duration=1,2", "duration=3"], ["duration=3", "duration=1,2"]],
+)
+def test_two_sets_of_one_swept_path_are_refused(sets):
+    """Each point took one of them and the other's values never ran (1,2 then 3,4 ran 3, 4, 3, 4).
+    Positive controls: two paths swept together, and one fixed value set twice (the last wins, as
+    in frobot run)."""
+    with pytest.raises(ScenarioError) as e:
+        plan(LAND / "omega_in_sweep.yaml", sets)
+    assert e.value.field == "duration" and "one --set per swept path" in str(e.value)
+    p = plan(LAND / "omega_in_sweep.yaml", ["duration=1,2", "setpoints.omega_in=1,2"])
+    assert [tuple(pt.values()) for pt in p.points] == [(1, 1), (1, 2), (2, 1), (2, 2)]
+    assert plan(LAND / "omega_in_sweep.yaml", ["duration=3", "duration=1"]).fixed == ["duration=3", "duration=1"]
