@@ -21,7 +21,10 @@ from frobot.bridge.units import unit
 from frobot.plant.paper import eq12
 
 EPS = 1e-12  # s: window and segment bounds take the sample at the bound itself
-AVERAGED = ("mean", "band", "final", "std", "reach")  # `average` > 0: the statistic of the period mean
+# `average` > 0: the statistic of the period mean, its running sum from the run's start (a mean
+# begun at the window's start would be of fewer samples there: a step's "from" the mean of a
+# part of a stroke)
+AVERAGED = ("mean", "band", "final", "std", "reach", "steps")
 RISE_LIMITS = (0.1, 0.9)  # rise time: from 10 % to 90 % of the step (python-control's default)
 # A sample beyond this is no physical value (and sums of squares of it would overflow): a check
 # on it has no value, like one on a NaN.
@@ -208,7 +211,7 @@ def _reach(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
 
 def _steps(check: Check, t: np.ndarray, y: np.ndarray, *, setpoints: dict, **_) -> Measured:
     schedule = [(a, b) for a, b in setpoints[check.setpoint] if check.window[0] <= a < check.window[1]]
-    steps = step_responses(t, y, schedule, check.average, check.tolerance)
+    steps = step_responses(t, y, schedule, 0.0, check.tolerance)  # (y is averaged already: evaluate)
     extra = {"steps": steps}
     if not steps:
         return None, f"no step of {check.setpoint} in the window", extra

@@ -182,6 +182,21 @@ def test_steps_of_first_order_responses():
             assert s[metric] == pytest.approx(expected, abs=2e-3)
 
 
+def test_steps_average_from_the_runs_start_not_the_windows():
+    """A step at 5 s on a ripple of period 1 s, averaged over that period: a window that begins
+    0.1 s before the step gives the step the same "from" (the period mean, 0.3) and the same
+    metrics as one that begins 3 s before. Before, the average began at the window: its "from"
+    was the mean of a tenth of a ripple."""
+    y = np.where(T < 5.0, 0.3, first_order(T, 5.0, 0.3, 0.5, 0.3)) + 0.05 * np.sin(2 * np.pi * T)
+    sp = {"v": [(0.0, 0.3), (5.0, 0.5)]}
+    late, early = (
+        run(check("steps", window=(w0, 10.0), setpoint="v", average=1.0, tolerance=0.05, max=6), T, y, sp)
+        for w0 in (4.9, 2.0)
+    )
+    assert late["steps"][0]["from"] == pytest.approx(0.3, abs=1e-9)
+    assert late["steps"] == early["steps"] and late["value"] == early["value"]
+
+
 def test_steps_overshoot_of_an_underdamped_response():
     """A second-order step response, zeta 0.3: overshoot 100 exp(-zeta pi / sqrt(1 - zeta^2)) = 37.2 %."""
     zeta, wn = 0.3, 4.0
