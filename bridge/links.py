@@ -10,12 +10,14 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import os
 import socket
 import sys
 import tempfile
 import threading
 import time
+import traceback
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -30,7 +32,7 @@ from frobot.controllers import protocol
 from frobot.controllers.net import ConfigError, json_replies
 from frobot.controllers.protocol import keys
 from frobot.controllers.roles import ROLES
-from frobot.controllers.sdk import has_step_vector, implementation
+from frobot.controllers.sdk import described, has_step_vector, implementation
 
 
 class ControllerFault(RuntimeError):
@@ -179,9 +181,10 @@ class InprocLink:
 
     transport = "inproc"
 
-    def __init__(self, controllers: dict[str, ControllerSpec], *, vectors: bool = True):
+    def __init__(self, controllers: dict[str, ControllerSpec], *, vectors: bool = True, quiet: bool = False):
         """vectors: step the controllers that have the SDK's fast path (`step_vector`) through
-        it; False steps every one through its dict `step` (the same numbers, slower)."""
+        it; False steps every one through its dict `step` (the same numbers, slower). quiet: a
+        controller that raises is a `crashed` fault without its traceback on stderr."""
         self.controllers = {}
         self.params = {name: dict(spec.params) for name, spec in controllers.items()}
         self.refused: str | None = None  # a controller that could not be made: said by start
@@ -193,16 +196,27 @@ class InprocLink:
                 self.refused = f"controller {name} could not take this run's config: {type(e).__name__}: {e}"
                 break
         self.vectors = vectors
+        self.quiet = quiet
         self.replies: dict[str, Reply] = {}
         self.stats = LinkStats()
+
+    def _crashed(self, role: str, e: BaseException) -> ControllerFault:
+        """A controller that raised: the fault its own process's host would report, with the
+        traceback on stderr as that host prints it (the bridge's own code did not fail)."""
+        if not self.quiet:
+            traceback.print_exception(e, file=sys.stderr)
+        return ControllerFault(role, "crashed", described(e), 0.0)
 
     def start(self, timeout: float) -> dict[str, dict[str, Any]]:
         """As a host that cannot take its config says so over Zenoh: StartError, which the bridge
         records in summary.json ("did not start: ...")."""
         if self.refused is not None:
             raise StartError(self.refused)
-        for c in self.controllers.values():
-            c.reset()
+        for name, c in self.controllers.items():
+            try:
+                c.reset()
+            except Exception as e:
+                raise StartError(f"controller {name}'s reset raised {described(e)}") from e
         host = socket.gethostname()
         return {
             name: {"host": host, "impl": c.name, "params": self.params[name], "transport": "inproc"}
@@ -214,7 +228,10 @@ class InprocLink:
         for role in [roles] if isinstance(roles, str) else roles:
             r = ROLES[role]
             inputs = values if values is not None else self._bus[self._i_in[role]]
-            out = r.pack_outputs(self.controllers[role].step(t, r.unpack_inputs(inputs.tolist())))
+            try:
+                out = r.pack_outputs(self.controllers[role].step(t, r.unpack_inputs(inputs.tolist())))
+            except (Exception, SystemExit) as e:  # (a missing output too: pack says which)
+                raise self._crashed(role, e) from e
             _check_reply(self.stats, role, tick, out)
             self.replies[role] = Reply(role, tick, out)
 
@@ -273,16 +290,26 @@ class InprocLink:
         for role in due:
             if role in vector_wiring:
                 step_vector, pick, outputs, in_range = vector_wiring[role]
-                values = step_vector(t, pick(view))
-                if len(values) != len(outputs):
+                try:
+                    values = step_vector(t, pick(view))
+                except (Exception, SystemExit) as e:
+                    raise self._crashed(role, e) from e
+                try:
+                    count = len(values)
+                except TypeError:
+                    detail = f"step_vector returned a {type(values).__name__}"
+                    raise ControllerFault(role, "rejected", detail, 0.0) from None
+                if count != len(outputs):
                     detail = f"step_vector returned {len(values)} values, expected {len(outputs)}"
                     raise ControllerFault(role, "rejected", detail, 0.0)
-                if not in_range(values):  # every value within its port's range (NaN is not), else say which
-                    _check_reply(self.stats, role, tick, values)
                 try:
+                    if not in_range(values):  # every value within its port's range (NaN is not), else say which
+                        _check_reply(self.stats, role, tick, values)
                     for i, v in zip(outputs, values):
                         view[i] = v  # a float64 view takes floats
                 except TypeError:  # an int, say: as the dict path's float()
+                    if not all(isinstance(v, numbers.Real) for v in values):  # (as its own host says)
+                        raise ControllerFault(role, "rejected", "outputs that are not numbers", 0.0) from None
                     for i, v in zip(outputs, values):
                         view[i] = float(v)  # type: ignore[call-overload]  # typeshed says int
                 continue
@@ -290,7 +317,10 @@ class InprocLink:
             inputs = {name: view[i] for name, i in scalars}
             for name, where in arrays:
                 inputs[name] = bus[where].copy()  # the controller may keep it; the bus changes
-            values = pack(step(t, inputs))
+            try:
+                values = pack(step(t, inputs))
+            except (Exception, SystemExit) as e:  # (a missing output too: pack says which)
+                raise self._crashed(role, e) from e
             for v, (lo, hi) in zip(values, bounds):
                 if not lo <= v <= hi:
                     _check_reply(self.stats, role, tick, values)

@@ -58,7 +58,7 @@ from frobot.controllers.net import json_replies, open_session, wait_matched
 from frobot.controllers.protocol import Rejected, keys
 from frobot.controllers.roles import ROLES
 from frobot.controllers.roles import role as get_role
-from frobot.controllers.sdk import Controller, has_step_vector, implementation
+from frobot.controllers.sdk import Controller, described, has_step_vector, implementation
 
 SESSION_CHECK_EVERY = 0.5  # s between two config fetches for an unknown session
 FIFO = 64  # the input subscriber's queue (see bridge/links.py: a big one costs CPU per message)
@@ -162,12 +162,15 @@ class ControllerFailed(Exception):
         self.tick, self.time = 0, 0.0  # where, set by the host
 
 
-def _described(e: BaseException) -> str:
-    """'RuntimeError: what it says', also for an exception whose str() itself raises."""
+def _a_float(v: Any) -> bool:
+    """A number a float can hold (not a string, nor an int past a float's range)."""
+    if not isinstance(v, numbers.Real):
+        return False
     try:
-        return f"{type(e).__name__}: {e}"
-    except Exception:
-        return f"{type(e).__name__} (its message could not be read)"
+        float(v)
+    except OverflowError:
+        return False
+    return True
 
 
 class RoleState:
@@ -221,7 +224,7 @@ class RoleState:
                 try:
                     y = step_vector(t, x)
                 except (Exception, SystemExit) as e:  # (a sys.exit in a controller is a crash too)
-                    raise ControllerFailed(name, "crashed", _described(e)) from e
+                    raise ControllerFailed(name, "crashed", described(e)) from e
                 try:
                     count = len(y)
                 except TypeError:
@@ -237,7 +240,7 @@ class RoleState:
             try:
                 return pack(step(t, unpack(x)))
             except (Exception, SystemExit) as e:  # (a missing output too: pack says which)
-                raise ControllerFailed(name, "crashed", _described(e)) from e
+                raise ControllerFailed(name, "crashed", described(e)) from e
 
         return by_dict
 
@@ -433,14 +436,14 @@ class Host:
         try:
             self.configure(cfgs)
         except (Exception, SystemExit) as e:  # parameters it does not take, another grouping, a reset that raises
-            why = _described(e)
+            why = described(e)
             self.say(f"the config of session {session:#x} is not usable: {why}")
             self.old_sessions.add(session)  # its next messages: rejected at once, not configured again
             role = next(iter(cfgs))
             try:  # that bridge ends its run with the reason, not a deadline
                 _say_refused(self, cfgs[role], role, why)
             except Exception as failed:
-                self.say(f"could not tell the bridge of session {session:#x}: {_described(failed)}")
+                self.say(f"could not tell the bridge of session {session:#x}: {described(failed)}")
             return False
         self.say(f"a new bridge run on {self.run_id!r} (session {session:#x}, was {old:#x}): reset and reconfigured")
         return True
@@ -552,16 +555,16 @@ class Host:
                 try:
                     out.extend(y)  # (not +=: a numpy array on the right would be added to the list)
                 except TypeError as e:
-                    detail = f"outputs that are not a sequence: {_described(e)}"
+                    detail = f"outputs that are not a sequence: {described(e)}"
                     raise ControllerFailed(r.name, "rejected", detail) from e
                 r.last_tick = tick
             try:
                 self.last_reply = self.codec.encode(tick, t, out)
-            except (struct.error, TypeError) as e:  # a value that is not a number: whose?
+            except (struct.error, TypeError, OverflowError) as e:  # a value that is not a float: whose?
                 at = 0
                 for r, _, _ in due:
                     n = len(r.role.outputs)
-                    if not all(isinstance(v, numbers.Real) for v in out[at : at + n]):
+                    if not all(_a_float(v) for v in out[at : at + n]):
                         break
                     at += n
                 raise ControllerFailed(r.name, "rejected", f"outputs that are not numbers: {e}") from e
@@ -616,7 +619,7 @@ def _configure_or_say_why(host: Host, cfgs: dict[str, dict[str, Any]]) -> None:
         host.configure(cfgs)
     except (Exception, SystemExit) as e:
         role = next(iter(cfgs))
-        _say_refused(host, cfgs[role], role, _described(e))
+        _say_refused(host, cfgs[role], role, described(e))
         raise
 
 

@@ -320,9 +320,14 @@ def check_values(values: Sequence[float], names: Sequence[str], lo: Sequence[flo
     (A NaN fails every comparison, so `lo <= v <= hi` is False for it too.)"""
     for v, name, a, b in zip(values, names, lo, hi):
         if not a <= v <= b:
-            if not math.isfinite(v):
+            try:
+                shown = f"{v:g}"
+                finite = math.isfinite(v)
+            except OverflowError:  # an int past a float's range: out of range too
+                shown, finite = f"an integer of {int(v).bit_length()} bits", True
+            if not finite:
                 raise Rejected("non_finite", f"{name} is not finite")
-            raise Rejected("range", f"{name} = {v:g} outside [{_bound(a)}, {_bound(b)}]")
+            raise Rejected("range", f"{name} = {shown} outside [{_bound(a)}, {_bound(b)}]")
 
 
 def _bound(x: float) -> str:

@@ -359,6 +359,14 @@ def has_step_vector(controller: Controller | type[Controller]) -> bool:
 _REGISTRY: dict[tuple[str, str], type[Controller]] = {}
 
 
+def described(e: BaseException) -> str:
+    """'RuntimeError: what it says', also for an exception whose str() itself raises."""
+    try:
+        return f"{type(e).__name__}: {e}"
+    except Exception:
+        return f"{type(e).__name__} (its message could not be read)"
+
+
 def register(role: str, name: str):
     """Class decorator: make an implementation available as ROLE / NAME."""
 
@@ -384,7 +392,13 @@ def implementation(role: str, name: str) -> type[Controller]:
         return _REGISTRY[(role, name)]
     eps = _entry_points()
     if (role, name) in eps:
-        cls = eps[(role, name)].load()
+        try:
+            cls = eps[(role, name)].load()
+        except Exception as e:  # (its package is broken or half installed: say which entry point)
+            raise KeyError(
+                f"{name!r} for role {role!r}: its entry point {eps[(role, name)].value!r} does not import "
+                f"({type(e).__name__}: {e})"
+            ) from None
         cls.role, cls.name = role, name
         _REGISTRY[(role, name)] = cls
         return cls

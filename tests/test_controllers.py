@@ -470,9 +470,10 @@ def test_inproc_runs_the_fast_path_and_gives_the_dict_paths_bits(tmp_path):
         "t.yaml",
     )
     assert run_inproc(spec, tmp_path / "fast", quiet=True, mcap=False)["passed"]
-    with pytest.raises(AssertionError, match="dict step"):  # negative control: the dict path calls it
-        link = InprocLink(spec.controllers, vectors=False)
-        Bridge(spec, _fmu_for(spec), link, tmp_path / "slow", run_id="s", quiet=True, mcap=False).run()
+    # negative control: the dict path calls it (a controller that raises: a crashed fault)
+    link = InprocLink(spec.controllers, vectors=False, quiet=True)
+    s = Bridge(spec, _fmu_for(spec), link, tmp_path / "slow", run_id="s", quiet=True, mcap=False).run()
+    assert [(f["kind"], f["detail"]) for f in s["faults"]] == [("crashed", "AssertionError: the dict step was called")]
 
 
 def test_the_fast_path_checks_outputs_as_the_dict_path_does(tmp_path):
@@ -504,28 +505,41 @@ def test_the_fast_path_checks_outputs_as_the_dict_path_does(tmp_path):
         assert fault["kind"] == "rejected" and says in fault["detail"] and fault["tick"] == 0
 
 
-def test_a_crash_keeps_every_row_taken_before_it(tmp_path):
-    """A controller with a bug (it raises at t = 0.0305 s) crashes the run: the summary says where,
-    and timeseries.csv keeps every row logged before it, the last one included (a row
-    is written while the next exchange waits, so the crash path writes it). The same controller
-    without the bug runs to the end (positive control)."""
+def test_a_crash_keeps_every_row_taken_before_it(tmp_path, monkeypatch):
+    """The bridge raising (a bug of ours, planted in the in-process link's exchange from t = 0.0305 s
+    on) crashes the run: the summary says where, and timeseries.csv keeps every row logged before
+    it, the last one included (a row is written while the next exchange waits, so the crash path
+    writes it). A controller raising there is a crashed fault, and keeps the same rows. The run
+    without either runs to the end (positive control)."""
     import json
+
+    from frobot.bridge.links import InprocLink
 
     @register("motor", "_crash_at")
     class CrashAt(PidMotor):
-        params = {**PidMotor.params, "at": 1.0}
+        params = {**PidMotor.params, "at": 1.0, "bridge": False}
 
         def step_vector(self, t, x):
-            if t >= self.p["at"]:
+            if t >= self.p["at"] and not self.p["bridge"]:
                 raise RuntimeError("a bug")
             return super().step_vector(t, x)
 
-    def spec(at):
+    exchange = InprocLink.exchange
+
+    def buggy_exchange(self, due, tick, t, timeout, meanwhile=None):
+        motor = self.controllers["motor"]
+        if motor.p["bridge"] and t >= motor.p["at"]:
+            raise RuntimeError("a bug")
+        return exchange(self, due, tick, t, timeout, meanwhile)
+
+    monkeypatch.setattr(InprocLink, "exchange", buggy_exchange)
+
+    def spec(at, bridge=True):
         return parse(
             {
                 "duration": 0.05,
                 "log_interval": 0.01,
-                "controllers": {"motor": {"impl": "_crash_at", "params": {"at": at}}},
+                "controllers": {"motor": {"impl": "_crash_at", "params": {"at": at, "bridge": bridge}}},
                 "setpoints": {"omega_in": 1.2, "omega_out": 0.9},
                 "log": ["u_motor_l", "phi_l"],
                 "checks": [],
@@ -545,6 +559,10 @@ def test_a_crash_keeps_every_row_taken_before_it(tmp_path):
     full = np.genfromtxt(tmp_path / "whole" / "timeseries.csv", delimiter=",", names=True)
     got = np.genfromtxt(tmp_path / "crash" / "timeseries.csv", delimiter=",", names=True)
     assert got.tobytes() == full[:4].tobytes()
+    fault = run_inproc(spec(0.0305, bridge=False), tmp_path / "fault", quiet=True)
+    assert [(f["kind"], f["time"]) for f in fault["faults"]] == [("crashed", 0.031)] and "error" not in fault
+    got = np.genfromtxt(tmp_path / "fault" / "timeseries.csv", delimiter=",", names=True)
+    assert got[:4].tobytes() == full[:4].tobytes() and all(got["u_motor_l"][4:] == 0.0)  # then the safe state
     # run.mcap finished too (its rows are written in batches): the rows written, in a whole file
     from mcap.reader import make_reader
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from frobot.controllers import Controller
 from frobot.controllers.net import free_tcp_port
 from helpers import late_roles
 
@@ -329,10 +330,81 @@ def test_a_controller_that_raises_in_its_own_process_is_a_crashed_fault_that_nam
     (f,) = s["faults"]
     assert (rc, host_rc, f["kind"], f["tick"]) == (1, 1, "rejected", 300), (f, err)
     assert f["detail"].startswith("step_vector returned 1 values, expected 2")
+    rc, s, host_rc, err = _run_with_a_bug(tmp_path, "huge")  # (its host's encoder raised OverflowError)
+    (f,) = s["faults"]
+    assert (rc, host_rc, f["kind"], f["tick"]) == (1, 1, "rejected", 300), (f, err)
+    assert "outputs that are not numbers" in f["detail"], f
     rc, s, host_rc, err = _run_with_a_bug(tmp_path, "raise", "--realtime")
     assert rc == 1 and host_rc == 1, err
     f = only_fault(s, "crashed")  # (a loaded machine may add deadline_misses: the motor late before its bug)
     assert f["kind"] == "crashed" and f["tick"] in range(300, 320) and "not waited out" in f["action"], f
+
+
+def _inproc_with_a_bug(tmp_path, bug: str) -> tuple[dict, str]:
+    """constant_swing in the bridge's process (1 s), the motor PID with BUG from 0.3 s on, through
+    its step_vector or, for `dict_...`, its dict step: (summary, stderr)."""
+    import contextlib
+    import io
+
+    from frobot.bridge.run import run_inproc
+    from frobot.bridge.scenario import load
+    from frobot.controllers import register
+    from frobot.controllers.motor import PidMotor
+    from frobot.controllers.roles import ROLES
+
+    class Buggy(PidMotor):
+        def step_vector(self, t, x):
+            y = super().step_vector(t, x)
+            if t >= 0.3 and bug == "raise":
+                raise RuntimeError(f"a bug at t = {t:g} s")
+            if t >= 0.3 and bug == "not_numbers":
+                return ("1.0", y[1])
+            if t >= 0.3 and bug == "huge":
+                return (10**400, y[1])
+            return y
+
+    class DictBuggy(PidMotor):
+        step_vector = Controller.step_vector  # (no fast path: the dict step)
+
+        def step(self, t, inputs):
+            u = PidMotor.step_vector(self, t, [inputs[n] for n in ROLES["motor"].input_names])
+            out = dict(zip(ROLES["motor"].output_names, u))
+            if t >= 0.3 and bug == "dict_raise":
+                raise RuntimeError(f"a bug at t = {t:g} s")
+            if t >= 0.3 and bug == "dict_missing":
+                del out["u_motor_r"]
+            return out
+
+    register("motor", f"inproc_{bug}")(DictBuggy if bug.startswith("dict_") else Buggy)
+    sets = [f"controllers.motor.impl=inproc_{bug}", "checks=[]", "duration=1", "faults.policy=wait"]
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        s = run_inproc(load(SWING, sets), tmp_path / bug, mcap=False)
+    return s, err.getvalue()
+
+
+def test_in_process_a_controller_that_raises_is_a_crashed_fault_as_over_zenoh(tmp_path):
+    """In the bridge's process a controller's exception was the run's: a traceback, no verdict
+    line, `faults: []`. Now it is a `crashed` fault as over Zenoh (the same detail but for "reported
+    by its host"), which ends the run though the policy is wait; its traceback goes to stderr as
+    its host's would. Values that are not floats are `rejected`. The positive control: the same
+    controller without its bug runs to the end."""
+    s, err = _inproc_with_a_bug(tmp_path, "none")
+    assert (s["faults"], s["timing"]["steps"], s["incomplete"]) == ([], 1000, False), err
+    for bug in ("raise", "dict_raise"):
+        s, err = _inproc_with_a_bug(tmp_path, bug)
+        (f,) = s["faults"]
+        assert (f["kind"], f["role"], f["tick"], f["recovered"]) == ("crashed", "motor", 300, False), f
+        assert f["detail"] == "RuntimeError: a bug at t = 0.3 s" and "not waited out" in f["action"], f
+        assert s["incomplete"] is False and "error" not in s and s["timing"]["steps"] == 301
+        assert "Traceback" in err and "a bug at t = 0.3 s" in err
+    s, _ = _inproc_with_a_bug(tmp_path, "dict_missing")
+    (f,) = s["faults"]
+    assert f["kind"] == "crashed" and "returned no value for output 'u_motor_r'" in f["detail"], f
+    for bug, said in (("not_numbers", "outputs that are not numbers"), ("huge", "u_motor_l = an integer of 1329 bits")):
+        s, _ = _inproc_with_a_bug(tmp_path, bug)
+        (f,) = s["faults"]
+        assert (f["kind"], f["tick"], "error" in s) == ("rejected", 300, False) and said in f["detail"], f
 
 
 def test_a_controller_that_cannot_start_is_named_at_once_not_after_the_start_timeout(tmp_path):

@@ -1,7 +1,7 @@
 """A controller with a bug, from outside the package, for the tests: the built-in ROLE / BASE
 implementation until t >= AT s, then BUG: `raise` (it raises RuntimeError), `garbled` (it raises
 one whose message has a lone surrogate and an ANSI escape), `count` (its step_vector returns one
-value too few), `ndarray` (it returns its values as a numpy array: no bug), `slow` (it takes 0.2 s
+value too few), `huge` (its first value an int no float holds), `ndarray` (it returns its values as a numpy array: no bug), `slow` (it takes 0.2 s
 once, then is itself again), `reset` (its reset raises: it cannot start) or `none` (no bug: the
 positive control). Run as
 `python buggy_controller.py ROLE BASE BUG AT RUN_ID ENDPOINT`; it serves like `frobot controller`
@@ -37,6 +37,8 @@ class Buggy(implementation(role, base)):  # type: ignore[misc, valid-type]
             raise RuntimeError("\udcff \x1b[31mred")
         if t >= at and bug == "ndarray":
             return np.asarray(y)
+        if t >= at and bug == "huge":
+            return (10**400, *y[1:])
         if t >= at and bug == "count":
             return y[:-1]
         if t >= at and bug == "slow" and not self.__dict__.get("was_slow"):
