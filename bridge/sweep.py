@@ -446,10 +446,12 @@ def run_sweep(
 
 def _clear_earlier_sweep(out: Path, p: Plan) -> None:
     """An earlier sweep's tables, plot and point folders in `out` go first: an interrupted sweep
-    must not leave them beside its own, where they would pass for its points."""
+    must not leave them beside its own, where they would pass for its points. A point folder is
+    named NN_... and holds a summary.json (an earlier sweep of other points had other names)."""
     for name in ("sweep.csv", "sweep.parquet", "sweep.json", "sweep.png"):
         (out / name).unlink(missing_ok=True)
-    for name in p.names:
+    earlier = [d.name for d in out.glob("[0-9][0-9]*_*") if d.is_dir() and (d / "summary.json").exists()]
+    for name in [*p.names, *earlier]:
         shutil.rmtree(out / name, ignore_errors=True)
 
 

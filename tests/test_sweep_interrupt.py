@@ -44,6 +44,8 @@ def test_an_interrupted_sweep_keeps_the_points_done_and_says_it_has_no_verdict(t
     out = tmp_path / "cut"
     (out / NAMES[4]).mkdir(parents=True)  # an earlier sweep's, in the same folder: it must not pass for this one's
     (out / NAMES[4] / "summary.json").write_text('{"passed": true}')
+    (out / "07_omega_in=9").mkdir()  # one of an earlier sweep of other points (it stayed)
+    (out / "07_omega_in=9" / "summary.json").write_text('{"passed": true}')
     (out / "sweep.png").write_bytes(b"an earlier plot")
     proc = sweep(out, "duration=600")  # about 8 s a point here: the second is running when the first is done
     started = time.monotonic()
