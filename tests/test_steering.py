@@ -66,6 +66,21 @@ def test_figure8_two_laps(tmp_path, impl):
     assert (tmp_path / "plots" / "path.png").exists()
 
 
+def test_figure8s_two_laps_are_two_laps_of_its_track():
+    """The scenario's "at least two laps" asks for two laps of the Gerono curve it drives, whose
+    length is integrated here (scipy's quad, an oracle of its own): 18.29 m a lap at a = 3 m, not
+    the 17.8 m it said before (its check then asked for 97 % of two laps)."""
+    from scipy.integrate import quad
+
+    sc = load(LAND / "figure8.yaml")
+    a = sc.plant.get("track_size", 1.5)  # (plant/variables.py's default)
+    assert sc.plant["track"] == 3 and a == 3.0
+    lap = quad(lambda t: a * np.hypot(np.cos(t), np.cos(2 * t)), 0, 2 * np.pi, limit=200)[0]
+    assert lap == pytest.approx(18.2917, abs=1e-4)
+    (laps,) = [c for c in sc.checks if c.name.startswith("at least two laps")]
+    assert 2 * lap <= laps.min <= 2 * lap + 0.05
+
+
 def test_turning_radius_and_top_speed(tmp_path):
     for name, expected in (("turning_radius", 0.5), ("top_speed", 1.0)):
         s = run_inproc(load(LAND / f"{name}.yaml"), tmp_path / name, quiet=True)

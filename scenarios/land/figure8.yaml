@@ -3,8 +3,8 @@
 # linear CCD and followed with the front rudder while the fuzzy PID holds 0.47 m/s. "The
 # velocity is controlled within 0.40-0.55 m/s, and the average velocity is about 0.47 m/s."
 # Track: lemniscate of Gerono x = a sin t, y = a sin t cos t with a = 3 m: 6 m by 3 m, about
-# 17.8 m a lap, tightest radius a/4 = 0.75 m at the top and bottom of each lobe (the robot turns
-# no tighter than 0.5 m). Start: the front wheel on the top of the right lobe, heading +x.
+# 18.3 m a lap (6.10 a), tightest radius 0.63 m (0.21 a) near the top and bottom of each lobe (the
+# robot turns no tighter than 0.5 m). Start: the front wheel on the top of the right lobe, heading +x.
 name: figure8
 description: Fig. 23, 8-shaped line following at 0.47 m/s, CCD steering and fuzzy PID speed
 duration: 85.0
@@ -28,7 +28,7 @@ checks:
   - {name: never loses the line, kind: band, signal: line_lost, min: 0.0, max: 0.0}
   - {name: front wheel within 8 cm of the line, kind: band, signal: track_error, min: -0.08, max: 0.08}
   - {name: lateral error std, kind: std, signal: track_error, window: [6, end], max: 0.03}
-  - {name: at least two laps (35.6 m), kind: final, signal: distance, min: 35.6}
+  - {name: at least two laps (36.6 m), kind: final, signal: distance, min: 36.6}
 plots:
   - title: path
     kind: xy
