@@ -82,8 +82,14 @@ class TimeseriesWriter:
 def write_json(path: Path, data: dict[str, Any]) -> None:
     """Atomic: a reader sees the old file or the new one, never half of one."""
     tmp = path.with_suffix(".json.part")
-    tmp.write_text(json.dumps(data, indent=2, default=_plain) + "\n")
-    os.replace(tmp, path)
+    text = json.dumps(data, indent=2, default=_plain) + "\n"
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except OSError as e:  # (a folder in its place, a full disk): say the file meant, leave no .part
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise type(e)(e.errno, e.strerror, str(path)) from None
 
 
 def _plain(x: Any) -> Any:

@@ -9,6 +9,7 @@ with its inputs open, so a tool runs it open loop or connects its own controller
 
 from __future__ import annotations
 
+import errno
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -126,13 +127,19 @@ def export_ssp(scenario, out: Path, *, version: str = "1.0", fmu: Path | None = 
     )
     ssv = parameter_values(scenario.name, scenario.plant, types, version=version)
     out = Path(out)
+    if out.is_dir():  # (its .part would be written beside it, outside the folder)
+        raise IsADirectoryError(errno.EISDIR, "Is a directory", str(out))
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_suffix(out.suffix + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        for entry, data in (("SystemStructure.ssd", ssd), (ssv_entry, ssv), (fmu_entry, Path(fmu).read_bytes())):
-            info = zipfile.ZipInfo(entry, date_time=ZIP_TIME)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            z.writestr(info, data)
-    tmp.replace(out)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            for entry, data in (("SystemStructure.ssd", ssd), (ssv_entry, ssv), (fmu_entry, Path(fmu).read_bytes())):
+                info = zipfile.ZipInfo(entry, date_time=ZIP_TIME)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                z.writestr(info, data)
+        tmp.replace(out)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return out

@@ -387,3 +387,21 @@ def test_setpoint_changes_on_consecutive_ticks_are_applied_as_written(tmp_path):
     rows = np.loadtxt(csv, delimiter=",", skiprows=1)
     held = {round(row[0], 6): row[column] for row in rows}
     assert [held[t] for t in (0.0, 0.001, 0.002, 0.003, 0.004, 0.009)] == [1.17, 1.17, 2.0, 1.0, 1.5, 1.5]
+
+
+def test_an_output_where_a_folder_stands_is_named_and_leaves_no_part_file(tmp_path):
+    """export-ssp into an existing folder wrote `<folder>.part` beside it, outside the folder, and
+    named that in its error; a run whose summary.json is a folder named summary.json.part. Both
+    exit 2 naming the path given. Positive control: export-ssp to a file's path writes it."""
+    (tmp_path / "probe.yaml").write_text(scenario_text())
+    folder = tmp_path / "out"
+    folder.mkdir()
+    r = frobot("export-ssp", "probe.yaml", "--out", f"{folder}/", cwd=tmp_path)
+    assert_refused(r, f"{folder}: Is a directory")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "probe.yaml"] and not any(folder.iterdir())
+    (folder / "summary.json").mkdir()
+    r = frobot("run", "probe.yaml", "--transport", "inproc", "--quiet", "--out", folder, cwd=tmp_path)
+    assert_refused(r, f"{folder / 'summary.json'}: Is a directory")
+    assert ".part" not in r.stderr and not list(folder.glob("*.part"))
+    assert frobot("export-ssp", "probe.yaml", "--out", folder / "probe.ssp", cwd=tmp_path).returncode == 0
+    assert (folder / "probe.ssp").stat().st_size > 1000

@@ -1,9 +1,9 @@
 """A controller with a bug, from outside the package, for the tests: the built-in ROLE / BASE
 implementation until t >= AT s, then BUG: `raise` (it raises RuntimeError), `garbled` (it raises
 one whose message has a lone surrogate and an ANSI escape), `count` (its step_vector returns one
-value too few), `huge` (its first value an int no float holds), `ndarray` (it returns its values as a numpy array: no bug), `slow` (it takes 0.2 s
-once, then is itself again), `reset` (its reset raises: it cannot start) or `none` (no bug: the
-positive control). Run as
+value too few), `huge` (its first value an int no float holds), `ndarray` (it returns its values
+as a numpy array: no bug), `slow` (it takes 0.2 s once, then is itself again), `reset` (its reset
+raises: it cannot start) or `none` (no bug: the positive control). Run as
 `python buggy_controller.py ROLE BASE BUG AT RUN_ID ENDPOINT`; it serves like `frobot controller`
 (its output, traceback included, on stderr)."""
 
