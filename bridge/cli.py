@@ -351,6 +351,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"  {len(summary['points'])} points, {t['sim_time_s']:g} s simulated in {t['wall_time_s']:.1f} s "
             f"on {t['backend']} ({t['sim_s_per_wall_s']:.1f} simulated s per wall s)"
         )
+        if summary["cut_short"]:
+            n, total = len(summary["cut_short"]), len(summary["points"])
+            print(f"  the spread is of {total - n} of {total} points: {n} ended early (sweep.json's cut_short)")
         shown = summary["report"] or [k for k in summary["spread"] if k.startswith("check_")]
         for name, s in summary["spread"].items():
             if name in shown:
@@ -360,6 +363,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 )
         tables = "sweep.csv" + (", sweep.parquet" if summary["parquet"] else "")
         print(f"  table {out}/{{{tables}}}, plot {out / 'sweep.png'}")
+    passed = sum(p["passed"] for p in summary["points"])  # the verdict line, --quiet too (as frobot run's)
+    print(
+        f"{'PASS' if summary['passed'] else 'FAIL'}  {Path(args.scenario).stem}: {passed} of "
+        f"{len(summary['points'])} points passed; results in {out}"
+    )
     return EXIT_OK if summary["passed"] else EXIT_FAILED
 
 

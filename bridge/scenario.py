@@ -470,6 +470,8 @@ def parse(data: Any, path: Path | str) -> Scenario:
     for i, s in enumerate(log):
         if s not in known:
             raise fail(f"log.{i}", f"a plant variable, setpoint or controller output, got {short_repr(s)}")
+        if s in log[:i]:  # (timeseries.csv would have the column twice)
+            raise fail(f"log.{i}", f"each signal once, got {s} again")
     checks = _checks(fail, m, known, m.setpoints, log)
     faults = _faults(fail, m, controllers)
     plots = _plots(fail, m, known, log)

@@ -231,11 +231,16 @@ def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: 
         finally:
             _Worker.running = False
         files = {p.relative_to(tmp).as_posix(): p.read_bytes() for p in sorted(Path(tmp).rglob("*")) if p.is_file()}
+    ended = [f for f in s.get("faults", []) if not f.get("recovered")]
     return {
         "passed": s["passed"],
         "checks": s["checks"],
         "metrics": s["metrics"],
         "timing": s["timing"],
+        "duration_s": sc.duration,
+        "faults": "; ".join(
+            f"{f['role']} {f['kind'] if f['kind'] != f['role'] else 'fault'} at t = {f['time']:g} s" for f in ended
+        ),
         **({"error": s["error"]} if "error" in s else {}),
         "worker": f"{socket.gethostname()}:{os.getpid()}",
         "files": files,
@@ -455,8 +460,16 @@ def _clear_earlier_sweep(out: Path, p: Plan) -> None:
         shutil.rmtree(out / name, ignore_errors=True)
 
 
+def _ran_to_its_end(r: dict[str, Any]) -> bool:
+    """The point's run was not ended early (by a fault, or an error of its own)."""
+    return "error" not in r and r["timing"]["sim_time_s"] >= r.get("duration_s", 0.0) * (1 - 1e-9)
+
+
 def _row(plan_: Plan, i: int, r: dict[str, Any]) -> dict[str, Any]:
     row: dict[str, Any] = {"point": plan_.names[i], **plan_.points[i], "passed": r["passed"]}
+    # how far it ran, and the faults not recovered: a point a fault ended early has checks of
+    # that part only (left out of the spread)
+    row["sim_time_s"], row["faults"] = r["timing"]["sim_time_s"], r.get("faults", "")
     if "error" in r:  # (a point that raised: no checks, no metrics)
         row["error"] = r["error"]
     for k, c in enumerate(r["checks"]):  # by position: a sweep may rename a check per point
@@ -533,6 +546,8 @@ def write_tables(
         w.writerows(rows)
     parquet = _write_parquet(out / "sweep.parquet", rows, columns)
     sim = sum(r["timing"]["sim_time_s"] for r in results)
+    cut_short = [plan_.names[i] for i, r in zip(order, results) if not _ran_to_its_end(r)]
+    whole = [row for row in rows if row["point"] not in cut_short]
     summary = {
         "scenario": str(plan_.path),
         "points": rows,
@@ -540,7 +555,8 @@ def write_tables(
         "interrupted": interrupted,
         **({"error": str(error)} if error is not None else {}),
         "not_run": [n for i, n in enumerate(plan_.names) if i not in done],
-        "spread": spread(rows),
+        "spread": spread(whole),  # of the points that ran to their end
+        "cut_short": cut_short,
         "report": list(plan_.spec.get("metrics", {})),
         "parquet": parquet,
         "timing": {

@@ -235,6 +235,13 @@ CASES = [
         ["plant.phi_stop_min=1"],
     ),
     (
+        "a signal logged twice",
+        scenario_text(log=["v", "x", "v"]),
+        [],
+        ["log.2: each signal once, got v again"],
+        scenario_text(log=["v", "x"]),
+    ),
+    (
         "a plot of nothing",
         scenario_text(plots=[{"signals": []}]),
         [],
