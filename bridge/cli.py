@@ -316,7 +316,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.jobs is not None and args.jobs < 1:
         _err(f"sweep: --jobs {args.jobs}: expected a number of processes, 1 or more")
         return EXIT_BAD_INPUT
-    out = Path(args.out) if args.out else sweep_folder(load(args.scenario).name)
+    scenario_name = load(args.scenario).name
+    out = Path(args.out) if args.out else sweep_folder(scenario_name)
     if why := _cannot_write(out):
         _err(f"sweep: {why}")
         return EXIT_BAD_INPUT
@@ -337,6 +338,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     except PointError as e:  # (the tables are written: sweep.json says which points were not run)
         _err(f"sweep: {e}; the points done are in the tables in {out}")
+        print(f"FAIL  {scenario_name}: stopped by a point that could not be run; results in {out}")
         return EXIT_FAILED
     if summary["interrupted"]:
         n, total = len(summary["points"]), len(summary["points"]) + len(summary["not_run"])
@@ -365,7 +367,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"  table {out}/{{{tables}}}, plot {out / 'sweep.png'}")
     passed = sum(p["passed"] for p in summary["points"])  # the verdict line, --quiet too (as frobot run's)
     print(
-        f"{'PASS' if summary['passed'] else 'FAIL'}  {Path(args.scenario).stem}: {passed} of "
+        f"{'PASS' if summary['passed'] else 'FAIL'}  {scenario_name}: {passed} of "
         f"{len(summary['points'])} points passed; results in {out}"
     )
     return EXIT_OK if summary["passed"] else EXIT_FAILED
@@ -594,8 +596,8 @@ def cmd_list(args: argparse.Namespace) -> int:
             try:
                 cls = implementation(name, impl)
                 defaults = cls.check_params({})
-            except Exception as e:  # a broken plugin must not hide the others
-                print(f"  {impl}: cannot be loaded: {e}")
+            except (Exception, SystemExit) as e:  # a broken plugin must not hide the others
+                print(f"  {impl}: cannot be loaded: {e.args[0] if isinstance(e, KeyError) else e}")
                 continue
             doc = (cls.__doc__ or "").strip().splitlines()
             print(f"  {impl}" + (f": {doc[0]}" if doc and cls.__doc__ is not Controller.__doc__ else ""))
@@ -898,7 +900,10 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         _err(str(e))
         return EXIT_BAD_INPUT
-    except (FileExistsError, NotADirectoryError, IsADirectoryError) as e:  # --out and the like
+    except IsADirectoryError as e:  # a folder where a file is to be written
+        _err(f"{e.filename}: {e.strerror}: expected a file's path there (a folder stands in its place)")
+        return EXIT_BAD_INPUT
+    except (FileExistsError, NotADirectoryError) as e:  # --out and the like
         _err(f"{e.filename}: {e.strerror}: expected a folder to write in (or a file's path for --out FILE)")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

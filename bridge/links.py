@@ -138,6 +138,15 @@ def _check_reply(stats: LinkStats, role: str, tick: int, values) -> None:
         raise ControllerFault(role, "rejected", str(e), 0.0) from None
 
 
+def _numbers_in_range(stats: LinkStats, role: str, tick: int, values: Sequence[Any]) -> list[float]:
+    """The values of a step_vector that failed the range test, as floats when they are numbers
+    within their ports' ranges after all; else a `rejected` fault saying why (as its own host)."""
+    if not all(isinstance(v, numbers.Real) for v in values):  # (a dict gives its keys)
+        raise ControllerFault(role, "rejected", "outputs that are not numbers", 0.0)
+    _check_reply(stats, role, tick, values)
+    return [float(v) for v in values]
+
+
 def _differs(role: str, was: dict[str, Any], now: dict[str, Any], session: int) -> str | None:
     """What differs between two info replies of `role` (the host at the start, the one back in
     its place): its implementation, or its parameters with their defaults (pid given ki=4000,
@@ -192,7 +201,7 @@ class InprocLink:
             cls = implementation(name, spec.impl)
             try:  # (its design may fail on the scenario's plant: an LQR without control authority)
                 self.controllers[name] = cls(spec.period, **spec.params)
-            except Exception as e:
+            except (Exception, SystemExit) as e:
                 self.refused = f"controller {name} could not take this run's config: {type(e).__name__}: {e}"
                 break
         self.vectors = vectors
@@ -215,7 +224,7 @@ class InprocLink:
         for name, c in self.controllers.items():
             try:
                 c.reset()
-            except Exception as e:
+            except (Exception, SystemExit) as e:
                 raise StartError(f"controller {name}'s reset raised {described(e)}") from e
         host = socket.gethostname()
         return {
@@ -303,13 +312,15 @@ class InprocLink:
                     detail = f"step_vector returned {len(values)} values, expected {len(outputs)}"
                     raise ControllerFault(role, "rejected", detail, 0.0)
                 try:
-                    if not in_range(values):  # every value within its port's range (NaN is not), else say which
-                        _check_reply(self.stats, role, tick, values)
+                    ok = in_range(values)  # every value within its port's range (NaN is not)
+                except Exception:  # (not numbers: a str, or a dict's keys)
+                    ok = False
+                if not ok:  # say why, or go on with them as floats
+                    values = _numbers_in_range(self.stats, role, tick, values)
+                try:
                     for i, v in zip(outputs, values):
                         view[i] = v  # a float64 view takes floats
                 except TypeError:  # an int, say: as the dict path's float()
-                    if not all(isinstance(v, numbers.Real) for v in values):  # (as its own host says)
-                        raise ControllerFault(role, "rejected", "outputs that are not numbers", 0.0) from None
                     for i, v in zip(outputs, values):
                         view[i] = float(v)  # type: ignore[call-overload]  # typeshed says int
                 continue

@@ -222,7 +222,9 @@ def _plant(fail, m: schema.ScenarioFile) -> dict[str, Any]:
     lo, hi = (float(plant.get(n, schema.PLANT_PARAMETERS[n].start) or 0.0) for n in ("phi_stop_min", "phi_stop_max"))
     if lo >= hi:
         name = "phi_stop_min" if "phi_stop_min" in plant else "phi_stop_max"
-        raise fail(f"plant.{name}", f"phi_stop_min below phi_stop_max (the leg's two stops), got {lo:g} and {hi:g} rad")
+        raise fail(
+            f"plant.{name}", f"phi_stop_min below phi_stop_max (the leg's two stops), got {lo:.7g} and {hi:.7g} rad"
+        )
     return plant
 
 
@@ -232,12 +234,17 @@ def _setpoint_times(fail, m: schema.ScenarioFile, raw: dict[str, Any]) -> None:
     for name, schedule in m.setpoints.items():
         given = raw.get(name)
         first = len(schedule) - len(given) if isinstance(given, list) else 0  # (the pair at 0 s added)
+        ticks = [round(t / m.step) for t, _ in schedule]
         for i, (t, _) in enumerate(schedule[first:]):
             if t != 0.0 and not _whole_multiple(t, m.step):
                 raise fail(
                     f"setpoints.{name}.{i}",
                     f"a time on the base step's grid (a whole multiple of {m.step} s: a change takes effect at "
                     f"a tick), got {t}",
+                )
+            if i + first and ticks[i + first] == ticks[i + first - 1]:  # (within the grid's rounding)
+                raise fail(
+                    f"setpoints.{name}.{i}", f"a time at least a step ({m.step} s) after the one before, got {t}"
                 )
 
 

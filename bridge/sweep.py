@@ -21,6 +21,7 @@ import json
 import math
 import multiprocessing as mp
 import os
+import re
 import shutil
 import signal
 import sys
@@ -92,6 +93,11 @@ class Plan:
     setpoints: list[dict[str, list[tuple[float, float]]]]
 
 
+def _overlap(a: str, b: str) -> bool:
+    """Two dotted paths of which one sets the other, or a part of it (setpoints, setpoints.v)."""
+    return a == b or a.startswith(b + ".") or b.startswith(a + ".")
+
+
 def plan(
     path: Path | str, sets: list[str], base_overrides: Sequence[str] = (), *, plot: list[str] | None = None
 ) -> Plan:
@@ -103,11 +109,13 @@ def plan(
     fixed = list(base_overrides)
     for a in sets:
         key, sep, text = a.partition("=")
+        key = key.strip()
         if not sep or not key:
             raise ScenarioError(f"--set {a}", "", "expected dotted.path=value1,value2,...")
         values = _values(text, path, a)
-        swept = {axis[0][0] for axis in axes}
-        if key in swept or (len(values) > 1 and any(f.partition("=")[0] == key for f in fixed)):
+        swept = [axis[0][0] for axis in axes]
+        given = [f.partition("=")[0].strip() for f in fixed]
+        if any(_overlap(key, k) for k in swept) or (len(values) > 1 and any(_overlap(key, k) for k in given)):
             # (each point's value would replace the other's, silently)
             raise ScenarioError(f"--set {a}", key, "one --set per swept path: give all its values in one")
         if len(values) == 1:
@@ -123,6 +131,13 @@ def plan(
         raise ScenarioError(path, "sweep", "a sweep: field in the scenario or --set PATH=V1,V2,...")
     else:
         points = sampling.points(spec, base.raw, path)
+        for a in sets:  # one the points' own values would replace, silently (a relative range's base is not)
+            key = a.partition("=")[0].strip()
+            if any(_overlap(key, k) for k in points[0]):
+                without = load(path, [f for f in fixed if f != a])
+                if sampling.points(dict(without.sweep), without.raw, path) == points:
+                    expected = "a path the scenario's sweep does not set at every point: sweep it (--set PATH=V1,V2)"
+                    raise ScenarioError(f"--set {a}", key, expected)
     if plot:
         spec = {**spec, "plot": plot}
     durations, setpoints = [], []
@@ -455,7 +470,7 @@ def _clear_earlier_sweep(out: Path, p: Plan) -> None:
     named NN_... and holds a summary.json (an earlier sweep of other points had other names)."""
     for name in ("sweep.csv", "sweep.parquet", "sweep.json", "sweep.png"):
         (out / name).unlink(missing_ok=True)
-    earlier = [d.name for d in out.glob("[0-9][0-9]*_*") if d.is_dir() and (d / "summary.json").exists()]
+    earlier = [d.name for d in out.iterdir() if _a_point_folder(d)] if out.is_dir() else []
     for name in [*p.names, *earlier]:
         shutil.rmtree(out / name, ignore_errors=True)
 
@@ -463,6 +478,11 @@ def _clear_earlier_sweep(out: Path, p: Plan) -> None:
 def _ran_to_its_end(r: dict[str, Any]) -> bool:
     """The point's run was not ended early (by a fault, or an error of its own)."""
     return "error" not in r and r["timing"]["sim_time_s"] >= r.get("duration_s", 0.0) * (1 - 1e-9)
+
+
+def _a_point_folder(folder: Path) -> bool:
+    """A folder point_name could have named (NN_key=value_...) that holds a point's summary.json."""
+    return bool(re.fullmatch(r"[0-9]{2,}_(.*=.*)?", folder.name)) and (folder / "summary.json").is_file()
 
 
 def _row(plan_: Plan, i: int, r: dict[str, Any]) -> dict[str, Any]:

@@ -162,17 +162,6 @@ class ControllerFailed(Exception):
         self.tick, self.time = 0, 0.0  # where, set by the host
 
 
-def _a_float(v: Any) -> bool:
-    """A number a float can hold (not a string, nor an int past a float's range)."""
-    if not isinstance(v, numbers.Real):
-        return False
-    try:
-        float(v)
-    except OverflowError:
-        return False
-    return True
-
-
 class RoleState:
     """One role of a host: its controller and where it is in the session."""
 
@@ -560,11 +549,11 @@ class Host:
                 r.last_tick = tick
             try:
                 self.last_reply = self.codec.encode(tick, t, out)
-            except (struct.error, TypeError, OverflowError) as e:  # a value that is not a float: whose?
+            except (struct.error, TypeError) as e:  # a value that is not a number: whose?
                 at = 0
                 for r, _, _ in due:
                     n = len(r.role.outputs)
-                    if not all(_a_float(v) for v in out[at : at + n]):
+                    if not all(isinstance(v, numbers.Real) for v in out[at : at + n]):
                         break
                     at += n
                 raise ControllerFailed(r.name, "rejected", f"outputs that are not numbers: {e}") from e

@@ -321,7 +321,7 @@ def check_values(values: Sequence[float], names: Sequence[str], lo: Sequence[flo
     for v, name, a, b in zip(values, names, lo, hi):
         if not a <= v <= b:
             try:
-                shown = f"{v:g}"
+                shown = f"{float(v):g}"  # (a Fraction has no :g)
                 finite = math.isfinite(v)
             except OverflowError:  # an int past a float's range: out of range too
                 shown, finite = f"an integer of {int(v).bit_length()} bits", True

@@ -394,7 +394,7 @@ def implementation(role: str, name: str) -> type[Controller]:
     if (role, name) in eps:
         try:
             cls = eps[(role, name)].load()
-        except Exception as e:  # (its package is broken or half installed: say which entry point)
+        except (Exception, SystemExit) as e:  # (its package is broken or half installed: say which entry point)
             raise KeyError(
                 f"{name!r} for role {role!r}: its entry point {eps[(role, name)].value!r} does not import "
                 f"({type(e).__name__}: {e})"

@@ -206,6 +206,13 @@ CASES = [
         ["setpoints.omega_in.1: a time on the base step's grid (a whole multiple of 0.001 s", "got 0.0015"],
         scenario_text(setpoints={"omega_in": [[0, 1.17], [0.002, 2.0], [0.003, 1.0]], "omega_out": 0.975}),
     ),
+    (  # (within the grid's rounding, both on tick 100: the second held, the check read a step to the first)
+        "two setpoint changes on one tick",
+        scenario_text(setpoints={"omega_in": [[0, 1.17], [0.1, 2.0], [0.1000000000001, 1.0]], "omega_out": 0.975}),
+        [],
+        ["setpoints.omega_in.2: a time at least a step (0.001 s) after the one before, got 0.1000000000001"],
+        scenario_text(setpoints={"omega_in": [[0, 1.17], [0.1, 2.0], [0.101, 1.0]], "omega_out": 0.975}),
+    ),
     (  # (it ran to the end, then the check found no column named ccd: a traceback, no verdict)
         "a check on the CCD's array",
         scenario_text(checks=[{"kind": "mean", "signal": "ccd", "min": 0, "max": 1}]),
@@ -231,7 +238,7 @@ CASES = [
         "the leg's stops crossed",
         scenario_text(),
         ["plant.phi_stop_min=2"],
-        ["plant.phi_stop_min: phi_stop_min below phi_stop_max (the leg's two stops), got 2 and 1.0472 rad"],
+        ["plant.phi_stop_min: phi_stop_min below phi_stop_max (the leg's two stops), got 2 and 1.047198 rad"],
         ["plant.phi_stop_min=1"],
     ),
     (

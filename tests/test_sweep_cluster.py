@@ -203,7 +203,7 @@ def test_a_worker_killed_mid_sweep_loses_nothing_and_counts_nothing_twice(cluste
     s = json.loads((out / "sweep.json").read_text())
     assert [d["point"] for d in s["details"]] == sorted({d["point"] for d in s["details"]}) and len(s["details"]) == 6
     assert s["timing"]["sim_time_s"] == pytest.approx(6 * 20)  # every point counted once
-    assert stdout.count("PASS") == 6
+    assert stdout.count("  PASS  ") == 6 and stdout.splitlines()[-1].startswith("PASS  robust_speed_steps: 6 of 6")
     survivor = f":{cluster.workers[1].pid}"
     for key in running:  # the points the dead worker was running came back from the other one
         i = int(key.rsplit("-", 1)[1])

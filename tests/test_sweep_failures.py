@@ -114,3 +114,4 @@ def test_a_point_a_fault_ended_early_is_left_out_of_the_spread(tmp_path):
     assert s["cut_short"] == ["01_k_stop=1e+09"] and s["spread"]["check_0"]["n"] == 1
     assert s["spread"]["check_0"]["mean"] == float(rows[0]["check_0"])
     assert "the spread is of 1 of 2 points: 1 ended early" in r.stdout
+    assert r.stdout.splitlines()[-1] == f"FAIL  constant_swing: 1 of 2 points passed; results in {out}"

@@ -46,6 +46,9 @@ def test_an_interrupted_sweep_keeps_the_points_done_and_says_it_has_no_verdict(t
     (out / NAMES[4] / "summary.json").write_text('{"passed": true}')
     (out / "07_omega_in=9").mkdir()  # one of an earlier sweep of other points (it stayed)
     (out / "07_omega_in=9" / "summary.json").write_text('{"passed": true}')
+    for mine in ("2026-12-23_baseline", "99_notes"):  # not a point's name: the user's, kept
+        (out / mine).mkdir()
+        (out / mine / "summary.json").write_text("{}")
     (out / "sweep.png").write_bytes(b"an earlier plot")
     proc = sweep(out, "duration=600")  # about 8 s a point here: the second is running when the first is done
     started = time.monotonic()
@@ -73,7 +76,8 @@ def test_an_interrupted_sweep_keeps_the_points_done_and_says_it_has_no_verdict(t
     assert [p["point"] for p in s["points"]] == [d["point"] for d in s["details"]] == NAMES[:1]
     with open(out / "sweep.csv", newline="") as f:
         assert [row["point"] for row in csv.DictReader(f)] == NAMES[:1]
-    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == NAMES[:1]  # no half-written point
+    kept = sorted(p.name for p in out.iterdir() if p.is_dir())
+    assert kept == ["00_omega_in=0.78", "2026-12-23_baseline", "99_notes"]  # no half-written point, no earlier one
     assert (out / NAMES[0] / "summary.json").is_file() and (out / "sweep.png").read_bytes()[:4] == b"\x89PNG"
     assert point_folders() <= before  # the ended point's temporary folder went with it
 

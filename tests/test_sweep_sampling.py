@@ -198,3 +198,18 @@ def test_two_sets_of_one_swept_path_are_refused(sets):
     p = plan(LAND / "omega_in_sweep.yaml", ["duration=1,2", "setpoints.omega_in=1,2"])
     assert [tuple(pt.values()) for pt in p.points] == [(1, 1), (1, 2), (2, 1), (2, 2)]
     assert plan(LAND / "omega_in_sweep.yaml", ["duration=3", "duration=1"]).fixed == ["duration=3", "duration=1"]
+
+
+def test_a_set_the_sweep_would_replace_is_refused():
+    """A path and a part of it swept together (setpoints.omega_in, setpoints), or one value of a
+    path the scenario's own sweep sets at every point: each point took the other's value, and the
+    --set never ran. Positive controls: the scenario's sweep with a --set of another path; and a
+    relative range, which takes the --set as its base (test_random_samples_take_...)."""
+    sets = ["setpoints.omega_in=1,2", "setpoints={omega_in: 3, omega_out: 1},{omega_in: 4, omega_out: 1}"]
+    with pytest.raises(ScenarioError, match="one --set per swept path"):
+        plan(LAND / "omega_in_sweep.yaml", sets)
+    with pytest.raises(ScenarioError, match="a path the scenario's sweep does not set at every point") as e:
+        plan(LAND / "omega_in_sweep.yaml", ["setpoints.omega_in =2.0"])
+    assert e.value.field == "setpoints.omega_in"
+    p = plan(LAND / "omega_in_sweep.yaml", ["setpoints.omega_out=1.0"])
+    assert [pt["setpoints.omega_in"] for pt in p.points] == [0.78, 1.17, 1.56, 1.95, 2.34]

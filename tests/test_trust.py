@@ -345,6 +345,7 @@ def _inproc_with_a_bug(tmp_path, bug: str) -> tuple[dict, str]:
     its step_vector or, for `dict_...`, its dict step: (summary, stderr)."""
     import contextlib
     import io
+    from fractions import Fraction
 
     from frobot.bridge.run import run_inproc
     from frobot.bridge.scenario import load
@@ -361,6 +362,10 @@ def _inproc_with_a_bug(tmp_path, bug: str) -> tuple[dict, str]:
                 return ("1.0", y[1])
             if t >= 0.3 and bug == "huge":
                 return (10**400, y[1])
+            if t >= 0.3 and bug == "a_dict":
+                return dict(zip(ROLES["motor"].output_names, y))
+            if t >= 0.3 and bug == "fraction":  # (a number whose :g format raises)
+                return (Fraction(100), y[1])
             return y
 
     class DictBuggy(PidMotor):
@@ -401,7 +406,12 @@ def test_in_process_a_controller_that_raises_is_a_crashed_fault_as_over_zenoh(tm
     s, _ = _inproc_with_a_bug(tmp_path, "dict_missing")
     (f,) = s["faults"]
     assert f["kind"] == "crashed" and "returned no value for output 'u_motor_r'" in f["detail"], f
-    for bug, said in (("not_numbers", "outputs that are not numbers"), ("huge", "u_motor_l = an integer of 1329 bits")):
+    for bug, said in (
+        ("not_numbers", "outputs that are not numbers"),
+        ("a_dict", "outputs that are not numbers"),  # (its keys: the range test raised KeyError)
+        ("huge", "u_motor_l = an integer of 1329 bits"),
+        ("fraction", "u_motor_l = 100 outside [-30, 30]"),  # (before: past the range test, to the FMU)
+    ):
         s, _ = _inproc_with_a_bug(tmp_path, bug)
         (f,) = s["faults"]
         assert (f["kind"], f["tick"], "error" in s) == ("rejected", 300, False) and said in f["detail"], f
