@@ -807,10 +807,10 @@ class RealTime:
         in real time (`overrun`, role bridge)."""
         limit = self.sc.faults.miss_limit
         ticks, late = int(self.hist.sum()), self._late_ticks()
-        self.loop_ended()
+        steal_and_wait = self.loop_ended()
         if ticks and late > limit * ticks:
             counts = {"misses_over_5ms": late, "misses_woken_late": self.misses_woken_late}
-            why = late_ticks_text({**counts, **(self.steal_and_wait or {})})
+            why = late_ticks_text({**counts, **steal_and_wait})
             entry = self.b.record_fault(
                 "bridge",
                 "overrun",
@@ -837,13 +837,14 @@ class RealTime:
     def _late_ticks(self) -> int:
         return int(self.hist[self.LATE_BIN + 1 :].sum())
 
-    def loop_ended(self) -> None:
+    def loop_ended(self) -> dict[str, float | None]:
         """The machine's steal and the tick thread's wait over the loop, read once on the tick's
-        thread as the loop ends (before its priority goes back): `cpu_steal_ms`, the CPU time
-        the hypervisor took from this VM, all its CPUs together; `tick_wait_ms`, how long the tick
-        thread waited runnable for a CPU here. None where the system does not say."""
+        thread as the loop ends (before its priority goes back), then the same each call:
+        `cpu_steal_ms`, the CPU time the hypervisor took from this VM, all its CPUs together;
+        `tick_wait_ms`, how long the tick thread waited runnable for a CPU here. None where the
+        system does not say (or the loop never began)."""
         if self.steal_and_wait is not None:
-            return
+            return self.steal_and_wait
         steal, wait = scheduling.cpu_steal_s(), scheduling.run_delay_s()
 
         def grown_ms(now: float | None, then: float | None, digits: int) -> float | None:
@@ -855,6 +856,7 @@ class RealTime:
             "cpu_steal_ms": grown_ms(steal, self.steal0, 0),
             "tick_wait_ms": grown_ms(wait, self.wait0, 3),
         }
+        return self.steal_and_wait
 
     def _percentile(self, q: float) -> float:
         counts = np.cumsum(self.hist)
@@ -875,6 +877,6 @@ class RealTime:
                 "drift_ms": (wall - steps * self.sc.step) * 1e3,
                 "safe_state_s": self.safe_ticks * self.sc.step,
                 "misses_woken_late": self.misses_woken_late,
-                **(self.steal_and_wait or {"cpu_steal_ms": None, "tick_wait_ms": None}),
+                **self.loop_ended(),  # (as read when the loop ended)
             }
         }
