@@ -202,7 +202,7 @@ class InprocLink:
             try:  # (its design may fail on the scenario's plant: an LQR without control authority)
                 self.controllers[name] = cls(spec.period, **spec.params)
             except (Exception, SystemExit) as e:
-                self.refused = f"controller {name} could not take this run's config: {type(e).__name__}: {e}"
+                self.refused = f"controller {name} could not take this run's config: {described(e)}"
                 break
         self.vectors = vectors
         self.quiet = quiet

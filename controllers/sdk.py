@@ -397,7 +397,7 @@ def implementation(role: str, name: str) -> type[Controller]:
         except (Exception, SystemExit) as e:  # (its package is broken or half installed: say which entry point)
             raise KeyError(
                 f"{name!r} for role {role!r}: its entry point {eps[(role, name)].value!r} does not import "
-                f"({type(e).__name__}: {e})"
+                f"({described(e)})"
             ) from None
         cls.role, cls.name = role, name
         _REGISTRY[(role, name)] = cls
