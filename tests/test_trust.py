@@ -448,8 +448,12 @@ def test_a_stay_host_that_the_next_run_names_otherwise_says_so_to_that_bridge(tm
         assert host.wait(timeout=30) == 1, host.stderr.read()
     finally:
         end(first, host, second)
-    error = summary(tmp_path / "two")["error"]
-    assert "the new bridge run names this host 'solo', not 'motor': restart the process" in error, error
+    # said before the run began (its start error), or, when the host's word comes after the first
+    # tick was sent (a loaded machine), as a `refused` fault at tick 0: the same words either way
+    s = summary(tmp_path / "two")
+    said = s.get("error") or " ".join(f["detail"] for f in s["faults"] if f["kind"] == "refused")
+    assert "the new bridge run names this host 'solo', not 'motor': restart the process" in said, s
+    assert s["passed"] is False
 
 
 def test_a_host_of_roles_the_scenario_groups_otherwise_is_named_at_once(tmp_path):
