@@ -315,7 +315,10 @@ def inproc_paths(
             for name, (vectors, mcap) in ways.items():
                 out = Path(tmp) / f"{name}{i}"
                 link = InprocLink(sc.controllers, vectors=vectors)
-                s = Bridge(sc, _fmu_for(sc), link, out, run_id=f"bench-{name}", quiet=True, mcap=mcap).run()
+                try:
+                    s = Bridge(sc, _fmu_for(sc), link, out, run_id=f"bench-{name}", quiet=True, mcap=mcap).run()
+                finally:
+                    link.close()
                 best[name] = max(best[name], s["timing"]["real_time_factor"])
                 series[name] = (out / "timeseries.csv").read_bytes()
             best["bare"] = max(best.get("bare", 0.0), _bare_loop_once(fmu, duration, scenario))

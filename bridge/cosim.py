@@ -217,8 +217,11 @@ class Bridge:
         for where, value in self.i_safe:
             values[where] = value
 
-    def record_fault(self, role: str, kind: str, detail: str, k: int, detected_after_s: float) -> dict[str, Any]:
-        ends = kind in ENDS_THE_RUN
+    def record_fault(
+        self, role: str, kind: str, detail: str, k: int, detected_after_s: float, *, ends: bool = False
+    ) -> dict[str, Any]:
+        """ends: the run ends whatever the policy (as for the kinds in ENDS_THE_RUN)."""
+        ends = ends or kind in ENDS_THE_RUN
         entry = {
             "time": k * self.sc.step,
             "tick": k,
@@ -228,6 +231,8 @@ class Bridge:
             "detected_after_s": round(detected_after_s, 4),
             "action": (
                 f"safe state; the run ends (a {kind} fault is not waited out)"
+                if kind in ENDS_THE_RUN
+                else "safe state; the run ends (this fault is not waited out, whatever the policy)"
                 if ends
                 else f"safe state, policy {self.sc.faults.policy}"
             ),
@@ -550,9 +555,11 @@ class Lockstep:
             if entry.get("role") == fault.role and entry.get("kind") == fault.kind:
                 entry["retries"] = entry.get("retries", 0) + 1  # the same fault again while waiting it out
             else:
-                entry = b.record_fault(fault.role, fault.kind, fault.detail, k, fault.detected_after_s)
+                entry = b.record_fault(
+                    fault.role, fault.kind, fault.detail, k, fault.detected_after_s, ends=fault.ends_run
+                )
                 chain.append(entry)
-            if faults.policy != "wait" or fault.kind in ENDS_THE_RUN:
+            if faults.policy != "wait" or fault.kind in ENDS_THE_RUN or fault.ends_run:
                 return False
             left = max(0.0, faults.max_wait - (time.monotonic() - waited_since))
             pending = [n for n in due if n not in got]
@@ -683,14 +690,15 @@ class RealTime:
         else:
             self.last_tick_late = False
 
-    def _fault(self, role: str, kind: str, detail: str, k: int, after: float) -> bool:
-        """Record it; True when the run ends."""
-        entry = self.b.record_fault(role, kind, detail, k, after)
-        if kind in ENDS_THE_RUN:  # (a restarted host that fails in its replay: its `left` was not got past)
+    def _fault(self, role: str, kind: str, detail: str, k: int, after: float, *, ends: bool = False) -> bool:
+        """Record it; True when the run ends. ends: whatever the policy."""
+        ends = ends or kind in ENDS_THE_RUN
+        entry = self.b.record_fault(role, kind, detail, k, after, ends=ends)
+        if ends:  # (a restarted host that fails in its replay: its `left` was not got past)
             for peer in self.link.peers(role):
                 if peer in self.replayed:
                     self.replayed.pop(peer)["recovered"] = False
-        if self.sc.faults.policy != "wait" or kind in ENDS_THE_RUN:
+        if self.sc.faults.policy != "wait" or ends:
             return True
         self.away[role] = (entry, time.monotonic(), k)
         self.newest[role] = self.owed_since[role] = None
@@ -775,8 +783,11 @@ class RealTime:
                 if self.owed_since[role] is None:
                     self.owed_since[role] = now
             link.send(sending, k, t, record=True)  # one message per host
-        except ControllerFault as fault:  # an in-process controller computed values out of range
-            stop = self._fault(fault.role, fault.kind, fault.detail, k, 0.0) or stop
+        except ControllerFault as fault:  # an in-process controller's: values out of range, a step cut short
+            stop = (
+                self._fault(fault.role, fault.kind, fault.detail, k, fault.detected_after_s, ends=fault.ends_run)
+                or stop
+            )
         if due:
             self.exchanges += 1
         if self.away or stop:

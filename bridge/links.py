@@ -28,6 +28,7 @@ import numpy as np
 import zenoh
 
 from frobot.bridge.scenario import ControllerSpec
+from frobot.bridge.step_watch import StepOverran, StepWatch
 from frobot.controllers import protocol
 from frobot.controllers.net import ConfigError, json_replies
 from frobot.controllers.protocol import keys
@@ -42,6 +43,7 @@ class ControllerFault(RuntimeError):
         super().__init__(f"{role}: {kind}: {detail}")
         self.role, self.kind, self.detail, self.detected_after_s = role, kind, detail, detected_after_s
         self.partial: dict[str, tuple[float, ...]] = {}  # valid replies of this tick gathered before the fault
+        self.ends_run = False  # not waited out whatever the policy (kinds in cosim.ENDS_THE_RUN are not either)
 
 
 class StartError(RuntimeError):
@@ -190,42 +192,74 @@ class InprocLink:
 
     transport = "inproc"
 
-    def __init__(self, controllers: dict[str, ControllerSpec], *, vectors: bool = True, quiet: bool = False):
+    def __init__(
+        self,
+        controllers: dict[str, ControllerSpec],
+        *,
+        vectors: bool = True,
+        quiet: bool = False,
+        reply_timeout: float = 5.0,
+    ):
         """vectors: step the controllers that have the SDK's fast path (`step_vector`) through
         it; False steps every one through its dict `step` (the same numbers, slower). quiet: a
-        controller that raises is a `crashed` fault without its traceback on stderr."""
-        self.controllers = {}
+        controller that raises is a `crashed` fault without its traceback on stderr.
+        reply_timeout: wall s a step may take before it is cut short, a `deadline` fault that
+        ends the run (bridge/step_watch.py; from start() to close()). The controllers are made
+        by start(), as a host makes them when it takes the run's config."""
+        self.specs = controllers
+        self.classes = {name: implementation(name, spec.impl) for name, spec in controllers.items()}
         self.params = {name: dict(spec.params) for name, spec in controllers.items()}
-        self.refused: str | None = None  # a controller that could not be made: said by start
-        for name, spec in controllers.items():
-            cls = implementation(name, spec.impl)
-            try:  # (its design may fail on the scenario's plant: an LQR without control authority)
-                self.controllers[name] = cls(spec.period, **spec.params)
-            except (Exception, SystemExit) as e:
-                self.refused = f"controller {name} could not take this run's config: {described(e)}"
-                break
+        self.controllers: dict[str, Any] = {}
         self.vectors = vectors
         self.quiet = quiet
+        self.reply_timeout = reply_timeout
         self.replies: dict[str, Reply] = {}
         self.stats = LinkStats()
+        methods = [getattr(c, m) for c in self.classes.values() for m in ("__init__", "reset", "step", "step_vector")]
+        self.watch = StepWatch(
+            {InprocLink.start.__code__, InprocLink.send.__code__, InprocLink.exchange.__code__},
+            {m.__code__ for m in methods if hasattr(m, "__code__")},  # (a method in C has none: not watched)
+        )
 
     def _crashed(self, role: str, e: BaseException) -> ControllerFault:
         """A controller that raised: the fault its own process's host would report, with the
-        traceback on stderr as that host prints it (the bridge's own code did not fail)."""
+        traceback on stderr as that host prints it (the bridge's own code did not fail). One
+        that ran past reply_timeout and was cut short: a `deadline` fault, which ends the run
+        (its state is unknown after the cut, and asking it again would step it twice), with
+        where it was on stderr."""
         if not self.quiet:
+            if isinstance(e, StepOverran):
+                print(f"frobot: the {role} controller's step was cut short here:", file=sys.stderr)
             traceback.print_exception(e, file=sys.stderr)
+        if isinstance(e, StepOverran):
+            detail = (
+                f"no reply within {self.reply_timeout:g} s: its step, in the bridge's process, was cut short"
+                " (not asked again: its state is unknown)"
+            )
+            fault = ControllerFault(role, "deadline", detail, e.seconds)
+            fault.ends_run = True
+            return fault
         return ControllerFault(role, "crashed", described(e), 0.0)
 
     def start(self, timeout: float) -> dict[str, dict[str, Any]]:
         """As a host that cannot take its config says so over Zenoh: StartError, which the bridge
         records in summary.json ("did not start: ...")."""
-        if self.refused is not None:
-            raise StartError(self.refused)
-        for name, c in self.controllers.items():
+        self.watch.set_limit(timeout)
+        self.watch.start()
+        for name, spec in self.specs.items():
+            try:  # (its design may fail on the scenario's plant: an LQR without control authority)
+                self.controllers[name] = c = self.classes[name](spec.period, **spec.params)
+            except StepOverran as e:
+                raise StartError(f"controller {name} could not take this run's config within {timeout:g} s") from e
+            except (Exception, SystemExit) as e:
+                raise StartError(f"controller {name} could not take this run's config: {described(e)}") from e
             try:
                 c.reset()
+            except StepOverran as e:
+                raise StartError(f"controller {name}'s reset did not return within {timeout:g} s") from e
             except (Exception, SystemExit) as e:
                 raise StartError(f"controller {name}'s reset raised {described(e)}") from e
+        self.watch.set_limit(self.reply_timeout)
         host = socket.gethostname()
         return {
             name: {"host": host, "impl": c.name, "params": self.params[name], "transport": "inproc"}
@@ -239,7 +273,7 @@ class InprocLink:
             inputs = values if values is not None else self._bus[self._i_in[role]]
             try:
                 out = r.pack_outputs(self.controllers[role].step(t, r.unpack_inputs(inputs.tolist())))
-            except (Exception, SystemExit) as e:  # (a missing output too: pack says which)
+            except (Exception, SystemExit, StepOverran) as e:  # (a missing output too: pack says which)
                 raise self._crashed(role, e) from e
             _check_reply(self.stats, role, tick, out)
             self.replies[role] = Reply(role, tick, out)
@@ -301,7 +335,7 @@ class InprocLink:
                 step_vector, pick, outputs, in_range = vector_wiring[role]
                 try:
                     values = step_vector(t, pick(view))
-                except (Exception, SystemExit) as e:
+                except (Exception, SystemExit, StepOverran) as e:
                     raise self._crashed(role, e) from e
                 try:
                     count = len(values)
@@ -330,7 +364,7 @@ class InprocLink:
                 inputs[name] = bus[where].copy()  # the controller may keep it; the bus changes
             try:
                 values = pack(step(t, inputs))
-            except (Exception, SystemExit) as e:  # (a missing output too: pack says which)
+            except (Exception, SystemExit, StepOverran) as e:  # (a missing output too: pack says which)
                 raise self._crashed(role, e) from e
             for v, (lo, hi) in zip(values, bounds):
                 if not lo <= v <= hi:
@@ -362,7 +396,7 @@ class InprocLink:
         pass  # what reaches an object in this process is the bridge's own: nothing to reject
 
     def close(self) -> None:
-        pass
+        self.watch.stop()
 
 
 class InputHistory:

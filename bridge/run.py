@@ -55,10 +55,13 @@ def run_inproc(
             "the zenoh transport: faults are injected into controller processes and their messages",
         )
     run_id = run_id or new_run_id(scenario)
-    link = InprocLink(scenario.controllers, quiet=quiet)
-    return Bridge(
-        scenario, _fmu_for(scenario), link, out, run_id=run_id, realtime=realtime, quiet=quiet, mcap=mcap, view=view
-    ).run()
+    link = InprocLink(scenario.controllers, quiet=quiet, reply_timeout=scenario.faults.reply_timeout)
+    try:
+        return Bridge(
+            scenario, _fmu_for(scenario), link, out, run_id=run_id, realtime=realtime, quiet=quiet, mcap=mcap, view=view
+        ).run()
+    finally:
+        link.close()
 
 
 def child(cmd: list[str], env: dict[str, str] | None = None) -> subprocess.Popen:

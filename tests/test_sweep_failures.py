@@ -115,3 +115,48 @@ def test_a_point_a_fault_ended_early_is_left_out_of_the_spread(tmp_path):
     assert s["spread"]["check_0"]["mean"] == float(rows[0]["check_0"])
     assert "the spread is of 1 of 2 points: 1 ended early" in r.stdout
     assert r.stdout.splitlines()[-1] == f"FAIL  constant_swing: 1 of 2 points passed; results in {out}"
+
+
+def test_a_point_whose_controller_hangs_is_a_failed_row_and_the_sweep_goes_on(tmp_path):
+    """A user's motor controller (an installed plugin: a dist-info with its entry point, on
+    PYTHONPATH) whose step never returns in one point of three: that point is cut short after
+    faults.reply_timeout, a `deadline` fault in its row, and the others run to the end. Before,
+    the worker was stuck in that point for good and the sweep never ended."""
+    site = tmp_path / "site"
+    (site / "stuck_plugin-0.1.dist-info").mkdir(parents=True)
+    (site / "stuck_plugin-0.1.dist-info" / "METADATA").write_text(
+        "Metadata-Version: 2.1\nName: stuck-plugin\nVersion: 0.1\n"
+    )
+    (site / "stuck_plugin-0.1.dist-info" / "entry_points.txt").write_text(
+        "[frobot.controllers]\nmotor.stuck = stuck_plugin:Stuck\n"
+    )
+    (site / "stuck_plugin.py").write_text(
+        "import time\n"
+        "from frobot.controllers.motor import PidMotor\n\n\n"
+        "class Stuck(PidMotor):\n"
+        "    params = {**PidMotor.params, 'stuck_at': 100.0}\n\n"
+        "    def step_vector(self, t, x):\n"
+        "        while t >= self.p['stuck_at']:\n"
+        "            time.sleep(1)  # for ever\n"
+        "        return super().step_vector(t, x)\n"
+    )
+    out = tmp_path / "s"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
+    cmd = [
+        *FROBOT, "sweep", str(OMEGA), "--jobs", "2", "--out", str(out), "--quiet",
+        "--set", "duration=1", "--set", "checks=[]", "--set", "faults.reply_timeout=1",
+        "--set", "setpoints.omega_in=1.17", "--set", "controllers.motor.impl=stuck",
+        "--set", "controllers.motor.params.stuck_at=100,0.4,100",
+    ]  # fmt: skip
+    t0 = time.monotonic()
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env, timeout=300)
+    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
+    assert time.monotonic() - t0 < 120
+    rows = table(out)
+    assert [(row["point"], row["passed"]) for row in rows] == [
+        ("00_stuck_at=100", "True"),
+        ("01_stuck_at=0.4", "False"),
+        ("02_stuck_at=100", "True"),
+    ], rows
+    assert rows[1]["faults"] == "motor deadline at t = 0.4 s" and not rows[0]["faults"], rows
+    assert float(rows[1]["sim_time_s"]) < 0.5 <= float(rows[0]["sim_time_s"]), rows

@@ -417,6 +417,121 @@ def test_in_process_a_controller_that_raises_is_a_crashed_fault_as_over_zenoh(tm
         assert (f["kind"], f["tick"], "error" in s) == ("rejected", 300, False) and said in f["detail"], f
 
 
+class _Stuck(Controller):
+    """A motor PID (through the dict step, or its step_vector) that, at `stuck_at` s of simulated
+    time, hangs in a way given by `how` for `for_s` wall seconds; with `when="make"` it hangs
+    when it is made (its design) instead."""
+
+    params = {"how": "spin", "stuck_at": 0.3, "for_s": 20.0, "when": "step"}  # (20 s: for ever, to the test)
+
+    def __init__(self, period, **params):
+        from frobot.controllers.motor import PidMotor
+
+        super().__init__(period, **params)
+        if self.p["when"] == "make":
+            self._hang()
+        self.pid = PidMotor(period)
+
+    def _hang(self) -> None:
+        end = time.monotonic() + self.p["for_s"]
+        while time.monotonic() < end:
+            if self.p["how"] == "spin":
+                pass  # Python code, interrupted between two bytecodes
+            elif self.p["how"] == "sleep":
+                time.sleep(end - time.monotonic())  # in C, interrupted by the signal
+            else:  # "swallow": a controller that catches every Exception and goes on
+                try:
+                    time.sleep(0.05)
+                except Exception:
+                    pass
+
+    def reset(self):
+        self.pid.reset()
+
+    def _law(self, t, x):
+        if self.p["when"] == "step" and t >= self.p["stuck_at"]:
+            self.p["when"] = "done"  # (once)
+            self._hang()
+        return self.pid.step_vector(t, x)
+
+    def step(self, t, inputs):
+        from frobot.controllers.roles import ROLES
+
+        motor = ROLES["motor"]
+        return dict(zip(motor.output_names, self._law(t, [inputs[n] for n in motor.input_names])))
+
+
+class _StuckVector(_Stuck):
+    step_vector = _Stuck._law  # (the SDK's fast path, which the link takes where there is one)
+
+
+def _inproc_stuck(tmp_path, name: str, *sets: str, realtime: bool = False) -> tuple[dict, str, float]:
+    """constant_swing (1 s) in the bridge's process with a _Stuck motor: (summary, stderr, wall s)."""
+    import contextlib
+    import io
+
+    from frobot.bridge.run import run_inproc
+    from frobot.bridge.scenario import load
+    from frobot.controllers import register
+
+    register("motor", "_stuck")(_StuckVector)
+    register("motor", "_stuck_dict")(_Stuck)
+    common = ["controllers.motor.impl=_stuck", "checks=[]", "duration=1", "faults.policy=wait"]
+    err = io.StringIO()
+    t0 = time.monotonic()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        sc = load(SWING, [*common, "faults.reply_timeout=0.5", *sets])
+        s = run_inproc(sc, tmp_path / name, realtime=realtime, mcap=False)
+    return s, err.getvalue(), time.monotonic() - t0
+
+
+@pytest.mark.parametrize("how", ["spin", "sleep", "swallow"])
+def test_in_process_a_step_that_never_returns_is_a_deadline_fault_not_a_hang(tmp_path, how):
+    """Over Zenoh a controller silent for faults.reply_timeout is a `deadline` fault; in the
+    bridge's process nobody waited: a step that never returned hung the run (and a sweep's point)
+    for good. Now the step is cut short after reply_timeout (0.5 s here), whether it spins in
+    Python, sleeps in C or swallows every Exception: a `deadline` fault at its tick that ends the
+    run though the policy is wait (asked again, it would step twice), where it hung on stderr,
+    and the rows so far kept. The controls: the same controller hanging 0.2 s, under the limit,
+    runs to the end with no fault and the numbers of the PID it wraps."""
+    s, err, wall = _inproc_stuck(tmp_path, how, f"controllers.motor.params.how={how}")
+    (f,) = s["faults"]
+    assert (f["kind"], f["role"], f["tick"], f["recovered"]) == ("deadline", "motor", 300, False), f
+    assert "was cut short" in f["detail"] and "whatever the policy" in f["action"], f
+    assert 0.5 <= f["detected_after_s"] < 2.0 and wall < 30, (f, wall)
+    assert (s["timing"]["steps"], s["incomplete"], "error" in s) == (301, False, False), s
+    assert "cut short here" in err and "in _hang" in err, err
+    assert len(rows(tmp_path / how)) > 30  # (logged every 10 ms up to the fault)
+    sets = (f"controllers.motor.params.how={how}", "controllers.motor.params.for_s=0.2")
+    ok, err, _ = _inproc_stuck(tmp_path, f"{how}_ok", *sets)
+    assert (ok["faults"], ok["timing"]["steps"]) == ([], 1000), err
+    _inproc_stuck(tmp_path, f"{how}_never", "controllers.motor.params.stuck_at=5")
+    assert rows(tmp_path / f"{how}_ok") == rows(tmp_path / f"{how}_never")
+
+
+def test_in_process_a_dict_step_or_real_time_that_never_returns_is_a_deadline_fault(tmp_path):
+    """The dict path (no step_vector) and a real-time run: cut short the same way."""
+    for name, sets, realtime in (
+        ("dict", ["controllers.motor.impl=_stuck_dict"], False),
+        ("realtime", [], True),
+    ):
+        s, err, wall = _inproc_stuck(tmp_path, name, *sets, realtime=realtime)
+        f = only_fault(s, "deadline")
+        assert (f["role"], f["recovered"], "was cut short" in f["detail"]) == ("motor", False, True), (f, err)
+        assert f["tick"] in range(300, 320) and wall < 30, (f, wall)
+
+
+def test_in_process_a_controller_that_hangs_when_made_does_not_start(tmp_path):
+    """Its design never returns: the run does not start, after faults.start_timeout (1 s here),
+    with the reason in summary.json. Before, the run hung before its first tick. The control:
+    made at once, it starts (the test above)."""
+    from frobot.bridge.links import StartError
+
+    with pytest.raises(StartError, match="controller motor could not take this run's config within 1 s"):
+        _inproc_stuck(tmp_path, "make", "controllers.motor.params.when=make", "faults.start_timeout=1")
+    assert "did not start: controller motor could not take" in summary(tmp_path / "make")["error"]
+
+
 def test_a_controller_that_cannot_start_is_named_at_once_not_after_the_start_timeout(tmp_path):
     """Its reset raises when the host takes the bridge's config: the host tells the bridge why
     (an ERROR "refused") and exits 1; the bridge stops waiting at once (its start timeout here

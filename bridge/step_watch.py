@@ -1,0 +1,101 @@
+"""The deadline of controllers that run in the bridge's own process (`--transport inproc`, sweeps).
+
+Over Zenoh a controller silent for `faults.reply_timeout` is a `deadline` fault: the bridge stops
+waiting. In the bridge's process nobody waits: the bridge itself is inside the controller's
+`step`, and a step that never returns would hang the run (and a sweep's point) for good. So a
+thread looks at the main thread's stack four times per limit and, when it has been inside one
+call of a controller's step (or reset) for the limit, interrupts it with SIGALRM, whose handler
+raises `StepOverran` there, in the controller's code. Nothing is done per tick: the stack is read
+from outside. A step stuck in C code that never returns to Python cannot be interrupted.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from types import CodeType, FrameType
+
+
+class StepOverran(BaseException):
+    """Raised in a controller's step (or reset) that ran past its limit. A BaseException, so
+    that a controller's own `except Exception` does not swallow it."""
+
+    def __init__(self, seconds: float):
+        super().__init__(f"cut short after {seconds:.3g} s")
+        self.seconds = seconds
+
+
+class StepWatch:
+    """Watch the calls of `callers` (code objects of the link's methods) made in the main thread:
+    one that has been in a callee of `callees` (code objects of the controllers' methods) for
+    `limit` wall seconds is cut short. Started by start(), ended by stop(); does nothing when
+    not started in the main thread (a signal's handler runs there only)."""
+
+    def __init__(self, callers: set[CodeType], callees: set[CodeType]):
+        self.callers, self.callees = callers, callees
+        self.limit = 5.0  # wall s (set_limit)
+        self._target: FrameType | None = None  # the call to cut short, once overrun
+        self._since = 0.0
+        self._stop = False
+        self._wake = threading.Event()  # a new limit, or stop
+        self._thread: threading.Thread | None = None
+        self._previous: object = None
+
+    def start(self) -> None:
+        if self._thread is not None or threading.current_thread() is not threading.main_thread():
+            return
+        self._main = threading.main_thread().ident
+        self._previous = signal.signal(signal.SIGALRM, self._interrupt)
+        self._thread = threading.Thread(target=self._watch, name="frobot-step-watch", daemon=True)
+        self._thread.start()
+
+    def set_limit(self, seconds: float) -> None:
+        """For the calls from now on (the watch looks again at once)."""
+        self.limit = seconds
+        self._wake.set()
+
+    def stop(self) -> None:
+        if self._thread is None:
+            return
+        self._stop = True
+        self._wake.set()
+        self._thread.join()
+        self._thread = None
+        signal.signal(signal.SIGALRM, self._previous)  # type: ignore[arg-type]
+
+    def _in_callee(self, frame: FrameType | None) -> FrameType | None:
+        """The caller's frame, when `frame` is inside one of its callees (a controller's code)."""
+        child = None
+        while frame is not None:
+            if frame.f_code in self.callers:
+                return frame if child is not None and child.f_code in self.callees else None
+            child, frame = frame, frame.f_back
+        return None
+
+    def _watch(self) -> None:
+        seen: FrameType | None = None  # (held, so that a new call cannot be the same object)
+        since = 0.0
+        while True:
+            self._wake.wait(self.limit / 4)
+            self._wake.clear()
+            if self._stop:
+                return
+            call = self._in_callee(sys._current_frames().get(self._main))  # type: ignore[arg-type]
+            now = time.monotonic()
+            if call is None or call is not seen:
+                seen, since = call, now
+                continue
+            if now - since >= self.limit:  # (it began before it was first seen: at least this long)
+                self._target, self._since = call, since
+                signal.pthread_kill(self._main, signal.SIGALRM)  # type: ignore[arg-type]
+
+    def _interrupt(self, signum: int, frame: FrameType | None) -> None:
+        """In the main thread: cut the call short if it is still in the controller's code (it
+        may have returned since the watch looked)."""
+        target = self._target
+        if target is None or self._in_callee(frame) is not target:
+            return
+        self._target = None
+        raise StepOverran(time.monotonic() - self._since)
