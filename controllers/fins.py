@@ -61,9 +61,12 @@ class PidFins(_Fins):
     """Depth and pitch PID to the common fin angle, roll PID to the differential one."""
 
     params: dict[str, Any] = {
-        "kp_depth": Param(1.5, min=0.0, unit="rad/m", doc="common fin angle per metre of depth error"),
-        "ki_depth": Param(0.3, min=0.0, unit="rad/(m.s)", doc="integral gain on the depth error"),
-        "kd_depth": Param(1.5, min=0.0, unit="rad.s/m", doc="gain on the depth rate"),
+        # (against a robot 2 N off neutral, water/trim: 1.5, 0.3, 1.5 drifted 14 cm for 10 s; these
+        # hold it within 1 cm from 5 s, and the linear model's closed loop stays damped >= 0.43
+        # from 0.2 to 0.8 m/s: tests/test_water.py)
+        "kp_depth": Param(5.0, min=0.0, unit="rad/m", doc="common fin angle per metre of depth error"),
+        "ki_depth": Param(2.0, min=0.0, unit="rad/(m.s)", doc="integral gain on the depth error"),
+        "kd_depth": Param(3.0, min=0.0, unit="rad.s/m", doc="gain on the depth rate"),
         "kp_pitch": Param(1.0, min=0.0, unit="rad/rad", doc="common fin angle per radian of pitch error"),
         "ki_pitch": Param(1.0, min=0.0, unit="1/s", doc="integral gain on the pitch error (without depth_control)"),
         "kd_pitch": Param(0.3, min=0.0, unit="s", doc="gain on the pitch rate"),

@@ -93,7 +93,41 @@ def test_lqr_design_is_stable():
         assert np.all(eig.real < 0), eig
 
 
-@pytest.mark.parametrize("name", ["straight", "descend", "s_route", "roll", "pitch"])
+def test_the_depth_pid_is_stable_and_damped_on_the_linear_model():
+    """The fin PID's depth and pitch loops closed around the heave-pitch model linearised at
+    0.2, 0.4 and 0.8 m/s (fins.linear_models, the plant's water.c in small signals; the second
+    generation robot, 13 kg): every eigenvalue in the left half-plane with damping >= 0.4, the
+    slowest faster than 1/(2 s) at cruise (-0.68). A regression test of the tuning: the earlier
+    gains 1.5, 0.3, 1.5 were stable too but slow (-0.37 at cruise: 14 cm off against 2 N of
+    trim for 10 s, water/trim)."""
+    from frobot.controllers.fins import PidFins
+
+    p = PidFins(0.01).p
+    # the PID on [depth, depth rate, pitch, pitch rate, integral of depth] (targets 0): fins.py's step
+    K = np.array([[p["kp_depth"], p["kd_depth"], -p["kp_pitch"], -p["kd_pitch"], p["ki_depth"]]])
+    for speed in (0.2, 0.4, 0.8):
+        A, B = linear_models({"G_p": 112.7}, speed=speed)["heave_pitch"]
+        eig = np.linalg.eigvals(A + B @ K)
+        damping = -eig.real / np.abs(eig)
+        assert eig.real.max() < 0 and damping.min() >= 0.4, (speed, eig)
+        if speed == 0.4:
+            assert eig.real.max() < -0.5, eig
+
+
+def test_the_fins_hold_depth_against_a_trim_error_that_fins_at_0_do_not(tmp_path):
+    """water/trim: the robot 2 N light passes with the fin PID, and 2 N heavy too (the same
+    checks); with the fins held at 0 it floats up to the surface and the depth checks fail (the
+    negative control that water/straight, neutral, cannot give)."""
+    trim = ROOT / "scenarios" / "water" / "trim.yaml"
+    heavy = run_inproc(load(trim, ["plant.displaced_mass=12.8", "plots=[]"]), tmp_path / "heavy", quiet=True)
+    assert heavy["passed"], heavy["checks"]
+    s = run_inproc(load(trim, ["controllers.fins.impl=constant", "plots=[]"]), tmp_path / "zero", quiet=True)
+    failed = [c["name"] for c in s["checks"] if not c["passed"]]
+    assert failed == ["never more than 8 cm off the depth (the release)", "depth held within 3 cm from 5 s"], failed
+    assert s["checks"][1]["value"][0] < 0.2  # (near the surface)
+
+
+@pytest.mark.parametrize("name", ["straight", "trim", "descend", "s_route", "roll", "pitch"])
 @pytest.mark.parametrize("impl", ["pid", "lqr"])
 def test_water_scenarios(tmp_path, name, impl):
     sc = load(ROOT / "scenarios" / "water" / f"{name}.yaml", [f"controllers.fins.impl={impl}"])
