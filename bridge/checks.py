@@ -25,6 +25,7 @@ EPS = 1e-12  # s: window and segment bounds take the sample at the bound itself
 # begun at the window's start would be of fewer samples there: a step's "from" the mean of a
 # part of a stroke)
 AVERAGED = ("mean", "band", "final", "std", "reach", "steps")
+TIMES = ("settling_time", "rise_time", "period")  # the metrics of steps and swing that are times
 RISE_LIMITS = (0.1, 0.9)  # rise time: from 10 % to 90 % of the step (python-control's default)
 # A sample beyond this is no physical value (and sums of squares of it would overflow): a check
 # on it has no value, like one on a NaN.
@@ -157,6 +158,41 @@ def circle_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
     return float(cx), float(cy), float(np.sqrt(r2)) if r2 > 0 else math.inf
 
 
+SWING_LEVELS = (0.2, 0.8)  # a stroke's rate: over the middle 60 % of the swing's range, as a rise time
+
+
+def _crossings(t: np.ndarray, y: np.ndarray, level: float, falling: bool) -> np.ndarray:
+    """The times the signal passes `level` going down (falling) or up, linearly interpolated
+    between the samples (at 5 ms logging a stroke's middle is some 40 samples)."""
+    past = y < level if falling else y > level
+    i = np.flatnonzero(~past[:-1] & past[1:])
+    return t[i] + (level - y[i]) * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
+
+
+def swing_metrics(t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
+    """A swinging signal (a leg angle): the rate of its falling strokes (`inward_rate`, the
+    paper's power stroke from phi_max to phi_min) and of its rising ones (`outward_rate`), each
+    the mean over the strokes of the middle 60 % of the range in the window divided by the time
+    taken to cross it; and the `period`, the mean time between falling passes of the middle.
+    Rates in the signal's unit per second, positive. A metric without two passes (one whole
+    stroke) is None."""
+    lo, hi = float(y.min()), float(y.max())
+    a, b = lo + SWING_LEVELS[0] * (hi - lo), lo + SWING_LEVELS[1] * (hi - lo)
+    out: dict[str, Any] = {"range": [lo, hi]}
+    for name, falling, first, then in (("inward_rate", True, b, a), ("outward_rate", False, a, b)):
+        starts, ends = _crossings(t, y, first, falling), _crossings(t, y, then, falling)
+        rates = []
+        for t0 in starts:
+            later = ends[ends > t0]
+            if len(later) and not ((starts > t0) & (starts < later[0])).any():  # a whole stroke
+                rates.append((b - a) / (later[0] - t0))
+        out[name] = float(np.mean(rates)) if rates else None
+        out[name.replace("rate", "strokes")] = len(rates)
+    middle = _crossings(t, y, 0.5 * (lo + hi), True)
+    out["period"] = float(np.diff(middle).mean()) if len(middle) > 1 else None
+    return out
+
+
 def circle_radius(x: np.ndarray, y: np.ndarray) -> float:
     """Radius of the least-squares circle through the points (circle_fit), m; inf for no circle."""
     return circle_fit(x, y)[2]
@@ -238,6 +274,16 @@ def _paper_fit(check: Check, t: np.ndarray, y: np.ndarray, *, setpoints: dict, *
     return deviation, "", extra
 
 
+def _swing(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
+    metrics = swing_metrics(t, y)
+    value = metrics.pop(check.metric)
+    if value is None:
+        lo, hi = metrics["range"]
+        what = "fewer than two falling passes of its middle" if check.metric == "period" else "no whole stroke"
+        return None, f"{what} in the window ({check.signal} from {lo:g} to {hi:g})", metrics
+    return value, "", metrics
+
+
 def _turn_radius(check: Check, t: np.ndarray, y: np.ndarray, *, path: tuple[np.ndarray, np.ndarray], **_) -> Measured:
     cx, cy, value = circle_fit(*path)
     if math.isfinite(value) and math.isfinite(cx) and math.isfinite(cy):
@@ -258,6 +304,7 @@ KINDS: dict[str, Callable[..., tuple[Any, Any, Any]]] = {
     "settling": _settling,
     "reach": _reach,
     "steps": _steps,
+    "swing": _swing,
     "paper_fit": _paper_fit,
     "turn_radius": _turn_radius,
 }
@@ -266,8 +313,10 @@ KINDS: dict[str, Callable[..., tuple[Any, Any, Any]]] = {
 def check_unit(check: Check) -> str:
     """The unit of a check's value: the signal's for its levels and spread, s for times, % for
     overshoot, m for a radius, 1 for paper_fit's relative deviation."""
-    if check.kind in ("settling", "reach") or (check.kind == "steps" and check.metric != "overshoot"):
+    if check.kind in ("settling", "reach") or (check.kind in ("steps", "swing") and check.metric in TIMES):
         return "s"
+    if check.kind == "swing":
+        return f"{unit(check.signal)}/s"
     if check.kind == "steps":
         return "%"
     if check.kind == "turn_radius":

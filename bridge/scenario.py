@@ -86,7 +86,7 @@ class Check:
     average: float = 0.0
     level: float = 0.0
     setpoint: str = ""  # steps: the setpoint whose changes are the steps
-    metric: str = "settling_time"  # steps: which step-response metric is checked (worst step)
+    metric: str = "settling_time"  # steps: the step-response metric (worst step); swing: its metric
     fit: str = "eq12_sim"  # paper_fit: which of the paper's fits
     hold: float | None = None  # settling: s in the band before the window ends (None: `average`)
 

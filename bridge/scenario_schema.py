@@ -36,8 +36,9 @@ MAX_STEPS = 100_000_000  # base steps in one run (a day at 1 ms is 86.4 million)
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$"
 NAME_RULE = "an identifier: ASCII letters, digits, _ and -, starting with a letter or digit, at most 64 characters"
 END_PATTERN = r"^end(\s*-\s*([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?)?$"
-CHECK_KINDS = ("mean", "band", "final", "std", "settling", "reach", "steps", "paper_fit", "turn_radius")
+CHECK_KINDS = ("mean", "band", "final", "std", "settling", "reach", "steps", "swing", "paper_fit", "turn_radius")
 STEP_METRICS = ("settling_time", "overshoot", "rise_time")
+SWING_METRICS = ("inward_rate", "outward_rate", "period")
 PAPER_FITS = tuple(EQ12_FITS)  # ("eq12_sim", "eq12_exp")
 FAULT_POLICIES = ("stop", "wait")
 INJECTIONS = ("kill", "drop", "corrupt", "delay", "cut")
@@ -413,6 +414,15 @@ class Steps(Averaged):
     tolerance: Positive = Field(0.05, description="settling band, relative")
 
 
+class Swing(CheckBase):
+    """A swinging signal's stroke rates or period (checks.swing_metrics): inward_rate of the
+    falling strokes, outward_rate of the rising ones, over the middle 60 % of the range; period
+    between falling passes of the middle."""
+
+    kind: Literal["swing"]
+    metric: choice(SWING_METRICS) = Field(description="inward_rate, outward_rate (unit/s) or period (s)")
+
+
 class PaperFit(CheckBase):
     """The mean in the window relative to the paper's eq. (12): value = mean / fit - 1."""
 
@@ -427,7 +437,7 @@ class TurnRadius(CheckBase):
 
 
 CheckModel = Annotated[
-    Statistic | Reach | Settling | Steps | PaperFit | TurnRadius,
+    Statistic | Reach | Settling | Steps | Swing | PaperFit | TurnRadius,
     Discriminator("kind"),
 ]
 

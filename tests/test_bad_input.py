@@ -221,6 +221,13 @@ CASES = [
         scenario_text(checks=[{"kind": "mean", "signal": "v", "min": 0, "max": 1}]),
     ),
     (
+        "a swing check without its metric",
+        scenario_text(checks=[{"kind": "swing", "signal": "phi_l", "min": 0.8}]),
+        [],
+        ["checks.0.metric: inward_rate, outward_rate (unit/s) or period (s) (required)"],
+        scenario_text(checks=[{"kind": "swing", "signal": "phi_l", "metric": "period", "min": 0.8}]),
+    ),
+    (
         "a plot of the CCD's array",
         scenario_text(plots=[{"signals": ["v", "ccd"]}]),
         [],

@@ -18,7 +18,7 @@ from frobot.bridge import cli
 from frobot.bridge.checks import LARGEST, circle_radius, evaluate, step_metrics
 from frobot.bridge.run import run_inproc
 from frobot.bridge.scenario import Check, load
-from frobot.bridge.scenario_schema import CHECK_KINDS, PAPER_FITS, STEP_METRICS
+from frobot.bridge.scenario_schema import CHECK_KINDS, PAPER_FITS, STEP_METRICS, SWING_METRICS
 from frobot.plant.paper import eq12
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -141,6 +141,50 @@ def test_reach():
     assert run(check("reach", window=(0.0, 10.0), level=-1.0, max=3.0), T, 5 - T)["value"] == pytest.approx(6.0)
     never = run(check("reach", window=(0.0, 2.0), level=4.5, max=3.0), T, T)
     assert never["value"] is None and never["note"] == "never reached 4.5"
+
+
+def _gait(
+    omega_in: float, omega_out: float, pause: float, lo=3 * math.pi / 20, hi=11 * math.pi / 40, seconds=10.0, dt=0.005
+):
+    """The motor's reference as a leg angle: down from hi to lo at omega_in, up at omega_out, a
+    pause at hi; sampled every dt (the pieces are straight: interpolated crossings are exact)."""
+    down, up = (hi - lo) / omega_in, (hi - lo) / omega_out
+    period = down + up + pause
+    t = np.arange(0.0, seconds, dt)
+    s = t % period
+    y = np.where(s < down, hi - omega_in * s, np.where(s < down + up, lo + omega_out * (s - down), hi))
+    return t, y, period
+
+
+def test_swing_rates_and_period_of_the_gait():
+    """Known answers: the gait of Fig. 13 (1.17 rad/s in, 0.975 out, 0.15 s pause: 0.888 s),
+    and a sine, whose middle 60 % (between -0.6 A and 0.6 A) takes 2 asin(0.6) / w."""
+    t, y, period = _gait(1.17, 0.975, 0.15)
+    assert period == pytest.approx(0.8884, abs=1e-4)
+    for metric, want in (("inward_rate", 1.17), ("outward_rate", 0.975), ("period", period)):
+        r = run(check("swing", metric=metric, min=0.0), t, y)
+        assert r["value"] == pytest.approx(want, rel=1e-9), r
+        assert r["unit"] == ("s" if metric == "period" else "m/s") and r["inward_strokes"] >= 10  # (y: in m)
+    A, T = 0.2, 0.8
+    t = np.arange(0.0, 10.0, 1e-4)
+    y = A * np.sin(2 * np.pi * t / T)
+    rate = 1.2 * A / (2 * math.asin(0.6) / (2 * math.pi / T))
+    for metric, want in (("inward_rate", rate), ("outward_rate", rate), ("period", T)):
+        assert run(check("swing", metric=metric, min=0.0), t, y)["value"] == pytest.approx(want, rel=1e-5)
+
+
+def test_swing_tells_a_slower_return_and_a_missing_pause():
+    """The same strokes but the return at 0.8 rad/s, or no pause: the metric that differs moves
+    and the others do not; a constant signal and less than one stroke have no value."""
+    t, y, _ = _gait(1.17, 0.8, 0.15)
+    assert run(check("swing", metric="outward_rate", min=0.0), t, y)["value"] == pytest.approx(0.8)
+    assert run(check("swing", metric="inward_rate", min=0.0), t, y)["value"] == pytest.approx(1.17)
+    t, y, period = _gait(1.17, 0.975, 0.0)
+    assert run(check("swing", metric="period", min=0.0), t, y)["value"] == pytest.approx(period) != 0.889
+    flat = run(check("swing", metric="inward_rate", min=0.0), t, np.full_like(t, 0.5))
+    assert flat["value"] is None and flat["note"] == "no whole stroke in the window (y from 0.5 to 0.5)"
+    t, y, _ = _gait(1.17, 0.975, 0.15, seconds=0.3)  # (half a kick)
+    assert run(check("swing", metric="period", min=0.0), t, y)["value"] is None
 
 
 def test_turn_radius_of_an_arc():
@@ -307,7 +351,7 @@ def cases(draw):
         average=draw(st.sampled_from([0.0, dt, 0.3, 2.0])),
         level=draw(st.floats(-3, 3)),
         setpoint="sp",
-        metric=draw(st.sampled_from(STEP_METRICS)),
+        metric=draw(st.sampled_from(SWING_METRICS if kind == "swing" else STEP_METRICS)),
         fit=draw(st.sampled_from(PAPER_FITS)),
     )
     times = sorted(draw(st.lists(st.floats(-1.0, span), max_size=4)))
@@ -348,6 +392,7 @@ def test_every_kind_is_exercised():
         "settling",
         "reach",
         "steps",
+        "swing",
         "paper_fit",
         "turn_radius",
     }
@@ -407,3 +452,43 @@ def test_pid_vs_fuzzy_with_a_weak_speed_controller(tmp_path):
     steps = [c for c in s["checks"] if c["kind"] == "steps"]
     assert steps[0]["value"] is None and "never reached 90 % of the step" in steps[0]["note"]
     assert _strict_json(tmp_path / "summary.json")["checks"] == s["checks"]
+
+
+def test_constant_swing_fails_a_motor_that_ignores_the_commanded_rates(tmp_path):
+    """A bang-bang motor (6 V, reversing at the swing limits) gave a steady speed of 0.39 m/s
+    in Fig. 13's band and passed constant_swing without swinging at omega_in, omega_out or
+    pausing. Now the swing checks fail it (its kick 1.02 rad/s, period 0.81 s), with the speed
+    checks still passing; the paper's PID and the tight ff_pd loop pass every check (ff_pd at
+    the commanded rates to 0.2 %: the metric measures what it says)."""
+    from frobot.controllers import Controller, register
+    from frobot.plant.paper import SWING_RANGE
+
+    @register("motor", "_bang_bang")
+    class BangBang(Controller):
+        params = {"volts": 6.0}
+
+        def reset(self):
+            self.sign = 1.0
+
+        def step(self, t, inputs):
+            if inputs["hall_l"] >= SWING_RANGE[1]:
+                self.sign = -1.0
+            elif inputs["hall_l"] <= SWING_RANGE[0]:
+                self.sign = 1.0
+            return {"u_motor_l": self.sign * self.p["volts"], "u_motor_r": self.sign * self.p["volts"]}
+
+    def checks(impl: str) -> dict[str, dict]:
+        sc = load(ROOT / "scenarios" / "land" / "constant_swing.yaml", [f"controllers.motor.impl={impl}", "plots=[]"])
+        s = run_inproc(sc, tmp_path / impl, quiet=True, mcap=False)
+        return {c["name"].split(" ")[0]: c for c in s["checks"]}
+
+    bang = checks("_bang_bang")
+    assert [n for n, c in bang.items() if not c["passed"]] == ["kick", "swing"], bang  # (its return: 1.0 rad/s)
+    assert bang["steady"]["passed"] and bang["speed"]["passed"]  # (what passed it before)
+    assert bang["kick"]["value"] < 1.05 and bang["swing"]["value"] < 0.82
+    for impl in ("pid", "ff_pd"):
+        ok = checks(impl)
+        assert all(c["passed"] for c in ok.values()), ok
+    assert ok["kick"]["value"] == pytest.approx(1.17, rel=2e-3) and ok["return"]["value"] == pytest.approx(
+        0.975, rel=2e-3
+    )

@@ -22,6 +22,16 @@ checks:
     average: 0.889      # one swing period: the speed oscillates within each period
     tolerance: 0.05     # cycle-averaged speed within 5 % of its final value
     max: 1.778          # two swing periods
+  # the legs swing as commanded (Fig. 13 is the speed "with given swing angular velocity"): a
+  # motor that swings them at other rates, or without the pause, must not pass. The PID lags
+  # after each reversal and catches up: over the middle of a stroke it is 5.4 % (in) and 7.1 %
+  # (out) faster than the reference, so 10 %; the period, its error's mean, is 0.889 s to 0.1 %
+  - {name: kick at omega_in (1.17 rad/s) within 10 %, kind: swing, metric: inward_rate, signal: phi_l,
+     window: [end-10, end], min: 1.053, max: 1.287}
+  - {name: return at omega_out (0.975 rad/s) within 10 %, kind: swing, metric: outward_rate, signal: phi_l,
+     window: [end-10, end], min: 0.878, max: 1.073}
+  - {name: swing period 0.889 s (with the pause) within 3 %, kind: swing, metric: period, signal: phi_l,
+     window: [end-10, end], min: 0.862, max: 0.916}
   - name: steady speed plausible for this swing (paper's fit, eq. 12, gives 0.466 m/s)
     kind: mean
     signal: v
