@@ -258,11 +258,7 @@ def _steps(check: Check, t: np.ndarray, y: np.ndarray, *, setpoints: dict, **_) 
 
 
 def _paper_fit(check: Check, t: np.ndarray, y: np.ndarray, *, setpoints: dict, **_) -> Measured:
-    # the rates in force at the window's start (a setpoint not yet set is 0 on the bus)
-    at = {
-        name: ([v for a, v in setpoints[name] if a <= check.window[0]] or [0.0])[-1]
-        for name in ("omega_in", "omega_out")
-    }
+    at = {name: _in_force(setpoints, name, check.window[0]) for name in ("omega_in", "omega_out")}  # (at its start)
     reference = eq12(check.fit, at["omega_in"], at["omega_out"])
     mean = float(y.mean())
     extra = {"mean": mean, "reference": reference, **at}
@@ -274,14 +270,26 @@ def _paper_fit(check: Check, t: np.ndarray, y: np.ndarray, *, setpoints: dict, *
     return deviation, "", extra
 
 
-def _swing(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
+def _in_force(setpoints: dict, name: str, at: float) -> float:
+    """The value of setpoint `name` at time `at` (one not yet set is 0 on the bus)."""
+    return ([v for a, v in setpoints[name] if a <= at] or [0.0])[-1]
+
+
+def _swing(check: Check, t: np.ndarray, y: np.ndarray, *, setpoints: dict, **_) -> Measured:
     metrics = swing_metrics(t, y)
     value = metrics.pop(check.metric)
     if value is None:
         lo, hi = metrics["range"]
         what = "fewer than two falling passes of its middle" if check.metric == "period" else "no whole stroke"
         return None, f"{what} in the window ({check.signal} from {lo:g} to {hi:g})", metrics
-    return value, "", metrics
+    if not check.setpoint:
+        return value, "", metrics
+    reference = abs(_in_force(setpoints, check.setpoint, check.window[0]))  # (a rate: its size)
+    metrics.update(rate=value, reference=reference)
+    deviation = value / reference - 1.0 if reference else math.inf
+    if not math.isfinite(deviation):  # (0, or 1e-300, against a rate)
+        return None, f"{check.setpoint} is {reference:g} at the window's start: no relative deviation", metrics
+    return deviation, "", metrics
 
 
 def _turn_radius(check: Check, t: np.ndarray, y: np.ndarray, *, path: tuple[np.ndarray, np.ndarray], **_) -> Measured:
@@ -316,7 +324,7 @@ def check_unit(check: Check) -> str:
     if check.kind in ("settling", "reach") or (check.kind in ("steps", "swing") and check.metric in TIMES):
         return "s"
     if check.kind == "swing":
-        return f"{unit(check.signal)}/s"
+        return "1" if check.setpoint else f"{unit(check.signal)}/s"
     if check.kind == "steps":
         return "%"
     if check.kind == "turn_radius":

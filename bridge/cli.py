@@ -88,14 +88,14 @@ def _unit_text(unit: str) -> str:
 
 def check_row(c: dict[str, Any]) -> tuple[str, str, str, str]:
     """One check of summary.json as (verdict, name, measured, limits) for the console: values at
-    sensible precision with their unit; a relative deviation (paper_fit) in %; no value: the note
-    says why."""
+    sensible precision with their unit; a relative deviation (paper_fit, a swing rate against its
+    setpoint) in %; no value: the note says why."""
     from frobot.bridge.plots import limits_text
 
     lo, hi = c["limit"]
     unit = c.get("unit", "")
     value = c["value"]
-    if c.get("kind") == "paper_fit":  # a relative deviation: in %
+    if c.get("kind") == "paper_fit" or (c.get("kind") == "swing" and "reference" in c):  # relative: in %
         scale, unit = 100.0, "%"
         lo, hi = (None if b is None else b * scale for b in (lo, hi))
         value = None if value is None else value * scale
@@ -108,8 +108,10 @@ def check_row(c: dict[str, Any]) -> tuple[str, str, str, str]:
     return ("PASS" if c["passed"] else "FAIL", c["name"], measured, limits_text(lo, hi, unit))
 
 
-def check_table(checks: Sequence[dict[str, Any]]) -> list[str]:
-    """The checks as table lines: verdict, name, measured value, limits; a note below its row."""
+def check_table(checks: Sequence[dict[str, Any]], *, stopped_at: float | None = None) -> list[str]:
+    """The checks as table lines: verdict, name, measured value, limits; a note below its row.
+    stopped_at: the run was interrupted there (s): each check is shown as measured on the part
+    that ran, marked `--`, not PASS or FAIL (none of them is a verdict)."""
     import textwrap
 
     rows = [check_row(c) for c in checks]
@@ -118,6 +120,9 @@ def check_table(checks: Sequence[dict[str, Any]]) -> list[str]:
     width = min(NAME_WIDTH, max(len(r[1]) for r in rows))
     measured_w = max(len("measured"), *(len(r[2]) for r in rows))
     lines = [f"  {'':4}  {'check':<{width}}  {'measured':<{measured_w}}  limits"]
+    if stopped_at is not None:
+        lines.insert(0, f"  stopped at t = {stopped_at:g} s: the checks on the part that ran, none of them a verdict")
+        rows = [("  --", *r[1:]) for r in rows]
     for c, (mark, name, measured, limits) in zip(checks, rows):
         parts = textwrap.wrap(name, width) or [""]
         lines.append(f"  {mark}  {parts[0]:<{width}}  {measured:<{measured_w}}  {limits}")
@@ -157,7 +162,8 @@ def _print_summary(summary: dict[str, Any], out: Path, *, quiet: bool = False) -
     from frobot.bridge.cosim import late_ticks_text, lateness
 
     if not quiet:
-        for line in check_table(summary["checks"]):
+        stopped_at = summary["timing"]["sim_time_s"] if summary.get("interrupted") else None
+        for line in check_table(summary["checks"], stopped_at=stopped_at):
             print(line)
         for f in summary["faults"]:
             back = " (recovered)" if f["recovered"] else ""

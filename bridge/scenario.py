@@ -85,7 +85,7 @@ class Check:
     tolerance: float = 0.05
     average: float = 0.0
     level: float = 0.0
-    setpoint: str = ""  # steps: the setpoint whose changes are the steps
+    setpoint: str = ""  # steps: the setpoint whose changes are the steps; swing: the rate's, or ""
     metric: str = "settling_time"  # steps: the step-response metric (worst step); swing: its metric
     fit: str = "eq12_sim"  # paper_fit: which of the paper's fits
     hold: float | None = None  # settling: s in the band before the window ends (None: `average`)
@@ -383,7 +383,7 @@ def _checks(fail, m: schema.ScenarioFile, known: set[str], setpoints: dict[str, 
                 f"a signal of one value (a check measures one number), got {check.signal}, an array of "
                 f"{ARRAYS[check.signal]}",
             )
-        if check.kind == "steps" and check.setpoint not in setpoints:
+        if (check.kind == "steps" or check.setpoint) and check.setpoint not in setpoints:  # (steps, swing)
             raise fail(f"checks.{i}.setpoint", f"a setpoint of this scenario, got {short_repr(check.setpoint)}")
         if check.kind == "paper_fit" and not {"omega_in", "omega_out"} <= set(setpoints):
             raise fail(f"checks.{i}", "setpoints omega_in and omega_out (eq. 12 is a function of them)")

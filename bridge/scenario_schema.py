@@ -421,6 +421,17 @@ class Swing(CheckBase):
 
     kind: Literal["swing"]
     metric: choice(SWING_METRICS) = Field(description="inward_rate, outward_rate (unit/s) or period (s)")
+    setpoint: str | None = Field(
+        None,
+        description="a rate's setpoint (omega_in, omega_out): the value is then the rate relative to it, "
+        "rate / setpoint - 1, at the setpoint in force at the window's start",
+    )
+
+    @model_validator(mode="after")
+    def _a_rate_for_a_setpoint(self):
+        if self.setpoint is not None and self.metric == "period":
+            raise fail("no setpoint for a period (it is of the rates, the range and the pause)", at="setpoint")
+        return self
 
 
 class PaperFit(CheckBase):

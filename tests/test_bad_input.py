@@ -228,6 +228,28 @@ CASES = [
         scenario_text(checks=[{"kind": "swing", "signal": "phi_l", "metric": "period", "min": 0.8}]),
     ),
     (
+        "a swing period against a setpoint",
+        scenario_text(
+            checks=[{"kind": "swing", "signal": "phi_l", "metric": "period", "setpoint": "omega_in", "min": 0}]
+        ),
+        [],
+        ["checks.0.setpoint: no setpoint for a period (it is of the rates, the range and the pause)"],
+        scenario_text(
+            checks=[{"kind": "swing", "signal": "phi_l", "metric": "inward_rate", "setpoint": "omega_in", "min": 0}]
+        ),
+    ),
+    (
+        "a swing rate against a setpoint the scenario has not",
+        scenario_text(
+            checks=[{"kind": "swing", "signal": "phi_l", "metric": "inward_rate", "setpoint": "v_target", "min": 0}]
+        ),
+        [],
+        ["checks.0.setpoint: a setpoint of this scenario, got 'v_target'"],
+        scenario_text(
+            checks=[{"kind": "swing", "signal": "phi_l", "metric": "inward_rate", "setpoint": "omega_out", "min": 0}]
+        ),
+    ),
+    (
         "a plot of the CCD's array",
         scenario_text(plots=[{"signals": ["v", "ccd"]}]),
         [],

@@ -173,6 +173,18 @@ def test_swing_rates_and_period_of_the_gait():
         assert run(check("swing", metric=metric, min=0.0), t, y)["value"] == pytest.approx(want, rel=1e-5)
 
 
+def test_swing_rate_against_its_setpoint():
+    """With `setpoint`: the rate relative to the setpoint in force at the window's start, in the
+    unit 1 (the console's %); a setpoint of 0 there gives no value."""
+    t, y, _ = _gait(1.17, 0.8, 0.15)
+    sp = {"omega_out": [(0.0, 0.0), (2.0, 1.0)]}
+    r = run(check("swing", window=(2.0, 10.0), metric="outward_rate", setpoint="omega_out", min=-0.1), t, y, sp)
+    assert r["value"] == pytest.approx(-0.2) and (r["rate"], r["reference"]) == (pytest.approx(0.8), 1.0)
+    assert r["unit"] == "1" and not r["passed"]  # (-20 % against a min of -10 %)
+    r = run(check("swing", window=(0.0, 10.0), metric="outward_rate", setpoint="omega_out", min=-0.1), t, y, sp)
+    assert r["value"] is None and r["note"] == "omega_out is 0 at the window's start: no relative deviation"
+
+
 def test_swing_tells_a_slower_return_and_a_missing_pause():
     """The same strokes but the return at 0.8 rad/s, or no pause: the metric that differs moves
     and the others do not; a constant signal and less than one stroke have no value."""
@@ -485,10 +497,9 @@ def test_constant_swing_fails_a_motor_that_ignores_the_commanded_rates(tmp_path)
     bang = checks("_bang_bang")
     assert [n for n, c in bang.items() if not c["passed"]] == ["kick", "swing"], bang  # (its return: 1.0 rad/s)
     assert bang["steady"]["passed"] and bang["speed"]["passed"]  # (what passed it before)
-    assert bang["kick"]["value"] < 1.05 and bang["swing"]["value"] < 0.82
+    assert bang["kick"]["rate"] < 1.05 and bang["kick"]["value"] < -0.1 and bang["swing"]["value"] < 0.82
     for impl in ("pid", "ff_pd"):
         ok = checks(impl)
         assert all(c["passed"] for c in ok.values()), ok
-    assert ok["kick"]["value"] == pytest.approx(1.17, rel=2e-3) and ok["return"]["value"] == pytest.approx(
-        0.975, rel=2e-3
-    )
+    assert (ok["kick"]["reference"], ok["return"]["reference"]) == (1.17, 0.975)
+    assert ok["kick"]["value"] == pytest.approx(0, abs=2e-3) and ok["return"]["value"] == pytest.approx(0, abs=2e-3)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -1135,6 +1136,31 @@ def test_under_nohup_sighup_is_left_ignored(tmp_path):
         end(proc)
     assert proc.returncode == 1 and stdout.startswith("INTERRUPTED"), stdout
     assert summary(out)["interrupted"] is True
+
+
+def test_an_interrupted_run_shows_its_checks_as_no_verdict_not_pass(tmp_path):
+    """SIGTERM mid-run: the table showed PASS and FAIL for checks measured on the part that ran
+    (a settling check PASS at 200 of 300 s) above the INTERRUPTED line. Now each is marked
+    `--` under a line saying where it stopped; summary.json keeps the measurements. The
+    control: the same scenario run to its end prints PASS rows (test_readable's table test)."""
+    out = tmp_path / "cut"
+    proc = start("run", SWING, "--out", out, "--set", "duration=600", "--transport", "inproc")
+    try:
+        csv = out / "timeseries.csv"
+        while not (csv.exists() and csv.stat().st_size > 200000):  # (past the settling check's window)
+            assert proc.poll() is None, proc.stderr.read()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        stdout, _ = proc.communicate(timeout=60)
+    finally:
+        end(proc)
+    lines = stdout.splitlines()
+    assert proc.returncode == 1 and lines[-1].startswith("INTERRUPTED  constant_swing"), stdout
+    assert re.fullmatch(r"  stopped at t = [\d.]+ s: the checks on the part that ran, none of them a verdict", lines[0])
+    rows = [line for line in lines if line.startswith("    --  ")]
+    assert len(rows) == len(summary(out)["checks"]) == 5, stdout
+    assert not any(line.lstrip().startswith(("PASS", "FAIL")) for line in lines[:-1]), stdout
+    assert summary(out)["checks"][0]["value"] is not None  # (measured all the same)
 
 
 def test_sigterm_to_the_whole_group_is_an_interruption_not_a_controller_fault(tmp_path):

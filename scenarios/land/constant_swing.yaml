@@ -26,10 +26,10 @@ checks:
   # motor that swings them at other rates, or without the pause, must not pass. The PID lags
   # after each reversal and catches up: over the middle of a stroke it is 5.4 % (in) and 7.1 %
   # (out) faster than the reference, so 10 %; the period, its error's mean, is 0.889 s to 0.1 %
-  - {name: kick at omega_in (1.17 rad/s) within 10 %, kind: swing, metric: inward_rate, signal: phi_l,
-     window: [end-10, end], min: 1.053, max: 1.287}
-  - {name: return at omega_out (0.975 rad/s) within 10 %, kind: swing, metric: outward_rate, signal: phi_l,
-     window: [end-10, end], min: 0.878, max: 1.073}
+  - {name: kick at omega_in within 10 %, kind: swing, metric: inward_rate, setpoint: omega_in, signal: phi_l,
+     window: [end-10, end], min: -0.1, max: 0.1}
+  - {name: return at omega_out within 10 %, kind: swing, metric: outward_rate, setpoint: omega_out, signal: phi_l,
+     window: [end-10, end], min: -0.1, max: 0.1}
   - {name: swing period 0.889 s (with the pause) within 3 %, kind: swing, metric: period, signal: phi_l,
      window: [end-10, end], min: 0.862, max: 0.916}
   - name: steady speed plausible for this swing (paper's fit, eq. 12, gives 0.466 m/s)
