@@ -33,7 +33,7 @@ from frobot.controllers import protocol
 from frobot.controllers.net import ConfigError, json_replies
 from frobot.controllers.protocol import keys
 from frobot.controllers.roles import ROLES
-from frobot.controllers.sdk import described, has_step_vector, implementation
+from frobot.controllers.sdk import BadOutputs, described, has_step_vector, implementation
 
 
 class ControllerFault(RuntimeError):
@@ -273,6 +273,8 @@ class InprocLink:
             inputs = values if values is not None else self._bus[self._i_in[role]]
             try:
                 out = r.pack_outputs(self.controllers[role].step(t, r.unpack_inputs(inputs.tolist())))
+            except BadOutputs as e:
+                raise ControllerFault(role, "rejected", str(e), 0.0) from e
             except (Exception, SystemExit, StepOverran) as e:  # (a missing output too: pack says which)
                 raise self._crashed(role, e) from e
             _check_reply(self.stats, role, tick, out)
@@ -364,6 +366,8 @@ class InprocLink:
                 inputs[name] = bus[where].copy()  # the controller may keep it; the bus changes
             try:
                 values = pack(step(t, inputs))
+            except BadOutputs as e:
+                raise ControllerFault(role, "rejected", str(e), 0.0) from e
             except (Exception, SystemExit, StepOverran) as e:  # (a missing output too: pack says which)
                 raise self._crashed(role, e) from e
             for v, (lo, hi) in zip(values, bounds):

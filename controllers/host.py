@@ -58,7 +58,7 @@ from frobot.controllers.net import json_replies, open_session, wait_matched
 from frobot.controllers.protocol import Rejected, keys
 from frobot.controllers.roles import ROLES
 from frobot.controllers.roles import role as get_role
-from frobot.controllers.sdk import Controller, described, has_step_vector, implementation
+from frobot.controllers.sdk import BadOutputs, Controller, described, has_step_vector, implementation
 
 SESSION_CHECK_EVERY = 0.5  # s between two config fetches for an unknown session
 FIFO = 64  # the input subscriber's queue (see bridge/links.py: a big one costs CPU per message)
@@ -228,6 +228,8 @@ class RoleState:
         def by_dict(t: float, x: Sequence[float]) -> Sequence[float]:
             try:
                 return pack(step(t, unpack(x)))
+            except BadOutputs as e:
+                raise ControllerFailed(name, "rejected", str(e)) from e
             except (Exception, SystemExit) as e:  # (a missing output too: pack says which)
                 raise ControllerFailed(name, "crashed", described(e)) from e
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 import builtins
 import copy
 import math
+import numbers
 import re
 import sys
 from abc import ABC, abstractmethod
@@ -97,14 +98,26 @@ class Role:
         return out
 
     def pack_outputs(self, outputs: dict[str, float]) -> list[float]:
-        """{port: value} -> output vector; every output port without a default must be given."""
+        """{port: value} -> output vector; every output port without a default must be given (a
+        ValueError says which), each a real number: a str, None or a mapping is BadOutputs, as
+        a step_vector's are rejected (float("1.5") would have taken a string)."""
         try:
-            return [float(outputs[n]) for n in self.output_names]
+            values = [outputs[n] for n in self.output_names]
         except KeyError as e:
             defaults = {p.name: p.default for p in self.outputs if p.default is not None}
             if any(n not in outputs and n not in defaults for n in self.output_names):
                 raise ValueError(f"role {self.name}: step() returned no value for output {e.args[0]!r}") from None
-            return [float(outputs[n]) if n in outputs else defaults[n] for n in self.output_names]
+            values = [outputs[n] if n in outputs else defaults[n] for n in self.output_names]
+        except (TypeError, IndexError):  # (a list, a str, None)
+            raise BadOutputs(f"step() returned a {type(outputs).__name__}, not its outputs by name") from None
+        for n, v in zip(self.output_names, values):
+            if type(v) is not float and not isinstance(v, numbers.Real):
+                raise BadOutputs(f"outputs that are not numbers: {n} = {_short(v)}")
+        return [float(v) for v in values]
+
+
+class BadOutputs(ValueError):
+    """A dict step's outputs that are not its ports' numbers: a `rejected` fault, not a crash."""
 
 
 _TYPE_NAMES = {float: "a number", bool: "true or false", str: "a string", dict: "a mapping", list: "a list"}

@@ -335,6 +335,10 @@ def test_a_controller_that_raises_in_its_own_process_is_a_crashed_fault_that_nam
     (f,) = s["faults"]
     assert (rc, host_rc, f["kind"], f["tick"]) == (1, 1, "rejected", 300), (f, err)
     assert "outputs that are not numbers" in f["detail"], f
+    rc, s, host_rc, err = _run_with_a_bug(tmp_path, "dict_string")  # (float() took "1.23" before: it ran on)
+    (f,) = s["faults"]
+    assert (rc, host_rc, f["kind"], f["tick"]) == (1, 1, "rejected", 300), (f, err)
+    assert f["detail"].startswith("outputs that are not numbers: u_motor_l = '"), f
     rc, s, host_rc, err = _run_with_a_bug(tmp_path, "raise", "--realtime")
     assert rc == 1 and host_rc == 1, err
     f = only_fault(s, "crashed")  # (a loaded machine may add deadline_misses: the motor late before its bug)
@@ -379,6 +383,10 @@ def _inproc_with_a_bug(tmp_path, bug: str) -> tuple[dict, str]:
                 raise RuntimeError(f"a bug at t = {t:g} s")
             if t >= 0.3 and bug == "dict_missing":
                 del out["u_motor_r"]
+            if t >= 0.3 and bug == "dict_string":  # (float() took it: the dict path ran on, the vector path not)
+                out["u_motor_l"] = str(out["u_motor_l"])
+            if t >= 0.3 and bug == "dict_list":
+                return list(out.values())
             return out
 
     register("motor", f"inproc_{bug}")(DictBuggy if bug.startswith("dict_") else Buggy)
@@ -408,6 +416,8 @@ def test_in_process_a_controller_that_raises_is_a_crashed_fault_as_over_zenoh(tm
     (f,) = s["faults"]
     assert f["kind"] == "crashed" and "returned no value for output 'u_motor_r'" in f["detail"], f
     for bug, said in (
+        ("dict_string", "outputs that are not numbers: u_motor_l = '"),
+        ("dict_list", "step() returned a list, not its outputs by name"),
         ("not_numbers", "outputs that are not numbers"),
         ("a_dict", "outputs that are not numbers"),  # (its keys: the range test raised KeyError)
         ("huge", "u_motor_l = an integer of 1329 bits"),

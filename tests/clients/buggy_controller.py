@@ -1,9 +1,10 @@
 """A controller with a bug, from outside the package, for the tests: the built-in ROLE / BASE
 implementation until t >= AT s, then BUG: `raise` (it raises RuntimeError), `garbled` (it raises
 one whose message has a lone surrogate and an ANSI escape), `count` (its step_vector returns one
-value too few), `huge` (its first value an int no float holds), `ndarray` (it returns its values
-as a numpy array: no bug), `slow` (it takes 0.2 s once, then is itself again), `reset` (its reset
-raises: it cannot start) or `none` (no bug: the positive control). Run as
+value too few), `huge` (its first value an int no float holds), `dict_string` (through its dict
+step, its first output a str), `ndarray` (it returns its values as a numpy array: no bug),
+`slow` (it takes 0.2 s once, then is itself again), `reset` (its reset raises: it cannot start)
+or `none` (no bug: the positive control). Run as
 `python buggy_controller.py ROLE BASE BUG AT RUN_ID ENDPOINT`; it serves like `frobot controller`
 (its output, traceback included, on stderr)."""
 
@@ -14,9 +15,10 @@ import time
 
 import numpy as np
 
-from frobot.controllers import register
+from frobot.controllers import Controller, register
 from frobot.controllers.host import serve
 from frobot.controllers.net import config
+from frobot.controllers.roles import ROLES
 from frobot.controllers.sdk import implementation
 
 role, base, bug, at, run_id, endpoint = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4]), *sys.argv[5:7]
@@ -45,6 +47,21 @@ class Buggy(implementation(role, base)):  # type: ignore[misc, valid-type]
             self.was_slow = True
             time.sleep(0.2)
         return y
+
+
+if bug.startswith("dict_"):  # through the dict step (no fast path), its outputs wrong from AT on
+
+    @register(role, "buggy")
+    class DictBuggy(implementation(role, base)):  # type: ignore[misc, valid-type, no-redef]
+        step_vector = Controller.step_vector  # (the SDK's own: the host takes the dict step)
+
+        def step(self, t, inputs):
+            spec = ROLES[role]
+            y = implementation(role, base).step_vector(self, t, [inputs[n] for n in spec.input_names])
+            out = dict(zip(spec.output_names, y))
+            if t >= at and bug == "dict_string":
+                out[spec.output_names[0]] = str(y[0])
+            return out
 
 
 sys.exit(serve(role, "buggy", run_id=run_id, zenoh_config=config(connect=[endpoint])))
