@@ -236,6 +236,17 @@ class RoleState:
         return by_dict
 
 
+def _a_float(v: Any) -> bool:
+    """A value the codec takes: a real number a float holds (not 10**400)."""
+    if not isinstance(v, numbers.Real):
+        return False
+    try:
+        float(v)
+    except OverflowError:
+        return False
+    return True
+
+
 def _unpacker(role) -> Callable[[Sequence[float]], dict[str, Any]]:
     """role.unpack_inputs for this role, made once: a dict of its scalars by zip (their values
     come from struct as Python floats), its array ports as numpy copies."""
@@ -555,7 +566,7 @@ class Host:
                 at = 0
                 for r, _, _ in due:
                     n = len(r.role.outputs)
-                    if not all(isinstance(v, numbers.Real) for v in out[at : at + n]):
+                    if not all(map(_a_float, out[at : at + n])):
                         break
                     at += n
                 raise ControllerFailed(r.name, "rejected", f"outputs that are not numbers: {e}") from e

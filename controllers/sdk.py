@@ -113,7 +113,11 @@ class Role:
         for n, v in zip(self.output_names, values):
             if type(v) is not float and not isinstance(v, numbers.Real):
                 raise BadOutputs(f"outputs that are not numbers: {n} = {_short(v)}")
-        return [float(v) for v in values]
+        try:
+            return [float(v) for v in values]
+        except OverflowError:  # (an int no float holds: out of every range)
+            n, v = next((n, v) for n, v in zip(self.output_names, values) if abs(v) > sys.float_info.max)
+            raise BadOutputs(f"{n} = an integer of {int(v).bit_length()} bits, beyond any float") from None
 
 
 class BadOutputs(ValueError):

@@ -118,12 +118,12 @@ def test_a_killed_host_is_restarted_and_every_role_replayed_identically(tmp_path
     assert faulty.read_bytes() == clean.read_bytes()
 
 
-def _bad_speed_run(tmp_path: Path, omega: float, name: str) -> tuple[int, dict, str]:
+def _bad_speed_run(tmp_path: Path, omega: float, name: str, *host: str) -> tuple[int, dict, str]:
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     out = tmp_path / name
     bridge = start(*FROBOT, "bridge", SPEED, "--out", out, "--run-id", name, "--listen", endpoint,
                    "--set", "duration=1", "--set", "faults.inject=[]", *SHORT, *PAIR)  # fmt: skip
-    client = start(sys.executable, ROOT / "tests/clients/bad_speed_host.py", name, endpoint, omega,
+    client = start(sys.executable, ROOT / "tests/clients/bad_speed_host.py", name, endpoint, omega, *host,
                    env={**os.environ, "PYTHONPATH": str(ROOT)})  # fmt: skip
     try:
         rc = bridge.wait(timeout=180)
@@ -146,6 +146,11 @@ def test_a_value_out_of_range_is_a_fault_of_the_role_that_sent_it(tmp_path):
     (fault,) = s["faults"]
     assert fault["role"] == "speed" and fault["kind"] == "rejected" and "omega_in" in fault["detail"]
     assert fault["tick"] == 0
+    # the motor, first in the host's reply, gives 10**400 (its host cannot encode it): the motor's
+    # fault, not the last role's (before: speed was blamed, as the search found no value not Real)
+    rc, s, err = _bad_speed_run(tmp_path, 1.0, "huge", "huge_motor")
+    (fault,) = s["faults"]
+    assert (rc, fault["role"], fault["kind"], fault["tick"]) == (1, "motor", "rejected", 300), (fault, err)
 
 
 def test_a_process_grouped_otherwise_than_the_scenario_says_is_refused(tmp_path):

@@ -385,6 +385,8 @@ def _inproc_with_a_bug(tmp_path, bug: str) -> tuple[dict, str]:
                 del out["u_motor_r"]
             if t >= 0.3 and bug == "dict_string":  # (float() took it: the dict path ran on, the vector path not)
                 out["u_motor_l"] = str(out["u_motor_l"])
+            if t >= 0.3 and bug == "dict_huge":  # (float() raised OverflowError: a crash, not a rejection)
+                out["u_motor_l"] = 10**400
             if t >= 0.3 and bug == "dict_list":
                 return list(out.values())
             return out
@@ -418,6 +420,7 @@ def test_in_process_a_controller_that_raises_is_a_crashed_fault_as_over_zenoh(tm
     for bug, said in (
         ("dict_string", "outputs that are not numbers: u_motor_l = '"),
         ("dict_list", "step() returned a list, not its outputs by name"),
+        ("dict_huge", "u_motor_l = an integer of 1329 bits, beyond any float"),
         ("not_numbers", "outputs that are not numbers"),
         ("a_dict", "outputs that are not numbers"),  # (its keys: the range test raised KeyError)
         ("huge", "u_motor_l = an integer of 1329 bits"),
