@@ -546,6 +546,27 @@ def test_in_process_a_controller_that_hangs_when_made_does_not_start(tmp_path):
     assert "did not start: controller motor could not take" in summary(tmp_path / "make")["error"]
 
 
+def test_in_process_a_controller_whose_reset_raises_does_not_start_and_says_why(tmp_path):
+    """As a host says "refused": the run does not start, summary.json names the controller and
+    its exception. The control: _Stuck, whose reset does not raise, starts (the tests above)."""
+    from frobot.bridge.links import StartError
+    from frobot.bridge.run import run_inproc
+    from frobot.bridge.scenario import load
+    from frobot.controllers import register
+
+    @register("motor", "_no_calibration")
+    class NoCalibration(_Stuck):
+        def reset(self):
+            raise RuntimeError("no calibration file")
+
+    sc = load(SWING, ["controllers.motor.impl=_no_calibration", "checks=[]", "duration=1"])
+    with pytest.raises(StartError, match="controller motor's reset raised RuntimeError: no calibration file"):
+        run_inproc(sc, tmp_path / "r", quiet=True, mcap=False)
+    assert summary(tmp_path / "r")["error"] == (
+        "did not start: controller motor's reset raised RuntimeError: no calibration file"
+    )
+
+
 def test_a_controller_that_cannot_start_is_named_at_once_not_after_the_start_timeout(tmp_path):
     """Its reset raises when the host takes the bridge's config: the host tells the bridge why
     (an ERROR "refused") and exits 1; the bridge stops waiting at once (its start timeout here
