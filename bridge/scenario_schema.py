@@ -495,8 +495,16 @@ InjectionModel = Annotated[
 
 class FaultsModel(Section):
     policy: choice(FAULT_POLICIES) = Field("stop", description="stop: the run ends; wait: until the controller is back")
-    reply_timeout: Seconds = Field(5.0, description="wall s a due controller may stay silent (a deadline fault)")
-    start_timeout: Seconds = Field(60.0, description="wall s to wait for every controller before tick 0")
+    reply_timeout: Seconds = Field(
+        5.0,
+        description="wall s a due controller may stay silent (a deadline fault); in the bridge's process, "
+        "a step running this long is cut short",
+    )
+    start_timeout: Seconds = Field(
+        60.0,
+        description="wall s to wait for every controller before tick 0; in the bridge's process, "
+        "for each one to be made and reset",
+    )
     max_wait: Seconds = Field(
         60.0, description="policy wait: wall s to wait for a controller to be back, then the run ends"
     )
