@@ -310,8 +310,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from frobot.bridge.cluster import ClusterError, check_address
     from frobot.bridge.run import stop_on_sigterm
-    from frobot.bridge.scenario import load
-    from frobot.bridge.sweep import PointError, run_sweep, sweep_folder
+    from frobot.bridge.sweep import PointError, plan, run_sweep, sweep_folder
 
     if args.cluster is not None and args.jobs is not None:
         _err("sweep: --jobs (local processes) or --cluster (a Dask cluster), not both")
@@ -322,7 +321,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if args.jobs is not None and args.jobs < 1:
         _err(f"sweep: --jobs {args.jobs}: expected a number of processes, 1 or more")
         return EXIT_BAD_INPUT
-    scenario_name = load(args.scenario).name
+    planned = plan(args.scenario, args.set or [], plot=args.plot)  # (every point checked: exit 2 before any runs)
+    scenario_name = planned.base.name  # (a --set name=... too)
     out = Path(args.out) if args.out else sweep_folder(scenario_name)
     if why := _cannot_write(out):
         _err(f"sweep: {why}")
@@ -338,6 +338,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 quiet=args.quiet,
                 point_plots=args.point_plots,
                 plot=args.plot,
+                planned=planned,
             )
     except ClusterError as e:
         _err(f"sweep: {e}")
@@ -349,7 +350,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     if summary["interrupted"]:
         n, total = len(summary["points"]), len(summary["points"]) + len(summary["not_run"])
         print(
-            f"INTERRUPTED  {Path(args.scenario).stem}: stopped with {n} of {total} points done, no verdict; "
+            f"INTERRUPTED  {scenario_name}: stopped with {n} of {total} points done, no verdict; "
             f"the tables in {out} hold those ({len(summary['not_run'])} not run: sweep.json's not_run)"
         )
         return EXIT_FAILED

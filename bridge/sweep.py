@@ -417,14 +417,16 @@ def run_sweep(
     quiet: bool = False,
     point_plots: bool = False,
     plot: list[str] | None = None,
+    planned: Plan | None = None,
 ) -> dict[str, Any]:
     """Run every point of the sweep and write the sweep folder `out`. The points run on
     `runner` if given (an open LocalRunner or DaskRunner, reused: the benchmarks), else on a
-    Dask cluster (`cluster`: local:N or a scheduler address), else in `jobs` local processes."""
+    Dask cluster (`cluster`: local:N or a scheduler address), else in `jobs` local processes.
+    planned: plan(path, sets, overrides, plot=plot) made already (the command's, for the name)."""
     from frobot.bridge.cluster import DaskRunner
 
     out = Path(out)
-    p = plan(path, list(sets), list(overrides), plot=plot)
+    p = planned or plan(path, list(sets), list(overrides), plot=plot)
     calls = point_calls(p, point_plots=point_plots)
     context = nullcontext(runner) if runner is not None else DaskRunner(cluster) if cluster else LocalRunner(jobs)
     results: dict[int, dict[str, Any]] = {}

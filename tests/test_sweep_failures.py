@@ -160,3 +160,24 @@ def test_a_point_whose_controller_hangs_is_a_failed_row_and_the_sweep_goes_on(tm
     ], rows
     assert rows[1]["faults"] == "motor deadline at t = 0.4 s" and not rows[0]["faults"], rows
     assert float(rows[1]["sim_time_s"]) < 0.5 <= float(rows[0]["sim_time_s"]), rows
+
+
+def test_the_verdict_line_names_the_scenario_as_the_sets_leave_it(tmp_path):
+    """`--set name=...` renames the scenario of every point; the verdict line said the file's
+    name all the same (it loaded the file again without the sets). The control: without it,
+    the file's own name."""
+    sets = [
+        "--jobs",
+        "1",
+        "--quiet",
+        "--set",
+        "duration=0.5",
+        "--set",
+        "checks=[]",
+        "--set",
+        "setpoints.omega_in=1.0,1.2",
+    ]
+    r = frobot("sweep", OMEGA, "--out", tmp_path / "a", *sets, "--set", "name=renamed")
+    assert r.stdout.startswith("PASS  renamed: 2 of 2 points passed"), r.stdout + r.stderr
+    r = frobot("sweep", OMEGA, "--out", tmp_path / "b", *sets)
+    assert r.stdout.startswith("PASS  omega_in_sweep: 2 of 2 points passed"), r.stdout + r.stderr
