@@ -6,11 +6,13 @@ waiting. In the bridge's process nobody waits: the bridge itself is inside the c
 thread looks at the main thread's stack four times per limit and, when it has been inside one
 call of a controller's step (or reset) for the limit, interrupts it with SIGALRM, whose handler
 raises `StepOverran` there, in the controller's code. Nothing is done per tick: the stack is read
-from outside. A step stuck in C code that never returns to Python cannot be interrupted.
+from outside. A step stuck in C code that never returns to Python cannot be interrupted; one
+stopped in a debugger (pdb, breakpoint()) is left alone: its wait is the user's.
 """
 
 from __future__ import annotations
 
+import bdb
 import signal
 import sys
 import threading
@@ -66,9 +68,12 @@ class StepWatch:
         signal.signal(signal.SIGALRM, self._previous)  # type: ignore[arg-type]
 
     def _in_callee(self, frame: FrameType | None) -> FrameType | None:
-        """The caller's frame, when `frame` is inside one of its callees (a controller's code)."""
+        """The caller's frame, when `frame` is inside one of its callees (a controller's code)
+        and no debugger traces it."""
         child = None
         while frame is not None:
+            if isinstance(getattr(frame.f_trace, "__self__", None), bdb.Bdb):
+                return None  # (pdb, ipdb: a user at the prompt)
             if frame.f_code in self.callers:
                 return frame if child is not None and child.f_code in self.callees else None
             child, frame = frame, frame.f_back

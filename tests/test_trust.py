@@ -535,6 +535,40 @@ def test_in_process_a_dict_step_or_real_time_that_never_returns_is_a_deadline_fa
         assert f["tick"] in range(300, 320) and wall < 30, (f, wall)
 
 
+def test_in_process_a_controller_stopped_in_the_debugger_is_not_cut_short(tmp_path):
+    """breakpoint() in a controller's step, the user at the pdb prompt for 2 s, reply_timeout
+    0.5 s: the step is not cut short (the wait is the user's), the run goes on to its end once
+    they continue. Before the watch stood aside for a debugger, the prompt got StepOverran."""
+    code = f"""
+import sys
+from pathlib import Path
+sys.path.insert(0, {str(ROOT / "tests")!r})
+from test_trust import _StuckVector
+from frobot.bridge.run import run_inproc
+from frobot.bridge.scenario import load
+from frobot.controllers import register
+
+@register("motor", "_debugged")
+class Debugged(_StuckVector):
+    def _hang(self):
+        breakpoint()
+
+sets = ["controllers.motor.impl=_debugged", "checks=[]", "duration=1", "faults.reply_timeout=0.5"]
+s = run_inproc(load({str(SWING)!r}, sets), Path({str(tmp_path / "dbg")!r}), quiet=True, mcap=False)
+print("FAULTS", s["faults"], s["timing"]["steps"])
+"""
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONBREAKPOINT": "pdb.set_trace"},
+    )  # fmt: skip
+    try:
+        time.sleep(2.0)  # (at the prompt)
+        stdout, _ = proc.communicate("c\n", timeout=60)
+    finally:
+        end(proc)
+    assert "(Pdb)" in stdout and "FAULTS [] 1000" in stdout, stdout
+
+
 def test_in_process_a_controller_that_hangs_when_made_does_not_start(tmp_path):
     """Its design never returns: the run does not start, after faults.start_timeout (1 s here),
     with the reason in summary.json. Before, the run hung before its first tick. The control:
