@@ -4,8 +4,9 @@ Over Zenoh a controller silent for `faults.reply_timeout` is a `deadline` fault:
 waiting. In the bridge's process nobody waits: the bridge itself is inside the controller's
 `step`, and a step that never returns would hang the run (and a sweep's point) for good. So a
 thread looks at the main thread's stack four times per limit and, when it has been inside one
-call of a controller's step (or reset) for the limit, interrupts it with SIGALRM, whose handler
-raises `StepOverran` there, in the controller's code. Nothing is done per tick: the stack is read
+call of a controller's step (or reset) for the limit, interrupts it with a signal (the first
+real-time one, which a controller's own `signal.alarm` does not use), whose handler raises
+`StepOverran` there, in the controller's code. Nothing is done per tick: the stack is read
 from outside. A step stuck in C code that never returns to Python cannot be interrupted; one
 stopped in a debugger (pdb, breakpoint()) is left alone: its wait is the user's.
 """
@@ -18,6 +19,8 @@ import sys
 import threading
 import time
 from types import CodeType, FrameType
+
+WATCH_SIGNAL = getattr(signal, "SIGRTMIN", signal.SIGALRM)
 
 
 class StepOverran(BaseException):
@@ -49,7 +52,7 @@ class StepWatch:
         if self._thread is not None or threading.current_thread() is not threading.main_thread():
             return
         self._main = threading.main_thread().ident
-        self._previous = signal.signal(signal.SIGALRM, self._interrupt)
+        self._previous = signal.signal(WATCH_SIGNAL, self._interrupt)
         self._thread = threading.Thread(target=self._watch, name="frobot-step-watch", daemon=True)
         self._thread.start()
 
@@ -65,7 +68,7 @@ class StepWatch:
         self._wake.set()
         self._thread.join()
         self._thread = None
-        signal.signal(signal.SIGALRM, self._previous)  # type: ignore[arg-type]
+        signal.signal(WATCH_SIGNAL, self._previous)  # type: ignore[arg-type]
 
     def _in_callee(self, frame: FrameType | None) -> FrameType | None:
         """The caller's frame, when `frame` is inside one of its callees (a controller's code)
@@ -94,7 +97,7 @@ class StepWatch:
                 continue
             if now - since >= self.limit:  # (it began before it was first seen: at least this long)
                 self._target, self._since = call, since
-                signal.pthread_kill(self._main, signal.SIGALRM)  # type: ignore[arg-type]
+                signal.pthread_kill(self._main, WATCH_SIGNAL)  # type: ignore[arg-type]
 
     def _interrupt(self, signum: int, frame: FrameType | None) -> None:
         """In the main thread: cut the call short if it is still in the controller's code (it
