@@ -36,10 +36,10 @@ import numpy as np
 
 from frobot.bridge.scenario import ScenarioError
 from frobot.bridge.scenario_schema import PLANT_PARAMETERS
+from frobot.bridge.scenario_schema import SWEEP_BLOCKS as BLOCKS
+from frobot.bridge.scenario_schema import SWEEP_REPORT as REPORT
+from frobot.bridge.scenario_schema import SWEEP_SAMPLERS as SAMPLERS
 
-SAMPLERS = ("lhs", "random")
-BLOCKS = ("grid", "zip") + SAMPLERS
-REPORT = ("metrics", "plot")
 MAX_POINTS = 100_000
 
 

@@ -163,6 +163,21 @@ class Scenario:
 # --- overrides --------------------------------------------------------------------------------
 
 
+def _sweep_keys(keys: list[str]) -> list[str]:
+    """A path's keys, where a sweep's mapping keyed by dotted paths (sweep.grid, sweep.zip,
+    sweep.lhs.ranges, sweep.random.ranges, and the plain form's sweep) takes the rest of the
+    path as one key: sweep.lhs.ranges.plant.G_p is the range of plant.G_p."""
+    if keys[0] != "sweep" or len(keys) < 3:
+        return keys
+    if keys[1] in ("grid", "zip"):
+        return [*keys[:2], ".".join(keys[2:])]
+    if keys[1] in schema.SWEEP_SAMPLERS:
+        return [*keys[:3], ".".join(keys[3:])] if keys[2] == "ranges" and len(keys) > 3 else keys
+    if keys[1] in schema.SWEEP_REPORT:
+        return keys
+    return [keys[0], ".".join(keys[1:])]  # the plain form: sweep.PATH, a list of values
+
+
 def apply_override(data: dict[str, Any], assignment: str, path: Path | str) -> None:
     """`dotted.path=value` (value parsed as YAML) into the raw scenario dict."""
     if "=" not in assignment:
@@ -171,6 +186,7 @@ def apply_override(data: dict[str, Any], assignment: str, path: Path | str) -> N
     keys = dotted.strip().split(".")
     if not all(keys):
         raise ScenarioError(f"--set {assignment}", "", "expected dotted.path=value")
+    keys = _sweep_keys(keys)
     try:
         value = safe_load(text)
     except (yaml.YAMLError, UnsafeYaml) as e:

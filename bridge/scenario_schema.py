@@ -42,6 +42,9 @@ SWING_METRICS = ("inward_rate", "outward_rate", "period")
 PAPER_FITS = tuple(EQ12_FITS)  # ("eq12_sim", "eq12_exp")
 FAULT_POLICIES = ("stop", "wait")
 INJECTIONS = ("kill", "drop", "corrupt", "delay", "cut")
+SWEEP_SAMPLERS = ("lhs", "random")  # the sweep's blocks (bridge/sampling.py), and what it reports
+SWEEP_BLOCKS = ("grid", "zip") + SWEEP_SAMPLERS
+SWEEP_REPORT = ("metrics", "plot")
 PLANT_PARAMETERS = {v.name: v for v in VARIABLES if v.causality == "parameter"}
 
 _NUMBER = re.compile(r"^[-+]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?$")

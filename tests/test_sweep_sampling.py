@@ -38,6 +38,25 @@ def test_plain_form_is_zipped_as_before(tmp_path):
     ]
 
 
+def test_a_set_into_a_block_keyed_by_dotted_paths_sets_that_key(tmp_path):
+    """`--set sweep.lhs.ranges.plant.G_p=[40, 50]` is the range of plant.G_p, not a range named
+    plant holding G_p (before: "sweep.lhs.ranges.plant: {relative: FRACTION}...", exit 2); the
+    same for a grid's list, the plain form's, and a range added beside the file's. A sampler's
+    own field (`sweep.lhs.n`) is still a field (the control)."""
+    path = scenario(tmp_path, {"lhs": {"n": 4, "seed": 1, "ranges": {"plant.G_p": {"relative": 0.1}}}})
+    p = plan(path, ["sweep.lhs.ranges.plant.G_p=[40, 50]", "sweep.lhs.ranges.plant.mu_roll=[0.01, 0.03]"])
+    assert len(p.points) == 4 and all(
+        40 <= q["plant.G_p"] <= 50 and 0.01 <= q["plant.mu_roll"] <= 0.03 for q in p.points
+    )
+    assert len(plan(path, ["sweep.lhs.n=6"]).points) == 6
+    path = scenario(tmp_path, {"grid": {"setpoints.omega_in": [1.0, 2.0]}})
+    assert [q["setpoints.omega_in"] for q in plan(path, ["sweep.grid.setpoints.omega_in=[1.5]"]).points] == [1.5]
+    path = scenario(tmp_path, {"setpoints.omega_in": [1.0, 2.0]})
+    assert [q["setpoints.omega_in"] for q in plan(path, ["sweep.setpoints.omega_in=[1.2, 1.3, 1.4]"]).points] == [
+        1.2, 1.3, 1.4,
+    ]  # fmt: skip
+
+
 def test_blocks_combine_as_a_product_in_the_order_written(tmp_path):
     p = plan(
         scenario(
