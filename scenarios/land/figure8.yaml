@@ -25,7 +25,7 @@ log_interval: 0.01
 checks:
   - {name: speed within 0.40-0.55 m/s after the start-up, kind: band, signal: v, window: [6, end], min: 0.40, max: 0.55}
   - {name: mean speed 0.47 +- 0.02 m/s after the start-up, kind: mean, signal: v, window: [6, end], min: 0.45, max: 0.49}
-  - {name: never loses the line, kind: band, signal: line_lost, min: 0.0, max: 0.0}
+  - {name: the steering never says it lost the line (its own word; track_error below is the truth), kind: band, signal: line_lost, min: 0.0, max: 0.0}
   - {name: front wheel within 8 cm of the line, kind: band, signal: track_error, min: -0.08, max: 0.08}
   - {name: lateral error std, kind: std, signal: track_error, window: [6, end], max: 0.03}
   - {name: at least two laps (36.6 m), kind: final, signal: distance, min: 36.6}
