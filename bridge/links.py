@@ -236,7 +236,7 @@ class InprocLink:
                 f"no reply within {self.reply_timeout:g} s: its step, in the bridge's process, was cut short"
                 " (not asked again: its state is unknown)"
             )
-            fault = ControllerFault(role, "deadline", detail, e.seconds)
+            fault = ControllerFault(role, "deadline", detail, self.watch.overrun_s)
             fault.ends_run = True
             return fault
         return ControllerFault(role, "crashed", described(e), 0.0)

@@ -523,6 +523,27 @@ def test_in_process_a_step_that_never_returns_is_a_deadline_fault_not_a_hang(tmp
     assert rows(tmp_path / f"{how}_ok") == rows(tmp_path / f"{how}_never")
 
 
+@pytest.mark.parametrize("how", ["spin", "swallow"])
+def test_in_process_in_another_thread_a_step_that_never_returns_is_cut_short_too(tmp_path, how):
+    """The run in a thread other than the main one, as a Dask worker runs a sweep's point
+    (`frobot sweep --cluster`): no signal reaches it, so the step is cut by an asynchronous
+    exception, at its next Python instruction (a loop in Python, one that swallows every
+    Exception too). The same deadline fault; the control is the main thread's test above."""
+    import threading
+
+    got: dict = {}
+    thread = threading.Thread(
+        target=lambda: got.update(r=_inproc_stuck(tmp_path, how, f"controllers.motor.params.how={how}"))
+    )
+    thread.start()
+    thread.join(30)
+    assert not thread.is_alive(), "the step was not cut short"
+    s, err, wall = got["r"]
+    (f,) = s["faults"]
+    assert (f["kind"], f["tick"], "was cut short" in f["detail"]) == ("deadline", 300, True), (f, err)
+    assert 0.5 <= f["detected_after_s"] < 2.0 and s["timing"]["steps"] == 301
+
+
 def test_in_process_a_dict_step_or_real_time_that_never_returns_is_a_deadline_fault(tmp_path):
     """The dict path (no step_vector) and a real-time run: cut short the same way."""
     for name, sets, realtime in (
