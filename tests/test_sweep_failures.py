@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 FROBOT = [sys.executable, "-m", "frobot.bridge.cli"]
 KILL_STOP = ROOT / "scenarios" / "faults" / "kill_stop.yaml"
@@ -117,11 +119,13 @@ def test_a_point_a_fault_ended_early_is_left_out_of_the_spread(tmp_path):
     assert r.stdout.splitlines()[-1] == f"FAIL  constant_swing: 1 of 2 points passed; results in {out}"
 
 
-def test_a_point_whose_controller_hangs_is_a_failed_row_and_the_sweep_goes_on(tmp_path):
+@pytest.mark.parametrize("engine", [["--jobs", "2"], ["--cluster", "local:1"]], ids=["jobs", "dask"])
+def test_a_point_whose_controller_hangs_is_a_failed_row_and_the_sweep_goes_on(tmp_path, engine):
     """A user's motor controller (an installed plugin: a dist-info with its entry point, on
     PYTHONPATH) whose step never returns in one point of three: that point is cut short after
-    faults.reply_timeout, a `deadline` fault in its row, and the others run to the end. Before,
-    the worker was stuck in that point for good and the sweep never ended."""
+    faults.reply_timeout, a `deadline` fault in its row, and the others run to the end, in local
+    processes and on a Dask cluster (whose workers run points in threads: no signal there).
+    Before, the worker was stuck in that point for good and the sweep never ended."""
     site = tmp_path / "site"
     (site / "stuck_plugin-0.1.dist-info").mkdir(parents=True)
     (site / "stuck_plugin-0.1.dist-info" / "METADATA").write_text(
@@ -137,13 +141,13 @@ def test_a_point_whose_controller_hangs_is_a_failed_row_and_the_sweep_goes_on(tm
         "    params = {**PidMotor.params, 'stuck_at': 100.0}\n\n"
         "    def step_vector(self, t, x):\n"
         "        while t >= self.p['stuck_at']:\n"
-        "            time.sleep(1)  # for ever\n"
+        "            time.sleep(0.01)  # for ever\n"
         "        return super().step_vector(t, x)\n"
     )
     out = tmp_path / "s"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), os.environ.get("PYTHONPATH", "")])}
     cmd = [
-        *FROBOT, "sweep", str(OMEGA), "--jobs", "2", "--out", str(out), "--quiet",
+        *FROBOT, "sweep", str(OMEGA), *engine, "--out", str(out), "--quiet",
         "--set", "duration=1", "--set", "checks=[]", "--set", "faults.reply_timeout=1",
         "--set", "setpoints.omega_in=1.17", "--set", "controllers.motor.impl=stuck",
         "--set", "controllers.motor.params.stuck_at=100,0.4,100",
