@@ -95,7 +95,7 @@ def check_row(c: dict[str, Any]) -> tuple[str, str, str, str]:
     lo, hi = c["limit"]
     unit = c.get("unit", "")
     value = c["value"]
-    if c.get("kind") == "paper_fit" or (c.get("kind") == "swing" and "reference" in c):  # relative: in %
+    if c.get("kind") == "paper_fit" or (c.get("kind") == "swing" and c.get("unit") == "1"):  # relative: in %
         scale, unit = 100.0, "%"
         lo, hi = (None if b is None else b * scale for b in (lo, hi))
         value = None if value is None else value * scale

@@ -337,6 +337,8 @@ class InprocLink:
                 step_vector, pick, outputs, in_range = vector_wiring[role]
                 try:
                     values = step_vector(t, pick(view))
+                except BadOutputs as e:  # (a step_vector that packs a dict itself)
+                    raise ControllerFault(role, "rejected", str(e), 0.0) from e
                 except (Exception, SystemExit, StepOverran) as e:
                     raise self._crashed(role, e) from e
                 try:

@@ -212,6 +212,8 @@ class RoleState:
             def by_vector(t: float, x: Sequence[float]) -> Sequence[float]:
                 try:
                     y = step_vector(t, x)
+                except BadOutputs as e:  # (a step_vector that packs a dict itself)
+                    raise ControllerFailed(name, "rejected", str(e)) from e
                 except (Exception, SystemExit) as e:  # (a sys.exit in a controller is a crash too)
                     raise ControllerFailed(name, "crashed", described(e)) from e
                 try:

@@ -111,13 +111,19 @@ class Role:
         except (TypeError, IndexError):  # (a list, a str, None)
             raise BadOutputs(f"step() returned a {type(outputs).__name__}, not its outputs by name") from None
         for n, v in zip(self.output_names, values):
-            if type(v) is not float and not isinstance(v, numbers.Real):
+            if type(v) is not float and not isinstance(v, numbers.Real) and not _real_scalar_array(v):
                 raise BadOutputs(f"outputs that are not numbers: {n} = {_short(v)}")
         try:
             return [float(v) for v in values]
         except OverflowError:  # (an int no float holds: out of every range)
             n, v = next((n, v) for n, v in zip(self.output_names, values) if abs(v) > sys.float_info.max)
             raise BadOutputs(f"{n} = an integer of {int(v).bit_length()} bits, beyond any float") from None
+
+
+def _real_scalar_array(v: Any) -> bool:
+    """A numpy array of one real number (np.asarray(x), np.squeeze of one value): a number to
+    float(), as step_vector's values may be."""
+    return isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind in "biuf"
 
 
 class BadOutputs(ValueError):

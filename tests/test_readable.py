@@ -269,6 +269,10 @@ def test_values_at_sensible_precision():
         {"name": "n", "passed": True, "value": -0.0412345, "limit": [-0.1, 0.1], "unit": "1", "kind": "paper_fit"}
     )
     assert row == ("PASS", "n", "-4.123 %", "[-10, 10] %")
+    row = check_row(  # (relative to its setpoint; no value, as in a run stopped early: the limits in % all the same)
+        {"name": "n", "passed": False, "value": None, "limit": [-0.1, 0.1], "unit": "1", "kind": "swing"}
+    )
+    assert row == ("FAIL", "n", "no value", "[-10, 10] %")
     row = check_row({"name": "n", "passed": True, "value": [-0.0612, 0.05981234], "limit": [-0.08, 0.08], "unit": "m"})
     assert row == ("PASS", "n", "[-0.0612, 0.05981] m", "[-0.08, 0.08] m")
 

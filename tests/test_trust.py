@@ -387,6 +387,8 @@ def _inproc_with_a_bug(tmp_path, bug: str) -> tuple[dict, str]:
                 out["u_motor_l"] = str(out["u_motor_l"])
             if t >= 0.3 and bug == "dict_huge":  # (float() raised OverflowError: a crash, not a rejection)
                 out["u_motor_l"] = 10**400
+            if t >= 0.3 and bug == "dict_0d":  # (np.asarray of a value: a number, as step_vector's may be)
+                out = {k: np.asarray(v) for k, v in out.items()}
             if t >= 0.3 and bug == "dict_list":
                 return list(out.values())
             return out
@@ -407,6 +409,8 @@ def test_in_process_a_controller_that_raises_is_a_crashed_fault_as_over_zenoh(tm
     controller without its bug runs to the end."""
     s, err = _inproc_with_a_bug(tmp_path, "none")
     assert (s["faults"], s["timing"]["steps"], s["incomplete"]) == ([], 1000, False), err
+    s, err = _inproc_with_a_bug(tmp_path, "dict_0d")
+    assert (s["faults"], s["timing"]["steps"]) == ([], 1000), err
     for bug in ("raise", "dict_raise"):
         s, err = _inproc_with_a_bug(tmp_path, bug)
         (f,) = s["faults"]
