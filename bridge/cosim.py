@@ -33,6 +33,7 @@ from frobot.bridge.plant import Plant, PlantError
 from frobot.bridge.plots import plot
 from frobot.bridge.results import TimeseriesWriter, write_json
 from frobot.bridge.scenario import Scenario
+from frobot.bridge.step_watch import before_exit
 from frobot.bridge.summary import finish_summary, start_summary
 from frobot.controllers import scheduling
 from frobot.controllers.roles import FMU_INPUTS, ROLES, SAFE_STATE
@@ -297,6 +298,7 @@ class Bridge:
         wall0 = time.perf_counter()
         interrupted = False
         RunPhase.ticking, RunPhase.finishing = True, False
+        forget = before_exit(csv.flush)  # (an in-process controller no exception can stop: step_watch.py)
         try:
             mcap.wait_ready()  # (its writer process's start, if it has one, is not the loop's time; a stop may come)
             wall0 = time.perf_counter()
@@ -317,6 +319,7 @@ class Bridge:
                 print(f"frobot: {_mcap_failure(again)}", file=sys.stderr)
             raise
         finally:
+            forget()
             RunPhase.ticking, RunPhase.finishing = False, True
             wall = time.perf_counter() - wall0
             pacing.loop_ended()  # (an interrupted loop too)

@@ -27,7 +27,7 @@ from typing import IO, Any, Protocol
 import numpy as np
 import zenoh
 
-from frobot.bridge.scenario import ControllerSpec
+from frobot.bridge.scenario import ControllerSpec, Faults
 from frobot.bridge.step_watch import StepOverran, StepWatch
 from frobot.controllers import protocol
 from frobot.controllers.net import ConfigError, json_replies
@@ -198,27 +198,29 @@ class InprocLink:
         *,
         vectors: bool = True,
         quiet: bool = False,
-        reply_timeout: float = 5.0,
+        faults: Faults | None = None,
     ):
         """vectors: step the controllers that have the SDK's fast path (`step_vector`) through
         it; False steps every one through its dict `step` (the same numbers, slower). quiet: a
         controller that raises is a `crashed` fault without its traceback on stderr.
-        reply_timeout: wall s a step may take before it is cut short, a `deadline` fault that
-        ends the run (bridge/step_watch.py; from start() to close()). The controllers are made
-        by start(), as a host makes them when it takes the run's config."""
+        faults: the scenario's (default Faults()): a step that takes `reply_timeout` is a
+        `deadline` fault once it returns, as a late reply over Zenoh, and under policy `wait`
+        recovered; one that goes on past `reply_timeout` (policy stop) or `reply_timeout` +
+        `max_wait` (wait) is cut short, which ends the run (bridge/step_watch.py; from start() to
+        close()). The controllers are made by start(), as a host makes them on its config."""
         self.specs = controllers
         self.classes = {name: implementation(name, spec.impl) for name, spec in controllers.items()}
         self.params = {name: dict(spec.params) for name, spec in controllers.items()}
         self.controllers: dict[str, Any] = {}
         self.vectors = vectors
         self.quiet = quiet
-        self.reply_timeout = reply_timeout
+        self.faults = faults or Faults()
+        self.reply_timeout = self.faults.reply_timeout
         self.replies: dict[str, Reply] = {}
         self.stats = LinkStats()
-        methods = [getattr(c, m) for c in self.classes.values() for m in ("__init__", "reset", "step", "step_vector")]
         self.watch = StepWatch(
             {InprocLink.start.__code__, InprocLink.send.__code__, InprocLink.exchange.__code__},
-            {m.__code__ for m in methods if hasattr(m, "__code__")},  # (a method in C has none: not watched)
+            {__file__, protocol.__file__, "<string>"},  # (the link's helpers; the range tests are eval's)
         )
 
     def _crashed(self, role: str, e: BaseException) -> ControllerFault:
@@ -232,19 +234,47 @@ class InprocLink:
                 print(f"frobot: the {role} controller's step was cut short here:", file=sys.stderr)
             traceback.print_exception(e, file=sys.stderr)
         if isinstance(e, StepOverran):
-            detail = (
-                f"no reply within {self.reply_timeout:g} s: its step, in the bridge's process, was cut short"
-                " (not asked again: its state is unknown)"
-            )
-            fault = ControllerFault(role, "deadline", detail, self.watch.overrun_s)
+            fault = ControllerFault(role, "deadline", self._cut_detail(), self._took())
             fault.ends_run = True
             return fault
         return ControllerFault(role, "crashed", described(e), 0.0)
 
+    def _took(self) -> float:
+        """How long the watch saw the late step, s (at least that; 0 when it saw none)."""
+        late, self.watch.late, self.watch.cut = self.watch.late, None, False
+        return late[1] if late else 0.0
+
+    def _cut_detail(self) -> str:
+        limit = self.reply_timeout + (self.faults.max_wait if self.faults.policy == "wait" else 0.0)
+        return (
+            f"no reply within {self.reply_timeout:g} s: its step, in the bridge's process, was cut short after "
+            f"{limit:g} s (not asked again: its state is unknown)"
+        )
+
+    def _late(self, due: list[str], outputs: bool) -> None:
+        """After the steps of a tick, one of which the watch saw take reply_timeout or more: the
+        deadline fault a reply that late is over Zenoh, its values on the bus (`outputs`) or in
+        `replies`, all taken (under policy wait recovered: nothing is asked again). One cut short
+        that caught it and returned all the same ends the run (its state is unknown)."""
+        role, seconds = self.watch.late or ("", 0.0)
+        cut = self.watch.cut
+        self.watch.late, self.watch.cut = None, False
+        if cut:
+            fault = ControllerFault(role, "deadline", self._cut_detail() + "; it caught StepOverran", seconds)
+            fault.ends_run = True
+        else:
+            detail = (
+                f"no reply within {self.reply_timeout:g} s: its step, in the bridge's process, took {seconds:.3g} s"
+            )
+            fault = ControllerFault(role, "deadline", detail, seconds)
+        if outputs:
+            fault.partial = {r: tuple(self._bus[self._i_out[r]]) for r in due}
+        raise fault
+
     def start(self, timeout: float) -> dict[str, dict[str, Any]]:
         """As a host that cannot take its config says so over Zenoh: StartError, which the bridge
         records in summary.json ("did not start: ...")."""
-        self.watch.set_limit(timeout)
+        self.watch.set_limits(timeout, timeout)
         self.watch.start()
         for name, spec in self.specs.items():
             try:  # (its design may fail on the scenario's plant: an LQR without control authority)
@@ -259,7 +289,8 @@ class InprocLink:
                 raise StartError(f"controller {name}'s reset did not return within {timeout:g} s") from e
             except (Exception, SystemExit) as e:
                 raise StartError(f"controller {name}'s reset raised {described(e)}") from e
-        self.watch.set_limit(self.reply_timeout)
+        wait = self.faults.max_wait if self.faults.policy == "wait" else 0.0
+        self.watch.set_limits(self.reply_timeout, self.reply_timeout + wait)
         host = socket.gethostname()
         return {
             name: {"host": host, "impl": c.name, "params": self.params[name], "transport": "inproc"}
@@ -268,7 +299,8 @@ class InprocLink:
 
     def send(self, roles: str | list[str], tick: int, t: float, values=None, *, record: bool = False) -> None:
         """Step each role on its inputs from the bus (or on `values`, for one role)."""
-        for role in [roles] if isinstance(roles, str) else roles:
+        roles = [roles] if isinstance(roles, str) else roles
+        for role in roles:
             r = ROLES[role]
             inputs = values if values is not None else self._bus[self._i_in[role]]
             try:
@@ -279,6 +311,8 @@ class InprocLink:
                 raise self._crashed(role, e) from e
             _check_reply(self.stats, role, tick, out)
             self.replies[role] = Reply(role, tick, out)
+        if self.watch.late is not None:
+            self._late(roles, False)
 
     def peers(self, role: str) -> list[str]:
         return [role]
@@ -292,7 +326,7 @@ class InprocLink:
         items are Python floats (numpy's item access costs twice as much)."""
         # (numpy's stubs give ndarray __buffer__ only from Python 3.12 on; it has the protocol)
         self._bus, self._view = bus, memoryview(bus)  # type: ignore[arg-type]
-        self._i_in = i_in
+        self._i_in, self._i_out = i_in, i_out
         self._wiring = {}
         self._vector_wiring: dict[str, tuple] = {}
         for role, controller in self.controllers.items():
@@ -377,6 +411,8 @@ class InprocLink:
                     _check_reply(self.stats, role, tick, values)
             for i, v in zip(outputs, values):
                 view[i] = v  # type: ignore[call-overload]  # a float64 view takes floats; typeshed says int
+        if self.watch.late is not None:  # (a step took reply_timeout or more)
+            self._late(due, True)
 
     def poll(self, tick: int) -> list[Reply]:
         out = list(self.replies.values())

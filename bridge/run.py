@@ -55,7 +55,7 @@ def run_inproc(
             "the zenoh transport: faults are injected into controller processes and their messages",
         )
     run_id = run_id or new_run_id(scenario)
-    link = InprocLink(scenario.controllers, quiet=quiet, reply_timeout=scenario.faults.reply_timeout)
+    link = InprocLink(scenario.controllers, quiet=quiet, faults=scenario.faults)
     try:
         return Bridge(
             scenario, _fmu_for(scenario), link, out, run_id=run_id, realtime=realtime, quiet=quiet, mcap=mcap, view=view

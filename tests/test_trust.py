@@ -457,10 +457,20 @@ class _Stuck(Controller):
                 pass  # Python code, interrupted between two bytecodes
             elif self.p["how"] == "sleep":
                 time.sleep(end - time.monotonic())  # in C, interrupted by the signal
-            else:  # "swallow": a controller that catches every Exception and goes on
+            elif self.p["how"] == "swallow":  # a controller that catches every Exception and goes on
                 try:
                     time.sleep(0.05)
                 except Exception:
+                    pass
+            elif self.p["how"] == "bare":  # one whose bare except takes StepOverran too, and returns its fallback
+                try:
+                    time.sleep(end - time.monotonic())
+                except:  # noqa: E722
+                    return
+            else:  # "forever": one whose bare except takes StepOverran and goes on waiting
+                try:
+                    time.sleep(0.05)
+                except:  # noqa: E722
                     pass
 
     def reset(self):
@@ -494,7 +504,7 @@ def _inproc_stuck(tmp_path, name: str, *sets: str, realtime: bool = False) -> tu
 
     register("motor", "_stuck")(_StuckVector)
     register("motor", "_stuck_dict")(_Stuck)
-    common = ["controllers.motor.impl=_stuck", "checks=[]", "duration=1", "faults.policy=wait"]
+    common = ["controllers.motor.impl=_stuck", "checks=[]", "duration=1"]
     err = io.StringIO()
     t0 = time.monotonic()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
@@ -507,15 +517,15 @@ def _inproc_stuck(tmp_path, name: str, *sets: str, realtime: bool = False) -> tu
 def test_in_process_a_step_that_never_returns_is_a_deadline_fault_not_a_hang(tmp_path, how):
     """Over Zenoh a controller silent for faults.reply_timeout is a `deadline` fault; in the
     bridge's process nobody waited: a step that never returned hung the run (and a sweep's point)
-    for good. Now the step is cut short after reply_timeout (0.5 s here), whether it spins in
-    Python, sleeps in C or swallows every Exception: a `deadline` fault at its tick that ends the
-    run though the policy is wait (asked again, it would step twice), where it hung on stderr,
-    and the rows so far kept. The controls: the same controller hanging 0.2 s, under the limit,
-    runs to the end with no fault and the numbers of the PID it wraps."""
+    for good. Now, under policy stop, the step is cut short after reply_timeout (0.5 s here),
+    whether it spins in Python, sleeps in C or swallows every Exception: a `deadline` fault at its
+    tick that ends the run, where it hung on stderr, and the rows so far kept. The controls: the
+    same controller hanging 0.2 s, under the limit, runs to the end with no fault and the
+    numbers of the PID it wraps."""
     s, err, wall = _inproc_stuck(tmp_path, how, f"controllers.motor.params.how={how}")
     (f,) = s["faults"]
     assert (f["kind"], f["role"], f["tick"], f["recovered"]) == ("deadline", "motor", 300, False), f
-    assert "was cut short" in f["detail"] and "whatever the policy" in f["action"], f
+    assert "was cut short after 0.5 s" in f["detail"] and "the run ends" in f["action"], f
     assert 0.5 <= f["detected_after_s"] < 2.0 and wall < 30, (f, wall)
     assert (s["timing"]["steps"], s["incomplete"], "error" in s) == (301, False, False), s
     assert "cut short here" in err and "in _hang" in err, err
@@ -525,6 +535,87 @@ def test_in_process_a_step_that_never_returns_is_a_deadline_fault_not_a_hang(tmp
     assert (ok["faults"], ok["timing"]["steps"]) == ([], 1000), err
     _inproc_stuck(tmp_path, f"{how}_never", "controllers.motor.params.stuck_at=5")
     assert rows(tmp_path / f"{how}_ok") == rows(tmp_path / f"{how}_never")
+
+
+def test_in_process_under_policy_wait_a_late_step_is_waited_for_as_a_late_reply(tmp_path):
+    """As over Zenoh: a step that takes 0.8 s against reply_timeout 0.5 is a `deadline` fault,
+    and under policy wait it is waited for (max_wait 5 s) and recovered once it returns, the
+    run going on with the numbers of a run without it (nothing is stepped twice); one that goes
+    on past reply_timeout + max_wait (0.5 + 1 s) is cut short there and ends the run. Before,
+    a slow first step (a JIT, a model loaded) failed in process, and so in every sweep, what
+    frobot run over Zenoh passed."""
+    wait = ["faults.policy=wait", "faults.max_wait=5"]
+    s, err, _ = _inproc_stuck(tmp_path, "slow", *wait, "controllers.motor.params.for_s=0.8")
+    (f,) = s["faults"]
+    assert (f["kind"], f["tick"], f["recovered"], s["timing"]["steps"]) == ("deadline", 300, True, 1000), (f, err)
+    assert "took 0.6" in f["detail"] or "took 0.7" in f["detail"] or "took 0.8" in f["detail"], f
+    _inproc_stuck(tmp_path, "never", "controllers.motor.params.stuck_at=5")
+    assert rows(tmp_path / "slow") == rows(tmp_path / "never")
+    s, err, wall = _inproc_stuck(tmp_path, "stuck", "faults.policy=wait", "faults.max_wait=1")
+    (f,) = s["faults"]
+    assert (f["kind"], f["tick"], f["recovered"], s["timing"]["steps"]) == ("deadline", 300, False, 301), (f, err)
+    assert "was cut short after 1.5 s" in f["detail"] and 1.5 <= f["detected_after_s"] < 3 and wall < 20, f
+
+
+def test_in_process_a_step_that_catches_the_cut_and_returns_still_ends_the_run(tmp_path):
+    """A bare `except:` around the stuck wait takes StepOverran and returns a fallback: before,
+    the run went on and passed, no fault (over Zenoh the reply was late: a deadline fault). Now
+    the deadline fault, which ends the run (its state is unknown after the cut)."""
+    s, err, _ = _inproc_stuck(tmp_path, "bare", "controllers.motor.params.how=bare")
+    (f,) = s["faults"]
+    assert (f["kind"], f["tick"], f["recovered"], s["timing"]["steps"]) == ("deadline", 300, False, 301), (f, err)
+    assert f["detail"].endswith("; it caught StepOverran"), f
+
+
+def test_in_process_a_step_that_catches_every_cut_ends_the_process_with_the_rows_so_far(tmp_path):
+    """A bare `except:` in a loop takes each StepOverran (and Ctrl-C, SIGTERM) and goes on: no
+    exception can end it, so once it has gone on another reply_timeout + 1 s after the first
+    cut the process ends, exit 1, saying why, summary.json marked incomplete and the rows
+    before the tick in timeseries.csv. Before, it hung for good. The control: the run that
+    returns after catching it (the test above) ends with its verdict."""
+    code = f"""
+import sys
+from pathlib import Path
+sys.path.insert(0, {str(ROOT / "tests")!r})
+from test_trust import _StuckVector
+from frobot.bridge.run import run_inproc
+from frobot.bridge.scenario import load
+from frobot.controllers import register
+
+register("motor", "_stuck")(_StuckVector)
+sets = ["controllers.motor.impl=_stuck", "controllers.motor.params.how=forever", "controllers.motor.params.for_s=600",
+        "checks=[]", "duration=1", "faults.reply_timeout=0.5"]
+run_inproc(load({str(SWING)!r}, sets), Path({str(tmp_path / "forever")!r}), quiet=True, mcap=False)
+"""
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and time.monotonic() - t0 < 30, r.stderr
+    assert "the motor controller's step goes on" in r.stderr and "the process ends" in r.stderr, r.stderr
+    assert summary(tmp_path / "forever")["incomplete"] is True
+    assert len(rows(tmp_path / "forever")) > 20  # (logged every 10 ms before 0.3 s)
+
+
+def test_in_process_two_slow_steps_of_one_tick_are_each_within_the_limit(tmp_path):
+    """The motor and the fins both take 0.35 s on one tick, reply_timeout 0.5: each answers in
+    time, no fault (over Zenoh, one process each, none either). Before, the watch timed the
+    tick's exchange, not each step, and blamed the fins for the two together."""
+    from frobot.bridge.run import run_inproc
+    from frobot.bridge.scenario import load
+    from frobot.controllers import register
+    from frobot.controllers.fins import PidFins
+
+    @register("fins", "_slow")
+    class SlowFins(PidFins):
+        def step(self, t, inputs):
+            if abs(t - 0.3) < 1e-9:
+                time.sleep(0.35)
+            return super().step(t, inputs)
+
+    register("motor", "_stuck")(_StuckVector)
+    sets = ["duration=1", "checks=[]", "faults.reply_timeout=0.5", "controllers.fins.impl=_slow"]
+    sets += ["controllers.motor.impl=_stuck", "controllers.motor.params.for_s=0.35"]
+    s = run_inproc(load(ROOT / "scenarios" / "water" / "straight.yaml", sets), tmp_path, quiet=True, mcap=False)
+    assert (s["faults"], s["timing"]["steps"]) == ([], 1000), s["faults"]
 
 
 @pytest.mark.parametrize("how", ["spin", "swallow"])
