@@ -161,35 +161,62 @@ def circle_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
 SWING_LEVELS = (0.2, 0.8)  # a stroke's rate: over the middle 60 % of the swing's range, as a rise time
 
 
-def _crossings(t: np.ndarray, y: np.ndarray, level: float, falling: bool) -> np.ndarray:
-    """The times the signal passes `level` going down (falling) or up, linearly interpolated
-    between the samples (at 5 ms logging a stroke's middle is some 40 samples)."""
-    past = y < level if falling else y > level
-    i = np.flatnonzero(~past[:-1] & past[1:])
-    return t[i] + (level - y[i]) * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
+def _strokes(t: np.ndarray, y: np.ndarray, a: float, b: float) -> tuple[list[tuple[float, float]], ...]:
+    """The falling strokes (from above b to below a) and the rising ones (below a to above b), each
+    (when it left one level, when it reached the other), with hysteresis: noise at a level is not a
+    stroke, and a stroke is timed from its last pass of the level it left. Crossing times are
+    interpolated between the samples (at 5 ms logging a stroke's middle is some 40 samples). A
+    stroke under way when the window opens is not one."""
+    falling: list[tuple[float, float]] = []
+    rising: list[tuple[float, float]] = []
+    state = "high" if y[0] >= b else "low" if y[0] <= a else ""
+    left = math.nan  # when the signal last passed the level of the state it is in
+    for i in range(1, len(y)):
+        y0, y1 = float(y[i - 1]), float(y[i])
+        down = y1 < y0
+        for level in (b, a) if down else (a, b):  # (a fast stroke passes both in one sample)
+            if not (y0 >= level > y1 if down else y0 <= level < y1):
+                continue
+            at = float(t[i - 1] + (level - y0) * (t[i] - t[i - 1]) / (y1 - y0))
+            if level == (b if down else a) and state == ("high" if down else "low"):
+                left = at  # leaving the top (or the bottom), again after noise: the last pass counts
+            elif level == (a if down else b) and state != ("low" if down else "high"):
+                if state == ("high" if down else "low") and left == left:
+                    (falling if down else rising).append((left, at))
+                state, left = ("low" if down else "high"), math.nan
+    return falling, rising
 
 
 def swing_metrics(t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
-    """A swinging signal (a leg angle): the rate of its falling strokes (`inward_rate`, the
-    paper's power stroke from phi_max to phi_min) and of its rising ones (`outward_rate`), each
-    the mean over the strokes of the middle 60 % of the range in the window divided by the time
-    taken to cross it; and the `period`, the mean time between falling passes of the middle.
-    Rates in the signal's unit per second, positive. A metric without two passes (one whole
-    stroke) is None."""
+    """A swinging signal (a leg angle) in its window: the rate of each falling stroke (the
+    paper's power stroke, phi_max to phi_min) and rising one, over the middle 60 % of the range
+    in the window (its crossing time, as a rise time); `inward_rate` and `outward_rate` their
+    means (positive, the signal's unit per second), `inward_rates` and `outward_rates` each
+    stroke's; `period`, the mean time between falling strokes; `amplitude`, the range's width.
+    Each is None, with a `note`, without a whole swing in the window (two falling strokes and a
+    rising one), or when the swing stops: no stroke for two periods at the window's start or end."""
     lo, hi = float(y.min()), float(y.max())
     a, b = lo + SWING_LEVELS[0] * (hi - lo), lo + SWING_LEVELS[1] * (hi - lo)
-    out: dict[str, Any] = {"range": [lo, hi]}
-    for name, falling, first, then in (("inward_rate", True, b, a), ("outward_rate", False, a, b)):
-        starts, ends = _crossings(t, y, first, falling), _crossings(t, y, then, falling)
-        rates = []
-        for t0 in starts:
-            later = ends[ends > t0]
-            if len(later) and not ((starts > t0) & (starts < later[0])).any():  # a whole stroke
-                rates.append((b - a) / (later[0] - t0))
-        out[name] = float(np.mean(rates)) if rates else None
-        out[name.replace("rate", "strokes")] = len(rates)
-    middle = _crossings(t, y, 0.5 * (lo + hi), True)
-    out["period"] = float(np.diff(middle).mean()) if len(middle) > 1 else None
+    out: dict[str, Any] = {"range": [lo, hi], "amplitude": None, "inward_rate": None, "outward_rate": None}
+    out["period"] = None
+    falling, rising = _strokes(t, y, a, b) if hi > lo else ([], [])
+    out["inward_strokes"], out["outward_strokes"] = len(falling), len(rising)
+    if len(falling) < 2 or not rising:
+        out["note"] = f"no whole swing in the window (falling strokes: {len(falling)}, rising: {len(rising)})"
+        return out
+    period = float(np.mean(np.diff([s for s, _ in falling])))
+    first, last = min(falling[0][0], rising[0][0]), max(falling[-1][1], rising[-1][1])
+    if first - t[0] > 2 * period or t[-1] - last > 2 * period:
+        quiet = (t[0], first) if first - t[0] > t[-1] - last else (last, t[-1])
+        out["note"] = (
+            f"the swing stops: no stroke from t = {quiet[0]:.3f} to {quiet[1]:.3f} s (its period {period:.3g} s)"
+        )
+        return out
+    out["inward_rates"] = [(b - a) / (e - s) for s, e in falling]
+    out["outward_rates"] = [(b - a) / (e - s) for s, e in rising]
+    out["inward_rate"] = float(np.mean(out["inward_rates"]))
+    out["outward_rate"] = float(np.mean(out["outward_rates"]))
+    out["period"], out["amplitude"] = period, hi - lo
     return out
 
 
@@ -280,16 +307,18 @@ def _swing(check: Check, t: np.ndarray, y: np.ndarray, *, setpoints: dict, **_) 
     value = metrics.pop(check.metric)
     if value is None:
         lo, hi = metrics["range"]
-        what = "fewer than two falling passes of its middle" if check.metric == "period" else "no whole stroke"
-        return None, f"{what} in the window ({check.signal} from {lo:g} to {hi:g})", metrics
+        return None, f"{metrics.pop('note')} ({check.signal} from {lo:g} to {hi:g})", metrics
     if not check.setpoint:
         return value, "", metrics
+    # against its setpoint: the stroke farthest from it (every stroke is to keep the rate)
     reference = abs(_in_force(setpoints, check.setpoint, check.window[0]))  # (a rate: its size)
     metrics.update(rate=value, reference=reference)
-    deviation = value / reference - 1.0 if reference else math.inf
-    if not math.isfinite(deviation):  # (0, or 1e-300, against a rate)
+    with np.errstate(all="ignore"):
+        deviations = np.asarray(metrics[check.metric + "s"]) / reference - 1.0 if reference else np.array([math.inf])
+    worst = float(deviations[np.argmax(np.abs(deviations))])
+    if not math.isfinite(worst):  # (0, or 1e-300, against a rate)
         return None, f"{check.setpoint} is {reference:g} at the window's start: no relative deviation", metrics
-    return deviation, "", metrics
+    return worst, "", metrics
 
 
 def _turn_radius(check: Check, t: np.ndarray, y: np.ndarray, *, path: tuple[np.ndarray, np.ndarray], **_) -> Measured:
@@ -324,6 +353,8 @@ def check_unit(check: Check) -> str:
     if check.kind in ("settling", "reach") or (check.kind in ("steps", "swing") and check.metric in TIMES):
         return "s"
     if check.kind == "swing":
+        if check.metric == "amplitude":
+            return unit(check.signal)
         return "1" if check.setpoint else f"{unit(check.signal)}/s"
     if check.kind == "steps":
         return "%"

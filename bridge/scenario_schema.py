@@ -38,7 +38,7 @@ NAME_RULE = "an identifier: ASCII letters, digits, _ and -, starting with a lett
 END_PATTERN = r"^end(\s*-\s*([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?)?$"
 CHECK_KINDS = ("mean", "band", "final", "std", "settling", "reach", "steps", "swing", "paper_fit", "turn_radius")
 STEP_METRICS = ("settling_time", "overshoot", "rise_time")
-SWING_METRICS = ("inward_rate", "outward_rate", "period")
+SWING_METRICS = ("inward_rate", "outward_rate", "period", "amplitude")
 PAPER_FITS = tuple(EQ12_FITS)  # ("eq12_sim", "eq12_exp")
 FAULT_POLICIES = ("stop", "wait")
 INJECTIONS = ("kill", "drop", "corrupt", "delay", "cut")
@@ -423,7 +423,9 @@ class Swing(CheckBase):
     between falling passes of the middle."""
 
     kind: Literal["swing"]
-    metric: choice(SWING_METRICS) = Field(description="inward_rate, outward_rate (unit/s) or period (s)")
+    metric: choice(SWING_METRICS) = Field(
+        description="inward_rate, outward_rate (unit/s), period (s) or amplitude (the range's width)"
+    )
     setpoint: str | None = Field(
         None,
         description="a rate's setpoint (omega_in, omega_out): the value is then the rate relative to it, "
@@ -432,8 +434,8 @@ class Swing(CheckBase):
 
     @model_validator(mode="after")
     def _a_rate_for_a_setpoint(self):
-        if self.setpoint is not None and self.metric == "period":
-            raise fail("no setpoint for a period (it is of the rates, the range and the pause)", at="setpoint")
+        if self.setpoint is not None and self.metric in ("period", "amplitude"):
+            raise fail(f"no setpoint for the {self.metric} (only the rates have one)", at="setpoint")
         return self
 
 

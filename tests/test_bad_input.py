@@ -224,7 +224,7 @@ CASES = [
         "a swing check without its metric",
         scenario_text(checks=[{"kind": "swing", "signal": "phi_l", "min": 0.8}]),
         [],
-        ["checks.0.metric: inward_rate, outward_rate (unit/s) or period (s) (required)"],
+        ["checks.0.metric: inward_rate, outward_rate (unit/s), period (s) or amplitude (the range's width) (required)"],
         scenario_text(checks=[{"kind": "swing", "signal": "phi_l", "metric": "period", "min": 0.8}]),
     ),
     (
@@ -233,7 +233,7 @@ CASES = [
             checks=[{"kind": "swing", "signal": "phi_l", "metric": "period", "setpoint": "omega_in", "min": 0}]
         ),
         [],
-        ["checks.0.setpoint: no setpoint for a period (it is of the rates, the range and the pause)"],
+        ["checks.0.setpoint: no setpoint for the period (only the rates have one)"],
         scenario_text(
             checks=[{"kind": "swing", "signal": "phi_l", "metric": "inward_rate", "setpoint": "omega_in", "min": 0}]
         ),

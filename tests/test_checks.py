@@ -194,9 +194,59 @@ def test_swing_tells_a_slower_return_and_a_missing_pause():
     t, y, period = _gait(1.17, 0.975, 0.0)
     assert run(check("swing", metric="period", min=0.0), t, y)["value"] == pytest.approx(period) != 0.889
     flat = run(check("swing", metric="inward_rate", min=0.0), t, np.full_like(t, 0.5))
-    assert flat["value"] is None and flat["note"] == "no whole stroke in the window (y from 0.5 to 0.5)"
-    t, y, _ = _gait(1.17, 0.975, 0.15, seconds=0.3)  # (half a kick)
-    assert run(check("swing", metric="period", min=0.0), t, y)["value"] is None
+    assert flat["value"] is None
+    assert flat["note"] == "no whole swing in the window (falling strokes: 0, rising: 0) (y from 0.5 to 0.5)"
+    t, y, _ = _gait(1.17, 0.975, 0.15, seconds=0.3)  # (half a kick: its own range's 20-80 % once)
+    assert run(check("swing", metric="inward_rate", min=0.0), t, y)["value"] is None
+    ramp = np.linspace(0.0, 1.0, len(t))
+    assert run(check("swing", metric="outward_rate", min=0.0), t, ramp)["value"] is None  # (no swing at all)
+
+
+def test_no_single_rate_both_ways_passes_constant_swings_rate_checks():
+    """constant_swing's bands, each stroke -3..+10 % of its setpoint (1.17 in, 0.975 out): a
+    motor at one rate r both ways needs r >= 1.135 for the kick and r <= 1.0725 for the return,
+    so none passes both (the reviewer's 1.07 rad/s passed the first version's +-10 %). Tried at
+    r from 0.8 to 1.5 rad/s in 5 mrad/s steps; the control: the commanded rates pass."""
+    sc = load(ROOT / "scenarios" / "land" / "constant_swing.yaml")
+    kick, ret = (
+        next(c for c in sc.checks if c.metric == m and c.kind == "swing") for m in ("inward_rate", "outward_rate")
+    )
+    sp = {"omega_in": [(0.0, 1.17)], "omega_out": [(0.0, 0.975)]}
+
+    def passes(w_in: float, w_out: float) -> bool:
+        t, y, _ = _gait(w_in, w_out, 0.15)
+        both = [Check(**{**c.__dict__, "window": (0.0, 10.0)}) for c in (kick, ret)]
+        return all(run(c, t, y, sp)["passed"] for c in both)
+
+    assert passes(1.17, 0.975) and passes(1.17 * 1.05, 0.975 * 1.07)
+    assert not any(passes(r, r) for r in np.arange(0.8, 1.5, 0.005))
+
+
+def test_swing_is_not_fooled_by_noise_a_stop_or_strokes_that_average_out():
+    """5 mrad of noise on the gait: the same rates and period within 2 % (before: the middle's
+    crossings chattered and the period halved). Legs that stop after 2 s of a 10 s window: no
+    value, the note says from when. Strokes alternating at 0.7 and 1.3 times the rate average to
+    the rate, but against the setpoint the worst stroke is the value (30 % off)."""
+    t, y, period = _gait(1.17, 0.975, 0.15)
+    noisy = y + np.random.default_rng(1).normal(0.0, 0.005, len(y))
+    for metric, want in (("inward_rate", 1.17), ("outward_rate", 0.975), ("period", period)):
+        assert run(check("swing", metric=metric, min=0.0), t, noisy)["value"] == pytest.approx(want, rel=0.02)
+    stopped = np.where(t < 2.0, y, y[np.argmax(t >= 2.0)])
+    r = run(check("swing", metric="period", min=0.0), t, stopped)
+    assert r["value"] is None and r["note"].startswith("the swing stops: no stroke from t = 1."), r
+    down = [1.17 * 0.7, 1.17 * 1.3]
+    pieces, t0 = [], 0.0
+    for k in range(12):  # strokes alternating in rate, the return and pause as commanded
+        w = down[k % 2]
+        seg_t, seg_y, _ = _gait(w, 0.975, 0.15, seconds=(0.3927 / w + 0.3927 / 0.975 + 0.15))
+        pieces.append((seg_t + t0, seg_y))
+        t0 += seg_t[-1] + 0.005
+    t, y = np.concatenate([p[0] for p in pieces]), np.concatenate([p[1] for p in pieces])
+    mean = run(check("swing", metric="inward_rate", min=0.0), t, y)
+    assert mean["value"] == pytest.approx(1.17, rel=0.05)  # (the mean alone would pass a 10 % band)
+    sp = {"omega_in": [(0.0, 1.17)]}
+    worst = run(check("swing", metric="inward_rate", setpoint="omega_in", min=-0.1, max=0.1), t, y, sp)
+    assert abs(worst["value"]) == pytest.approx(0.3, abs=0.01) and not worst["passed"]
 
 
 def test_turn_radius_of_an_arc():
@@ -492,14 +542,17 @@ def test_constant_swing_fails_a_motor_that_ignores_the_commanded_rates(tmp_path)
     def checks(impl: str) -> dict[str, dict]:
         sc = load(ROOT / "scenarios" / "land" / "constant_swing.yaml", [f"controllers.motor.impl={impl}", "plots=[]"])
         s = run_inproc(sc, tmp_path / impl, quiet=True, mcap=False)
-        return {c["name"].split(" ")[0]: c for c in s["checks"]}
+        return {" ".join(c["name"].split(" ")[:2]): c for c in s["checks"]}  # ("kick at", "swing period", ...)
 
     bang = checks("_bang_bang")
-    assert [n for n, c in bang.items() if not c["passed"]] == ["kick", "swing"], bang  # (its return: 1.0 rad/s)
-    assert bang["steady"]["passed"] and bang["speed"]["passed"]  # (what passed it before)
-    assert bang["kick"]["rate"] < 1.05 and bang["kick"]["value"] < -0.1 and bang["swing"]["value"] < 0.82
+    failed = [n for n, c in bang.items() if not c["passed"]]
+    assert failed == ["kick at", "swing period", "right leg's"], bang  # (its return 1.0 rad/s, its range the paper's)
+    assert bang["steady speed"]["passed"] and bang["speed settles"]["passed"]  # (what passed it before)
+    assert bang["kick at"]["rate"] < 1.05 and bang["kick at"]["value"] < -0.1 and bang["swing period"]["value"] < 0.82
     for impl in ("pid", "ff_pd"):
         ok = checks(impl)
         assert all(c["passed"] for c in ok.values()), ok
-    assert (ok["kick"]["reference"], ok["return"]["reference"]) == (1.17, 0.975)
-    assert ok["kick"]["value"] == pytest.approx(0, abs=2e-3) and ok["return"]["value"] == pytest.approx(0, abs=2e-3)
+    assert (ok["kick at"]["reference"], ok["return at"]["reference"]) == (1.17, 0.975)
+    assert ok["kick at"]["value"] == pytest.approx(0, abs=2e-3) and ok["return at"]["value"] == pytest.approx(
+        0, abs=2e-3
+    )

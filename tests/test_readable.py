@@ -221,7 +221,8 @@ def test_summary_names_every_signal_and_fmu_variable_with_its_unit(constant_swin
         assert (entry["causality"], entry["unit"], entry["description"]) == (v.causality, v.unit, v.description)
     assert s["fmu_variables"]["mu_roll"]["value"] == 0.02 and s["fmu_variables"]["G_p"]["value"] == 44.1
     assert s["fmu_variables"]["track"]["value"] == 0 and s["fmu_variables"]["ccd"]["size"] == 128
-    assert [c["unit"] for c in s["checks"]] == ["s", "1", "1", "s", "m/s"]  # (swing rates against their setpoints)
+    units = ["s", "1", "1", "s", "rad", "rad", "s", "m/s"]  # (swing rates against their setpoints: 1)
+    assert [c["unit"] for c in s["checks"]] == units
 
 
 def test_plant_params_lists_every_parameter_with_unit_default_and_range():
@@ -281,11 +282,11 @@ def test_console_table_and_verdict_line(constant_swing):
     _, r = constant_swing
     lines = r.stdout.splitlines()
     assert re.fullmatch(r"  PASS  speed settles within two swing periods +\d\.\d+ s +<= 1\.778 s", lines[1])
-    assert re.fullmatch(r"  PASS  kick at omega_in within 10 % +\d\.\d{3} % +\[-10, 10\] %", lines[2])
+    assert re.fullmatch(r"  PASS  kick at omega_in \(each stroke -3\.\.\+10 %\) +\d\.\d{3} % +\[-3, 10\] %", lines[2])
     assert re.fullmatch(r"  PASS  swing period .* +0\.8\d+ s +\[0\.862, 0\.916\] s", lines[4])
-    assert re.fullmatch(r"  PASS  steady speed plausible .* +0\.\d{4} m/s +\[0\.35, 0\.52\] m/s", lines[5])
+    assert re.fullmatch(r"  PASS  steady speed plausible .* +0\.\d{4} m/s +\[0\.35, 0\.52\] m/s", lines[8])
     assert "None" not in r.stdout and not LONG_NUMBER.search(r.stdout)
-    assert lines[-1].startswith("PASS  constant_swing: 5 of 5 checks passed, no faults; results in ")
+    assert lines[-1].startswith("PASS  constant_swing: 8 of 8 checks passed, no faults; results in ")
 
 
 def test_quiet_prints_the_verdict_line_alone(tmp_path, fmus):
@@ -294,7 +295,7 @@ def test_quiet_prints_the_verdict_line_alone(tmp_path, fmus):
         "--set", "duration=5", "--out", tmp_path,
     )  # fmt: skip
     assert r.returncode == 1, r.stderr
-    assert r.stdout == f"FAIL  constant_swing: 3 of 5 checks passed, no faults; results in {tmp_path}\n"
+    assert r.stdout == f"FAIL  constant_swing: 5 of 8 checks passed, no faults; results in {tmp_path}\n"
     assert r.stderr == ""
 
 

@@ -23,14 +23,23 @@ checks:
     tolerance: 0.05     # cycle-averaged speed within 5 % of its final value
     max: 1.778          # two swing periods
   # the legs swing as commanded (Fig. 13 is the speed "with given swing angular velocity"): a
-  # motor that swings them at other rates, or without the pause, must not pass. The PID lags
-  # after each reversal and catches up: over the middle of a stroke it is 5.4 % (in) and 7.1 %
-  # (out) faster than the reference, so 10 %; the period, its error's mean, is 0.889 s to 0.1 %
-  - {name: kick at omega_in within 10 %, kind: swing, metric: inward_rate, setpoint: omega_in, signal: phi_l,
-     window: [end-10, end], min: -0.1, max: 0.1}
-  - {name: return at omega_out within 10 %, kind: swing, metric: outward_rate, setpoint: omega_out, signal: phi_l,
-     window: [end-10, end], min: -0.1, max: 0.1}
+  # motor that swings them at other rates, over another range or without the pause must not
+  # pass. The PID lags after each reversal and catches up: over the middle of a stroke it is
+  # 5.4 % (in) and 7.1 % (out) faster than the reference, so each stroke within -3..+10 % of its
+  # setpoint (one rate both ways cannot meet both: the setpoints are 20 % apart); the period,
+  # the reference's 0.888 s, to 3 %; the range, the paper's 3pi/20..11pi/40 (0.393 rad wide),
+  # which the PID overshoots by 6-11 mrad at the ends (+4.4 %), also -3..+10 %
+  - {name: kick at omega_in (each stroke -3..+10 %), kind: swing, metric: inward_rate, setpoint: omega_in,
+     signal: phi_l, window: [end-10, end], min: -0.03, max: 0.10}
+  - {name: return at omega_out (each stroke -3..+10 %), kind: swing, metric: outward_rate, setpoint: omega_out,
+     signal: phi_l, window: [end-10, end], min: -0.03, max: 0.10}
   - {name: swing period 0.889 s (with the pause) within 3 %, kind: swing, metric: period, signal: phi_l,
+     window: [end-10, end], min: 0.862, max: 0.916}
+  - {name: swing range 0.393 rad wide (-3..+10 %), kind: swing, metric: amplitude, signal: phi_l,
+     window: [end-10, end], min: 0.381, max: 0.432}
+  - {name: swing range within 3pi/20..11pi/40 +- 0.03 rad, kind: band, signal: phi_l, window: [end-10, end],
+     min: 0.441, max: 0.894}
+  - {name: right leg's swing period 0.889 s within 3 %, kind: swing, metric: period, signal: phi_r,
      window: [end-10, end], min: 0.862, max: 0.916}
   - name: steady speed plausible for this swing (paper's fit, eq. 12, gives 0.466 m/s)
     kind: mean
