@@ -519,17 +519,20 @@ class McapLog:
         self._log_faults()
         if summary is not None:
             t = self.last_ns
+            stopped = bool(summary.get("interrupted"))  # (checks on the part that ran: no verdicts, as the console)
             for c in summary.get("checks", []):
+                mark = "--" if stopped else "PASS" if c["passed"] else "FAIL"
                 self._log(
                     t,
-                    "Info" if c["passed"] else "Error",
-                    f"{'PASS' if c['passed'] else 'FAIL'} {c['name']}: {_fmt(c['value'])} (limit {_fmt(c['limit'])})",
+                    "Warning" if stopped else "Info" if c["passed"] else "Error",
+                    f"{mark} {c['name']}: {_fmt(c['value'])} (limit {_fmt(c['limit'])})",
                     name="check",
                 )
+            verdict = "interrupted, no verdict" if stopped else "passed" if summary.get("passed") else "failed"
             self._log(
                 t,
-                "Info" if summary.get("passed") else "Error",
-                f"{summary.get('scenario')}: {'passed' if summary.get('passed') else 'failed'}",
+                "Warning" if stopped else "Info" if summary.get("passed") else "Error",
+                f"{summary.get('scenario')}: {verdict}",
                 name="verdict",
             )
             # summary.json beside run.mcap: the file as written, byte for byte

@@ -1345,6 +1345,16 @@ def test_an_interrupted_run_shows_its_checks_as_no_verdict_not_pass(tmp_path):
     assert len(rows) == len(summary(out)["checks"]) == 8, stdout
     assert not any(line.lstrip().startswith(("PASS", "FAIL")) for line in lines[:-1]), stdout
     assert summary(out)["checks"][0]["value"] is not None  # (measured all the same)
+    from mcap.reader import make_reader  # run.mcap's log says the same (it said PASS, FAIL and "failed")
+    from mcap_protobuf.decoder import DecoderFactory
+
+    with open(out / "run.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        logs = [
+            m for _, c, _, m in reader.iter_decoded_messages() if c.topic == "/log" and m.name in ("check", "verdict")
+        ]
+    assert len(logs) == 9 and all(m.message.startswith("-- ") for m in logs[:8]), [m.message for m in logs]
+    assert logs[-1].message == "constant_swing: interrupted, no verdict"
 
 
 def test_sigterm_to_the_whole_group_is_an_interruption_not_a_controller_fault(tmp_path):
