@@ -12,7 +12,7 @@ own `signal.alarm` does not use), whose handler raises it: that also ends a wait
 lock). In another thread (a Dask worker's, `frobot sweep --cluster`) by CPython's asynchronous
 exception, which takes effect at the thread's next Python instruction: a loop in Python is cut, a
 wait in C only once it returns. A controller that catches StepOverran and goes on is cut again
-each look, and after `cut_after` more the process ends (nothing else can stop a thread that
+each look, and after `cut_after` + 1 s more the process ends (nothing else can stop a thread that
 swallows every exception). Nothing is done per tick: the stack is read from outside. A step
 stopped in a debugger (pdb, breakpoint()) is left alone: its wait is the user's.
 """
