@@ -1222,7 +1222,8 @@ def test_sigterm_to_a_run_started_in_the_background_by_a_script_interrupts_it(tm
         reader = make_reader(f)
         assert reader.get_summary() is not None  # finished: its footer and summary written
         logged = [m.log_time for _, c, m in reader.iter_messages() if c.topic == "/plant/outputs"]
-    assert len(times) > 200 and logged == [round(t * 1e9) for t in times]
+    # (at least the first block of 200 rows, which the wait above saw: the signal may come just after it)
+    assert len(times) >= 200 and logged == [round(t * 1e9) for t in times]
 
 
 def test_ctrl_c_after_the_ticks_leaves_the_verdict_and_the_files_as_they_would_be(tmp_path):
