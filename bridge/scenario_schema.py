@@ -418,9 +418,10 @@ class Steps(Averaged):
 
 
 class Swing(CheckBase):
-    """A swinging signal's stroke rates or period (checks.swing_metrics): inward_rate of the
-    falling strokes, outward_rate of the rising ones, over the middle 60 % of the range; period
-    between falling passes of the middle."""
+    """A swinging signal's strokes (checks.swing_metrics, with hysteresis between 20 and 80 % of
+    its range): inward_rate of the falling ones, outward_rate of the rising ones, over the middle
+    60 % of the range; period between falling strokes; amplitude, the range's width. No value
+    without a whole swing in the window, or when it stops."""
 
     kind: Literal["swing"]
     metric: choice(SWING_METRICS) = Field(
@@ -428,7 +429,7 @@ class Swing(CheckBase):
     )
     setpoint: str | None = Field(
         None,
-        description="a rate's setpoint (omega_in, omega_out): the value is then the rate relative to it, "
+        description="a rate's setpoint (omega_in, omega_out): the value is then the stroke farthest from it, "
         "rate / setpoint - 1, at the setpoint in force at the window's start",
     )
 
