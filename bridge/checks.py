@@ -181,7 +181,7 @@ def _strokes(t: np.ndarray, y: np.ndarray, a: float, b: float) -> tuple[list[tup
             if level == (b if down else a) and state == ("high" if down else "low"):
                 left = at  # leaving the top (or the bottom), again after noise: the last pass counts
             elif level == (a if down else b) and state != ("low" if down else "high"):
-                if state == ("high" if down else "low") and left == left:
+                if state == ("high" if down else "low") and left < at:  # (left is NaN at the window's start)
                     (falling if down else rising).append((left, at))
                 state, left = ("low" if down else "high"), math.nan
     return falling, rising
@@ -199,7 +199,7 @@ def swing_metrics(t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
     a, b = lo + SWING_LEVELS[0] * (hi - lo), lo + SWING_LEVELS[1] * (hi - lo)
     out: dict[str, Any] = {"range": [lo, hi], "amplitude": None, "inward_rate": None, "outward_rate": None}
     out["period"] = None
-    falling, rising = _strokes(t, y, a, b) if hi > lo else ([], [])
+    falling, rising = _strokes(t, y, a, b) if a < b else ([], [])  # (a range a float cannot split: none)
     out["inward_strokes"], out["outward_strokes"] = len(falling), len(rising)
     if len(falling) < 2 or not rising:
         out["note"] = f"no whole swing in the window (falling strokes: {len(falling)}, rising: {len(rising)})"

@@ -222,6 +222,16 @@ def test_no_single_rate_both_ways_passes_constant_swings_rate_checks():
     assert not any(passes(r, r) for r in np.arange(0.8, 1.5, 0.005))
 
 
+def test_swing_of_a_range_of_one_ulp_has_no_value_not_a_crash():
+    """A signal swinging by one ulp around 1e10: its 20 % and 80 % levels round to its bounds,
+    so no sample passes below the lower one: no stroke, no value, with the note. (The link's
+    guards against a stroke of no time, a < b and left < at, are for ranges no float splits.)"""
+    t = np.arange(0.0, 10.0, 0.005)
+    y = 1e10 + np.where(np.sin(2 * np.pi * t) > 0, np.spacing(1e10), 0.0)
+    r = run(check("swing", metric="inward_rate", min=0.0), t, y)
+    assert r["value"] is None and r["note"].startswith("no whole swing in the window"), r
+
+
 def test_swing_is_not_fooled_by_noise_a_stop_or_strokes_that_average_out():
     """5 mrad of noise on the gait: the same rates and period within 2 % (before: the middle's
     crossings chattered and the period halved). Legs that stop after 2 s of a 10 s window: no
