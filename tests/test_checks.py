@@ -224,7 +224,7 @@ def test_no_single_rate_both_ways_passes_constant_swings_rate_checks():
 
 def test_swing_of_a_range_of_one_ulp_has_no_value_not_a_crash():
     """A signal swinging by one ulp around 1e10: its 20 % and 80 % levels round to its bounds,
-    so no sample passes below the lower one: no stroke, no value, with the note. (The link's
+    so no sample passes below the lower one: no stroke, no value, with the note. (The check's
     guards against a stroke of no time, a < b and left < at, are for ranges no float splits.)"""
     t = np.arange(0.0, 10.0, 0.005)
     y = 1e10 + np.where(np.sin(2 * np.pi * t) > 0, np.spacing(1e10), 0.0)
