@@ -197,8 +197,13 @@ def swing_metrics(t: np.ndarray, y: np.ndarray) -> dict[str, Any]:
     rising one), or when the swing stops: no stroke for two periods at the window's start or end."""
     lo, hi = float(y.min()), float(y.max())
     a, b = lo + SWING_LEVELS[0] * (hi - lo), lo + SWING_LEVELS[1] * (hi - lo)
-    out: dict[str, Any] = {"range": [lo, hi], "amplitude": None, "inward_rate": None, "outward_rate": None}
-    out["period"] = None
+    out: dict[str, Any] = {
+        "range": [lo, hi],
+        "amplitude": None,
+        "inward_rate": None,
+        "outward_rate": None,
+        "period": None,
+    }
     falling, rising = _strokes(t, y, a, b) if a < b else ([], [])  # (a range a float cannot split: none)
     out["inward_strokes"], out["outward_strokes"] = len(falling), len(rising)
     if len(falling) < 2 or not rising:

@@ -234,15 +234,17 @@ class InprocLink:
                 print(f"frobot: the {role} controller's step was cut short here:", file=sys.stderr)
             traceback.print_exception(e, file=sys.stderr)
         if isinstance(e, StepOverran):
-            fault = ControllerFault(role, "deadline", self._cut_detail(), self._took())
+            fault = ControllerFault(role, "deadline", self._cut_detail(), self._take_late()[1])
             fault.ends_run = True
             return fault
         return ControllerFault(role, "crashed", described(e), 0.0)
 
-    def _took(self) -> float:
-        """How long the watch saw the late step, s (at least that; 0 when it saw none)."""
-        late, self.watch.late, self.watch.cut = self.watch.late, None, False
-        return late[1] if late else 0.0
+    def _take_late(self) -> tuple[str, float, bool]:
+        """What the watch saw of the late step, taken from it: (role, s it was seen at least,
+        whether it was cut short); ("", 0.0, False) when it saw none."""
+        (role, seconds), cut = self.watch.late or ("", 0.0), self.watch.cut
+        self.watch.late, self.watch.cut = None, False
+        return role, seconds, cut
 
     def _cut_detail(self) -> str:
         limit = self.reply_timeout + (self.faults.max_wait if self.faults.policy == "wait" else 0.0)
@@ -256,9 +258,7 @@ class InprocLink:
         deadline fault a reply that late is over Zenoh, its values on the bus (`outputs`) or in
         `replies`, all taken (under policy wait recovered: nothing is asked again). One cut short
         that caught it and returned all the same ends the run (its state is unknown)."""
-        role, seconds = self.watch.late or ("", 0.0)
-        cut = self.watch.cut
-        self.watch.late, self.watch.cut = None, False
+        role, seconds, cut = self._take_late()
         if cut:
             fault = ControllerFault(role, "deadline", self._cut_detail() + "; it caught StepOverran", seconds)
             fault.ends_run = True
