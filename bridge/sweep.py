@@ -238,6 +238,8 @@ def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: 
         # no run.mcap per point, like no plots: a viewer's file, and it carries the point's wall time
         _Worker.running = True
         try:
+            if _Worker.stopped:  # (told to stop while the point was being read: not run to its end)
+                raise SystemExit("the sweep was interrupted")
             s = run_inproc(sc, Path(tmp), quiet=True, run_id=run_id, mcap=False)
         except Exception as e:  # the point's own failure (a controller that cannot be designed for its
             # plant, a crash): the point fails with it, the sweep goes on (its folder keeps summary.json)

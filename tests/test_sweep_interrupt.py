@@ -91,3 +91,29 @@ def test_a_sweep_left_to_its_end_is_not_interrupted(tmp_path):
     s = json.loads((tmp_path / "whole" / "sweep.json").read_text())
     assert (s["interrupted"], s["passed"], s["not_run"]) == (False, True, [])
     assert [p["point"] for p in s["points"]] == NAMES and "INTERRUPTED" not in stdout
+
+
+def test_a_worker_told_to_stop_while_it_reads_its_point_does_not_run_it(tmp_path, monkeypatch):
+    """The SIGTERM that ends a worker can land while it reads its next point, before the run
+    begins (it ran that point to its end before: a whole point late). Here the signal is sent
+    from inside that reading; the positive control reads and runs the same point."""
+    from frobot.bridge import sweep as sweep_module
+
+    plan = sweep_module.plan(OMEGA, ["duration=0.05"], [])
+    (call,) = sweep_module.point_calls(plan)[:1]
+    reading = sweep_module.parse
+
+    def read_and_be_stopped(*args, **kwargs):
+        sc = reading(*args, **kwargs)
+        os.kill(os.getpid(), signal.SIGTERM)  # (the handler runs here, between two bytecodes)
+        return sc
+
+    previous = signal.signal(signal.SIGTERM, sweep_module._stop_worker)
+    try:
+        assert sweep_module.run_point(**call)["passed"] in (True, False)  # the control: it runs
+        monkeypatch.setattr(sweep_module, "parse", read_and_be_stopped)
+        with pytest.raises(SystemExit, match="interrupted"):
+            sweep_module.run_point(**call)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        sweep_module._Worker.stopped = sweep_module._Worker.running = False
