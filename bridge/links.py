@@ -972,10 +972,9 @@ class ZenohLink:
             lost = [(r, self.left[r]) for r in sorted(pending) if r in self.left]
         if lost:
             role, when = lost[0]
+            seen_after = max(0.0, time.monotonic() - started)  # (not counting the wait for its last word)
             self._last_word(self.host_of[role], tick)
-            raise ControllerFault(
-                role, "left", f"liveliness token dropped{self._of_host(role)}", max(0.0, time.monotonic() - started)
-            )
+            raise ControllerFault(role, "left", f"liveliness token dropped{self._of_host(role)}", seen_after)
         if time.monotonic() - started > self.timeout:
             role = sorted(pending)[0]
             raise ControllerFault(
@@ -1013,11 +1012,20 @@ class ZenohLink:
         detail = f"{report['detail']} (tick {tick}; reported by its host{self._of_host(role)})"
         return ControllerFault(role, report["kind"], detail, 0.0)
 
+    LAST_WORD_WAIT = 0.2  # s: how long a lockstep run waits for a gone host's ERROR
+
     def _last_word(self, h: _Host, tick: int) -> None:
         """A host that left after saying why (an ERROR before its token went): raise that fault
-        rather than `left`."""
-        for report in self._error_reports(h, tick):
-            raise self._reported_fault(*report)
+        rather than `left`. The token's drop may come before the ERROR put just before it (they
+        travel apart), so the host's channel is read for LAST_WORD_WAIT; only lockstep comes
+        here, where nothing waits on the clock."""
+        until = time.monotonic() + self.LAST_WORD_WAIT
+        while True:
+            for report in self._error_reports(h, tick):
+                raise self._reported_fault(*report)
+            if time.monotonic() >= until:
+                return
+            time.sleep(0.005)
 
     def _of_host(self, role: str) -> str:
         h = self.host_of[role]
