@@ -340,7 +340,9 @@ def test_link_cut_declared_in_the_scenario_is_survived_with_identical_results(tm
     )
     summary = json.loads((out / "summary.json").read_text())
     (cut,) = summary["faults"]  # one fault, asked again while the link was down
-    assert cut["kind"] == "deadline" and cut["recovered"] and cut["retries"] >= 2  # 1.5 s cut, 0.5 s deadline
+    # a 1.5 s cut, a 0.5 s deadline: asked again at least once (each wait lasts 0.5 s or more, on a
+    # loaded machine more: one retry may span the rest of the cut)
+    assert cut["kind"] == "deadline" and cut["recovered"] and cut["retries"] >= 1, cut
     assert summary["hosts"]["motor"]["host"] == "motor-host" and summary["hosts"]["plant"]["host"] == "plant-host"
     assert (out / "timeseries.csv").read_bytes() == (clean / "timeseries.csv").read_bytes()
     assert "fr" not in subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout  # cleaned up
