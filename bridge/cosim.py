@@ -44,6 +44,12 @@ PLANT_VARS = by_name()
 ENDS_THE_RUN = ("rejected", "integrity", "crashed", "refused")
 
 
+def ends_the_run(kind: str, ends: bool = False) -> bool:
+    """Whether a fault of `kind` ends the run whatever the policy: its kind is one of
+    ENDS_THE_RUN, or `ends` (ControllerFault.ends_run: a step cut short, say)."""
+    return ends or kind in ENDS_THE_RUN
+
+
 class RunPhase:
     """Where the run of this process is, for bridge/run.py's SIGTERM handler: `ticking` while the
     ticks go, `finishing` from their end until the summary is written (a signal then must not cut
@@ -222,7 +228,7 @@ class Bridge:
         self, role: str, kind: str, detail: str, k: int, detected_after_s: float, *, ends: bool = False
     ) -> dict[str, Any]:
         """ends: the run ends whatever the policy (as for the kinds in ENDS_THE_RUN)."""
-        ends = ends or kind in ENDS_THE_RUN
+        ends = ends_the_run(kind, ends)
         entry = {
             "time": k * self.sc.step,
             "tick": k,
@@ -562,7 +568,7 @@ class Lockstep:
                     fault.role, fault.kind, fault.detail, k, fault.detected_after_s, ends=fault.ends_run
                 )
                 chain.append(entry)
-            if faults.policy != "wait" or fault.kind in ENDS_THE_RUN or fault.ends_run:
+            if faults.policy != "wait" or ends_the_run(fault.kind, fault.ends_run):
                 return False
             left = max(0.0, faults.max_wait - (time.monotonic() - waited_since))
             pending = [n for n in due if n not in got]
@@ -695,7 +701,7 @@ class RealTime:
 
     def _fault(self, role: str, kind: str, detail: str, k: int, after: float, *, ends: bool = False) -> bool:
         """Record it; True when the run ends. ends: whatever the policy."""
-        ends = ends or kind in ENDS_THE_RUN
+        ends = ends_the_run(kind, ends)
         entry = self.b.record_fault(role, kind, detail, k, after, ends=ends)
         if ends:  # (a restarted host that fails in its replay: its `left` was not got past)
             for peer in self.link.peers(role):
