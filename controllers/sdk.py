@@ -366,7 +366,8 @@ class Controller(ABC):
         bridge's in-process link and the controller host (`frobot controller`) call it instead
         of building dictionaries, so it decides the controller's numbers on either transport.
         This default is `step` through the role's ports (the same numbers, no faster): the link
-        steps a controller that keeps it through `step` directly (`has_step_vector`)."""
+        steps a controller that keeps it through `step` directly (`has_step_vector`), and one
+        that overrides `step` below the class that gave its step_vector too."""
         from frobot.controllers.roles import role  # (roles.py imports this module)
 
         r = role(self.role)
@@ -374,9 +375,19 @@ class Controller(ABC):
 
 
 def has_step_vector(controller: Controller | type[Controller]) -> bool:
-    """The controller implements the fast path `step_vector`."""
+    """The controller implements the fast path `step_vector`, and `step` is not overridden
+    below the class that gave it: a subclass of PidMotor that overrides `step` alone is stepped
+    through its own `step` (the inherited step_vector is PidMotor's law, not the subclass's)."""
     cls = controller if isinstance(controller, type) else type(controller)
-    return cls.step_vector is not Controller.step_vector
+    if cls.step_vector is Controller.step_vector:
+        return False
+    mro = cls.__mro__
+    return _defined_at(mro, "step_vector") <= _defined_at(mro, "step")
+
+
+def _defined_at(mro: tuple[type, ...], name: str) -> int:
+    """Where in the class order `name` is first defined."""
+    return next(i for i, c in enumerate(mro) if name in c.__dict__)
 
 
 _REGISTRY: dict[tuple[str, str], type[Controller]] = {}

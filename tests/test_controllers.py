@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import csv
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -436,6 +438,32 @@ def test_a_controller_without_the_fast_path_is_stepped_through_its_dicts():
     assert np.array(a).tobytes() == np.array(b, dtype=float).tobytes() and len({tuple(x) for x in a}) > 1
 
 
+def test_a_subclass_that_overrides_step_alone_is_stepped_through_it(tmp_path):
+    """A user's subclass of PidMotor that overrides the documented `step` (here: 0 V always)
+    is stepped through it, not through PidMotor's inherited step_vector (which ran PidMotor's
+    law: the user's code never ran, and the run passed). One that overrides step_vector keeps
+    the fast path (the positive control)."""
+    from frobot.bridge.scenario import load
+    from frobot.controllers.sdk import has_step_vector
+
+    class StepOnly(PidMotor):
+        def step(self, t, inputs):
+            return {"u_motor_l": 0.0, "u_motor_r": 0.0}
+
+    class VectorOnly(PidMotor):
+        def step_vector(self, t, x):
+            return (0.0, 0.0)
+
+    assert not has_step_vector(StepOnly) and has_step_vector(VectorOnly) and has_step_vector(PidMotor)
+    register("motor", "step_only_zero")(StepOnly)
+    root = Path(__file__).resolve().parents[1]
+    sets = ["controllers.motor.impl=step_only_zero", "duration=0.5", "checks=[]", "plots=[]"]
+    run_inproc(load(root / "scenarios/land/constant_swing.yaml", sets), tmp_path / "zero", quiet=True, mcap=False)
+    with open(tmp_path / "zero" / "timeseries.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) > 10 and {float(row["u_motor_l"]) for row in rows} == {0.0}, rows[:3]
+
+
 def test_inproc_runs_the_fast_path_and_gives_the_dict_paths_bits(tmp_path):
     """figure8 in-process (motor pid, speed fuzzy_pid, steering ccd_pd) through step_vector and
     through the dict steps: the same timeseries, byte for byte; and the link takes the fast path
@@ -460,6 +488,9 @@ def test_inproc_runs_the_fast_path_and_gives_the_dict_paths_bits(tmp_path):
     class VectorOnly(PidMotor):
         def step(self, t, inputs):
             raise AssertionError("the dict step was called")
+
+        def step_vector(self, t, x):  # (given here too: a step overridden below it would be taken)
+            return super().step_vector(t, x)
 
     spec = parse(
         {
