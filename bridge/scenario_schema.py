@@ -595,7 +595,11 @@ def to_error(e: ValidationError, data: Any) -> tuple[str, str]:
     err = e.errors(include_url=False)[0]
     parts: list[str] = []
     node = data
+    tagged = None  # the node whose union tag was passed (once: a delay's tag, then its field `delay`)
     for item in err["loc"]:  # keep what is in the file; skip union tags, '[key]' and the like
+        if isinstance(node, dict) and node is not tagged and any(node.get(tag) == item for tag in _TAGS):
+            tagged = node
+            continue
         if isinstance(node, dict) and not isinstance(item, int) and item in node:
             node = node[item]
         elif isinstance(node, list) and isinstance(item, int) and 0 <= item < len(node):

@@ -349,3 +349,15 @@ def test_two_plots_that_would_write_one_file_are_refused():
         _with_check(None, plots=two)
     sc = _with_check(None, plots=[two[0], {"title": "a b c", "signals": ["x"]}])
     assert [p.file_name for p in sc.plots] == ["a_b.png", "a_b_c.png"]
+
+
+def test_a_bad_field_of_a_delay_is_named_not_its_tag():
+    """A `delay` injection's tag is `action: delay`, and it has a field `delay` too: the error
+    for its `duration` named `delay` (the tag followed as the field). Each bad field is named,
+    and the same injection with both right loads (the control)."""
+    delay = {"action": "delay", "role": "motor", "at": 1, "duration": 1.0, "delay": 0.5}
+    with pytest.raises(ScenarioError, match=r"faults.inject.0.duration: a positive number of seconds, got 0"):
+        _with_check(None, faults={"inject": [{**delay, "duration": 0}]})
+    with pytest.raises(ScenarioError, match=r"faults.inject.0.delay: a number in \(0, 10\], got 0"):
+        _with_check(None, faults={"inject": [{**delay, "delay": 0}]})
+    assert _with_check(None, faults={"inject": [delay]}).faults.inject[0].delay == 0.5
