@@ -6,6 +6,7 @@ the data. `figure` builds the matplotlib Figure (the tests read its artists), `p
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from pathlib import Path
@@ -234,7 +235,7 @@ def _time_figure(spec: Plot, t, columns, checks, results, setpoints):
     fig, axes = plt.subplots(
         len(groups), 1, sharex=True, squeeze=False, figsize=(10, 1.2 + 2.4 * len(groups)), dpi=110, layout="constrained"
     )
-    colours = iter(CHECK_COLOURS * 4)
+    colours = itertools.cycle(CHECK_COLOURS)  # (as many checks as the scenario has)
     for ax, names in zip(axes[:, 0], groups.values()):
         for i, s in enumerate(names):
             ax.plot(t, columns[s], label=s, color=f"C{i}", **SIGNAL_STYLES[i % len(SIGNAL_STYLES)])
@@ -295,7 +296,7 @@ def _xy_figure(spec: Plot, columns, plant, checks, results):
         ax.plot(xs[:1], ys[:1], "o", color="tab:green", label="start")
         ax.plot(xs[-1:], ys[-1:], "s", color="tab:red", label="end")
     view = xy_view(np.vstack([path, track]) if shape in (2, 3) else path)
-    colours = iter(CHECK_COLOURS * 4)
+    colours = itertools.cycle(CHECK_COLOURS)  # (as many checks as the scenario has)
     for check, result in zip(checks, results):
         if check.kind == "turn_radius" and result.get("center") is not None:
             _draw_circles(ax, check, result, next(colours))

@@ -373,3 +373,13 @@ def test_timeseries_csv_rows_are_savetxt_17_digits_and_read_back_bit_for_bit(tmp
     assert text == "a,b,c,d,e,f\n" + expected.getvalue()
     back = np.loadtxt(tmp_path / "t.csv", delimiter=",", skiprows=1)
     assert np.array_equal(back, rows, equal_nan=True) and np.signbit(back[3, 4])
+
+
+def test_a_plot_with_more_checks_than_colours_is_drawn(tmp_path):
+    """30 checks on the speed plot: the check colours go round again (the plot was not drawn
+    from the 25th on: StopIteration). The run's checks stay its verdict either way."""
+    checks = ", ".join(f"{{name: mean {i}, kind: mean, signal: v, min: -1, max: 2}}" for i in range(30))
+    r = frobot("run", CONSTANT_SWING, "--transport", "inproc", "--no-mcap", "--out", tmp_path, "--set", "duration=0.5",
+            "--set", f"checks=[{checks}]", "--set", "plots=[{title: speed, signals: [v]}]")  # fmt: skip
+    assert r.returncode == 0 and "not drawn" not in r.stderr, r.stderr
+    assert (tmp_path / "plots" / "speed.png").read_bytes()[:4] == b"\x89PNG"
