@@ -104,11 +104,16 @@ def finish_summary(
 ) -> dict[str, Any]:
     """The verdict: every check on the logged data, and passed only when every check passed and
     every fault was recovered. An interrupted run is complete (its rows are all there) but has
-    no verdict: passed is false and `interrupted` says why."""
+    no verdict: passed is false and `interrupted` says why, and so is each check's (its value
+    is kept, and `no_verdict` says why)."""
     t = data[:, 0]
     cols = {name: data[:, i] for i, name in enumerate(columns)}
     checks = [evaluate(chk, t, cols[chk.signal], sc.setpoints, cols) for chk in sc.checks]
     sim_time = steps_done * sc.step
+    if interrupted:  # measured on the part that ran, for reading; a pass of it is no pass
+        for c in checks:
+            c["passed"] = False
+            c["no_verdict"] = f"the run was interrupted at t = {sim_time:g} s: measured on the part it ran"
     summary.update(
         {
             "incomplete": False,

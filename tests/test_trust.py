@@ -1330,7 +1330,8 @@ def test_under_nohup_sighup_is_left_ignored(tmp_path):
 def test_an_interrupted_run_shows_its_checks_as_no_verdict_not_pass(tmp_path):
     """SIGTERM mid-run: the table showed PASS and FAIL for checks measured on the part that ran
     (a settling check PASS at 200 of 300 s) above the INTERRUPTED line. Now each is marked
-    `--` under a line saying where it stopped; summary.json keeps the measurements. The
+    `--` under a line saying where it stopped; summary.json keeps the measurements, none of them
+    `passed` (each says why in `no_verdict`). The
     control: the same scenario run to its end prints PASS rows (test_readable's table test)."""
     out = tmp_path / "cut"
     proc = start("run", SWING, "--out", out, "--set", "duration=600", "--transport", "inproc")
@@ -1350,6 +1351,8 @@ def test_an_interrupted_run_shows_its_checks_as_no_verdict_not_pass(tmp_path):
     assert len(rows) == len(summary(out)["checks"]) == 8, stdout
     assert not any(line.lstrip().startswith(("PASS", "FAIL")) for line in lines[:-1]), stdout
     assert summary(out)["checks"][0]["value"] is not None  # (measured all the same)
+    # summary.json: none a pass either (a tool counting the checks' `passed` counted 8 passes)
+    assert all(c["passed"] is False and "interrupted at t =" in c["no_verdict"] for c in summary(out)["checks"])
     from mcap.reader import make_reader  # run.mcap's log says the same (it said PASS, FAIL and "failed")
     from mcap_protobuf.decoder import DecoderFactory
 
