@@ -87,7 +87,8 @@ def reach_time(t: np.ndarray, y: np.ndarray, level: float) -> float:
 def step_metrics(t: np.ndarray, unit: np.ndarray, threshold: float) -> dict[str, Any]:
     """Rise time, overshoot and settling time of a unit step response (0 at the change, target
     1), by python-control's `step_info` definitions: rise from 10 % to 90 % of the step;
-    overshoot in % above the target (0 if never above); settling when it enters and stays in
+    overshoot in % above the target (0 if never above, None if never at 90 % of it: no step
+    was made); settling when it enters and stays in
     +-threshold of the target. t in s from the change. A metric the response does not reach is
     None, with a note: step_info itself raises an IndexError there."""
     out: dict[str, Any] = {
@@ -99,7 +100,8 @@ def step_metrics(t: np.ndarray, unit: np.ndarray, threshold: float) -> dict[str,
     above_lo, above_hi = np.flatnonzero(unit >= RISE_LIMITS[0]), np.flatnonzero(unit >= RISE_LIMITS[1])
     if len(above_hi):
         out["rise_time"] = float(t[above_hi[0]] - t[above_lo[0]])
-    else:
+    else:  # nor an overshoot of a step not made: "0 %" would pass a response that never came
+        out["overshoot"] = None
         notes.append(f"never reached {RISE_LIMITS[1] * 100:g} % of the step")
     outside = np.flatnonzero(np.abs(unit - 1.0) >= threshold)
     settled = 0 if len(outside) == 0 else int(outside[-1]) + 1
@@ -244,6 +246,8 @@ def _final(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
 
 
 def _std(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
+    if len(y) < 2:  # (its 0 would pass any limit: one sample has no spread to measure)
+        return None, f"{len(y)} sample in the window: a spread needs two or more", {}
     return float(y.std()), "", {}
 
 

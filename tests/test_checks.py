@@ -325,8 +325,19 @@ def test_steps_overshoot_of_an_underdamped_response():
     assert r["passed"]
 
 
+def test_a_spread_of_one_sample_is_no_value():
+    """A std check whose window holds one sample gave 0 and passed any limit; two samples give
+    their spread (the control)."""
+    y = np.sin(T)
+    one = run(check("std", window=(9.9995, 10.0), max=0.01), T, y)
+    assert one["value"] is None and not one["passed"] and "1 sample in the window" in one["note"], one
+    two = run(check("std", window=(9.999, 10.0), max=0.01), T, y)
+    assert two["value"] == pytest.approx(abs(y[-1] - y[-2]) / 2) and two["passed"], two
+
+
 def test_a_step_that_never_reaches_90_percent_gives_a_verdict():
-    """It raised IndexError inside step_info: traceback, `checks: []`."""
+    """It raised IndexError inside step_info: traceback, `checks: []`. Not reached, it has no
+    rise time, and no overshoot either."""
     y = first_order(T, 2.0, 0.0, 0.8, 0.3)  # gets to 80 % of the step to 1.0
     sp = {"v": [(2.0, 1.0)]}
     settling = run(check("steps", window=(1.0, 10.0), setpoint="v", tolerance=0.1, max=6), T, y, sp)
@@ -335,8 +346,13 @@ def test_a_step_that_never_reaches_90_percent_gives_a_verdict():
         "the step at t = 2 s: never reached 90 % of the step; not within 10 % of the target at the end"
     )
     assert settling["steps"][0]["rise_time"] is None and settling["steps"][0]["settling_time"] is None
+    # nor an overshoot: "0 %" passed a step a controller never made (a fixed gait on speed_steps)
     overshoot = run(check("steps", window=(1.0, 10.0), setpoint="v", metric="overshoot", max=10), T, y, sp)
-    assert overshoot["value"] == 0.0 and overshoot["passed"]  # it never went over: a true 0
+    assert overshoot["value"] is None and not overshoot["passed"]
+    assert overshoot["note"].startswith("the step at t = 2 s: never reached 90 % of the step")
+    reached = first_order(T, 2.0, 0.0, 0.95, 0.3)  # the control: at 95 % it rose, and never went over
+    overshoot = run(check("steps", window=(1.0, 10.0), setpoint="v", metric="overshoot", max=10), T, reached, sp)
+    assert overshoot["value"] == 0.0 and overshoot["passed"]
     # within a 25 % band it does settle, though it never rises to 90 %
     wide = run(check("steps", window=(1.0, 10.0), setpoint="v", tolerance=0.25, max=6), T, y, sp)
     assert wide["value"] == pytest.approx(0.3 * math.log(0.8 / 0.05), abs=2e-3)
@@ -505,7 +521,7 @@ def test_speed_steps_with_an_under_performing_controller(tmp_path, capsys):
     settle, overshoot = s["checks"][0], s["checks"][1]
     assert settle["value"] is None and settle["note"].startswith("the step at t = 12 s: never reached 90 % of the step")
     assert [st["time"] for st in settle["steps"]] == [12.0, 24.0, 36.0]
-    assert overshoot["value"] == 0.0 and overshoot["passed"]
+    assert overshoot["value"] is None and not overshoot["passed"]  # (it said PASS 0 %: no step, no overshoot)
     assert "never reached 90 % of the step" in capsys.readouterr().out
 
 
