@@ -127,6 +127,18 @@ def test_the_fins_hold_depth_against_a_trim_error_that_fins_at_0_do_not(tmp_path
     assert s["checks"][1]["value"][0] < 0.2  # (near the surface)
 
 
+@pytest.mark.parametrize("name", ["straight", "s_route"])
+def test_fins_that_do_nothing_fail_straight_and_s_route(tmp_path, name):
+    """Both robots are neutral: released at their target depth, fins held at 0 passed "depth
+    held" (a helper found it). Released 10 cm above it, they stay there and fail; the fin PID
+    passes the same file (test_water_scenarios)."""
+    sc = load(ROOT / "scenarios" / "water" / f"{name}.yaml", ["controllers.fins.impl=constant", "plots=[]"])
+    s = run_inproc(sc, tmp_path, quiet=True)
+    (depth,) = [c for c in s["checks"] if c["signal"] == "depth" and c.get("window", [0])[0] > 0]
+    lo, hi = depth["value"]  # (where it was released, all the way)
+    assert not s["passed"] and not depth["passed"] and hi - lo < 0.01, depth
+
+
 @pytest.mark.parametrize("name", ["straight", "trim", "descend", "s_route", "roll", "pitch"])
 @pytest.mark.parametrize("impl", ["pid", "lqr"])
 def test_water_scenarios(tmp_path, name, impl):
