@@ -582,3 +582,46 @@ def test_constant_swing_fails_a_motor_that_ignores_the_commanded_rates(tmp_path)
     assert ok["kick at"]["value"] == pytest.approx(0, abs=2e-3) and ok["return at"]["value"] == pytest.approx(
         0, abs=2e-3
     )
+
+
+def test_top_speed_fails_a_motor_that_reaches_1_m_s_at_other_rates(tmp_path):
+    """top_speed checked the mean speed and the supply only: a bang-bang at 16 V (reversing at
+    the swing limits) and a square wave in time that reads no input (20 V, 0.15 s in, 0.2 s out)
+    reached 1 m/s and passed (a helper found both). The swing checks fail them now, with their
+    speed still in the band; the PID and ff_pd pass every check (the controls)."""
+    from frobot.controllers import Controller, register
+    from frobot.plant.paper import SWING_RANGE
+
+    @register("motor", "_bang_16")
+    class Bang(Controller):
+        def reset(self):
+            self.sign = 1.0
+
+        def step(self, t, inputs):
+            if inputs["hall_l"] >= SWING_RANGE[1]:
+                self.sign = -1.0
+            elif inputs["hall_l"] <= SWING_RANGE[0]:
+                self.sign = 1.0
+            return {"u_motor_l": 16.0 * self.sign, "u_motor_r": 16.0 * self.sign}
+
+    @register("motor", "_square_wave")
+    class SquareWave(Controller):
+        def step(self, t, inputs):
+            u = -20.0 if t % 0.35 < 0.15 else 20.0
+            return {"u_motor_l": u, "u_motor_r": u}
+
+    def checks(impl: str) -> dict[str, dict]:
+        params = "{pause: 0.0}" if impl in ("pid", "ff_pd") else "{}"  # (the file's, for its PID)
+        sets = [f"controllers.motor={{impl: {impl}, params: {params}}}", "plots=[]"]
+        s = run_inproc(
+            load(ROOT / "scenarios" / "land" / "top_speed.yaml", sets), tmp_path / impl, quiet=True, mcap=False
+        )
+        return {c["name"].split(" (")[0].split(" ")[0]: c for c in s["checks"]}  # top, motor, kick, return, swing
+
+    for impl, wrong in (("_bang_16", {"kick", "return"}), ("_square_wave", {"return", "swing"})):
+        got = checks(impl)
+        assert {n for n, c in got.items() if not c["passed"]} == wrong, got
+        assert got["top"]["passed"] and 0.9 < got["top"]["value"] < 1.1  # (what passed it before)
+    for impl in ("pid", "ff_pd"):
+        ok = checks(impl)
+        assert all(c["passed"] for c in ok.values()), ok

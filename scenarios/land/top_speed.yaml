@@ -15,5 +15,14 @@ log: [v, x, phi_l, u_motor_l, i_l]
 checks:
   - {name: top speed about 1 m/s (0.9-1.1), kind: mean, signal: v, window: [end-8, end], min: 0.9, max: 1.1}
   - {name: motor within its supply, kind: band, signal: u_motor_l, min: -30, max: 30}
+  # the speed of the commanded swing, not of any swing: a bang-bang at 16 V or a square wave in
+  # time reach 1 m/s too, with strokes 54 and 93 % faster than omega_out (the square wave's legs
+  # out to 1.08 rad). The PID's strokes run up to 12 % (in) and 15 % (out) fast at these rates.
+  - {name: kick at omega_in (each stroke -5..+15 %), kind: swing, metric: inward_rate, setpoint: omega_in,
+     signal: phi_l, window: [end-8, end], min: -0.05, max: 0.15}
+  - {name: return at omega_out (each stroke -5..+20 %), kind: swing, metric: outward_rate, setpoint: omega_out,
+     signal: phi_l, window: [end-8, end], min: -0.05, max: 0.20}
+  - {name: swing range within 3pi/20..11pi/40 +- 0.03 rad, kind: band, signal: phi_l, window: [end-8, end],
+     min: 0.441, max: 0.894}
 plots:
   - {title: speed, signals: [v]}
