@@ -264,7 +264,8 @@ class InprocLink:
             fault.ends_run = True
         else:
             detail = (
-                f"no reply within {self.reply_timeout:g} s: its step, in the bridge's process, took {seconds:.3g} s"
+                f"no reply within {self.reply_timeout:g} s: its step, in the bridge's process, ran {seconds:.3g} s "
+                "or longer"  # (the watch's last look at it: it reads the stack a few times per reply_timeout)
             )
             fault = ControllerFault(role, "deadline", detail, seconds)
         if outputs:

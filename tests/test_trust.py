@@ -552,7 +552,7 @@ def test_in_process_under_policy_wait_a_late_step_is_waited_for_as_a_late_reply(
     s, err, _ = _inproc_stuck(tmp_path, "slow", *wait, "controllers.motor.params.for_s=0.8")
     (f,) = s["faults"]
     assert (f["kind"], f["tick"], f["recovered"], s["timing"]["steps"]) == ("deadline", 300, True, 1000), (f, err)
-    assert "took 0.6" in f["detail"] or "took 0.7" in f["detail"] or "took 0.8" in f["detail"], f
+    assert re.search(r"ran 0\.[678]\d* s or longer", f["detail"]), f  # (as the watch last saw it)
     _inproc_stuck(tmp_path, "never", "controllers.motor.params.stuck_at=5")
     assert rows(tmp_path / "slow") == rows(tmp_path / "never")
     s, err, wall = _inproc_stuck(tmp_path, "stuck", "faults.policy=wait", "faults.max_wait=1")
