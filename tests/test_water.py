@@ -139,7 +139,33 @@ def test_fins_that_do_nothing_fail_straight_and_s_route(tmp_path, name):
     assert not s["passed"] and not depth["passed"] and hi - lo < 0.01, depth
 
 
-@pytest.mark.parametrize("name", ["straight", "trim", "descend", "s_route", "roll", "pitch"])
+def test_fins_blind_to_the_imu_fail_roll_and_pitch_on_a_softer_robot(tmp_path):
+    """Fins set from the target alone (a gain tuned to the nominal robot, no IMU read) track
+    roll and pitch on it as a closed loop does (a helper found it: the nominal plant cannot tell
+    them apart). On a robot of a quarter less restoring moment (roll_soft, pitch_soft) they
+    overshoot by a third and fail; the fin PID and LQR pass those (test_water_scenarios)."""
+    from frobot.controllers import Controller, register
+
+    @register("fins", "_imu_blind")
+    class ImuBlind(Controller):
+        params = {"k_roll": 1.25, "k_pitch": 1.0}
+
+        def step(self, t, inputs):
+            common, diff = self.p["k_pitch"] * inputs["pitch_target"], self.p["k_roll"] * inputs["roll_target"]
+            return {"fin_l": common + diff, "fin_r": common - diff}
+
+    blind = ["controllers.fins={impl: _imu_blind}", "plots=[]"]
+    for name, target in (("roll", 0.2), ("pitch", 0.15)):
+        nominal = run_inproc(load(ROOT / "scenarios" / "water" / f"{name}.yaml", blind), tmp_path / name, quiet=True)
+        assert nominal["passed"], nominal["checks"]  # (what the soft robot is for)
+        soft = run_inproc(
+            load(ROOT / "scenarios" / "water" / f"{name}_soft.yaml", blind), tmp_path / f"{name}_soft", quiet=True
+        )
+        tracked = soft["checks"][0]
+        assert not soft["passed"] and not tracked["passed"] and tracked["value"] > 1.3 * target, tracked
+
+
+@pytest.mark.parametrize("name", ["straight", "trim", "descend", "s_route", "roll", "pitch", "roll_soft", "pitch_soft"])
 @pytest.mark.parametrize("impl", ["pid", "lqr"])
 def test_water_scenarios(tmp_path, name, impl):
     sc = load(ROOT / "scenarios" / "water" / f"{name}.yaml", [f"controllers.fins.impl={impl}"])
