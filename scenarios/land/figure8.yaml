@@ -5,6 +5,10 @@
 # Track: lemniscate of Gerono x = a sin t, y = a sin t cos t with a = 3 m: 6 m by 3 m, about
 # 18.3 m a lap (6.10 a), tightest radius 0.63 m (0.21 a) near the top and bottom of each lobe (the
 # robot turns no tighter than 0.5 m). Start: the front wheel on the top of the right lobe, heading +x.
+# The speed checks are the paper's. On this flat floor a fixed gait that makes 0.47 m/s (speed
+# impl constant, omega_in 1.38, omega_out 0.78, pause 0.15) passes them too: they test the
+# steering's trajectory more than the speed loop, whose own tests are speed_steps, pid_vs_fuzzy,
+# fuzzy_pid_target and robust_speed_steps (a fixed gait fails those).
 name: figure8
 description: Fig. 23, 8-shaped line following at 0.47 m/s, CCD steering and fuzzy PID speed
 duration: 85.0
