@@ -630,7 +630,7 @@ def test_top_speed_fails_a_motor_that_reaches_1_m_s_at_other_rates(tmp_path):
 def test_a_fixed_gait_fails_the_speed_loops_own_scenarios(tmp_path):
     """figure8's speed checks are the paper's, and a fixed gait tuned to 0.47 m/s passes them
     on its flat floor (figure8.yaml says so). The speed loop's own scenarios fail that gait
-    (each for a check it cannot meet); the fuzzy PID passes them (test_land_experiments)."""
+    (two checks or more each); the fuzzy PID passes them (their own tests, and the hashes)."""
     gait = "controllers.speed={impl: constant, params: {omega_in: 1.38, omega_out: 0.78, pause: 0.15}}"
     for name in ("speed_steps", "pid_vs_fuzzy", "fuzzy_pid_target", "robust_speed_steps"):
         sc = load(ROOT / "scenarios" / "land" / f"{name}.yaml", [gait, "plots=[]"])
