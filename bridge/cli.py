@@ -262,9 +262,11 @@ def _cannot_write(out: Path) -> str | None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from frobot.bridge.run import run_inproc, run_local, stop_on_sigterm
+    from frobot.bridge.run import check_inproc, run_inproc, run_local, stop_on_sigterm
 
     scenario = _load(args)
+    if args.transport == "inproc" and not args.netns:
+        check_inproc(scenario)  # (before the header: a refused run says nothing of running)
     out = Path(args.out) if args.out else _default_out(scenario)
     if why := _cannot_write(out):
         _err(why)

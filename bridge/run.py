@@ -36,6 +36,16 @@ def _fmu_for(scenario: Scenario) -> Path:
     return fmu3 if scenario.fmi_version == 3 else fmu2
 
 
+def check_inproc(scenario: Scenario) -> None:
+    """ScenarioError when the scenario cannot run in this process (its injected faults)."""
+    if scenario.faults.inject:
+        raise ScenarioError(
+            scenario.path,
+            "faults.inject",
+            "the zenoh transport: faults are injected into controller processes and their messages",
+        )
+
+
 def run_inproc(
     scenario: Scenario,
     out: Path,
@@ -48,12 +58,7 @@ def run_inproc(
 ) -> dict[str, Any]:
     """The whole run in this process: controllers as objects, no network. mcap: write run.mcap;
     view: "HOST:PORT" of a live Foxglove WebSocket view (None: none)."""
-    if scenario.faults.inject:
-        raise ScenarioError(
-            scenario.path,
-            "faults.inject",
-            "the zenoh transport: faults are injected into controller processes and their messages",
-        )
+    check_inproc(scenario)
     run_id = run_id or new_run_id(scenario)
     link = InprocLink(scenario.controllers, quiet=quiet, faults=scenario.faults)
     try:

@@ -127,6 +127,7 @@ def test_delayed_commands_make_deadline_misses_in_real_time_and_fail_the_run(tmp
 def test_fault_injection_is_refused_in_process(tmp_path):
     r = frobot("run", FAULTS / "kill_stop.yaml", "--out", tmp_path / "x", "--transport", "inproc")
     assert r.returncode == 2 and "faults.inject: the zenoh transport" in r.stderr
+    assert "frobot run kill_stop:" not in r.stderr and not (tmp_path / "x").exists()  # (refused before its header)
 
 
 def test_a_file_size_limit_mid_run_leaves_whole_rows_and_says_why(tmp_path):
