@@ -139,30 +139,37 @@ def test_fins_that_do_nothing_fail_straight_and_s_route(tmp_path, name):
     assert not s["passed"] and not depth["passed"] and hi - lo < 0.01, depth
 
 
-def test_fins_blind_to_the_imu_fail_roll_and_pitch_on_a_softer_robot(tmp_path):
-    """Fins set from the target alone (a gain tuned to the nominal robot, no IMU read) track
-    roll and pitch on it as a closed loop does (a helper found it: the nominal plant cannot tell
-    them apart). On a robot of a quarter less restoring moment (roll_soft, pitch_soft) they
-    overshoot by a third and fail; the fin PID and LQR pass those (test_water_scenarios)."""
+def test_no_fins_blind_to_the_imu_pass_both_roll_and_roll_soft(tmp_path):
+    """Fins set from the targets alone (no IMU, no depth read) give the same angles on the
+    nominal robot and on roll_soft's and pitch_soft's, of half its restoring moment, where the
+    settled angle comes out about twice as large. A gain tuned to either robot passes its own
+    file and fails the other (a search over 0.3-2.5 found none passing both: docs/fidelity.md);
+    the fin PID and LQR pass all four (test_water_scenarios). Before, with a quarter less,
+    one gain pair passed all four (a review found it)."""
     from frobot.controllers import Controller, register
 
     @register("fins", "_imu_blind")
     class ImuBlind(Controller):
-        params = {"k_roll": 1.25, "k_pitch": 1.0}
+        params = {"k_roll": 1.0, "k_pitch": 1.0}
 
         def step(self, t, inputs):
             common, diff = self.p["k_pitch"] * inputs["pitch_target"], self.p["k_roll"] * inputs["roll_target"]
             return {"fin_l": common + diff, "fin_r": common - diff}
 
-    blind = ["controllers.fins={impl: _imu_blind}", "plots=[]"]
-    for name, target in (("roll", 0.2), ("pitch", 0.15)):
-        nominal = run_inproc(load(ROOT / "scenarios" / "water" / f"{name}.yaml", blind), tmp_path / name, quiet=True)
-        assert nominal["passed"], nominal["checks"]  # (what the soft robot is for)
-        soft = run_inproc(
-            load(ROOT / "scenarios" / "water" / f"{name}_soft.yaml", blind), tmp_path / f"{name}_soft", quiet=True
-        )
-        tracked = soft["checks"][0]
-        assert not soft["passed"] and not tracked["passed"] and tracked["value"] > 1.3 * target, tracked
+    def passes(name: str, gain: str) -> dict[str, bool]:
+        sets = [f"controllers.fins={{impl: _imu_blind, params: {{{gain}}}}}", "plots=[]"]
+        return {
+            f: run_inproc(load(ROOT / "scenarios" / "water" / f"{f}.yaml", sets), tmp_path / f"{f}-{gain}", quiet=True)[
+                "passed"
+            ]
+            for f in (name, f"{name}_soft")
+        }
+
+    # tuned to the nominal robot, then to the soft one
+    assert passes("roll", "k_roll: 1.25") == {"roll": True, "roll_soft": False}
+    assert passes("roll", "k_roll: 0.6") == {"roll": False, "roll_soft": True}
+    assert passes("pitch", "k_pitch: 1.0") == {"pitch": True, "pitch_soft": False}
+    assert passes("pitch", "k_pitch: 0.4") == {"pitch": False, "pitch_soft": True}
 
 
 @pytest.mark.parametrize("name", ["straight", "trim", "descend", "s_route", "roll", "pitch", "roll_soft", "pitch_soft"])

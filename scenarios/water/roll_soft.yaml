@@ -1,12 +1,14 @@
 # yaml-language-server: $schema=../scenario.schema.json
-# water/roll.yaml on a robot whose restoring moment is a quarter less (metacentric height
-# 1.5 cm, not 2: its ballast a little higher). On the nominal robot fins set from the target
-# alone (a gain tuned to it, no IMU read) track the commanded roll as well as a closed loop;
-# here they overshoot it by a third and fail, while the fin PID and LQR still track it.
+# water/roll.yaml on a robot of half the restoring moment (metacentric height 1 cm, not 2:
+# its ballast higher). Fins set from the targets alone, reading neither the IMU nor the
+# depth, give the same fin angles on both robots, so their settled angle here comes out about
+# twice as large (2.0x for roll, 1.6-1.9x for pitch, measured): no such fins stay within
+# 0.17-0.23 rad, a ratio of 1.35, on both. A search over the gain from 0.3 to 2.5 rad/rad
+# found none that passes both files (docs/fidelity.md); the fin PID and LQR pass both.
 name: water_roll_soft
-description: commanded roll 0.2 rad and back, by opposite pectoral fin angles (a robot of 25 % less restoring moment)
+description: commanded roll 0.2 rad and back, by opposite pectoral fin angles (a robot of half the restoring moment)
 duration: 30.0
-plant: {medium: 1, G_p: 112.7, displaced_mass: 13.0, metacentric_height: 0.015, z0: -0.5}
+plant: {medium: 1, G_p: 112.7, displaced_mass: 13.0, metacentric_height: 0.01, z0: -0.5}
 controllers:
   motor: {impl: pid}
   fins: {impl: pid}
