@@ -327,7 +327,7 @@ def test_a_controller_that_raises_in_its_own_process_is_a_crashed_fault_that_nam
     assert "RuntimeError: a bug at t = 0.3 s (tick 300; reported by its host)" == f["detail"]
     assert "not waited out" in f["action"] and s["timing"]["steps"] == 301
     assert "Traceback" in err and "motor's controller (buggy) raised at tick 300" in err
-    # its tokens gone 0.1 s before its ERROR comes: still the crash it reports, not `left`
+    # its tokens gone 0.05 s before its ERROR comes: still the crash it reports, not `left`
     rc, s, host_rc, err = _run_with_a_bug(tmp_path, "token_first")
     (f,) = s["faults"]
     assert (rc, host_rc, f["kind"], f["tick"]) == (1, 1, "crashed", 300), (f, err)

@@ -4,7 +4,7 @@ one whose message has a lone surrogate and an ANSI escape), `count` (its step_ve
 value too few), `huge` (its first value an int no float holds), `dict_string` (through its dict
 step, its first output a str), `ndarray` (it returns its values as a numpy array: no bug),
 `slow` (it takes 0.2 s once, then is itself again), `reset` (its reset raises: it cannot start),
-`token_first` (it raises as `raise` does, and its host drops its liveliness tokens 0.1 s before it
+`token_first` (it raises as `raise` does, and its host drops its liveliness tokens 0.05 s before it
 puts the ERROR: the order the network may give them) or `none` (no bug: the positive control). Run as
 `python buggy_controller.py ROLE BASE BUG AT RUN_ID ENDPOINT`; it serves like `frobot controller`
 (its output, traceback included, on stderr)."""
@@ -112,7 +112,7 @@ if bug == "token_first":  # the host's tokens kept where its last word can drop 
     def tokens_first(session, key, report):
         for token in tokens:
             token.undeclare()
-        time.sleep(0.1)
+        time.sleep(0.05)  # (the bridge waits 0.2 s for it: room for a loaded machine)
         said(session.session if isinstance(session, _Session) else session, key, report)
 
     host.open_session, host._last_word = open_session, tokens_first
