@@ -455,6 +455,10 @@ def test_a_subclass_that_overrides_step_alone_is_stepped_through_it(tmp_path):
             return (0.0, 0.0)
 
     assert not has_step_vector(StepOnly) and has_step_vector(VectorOnly) and has_step_vector(PidMotor)
+    own = PidMotor(0.001)  # a step set on the object itself (in its reset, say)
+    assert has_step_vector(own)
+    own.step = lambda t, inputs: {"u_motor_l": 0.0, "u_motor_r": 0.0}
+    assert not has_step_vector(own)
     register("motor", "step_only_zero")(StepOnly)
     root = Path(__file__).resolve().parents[1]
     sets = ["controllers.motor.impl=step_only_zero", "duration=0.5", "checks=[]", "plots=[]"]
