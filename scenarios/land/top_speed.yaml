@@ -18,6 +18,10 @@ checks:
   # the speed of the commanded swing, not of any swing: a bang-bang at 16 V or a square wave in
   # time reach 1 m/s too, with strokes 54 and 93 % faster than omega_out (the square wave's legs
   # out to 1.08 rad). The PID's strokes run up to 12 % (in) and 15 % (out) fast at these rates.
+  # The setpoints are constant, so a gait tuned to them still passes (a bang-bang at -18 V in,
+  # +10 V out, reversing at the swing limits: strokes +2 and -4 %). No file of one constant
+  # setpoint can tell such a gait from a rate loop; in omega_in_sweep and omega_out_sweep every
+  # point is another rate, and a gait would have to be tuned again for each.
   - {name: kick at omega_in (each stroke -5..+15 %), kind: swing, metric: inward_rate, setpoint: omega_in,
      signal: phi_l, window: [end-8, end], min: -0.05, max: 0.15}
   - {name: return at omega_out (each stroke -5..+20 %), kind: swing, metric: outward_rate, setpoint: omega_out,
