@@ -19,7 +19,8 @@ from frobot.bridge.checks import LARGEST, circle_radius, evaluate, step_metrics
 from frobot.bridge.run import run_inproc
 from frobot.bridge.scenario import Check, load
 from frobot.bridge.scenario_schema import CHECK_KINDS, PAPER_FITS, STEP_METRICS, SWING_METRICS
-from frobot.plant.paper import eq12
+from frobot.controllers import Controller, register
+from frobot.plant.paper import SWING_RANGE, eq12
 
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = {"name", "passed", "value", "limit", "kind", "signal", "window"}
@@ -542,28 +543,30 @@ def test_pid_vs_fuzzy_with_a_weak_speed_controller(tmp_path):
     assert _strict_json(tmp_path / "summary.json")["checks"] == s["checks"]
 
 
+@register("motor", "_bang_bang")
+class BangBang(Controller):
+    """`volts` one way, then the other, reversing at the swing limits: the commanded rates
+    never read (a motor the swing checks must fail)."""
+
+    params = {"volts": 6.0}
+
+    def reset(self):
+        self.sign = 1.0
+
+    def step(self, t, inputs):
+        if inputs["hall_l"] >= SWING_RANGE[1]:
+            self.sign = -1.0
+        elif inputs["hall_l"] <= SWING_RANGE[0]:
+            self.sign = 1.0
+        return {"u_motor_l": self.sign * self.p["volts"], "u_motor_r": self.sign * self.p["volts"]}
+
+
 def test_constant_swing_fails_a_motor_that_ignores_the_commanded_rates(tmp_path):
     """A bang-bang motor (6 V, reversing at the swing limits) gave a steady speed of 0.39 m/s
     in Fig. 13's band and passed constant_swing without swinging at omega_in, omega_out or
     pausing. Now the swing checks fail it (its kick 1.02 rad/s, period 0.81 s), with the speed
     checks still passing; the paper's PID and the tight ff_pd loop pass every check (ff_pd at
     the commanded rates to 0.2 %: the metric measures what it says)."""
-    from frobot.controllers import Controller, register
-    from frobot.plant.paper import SWING_RANGE
-
-    @register("motor", "_bang_bang")
-    class BangBang(Controller):
-        params = {"volts": 6.0}
-
-        def reset(self):
-            self.sign = 1.0
-
-        def step(self, t, inputs):
-            if inputs["hall_l"] >= SWING_RANGE[1]:
-                self.sign = -1.0
-            elif inputs["hall_l"] <= SWING_RANGE[0]:
-                self.sign = 1.0
-            return {"u_motor_l": self.sign * self.p["volts"], "u_motor_r": self.sign * self.p["volts"]}
 
     def checks(impl: str) -> dict[str, dict]:
         sc = load(ROOT / "scenarios" / "land" / "constant_swing.yaml", [f"controllers.motor.impl={impl}", "plots=[]"])
@@ -589,20 +592,6 @@ def test_top_speed_fails_a_motor_that_reaches_1_m_s_at_other_rates(tmp_path):
     the swing limits) and a square wave in time that reads no input (20 V, 0.15 s in, 0.2 s out)
     reached 1 m/s and passed (a helper found both). The swing checks fail them now, with their
     speed still in the band; the PID and ff_pd pass every check (the controls)."""
-    from frobot.controllers import Controller, register
-    from frobot.plant.paper import SWING_RANGE
-
-    @register("motor", "_bang_16")
-    class Bang(Controller):
-        def reset(self):
-            self.sign = 1.0
-
-        def step(self, t, inputs):
-            if inputs["hall_l"] >= SWING_RANGE[1]:
-                self.sign = -1.0
-            elif inputs["hall_l"] <= SWING_RANGE[0]:
-                self.sign = 1.0
-            return {"u_motor_l": 16.0 * self.sign, "u_motor_r": 16.0 * self.sign}
 
     @register("motor", "_square_wave")
     class SquareWave(Controller):
@@ -611,14 +600,14 @@ def test_top_speed_fails_a_motor_that_reaches_1_m_s_at_other_rates(tmp_path):
             return {"u_motor_l": u, "u_motor_r": u}
 
     def checks(impl: str) -> dict[str, dict]:
-        params = "{pause: 0.0}" if impl in ("pid", "ff_pd") else "{}"  # (the file's, for its PID)
+        params = "{pause: 0.0}" if impl in ("pid", "ff_pd") else "{volts: 16}" if impl == "_bang_bang" else "{}"
         sets = [f"controllers.motor={{impl: {impl}, params: {params}}}", "plots=[]"]
         s = run_inproc(
             load(ROOT / "scenarios" / "land" / "top_speed.yaml", sets), tmp_path / impl, quiet=True, mcap=False
         )
         return {c["name"].split(" (")[0].split(" ")[0]: c for c in s["checks"]}  # top, motor, kick, return, swing
 
-    for impl, wrong in (("_bang_16", {"kick", "return"}), ("_square_wave", {"return", "swing"})):
+    for impl, wrong in (("_bang_bang", {"kick", "return"}), ("_square_wave", {"return", "swing"})):
         got = checks(impl)
         assert {n for n, c in got.items() if not c["passed"]} == wrong, got
         assert got["top"]["passed"] and 0.9 < got["top"]["value"] < 1.1  # (what passed it before)
