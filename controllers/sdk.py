@@ -379,7 +379,9 @@ def has_step_vector(controller: Controller | type[Controller]) -> bool:
     below the class that gave it: a subclass of PidMotor that overrides `step` alone is stepped
     through its own `step` (the inherited step_vector is PidMotor's law, not the subclass's)."""
     cls = controller if isinstance(controller, type) else type(controller)
-    if cls.step_vector is Controller.step_vector or (cls is not controller and "step" in vars(controller)):
+    if cls.step_vector is Controller.step_vector or (
+        cls is not controller and "step" in getattr(controller, "__dict__", {})
+    ):
         return False  # (no fast path of its own, or a `step` set on the object itself)
     mro = cls.__mro__
     return _defined_at(mro, "step_vector") <= _defined_at(mro, "step")
