@@ -241,6 +241,12 @@ def _plant(fail, m: schema.ScenarioFile) -> dict[str, Any]:
         raise fail(
             f"plant.{name}", f"phi_stop_min below phi_stop_max (the leg's two stops), got {lo:.7g} and {hi:.7g} rad"
         )
+    for name in ("phi_l0", "phi_r0"):  # (outside, the stops' stiff springs would fling the leg back)
+        phi = float(plant.get(name, schema.PLANT_PARAMETERS[name].start) or 0.0)
+        if not lo <= phi <= hi:
+            given = "" if name in plant else " (its default)"
+            expected = f"a leg angle between the stops, {lo:.7g} to {hi:.7g} rad, got {phi:.7g}{given}"
+            raise fail(f"plant.{name}", expected)
     return plant
 
 

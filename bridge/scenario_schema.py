@@ -87,13 +87,16 @@ UNIT_WORDS = {
 }
 
 
-def range_text(gt: float | None, ge: float | None, le: float | None, unit: str = "") -> str:
+def range_text(gt: float | None, ge: float | None, le: float | None, unit: str = "", whole: bool = False) -> str:
     """What a number must be, in words, with its unit: "radians in [-0.6, 0.6]", "a positive
-    number of seconds", "a number at least 0 (N.m/rad)"; no unit for "" and "1"."""
-    above, least, most = (None if x is None else f"{x:g}" for x in (gt, ge, le))
+    number of seconds", "a number at least 0 (N.m/rad)"; no unit for "" and "1". whole: "a
+    whole number in [-2147483648, 2147483647]", its limits in full."""
+    above, least, most = (None if x is None else f"{int(x)}" if whole else f"{x:g}" for x in (gt, ge, le))
     lo = f"({above}" if above is not None else f"[{least}" if least is not None else None
     word = UNIT_WORDS.get(unit)
-    if lo and most is not None:
+    if whole and lo and most is not None:
+        text = f"a whole number in {lo}, {most}]"
+    elif lo and most is not None:
         text = f"{word or 'a number'} in {lo}, {most}]"
     elif above == "0":
         text = f"a positive number of {word}" if word else "a positive number"
@@ -124,9 +127,9 @@ def number(
         except PydanticCustomError:
             if not unit or unit == "1":
                 raise
-            raise fail(f"{range_text(gt, ge, le, unit)}, got {short_repr(value)}") from None
+            raise fail(f"{range_text(gt, ge, le, unit, whole)}, got {short_repr(value)}") from None
         if (gt is not None and not x > gt) or (ge is not None and x < ge) or (le is not None and x > le):
-            raise fail(f"{range_text(gt, ge, le, unit)}, got {short_repr(value)}")
+            raise fail(f"{range_text(gt, ge, le, unit, whole)}, got {short_repr(value)}")
         if whole and x != int(x):
             raise fail(f"a whole number, got {short_repr(value)}")
         return x

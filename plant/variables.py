@@ -140,9 +140,11 @@ VARIABLES: list[Var] = [
     P("rudder_max", 0.75, "rad", "Front rudder full lock (0.5 m turning radius)", min=0.01, max=1.5),
     P("yaw_diff_gain", 0.05, "rad/(s.N)", "Yaw rate per newton of right-minus-left leg thrust", min=0.0),
     # --- initial state ------------------------------------------------------------
-    P("x0", 0.0, "m", "Initial x"),
-    P("y0", 0.0, "m", "Initial y"),
-    P("psi0", 0.0, "rad", "Initial heading"),
+    # (a floor of 20 km and a turn either way: beyond, positions lose the millimetres the track
+    # checks measure, and a squared distance overflows)
+    P("x0", 0.0, "m", "Initial x", min=-1e4, max=1e4),
+    P("y0", 0.0, "m", "Initial y", min=-1e4, max=1e4),
+    P("psi0", 0.0, "rad", "Initial heading", min=-2 * pi, max=2 * pi),
     P("v0", 0.0, "m/s", "Initial forward speed"),
     P("phi_l0", 11 * pi / 40, "rad", "Initial left leg angle"),
     P("phi_r0", 11 * pi / 40, "rad", "Initial right leg angle"),
@@ -158,7 +160,7 @@ VARIABLES: list[Var] = [
     P("gyro_noise", 0.0, "rad/s", "Yaw gyro noise, standard deviation", min=0.0),
     P("ccd_noise", 0.0, "1", "CCD pixel noise, standard deviation (intensity 0..1)", min=0.0),
     P("ccd_levels", 0, "1", "CCD quantisation levels, e.g. 256 (0: off)", type="Int32", min=0, max=65536),
-    P("noise_seed", 1, "1", "Seed of the sensor noise generator", type="Int32"),
+    P("noise_seed", 1, "1", "Seed of the sensor noise generator", type="Int32", min=-(2**31), max=2**31 - 1),
     P("ccd_height", 0.12, "m", "CCD lens height above the floor", min=0.01),
     P("ccd_tilt", 0.5, "rad", "CCD view angle below horizontal", min=0.05, max=1.5707),
     P("ccd_fov", 1.6, "rad", "CCD field of view along the pixel row", min=0.01, max=2.5),

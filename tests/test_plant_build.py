@@ -188,6 +188,10 @@ def test_invalid_parameter_is_an_fmi_error_with_reason(fmu3, fmu2):
             Plant(fmu, inputs=[], outputs=["v"], parameters={"G_p": -1.0})
         with pytest.raises(PlantError, match="wheel_direction"):
             Plant(fmu, inputs=[], outputs=["v"], parameters={"wheel_direction": 0.5})
+        with pytest.raises(PlantError, match="phi_r0"):  # a leg started beyond its outer stop
+            Plant(fmu, inputs=[], outputs=["v"], parameters={"phi_r0": 1.1})
+        with Plant(fmu, inputs=[], outputs=["v"], parameters={"phi_r0": 1.0}):  # within it: accepted
+            pass
 
 
 def test_non_finite_input_is_rejected(fmu3):

@@ -149,6 +149,11 @@ def test_communication_step_does_not_change_the_integration(fmu3):
     np.testing.assert_allclose(finals[0], finals[1], rtol=1e-9, atol=1e-12)
 
 
+# the legs start at the outer stop, moving into it at 5 rad/s (a start beyond a stop is refused)
+STOPS = {"phi_stop_max": 0.85, "phi_stop_min": 0.48}
+INTO_THE_STOP = {"phi_l0": 0.85, "phi_r0": 0.85, "omega_l0": 5.0, "omega_r0": 5.0}
+
+
 def test_stable_with_a_ten_times_coarser_substep(fmu3):
     """Stability margin of the integrator: the gait driven into the mechanical stops (the
     stiffest part, k_stop = 2000 N.m/rad on J = 0.18 kg.m2: omega = 105 rad/s) stays bounded and
@@ -167,7 +172,7 @@ def test_stable_with_a_ten_times_coarser_substep(fmu3):
                 pause=0.0,
                 duration=3.0,
                 outputs=("v", "phi_l"),
-                parameters={"max_substep": sub, "k_stop": k_stop, "phi_stop_max": 0.85, "phi_stop_min": 0.48},
+                parameters={"max_substep": sub, "k_stop": k_stop, **STOPS, **INTO_THE_STOP},
             )
         except PlantError:
             return None

@@ -48,6 +48,8 @@ const char *model_check_parameters(const Model *m)
     }
     if (p->wheel_direction != 1.0 && p->wheel_direction != -1.0) return "wheel_direction";
     if (p->phi_stop_min >= p->phi_stop_max) return "phi_stop_min";
+    if (p->phi_l0 < p->phi_stop_min || p->phi_l0 > p->phi_stop_max) return "phi_l0";
+    if (p->phi_r0 < p->phi_stop_min || p->phi_r0 > p->phi_stop_max) return "phi_r0";
     return NULL;
 }
 
