@@ -264,6 +264,11 @@ def _setpoint_times(fail, m: schema.ScenarioFile, raw: dict[str, Any]) -> None:
                     f"a time on the base step's grid (a whole multiple of {m.step} s: a change takes effect at "
                     f"a tick), got {t}",
                 )
+            if t >= m.duration:  # (as a check's window and an injection's time: within the run)
+                raise fail(
+                    f"setpoints.{name}.{i}",
+                    f"a time before the run's end at {m.duration:g} s (a change then never takes effect), got {t}",
+                )
             if i + first and ticks[i + first] == ticks[i + first - 1]:  # (within the grid's rounding)
                 raise fail(
                     f"setpoints.{name}.{i}", f"a time at least a step ({m.step} s) after the one before, got {t}"

@@ -187,10 +187,10 @@ CASES = [
     ),
     (
         "a swing rate no motor controller takes",
-        scenario_text(setpoints={"omega_in": [[0, 1.17], [2, 1e6]], "omega_out": 0.975}),
+        scenario_text(setpoints={"omega_in": [[0, 1.17], [0.02, 1e6]], "omega_out": 0.975}),
         [],
         ["setpoints.omega_in.1: omega_in in [0, 6] rad/s (what the motor controller takes), got 1e+06"],
-        scenario_text(setpoints={"omega_in": [[0, 1.17], [2, 6]], "omega_out": 0.975}),
+        scenario_text(setpoints={"omega_in": [[0, 1.17], [0.02, 6]], "omega_out": 0.975}),
     ),
     (
         "an FMU input beyond its range",
@@ -208,10 +208,10 @@ CASES = [
     ),
     (  # (within the grid's rounding, both on tick 100: the second held, the check read a step to the first)
         "two setpoint changes on one tick",
-        scenario_text(setpoints={"omega_in": [[0, 1.17], [0.1, 2.0], [0.1000000000001, 1.0]], "omega_out": 0.975}),
+        scenario_text(setpoints={"omega_in": [[0, 1.17], [0.01, 2.0], [0.0100000000001, 1.0]], "omega_out": 0.975}),
         [],
-        ["setpoints.omega_in.2: a time at least a step (0.001 s) after the one before, got 0.1000000000001"],
-        scenario_text(setpoints={"omega_in": [[0, 1.17], [0.1, 2.0], [0.101, 1.0]], "omega_out": 0.975}),
+        ["setpoints.omega_in.2: a time at least a step (0.001 s) after the one before, got 0.0100000000001"],
+        scenario_text(setpoints={"omega_in": [[0, 1.17], [0.01, 2.0], [0.011, 1.0]], "omega_out": 0.975}),
     ),
     (  # (it ran to the end, then the check found no column named ccd: a traceback, no verdict)
         "a check on the CCD's array",
@@ -269,6 +269,13 @@ CASES = [
         ["plant.phi_stop_min=2"],
         ["plant.phi_stop_min: phi_stop_min below phi_stop_max (the leg's two stops), got 2 and 1.047198 rad"],
         ["plant.phi_stop_min=0.5"],
+    ),
+    (
+        "a setpoint change after the run's end",
+        scenario_text(),
+        ["setpoints.omega_in=[[0, 1.17], [0.05, 2.0]]"],
+        ["setpoints.omega_in.1: a time before the run's end at 0.05 s (a change then never takes effect), got 0.05"],
+        ["setpoints.omega_in=[[0, 1.17], [0.049, 2.0]]"],
     ),
     (
         "a leg started beyond its stops",
