@@ -125,8 +125,12 @@ def check_table(checks: Sequence[dict[str, Any]], *, stopped_at: float | None = 
         rows = [("  --", *r[1:]) for r in rows]
     for c, (mark, name, measured, limits) in zip(checks, rows):
         parts = textwrap.wrap(name, width) or [""]
+        if c.get("no_verdict") and stopped_at is None:  # (its window ran past a fault's end of the run)
+            mark = "  --"
         lines.append(f"  {mark}  {parts[0]:<{width}}  {measured:<{measured_w}}  {limits}")
         lines += [f"        {p}" for p in parts[1:]]
+        if c.get("no_verdict") and stopped_at is None:
+            lines += [f"        no verdict: {n}" for n in textwrap.wrap(c["no_verdict"], 100)]
         if c.get("note"):
             lines += [f"        note: {n}" for n in textwrap.wrap(c["note"], 100)]
     return lines
@@ -143,6 +147,8 @@ def verdict_line(summary: dict[str, Any], out: Path) -> str:
     else:
         verdict = "PASS" if summary["passed"] else "FAIL"
         what = f"{len(checks) - failed} of {len(checks)} checks passed" if checks else "no checks"
+        if cut := sum(bool(c.get("no_verdict")) for c in checks):
+            what += f" ({cut} cut short, no verdict)"
     recovered = sum(bool(f["recovered"]) for f in faults)
     fault_text = (
         f"{len(unrecovered)} fault{'s' if len(unrecovered) != 1 else ''} ({unrecovered[0]['role']} "

@@ -521,10 +521,11 @@ class McapLog:
             t = self.last_ns
             stopped = bool(summary.get("interrupted"))  # (checks on the part that ran: no verdicts, as the console)
             for c in summary.get("checks", []):
-                mark = "--" if stopped else "PASS" if c["passed"] else "FAIL"
+                cut = stopped or bool(c.get("no_verdict"))  # (its window ran past the run's end)
+                mark = "--" if cut else "PASS" if c["passed"] else "FAIL"
                 self._log(
                     t,
-                    "Warning" if stopped else "Info" if c["passed"] else "Error",
+                    "Warning" if cut else "Info" if c["passed"] else "Error",
                     f"{mark} {c['name']}: {_fmt(c['value'])} (limit {_fmt(c['limit'])})",
                     name="check",
                 )

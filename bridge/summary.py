@@ -105,15 +105,22 @@ def finish_summary(
     """The verdict: every check on the logged data, and passed only when every check passed and
     every fault was recovered. An interrupted run is complete (its rows are all there) but has
     no verdict: passed is false and `interrupted` says why, and so is each check's (its value
-    is kept, and `no_verdict` says why)."""
+    is kept, and `no_verdict` says why); so is each check's whose window a fault cut short."""
     t = data[:, 0]
     cols = {name: data[:, i] for i, name in enumerate(columns)}
     checks = [evaluate(chk, t, cols[chk.signal], sc.setpoints, cols) for chk in sc.checks]
     sim_time = steps_done * sc.step
-    if interrupted:  # measured on the part that ran, for reading; a pass of it is no pass
-        for c in checks:
+    ended_early = sim_time < sc.duration - 0.5 * sc.step  # (a fault ended it)
+    for c in checks:  # measured on the part that ran, for reading; a pass of it is no pass
+        if interrupted:
             c["passed"] = False
             c["no_verdict"] = f"the run was interrupted at t = {sim_time:g} s: measured on the part it ran"
+        elif ended_early and c["window"][1] > sim_time + 1e-9:
+            c["passed"] = False
+            c["no_verdict"] = (
+                f"the run ended at t = {sim_time:g} s, before the check's window did ({c['window'][1]:g} s): "
+                "measured on the part it ran"
+            )
     summary.update(
         {
             "incomplete": False,

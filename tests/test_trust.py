@@ -349,7 +349,7 @@ def test_a_controller_that_raises_in_its_own_process_is_a_crashed_fault_that_nam
     assert f["kind"] == "crashed" and f["tick"] in range(300, 320) and "not waited out" in f["action"], f
 
 
-def _inproc_with_a_bug(tmp_path, bug: str) -> tuple[dict, str]:
+def _inproc_with_a_bug(tmp_path, bug: str, checks: str = "[]") -> tuple[dict, str]:
     """constant_swing in the bridge's process (1 s), the motor PID with BUG from 0.3 s on, through
     its step_vector or, for `dict_...`, its dict step: (summary, stderr)."""
     import contextlib
@@ -398,11 +398,36 @@ def _inproc_with_a_bug(tmp_path, bug: str) -> tuple[dict, str]:
             return out
 
     register("motor", f"inproc_{bug}")(DictBuggy if bug.startswith("dict_") else Buggy)
-    sets = [f"controllers.motor.impl=inproc_{bug}", "checks=[]", "duration=1", "faults.policy=wait"]
+    sets = [f"controllers.motor.impl=inproc_{bug}", f"checks={checks}", "duration=1", "faults.policy=wait"]
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
         s = run_inproc(load(SWING, sets), tmp_path / bug, mcap=False)
     return s, err.getvalue()
+
+
+def test_a_check_whose_window_a_fault_cut_short_has_no_verdict(tmp_path):
+    """A run a fault ended at 0.3 of 1 s printed `FAIL ... 2 of 2 checks passed`: a check over
+    the whole run was PASS on the 0.3 s that ran. Now it is `--` with a `no verdict` line, and
+    `passed: false` in summary.json; a check whose window ended before the fault keeps its PASS
+    (the control), and the same checks on the controller without its bug both pass."""
+    from frobot.bridge.cli import check_table, verdict_line
+
+    checks = (
+        "[{name: early, kind: mean, signal: v, window: [0, 0.2], min: -1, max: 1},"
+        " {name: whole run, kind: mean, signal: v, min: -1, max: 1}]"
+    )
+    s, _ = _inproc_with_a_bug(tmp_path, "none", checks)
+    assert [c["passed"] for c in s["checks"]] == [True, True] and s["passed"], s["checks"]
+    s, _ = _inproc_with_a_bug(tmp_path, "raise", checks)
+    early, whole = s["checks"]
+    assert early["passed"] and "no_verdict" not in early, early
+    assert whole["passed"] is False and whole["value"] is not None, whole  # (measured all the same)
+    assert whole["no_verdict"].startswith("the run ended at t = 0.301 s, before the check's window did (1 s)"), whole
+    table = check_table(s["checks"])
+    assert table[1].startswith("  PASS  early") and table[2].startswith("    --  whole run"), table
+    assert table[3].startswith("        no verdict: the run ended at t = 0.301 s"), table
+    line = verdict_line(s, tmp_path)
+    assert line.startswith("FAIL  constant_swing: 1 of 2 checks passed (1 cut short, no verdict), 1 fault"), line
 
 
 def test_in_process_a_controller_that_raises_is_a_crashed_fault_as_over_zenoh(tmp_path):
