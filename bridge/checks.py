@@ -251,6 +251,10 @@ def _std(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
     return float(y.std()), "", {}
 
 
+def _rms(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
+    return float(np.sqrt(np.mean(np.square(y)))), "", {}
+
+
 def _band(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
     return [float(y.min()), float(y.max())], "", {}
 
@@ -347,6 +351,7 @@ KINDS: dict[str, Callable[..., tuple[Any, Any, Any]]] = {
     "final": _final,
     "std": _std,
     "band": _band,
+    "rms": _rms,
     "settling": _settling,
     "reach": _reach,
     "steps": _steps,

@@ -135,10 +135,10 @@ def _draw_check(
         else:
             smooth = trailing_mean(tw, y[in_window], check.average)
         ax.plot(tw, smooth, color=colour, linewidth=1.0, label=f"{check.signal}: mean over {check.average:g} s")
-    if kind in ("mean", "final", "band"):
+    if kind in ("mean", "final", "band", "rms"):
         _limit_lines(ax, check, w, colour, f"{name}: {kind} in {limits_text(check.min, check.max, u)}")
-        if kind == "mean" and value is not None:
-            ax.hlines(value, *w, colors=colour, linewidth=2.0, label=f"measured mean {_num(value)} {u}")
+        if kind in ("mean", "rms") and value is not None:
+            ax.hlines(value, *w, colors=colour, linewidth=2.0, label=f"measured {kind} {_num(value)} {u}")
         elif kind == "final" and value is not None:
             ax.plot([w[1]], [value], "o", color=colour, label=f"measured final {_num(value)} {u}")
     elif kind == "std":

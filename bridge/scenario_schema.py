@@ -36,7 +36,19 @@ MAX_STEPS = 100_000_000  # base steps in one run (a day at 1 ms is 86.4 million)
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,63}$"
 NAME_RULE = "an identifier: ASCII letters, digits, _ and -, starting with a letter or digit, at most 64 characters"
 END_PATTERN = r"^end(\s*-\s*([0-9]+\.?[0-9]*|\.[0-9]+)([eE][-+]?[0-9]+)?)?$"
-CHECK_KINDS = ("mean", "band", "final", "std", "settling", "reach", "steps", "swing", "paper_fit", "turn_radius")
+CHECK_KINDS = (
+    "mean",
+    "band",
+    "final",
+    "std",
+    "rms",
+    "settling",
+    "reach",
+    "steps",
+    "swing",
+    "paper_fit",
+    "turn_radius",
+)
 STEP_METRICS = ("settling_time", "overshoot", "rise_time")
 SWING_METRICS = ("inward_rate", "outward_rate", "period", "amplitude")
 PAPER_FITS = tuple(EQ12_FITS)  # ("eq12_sim", "eq12_exp")
@@ -388,6 +400,13 @@ class Statistic(Averaged):
     kind: Literal["mean", "band", "final", "std"]
 
 
+class Rms(CheckBase):
+    """The root mean square of the signal in the window, sqrt(mean(y^2)): a motor current's
+    RMS is its winding's heating (I^2 R), what a chattering command shows in."""
+
+    kind: Literal["rms"]
+
+
 class Reach(Averaged):
     """The time from the window's start the signal first gets to `level`."""
 
@@ -454,7 +473,7 @@ class TurnRadius(CheckBase):
 
 
 CheckModel = Annotated[
-    Statistic | Reach | Settling | Steps | Swing | PaperFit | TurnRadius,
+    Statistic | Rms | Reach | Settling | Steps | Swing | PaperFit | TurnRadius,
     Discriminator("kind"),
 ]
 

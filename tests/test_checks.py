@@ -62,6 +62,24 @@ def test_mean_std_final_band_of_a_sine():
     assert not run(check("mean", min=2.1), T, y)["passed"]
 
 
+def test_rms_against_numpy():
+    """rms: sqrt(mean(y^2)) of the samples in the window, numpy's; a sine of amplitude A about 0
+    has A / sqrt(2), a square wave of +-A has A; the limits judge it and the unit is the signal's.
+    `average` is not rms's: a value set on the Check (as the loader never does) changes nothing."""
+    rng = np.random.default_rng(7)
+    y = rng.normal(0.5, 2.0, len(T))
+    r = run(check("rms", window=(2.0, 7.0), max=3.0), T, y)
+    w = (T >= 2.0) & (T <= 7.0)
+    assert r["value"] == pytest.approx(float(np.sqrt(np.mean(y[w] ** 2))), rel=1e-12) and r["passed"]
+    assert r["value"] == pytest.approx(float(np.linalg.norm(y[w]) / np.sqrt(w.sum())), rel=1e-12)
+    sine = run(check("rms", max=1), T, 3.0 * np.sin(2 * np.pi * T))
+    assert sine["value"] == pytest.approx(3 / math.sqrt(2), rel=1e-4)
+    square = np.where(np.arange(len(T)) % 2, 20.0, -20.0)  # (+-20 V alternating every tick: noisy's)
+    r = run(check("rms", max=5.0), T, square)
+    assert r["value"] == pytest.approx(20.0) and not r["passed"] and r["unit"] == "m"  # (y: in m)
+    assert run(check("rms", max=5.0, average=1.0), T, square)["value"] == pytest.approx(20.0)
+
+
 def test_period_mean_removes_the_ripple():
     y = 0.5 + 0.2 * np.sin(2 * np.pi * T / 0.8)
     assert run(check("std", window=(2.0, 10.0), average=0.8), T, y)["value"] < 1e-12
@@ -478,6 +496,7 @@ def test_every_kind_is_exercised():
         "band",
         "final",
         "std",
+        "rms",
         "settling",
         "reach",
         "steps",
