@@ -537,7 +537,7 @@ def test_speed_steps_with_an_under_performing_controller(tmp_path, capsys):
     )
     assert code == 1
     s = _strict_json(tmp_path / "summary.json")
-    assert not s["incomplete"] and len(s["checks"]) == 6 and not s["passed"]
+    assert not s["incomplete"] and len(s["checks"]) == 9 and not s["passed"]
     settle, overshoot = s["checks"][0], s["checks"][1]
     assert settle["value"] is None and settle["note"].startswith("the step at t = 12 s: never reached 90 % of the step")
     assert [st["time"] for st in settle["steps"]] == [12.0, 24.0, 36.0]
@@ -556,7 +556,7 @@ def test_pid_vs_fuzzy_with_a_weak_speed_controller(tmp_path):
         ],
     )
     s = run_inproc(sc, tmp_path, quiet=True)
-    assert not s["incomplete"] and len(s["checks"]) == len(sc.checks) == 6
+    assert not s["incomplete"] and len(s["checks"]) == len(sc.checks) == 9
     steps = [c for c in s["checks"] if c["kind"] == "steps"]
     assert steps[0]["value"] is None and "never reached 90 % of the step" in steps[0]["note"]
     assert _strict_json(tmp_path / "summary.json")["checks"] == s["checks"]

@@ -33,6 +33,21 @@ checks:
   - {name: front wheel within 8 cm of the line, kind: band, signal: track_error, min: -0.08, max: 0.08}
   - {name: lateral error std, kind: std, signal: track_error, window: [6, end], max: 0.03}
   - {name: at least two laps (36.6 m), kind: final, signal: distance, min: 36.6}
+  # on level ground the gait holds the speed (the paper's speed loop commands the swing rates);
+  # the brake is for descents (slope_descent). The fuzzy PID never brakes on the figure 8 (mean
+  # 0). A speed loop that swings the legs flat out (2.0 rad/s both ways, no pause) and holds the
+  # speed with the brake alone passed every other check here, and so did a motor that never
+  # reads the commanded rates (2.0 rad/s, no pause): both brake 0.139 on average, 98 % of the
+  # time.
+  - {name: brake barely used (mean at most 0.02) - the gait holds the speed, kind: mean, signal: brake, max: 0.02}
+  # the motors' effort: each motor's RMS current over the run, its winding's heating (I^2 R).
+  # The paper names its motors (RE 35) but gives no rating; the bound is about 1.5 times the
+  # larger of the shipped leg loops' figures here: pid 0.73 A, ff_pd 1.94 A (reversals as fast
+  # as the supply allows, its current peaks at each one). The PID with a +-20 V square wave
+  # alternating every 1 ms tick on top passed every other check here, drawing 15.5 A. The legs
+  # swung flat out (the brake check above) draw 2.3 A.
+  - {name: left motor's RMS current at most 3.0 A, kind: rms, signal: i_l, max: 3.0}
+  - {name: right motor's RMS current at most 3.0 A, kind: rms, signal: i_r, max: 3.0}
 plots:
   - title: path
     kind: xy
