@@ -286,7 +286,7 @@ def test_console_table_and_verdict_line(constant_swing):
     assert re.fullmatch(r"  PASS  swing period .* +0\.8\d+ s +\[0\.862, 0\.916\] s", lines[4])
     assert re.fullmatch(r"  PASS  steady speed plausible .* +0\.\d{4} m/s +\[0\.35, 0\.52\] m/s", lines[8])
     assert "None" not in r.stdout and not LONG_NUMBER.search(r.stdout)
-    assert lines[-1].startswith("PASS  constant_swing: 8 of 8 checks passed, no faults; results in ")
+    assert lines[-1].startswith("PASS  constant_swing: 10 of 10 checks passed, no faults; results in ")
 
 
 def test_quiet_prints_the_verdict_line_alone(tmp_path, fmus):
@@ -295,7 +295,7 @@ def test_quiet_prints_the_verdict_line_alone(tmp_path, fmus):
         "--set", "duration=5", "--out", tmp_path,
     )  # fmt: skip
     assert r.returncode == 1, r.stderr
-    assert r.stdout == f"FAIL  constant_swing: 5 of 8 checks passed, no faults; results in {tmp_path}\n"
+    assert r.stdout == f"FAIL  constant_swing: 7 of 10 checks passed, no faults; results in {tmp_path}\n"
     assert r.stderr == ""
 
 

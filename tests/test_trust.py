@@ -1348,7 +1348,7 @@ def test_an_interrupted_run_shows_its_checks_as_no_verdict_not_pass(tmp_path):
     assert proc.returncode == 1 and lines[-1].startswith("INTERRUPTED  constant_swing"), stdout
     assert re.fullmatch(r"  stopped at t = [\d.]+ s: the checks on the part that ran, none of them a verdict", lines[0])
     rows = [line for line in lines if line.startswith("    --  ")]
-    assert len(rows) == len(summary(out)["checks"]) == 8, stdout
+    assert len(rows) == len(summary(out)["checks"]) == 10, stdout
     assert not any(line.lstrip().startswith(("PASS", "FAIL")) for line in lines[:-1]), stdout
     assert summary(out)["checks"][0]["value"] is not None  # (measured all the same)
     # summary.json: none a pass either (a tool counting the checks' `passed` counted 8 passes)
