@@ -84,7 +84,7 @@ def _legend_outside(fig, ax) -> bool:
 def test_speed_plot_shows_eq12_the_settling_band_and_the_limits(constant_swing):
     out, _ = constant_swing
     summary = json.loads((out / "summary.json").read_text())
-    settling, *_, mean = summary["checks"]
+    settling, mean = summary["checks"][0], next(c for c in summary["checks"] if c["kind"] == "mean")
     fig, (ax,) = _figure(out, CONSTANT_SWING, 0)
     assert ax.get_ylabel() == "v (m/s)" and fig.axes[-1].get_xlabel() == "time (s)"
     # eq. (12), the paper's simulation fit at omega_in 1.17, omega_out 0.975 rad/s: 0.466 m/s as printed
@@ -221,7 +221,7 @@ def test_summary_names_every_signal_and_fmu_variable_with_its_unit(constant_swin
         assert (entry["causality"], entry["unit"], entry["description"]) == (v.causality, v.unit, v.description)
     assert s["fmu_variables"]["mu_roll"]["value"] == 0.02 and s["fmu_variables"]["G_p"]["value"] == 44.1
     assert s["fmu_variables"]["track"]["value"] == 0 and s["fmu_variables"]["ccd"]["size"] == 128
-    units = ["s", "1", "1", "s", "rad", "rad", "s", "m/s"]  # (swing rates against their setpoints: 1)
+    units = ["s", "1", "1", "s", "rad", "rad", "s", "m/s", "A", "A"]  # (swing rates against their setpoints: 1)
     assert [c["unit"] for c in s["checks"]] == units
 
 

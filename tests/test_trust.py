@@ -1351,7 +1351,7 @@ def test_an_interrupted_run_shows_its_checks_as_no_verdict_not_pass(tmp_path):
     assert len(rows) == len(summary(out)["checks"]) == 10, stdout
     assert not any(line.lstrip().startswith(("PASS", "FAIL")) for line in lines[:-1]), stdout
     assert summary(out)["checks"][0]["value"] is not None  # (measured all the same)
-    # summary.json: none a pass either (a tool counting the checks' `passed` counted 8 passes)
+    # summary.json: none a pass either (a tool counting the checks' `passed` counted 10 passes)
     assert all(c["passed"] is False and "interrupted at t =" in c["no_verdict"] for c in summary(out)["checks"])
     from mcap.reader import make_reader  # run.mcap's log says the same (it said PASS, FAIL and "failed")
     from mcap_protobuf.decoder import DecoderFactory
@@ -1361,7 +1361,7 @@ def test_an_interrupted_run_shows_its_checks_as_no_verdict_not_pass(tmp_path):
         logs = [
             m for _, c, _, m in reader.iter_decoded_messages() if c.topic == "/log" and m.name in ("check", "verdict")
         ]
-    assert len(logs) == 9 and all(m.message.startswith("-- ") for m in logs[:8]), [m.message for m in logs]
+    assert len(logs) == 11 and all(m.message.startswith("-- ") for m in logs[:10]), [m.message for m in logs]
     assert logs[-1].message == "constant_swing: interrupted, no verdict"
 
 
