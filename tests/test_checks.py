@@ -62,6 +62,24 @@ def test_mean_std_final_band_of_a_sine():
     assert not run(check("mean", min=2.1), T, y)["passed"]
 
 
+def test_rms_against_numpy():
+    """rms: sqrt(mean(y^2)) of the samples in the window, numpy's; a sine of amplitude A about 0
+    has A / sqrt(2), a square wave of +-A has A; the limits judge it and the unit is the signal's.
+    `average` is not rms's: a value set on the Check (as the loader never does) changes nothing."""
+    rng = np.random.default_rng(7)
+    y = rng.normal(0.5, 2.0, len(T))
+    r = run(check("rms", window=(2.0, 7.0), max=3.0), T, y)
+    w = (T >= 2.0) & (T <= 7.0)
+    assert r["value"] == pytest.approx(float(np.sqrt(np.mean(y[w] ** 2))), rel=1e-12) and r["passed"]
+    assert r["value"] == pytest.approx(float(np.linalg.norm(y[w]) / np.sqrt(w.sum())), rel=1e-12)
+    sine = run(check("rms", max=1), T, 3.0 * np.sin(2 * np.pi * T))
+    assert sine["value"] == pytest.approx(3 / math.sqrt(2), rel=1e-4)
+    square = np.where(np.arange(len(T)) % 2, 20.0, -20.0)  # (+-20 V alternating every tick: noisy's)
+    r = run(check("rms", max=5.0), T, square)
+    assert r["value"] == pytest.approx(20.0) and not r["passed"] and r["unit"] == "m"  # (y: in m)
+    assert run(check("rms", max=5.0, average=1.0), T, square)["value"] == pytest.approx(20.0)
+
+
 def test_period_mean_removes_the_ripple():
     y = 0.5 + 0.2 * np.sin(2 * np.pi * T / 0.8)
     assert run(check("std", window=(2.0, 10.0), average=0.8), T, y)["value"] < 1e-12
@@ -478,6 +496,7 @@ def test_every_kind_is_exercised():
         "band",
         "final",
         "std",
+        "rms",
         "settling",
         "reach",
         "steps",
@@ -518,7 +537,7 @@ def test_speed_steps_with_an_under_performing_controller(tmp_path, capsys):
     )
     assert code == 1
     s = _strict_json(tmp_path / "summary.json")
-    assert not s["incomplete"] and len(s["checks"]) == 6 and not s["passed"]
+    assert not s["incomplete"] and len(s["checks"]) == 9 and not s["passed"]
     settle, overshoot = s["checks"][0], s["checks"][1]
     assert settle["value"] is None and settle["note"].startswith("the step at t = 12 s: never reached 90 % of the step")
     assert [st["time"] for st in settle["steps"]] == [12.0, 24.0, 36.0]
@@ -537,7 +556,7 @@ def test_pid_vs_fuzzy_with_a_weak_speed_controller(tmp_path):
         ],
     )
     s = run_inproc(sc, tmp_path, quiet=True)
-    assert not s["incomplete"] and len(s["checks"]) == len(sc.checks) == 6
+    assert not s["incomplete"] and len(s["checks"]) == len(sc.checks) == 9
     steps = [c for c in s["checks"] if c["kind"] == "steps"]
     assert steps[0]["value"] is None and "never reached 90 % of the step" in steps[0]["note"]
     assert _strict_json(tmp_path / "summary.json")["checks"] == s["checks"]

@@ -84,7 +84,7 @@ def _legend_outside(fig, ax) -> bool:
 def test_speed_plot_shows_eq12_the_settling_band_and_the_limits(constant_swing):
     out, _ = constant_swing
     summary = json.loads((out / "summary.json").read_text())
-    settling, *_, mean = summary["checks"]
+    settling, mean = summary["checks"][0], next(c for c in summary["checks"] if c["kind"] == "mean")
     fig, (ax,) = _figure(out, CONSTANT_SWING, 0)
     assert ax.get_ylabel() == "v (m/s)" and fig.axes[-1].get_xlabel() == "time (s)"
     # eq. (12), the paper's simulation fit at omega_in 1.17, omega_out 0.975 rad/s: 0.466 m/s as printed
@@ -221,7 +221,7 @@ def test_summary_names_every_signal_and_fmu_variable_with_its_unit(constant_swin
         assert (entry["causality"], entry["unit"], entry["description"]) == (v.causality, v.unit, v.description)
     assert s["fmu_variables"]["mu_roll"]["value"] == 0.02 and s["fmu_variables"]["G_p"]["value"] == 44.1
     assert s["fmu_variables"]["track"]["value"] == 0 and s["fmu_variables"]["ccd"]["size"] == 128
-    units = ["s", "1", "1", "s", "rad", "rad", "s", "m/s"]  # (swing rates against their setpoints: 1)
+    units = ["s", "1", "1", "s", "rad", "rad", "s", "m/s", "A", "A"]  # (swing rates against their setpoints: 1)
     assert [c["unit"] for c in s["checks"]] == units
 
 
@@ -286,7 +286,7 @@ def test_console_table_and_verdict_line(constant_swing):
     assert re.fullmatch(r"  PASS  swing period .* +0\.8\d+ s +\[0\.862, 0\.916\] s", lines[4])
     assert re.fullmatch(r"  PASS  steady speed plausible .* +0\.\d{4} m/s +\[0\.35, 0\.52\] m/s", lines[8])
     assert "None" not in r.stdout and not LONG_NUMBER.search(r.stdout)
-    assert lines[-1].startswith("PASS  constant_swing: 8 of 8 checks passed, no faults; results in ")
+    assert lines[-1].startswith("PASS  constant_swing: 10 of 10 checks passed, no faults; results in ")
 
 
 def test_quiet_prints_the_verdict_line_alone(tmp_path, fmus):
@@ -295,7 +295,7 @@ def test_quiet_prints_the_verdict_line_alone(tmp_path, fmus):
         "--set", "duration=5", "--out", tmp_path,
     )  # fmt: skip
     assert r.returncode == 1, r.stderr
-    assert r.stdout == f"FAIL  constant_swing: 5 of 8 checks passed, no faults; results in {tmp_path}\n"
+    assert r.stdout == f"FAIL  constant_swing: 7 of 10 checks passed, no faults; results in {tmp_path}\n"
     assert r.stderr == ""
 
 
