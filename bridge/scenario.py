@@ -250,10 +250,14 @@ def _plant(fail, m: schema.ScenarioFile) -> dict[str, Any]:
     return plant
 
 
-def _setpoint_times(fail, m: schema.ScenarioFile, raw: dict[str, Any]) -> None:
+def _setpoint_times(fail, m: schema.ScenarioFile, raw: dict[str, Any], overrides: Sequence[str] = ()) -> None:
     """Every change of a setpoint at a tick: a time between two would be moved to the nearer one
-    (two changes then on one tick), while the checks read the schedule as written."""
+    (two changes then on one tick), while the checks read the schedule as written. And before
+    the run's end, where it takes effect: unless a --set shortened the run under the file's
+    schedule (`--set duration=5`: the rest of it is left out, as intended)."""
+    keys = [a.partition("=")[0].strip() for a in overrides]
     for name, schedule in m.setpoints.items():
+        cut = "duration" in keys and not any(k in ("setpoints", f"setpoints.{name}") for k in keys)
         given = raw.get(name)
         first = len(schedule) - len(given) if isinstance(given, list) else 0  # (the pair at 0 s added)
         ticks = [round(t / m.step) for t, _ in schedule]
@@ -264,7 +268,7 @@ def _setpoint_times(fail, m: schema.ScenarioFile, raw: dict[str, Any]) -> None:
                     f"a time on the base step's grid (a whole multiple of {m.step} s: a change takes effect at "
                     f"a tick), got {t}",
                 )
-            if t >= m.duration:  # (as a check's window and an injection's time: within the run)
+            if t >= m.duration and not cut:  # (as a check's window and an injection's time: within the run)
                 raise fail(
                     f"setpoints.{name}.{i}",
                     f"a time before the run's end at {m.duration:g} s (a change then never takes effect), got {t}",
@@ -474,8 +478,9 @@ def _plots(fail, m: schema.ScenarioFile, known: set[str], log: list[str]) -> lis
     return plots
 
 
-def parse(data: Any, path: Path | str) -> Scenario:
-    """Validate a scenario's fields (the YAML as Python data) and build the Scenario."""
+def parse(data: Any, path: Path | str, overrides: Sequence[str] = ()) -> Scenario:
+    """Validate a scenario's fields (the YAML as Python data, `overrides` applied) and build
+    the Scenario."""
     path = Path(path)
 
     def fail(field_name: str, expected: str) -> ScenarioError:
@@ -497,7 +502,7 @@ def parse(data: Any, path: Path | str) -> Scenario:
     if not _whole_multiple(m.log_interval, m.step):
         raise fail("log_interval", f"a whole multiple of the base step {m.step} s, got {m.log_interval}")
     plant = _plant(fail, m)
-    _setpoint_times(fail, m, data.get("setpoints") or {})
+    _setpoint_times(fail, m, data.get("setpoints") or {}, overrides)
     controllers = _controllers(fail, m, list(data.get("controllers") or {}))
     known = _signals(fail, controllers, m.setpoints)
     log = list(m.log if m.log is not None else DEFAULT_LOG)
@@ -556,6 +561,6 @@ def load(path: Path | str, overrides: Sequence[str] = ()) -> Scenario:
     for assignment in overrides:
         apply_override(data, assignment, path)
     try:
-        return parse(data, path)
+        return parse(data, path, overrides)
     except ScenarioError as e:
         raise _blame_override(e, overrides, path) from None

@@ -233,7 +233,7 @@ def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: 
     data = safe_load(text)  # as the scenario was read where the sweep started
     for a in overrides:
         apply_override(data, a, path)
-    sc = parse(data, path)
+    sc = parse(data, path, overrides)
     with tempfile.TemporaryDirectory(prefix="frobot-point-") as tmp:
         # no run.mcap per point, like no plots: a viewer's file, and it carries the point's wall time
         _Worker.running = True

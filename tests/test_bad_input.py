@@ -278,6 +278,13 @@ CASES = [
         ["setpoints.omega_in=[[0, 1.17], [0.049, 2.0]]"],
     ),
     (
+        "a setpoint change after the end of a run a --set shortened, with the schedule --set too",
+        scenario_text(setpoints={"omega_in": [[0, 1.17], [0.04, 2.0]], "omega_out": 0.975}),
+        ["duration=0.04", "setpoints.omega_in=[[0, 1.17], [0.04, 2.0]]"],
+        ["setpoints.omega_in.1: a time before the run's end at 0.04 s"],
+        ["setpoints.omega_in=[[0, 1.17], [0.04, 2.0]]", "duration=0.05"],
+    ),
+    (
         "a leg started beyond its stops",
         scenario_text(),
         ["plant.phi_l0=100"],

@@ -249,8 +249,10 @@ def test_an_error_names_the_unit_and_the_set_option():
         load(CONSTANT_SWING, ["duration=0"])
     # a field the --set did not write is the file's, with the overrides given
     steps = ROOT / "scenarios" / "land" / "speed_steps.yaml"
-    with pytest.raises(ScenarioError, match=r"speed_steps.yaml: setpoints.v_target.1: .* \(with --set duration=5\)$"):
+    with pytest.raises(ScenarioError, match=r"speed_steps.yaml: checks.\d.window: .* \(with --set duration=5\)$"):
         load(steps, ["duration=5"])
+    # its setpoint changes after 5 s are left out of the shortened run, as intended, not refused
+    assert load(steps, ["duration=5", "checks=[]"]).duration == 5.0
     assert load(CONSTANT_SWING, ["plant.slope=0.05"]).plant["slope"] == 0.05  # positive control
 
 
