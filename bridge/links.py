@@ -165,6 +165,11 @@ def _differs(role: str, was: dict[str, Any], now: dict[str, Any], session: int) 
     return f"{role} runs " + ", ".join(f"{k}={json.dumps(new.get(k))} (not {json.dumps(old.get(k))})" for k in differ)
 
 
+def _process(info: dict[str, Any]) -> str:
+    """'pid 123 on host lab1 (pid)' from a host's info."""
+    return f"pid {info.get('pid', '?')} on host {info.get('host', '?')!r} ({info.get('impl', '?')})"
+
+
 def _printable_json(x: Any, depth: int = 4) -> Any:
     """A JSON value a remote process sent, its strings made safe to print and to write
     (protocol.printable); nesting past `depth` is cut ("...")."""
@@ -649,6 +654,7 @@ class ZenohLink:
 
     transport = "zenoh"
     RESEND_AFTER = 0.1  # s without a reply before the inputs of the tick are sent again
+    STALL = 0.5  # s: a watchdog's 20 ms sleep that took longer was this process not running
 
     def __init__(
         self,
@@ -685,7 +691,13 @@ class ZenohLink:
         self.left: dict[str, float] = {}  # role -> monotonic time its token went
         self._lock = threading.Lock()
         self.waiting_since: float | None = None
+        # wall s this process did not run (SIGSTOP, a suspended VM), which a lockstep reply's
+        # deadline does not count: the reply waits in the socket meanwhile (the watchdog's)
+        self.stalled_s = 0.0
+        self._stalled_before = 0.0  # stalled_s when the wait for the replies began
         self.started: dict[str, dict[str, Any]] = {}  # each role's info at the start
+        self.serving: dict[str, dict[str, Any]] = {}  # each role's info now (a restart's after it)
+        self._said_served: set[str] = set()  # roles a second process asked for (said once)
         self.timeout = 5.0
         self._closing = False
         groups = host_groups(controllers)
@@ -754,7 +766,27 @@ class ZenohLink:
     def _answer_config(self, query: zenoh.Query) -> None:
         role = str(query.key_expr).rsplit("/", 1)[-1]
         if role in self._config:
-            query.reply(query.key_expr, self._config[role])
+            query.reply(query.key_expr, self._served_by(role) or self._config[role])
+
+    def _served_by(self, role: str) -> str | None:
+        """Once the run has started, while `role`'s token is held: its config marked `served_by`
+        the process serving it, which a second process for the role takes as a refusal (host.py:
+        fetch_config). Unrefused, it would hold the role's token too, so that the first one's
+        going is never seen, and its restart never replayed. None otherwise."""
+        if not self.started:
+            return None
+        with self._lock:
+            if role not in self.alive:
+                return None  # (gone: a restarted one is welcome)
+        who = {k: self.serving.get(role, {}).get(k) for k in ("host", "pid", "impl")}
+        if role not in self._said_served:
+            self._said_served.add(role)
+            print(
+                f"  a second process asked to serve {role} while {_process(who)} serves it: refused",
+                file=sys.stderr,
+                flush=True,
+            )
+        return json.dumps({**json.loads(self._config[role]), "served_by": who})
 
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         role = str(sample.key_expr).rsplit("/", 1)[-1]
@@ -773,8 +805,13 @@ class ZenohLink:
             self._wakers[host].put(self._wake_token)
 
     def _watch(self) -> None:
+        last = time.monotonic()
         while not self._closing:
             time.sleep(0.02)
+            now = time.monotonic()
+            if now - last > self.STALL:  # (counted before the wake below, which judges the deadline)
+                self.stalled_s += now - last - 0.02
+            last = now
             since = self.waiting_since
             if since is not None and time.monotonic() - since > self.RESEND_AFTER:
                 self._wake()
@@ -822,8 +859,21 @@ class ZenohLink:
                 )
             time.sleep(0.01)
         deadline = time.monotonic() + 3.0  # for them all
-        info = {role: self._info_of(role, deadline) for role in self.specs}
+        info = {}
+        for role in self.specs:
+            repliers: dict[tuple[str, str], dict[str, Any]] = {}
+            info[role] = self._info_of(role, deadline, repliers)
+            if len(repliers) > 1:  # (a --stay one of a run before, one started twice: which would serve?)
+                listed = ", ".join(
+                    f"{_process(r)}{' (took this run)' if r.get('session') == self.session_nonce else ''}"
+                    for r in repliers.values()
+                )
+                raise StartError(
+                    f"{len(repliers)} processes answer for {role} on run {self.run_id!r}: {listed}; stop the ones "
+                    "you did not mean (a `--stay` controller of a run before, or one started twice) and run again"
+                )
         self.started = {role: dict(i) for role, i in info.items()}  # what a restarted host must run too
+        self.serving = {role: dict(i) for role, i in info.items()}
         # drop anything that arrived before the start (stale or foreign messages)
         for channel in self.replies.values():
             while channel.try_recv() is not None:
@@ -842,16 +892,20 @@ class ZenohLink:
                 who = f"controller {role}{self._of_host(role)}"
                 raise StartError(f"{who} could not take this run's config: {report['detail']}")
 
-    def _info_of(self, role: str, deadline: float) -> dict[str, Any]:
+    def _info_of(
+        self, role: str, deadline: float, repliers: dict[tuple[str, str], dict[str, Any]] | None = None
+    ) -> dict[str, Any]:
         """`role`'s info reply, once it is of this bridge run (its `session`): a `--stay` host
         keeps its liveliness token between runs, and answers for the run before until it has
         fetched our config (it polls every 0.1 s; or our first message). Past `deadline` the last
         reply, marked `stale`, or "?" when none came. A reply of this run wins over others (a
-        second replier on the key)."""
+        second replier on the key). `repliers`: every process that answered, by host and pid."""
         info: dict[str, Any] = {"host": "?", "impl": "?", "transport": "zenoh"}
         while True:
             wait = min(2.0, max(0.05, deadline - time.monotonic()))
             for got in json_replies(self.session, f"{self.k['info']}/{role}", wait):
+                if repliers is not None:
+                    repliers[(str(got.get("host")), str(got.get("pid")))] = got
                 if info.get("session") != self.session_nonce:
                     info = {**_printable_json(got), "transport": "zenoh"}
             if info.get("session") == self.session_nonce:
@@ -976,7 +1030,7 @@ class ZenohLink:
             seen_after = max(0.0, time.monotonic() - started)  # (not counting the wait for its last word)
             self._last_word(self.host_of[role], tick)
             raise ControllerFault(role, "left", f"liveliness token dropped{self._of_host(role)}", seen_after)
-        if time.monotonic() - started > self.timeout:
+        if time.monotonic() - started - (self.stalled_s - self._stalled_before) > self.timeout:
             role = sorted(pending)[0]
             raise ControllerFault(
                 role, "deadline", f"no valid reply within {self.timeout:g} s{self._of_host(role)}", self.timeout
@@ -1082,7 +1136,7 @@ class ZenohLink:
         self.timeout = timeout
         got: list[tuple[float, ...] | None] = []
         started = time.monotonic()
-        self.waiting_since = started
+        self.waiting_since, self._stalled_before = started, self.stalled_s
         stats, wake, fast, slow = self.stats, self._wake_token, self.codec.fast, self._slow_decode
         apply, last = (self._apply if into is not None else None), len(hosts) - 1
         try:
@@ -1182,6 +1236,7 @@ class ZenohLink:
         deadline, why, mine = time.monotonic() + 3.0, None, {}
         for r in self.host_of[role].roles:
             was, now = self.started.get(r, {}), self._info_of(r, deadline)
+            self.serving[r] = now
             if r == role:
                 mine = now
             if why is None and was.get("session") == self.session_nonce:  # (else nothing to compare with)

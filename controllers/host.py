@@ -109,7 +109,10 @@ def fetch_config(
             if c["session"] != not_session
         ]
         if fresh:
-            return fresh[0]
+            free = [c for c in fresh if not _served_by_another(c)]
+            if free:
+                return free[0]
+            raise RoleServed(_served_text(fresh[0], run_id, role))
         if not_session is None:  # (a --stay host waits on for a later run that has its role)
             _refuse_a_bridge_without(session, run_id, role)
         if time.monotonic() >= deadline:
@@ -118,6 +121,25 @@ def fetch_config(
                 f"(is `frobot bridge` or `frobot run` running with run id {run_id!r}, and reachable?)"
             )
         time.sleep(0.1)
+
+
+def _served_by_another(cfg: dict[str, Any]) -> bool:
+    """The bridge marks a role's config `served_by` while another process holds the role: a
+    second one would hide the first one's going (bridge/links.py: ZenohLink._served_by)."""
+    who = cfg.get("served_by")
+    if not isinstance(who, dict):
+        return False
+    me = (os.environ.get("FROBOT_HOST") or socket.gethostname(), os.getpid())
+    return (who.get("host"), who.get("pid")) != me  # (a --stay host asking again is the one serving)
+
+
+def _served_text(cfg: dict[str, Any], run_id: str, role: str) -> str:
+    who = cfg["served_by"]
+    return (
+        f"{role} on run {run_id!r} is served already, by pid {who.get('pid', '?')} on host {who.get('host', '?')!r} "
+        f"({who.get('impl', '?')}): this process would be a second {role}; stop that one first (a restarted "
+        "controller is taken once the bridge has seen the one before go)"
+    )
 
 
 def _refuse_a_bridge_without(session: zenoh.Session, run_id: str, role: str) -> None:
@@ -150,6 +172,10 @@ def local_address(endpoints: list[str]) -> str | None:
 
 class HostMismatch(ValueError):
     """The scenario groups this process's roles otherwise (bad input: exit 2)."""
+
+
+class RoleServed(HostMismatch):
+    """Another process serves this role in the bridge's run (exit 2; a --stay host waits on)."""
 
 
 class ControllerFailed(Exception):
@@ -607,6 +633,8 @@ def fetch_host_configs(
                 for c in fetch_configs(session, run_id, role, max(0.0, deadline - time.monotonic()))
                 if c["session"] == first["session"]
             ]
+            if found and all(map(_served_by_another, found)):
+                raise RoleServed(_served_text(found[0], run_id, role))
             if found:
                 out[role] = found[0]
                 break
@@ -645,6 +673,22 @@ def _last_word(session: zenoh.Session, key: str, report: bytes) -> None:
     publisher.undeclare()
 
 
+def _alone(session: zenoh.Session, k: dict[str, str], roles: list[str], host: Host, run_id: str) -> None:
+    """HostMismatch when another process answers for one of `roles` too: two that took the
+    config together (the bridge refuses a second one only once the run has started) would
+    hold one liveliness token between them, and the first one's going would never be seen."""
+    me = (host._identity["host"], host._identity["pid"])
+    for r in roles:
+        other = next(
+            (i for i in json_replies(session, f"{k['info']}/{r}", 1.0) if (i.get("host"), i.get("pid")) != me), None
+        )
+        if other is not None:
+            raise RoleServed(
+                f"{r} on run {run_id!r} is served by pid {other.get('pid', '?')} on host {other.get('host', '?')!r} "
+                f"({other.get('impl', '?')}) too: this process stops; stop the one you did not mean"
+            )
+
+
 def _bridge_alive(session: zenoh.Session, key: str) -> bool:
     return any(r.ok is not None for r in session.liveliness().get(key, timeout=1.0))
 
@@ -653,7 +697,7 @@ def _next_bridge(
     session: zenoh.Session, run_id: str, roles: list[str], wait: float, old: int | None, say: Callable[..., None]
 ) -> dict[str, dict[str, Any]]:
     """--stay: the configs of the next bridge run on `run_id`, however long it takes to come."""
-    said = False
+    said, served = False, ""
     while True:
         try:
             return fetch_host_configs(session, run_id, roles, wait, not_session=old)
@@ -661,6 +705,11 @@ def _next_bridge(
             if not said:
                 say(f"no new bridge on run {run_id!r} for {wait:g} s; still waiting (--stay)")
                 said = True
+        except RoleServed as e:  # (another process took this run: the next one may be ours)
+            if str(e) != served:
+                say(f"{e}; waiting for the next run (--stay)")
+                served = str(e)
+            time.sleep(1.0)
 
 
 def serve(
@@ -715,10 +764,11 @@ def serve(
             say(f"the bridge's command subscriber is not known here after {wait:g} s: its first replies may be lost")
         tokens = [session.liveliness().declare_token(f"{k['alive']}/{r}") for r in roles]
         periods = ", ".join(f"{r.name} {r.period_ticks * host.step:g} s" for r in host.order)
-        say(f"{','.join(s.impl for s in host.roles.values())} ready on run {run_id!r}, period {periods}")
         recv, handle, put = inputs.recv, host.handle, publisher.put
         status = 0
         try:
+            _alone(session, k, roles, host, run_id)
+            say(f"{','.join(s.impl for s in host.roles.values())} ready on run {run_id!r}, period {periods}")
             while True:
                 payload = recv().payload.to_bytes()
                 if payload == wake_token:

@@ -934,6 +934,116 @@ def test_sigterm_of_the_bridge_writes_the_summary_marked_interrupted_and_ends_th
     assert s["timing"]["sim_time_s"] > 1.0 and len(rows(out)) > 400
 
 
+def test_a_second_process_for_a_served_role_is_refused_and_the_first_ones_going_is_seen(tmp_path):
+    """A second `frobot controller motor` joined a running run: it took the config, held motor's
+    token beside the first and rejected every input; the first's kill -9 was then no `left`
+    (the token stayed), only a deadline 5 s later, and a restart was never replayed. Now the
+    bridge marks the config `served_by` the first process: the second exits 2 saying who serves
+    motor, the bridge says a second process asked, and the first's kill is `left` at once (the
+    control: the role's going is seen as in test_realtime_kill_...)."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out = tmp_path / "twice"
+    args = ["--run-id", "twice", "--listen", endpoint, "--set", "duration=600", "--set", "checks=[]"]
+    bridge = start("bridge", SWING, "--out", out, *args)
+    motor = start("controller", "motor", "--impl", "pid", "--run-id", "twice", "--connect", endpoint)
+    second = None
+    try:
+        csv = out / "timeseries.csv"
+        while not (csv.exists() and csv.stat().st_size > 20000):
+            assert bridge.poll() is None and motor.poll() is None
+            time.sleep(0.05)
+        second = start("controller", "motor", "--impl", "ff_pd", "--run-id", "twice", "--connect", endpoint)
+        _, err = second.communicate(timeout=60)
+        assert second.returncode == 2, err
+        assert f"motor on run 'twice' is served already, by pid {motor.pid} on host" in err and "(pid)" in err, err
+        assert bridge.poll() is None  # the run goes on
+        motor.kill()
+        assert bridge.wait(timeout=60) == 1
+        _, bridge_err = bridge.communicate(timeout=10)
+    finally:
+        end(bridge, motor, second)
+    assert f"a second process asked to serve motor while pid {motor.pid} on host" in bridge_err, bridge_err
+    f = only_fault(summary(out), "left")
+    assert f["role"] == "motor" and f["detected_after_s"] < 1.0, f
+
+
+def test_a_stay_controller_left_from_a_run_before_is_not_silently_the_one_that_serves(tmp_path):
+    """A `--stay` motor (pid) left from the run before, and a fresh one (ff_pd) for the next:
+    the old one served the run (PASS), the fresh one rejected every input and exited 0, and
+    only summary.json's hosts said which was used. Now the one that does not serve is refused,
+    naming the one that does (it asked once the run had started, or found the other answering
+    for motor): the fresh one exits 2, the old one waits for the next run (--stay); or, when
+    both answer the bridge's start, the bridge does not start and names both. The control: the
+    first run, with the old one alone, passes."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    run = ["--run-id", "stay", "--listen", endpoint, "--set", "duration=1", "--set", "checks=[]"]
+    old = start("controller", "motor", "--impl", "pid", "--run-id", "stay", "--connect", endpoint, "--stay")
+    fresh = None
+    try:
+        first = frobot("bridge", SWING, "--out", tmp_path / "first", *run)
+        assert first.returncode == 0 and old.poll() is None, first.stderr
+        fresh = start("controller", "motor", "--impl", "ff_pd", "--run-id", "stay", "--connect", endpoint)
+        second = frobot("bridge", SWING, "--out", tmp_path / "second", *run)
+        fresh_err = fresh.communicate(timeout=60)[1]
+        old_was_running = old.poll() is None
+        old.send_signal(signal.SIGTERM)  # (--stay: it waits for a third run otherwise)
+        old_err = old.communicate(timeout=60)[1]
+    finally:
+        end(old, fresh)
+    if second.returncode == 1 and "processes answer for motor" in second.stderr:  # (both answered the start)
+        assert f"pid {old.pid} on host" in second.stderr and f"pid {fresh.pid} on host" in second.stderr
+        assert "(ff_pd)" in second.stderr and "(pid)" in second.stderr, second.stderr
+        return
+    assert second.returncode == 0, second.stderr
+    served = summary(tmp_path / "second")["hosts"]["motor"]
+    (winner, loser, loser_err) = (old, fresh, fresh_err) if served["pid"] == old.pid else (fresh, old, old_err)
+    assert served["pid"] == winner.pid and served["impl"] == ("pid" if winner is old else "ff_pd"), served
+    assert f"by pid {winner.pid} on host" in loser_err, (loser_err, second.stderr)
+    if loser is fresh:
+        assert fresh.returncode == 2, fresh_err
+    else:
+        assert old_was_running and "waiting for the next run (--stay)" in old_err, old_err
+
+
+# a process that answers for motor on run `both` (as a stale one of another host would), once
+# the bridge's token is seen: the bridge's start then has two answers for the role
+SECOND_ANSWER = """
+import sys, json, zenoh
+from frobot.controllers.net import config
+s = zenoh.open(config(connect=[sys.argv[1]]))
+info = json.dumps({"host": "elsewhere", "pid": 4242, "impl": "pid", "session": 1})
+q = s.declare_queryable("frobot/both/info/motor", lambda query: query.reply(query.key_expr, info))
+seen = s.liveliness().declare_subscriber("frobot/both/bridge", zenoh.handlers.FifoChannel(4), history=True)
+seen.recv()
+print("ready", flush=True)
+sys.stdin.read()
+"""
+
+
+def test_a_controller_that_finds_another_answering_for_its_role_stops_naming_it(tmp_path):
+    """Two processes that took one role's config together (before the run started, when the
+    bridge does not refuse a second) would hold one liveliness token between them. Now each
+    asks who else answers for its roles once its token is up: here a process of another host
+    answers for motor, and the motor exits 2 naming it; the bridge, which never got a motor it
+    could trust, is still waiting. The control: the same motor without the other answer serves
+    (every other test here)."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    bridge = start("bridge", SWING, "--out", tmp_path / "both", "--run-id", "both", "--listen", endpoint)
+    other = subprocess.Popen(
+        [sys.executable, "-c", SECOND_ANSWER, endpoint], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    motor = None
+    try:
+        assert other.stdout.readline().strip() == "ready"
+        motor = start("controller", "motor", "--impl", "pid", "--run-id", "both", "--connect", endpoint)
+        _, err = motor.communicate(timeout=60)
+        assert bridge.poll() is None
+    finally:
+        end(bridge, other, motor)
+    assert motor.returncode == 2, err
+    assert "motor on run 'both' is served by pid 4242 on host 'elsewhere' (pid) too: this process stops" in err, err
+
+
 def test_children_of_frobot_run_die_with_it_even_on_sigkill(tmp_path):
     run = subprocess.Popen(
         FROBOT
@@ -1030,6 +1140,37 @@ def test_lockstep_stalled_controller_under_wait_is_waited_out_with_identical_res
     motor.wait(timeout=30)
     (f,) = summary(out)["faults"]  # one fault, retried while it lasted
     assert f["kind"] == "deadline" and f["recovered"] is True and f["retries"] >= 2
+    r = frobot("run", SWING, "--out", clean, "--transport", "inproc", *args)
+    assert r.returncode == 0, r.stderr
+    assert (out / "timeseries.csv").read_bytes() == (clean / "timeseries.csv").read_bytes()
+
+
+def test_a_stopped_bridge_does_not_blame_the_controller_whose_reply_waited_for_it(tmp_path):
+    """The bridge itself stopped (SIGSTOP, a suspended terminal job or VM) for longer than
+    reply_timeout in lockstep: on SIGCONT its watchdog's wake came before the reply, and the
+    deadline was judged on wall time that held the stop, a `deadline` fault of the motor (4 in 4).
+    Now the time this process did not run is not the controller's: no fault, and the numbers of
+    a run without the stop. The control, that a stopped controller is still a deadline: the
+    test above (the motor stopped the same way, a deadline fault waited out)."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    out, clean = tmp_path / "stopped", tmp_path / "clean"
+    args = ["--set", "duration=4", "--set", "checks=[]", "--set", "faults.reply_timeout=1", "--quiet"]
+    bridge = start("bridge", SWING, "--out", out, "--run-id", "bstop", "--listen", endpoint, *args)
+    motor = start("controller", "motor", "--impl", "pid", "--run-id", "bstop", "--connect", endpoint)
+    try:
+        csv = out / "timeseries.csv"
+        while not (csv.exists() and csv.stat().st_size > 2000):
+            assert bridge.poll() is None and motor.poll() is None
+            time.sleep(0.01)
+        bridge.send_signal(signal.SIGSTOP)
+        # 7 s: after a stop of 3 s the reply itself came first; after 7 s the watchdog's wake did
+        # (the old code failed so each time, as in the review's 4 of 4)
+        time.sleep(7.0)
+        bridge.send_signal(signal.SIGCONT)
+        assert bridge.wait(timeout=120) == 0, bridge.stderr.read()
+        assert summary(out)["faults"] == []
+    finally:
+        end(bridge, motor)
     r = frobot("run", SWING, "--out", clean, "--transport", "inproc", *args)
     assert r.returncode == 0, r.stderr
     assert (out / "timeseries.csv").read_bytes() == (clean / "timeseries.csv").read_bytes()
