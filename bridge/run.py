@@ -14,7 +14,7 @@ import time
 from collections.abc import Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import zenoh
 
@@ -61,11 +61,22 @@ def run_inproc(
     check_inproc(scenario)
     run_id = run_id or new_run_id(scenario)
     link = InprocLink(scenario.controllers, quiet=quiet, faults=scenario.faults)
+    real_exit, run_thread = os._exit, threading.get_ident()
+
+    def controller_exit(status: int) -> NoReturn:
+        """A controller's os._exit in this process: its crash (as sys.exit is), not the run's
+        end with that exit status (0: a shell saw a pass, with no verdict written)."""
+        if threading.get_ident() != run_thread:
+            real_exit(status)  # (another thread's: the step watch's own, say)
+        raise SystemExit(f"os._exit({status}) in the bridge's process")
+
+    os._exit = controller_exit
     try:
         return Bridge(
             scenario, _fmu_for(scenario), link, out, run_id=run_id, realtime=realtime, quiet=quiet, mcap=mcap, view=view
         ).run()
     finally:
+        os._exit = real_exit
         link.close()
 
 

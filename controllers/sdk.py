@@ -100,16 +100,25 @@ class Role:
     def pack_outputs(self, outputs: dict[str, float]) -> list[float]:
         """{port: value} -> output vector; every output port without a default must be given (a
         ValueError says which), each a real number: a str, None or a mapping is BadOutputs, as
-        a step_vector's are rejected (float("1.5") would have taken a string)."""
+        a step_vector's are rejected (float("1.5") would have taken a string), and so is a name
+        that is no output of the role (a misspelt one would leave its port at the default)."""
         try:
             values = [outputs[n] for n in self.output_names]
+            given = len(values)
         except KeyError as e:
             defaults = {p.name: p.default for p in self.outputs if p.default is not None}
             if any(n not in outputs and n not in defaults for n in self.output_names):
                 raise ValueError(f"role {self.name}: step() returned no value for output {e.args[0]!r}") from None
             values = [outputs[n] if n in outputs else defaults[n] for n in self.output_names]
+            given = sum(n in outputs for n in self.output_names)
         except (TypeError, IndexError):  # (a list, a str, None)
             raise BadOutputs(f"step() returned a {type(outputs).__name__}, not its outputs by name") from None
+        if len(outputs) > given:  # a name of no output ('Pause' for pause: its default was taken)
+            unknown = ", ".join(repr(k) for k in outputs if k not in self.output_names)
+            raise BadOutputs(
+                f"step() returned {unknown}, not an output of role {self.name} (its outputs: "
+                f"{', '.join(self.output_names)})"
+            )
         for n, v in zip(self.output_names, values):
             if type(v) is not float and not isinstance(v, numbers.Real) and not _real_scalar_array(v):
                 raise BadOutputs(f"outputs that are not numbers: {n} = {_short(v)}")

@@ -76,6 +76,22 @@ def test_an_output_with_a_default_may_be_left_out():
         SPEED.pack_outputs({"omega_in": 1.2, "omega_out": 0.8})
 
 
+def test_an_output_under_a_name_of_no_port_is_rejected_not_dropped():
+    """A speed controller that returned `Pause` for `pause` ran with the default pause and no
+    word (the review's `typo`): now a name that is no output of the role is BadOutputs (a
+    `rejected` fault), naming it and the role's outputs; the same dict spelt right packs."""
+    from frobot.controllers.roles import SPEED
+    from frobot.controllers.sdk import BadOutputs
+
+    right = {"omega_in": 1.2, "omega_out": 0.8, "brake": 0.0, "pause": 0.1}
+    assert SPEED.pack_outputs(right)[SPEED.output_names.index("pause")] == 0.1
+    typo = {"omega_in": 1.2, "omega_out": 0.8, "brake": 0.0, "Pause": 0.1}
+    with pytest.raises(BadOutputs, match=r"step\(\) returned 'Pause', not an output of role speed \(its outputs: "):
+        SPEED.pack_outputs(typo)
+    with pytest.raises(BadOutputs, match="returned 'debug', not an output of role motor"):  # (every port given too)
+        MOTOR.pack_outputs({"u_motor_l": 1.0, "u_motor_r": 1.0, "debug": 3.0})
+
+
 def test_gait_takes_the_commanded_pause_and_its_own_by_default():
     def pauses(commanded: float) -> set[int]:
         g = Gait(PHI_MIN, PHI_MAX, 0.15)

@@ -375,6 +375,8 @@ def _inproc_with_a_bug(tmp_path, bug: str, checks: str = "[]") -> tuple[dict, st
                 return dict(zip(ROLES["motor"].output_names, y))
             if t >= 0.3 and bug == "fraction":  # (a number whose :g format raises)
                 return (Fraction(100), y[1])
+            if t >= 0.3 and bug == "os_exit":  # (the whole process gone, exit status 0, no verdict)
+                os._exit(0)
             return y
 
     class DictBuggy(PidMotor):
@@ -395,6 +397,8 @@ def _inproc_with_a_bug(tmp_path, bug: str, checks: str = "[]") -> tuple[dict, st
                 out = {k: np.asarray(v) for k, v in out.items()}
             if t >= 0.3 and bug == "dict_list":
                 return list(out.values())
+            if t >= 0.3 and bug == "dict_misspelt":  # (a name of no port: dropped without a word)
+                out["U_motor_l"] = out["u_motor_l"]
             return out
 
     register("motor", f"inproc_{bug}")(DictBuggy if bug.startswith("dict_") else Buggy)
@@ -447,12 +451,16 @@ def test_in_process_a_controller_that_raises_is_a_crashed_fault_as_over_zenoh(tm
         assert f["detail"] == "RuntimeError: a bug at t = 0.3 s" and "not waited out" in f["action"], f
         assert s["incomplete"] is False and "error" not in s and s["timing"]["steps"] == 301
         assert "Traceback" in err and "a bug at t = 0.3 s" in err
+    s, _ = _inproc_with_a_bug(tmp_path, "os_exit")  # (it ended `frobot run` with exit status 0)
+    (f,) = s["faults"]
+    assert f["kind"] == "crashed" and "os._exit(0) in the bridge's process" in f["detail"], f
     s, _ = _inproc_with_a_bug(tmp_path, "dict_missing")
     (f,) = s["faults"]
     assert f["kind"] == "crashed" and "returned no value for output 'u_motor_r'" in f["detail"], f
     for bug, said in (
         ("dict_string", "outputs that are not numbers: u_motor_l = '"),
         ("dict_list", "step() returned a list, not its outputs by name"),
+        ("dict_misspelt", "step() returned 'U_motor_l', not an output of role motor"),
         ("dict_huge", "u_motor_l = an integer of 1329 bits, beyond any float"),
         ("not_numbers", "outputs that are not numbers"),
         ("a_dict", "outputs that are not numbers"),  # (its keys: the range test raised KeyError)
