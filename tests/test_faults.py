@@ -55,6 +55,19 @@ def test_kill_and_restart_with_policy_wait_gives_identical_results(tmp_path, nam
     assert left[0]["detected_after_s"] < 0.5 and left[0]["replayed_ticks"] > 0
 
 
+@pytest.mark.parametrize("name,role", [("kill_restart_wait", "motor"), ("kill_restart_speed", "speed")])
+def test_a_frozen_controller_fails_a_fault_scenario_it_passed_without_checks(tmp_path, name, role):
+    """The fault scenarios had no checks: a frozen controller (`constant`, its outputs 0) killed,
+    restarted and waited for passed 'results as without the fault' with a robot that never
+    moved. Now their checks are the base scenario's over the seconds after the fault: it fails
+    every one, through the same kill and restart (the control: the test above, PASS)."""
+    out = tmp_path / "frozen"
+    r = frobot("run", FAULTS / f"{name}.yaml", "--out", out, "--quiet", "--set", f"controllers.{role}.impl=constant")
+    s = json.loads((out / "summary.json").read_text())
+    assert r.returncode == 1 and [f["kind"] for f in s["faults"]] == ["left"] and s["faults"][0]["recovered"]
+    assert s["checks"] and not any(c["passed"] for c in s["checks"]), s["checks"]
+
+
 @pytest.mark.parametrize(
     "name,injected,rejected",
     [
@@ -82,7 +95,7 @@ def test_a_command_delayed_past_the_reply_timeout_is_a_deadline_fault_in_lockste
     bridge's reader: before, it slept through the watchdog and the run passed with no fault.)
     The control: held 0.5 s, under the timeout, it is no fault."""
     delay = "faults.inject=[{action: delay, role: motor, at: 1, duration: 0.001, delay: %g}]"
-    args = ["run", FAULTS / "delay_commands.yaml", "--quiet", "--set", "duration=1.5"]
+    args = ["run", FAULTS / "delay_commands.yaml", "--quiet", "--set", "duration=1.5", "--set", "checks=[]"]
     args += ["--set", "faults.reply_timeout=1"]
     r = frobot(*args, "--out", tmp_path / "stop", "--set", delay % 3, "--set", "faults.policy=stop")
     s = json.loads((tmp_path / "stop" / "summary.json").read_text())
@@ -107,7 +120,8 @@ def test_a_command_delayed_past_the_reply_timeout_is_a_deadline_fault_in_lockste
 def test_delayed_commands_make_deadline_misses_in_real_time_and_fail_the_run(tmp_path):
     """2 ms late for 0.5 s: a quarter of the motor's requests answered late; above
     faults.miss_limit (10 %) the plant ran on stale commands, so no pass."""
-    args = ["run", FAULTS / "delay_commands.yaml", "--realtime", "--set", "duration=2.0"]
+    # (its checks' windows start at 3 s: not in this 2 s run)
+    args = ["run", FAULTS / "delay_commands.yaml", "--realtime", "--set", "duration=2.0", "--set", "checks=[]"]
     r = frobot(*args, "--out", tmp_path / "late")
     s = json.loads((tmp_path / "late" / "summary.json").read_text())
     misses, requests = s["realtime_stats"]["deadline_misses"]["motor"], s["realtime_stats"]["requests"]["motor"]
