@@ -118,7 +118,9 @@ def fetch_config(
         if time.monotonic() >= deadline:
             raise TimeoutError(
                 f"no bridge answered {keys(run_id)['config']}/{role} within {timeout:g} s "
-                f"(is `frobot bridge` or `frobot run` running with run id {run_id!r}, and reachable?)"
+                f"(is `frobot bridge` or `frobot run` running with run id {run_id!r}, and reachable? In secured "
+                f"mode: is this process's certificate one of a {role} controller? The router's access control "
+                "drops a query of another role's key without a word)"
             )
         time.sleep(0.1)
 

@@ -101,7 +101,21 @@ def open_session(conf: zenoh.Config) -> zenoh.Session:
     try:
         return zenoh.open(conf)
     except Exception as e:  # zenoh raises its own ZError with the orchestrator's message
-        raise ConnectionError(f"cannot open a Zenoh session: {_reason(e)}") from None
+        hint = ""
+        if any(str(x).startswith("tls/") for x in _json(conf, "connect/endpoints")):  # (a refused handshake: no more)
+            hint = (
+                "; over TLS a certificate the other side refuses ends so too: one expired or not yet valid, or "
+                "signed by another CA than the router's (openssl x509 -in CERT -noout -dates -issuer)"
+            )
+        raise ConnectionError(f"cannot open a Zenoh session: {_reason(e)}{hint}") from None
+
+
+def _json(conf: zenoh.Config, key: str) -> list:
+    try:
+        got = json.loads(conf.get_json(key))
+    except Exception:
+        return []
+    return got if isinstance(got, list) else []
 
 
 def _reason(e: Exception) -> str:

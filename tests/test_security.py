@@ -499,3 +499,18 @@ def test_replies_nested_too_deeply_crash_neither_end(tmp_path):
     assert (out / "timeseries.csv").read_bytes() == (reference / "timeseries.csv").read_bytes()
     summary = json.loads((out / "summary.json").read_text())
     assert summary["hosts"]["motor"]["impl"] == "pid" and "stale" not in summary["hosts"]["motor"]
+
+
+@pytest.mark.parametrize("scheme", ["tls", "tcp"])
+def test_a_session_that_cannot_open_over_tls_says_a_refused_certificate_may_be_why(scheme):
+    """An expired certificate, or one of another CA, ends in Zenoh's bare "Unable to connect ...
+    Timeout!" (the handshake's refusal is not passed on): over TLS the message now names those
+    causes and how to look; over plain TCP it does not (no certificate there)."""
+    from frobot.controllers import net
+
+    conf = net.config(connect=[f"{scheme}/127.0.0.1:1"])  # (nothing listens on port 1)
+    conf.insert_json5("connect/timeout_ms", "300")
+    with pytest.raises(ConnectionError) as e:
+        net.open_session(conf)
+    assert str(e.value).startswith("cannot open a Zenoh session: Unable to connect"), e.value
+    assert ("a certificate the other side refuses" in str(e.value)) == (scheme == "tls"), e.value
