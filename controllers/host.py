@@ -676,7 +676,7 @@ def _last_word(session: zenoh.Session, key: str, report: bytes) -> None:
 
 
 def _alone(session: zenoh.Session, k: dict[str, str], roles: list[str], host: Host, run_id: str) -> None:
-    """HostMismatch when another process answers for one of `roles` too: two that took the
+    """RoleServed when another process answers for one of `roles` too: two that took the
     config together (the bridge refuses a second one only once the run has started) would
     hold one liveliness token between them, and the first one's going would never be seen."""
     me = (host._identity["host"], host._identity["pid"])
