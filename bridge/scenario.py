@@ -250,14 +250,19 @@ def _plant(fail, m: schema.ScenarioFile) -> dict[str, Any]:
     return plant
 
 
-def _setpoint_times(fail, m: schema.ScenarioFile, raw: dict[str, Any], overrides: Sequence[str] = ()) -> None:
+def _setpoint_times(
+    fail, m: schema.ScenarioFile, raw: dict[str, Any], overrides: Sequence[str] = (), file_duration: Any = None
+) -> None:
     """Every change of a setpoint at a tick: a time between two would be moved to the nearer one
     (two changes then on one tick), while the checks read the schedule as written. And before
-    the run's end, where it takes effect: unless a --set shortened the run under the file's
-    schedule (`--set duration=5`: the rest of it is left out, as intended)."""
+    the run's end, where it takes effect: unless a --set made the run shorter than the file's
+    `file_duration` under the file's own schedule (`--set duration=5`: the rest of it is left
+    out, as intended)."""
     keys = [a.partition("=")[0].strip() for a in overrides]
+    shortened = isinstance(file_duration, (int, float)) and m.duration < file_duration
     for name, schedule in m.setpoints.items():
-        cut = "duration" in keys and not any(k in ("setpoints", f"setpoints.{name}") for k in keys)
+        mine = ("setpoints", f"setpoints.{name}")  # (a --set of the schedule, or of one of its changes)
+        cut = shortened and not any(k in mine or k.startswith(f"setpoints.{name}.") for k in keys)
         given = raw.get(name)
         first = len(schedule) - len(given) if isinstance(given, list) else 0  # (the pair at 0 s added)
         ticks = [round(t / m.step) for t, _ in schedule]
@@ -478,9 +483,9 @@ def _plots(fail, m: schema.ScenarioFile, known: set[str], log: list[str]) -> lis
     return plots
 
 
-def parse(data: Any, path: Path | str, overrides: Sequence[str] = ()) -> Scenario:
-    """Validate a scenario's fields (the YAML as Python data, `overrides` applied) and build
-    the Scenario."""
+def parse(data: Any, path: Path | str, overrides: Sequence[str] = (), file_duration: Any = None) -> Scenario:
+    """Validate a scenario's fields (the YAML as Python data, `overrides` applied to it; the
+    file's own `duration` before them) and build the Scenario."""
     path = Path(path)
 
     def fail(field_name: str, expected: str) -> ScenarioError:
@@ -502,7 +507,7 @@ def parse(data: Any, path: Path | str, overrides: Sequence[str] = ()) -> Scenari
     if not _whole_multiple(m.log_interval, m.step):
         raise fail("log_interval", f"a whole multiple of the base step {m.step} s, got {m.log_interval}")
     plant = _plant(fail, m)
-    _setpoint_times(fail, m, data.get("setpoints") or {}, overrides)
+    _setpoint_times(fail, m, data.get("setpoints") or {}, overrides, file_duration)
     controllers = _controllers(fail, m, list(data.get("controllers") or {}))
     known = _signals(fail, controllers, m.setpoints)
     log = list(m.log if m.log is not None else DEFAULT_LOG)
@@ -558,9 +563,10 @@ def read(path: Path | str) -> dict[str, Any]:
 def load(path: Path | str, overrides: Sequence[str] = ()) -> Scenario:
     """Read, override and validate a scenario file."""
     data = read(path)
+    file_duration = data.get("duration") if isinstance(data, dict) else None
     for assignment in overrides:
         apply_override(data, assignment, path)
     try:
-        return parse(data, path, overrides)
+        return parse(data, path, overrides, file_duration)
     except ScenarioError as e:
         raise _blame_override(e, overrides, path) from None

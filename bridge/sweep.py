@@ -231,9 +231,10 @@ def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: 
     if _Worker.stopped:
         raise SystemExit("the sweep was interrupted")
     data = safe_load(text)  # as the scenario was read where the sweep started
+    file_duration = data.get("duration") if isinstance(data, dict) else None
     for a in overrides:
         apply_override(data, a, path)
-    sc = parse(data, path, overrides)
+    sc = parse(data, path, overrides, file_duration)
     with tempfile.TemporaryDirectory(prefix="frobot-point-") as tmp:
         # no run.mcap per point, like no plots: a viewer's file, and it carries the point's wall time
         _Worker.running = True

@@ -285,6 +285,20 @@ CASES = [
         ["setpoints.omega_in=[[0, 1.17], [0.04, 2.0]]", "duration=0.05"],
     ),
     (
+        "a setpoint change after the end, with a --set duration that does not shorten the run",
+        scenario_text(setpoints={"omega_in": [[0, 1.17], [0.06, 2.0]], "omega_out": 0.975}),
+        ["duration=0.05"],
+        ["setpoints.omega_in.1: a time before the run's end at 0.05 s"],
+        ["duration=0.05", "setpoints.omega_in=[[0, 1.17], [0.04, 2.0]]"],
+    ),
+    (
+        "a setpoint change after the end of a shortened run, one change of the schedule --set",
+        scenario_text(duration=0.1, setpoints={"omega_in": [[0, 1.17], [0.02, 2.0]], "omega_out": 0.975}),
+        ["duration=0.05", "setpoints.omega_in.1=[0.07, 2.0]"],
+        ["setpoints.omega_in.1: a time before the run's end at 0.05 s"],
+        ["duration=0.05", "setpoints.omega_in.1=[0.03, 2.0]"],
+    ),
+    (
         "a leg started beyond its stops",
         scenario_text(),
         ["plant.phi_l0=100"],

@@ -188,7 +188,7 @@ def test_invalid_parameter_is_an_fmi_error_with_reason(fmu3, fmu2):
             Plant(fmu, inputs=[], outputs=["v"], parameters={"G_p": -1.0})
         with pytest.raises(PlantError, match="wheel_direction"):
             Plant(fmu, inputs=[], outputs=["v"], parameters={"wheel_direction": 0.5})
-        with pytest.raises(PlantError, match="phi_r0"):  # a leg started beyond its outer stop
+        with pytest.raises(PlantError, match="phi_r0 = 1.1 is invalid: .* and between phi_stop_min and phi_stop_max"):
             Plant(fmu, inputs=[], outputs=["v"], parameters={"phi_r0": 1.1})
         with Plant(fmu, inputs=[], outputs=["v"], parameters={"phi_r0": 1.0}):  # within it: accepted
             pass

@@ -45,7 +45,9 @@ static Status check_parameters(Instance *inst)
         instance_logf(inst, 1, "parameter %s = %g is invalid: expected a finite value in [%g, %g]%s",
                       bad, value, info->min, info->max,
                       strcmp(bad, "wheel_direction") == 0 ? " and exactly +1 or -1" :
-                      strcmp(bad, "phi_stop_min") == 0 ? " and below phi_stop_max" : "");
+                      strcmp(bad, "phi_stop_min") == 0 ? " and below phi_stop_max" :
+                      strcmp(bad, "phi_l0") == 0 || strcmp(bad, "phi_r0") == 0
+                          ? " and between phi_stop_min and phi_stop_max (the leg's stops)" : "");
     }
     return STATUS_ERROR;
 }
