@@ -528,7 +528,8 @@ def cmd_plant_params(args: argparse.Namespace) -> int:
     for v in shown:
         unit = "" if v.unit == "1" else v.unit
         span = limits_text(v.min, v.max) if v.min is not None or v.max is not None else "any"
-        if v.type == "Int32":
+        if v.type == "Int32":  # (its limits in full: 2147483647, not 2.14748e+09)
+            span = f"[{int(v.min)}, {int(v.max)}]" if v.min is not None and v.max is not None else span
             span += ", whole"
         print(f"{v.name:<20} {_shown(v.start):>10}  {unit:<10} {span:<18} {v.description}")
     print("Set one in a scenario under `plant:` or with --set plant.NAME=VALUE; an empty unit is dimensionless.")

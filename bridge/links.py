@@ -166,8 +166,8 @@ def _differs(role: str, was: dict[str, Any], now: dict[str, Any], session: int) 
 
 
 def _process(info: dict[str, Any]) -> str:
-    """'pid 123 on host lab1 (pid)' from a host's info."""
-    return f"pid {info.get('pid', '?')} on host {info.get('host', '?')!r} ({info.get('impl', '?')})"
+    """'pid 123 on host 'lab1' (impl pid)' from a host's info."""
+    return f"pid {info.get('pid', '?')} on host {info.get('host', '?')!r} (impl {info.get('impl', '?')})"
 
 
 def _printable_json(x: Any, depth: int = 4) -> Any:

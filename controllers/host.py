@@ -112,7 +112,7 @@ def fetch_config(
             free = [c for c in fresh if not _served_by_another(c)]
             if free:
                 return free[0]
-            raise RoleServed(_served_text(fresh[0], run_id, role))
+            raise RoleServed(_served_text(fresh[0], run_id, role), fresh[0]["session"])
         if not_session is None:  # (a --stay host waits on for a later run that has its role)
             _refuse_a_bridge_without(session, run_id, role)
         if time.monotonic() >= deadline:
@@ -139,8 +139,9 @@ def _served_text(cfg: dict[str, Any], run_id: str, role: str) -> str:
     who = cfg["served_by"]
     return (
         f"{role} on run {run_id!r} is served already, by pid {who.get('pid', '?')} on host {who.get('host', '?')!r} "
-        f"({who.get('impl', '?')}): this process would be a second {role}; stop that one first (a restarted "
-        "controller is taken once the bridge has seen the one before go)"
+        f"(impl {who.get('impl', '?')}): this process would be a second {role}; stop that one first (a restarted "
+        "controller is taken once the bridge has seen the one before go: at once for one that exited or was "
+        "killed, after Zenoh's lease, about 10 s, for one that hung or lost its network)"
     )
 
 
@@ -177,7 +178,12 @@ class HostMismatch(ValueError):
 
 
 class RoleServed(HostMismatch):
-    """Another process serves this role in the bridge's run (exit 2; a --stay host waits on)."""
+    """Another process serves this role in the bridge's run of `session` (exit 2; a --stay host
+    waits for the next run)."""
+
+    def __init__(self, text: str, session: int | None = None):
+        super().__init__(text)
+        self.session = session
 
 
 class ControllerFailed(Exception):
@@ -636,7 +642,7 @@ def fetch_host_configs(
                 if c["session"] == first["session"]
             ]
             if found and all(map(_served_by_another, found)):
-                raise RoleServed(_served_text(found[0], run_id, role))
+                raise RoleServed(_served_text(found[0], run_id, role), found[0]["session"])
             if found:
                 out[role] = found[0]
                 break
@@ -676,18 +682,25 @@ def _last_word(session: zenoh.Session, key: str, report: bytes) -> None:
 
 
 def _alone(session: zenoh.Session, k: dict[str, str], roles: list[str], host: Host, run_id: str) -> None:
-    """RoleServed when another process answers for one of `roles` too: two that took the
-    config together (the bridge refuses a second one only once the run has started) would
-    hold one liveliness token between them, and the first one's going would never be seen."""
-    me = (host._identity["host"], host._identity["pid"])
+    """RoleServed when another process answers for one of `roles` too, and answered first: two
+    that took the config together (the bridge refuses a second one only once the run has
+    started) would hold one liveliness token between them, and the first one's going would
+    never be seen. Of two that see each other the one that declared its answer later stops
+    (by `declared_at`, then host and pid), so one of them serves."""
+    me = (host._identity["declared_at"], str(host._identity["host"]), host._identity["pid"])
+
+    def first(i: dict[str, Any]) -> bool:  # (one without declared_at, another program's: taken as first)
+        when = i.get("declared_at")
+        return not isinstance(when, (int, float)) or (when, str(i.get("host")), i.get("pid")) < me
+
     for r in roles:
-        other = next(
-            (i for i in json_replies(session, f"{k['info']}/{r}", 1.0) if (i.get("host"), i.get("pid")) != me), None
-        )
+        others = [i for i in json_replies(session, f"{k['info']}/{r}", 1.0) if (i.get("host"), i.get("pid")) != me[1:]]
+        other = next((i for i in others if first(i)), None)
         if other is not None:
             raise RoleServed(
                 f"{r} on run {run_id!r} is served by pid {other.get('pid', '?')} on host {other.get('host', '?')!r} "
-                f"({other.get('impl', '?')}) too: this process stops; stop the one you did not mean"
+                f"(impl {other.get('impl', '?')}) too, which answered first: this process stops; stop the one you "
+                "did not mean"
             )
 
 
@@ -747,7 +760,14 @@ def serve(
             max_priority=max_priority,
         )
         k = host.k
-        _configure_or_say_why(host, fetch_host_configs(session, run_id, roles, wait))
+        try:
+            cfgs = fetch_host_configs(session, run_id, roles, wait)
+        except RoleServed as e:  # (a --stay host: the run after this one may be ours)
+            if not stay:
+                raise
+            say(f"{e}; waiting for the next run (--stay)")
+            cfgs = _next_bridge(session, run_id, roles, wait, e.session, say)
+        _configure_or_say_why(host, cfgs)
         name = host.name
         inputs = session.declare_subscriber(f"{k['in']}/{name}", zenoh.handlers.FifoChannel(FIFO))
         # the bridge's token going wakes the loop: a put local to this session, carrying a random
@@ -757,6 +777,7 @@ def serve(
         watch = session.liveliness().declare_subscriber(
             k["bridge"], lambda s: s.kind == zenoh.SampleKind.DELETE and waker.put(wake_token), history=True
         )
+        host._identity["declared_at"] = time.time()  # (of two for one role, the later stops: _alone)
         info_qs = [
             session.declare_queryable(f"{k['info']}/{r}", lambda q, r=r: q.reply(q.key_expr, host.info(r)))
             for r in roles

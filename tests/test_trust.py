@@ -963,7 +963,7 @@ def test_a_second_process_for_a_served_role_is_refused_and_the_first_ones_going_
         second = start("controller", "motor", "--impl", "ff_pd", "--run-id", "twice", "--connect", endpoint)
         _, err = second.communicate(timeout=60)
         assert second.returncode == 2, err
-        assert f"motor on run 'twice' is served already, by pid {motor.pid} on host" in err and "(pid)" in err, err
+        assert f"motor on run 'twice' is served already, by pid {motor.pid} on host" in err and "(impl pid)" in err, err
         assert bridge.poll() is None  # the run goes on
         motor.kill()
         assert bridge.wait(timeout=60) == 1
@@ -973,6 +973,55 @@ def test_a_second_process_for_a_served_role_is_refused_and_the_first_ones_going_
     assert f"a second process asked to serve motor while pid {motor.pid} on host" in bridge_err, bridge_err
     f = only_fault(summary(out), "left")
     assert f["role"] == "motor" and f["detected_after_s"] < 1.0, f
+
+
+def test_two_controllers_for_one_role_started_together_leave_one_serving(tmp_path):
+    """Two `frobot controller motor` started together, before the bridge: each saw the other
+    answer for motor and both stopped, so the run never got a motor. Now the one that declared
+    its answer later stops (exit 2, naming the other), or is refused by the bridge if it asked
+    after the start; the other serves the run to its end."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    motors = [start("controller", "motor", "--impl", "pid", "--run-id", "pair", "--connect", endpoint) for _ in "ab"]
+    try:
+        r = frobot("bridge", SWING, "--out", tmp_path / "pair", "--run-id", "pair", "--listen", endpoint,
+                   "--set", "duration=1", "--set", "checks=[]")  # fmt: skip
+        errs = [m.communicate(timeout=60)[1] for m in motors]
+    finally:
+        end(*motors)
+    assert r.returncode == 0, r.stderr
+    codes = sorted(m.returncode for m in motors)
+    assert codes == [0, 2], (codes, errs)
+    served = summary(tmp_path / "pair")["hosts"]["motor"]["pid"]
+    (loser,) = [e for m, e in zip(motors, errs) if m.returncode == 2]
+    assert f"by pid {served} on host" in loser, loser
+
+
+def test_a_fresh_stay_controller_for_a_served_role_waits_for_the_next_run(tmp_path):
+    """`--stay` asked for a role already served: it exited 2 like one without --stay. Now it
+    says who serves the role and waits for the next run, and serves that one."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    run = ["--run-id", "later", "--listen", endpoint, "--set", "checks=[]"]
+    bridge = start("bridge", SWING, "--out", tmp_path / "first", *run, "--set", "duration=600")
+    motor = start("controller", "motor", "--impl", "pid", "--run-id", "later", "--connect", endpoint)
+    stay = None
+    try:
+        csv = tmp_path / "first" / "timeseries.csv"
+        while not (csv.exists() and csv.stat().st_size > 20000):
+            assert bridge.poll() is None and motor.poll() is None
+            time.sleep(0.05)
+        stay = start("controller", "motor", "--impl", "pid", "--run-id", "later", "--connect", endpoint, "--stay")
+        line = ""
+        while "waiting for the next run (--stay)" not in line:
+            line = stay.stderr.readline()
+            assert line, "its stderr ended"
+        assert f"served already, by pid {motor.pid}" in line and stay.poll() is None, line
+        bridge.send_signal(signal.SIGINT)  # (the first run ends; its motor with it)
+        assert bridge.wait(timeout=60) == 1 and motor.wait(timeout=60) == 0
+        second = frobot("bridge", SWING, "--out", tmp_path / "second", *run, "--set", "duration=1")
+        assert second.returncode == 0, second.stderr
+        assert summary(tmp_path / "second")["hosts"]["motor"]["pid"] == stay.pid
+    finally:
+        end(bridge, motor, stay)
 
 
 def test_a_stay_controller_left_from_a_run_before_is_not_silently_the_one_that_serves(tmp_path):
@@ -1000,7 +1049,7 @@ def test_a_stay_controller_left_from_a_run_before_is_not_silently_the_one_that_s
         end(old, fresh)
     if second.returncode == 1 and "processes answer for motor" in second.stderr:  # (both answered the start)
         assert f"pid {old.pid} on host" in second.stderr and f"pid {fresh.pid} on host" in second.stderr
-        assert "(ff_pd)" in second.stderr and "(pid)" in second.stderr, second.stderr
+        assert "(impl ff_pd)" in second.stderr and "(impl pid)" in second.stderr, second.stderr
         return
     assert second.returncode == 0, second.stderr
     served = summary(tmp_path / "second")["hosts"]["motor"]
@@ -1049,7 +1098,8 @@ def test_a_controller_that_finds_another_answering_for_its_role_stops_naming_it(
     finally:
         end(bridge, other, motor)
     assert motor.returncode == 2, err
-    assert "motor on run 'both' is served by pid 4242 on host 'elsewhere' (pid) too: this process stops" in err, err
+    said = "motor on run 'both' is served by pid 4242 on host 'elsewhere' (impl pid) too, which answered first"
+    assert said in err, err
 
 
 def test_children_of_frobot_run_die_with_it_even_on_sigkill(tmp_path):
