@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -36,6 +35,7 @@ from frobot.bridge.scenario import Scenario
 from frobot.bridge.step_watch import before_exit
 from frobot.bridge.summary import finish_summary, start_summary
 from frobot.controllers import scheduling
+from frobot.controllers.net import host_name
 from frobot.controllers.roles import FMU_INPUTS, ROLES, SAFE_STATE
 from frobot.plant.variables import by_name
 
@@ -285,7 +285,7 @@ class Bridge:
                 abandon_writer(mcap_writer)
             raise
         hosts["plant"] = {
-            "host": os.environ.get("FROBOT_HOST") or socket.gethostname(),
+            "host": host_name(),
             "pid": os.getpid(),
             "transport": self.link.transport,
         }

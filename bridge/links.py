@@ -30,7 +30,7 @@ import zenoh
 from frobot.bridge.scenario import ControllerSpec, Faults
 from frobot.bridge.step_watch import StepOverran, StepWatch
 from frobot.controllers import protocol
-from frobot.controllers.net import ConfigError, json_replies
+from frobot.controllers.net import ConfigError, host_name, json_replies, process_text
 from frobot.controllers.protocol import keys
 from frobot.controllers.roles import ROLES
 from frobot.controllers.sdk import BadOutputs, described, has_step_vector, implementation
@@ -163,11 +163,6 @@ def _differs(role: str, was: dict[str, Any], now: dict[str, Any], session: int) 
     new, old = now.get(key) or {}, was.get(key) or {}
     differ = [k for k in sorted(set(new) | set(old)) if new.get(k) != old.get(k)]
     return f"{role} runs " + ", ".join(f"{k}={json.dumps(new.get(k))} (not {json.dumps(old.get(k))})" for k in differ)
-
-
-def _process(info: dict[str, Any]) -> str:
-    """'pid 123 on host 'lab1' (impl pid)' from a host's info."""
-    return f"pid {info.get('pid', '?')} on host {info.get('host', '?')!r} (impl {info.get('impl', '?')})"
 
 
 def _printable_json(x: Any, depth: int = 4) -> Any:
@@ -747,7 +742,7 @@ class ZenohLink:
         self.bridge_token = session.liveliness().declare_token(self.k["bridge"])
         self._info = json.dumps(
             {
-                "host": os.environ.get("FROBOT_HOST") or socket.gethostname(),
+                "host": host_name(),
                 "pid": os.getpid(),
                 "session": self.session_nonce,
             }
@@ -782,7 +777,7 @@ class ZenohLink:
         if role not in self._said_served:
             self._said_served.add(role)
             print(
-                f"  a second process asked to serve {role} while {_process(who)} serves it: refused",
+                f"  a second process asked to serve {role} while {process_text(who)} serves it: refused",
                 file=sys.stderr,
                 flush=True,
             )
@@ -865,7 +860,7 @@ class ZenohLink:
             info[role] = self._info_of(role, deadline, repliers)
             if len(repliers) > 1:  # (a --stay one of a run before, one started twice: which would serve?)
                 listed = ", ".join(
-                    f"{_process(r)}{' (took this run)' if r.get('session') == self.session_nonce else ''}"
+                    f"{process_text(r)}{' (took this run)' if r.get('session') == self.session_nonce else ''}"
                     for r in repliers.values()
                 )
                 raise StartError(

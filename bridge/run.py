@@ -315,17 +315,11 @@ def _not_gone(procs: dict[str, subprocess.Popen], missing: list[str]) -> None:
 def reachable_endpoints(conf: zenoh.Config) -> list[str]:
     """Where a controller on another host reaches this bridge: the router it connects to, else
     its own listeners, with a wildcard address named by this host's name."""
-    mode = json.loads(conf.get_json("mode") or '"peer"')
-
-    def endpoints(key: str) -> list[str]:
-        value = json.loads(conf.get_json(key) or "[]")
-        return value.get(mode, []) if isinstance(value, dict) else value  # Zenoh's defaults are per mode
-
-    connect = endpoints("connect/endpoints")
+    connect = net.config_endpoints(conf, "connect")
     if connect:
         return connect
     out = []
-    for ep in endpoints("listen/endpoints"):
+    for ep in net.config_endpoints(conf, "listen"):
         if ep.endswith(":0"):  # a random port: nothing a user can type
             continue
         for wildcard in ("0.0.0.0", "[::]"):

@@ -54,7 +54,7 @@ import numpy as np
 import zenoh
 
 from frobot.controllers import protocol, scheduling
-from frobot.controllers.net import json_replies, open_session, wait_matched
+from frobot.controllers.net import host_name, json_replies, open_session, process_text, wait_matched
 from frobot.controllers.protocol import Rejected, keys
 from frobot.controllers.roles import ROLES
 from frobot.controllers.roles import role as get_role
@@ -131,17 +131,17 @@ def _served_by_another(cfg: dict[str, Any]) -> bool:
     who = cfg.get("served_by")
     if not isinstance(who, dict):
         return False
-    me = (os.environ.get("FROBOT_HOST") or socket.gethostname(), os.getpid())
+    me = (host_name(), os.getpid())
     return (who.get("host"), who.get("pid")) != me  # (a --stay host asking again is the one serving)
 
 
 def _served_text(cfg: dict[str, Any], run_id: str, role: str) -> str:
     who = cfg["served_by"]
     return (
-        f"{role} on run {run_id!r} is served already, by pid {who.get('pid', '?')} on host {who.get('host', '?')!r} "
-        f"(impl {who.get('impl', '?')}): this process would be a second {role}; stop that one first (a restarted "
-        "controller is taken once the bridge has seen the one before go: at once for one that exited or was "
-        "killed, after Zenoh's lease, about 10 s, for one that hung or lost its network)"
+        f"{role} on run {run_id!r} is served already, by {process_text(who)}: this process would be a second "
+        f"{role}; stop that one first (a restarted controller is taken once the bridge has seen the one before "
+        "go: at once for one that exited or was killed, after Zenoh's lease, about 10 s, for one that hung or "
+        "lost its network)"
     )
 
 
@@ -336,7 +336,7 @@ class Host:
         self.name = roles[0] if len(roles) == 1 else "+".join(roles)
         self._checked_at = -math.inf
         self._identity = {
-            "host": os.environ.get("FROBOT_HOST") or socket.gethostname(),
+            "host": host_name(),
             "address": local_address(connect),
             "pid": os.getpid(),
         }
@@ -698,9 +698,8 @@ def _alone(session: zenoh.Session, k: dict[str, str], roles: list[str], host: Ho
         other = next((i for i in others if first(i)), None)
         if other is not None:
             raise RoleServed(
-                f"{r} on run {run_id!r} is served by pid {other.get('pid', '?')} on host {other.get('host', '?')!r} "
-                f"(impl {other.get('impl', '?')}) too, which answered first: this process stops; stop the one you "
-                "did not mean"
+                f"{r} on run {run_id!r} is served by {process_text(other)} too, which answered first: this process "
+                "stops; stop the one you did not mean"
             )
 
 

@@ -5,6 +5,7 @@ talks to the endpoints it was given and to nothing it heard of), endpoints given
 from __future__ import annotations
 
 import json
+import os
 import re
 import socket
 import sys
@@ -102,7 +103,7 @@ def open_session(conf: zenoh.Config) -> zenoh.Session:
         return zenoh.open(conf)
     except Exception as e:  # zenoh raises its own ZError with the orchestrator's message
         hint = ""
-        if any(str(x).startswith("tls/") for x in _json(conf, "connect/endpoints")):  # (a refused handshake: no more)
+        if any(str(x).startswith("tls/") for x in config_endpoints(conf, "connect")):  # (a refused handshake: no more)
             hint = (
                 "; over TLS a certificate the other side refuses ends so too: one expired or not yet valid, or "
                 "signed by another CA than the router's (openssl x509 -in CERT -noout -dates -issuer)"
@@ -110,12 +111,22 @@ def open_session(conf: zenoh.Config) -> zenoh.Session:
         raise ConnectionError(f"cannot open a Zenoh session: {_reason(e)}{hint}") from None
 
 
-def _json(conf: zenoh.Config, key: str) -> list:
-    try:
-        got = json.loads(conf.get_json(key))
-    except Exception:
-        return []
-    return got if isinstance(got, list) else []
+def config_endpoints(conf: zenoh.Config, which: str) -> list[str]:
+    """The "connect" or "listen" endpoints of `conf` in its mode (Zenoh's defaults are per mode)."""
+    mode = json.loads(conf.get_json("mode") or '"peer"')
+    value = json.loads(conf.get_json(f"{which}/endpoints") or "[]")
+    return value.get(mode, []) if isinstance(value, dict) else value
+
+
+def host_name() -> str:
+    """This host's name as the processes of a run report it: FROBOT_HOST (a container's or a
+    namespace's name for itself), else the system's."""
+    return os.environ.get("FROBOT_HOST") or socket.gethostname()
+
+
+def process_text(info: dict[str, Any]) -> str:
+    """The process of a host's info (controllers/host.py: Host.info), "pid 123 on host 'lab1' (impl pid)"."""
+    return f"pid {info.get('pid', '?')} on host {info.get('host', '?')!r} (impl {info.get('impl', '?')})"
 
 
 def _reason(e: Exception) -> str:
