@@ -562,7 +562,12 @@ def read(path: Path | str) -> dict[str, Any]:
 
 def load(path: Path | str, overrides: Sequence[str] = ()) -> Scenario:
     """Read, override and validate a scenario file."""
-    data = read(path)
+    return overridden(read(path), path, overrides)
+
+
+def overridden(data: Any, path: Path | str, overrides: Sequence[str] = ()) -> Scenario:
+    """The scenario of `path`'s data (the YAML as Python data, changed in place) with `overrides`
+    applied and validated; an error in a field a --set wrote names that --set."""
     file_duration = data.get("duration") if isinstance(data, dict) else None
     for assignment in overrides:
         apply_override(data, assignment, path)

@@ -38,7 +38,7 @@ import yaml
 
 from frobot.bridge import sampling
 from frobot.bridge.cosim import RunPhase
-from frobot.bridge.scenario import Scenario, ScenarioError, apply_override, load, parse
+from frobot.bridge.scenario import Scenario, ScenarioError, load, overridden
 from frobot.bridge.scenario_yaml import UnsafeYaml, safe_dump, safe_load
 from frobot.bridge.summary import metrics as summary_metrics
 from frobot.plant.paper import eq12
@@ -230,11 +230,7 @@ def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: 
 
     if _Worker.stopped:
         raise SystemExit("the sweep was interrupted")
-    data = safe_load(text)  # as the scenario was read where the sweep started
-    file_duration = data.get("duration") if isinstance(data, dict) else None
-    for a in overrides:
-        apply_override(data, a, path)
-    sc = parse(data, path, overrides, file_duration)
+    sc = overridden(safe_load(text), path, overrides)  # (as the scenario was read where the sweep started)
     with tempfile.TemporaryDirectory(prefix="frobot-point-") as tmp:
         # no run.mcap per point, like no plots: a viewer's file, and it carries the point's wall time
         _Worker.running = True
