@@ -101,7 +101,7 @@ def test_a_worker_told_to_stop_while_it_reads_its_point_does_not_run_it(tmp_path
 
     plan = sweep_module.plan(OMEGA, ["duration=0.05"], [])
     (call,) = sweep_module.point_calls(plan)[:1]
-    reading = sweep_module.parse
+    reading = sweep_module.overridden
 
     def read_and_be_stopped(*args, **kwargs):
         sc = reading(*args, **kwargs)
@@ -111,7 +111,7 @@ def test_a_worker_told_to_stop_while_it_reads_its_point_does_not_run_it(tmp_path
     previous = signal.signal(signal.SIGTERM, sweep_module._stop_worker)
     try:
         assert sweep_module.run_point(**call)["passed"] in (True, False)  # the control: it runs
-        monkeypatch.setattr(sweep_module, "parse", read_and_be_stopped)
+        monkeypatch.setattr(sweep_module, "overridden", read_and_be_stopped)
         with pytest.raises(SystemExit, match="interrupted"):
             sweep_module.run_point(**call)
     finally:
