@@ -12,7 +12,6 @@ import json
 import math
 import numbers
 import os
-import socket
 import sys
 import tempfile
 import threading
@@ -292,7 +291,7 @@ class InprocLink:
                 raise StartError(f"controller {name}'s reset raised {described(e)}") from e
         wait = self.faults.max_wait if self.faults.policy == "wait" else 0.0
         self.watch.set_limits(self.reply_timeout, self.reply_timeout + wait)
-        host = socket.gethostname()
+        host = host_name()  # (FROBOT_HOST where set, as a host process reports it)
         return {
             name: {"host": host, "impl": c.name, "params": self.params[name], "transport": "inproc"}
             for name, c in self.controllers.items()

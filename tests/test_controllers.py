@@ -60,6 +60,21 @@ def test_a_new_implementation_plugs_into_a_scenario(tmp_path):
     assert set(np.unique(data["u_motor_l"])) == {6.0, -6.0}
 
 
+def test_an_in_process_run_names_its_host_as_a_host_process_does(tmp_path, monkeypatch):
+    """summary.json's hosts in process: FROBOT_HOST (a container's name for itself) where set,
+    as `frobot controller` and the bridge report it, else the system's name."""
+    import socket
+
+    setpoints = {"omega_in": 1.0, "omega_out": 1.0}
+    sc = parse({"duration": 0.01, "controllers": {"motor": {"impl": "pid"}}, "setpoints": setpoints}, "t.yaml")
+    monkeypatch.delenv("FROBOT_HOST", raising=False)
+    hosts = run_inproc(sc, tmp_path / "plain", quiet=True)["hosts"]
+    assert hosts["motor"]["host"] == hosts["plant"]["host"] == socket.gethostname()
+    monkeypatch.setenv("FROBOT_HOST", "robot-box")
+    hosts = run_inproc(sc, tmp_path / "named", quiet=True)["hosts"]
+    assert hosts["motor"]["host"] == hosts["plant"]["host"] == "robot-box"
+
+
 def test_role_packing_checks_every_output():
     with pytest.raises(ValueError, match="no value for output 'u_motor_r'"):
         MOTOR.pack_outputs({"u_motor_l": 1.0})
