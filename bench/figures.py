@@ -426,19 +426,11 @@ def realtime_fault_detection(repeats: int = 3) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(repeats):
             out = Path(tmp) / str(i)
-            subprocess.run(
-                [
-                    sys.executable,
-                    "-m",
-                    "frobot.bridge.cli",
-                    "run",
-                    str(FAULTS / "kill_stop.yaml"),
-                    "--realtime",
-                    "--quiet",
-                    "--out",
-                    str(out),
-                ]
-            )
+            # (its verdict line, FAIL for the fault the scenario makes, is not the bench's: kept back)
+            cmd = [sys.executable, "-m", "frobot.bridge.cli", "run", str(FAULTS / "kill_stop.yaml"), "--realtime"]
+            done = subprocess.run([*cmd, "--quiet", "--out", str(out)], capture_output=True, text=True)
+            if not (out / "summary.json").exists():
+                raise RuntimeError(f"kill_stop wrote no summary (exit {done.returncode}):\n{done.stderr}")
             faults = json.loads((out / "summary.json").read_text())["faults"]
             left = next(f for f in faults if f["kind"] == "left")  # (deadline_misses may follow, over the run)
             late.append((left["time"] - 2.0) * 1e3)
@@ -611,7 +603,7 @@ def run_all(quick: bool = False) -> dict:
     paths = inproc_paths(
         fmu3, duration=dur if quick else load(FIGURE8).duration, scenario=FIGURE8, repeats=2 if quick else 3
     )
-    peer = run_peers(fmu3, fmu2, duration=dur, slow_duration=1.0 if quick else 3.0)
+    peer = run_peers(fmu3, fmu2, duration=dur, slow_duration=1.0 if quick else 3.0, pairs=3 if quick else 5)
     ctrl = controller_costs(1000 if quick else 5000)
     bound = figure8_bound(paths["bare"], ctrl)
     raw = peer["rows"]["fmpy_zenoh"]

@@ -403,12 +403,12 @@ def identical(peer: dict[str, Any], ref: dict[str, Any]) -> bool:
     return theirs.shape == ours_u.shape and np.array_equal(theirs, ours_u) and peer["x_end"] == ref["x_end"]
 
 
-PAIRS = 3  # runs of the raw zenoh loop, each beside a run of ours
-
-
-def run_peers(fmu3: str | Path, fmu2: str | Path, duration: float = 10.0, slow_duration: float = 3.0) -> dict[str, Any]:
+def run_peers(
+    fmu3: str | Path, fmu2: str | Path, duration: float = 10.0, slow_duration: float = 3.0, pairs: int = 5
+) -> dict[str, Any]:
     """Every peer and ours on constant_swing, side by side; mosaik over processes (about 1x real
-    time) and ours over Zenoh for the slow ones run `slow_duration` s, the rest `duration` s."""
+    time) and ours over Zenoh for the slow ones run `slow_duration` s, the rest `duration` s.
+    `pairs`: runs of the raw zenoh loop, each beside one of ours (issue 19 part 0's figure)."""
     load_before = os.getloadavg()
     inproc, zenoh = ours(duration, "inproc", repeats=3), ours(slow_duration, "zenoh")
     rows: dict[str, dict[str, Any]] = {}
@@ -454,11 +454,18 @@ def run_peers(fmu3: str | Path, fmu2: str | Path, duration: float = 10.0, slow_d
         )
     except ImportError as e:
         add("fmpy_zmq", "fmpy loop, pyzmq", None, inproc, "", f"not installed ({e}): pip install frobot[bench]")
-    # issue 19 part 0's figure: the raw loop and ours over Zenoh in turn, PAIRS pairs seconds
-    # apart, and the pair of the median ratio (this machine's speed moves by half within seconds)
-    pairs = [(fmpy_zenoh(fmu3, slow_duration), ours(slow_duration, "zenoh")) for _ in range(PAIRS)]
-    ratios = [o["exchange_us"] / r["exchange_us"] for r, o in pairs]
-    raw, mine = pairs[sorted(range(PAIRS), key=ratios.__getitem__)[PAIRS // 2]]
+    # issue 19 part 0's figure: the raw loop and ours over Zenoh in turn, `pairs` pairs seconds
+    # apart, and the pair of the median ratio (this machine's speed moves by half within
+    # seconds); every other pair runs ours first, so that a drift favours neither
+    runs = []
+    for i in range(pairs):
+        if i % 2:
+            mine = ours(slow_duration, "zenoh")
+            runs.append((fmpy_zenoh(fmu3, slow_duration), mine))
+        else:
+            runs.append((fmpy_zenoh(fmu3, slow_duration), ours(slow_duration, "zenoh")))
+    ratios = [o["exchange_us"] / r["exchange_us"] for r, o in runs]
+    raw, mine = runs[sorted(range(pairs), key=ratios.__getitem__)[pairs // 2]]
     add("fmpy_zenoh", "fmpy loop, raw zenoh-python to a process", raw, mine, "frobot run (Zenoh)")
     rows["fmpy_zenoh"]["pair_ratios"] = ratios
     ol = open_loop(fmu2, int(round(duration / STEP)))

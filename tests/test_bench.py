@@ -40,7 +40,7 @@ def test_peers_compute_our_commands_bit_for_bit_on_the_same_work(tmp_path):
         assert rows[name]["exchange_us"] > 0 and rows[name]["ours_exchange_us"] > 0
     ratios = rows["fmpy_zenoh"]["pair_ratios"]  # part 0's figure: the pair of the median ratio
     chosen = rows["fmpy_zenoh"]["ours_exchange_us"] / rows["fmpy_zenoh"]["exchange_us"]
-    assert len(ratios) == 3 and chosen == sorted(ratios)[1]
+    assert len(ratios) == 5 and chosen == sorted(ratios)[2]
     assert "mosaik 3, controller as a process" in r.stdout and "{" not in r.stdout
 
 
