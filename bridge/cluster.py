@@ -15,7 +15,12 @@ from __future__ import annotations
 
 import re
 import secrets
+import shutil
+import signal
+import tempfile
+import threading
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -56,6 +61,24 @@ def _quiet_at_close() -> None:
         logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
+@contextmanager
+def _ctrl_c_not_inherited() -> Iterator[None]:
+    """SIGINT ignored while our LocalCluster's processes start: they keep it ignored (Python
+    takes SIGINT over only where it was not), and the workers they start later too. A terminal's
+    Ctrl-C reaches the whole process group; the sweep's own process ends the sweep and closes the
+    cluster, and its workers print no KeyboardInterrupt traceback each. A Ctrl-C while the
+    cluster starts (a second or two) is not taken. (Outside the main thread signals cannot be
+    set: as they are, then.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
 class DaskRunner:
     """Runs calls of one function on a Dask cluster; results in completion order."""
 
@@ -63,6 +86,10 @@ class DaskRunner:
         self.address, self.timeout = address, connect_timeout
         self.cluster: LocalCluster | None = None
         self.client: Client | None = None
+        # our LocalCluster's points run in here, removed when it closes: a worker that dies in a
+        # point (killed, or ended by the cluster's close after a Ctrl-C) cannot remove its
+        # point's folder itself (a remote cluster's points: in their machine's temporary folder)
+        self.scratch: str | None = None
 
     def __enter__(self) -> DaskRunner:
         import logging
@@ -72,14 +99,16 @@ class DaskRunner:
         m = LOCAL.fullmatch(self.address)
         try:
             if m:
-                self.cluster = LocalCluster(
-                    n_workers=int(m.group(1)),
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
-                    silence_logs=logging.ERROR,
-                )
+                with _ctrl_c_not_inherited():
+                    self.cluster = LocalCluster(
+                        n_workers=int(m.group(1)),
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=None,
+                        silence_logs=logging.ERROR,
+                    )
                 self.client = Client(self.cluster)
+                self.scratch = tempfile.mkdtemp(prefix="frobot-sweep-")
             else:
                 self.client = Client(self.address, timeout=self.timeout)
         except OSError as e:
@@ -132,7 +161,7 @@ class DaskRunner:
 
         token = secrets.token_hex(4)  # several sweeps may share one scheduler
         futures = {
-            self._client.submit(fn, key=f"frobot-point-{token}-{i:05d}", pure=False, **kw): i
+            self._client.submit(fn, key=f"frobot-point-{token}-{i:05d}", pure=False, **kw, scratch=self.scratch): i
             for i, kw in enumerate(calls)
         }
         try:
@@ -157,3 +186,6 @@ class DaskRunner:
             self.client.close()
         if self.cluster is not None:
             self.cluster.close()
+        if self.scratch is not None:
+            shutil.rmtree(self.scratch, ignore_errors=True)
+            self.scratch = None

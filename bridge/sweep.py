@@ -219,10 +219,12 @@ def sweep_folder(scenario_name: str) -> Path:
     return Path("results") / (scenario_name if scenario_name.endswith("sweep") else f"{scenario_name}_sweep")
 
 
-def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: str) -> dict[str, Any]:
+def run_point(
+    *, name: str, path: str, text: str, overrides: list[str], run_id: str, scratch: str | None = None
+) -> dict[str, Any]:
     """One point, wherever it runs (a local process, a Dask worker on another host): the
-    scenario from its text, the run in a temporary folder, and that folder's files returned as
-    bytes with the summary's checks, metrics and timing."""
+    scenario from its text, the run in a temporary folder (in `scratch`, where given), and that
+    folder's files returned as bytes with the summary's checks, metrics and timing."""
     import socket
     import tempfile
 
@@ -231,7 +233,7 @@ def run_point(*, name: str, path: str, text: str, overrides: list[str], run_id: 
     if _Worker.stopped:
         raise SystemExit("the sweep was interrupted")
     sc = overridden(safe_load(text), path, overrides)  # (as the scenario was read where the sweep started)
-    with tempfile.TemporaryDirectory(prefix="frobot-point-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="frobot-point-", dir=scratch) as tmp:
         # no run.mcap per point, like no plots: a viewer's file, and it carries the point's wall time
         _Worker.running = True
         try:

@@ -22,8 +22,8 @@ OMEGA = ROOT / "scenarios" / "land" / "omega_in_sweep.yaml"  # five points
 NAMES = ["00_omega_in=0.78", "01_omega_in=1.17", "02_omega_in=1.56", "03_omega_in=1.95", "04_omega_in=2.34"]
 
 
-def sweep(out: Path, *sets: str) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "frobot.bridge.cli", "sweep", str(OMEGA), "--jobs", "1", "--out", str(out)]
+def sweep(out: Path, *sets: str, runner: tuple[str, str] = ("--jobs", "1")) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "frobot.bridge.cli", "sweep", str(OMEGA), *runner, "--out", str(out)]
     return subprocess.Popen(
         cmd + [a for s in sets for a in ("--set", s)],
         cwd=ROOT,
@@ -36,6 +36,10 @@ def sweep(out: Path, *sets: str) -> subprocess.Popen:
 
 def point_folders() -> set[str]:
     return {p.name for p in Path(tempfile.gettempdir()).glob("frobot-point-*")}
+
+
+def sweep_folders() -> set[str]:
+    return {p.name for p in Path(tempfile.gettempdir()).glob("frobot-sweep-*")}
 
 
 @pytest.mark.parametrize("to_group, signum", [(False, signal.SIGTERM), (True, signal.SIGINT)], ids=["TERM", "Ctrl-C"])
@@ -80,6 +84,29 @@ def test_an_interrupted_sweep_keeps_the_points_done_and_says_it_has_no_verdict(t
     assert kept == ["00_omega_in=0.78", "2026-12-23_baseline", "99_notes"]  # no half-written point, no earlier one
     assert (out / NAMES[0] / "summary.json").is_file() and (out / "sweep.png").read_bytes()[:4] == b"\x89PNG"
     assert point_folders() <= before  # the ended point's temporary folder went with it
+
+
+def test_ctrl_c_to_a_local_cluster_sweep_ends_it_without_a_traceback_or_a_folder_left(tmp_path):
+    """`--cluster local:1` and a terminal's Ctrl-C, which reaches the Dask nanny and worker
+    processes too: the sweep says INTERRUPTED with the point done, and no process of it prints
+    a KeyboardInterrupt traceback; no point's temporary folder stays behind, nor the cluster's."""
+    before, before_sweeps = point_folders(), sweep_folders()
+    out = tmp_path / "cut"
+    proc = sweep(out, "duration=600", runner=("--cluster", "local:1"))
+    try:
+        first = proc.stdout.readline()
+        assert first.strip() == f"PASS  {NAMES[0]}", first + proc.stderr.read()
+        os.killpg(proc.pid, signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 1, stdout + stderr
+    assert stdout.startswith("INTERRUPTED  omega_in_sweep: stopped with 1 of 5 points done, no verdict"), stdout
+    assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
+    assert [p["point"] for p in json.loads((out / "sweep.json").read_text())["points"]] == NAMES[:1]
+    assert point_folders() <= before and sweep_folders() <= before_sweeps
 
 
 def test_a_sweep_left_to_its_end_is_not_interrupted(tmp_path):
