@@ -256,6 +256,8 @@ VARIABLES: list[Var] = [
     O("F_resist", "N", "Rolling, air and brake resistance (eq. 5 plus brake)"),
     O("i_l", "A", "Left motor current"),
     O("i_r", "A", "Right motor current"),
+    O("i2t_l", "A2.s", "Left motor current's square integrated from the start (an RMS between any two times)"),
+    O("i2t_r", "A2.s", "Right motor current's square integrated from the start (an RMS between any two times)"),
     O("tau_l", "N.m", "Left motor torque at the leg"),
     O("tau_r", "N.m", "Right motor torque at the leg"),
     O("distance", "m", "Path length travelled, the integral of |v|"),

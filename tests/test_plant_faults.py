@@ -146,7 +146,9 @@ def test_fmpy_gets_an_error_status_when_the_model_diverges(request, which):
     fmu = request.getfixturevalue(which)
     failed, log = _fmpy_run(fmu, 1.0, 0.01, DIVERGING, 30.0)
     assert isinstance(failed, FMICallException) and failed.status == 3  # fmi3Error / fmi2Error
-    assert re.search(r"doStep from t = 0\.5\d* s .*: the model diverged, \d+ outputs not finite: .*phi_l", log[-1])
+    # (the current's square integral, i2t_l, overflows first: at 0.31 s, before phi_l at 0.5 s)
+    diverged = r"doStep from t = 0\.[3-5]\d* s .*: the model diverged, \d+ outputs not finite: .*(i2t_l|phi_l)"
+    assert re.search(diverged, log[-1]), log[-1]
     assert "u_motor_l 30 V" in log[-1]
     ok, log = _fmpy_run(fmu, 1.0, 0.01, {"max_substep": 0.01}, 30.0)  # positive control: the usual stops
     assert not isinstance(ok, Exception) and np.isfinite(ok["phi_l"]).all() and log == []
@@ -164,7 +166,7 @@ def test_plant_raises_a_plant_fault_when_the_model_diverges(request, which, c_ca
         with pytest.raises(PlantFault) as fault:
             for _ in range(100):
                 p.step()
-        assert fault.value.kind == "step_failed" and 0.4 < fault.value.time < 1.0
+        assert fault.value.kind == "step_failed" and 0.2 < fault.value.time < 1.0
         assert re.match(
             r"plant fault at t = 0\.\d+ s: doStep from .*the model diverged, \d+ outputs not finite: ", str(fault.value)
         )

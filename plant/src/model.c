@@ -153,15 +153,19 @@ static double stop_torque(const Variables *p, double phi, double phi_dot)
 
 /* Motor and leg over one substep dt: the current is integrated exactly for the frozen back-EMF
  * (the electrical time constant L/R = 0.28 ms is far below any step), the leg by semi-implicit
- * Euler. decay = exp(-dt R / L), the same for every substep of a step. Returns the motor torque
- * at the leg. */
+ * Euler. decay = exp(-dt R / L), the same for every substep of a step. i2t gains the integral of
+ * the current's square over the substep, exact for the same exponential (its winding's heat over
+ * R: an RMS current from it sees a chatter between any two samples). Returns the motor torque at
+ * the leg. */
 static double leg_substep(const Variables *p, double u, double tau_ground, double dt, double decay,
-                          double *i, double *phi, double *phi_dot)
+                          double *i, double *i2t, double *phi, double *phi_dot)
 {
     const double n = p->gear_ratio;
     const double u_clamped = clamp(u, -p->U_max, p->U_max);
     const double i_ss = (u_clamped - p->k_e * n * *phi_dot) / p->R_motor;
-    *i = i_ss + (*i - i_ss) * decay;
+    const double d = *i - i_ss, tau_e = p->L_motor / p->R_motor; /* i(s) = i_ss + d exp(-s / tau_e) */
+    *i2t += i_ss * i_ss * dt + 2.0 * i_ss * d * tau_e * (1.0 - decay) + 0.5 * d * d * tau_e * (1.0 - decay * decay);
+    *i = i_ss + d * decay;
     const double tau_motor = p->gear_efficiency * n * p->k_t * *i;
     const double J = p->J_leg + n * n * p->J_rotor;
     const double phi_ddot = (tau_motor - p->b_leg * *phi_dot + tau_ground + stop_torque(p, *phi, *phi_dot)) / J;
@@ -194,8 +198,8 @@ static void substep(Model *m, double dt, double decay)
         tau_r = (1.0 - wf) * tau_r + wf * w.tau_r;
     }
 
-    p->tau_l = leg_substep(p, p->u_motor_l, tau_l, dt, decay, &p->i_l, &p->phi_l, &p->omega_l);
-    p->tau_r = leg_substep(p, p->u_motor_r, tau_r, dt, decay, &p->i_r, &p->phi_r, &p->omega_r);
+    p->tau_l = leg_substep(p, p->u_motor_l, tau_l, dt, decay, &p->i_l, &p->i2t_l, &p->phi_l, &p->omega_l);
+    p->tau_r = leg_substep(p, p->u_motor_r, tau_r, dt, decay, &p->i_r, &p->i2t_r, &p->phi_r, &p->omega_r);
 
     const double V_old = p->v;
     double V = V_old + dt * a;
@@ -218,6 +222,7 @@ void model_initialize(Model *m)
     p->phi_l = p->phi_l0; p->phi_r = p->phi_r0;
     p->omega_l = p->omega_l0; p->omega_r = p->omega_r0;
     p->i_l = p->i_r = 0.0;
+    p->i2t_l = p->i2t_r = 0.0;
     p->distance = 0.0;
     m->z_w = p->medium != 0 ? p->z0 : 0.0;
     m->w_w = m->roll_w = m->p_w = m->pitch_w = m->q_w = m->r_w = 0.0;
