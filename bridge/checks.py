@@ -19,6 +19,7 @@ import numpy as np
 from frobot.bridge.scenario import Check
 from frobot.bridge.units import unit
 from frobot.plant.paper import eq12
+from frobot.plant.variables import SQUARE_INTEGRALS
 
 EPS = 1e-12  # s: window and segment bounds take the sample at the bound itself
 # `average` > 0: the statistic of the period mean, its running sum from the run's start (a mean
@@ -251,8 +252,16 @@ def _std(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
     return float(y.std()), "", {}
 
 
-def _rms(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
-    return float(np.sqrt(np.mean(np.square(y)))), "", {}
+def _rms(check: Check, t: np.ndarray, y: np.ndarray, *, integral: np.ndarray | None = None, **_) -> Measured:
+    """The samples' RMS; where the FMU integrates the signal's square (`integral`, its samples in
+    the window: a motor current's i2t), the RMS over the window from that integral's rise, exact
+    however the signal moved between the samples (a chatter the log's interval hides)."""
+    if integral is None:
+        return float(np.sqrt(np.mean(np.square(y)))), "", {}
+    if len(t) < 2:
+        return None, f"{len(t)} sample in the window: the RMS from {SQUARE_INTEGRALS[check.signal]} needs two", {}
+    mean_square = (integral[-1] - integral[0]) / (t[-1] - t[0])
+    return float(np.sqrt(max(mean_square, 0.0))), "", {"from": SQUARE_INTEGRALS[check.signal]}
 
 
 def _band(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:
@@ -420,12 +429,24 @@ def evaluate(
         note = _unusable(t, columns["x"], span, "x") or _unusable(t, columns["y"], span, "y")
     else:
         note = _unusable(t, y, span, check.signal)
+    # an rms of a signal whose square the FMU integrates: from that (scenario.py logs it with it)
+    square = SQUARE_INTEGRALS.get(check.signal) if check.kind == "rms" else None
+    integral = columns[square] if square in columns else None
+    if integral is not None and not note:
+        note = _unusable(t, integral, span, str(square))
     if note:
         return {**result, "note": note}
     if averaged:
         y = trailing_mean(t, y, check.average)
     path = (columns["x"][mask], columns["y"][mask]) if check.kind == "turn_radius" else None
-    value, note, extra = KINDS[check.kind](check, t[mask], y[mask], setpoints=setpoints or {}, path=path)
+    value, note, extra = KINDS[check.kind](
+        check,
+        t[mask],
+        y[mask],
+        setpoints=setpoints or {},
+        path=path,
+        integral=None if integral is None else integral[mask],
+    )
     if value is None:
         passed = False
     elif check.kind == "band":

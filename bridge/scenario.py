@@ -25,7 +25,7 @@ from frobot.bridge import scenario_schema as schema
 from frobot.bridge.scenario_yaml import UnsafeYaml, decode, safe_load, short_repr
 from frobot.controllers import roles as roles_mod
 from frobot.controllers.sdk import implementation
-from frobot.plant.variables import VARIABLES
+from frobot.plant.variables import SQUARE_INTEGRALS, VARIABLES
 
 PARAMS_MAX_BYTES = 30000  # a controller's parameters travel as one Zenoh message (controllers/protocol.py)
 
@@ -424,6 +424,8 @@ def _checks(fail, m: schema.ScenarioFile, known: set[str], setpoints: dict[str, 
         if check.kind == "paper_fit" and not {"omega_in", "omega_out"} <= set(setpoints):
             raise fail(f"checks.{i}", "setpoints omega_in and omega_out (eq. 12 is a function of them)")
         needed = ["x", "y"] if check.kind == "turn_radius" else []
+        if check.kind == "rms" and check.signal in SQUARE_INTEGRALS:  # (its exact RMS: bridge/checks.py)
+            needed = [SQUARE_INTEGRALS[check.signal]]
         log.extend(s for s in needed + [check.signal] if s not in log)
         out.append(check)
     return out

@@ -405,7 +405,8 @@ class Statistic(Averaged):
 
 class Rms(CheckBase):
     """The root mean square of the signal in the window, sqrt(mean(y^2)): a motor current's
-    RMS is its winding's heating (I^2 R), what a chattering command shows in."""
+    RMS is its winding's heating (I^2 R), what a chattering command shows in. For i_l and i_r it
+    is exact, from the FMU's integral of their square (i2t_l, i2t_r), not of the samples."""
 
     kind: Literal["rms"]
 

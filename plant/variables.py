@@ -16,6 +16,9 @@ FMI2_CCD_VR_BASE = 10000  # FMI 2 has no arrays: ccd_<i> gets value reference ba
 U_IN_MAX = 30.0  # V: the motor voltage input's range, +-; within it the model clamps to +-U_max
 RUDDER_IN_MAX = 0.75  # rad: the rudder input's range, +-; the model clamps to +-rudder_max
 FIN_IN_MAX = pi / 4  # rad: the pectoral fins' range, +-
+# outputs that are another output's square integrated from the start: an `rms` check of that
+# output takes its value from them, exact between the logged samples (bridge/checks.py)
+SQUARE_INTEGRALS = {"i_l": "i2t_l", "i_r": "i2t_r"}
 
 
 @dataclass(frozen=True)

@@ -1,10 +1,11 @@
 """The checks on how the robot gets its numbers, not only which: the brake barely used on level
 ground (the gait holds the speed), each motor's RMS current (its heating), and the legs at the
-commanded rates where the scenario commands them. An adversarial review found three wrong
-controllers that passed the speed and trajectory scenarios; minimal versions of them here must
-now fail the named check, and the scenario's own controllers pass the same check in the same run
-(the positive control). Short runs (`duration`): each check's window is the whole run or its
-last 10 s, so it reads the same quantity in 10 s as in the file's full length."""
+commanded rates where the scenario commands them. An adversarial review found wrong
+controllers that passed the speed and trajectory scenarios (one chattered only between the
+logged samples); minimal versions of them here must now fail the named check, and the
+scenario's own controllers pass the same check in the same run (the positive control). Short
+runs (`duration`): each check's window is the whole run or its last 10 s, so it reads the same
+quantity in 10 s as in the file's full length."""
 
 from __future__ import annotations
 
@@ -56,6 +57,18 @@ class Noisy(PidMotor):
         return {k: max(-30.0, min(30.0, u + 20.0 * self.sign)) for k, u in out.items()}
 
 
+@register("motor", "_quiet_when_logged")
+class QuietWhenLogged(PidMotor):
+    """The PID plus +-20 V alternating every tick, but not on the tick before each sample a 5 ms
+    log takes (constant_swing's): the current has decayed (L/R 0.28 ms) when it is logged."""
+
+    def step(self, t, inputs):
+        out = super().step(t, inputs)
+        k = round(t / self.period)
+        chatter = 0.0 if k % 5 == 4 else (20.0 if k % 2 == 0 else -20.0)
+        return {name: max(-30.0, min(30.0, u + chatter)) for name, u in out.items()}
+
+
 def checks(tmp_path: Path, scenario: str, *sets: str) -> dict[str, dict]:
     sc = load(ROOT / "scenarios" / f"{scenario}.yaml", [*sets, "duration=10", "plots=[]"])
     out = tmp_path / "_".join([scenario.replace("/", "_"), *(s.split("=")[-1] for s in sets)])
@@ -94,3 +107,19 @@ def test_a_chattering_motor_fails_the_rms_current(tmp_path, scenario):
     assert bad[RMS_L]["unit"] == "A"
     ok = checks(tmp_path, scenario)
     assert ok[RMS_L]["passed"] and ok[RMS_R]["passed"] and ok[RMS_L]["value"] < 1.0, ok[RMS_L]
+
+
+def test_a_motor_that_chatters_between_the_logged_samples_fails_the_rms_current(tmp_path):
+    """The current's samples in timeseries.csv give 1.2 A RMS (a pass of 3 A), but the FMU's
+    i2t_l (the current's square integrated at every substep) shows the chatter: 11.3 A, and
+    the check takes its value from it. The PID: 0.75 A (the positive control)."""
+    import numpy as np
+
+    bad = checks(tmp_path, "land/constant_swing", "controllers.motor.impl=_quiet_when_logged")
+    assert not bad[RMS_L]["passed"] and bad[RMS_L]["value"] > 8.0 and bad[RMS_L]["from"] == "i2t_l", bad[RMS_L]
+    assert not bad[RMS_R]["passed"]
+    data = np.genfromtxt(tmp_path / "land_constant_swing__quiet_when_logged" / "timeseries.csv", delimiter=",",
+                         names=True)  # fmt: skip
+    assert np.sqrt(np.mean(np.square(data["i_l"]))) < 1.5  # what the samples alone would have said
+    ok = checks(tmp_path, "land/constant_swing")
+    assert ok[RMS_L]["passed"] and 0.5 < ok[RMS_L]["value"] < 1.0 and ok[RMS_L]["from"] == "i2t_l", ok[RMS_L]
