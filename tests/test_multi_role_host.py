@@ -96,7 +96,10 @@ def test_the_bridge_sends_one_message_a_tick_per_host_and_gets_one_reply(tmp_pat
             s.undeclare()
     ticks = summary(out)["timing"]["exchanges"]
     assert ticks == 500  # the motor is due every tick of 0.5 s
-    assert counts == {"in/land": ticks, "cmd/land": ticks}, counts
+    assert set(counts) == {"in/land", "cmd/land"}, counts  # nothing on the roles' own keys
+    # one a tick each way, never one more; the spy's copy of one may be dropped on a loaded
+    # machine (Zenoh drops for a slow subscriber rather than hold the publisher: 499 seen once)
+    assert ticks - 5 <= counts["in/land"] <= ticks and ticks - 5 <= counts["cmd/land"] <= ticks, counts
     assert len({summary(out)["hosts"][r]["pid"] for r in ("motor", "speed", "steering")}) == 1
 
 
