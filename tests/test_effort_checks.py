@@ -100,7 +100,7 @@ def test_a_motor_that_ignores_the_commanded_rates_fails_turning_radius(tmp_path)
 
 @pytest.mark.parametrize("scenario", ["land/constant_swing", "land/figure8"])
 def test_a_chattering_motor_fails_the_rms_current(tmp_path, scenario):
-    """+-20 V every tick on the PID draws 15.5 A RMS; the PID 0.7-0.8 A (and its swing and speed
+    """+-20 V every tick on the PID draws 11.5 A RMS; the PID 0.7-0.8 A (and its swing and speed
     checks were what the chattering one passed)."""
     bad = checks(tmp_path, scenario, "controllers.motor.impl=_noisy")
     assert not bad[RMS_L]["passed"] and not bad[RMS_R]["passed"] and bad[RMS_L]["value"] > 10.0, bad[RMS_L]

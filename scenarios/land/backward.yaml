@@ -28,10 +28,10 @@ checks:
   - {name: brake barely used (mean at most 0.02) - the gait holds the speed, kind: mean, signal: brake, max: 0.02}
   # the motors' effort: each motor's RMS current over the run, its winding's heating (I^2 R).
   # The paper names its motors (RE 35) but gives no rating; the bound is about 1.5 times the
-  # larger of the shipped leg loops' figures here: pid 0.63 A, ff_pd 1.55 A (reversals as fast
+  # larger of the shipped leg loops' figures here: pid 0.64 A, ff_pd 1.69 A (reversals as fast
   # as the supply allows, its current peaks at each one). The PID with a +-20 V square wave
-  # alternating every 1 ms tick on top passed every other check here, drawing 15.6 A. The legs
-  # swung flat out (the brake check above) draw 2.3 A.
+  # alternating every 1 ms tick on top passed every other check here, drawing 11.5 A. The legs
+  # swung flat out (the brake check above) draw 2.4 A.
   - {name: left motor's RMS current at most 3.0 A, kind: rms, signal: i_l, max: 3.0}
   - {name: right motor's RMS current at most 3.0 A, kind: rms, signal: i_r, max: 3.0}
 plots:

@@ -51,7 +51,7 @@ checks:
   # The paper names its motors (RE 35) but gives no rating; the bound is about 1.5 times the
   # larger of the shipped leg loops' figures here: pid 0.75 A, ff_pd 1.94 A (reversals as fast
   # as the supply allows, its current peaks at each one). The PID with a +-20 V square wave
-  # alternating every 1 ms tick on top passed every other check here, drawing 15.6 A.
+  # alternating every 1 ms tick on top passed every other check here, drawing 11.5 A.
   - {name: left motor's RMS current at most 3.0 A, kind: rms, signal: i_l, max: 3.0}
   - {name: right motor's RMS current at most 3.0 A, kind: rms, signal: i_r, max: 3.0}
 plots:

@@ -30,9 +30,9 @@ checks:
      min: 0.441, max: 0.894}
   # the motors' effort: each motor's RMS current over the run, its winding's heating (I^2 R).
   # The paper names its motors (RE 35) but gives no rating; the bound is about 1.5 times the
-  # larger of the shipped leg loops' figures here: pid 2.91 A, ff_pd 4.76 A (reversals as fast
+  # larger of the shipped leg loops' figures here: pid 2.97 A, ff_pd 4.92 A (reversals as fast
   # as the supply allows, its current peaks at each one). The PID with a +-20 V square wave
-  # alternating every 1 ms tick on top passed every other check here, drawing 13.0 A. (At these
+  # alternating every 1 ms tick on top passed every other check here, drawing 9.9 A. (At these
   # rates the PID's own current is 4 times Fig. 13's.)
   - {name: left motor's RMS current at most 7.0 A, kind: rms, signal: i_l, max: 7.0}
   - {name: right motor's RMS current at most 7.0 A, kind: rms, signal: i_r, max: 7.0}

@@ -15,9 +15,9 @@ checks:
   - {name: turning radius about 0.5 m (+-10 %), kind: turn_radius, signal: x, window: [5, end], min: 0.45, max: 0.55}
   # the motors' effort: each motor's RMS current over the run, its winding's heating (I^2 R).
   # The paper names its motors (RE 35) but gives no rating; the bound is about 1.5 times the
-  # larger of the shipped leg loops' figures here: pid 0.74 A, ff_pd 1.88 A (reversals as fast
+  # larger of the shipped leg loops' figures here: pid 0.75 A, ff_pd 1.94 A (reversals as fast
   # as the supply allows, its current peaks at each one). The PID with a +-20 V square wave
-  # alternating every 1 ms tick on top passed every other check here, drawing 15.5 A.
+  # alternating every 1 ms tick on top passed every other check here, drawing 11.5 A.
   - {name: left motor's RMS current at most 3.0 A, kind: rms, signal: i_l, max: 3.0}
   - {name: right motor's RMS current at most 3.0 A, kind: rms, signal: i_r, max: 3.0}
   # the legs swing at the commanded rates (the radius is the rudder's at this swing): a motor

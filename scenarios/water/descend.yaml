@@ -25,9 +25,9 @@ checks:
      signal: phi_l, window: [end-10, end], min: -0.03, max: 0.10}
   # the motors' effort: each motor's RMS current over the run, its winding's heating (I^2 R).
   # The paper gives no rating for its RE 35 motors; the bound is about 1.5 times the larger of
-  # the shipped leg loops' figures here: pid 0.80 A, ff_pd 1.98 A (under water the legs drive
+  # the shipped leg loops' figures here: pid 0.80 A, ff_pd 1.94 A (under water the legs drive
   # the caudal fins). The PID with a +-20 V square wave alternating every 1 ms tick on top
-  # passed every other check here, drawing 15.7 A.
+  # passed every other check here, drawing 11.5 A.
   - {name: left motor's RMS current at most 3.0 A, kind: rms, signal: i_l, max: 3.0}
   - {name: right motor's RMS current at most 3.0 A, kind: rms, signal: i_r, max: 3.0}
 plots:
