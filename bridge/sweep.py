@@ -225,10 +225,10 @@ def run_point(
     """One point, wherever it runs (a local process, a Dask worker on another host): the
     scenario from its text, the run in a temporary folder (in `scratch`, where given), and that
     folder's files returned as bytes with the summary's checks, metrics and timing."""
-    import socket
     import tempfile
 
     from frobot.bridge.run import run_inproc
+    from frobot.controllers.net import host_name
 
     if _Worker.stopped:
         raise SystemExit("the sweep was interrupted")
@@ -258,7 +258,7 @@ def run_point(
             f"{f['role']} {f['kind'] if f['kind'] != f['role'] else 'fault'} at t = {f['time']:g} s" for f in ended
         ),
         **({"error": s["error"]} if "error" in s else {}),
-        "worker": f"{socket.gethostname()}:{os.getpid()}",
+        "worker": f"{host_name()}:{os.getpid()}",  # (FROBOT_HOST where set, as its summary.json says)
         "files": files,
     }
 

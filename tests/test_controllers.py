@@ -61,18 +61,26 @@ def test_a_new_implementation_plugs_into_a_scenario(tmp_path):
 
 
 def test_an_in_process_run_names_its_host_as_a_host_process_does(tmp_path, monkeypatch):
-    """summary.json's hosts in process: FROBOT_HOST (a container's name for itself) where set,
-    as `frobot controller` and the bridge report it, else the system's name."""
+    """summary.json's hosts in process, and a sweep point's worker: FROBOT_HOST (a container's
+    name for itself) where set, as `frobot controller` and the bridge report it, else the
+    system's name."""
     import socket
+
+    from frobot.bridge import sweep
+
+    omega = Path(__file__).resolve().parents[1] / "scenarios" / "land" / "omega_in_sweep.yaml"
+    (point,) = sweep.point_calls(sweep.plan(omega, ["duration=0.01"], []))[:1]
 
     setpoints = {"omega_in": 1.0, "omega_out": 1.0}
     sc = parse({"duration": 0.01, "controllers": {"motor": {"impl": "pid"}}, "setpoints": setpoints}, "t.yaml")
     monkeypatch.delenv("FROBOT_HOST", raising=False)
     hosts = run_inproc(sc, tmp_path / "plain", quiet=True)["hosts"]
     assert hosts["motor"]["host"] == hosts["plant"]["host"] == socket.gethostname()
+    assert sweep.run_point(**point)["worker"].startswith(f"{socket.gethostname()}:")
     monkeypatch.setenv("FROBOT_HOST", "robot-box")
     hosts = run_inproc(sc, tmp_path / "named", quiet=True)["hosts"]
     assert hosts["motor"]["host"] == hosts["plant"]["host"] == "robot-box"
+    assert sweep.run_point(**point)["worker"].startswith("robot-box:")
 
 
 def test_role_packing_checks_every_output():
