@@ -258,10 +258,13 @@ def _rms(check: Check, t: np.ndarray, y: np.ndarray, *, integral: np.ndarray | N
     however the signal moved between the samples (a chatter the log's interval hides)."""
     if integral is None:
         return float(np.sqrt(np.mean(np.square(y)))), "", {}
-    if len(t) < 2:
-        return None, f"{len(t)} sample in the window: the RMS from {SQUARE_INTEGRALS[check.signal]} needs two", {}
+    name = SQUARE_INTEGRALS[check.signal]
+    if len(t) < 2 or t[-1] <= t[0]:
+        return None, f"{len(t)} sample(s) in the window over no time: the RMS from {name} needs two", {}
+    if np.any(np.diff(integral) < 0.0):  # (a square's integral never falls: not the FMU's)
+        return None, f"{name} falls in the window: it is not the running integral of {check.signal}'s square", {}
     mean_square = (integral[-1] - integral[0]) / (t[-1] - t[0])
-    return float(np.sqrt(max(mean_square, 0.0))), "", {"from": SQUARE_INTEGRALS[check.signal]}
+    return float(np.sqrt(mean_square)), "", {"from": name}
 
 
 def _band(check: Check, t: np.ndarray, y: np.ndarray, **_) -> Measured:

@@ -80,6 +80,32 @@ def test_rms_against_numpy():
     assert run(check("rms", max=5.0, average=1.0), T, square)["value"] == pytest.approx(20.0)
 
 
+def test_rms_of_a_motor_current_is_taken_from_its_square_integral():
+    """rms of i_l with the FMU's i2t_l among the columns: sqrt of i2t's rise over the window
+    over its length, whatever the samples of i_l say (here 0 at every sample, while i2t rises
+    100 A^2 s a second: 10 A, where the samples give 0, as without i2t). A window of one sample,
+    an i2t that falls (no square's integral) or is not finite: no value, a note, a fail."""
+    quiet, rising = np.zeros(len(T)), 100.0 * T
+    c = Check(name="rms i_l", kind="rms", signal="i_l", window=(2.0, 7.0), max=3.0)
+    r = run(c, T, quiet, columns={"i_l": quiet, "i2t_l": rising})
+    assert r["value"] == pytest.approx(10.0, rel=1e-12) and r["from"] == "i2t_l" and not r["passed"]
+    assert r["unit"] == "A"
+    plain = run(c, T, quiet, columns={"i_l": quiet})  # (no i2t_l logged: the samples, as any signal)
+    assert plain["value"] == 0.0 and plain["passed"] and "from" not in plain
+    dt = T[1] - T[0]
+    one = Check(name="rms i_l", kind="rms", signal="i_l", window=(2.0, 2.0 + dt / 3), max=3.0)
+    r = run(one, T, quiet, columns={"i_l": quiet, "i2t_l": rising})
+    assert r["value"] is None and "needs two" in r["note"]
+    falling = rising.copy()
+    falling[3000:] -= 50.0
+    r = run(c, T, quiet, columns={"i_l": quiet, "i2t_l": falling})
+    assert r["value"] is None and "falls" in r["note"]
+    broken = rising.copy()
+    broken[4000] = np.nan
+    r = run(c, T, quiet, columns={"i_l": quiet, "i2t_l": broken})
+    assert r["value"] is None and "i2t_l" in r["note"]
+
+
 def test_period_mean_removes_the_ripple():
     y = 0.5 + 0.2 * np.sin(2 * np.pi * T / 0.8)
     assert run(check("std", window=(2.0, 10.0), average=0.8), T, y)["value"] < 1e-12
@@ -447,10 +473,11 @@ def cases(draw):
     w1 = w0 + draw(st.floats(1e-3, span + 1.0))
     kind = draw(st.sampled_from(CHECK_KINDS))
     lo, hi = sorted([draw(limit), draw(limit)])
+    signal = draw(st.sampled_from(["y", "i_l"]))  # (i_l: an rms takes the FMU's i2t_l, drawn below)
     c = Check(
         name="any",
         kind=kind,
-        signal="y",
+        signal=signal,
         window=(w0, w1),
         min=lo,
         max=hi,
@@ -468,6 +495,13 @@ def cases(draw):
     if n and draw(st.booleans()):  # x, y on a circle of radius 2 where x allows
         with np.errstate(all="ignore"):
             columns["y"] = np.sqrt(np.clip(4 - columns["x"] ** 2, 0, None))
+    if signal == "i_l":
+        columns["i_l"] = y
+        if draw(st.booleans()):  # the running integral of its square, as the FMU's
+            with np.errstate(all="ignore"):
+                columns["i2t_l"] = np.cumsum(np.square(y) * dt)
+        else:  # anything
+            columns["i2t_l"] = np.array(draw(st.lists(any_float, min_size=n, max_size=n)) if n else [], dtype=float)
     return c, t, y, setpoints, columns
 
 
