@@ -126,10 +126,10 @@ def chatter(k: int) -> float:
 def test_i2t_is_the_current_squared_integrated_whatever_the_chatter(fmu3):
     """i2t_l against an independent sum: the chatter above for 0.5 s, the current read every
     10 us (10 us steps, 1 us substeps) and its square summed by the trapezoid rule. i2t_l at
-    1 ms steps (the default 0.1 ms substeps) within 0.2 % of that sum (0.06 % here) (the closed form per
-    substep, back-EMF frozen over it), and 0 at the start. The RMS of the current's samples at
-    every 5th tick, as a log of 5 ms sees it, is a small part of it: what an `rms` check on
-    i_l takes i2t_l for."""
+    1 ms steps (the default 0.1 ms substeps: the closed form per substep, back-EMF frozen over
+    it) within 0.2 % of that sum (0.06 % here), 0 at the start, never falling. The RMS of the
+    current's samples at every 5th tick, as a log of 5 ms sees it, is a small part of it: what
+    an `rms` check on i_l takes i2t_l for."""
     ticks, outputs = 500, ["i_l", "i2t_l"]
     with Plant(fmu3, inputs=["u_motor_l", "u_motor_r"], outputs=outputs, step_size=1e-5,
                parameters={"max_substep": 1e-6}) as p:  # fmt: skip
@@ -141,14 +141,16 @@ def test_i2t_is_the_current_squared_integrated_whatever_the_chatter(fmu3):
     oracle = float(np.trapezoid(np.square(i), dx=1e-5))
     with Plant(fmu3, inputs=["u_motor_l", "u_motor_r"], outputs=outputs) as p:
         assert p.read()[1] == 0.0
-        logged = []
+        logged, rising = [], []
         for k in range(ticks):
             if k % 5 == 0:
                 logged.append(p.read()[0])
             p.set_inputs([chatter(k)] * 2)
             p.step()
+            rising.append(p.read()[1])
         i2t = float(p.read()[1])
     assert i2t == pytest.approx(oracle, rel=2e-3)
+    assert np.all(np.diff(rising) >= 0.0)  # never falls, as no square's integral does
     rms = math.sqrt(i2t / (ticks * 1e-3))
     assert rms > 8.0  # +-20 V across 1.2 Ohm four ticks in five
     assert math.sqrt(np.mean(np.square(logged))) < 0.1 * rms

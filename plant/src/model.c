@@ -164,7 +164,9 @@ static double leg_substep(const Variables *p, double u, double tau_ground, doubl
     const double u_clamped = clamp(u, -p->U_max, p->U_max);
     const double i_ss = (u_clamped - p->k_e * n * *phi_dot) / p->R_motor;
     const double d = *i - i_ss, tau_e = p->L_motor / p->R_motor; /* i(s) = i_ss + d exp(-s / tau_e) */
-    *i2t += i_ss * i_ss * dt + 2.0 * i_ss * d * tau_e * (1.0 - decay) + 0.5 * d * d * tau_e * (1.0 - decay * decay);
+    const double gained = i_ss * i_ss * dt + 2.0 * i_ss * d * tau_e * (1.0 - decay)
+                        + 0.5 * d * d * tau_e * (1.0 - decay * decay);
+    *i2t += fmax(gained, 0.0); /* (>= 0 as a square's integral is: no rounding below 0 lets it fall) */
     *i = i_ss + d * decay;
     const double tau_motor = p->gear_efficiency * n * p->k_t * *i;
     const double J = p->J_leg + n * n * p->J_rotor;
