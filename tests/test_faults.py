@@ -147,7 +147,7 @@ def test_fault_injection_is_refused_in_process(tmp_path):
 def test_a_file_size_limit_mid_run_leaves_whole_rows_and_says_why(tmp_path):
     """A write the system cuts short (here RLIMIT_FSIZE, as a full disk) left 7 of 13 fields of
     a row at the end: the block's part that went in is taken back. Its positive control: the same
-    run without the limit writes every row."""
+    run without the limit writes every row. (About 800 rows fit under the limit.)"""
     scenario = ROOT / "scenarios" / "land" / "constant_swing.yaml"
     args = ["run", str(scenario), "--quiet", "--transport", "inproc", "--no-mcap", "--set", "duration=30"]
     limited, free = tmp_path / "limited", tmp_path / "free"
@@ -160,7 +160,7 @@ def test_a_file_size_limit_mid_run_leaves_whole_rows_and_says_why(tmp_path):
     lines = text.splitlines()
     width = len(lines[0].split(","))
     assert text.endswith("\n"), text[-200:]  # (a row cut in its last field has all its commas)
-    assert all(len(line.split(",")) == width for line in lines) and len(lines) > 1000
+    assert all(len(line.split(",")) == width for line in lines) and len(lines) > 500
     summary = json.loads((limited / "summary.json").read_text())
     assert summary["incomplete"] is True and "File too large" in summary["error"]
     assert subprocess.run(FROBOT + args + ["--out", str(free)], cwd=ROOT).returncode == 0

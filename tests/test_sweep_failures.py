@@ -98,7 +98,8 @@ def test_a_worker_killed_mid_sweep_keeps_the_points_done_with_their_tables(tmp_p
 
 def test_a_point_a_fault_ended_early_is_left_out_of_the_spread(tmp_path):
     """Two points of 2 s, 30 V on the legs; in the second the plant diverges (stiff stops, 10 ms
-    substeps) at 0.12 s and the run ends there: its checks are of 0.12 s of data. Its row says how
+    substeps) at 0.085 s (the currents' square integral, i2t, overflows first; the leg angle would at
+    0.12 s) and the run ends there: its checks are of 0.085 s of data. Its row says how
     far it ran and why; the spread is of the point that ran to its end (before, of both, and the
     table did not say). The first point is the positive control."""
     out = tmp_path / "s"
@@ -111,7 +112,7 @@ def test_a_point_a_fault_ended_early_is_left_out_of_the_spread(tmp_path):
     assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
     rows = table(out)
     assert [(row["point"], row["sim_time_s"], row["faults"]) for row in rows][0] == ("00_k_stop=2000", "2.0", "")
-    assert float(rows[1]["sim_time_s"]) < 1.0 and rows[1]["faults"].startswith("plant fault at t = 0.1")
+    assert float(rows[1]["sim_time_s"]) < 1.0 and rows[1]["faults"].startswith("plant fault at t = 0.085")
     s = json.loads((out / "sweep.json").read_text())
     assert s["cut_short"] == ["01_k_stop=1e+09"] and s["spread"]["check_0"]["n"] == 1
     assert s["spread"]["check_0"]["mean"] == float(rows[0]["check_0"])

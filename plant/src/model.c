@@ -166,7 +166,7 @@ static double leg_substep(const Variables *p, double u, double tau_ground, doubl
     const double d = *i - i_ss, tau_e = p->L_motor / p->R_motor; /* i(s) = i_ss + d exp(-s / tau_e) */
     const double gained = i_ss * i_ss * dt + 2.0 * i_ss * d * tau_e * (1.0 - decay)
                         + 0.5 * d * d * tau_e * (1.0 - decay * decay);
-    *i2t += fmax(gained, 0.0); /* (>= 0 as a square's integral is: no rounding below 0 lets it fall) */
+    *i2t += gained < 0.0 ? 0.0 : gained; /* (>= 0 as a square's integral: no rounding lets it fall; NaN stays NaN) */
     *i = i_ss + d * decay;
     const double tau_motor = p->gear_efficiency * n * p->k_t * *i;
     const double J = p->J_leg + n * n * p->J_rotor;
