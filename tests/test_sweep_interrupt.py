@@ -13,6 +13,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -32,6 +33,25 @@ def sweep(out: Path, *sets: str, runner: tuple[str, str] = ("--jobs", "1")) -> s
         text=True,
         start_new_session=True,  # its own process group, as a terminal's job
     )
+
+
+def stop_after_the_first_point(proc: subprocess.Popen, stop: Callable[[], None]) -> tuple[str, str, float, float]:
+    """The sweep's first point awaited (its PASS line), then `stop()`, and the sweep's output:
+    (stdout, stderr, seconds to the first point, seconds from the stop to the sweep's end). A
+    sweep still running after (a failed assertion, a hang) is killed, its whole group."""
+    started = time.monotonic()
+    try:
+        first = proc.stdout.readline()
+        point_s = time.monotonic() - started  # the first point, with the worker's start
+        assert first.strip() == f"PASS  {NAMES[0]}", first + proc.stderr.read()
+        stopped = time.monotonic()
+        stop()
+        stdout, stderr = proc.communicate(timeout=120)
+        return stdout, stderr, point_s, time.monotonic() - stopped
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
 
 
 def point_folders() -> set[str]:
@@ -55,22 +75,8 @@ def test_an_interrupted_sweep_keeps_the_points_done_and_says_it_has_no_verdict(t
         (out / mine / "summary.json").write_text("{}")
     (out / "sweep.png").write_bytes(b"an earlier plot")
     proc = sweep(out, "duration=600")  # about 8 s a point here: the second is running when the first is done
-    started = time.monotonic()
-    try:
-        first = proc.stdout.readline()
-        point_s = time.monotonic() - started  # the first point, with the worker's start
-        assert first.strip() == f"PASS  {NAMES[0]}", first + proc.stderr.read()
-        signalled = time.monotonic()
-        if to_group:
-            os.killpg(proc.pid, signum)
-        else:
-            proc.send_signal(signum)
-        stdout, stderr = proc.communicate(timeout=120)
-        stopped_s = time.monotonic() - signalled
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+    stop = (lambda: os.killpg(proc.pid, signum)) if to_group else (lambda: proc.send_signal(signum))
+    stdout, stderr, point_s, stopped_s = stop_after_the_first_point(proc, stop)
     assert proc.returncode == 1, stdout + stderr
     assert stdout.startswith("INTERRUPTED  omega_in_sweep: stopped with 1 of 5 points done, no verdict"), stdout
     assert "Traceback" not in stderr, stderr  # neither the sweep's nor a worker's
@@ -93,15 +99,7 @@ def test_ctrl_c_to_a_local_cluster_sweep_ends_it_without_a_traceback_or_a_folder
     before, before_sweeps = point_folders(), sweep_folders()
     out = tmp_path / "cut"
     proc = sweep(out, "duration=600", runner=("--cluster", "local:1"))
-    try:
-        first = proc.stdout.readline()
-        assert first.strip() == f"PASS  {NAMES[0]}", first + proc.stderr.read()
-        os.killpg(proc.pid, signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+    stdout, stderr, _, _ = stop_after_the_first_point(proc, lambda: os.killpg(proc.pid, signal.SIGINT))
     assert proc.returncode == 1, stdout + stderr
     assert stdout.startswith("INTERRUPTED  omega_in_sweep: stopped with 1 of 5 points done, no verdict"), stdout
     assert "Traceback" not in stderr and "KeyboardInterrupt" not in stderr, stderr
