@@ -461,9 +461,11 @@ def run_peers(
     for i in range(pairs):
         if i % 2:
             mine = ours(slow_duration, "zenoh")
-            runs.append((fmpy_zenoh(fmu3, slow_duration), mine))
+            raw = fmpy_zenoh(fmu3, slow_duration)
         else:
-            runs.append((fmpy_zenoh(fmu3, slow_duration), ours(slow_duration, "zenoh")))
+            raw = fmpy_zenoh(fmu3, slow_duration)
+            mine = ours(slow_duration, "zenoh")
+        runs.append((raw, mine))
     ratios = [o["exchange_us"] / r["exchange_us"] for r, o in runs]
     raw, mine = runs[sorted(range(pairs), key=ratios.__getitem__)[pairs // 2]]
     add("fmpy_zenoh", "fmpy loop, raw zenoh-python to a process", raw, mine, "frobot run (Zenoh)")
