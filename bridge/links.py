@@ -649,6 +649,7 @@ class ZenohLink:
     transport = "zenoh"
     RESEND_AFTER = 0.1  # s without a reply before the inputs of the tick are sent again
     STALL = 0.5  # s: a watchdog's 20 ms sleep that took longer was this process not running
+    SETTLE = 3.0  # s the start waits for one of two processes answering for a role to stop
 
     def __init__(
         self,
@@ -855,8 +856,15 @@ class ZenohLink:
         deadline = time.monotonic() + 3.0  # for them all
         info = {}
         for role in self.specs:
-            repliers: dict[tuple[str, str], dict[str, Any]] = {}
-            info[role] = self._info_of(role, deadline, repliers)
+            settle = time.monotonic() + self.SETTLE
+            while True:
+                repliers: dict[tuple[str, str], dict[str, Any]] = {}
+                info[role] = self._info_of(role, deadline, repliers)
+                if len(repliers) <= 1 or time.monotonic() >= settle:
+                    break
+                # two that took the config together: the later one stops once it has seen the
+                # other (controllers/host.py: _alone), which takes it about a second at most
+                time.sleep(0.1)
             if len(repliers) > 1:  # (a --stay one of a run before, one started twice: which would serve?)
                 listed = ", ".join(
                     f"{process_text(r)}{' (took this run)' if r.get('session') == self.session_nonce else ''}"

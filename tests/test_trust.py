@@ -1106,6 +1106,51 @@ def test_a_controller_that_finds_another_answering_for_its_role_stops_naming_it(
     assert said in err, err
 
 
+# a second process that took run `leave`'s motor config (its info says this run's session) and
+# answers for motor, then stops a second after the first ask, as the later of two motors
+# started together does once it has seen the other (controllers/host.py: _alone)
+LEAVING_ANSWER = """
+import sys, json, threading, time, zenoh
+from frobot.controllers.host import fetch_configs
+from frobot.controllers.net import config
+s = zenoh.open(config(connect=[sys.argv[1]]))
+(cfg,) = fetch_configs(s, "leave", "motor", 30.0)
+info = json.dumps({"host": "elsewhere", "pid": 4242, "impl": "pid", "session": cfg["session"],
+                   "declared_at": time.time() + 1e6})
+asked = threading.Event()
+q = s.declare_queryable("frobot/leave/info/motor", lambda query: (query.reply(query.key_expr, info), asked.set()))
+print("ready", flush=True)
+asked.wait()
+time.sleep(1.0)
+q.undeclare()
+print("left", flush=True)
+"""
+
+
+def test_the_start_waits_for_the_later_of_two_that_took_the_run_together_to_stop(tmp_path):
+    """Two motors started together both take the config; the later one stops once it has seen
+    the other, about a second after its token is up. A bridge that asked who serves motor in
+    that second found two and did not start (exit 1, "2 processes answer"), about 1 run in 5 of
+    CI. Now it asks again for up to 3 s before it gives up: here the second answer leaves 1 s
+    after the first ask, and the run starts with the real motor. The control, that two which
+    stay are still refused: the --stay test above, and the one below."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    bridge = start("bridge", SWING, "--out", tmp_path / "leave", "--run-id", "leave", "--listen", endpoint,
+                   "--set", "duration=1", "--set", "checks=[]")  # fmt: skip
+    other = subprocess.Popen([sys.executable, "-c", LEAVING_ANSWER, endpoint], stdout=subprocess.PIPE, text=True)
+    motor = None
+    try:
+        assert other.stdout.readline().strip() == "ready"
+        motor = start("controller", "motor", "--impl", "pid", "--run-id", "leave", "--connect", endpoint)
+        _, err = bridge.communicate(timeout=60)
+        assert other.stdout.readline().strip() == "left"
+        assert motor.wait(timeout=60) == 0
+    finally:
+        end(bridge, other, motor)
+    assert bridge.returncode == 0, err
+    assert summary(tmp_path / "leave")["hosts"]["motor"]["pid"] == motor.pid
+
+
 def test_children_of_frobot_run_die_with_it_even_on_sigkill(tmp_path):
     run = subprocess.Popen(
         FROBOT
