@@ -574,6 +574,7 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
     text = json.dumps(json_schema(), indent=2) + "\n"
     if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)  # (as export-ssp's --out)
         Path(args.out).write_text(text)
     else:
         sys.stdout.write(text)

@@ -658,7 +658,7 @@ def test_top_speed_fails_a_motor_that_reaches_1_m_s_at_other_rates(tmp_path):
         s = run_inproc(
             load(ROOT / "scenarios" / "land" / "top_speed.yaml", sets), tmp_path / impl, quiet=True, mcap=False
         )
-        return {c["name"].split(" (")[0].split(" ")[0]: c for c in s["checks"]}  # top, motor, kick, return, swing
+        return {c["name"].split(" (")[0].split(" ")[0]: c for c in s["checks"]}  # top, kick, return, swing, left, right
 
     for impl, wrong in (("_bang_bang", {"kick", "return"}), ("_square_wave", {"return", "swing"})):
         got = checks(impl)

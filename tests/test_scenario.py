@@ -128,7 +128,7 @@ def test_published_schema_is_current(tmp_path):
     r = subprocess.run([sys.executable, "-m", "frobot.bridge.cli", "schema"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0
     assert r.stdout == SCHEMA_FILE.read_text(), "run: frobot schema --out scenarios/scenario.schema.json"
-    out = tmp_path / "s.json"
+    out = tmp_path / "new" / "s.json"  # (a folder not there yet is made, as export-ssp makes it)
     assert subprocess.run([sys.executable, "-m", "frobot.bridge.cli", "schema", "--out", str(out)]).returncode == 0
     assert out.read_text() == r.stdout
 

@@ -14,7 +14,8 @@ setpoints:
 log: [v, x, phi_l, u_motor_l, i_l]
 checks:
   - {name: top speed about 1 m/s (0.9-1.1), kind: mean, signal: v, window: [end-8, end], min: 0.9, max: 1.1}
-  - {name: motor within its supply, kind: band, signal: u_motor_l, min: -30, max: 30}
+  # (no check of the motor's supply: a command outside +-30 V is a `rejected` fault that ends the
+  # run, and the FMU refuses one, so such a check could not fail)
   # the speed of the commanded swing, not of any swing: a bang-bang at 16 V or a square wave in
   # time reach 1 m/s too, with strokes 54 and 93 % faster than omega_out (the square wave's legs
   # out to 1.08 rad). The PID's strokes run up to 12 % (in) and 15 % (out) fast at these rates.
