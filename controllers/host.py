@@ -54,7 +54,7 @@ import numpy as np
 import zenoh
 
 from frobot.controllers import protocol, scheduling
-from frobot.controllers.net import host_name, json_replies, open_session, process_text, wait_matched
+from frobot.controllers.net import host_name, json_replies, open_session, process_text, replies, wait_matched
 from frobot.controllers.protocol import Rejected, keys
 from frobot.controllers.roles import ROLES
 from frobot.controllers.roles import role as get_role
@@ -704,7 +704,7 @@ def _alone(session: zenoh.Session, k: dict[str, str], roles: list[str], host: Ho
 
 
 def _bridge_alive(session: zenoh.Session, key: str) -> bool:
-    return any(r.ok is not None for r in session.liveliness().get(key, timeout=1.0))
+    return any(r.ok is not None for r in replies(session.liveliness().get, key, 1.0))
 
 
 def _next_bridge(

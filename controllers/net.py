@@ -6,11 +6,12 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import re
 import socket
 import sys
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -149,12 +150,32 @@ def session(conf: zenoh.Config) -> Iterator[zenoh.Session]:
             print(f"frobot: the Zenoh session did not close cleanly: {_reason(e)}", file=sys.stderr, flush=True)
 
 
+def replies(get: Callable[..., Any], key: str, timeout: float, **options: Any) -> Iterator[zenoh.Reply]:
+    """The replies to `get(key, ...)` (a session's get or its liveliness' get) within `timeout` s,
+    by our own clock. Zenoh ends a query at its timeout, but can fail to while the session's receiving
+    is blocked (a subscriber's full FifoChannel): a `--stay` controller's config query waited so
+    for ever, where it could have asked again (controllers/host.py: serve)."""
+    got: queue.SimpleQueue[Any] = queue.SimpleQueue()
+    ended = object()
+    # (called in Zenoh's thread, not in one started for the query: each reply comes before the end)
+    get(key, zenoh.handlers.Callback(got.put, lambda: got.put(ended), indirect=False), timeout=timeout, **options)
+    deadline = time.monotonic() + timeout + 0.1  # (Zenoh's own end first, where it comes)
+    while True:
+        try:
+            reply = got.get(timeout=max(0.0, deadline - time.monotonic()))
+        except queue.Empty:
+            return
+        if reply is ended:
+            return
+        yield reply
+
+
 def json_replies(session: zenoh.Session, key: str, timeout: float) -> Iterator[dict[str, Any]]:
     """The JSON objects answered to a query on `key` within `timeout` s (our config and info
     queries). Every reply, not Zenoh's default of one per key: another replier on the key (a
     stale process; on a plain network anyone) must not hide the real one. A reply that is not a
     JSON object is left out."""
-    for reply in session.get(key, timeout=timeout, consolidation=zenoh.ConsolidationMode.NONE):
+    for reply in replies(session.get, key, timeout, consolidation=zenoh.ConsolidationMode.NONE):
         if reply.ok is None:
             continue
         try:
