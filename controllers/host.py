@@ -800,8 +800,16 @@ def serve(
                     if not stay:
                         break
                     say("waiting for a new bridge (--stay)")
+                    # unsubscribed meanwhile: a new bridge's inputs for another process serving
+                    # our roles would fill the queue, and a full one blocks this session's
+                    # receiving, the new bridge's config replies too (they never came)
+                    inputs.undeclare()
                     cfgs = _next_bridge(session, run_id, roles, wait, host.bridge_session, say)
                     _configure_or_say_why(host, cfgs)
+                    inputs = session.declare_subscriber(f"{k['in']}/{name}", zenoh.handlers.FifoChannel(FIFO))
+                    recv = inputs.recv
+                    if not _bridge_alive(session, k["bridge"]):  # (gone before we listened again)
+                        waker.put(wake_token)
                     if host.name != name:  # (its keys are the old name's)
                         why = f"the new bridge run names this host {host.name!r}, not {name!r}: restart the process"
                         _say_refused(host, cfgs[roles[0]], roles[0], why)

@@ -13,6 +13,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -661,7 +662,6 @@ def test_in_process_in_another_thread_a_step_that_never_returns_is_cut_short_too
     (`frobot sweep --cluster`): no signal reaches it, so the step is cut by an asynchronous
     exception, at its next Python instruction (a loop in Python, one that swallows every
     Exception too). The same deadline fault; the control is the main thread's test above."""
-    import threading
 
     got: dict = {}
     thread = threading.Thread(
@@ -1029,41 +1029,55 @@ def test_a_stay_controller_left_from_a_run_before_is_not_silently_the_one_that_s
     the old one served the run (PASS), the fresh one rejected every input and exited 0, and
     only summary.json's hosts said which was used. Now the one that does not serve is refused,
     naming the one that does (it asked once the run had started, or found the other answering
-    for motor): the fresh one exits 2, the old one waits for the next run (--stay); or, when
-    both answer the bridge's start, the bridge does not start and names both. The control: the
-    first run, with the old one alone, passes."""
+    for motor): the fresh one exits 2, the old one says so and waits for the next run (--stay);
+    or, when both answer the bridge's start, the bridge does not start and names both. The
+    control: the first run, with the old one alone, passes.
+
+    The second run lasts until the loser has spoken. With a 1 s run the old one had said nothing
+    by its end in about 1 run in 3, and with this long one in 6 runs of 10 it never did: waiting
+    for the next bridge it was still subscribed to its inputs, the new bridge sent them there
+    for the fresh one, its queue filled, and a full queue blocks the session's receiving, so the
+    refusals the bridge sent it never arrived (Zenoh traces of both sides). It now unsubscribes
+    while it waits."""
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    run = ["--run-id", "stay", "--listen", endpoint, "--set", "duration=1", "--set", "checks=[]"]
+    run = ["--run-id", "stay", "--listen", endpoint, "--set", "checks=[]"]
     old = start("controller", "motor", "--impl", "pid", "--run-id", "stay", "--connect", endpoint, "--stay")
-    fresh = None
+    fresh = second = None
+    said = {"old": [], "fresh": []}  # each one's stderr lines, as they come
     try:
-        first = frobot("bridge", SWING, "--out", tmp_path / "first", *run)
+        first = frobot("bridge", SWING, "--out", tmp_path / "first", *run, "--set", "duration=1")
         assert first.returncode == 0 and old.poll() is None, first.stderr
         fresh = start("controller", "motor", "--impl", "ff_pd", "--run-id", "stay", "--connect", endpoint)
-        second = frobot("bridge", SWING, "--out", tmp_path / "second", *run)
-        fresh_err = fresh.communicate(timeout=60)[1]
+        for name, p in (("old", old), ("fresh", fresh)):
+            threading.Thread(target=lambda p=p, lines=said[name]: lines.extend(p.stderr), daemon=True).start()
+        second = start("bridge", SWING, "--out", tmp_path / "second", *run, "--set", "duration=600")
+        deadline = time.monotonic() + 30.0
+        while second.poll() is None and fresh.poll() is None and not any("next run" in ln for ln in said["old"]):
+            assert time.monotonic() < deadline, "\n".join(map("".join, said.values()))
+            time.sleep(0.05)
         old_was_running = old.poll() is None
+        second.send_signal(signal.SIGINT)  # (the loser has spoken, or the bridge ended of itself)
+        second_err = second.communicate(timeout=60)[1]
+        fresh.wait(timeout=60)
         old.send_signal(signal.SIGTERM)  # (--stay: it waits for a third run otherwise)
-        old_err = old.communicate(timeout=60)[1]
+        old.wait(timeout=60)
+        time.sleep(0.2)  # (the readers' last lines)
     finally:
-        end(old, fresh)
-    if second.returncode == 1 and "processes answer for motor" in second.stderr:  # (both answered the start)
-        assert f"pid {old.pid} on host" in second.stderr and f"pid {fresh.pid} on host" in second.stderr
-        assert "(impl ff_pd)" in second.stderr and "(impl pid)" in second.stderr, second.stderr
+        end(old, fresh, second)
+    old_err, fresh_err = "".join(said["old"]), "".join(said["fresh"])
+    if second.returncode == 1 and "processes answer for motor" in second_err:  # (both answered the start)
+        assert f"pid {old.pid} on host" in second_err and f"pid {fresh.pid} on host" in second_err
+        assert "(impl ff_pd)" in second_err and "(impl pid)" in second_err, second_err
         return
-    assert second.returncode == 0, second.stderr
+    assert second.returncode == 1 and "interrupted" in second_err.lower(), second_err  # (our SIGINT)
     served = summary(tmp_path / "second")["hosts"]["motor"]
     (winner, loser, loser_err) = (old, fresh, fresh_err) if served["pid"] == old.pid else (fresh, old, old_err)
     assert served["pid"] == winner.pid and served["impl"] == ("pid" if winner is old else "ff_pd"), served
+    assert f"by pid {winner.pid} on host" in loser_err, (loser_err, second_err)
     if loser is fresh:
-        assert f"by pid {winner.pid} on host" in loser_err, (loser_err, second.stderr)
         assert fresh.returncode == 2, fresh_err
-    else:  # the old one waits (--stay), refused, naming the fresh one; or, about 1 run in 3 here, it
-        # has not said so yet when the 1 s run ends (the bridge says it refused it; not looked into)
-        assert old_was_running, old_err
-        said = f"by pid {winner.pid} on host" in old_err and "waiting for the next run (--stay)" in old_err
-        not_yet = old_err.rstrip().endswith("waiting for a new bridge (--stay)") and "refused" in second.stderr
-        assert said or not_yet, (old_err, second.stderr)
+    else:
+        assert old_was_running and "waiting for the next run (--stay)" in old_err, old_err
 
 
 # a process that answers for motor on run `both` (as a stale one of another host would), once
