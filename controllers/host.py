@@ -805,9 +805,11 @@ def serve(
                     # receiving, the new bridge's config replies too (they never came)
                     inputs.undeclare()
                     cfgs = _next_bridge(session, run_id, roles, wait, host.bridge_session, say)
-                    _configure_or_say_why(host, cfgs)
+                    # (before our info says this run: the bridge may start at once, and its first
+                    # input must find us listening)
                     inputs = session.declare_subscriber(f"{k['in']}/{name}", zenoh.handlers.FifoChannel(FIFO))
                     recv = inputs.recv
+                    _configure_or_say_why(host, cfgs)
                     if not _bridge_alive(session, k["bridge"]):  # (gone before we listened again)
                         waker.put(wake_token)
                     if host.name != name:  # (its keys are the old name's)
