@@ -853,17 +853,26 @@ class ZenohLink:
                     flush=True,
                 )
             time.sleep(0.01)
-        deadline = time.monotonic() + 3.0  # for them all
         info = {}
         for role in self.specs:
-            settle = time.monotonic() + self.SETTLE
+            settle, said = time.monotonic() + self.SETTLE, False
             while True:
+                # each ask in full (up to 2 s for the last answer): a process that answers late
+                # is still there, and must not pass for one that has gone
                 repliers: dict[tuple[str, str], dict[str, Any]] = {}
-                info[role] = self._info_of(role, deadline, repliers)
+                info[role] = self._info_of(role, time.monotonic() + 3.0, repliers)
                 if len(repliers) <= 1 or time.monotonic() >= settle:
                     break
                 # two that took the config together: the later one stops once it has seen the
                 # other (controllers/host.py: _alone), which takes it about a second at most
+                if self.announce and not said:
+                    said = True
+                    print(
+                        f"  {len(repliers)} processes answer for {role}: "
+                        f"waiting up to {self.SETTLE:g} s for one to stop",
+                        file=sys.stderr,
+                        flush=True,
+                    )
                 time.sleep(0.1)
             if len(repliers) > 1:  # (a --stay one of a run before, one started twice: which would serve?)
                 listed = ", ".join(

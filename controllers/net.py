@@ -157,7 +157,8 @@ def replies(get: Callable[..., Any], key: str, timeout: float, **options: Any) -
     for ever, where it could have asked again (controllers/host.py: serve)."""
     got: queue.SimpleQueue[Any] = queue.SimpleQueue()
     ended = object()
-    # (called in Zenoh's thread, not in one started for the query: each reply comes before the end)
+    # (called in Zenoh's thread, not in one started for the query: each reply comes before the
+    # end. `indirect` is marked unstable in zenoh-python 1.10, which pyproject.toml pins)
     get(key, zenoh.handlers.Callback(got.put, lambda: got.put(ended), indirect=False), timeout=timeout, **options)
     deadline = time.monotonic() + timeout + 0.1  # (Zenoh's own end first, where it comes)
     while True:

@@ -1033,12 +1033,13 @@ def test_a_stay_controller_left_from_a_run_before_is_not_silently_the_one_that_s
     or, when both answer the bridge's start, the bridge does not start and names both. The
     control: the first run, with the old one alone, passes.
 
-    The second run lasts until the loser has spoken. With a 1 s run the old one had said nothing
-    by its end in about 1 run in 3, and with this long one in 6 runs of 10 it never did: waiting
-    for the next bridge it was still subscribed to its inputs, the new bridge sent them there
-    for the fresh one, its queue filled, and a full queue blocks the session's receiving, so the
-    refusals the bridge sent it never arrived (Zenoh traces of both sides). It now unsubscribes
-    while it waits."""
+    The second run lasts until the loser has spoken and the run has started. With a 1 s run the
+    old one had said nothing by its end in about 1 run in 3, and with this long one it never did
+    in 6 runs of 10 on one machine (on another it passed 7 of 7 so: it depends on when the old
+    one's session links up again): waiting for the next bridge it was still subscribed to its inputs,
+    the new bridge sent them there for the fresh one, its queue filled, and a full queue blocks
+    the session's receiving, so the refusals the bridge sent it never arrived (Zenoh traces of
+    both sides). It now unsubscribes while it waits."""
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     run = ["--run-id", "stay", "--listen", endpoint, "--set", "checks=[]"]
     old = start("controller", "motor", "--impl", "pid", "--run-id", "stay", "--connect", endpoint, "--stay")
@@ -1052,11 +1053,17 @@ def test_a_stay_controller_left_from_a_run_before_is_not_silently_the_one_that_s
             threading.Thread(target=lambda p=p, lines=said[name]: lines.extend(p.stderr), daemon=True).start()
         second = start("bridge", SWING, "--out", tmp_path / "second", *run, "--set", "duration=600")
         deadline = time.monotonic() + 30.0
-        while second.poll() is None and fresh.poll() is None and not any("next run" in ln for ln in said["old"]):
-            assert time.monotonic() < deadline, "\n".join(map("".join, said.values()))
+        csv = tmp_path / "second" / "timeseries.csv"
+
+        def spoken() -> bool:  # the loser has said so, and the run has started (its ticks are written)
+            lost = fresh.poll() is not None or any("next run" in ln for ln in said["old"])
+            return lost and csv.exists() and csv.stat().st_size > 2000
+
+        while second.poll() is None and not spoken():
+            assert time.monotonic() < deadline, "neither motor said it lost:\n" + "\n".join(map("".join, said.values()))
             time.sleep(0.05)
         old_was_running = old.poll() is None
-        second.send_signal(signal.SIGINT)  # (the loser has spoken, or the bridge ended of itself)
+        second.send_signal(signal.SIGINT)  # (or the bridge ended of itself: both answered the start)
         second_err = second.communicate(timeout=60)[1]
         fresh.wait(timeout=60)
         old.send_signal(signal.SIGTERM)  # (--stay: it waits for a third run otherwise)
@@ -1121,9 +1128,10 @@ def test_a_controller_that_finds_another_answering_for_its_role_stops_naming_it(
 
 
 # a second process that took run `leave`'s motor config (its info says this run's session) and
-# answers for motor, then stops a second after the first ask, as the later of two motors
-# started together does once it has seen the other (controllers/host.py: _alone)
-LEAVING_ANSWER = """
+# answers for motor, after argv[3] s; it stops argv[2] s after the first ask ("never": it stays),
+# as the later of two motors started together does once it has seen the other (controllers/
+# host.py: _alone). Its declared_at is later than any real one's, so the real motor serves on.
+SECOND_TAKER = """
 import sys, json, threading, time, zenoh
 from frobot.controllers.host import fetch_configs
 from frobot.controllers.net import config
@@ -1132,37 +1140,53 @@ s = zenoh.open(config(connect=[sys.argv[1]]))
 info = json.dumps({"host": "elsewhere", "pid": 4242, "impl": "pid", "session": cfg["session"],
                    "declared_at": time.time() + 1e6})
 asked = threading.Event()
-q = s.declare_queryable("frobot/leave/info/motor", lambda query: (query.reply(query.key_expr, info), asked.set()))
+def answer(query):
+    asked.set()
+    time.sleep(float(sys.argv[3]))
+    query.reply(query.key_expr, info)
+q = s.declare_queryable("frobot/leave/info/motor", answer)
 print("ready", flush=True)
 asked.wait()
-time.sleep(1.0)
-q.undeclare()
-print("left", flush=True)
+if sys.argv[2] != "never":
+    time.sleep(float(sys.argv[2]))
+    q.undeclare()
+    print("left", flush=True)
+sys.stdin.read()
 """
 
 
-def test_the_start_waits_for_the_later_of_two_that_took_the_run_together_to_stop(tmp_path):
+@pytest.mark.parametrize("leave, late", [("1.0", "0"), ("never", "0"), ("never", "0.3")])
+def test_the_start_waits_for_the_later_of_two_that_took_the_run_together_to_stop(tmp_path, leave, late):
     """Two motors started together both take the config; the later one stops once it has seen
     the other, about a second after its token is up. A bridge that asked who serves motor in
     that second found two and did not start (exit 1, "2 processes answer"), about 1 run in 5 of
-    CI. Now it asks again for up to 3 s before it gives up: here the second answer leaves 1 s
-    after the first ask, and the run starts with the real motor. The control, that two which
-    stay are still refused: the --stay test above, and the one below."""
+    CI. Now it asks again for up to 3 s before it gives up: a second answer that leaves 1 s
+    after the first ask leaves the real motor serving (exit 0). One that stays is refused, both
+    named, after those 3 s; so is one that stays answering 0.3 s late (a helper's review found
+    the first version of this taking a late answer for a process gone)."""
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     bridge = start("bridge", SWING, "--out", tmp_path / "leave", "--run-id", "leave", "--listen", endpoint,
                    "--set", "duration=1", "--set", "checks=[]")  # fmt: skip
-    other = subprocess.Popen([sys.executable, "-c", LEAVING_ANSWER, endpoint], stdout=subprocess.PIPE, text=True)
+    other = subprocess.Popen(
+        [sys.executable, "-c", SECOND_TAKER, endpoint, leave, late], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+        text=True,
+    )  # fmt: skip
     motor = None
     try:
         assert other.stdout.readline().strip() == "ready"
         motor = start("controller", "motor", "--impl", "pid", "--run-id", "leave", "--connect", endpoint)
         _, err = bridge.communicate(timeout=60)
-        assert other.stdout.readline().strip() == "left"
         assert motor.wait(timeout=60) == 0
     finally:
         end(bridge, other, motor)
-    assert bridge.returncode == 0, err
-    assert summary(tmp_path / "leave")["hosts"]["motor"]["pid"] == motor.pid
+    if leave != "never":
+        assert bridge.returncode == 0, err
+        assert summary(tmp_path / "leave")["hosts"]["motor"]["pid"] == motor.pid
+        assert "2 processes answer for motor: waiting up to 3 s for one to stop" in err, err
+    else:
+        assert bridge.returncode == 1, err
+        said = "2 processes answer for motor on run 'leave': "
+        assert said in err and "pid 4242 on host 'elsewhere'" in err and f"pid {motor.pid} on host" in err, err
 
 
 def test_children_of_frobot_run_die_with_it_even_on_sigkill(tmp_path):
