@@ -152,9 +152,9 @@ def session(conf: zenoh.Config) -> Iterator[zenoh.Session]:
 
 def replies(get: Callable[..., Any], key: str, timeout: float, **options: Any) -> Iterator[zenoh.Reply]:
     """The replies to `get(key, ...)` (a session's get or its liveliness' get) within `timeout` s,
-    by our own clock. Zenoh ends a query at its timeout, but can fail to while the session's receiving
-    is blocked (a subscriber's full FifoChannel): a `--stay` controller's config query waited so
-    for ever, where it could have asked again (controllers/host.py: serve)."""
+    by our own clock. Zenoh ends a query at its timeout, but can fail to while the session's
+    receiving is blocked (a subscriber's full FifoChannel): a `--stay` controller's config query
+    waited so for ever, where it could have asked again (controllers/host.py: serve)."""
     got: queue.SimpleQueue[Any] = queue.SimpleQueue()
     ended = object()
     # (called in Zenoh's thread, not in one started for the query: each reply comes before the
