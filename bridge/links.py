@@ -650,6 +650,7 @@ class ZenohLink:
     RESEND_AFTER = 0.1  # s without a reply before the inputs of the tick are sent again
     STALL = 0.5  # s: a watchdog's 20 ms sleep that took longer was this process not running
     SETTLE = 3.0  # s the start waits for one of two processes answering for a role to stop
+    ASK_WAIT = 2.0  # s an info query at the start waits for its last answer
 
     def __init__(
         self,
@@ -853,19 +854,22 @@ class ZenohLink:
                     flush=True,
                 )
             time.sleep(0.01)
+        deadline = time.monotonic() + 3.0  # for a --stay host to take this run's config, for them all
         info = {}
         for role in self.specs:
-            settle, said = time.monotonic() + self.SETTLE, False
+            settle, said, contested, clean = time.monotonic() + self.SETTLE, False, False, 0
             while True:
-                # each ask in full (up to 2 s for the last answer): a process that answers late
-                # is still there, and must not pass for one that has gone
                 repliers: dict[tuple[str, str], dict[str, Any]] = {}
-                info[role] = self._info_of(role, time.monotonic() + 3.0, repliers)
-                if len(repliers) <= 1 or time.monotonic() >= settle:
+                info[role] = self._info_of(role, deadline, repliers)
+                contested = contested or len(repliers) > 1
+                clean = clean + 1 if len(repliers) <= 1 else 0
+                # of two that answered, one gone is one not heard twice running (a stalled one may
+                # miss an ask)
+                if not contested or clean >= 2 or time.monotonic() >= settle:
                     break
                 # two that took the config together: the later one stops once it has seen the
                 # other (controllers/host.py: _alone), which takes it about a second at most
-                if self.announce and not said:
+                if self.announce and not said and len(repliers) > 1:
                     said = True
                     print(
                         f"  {len(repliers)} processes answer for {role}: "
@@ -913,8 +917,9 @@ class ZenohLink:
         second replier on the key). `repliers`: every process that answered, by host and pid."""
         info: dict[str, Any] = {"host": "?", "impl": "?", "transport": "zenoh"}
         while True:
-            wait = min(2.0, max(0.05, deadline - time.monotonic()))
-            for got in json_replies(self.session, f"{self.k['info']}/{role}", wait):
+            # an ask ends with its last answer: this long only for a process answering late, which
+            # is there all the same (past `deadline` too: a second replier must not go unseen)
+            for got in json_replies(self.session, f"{self.k['info']}/{role}", self.ASK_WAIT):
                 if repliers is not None:
                     repliers[(str(got.get("host")), str(got.get("pid")))] = got
                 if info.get("session") != self.session_nonce:

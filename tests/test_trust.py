@@ -1128,9 +1128,10 @@ def test_a_controller_that_finds_another_answering_for_its_role_stops_naming_it(
 
 
 # a second process that took run `leave`'s motor config (its info says this run's session) and
-# answers for motor, after argv[3] s; it stops argv[2] s after the first ask ("never": it stays),
-# as the later of two motors started together does once it has seen the other (controllers/
-# host.py: _alone). Its declared_at is later than any real one's, so the real motor serves on.
+# answers for motor, after argv[3] s, but not the argv[4]th ask (0: every one); it stops argv[2]
+# s after the first ask ("never": it stays), as the later of two motors started together does
+# once it has seen the other (controllers/host.py: _alone). Its declared_at is later than any
+# real one's, so the real motor serves on.
 SECOND_TAKER = """
 import sys, json, threading, time, zenoh
 from frobot.controllers.host import fetch_configs
@@ -1139,11 +1140,13 @@ s = zenoh.open(config(connect=[sys.argv[1]]))
 (cfg,) = fetch_configs(s, "leave", "motor", 30.0)
 info = json.dumps({"host": "elsewhere", "pid": 4242, "impl": "pid", "session": cfg["session"],
                    "declared_at": time.time() + 1e6})
-asked = threading.Event()
+asked, n = threading.Event(), [0]
 def answer(query):
     asked.set()
+    n[0] += 1
     time.sleep(float(sys.argv[3]))
-    query.reply(query.key_expr, info)
+    if n[0] != int(sys.argv[4]):
+        query.reply(query.key_expr, info)
 q = s.declare_queryable("frobot/leave/info/motor", answer)
 print("ready", flush=True)
 asked.wait()
@@ -1155,22 +1158,23 @@ sys.stdin.read()
 """
 
 
-@pytest.mark.parametrize("leave, late", [("1.0", "0"), ("never", "0"), ("never", "0.3")])
-def test_the_start_waits_for_the_later_of_two_that_took_the_run_together_to_stop(tmp_path, leave, late):
+@pytest.mark.parametrize(
+    "leave, late, skip", [("1.0", "0", "0"), ("never", "0", "0"), ("never", "0.3", "0"), ("never", "0", "3")]
+)
+def test_the_start_waits_for_the_later_of_two_that_took_the_run_together_to_stop(tmp_path, leave, late, skip):
     """Two motors started together both take the config; the later one stops once it has seen
     the other, about a second after its token is up. A bridge that asked who serves motor in
     that second found two and did not start (exit 1, "2 processes answer"), about 1 run in 5 of
     CI. Now it asks again for up to 3 s before it gives up: a second answer that leaves 1 s
     after the first ask leaves the real motor serving (exit 0). One that stays is refused, both
-    named, after those 3 s; so is one that stays answering 0.3 s late (a helper's review found
-    the first version of this taking a late answer for a process gone)."""
+    named, after those 3 s; so is one that stays answering 0.3 s late, and one that stays but
+    misses one ask, its third (helpers' reviews found a first version taking either for a
+    process gone: now a process has gone when two asks running do not hear it)."""
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     bridge = start("bridge", SWING, "--out", tmp_path / "leave", "--run-id", "leave", "--listen", endpoint,
                    "--set", "duration=1", "--set", "checks=[]")  # fmt: skip
-    other = subprocess.Popen(
-        [sys.executable, "-c", SECOND_TAKER, endpoint, leave, late], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-        text=True,
-    )  # fmt: skip
+    taker = [sys.executable, "-c", SECOND_TAKER, endpoint, leave, late, skip]
+    other = subprocess.Popen(taker, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     motor = None
     try:
         assert other.stdout.readline().strip() == "ready"
