@@ -29,7 +29,7 @@ import zenoh
 from frobot.bridge.scenario import ControllerSpec, Faults
 from frobot.bridge.step_watch import StepOverran, StepWatch
 from frobot.controllers import protocol
-from frobot.controllers.net import ConfigError, host_name, json_replies, process_text, replies
+from frobot.controllers.net import ConfigError, host_name, json_replies, process_text, token_held
 from frobot.controllers.protocol import keys
 from frobot.controllers.roles import ROLES
 from frobot.controllers.sdk import BadOutputs, described, has_step_vector, implementation
@@ -56,7 +56,7 @@ class RunIdBusy(ConfigError):
 def bridge_holding(session: zenoh.Session, run_id: str, timeout: float = 1.0) -> str | None:
     """Who holds the run's bridge token on this network ("host H, pid P"), or None."""
     k = keys(run_id)
-    if not any(r.ok is not None for r in replies(session.liveliness().get, k["bridge"], timeout)):
+    if not token_held(session, k["bridge"], timeout):
         return None
     for info in json_replies(session, f"{k['info']}/plant", timeout):
         return protocol.printable(f"host {info.get('host')!s:.64}, pid {info.get('pid')!s:.16}")

@@ -54,7 +54,7 @@ import numpy as np
 import zenoh
 
 from frobot.controllers import protocol, scheduling
-from frobot.controllers.net import host_name, json_replies, open_session, process_text, replies, wait_matched
+from frobot.controllers.net import host_name, json_replies, open_session, process_text, token_held, wait_matched
 from frobot.controllers.protocol import Rejected, keys
 from frobot.controllers.roles import ROLES
 from frobot.controllers.roles import role as get_role
@@ -703,10 +703,6 @@ def _alone(session: zenoh.Session, k: dict[str, str], roles: list[str], host: Ho
             )
 
 
-def _bridge_alive(session: zenoh.Session, key: str) -> bool:
-    return any(r.ok is not None for r in replies(session.liveliness().get, key, 1.0))
-
-
 def _next_bridge(
     session: zenoh.Session, run_id: str, roles: list[str], wait: float, old: int | None, say: Callable[..., None]
 ) -> dict[str, dict[str, Any]]:
@@ -768,7 +764,11 @@ def serve(
             cfgs = _next_bridge(session, run_id, roles, wait, e.session, say)
         _configure_or_say_why(host, cfgs)
         name = host.name
-        inputs = session.declare_subscriber(f"{k['in']}/{name}", zenoh.handlers.FifoChannel(FIFO))
+
+        def listen() -> zenoh.Subscriber:
+            return session.declare_subscriber(f"{k['in']}/{name}", zenoh.handlers.FifoChannel(FIFO))
+
+        inputs = listen()
         # the bridge's token going wakes the loop: a put local to this session, carrying a random
         # token no remote sender can know
         wake_token = os.urandom(16)
@@ -794,7 +794,7 @@ def serve(
             while True:
                 payload = recv().payload.to_bytes()
                 if payload == wake_token:
-                    if _bridge_alive(session, k["bridge"]):
+                    if token_held(session, k["bridge"]):
                         continue  # another bridge holds the run: its first message reconfigures us
                     say(f"the bridge of run {run_id!r} is gone (session {host.bridge_session:#x})")
                     if not stay:
@@ -807,10 +807,10 @@ def serve(
                     cfgs = _next_bridge(session, run_id, roles, wait, host.bridge_session, say)
                     # (before our info says this run: the bridge may start at once, and its first
                     # input must find us listening)
-                    inputs = session.declare_subscriber(f"{k['in']}/{name}", zenoh.handlers.FifoChannel(FIFO))
+                    inputs = listen()
                     recv = inputs.recv
                     _configure_or_say_why(host, cfgs)
-                    if not _bridge_alive(session, k["bridge"]):  # (gone before we listened again)
+                    if not token_held(session, k["bridge"]):  # (gone before we listened again)
                         waker.put(wake_token)
                     if host.name != name:  # (its keys are the old name's)
                         why = f"the new bridge run names this host {host.name!r}, not {name!r}: restart the process"

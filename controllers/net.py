@@ -171,6 +171,11 @@ def replies(get: Callable[..., Any], key: str, timeout: float, **options: Any) -
         yield reply
 
 
+def token_held(session: zenoh.Session, key: str, timeout: float = 1.0) -> bool:
+    """Whether a liveliness token on `key` is held, as far as this session sees within `timeout` s."""
+    return any(r.ok is not None for r in replies(session.liveliness().get, key, timeout))
+
+
 def json_replies(session: zenoh.Session, key: str, timeout: float) -> Iterator[dict[str, Any]]:
     """The JSON objects answered to a query on `key` within `timeout` s (our config and info
     queries). Every reply, not Zenoh's default of one per key: another replier on the key (a

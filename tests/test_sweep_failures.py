@@ -98,8 +98,8 @@ def test_a_worker_killed_mid_sweep_keeps_the_points_done_with_their_tables(tmp_p
 
 def test_a_point_a_fault_ended_early_is_left_out_of_the_spread(tmp_path):
     """Two points of 2 s, 30 V on the legs; in the second the plant diverges (stiff stops, 10 ms
-    substeps) at 0.085 s (the currents' square integral, i2t, overflows first; the leg angle would at
-    0.12 s) and the run ends there: its checks are of 0.085 s of data. Its row says how
+    substeps) at 0.085 s (the currents' square integral, i2t, overflows first; the leg angle
+    would at 0.12 s) and the run ends there: its checks are of 0.085 s of data. Its row says how
     far it ran and why; the spread is of the point that ran to its end (before, of both, and the
     table did not say). The first point is the positive control."""
     out = tmp_path / "s"
