@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import statistics
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -11,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from frobot.bench.memory import bridge_memory, print_memory
-from frobot.bench.peers import print_peers, rtfs, run_peers
+from frobot.bench.peers import part0_pairs, print_part0, print_peers, rtfs, run_peers
 from frobot.bench.realtime_land import print_realtime_land, realtime_land
 
 INPUTS = ["u_motor_l", "u_motor_r", "rudder", "brake"]
@@ -603,10 +604,16 @@ def run_all(quick: bool = False) -> dict:
     paths = inproc_paths(
         fmu3, duration=dur if quick else load(FIGURE8).duration, scenario=FIGURE8, repeats=2 if quick else 3
     )
-    peer = run_peers(fmu3, fmu2, duration=dur, slow_duration=1.0 if quick else 3.0, pairs=3 if quick else 5)
+    peer = run_peers(
+        fmu3,
+        fmu2,
+        duration=dur,
+        slow_duration=1.0 if quick else 3.0,
+        pairs=3 if quick else 5,
+        pinned_pairs=3 if quick else 9,
+    )
     ctrl = controller_costs(1000 if quick else 5000)
     bound = figure8_bound(paths["bare"], ctrl)
-    raw = peer["rows"]["fmpy_zenoh"]
     api = fmpy_api_loop(fmu3, duration=dur / 2)
     cosim_us = libcosim_step(fmu2, steps=5000 if quick else 20000)
     cores = os.cpu_count() or 1
@@ -617,16 +624,7 @@ def run_all(quick: bool = False) -> dict:
         f"   p99 {rtt['p99_us']:7.1f} us"
         f"   CPU per round trip: {rtt['cpu_us']['pinger']:.0f} + {rtt['cpu_us']['echo']:.0f} us"
     )
-    print(
-        f"  raw zenoh-python loop: fmpy + the motor PID in a process, same settings, constant_swing  "
-        f"mean {raw['exchange_us']:7.1f} us a tick"
-    )
-    print(
-        f"  ours on the same work (constant_swing, 1 controller process, {peer['slow_duration_s']:g} s)"
-        f"                  mean {raw['ours_exchange_us']:7.1f} us a tick"
-        f"   ({raw['ours_exchange_us'] / raw['exchange_us']:.2f}x the raw loop, the median of "
-        f"{', '.join(f'{v:.2f}' for v in raw['pair_ratios'])} in pairs of runs; target 1.1x)"
-    )
+    print_part0(peer["part0"])
     for n, us in ex.items():
         c = cpu[n]
         print(
@@ -740,8 +738,10 @@ def run_all(quick: bool = False) -> dict:
         "figure8_inproc_bound_rtf": bound,
         "peers": rtfs(peer),
         "peers_detail": peer,
-        "exchange_raw_zenoh_us": raw["exchange_us"],
-        "exchange_1_over_raw": raw["ours_exchange_us"] / raw["exchange_us"],
+        # issue 19 part 0: the pinned pairs where there are 2 CPUs
+        "exchange_raw_zenoh_us": statistics.median(part0_pairs(peer["part0"])["raw_us"]),
+        "exchange_1_over_raw": part0_pairs(peer["part0"])["ratio"],
+        "exchange_1_over_raw_unpinned": peer["part0"]["unpinned"]["ratio"],
         "libcosim_us_per_step": cosim_us,
         "realtime": rt,
         "realtime_duration_s": rt_s,

@@ -24,11 +24,14 @@ processes.
 from __future__ import annotations
 
 import os
+import statistics
 import struct
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager, nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -171,9 +174,10 @@ def _serve_zenoh(endpoint: str) -> None:
         token.undeclare()
 
 
-def fmpy_zenoh(fmu: str | Path, duration: float) -> dict[str, Any]:
+def fmpy_zenoh(fmu: str | Path, duration: float, controller_cpus: set[int] | None = None) -> dict[str, Any]:
     """The fmpy loop with the motor PID in another process over raw zenoh-python: one put of
-    the inputs, one reply, per tick (as the bridge's exchange with one controller)."""
+    the inputs, one reply, per tick (as the bridge's exchange with one controller).
+    controller_cpus: where that process may run (None: where this one may)."""
     import zenoh
 
     from frobot.controllers.net import config, free_tcp_port
@@ -186,6 +190,8 @@ def fmpy_zenoh(fmu: str | Path, duration: float) -> dict[str, Any]:
         pub = s.declare_publisher("peers/in", express=True)
         sub = s.declare_subscriber("peers/cmd", zenoh.handlers.FifoChannel(4096))
         proc = subprocess.Popen([sys.executable, "-m", "frobot.bench.peers", "zenoh", endpoint])
+        if controller_cpus is not None:  # (as bridge/run.py's child: before its threads start)
+            os.sched_setaffinity(proc.pid, controller_cpus)
         plant = _Fmu(fmu)
         try:
             alive.recv()
@@ -367,19 +373,22 @@ def open_loop(fmu2: str | Path, steps: int) -> dict[str, float]:
 # --- ours, and the comparison --------------------------------------------------------------------
 
 
-def ours(duration: float, transport: str, repeats: int = 1) -> dict[str, Any]:
-    """constant_swing with `frobot run` over Zenoh (one controller process) or in-process (the
-    best of `repeats`): real-time factor, the mean exchange, and the logged commands and x."""
+def ours(duration: float, transport: str, repeats: int = 1, controller_cpus: set[int] | None = None) -> dict[str, Any]:
+    """constant_swing with `frobot run` over Zenoh (one controller process, on controller_cpus
+    when given) or in-process (the best of `repeats`): real-time factor, the mean exchange, and
+    the logged commands and x."""
     from frobot.bridge.run import run_inproc, run_local
     from frobot.bridge.scenario import load
 
     sc = load(SCENARIO, [f"duration={duration}", "checks=[]", "plots=[]"])
-    run = run_local if transport == "zenoh" else run_inproc
     best: dict[str, Any] = {"rtf": 0.0}
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(repeats):
             folder = Path(tmp) / str(i)
-            timing = run(sc, folder, quiet=True)["timing"]
+            if transport == "zenoh":
+                timing = run_local(sc, folder, quiet=True, controller_cpus=controller_cpus)["timing"]
+            else:
+                timing = run_inproc(sc, folder, quiet=True)["timing"]
             if timing["real_time_factor"] <= best["rtf"]:
                 continue
             with open(folder / "timeseries.csv") as f:
@@ -403,12 +412,86 @@ def identical(peer: dict[str, Any], ref: dict[str, Any]) -> bool:
     return theirs.shape == ours_u.shape and np.array_equal(theirs, ours_u) and peer["x_end"] == ref["x_end"]
 
 
+def two_cpus() -> tuple[int, int] | None:
+    """The first two CPUs this process may run on; None when it has one."""
+    cpus = sorted(os.sched_getaffinity(0))
+    return (cpus[0], cpus[1]) if len(cpus) >= 2 else None
+
+
+def _threads() -> list[int]:
+    return [int(t.name) for t in Path("/proc/self/task").iterdir()]
+
+
+@contextmanager
+def on_cpu(cpu: int) -> Iterator[None]:
+    """Every thread of this process (Zenoh's too) on `cpu` meanwhile; afterwards each on the
+    CPUs it had, and a thread started meanwhile on those this one had."""
+    mine = os.sched_getaffinity(0)
+    before: dict[int, set[int]] = {}
+    for tid in _threads():
+        try:
+            before[tid] = os.sched_getaffinity(tid)
+            os.sched_setaffinity(tid, {cpu})
+        except ProcessLookupError:  # (a thread that ended meanwhile)
+            pass
+    try:
+        yield
+    finally:
+        for tid in _threads():
+            try:
+                os.sched_setaffinity(tid, before.get(tid, mine))
+            except ProcessLookupError:
+                pass
+
+
+def exchange_pairs(fmu: str | Path, duration: float, pairs: int, cpus: tuple[int, int] | None = None) -> dict[str, Any]:
+    """Issue 19 part 0's figure: the raw zenoh loop and ours over Zenoh (constant_swing,
+    `duration` s each) in turn, `pairs` times, every other pair with ours first so that a drift
+    of the machine's speed favours neither; the mean exchange of each, us, their ratios (ours
+    over raw) and the median ratio. cpus: (the bridge's, the controller's) for both loops, each
+    process on its own CPU (None: where the scheduler puts them). "median_pair": the pair of the
+    median ratio, (raw, ours), their whole results; "identical": every pair computed the same
+    commands bit for bit."""
+    runs = []
+    with on_cpu(cpus[0]) if cpus else nullcontext():
+        controller = {cpus[1]} if cpus else None
+        for i in range(pairs):
+            if i % 2:
+                mine = ours(duration, "zenoh", controller_cpus=controller)
+                raw = fmpy_zenoh(fmu, duration, controller)
+            else:
+                raw = fmpy_zenoh(fmu, duration, controller)
+                mine = ours(duration, "zenoh", controller_cpus=controller)
+            runs.append((raw, mine))
+    ratios = [o["exchange_us"] / r["exchange_us"] for r, o in runs]
+    median = sorted(range(pairs), key=ratios.__getitem__)[pairs // 2]
+    return {
+        "cpus": list(cpus) if cpus else None,
+        "duration_s": duration,
+        "raw_us": [r["exchange_us"] for r, _ in runs],
+        "ours_us": [o["exchange_us"] for _, o in runs],
+        "pair_ratios": ratios,
+        "ratio": statistics.median(ratios),
+        "identical": all(identical(r, o) for r, o in runs),
+        "median_pair": runs[median],
+    }
+
+
 def run_peers(
-    fmu3: str | Path, fmu2: str | Path, duration: float = 10.0, slow_duration: float = 3.0, pairs: int = 5
+    fmu3: str | Path,
+    fmu2: str | Path,
+    duration: float = 10.0,
+    slow_duration: float = 3.0,
+    pairs: int = 5,
+    pinned_pairs: int = 9,
 ) -> dict[str, Any]:
     """Every peer and ours on constant_swing, side by side; mosaik over processes (about 1x real
     time) and ours over Zenoh for the slow ones run `slow_duration` s, the rest `duration` s.
-    `pairs`: runs of the raw zenoh loop, each beside one of ours (issue 19 part 0's figure)."""
+    `pairs`: runs of the raw zenoh loop, each beside one of ours, for its row. "part0": issue 19
+    part 0's figure (exchange_pairs), "unpinned" those pairs, "pinned" `pinned_pairs` more with
+    the bridge's side and the controller each on a CPU of its own (where there are two): on our
+    2-core VM one run's unpinned pairs spread from 0.7x to 1.9x, its pinned ones within
+    1.02-1.10x but for one in nine or so (docs/performance.md, session 24)."""
     load_before = os.getloadavg()
     inproc, zenoh = ours(duration, "inproc", repeats=3), ours(slow_duration, "zenoh")
     rows: dict[str, dict[str, Any]] = {}
@@ -454,22 +537,16 @@ def run_peers(
         )
     except ImportError as e:
         add("fmpy_zmq", "fmpy loop, pyzmq", None, inproc, "", f"not installed ({e}): pip install frobot[bench]")
-    # issue 19 part 0's figure: the raw loop and ours over Zenoh in turn, `pairs` pairs seconds
-    # apart, and the pair of the median ratio (this machine's speed moves by half within
-    # seconds); every other pair runs ours first, so that a drift favours neither
-    runs = []
-    for i in range(pairs):
-        if i % 2:
-            mine = ours(slow_duration, "zenoh")
-            raw = fmpy_zenoh(fmu3, slow_duration)
-        else:
-            raw = fmpy_zenoh(fmu3, slow_duration)
-            mine = ours(slow_duration, "zenoh")
-        runs.append((raw, mine))
-    ratios = [o["exchange_us"] / r["exchange_us"] for r, o in runs]
-    raw, mine = runs[sorted(range(pairs), key=ratios.__getitem__)[pairs // 2]]
+    # the raw loop's row as the others: not pinned, the pair of the median ratio of `pairs`
+    unpinned = exchange_pairs(fmu3, slow_duration, pairs)
+    raw, mine = unpinned.pop("median_pair")
     add("fmpy_zenoh", "fmpy loop, raw zenoh-python to a process", raw, mine, "frobot run (Zenoh)")
-    rows["fmpy_zenoh"]["pair_ratios"] = ratios
+    rows["fmpy_zenoh"]["pair_ratios"] = unpinned["pair_ratios"]
+    cpus = two_cpus()
+    part0 = {"unpinned": unpinned}
+    if cpus is not None:
+        part0["pinned"] = exchange_pairs(fmu3, slow_duration, pinned_pairs, cpus)
+        del part0["pinned"]["median_pair"]
     ol = open_loop(fmu2, int(round(duration / STEP)))
     rows["libcosim"] = {
         "label": "OSP libcosim, FMI 2 FMU open loop",
@@ -484,6 +561,7 @@ def run_peers(
         "slow_duration_s": slow_duration,
         "rows": rows,
         "ours": {"inproc_rtf": inproc["rtf"], "zenoh_rtf": zenoh["rtf"]},
+        "part0": part0,
         "load_before": load_before,
         "load_after": os.getloadavg(),
     }
@@ -517,6 +595,35 @@ def print_peers(r: dict[str, Any]) -> None:
     print(f"  load average (1, 5, 15 min) before {_la(r['load_before'])}, after {_la(r['load_after'])}")
 
 
+def print_part0(part0: dict[str, Any]) -> None:
+    """Issue 19 part 0's figure: each set of pairs, its medians and every pair's ratio."""
+    print("  ours over the raw zenoh-python loop (issue 19 part 0): constant_swing, fmpy + the motor PID in")
+    print("  one controller process, our transport settings; the mean exchange of each run, in pairs of runs")
+    for name in ("pinned", "unpinned"):
+        if name not in part0:
+            continue
+        p = part0[name]
+        where = (
+            f"the bridge's side on CPU {p['cpus'][0]}, the controller on CPU {p['cpus'][1]}"
+            if p["cpus"]
+            else "where the scheduler puts them"
+        )
+        print(
+            f"      {name:8s} ({where}), {len(p['pair_ratios'])} pairs of {p['duration_s']:g} s: raw "
+            f"{statistics.median(p['raw_us']):.1f} us, ours {statistics.median(p['ours_us']):.1f} us (medians); "
+            f"ours {p['ratio']:.2f}x the raw loop{'   (target 1.1x)' if name == 'pinned' else ''}"
+        )
+        print(
+            f"          the pairs: {', '.join(f'{v:.2f}' for v in p['pair_ratios'])}x; the same commands bit for bit: "
+            f"{'yes' if p['identical'] else 'NO'}"
+        )
+
+
+def part0_pairs(part0: dict[str, Any]) -> dict[str, Any]:
+    """The pairs that give part 0's figure: the pinned ones, the unpinned ones on one CPU."""
+    return part0["pinned" if "pinned" in part0 else "unpinned"]
+
+
 def _la(v) -> str:
     return " ".join(f"{x:.2f}" for x in v)
 
@@ -527,7 +634,8 @@ def rtfs(r: dict[str, Any]) -> dict[str, float | None]:
 
 
 def main(argv: list[str]) -> None:
-    """`python -m frobot.bench.peers [DURATION [SLOW_DURATION]] [--json FILE]`: the peers alone."""
+    """`python -m frobot.bench.peers [DURATION [SLOW_DURATION [PINNED_PAIRS]]] [--json FILE]`:
+    the peers alone."""
     import json
 
     from frobot.plant.build import ensure_fmus
@@ -538,8 +646,10 @@ def main(argv: list[str]) -> None:
         out, argv = argv[i + 1], argv[:i] + argv[i + 2 :]
     duration = float(argv[0]) if argv else 10.0
     slow = float(argv[1]) if len(argv) > 1 else min(duration, 3.0)
-    r = run_peers(*ensure_fmus(), duration=duration, slow_duration=slow)
+    pinned = int(argv[2]) if len(argv) > 2 else 9
+    r = run_peers(*ensure_fmus(), duration=duration, slow_duration=slow, pinned_pairs=pinned)
     print_peers(r)
+    print_part0(r["part0"])
     if out:
         Path(out).write_text(json.dumps({"peers": rtfs(r), "peers_detail": r}, indent=2) + "\n")
 

@@ -33,7 +33,8 @@ FIGURES = {
         "print(json.dumps({'ours_us': r['ours']['tick_us'], 'raw_us': r['raw']['tick_us'], "
         "'ratio': r['ours_over_raw']}))"
     ),
-    # issue 19 part 0's figure as `frobot bench` takes it: the mean exchange of ours over Zenoh
+    # issue 19 part 0's figure as `frobot bench` took it up to session 23 (not pinned: an older
+    # checkout cannot pin its controller process): the mean exchange of ours over Zenoh
     # (constant_swing, every check, the whole log) against the raw zenoh-python loop's
     "part0": (
         "from frobot.bench.peers import fmpy_zenoh, ours; from frobot.plant.build import ensure_fmus; import json; "

@@ -80,20 +80,25 @@ def run_inproc(
         link.close()
 
 
-def child(cmd: list[str], env: dict[str, str] | None = None) -> subprocess.Popen:
+def child(cmd: list[str], env: dict[str, str] | None = None, cpus: set[int] | None = None) -> subprocess.Popen:
     """A process of this run: no standard input, gone when this process goes, and in a session
     of its own, so that a signal to this process's group (`timeout`, a supervisor) reaches the
-    bridge alone, which ends the run as interrupted and then stops its controllers."""
-    return subprocess.Popen(
+    bridge alone, which ends the run as interrupted and then stops its controllers. cpus: the
+    CPUs it may run on (None: this process's)."""
+    proc = subprocess.Popen(
         cmd, stdin=subprocess.DEVNULL, env={**(env or os.environ), PARENT_ENV: str(os.getpid())}, start_new_session=True
     )
+    if cpus is not None:  # (at once: the interpreter starting has one thread, the later ones inherit it)
+        os.sched_setaffinity(proc.pid, cpus)
+    return proc
 
 
 def spawn_controller(
-    scenario: Scenario, role: str | list[str], run_id: str, endpoint: str, quiet: bool
+    scenario: Scenario, role: str | list[str], run_id: str, endpoint: str, quiet: bool, cpus: set[int] | None = None
 ) -> subprocess.Popen:
     """One controller host in its own process, for one role or several (a fresh interpreter:
-    zenoh sessions do not survive fork), on the low-latency transport like run_local's own session."""
+    zenoh sessions do not survive fork), on the low-latency transport like run_local's own
+    session; on `cpus` (None: this process's)."""
     roles = [role] if isinstance(role, str) else role
     cmd = [
         sys.executable,
@@ -113,7 +118,7 @@ def spawn_controller(
     ]
     if quiet:
         cmd.append("--quiet")
-    return child(cmd)
+    return child(cmd, cpus=cpus)
 
 
 def injected_faults(
@@ -255,9 +260,11 @@ def run_local(
     run_id: str | None = None,
     mcap: bool = True,
     view: str | None = None,
+    controller_cpus: set[int] | None = None,
 ) -> dict[str, Any]:
     """`frobot run`: an embedded Zenoh network on loopback, one process per controller. mcap
-    and view as for run_inproc."""
+    and view as for run_inproc. controller_cpus: the CPUs the controller processes may run on
+    (None: this process's; the bench pins them apart from the bridge)."""
     run_id = run_id or new_run_id(scenario)
     fmu = _fmu_for(scenario)
     endpoint = f"tcp/127.0.0.1:{net.free_tcp_port()}"
@@ -268,7 +275,7 @@ def run_local(
             try:
 
                 def spawn(role: str) -> subprocess.Popen:  # the role's host: one process for its roles
-                    proc = spawn_controller(scenario, link.peers(role), run_id, endpoint, quiet)
+                    proc = spawn_controller(scenario, link.peers(role), run_id, endpoint, quiet, controller_cpus)
                     procs.update(dict.fromkeys(link.peers(role), proc))
                     return proc
 

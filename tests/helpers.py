@@ -90,7 +90,10 @@ def check_bench_figures(b: dict, stdout: str) -> None:
     assert "{" not in stdout and "None" not in stdout, "a Python repr in the console"
     assert set(b["peers"]) == {"mosaik_inproc", "mosaik_procs", "fmpy_zmq", "fmpy_zenoh", "libcosim"}
     assert all(v > 0 for v in b["peers"].values())
-    assert b["exchange_raw_zenoh_us"] > 0 and b["exchange_1_over_raw"] > 0
+    assert b["exchange_raw_zenoh_us"] > 0 and b["exchange_1_over_raw"] > 0 and b["exchange_1_over_raw_unpinned"] > 0
+    pinned = b["peers_detail"]["part0"]["pinned"]  # part 0's figure: the pinned pairs (2 CPUs or more)
+    assert b["exchange_1_over_raw"] == pinned["ratio"] and pinned["identical"] is True
+    assert "ours over the raw zenoh-python loop (issue 19 part 0)" in stdout
     assert b["inproc_paths"]["identical"] is True and b["inproc_paths"]["vectors"] > 0
     cpu = b["exchange_cpu"]["4"]
     assert set(cpu["controller_cpu_us"]) == {"motor", "speed", "steering", "fins"}

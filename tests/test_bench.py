@@ -21,7 +21,7 @@ def test_peers_compute_our_commands_bit_for_bit_on_the_same_work(tmp_path):
     loop gave our commands at every logged tick and our final x, bit for bit."""
     out = tmp_path / "peers.json"
     r = subprocess.run(
-        [sys.executable, "-m", "frobot.bench.peers", "0.5", "0.3", "--json", str(out)],
+        [sys.executable, "-m", "frobot.bench.peers", "0.5", "0.3", "3", "--json", str(out)],
         capture_output=True,
         text=True,
         cwd=ROOT,
@@ -41,7 +41,75 @@ def test_peers_compute_our_commands_bit_for_bit_on_the_same_work(tmp_path):
     ratios = rows["fmpy_zenoh"]["pair_ratios"]  # part 0's figure: the pair of the median ratio
     chosen = rows["fmpy_zenoh"]["ours_exchange_us"] / rows["fmpy_zenoh"]["exchange_us"]
     assert len(ratios) == 5 and chosen == sorted(ratios)[2]
+    part0 = b["peers_detail"]["part0"]
+    assert part0["unpinned"]["pair_ratios"] == ratios and part0["unpinned"]["cpus"] is None
+    pinned = part0["pinned"]  # (CI has 2 CPUs or more)
+    assert len(pinned["pair_ratios"]) == 3 and pinned["ratio"] == sorted(pinned["pair_ratios"])[1]
+    assert pinned["pair_ratios"] == [o / r for r, o in zip(pinned["raw_us"], pinned["ours_us"])]
+    assert len(set(pinned["cpus"])) == 2 and pinned["identical"] is True
     assert "mosaik 3, controller as a process" in r.stdout and "{" not in r.stdout
+    assert "pinned   (the bridge's side on CPU" in r.stdout and "unpinned (where the scheduler" in r.stdout
+
+
+def test_on_cpu_pins_every_thread_of_this_process_and_gives_each_its_cpus_back():
+    """Part 0's pinned pairs: every thread of the bench's process (a running one here, as
+    Zenoh's are) on one CPU meanwhile, and afterwards on what it had; one started meanwhile
+    gets this thread's CPUs back."""
+    import os
+    import threading
+
+    from frobot.bench.peers import on_cpu, two_cpus
+
+    cpus = two_cpus()
+    assert cpus is not None, "the bench's machine has 2 CPUs or more"
+    before = os.sched_getaffinity(0)
+    stop, seen, started = threading.Event(), {}, threading.Event()
+
+    def look(name: str) -> None:
+        seen[name] = os.sched_getaffinity(0)
+        started.set()
+        stop.wait()
+
+    old = threading.Thread(target=stop.wait)
+    old.start()
+    try:
+        with on_cpu(cpus[1]):
+            assert os.sched_getaffinity(0) == {cpus[1]} and os.sched_getaffinity(old.native_id) == {cpus[1]}
+            new = threading.Thread(target=look, args=("new",))
+            new.start()
+            started.wait(5)
+        assert seen["new"] == {cpus[1]}  # inherited while pinned
+        assert os.sched_getaffinity(0) == before and os.sched_getaffinity(old.native_id) == before
+        assert os.sched_getaffinity(new.native_id) == before
+    finally:
+        stop.set()
+        old.join()
+        new.join()
+
+
+def test_a_child_of_the_run_runs_on_the_cpus_asked_for_its_threads_too():
+    """bridge/run.py's child(cpus=...): the process and a thread it starts later run on those
+    CPUs only; without cpus, on this process's (the control)."""
+    import os
+
+    from frobot.bench.peers import two_cpus
+
+    cpus = two_cpus()
+    assert cpus is not None, "the bench's machine has 2 CPUs or more"
+    code = (
+        "import os, threading, time; time.sleep(0.2); out = []; "
+        "t = threading.Thread(target=lambda: out.append(os.sched_getaffinity(0))); t.start(); t.join(); "
+        "print(sorted(os.sched_getaffinity(0)), sorted(out[0]))"
+    )
+    for asked, expected in (({cpus[1]}, [cpus[1]]), (None, sorted(os.sched_getaffinity(0)))):
+        # (the child writes to our standard output: a process between reads it)
+        spawn = (
+            "import sys; from frobot.bridge.run import child; "
+            f"sys.exit(child([sys.executable, '-c', {code!r}], cpus={asked!r}).wait())"
+        )
+        out = subprocess.run([sys.executable, "-c", spawn], capture_output=True, text=True, timeout=30)
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.strip() == f"{expected} {expected}", asked
 
 
 def test_the_peers_comparison_sees_one_differing_command():
