@@ -89,7 +89,10 @@ def child(cmd: list[str], env: dict[str, str] | None = None, cpus: set[int] | No
         cmd, stdin=subprocess.DEVNULL, env={**(env or os.environ), PARENT_ENV: str(os.getpid())}, start_new_session=True
     )
     if cpus is not None:  # (at once: the interpreter starting has one thread, the later ones inherit it)
-        os.sched_setaffinity(proc.pid, cpus)
+        try:
+            os.sched_setaffinity(proc.pid, cpus)
+        except ProcessLookupError:  # (gone already: its exit status says why)
+            pass
     return proc
 
 
