@@ -70,21 +70,21 @@ def test_on_cpu_pins_every_thread_of_this_process_and_gives_each_its_cpus_back()
         started.set()
         stop.wait()
 
-    old = threading.Thread(target=stop.wait)
+    old, new = threading.Thread(target=stop.wait), threading.Thread(target=look, args=("new",))
     old.start()
     try:
         with on_cpu(cpus[1]):
             assert os.sched_getaffinity(0) == {cpus[1]} and os.sched_getaffinity(old.native_id) == {cpus[1]}
-            new = threading.Thread(target=look, args=("new",))
             new.start()
-            started.wait(5)
+            assert started.wait(5)
         assert seen["new"] == {cpus[1]}  # inherited while pinned
         assert os.sched_getaffinity(0) == before and os.sched_getaffinity(old.native_id) == before
         assert os.sched_getaffinity(new.native_id) == before
     finally:
         stop.set()
-        old.join()
-        new.join()
+        for t in (old, new):
+            if t.is_alive():
+                t.join()
 
 
 def test_a_child_of_the_run_runs_on_the_cpus_asked_for_its_threads_too():
