@@ -190,10 +190,10 @@ def fmpy_zenoh(fmu: str | Path, duration: float, controller_cpus: set[int] | Non
         pub = s.declare_publisher("peers/in", express=True)
         sub = s.declare_subscriber("peers/cmd", zenoh.handlers.FifoChannel(4096))
         proc = subprocess.Popen([sys.executable, "-m", "frobot.bench.peers", "zenoh", endpoint])
-        if controller_cpus is not None:  # (as bridge/run.py's child: before its threads start)
-            os.sched_setaffinity(proc.pid, controller_cpus)
-        plant = _Fmu(fmu)
         try:
+            if controller_cpus is not None:  # (as bridge/run.py's child: before its threads start)
+                os.sched_setaffinity(proc.pid, controller_cpus)
+            plant = _Fmu(fmu)
             alive.recv()
             deadline = time.monotonic() + 10.0
             while not pub.matching_status.matching:  # a put before its subscriber is known is lost
@@ -490,8 +490,9 @@ def run_peers(
     `pairs`: runs of the raw zenoh loop, each beside one of ours, for its row. "part0": issue 19
     part 0's figure (exchange_pairs), "unpinned" those pairs, "pinned" `pinned_pairs` more with
     the bridge's side and the controller each on a CPU of its own (where there are two): on our
-    2-core VM one run's unpinned pairs spread from 0.7x to 1.9x, its pinned ones within
-    1.02-1.10x but for one in nine or so (docs/performance.md, session 24)."""
+    2-core VM the unpinned pairs of one run spread from 0.72x to 1.59x (of another, 0.83x to
+    1.91x), the pinned ones within 1.02-1.10x but for one in nine or so (docs/performance.md,
+    session 24)."""
     load_before = os.getloadavg()
     inproc, zenoh = ours(duration, "inproc", repeats=3), ours(slow_duration, "zenoh")
     rows: dict[str, dict[str, Any]] = {}
@@ -599,6 +600,7 @@ def print_part0(part0: dict[str, Any]) -> None:
     """Issue 19 part 0's figure: each set of pairs, its medians and every pair's ratio."""
     print("  ours over the raw zenoh-python loop (issue 19 part 0): constant_swing, fmpy + the motor PID in")
     print("  one controller process, our transport settings; the mean exchange of each run, in pairs of runs")
+    judged = part0_pairs(part0)
     for name in ("pinned", "unpinned"):
         if name not in part0:
             continue
@@ -611,7 +613,7 @@ def print_part0(part0: dict[str, Any]) -> None:
         print(
             f"      {name:8s} ({where}), {len(p['pair_ratios'])} pairs of {p['duration_s']:g} s: raw "
             f"{statistics.median(p['raw_us']):.1f} us, ours {statistics.median(p['ours_us']):.1f} us (medians); "
-            f"ours {p['ratio']:.2f}x the raw loop{'   (target 1.1x)' if name == 'pinned' else ''}"
+            f"ours {p['ratio']:.2f}x the raw loop{'   (target 1.1x)' if p is judged else ''}"
         )
         print(
             f"          the pairs: {', '.join(f'{v:.2f}' for v in p['pair_ratios'])}x; the same commands bit for bit: "

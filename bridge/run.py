@@ -89,10 +89,7 @@ def child(cmd: list[str], env: dict[str, str] | None = None, cpus: set[int] | No
         cmd, stdin=subprocess.DEVNULL, env={**(env or os.environ), PARENT_ENV: str(os.getpid())}, start_new_session=True
     )
     if cpus is not None:  # (at once: the interpreter starting has one thread, the later ones inherit it)
-        try:
-            os.sched_setaffinity(proc.pid, cpus)
-        except ProcessLookupError:  # (gone already: its exit status says why)
-            pass
+        os.sched_setaffinity(proc.pid, cpus)  # (a child exited already is not reaped yet: this holds)
     return proc
 
 

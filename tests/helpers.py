@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 from pytest import approx
@@ -91,8 +92,9 @@ def check_bench_figures(b: dict, stdout: str) -> None:
     assert set(b["peers"]) == {"mosaik_inproc", "mosaik_procs", "fmpy_zmq", "fmpy_zenoh", "libcosim"}
     assert all(v > 0 for v in b["peers"].values())
     assert b["exchange_raw_zenoh_us"] > 0 and b["exchange_1_over_raw"] > 0 and b["exchange_1_over_raw_unpinned"] > 0
-    pinned = b["peers_detail"]["part0"]["pinned"]  # part 0's figure: the pinned pairs (2 CPUs or more)
-    assert b["exchange_1_over_raw"] == pinned["ratio"] and pinned["identical"] is True
+    part0 = b["peers_detail"]["part0"]  # part 0's figure: the pinned pairs, on one CPU the unpinned
+    judged = part0["pinned"] if len(os.sched_getaffinity(0)) >= 2 else part0["unpinned"]
+    assert b["exchange_1_over_raw"] == judged["ratio"] and judged["identical"] is True
     assert "ours over the raw zenoh-python loop (issue 19 part 0)" in stdout
     assert b["inproc_paths"]["identical"] is True and b["inproc_paths"]["vectors"] > 0
     cpu = b["exchange_cpu"]["4"]

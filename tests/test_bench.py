@@ -43,12 +43,18 @@ def test_peers_compute_our_commands_bit_for_bit_on_the_same_work(tmp_path):
     assert len(ratios) == 5 and chosen == sorted(ratios)[2]
     part0 = b["peers_detail"]["part0"]
     assert part0["unpinned"]["pair_ratios"] == ratios and part0["unpinned"]["cpus"] is None
-    pinned = part0["pinned"]  # (CI has 2 CPUs or more)
+    assert "mosaik 3, controller as a process" in r.stdout and "{" not in r.stdout
+    assert "unpinned (where the scheduler" in r.stdout
+    from frobot.bench.peers import two_cpus
+
+    if two_cpus() is None:  # one CPU: nothing to pin apart, the unpinned pairs give the figure
+        assert set(part0) == {"unpinned"} and "the raw loop   (target 1.1x)" in r.stdout
+        return
+    pinned = part0["pinned"]
     assert len(pinned["pair_ratios"]) == 3 and pinned["ratio"] == sorted(pinned["pair_ratios"])[1]
     assert pinned["pair_ratios"] == [o / r for r, o in zip(pinned["raw_us"], pinned["ours_us"])]
     assert len(set(pinned["cpus"])) == 2 and pinned["identical"] is True
-    assert "mosaik 3, controller as a process" in r.stdout and "{" not in r.stdout
-    assert "pinned   (the bridge's side on CPU" in r.stdout and "unpinned (where the scheduler" in r.stdout
+    assert "pinned   (the bridge's side on CPU" in r.stdout
 
 
 def test_on_cpu_pins_every_thread_of_this_process_and_gives_each_its_cpus_back():
@@ -61,7 +67,8 @@ def test_on_cpu_pins_every_thread_of_this_process_and_gives_each_its_cpus_back()
     from frobot.bench.peers import on_cpu, two_cpus
 
     cpus = two_cpus()
-    assert cpus is not None, "the bench's machine has 2 CPUs or more"
+    if cpus is None:
+        pytest.skip("this process may run on one CPU only: nothing to pin apart")
     before = os.sched_getaffinity(0)
     stop, seen, started = threading.Event(), {}, threading.Event()
 
@@ -95,7 +102,8 @@ def test_a_child_of_the_run_runs_on_the_cpus_asked_for_its_threads_too():
     from frobot.bench.peers import two_cpus
 
     cpus = two_cpus()
-    assert cpus is not None, "the bench's machine has 2 CPUs or more"
+    if cpus is None:
+        pytest.skip("this process may run on one CPU only: nothing to pin apart")
     code = (
         "import os, threading, time; time.sleep(0.2); out = []; "
         "t = threading.Thread(target=lambda: out.append(os.sched_getaffinity(0))); t.start(); t.join(); "
