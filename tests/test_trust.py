@@ -1076,7 +1076,10 @@ def test_a_stay_controller_left_from_a_run_before_is_not_silently_the_one_that_s
         assert f"pid {old.pid} on host" in second_err and f"pid {fresh.pid} on host" in second_err
         assert "(impl ff_pd)" in second_err and "(impl pid)" in second_err, second_err
         return
-    assert second.returncode == 1 and "interrupted" in second_err.lower(), second_err  # (our SIGINT)
+    # (our SIGINT; a failure says what each process said: one in CI, not seen here since, had the
+    # old one serve and then not answer tick 0 within 5 s)
+    everyone = f"bridge:\n{second_err}\nold (pid {old.pid}):\n{old_err}\nfresh (pid {fresh.pid}):\n{fresh_err}"
+    assert second.returncode == 1 and "interrupted" in second_err.lower(), everyone
     served = summary(tmp_path / "second")["hosts"]["motor"]
     (winner, loser, loser_err) = (old, fresh, fresh_err) if served["pid"] == old.pid else (fresh, old, old_err)
     assert served["pid"] == winner.pid and served["impl"] == ("pid" if winner is old else "ff_pd"), served
