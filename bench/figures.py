@@ -614,6 +614,7 @@ def run_all(quick: bool = False) -> dict:
     )
     ctrl = controller_costs(1000 if quick else 5000)
     bound = figure8_bound(paths["bare"], ctrl)
+    part0 = part0_pairs(peer["part0"])  # issue 19 part 0's figure: the pinned pairs where there are 2 CPUs
     api = fmpy_api_loop(fmu3, duration=dur / 2)
     cosim_us = libcosim_step(fmu2, steps=5000 if quick else 20000)
     cores = os.cpu_count() or 1
@@ -738,9 +739,8 @@ def run_all(quick: bool = False) -> dict:
         "figure8_inproc_bound_rtf": bound,
         "peers": rtfs(peer),
         "peers_detail": peer,
-        # issue 19 part 0: the pinned pairs where there are 2 CPUs
-        "exchange_raw_zenoh_us": statistics.median(part0_pairs(peer["part0"])["raw_us"]),
-        "exchange_1_over_raw": part0_pairs(peer["part0"])["ratio"],
+        "exchange_raw_zenoh_us": statistics.median(part0["raw_us"]),
+        "exchange_1_over_raw": part0["ratio"],
         "exchange_1_over_raw_unpinned": peer["part0"]["unpinned"]["ratio"],
         "libcosim_us_per_step": cosim_us,
         "realtime": rt,

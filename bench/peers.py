@@ -180,6 +180,7 @@ def fmpy_zenoh(fmu: str | Path, duration: float, controller_cpus: set[int] | Non
     controller_cpus: where that process may run (None: where this one may)."""
     import zenoh
 
+    from frobot.bridge.run import child
     from frobot.controllers.net import config, free_tcp_port
 
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
@@ -189,10 +190,8 @@ def fmpy_zenoh(fmu: str | Path, duration: float, controller_cpus: set[int] | Non
         alive = s.liveliness().declare_subscriber("peers/motor", zenoh.handlers.FifoChannel(4), history=True)
         pub = s.declare_publisher("peers/in", express=True)
         sub = s.declare_subscriber("peers/cmd", zenoh.handlers.FifoChannel(4096))
-        proc = subprocess.Popen([sys.executable, "-m", "frobot.bench.peers", "zenoh", endpoint])
+        proc = child([sys.executable, "-m", "frobot.bench.peers", "zenoh", endpoint], cpus=controller_cpus)
         try:
-            if controller_cpus is not None:  # (as bridge/run.py's child: before its threads start)
-                os.sched_setaffinity(proc.pid, controller_cpus)
             plant = _Fmu(fmu)
             alive.recv()
             deadline = time.monotonic() + 10.0
@@ -418,17 +417,15 @@ def two_cpus() -> tuple[int, int] | None:
     return (cpus[0], cpus[1]) if len(cpus) >= 2 else None
 
 
-def _threads() -> list[int]:
-    return [int(t.name) for t in Path("/proc/self/task").iterdir()]
-
-
 @contextmanager
 def on_cpu(cpu: int) -> Iterator[None]:
     """Every thread of this process (Zenoh's too) on `cpu` meanwhile; afterwards each on the
     CPUs it had, and a thread started meanwhile on those this one had."""
+    from frobot.controllers.scheduling import threads
+
     mine = os.sched_getaffinity(0)
     before: dict[int, set[int]] = {}
-    for tid in _threads():
+    for tid in threads():
         try:
             before[tid] = os.sched_getaffinity(tid)
             os.sched_setaffinity(tid, {cpu})
@@ -437,7 +434,7 @@ def on_cpu(cpu: int) -> Iterator[None]:
     try:
         yield
     finally:
-        for tid in _threads():
+        for tid in threads():
             try:
                 os.sched_setaffinity(tid, before.get(tid, mine))
             except ProcessLookupError:
@@ -646,9 +643,16 @@ def main(argv: list[str]) -> None:
     if "--json" in argv:
         i = argv.index("--json")
         out, argv = argv[i + 1], argv[:i] + argv[i + 2 :]
-    duration = float(argv[0]) if argv else 10.0
-    slow = float(argv[1]) if len(argv) > 1 else min(duration, 3.0)
-    pinned = int(argv[2]) if len(argv) > 2 else 9
+    try:
+        duration = float(argv[0]) if argv else 10.0
+        slow = float(argv[1]) if len(argv) > 1 else min(duration, 3.0)
+        pinned = int(argv[2]) if len(argv) > 2 else 9
+        if not (0 < duration <= 3600 and 0 < slow <= 3600 and pinned >= 1) or len(argv) > 3:
+            raise ValueError(f"{' '.join(argv)}")
+    except ValueError as e:
+        expected = "expected DURATION and SLOW_DURATION in (0, 3600] s, PINNED_PAIRS >= 1"
+        print(f"frobot.bench.peers: {e}: {expected}", file=sys.stderr)
+        sys.exit(2)
     r = run_peers(*ensure_fmus(), duration=duration, slow_duration=slow, pinned_pairs=pinned)
     print_peers(r)
     print_part0(r["part0"])

@@ -23,7 +23,8 @@ NORMAL = "normal"
 _saved: dict[int, tuple[int, int]] = {}  # thread id -> (policy, priority) before raise_priority
 
 
-def _threads() -> set[int]:
+def threads() -> set[int]:
+    """The ids of this process's threads (Zenoh's too), from /proc."""
     return {int(p.name) for p in Path("/proc/self/task").iterdir()}
 
 
@@ -51,9 +52,9 @@ def raise_priority(priority: int) -> str:
         before = _policy()
         if before[0] in (os.SCHED_FIFO, os.SCHED_RR) and before[1] >= priority:
             return current()
-        first, seen = _threads(), set[int]()
+        first, seen = threads(), set[int]()
         while True:  # again until no new thread appeared meanwhile (Zenoh starts some lazily)
-            new = _threads() - seen
+            new = threads() - seen
             if not new:
                 break
             for tid in new:
@@ -86,7 +87,7 @@ def restore() -> None:
         return
     fallback = _saved.get(os.getpid(), next(iter(_saved.values())))
     try:
-        for tid in _threads():
+        for tid in threads():
             policy, priority = _saved.get(tid, fallback)
             try:
                 os.sched_setscheduler(tid, policy, os.sched_param(priority))

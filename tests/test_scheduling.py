@@ -46,7 +46,7 @@ def threads():
 
 
 def test_raise_priority_takes_every_thread_and_restore_gives_them_back(threads):
-    tids = scheduling._threads()
+    tids = scheduling.threads()
     assert set(threads) <= tids
     assert scheduling.raise_priority(0) == scheduling.NORMAL == scheduling.current()
     assert policies(tids) == {os.SCHED_OTHER} and not scheduling.raised()  # 0: left alone
@@ -83,7 +83,7 @@ def test_a_refused_thread_leaves_every_thread_as_it_was(threads, monkeypatch):
         "normal (SCHED_FIFO 2 not permitted: it needs CAP_SYS_NICE (root normally has it; a container with "
         "cap_add SYS_NICE) or `ulimit -r 2`)"
     )
-    assert policies(scheduling._threads()) == {os.SCHED_OTHER} and not scheduling.raised()
+    assert policies(scheduling.threads()) == {os.SCHED_OTHER} and not scheduling.raised()
     assert [p for _, p in calls].count(os.SCHED_FIFO) == 3  # two raised for real, then the refusal
 
 
@@ -92,9 +92,9 @@ import json, sys, threading
 from frobot.controllers import scheduling
 ev = threading.Event(); t = threading.Thread(target=ev.wait); t.start()
 said = scheduling.raise_priority(int(sys.argv[1]))
-during = sorted({scheduling._policy(tid) for tid in scheduling._threads()})
+during = sorted({scheduling._policy(tid) for tid in scheduling.threads()})
 scheduling.restore()
-after = sorted({scheduling._policy(tid) for tid in scheduling._threads()})
+after = sorted({scheduling._policy(tid) for tid in scheduling.threads()})
 ev.set(); t.join()
 print(json.dumps({"said": said, "during": during, "after": after}))
 """
@@ -137,10 +137,10 @@ def test_raising_again_starts_from_what_the_threads_had_first():
         late.start()
         assert os.sched_getscheduler(late.native_id) == os.SCHED_FIFO  # inherited
         assert scheduling.raise_priority(5) == "SCHED_FIFO 5"
-        assert {os.sched_getparam(t).sched_priority for t in scheduling._threads()} == {5}
+        assert {os.sched_getparam(t).sched_priority for t in scheduling.threads()} == {5}
     finally:
         scheduling.restore()
-    assert policies(scheduling._threads()) == {os.SCHED_OTHER}
+    assert policies(scheduling.threads()) == {os.SCHED_OTHER}
     stop.set()
     late.join()
 
