@@ -57,19 +57,28 @@ def test_peers_compute_our_commands_bit_for_bit_on_the_same_work(tmp_path):
     assert "pinned   (the bridge's side on CPU" in r.stdout
 
 
+def test_the_peers_bench_refuses_sizes_it_cannot_run_before_it_runs():
+    """No pinned pairs, a duration that is not a number or never ends: exit 2 saying what was
+    expected, nothing run (the peers test above is the positive control)."""
+    for args in (["0.5", "0.3", "0"], ["abc"], ["inf"], ["0.5", "-1"]):
+        r = subprocess.run(
+            [sys.executable, "-m", "frobot.bench.peers", *args], capture_output=True, text=True, timeout=60
+        )
+        assert r.returncode == 2 and "PINNED_PAIRS >= 1" in r.stderr and r.stdout == "", (args, r.stderr)
+
+
 def test_on_cpu_pins_every_thread_of_this_process_and_gives_each_its_cpus_back():
     """Part 0's pinned pairs: every thread of the bench's process (a running one here, as
     Zenoh's are) on one CPU meanwhile, and afterwards on what it had; one started meanwhile
-    gets this thread's CPUs back."""
+    gets this thread's CPUs back. (Where this process has one CPU, pinned is as before: then it
+    shows only that nothing breaks; CI has two.)"""
     import os
     import threading
 
-    from frobot.bench.peers import on_cpu, two_cpus
+    from frobot.bench.peers import on_cpu
 
-    cpus = two_cpus()
-    if cpus is None:
-        pytest.skip("this process may run on one CPU only: nothing to pin apart")
     before = os.sched_getaffinity(0)
+    cpu = max(before)  # (not all of `before` where there are two: what is pinned shows)
     stop, seen, started = threading.Event(), {}, threading.Event()
 
     def look(name: str) -> None:
@@ -80,11 +89,11 @@ def test_on_cpu_pins_every_thread_of_this_process_and_gives_each_its_cpus_back()
     old, new = threading.Thread(target=stop.wait), threading.Thread(target=look, args=("new",))
     old.start()
     try:
-        with on_cpu(cpus[1]):
-            assert os.sched_getaffinity(0) == {cpus[1]} and os.sched_getaffinity(old.native_id) == {cpus[1]}
+        with on_cpu(cpu):
+            assert os.sched_getaffinity(0) == {cpu} and os.sched_getaffinity(old.native_id) == {cpu}
             new.start()
             assert started.wait(5)
-        assert seen["new"] == {cpus[1]}  # inherited while pinned
+        assert seen["new"] == {cpu}  # inherited while pinned
         assert os.sched_getaffinity(0) == before and os.sched_getaffinity(old.native_id) == before
         assert os.sched_getaffinity(new.native_id) == before
     finally:
@@ -96,20 +105,16 @@ def test_on_cpu_pins_every_thread_of_this_process_and_gives_each_its_cpus_back()
 
 def test_a_child_of_the_run_runs_on_the_cpus_asked_for_its_threads_too():
     """bridge/run.py's child(cpus=...): the process and a thread it starts later run on those
-    CPUs only; without cpus, on this process's (the control)."""
+    CPUs only; without cpus, on this process's (the control; the same where there is one CPU)."""
     import os
 
-    from frobot.bench.peers import two_cpus
-
-    cpus = two_cpus()
-    if cpus is None:
-        pytest.skip("this process may run on one CPU only: nothing to pin apart")
+    cpu = max(os.sched_getaffinity(0))  # (one of two or more: the pin shows)
     code = (
         "import os, threading, time; time.sleep(0.2); out = []; "
         "t = threading.Thread(target=lambda: out.append(os.sched_getaffinity(0))); t.start(); t.join(); "
         "print(sorted(os.sched_getaffinity(0)), sorted(out[0]))"
     )
-    for asked, expected in (({cpus[1]}, [cpus[1]]), (None, sorted(os.sched_getaffinity(0)))):
+    for asked, expected in (({cpu}, [cpu]), (None, sorted(os.sched_getaffinity(0)))):
         # (the child writes to our standard output: a process between reads it)
         spawn = (
             "import sys; from frobot.bridge.run import child; "
