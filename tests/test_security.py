@@ -216,11 +216,7 @@ def test_hostile_inputs_to_a_controller_are_rejected_counted_and_change_nothing(
         text=True,
     )
     try:
-        port = _port_of(run.pid)
-        csv = out / "timeseries.csv"
-        while not (csv.exists() and len(csv.read_text().splitlines()) > 100):
-            assert run.poll() is None, run.stderr.read()
-            time.sleep(0.05)
+        port = _port_of(run.pid)  # (the injector waits for the motor's first input itself)
         r = subprocess.run(
             [sys.executable, str(ROOT / "tests/clients/input_injector.py"), f"tcp/127.0.0.1:{port}", "attacked", "3"],
             cwd=ROOT,
@@ -232,6 +228,9 @@ def test_hostile_inputs_to_a_controller_are_rejected_counted_and_change_nothing(
         assert r.returncode == 0, r.stderr
         report = json.loads(r.stdout)
         assert run.wait(timeout=300) == 0, run.stderr.read()
+        # each round counted in full, while the run still ticked (else the rounds say when not)
+        assert [x["counted"] for x in report["rounds"]] == [12, 24, 36], report["rounds"]
+        assert report["ticking_after"], "the run ended before the last round: no attack during it"
     finally:
         stop_processes([run], grace=0)
     # every one, by category; of the 50 kB messages, those Zenoh delivers are rejected as oversize

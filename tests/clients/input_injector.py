@@ -1,8 +1,11 @@
 """A hostile plain-TCP client for the tests: it connects to a bridge, reads the run's session and
 current tick off the motor's inputs (anyone who can subscribe can), then sends the motor
-controller every kind of bad input message, `repeat` times each, and one 50 kB message that no
-link may carry without fragmenting. It then asks the controller's info reply for its rejection
-counts until they add up (10 s at most) and prints {"sent": {category: n}, "info": {...}}.
+controller every kind of bad input message and one 50 kB message that no link may carry without
+fragmenting, `repeat` rounds. After each round it asks the controller's info reply for its
+rejection counts until that round is in (10 s at most), then prints
+{"sent": {category: n}, "info": {...}, "rounds": [{"counted": n, "wanted": n, "after_s": s}],
+"ticking_after": bool}: a round never counted says when, and whether the controller still
+answered (counted None); ticking_after, whether the bridge still sent inputs after the last.
 
     input_injector.py ENDPOINT RUN REPEAT
 """
@@ -52,23 +55,48 @@ with zenoh.open(conf) as s:
         "run_id": p.encode(p.INPUTS, p.run_id_field("someone-else"), session, tick + 1, (tick + 1) * 0.001, values),
         "oversize": b"FB" + bytes(30500),  # over MAX_MESSAGE_BYTES, under what Zenoh delivers
     }
-    sent = {}
-    pub = s.declare_publisher(key)
+    sent: dict[str, int] = {}
+    info: dict = {}  # the controller's last info reply
+    rounds = []
+
+    def counted() -> int | None:
+        """The controller's rejections but the oversize ones (how many of those Zenoh delivers
+        varies), or None when it did not answer."""
+        for reply in s.get(f"frobot/{run_id}/info/motor", timeout=2.0):
+            if reply.ok is not None:
+                info.update(json.loads(reply.ok.payload.to_string()))
+                return sum(n for k, n in info["rejected"].items() if k != "oversize")
+        return None
+
+    # Blocking, not Zenoh's default for a put (dropped when the link is congested): the test
+    # counts what the controller rejected, so none may be lost on the way.
+    pub = s.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
     assert wait_matched(pub, 10.0), f"no subscriber of {key} known after 10 s"  # else the puts are dropped
     for _ in range(repeat):
+        started = time.monotonic()
         for kind, messages in kinds.items():
             for m in messages if isinstance(messages, list) else [messages]:
                 pub.put(m)
                 sent[kind] = sent.get(kind, 0) + 1
             time.sleep(0.01)
         pub.put(b"x" * 50000)  # dropped where it arrives (reassembled over 31 kB): never forwarded
-    info: dict = {}
-    deadline = time.monotonic() + 10.0
-    while time.monotonic() < deadline:
-        for reply in s.get(f"frobot/{run_id}/info/motor", timeout=2.0):
-            if reply.ok is not None:
-                info = json.loads(reply.ok.payload.to_string())
-        if info.get("rejected_total", 0) >= sum(sent.values()):
-            break
-        time.sleep(0.2)
-print(json.dumps({"sent": sent, "info": info}))
+        wanted = sum(n for k, n in sent.items() if k != "oversize")
+        n = counted()
+        while (n is None or n < wanted) and time.monotonic() - started < 10.0:
+            time.sleep(0.05)
+            n = counted()
+        rounds.append({"counted": n, "wanted": wanted, "after_s": round(time.monotonic() - started, 3)})
+        if n is None or n < wanted:
+            break  # (the rounds say which and when)
+    # still ticking after the last round: the attack was during the run, not after its end
+    sniff = s.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+    deadline = time.monotonic() + 2.0
+    while (later := sniff.try_recv()) is None and time.monotonic() < deadline:
+        time.sleep(0.001)
+    ticking_after = later is not None and p.HEADER.unpack_from(later.payload.to_bytes())[5] > tick
+    sniff.undeclare()
+    deadline = time.monotonic() + 2.0  # the last oversize ones, for the info printed
+    while info.get("rejected_total", 0) < sum(sent.values()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+        counted()
+print(json.dumps({"sent": sent, "info": info, "rounds": rounds, "ticking_after": ticking_after}))
