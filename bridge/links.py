@@ -29,7 +29,7 @@ import zenoh
 from frobot.bridge.scenario import ControllerSpec, Faults
 from frobot.bridge.step_watch import StepOverran, StepWatch
 from frobot.controllers import protocol
-from frobot.controllers.net import ConfigError, host_name, json_replies, process_text, token_held
+from frobot.controllers.net import ConfigError, asker, host_name, json_replies, process_text, token_held
 from frobot.controllers.protocol import keys
 from frobot.controllers.roles import ROLES
 from frobot.controllers.sdk import BadOutputs, described, has_step_vector, implementation
@@ -762,20 +762,23 @@ class ZenohLink:
     def _answer_config(self, query: zenoh.Query) -> None:
         role = str(query.key_expr).rsplit("/", 1)[-1]
         if role in self._config:
-            query.reply(query.key_expr, self._served_by(role) or self._config[role])
+            query.reply(query.key_expr, self._served_by(role, str(query.parameters)) or self._config[role])
 
-    def _served_by(self, role: str) -> str | None:
+    def _served_by(self, role: str, asked_by: str) -> str | None:
         """Once the run has started, while `role`'s token is held: its config marked `served_by`
         the process serving it, which a second process for the role takes as a refusal (host.py:
         fetch_config). Unrefused, it would hold the role's token too, so that the first one's
-        going is never seen, and its restart never replayed. None otherwise."""
+        going is never seen, and its restart never replayed. None otherwise. asked_by: the
+        query's parameters, who asks (frobot.controllers.net.asker): the one serving asks too (a
+        message of another session makes it look for a new bridge run), and is not said to be a
+        second."""
         if not self.started:
             return None
         with self._lock:
             if role not in self.alive:
                 return None  # (gone: a restarted one is welcome)
         who = {k: self.serving.get(role, {}).get(k) for k in ("host", "pid", "impl")}
-        if role not in self._said_served:
+        if role not in self._said_served and asked_by != asker(str(who["host"]), who["pid"]):
             self._said_served.add(role)
             print(
                 f"  a second process asked to serve {role} while {process_text(who)} serves it: refused",

@@ -54,7 +54,7 @@ import numpy as np
 import zenoh
 
 from frobot.controllers import protocol, scheduling
-from frobot.controllers.net import host_name, json_replies, open_session, process_text, token_held, wait_matched
+from frobot.controllers.net import asker, host_name, json_replies, open_session, process_text, token_held, wait_matched
 from frobot.controllers.protocol import Rejected, keys
 from frobot.controllers.roles import ROLES
 from frobot.controllers.roles import role as get_role
@@ -87,7 +87,9 @@ def _valid_config(cfg: Any) -> bool:
 def fetch_configs(session: zenoh.Session, run_id: str, role: str, timeout: float) -> list[dict[str, Any]]:
     """Every config reply for `role` (one per bridge answering), waiting up to `timeout` s for
     the first; [] when none. A reply that is not a valid config (see _valid_config) is left out."""
-    key = f"{keys(run_id)['config']}/{role}"
+    # who asks (the bridge says so when a second process asks for a served role, not when the
+    # one serving it checks for a new bridge run)
+    key = f"{keys(run_id)['config']}/{role}?{asker(host_name(), os.getpid())}"
     deadline = time.monotonic() + timeout
     while True:
         found = [c for c in json_replies(session, key, min(1.0, max(0.05, timeout))) if _valid_config(c)]

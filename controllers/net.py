@@ -125,6 +125,12 @@ def host_name() -> str:
     return os.environ.get("FROBOT_HOST") or socket.gethostname()
 
 
+def asker(host: str, pid: object) -> str:
+    """The parameters of a config query that name who asks, "host=lab1;pid=42" (Zenoh's have no
+    escaping: a host name's ; and = are left out)."""
+    return f"host={re.sub('[;=]', '', host)};pid={pid}"
+
+
 def process_text(info: dict[str, Any]) -> str:
     """The process of a host's info (controllers/host.py: Host.info), "pid 123 on host 'lab1' (impl pid)"."""
     return f"pid {info.get('pid', '?')} on host {info.get('host', '?')!r} (impl {info.get('impl', '?')})"

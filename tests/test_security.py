@@ -227,7 +227,11 @@ def test_hostile_inputs_to_a_controller_are_rejected_counted_and_change_nothing(
         )
         assert r.returncode == 0, r.stderr
         report = json.loads(r.stdout)
-        assert run.wait(timeout=300) == 0, run.stderr.read()
+        run_err = run.communicate(timeout=300)[1]
+        assert run.returncode == 0, run_err
+        # the foreign session makes the motor look for a new bridge run: it is not a second motor
+        # (the control, where a second one asks: test_trust, a second process for a served role)
+        assert "a second process asked" not in run_err, run_err
         # each round counted in full, while the run still ticked (else the rounds say when not)
         assert [x["counted"] for x in report["rounds"]] == [12, 24, 36], report["rounds"]
         assert report["ticking_after"], "the run ended before the last round: no attack during it"
