@@ -890,8 +890,9 @@ class ZenohLink:
                     f"{len(repliers)} processes answer for {role} on run {self.run_id!r}: {listed}; stop the ones "
                     "you did not mean (a `--stay` controller of a run before, or one started twice) and run again"
                 )
-        self.started = {role: dict(i) for role, i in info.items()}  # what a restarted host must run too
+        # serving first: a config query between the two would find the run started and not know by whom
         self.serving = {role: dict(i) for role, i in info.items()}
+        self.started = {role: dict(i) for role, i in info.items()}  # what a restarted host must run too
         # drop anything that arrived before the start (stale or foreign messages)
         for channel in self.replies.values():
             while channel.try_recv() is not None:

@@ -205,8 +205,15 @@ def _port_of(pid: int) -> int:
 def test_hostile_inputs_to_a_controller_are_rejected_counted_and_change_nothing(tmp_path):
     """`frobot run` (its low-latency loopback network): a plain client on the bridge's port sends
     the motor controller empty, 0-row replay, stale, future, foreign-session, NaN, malformed,
-    oversized messages and a 50 kB one. The controller rejects each by category and says so in
-    its info reply; the link stays up (no fault); the results are those of the clean run."""
+    oversized messages and a 50 kB one, in 3 rounds. The controller rejects each by category and
+    says so in its info reply; the link stays up (no fault); the results are those of the clean
+    run; the bridge does not take the motor's own checks for a second motor.
+
+    Once in CI a whole round went uncounted, with the rounds sent back to back and the counts
+    read at the end: a put Zenoh dropped on the way (its default for a put under congestion),
+    or a run that had ended (a 0.3 s run passed those checks after its last tick). Now the
+    puts block, each round must be counted before the next, and the run must tick after the
+    last; a failure says which round and when."""
     scenario, reference = one_machine_reference(tmp_path, "land/constant_swing.yaml", duration=10.0)
     out = tmp_path / "attacked"
     run = subprocess.Popen(
@@ -225,7 +232,9 @@ def test_hostile_inputs_to_a_controller_are_rejected_counted_and_change_nothing(
             text=True,
             timeout=120,
         )
-        assert r.returncode == 0, r.stderr
+        if r.returncode != 0:
+            run.kill()
+            pytest.fail(f"the injector: {r.stderr}\nthe run (exit {run.wait()}): {run.communicate()[1]}")
         report = json.loads(r.stdout)
         run_err = run.communicate(timeout=300)[1]
         assert run.returncode == 0, run_err
@@ -241,7 +250,7 @@ def test_hostile_inputs_to_a_controller_are_rejected_counted_and_change_nothing(
     # (how many it delivers whole over the 32 kB batches varies, 0 to 3 seen; none closes the link:
     # no fault and identical results, below)
     got = dict(report["info"]["rejected"])
-    assert got.pop("oversize", 0) <= 6
+    assert 3 <= got.pop("oversize", 0) <= 6  # the 3 of 30.5 kB always, and up to 3 of 50 kB
     assert got == {k: n for k, n in report["sent"].items() if k != "oversize"}
     assert report["sent"]["oversize"] == 3 and sum(got.values()) == 3 * 12
     summary = json.loads((out / "summary.json").read_text())

@@ -29,11 +29,20 @@ key = f"frobot/{run_id}/in/motor"
 conf = config(connect=[endpoint])
 conf.insert_json5("transport/shared_memory/enabled", "true")  # Zenoh's default; ours is off, so unused
 with zenoh.open(conf) as s:
-    sniff = s.declare_subscriber(key, zenoh.handlers.FifoChannel(16))
-    sample = sniff.recv()
-    data = sample.payload.to_bytes()
+
+    def next_input(timeout: float) -> bytes | None:
+        """The motor's next input message (anyone subscribed sees it), None after `timeout` s."""
+        sniff = s.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+        deadline = time.monotonic() + timeout
+        while (sample := sniff.try_recv()) is None and time.monotonic() < deadline:
+            time.sleep(0.001)
+        sniff.undeclare()
+        return None if sample is None else sample.payload.to_bytes()
+
+    data = next_input(60.0)
+    if data is None:
+        sys.exit(f"no input message on {key} within 60 s: is the run going?")
     session, tick = p.session_of(data), p.HEADER.unpack_from(data)[5]
-    sniff.undeclare()
     values = list(
         p.decode(data, kind=p.INPUTS, run_id=field, session=session, count=(len(data) - p.HEADER.size) // 8)[2]
     )  # the role's inputs, as sent
@@ -60,8 +69,8 @@ with zenoh.open(conf) as s:
     rounds = []
 
     def counted() -> int | None:
-        """The controller's rejections but the oversize ones (how many of those Zenoh delivers
-        varies), or None when it did not answer."""
+        """The controller's rejections but the oversize ones (of the 50 kB messages, how many
+        Zenoh delivers varies), or None when it did not answer."""
         for reply in s.get(f"frobot/{run_id}/info/motor", timeout=2.0):
             if reply.ok is not None:
                 info.update(json.loads(reply.ok.payload.to_string()))
@@ -89,12 +98,8 @@ with zenoh.open(conf) as s:
         if n is None or n < wanted:
             break  # (the rounds say which and when)
     # still ticking after the last round: the attack was during the run, not after its end
-    sniff = s.declare_subscriber(key, zenoh.handlers.RingChannel(1))
-    deadline = time.monotonic() + 2.0
-    while (later := sniff.try_recv()) is None and time.monotonic() < deadline:
-        time.sleep(0.001)
-    ticking_after = later is not None and p.HEADER.unpack_from(later.payload.to_bytes())[5] > tick
-    sniff.undeclare()
+    later = next_input(2.0)
+    ticking_after = later is not None and p.HEADER.unpack_from(later)[5] > tick
     deadline = time.monotonic() + 2.0  # the last oversize ones, for the info printed
     while info.get("rejected_total", 0) < sum(sent.values()) and time.monotonic() < deadline:
         time.sleep(0.1)
