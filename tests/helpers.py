@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 from pytest import approx
 
+from frobot.bench.peers import two_cpus
 from frobot.bridge.plant import Plant
 
 PHI_MIN, PHI_MAX = 3 * math.pi / 20, 11 * math.pi / 40  # the paper's swing range
@@ -93,7 +93,8 @@ def check_bench_figures(b: dict, stdout: str) -> None:
     assert all(v > 0 for v in b["peers"].values())
     assert b["exchange_raw_zenoh_us"] > 0 and b["exchange_1_over_raw"] > 0 and b["exchange_1_over_raw_unpinned"] > 0
     part0 = b["peers_detail"]["part0"]  # part 0's figure: the pinned pairs, on one CPU the unpinned
-    judged = part0["pinned"] if len(os.sched_getaffinity(0)) >= 2 else part0["unpinned"]
+    # (two_cpus: what the bench pins by; not part0_pairs, the choice this checks)
+    judged = part0["pinned"] if two_cpus() is not None else part0["unpinned"]
     assert b["exchange_1_over_raw"] == judged["ratio"] and judged["identical"] is True
     assert "ours over the raw zenoh-python loop (issue 19 part 0)" in stdout
     assert b["inproc_paths"]["identical"] is True and b["inproc_paths"]["vectors"] > 0
